@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.25)
+project(volscope VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(VOLSCOPE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VOLSCOPE_WERROR "Treat warnings as errors" OFF)
+option(VOLSCOPE_BUILD_TESTS "Build the test suite" ON)
+
+add_compile_options(-Wall -Wextra)
+if(VOLSCOPE_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(VOLSCOPE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(glm CONFIG REQUIRED)
+find_package(nlohmann_json CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(pugixml CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(LibArchive REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+
+# Where the shaders and presets live, so the binary runs from the build tree without installing.
+set(VOLSCOPE_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
+
+add_subdirectory(src)
+
+if(VOLSCOPE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest CONFIG REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages volscope builds and tests with. Idempotent: installs only what is missing.
+# Usage (as root): scripts/install-deps.sh [--gl] [--viewer] [--sanitizers]
+set -euo pipefail
+
+packages=(
+  cmake g++ make pkg-config
+  libglm-dev libcli11-dev nlohmann-json3-dev libpugixml-dev libarchive-dev zlib1g-dev
+  # OpenImageIO's exported CMake targets name the OpenCV headers and the tools (/usr/bin/iconvert ...)
+  libopenimageio-dev libopencv-core-dev openimageio-tools
+  libgtest-dev libbenchmark-dev
+  libegl-dev libegl1-mesa-dev libgl-dev libosmesa6-dev libgl1-mesa-dri
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "install-deps: missing packages: ${missing[*]}; run this script as root" >&2
+    exit 1
+  fi
+  echo "install-deps: installing ${missing[*]}"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
