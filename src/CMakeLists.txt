@@ -1,9 +1,13 @@
 # volscope_core: volume, gradients, histograms, transfer functions, camera, images, metrics. No OpenGL.
 add_library(volscope_core STATIC
+  core/camera.cpp
   core/error.cpp
+  core/metrics.cpp
+  core/scene.cpp
+  core/transfer_function.cpp
   core/volume.cpp
 )
 target_include_directories(volscope_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
-target_compile_definitions(volscope_core PUBLIC GLM_FORCE_XYZW_ONLY
+target_compile_definitions(volscope_core PUBLIC
   VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")

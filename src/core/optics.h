@@ -1,0 +1,82 @@
+// The optical model every renderer shares: emission-absorption with opacity correction, Blinn-Phong shading of
+// classified samples, and front-to-back compositing of premultiplied colour (Levoy, "Display of Surfaces from
+// Volume Data", IEEE CG&A 1988; Max, "Optical Models for Direct Volume Rendering", IEEE TVCG 1995).
+// shaders/compositing.glsl and shaders/shading.glsl mirror these functions under the same names.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+
+#include <glm/glm.hpp>
+
+namespace volscope {
+
+// Opacity of a segment `length` mm long, given the opacity `alpha` of a slab `unitDistance` mm thick:
+// alpha' = 1 - (1 - alpha)^(length / unitDistance). Written as -expm1(r * log1p(-alpha)) so that it stays exact for
+// tiny segments, where 1 - (1 - alpha)^r would cancel to nothing. alpha == 1 stays 1 (log1p(-1) = -inf).
+inline double opacityCorrection(double alpha, double length, double unitDistance) {
+    if (alpha <= 0.0 || length <= 0.0) return 0.0;
+    if (alpha >= 1.0) return 1.0;
+    return -std::expm1((length / unitDistance) * std::log1p(-alpha));
+}
+
+// A classified sample as composited: premultiplied colour and corrected opacity. The colour is scaled by
+// alpha'/alpha as a whole (premultiplied by alpha'), not corrected channel by channel.
+inline glm::dvec4 premultiply(const glm::dvec3& rgb, double correctedAlpha) {
+    return glm::dvec4(rgb * correctedAlpha, correctedAlpha);
+}
+
+struct Material {
+    bool shade = true;
+    double ambient = 0.1;
+    double diffuse = 0.9;
+    double specular = 0.2;
+    double specularPower = 10.0;
+};
+
+struct Light {
+    // Direction the light travels *from*, i.e. toward the light; in view space for a headlight (the camera's own
+    // frame, so it follows the camera), in world space otherwise.
+    glm::dvec3 direction{0.0, 0.0, 1.0};
+    glm::dvec3 color{1.0};
+    bool headlight = true;
+};
+
+// Below this gradient magnitude (relative to the volume's largest) a sample has no usable normal.
+inline constexpr double kMinGradientFraction = 1e-6;
+
+// Blinn-Phong with two-sided lighting (a boundary is lit the same from either side, as VTK and Slicer light
+// volumes). toLight and toEye are unit vectors in world space; gradient in world units.
+// With no usable normal (|gradient| <= minGradient, e.g. inside a constant region) the sample is lit as if it
+// faced the light, without a highlight: colour * (ambient + diffuse). A constant volume thus renders its TF colour
+// scaled by ambient + diffuse, and never a NaN.
+inline glm::dvec3 shadeBlinnPhong(const glm::dvec3& rgb, const glm::dvec3& gradient, double minGradient,
+                                  const glm::dvec3& toLight, const glm::dvec3& toEye, const glm::dvec3& lightColor,
+                                  const Material& m) {
+    const double g = glm::length(gradient);
+    if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse) * lightColor;
+    const glm::dvec3 n = gradient / g;
+    const double nDotL = std::abs(glm::dot(n, toLight));
+    const glm::dvec3 h = glm::normalize(toLight + toEye);
+    const double nDotH = std::abs(glm::dot(n, h));
+    const double spec = m.specular * std::pow(nDotH, m.specularPower);
+    return (rgb * (m.ambient + m.diffuse * nDotL) + spec) * lightColor;
+}
+
+// Front-to-back "under" compositing of premultiplied samples (Porter & Duff 1984): C += (1 - A) c, A += (1 - A) a.
+struct FrontToBack {
+    glm::dvec3 color{0.0};
+    double alpha = 0.0;
+
+    void add(const glm::dvec4& premultiplied) {
+        const double transmittance = 1.0 - alpha;
+        color += transmittance * glm::dvec3(premultiplied);
+        alpha += transmittance * premultiplied.a;
+    }
+    // The accumulated colour over an opaque background.
+    glm::dvec3 over(const glm::dvec3& background) const { return color + (1.0 - alpha) * background; }
+};
+
+enum class CompositeMode { Composite, Mip, MinIp, Average };
+
+}  // namespace volscope

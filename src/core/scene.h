@@ -1,0 +1,52 @@
+// What every renderer draws: one volume, one transfer function (and its rasterised table), the material and
+// lights that shade it, an optional crop box, and the background. Renderers read a Scene; they own no policy.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "core/optics.h"
+#include "core/transfer_function.h"
+#include "core/volume.h"
+
+namespace volscope {
+
+// An axis-aligned crop in index space (voxel centres at integers), intersected with the volume box.
+struct CropBox {
+    glm::dvec3 minIndex{-0.5};
+    glm::dvec3 maxIndex{0.0};
+};
+
+class Scene {
+public:
+    Scene(std::shared_ptr<const Volume> volume, TransferFunction transferFunction, Material material = {});
+
+    const Volume& volume() const { return *volume_; }
+    const std::shared_ptr<const Volume>& sharedVolume() const { return volume_; }
+
+    const TransferFunction& transferFunction() const { return transferFunction_; }
+    // Re-rasterises the table and bumps the revision, so renderers re-upload the table and nothing else.
+    void setTransferFunction(TransferFunction transferFunction);
+    const TfTable& tfTable() const { return table_; }
+    std::uint64_t transferFunctionRevision() const { return revision_; }
+    // The slab thickness (mm) the TF's opacities are stated for: the TF's own, or the smallest voxel spacing.
+    double unitDistance() const { return table_.unitDistance; }
+
+    // The region rays see, in index space: the volume box, intersected with the crop box when there is one.
+    void indexBox(glm::dvec3& boxMin, glm::dvec3& boxMax) const;
+
+    Material material;
+    std::vector<Light> lights{Light{}};  // a white headlight
+    glm::dvec3 background{0.0};
+    std::optional<CropBox> crop;
+
+private:
+    std::shared_ptr<const Volume> volume_;
+    TransferFunction transferFunction_;
+    TfTable table_;
+    std::uint64_t revision_ = 0;
+};
+
+}  // namespace volscope
