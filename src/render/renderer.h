@@ -1,53 +1,15 @@
 // The one interface every renderer implements: draw a Scene from a Camera into an Image.
+// RenderSettings and RenderStats live in core/render_settings.h.
 #pragma once
 
-#include <cstdint>
-#include <map>
-#include <memory>
-#include <string>
 #include <string_view>
-#include <utility>
-#include <vector>
 
 #include "core/camera.h"
 #include "core/image.h"
-#include "core/optics.h"
+#include "core/render_settings.h"
 #include "core/scene.h"
 
 namespace volscope {
-
-struct RenderSettings {
-    int width = 512;
-    int height = 512;
-    CompositeMode mode = CompositeMode::Composite;
-    // Distance between samples along a ray as a fraction of the smallest voxel spacing (1/8: the reference's default).
-    double stepVoxels = 0.125;
-    bool earlyTermination = false;
-    double terminationAlpha = 0.99;  // stop a ray once its accumulated opacity reaches this
-    int threads = 0;                 // 0: all hardware threads
-    std::uint64_t seed = 1;          // for jittered ray starts, where a renderer offers them
-    bool verbose = false;
-
-    double stepMillimetres(const Scene& scene) const {
-        return stepVoxels * scene.volume().geometry().smallestSpacing();
-    }
-};
-
-// What a render did, for `render --stats` and the benchmark.
-struct RenderStats {
-    std::vector<std::pair<std::string, double>> stageMilliseconds;  // in the order the stages ran
-    std::uint64_t raysCast = 0;
-    std::uint64_t samplesTaken = 0;
-    std::uint64_t samplesSkipped = 0;  // samples a renderer did not take because it knew they could not contribute
-    std::map<std::string, double> extra;  // renderer-specific figures
-
-    void addStage(std::string name, double milliseconds) { stageMilliseconds.emplace_back(std::move(name), milliseconds); }
-    double totalMilliseconds() const {
-        double t = 0;
-        for (const auto& [name, ms] : stageMilliseconds) t += ms;
-        return t;
-    }
-};
 
 class Renderer {
 public:

@@ -1,0 +1,49 @@
+// How to render (image size, mode, sampling, skips) and what a render did. Plain data, shared by every renderer,
+// the session file and the command line.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/optics.h"
+#include "core/scene.h"
+
+namespace volscope {
+
+struct RenderSettings {
+    int width = 512;
+    int height = 512;
+    CompositeMode mode = CompositeMode::Composite;
+    // Distance between samples along a ray as a fraction of the smallest voxel spacing (1/8: the reference's default).
+    double stepVoxels = 0.125;
+    bool earlyTermination = false;
+    double terminationAlpha = 0.99;  // stop a ray once its accumulated opacity reaches this
+    int threads = 0;                 // 0: all hardware threads
+    std::uint64_t seed = 1;          // for jittered ray starts, where a renderer offers them
+    bool verbose = false;
+
+    double stepMillimetres(const Scene& scene) const {
+        return stepVoxels * scene.volume().geometry().smallestSpacing();
+    }
+};
+
+// What a render did, for `render --stats` and the benchmark.
+struct RenderStats {
+    std::vector<std::pair<std::string, double>> stageMilliseconds;  // in the order the stages ran
+    std::uint64_t raysCast = 0;
+    std::uint64_t samplesTaken = 0;
+    std::uint64_t samplesSkipped = 0;  // samples a renderer did not take because it knew they could not contribute
+    std::map<std::string, double> extra;  // renderer-specific figures
+
+    void addStage(std::string name, double milliseconds) { stageMilliseconds.emplace_back(std::move(name), milliseconds); }
+    double totalMilliseconds() const {
+        double t = 0;
+        for (const auto& [name, ms] : stageMilliseconds) t += ms;
+        return t;
+    }
+};
+
+}  // namespace volscope
