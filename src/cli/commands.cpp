@@ -1,0 +1,229 @@
+#include "cli/commands.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/generators.h"
+#include "io/image_io.h"
+#include "io/nrrd_writer.h"
+#include "io/preset_io.h"
+#include "io/session_io.h"
+
+namespace volscope::cli {
+
+using nlohmann::json;
+
+namespace {
+
+std::string vec3String(const glm::dvec3& v) {
+    char buffer[128];
+    std::snprintf(buffer, sizeof buffer, "%g x %g x %g", v.x, v.y, v.z);
+    return buffer;
+}
+
+glm::dvec3 parseColor(const std::string& text) {
+    glm::dvec3 c;
+    char comma1 = 0, comma2 = 0;
+    std::istringstream in(text);
+    if (!(in >> c.r >> comma1 >> c.g >> comma2 >> c.b) || comma1 != ',' || comma2 != ',' || !in.eof() ||
+        glm::any(glm::lessThan(c, glm::dvec3(0.0))) || glm::any(glm::greaterThan(c, glm::dvec3(1.0))))
+        throw UsageError("--background must be r,g,b with each in [0, 1], got '" + text + "'");
+    return c;
+}
+
+void parseSize(const std::string& text, int& width, int& height) {
+    int w = 0, h = 0;
+    char x = 0;
+    std::istringstream in(text);
+    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || !in.eof() || w < 1 || h < 1 || w > 16384 || h > 16384)
+        throw UsageError("--size must be WxH with each 1..16384, got '" + text + "'");
+    width = w;
+    height = h;
+}
+
+double elapsedMs(std::chrono::steady_clock::time_point since) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
+}
+
+}  // namespace
+
+void runInfo(const InfoOptions& o) {
+    const Volume v = readVolume(o.input.path, o.input.read);
+    const VolumeGeometry& g = v.geometry();
+    const ValueRange r = v.range();
+    if (o.json) {
+        json j = {{"file", o.input.path.string()},
+                  {"dims", {g.dims.x, g.dims.y, g.dims.z}},
+                  {"type", std::string(scalarTypeName(v.scalarType()))},
+                  {"spacing", {g.spacing.x, g.spacing.y, g.spacing.z}},
+                  {"origin", {g.origin.x, g.origin.y, g.origin.z}},
+                  {"range", {r.min, r.max}},
+                  {"modality", v.modality},
+                  {"description", v.description}};
+        json d = json::array();
+        for (int c = 0; c < 3; ++c) d.push_back({g.direction[c].x, g.direction[c].y, g.direction[c].z});
+        j["direction"] = d;
+        std::cout << j.dump() << "\n";
+        return;
+    }
+    std::cout << "file:        " << o.input.path.string() << "\n"
+              << "dimensions:  " << g.dims.x << " x " << g.dims.y << " x " << g.dims.z << "\n"
+              << "type:        " << scalarTypeName(v.scalarType()) << "\n"
+              << "spacing:     " << vec3String(g.spacing) << " mm\n"
+              << "extent:      " << vec3String(glm::dvec3(g.dims) * g.spacing) << " mm\n"
+              << "origin:      " << vec3String(g.origin) << " mm (LPS)\n"
+              << "direction:   i " << vec3String(g.direction[0]) << ", j " << vec3String(g.direction[1]) << ", k "
+              << vec3String(g.direction[2]) << "\n"
+              << "range:       " << r.min << " .. " << r.max << "\n";
+    if (v.valueMapping().slope != 1.0 || v.valueMapping().intercept != 0.0)
+        std::cout << "rescale:     value = " << v.valueMapping().slope << " * stored + " << v.valueMapping().intercept
+                  << "\n";
+    if (!v.modality.empty()) std::cout << "modality:    " << v.modality << "\n";
+    if (!v.description.empty()) std::cout << "description: " << v.description << "\n";
+}
+
+void runConvert(const ConvertOptions& o) {
+    const Volume v = readVolume(o.input.path, o.input.read);
+    const std::string ext = o.output.extension().string();
+    if (ext != ".nrrd") throw UsageError(o.output.string() + ": volscope writes NRRD only (use a .nrrd name)");
+    writeNrrd(v, o.output, !o.rawEncoding);
+}
+
+void runGenerate(const GenerateOptions& o) {
+    auto sized = [&](int fallback) { return o.size > 0 ? o.size : fallback; };
+    if (o.size < 0 || o.size > 1024) throw UsageError("--size must be 1..1024");
+    const std::string& k = o.kind;
+    std::optional<Volume> v;
+    if (k == "marschner-lobb") v = makeMarschnerLobb(std::max(2, sized(41)));
+    else if (k == "shepp-logan") v = makeSheppLogan(std::max(2, sized(128)));
+    else if (k == "box") v = makeBox(sized(32));
+    else if (k == "ball") v = makeBall(sized(64));
+    else throw UsageError("unknown volume '" + k + "' (marschner-lobb, shepp-logan, box, ball)");
+    if (o.output.extension() != ".nrrd") throw UsageError(o.output.string() + ": use a .nrrd name");
+    writeNrrd(*v, o.output, true);
+}
+
+void runRender(const RenderOptions& o) {
+    const auto start = std::chrono::steady_clock::now();
+    Session session;
+    if (o.session) session = readSession(*o.session);
+    if (!o.input.path.empty()) session.volumePath = o.input.path;
+    if (session.volumePath.empty()) throw UsageError("render needs a volume FILE (or a --session that names one)");
+    if (o.renderer) session.renderer = *o.renderer;
+    if (session.renderer.empty()) session.renderer = "auto";
+
+    // The transfer function: --tf, then --preset, then the session's, then ct-bone.
+    if (o.tfFile) session.preset = readPresetFile(*o.tfFile, o.tfName);
+    else if (o.preset) session.preset = findPreset(*o.preset);
+    else if (!session.preset) session.preset = findPreset("ct-bone");
+
+    RenderSettings& settings = session.render;
+    if (o.size) parseSize(*o.size, settings.width, settings.height);
+    if (o.step) {
+        if (!(*o.step > 0) || *o.step > 1000) throw UsageError("--step must be in (0, 1000] voxels");
+        settings.stepVoxels = *o.step;
+    }
+    if (o.mode) {
+        const auto mode = parseCompositeMode(*o.mode);
+        if (!mode) throw UsageError("--mode must be composite, mip, minip or average, got '" + *o.mode + "'");
+        settings.mode = *mode;
+    }
+    if (o.earlyTermination) settings.earlyTermination = *o.earlyTermination;
+    if (o.threads) settings.threads = *o.threads;
+    settings.verbose = o.rendererOptions.verbose;
+    if (o.background) session.background = parseColor(*o.background);
+
+    checkWritableDestination(o.output);
+    const auto readStart = std::chrono::steady_clock::now();
+    auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
+    const double readMs = elapsedMs(readStart);
+
+    Camera camera = session.camera ? *session.camera : frameVolume(volume->geometry());
+    if (o.projection) {
+        if (*o.projection != "ortho" && *o.projection != "perspective")
+            throw UsageError("--projection must be ortho or perspective, got '" + *o.projection + "'");
+        const Projection p = *o.projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
+        if (!session.camera) camera = frameVolume(volume->geometry(), p);
+        camera.projection = p;
+    }
+    if (o.azimuth) camera.azimuthDegrees = *o.azimuth;
+    if (o.elevation) camera.elevationDegrees = *o.elevation;
+    if (o.roll) camera.rollDegrees = *o.roll;
+    if (o.zoom) {
+        if (!(*o.zoom > 0)) throw UsageError("--zoom must be > 0");
+        camera.zoom = *o.zoom;
+    }
+    session.camera = camera;
+
+    const auto classifyStart = std::chrono::steady_clock::now();
+    Scene scene(volume, session.preset->transferFunction, session.preset->material);
+    scene.lights = session.lights;
+    scene.background = session.background;
+    const double classifyMs = elapsedMs(classifyStart);
+
+    std::unique_ptr<Renderer> renderer = makeRenderer(session.renderer, o.rendererOptions);
+    if (o.rendererOptions.verbose) std::cerr << "volscope: renderer " << renderer->name() << "\n";
+    RenderStats stats;
+    stats.addStage("read", readMs);
+    stats.addStage("classify", classifyMs);
+    const Image image = renderer->render(scene, camera, settings, stats);
+    const auto writeStart = std::chrono::steady_clock::now();
+    writeImage(image, o.output);
+    stats.addStage("write", elapsedMs(writeStart));
+    if (o.saveSession) {
+        session.volumePath = std::filesystem::absolute(session.volumePath);
+        writeSession(session, *o.saveSession);
+    }
+    if (o.stats) {
+        json stages = json::object();
+        for (const auto& [name, ms] : stats.stageMilliseconds) stages[name] = ms;
+        json j = {{"renderer", std::string(renderer->name())},
+                  {"width", settings.width},
+                  {"height", settings.height},
+                  {"step_voxels", settings.stepVoxels},
+                  {"mode", compositeModeName(settings.mode)},
+                  {"stages_ms", stages},
+                  {"total_ms", elapsedMs(start)},
+                  {"rays", stats.raysCast},
+                  {"samples_taken", stats.samplesTaken},
+                  {"samples_skipped", stats.samplesSkipped},
+                  {"samples_per_pixel", double(stats.samplesTaken) / (double(settings.width) * settings.height)}};
+        for (const auto& [key, value] : stats.extra) j[key] = value;
+        std::cout << j.dump() << "\n";
+    }
+}
+
+bool runCompare(const CompareOptions& o) {
+    const Image a = readImage(o.a);
+    const Image b = readImage(o.b);
+    const ImageDifference d = compareImages(a, b, o.tolerance);
+    std::printf("rmse %.6g  psnr %.2f dB  max %.6g  ssim %.6f  pixels over %.4g: %lld of %d\n", d.rmse, d.psnr,
+                d.maxAbs, d.ssim, o.tolerance, d.pixelsOverTolerance, a.width * a.height);
+    if (o.maxRmse && d.rmse > *o.maxRmse) {
+        std::fprintf(stderr, "volscope: rmse %.6g is over --max-rmse %.6g\n", d.rmse, *o.maxRmse);
+        return false;
+    }
+    return true;
+}
+
+void runPresets(const std::optional<std::filesystem::path>& slicerFile) {
+    if (slicerFile) {
+        for (const Preset& p : importSlicerPresets(*slicerFile))
+            std::cout << p.transferFunction.name << "\t" << p.transferFunction.opacityPoints.size()
+                      << " opacity points\n";
+        return;
+    }
+    for (const std::string& name : presetNames()) {
+        const Preset p = findPreset(name);
+        std::cout << name << "\t" << p.description << "\n";
+    }
+}
+
+}  // namespace volscope::cli

@@ -1,0 +1,71 @@
+// The `volscope` subcommands. main.cpp parses the command line into these option structs; each run* function
+// does the work and throws volscope::Error on failure. The viewer and scripts reach the same library calls.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "io/volume_reader.h"
+#include "render/renderers.h"
+
+namespace volscope::cli {
+
+struct VolumeInput {
+    std::filesystem::path path;
+    ReadOptions read;
+};
+
+struct InfoOptions {
+    VolumeInput input;
+    bool json = false;
+};
+
+struct ConvertOptions {
+    VolumeInput input;
+    std::filesystem::path output;
+    bool rawEncoding = false;  // write raw instead of gzip
+};
+
+struct GenerateOptions {
+    std::string kind;  // marschner-lobb, shepp-logan, box, ball
+    std::filesystem::path output;
+    int size = 0;  // 0: the generator's default
+};
+
+struct RenderOptions {
+    VolumeInput input;
+    std::optional<std::filesystem::path> session;
+    std::optional<std::filesystem::path> saveSession;
+    std::optional<std::string> preset;
+    std::optional<std::filesystem::path> tfFile;
+    std::string tfName;
+    std::optional<std::string> renderer;
+    std::optional<std::string> size;  // WxH
+    std::optional<double> azimuth, elevation, roll, zoom;
+    std::optional<std::string> projection;
+    std::optional<double> step;
+    std::optional<std::string> mode;
+    std::optional<std::string> background;  // r,g,b
+    std::optional<bool> earlyTermination;
+    std::optional<int> threads;
+    std::filesystem::path output;
+    bool stats = false;
+    RendererOptions rendererOptions;
+};
+
+struct CompareOptions {
+    std::filesystem::path a, b;
+    std::optional<double> maxRmse;
+    double tolerance = 1.0 / 255.0;
+};
+
+void runInfo(const InfoOptions& options);
+void runConvert(const ConvertOptions& options);
+void runGenerate(const GenerateOptions& options);
+void runRender(const RenderOptions& options);
+// Returns false when the images differ by more than --max-rmse.
+bool runCompare(const CompareOptions& options);
+void runPresets(const std::optional<std::filesystem::path>& slicerFile);
+
+}  // namespace volscope::cli

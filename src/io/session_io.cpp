@@ -1,0 +1,159 @@
+#include "io/session_io.h"
+
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "io/image_io.h"
+
+namespace volscope {
+
+using nlohmann::json;
+
+std::string compositeModeName(CompositeMode mode) {
+    switch (mode) {
+        case CompositeMode::Composite: return "composite";
+        case CompositeMode::Mip: return "mip";
+        case CompositeMode::MinIp: return "minip";
+        case CompositeMode::Average: return "average";
+    }
+    return "composite";
+}
+
+std::optional<CompositeMode> parseCompositeMode(const std::string& name) {
+    for (CompositeMode m : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average})
+        if (compositeModeName(m) == name) return m;
+    return std::nullopt;
+}
+
+namespace {
+
+glm::dvec3 vec3(const json& j, const std::string& where) {
+    if (!j.is_array() || j.size() != 3 || !j[0].is_number() || !j[1].is_number() || !j[2].is_number())
+        throw UsageError(where + ": expected [x, y, z], found " + j.dump());
+    return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
+
+json toJson(const glm::dvec3& v) {
+    return json::array({v.x, v.y, v.z});
+}
+
+}  // namespace
+
+Session readSession(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) throw FileError(path, "no such file");
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream text;
+    text << in.rdbuf();
+    json j;
+    try {
+        j = json::parse(text.str());
+    } catch (const json::parse_error& e) {
+        throw DamagedFile(path, std::string("not valid JSON: ") + e.what());
+    }
+    const std::string where = path.string();
+    if (!j.is_object()) throw DamagedFile(path, "a session must be a JSON object");
+    Session s;
+    try {
+        if (j.contains("volume")) {
+            std::filesystem::path v = j["volume"].get<std::string>();
+            if (v.is_relative()) v = path.parent_path() / v;
+            s.volumePath = v.lexically_normal();
+        }
+        s.renderer = j.value("renderer", std::string());
+        if (j.contains("transferFunction")) s.preset = presetFromJson(j["transferFunction"], where + ": transferFunction");
+        if (j.contains("camera")) {
+            const json& c = j["camera"];
+            Camera cam;
+            if (c.contains("target")) cam.target = vec3(c["target"], where + ": camera.target");
+            if (c.contains("front")) cam.front = vec3(c["front"], where + ": camera.front");
+            if (c.contains("up")) cam.up = vec3(c["up"], where + ": camera.up");
+            cam.azimuthDegrees = c.value("azimuth", 0.0);
+            cam.elevationDegrees = c.value("elevation", 0.0);
+            cam.rollDegrees = c.value("roll", 0.0);
+            cam.distance = c.value("distance", cam.distance);
+            cam.zoom = c.value("zoom", 1.0);
+            const std::string projection = c.value("projection", std::string("orthographic"));
+            if (projection != "orthographic" && projection != "perspective")
+                throw UsageError(where + ": camera.projection must be orthographic or perspective");
+            cam.projection = projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
+            cam.fieldOfViewDegrees = c.value("fieldOfView", cam.fieldOfViewDegrees);
+            cam.orthoHeight = c.value("orthoHeight", cam.orthoHeight);
+            if (!(cam.zoom > 0) || !(cam.distance > 0) || !(cam.orthoHeight > 0) || !(cam.fieldOfViewDegrees > 0) ||
+                !(cam.fieldOfViewDegrees < 180))
+                throw UsageError(where + ": camera zoom, distance, orthoHeight and fieldOfView must be positive");
+            s.camera = cam;
+        }
+        if (j.contains("lights")) {
+            s.lights.clear();
+            for (const json& l : j["lights"]) {
+                Light light;
+                light.direction = glm::normalize(vec3(l.at("direction"), where + ": light direction"));
+                if (l.contains("color")) light.color = vec3(l["color"], where + ": light color");
+                light.headlight = l.value("headlight", true);
+                s.lights.push_back(light);
+            }
+        }
+        if (j.contains("background")) s.background = vec3(j["background"], where + ": background");
+        if (j.contains("render")) {
+            const json& r = j["render"];
+            s.render.width = r.value("width", s.render.width);
+            s.render.height = r.value("height", s.render.height);
+            const auto mode = parseCompositeMode(r.value("mode", std::string("composite")));
+            if (!mode) throw UsageError(where + ": unknown render.mode");
+            s.render.mode = *mode;
+            s.render.stepVoxels = r.value("step", s.render.stepVoxels);
+            s.render.earlyTermination = r.value("earlyTermination", false);
+            s.render.terminationAlpha = r.value("terminationAlpha", s.render.terminationAlpha);
+            if (s.render.width < 1 || s.render.height < 1 || s.render.width > 16384 || s.render.height > 16384 ||
+                !(s.render.stepVoxels > 0))
+                throw UsageError(where + ": render size must be 1..16384 and step > 0");
+        }
+    } catch (const json::exception& e) {
+        throw UsageError(where + ": " + e.what());
+    }
+    return s;
+}
+
+void writeSession(const Session& s, const std::filesystem::path& path) {
+    json j;
+    if (!s.volumePath.empty()) j["volume"] = std::filesystem::absolute(s.volumePath).string();
+    if (!s.renderer.empty()) j["renderer"] = s.renderer;
+    if (s.preset) j["transferFunction"] = presetToJson(*s.preset);
+    if (s.camera) {
+        const Camera& c = *s.camera;
+        j["camera"] = {{"target", toJson(c.target)},
+                       {"front", toJson(c.front)},
+                       {"up", toJson(c.up)},
+                       {"azimuth", c.azimuthDegrees},
+                       {"elevation", c.elevationDegrees},
+                       {"roll", c.rollDegrees},
+                       {"distance", c.distance},
+                       {"zoom", c.zoom},
+                       {"projection", c.projection == Projection::Perspective ? "perspective" : "orthographic"},
+                       {"fieldOfView", c.fieldOfViewDegrees},
+                       {"orthoHeight", c.orthoHeight}};
+    }
+    j["lights"] = json::array();
+    for (const Light& l : s.lights)
+        j["lights"].push_back({{"direction", toJson(l.direction)}, {"color", toJson(l.color)}, {"headlight", l.headlight}});
+    j["background"] = toJson(s.background);
+    j["render"] = {{"width", s.render.width},
+                   {"height", s.render.height},
+                   {"mode", compositeModeName(s.render.mode)},
+                   {"step", s.render.stepVoxels},
+                   {"earlyTermination", s.render.earlyTermination},
+                   {"terminationAlpha", s.render.terminationAlpha}};
+    const std::string text = j.dump(2) + "\n";
+    writeAtomically(path, [&](const std::filesystem::path& part) {
+        std::ofstream out(part, std::ios::binary);
+        out << text;
+        out.close();
+        if (!out) throw OutputError(path, "cannot write");
+    });
+}
+
+}  // namespace volscope

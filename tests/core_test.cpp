@@ -1,0 +1,290 @@
+// The shared model: transfer functions and their table, opacity correction, sample placement, the camera,
+// image metrics, generators and volume statistics. Each test checks a number known independently of the code.
+#include <cmath>
+#include <numbers>
+
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/generators.h"
+#include "core/image.h"
+#include "core/optics.h"
+#include "core/sampling.h"
+#include "core/transfer_function.h"
+#include "core/voxel_grid.h"
+
+namespace volscope {
+namespace {
+
+TransferFunction rampTf() {
+    TransferFunction tf;
+    tf.colorPoints = {{0.0, {0.0, 0.0, 0.0}}, {100.0, {1.0, 0.5, 0.25}}};
+    tf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.8}};
+    return tf;
+}
+
+TEST(TransferFunction, PiecewiseLinearEvaluation) {
+    const TransferFunction tf = rampTf();
+    EXPECT_DOUBLE_EQ(tf.evaluate(-10.0, 0.0).a, 0.0);  // constant before the first point
+    EXPECT_DOUBLE_EQ(tf.evaluate(75.0, 0.0).a, 0.4);
+    EXPECT_DOUBLE_EQ(tf.evaluate(200.0, 0.0).a, 0.8);  // constant after the last
+    EXPECT_DOUBLE_EQ(tf.evaluate(50.0, 0.0).r, 0.5);
+    EXPECT_DOUBLE_EQ(tf.evaluate(50.0, 0.0).b, 0.125);
+}
+
+TEST(TransferFunction, GradientOpacityScalesOpacity) {
+    TransferFunction tf = rampTf();
+    tf.gradientOpacityPoints = {{0.0, 0.0}, {10.0, 1.0}};
+    EXPECT_TRUE(tf.usesGradient());
+    EXPECT_DOUBLE_EQ(tf.evaluate(100.0, 5.0).a, 0.4);
+    EXPECT_DOUBLE_EQ(tf.evaluate(100.0, 0.0).a, 0.0);
+}
+
+TEST(TransferFunction, TableLookupMatchesEvaluationAtEntries) {
+    const TransferFunction tf = rampTf();
+    const TfTable table = rasterize(tf, 0.0, 100.0, 0.0, 1.0, 101);
+    EXPECT_EQ(table.gradientCount, 1);
+    for (double v : {0.0, 37.0, 50.0, 75.0, 100.0}) EXPECT_NEAR(table.lookup(v, 0.0).a, tf.evaluate(v, 0.0).a, 1e-7);
+    // Between entries the table interpolates linearly, like a GL texture with LINEAR filtering.
+    EXPECT_NEAR(table.lookup(75.5, 0.0).a, 0.5 * (tf.evaluate(75, 0).a + tf.evaluate(76, 0).a), 1e-7);
+    EXPECT_NEAR(table.maxAlphaOver(0.0, 49.0), 0.0, 1e-12);
+    EXPECT_NEAR(table.maxAlphaOver(0.0, 100.0), 0.8, 1e-7);
+}
+
+TEST(TransferFunction, KnissTriangleWidget) {
+    TfWidget w;
+    w.shape = TfWidget::Shape::Triangle;
+    w.center = 100.0;
+    w.width = 40.0;
+    w.height = 10.0;
+    w.opacity = 0.6;
+    EXPECT_DOUBLE_EQ(w.opacityAt(100.0, 5.0), 0.6);  // on the centre line
+    EXPECT_DOUBLE_EQ(w.opacityAt(105.0, 5.0), 0.3);  // half way to the edge (half-width 10 at g = 5)
+    EXPECT_DOUBLE_EQ(w.opacityAt(111.0, 5.0), 0.0);  // outside
+    EXPECT_DOUBLE_EQ(w.opacityAt(100.0, 11.0), 0.0);  // above the top
+    w.gradientMin = 2.0;
+    EXPECT_DOUBLE_EQ(w.opacityAt(100.0, 1.0), 0.0);  // below the cut-off
+    TransferFunction tf;
+    tf.widgets = {w};
+    EXPECT_TRUE(tf.is2D());
+    const TfTable table = rasterize(tf, 0.0, 200.0, 10.0, 1.0, 201, 11);
+    EXPECT_NEAR(table.lookup(100.0, 5.0).a, 0.6, 1e-7);
+}
+
+TEST(TransferFunction, ValidateRejectsBadPoints) {
+    TransferFunction tf = rampTf();
+    tf.opacityPoints.push_back({10.0, 0.5});  // out of order
+    EXPECT_THROW(tf.validate("test"), UsageError);
+    tf = rampTf();
+    tf.opacityPoints[1].y = std::nan("");
+    EXPECT_THROW(tf.validate("test"), UsageError);
+    tf = rampTf();
+    tf.opacityPoints[1].y = 1.5;
+    EXPECT_THROW(tf.validate("test"), UsageError);
+}
+
+TEST(OpacityCorrection, TwoHalfStepsEqualOneFullStep) {
+    for (double alpha : {1e-9, 0.01, 0.3, 0.9, 0.999999}) {
+        for (double step : {1e-6, 0.1, 1.0, 3.7}) {
+            const double full = 1.0 - opacityCorrection(alpha, step, 1.0);
+            const double half = 1.0 - opacityCorrection(alpha, 0.5 * step, 1.0);
+            EXPECT_NEAR(half * half, full, 1e-15 * std::max(1.0, full)) << alpha << " " << step;
+        }
+    }
+}
+
+TEST(OpacityCorrection, ExactAtTinyStepsAndLimits) {
+    // For small x = r log(1 - alpha): alpha' = -x - x^2/2 - ..., to full relative precision. The naive
+    // 1 - (1 - alpha)^r keeps only about 4 of 16 digits here.
+    const double r = 1e-12, alpha = 0.5;
+    const double x = r * std::log1p(-alpha);
+    const double series = -x - 0.5 * x * x;
+    EXPECT_NEAR(opacityCorrection(alpha, r, 1.0), series, 4e-16 * series);
+    EXPECT_GT(std::abs(1.0 - std::pow(1.0 - alpha, r) - series), 1e-8 * series);  // what the naive form loses
+    EXPECT_EQ(opacityCorrection(1.0, 1e-9, 1.0), 1.0);
+    EXPECT_EQ(opacityCorrection(0.0, 5.0, 1.0), 0.0);
+    EXPECT_EQ(opacityCorrection(0.5, 0.0, 1.0), 0.0);
+    EXPECT_DOUBLE_EQ(opacityCorrection(0.5, 1.0, 1.0), 0.5);  // one unit distance: the TF's own opacity
+}
+
+TEST(Sampling, SamplesCoverTheChordExactly) {
+    const RaySegment seg{2.0, 2.0 + 1.05};
+    const SamplePlacement p = placeSamples(seg, 0.25);
+    EXPECT_EQ(p.fullSteps, 4);
+    EXPECT_NEAR(p.remainder, 0.05, 1e-12);
+    double total = 0;
+    for (int i = 0; i < p.count(); ++i) total += sampleAt(seg, p, 0.25, i).second;
+    EXPECT_NEAR(total, 1.05, 1e-12);
+    EXPECT_DOUBLE_EQ(sampleAt(seg, p, 0.25, 0).first, 2.125);   // t_entry + 0.5 step
+    EXPECT_NEAR(sampleAt(seg, p, 0.25, 4).first, 3.025, 1e-12);  // middle of the remainder
+    // A whole number of steps (up to rounding) has no remainder sample.
+    EXPECT_EQ(placeSamples(RaySegment{0.0, 1.0}, 0.1).count(), 10);
+}
+
+TEST(Sampling, BoxIntersection) {
+    const Ray ray{{-5.0, 0.5, 0.5}, {1.0, 0.0, 0.0}};
+    const auto seg = intersectBox(ray, glm::dvec3(0.0), glm::dvec3(2.0, 1.0, 1.0));
+    ASSERT_TRUE(seg);
+    EXPECT_DOUBLE_EQ(seg->tEntry, 5.0);
+    EXPECT_DOUBLE_EQ(seg->tExit, 7.0);
+    EXPECT_FALSE(intersectBox(Ray{{-5.0, 1.5, 0.5}, {1.0, 0.0, 0.0}}, glm::dvec3(0.0), glm::dvec3(1.0)));
+    // Starting inside with a lower bound on t: the segment starts at the eye.
+    const auto inside = intersectBox(Ray{{0.5, 0.5, 0.5}, {0.0, 0.0, 1.0}}, glm::dvec3(0.0), glm::dvec3(1.0), 0.0);
+    ASSERT_TRUE(inside);
+    EXPECT_DOUBLE_EQ(inside->tEntry, 0.0);
+    EXPECT_DOUBLE_EQ(inside->tExit, 0.5);
+}
+
+TEST(Camera, DefaultViewLooksAtTheFaceWithSuperiorUp) {
+    VolumeGeometry g;
+    g.dims = {100, 80, 60};
+    g.spacing = {1.0, 1.0, 2.0};
+    const Camera c = frameVolume(g);
+    const glm::dvec3 eyeDir = glm::normalize(c.eye() - c.target);
+    EXPECT_NEAR(eyeDir.y, -1.0, 1e-12);  // the eye is anterior (LPS -y)
+    const glm::dmat4 view = c.viewFromWorld();
+    // Superior (+z) maps to up (+y in view space); the patient's left (+x) to the viewer's right.
+    EXPECT_NEAR((view * glm::dvec4(0, 0, 1, 0)).y, 1.0, 1e-12);
+    EXPECT_NEAR((view * glm::dvec4(1, 0, 0, 0)).x, 1.0, 1e-12);
+    // The centre pixel's ray passes through the target.
+    for (Projection p : {Projection::Orthographic, Projection::Perspective}) {
+        Camera cp = frameVolume(g, p);
+        const Ray r = cp.rayThroughPixel(49.5, 49.5, 100, 100);
+        const glm::dvec3 toTarget = cp.target - r.origin;
+        EXPECT_NEAR(glm::length(glm::cross(toTarget, r.direction)), 0.0, 1e-9);
+    }
+}
+
+TEST(Camera, AzimuthNinetyViewsFromThePatientsLeft) {
+    VolumeGeometry g;
+    g.dims = {10, 10, 10};
+    Camera c = frameVolume(g);
+    c.azimuthDegrees = 90.0;
+    const glm::dvec3 eyeDir = glm::normalize(c.eye() - c.target);
+    EXPECT_NEAR(eyeDir.x, 1.0, 1e-12);  // LPS +x is the patient's left
+    c.azimuthDegrees = 0.0;
+    c.elevationDegrees = 90.0;
+    EXPECT_NEAR(glm::normalize(c.eye() - c.target).z, 1.0, 1e-12);
+}
+
+TEST(Camera, FramingHoldsTheBoundingSphere) {
+    VolumeGeometry g;
+    g.dims = {64, 64, 64};
+    for (Projection p : {Projection::Orthographic, Projection::Perspective}) {
+        Camera c = frameVolume(g, p);
+        c.azimuthDegrees = 37.0;
+        c.elevationDegrees = 21.0;
+        // Corner rays of the image miss the volume's bounding sphere.
+        const double radius = 0.5 * g.diagonalLength();
+        for (auto [x, y] : {std::pair{0, 0}, std::pair{63, 0}, std::pair{0, 63}, std::pair{63, 63}}) {
+            const Ray r = c.rayThroughPixel(x, y, 64, 64);
+            const glm::dvec3 toCenter = c.target - r.origin;
+            const double distance = glm::length(glm::cross(toCenter, r.direction));
+            EXPECT_GT(distance, radius * 0.99);
+        }
+    }
+}
+
+TEST(Metrics, KnownDifferences) {
+    Image a(16, 16, glm::dvec4(0.5, 0.5, 0.5, 1.0)), b = a;
+    ImageDifference same = compareImages(a, b);
+    EXPECT_EQ(same.rmse, 0.0);
+    EXPECT_TRUE(std::isinf(same.psnr));
+    EXPECT_NEAR(same.ssim, 1.0, 1e-12);
+    b.at(3, 4) = glm::dvec4(0.5 + 0.1, 0.5, 0.5, 1.0);
+    const ImageDifference one = compareImages(a, b, 0.05);
+    EXPECT_NEAR(one.rmse, std::sqrt(0.01 / (3.0 * 256)), 1e-12);
+    EXPECT_NEAR(one.maxAbs, 0.1, 1e-12);
+    EXPECT_EQ(one.pixelsOverTolerance, 1);
+    EXPECT_LT(one.ssim, 1.0);
+    EXPECT_THROW(compareImages(a, Image(8, 8)), Error);
+}
+
+TEST(Metrics, SsimFallsWithStructureLoss) {
+    Image a(32, 32), b(32, 32, glm::dvec4(0.5, 0.5, 0.5, 1));
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 32; ++x) a.at(x, y) = glm::dvec4(((x / 4 + y / 4) % 2) ? 0.9 : 0.1);
+    EXPECT_LT(compareImages(a, b).ssim, 0.1);  // a checkerboard against flat grey shares no structure
+}
+
+TEST(Generators, MarschnerLobbValuesAndGradient) {
+    const MarschnerLobb ml;
+    // rho(0,0,0) = (1 + 0.25 (1 + cos(2 pi 6))) / 2.5 = 1.5 / 2.5
+    EXPECT_NEAR(ml.value({0, 0, 0}), 0.6, 1e-15);
+    for (glm::dvec3 p : {glm::dvec3(0.3, -0.2, 0.1), glm::dvec3(-0.7, 0.4, -0.5)}) {
+        const double h = 1e-6;
+        const glm::dvec3 numeric{(ml.value(p + glm::dvec3(h, 0, 0)) - ml.value(p - glm::dvec3(h, 0, 0))) / (2 * h),
+                                 (ml.value(p + glm::dvec3(0, h, 0)) - ml.value(p - glm::dvec3(0, h, 0))) / (2 * h),
+                                 (ml.value(p + glm::dvec3(0, 0, h)) - ml.value(p - glm::dvec3(0, 0, h))) / (2 * h)};
+        EXPECT_NEAR(glm::length(ml.gradient(p) - numeric), 0.0, 1e-6);
+    }
+    const Volume v = makeMarschnerLobb(41);
+    EXPECT_EQ(v.dims(), glm::ivec3(41));
+    EXPECT_GE(v.range().min, 0.0);
+    EXPECT_LE(v.range().max, 1.0);
+    // Voxel (20,20,20) is the signal's origin.
+    EXPECT_NEAR(v.value(20, 20, 20), 0.6, 1e-7);
+}
+
+TEST(Generators, PhantomsHaveTheirStructure) {
+    const Volume sl = makeSheppLogan(64);
+    EXPECT_EQ(sl.scalarType(), ScalarType::Int16);
+    EXPECT_NEAR(sl.value(32, 32, 32), 200.0, 1.0);  // brain: 1.0 - 0.8
+    EXPECT_EQ(sl.value(0, 0, 0), 0.0);              // outside the skull
+    const Volume ball = makeBall(32);
+    EXPECT_EQ(ball.value(16, 16, 16), 200.0);
+    EXPECT_EQ(ball.value(0, 0, 0), 0.0);
+    const Volume box = makeBox(8, 77);
+    EXPECT_EQ(box.range().min, 77.0);
+    EXPECT_EQ(box.range().max, 77.0);
+}
+
+TEST(Volume, TrilinearSamplingAndGradientOfALinearField) {
+    VolumeGeometry g;
+    g.dims = {6, 5, 4};
+    g.spacing = {0.5, 2.0, 1.5};
+    std::vector<float> voxels(g.voxelCount());
+    for (int k = 0; k < 4; ++k)
+        for (int j = 0; j < 5; ++j)
+            for (int i = 0; i < 6; ++i) voxels[(k * 5 + j) * 6 + i] = float(3 * i + 2 * j - k);
+    const Volume v(g, std::move(voxels), ValueMapping{2.0, 10.0});
+    EXPECT_DOUBLE_EQ(v.sample({1.5, 2.25, 1.0}), 2.0 * (4.5 + 4.5 - 1.0) + 10.0);
+    EXPECT_DOUBLE_EQ(v.sample({-3.0, 0.0, 0.0}), 10.0);  // clamped to the edge
+    visitVoxelGrid(v, [](const auto& grid) {
+        const glm::dvec3 gr = grid.gradient({2.5, 2.0, 1.5});
+        // d/dx of 2 * 3 i with i = x / 0.5 => 12 per mm; 2 * 2 j, j = y / 2 => 2; 2 * -k, k = z / 1.5 => -4/3.
+        EXPECT_NEAR(gr.x, 12.0, 1e-12);
+        EXPECT_NEAR(gr.y, 2.0, 1e-12);
+        EXPECT_NEAR(gr.z, -4.0 / 3.0, 1e-12);
+        EXPECT_NEAR(glm::length(grid.gridGradient(2, 2, 1) - gr), 0.0, 1e-12);
+    });
+    const VolumeStats& s = v.stats();
+    EXPECT_NEAR(s.maxGradientMagnitude, std::sqrt(144.0 + 4.0 + 16.0 / 9.0), 1e-9);
+    std::uint64_t total = 0;
+    for (auto c : s.valueHistogram) total += c;
+    EXPECT_EQ(total, 120u);
+}
+
+TEST(Volume, RejectsBadGeometry) {
+    VolumeGeometry g;
+    g.dims = {100000, 100000, 100000};
+    EXPECT_FALSE(validateGeometry(g).empty());
+    g.dims = {4, 4, 4};
+    g.spacing = {1.0, 0.0, 1.0};
+    EXPECT_FALSE(validateGeometry(g).empty());
+    g.spacing = {1.0, 1.0, 1.0};
+    EXPECT_TRUE(validateGeometry(g).empty());
+    EXPECT_THROW(Volume(g, std::vector<std::uint8_t>(10)), Error);  // storage does not match the dimensions
+}
+
+TEST(Volume, NonFiniteVoxelsAreCountedAndReplaced) {
+    VoxelStorage s = std::vector<float>{1.0f, std::nanf(""), INFINITY, 2.0f};
+    EXPECT_EQ(countNonFinite(s), 2u);
+    EXPECT_EQ(replaceNonFinite(s, -5.0f), 2u);
+    EXPECT_EQ(countNonFinite(s), 0u);
+    EXPECT_EQ(std::get<std::vector<float>>(s)[1], -5.0f);
+}
+
+}  // namespace
+}  // namespace volscope

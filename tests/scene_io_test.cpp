@@ -1,0 +1,203 @@
+// Presets (volscope JSON and 3D Slicer's presets.xml), sessions and images: round trips and bad input.
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "io/image_io.h"
+#include "io/preset_io.h"
+#include "io/session_io.h"
+
+namespace volscope {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+    fs::path path;
+    TempDir() {
+        path = fs::temp_directory_path() / ("volscope-test-" + std::to_string(::getpid()) + "-" +
+                                            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(path);
+        fs::create_directories(path);
+    }
+    ~TempDir() { fs::remove_all(path); }
+};
+
+void writeText(const fs::path& p, const std::string& text) {
+    std::ofstream(p, std::ios::binary) << text;
+}
+
+TEST(Presets, EveryBundledPresetLoads) {
+    const auto names = presetNames();
+    for (const char* required : {"ct-bone", "ct-skin", "ct-muscle", "ct-angio", "ct-lung", "mri-default", "marschner-lobb"})
+        EXPECT_NE(std::find(names.begin(), names.end(), required), names.end()) << required;
+    for (const std::string& name : names) {
+        const Preset p = findPreset(name);
+        EXPECT_EQ(p.transferFunction.name, name);
+        EXPECT_FALSE(p.transferFunction.opacityPoints.empty() && p.transferFunction.widgets.empty()) << name;
+        EXPECT_FALSE(p.description.empty()) << name;
+    }
+}
+
+TEST(Presets, CtBoneHasSlicersNumbers) {
+    const Preset p = findPreset("ct-bone");
+    ASSERT_EQ(p.transferFunction.opacityPoints.size(), 4u);
+    EXPECT_DOUBLE_EQ(p.transferFunction.opacityPoints[2].x, 641.385);
+    EXPECT_DOUBLE_EQ(p.transferFunction.opacityPoints[2].y, 0.715686);
+    EXPECT_DOUBLE_EQ(p.material.specularPower, 10.0);
+    EXPECT_DOUBLE_EQ(p.material.ambient, 0.1);
+}
+
+TEST(Presets, UnknownPresetNamesTheKnownOnes) {
+    try {
+        findPreset("ct-bogus");
+        FAIL() << "expected UsageError";
+    } catch (const UsageError& e) {
+        EXPECT_NE(std::string(e.what()).find("ct-bone"), std::string::npos) << e.what();
+    }
+}
+
+TEST(Presets, JsonRoundTripWithWidgets) {
+    TempDir dir;
+    Preset p = findPreset("ct-skin");
+    TfWidget w;
+    w.shape = TfWidget::Shape::Gaussian;
+    w.center = 300;
+    w.width = 80;
+    w.height = 50;
+    w.gradientCenter = 20;
+    w.rgb = {0.1, 0.2, 0.3};
+    w.opacity = 0.4;
+    p.transferFunction.widgets.push_back(w);
+    writePresetFile(p, dir.path / "tf.json");
+    const Preset q = readPresetFile(dir.path / "tf.json");
+    EXPECT_EQ(nlohmann::json(presetToJson(q)), nlohmann::json(presetToJson(p)));
+    ASSERT_EQ(q.transferFunction.widgets.size(), 1u);
+    EXPECT_EQ(q.transferFunction.widgets[0].shape, TfWidget::Shape::Gaussian);
+}
+
+TEST(Presets, BadJsonIsAOneLineErrorNamingTheFile) {
+    TempDir dir;
+    writeText(dir.path / "broken.json", "{\"opacity\": [[0, 0], [1");
+    try {
+        readPresetFile(dir.path / "broken.json");
+        FAIL();
+    } catch (const FileError& e) {
+        EXPECT_NE(std::string(e.what()).find("broken.json"), std::string::npos);
+    }
+    writeText(dir.path / "wrong.json", R"({"opacity": [[0, 0, 3]], "color": [[0, 1, 1, 1]]})");
+    EXPECT_THROW(readPresetFile(dir.path / "wrong.json"), UsageError);
+    EXPECT_THROW(readPresetFile(dir.path / "missing.json"), FileError);
+}
+
+fs::path slicerPresets() {
+    return fs::path(VOLSCOPE_SOURCE_DIR) / ".." / "shared" / "data" / "slicer-presets.xml";
+}
+
+TEST(SlicerPresets, ImportsTheRealFile) {
+    if (!fs::exists(slicerPresets())) GTEST_SKIP() << "../shared/data/slicer-presets.xml is absent";
+    const auto presets = importSlicerPresets(slicerPresets());
+    EXPECT_EQ(presets.size(), 31u);
+    const auto bone = std::find_if(presets.begin(), presets.end(),
+                                   [](const Preset& p) { return p.transferFunction.name == "CT-Bone"; });
+    ASSERT_NE(bone, presets.end());
+    const TransferFunction& tf = bone->transferFunction;
+    ASSERT_EQ(tf.opacityPoints.size(), 4u);
+    EXPECT_DOUBLE_EQ(tf.opacityPoints[1].x, -16.4458);
+    EXPECT_DOUBLE_EQ(tf.opacityPoints[3].y, 0.705882);
+    ASSERT_EQ(tf.colorPoints.size(), 4u);
+    EXPECT_DOUBLE_EQ(tf.colorPoints[2].rgb.g, 0.815686);
+    EXPECT_TRUE(tf.gradientOpacityPoints.empty());  // Slicer's "4 0 1 255 1" is 1 everywhere
+    EXPECT_DOUBLE_EQ(bone->material.specular, 0.2);
+    // CT-Lung keeps its gradient opacity (6 values: three pairs) and MR-Default its shading.
+    const auto lung = std::find_if(presets.begin(), presets.end(),
+                                   [](const Preset& p) { return p.transferFunction.name == "CT-Lung"; });
+    ASSERT_NE(lung, presets.end());
+    EXPECT_EQ(lung->transferFunction.opacityPoints.size(), 6u);
+    EXPECT_EQ(readPresetFile(slicerPresets(), "CT-Bone").transferFunction.opacityPoints.size(), 4u);
+    EXPECT_THROW(readPresetFile(slicerPresets()), UsageError);  // 31 presets and no name
+    EXPECT_THROW(readPresetFile(slicerPresets(), "No-Such"), UsageError);
+}
+
+TEST(SlicerPresets, CountThatDisagreesWithTheValuesIsDamaged) {
+    TempDir dir;
+    writeText(dir.path / "p.xml",
+              R"(<MRML><VolumeProperty name="X" scalarOpacity="6 0 0 1 1" colorTransfer="4 0 1 1 1"/></MRML>)");
+    EXPECT_THROW(importSlicerPresets(dir.path / "p.xml"), DamagedFile);
+    writeText(dir.path / "q.xml", "<MRML><VolumeProperty");
+    EXPECT_THROW(importSlicerPresets(dir.path / "q.xml"), DamagedFile);
+}
+
+TEST(Session, RoundTrip) {
+    TempDir dir;
+    Session s;
+    s.volumePath = dir.path / "head.nrrd";
+    s.renderer = "reference";
+    s.preset = findPreset("ct-bone");
+    Camera c;
+    c.azimuthDegrees = 33;
+    c.elevationDegrees = -12;
+    c.projection = Projection::Perspective;
+    c.target = {1, 2, 3};
+    s.camera = c;
+    s.background = {0.1, 0.2, 0.3};
+    s.render.width = 320;
+    s.render.height = 200;
+    s.render.mode = CompositeMode::Mip;
+    s.render.stepVoxels = 0.25;
+    writeSession(s, dir.path / "s.json");
+    const Session r = readSession(dir.path / "s.json");
+    EXPECT_EQ(r.volumePath, s.volumePath);
+    EXPECT_EQ(r.renderer, "reference");
+    ASSERT_TRUE(r.camera);
+    EXPECT_EQ(r.camera->azimuthDegrees, 33);
+    EXPECT_EQ(r.camera->projection, Projection::Perspective);
+    EXPECT_EQ(r.camera->target, glm::dvec3(1, 2, 3));
+    EXPECT_EQ(r.background, glm::dvec3(0.1, 0.2, 0.3));
+    EXPECT_EQ(r.render.width, 320);
+    EXPECT_EQ(r.render.mode, CompositeMode::Mip);
+    EXPECT_EQ(r.render.stepVoxels, 0.25);
+    ASSERT_TRUE(r.preset);
+    EXPECT_EQ(presetToJson(*r.preset), presetToJson(*s.preset));
+}
+
+TEST(Session, BadValuesAreRefused) {
+    TempDir dir;
+    writeText(dir.path / "s.json", R"({"render": {"width": -5}})");
+    EXPECT_THROW(readSession(dir.path / "s.json"), UsageError);
+    writeText(dir.path / "t.json", R"({"camera": {"projection": "fisheye"}})");
+    EXPECT_THROW(readSession(dir.path / "t.json"), UsageError);
+}
+
+TEST(Images, PngAndExrRoundTrip) {
+    TempDir dir;
+    Image img(7, 5);
+    for (int y = 0; y < 5; ++y)
+        for (int x = 0; x < 7; ++x) img.at(x, y) = glm::dvec4(x / 6.0, y / 4.0, 0.25, 0.5);
+    writeImage(img, dir.path / "a.exr");
+    const Image exr = readImage(dir.path / "a.exr");
+    ASSERT_EQ(exr.width, 7);
+    EXPECT_NEAR(exr.at(3, 2).r, 0.5, 1e-7);
+    EXPECT_NEAR(exr.at(3, 2).a, 0.5, 1e-7);
+    writeImage(img, dir.path / "a.png");
+    const Image png = readImage(dir.path / "a.png");
+    EXPECT_LE(compareImages(img, png).maxAbs, 0.5 / 255.0 + 1e-9);  // 8-bit rounding
+    EXPECT_NEAR(png.at(6, 4).g, 1.0, 1e-9);                         // row 0 stays the top row
+}
+
+TEST(Images, FailedWriteLeavesNoFile) {
+    TempDir dir;
+    const Image img(4, 4);
+    EXPECT_THROW(writeImage(img, dir.path / "no-such-dir" / "a.png"), OutputError);
+    EXPECT_THROW(writeImage(img, dir.path / "a.tiff"), OutputError);
+    EXPECT_THROW(writeImage(Image(), dir.path / "b.png"), OutputError);
+    EXPECT_TRUE(fs::is_empty(dir.path));
+    writeText(dir.path / "c.png", "not a png");
+    EXPECT_THROW(readImage(dir.path / "c.png"), FileError);
+}
+
+}  // namespace
+}  // namespace volscope
