@@ -11,3 +11,4 @@ target_include_directories(volscope_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
 target_compile_definitions(volscope_core PUBLIC
   VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
+add_subdirectory(render/reference)

@@ -1,0 +1,47 @@
+// The reference: a double-precision CPU ray caster that every other renderer is measured against. It does the
+// obvious thing with no approximations beyond the sampling itself, using only the shared numerics of core/
+// (intersectBox, placeSamples/sampleAt, VoxelGrid::sample/gradient, TfTable::lookup, opacityCorrection,
+// shadeBlinnPhong, premultiply, FrontToBack).
+//
+// Per pixel:
+// - The ray is camera.rayThroughPixel() in world space, carried into index space with indexFromWorld(); t stays in
+//   world millimetres. It is intersected exactly with scene.indexBox() (the volume box, or its crop). A perspective
+//   ray is clipped to t >= 0, so a camera inside the volume sees what is in front of it; an orthographic ray is not
+//   clipped (it starts on the plane through the eye, and sees the whole box along its line).
+// - Samples sit at placeSamples() positions with step = settings.stepMillimetres(scene); the intervals add up to the
+//   exact chord length. No jitter.
+// - Composite: value = trilinear sample; (rgb, alpha) = tfTable().lookup(value, |gradient|); alpha is corrected for
+//   the interval length against scene.unitDistance(); when material.shade, rgb is Blinn-Phong shaded, summed over
+//   scene.lights (a headlight's direction is in view space), with toEye = -ray direction and no usable normal below
+//   kMinGradientFraction * the volume's largest grid gradient. The shaded colour is not clamped. Samples are
+//   composited front to back; pixel rgb = accumulated colour over scene.background, pixel alpha = accumulated alpha.
+//   The gradient is computed only for samples whose opacity can be non-zero (a zero-alpha sample adds exactly
+//   nothing, so this changes no result). The ray stops early only when settings.earlyTermination is set, once its
+//   alpha reaches settings.terminationAlpha.
+// - Mip / MinIp: the largest / smallest sampled value; Average: the interval-length-weighted mean of the sampled
+//   values (an X-ray-like projection). The reduced value is classified once at zero gradient, and
+//   pixel = premultiply(rgb, alpha) over the background with the TF's alpha as it is: no opacity correction, no
+//   shading. Pixel alpha = that alpha.
+// - A ray that misses the box (or has no sample in it) gives the background with alpha 0.
+//
+// The image is split into 16x16 tiles that settings.threads threads (0: all hardware threads) take from a shared
+// counter; each pixel depends only on its own ray, so the image is bit-identical for any thread count.
+//
+// Stats: stage "render" (ms), raysCast (rays that hit the box), samplesTaken (volume samples, gradients not counted),
+// extra["samples_per_pixel"] = samplesTaken / (width * height).
+#pragma once
+
+#include <string_view>
+
+#include "render/renderer.h"
+
+namespace volscope {
+
+class ReferenceRenderer : public Renderer {
+public:
+    std::string_view name() const override { return "reference"; }
+    Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                 RenderStats& stats) override;
+};
+
+}  // namespace volscope

@@ -1,0 +1,558 @@
+// The reference ray caster against answers computed here, independently of it: Beer-Lambert through a uniform box
+// of known chord length, opacity correction's composition law, convergence as the step shrinks, the maximum and
+// mean of known functions along each ray, and determinism across thread counts.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <numbers>
+#include <optional>
+#include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/optics.h"
+#include "core/scene.h"
+#include "core/volume.h"
+#include "render/reference/reference_renderer.h"
+
+namespace volscope {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// --- Volumes and transfer functions built here ---------------------------------------------------------------
+
+template <class F>
+std::shared_ptr<const Volume> makeFloatVolume(const VolumeGeometry& g, F valueAtIndex) {
+    std::vector<float> voxels(static_cast<std::size_t>(g.voxelCount()));
+    std::size_t n = 0;
+    for (int k = 0; k < g.dims.z; ++k)
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i) voxels[n++] = static_cast<float>(valueAtIndex(i, j, k));
+    return std::make_shared<const Volume>(g, VoxelStorage(std::move(voxels)));
+}
+
+// Marschner & Lobb 1994 with f_M = 6, alpha = 0.25 on [-1,1]^3.
+constexpr double kMlFm = 6.0, kMlAlpha = 0.25;
+double marschnerLobb(const glm::dvec3& p) {
+    const double r = std::sqrt(p.x * p.x + p.y * p.y);
+    const double rhoR = std::cos(2.0 * kPi * kMlFm * std::cos(kPi * r / 2.0));
+    return (1.0 - std::sin(kPi * p.z / 2.0) + kMlAlpha * (1.0 + rhoR)) / (2.0 * (1.0 + kMlAlpha));
+}
+
+// The ML signal sampled at size^3 points spanning [-1,1]^3 (voxel centres on both ends); world = signal coordinates.
+std::shared_ptr<const Volume> makeMarschnerLobbVolume(int size) {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(size);
+    g.spacing = glm::dvec3(2.0 / (size - 1));
+    g.origin = glm::dvec3(-1.0);
+    return makeFloatVolume(g, [&](int i, int j, int k) {
+        return marschnerLobb(g.origin + g.spacing * glm::dvec3(i, j, k));
+    });
+}
+
+TransferFunction constantTf(double alpha, const glm::dvec3& rgb) {
+    TransferFunction tf;
+    tf.opacityPoints = {{-1e6, alpha}, {1e6, alpha}};
+    tf.colorPoints = {{-1e6, rgb}, {1e6, rgb}};
+    return tf;
+}
+
+// Grey ramp over [lo, hi], opaque: a pixel's red is (value - lo) / (hi - lo).
+TransferFunction greyRampTf(double lo, double hi) {
+    TransferFunction tf;
+    tf.opacityPoints = {{lo, 1.0}, {hi, 1.0}};
+    tf.colorPoints = {{lo, glm::dvec3(0.0)}, {hi, glm::dvec3(1.0)}};
+    return tf;
+}
+
+// A semi-transparent TF for the ML signal (values in [0, 1]): opacity and colour vary with the value.
+TransferFunction mlCompositeTf() {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {0.3, 0.0}, {0.6, 0.15}, {1.0, 0.4}};
+    tf.colorPoints = {{0.0, {0.1, 0.2, 0.9}}, {0.5, {0.9, 0.6, 0.2}}, {1.0, {1.0, 1.0, 1.0}}};
+    return tf;
+}
+
+glm::dmat3 rotationMatrix(const glm::dvec3& axis, double degrees) {
+    return glm::dmat3(glm::rotate(glm::dmat4(1.0), glm::radians(degrees), glm::normalize(axis)));
+}
+
+// --- Chords computed here, in world space, on the oriented box ----------------------------------------------
+
+// The box [lo, hi] in index space of geometry g, as a world-space centre, unit axes and half-extents.
+struct OrientedBox {
+    glm::dvec3 center;
+    glm::dvec3 axis[3];
+    glm::dvec3 halfExtent;
+};
+
+OrientedBox orientedBox(const VolumeGeometry& g, const glm::dvec3& lo, const glm::dvec3& hi) {
+    OrientedBox b;
+    const glm::dvec3 mid = 0.5 * (lo + hi);
+    b.center = g.origin;
+    for (int a = 0; a < 3; ++a) {
+        b.axis[a] = g.direction[a];
+        b.center += b.axis[a] * (g.spacing[a] * mid[a]);
+        b.halfExtent[a] = 0.5 * (hi[a] - lo[a]) * g.spacing[a];
+    }
+    return b;
+}
+
+OrientedBox volumeBox(const VolumeGeometry& g) {
+    return orientedBox(g, glm::dvec3(-0.5), glm::dvec3(g.dims) - 0.5);
+}
+
+struct Chord {
+    double t0, t1;
+};
+
+std::optional<Chord> chordThrough(const OrientedBox& b, const Ray& ray, double tMin) {
+    double t0 = tMin, t1 = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+        const double o = glm::dot(ray.origin - b.center, b.axis[a]), d = glm::dot(ray.direction, b.axis[a]);
+        if (std::abs(d) < 1e-300) {
+            if (std::abs(o) > b.halfExtent[a]) return std::nullopt;
+            continue;
+        }
+        const double ta = (-b.halfExtent[a] - o) / d, tb = (b.halfExtent[a] - o) / d;
+        t0 = std::max(t0, std::min(ta, tb));
+        t1 = std::min(t1, std::max(ta, tb));
+    }
+    if (!(t1 > t0)) return std::nullopt;
+    return Chord{t0, t1};
+}
+
+double tMinFor(const Camera& c) {
+    return c.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
+}
+
+Image renderWith(const Scene& scene, const Camera& camera, RenderSettings settings, RenderStats* statsOut = nullptr) {
+    ReferenceRenderer renderer;
+    RenderStats stats;
+    Image image = renderer.render(scene, camera, settings, stats);
+    if (statsOut) *statsOut = stats;
+    return image;
+}
+
+bool identical(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height) return false;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i)
+        for (int c = 0; c < 4; ++c)
+            if (!(a.pixels[i][c] == b.pixels[i][c])) return false;
+    return true;
+}
+
+// --- Beer-Lambert through a uniform box -----------------------------------------------------------------------
+
+struct CameraCase {
+    Projection projection;
+    double azimuth, elevation, roll;
+    double distanceScale = 1.0;  // < 1 puts a perspective eye inside the box
+};
+
+void expectUniformBox(const VolumeGeometry& g) {
+    constexpr double kAlpha = 0.25;                  // exact in float, as the TF table stores it
+    const glm::dvec3 kColor(0.5, 0.25, 0.75);        // exact in float
+    const glm::dvec3 kBackground(0.2, 0.4, 0.1);     // not black, so that a wrong (1 - A) shows
+    const double unitDistance = g.smallestSpacing();  // what a TF with unitDistance 0 means
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
+    Scene scene(volume, constantTf(kAlpha, kColor));
+    scene.material.shade = false;
+    scene.background = kBackground;
+    const OrientedBox box = volumeBox(g);
+
+    const CameraCase cases[] = {
+        {Projection::Orthographic, 0, 0, 0},     {Projection::Orthographic, 90, 0, 0},
+        {Projection::Orthographic, 0, 90, 0},    {Projection::Orthographic, 45, 0, 0},
+        {Projection::Orthographic, 37, -23, 11}, {Projection::Perspective, 0, 0, 0},
+        {Projection::Perspective, 45, 45, 0},    {Projection::Perspective, -71, 33, 17},
+        {Projection::Perspective, 20, 10, 0, 0.02},  // eye inside the box
+    };
+    for (const CameraCase& cc : cases) {
+        Camera camera = frameVolume(g, cc.projection);
+        camera.azimuthDegrees = cc.azimuth;
+        camera.elevationDegrees = cc.elevation;
+        camera.rollDegrees = cc.roll;
+        camera.distance *= cc.distanceScale;
+        camera.zoom = 1.5;  // frameVolume holds the bounding sphere; closer in, more rays cross the box
+        RenderSettings settings;
+        settings.width = 40;
+        settings.height = 32;
+        settings.threads = 2;
+        const Image image = renderWith(scene, camera, settings);
+        int hits = 0;
+        for (int y = 0; y < settings.height; ++y)
+            for (int x = 0; x < settings.width; ++x) {
+                const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
+                const std::optional<Chord> chord = chordThrough(box, ray, tMinFor(camera));
+                const glm::dvec4 p = image.at(x, y);
+                SCOPED_TRACE(testing::Message() << "camera az " << cc.azimuth << " el " << cc.elevation << " roll "
+                                                << cc.roll << " proj " << int(cc.projection) << " pixel " << x
+                                                << "," << y);
+                if (!chord) {
+                    EXPECT_EQ(p.r, kBackground.r);
+                    EXPECT_EQ(p.g, kBackground.g);
+                    EXPECT_EQ(p.b, kBackground.b);
+                    EXPECT_EQ(p.a, 0.0);
+                    continue;
+                }
+                ++hits;
+                const double length = chord->t1 - chord->t0;
+                const double a = 1.0 - std::pow(1.0 - kAlpha, length / unitDistance);
+                const glm::dvec3 expected = a * kColor + (1.0 - a) * kBackground;
+                // 1e-9: each of the few hundred samples rounds at 1e-16; the chord itself rounds at ~1e-15 mm.
+                EXPECT_NEAR(p.r, expected.r, 1e-9);
+                EXPECT_NEAR(p.g, expected.g, 1e-9);
+                EXPECT_NEAR(p.b, expected.b, 1e-9);
+                EXPECT_NEAR(p.a, a, 1e-9);
+            }
+        EXPECT_GT(hits, settings.width * settings.height / 8) << "the box should fill part of the view";
+    }
+}
+
+TEST(ReferenceRenderer, UniformBoxMatchesBeerLambertAxisAligned) {
+    VolumeGeometry g;
+    g.dims = {7, 5, 9};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {3.0, -2.0, 10.0};
+    expectUniformBox(g);
+}
+
+TEST(ReferenceRenderer, UniformBoxMatchesBeerLambertRotated) {
+    VolumeGeometry g;
+    g.dims = {7, 5, 9};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {-4.0, 6.0, 1.5};
+    g.direction = rotationMatrix({1.0, 2.0, 3.0}, 40.0);
+    expectUniformBox(g);
+}
+
+// --- Opacity correction ---------------------------------------------------------------------------------------
+
+TEST(ReferenceOpacityCorrection, TwoHalfStepsGiveOneFullStepsTransmittance) {
+    double worstOpacity = 0.0, worstTransmittance = 0.0;
+    for (double alpha : {1e-6, 0.01, 0.25, 0.5, 0.9, 0.999})
+        for (double length : {1e-6, 0.01, 0.1, 0.7, 1.0, 3.3})
+            for (double unit : {0.5, 0.7, 1.0}) {
+                SCOPED_TRACE(testing::Message() << "alpha " << alpha << " length " << length << " unit " << unit);
+                const double half = opacityCorrection(alpha, 0.5 * length, unit);
+                const double full = opacityCorrection(alpha, length, unit);
+                // Opacity of the two halves composited front to back, as FrontToBack does.
+                FrontToBack twoHalves;
+                twoHalves.add(premultiply(glm::dvec3(1.0), half));
+                twoHalves.add(premultiply(glm::dvec3(1.0), half));
+                const double opacityError = std::abs(twoHalves.alpha - full) / full;
+                EXPECT_LE(opacityError, 1e-15);
+                // Transmittance (1 - half)^2 against 1 - full. An opacity near 1 holds its transmittance only to
+                // one ulp of 1 (2.2e-16 absolute), so the relative bound is 1e-15 plus that resolution over T.
+                const double tHalf = 1.0 - half, tFull = 1.0 - full;
+                const double transmittanceError = std::abs(tHalf * tHalf - tFull);
+                EXPECT_LE(transmittanceError, 1e-15 * tFull + std::numeric_limits<double>::epsilon());
+                worstOpacity = std::max(worstOpacity, opacityError);
+                if (tFull > 0.5) worstTransmittance = std::max(worstTransmittance, transmittanceError / tFull);
+            }
+    std::printf("two half steps vs one: worst relative opacity difference %.3g, worst relative transmittance "
+                "difference (T > 0.5) %.3g\n",
+                worstOpacity, worstTransmittance);
+}
+
+TEST(ReferenceOpacityCorrection, TinyStepsStayAccurateAndCompose) {
+    for (double alpha : {0.01, 0.25, 0.9}) {
+        const double r = 1e-12;
+        const double x = r * std::log1p(-alpha);
+        const double series = -x * (1.0 + 0.5 * x);  // -expm1(x) to O(x^3), x ~ 1e-12
+        const double corrected = opacityCorrection(alpha, r, 1.0);
+        EXPECT_NEAR(corrected, series, 1e-15 * series) << "alpha " << alpha;
+        // What the naive formula would give: cancellation leaves only about 4 digits.
+        const double naive = 1.0 - std::pow(1.0 - alpha, r);
+        EXPECT_GT(std::abs(naive - series), 1e-6 * series) << "naive formula unexpectedly accurate";
+    }
+    // A million tiny steps composite to one step of their total length.
+    const double alpha = 0.25, length = 2.0, unit = 0.7;
+    const int n = 1000000;
+    const double a = opacityCorrection(alpha, length / n, unit);
+    FrontToBack accumulated;
+    for (int i = 0; i < n; ++i) accumulated.add(premultiply(glm::dvec3(1.0), a));
+    const double once = opacityCorrection(alpha, length, unit);
+    // 1e6 additions each rounding at 1e-16: 1e-10 is a comfortable bound on the accumulated rounding.
+    EXPECT_NEAR(accumulated.alpha, once, 1e-10);
+    EXPECT_NEAR(accumulated.color.r, once, 1e-10);
+}
+
+// --- Convergence as the step shrinks --------------------------------------------------------------------------
+
+TEST(ReferenceRenderer, CompositeConvergesAsTheStepShrinks) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    scene.material.shade = false;
+    scene.background = glm::dvec3(0.1, 0.1, 0.1);
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 27;
+    camera.elevationDegrees = 19;
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.threads = 2;
+    auto renderAt = [&](double stepVoxels) {
+        settings.stepVoxels = stepVoxels;
+        return renderWith(scene, camera, settings);
+    };
+    const Image i2h = renderAt(0.5), ih = renderAt(0.25), ihalf = renderAt(0.125);
+    const double coarse = compareImages(i2h, ih).rmse, fine = compareImages(ih, ihalf).rmse;
+    const double order = std::log2(coarse / fine);
+    std::printf("composite ML, RMSE |I_2h - I_h| = %.3g, |I_h - I_h/2| = %.3g, observed order %.3f\n", coarse, fine,
+                order);
+    EXPECT_LT(fine, coarse);
+    // Midpoint sampling of a piecewise-smooth integrand is second order; the trilinear field and the linear TF table
+    // have kinks, which the brief's bound of 0.8 leaves room for. We see about 2.
+    EXPECT_GT(order, 1.5);
+}
+
+// --- MIP / MinIP against the analytic extremes ----------------------------------------------------------------
+
+// Returns the worst difference seen, in value units.
+double expectMipAndMinIpOfMarschnerLobb(int size) {
+    auto volume = makeMarschnerLobbVolume(size);
+    const ValueRange range = volume->range();
+    Scene scene(volume, greyRampTf(range.min, range.max));
+    scene.material.shade = false;
+    const VolumeGeometry& g = volume->geometry();
+
+    // Bound on |trilinear - f| (tensor-product linear interpolation, each axis adds h^2/8 max|f_aa|):
+    //   f_zz = (pi/2)^2 sin(pi z/2) / (2(1+a))                     -> |f_zz| <= (pi^2/4) / 2.5 = 0.987
+    //   radial g(r) = a/(2(1+a)) rho_r(r); |rho_r''| <= (pi^2 f_M)^2 + pi^3 f_M / 2, |rho_r'/r| <= pi^3 f_M / 2,
+    //   |f_xx| <= |g''| + |g'/r|                                    -> 0.1 * (3507 + 93 + 93) = 369.3
+    const double h = g.spacing.x;
+    const double radialScale = kMlAlpha / (2.0 * (1.0 + kMlAlpha));
+    const double rhoR2 = std::pow(kPi * kPi * kMlFm, 2) + kPi * kPi * kPi * kMlFm / 2.0;
+    const double rhoR1OverR = kPi * kPi * kPi * kMlFm / 2.0;
+    const double fxx = radialScale * (rhoR2 + rhoR1OverR), fzz = (kPi * kPi / 4.0) / (2.0 * (1.0 + kMlAlpha));
+    const double interpolationBound = h * h / 8.0 * (2.0 * fxx + fzz);
+    // Discrete sampling of a max: at most |gradient| * (step / 2) below the continuous one. The trilinear field's
+    // gradient is bounded by f's: |f_x| <= a/(2(1+a)) pi^2 f_M, |f_z| <= (pi/2) / (2(1+a)).
+    const double lipschitz = std::sqrt(2.0 * std::pow(radialScale * kPi * kPi * kMlFm, 2) +
+                                       std::pow(kPi / 2.0 / (2.0 * (1.0 + kMlAlpha)), 2));
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.threads = 2;
+    const double rendererStep = settings.stepMillimetres(scene);
+    const int denseSamples = 8000;
+    const double denseStep = g.diagonalLength() / denseSamples;
+    // 1e-6: the TF table holds the grey ramp in float.
+    const double tolerance = interpolationBound + lipschitz * 0.5 * std::max(rendererStep, denseStep) + 1e-6 * range.width();
+    std::printf("ML %d^3: trilinear bound %.4f, sampling bound %.4f, tolerance %.4f (value units)\n", size,
+                interpolationBound, lipschitz * 0.5 * std::max(rendererStep, denseStep), tolerance);
+
+    Camera camera = frameVolume(g);
+    camera.azimuthDegrees = 31;
+    camera.elevationDegrees = 17;
+    const OrientedBox box = volumeBox(g);
+    double worstOverModes = 0.0;
+    for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp}) {
+        settings.mode = mode;
+        const Image image = renderWith(scene, camera, settings);
+        double worst = 0.0;
+        for (int y = 0; y < settings.height; ++y)
+            for (int x = 0; x < settings.width; ++x) {
+                const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
+                const std::optional<Chord> chord = chordThrough(box, ray, tMinFor(camera));
+                if (!chord) continue;
+                double extreme = mode == CompositeMode::Mip ? -1e300 : 1e300;
+                const int n = std::max(2, int((chord->t1 - chord->t0) / denseStep));
+                for (int i = 0; i < n; ++i) {
+                    // Values clamp to the edge voxels outside [-1,1]: clamp the position as the grid does.
+                    const double t = chord->t0 + (i + 0.5) * (chord->t1 - chord->t0) / n;
+                    const double v = marschnerLobb(glm::clamp(ray.at(t), glm::dvec3(-1.0), glm::dvec3(1.0)));
+                    extreme = mode == CompositeMode::Mip ? std::max(extreme, v) : std::min(extreme, v);
+                }
+                const double rendered = range.min + image.at(x, y).r * range.width();
+                worst = std::max(worst, std::abs(rendered - extreme));
+                EXPECT_NEAR(rendered, extreme, tolerance) << "pixel " << x << "," << y << " mode " << int(mode);
+                EXPECT_EQ(image.at(x, y).a, 1.0);
+            }
+        std::printf("%s: worst |rendered - analytic| = %.4f (tolerance %.4f)\n",
+                    mode == CompositeMode::Mip ? "MIP" : "MinIP", worst, tolerance);
+        worstOverModes = std::max(worstOverModes, worst);
+    }
+    return worstOverModes;
+}
+
+TEST(ReferenceRenderer, MipAndMinIpOfMarschnerLobbMatchTheAnalyticExtremes) {
+    const double coarse = expectMipAndMinIpOfMarschnerLobb(41);  // Marschner & Lobb's own sampling
+    // Halving the spacing quarters the trilinear bound; the observed error must at least halve (it is partly the
+    // h/8 sampling of the max, which only halves).
+    const double fine = expectMipAndMinIpOfMarschnerLobb(81);
+    EXPECT_LT(fine, 0.5 * coarse);
+}
+
+// --- Average against the analytic mean ------------------------------------------------------------------------
+
+TEST(ReferenceRenderer, AverageOfALinearRampIsItsMeanAlongTheChord) {
+    // v = i + 2j + 3k is reproduced exactly by trilinear interpolation; cropping to the voxel centres' box
+    // [0, n-1] keeps rays out of the clamped border, so the field along each chord is exactly linear and its mean
+    // is its value at the chord's midpoint.
+    VolumeGeometry g;
+    g.dims = {9, 7, 11};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {5.0, -3.0, 2.0};
+    g.direction = rotationMatrix({-1.0, 0.5, 2.0}, 25.0);
+    auto ramp = [](const glm::dvec3& index) { return index.x + 2.0 * index.y + 3.0 * index.z; };
+    auto volume = makeFloatVolume(g, [&](int i, int j, int k) { return ramp(glm::dvec3(i, j, k)); });
+    const ValueRange range = volume->range();
+    ASSERT_EQ(range.min, 0.0);
+    ASSERT_EQ(range.max, 8.0 + 12.0 + 30.0);
+    Scene scene(volume, greyRampTf(range.min, range.max));
+    scene.background = glm::dvec3(0.3, 0.6, 0.9);
+    scene.crop = CropBox{glm::dvec3(0.0), glm::dvec3(g.dims - 1)};
+    const OrientedBox box = orientedBox(g, glm::dvec3(0.0), glm::dvec3(g.dims - 1));
+
+    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+        Camera camera = frameVolume(g, projection);
+        camera.azimuthDegrees = -38;
+        camera.elevationDegrees = 24;
+        RenderSettings settings;
+        settings.width = settings.height = 40;
+        settings.mode = CompositeMode::Average;
+        settings.threads = 2;
+        const Image image = renderWith(scene, camera, settings);
+        int hits = 0;
+        for (int y = 0; y < settings.height; ++y)
+            for (int x = 0; x < settings.width; ++x) {
+                const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
+                const std::optional<Chord> chord = chordThrough(box, ray, tMinFor(camera));
+                const glm::dvec4 p = image.at(x, y);
+                if (!chord) {
+                    EXPECT_EQ(p, glm::dvec4(scene.background, 0.0)) << "pixel " << x << "," << y;
+                    continue;
+                }
+                ++hits;
+                const glm::dvec3 mid = ray.at(0.5 * (chord->t0 + chord->t1));
+                glm::dvec3 index;  // world -> index by hand: direction is orthonormal
+                for (int a = 0; a < 3; ++a) index[a] = glm::dot(mid - g.origin, g.direction[a]) / g.spacing[a];
+                const double expected = (ramp(index) - range.min) / range.width();
+                // 1e-6: the grey ramp is stored in the float TF table (relative rounding 6e-8 per entry).
+                EXPECT_NEAR(p.r, expected, 1e-6) << "pixel " << x << "," << y;
+                EXPECT_EQ(p.a, 1.0);
+            }
+        EXPECT_GT(hits, 100);
+    }
+}
+
+// --- Degenerate inputs ----------------------------------------------------------------------------------------
+
+TEST(ReferenceRenderer, ZeroGradientShadesAsAmbientPlusDiffuse) {
+    VolumeGeometry g;
+    g.dims = {6, 6, 6};
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 100.0; });
+    const glm::dvec3 color(0.5, 0.25, 0.75);
+    Scene scene(volume, constantTf(0.25, color));
+    scene.material = Material{true, 0.3, 0.5, 0.7, 20.0};
+    scene.background = glm::dvec3(0.05, 0.1, 0.2);
+    RenderSettings settings;
+    settings.width = settings.height = 24;
+    Camera camera = frameVolume(g, Projection::Perspective);
+    camera.azimuthDegrees = 33;
+    const Image image = renderWith(scene, camera, settings);
+    EXPECT_TRUE(allFiniteInUnitRange(image));
+    int hits = 0;
+    for (const glm::dvec4& p : image.pixels) {
+        if (p.a == 0.0) continue;
+        ++hits;
+        // Every sample is colour * (ambient + diffuse), so the pixel is that times its alpha, over the background.
+        const glm::dvec3 expected = p.a * color * 0.8 + (1.0 - p.a) * scene.background;
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(p[c], expected[c], 1e-12);
+    }
+    EXPECT_GT(hits, 0);
+}
+
+TEST(ReferenceRenderer, TransparentTfGivesExactlyTheBackground) {
+    auto volume = makeMarschnerLobbVolume(21);
+    Scene scene(volume, constantTf(0.0, glm::dvec3(1.0)));
+    scene.background = glm::dvec3(0.3, 0.2, 0.1);
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    RenderStats stats;
+    const Image image = renderWith(scene, frameVolume(volume->geometry()), settings, &stats);
+    for (const glm::dvec4& p : image.pixels) EXPECT_EQ(p, glm::dvec4(scene.background, 0.0));
+    EXPECT_GT(stats.raysCast, 0u);
+    EXPECT_GT(stats.samplesTaken, 0u);
+}
+
+// --- Determinism and the lazy gradient ------------------------------------------------------------------------
+
+TEST(ReferenceRenderer, ImageIsBitIdenticalForAnyThreadCount) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());  // shaded
+    Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
+    camera.azimuthDegrees = 25;
+    camera.elevationDegrees = -12;
+    RenderSettings settings;
+    settings.width = 40;  // not a multiple of the tile size
+    settings.height = 56;
+    settings.stepVoxels = 0.25;
+    std::vector<Image> images;
+    std::vector<RenderStats> stats(3);
+    for (int threads : {1, 2, 3}) {
+        settings.threads = threads;
+        images.push_back(renderWith(scene, camera, settings, &stats[threads - 1]));
+    }
+    EXPECT_TRUE(identical(images[0], images[1]));
+    EXPECT_TRUE(identical(images[0], images[2]));
+    EXPECT_EQ(stats[0].samplesTaken, stats[2].samplesTaken);
+    EXPECT_EQ(stats[0].raysCast, stats[2].raysCast);
+    EXPECT_LE(stats[0].raysCast, std::uint64_t(settings.width * settings.height));
+    EXPECT_DOUBLE_EQ(stats[0].extra.at("samples_per_pixel"),
+                     double(stats[0].samplesTaken) / (settings.width * settings.height));
+    ASSERT_EQ(stats[0].stageMilliseconds.size(), 1u);
+    EXPECT_EQ(stats[0].stageMilliseconds[0].first, "render");
+}
+
+TEST(ReferenceRenderer, NeutralGradientOpacityChangesNothing) {
+    // A gradient-opacity factor of 1 everywhere gives a 2D table whose rows are all the 1D table: the gradient path
+    // (and its skipping of invisible samples) must then draw the very same image.
+    auto volume = makeMarschnerLobbVolume(41);
+    TransferFunction tf = mlCompositeTf();
+    Scene plain(volume, tf);
+    tf.gradientOpacityPoints = {{0.0, 1.0}, {1e3, 1.0}};
+    Scene withGradient(volume, tf);
+    ASSERT_GT(withGradient.tfTable().gradientCount, 1);
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 60;
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    settings.stepVoxels = 0.25;
+    EXPECT_TRUE(identical(renderWith(plain, camera, settings), renderWith(withGradient, camera, settings)));
+}
+
+TEST(ReferenceRenderer, EarlyTerminationStopsOnceOpaqueEnough) {
+    VolumeGeometry g;
+    g.dims = {16, 16, 16};
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 1.0; });
+    Scene scene(volume, constantTf(0.25, glm::dvec3(1.0)));
+    scene.material.shade = false;
+    RenderSettings settings;
+    settings.width = settings.height = 16;
+    const Camera camera = frameVolume(g);
+    RenderStats full, early;
+    const Image a = renderWith(scene, camera, settings, &full);
+    settings.earlyTermination = true;
+    settings.terminationAlpha = 0.9;
+    const Image b = renderWith(scene, camera, settings, &early);
+    EXPECT_LT(early.samplesTaken, full.samplesTaken);
+    for (std::size_t i = 0; i < b.pixels.size(); ++i) {
+        if (a.pixels[i].a < 0.9) {
+            EXPECT_EQ(a.pixels[i], b.pixels[i]);
+        } else {
+            EXPECT_GE(b.pixels[i].a, 0.9);
+            EXPECT_LE(b.pixels[i].a, a.pixels[i].a);
+        }
+    }
+}
+
+}  // namespace
+}  // namespace volscope
