@@ -12,3 +12,4 @@ target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
 target_compile_definitions(volscope_core PUBLIC
   VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
 add_subdirectory(render/reference)
+add_subdirectory(io)

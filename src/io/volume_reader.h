@@ -1,0 +1,67 @@
+// Volume readers: one interface, tried in order (as tev's image loaders are). A reader that does not recognise a
+// file throws NotMyFormat and the next one tries; a reader that recognises the file and finds it broken throws
+// DamagedFile and no other reader is tried. Every message is one line, "<file>: <problem>".
+//
+// Formats: NRRD (.nrrd, .nhdr), MetaImage (.mha, .mhd), NIfTI-1 (.nii, .nii.gz), InVesalius projects (.inv3) and,
+// only when ReadOptions::raw is set, headerless raw voxels.
+//
+// Voxel types: uint8, int16, uint16 and float32 are kept as stored. Other stored types are converted where this is
+// lossless or documented: int8 -> int16; int32 and uint32 -> float32 when every value is exactly representable
+// (|v| <= 2^24 or otherwise exact), else the file is refused; float64 -> float32 (rounded to nearest; a finite value
+// beyond float32's range is refused). 64-bit integers and complex/RGB types are refused.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <span>
+#include <string_view>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/volume.h"
+
+namespace volscope {
+
+enum class Endian : std::uint8_t { Little, Big };
+
+// Layout of a headerless raw file (--raw-dims X,Y,Z --raw-type int16 --raw-spacing sx,sy,sz). Voxels are x fastest,
+// then y, then z; the geometry is axis-aligned in LPS with the origin at 0.
+struct RawLayout {
+    glm::ivec3 dims{1, 1, 1};
+    ScalarType type = ScalarType::UInt8;
+    glm::dvec3 spacing{1.0, 1.0, 1.0};
+    Endian endian = Endian::Little;
+    std::uint64_t headerOffset = 0;  // bytes skipped at the start of the file
+};
+
+struct ReadOptions {
+    // When set, the file is read as headerless raw with this layout and no other reader is tried.
+    std::optional<RawLayout> raw = std::nullopt;
+    // NaN and infinite voxels are refused unless this is set; then they are replaced by this value.
+    std::optional<float> replaceNonFinite = std::nullopt;
+};
+
+class VolumeReader {
+public:
+    virtual ~VolumeReader() = default;
+    // Format name as the "tried ..." message lists it.
+    virtual std::string_view name() const = 0;
+    // Whether this reader takes the file, from its name and its first bytes (up to kHeadBytes, fewer for a short
+    // file). A reader that claims a file owns it: what read() finds wrong then is DamagedFile.
+    virtual bool claims(const std::filesystem::path& path, std::span<const std::byte> head) const = 0;
+    virtual Volume read(const std::filesystem::path& path, const ReadOptions& options) const = 0;
+
+    static constexpr std::size_t kHeadBytes = 512;  // covers NIfTI-1's 348-byte header and its magic at 344
+};
+
+// The readers readVolume() tries, in order (raw is not among them: it is used only through ReadOptions::raw).
+std::span<const VolumeReader* const> volumeReaders();
+
+// Reads a volume, trying each reader in turn. Throws FileError for a missing or unreadable file, NotMyFormat when no
+// reader recognises it, DamagedFile when the reader that does finds a problem.
+Volume readVolume(const std::filesystem::path& path, const ReadOptions& options = {});
+
+}  // namespace volscope
