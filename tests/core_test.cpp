@@ -186,6 +186,33 @@ TEST(Camera, FramingHoldsTheBoundingSphere) {
     }
 }
 
+TEST(Camera, FitToVolumeTouchesTheBoxWithItsMargin) {
+    VolumeGeometry g;
+    g.dims = {100, 50, 20};
+    g.spacing = {1.0, 2.0, 3.0};
+    Camera c = frameVolume(g);
+    // From the front the box spans 100 mm across (x) and 60 mm up (z), with a 5% margin.
+    fitToVolume(c, g, 2.0);
+    EXPECT_NEAR(c.orthoHeight, 60.0 * 1.05, 1e-9);  // a wide image: the height decides
+    fitToVolume(c, g, 1.0);
+    EXPECT_NEAR(c.orthoHeight, 100.0 * 1.05, 1e-9);  // a square one: the width does
+    Camera p = frameVolume(g, Projection::Perspective);
+    p.azimuthDegrees = 30.0;
+    fitToVolume(p, g, 1.0);
+    // Every corner lies inside the view window, and one lies on its 5% margin.
+    const glm::dmat4 view = p.viewFromWorld();
+    const double tanHalf = std::tan(glm::radians(15.0));
+    double tightest = 0.0;
+    for (int corner = 0; corner < 8; ++corner) {
+        const glm::dvec3 index((corner & 1) ? 99.5 : -0.5, (corner & 2) ? 49.5 : -0.5, (corner & 4) ? 19.5 : -0.5);
+        const glm::dvec3 v(view * g.worldFromIndex() * glm::dvec4(index, 1.0));
+        const double used = std::max(std::abs(v.x), std::abs(v.y)) / (-v.z * tanHalf);
+        EXPECT_LT(used, 1.0);
+        tightest = std::max(tightest, used);
+    }
+    EXPECT_GT(tightest, 0.9);
+}
+
 TEST(Metrics, KnownDifferences) {
     Image a(16, 16, glm::dvec4(0.5, 0.5, 0.5, 1.0)), b = a;
     ImageDifference same = compareImages(a, b);

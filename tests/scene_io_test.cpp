@@ -184,7 +184,8 @@ TEST(Images, PngAndExrRoundTrip) {
     EXPECT_NEAR(exr.at(3, 2).a, 0.5, 1e-7);
     writeImage(img, dir.path / "a.png");
     const Image png = readImage(dir.path / "a.png");
-    EXPECT_LE(compareImages(img, png).maxAbs, 0.5 / 255.0 + 1e-9);  // 8-bit rounding
+    // 8-bit rounding, plus float precision in OpenImageIO's conversion back from uint8.
+    EXPECT_LE(compareImages(img, png).maxAbs, 0.5 / 255.0 + 1e-6);
     EXPECT_NEAR(png.at(6, 4).g, 1.0, 1e-9);                         // row 0 stays the top row
 }
 

@@ -160,6 +160,8 @@ void runRender(const RenderOptions& o) {
         if (!(*o.zoom > 0)) throw UsageError("--zoom must be > 0");
         camera.zoom = *o.zoom;
     }
+    // A session's camera is kept as saved; a new one is fitted to the volume as this view sees it.
+    if (!session.camera) fitToVolume(camera, volume->geometry(), double(settings.width) / settings.height);
     session.camera = camera;
 
     const auto classifyStart = std::chrono::steady_clock::now();

@@ -91,4 +91,24 @@ Camera frameVolume(const VolumeGeometry& geometry, Projection projection) {
     return c;
 }
 
+void fitToVolume(Camera& camera, const VolumeGeometry& geometry, double aspect) {
+    constexpr double kMargin = 1.05;
+    const EyeFrame f = eyeFrame(camera);
+    const glm::dmat4 worldFromIndex = geometry.worldFromIndex();
+    const glm::dvec3 lo = geometry.boxMinIndex(), hi = geometry.boxMaxIndex();
+    double halfHeight = 0.0, distance = 0.0;
+    const double tanHalf = std::tan(glm::radians(0.5 * camera.fieldOfViewDegrees));
+    for (int corner = 0; corner < 8; ++corner) {
+        const glm::dvec3 index((corner & 1) ? hi.x : lo.x, (corner & 2) ? hi.y : lo.y, (corner & 4) ? hi.z : lo.z);
+        const glm::dvec3 d = glm::dvec3(worldFromIndex * glm::dvec4(index, 1.0)) - camera.target;
+        const double x = std::abs(glm::dot(d, f.right)), y = std::abs(glm::dot(d, f.up));
+        const double towardEye = glm::dot(d, f.toEye);
+        const double extent = std::max(y, x / aspect) * kMargin;
+        halfHeight = std::max(halfHeight, extent);
+        distance = std::max(distance, towardEye + extent / tanHalf);
+    }
+    if (camera.projection == Projection::Orthographic) camera.orthoHeight = 2.0 * halfHeight;
+    else camera.distance = distance;
+}
+
 }  // namespace volscope

@@ -46,4 +46,9 @@ struct Camera {
 // from the anterior with superior up as patient space defines them.
 Camera frameVolume(const VolumeGeometry& geometry, Projection projection = Projection::Orthographic);
 
+// Tightens the view to the volume box as seen from the camera's current direction, for an image of the given
+// aspect (width / height), with a 5% margin: orthographic cameras get a smaller orthoHeight, perspective ones move
+// to the nearest distance at which every box corner is in view. Zoom still applies on top.
+void fitToVolume(Camera& camera, const VolumeGeometry& geometry, double aspect);
+
 }  // namespace volscope

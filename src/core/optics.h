@@ -73,8 +73,11 @@ struct FrontToBack {
         color += transmittance * glm::dvec3(premultiplied);
         alpha += transmittance * premultiplied.a;
     }
-    // The accumulated colour over an opaque background.
-    glm::dvec3 over(const glm::dvec3& background) const { return color + (1.0 - alpha) * background; }
+    // The accumulated colour over an opaque background, clamped to [0, 1]: a specular highlight can push shaded
+    // colour past 1, and images are display-referred, so every renderer clamps here, once, at the end.
+    glm::dvec3 over(const glm::dvec3& background) const {
+        return glm::clamp(color + (1.0 - alpha) * background, 0.0, 1.0);
+    }
 };
 
 enum class CompositeMode { Composite, Mip, MinIp, Average };
