@@ -29,3 +29,4 @@ target_link_libraries(volscope_render PUBLIC volscope_render_reference)
 
 add_executable(volscope cli/main.cpp cli/commands.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
+add_subdirectory(render/gl)

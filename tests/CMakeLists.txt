@@ -23,3 +23,34 @@ gtest_discover_tests(scene_io_test PROPERTIES LABELS cpu)
 # The command line end to end, bad input of every kind included.
 add_test(NAME cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:volscope> ${VOLSCOPE_SOURCE_DIR})
 set_tests_properties(cli_test PROPERTIES LABELS cpu)
+
+# The OpenGL layer and the GLSL ray-marcher, once per backend (labels gl;egl and gl;osmesa), against analytic answers
+# and, when they are built, the reference renderer and the CT head through the volume readers.
+include(GoogleTest)
+add_executable(gl_test gl_test.cpp)
+target_link_libraries(gl_test PRIVATE volscope_render_gl GTest::gtest_main)
+if(TARGET volscope_render_reference)
+  target_link_libraries(gl_test PRIVATE volscope_render_reference)
+  target_compile_definitions(gl_test PRIVATE VOLSCOPE_HAVE_REFERENCE)
+endif()
+if(TARGET volscope_io)
+  target_link_libraries(gl_test PRIVATE volscope_io)
+  target_compile_definitions(gl_test PRIVATE VOLSCOPE_HAVE_IO)
+endif()
+# Two labels per test: gtest_discover_tests (CMake 3.25) splits a "gl;egl" property value into separate arguments,
+# so the labels are set by a script that ctest runs after the discovered-test files, from their test lists.
+gtest_discover_tests(gl_test TEST_FILTER "Egl/*" TEST_LIST gl_test_egl)
+gtest_discover_tests(gl_test TEST_FILTER "OsMesa/*" TEST_LIST gl_test_osmesa)
+gtest_discover_tests(gl_test TEST_FILTER "GlContext.*" TEST_LIST gl_test_context)
+file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/gl_test_labels.cmake" [=[
+if(gl_test_egl)
+  set_tests_properties(${gl_test_egl} PROPERTIES LABELS "gl;egl")
+endif()
+if(gl_test_osmesa)
+  set_tests_properties(${gl_test_osmesa} PROPERTIES LABELS "gl;osmesa")
+endif()
+if(gl_test_context)
+  set_tests_properties(${gl_test_context} PROPERTIES LABELS "gl")
+endif()
+]=])
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/gl_test_labels.cmake")

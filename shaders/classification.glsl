@@ -1,0 +1,52 @@
+// Classification through the rasterised transfer function. Mirrors TfTable::lookup (core/transfer_function.cpp):
+// the table is an RGBA32F texture of valueCount x gradientCount texels, value fastest, colour not premultiplied,
+// alpha per unitDistance; lookup interpolates linearly between entries with the coordinate clamped to the table.
+
+uniform sampler2D tfTexture;
+uniform ivec2 tfCount;      // valueCount, gradientCount
+uniform float tfValueMin;
+uniform float tfInvValueStep;     // 1 / TfTable::valueStep()
+uniform float tfInvGradientStep;  // 1 / TfTable::gradientStep(), 0 for a 1D table
+
+vec4 tfEntry(int i, int j) { return texelFetch(tfTexture, ivec2(i, j), 0); }
+
+// The `coordinate` lambda of TfTable::lookup: entry index and fraction, clamped to [0, count - 1].
+void tfCoordinate(float x, int count, out int i0, out int i1, out float f) {
+    x = clamp(x, 0.0, float(count - 1));
+    i0 = min(int(x), count - 1);
+    i1 = min(i0 + 1, count - 1);
+    f = x - float(i0);
+}
+
+vec4 lookupTf(float value, float gradientMagnitude) {
+    float x = (value - tfValueMin) * tfInvValueStep;
+#ifdef VS_HARDWARE_FILTERING
+    // LINEAR filtering at texcoord (index + 0.5) / count is the same interpolation, with the hardware's weights.
+    float y = gradientMagnitude * tfInvGradientStep;
+    return texture(tfTexture, (clamp(vec2(x, y), vec2(0.0), vec2(tfCount - 1)) + 0.5) / vec2(tfCount));
+#else
+    int vi0, vi1;
+    float vf;
+    tfCoordinate(x, tfCount.x, vi0, vi1, vf);
+    vec4 row0 = mix(tfEntry(vi0, 0), tfEntry(vi1, 0), vf);
+    if (tfCount.y == 1) return row0;
+    int gi0, gi1;
+    float gf;
+    tfCoordinate(gradientMagnitude * tfInvGradientStep, tfCount.y, gi0, gi1, gf);
+    vec4 a = mix(tfEntry(vi0, gi0), tfEntry(vi1, gi0), vf);
+    vec4 b = mix(tfEntry(vi0, gi1), tfEntry(vi1, gi1), vf);
+    return mix(a, b, gf);
+#endif
+}
+
+// Mirrors ReferenceRenderer's mayBeVisible (src/render/reference/reference_renderer.cpp): false only when the
+// entries lookupTf() interpolates between have zero alpha at every gradient magnitude, so that the sample is
+// invisible whatever its gradient and needs none. tfMaxAlphaTexture: valueCount x 1, R32F, the largest alpha of
+// each value entry over the gradient rows.
+uniform sampler2D tfMaxAlphaTexture;
+bool mayBeVisible(float value) {
+    float x = (value - tfValueMin) * tfInvValueStep;
+    float last = float(tfCount.x - 1);
+    int i0 = int(clamp(floor(x), 0.0, last)), i1 = int(clamp(ceil(x), 0.0, last));
+    return texelFetch(tfMaxAlphaTexture, ivec2(i0, 0), 0).r > 0.0 || texelFetch(tfMaxAlphaTexture, ivec2(i1, 0), 0).r > 0.0;
+}

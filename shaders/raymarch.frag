@@ -1,0 +1,202 @@
+// The GPU ray-marcher: one ray per fragment, the reference's per-pixel algorithm (src/render/reference/
+// reference_renderer.h) in float, plus the skips a GPU renderer needs. One ray loop; the mode and the skips are
+// chosen by defines when the program is built (src/render/gl/raymarch_renderer.cpp):
+//   VS_MODE                VS_MODE_COMPOSITE, VS_MODE_MIP, VS_MODE_MINIP or VS_MODE_AVERAGE
+//   VS_SHADE               Blinn-Phong shading (composite only)
+//   VS_TF_USES_GRADIENT    the TF table has a gradient axis
+//   VS_EMPTY_SPACE_SKIP    leap over bricks the TF makes invisible (composite only)
+//   VS_EARLY_TERMINATION   stop once the accumulated alpha reaches terminationAlpha (composite only)
+//   VS_JITTER              seeded per-pixel offset of the sample lattice, against wood-grain
+//   VS_HARDWARE_FILTERING  the texture unit's trilinear/linear filtering instead of exact interpolation
+//   VS_MAX_LIGHTS          size of the light arrays
+//
+// Empty-space skipping keeps the sample lattice: a ray in an empty brick jumps to the first lattice sample at or
+// beyond the brick's exit, so every sample it does take sits where the reference puts it.
+
+#include "sampling.glsl"
+#include "gradient.glsl"
+#include "classification.glsl"
+#include "shading.glsl"
+#include "compositing.glsl"
+
+#define VS_MODE_COMPOSITE 0
+#define VS_MODE_MIP 1
+#define VS_MODE_MINIP 2
+#define VS_MODE_AVERAGE 3
+
+// The camera, as Camera::rayThroughPixel builds rays (core/camera.cpp), carried into index space.
+uniform mat4 indexFromView;
+uniform mat3 worldFromViewAxes;  // rotation part of Camera::worldFromView(): world ray directions
+uniform vec2 halfExtent;         // Camera::halfExtent(aspect)
+uniform vec2 viewportSize;
+uniform bool perspective;
+
+uniform vec3 boxMin;  // Scene::indexBox
+uniform vec3 boxMax;
+uniform float stepMm;        // RenderSettings::stepMillimetres
+uniform float unitDistance;  // Scene::unitDistance
+uniform vec3 background;
+
+uniform Material material;
+uniform int lightCount;
+uniform vec3 lightToLight[VS_MAX_LIGHTS];  // world space, unit
+uniform vec3 lightColor[VS_MAX_LIGHTS];
+uniform float minGradient;  // kMinGradientFraction * the volume's largest grid gradient
+
+uniform float terminationAlpha;
+uniform uint jitterSeed;
+
+// Brick grid for empty-space skipping (src/render/gl/brick_grid.h): brick b covers the index-space box
+// [b * brickSize - 0.5, (b + 1) * brickSize - 0.5); occupancy 0 means no sample in it can have alpha > 0.
+uniform usampler3D occupancyTexture;
+uniform ivec3 brickCount;
+uniform float brickSize;
+
+layout(location = 0) out vec4 fragColor;
+// Per-ray counts, summed on the CPU into RenderStats: samples taken, skipped in empty bricks, left after early
+// termination, and whether the ray terminated early.
+layout(location = 1) out uvec4 fragStats;
+
+// A 32-bit integer hash (Jarzynski & Olano, "Hash Functions for GPU Rendering", JCGT 2020, pcg3d reduced to 1D).
+uint pcgHash(uint v) {
+    uint state = v * 747796405u + 2891336453u;
+    uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+vec3 shadeSample(vec3 rgb, vec3 gradient, vec3 toEye) {
+    vec3 sum = vec3(0.0);
+    for (int l = 0; l < lightCount; ++l)
+        sum += shadeBlinnPhong(rgb, gradient, minGradient, lightToLight[l], toEye, lightColor[l], material);
+    return sum;
+}
+
+// Ray parameter at which o + t d leaves the box of brick `brick`.
+float brickExit(vec3 o, vec3 invD, ivec3 brick) {
+    vec3 lo = vec3(brick) * brickSize - 0.5, hi = lo + brickSize;
+    vec3 tFar = max((lo - o) * invD, (hi - o) * invD);
+    return min(tFar.x, min(tFar.y, tFar.z));
+}
+
+void main() {
+    fragStats = uvec4(0u);
+    fragColor = vec4(background, 0.0);
+
+    // Camera::rayThroughPixel: NDC of the pixel centre. gl_FragCoord.y counts from the bottom and the image is
+    // flipped on readback (row 0 at the top), so ndcY = 1 - 2 (row + 0.5) / height = 2 gl_FragCoord.y / height - 1.
+    vec2 ndc = 2.0 * gl_FragCoord.xy / viewportSize - 1.0;
+    vec3 dirView = perspective ? normalize(vec3(ndc * halfExtent, -1.0)) : vec3(0.0, 0.0, -1.0);
+    vec3 originView = perspective ? vec3(0.0) : vec3(ndc * halfExtent, 0.0);
+    vec3 o = (indexFromView * vec4(originView, 1.0)).xyz;
+    vec3 d = mat3(indexFromView) * dirView;  // not unit in index space: t stays in world mm
+    vec3 toEye = -(worldFromViewAxes * dirView);
+
+    float tEntry, tExit;
+    if (!intersectBox(o, d, boxMin, boxMax, perspective ? 0.0 : -3.0e38, tEntry, tExit)) return;
+    int fullSteps;
+    float remainder;
+    int count = placeSamples(tExit - tEntry, stepMm, fullSteps, remainder);
+    if (count == 0) return;
+    // Samples are placed from the entry point, so that their positions carry the rounding of the offset along the
+    // segment and not that of the (possibly large) distance from the eye.
+    vec3 entry = o + tEntry * d;
+
+    float jitter = 0.5;
+#ifdef VS_JITTER
+    uvec2 pixel = uvec2(gl_FragCoord.xy);
+    jitter = float(pcgHash(pixel.x + pcgHash(pixel.y + pcgHash(jitterSeed))) >> 8) * (1.0 / 16777216.0);
+#endif
+
+    uint taken = 0u, skippedEmpty = 0u;
+#if VS_MODE == VS_MODE_COMPOSITE
+    FrontToBack acc = FrontToBack(vec3(0.0), 0.0);
+#ifdef VS_EMPTY_SPACE_SKIP
+    vec3 invD = 1.0 / d;  // +-inf on axes the ray is parallel to; brickExit's max/min then ignore them
+#endif
+    int i = 0;
+    while (i < count) {
+        vec2 s = sampleAt(i, fullSteps, remainder, stepMm, jitter);
+        vec3 p = entry + s.x * d;
+#ifdef VS_EMPTY_SPACE_SKIP
+        ivec3 brick = clamp(ivec3(floor((p + 0.5) / brickSize)), ivec3(0), brickCount - 1);
+        if (texelFetch(occupancyTexture, brick, 0).r == 0u) {
+            // First lattice index whose offset reaches the brick's exit. Samples within half a voxel past the exit
+            // still read only voxels of this brick's apron (brick_grid.h), so rounding here cannot hide a visible
+            // sample.
+            float exitOffset = brickExit(entry, invD, brick);
+            int next = int(ceil(exitOffset / stepMm - jitter));  // (next + jitter) step >= exitOffset
+            if (next >= fullSteps) {  // every full step left is in the brick; the partial one may be too
+                next = fullSteps;
+                if (next < count && sampleAt(next, fullSteps, remainder, stepMm, jitter).x < exitOffset) next = count;
+            }
+            next = min(max(next, i + 1), count);
+            skippedEmpty += uint(next - i);
+            i = next;
+            continue;
+        }
+#endif
+        float value = sampleVolume(p);
+        ++taken;
+        ++i;
+        vec4 classified;
+        vec3 gradient = vec3(0.0);
+        bool haveGradient = false;
+#ifdef VS_TF_USES_GRADIENT
+        if (!mayBeVisible(value)) continue;
+        gradient = gradientAt(p);
+        haveGradient = true;
+        classified = lookupTf(value, length(gradient));
+#else
+        classified = lookupTf(value, 0.0);
+#endif
+        // A zero-alpha sample adds exactly 0 to colour and alpha: skip it (and its gradient), as the reference does.
+        if (!(classified.a > 0.0)) continue;
+        float alpha = opacityCorrection(classified.a, s.y, unitDistance);
+        vec3 rgb = classified.rgb;
+#ifdef VS_SHADE
+        if (!haveGradient) gradient = gradientAt(p);
+        rgb = shadeSample(rgb, gradient, toEye);
+#endif
+        add(acc, premultiply(rgb, alpha));
+#ifdef VS_EARLY_TERMINATION
+        if (acc.alpha >= terminationAlpha) {
+            fragStats.z = uint(count - i);
+            fragStats.w = 1u;
+            break;
+        }
+#endif
+    }
+    fragColor = vec4(over(acc, background), acc.alpha);
+#else
+#if VS_MODE == VS_MODE_MIP
+    float reduced = -3.0e38;
+#elif VS_MODE == VS_MODE_MINIP
+    float reduced = 3.0e38;
+#else
+    float weighted = 0.0, total = 0.0;
+#endif
+    for (int i = 0; i < count; ++i) {
+        vec2 s = sampleAt(i, fullSteps, remainder, stepMm, jitter);
+        float value = sampleVolume(entry + s.x * d);
+#if VS_MODE == VS_MODE_MIP
+        reduced = max(reduced, value);
+#elif VS_MODE == VS_MODE_MINIP
+        reduced = min(reduced, value);
+#else
+        weighted += s.y * value;
+        total += s.y;
+#endif
+    }
+    taken = uint(count);
+#if VS_MODE == VS_MODE_AVERAGE
+    float reduced = weighted / total;
+#endif
+    // Classified once at zero gradient; the TF's alpha as it is, no opacity correction, no shading.
+    vec4 classified = lookupTf(reduced, 0.0);
+    FrontToBack acc = FrontToBack(vec3(0.0), 0.0);
+    add(acc, premultiply(classified.rgb, classified.a));
+    fragColor = vec4(over(acc, background), acc.alpha);
+#endif
+    fragStats.x = taken;
+    fragStats.y = skippedEmpty;
+}

@@ -1,0 +1,21 @@
+// Mirrors shadeBlinnPhong (core/optics.h): two-sided Blinn-Phong; below minGradient there is no usable normal and
+// the sample is lit as if it faced the light, without a highlight (so a constant region never gives a NaN).
+// Lights are directional, given as unit vectors toward the light in world space (a headlight's view-space
+// direction is turned into world space once per frame on the CPU, as the reference does).
+
+struct Material {
+    float ambient, diffuse, specular, specularPower;
+};
+
+vec3 shadeBlinnPhong(vec3 rgb, vec3 gradient, float minGradient, vec3 toLight, vec3 toEye, vec3 lightColor,
+                     Material m) {
+    float g = length(gradient);
+    if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse) * lightColor;
+    vec3 n = gradient / g;
+    float nDotL = abs(dot(n, toLight));
+    vec3 h = normalize(toLight + toEye);
+    float nDotH = abs(dot(n, h));
+    // pow(0, y) is undefined in GLSL; std::pow gives 0 for y > 0 and 1 for y == 0.
+    float highlight = nDotH > 0.0 ? pow(nDotH, m.specularPower) : (m.specularPower == 0.0 ? 1.0 : 0.0);
+    return (rgb * (m.ambient + m.diffuse * nDotL) + m.specular * highlight) * lightColor;
+}

@@ -1,0 +1,83 @@
+// OpenGL contexts behind one interface, as f3d's engine offers createEGL() / createOSMesa(): a renderer takes a
+// GlContext and does not care where it came from.
+//
+// - EGL without a display server: the Mesa surfaceless platform first (EGL_MESA_platform_surfaceless, what Mesa's
+//   llvmpipe offers a headless machine), then the EGL device platform (EGL_EXT_platform_device, what an NVIDIA
+//   server offers). The context is made current with EGL_NO_SURFACE; renderers draw into their own framebuffers.
+// - OSMesa: Mesa's off-screen software context (OSMesaCreateContextAttribs, core profile).
+// - A GLFW window context for the viewer will implement the same interface (GlBackend::Window, later).
+//
+// libEGL and libOSMesa are opened at run time (dlopen), and every GL entry point is loaded through glad with
+// eglGetProcAddress / OSMesaGetProcAddress. volscope links neither libGL nor libOpenGL, which avoids the trap where
+// plain GL symbols resolve to glvnd's libGL and fail under OSMesa, and lets a machine without Mesa still run the
+// CPU renderers: making a context then throws GlUnavailable instead of failing to start.
+//
+// glad's GL function pointers are process-wide: makeCurrent() reloads them when a different context was current.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace volscope::gl {
+
+enum class GlBackend { Auto, Egl, OsMesa };
+
+std::string_view glBackendName(GlBackend backend);                // "auto", "egl", "osmesa"
+std::optional<GlBackend> parseGlBackend(std::string_view name);  // inverse of glBackendName
+
+struct GlContextOptions {
+    // Asked for first; when refused, 3.3 core is asked for (everything volscope's shaders need is in 3.3).
+    int majorVersion = 4;
+    int minorVersion = 5;
+#ifdef NDEBUG
+    bool debug = false;  // a debug context and KHR_debug output (messages go to stderr)
+#else
+    bool debug = true;
+#endif
+    // Shared objects opened at run time; tests name a missing one to exercise the "no GL" path.
+    std::string eglLibrary = "libEGL.so.1";
+    std::string osmesaLibrary = "libOSMesa.so.8";
+};
+
+// What a context turned out to be, for --verbose.
+struct GlContextInfo {
+    GlBackend backend = GlBackend::Auto;  // the backend that made it (never Auto)
+    std::string platform;                 // "EGL 1.5, surfaceless platform", "OSMesa 11.2", ...
+    std::string vendor, renderer, version, glslVersion;  // GL_VENDOR, GL_RENDERER, GL_VERSION, GLSL version
+    int majorVersion = 0, minorVersion = 0;
+    int max3DTextureSize = 0, maxTextureSize = 0;
+    bool debugOutput = false;  // KHR_debug messages are being reported
+    std::string describe() const;  // one line: "egl (EGL 1.5, surfaceless platform): llvmpipe ..., 4.5 (Core Profile) ..."
+};
+
+class GlContext {
+public:
+    virtual ~GlContext();
+    GlContext(const GlContext&) = delete;
+    GlContext& operator=(const GlContext&) = delete;
+
+    // Makes this context current on the calling thread and points glad's GL functions at it.
+    void makeCurrent();
+    const GlContextInfo& info() const { return info_; }
+
+protected:
+    GlContext() = default;
+    virtual void makeCurrentPlatform() = 0;              // eglMakeCurrent, OSMesaMakeCurrent, glfwMakeContextCurrent
+    virtual void* procAddress(const char* name) const = 0;  // eglGetProcAddress, OSMesaGetProcAddress, ...
+    // Loads GL through procAddress(), checks the version and fills info_; throws GlUnavailable when GL is too old.
+    void initialize(GlBackend backend, std::string platform, bool debug);
+
+private:
+    void loadFunctions();
+    GlContextInfo info_;
+};
+
+// Each throws GlUnavailable (core/error.h) with a one-line reason when it cannot make a context.
+std::unique_ptr<GlContext> createEgl(const GlContextOptions& options = {});
+std::unique_ptr<GlContext> createOsMesa(const GlContextOptions& options = {});
+// Auto tries EGL, then OSMesa; when both fail the message gives both reasons.
+std::unique_ptr<GlContext> createContext(GlBackend backend, const GlContextOptions& options = {});
+
+}  // namespace volscope::gl

@@ -1,0 +1,103 @@
+// Move-only owners for every OpenGL object volscope makes (as tev's GL wrappers): the destructor frees the object,
+// so no raw glGen*/glDelete* appears outside src/render/gl/. An owner must die while its context is current
+// (renderers make their context current in their destructors, and the context outlives what it made).
+#pragma once
+
+#include <string>
+#include <utility>
+
+#include <glad/gl.h>
+
+#include "core/error.h"
+
+namespace volscope::gl {
+
+// A GL resource the renderer could not get (a volume larger than GL_MAX_3D_TEXTURE_SIZE, GL_OUT_OF_MEMORY, an
+// incomplete framebuffer). Like GlUnavailable it maps to the "no GL" exit code: the CPU renderers still work.
+class GlResourceError : public Error {
+public:
+    explicit GlResourceError(const std::string& message) : Error(message, ExitCode::NoGl) {}
+};
+
+// Throws GlResourceError naming `what` when glGetError reports anything (GL_OUT_OF_MEMORY above all).
+void checkGlError(const std::string& what);
+std::string glErrorName(GLenum error);
+
+template <void (*Delete)(GLuint)>
+class Handle {
+public:
+    Handle() = default;
+    explicit Handle(GLuint id) : id_(id) {}
+    ~Handle() { reset(); }
+    Handle(Handle&& other) noexcept : id_(std::exchange(other.id_, 0)) {}
+    Handle& operator=(Handle&& other) noexcept {
+        if (this != &other) {
+            reset();
+            id_ = std::exchange(other.id_, 0);
+        }
+        return *this;
+    }
+    Handle(const Handle&) = delete;
+    Handle& operator=(const Handle&) = delete;
+
+    GLuint id() const { return id_; }
+    explicit operator bool() const { return id_ != 0; }
+    void reset() {
+        if (id_) Delete(std::exchange(id_, 0));
+    }
+
+private:
+    GLuint id_ = 0;
+};
+
+namespace detail {
+void deleteTexture(GLuint id);
+void deleteBuffer(GLuint id);
+void deleteFramebuffer(GLuint id);
+void deleteRenderbuffer(GLuint id);
+void deleteVertexArray(GLuint id);
+void deleteQuery(GLuint id);
+void deleteShader(GLuint id);
+void deleteProgram(GLuint id);
+}  // namespace detail
+
+using Texture = Handle<detail::deleteTexture>;
+using Buffer = Handle<detail::deleteBuffer>;
+using Framebuffer = Handle<detail::deleteFramebuffer>;
+using Renderbuffer = Handle<detail::deleteRenderbuffer>;
+using VertexArray = Handle<detail::deleteVertexArray>;
+using Query = Handle<detail::deleteQuery>;
+using Shader = Handle<detail::deleteShader>;
+using Program = Handle<detail::deleteProgram>;
+
+Texture makeTexture();
+Buffer makeBuffer();
+Framebuffer makeFramebuffer();
+Renderbuffer makeRenderbuffer();
+VertexArray makeVertexArray();
+Query makeQuery();
+
+// Compiles one stage; throws Error with the info log (and `name`) when it does not compile.
+Shader compileShader(GLenum stage, const std::string& source, const std::string& name);
+Program linkProgram(const Shader& vertex, const Shader& fragment, const std::string& name);
+
+// Saves the GL state a pass changes and puts it back on destruction (as Dear ImGui's GL backend does): bound
+// framebuffers, viewport, program, vertex array, the active texture unit and the 3D/2D textures on units 0..7,
+// pixel-store alignment, and the depth, blend, cull-face and scissor switches.
+class StateGuard {
+public:
+    StateGuard();
+    ~StateGuard();
+    StateGuard(const StateGuard&) = delete;
+    StateGuard& operator=(const StateGuard&) = delete;
+
+    static constexpr int kTextureUnits = 8;
+
+private:
+    GLint drawFramebuffer_ = 0, readFramebuffer_ = 0, viewport_[4] = {}, program_ = 0, vertexArray_ = 0;
+    GLint activeTexture_ = 0, texture3D_[kTextureUnits] = {}, texture2D_[kTextureUnits] = {};
+    GLint packAlignment_ = 4, unpackAlignment_ = 4;
+    GLboolean depthTest_ = GL_FALSE, blend_ = GL_FALSE, cullFace_ = GL_FALSE, scissorTest_ = GL_FALSE;
+};
+
+}  // namespace volscope::gl

@@ -1,0 +1,161 @@
+#include "render/gl/gl_textures.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <limits>
+#include <variant>
+
+namespace volscope::gl {
+
+std::size_t VolumeTextureFormat::bytesPerVoxel() const {
+    switch (internalFormat) {
+        case GL_R8: return 1;
+        case GL_R16:
+        case GL_R16_SNORM: return 2;
+        default: return 4;
+    }
+}
+
+VolumeTextureFormat volumeTextureFormat(const Volume& volume) {
+    VolumeTextureFormat f;
+    switch (volume.scalarType()) {
+        case ScalarType::UInt8:
+            f = {GL_R8, GL_RED, GL_UNSIGNED_BYTE, "R8", false, 255.0};
+            break;
+        case ScalarType::UInt16:
+            f = {GL_R16, GL_RED, GL_UNSIGNED_SHORT, "R16", false, 65535.0};
+            break;
+        case ScalarType::Int16: {
+            const auto& v = std::get<std::vector<std::int16_t>>(volume.voxels());
+            const bool hasMinimum = std::find(v.begin(), v.end(), std::numeric_limits<std::int16_t>::min()) != v.end();
+            if (hasMinimum)
+                f = {GL_R32F, GL_RED, GL_FLOAT, "R32F (int16 with -32768)", true, 1.0};
+            else
+                f = {GL_R16_SNORM, GL_RED, GL_SHORT, "R16_SNORM", false, 32767.0};
+            break;
+        }
+        case ScalarType::Float32:
+            f = {GL_R32F, GL_RED, GL_FLOAT, "R32F", false, 1.0};
+            break;
+    }
+    f.dataScale = volume.valueMapping().slope * f.normaliser;
+    f.dataOffset = volume.valueMapping().intercept;
+    return f;
+}
+
+namespace {
+
+void setSampling(GLenum target, bool linear) {
+    const GLint filter = linear ? GL_LINEAR : GL_NEAREST;
+    glTexParameteri(target, GL_TEXTURE_MIN_FILTER, filter);
+    glTexParameteri(target, GL_TEXTURE_MAG_FILTER, filter);
+    glTexParameteri(target, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(target, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    glTexParameteri(target, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
+    glTexParameteri(target, GL_TEXTURE_BASE_LEVEL, 0);
+    glTexParameteri(target, GL_TEXTURE_MAX_LEVEL, 0);
+}
+
+std::string dimsText(const glm::ivec3& d) {
+    return std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z);
+}
+
+}  // namespace
+
+VolumeTexture uploadVolume(const Volume& volume, bool linear) {
+    const glm::ivec3 dims = volume.dims();
+    GLint maxSize = 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &maxSize);
+    if (dims.x > maxSize || dims.y > maxSize || dims.z > maxSize)
+        throw GlResourceError("volume of " + dimsText(dims) + " voxels is larger than this OpenGL's largest 3D texture (" +
+                              std::to_string(maxSize) + " per axis); a CPU renderer (--renderer reference) still works");
+    VolumeTexture result;
+    result.format = volumeTextureFormat(volume);
+    const VolumeTextureFormat& f = result.format;
+    while (glGetError() != GL_NO_ERROR) {
+    }
+    result.texture = makeTexture();
+    glBindTexture(GL_TEXTURE_3D, result.texture.id());
+    setSampling(GL_TEXTURE_3D, linear);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    std::vector<float> converted;
+    const void* data = std::visit([](const auto& v) { return static_cast<const void*>(v.data()); }, volume.voxels());
+    if (f.convertToFloat) {
+        const auto& v = std::get<std::vector<std::int16_t>>(volume.voxels());
+        converted.assign(v.begin(), v.end());
+        data = converted.data();
+    }
+    glTexImage3D(GL_TEXTURE_3D, 0, GLint(f.internalFormat), dims.x, dims.y, dims.z, 0, f.format, f.type, data);
+    const double mib = double(f.bytesPerVoxel()) * double(volume.voxelCount()) / (1024.0 * 1024.0);
+    char size[32];
+    std::snprintf(size, sizeof size, "%.1f MiB", mib);
+    checkGlError("uploading the " + dimsText(dims) + " " + std::string(scalarTypeName(volume.scalarType())) +
+                 " volume as a " + f.name + " 3D texture (" + size + ")");
+    // A driver may fail without an error; an unallocated texture would render black.
+    GLint width = 0;
+    glGetTexLevelParameteriv(GL_TEXTURE_3D, 0, GL_TEXTURE_WIDTH, &width);
+    if (width != dims.x)
+        throw GlResourceError("the " + dimsText(dims) + " volume texture (" + size +
+                              ") was not allocated; a CPU renderer still works");
+    return result;
+}
+
+Texture uploadTfTable(const TfTable& table, bool linear) {
+    GLint maxSize = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxSize);
+    if (table.valueCount > maxSize || table.gradientCount > maxSize)
+        throw GlResourceError("transfer-function table of " + std::to_string(table.valueCount) + "x" +
+                              std::to_string(table.gradientCount) + " entries exceeds GL_MAX_TEXTURE_SIZE " +
+                              std::to_string(maxSize));
+    VS_CHECK_EQ(table.rgba.size(), std::size_t(table.valueCount) * table.gradientCount);
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_2D, texture.id());
+    setSampling(GL_TEXTURE_2D, linear);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, table.valueCount, table.gradientCount, 0, GL_RGBA, GL_FLOAT,
+                 table.rgba.data());
+    checkGlError("uploading the transfer-function table");
+    return texture;
+}
+
+Texture uploadTfMaxAlpha(const TfTable& table) {
+    std::vector<float> maxAlpha(std::size_t(table.valueCount), 0.0f);
+    for (int j = 0; j < table.gradientCount; ++j)
+        for (int i = 0; i < table.valueCount; ++i)
+            maxAlpha[std::size_t(i)] = std::max(maxAlpha[std::size_t(i)], table.rgba[std::size_t(j) * table.valueCount + i].a);
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_2D, texture.id());
+    setSampling(GL_TEXTURE_2D, false);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_R32F, table.valueCount, 1, 0, GL_RED, GL_FLOAT, maxAlpha.data());
+    checkGlError("uploading the transfer function's maximum-alpha table");
+    return texture;
+}
+
+void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupancy, const glm::ivec3& dims) {
+    VS_CHECK_EQ(occupancy.size(), std::size_t(dims.x) * dims.y * dims.z);
+    if (!texture) texture = makeTexture();
+    glBindTexture(GL_TEXTURE_3D, texture.id());
+    setSampling(GL_TEXTURE_3D, false);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R8UI, dims.x, dims.y, dims.z, 0, GL_RED_INTEGER, GL_UNSIGNED_BYTE,
+                 occupancy.data());
+    checkGlError("uploading the brick occupancy (" + dimsText(dims) + " bricks)");
+}
+
+Image readImage(int width, int height, GLenum attachment) {
+    std::vector<float> rgba(std::size_t(width) * height * 4);
+    glReadBuffer(attachment);
+    glPixelStorei(GL_PACK_ALIGNMENT, 4);
+    glReadPixels(0, 0, width, height, GL_RGBA, GL_FLOAT, rgba.data());
+    checkGlError("reading back the image");
+    Image image(width, height);
+    for (int y = 0; y < height; ++y) {
+        const float* row = rgba.data() + std::size_t(height - 1 - y) * width * 4;  // GL row 0 is the bottom
+        for (int x = 0; x < width; ++x)
+            image.at(x, y) = glm::dvec4(row[4 * x], row[4 * x + 1], row[4 * x + 2], row[4 * x + 3]);
+    }
+    return image;
+}
+
+}  // namespace volscope::gl

@@ -1,0 +1,65 @@
+// Textures for the volume renderers: the volume in a 3D texture that keeps its precision, the rasterised transfer
+// function, and the float render target's readback into volscope::Image.
+//
+// Volume formats and the value mapping (one function, volumeTextureFormat(), serves the upload and the shader's
+// dataScale/dataOffset uniforms, so the two cannot disagree):
+//
+//   stored type  internal format  texel the shader reads     stored value          data units (HU)
+//   uint8        R8               s / 255                    255 texel             slope * stored + intercept
+//   uint16       R16              s / 65535                  65535 texel           "
+//   int16        R16_SNORM        max(s / 32767, -1)         32767 texel           "
+//   int16 with a -32768 voxel: R32F (SNORM maps -32768 and -32767 both to -1; R32F keeps every int16 exactly)
+//   float32      R32F             s                          texel                 "
+//
+// so data = dataScale * texel + dataOffset with dataScale = slope * normaliser, dataOffset = intercept. Every
+// integer 16-bit value survives the round trip to within float rounding (~1 ulp of the value; gl_test checks all
+// 65536 int16 values, which covers CT's -1024..3071 and padding values such as -2000).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <glad/gl.h>
+
+#include "core/image.h"
+#include "core/transfer_function.h"
+#include "core/volume.h"
+#include "render/gl/gl_objects.h"
+
+namespace volscope::gl {
+
+struct VolumeTextureFormat {
+    GLenum internalFormat = GL_R32F;
+    GLenum format = GL_RED;
+    GLenum type = GL_FLOAT;
+    const char* name = "R32F";
+    bool convertToFloat = false;  // upload a float copy (int16 with -32768)
+    double normaliser = 1.0;      // stored = normaliser * texel
+    double dataScale = 1.0;       // data units = dataScale * texel + dataOffset
+    double dataOffset = 0.0;
+    std::size_t bytesPerVoxel() const;
+};
+
+VolumeTextureFormat volumeTextureFormat(const Volume& volume);
+
+struct VolumeTexture {
+    Texture texture;
+    VolumeTextureFormat format;
+};
+
+// Uploads the volume into a 3D texture (NEAREST filtering unless `linear`, CLAMP_TO_EDGE). Throws GlResourceError
+// when a dimension exceeds GL_MAX_3D_TEXTURE_SIZE or the allocation fails (GL_OUT_OF_MEMORY), naming the sizes.
+VolumeTexture uploadVolume(const Volume& volume, bool linear);
+
+// The TfTable as a valueCount x gradientCount RGBA32F texture, value fastest (row j = gradient entry j), and its
+// per-value maximum alpha over the gradient rows as a valueCount x 1 R32F texture.
+Texture uploadTfTable(const TfTable& table, bool linear);
+Texture uploadTfMaxAlpha(const TfTable& table);
+
+// (Re)fills `texture` (made when empty) as a 3D R8UI texture (NEAREST) of the given bytes, x fastest.
+void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupancy, const glm::ivec3& dims);
+
+// Reads the bound read framebuffer's colour attachment `attachment` (RGBA32F) into an Image, row 0 at the top.
+Image readImage(int width, int height, GLenum attachment);
+
+}  // namespace volscope::gl

@@ -1,0 +1,65 @@
+// The GLSL ray-marcher: the reference's per-pixel algorithm (src/render/reference/reference_renderer.h) on the GPU,
+// one fragment per ray (shaders/raymarch.frag), with the skips that make it interactive:
+// - early ray termination (RenderSettings::earlyTermination / terminationAlpha);
+// - empty-space skipping over a brick grid (brick_grid.h) whose occupancy under the current TF is recomputed only
+//   when the TF's revision changes; rays leap over empty bricks without moving the sample lattice, so the image
+//   equals the unskipped one;
+// - optional seeded jitter of the lattice against wood-grain (off by default: it moves the samples, so images no
+//   longer compare sample for sample with the reference).
+// The volume texture is uploaded once per volume and the TF texture once per TF revision; a camera move uploads
+// nothing.
+//
+// Stats: stages "upload" (what had to be uploaded this frame), "raymarch" (draw to completion), "readback";
+// raysCast (rays with at least one sample), samplesTaken (volume samples, gradients not counted), samplesSkipped
+// (skipped in empty bricks + left after early termination); extra: samples_skipped_empty,
+// samples_skipped_termination, rays_terminated_early, bricks, bricks_empty, uploaded_volume, uploaded_tf,
+// samples_per_pixel.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "render/gl/gl_context.h"
+#include "render/renderer.h"
+
+namespace volscope {
+
+// The ray-marcher's own knobs (RenderSettings carries the ones every renderer shares: mode, step, early termination
+// and its threshold, seed).
+struct RaymarchOptions {
+    bool emptySpaceSkipping = true;
+    int brickSize = 8;  // voxels per brick edge
+    bool jitter = false;  // seeded by RenderSettings::seed
+    // The texture unit's trilinear (volume) and bilinear (TF) filtering instead of exact interpolation from
+    // texelFetch. Faster on real GPUs; on llvmpipe the filter weights are quantised to 8 bits (see gl_test).
+    bool hardwareFiltering = false;
+};
+
+class RaymarchRenderer final : public Renderer {
+public:
+    // Takes the context it draws with; every GL object it makes dies before the context does.
+    explicit RaymarchRenderer(std::unique_ptr<gl::GlContext> context, RaymarchOptions options = {});
+    ~RaymarchRenderer() override;
+
+    std::string_view name() const override { return "raymarch"; }
+    // Throws gl::GlResourceError (exit code NoGl) when the volume does not fit a 3D texture or GL runs out of memory.
+    Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats) override;
+
+    const gl::GlContextInfo& contextInfo() const;
+    std::string contextDescription() const { return contextInfo().describe(); }  // for --verbose
+    RaymarchOptions& options() { return options_; }
+    const RaymarchOptions& options() const { return options_; }
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+    RaymarchOptions options_;
+};
+
+// Makes the context (createContext(backend)) and the renderer. Throws GlUnavailable when no context can be made.
+std::unique_ptr<RaymarchRenderer> makeRaymarchRenderer(gl::GlBackend backend = gl::GlBackend::Auto,
+                                                       RaymarchOptions options = {},
+                                                       const gl::GlContextOptions& contextOptions = {});
+
+}  // namespace volscope

@@ -1,0 +1,587 @@
+// The OpenGL layer and the GLSL ray-marcher, through OSMesa and EGL (llvmpipe here): contexts and their failure,
+// the exactness of the volume texture's value mapping, Beer-Lambert through a uniform box, the ray-marcher against
+// the double-precision reference on Marschner-Lobb and the CT head, skipping on vs off, re-uploads, and the errors
+// for volumes GL cannot hold. Each test runs once per backend (Egl/..., OsMesa/...); a backend this machine lacks
+// skips with a message. Images are small (<= 128x128): llvmpipe on two cores is slow.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <numbers>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glad/gl.h>
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/volume.h"
+#include "render/gl/gl_context.h"
+#include "render/gl/gl_objects.h"
+#include "render/gl/gl_textures.h"
+#include "render/gl/raymarch_renderer.h"
+#include "render/gl/shader_library.h"
+#ifdef VOLSCOPE_HAVE_REFERENCE
+#include "render/reference/reference_renderer.h"
+#endif
+#ifdef VOLSCOPE_HAVE_IO
+#include "io/volume_reader.h"
+#endif
+
+namespace volscope {
+namespace {
+
+using gl::GlBackend;
+
+// --- Volumes, TFs and helpers built here ------------------------------------------------------------------------
+
+template <class T, class F>
+std::shared_ptr<const Volume> makeVolume(const VolumeGeometry& g, F valueAtIndex, ValueMapping mapping = {}) {
+    std::vector<T> voxels(static_cast<std::size_t>(g.voxelCount()));
+    std::size_t n = 0;
+    for (int k = 0; k < g.dims.z; ++k)
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i) voxels[n++] = static_cast<T>(valueAtIndex(i, j, k));
+    return std::make_shared<const Volume>(g, VoxelStorage(std::move(voxels)), mapping);
+}
+
+// Marschner & Lobb 1994, f_M = 6, alpha = 0.25, on [-1,1]^3 sampled at size^3 points (float32).
+std::shared_ptr<const Volume> makeMarschnerLobb(int size) {
+    constexpr double kPi = std::numbers::pi, kFm = 6.0, kAlpha = 0.25;
+    VolumeGeometry g;
+    g.dims = glm::ivec3(size);
+    g.spacing = glm::dvec3(2.0 / (size - 1));
+    g.origin = glm::dvec3(-1.0);
+    return makeVolume<float>(g, [&](int i, int j, int k) {
+        const glm::dvec3 p = g.origin + g.spacing * glm::dvec3(i, j, k);
+        const double r = std::sqrt(p.x * p.x + p.y * p.y);
+        return (1.0 - std::sin(kPi * p.z / 2.0) + kAlpha * (1.0 + std::cos(2.0 * kPi * kFm * std::cos(kPi * r / 2.0)))) /
+               (2.0 * (1.0 + kAlpha));
+    });
+}
+
+TransferFunction constantTf(double alpha, const glm::dvec3& rgb) {
+    TransferFunction tf;
+    tf.opacityPoints = {{-1e6, alpha}, {1e6, alpha}};
+    tf.colorPoints = {{-1e6, rgb}, {1e6, rgb}};
+    return tf;
+}
+
+// The reference test's semi-transparent TF for ML (values in [0, 1]); values below 0.3 are invisible.
+TransferFunction mlCompositeTf() {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {0.3, 0.0}, {0.6, 0.15}, {1.0, 0.4}};
+    tf.colorPoints = {{0.0, {0.1, 0.2, 0.9}}, {0.5, {0.9, 0.6, 0.2}}, {1.0, {1.0, 1.0, 1.0}}};
+    return tf;
+}
+
+TransferFunction greyRampTf(double lo, double hi) {
+    TransferFunction tf;
+    tf.opacityPoints = {{lo, 1.0}, {hi, 1.0}};
+    tf.colorPoints = {{lo, glm::dvec3(0.0)}, {hi, glm::dvec3(1.0)}};
+    return tf;
+}
+
+// tf_presets/ct-bone.json and ct-skin.json, written out here so that this test needs no preset reader.
+TransferFunction ctBoneTf() {
+    TransferFunction tf;
+    tf.name = "ct-bone";
+    tf.colorPoints = {{-3024, {0, 0, 0}}, {-16.4458, {0.729412, 0.254902, 0.301961}},
+                      {641.385, {0.905882, 0.815686, 0.552941}}, {3071, {1, 1, 1}}};
+    tf.opacityPoints = {{-3024, 0}, {-16.4458, 0}, {641.385, 0.715686}, {3071, 0.705882}};
+    return tf;
+}
+TransferFunction ctSkinTf() {
+    TransferFunction tf;
+    tf.name = "ct-skin";
+    tf.colorPoints = {{-3024, {0, 0, 0}},          {-600, {0.85, 0.6, 0.48}}, {-100, {0.97, 0.78, 0.66}},
+                      {200, {0.9, 0.7, 0.6}},      {400, {1, 0.97, 0.9}},     {3071, {1, 1, 1}}};
+    tf.opacityPoints = {{-3024, 0}, {-650, 0}, {-450, 0.12}, {-100, 0.12}, {60, 0}, {250, 0}, {500, 0.7}, {3071, 0.7}};
+    tf.gradientOpacityPoints = {{0, 0}, {60, 0.15}, {250, 1}, {5000, 1}};
+    return tf;
+}
+
+std::string describe(const ImageDifference& d) {
+    char s[128];
+    std::snprintf(s, sizeof s, "RMSE %.3g, max %.3g, PSNR %.1f dB, SSIM %.5f", d.rmse, d.maxAbs, d.psnr, d.ssim);
+    return s;
+}
+
+void expectFinite(const Image& image) {
+    for (const glm::dvec4& p : image.pixels)
+        for (int c = 0; c < 4; ++c) ASSERT_TRUE(std::isfinite(p[c])) << "a NaN or infinite pixel";
+}
+
+// The chord of a ray through the box [lo, hi] of index space, computed in world space on the oriented box.
+std::optional<double> chordLength(const VolumeGeometry& g, const Ray& ray, double tMin) {
+    const glm::dvec3 lo(-0.5), hi = glm::dvec3(g.dims) - 0.5;
+    glm::dvec3 center = g.origin;
+    double t0 = tMin, t1 = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) center += g.direction[a] * (g.spacing[a] * 0.5 * (lo[a] + hi[a]));
+    for (int a = 0; a < 3; ++a) {
+        const double half = 0.5 * (hi[a] - lo[a]) * g.spacing[a];
+        const double o = glm::dot(ray.origin - center, g.direction[a]), d = glm::dot(ray.direction, g.direction[a]);
+        if (std::abs(d) < 1e-300) {
+            if (std::abs(o) > half) return std::nullopt;
+            continue;
+        }
+        const double ta = (-half - o) / d, tb = (half - o) / d;
+        t0 = std::max(t0, std::min(ta, tb));
+        t1 = std::min(t1, std::max(ta, tb));
+    }
+    if (!(t1 > t0)) return std::nullopt;
+    return t1 - t0;
+}
+
+std::filesystem::path ctHeadPath() {
+    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+        if (std::filesystem::exists(p)) return p;
+    return {};
+}
+
+// --- The fixture: one context per test, per backend --------------------------------------------------------------
+
+class GlTest : public testing::TestWithParam<GlBackend> {
+protected:
+    void SetUp() override {
+        try {
+            renderer_ = makeRaymarchRenderer(GetParam());
+        } catch (const GlUnavailable& e) {
+            GTEST_SKIP() << "no " << gl::glBackendName(GetParam()) << " context on this machine: " << e.what();
+        }
+    }
+    RaymarchRenderer& renderer() { return *renderer_; }
+    Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats* out = nullptr) {
+        RenderStats stats;
+        Image image = renderer_->render(scene, camera, settings, stats);
+        if (out) *out = stats;
+        return image;
+    }
+    std::unique_ptr<RaymarchRenderer> renderer_;
+};
+
+std::string backendName(const testing::TestParamInfo<GlBackend>& info) {
+    return info.param == GlBackend::Egl ? "Egl" : "OsMesa";
+}
+
+// --- Contexts ----------------------------------------------------------------------------------------------------
+
+TEST_P(GlTest, ContextReportsWhatItIs) {
+    const gl::GlContextInfo& info = renderer().contextInfo();
+    EXPECT_EQ(info.backend, GetParam());
+    EXPECT_FALSE(info.renderer.empty());
+    EXPECT_FALSE(info.version.empty());
+    EXPECT_GE(info.majorVersion * 10 + info.minorVersion, 33);
+    EXPECT_GE(info.max3DTextureSize, 256);
+    const std::string line = renderer().contextDescription();
+    EXPECT_EQ(line.find('\n'), std::string::npos);
+    std::printf("[ context  ] %s\n", line.c_str());
+}
+
+TEST(GlContext, NoGlThrowsGlUnavailableWithBothReasons) {
+    gl::GlContextOptions options;
+    options.eglLibrary = "libEGL-volscope-missing.so.1";
+    options.osmesaLibrary = "libOSMesa-volscope-missing.so.8";
+    for (GlBackend backend : {GlBackend::Auto, GlBackend::Egl, GlBackend::OsMesa}) {
+        try {
+            makeRaymarchRenderer(backend, {}, options);
+            ADD_FAILURE() << "made a context from missing libraries";
+        } catch (const GlUnavailable& e) {
+            const std::string message = e.what();
+            EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+            EXPECT_EQ(e.code(), ExitCode::NoGl);
+            if (backend != GlBackend::OsMesa) {
+                EXPECT_NE(message.find("EGL"), std::string::npos) << message;
+            }
+            if (backend != GlBackend::Egl) {
+                EXPECT_NE(message.find("OSMesa"), std::string::npos) << message;
+            }
+        }
+    }
+}
+
+TEST(GlContext, BackendNamesRoundTrip) {
+    for (GlBackend b : {GlBackend::Auto, GlBackend::Egl, GlBackend::OsMesa})
+        EXPECT_EQ(gl::parseGlBackend(gl::glBackendName(b)), b);
+    EXPECT_FALSE(gl::parseGlBackend("vulkan"));
+}
+
+// --- The volume texture's value mapping ---------------------------------------------------------------------------
+
+// Reads every voxel of the uploaded texture back through texelFetch and the same dataScale/dataOffset the
+// ray-marcher uses, and returns the largest difference from Volume::value.
+double valueMappingError(const Volume& volume) {
+    gl::StateGuard guard;
+    const gl::VolumeTexture texture = gl::uploadVolume(volume, false);
+    const glm::ivec3 n = volume.dims();
+    const std::string fragment = R"(
+        uniform sampler3D volumeTexture;
+        uniform float dataScale, dataOffset;
+        uniform int slice;
+        out vec4 color;
+        void main() {
+            float v = texelFetch(volumeTexture, ivec3(ivec2(gl_FragCoord.xy), slice), 0).r;
+            color = vec4(dataScale * v + dataOffset, 0.0, 0.0, 1.0);
+        })";
+    const gl::Shader vs = gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("fullscreen.vert", {}, 330), "vs");
+    const gl::Shader fs = gl::compileShader(GL_FRAGMENT_SHADER, "#version 330 core\n" + fragment, "fs");
+    const gl::Program program = gl::linkProgram(vs, fs, "value mapping");
+    gl::Texture target = gl::makeTexture();
+    glBindTexture(GL_TEXTURE_2D, target.id());
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, n.x, n.y, 0, GL_RGBA, GL_FLOAT, nullptr);
+    gl::Framebuffer fb = gl::makeFramebuffer();
+    glBindFramebuffer(GL_FRAMEBUFFER, fb.id());
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, target.id(), 0);
+    glDrawBuffer(GL_COLOR_ATTACHMENT0);
+    gl::VertexArray vao = gl::makeVertexArray();
+    glBindVertexArray(vao.id());
+    glUseProgram(program.id());
+    glUniform1f(glGetUniformLocation(program.id(), "dataScale"), float(texture.format.dataScale));
+    glUniform1f(glGetUniformLocation(program.id(), "dataOffset"), float(texture.format.dataOffset));
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_3D, texture.texture.id());
+    glViewport(0, 0, n.x, n.y);
+    double worst = 0.0;
+    for (int k = 0; k < n.z; ++k) {
+        glUniform1i(glGetUniformLocation(program.id(), "slice"), k);
+        glDrawArrays(GL_TRIANGLES, 0, 3);
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, fb.id());
+        const Image image = gl::readImage(n.x, n.y, GL_COLOR_ATTACHMENT0);
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i)
+                worst = std::max(worst, std::abs(image.at(i, n.y - 1 - j).r - volume.value(i, j, k)));
+    }
+    gl::checkGlError("value-mapping readback");
+    return worst;
+}
+
+TEST_P(GlTest, VolumeTextureKeepsEveryStoredValue) {
+    // Every int16 but -32768 (R16_SNORM), -32768 too (then R32F), every uint16, every uint8, with a CT mapping.
+    VolumeGeometry g16;
+    g16.dims = {256, 256, 1};
+    const ValueMapping ct{1.0, -1024.0};
+    struct Case {
+        std::shared_ptr<const Volume> volume;
+        const char* format;
+        double tolerance;
+    };
+    // Tolerances: 1 ulp of float at the largest |value| of each case (2^-9 below 32768, 2^-8 below 65536): the
+    // SNORM/UNORM texel is the float nearest s / (2^b - 1), and multiplying back by 2^b - 1 rounds once more.
+    const Case cases[] = {
+        {makeVolume<std::int16_t>(g16, [](int i, int j, int) { return std::max(-32767, i + 256 * j - 32768); }, ct),
+         "R16_SNORM", 0x1p-9},
+        {makeVolume<std::int16_t>(g16, [](int i, int j, int) { return i + 256 * j - 32768; }, ct), "R32F", 0x1p-9},
+        {makeVolume<std::uint16_t>(g16, [](int i, int j, int) { return i + 256 * j; }, ct), "R16", 0x1p-8},
+        {makeVolume<std::uint8_t>(VolumeGeometry{{256, 1, 1}}, [](int i, int, int) { return i; }, {2.0, 1.0}), "R8",
+         1e-4},
+    };
+    for (const Case& c : cases) {
+        const gl::VolumeTextureFormat f = gl::volumeTextureFormat(*c.volume);
+        EXPECT_EQ(std::string(f.name).substr(0, std::string(c.format).size()), c.format);
+        const double error = valueMappingError(*c.volume);
+        std::printf("[ mapping  ] %-28s largest error %.3g data units\n", f.name, error);
+        EXPECT_LE(error, c.tolerance) << f.name;
+    }
+    // The CT range itself (-1024..3071 HU as R16_SNORM): within 1 ulp of float at 4096 (2^-12 = 0.00024 HU), four
+    // thousand times finer than the TF table's 1 HU entries.
+    VolumeGeometry gct;
+    gct.dims = {64, 64, 1};
+    const auto ctVolume = makeVolume<std::int16_t>(gct, [](int i, int j, int) { return i + 64 * j - 1024; });
+    const double ctError = valueMappingError(*ctVolume);
+    std::printf("[ mapping  ] R16_SNORM, -1024..3071 HU      largest error %.3g HU\n", ctError);
+    EXPECT_LE(ctError, 0x1p-12);
+}
+
+TEST_P(GlTest, VolumeLargerThanMax3DTextureIsAClearError) {
+    const int maxSize = renderer().contextInfo().max3DTextureSize;
+    VolumeGeometry g;
+    g.dims = {maxSize + 1, 1, 1};
+    auto volume = makeVolume<std::uint8_t>(g, [](int, int, int) { return 1; });
+    Scene scene(volume, constantTf(0.5, glm::dvec3(1.0)));
+    RenderSettings settings;
+    settings.width = settings.height = 8;
+    try {
+        render(scene, frameVolume(g), settings);
+        ADD_FAILURE() << "rendered a volume wider than GL_MAX_3D_TEXTURE_SIZE";
+    } catch (const gl::GlResourceError& e) {
+        EXPECT_NE(std::string(e.what()).find(std::to_string(maxSize)), std::string::npos) << e.what();
+    }
+}
+
+// --- Beer-Lambert through a uniform box ---------------------------------------------------------------------------
+
+TEST_P(GlTest, UniformBoxMatchesBeerLambert) {
+    constexpr double kAlpha = 0.25;
+    const glm::dvec3 kColor(0.5, 0.25, 0.75), kBackground(0.2, 0.4, 0.1);
+    VolumeGeometry g;
+    g.dims = {7, 5, 9};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {-4.0, 6.0, 1.5};
+    g.direction = glm::dmat3(glm::rotate(glm::dmat4(1.0), glm::radians(40.0), glm::normalize(glm::dvec3(1, 2, 3))));
+    auto volume = makeVolume<float>(g, [](int, int, int) { return 7.0; });
+    Scene scene(volume, constantTf(kAlpha, kColor));
+    scene.material.shade = false;
+    scene.background = kBackground;
+    struct CameraCase {
+        Projection projection;
+        double azimuth, elevation, roll, distanceScale;
+    };
+    const CameraCase cases[] = {{Projection::Orthographic, 0, 0, 0, 1.0},
+                                {Projection::Orthographic, 37, -23, 11, 1.0},
+                                {Projection::Perspective, -71, 33, 17, 1.0},
+                                {Projection::Perspective, 20, 10, 0, 0.02}};  // eye inside the box
+    double worst = 0.0;
+    for (const CameraCase& cc : cases) {
+        Camera camera = frameVolume(g, cc.projection);
+        camera.azimuthDegrees = cc.azimuth;
+        camera.elevationDegrees = cc.elevation;
+        camera.rollDegrees = cc.roll;
+        camera.distance *= cc.distanceScale;
+        camera.zoom = 1.5;
+        RenderSettings settings;
+        settings.width = 40;
+        settings.height = 32;
+        const Image image = render(scene, camera, settings);
+        expectFinite(image);
+        const double tMin = cc.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
+        int hits = 0;
+        for (int y = 0; y < settings.height; ++y)
+            for (int x = 0; x < settings.width; ++x) {
+                const std::optional<double> chord =
+                    chordLength(g, camera.rayThroughPixel(x, y, settings.width, settings.height), tMin);
+                const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, *chord / g.smallestSpacing()) : 0.0;
+                const glm::dvec3 expected = a * kColor + (1.0 - a) * kBackground;
+                const glm::dvec4 p = image.at(x, y);
+                hits += chord ? 1 : 0;
+                for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(p[c] - expected[c]));
+                worst = std::max(worst, std::abs(p.a - a));
+                // 2e-5: float's 6e-8 relative rounding over ~100 composited samples, the chord's float endpoints
+                // (~1e-6 mm on a 10 mm box) and the float opacity correction (~1e-7 relative per sample).
+                ASSERT_NEAR(p.a, a, 2e-5) << "pixel " << x << "," << y << " camera az " << cc.azimuth;
+                ASSERT_NEAR(p.r, expected.r, 2e-5) << "pixel " << x << "," << y;
+                ASSERT_NEAR(p.g, expected.g, 2e-5) << "pixel " << x << "," << y;
+                ASSERT_NEAR(p.b, expected.b, 2e-5) << "pixel " << x << "," << y;
+            }
+        EXPECT_GT(hits, settings.width * settings.height / 8);
+    }
+    std::printf("[ box      ] largest error against Beer-Lambert: %.3g\n", worst);
+}
+
+// --- Against the reference ----------------------------------------------------------------------------------------
+
+#ifdef VOLSCOPE_HAVE_REFERENCE
+Image referenceImage(const Scene& scene, const Camera& camera, const RenderSettings& settings) {
+    ReferenceRenderer reference;
+    RenderStats stats;
+    return reference.render(scene, camera, settings, stats);
+}
+#endif
+
+// Compares with the reference and prints the figures; returns the difference.
+ImageDifference compareWithReference(GlTest& test, const Scene& scene, const Camera& camera,
+                                     const RenderSettings& settings, const char* label, const Image& gl) {
+#ifdef VOLSCOPE_HAVE_REFERENCE
+    (void)test;
+    const Image ref = referenceImage(scene, camera, settings);
+    const ImageDifference d = compareImages(gl, ref);
+    std::printf("[ vs ref   ] %-34s %s\n", label, describe(d).c_str());
+    return d;
+#else
+    (void)test, (void)scene, (void)camera, (void)settings, (void)label, (void)gl;
+    return {};
+#endif
+}
+
+#ifdef VOLSCOPE_HAVE_REFERENCE
+TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
+    auto volume = makeMarschnerLobb(41);
+    Scene scene(volume, mlCompositeTf());
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 20;
+    RenderSettings settings;
+    settings.width = settings.height = 96;
+    // Composite, shaded (gradients from 6 extra trilinear samples), and the three reductions.
+    for (CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average}) {
+        settings.mode = mode;
+        scene.setTransferFunction(mode == CompositeMode::Composite ? mlCompositeTf() : greyRampTf(0.0, 1.0));
+        const Image image = render(scene, camera, settings);
+        expectFinite(image);
+        const char* labels[] = {"ML composite shaded", "ML MIP", "ML MinIP", "ML average"};
+        const ImageDifference d = compareWithReference(*this, scene, camera, settings, labels[int(mode)], image);
+        // 5e-6 RMSE / 1e-4 max: only float rounding is left (sample positions to ~1e-6 voxel, a few hundred
+        // composited samples at 6e-8 each, the TF table's float entries); the interpolation from texelFetch is the
+        // reference's, so no filtering error. Measured 5e-7..7e-7 RMSE, 2e-5 max (a shaded highlight).
+        EXPECT_LT(d.rmse, 5e-6) << labels[int(mode)];
+        EXPECT_LT(d.maxAbs, 1e-4) << labels[int(mode)];
+    }
+}
+
+TEST_P(GlTest, PerspectiveFromInsideMatchesTheReference) {
+    auto volume = makeMarschnerLobb(41);
+    Scene scene(volume, mlCompositeTf());
+    Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
+    camera.azimuthDegrees = -40;
+    camera.distance = 0.3;  // inside the [-1,1]^3 box
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    const Image image = render(scene, camera, settings);
+    expectFinite(image);
+    const ImageDifference d = compareWithReference(*this, scene, camera, settings, "ML perspective, eye inside", image);
+    EXPECT_LT(d.rmse, 5e-6);  // as above; measured 2e-7 RMSE
+    EXPECT_LT(d.maxAbs, 1e-4);
+}
+#endif
+
+// The CT head, when the data is here (scripts/fetch-data.sh or Debian's invesalius-examples).
+class CtHead {
+public:
+    static std::shared_ptr<const Volume> get() {
+#ifdef VOLSCOPE_HAVE_IO
+        static std::shared_ptr<const Volume> volume = [] {
+            const std::filesystem::path path = ctHeadPath();
+            return path.empty() ? nullptr : std::make_shared<const Volume>(readVolume(path));
+        }();
+        return volume;
+#else
+        return nullptr;
+#endif
+    }
+};
+
+TEST_P(GlTest, CtHeadMatchesTheReferenceAndSkippingChangesNothing) {
+    auto volume = CtHead::get();
+    if (!volume) GTEST_SKIP() << "the CT head (data/Cranium.inv3) or the volume readers are not here";
+    RenderSettings settings;
+    settings.width = settings.height = 96;
+    settings.stepVoxels = 0.5;  // the benchmark's step; keeps the reference at a few seconds
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    for (const TransferFunction& tf : {ctBoneTf(), ctSkinTf()}) {
+        Scene scene(volume, tf);
+        if (tf.name == "ct-skin") scene.material = Material{true, 0.15, 0.8, 0.25, 20.0};  // the preset's shading
+        RaymarchOptions& options = renderer().options();
+        options.emptySpaceSkipping = true;
+        settings.earlyTermination = false;
+        RenderStats skipping;
+        const Image withSkip = render(scene, camera, settings, &skipping);
+        options.emptySpaceSkipping = false;
+        RenderStats plain;
+        const Image without = render(scene, camera, settings, &plain);
+        expectFinite(withSkip);
+        expectFinite(without);
+        // Skipped samples have alpha exactly 0 and the others sit on the same lattice: bit-identical in principle;
+        // 1e-6 allows the compiler to schedule the two programs' float arithmetic differently.
+        const ImageDifference skip = compareImages(withSkip, without);
+        std::printf("[ skip     ] %-8s on vs off: %s; samples %llu vs %llu, skipped %llu\n", tf.name.c_str(),
+                    describe(skip).c_str(), (unsigned long long)skipping.samplesTaken,
+                    (unsigned long long)plain.samplesTaken, (unsigned long long)skipping.samplesSkipped);
+        EXPECT_LT(skip.maxAbs, 1e-6) << tf.name;
+        EXPECT_LT(skipping.samplesTaken, plain.samplesTaken) << "empty-space skipping skipped nothing";
+        EXPECT_EQ(skipping.samplesTaken + skipping.samplesSkipped, plain.samplesTaken);
+#ifdef VOLSCOPE_HAVE_REFERENCE
+        const ImageDifference d = compareWithReference(*this, scene, camera, settings, tf.name.c_str(), withSkip);
+        // 5e-5 RMSE / 5e-3 max: float rounding again, amplified at sharp bone edges, where values change by up to
+        // ~1500 HU per voxel: a sample position off by 1e-5 voxel (float at index ~250) moves its value by ~0.02 HU,
+        // and a float opacity crossing a TF ramp or a normal at a ridge can move one pixel by a few 1e-4.
+        // Measured 7e-6 RMSE, 6.4e-4 max (ct-bone) and 1.3e-6 / 2.7e-5 (ct-skin).
+        EXPECT_LT(d.rmse, 5e-5) << tf.name;
+        EXPECT_LT(d.maxAbs, 5e-3) << tf.name;
+#endif
+        // Early termination: stops rays, counts them, and changes a pixel by at most what was left to add: (1 - A)
+        // times the brightest a shaded sample can be (ambient + diffuse + specular, not clamped) or the background.
+        settings.earlyTermination = true;
+        options.emptySpaceSkipping = true;
+        RenderStats early;
+        const Image terminated = render(scene, camera, settings, &early);
+        settings.earlyTermination = false;
+        EXPECT_GT(early.extra["rays_terminated_early"], 0.0);
+        EXPECT_GT(early.extra["samples_skipped_termination"], 0.0);
+        const Material& mat = scene.material;
+        EXPECT_LE(compareImages(terminated, withSkip).maxAbs,
+                  (1.0 - settings.terminationAlpha) * (mat.ambient + mat.diffuse + mat.specular) + 1e-6);
+    }
+}
+
+// --- Re-uploads and state -----------------------------------------------------------------------------------------
+
+TEST_P(GlTest, CameraMovesUploadNothingAndTfChangesUploadOnlyTheTable) {
+    auto volume = makeMarschnerLobb(17);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 16;
+    Camera camera = frameVolume(volume->geometry());
+    RenderStats first, moved, retf;
+    render(scene, camera, settings, &first);
+    EXPECT_EQ(first.extra["uploaded_volume"], 1.0);
+    EXPECT_EQ(first.extra["uploaded_tf"], 1.0);
+    camera.azimuthDegrees = 50;
+    render(scene, camera, settings, &moved);
+    EXPECT_EQ(moved.extra["uploaded_volume"], 0.0);
+    EXPECT_EQ(moved.extra["uploaded_tf"], 0.0);
+    scene.setTransferFunction(greyRampTf(0.2, 0.8));
+    render(scene, camera, settings, &retf);
+    EXPECT_EQ(retf.extra["uploaded_volume"], 0.0);
+    EXPECT_EQ(retf.extra["uploaded_tf"], 1.0);
+}
+
+TEST_P(GlTest, PassRestoresGlState) {
+    auto volume = makeMarschnerLobb(9);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 8;
+    glViewport(1, 2, 3, 4);
+    glEnable(GL_BLEND);
+    render(scene, frameVolume(volume->geometry()), settings);
+    GLint viewport[4];
+    glGetIntegerv(GL_VIEWPORT, viewport);
+    EXPECT_EQ(viewport[0], 1);
+    EXPECT_EQ(viewport[3], 4);
+    EXPECT_TRUE(glIsEnabled(GL_BLEND));
+    GLint framebuffer = -1, program = -1;
+    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &framebuffer);
+    glGetIntegerv(GL_CURRENT_PROGRAM, &program);
+    EXPECT_EQ(framebuffer, 0);
+    EXPECT_EQ(program, 0);
+    glDisable(GL_BLEND);
+}
+
+TEST_P(GlTest, NoNanForDegenerateScenes) {
+    // A constant volume (zero gradient everywhere: the no-normal branch), shaded, opaque TF, from inside and outside,
+    // with jitter on; and a TF that is transparent everywhere (exactly the background).
+    VolumeGeometry g;
+    g.dims = {6, 6, 6};
+    auto volume = makeVolume<std::uint8_t>(g, [](int, int, int) { return 100; });
+    Scene scene(volume, constantTf(1.0, glm::dvec3(0.3, 0.6, 0.9)));
+    scene.background = {0.1, 0.2, 0.3};
+    RenderSettings settings;
+    settings.width = settings.height = 24;
+    renderer().options().jitter = true;
+    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+        Camera camera = frameVolume(g, projection);
+        if (projection == Projection::Perspective) camera.distance = 0.5;
+        const Image image = render(scene, camera, settings);
+        expectFinite(image);
+        EXPECT_TRUE(allFiniteInUnitRange(image));
+    }
+    scene.setTransferFunction(constantTf(0.0, glm::dvec3(1.0)));
+    const Image clear = render(scene, frameVolume(g), settings);
+    for (const glm::dvec4& p : clear.pixels) {
+        for (int c = 0; c < 3; ++c) EXPECT_EQ(p[c], double(static_cast<float>(scene.background[c])));  // float uniform
+        EXPECT_EQ(p.a, 0.0);
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Egl, GlTest, testing::Values(GlBackend::Egl), backendName);
+INSTANTIATE_TEST_SUITE_P(OsMesa, GlTest, testing::Values(GlBackend::OsMesa), backendName);
+
+}  // namespace
+}  // namespace volscope
