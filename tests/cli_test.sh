@@ -3,8 +3,8 @@
 # file, the documented exit code, no output file left behind), round trips through convert and sessions.
 # Usage: cli_test.sh VOLSCOPE_BINARY SOURCE_DIR
 set -u
-volscope=$1
-source_dir=$2
+volscope=$(readlink -f "$1")
+source_dir=$(readlink -f "$2")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cd "$work"
@@ -43,6 +43,50 @@ expect_ok convert ml.nrrd ml-raw.nrrd --raw-encoding
 "$volscope" info --json ml.nrrd | sed 's/"file":"[^"]*",//' >a.json
 "$volscope" info --json ml-raw.nrrd | sed 's/"file":"[^"]*",//' >b.json
 cmp -s a.json b.json && pass || fail "convert changed the volume: $(cat a.json) vs $(cat b.json)"
+
+# Every reader round-trips through convert: the same geometry, range and rendered image after NRRD and back.
+python3 - <<'PY'
+import gzip, struct
+dims = (5, 4, 3)
+values = [((i * 7 + j * 3 + k * 11) % 17) * 10 - 40 for k in range(3) for j in range(4) for i in range(5)]
+data = struct.pack("<%dh" % len(values), *values)
+with open("v.mha", "wb") as f:
+    f.write(b"ObjectType = Image\nNDims = 3\nDimSize = 5 4 3\nElementType = MET_SHORT\n"
+            b"ElementSpacing = 0.5 0.75 2\nOffset = 10 -20 30\nTransformMatrix = 0 1 0 -1 0 0 0 0 1\n"
+            b"BinaryDataByteOrderMSB = False\nElementDataFile = LOCAL\n" + data)
+hdr = bytearray(348)
+struct.pack_into("<i", hdr, 0, 348)
+struct.pack_into("<8h", hdr, 40, 3, 5, 4, 3, 1, 1, 1, 1)
+struct.pack_into("<hh", hdr, 70, 4, 16)                   # datatype int16, 16 bits
+struct.pack_into("<8f", hdr, 76, 1, 0.5, 0.75, 2, 1, 1, 1, 1)
+struct.pack_into("<f", hdr, 108, 352)                    # vox_offset
+struct.pack_into("<ff", hdr, 112, 2.0, -100.0)           # scl_slope, scl_inter
+hdr[123] = 2                                             # xyzt_units: mm
+struct.pack_into("<hh", hdr, 252, 0, 1)                  # qform_code 0, sform_code 1
+struct.pack_into("<4f", hdr, 280, -0.5, 0, 0, 12)       # srow_x
+struct.pack_into("<4f", hdr, 296, 0, 0.75, 0, -8)       # srow_y
+struct.pack_into("<4f", hdr, 312, 0, 0, 2, 4)           # srow_z
+hdr[344:348] = b"n+1\0"
+with gzip.open("v.nii.gz", "wb") as f:
+    f.write(bytes(hdr) + b"\0\0\0\0" + data)
+open("v.raw", "wb").write(data)
+PY
+for f in v.mha v.nii.gz "v.raw --raw-dims 5,4,3 --raw-type int16 --raw-spacing 0.5,0.75,2"; do
+  # shellcheck disable=SC2086
+  set -- $f
+  name=$1; shift
+  if "$volscope" convert "$name" "$name.nrrd" "$@" 2>stderr; then
+    "$volscope" info --json "$name" "$@" | sed 's/"file":"[^"]*",//; s/"description":"[^"]*",//' >a.json
+    "$volscope" info --json "$name.nrrd" | sed 's/"file":"[^"]*",//; s/"description":"[^"]*",//' >b.json
+    "$volscope" render "$name" "$@" --preset ct-bone --mode mip --size 24x24 --output a.exr 2>/dev/null
+    "$volscope" render "$name.nrrd" --preset ct-bone --mode mip --size 24x24 --output b.exr 2>/dev/null
+    if cmp -s a.json b.json && "$volscope" compare a.exr b.exr --max-rmse 0 >/dev/null; then pass
+    else fail "convert $name changed it: $(cat a.json) vs $(cat b.json)"; fi
+  else
+    fail "convert $name: $(cat stderr)"
+  fi
+done
+"$volscope" info --json v.nii.gz.nrrd | grep -q '"range":\[-180.0,140.0\]' && pass || fail "NIfTI scl_slope/scl_inter not applied: $("$volscope" info --json v.nii.gz.nrrd)"
 
 # --- Rendering, stats, sessions ---
 expect_ok render ml.nrrd --preset marschner-lobb --size 48x40 --output ml.png --stats --save-session s.json
