@@ -12,16 +12,9 @@ target_include_directories(volscope_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
 target_compile_definitions(volscope_core PUBLIC
   VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
-add_subdirectory(render/reference)
-add_subdirectory(io)
 
-# Scene files (presets, sessions) and images; part of volscope_io.
-target_sources(volscope_io PRIVATE
-  ${CMAKE_CURRENT_SOURCE_DIR}/io/image_io.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/io/preset_io.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/io/session_io.cpp
-)
-target_link_libraries(volscope_io PUBLIC nlohmann_json::nlohmann_json PRIVATE OpenImageIO::OpenImageIO)
+add_subdirectory(io)
+add_subdirectory(render/reference)
 
 # volscope_render: the renderer registry over every renderer library.
 add_library(volscope_render STATIC render/renderers.cpp)
@@ -29,4 +22,4 @@ target_link_libraries(volscope_render PUBLIC volscope_render_reference)
 
 add_executable(volscope cli/main.cpp cli/commands.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
-add_subdirectory(render/gl)
+add_subdirectory(render/shearwarp)

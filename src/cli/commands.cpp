@@ -11,6 +11,7 @@
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/generators.h"
+#include "io/atomic_write.h"
 #include "io/image_io.h"
 #include "io/nrrd_writer.h"
 #include "io/preset_io.h"

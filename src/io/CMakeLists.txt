@@ -1,11 +1,18 @@
-# volscope_io: the volume readers (NRRD, MetaImage, NIfTI-1, InVesalius, raw) and the NRRD writer.
+# volscope_io: reading and writing files. Volume readers (NRRD, MetaImage, NIfTI-1, InVesalius, raw) and the NRRD
+# writer; transfer-function presets (volscope JSON, 3D Slicer presets.xml), sessions, images (OpenImageIO).
 add_library(volscope_io STATIC
-  volume_reader.cpp
-  nrrd.cpp
-  nrrd_writer.cpp
+  atomic_write.cpp
+  image_io.cpp
+  inv3.cpp
   metaimage.cpp
   nifti.cpp
-  inv3.cpp
+  nrrd.cpp
+  nrrd_writer.cpp
+  preset_io.cpp
   raw.cpp
+  session_io.cpp
+  volume_reader.cpp
 )
-target_link_libraries(volscope_io PUBLIC volscope_core PRIVATE ZLIB::ZLIB LibArchive::LibArchive pugixml::pugixml)
+target_link_libraries(volscope_io
+  PUBLIC volscope_core nlohmann_json::nlohmann_json
+  PRIVATE ZLIB::ZLIB LibArchive::LibArchive pugixml::pugixml OpenImageIO::OpenImageIO)

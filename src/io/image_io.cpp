@@ -9,6 +9,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "core/error.h"
+#include "io/atomic_write.h"
 
 namespace volscope {
 
@@ -21,14 +22,6 @@ std::string lowerExtension(const std::filesystem::path& path) {
 }
 
 }  // namespace
-
-void checkWritableDestination(const std::filesystem::path& path) {
-    const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-    std::error_code ec;
-    if (!std::filesystem::is_directory(dir, ec))
-        throw OutputError(path, "directory " + dir.string() + " does not exist");
-    if (std::filesystem::is_directory(path, ec)) throw OutputError(path, "is a directory");
-}
 
 void writeImage(const Image& image, const std::filesystem::path& path) {
     const std::string ext = lowerExtension(path);

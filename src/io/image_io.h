@@ -11,13 +11,4 @@ namespace volscope {
 void writeImage(const Image& image, const std::filesystem::path& path);
 Image readImage(const std::filesystem::path& path);
 
-// Writes through `write(partPath)` to a temporary beside `path`, then renames it into place; on any exception the
-// temporary is removed and the exception becomes an OutputError naming `path`.
-template <class WriteFn>
-void writeAtomically(const std::filesystem::path& path, WriteFn&& write);
-
-void checkWritableDestination(const std::filesystem::path& path);
-
 }  // namespace volscope
-
-#include "io/atomic_write.inl"

@@ -13,6 +13,7 @@
 #include <zlib.h>
 
 #include "core/error.h"
+#include "io/atomic_write.h"
 #include "io/io_detail.h"
 
 namespace volscope {
@@ -140,35 +141,16 @@ void writeVoxels(Sink& sink, const std::vector<T>& voxels) {
 }  // namespace
 
 void writeNrrd(const Volume& volume, const std::filesystem::path& path, bool gzip) {
-    const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-    std::error_code ec;
-    if (!std::filesystem::is_directory(dir, ec))
-        throw OutputError(path, "directory " + dir.string() + " does not exist");
-    if (std::filesystem::is_directory(path, ec)) throw OutputError(path, "is a directory");
-
-    // Same scheme as writeAtomically() in image_io.h, kept here so volscope_io's readers and writer stand alone.
-    std::filesystem::path part = path;
-    part += ".part";
-    try {
-        {
-            std::ofstream out(part, std::ios::binary | std::ios::trunc);
-            if (!out) throw OutputError(path, "cannot create " + part.string() + ": " + std::strerror(errno));
-            out << headerText(volume, gzip);
-            Sink sink(out, gzip);
-            std::visit([&](const auto& voxels) { writeVoxels(sink, voxels); }, volume.voxels());
-            sink.finish();
-            out.close();
-            if (!out) throw OutputError(path, std::string("write failed: ") + std::strerror(errno));
-        }
-        std::filesystem::rename(part, path, ec);
-        if (ec) throw OutputError(path, "cannot move the finished file into place: " + ec.message());
-    } catch (const OutputError&) {
-        std::filesystem::remove(part, ec);
-        throw;
-    } catch (const std::exception& e) {
-        std::filesystem::remove(part, ec);
-        throw OutputError(path, e.what());
-    }
+    writeAtomically(path, [&](const std::filesystem::path& part) {
+        std::ofstream out(part, std::ios::binary | std::ios::trunc);
+        if (!out) throw OutputError(path, "cannot create " + part.string() + ": " + std::strerror(errno));
+        out << headerText(volume, gzip);
+        Sink sink(out, gzip);
+        std::visit([&](const auto& voxels) { writeVoxels(sink, voxels); }, volume.voxels());
+        sink.finish();
+        out.close();
+        if (!out) throw OutputError(path, std::string("write failed: ") + std::strerror(errno));
+    });
 }
 
 }  // namespace volscope

@@ -9,7 +9,7 @@
 #include <pugixml.hpp>
 
 #include "core/error.h"
-#include "io/image_io.h"
+#include "io/atomic_write.h"
 
 namespace volscope {
 

@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
-#include "io/image_io.h"
+#include "io/atomic_write.h"
 
 namespace volscope {
 
