@@ -1,14 +1,43 @@
 // Mirrors VoxelGrid::gradient (core/voxel_grid.h): central differences of the trilinear field with one-voxel
 // offsets along each index axis, divided by the spacing, turned into world axes by the volume's direction cosines.
 // Needs sampling.glsl.
+//
+// VS_GRADIENT_TEXTURE: the same gradient from 8 fetches instead of 48. gradientTexture holds the grid's central
+// differences per index axis (VoxelGrid::gridGradient before its rotation; made once per volume by
+// uploadGridGradients in gl_textures.cpp). Where p +- 1 stays inside the voxel centres' range, (sample(p + e) -
+// sample(p - e)) / 2s is exactly the trilinear interpolation of those differences (the two samples share their
+// weights, one voxel apart). The grid differences clamp at the border as the samples do, so this also holds
+// between the outermost voxel centres; only in the outer half-voxel shell (p < 0 or p > n - 1 on an axis), where
+// the sample itself clamps, does the reference's difference shrink linearly, by p + 1 resp. n - p, along that axis.
 
-uniform vec3 volumeSpacing;      // mm between voxel centres along i, j, k
+uniform vec3 volumeSpacing;       // mm between voxel centres along i, j, k
 uniform mat3 worldFromIndexAxes;  // VolumeGeometry::direction (orthonormal)
+uniform sampler3D gradientTexture;
 
 vec3 gradientAt(vec3 p) {
+#ifdef VS_GRADIENT_TEXTURE
+    vec3 n = vec3(volumeDims);
+#ifdef VS_HARDWARE_FILTERING
+    vec3 g = texture(gradientTexture, (p + 0.5) / n).rgb;
+#else
+    vec3 q = clamp(p, vec3(0.0), n - 1.0);
+    ivec3 base = min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
+    vec3 f = q - vec3(base);
+    ivec3 b1 = min(base + 1, volumeDims - 1);
+    vec3 c00 = mix(texelFetch(gradientTexture, base, 0).rgb, texelFetch(gradientTexture, ivec3(b1.x, base.y, base.z), 0).rgb, f.x);
+    vec3 c01 = mix(texelFetch(gradientTexture, ivec3(base.x, b1.y, base.z), 0).rgb, texelFetch(gradientTexture, ivec3(b1.x, b1.y, base.z), 0).rgb, f.x);
+    vec3 c10 = mix(texelFetch(gradientTexture, ivec3(base.x, base.y, b1.z), 0).rgb, texelFetch(gradientTexture, ivec3(b1.x, base.y, b1.z), 0).rgb, f.x);
+    vec3 c11 = mix(texelFetch(gradientTexture, ivec3(base.x, b1.y, b1.z), 0).rgb, texelFetch(gradientTexture, b1, 0).rgb, f.x);
+    vec3 g = mix(mix(c00, c01, f.y), mix(c10, c11, f.y), f.z);
+#endif
+    vec3 shell = mix(vec3(1.0), p + 1.0, lessThan(p, vec3(0.0)));
+    shell = mix(shell, n - p, greaterThan(p, n - 1.0));
+    return worldFromIndexAxes * (g * shell);
+#else
     vec3 g = vec3(sampleVolume(p + vec3(1.0, 0.0, 0.0)) - sampleVolume(p - vec3(1.0, 0.0, 0.0)),
                   sampleVolume(p + vec3(0.0, 1.0, 0.0)) - sampleVolume(p - vec3(0.0, 1.0, 0.0)),
                   sampleVolume(p + vec3(0.0, 0.0, 1.0)) - sampleVolume(p - vec3(0.0, 0.0, 1.0))) /
              (2.0 * volumeSpacing);
     return worldFromIndexAxes * g;
+#endif
 }

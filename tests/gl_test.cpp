@@ -409,22 +409,64 @@ TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
     camera.elevationDegrees = 20;
     RenderSettings settings;
     settings.width = settings.height = 96;
-    // Composite, shaded (gradients from 6 extra trilinear samples), and the three reductions.
-    for (CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average}) {
-        settings.mode = mode;
-        scene.setTransferFunction(mode == CompositeMode::Composite ? mlCompositeTf() : greyRampTf(0.0, 1.0));
-        const Image image = render(scene, camera, settings);
+    // Composite, shaded, with gradients from the gradient texture and from 6 extra trilinear samples; and the
+    // three reductions.
+    struct Case {
+        CompositeMode mode;
+        bool gradientTexture;
+        const char* label;
+    };
+    const Case cases[] = {{CompositeMode::Composite, true, "ML composite shaded, gradient texture"},
+                          {CompositeMode::Composite, false, "ML composite shaded, 6 samples"},
+                          {CompositeMode::Mip, true, "ML MIP"},
+                          {CompositeMode::MinIp, true, "ML MinIP"},
+                          {CompositeMode::Average, true, "ML average"}};
+    for (const Case& c : cases) {
+        settings.mode = c.mode;
+        renderer().options().gradientTextureMaxBytes = c.gradientTexture ? std::size_t(1) << 30 : 0;
+        scene.setTransferFunction(c.mode == CompositeMode::Composite ? mlCompositeTf() : greyRampTf(0.0, 1.0));
+        RenderStats stats;
+        const Image image = render(scene, camera, settings, &stats);
         expectFinite(image);
-        const char* labels[] = {"ML composite shaded", "ML MIP", "ML MinIP", "ML average"};
-        const ImageDifference d = compareWithReference(*this, scene, camera, settings, labels[int(mode)], image);
+        if (c.mode == CompositeMode::Composite) {
+            EXPECT_EQ(stats.extra["gradient_texture"], c.gradientTexture ? 1 : 0);
+        }
+        const ImageDifference d = compareWithReference(*this, scene, camera, settings, c.label, image);
         // 5e-6 RMSE / 1e-4 max: only float rounding is left (sample positions to ~1e-6 voxel, a few hundred
         // composited samples at 6e-8 each, the TF table's float entries); the interpolation from texelFetch is the
         // reference's, so no filtering error. Measured 5e-7..7e-7 RMSE, 2e-5 max (a shaded highlight).
-        EXPECT_LT(d.rmse, 5e-6) << labels[int(mode)];
-        EXPECT_LT(d.maxAbs, 1e-4) << labels[int(mode)];
+        EXPECT_LT(d.rmse, 5e-6) << c.label;
+        EXPECT_LT(d.maxAbs, 1e-4) << c.label;
     }
 }
 
+// The gradient texture's formula at the volume's border: the outer half-voxel shell, where the reference's
+// central difference shrinks, seen edge-on by an orthographic camera along an axis and by a tilted one.
+TEST_P(GlTest, GradientTextureMatchesSampledGradientsAtTheBorder) {
+    VolumeGeometry g;
+    g.dims = {9, 7, 8};
+    g.spacing = {1.0, 1.5, 0.8};
+    auto volume = makeVolume<std::uint8_t>(g, [](int i, int j, int k) { return (i * 37 + j * 11 + k * 23) % 200; });
+    TransferFunction tf = greyRampTf(0.0, 200.0);
+    tf.opacityPoints = {{0.0, 0.05}, {200.0, 0.3}};
+    Scene scene(volume, tf);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    for (double azimuth : {0.0, 33.0}) {
+        Camera camera = frameVolume(g);
+        camera.azimuthDegrees = azimuth;
+        camera.elevationDegrees = azimuth / 2;
+        renderer().options().gradientTextureMaxBytes = std::size_t(1) << 30;
+        const Image fromTexture = render(scene, camera, settings);
+        renderer().options().gradientTextureMaxBytes = 0;
+        const Image fromSamples = render(scene, camera, settings);
+        const ImageDifference d = compareImages(fromTexture, fromSamples);
+        std::printf("[ gradient ] texture vs 6 samples, azimuth %2.0f: %s\n", azimuth, describe(d).c_str());
+        // 1e-5: the two agree up to float rounding of differences of values up to 200 (a few 1e-5 relative in a
+        // normal), in a shaded colour of order 1.
+        EXPECT_LT(d.maxAbs, 1e-5);
+    }
+}
 TEST_P(GlTest, PerspectiveFromInsideMatchesTheReference) {
     auto volume = makeMarschnerLobb(41);
     Scene scene(volume, mlCompositeTf());

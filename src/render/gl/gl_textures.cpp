@@ -5,6 +5,8 @@
 #include <limits>
 #include <variant>
 
+#include "core/voxel_grid.h"
+
 namespace volscope::gl {
 
 std::size_t VolumeTextureFormat::bytesPerVoxel() const {
@@ -98,6 +100,38 @@ VolumeTexture uploadVolume(const Volume& volume, bool linear) {
         throw GlResourceError("the " + dimsText(dims) + " volume texture (" + size +
                               ") was not allocated; a CPU renderer still works");
     return result;
+}
+
+std::size_t gridGradientBytes(const Volume& volume) {
+    return std::size_t(volume.voxelCount()) * 3 * sizeof(float);
+}
+
+Texture uploadGridGradients(const Volume& volume, bool linear) {
+    const glm::ivec3 n = volume.dims();
+    std::vector<float> g(std::size_t(volume.voxelCount()) * 3);
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        const double slope = grid.mapping.slope;
+        std::size_t o = 0;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i, o += 3) {
+                    // VoxelGrid::gridGradient without `direction *`: the shader rotates after interpolating.
+                    g[o] = float(slope * (grid.stored(i + 1, j, k) - grid.stored(i - 1, j, k)) / (2.0 * grid.spacing.x));
+                    g[o + 1] = float(slope * (grid.stored(i, j + 1, k) - grid.stored(i, j - 1, k)) / (2.0 * grid.spacing.y));
+                    g[o + 2] = float(slope * (grid.stored(i, j, k + 1) - grid.stored(i, j, k - 1)) / (2.0 * grid.spacing.z));
+                }
+    });
+    while (glGetError() != GL_NO_ERROR) {
+    }
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_3D, texture.id());
+    setSampling(GL_TEXTURE_3D, linear);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, n.x, n.y, n.z, 0, GL_RGB, GL_FLOAT, g.data());
+    char size[32];
+    std::snprintf(size, sizeof size, "%.1f MiB", double(gridGradientBytes(volume)) / (1024.0 * 1024.0));
+    checkGlError("uploading the " + dimsText(n) + " gradient texture (RGB32F, " + size + ")");
+    return texture;
 }
 
 Texture uploadTfTable(const TfTable& table, bool linear) {

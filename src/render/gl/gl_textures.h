@@ -51,6 +51,12 @@ struct VolumeTexture {
 // when a dimension exceeds GL_MAX_3D_TEXTURE_SIZE or the allocation fails (GL_OUT_OF_MEMORY), naming the sizes.
 VolumeTexture uploadVolume(const Volume& volume, bool linear);
 
+// The grid's central differences per index axis in data units per mm (VoxelGrid::gridGradient before its
+// rotation to world axes), as an RGB32F 3D texture: what shaders/gradient.glsl interpolates under
+// VS_GRADIENT_TEXTURE. 12 bytes per voxel; throws GlResourceError like uploadVolume.
+Texture uploadGridGradients(const Volume& volume, bool linear);
+std::size_t gridGradientBytes(const Volume& volume);
+
 // The TfTable as a valueCount x gradientCount RGBA32F texture, value fastest (row j = gradient entry j), and its
 // per-value maximum alpha over the gradient rows as a valueCount x 1 R32F texture.
 Texture uploadTfTable(const TfTable& table, bool linear);

@@ -25,7 +25,7 @@ double millisecondsSince(Clock::time_point start) {
 }
 
 // Texture units the ray-marcher binds.
-enum TextureUnit : GLint { kVolumeUnit = 0, kTfUnit = 1, kTfMaxAlphaUnit = 2, kOccupancyUnit = 3 };
+enum TextureUnit : GLint { kVolumeUnit = 0, kTfUnit = 1, kTfMaxAlphaUnit = 2, kOccupancyUnit = 3, kGradientUnit = 4 };
 
 // Per-fragment stats (the uvec4 at location 1 of raymarch.frag).
 constexpr std::uint32_t kFlagTerminated = 1;
@@ -44,6 +44,7 @@ struct RaymarchRenderer::Impl {
     gl::VolumeTexture volumeTexture;
     gl::BrickGrid bricks;
     bool haveBricks = false;
+    gl::Texture gradientTexture;  // empty until a frame needs gradients and the volume is small enough
 
     // The TF table: (scene, revision, table storage) identifies it.
     const Scene* tfScene = nullptr;
@@ -142,6 +143,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         m.volumeKey = &volume;
         m.haveBricks = false;
         m.occupancyCurrent = false;
+        m.gradientTexture.reset();
         uploadedVolume = true;
     }
     if (m.tfScene != &scene || m.tfRevision != scene.transferFunctionRevision() || m.tfStorage != table.rgba.data() ||
@@ -169,8 +171,18 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
             m.occupancyCurrent = true;
         }
     }
+    const bool needGradients = composite && (scene.material.shade || table.gradientCount > 1);
+    const bool useGradientTexture =
+        needGradients && gl::gridGradientBytes(volume) <= options_.gradientTextureMaxBytes;
+    bool uploadedGradients = false;
+    if (useGradientTexture && !m.gradientTexture) {
+        m.gradientTexture = gl::uploadGridGradients(volume, options_.hardwareFiltering);
+        uploadedGradients = true;
+    }
     // The filter mode may change between frames without a re-upload.
-    for (auto [target, texture] : {std::pair{GL_TEXTURE_3D, &m.volumeTexture.texture}, std::pair{GL_TEXTURE_2D, &m.tfTexture}}) {
+    for (auto [target, texture] : {std::pair{GL_TEXTURE_3D, &m.volumeTexture.texture}, std::pair{GL_TEXTURE_2D, &m.tfTexture},
+                                   std::pair{GL_TEXTURE_3D, &m.gradientTexture}}) {
+        if (!*texture) continue;
         glBindTexture(target, texture->id());
         const GLint filter = options_.hardwareFiltering ? GL_LINEAR : GL_NEAREST;
         glTexParameteri(target, GL_TEXTURE_MIN_FILTER, filter);
@@ -193,6 +205,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     if (composite && settings.earlyTermination) defines.push_back("VS_EARLY_TERMINATION");
     if (options_.jitter) defines.push_back("VS_JITTER");
     if (options_.hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
+    if (useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
     const gl::Program& program = m.program(defines);
     const GLuint p = program.id();
     glUseProgram(p);
@@ -262,6 +275,9 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     glUniform1i(loc("tfTexture"), kTfUnit);
     glUniform1i(loc("tfMaxAlphaTexture"), kTfMaxAlphaUnit);
     glUniform1i(loc("occupancyTexture"), kOccupancyUnit);
+    glUniform1i(loc("gradientTexture"), kGradientUnit);
+    glActiveTexture(GL_TEXTURE0 + kGradientUnit);
+    glBindTexture(GL_TEXTURE_3D, useGradientTexture ? m.gradientTexture.id() : 0);
     glActiveTexture(GL_TEXTURE0 + kVolumeUnit);
     glBindTexture(GL_TEXTURE_3D, m.volumeTexture.texture.id());
     glActiveTexture(GL_TEXTURE0 + kTfUnit);
@@ -316,6 +332,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["bricks_empty"] = skipEmpty ? double(m.emptyBricks) : 0.0;
     stats.extra["uploaded_volume"] = uploadedVolume ? 1.0 : 0.0;
     stats.extra["uploaded_tf"] = uploadedTf ? 1.0 : 0.0;
+    stats.extra["uploaded_gradients"] = uploadedGradients ? 1.0 : 0.0;
+    stats.extra["gradient_texture"] = useGradientTexture ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(taken) / (double(settings.width) * settings.height);
     return image;
 }

@@ -13,7 +13,7 @@
 // raysCast (rays with at least one sample), samplesTaken (volume samples, gradients not counted), samplesSkipped
 // (skipped in empty bricks + left after early termination); extra: samples_skipped_empty,
 // samples_skipped_termination, rays_terminated_early, bricks, bricks_empty, uploaded_volume, uploaded_tf,
-// samples_per_pixel.
+// uploaded_gradients, gradient_texture (1 when gradients came from the gradient texture), samples_per_pixel.
 #pragma once
 
 #include <memory>
@@ -34,6 +34,10 @@ struct RaymarchOptions {
     // The texture unit's trilinear (volume) and bilinear (TF) filtering instead of exact interpolation from
     // texelFetch. Faster on real GPUs; on llvmpipe the filter weights are quantised to 8 bits (see gl_test).
     bool hardwareFiltering = false;
+    // Gradients from a precomputed texture of the grid's central differences (8 fetches instead of 48, the same
+    // values: see shaders/gradient.glsl), made once per volume when it needs at most this many bytes (12 per
+    // voxel: 85 MiB for a 256x256x108 CT); larger volumes, or 0 here, compute gradients from the volume texture.
+    std::size_t gradientTextureMaxBytes = std::size_t(512) << 20;
 };
 
 class RaymarchRenderer final : public Renderer {

@@ -1,0 +1,170 @@
+// The ray-marcher's benchmark (a benchmark, not a test): frame time at 512x512 with and without each skip, and the
+// error of each image against the double-precision reference, on the CT head.
+//
+//   volscope_gl_bench [--gl auto|egl|osmesa] [--tf ct-bone|ct-skin] [--size N] [--step VOXELS] [--frames N]
+//                     [--volume PATH] [--no-reference]
+//
+// Defaults follow the VTK peer of issue 4: 512x512, 0.5-voxel sample distance, shading on, ct-bone. Each
+// configuration renders once to warm up (shader compilation, uploads), then --frames times; the median of the
+// "raymarch" stage (draw to glFinish) and of the whole frame (upload + draw + readback) are printed.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "io/volume_reader.h"
+#include "render/gl/raymarch_renderer.h"
+#include "render/reference/reference_renderer.h"
+
+using namespace volscope;
+
+namespace {
+
+TransferFunction ctBoneTf() {
+    TransferFunction tf;
+    tf.name = "ct-bone";
+    tf.colorPoints = {{-3024, {0, 0, 0}}, {-16.4458, {0.729412, 0.254902, 0.301961}},
+                      {641.385, {0.905882, 0.815686, 0.552941}}, {3071, {1, 1, 1}}};
+    tf.opacityPoints = {{-3024, 0}, {-16.4458, 0}, {641.385, 0.715686}, {3071, 0.705882}};
+    return tf;
+}
+TransferFunction ctSkinTf() {
+    TransferFunction tf;
+    tf.name = "ct-skin";
+    tf.colorPoints = {{-3024, {0, 0, 0}},     {-600, {0.85, 0.6, 0.48}}, {-100, {0.97, 0.78, 0.66}},
+                      {200, {0.9, 0.7, 0.6}}, {400, {1, 0.97, 0.9}},     {3071, {1, 1, 1}}};
+    tf.opacityPoints = {{-3024, 0}, {-650, 0}, {-450, 0.12}, {-100, 0.12}, {60, 0}, {250, 0}, {500, 0.7}, {3071, 0.7}};
+    tf.gradientOpacityPoints = {{0, 0}, {60, 0.15}, {250, 1}, {5000, 1}};
+    return tf;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+double stage(const RenderStats& s, const std::string& name) {
+    for (const auto& [n, ms] : s.stageMilliseconds)
+        if (n == name) return ms;
+    return 0.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string glName = "auto", tfName = "ct-bone", volumePath;
+    int size = 512, frames = 3;
+    double step = 0.5;
+    bool withReference = true;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto next = [&]() -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "%s needs a value\n", a.c_str());
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        if (a == "--gl") glName = next();
+        else if (a == "--tf") tfName = next();
+        else if (a == "--size") size = std::stoi(next());
+        else if (a == "--step") step = std::stod(next());
+        else if (a == "--frames") frames = std::max(1, std::stoi(next()));
+        else if (a == "--volume") volumePath = next();
+        else if (a == "--no-reference") withReference = false;
+        else {
+            std::fprintf(stderr, "unknown option %s (see the comment at the top of bench/gl_bench.cpp)\n", a.c_str());
+            return 2;
+        }
+    }
+    try {
+        if (volumePath.empty())
+            for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                            std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+                if (std::filesystem::exists(p)) {
+                    volumePath = p.string();
+                    break;
+                }
+        if (volumePath.empty()) throw UsageError("no CT head found; pass --volume PATH (scripts/fetch-data.sh)");
+        const auto backend = gl::parseGlBackend(glName);
+        if (!backend) throw UsageError("--gl must be auto, egl or osmesa");
+        auto volume = std::make_shared<const Volume>(readVolume(volumePath));
+        Scene scene(volume, tfName == "ct-skin" ? ctSkinTf() : ctBoneTf());
+        if (tfName == "ct-skin") scene.material = Material{true, 0.15, 0.8, 0.25, 20.0};
+        Camera camera = frameVolume(volume->geometry());
+        camera.azimuthDegrees = 30;
+        RenderSettings settings;
+        settings.width = settings.height = size;
+        settings.stepVoxels = step;
+
+        auto renderer = makeRaymarchRenderer(*backend);
+        std::printf("volume   %s: %dx%dx%d %s\n", volumePath.c_str(), volume->dims().x, volume->dims().y,
+                    volume->dims().z, std::string(scalarTypeName(volume->scalarType())).c_str());
+        std::printf("context  %s\n", renderer->contextDescription().c_str());
+        std::printf("scene    %s, %dx%d, step %.3g voxel, shading %s\n", tfName.c_str(), size, size, step,
+                    scene.material.shade ? "on" : "off");
+
+        Image reference;
+        if (withReference) {
+            ReferenceRenderer ref;
+            RenderStats stats;
+            reference = ref.render(scene, camera, settings, stats);
+            std::printf("reference (double, CPU, all cores): %.0f ms\n", stats.totalMilliseconds());
+        }
+
+        struct Config {
+            const char* name;
+            bool skipEmpty, earlyTermination, hardwareFiltering;
+        };
+        const Config configs[] = {
+            {"all skips (empty space + early termination)", true, true, false},
+            {"empty-space skipping only", true, false, false},
+            {"early termination only", false, true, false},
+            {"no skips", false, false, false},
+            {"all skips, hardware filtering", true, true, true},
+        };
+        std::printf("%-46s %10s %10s %12s %12s %11s %11s\n", "configuration", "march ms", "frame ms", "samples",
+                    "skipped", "RMSE", "max err");
+        for (const Config& c : configs) {
+            renderer->options().emptySpaceSkipping = c.skipEmpty;
+            renderer->options().hardwareFiltering = c.hardwareFiltering;
+            settings.earlyTermination = c.earlyTermination;
+            RenderStats warm;
+            renderer->render(scene, camera, settings, warm);
+            std::vector<double> march, total;
+            RenderStats last;
+            Image image;
+            for (int f = 0; f < frames; ++f) {
+                last = {};
+                image = renderer->render(scene, camera, settings, last);
+                march.push_back(stage(last, "raymarch"));
+                total.push_back(last.totalMilliseconds());
+            }
+            std::string rmse = "-", maxErr = "-";
+            if (withReference) {
+                const ImageDifference d = compareImages(image, reference);
+                char a[32], b[32];
+                std::snprintf(a, sizeof a, "%.3g", d.rmse);
+                std::snprintf(b, sizeof b, "%.3g", d.maxAbs);
+                rmse = a;
+                maxErr = b;
+            }
+            std::printf("%-46s %10.1f %10.1f %12llu %12llu %11s %11s\n", c.name, median(march), median(total),
+                        (unsigned long long)last.samplesTaken, (unsigned long long)last.samplesSkipped, rmse.c_str(),
+                        maxErr.c_str());
+        }
+        return 0;
+    } catch (const Error& e) {
+        std::fprintf(stderr, "volscope_gl_bench: %s\n", e.what());
+        return int(e.code());
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "volscope_gl_bench: %s\n", e.what());
+        return 1;
+    }
+}
