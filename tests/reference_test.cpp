@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "core/camera.h"
+#include "core/generators.h"
 #include "core/image.h"
 #include "core/optics.h"
 #include "core/scene.h"
@@ -37,23 +38,14 @@ std::shared_ptr<const Volume> makeFloatVolume(const VolumeGeometry& g, F valueAt
     return std::make_shared<const Volume>(g, VoxelStorage(std::move(voxels)));
 }
 
-// Marschner & Lobb 1994 with f_M = 6, alpha = 0.25 on [-1,1]^3.
-constexpr double kMlFm = 6.0, kMlAlpha = 0.25;
+// Marschner & Lobb 1994 (core/generators.h): at the default extent of 2 mm, world coordinates are the signal's own.
+const double kMlFm = MarschnerLobb{}.fM, kMlAlpha = MarschnerLobb{}.alpha;
 double marschnerLobb(const glm::dvec3& p) {
-    const double r = std::sqrt(p.x * p.x + p.y * p.y);
-    const double rhoR = std::cos(2.0 * kPi * kMlFm * std::cos(kPi * r / 2.0));
-    return (1.0 - std::sin(kPi * p.z / 2.0) + kMlAlpha * (1.0 + rhoR)) / (2.0 * (1.0 + kMlAlpha));
+    return MarschnerLobb{}.value(p);
 }
 
-// The ML signal sampled at size^3 points spanning [-1,1]^3 (voxel centres on both ends); world = signal coordinates.
 std::shared_ptr<const Volume> makeMarschnerLobbVolume(int size) {
-    VolumeGeometry g;
-    g.dims = glm::ivec3(size);
-    g.spacing = glm::dvec3(2.0 / (size - 1));
-    g.origin = glm::dvec3(-1.0);
-    return makeFloatVolume(g, [&](int i, int j, int k) {
-        return marschnerLobb(g.origin + g.spacing * glm::dvec3(i, j, k));
-    });
+    return std::make_shared<const Volume>(makeMarschnerLobb(size));
 }
 
 TransferFunction constantTf(double alpha, const glm::dvec3& rgb) {
