@@ -110,30 +110,42 @@ int main(int argc, char** argv) {
         std::printf("scene    %s, %dx%d, step %.3g voxel, shading %s\n", tfName.c_str(), size, size, step,
                     scene.material.shade ? "on" : "off");
 
-        Image reference;
+        // The reference with and without early termination: a configuration is compared with the reference that
+        // ran the same algorithm (its error is then the GL renderer's own), and with the full integral.
+        Image reference, referenceTerminated;
         if (withReference) {
             ReferenceRenderer ref;
-            RenderStats stats;
-            reference = ref.render(scene, camera, settings, stats);
-            std::printf("reference (double, CPU, all cores): %.0f ms\n", stats.totalMilliseconds());
+            for (bool early : {false, true}) {
+                RenderStats stats;
+                settings.earlyTermination = early;
+                (early ? referenceTerminated : reference) = ref.render(scene, camera, settings, stats);
+                std::printf("reference (double, CPU, all cores)%s: %.0f ms\n", early ? ", early termination" : "",
+                            stats.totalMilliseconds());
+            }
         }
 
+        using Filtering = RaymarchOptions::Filtering;
         struct Config {
             const char* name;
-            bool skipEmpty, earlyTermination, hardwareFiltering;
+            bool skipEmpty, earlyTermination;
+            Filtering filtering;
         };
         const Config configs[] = {
-            {"all skips (empty space + early termination)", true, true, false},
-            {"empty-space skipping only", true, false, false},
-            {"early termination only", false, true, false},
-            {"no skips", false, false, false},
-            {"all skips, hardware filtering", true, true, true},
+            {"all skips (empty space + early termination)", true, true, Filtering::Auto},
+            {"empty-space skipping only", true, false, Filtering::Auto},
+            {"early termination only", false, true, Filtering::Auto},
+            {"no skips", false, false, Filtering::Auto},
+            {"all skips, exact filtering (texelFetch)", true, true, Filtering::Exact},
+            {"empty-space skipping, exact filtering", true, false, Filtering::Exact},
+            {"no skips, exact filtering", false, false, Filtering::Exact},
         };
-        std::printf("%-46s %10s %10s %12s %12s %11s %11s\n", "configuration", "march ms", "frame ms", "samples",
-                    "skipped", "RMSE", "max err");
+        std::printf("%-46s %9s %9s %10s %10s %9s %9s %9s %9s\n", "configuration", "march ms", "frame ms", "samples",
+                    "skipped", "RMSE", "max err", "RMSE*", "max err*");
+        std::printf("%-46s (RMSE, max err: against the reference with the same early termination; *: against the\n"
+                    "%-46s  reference without, i.e. including what early termination leaves out)\n", "", "");
         for (const Config& c : configs) {
             renderer->options().emptySpaceSkipping = c.skipEmpty;
-            renderer->options().hardwareFiltering = c.hardwareFiltering;
+            renderer->options().filtering = c.filtering;
             settings.earlyTermination = c.earlyTermination;
             RenderStats warm;
             renderer->render(scene, camera, settings, warm);
@@ -146,18 +158,18 @@ int main(int argc, char** argv) {
                 march.push_back(stage(last, "raymarch"));
                 total.push_back(last.totalMilliseconds());
             }
-            std::string rmse = "-", maxErr = "-";
+            char same[64] = "        -         -", full[64] = "        -         -";
             if (withReference) {
-                const ImageDifference d = compareImages(image, reference);
-                char a[32], b[32];
-                std::snprintf(a, sizeof a, "%.3g", d.rmse);
-                std::snprintf(b, sizeof b, "%.3g", d.maxAbs);
-                rmse = a;
-                maxErr = b;
+                const ImageDifference d = compareImages(image, c.earlyTermination ? referenceTerminated : reference);
+                const ImageDifference e = compareImages(image, reference);
+                std::snprintf(same, sizeof same, "%9.3g %9.3g", d.rmse, d.maxAbs);
+                std::snprintf(full, sizeof full, "%9.3g %9.3g", e.rmse, e.maxAbs);
             }
-            std::printf("%-46s %10.1f %10.1f %12llu %12llu %11s %11s\n", c.name, median(march), median(total),
-                        (unsigned long long)last.samplesTaken, (unsigned long long)last.samplesSkipped, rmse.c_str(),
-                        maxErr.c_str());
+            std::printf("%-46s %9.1f %9.1f %10llu %10llu %s %s%s\n", c.name, median(march), median(total),
+                        (unsigned long long)last.samplesTaken, (unsigned long long)last.samplesSkipped, same, full,
+                        c.filtering == Filtering::Auto ? (last.extra["hardware_filtering"] > 0 ? "  (auto: hardware)"
+                                                                                                : "  (auto: exact)")
+                                                       : "");
         }
         return 0;
     } catch (const Error& e) {

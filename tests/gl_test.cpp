@@ -26,6 +26,7 @@
 #include "render/gl/gl_context.h"
 #include "render/gl/gl_objects.h"
 #include "render/gl/gl_textures.h"
+#include "render/gl/filtering_probe.h"
 #include "render/gl/raymarch_renderer.h"
 #include "render/gl/shader_library.h"
 #ifdef VOLSCOPE_HAVE_REFERENCE
@@ -316,6 +317,43 @@ TEST_P(GlTest, VolumeLargerThanMax3DTextureIsAClearError) {
     }
 }
 
+// --- Linear filtering: measured, and used only where it is exact -----------------------------------------------
+
+TEST_P(GlTest, LinearFilteringIsMeasuredPerFormat) {
+    struct Format {
+        GLenum internalFormat;
+        bool is3D;
+        const char* name;
+    };
+    const Format formats[] = {{GL_R8, true, "R8 3D"},           {GL_R16, true, "R16 3D"},
+                              {GL_R16_SNORM, true, "R16_SNORM 3D"}, {GL_R32F, true, "R32F 3D"},
+                              {GL_RGB32F, true, "RGB32F 3D"},     {GL_RGBA32F, false, "RGBA32F 2D"}};
+    gl::FilteringProbe probe;
+    for (const Format& f : formats) {
+        const double error = probe.error(f.internalFormat, f.is3D);
+        std::printf("[ filter   ] %-13s largest linear-filtering error %.3g of a texel step%s\n", f.name, error,
+                    probe.isExact(f.internalFormat, f.is3D) ? " (exact)" : "");
+        // Any implementation with at least 8 fractional weight bits (what GPUs have) stays within 1/256.
+        EXPECT_LE(error, 1.0 / 256.0 + 1e-6) << f.name;
+    }
+    // Auto then matches Exact to float rounding on this context, whichever it picked.
+    auto volume = makeMarschnerLobb(25);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    const Camera camera = frameVolume(volume->geometry());
+    renderer().options().filtering = RaymarchOptions::Filtering::Exact;
+    const Image exact = render(scene, camera, settings);
+    renderer().options().filtering = RaymarchOptions::Filtering::Auto;
+    RenderStats stats;
+    const Image automatic = render(scene, camera, settings, &stats);
+    const bool hardware = stats.extra["hardware_filtering"] > 0;
+    EXPECT_EQ(hardware, probe.isExact(GL_R32F, true) && probe.isExact(GL_RGBA32F, false) && probe.isExact(GL_RGB32F, true));
+    const ImageDifference d = compareImages(automatic, exact);
+    std::printf("[ filter   ] auto (%s) vs exact: %s\n", hardware ? "hardware" : "exact", describe(d).c_str());
+    EXPECT_LT(d.maxAbs, 1e-5);  // float rounding of a differently ordered interpolation
+}
+
 // --- Beer-Lambert through a uniform box ---------------------------------------------------------------------------
 
 TEST_P(GlTest, UniformBoxMatchesBeerLambert) {
@@ -411,18 +449,23 @@ TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
     settings.width = settings.height = 96;
     // Composite, shaded, with gradients from the gradient texture and from 6 extra trilinear samples; and the
     // three reductions.
+    // Filtering Auto is the texture unit on llvmpipe (measured exact for R32F); Exact is texelFetch by hand.
+    using Filtering = RaymarchOptions::Filtering;
     struct Case {
         CompositeMode mode;
         bool gradientTexture;
+        Filtering filtering;
         const char* label;
     };
-    const Case cases[] = {{CompositeMode::Composite, true, "ML composite shaded, gradient texture"},
-                          {CompositeMode::Composite, false, "ML composite shaded, 6 samples"},
-                          {CompositeMode::Mip, true, "ML MIP"},
-                          {CompositeMode::MinIp, true, "ML MinIP"},
-                          {CompositeMode::Average, true, "ML average"}};
+    const Case cases[] = {{CompositeMode::Composite, true, Filtering::Auto, "ML composite, gradient texture"},
+                          {CompositeMode::Composite, true, Filtering::Exact, "ML composite, gradient tex., exact"},
+                          {CompositeMode::Composite, false, Filtering::Exact, "ML composite, 6 samples, exact"},
+                          {CompositeMode::Mip, true, Filtering::Auto, "ML MIP"},
+                          {CompositeMode::MinIp, true, Filtering::Auto, "ML MinIP"},
+                          {CompositeMode::Average, true, Filtering::Exact, "ML average, exact"}};
     for (const Case& c : cases) {
         settings.mode = c.mode;
+        renderer().options().filtering = c.filtering;
         renderer().options().gradientTextureMaxBytes = c.gradientTexture ? std::size_t(1) << 30 : 0;
         scene.setTransferFunction(c.mode == CompositeMode::Composite ? mlCompositeTf() : greyRampTf(0.0, 1.0));
         RenderStats stats;
@@ -453,6 +496,7 @@ TEST_P(GlTest, GradientTextureMatchesSampledGradientsAtTheBorder) {
     RenderSettings settings;
     settings.width = settings.height = 48;
     for (double azimuth : {0.0, 33.0}) {
+        renderer().options().filtering = azimuth == 0.0 ? RaymarchOptions::Filtering::Exact : RaymarchOptions::Filtering::Auto;
         Camera camera = frameVolume(g);
         camera.azimuthDegrees = azimuth;
         camera.elevationDegrees = azimuth / 2;

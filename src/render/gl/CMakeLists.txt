@@ -24,6 +24,7 @@ add_custom_command(
 
 add_library(volscope_render_gl STATIC
   brick_grid.cpp
+  filtering_probe.cpp
   gl_context.cpp
   gl_objects.cpp
   gl_textures.cpp

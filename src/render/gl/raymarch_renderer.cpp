@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "render/gl/brick_grid.h"
+#include "render/gl/filtering_probe.h"
 #include "render/gl/gl_objects.h"
 #include "render/gl/gl_textures.h"
 #include "render/gl/shader_library.h"
@@ -54,6 +55,7 @@ struct RaymarchRenderer::Impl {
     std::size_t emptyBricks = 0;
     bool occupancyCurrent = false;
 
+    gl::FilteringProbe filteringProbe;
     gl::Framebuffer framebuffer;
     gl::Texture colorTarget, statsTarget;
     int targetWidth = 0, targetHeight = 0;
@@ -138,7 +140,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     bool uploadedVolume = false, uploadedTf = false;
     if (m.volumeKey != &volume || m.volume.expired() || m.volume.lock() != scene.sharedVolume()) {
         m.volumeTexture = {};
-        m.volumeTexture = gl::uploadVolume(volume, options_.hardwareFiltering);
+        m.volumeTexture = gl::uploadVolume(volume, false);
         m.volume = scene.sharedVolume();
         m.volumeKey = &volume;
         m.haveBricks = false;
@@ -148,7 +150,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     }
     if (m.tfScene != &scene || m.tfRevision != scene.transferFunctionRevision() || m.tfStorage != table.rgba.data() ||
         !m.tfTexture) {
-        m.tfTexture = gl::uploadTfTable(table, options_.hardwareFiltering);
+        m.tfTexture = gl::uploadTfTable(table, false);
         m.tfMaxAlphaTexture = gl::uploadTfMaxAlpha(table);
         m.tfScene = &scene;
         m.tfRevision = scene.transferFunctionRevision();
@@ -176,15 +178,21 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         needGradients && gl::gridGradientBytes(volume) <= options_.gradientTextureMaxBytes;
     bool uploadedGradients = false;
     if (useGradientTexture && !m.gradientTexture) {
-        m.gradientTexture = gl::uploadGridGradients(volume, options_.hardwareFiltering);
+        m.gradientTexture = gl::uploadGridGradients(volume, false);
         uploadedGradients = true;
     }
+    // Hardware filtering where asked for, or where it measures exact for every format this frame samples.
+    bool hardwareFiltering = options_.filtering == RaymarchOptions::Filtering::Hardware;
+    if (options_.filtering == RaymarchOptions::Filtering::Auto)
+        hardwareFiltering = m.filteringProbe.isExact(m.volumeTexture.format.internalFormat, true) &&
+                            m.filteringProbe.isExact(GL_RGBA32F, false) &&
+                            (!useGradientTexture || m.filteringProbe.isExact(GL_RGB32F, true));
     // The filter mode may change between frames without a re-upload.
     for (auto [target, texture] : {std::pair{GL_TEXTURE_3D, &m.volumeTexture.texture}, std::pair{GL_TEXTURE_2D, &m.tfTexture},
                                    std::pair{GL_TEXTURE_3D, &m.gradientTexture}}) {
         if (!*texture) continue;
         glBindTexture(target, texture->id());
-        const GLint filter = options_.hardwareFiltering ? GL_LINEAR : GL_NEAREST;
+        const GLint filter = hardwareFiltering ? GL_LINEAR : GL_NEAREST;
         glTexParameteri(target, GL_TEXTURE_MIN_FILTER, filter);
         glTexParameteri(target, GL_TEXTURE_MAG_FILTER, filter);
     }
@@ -204,7 +212,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     if (skipEmpty) defines.push_back("VS_EMPTY_SPACE_SKIP");
     if (composite && settings.earlyTermination) defines.push_back("VS_EARLY_TERMINATION");
     if (options_.jitter) defines.push_back("VS_JITTER");
-    if (options_.hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
+    if (hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
     if (useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
     const gl::Program& program = m.program(defines);
     const GLuint p = program.id();
@@ -334,6 +342,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["uploaded_tf"] = uploadedTf ? 1.0 : 0.0;
     stats.extra["uploaded_gradients"] = uploadedGradients ? 1.0 : 0.0;
     stats.extra["gradient_texture"] = useGradientTexture ? 1.0 : 0.0;
+    stats.extra["hardware_filtering"] = hardwareFiltering ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(taken) / (double(settings.width) * settings.height);
     return image;
 }

@@ -13,7 +13,8 @@
 // raysCast (rays with at least one sample), samplesTaken (volume samples, gradients not counted), samplesSkipped
 // (skipped in empty bricks + left after early termination); extra: samples_skipped_empty,
 // samples_skipped_termination, rays_terminated_early, bricks, bricks_empty, uploaded_volume, uploaded_tf,
-// uploaded_gradients, gradient_texture (1 when gradients came from the gradient texture), samples_per_pixel.
+// uploaded_gradients, gradient_texture (1 when gradients came from the gradient texture), hardware_filtering (1 when
+// the texture unit interpolated), samples_per_pixel.
 #pragma once
 
 #include <memory>
@@ -31,9 +32,13 @@ struct RaymarchOptions {
     bool emptySpaceSkipping = true;
     int brickSize = 8;  // voxels per brick edge
     bool jitter = false;  // seeded by RenderSettings::seed
-    // The texture unit's trilinear (volume) and bilinear (TF) filtering instead of exact interpolation from
-    // texelFetch. Faster on real GPUs; on llvmpipe the filter weights are quantised to 8 bits (see gl_test).
-    bool hardwareFiltering = false;
+    // How samples are interpolated (volume: trilinear, TF: bilinear):
+    // - Exact: by hand from texelFetch, exactly as VoxelGrid::sample and TfTable::lookup do;
+    // - Hardware: by the texture unit (fewer instructions; GPUs quantise the weights, NVIDIA to 8 fractional bits);
+    // - Auto: Hardware where this context's filtering of the formats in use measures exact (filtering_probe.h;
+    //   llvmpipe's is for R16, R16_SNORM and the float formats, not for R8), Exact otherwise.
+    enum class Filtering { Auto, Exact, Hardware };
+    Filtering filtering = Filtering::Auto;
     // Gradients from a precomputed texture of the grid's central differences (8 fetches instead of 48, the same
     // values: see shaders/gradient.glsl), made once per volume when it needs at most this many bytes (12 per
     // voxel: 85 MiB for a 256x256x108 CT); larger volumes, or 0 here, compute gradients from the volume texture.
