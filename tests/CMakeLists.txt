@@ -54,3 +54,10 @@ if(gl_test_context)
 endif()
 ]=])
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/gl_test_labels.cmake")
+
+# The shear-warp renderer: its factorization, Beer-Lambert within the slice-sampling bound, continuity across the
+# principal-axis switch, the reference on Marschner-Lobb and the CT head, determinism, skipping, TF changes.
+add_executable(shearwarp_test shearwarp_test.cpp)
+target_link_libraries(shearwarp_test PRIVATE volscope_render_shearwarp volscope_render_reference volscope_io
+  GTest::gtest_main)
+gtest_discover_tests(shearwarp_test PROPERTIES LABELS cpu)

@@ -1,0 +1,135 @@
+// The classified volume of the shear-warp renderer and its run-length encodings (Lacroute & Levoy 1994, sec. 4).
+//
+// ClassifiedVolume: the volume cut into 8^3 bricks, each with the min/max of its voxel values. A transfer-function
+// change reclassifies only bricks that can change: a brick whose value range maps to opacity <= the transparency
+// threshold everywhere is marked transparent without touching a voxel; a brick whose table entries are the same in
+// the old and the new table keeps its classified voxels; only the rest are looked up again. Normals (grid central
+// differences, quantized to a hemisphere octahedral map) are computed once per volume.
+//
+// RleVolume: one run-length encoded copy per principal axis, slice by slice along k, scanlines along i, with runs
+// alternating transparent / non-transparent (starting with a transparent run, possibly empty). Only non-transparent
+// voxels are stored. Each slice is padded by one voxel on every side in i and j (copies of the edge voxels), so that
+// bilinear resampling clamps at the volume's edge as VoxelGrid::sample does.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/transfer_function.h"
+#include "core/volume.h"
+
+namespace volscope {
+
+// A classified voxel: colour premultiplied by opacity, and opacity, per unitDistance (uncorrected), in units of
+// 1/65535; and its normal's index in a NormalTable.
+struct ClassifiedVoxel {
+    std::uint16_t premultiplied[4];
+    std::uint16_t normal;
+};
+inline constexpr float kClassifiedScale = 1.0f / 65535.0f;
+
+// Hemisphere octahedral normal quantization (two-sided lighting does not tell n from -n): 128 x 128 cells, about
+// 0.7 degrees apart, and one extra index for "no usable normal".
+struct NormalTable {
+    static constexpr int kResolution = 128;
+    static constexpr int kZeroNormal = kResolution * kResolution;
+    static constexpr int kSize = kZeroNormal + 1;
+    static int encode(const glm::dvec3& unitNormal);
+    static glm::dvec3 decode(int index);  // the cell centre's direction, unit length
+};
+
+class ClassifiedVolume {
+public:
+    static constexpr int kBrick = 8;
+
+    struct Stats {
+        int bricks = 0;
+        int transparentBricks = 0;
+        int reclassifiedBricks = 0;  // bricks whose voxels were looked up again
+        int keptBricks = 0;          // non-transparent bricks whose classification did not change
+        double prepareMs = 0.0;      // normals and brick ranges (first classification of a volume only)
+        double classifyMs = 0.0;
+        bool unchanged = false;      // the table was the one of the last classification: nothing was done
+    };
+
+    // Classifies `volume` with `table` (rgba per unitDistance). Voxels with opacity <= transparentAlpha are
+    // transparent. Reuses what it can of the previous call when the volume is the same.
+    Stats classify(const Volume& volume, const TfTable& table, double transparentAlpha, int threads);
+    // Forgets the volume (call when it may have been replaced by another at the same address).
+    void reset() { volume_ = nullptr; }
+
+    const glm::ivec3& dims() const { return dims_; }
+    const glm::ivec3& brickDims() const { return brickDims_; }
+    int brickIndex(const glm::ivec3& voxel) const {
+        const glm::ivec3 b = voxel / kBrick;
+        return (b.z * brickDims_.y + b.y) * brickDims_.x + b.x;
+    }
+    bool brickTransparent(int brick) const { return slot_[brick] < 0; }
+    // The kBrick^3 voxels of a non-transparent brick, x fastest; voxels outside the volume are unused.
+    const ClassifiedVoxel* brickVoxels(int brick) const {
+        return pool_.data() + std::size_t(slot_[brick]) * kBrick * kBrick * kBrick;
+    }
+    // nullptr when transparent; `voxel` inside the volume.
+    const ClassifiedVoxel* voxel(const glm::ivec3& v) const {
+        const int b = brickIndex(v);
+        if (brickTransparent(b)) return nullptr;
+        const glm::ivec3 l = v % kBrick;
+        const ClassifiedVoxel* c = brickVoxels(b) + (l.z * kBrick + l.y) * kBrick + l.x;
+        return c->premultiplied[3] != 0 ? c : nullptr;
+    }
+    std::uint64_t nonTransparentVoxels() const { return nonTransparent_; }
+    // Bumped whenever some voxel's classification may have changed.
+    std::uint64_t revision() const { return revision_; }
+
+private:
+    void prepare(const Volume& volume, bool needGradientMagnitude, int threads);
+
+    const Volume* volume_ = nullptr;
+    glm::ivec3 dims_{0};
+    glm::ivec3 brickDims_{0};
+    std::vector<double> brickMin_, brickMax_;
+    std::vector<std::uint16_t> normals_;          // per voxel, x fastest
+    std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
+    std::vector<int> slot_;                       // per brick: index in pool_, or -1 when transparent
+    std::vector<int> slotOf_;                     // per brick: its slot when it has ever had one, else -1
+    std::vector<ClassifiedVoxel> pool_;
+    TfTable table_;                               // the table of the last classification
+    double transparentAlpha_ = -1.0;
+    std::uint64_t nonTransparent_ = 0;
+    std::uint64_t revision_ = 0;
+};
+
+// One slice of an RleVolume: (nj + 2) padded scanlines of ni + 2 voxels.
+struct RleSlice {
+    std::vector<std::uint32_t> runs;        // run lengths, per scanline alternating transparent / non-transparent
+    std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
+    std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
+    std::vector<ClassifiedVoxel> voxels;
+};
+
+class RleVolume {
+public:
+    // Encodes `classified` with k along index axis `principalAxis` (i, j follow cyclically).
+    void build(const ClassifiedVolume& classified, int principalAxis, int threads);
+
+    bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
+    int principalAxis() const { return axis_; }
+    const glm::ivec3& dims() const { return dims_; }  // ni, nj, nk (unpadded)
+    const RleSlice& slice(int k) const { return slices_[k]; }
+    std::uint64_t storedVoxels() const { return stored_; }
+    std::uint64_t runCount() const { return runs_; }
+    double buildMs() const { return buildMs_; }
+
+private:
+    bool built_ = false;
+    std::uint64_t revision_ = 0;
+    int axis_ = 2;
+    glm::ivec3 dims_{0};
+    std::vector<RleSlice> slices_;
+    std::uint64_t stored_ = 0, runs_ = 0;
+    double buildMs_ = 0.0;
+};
+
+}  // namespace volscope

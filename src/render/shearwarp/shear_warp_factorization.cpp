@@ -1,0 +1,191 @@
+#include "render/shearwarp/shear_warp_factorization.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+
+namespace volscope {
+
+namespace {
+
+// A perspective slice closer to the eye than this (in slices) is not drawn: its scale 1 / (k - e_k) would blow up.
+// The reference clips its rays at the eye (t >= 0), so what is lost is at most this thin slab in front of the eye.
+constexpr double kMinSliceDistanceFromEye = 1e-3;
+
+glm::dvec3 transformPoint(const glm::dmat4& m, const glm::dvec3& p) {
+    const glm::dvec4 h = m * glm::dvec4(p, 1.0);
+    return glm::dvec3(h) / h.w;
+}
+
+}  // namespace
+
+glm::dmat4 imageFromView(const Camera& camera, int width, int height, double nearPlane, double farPlane) {
+    const glm::dmat4 clipFromView = camera.clipFromView(double(width) / double(height), nearPlane, farPlane);
+    // Clip to image: x_pixel = (ndc_x + 1) W/2 - 1/2 (rayThroughPixel puts pixel x's centre at ndc 2(x + 1/2)/W - 1),
+    // y_pixel = (1 - ndc_y) H/2 - 1/2; kept homogeneous (times clip w).
+    glm::dmat4 imageFromClip(0.0);  // glm: [column][row]
+    imageFromClip[0][0] = 0.5 * width;
+    imageFromClip[3][0] = 0.5 * width - 0.5;
+    imageFromClip[1][1] = -0.5 * height;
+    imageFromClip[3][1] = 0.5 * height - 0.5;
+    imageFromClip[2][2] = 1.0;
+    imageFromClip[3][3] = 1.0;
+    return imageFromClip * clipFromView;
+}
+
+double ShearWarpFactorization::sampleSpacingMmAt(double u, double w) const {
+    if (!perspective) return sampleSpacingMm;
+    // Along the ray through (u, w) and the eye, slice k is at i = (u - t_i)(1 + s_w (k - k_ref)) - s_i (k - k_ref).
+    const glm::dvec3 perSlice((u - translation.x) * perspectiveCoefficient - shearCoefficients.x,
+                              (w - translation.y) * perspectiveCoefficient - shearCoefficients.y, 1.0);
+    return glm::length(worldFromObject * perSlice);
+}
+
+ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
+                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax) {
+    VS_CHECK_GT(width, 0);
+    VS_CHECK_GT(height, 0);
+    ShearWarpFactorization f;
+    f.perspective = camera.projection == Projection::Perspective;
+    const glm::dmat4 worldFromIndex = geometry.worldFromIndex();
+    const glm::dmat4 indexFromWorld = geometry.indexFromWorld();
+    const glm::dmat4 viewFromWorld = camera.viewFromWorld();
+    const double far = camera.distance + geometry.diagonalLength() + 1.0;
+    const double near = f.perspective ? 1e-3 * camera.distance : -far;
+    f.imageFromIndex = imageFromView(camera, width, height, near, far) * viewFromWorld * worldFromIndex;
+
+    // Viewing direction in index space: for perspective, from the eye toward the centre of the box.
+    const glm::dvec3 eyeIndex = transformPoint(indexFromWorld, camera.eye());
+    const glm::dvec3 centerIndex = 0.5 * (boxMin + boxMax);
+    glm::dvec3 direction;
+    if (f.perspective) {
+        direction = centerIndex - eyeIndex;
+    } else {
+        const glm::dvec3 forwardWorld = glm::dvec3(glm::inverse(viewFromWorld) * glm::dvec4(0, 0, -1, 0));
+        direction = glm::dvec3(indexFromWorld * glm::dvec4(forwardWorld, 0.0));
+    }
+    // Principal axis: the largest component of the direction in index space. Ties go to the lower axis, so the
+    // choice is deterministic; the image is continuous across the switch either way.
+    int c = 0;
+    for (int a = 1; a < 3; ++a)
+        if (std::abs(direction[a]) > std::abs(direction[c])) c = a;
+    f.principalAxis = c;
+    f.axes = glm::ivec3((c + 1) % 3, (c + 2) % 3, c);
+    f.dims = glm::ivec3(geometry.dims[f.axes.x], geometry.dims[f.axes.y], geometry.dims[f.axes.z]);
+    f.permutation = glm::dmat4(0.0);
+    for (int r = 0; r < 3; ++r) f.permutation[f.axes[r]][r] = 1.0;
+    f.permutation[3][3] = 1.0;
+    for (int r = 0; r < 3; ++r) f.worldFromObject[r] = glm::dvec3(worldFromIndex[f.axes[r]]);
+
+    auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
+    const glm::dvec3 d = permute(direction);
+    VS_CHECK(d.z != 0.0);
+    f.sliceStep = d.z > 0.0 ? 1 : -1;
+    // Slices whose centres lie inside the box along k, front to back.
+    const int kLo = std::max(0, static_cast<int>(std::ceil(boxMin[c]))),
+              kHi = std::min(f.dims.z - 1, static_cast<int>(std::floor(boxMax[c])));
+    int kFront = f.sliceStep > 0 ? kLo : kHi;
+    int kBack = f.sliceStep > 0 ? kHi : kLo;
+    if (f.perspective) {
+        f.eyeObject = permute(eyeIndex);
+        // Only slices ahead of the eye.
+        const double eyeK = f.eyeObject.z + f.sliceStep * kMinSliceDistanceFromEye;
+        if (f.sliceStep > 0)
+            kFront = std::max(kFront, static_cast<int>(std::floor(eyeK)) + 1);
+        else
+            kFront = std::min(kFront, static_cast<int>(std::ceil(eyeK)) - 1);
+    }
+    f.firstSlice = kFront;
+    f.sliceCount = std::max(0, (kBack - kFront) * f.sliceStep + 1);
+
+    if (f.perspective) {
+        f.referenceSlice = f.firstSlice;
+        const double s_w = 1.0 / (f.referenceSlice - f.eyeObject.z);
+        f.perspectiveCoefficient = s_w;
+        f.shearCoefficients = glm::dvec2(f.eyeObject.x, f.eyeObject.y) * s_w;
+    } else {
+        f.referenceSlice = 0.0;
+        f.perspectiveCoefficient = 0.0;
+        f.shearCoefficients = glm::dvec2(-d.x / d.z, -d.y / d.z);
+        f.sampleSpacingMm = glm::length(f.worldFromObject * glm::dvec3(-f.shearCoefficients, 1.0));
+    }
+
+    // M_shear without its translation, then the warp without it, to find what of the intermediate plane is seen.
+    auto shearMatrix = [&](const glm::dvec2& t) {
+        // (i, j, k, 1) -> (i + s_i (k - kr) + t_i W, j + s_j (k - kr) + t_j W, k, W), W = 1 + s_w (k - kr).
+        glm::dmat4 m(1.0);
+        const double kr = f.referenceSlice, s_w = f.perspectiveCoefficient;
+        const glm::dvec4 rowW(0.0, 0.0, s_w, 1.0 - s_w * kr);
+        const glm::dvec4 rowU = glm::dvec4(1.0, 0.0, f.shearCoefficients.x, -f.shearCoefficients.x * kr) + t.x * rowW;
+        const glm::dvec4 rowV = glm::dvec4(0.0, 1.0, f.shearCoefficients.y, -f.shearCoefficients.y * kr) + t.y * rowW;
+        for (int col = 0; col < 4; ++col) {
+            m[col][0] = rowU[col];
+            m[col][1] = rowV[col];
+            m[col][2] = col == 2 ? 1.0 : 0.0;
+            m[col][3] = rowW[col];
+        }
+        return m;
+    };
+    auto warpFor = [&](const glm::dmat4& shear) {
+        return f.imageFromIndex * glm::inverse(f.permutation) * glm::inverse(shear);
+    };
+    auto warp2D = [](const glm::dmat4& warp) {
+        glm::dmat3 m;
+        const int rows[3] = {0, 1, 3}, cols[3] = {0, 1, 3};
+        for (int col = 0; col < 3; ++col)
+            for (int row = 0; row < 3; ++row) m[col][row] = warp[cols[col]][rows[row]];
+        return m;
+    };
+
+    // Extent of the slices in the untranslated intermediate plane.
+    double uLo = std::numeric_limits<double>::infinity(), uHi = -uLo, wLo = uLo, wHi = -uLo;
+    const glm::dvec3 lo = permute(boxMin), hi = permute(boxMax);
+    for (int n = 0; n < f.sliceCount; n += std::max(1, f.sliceCount - 1)) {  // extremes: first and last slice
+        const int k = f.firstSlice + n * f.sliceStep;
+        const double scale = f.sliceScale(k);
+        const glm::dvec2 offset = f.sliceOffset(k);
+        uLo = std::min(uLo, scale * lo.x + offset.x);
+        uHi = std::max(uHi, scale * hi.x + offset.x);
+        wLo = std::min(wLo, scale * lo.y + offset.y);
+        wHi = std::max(wHi, scale * hi.y + offset.y);
+    }
+    if (f.sliceCount > 0) {
+        // Clip to the preimage of the final image (a convex quadrilateral while all its corners are in front).
+        const glm::dmat3 fromImage = glm::inverse(warp2D(warpFor(shearMatrix(glm::dvec2(0.0)))));
+        double cuLo = std::numeric_limits<double>::infinity(), cuHi = -cuLo, cwLo = cuLo, cwHi = -cuLo;
+        bool allInFront = true;
+        for (const glm::dvec2 corner : {glm::dvec2(-0.5, -0.5), glm::dvec2(width - 0.5, -0.5),
+                                        glm::dvec2(-0.5, height - 0.5), glm::dvec2(width - 0.5, height - 0.5)}) {
+            const glm::dvec3 h = fromImage * glm::dvec3(corner, 1.0);
+            if (!(h.z > 0.0)) allInFront = false;
+            cuLo = std::min(cuLo, h.x / h.z);
+            cuHi = std::max(cuHi, h.x / h.z);
+            cwLo = std::min(cwLo, h.y / h.z);
+            cwHi = std::max(cwHi, h.y / h.z);
+        }
+        if (allInFront) {
+            // One pixel of margin: the warp's bilinear filter reads the neighbours of what it shows.
+            uLo = std::max(uLo, cuLo - 1.0);
+            uHi = std::min(uHi, cuHi + 1.0);
+            wLo = std::max(wLo, cwLo - 1.0);
+            wHi = std::min(wHi, cwHi + 1.0);
+        }
+    }
+    if (f.sliceCount > 0 && uHi >= uLo && wHi >= wLo) {
+        f.translation = glm::dvec2(-std::floor(uLo), -std::floor(wLo));
+        f.intermediateSize = glm::ivec2(static_cast<int>(std::floor(uHi) - std::floor(uLo)) + 1,
+                                        static_cast<int>(std::floor(wHi) - std::floor(wLo)) + 1);
+    } else {
+        f.sliceCount = 0;
+        f.intermediateSize = glm::ivec2(0);
+    }
+    f.shear = shearMatrix(f.translation);
+    f.warp = warpFor(f.shear);
+    f.imageFromIntermediate = warp2D(f.warp);
+    f.intermediateFromImage = glm::inverse(f.imageFromIntermediate);
+    return f;
+}
+
+}  // namespace volscope

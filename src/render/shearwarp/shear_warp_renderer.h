@@ -1,0 +1,82 @@
+// Software shear-warp volume rendering after Lacroute & Levoy, "Fast Volume Rendering Using a Shear-Warp
+// Factorization of the Viewing Transformation", SIGGRAPH 1994.
+//
+// Per frame:
+// 1. Factorize the view (shear_warp_factorization.h): principal axis, shear (and perspective scale) per slice, 2D warp.
+// 2. Classify only if the transfer function's table changed (rle_volume.h: bricks whose opacity range is zero are
+//    skipped, bricks whose table entries did not change are kept), and run-length encode the copy for this
+//    principal axis if it is out of date. A camera move never reclassifies; it encodes an axis's copy at most once
+//    per classification.
+// 3. Composite the slices front to back into the intermediate image, whose scanlines run along voxel scanlines.
+//    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
+//    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
+//    quantized normal). For parallel projections the weights are constant per slice. Work is skipped twice:
+//    runs of transparent voxels (from the RLE of both scanlines) are jumped over, and so are runs of opaque
+//    intermediate pixels (opaquePixelLinks, path-compressed offsets to the next non-opaque pixel).
+//    Opacity is corrected for the distance the ray travels per slice: sampleSpacingMm (sqrt(1 + s_i^2 + s_j^2)
+//    slices for unit voxels) against scene.unitDistance(), with core's opacityCorrection. Rows of the intermediate
+//    image are independent: threads take bands of them, each running through all slices, so the image does not
+//    depend on the thread count.
+// 4. Warp the intermediate image to the final one with bilinear filtering, over the scene's background.
+//
+// Differences from the reference ray caster, all inherent to the method: voxels are classified and shaded before
+// interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
+// chord is quantized, see the tests); the final image is resampled from an intermediate image at about the
+// volume's resolution; normals are quantized (about 0.7 degrees); in perspective, specular highlights use the
+// direction to the volume's centre. Composite mode only: other modes throw UsageError.
+//
+// Stats: stages "classify" (classification and encoding, when they ran), "shade" (the normal table), "composite",
+// "warp"; samplesTaken (slice samples composited), samplesSkipped (transparent by RLE + occluded by links), and
+// extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
+// skipped_occluded, rle_voxels, nontransparent_voxels, reclassified_bricks, kept_bricks, transparent_bricks,
+// tf_change_ms when this render followed a transfer-function change).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string_view>
+#include <vector>
+
+#include "render/renderer.h"
+#include "render/shearwarp/rle_volume.h"
+#include "render/shearwarp/shear_warp_factorization.h"
+
+namespace volscope {
+
+struct ShearWarpOptions {
+    // Voxels with opacity (per unitDistance) at or below this are transparent: not stored, never sampled. 0 skips
+    // only voxels that cannot contribute at all.
+    double transparentAlpha = 0.0;
+    // An intermediate pixel whose opacity reaches this is opaque and skipped from then on (unless the settings ask
+    // for early termination at their own threshold). What is left unseen changes a pixel by at most 1 - this times
+    // the brightest shaded colour: 1e-3, a quarter of an 8-bit level.
+    double opaqueAlpha = 0.999;
+};
+
+class ShearWarpRenderer : public Renderer {
+public:
+    ShearWarpRenderer();
+    explicit ShearWarpRenderer(ShearWarpOptions options);
+    ~ShearWarpRenderer() override;
+
+    std::string_view name() const override { return "shearwarp"; }
+    Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                 RenderStats& stats) override;
+
+    // The factorization of the last render.
+    const ShearWarpFactorization& lastFactorization() const { return factorization_; }
+
+private:
+    struct ShadeEntry;
+    ShearWarpOptions options_;
+    std::weak_ptr<const Volume> volume_;
+    ClassifiedVolume classified_;
+    RleVolume rle_[3];
+    ShearWarpFactorization factorization_;
+    std::vector<ShadeEntry> shadeTable_;
+    std::vector<double> shadeKey_;
+    std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
+    double alphaCorrectionRatio_ = -1.0;
+};
+
+}  // namespace volscope

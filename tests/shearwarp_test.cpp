@@ -1,0 +1,566 @@
+// The shear-warp renderer (Lacroute & Levoy 1994) against answers computed here and against the reference ray caster:
+// the factorization multiplies back to the view matrix and its warp is 2D; a uniform box matches Beer-Lambert within
+// the error of sampling on slice planes; the image is continuous across the principal-axis switch; Marschner-Lobb and
+// the CT head match the reference within measured RMSEs; the image does not depend on the thread count; an empty TF
+// gives the background; a TF change reclassifies only what it must, and a camera move reclassifies nothing.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <random>
+#include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/generators.h"
+#include "core/image.h"
+#include "core/optics.h"
+#include "core/sampling.h"
+#include "core/scene.h"
+#include "io/image_io.h"
+#include "io/preset_io.h"
+#include "io/volume_reader.h"
+#include "render/reference/reference_renderer.h"
+#include "render/shearwarp/shear_warp_renderer.h"
+
+namespace volscope {
+namespace {
+
+// --- Helpers --------------------------------------------------------------------------------------------------
+
+template <class F>
+std::shared_ptr<const Volume> makeFloatVolume(const VolumeGeometry& g, F valueAtIndex) {
+    std::vector<float> voxels(static_cast<std::size_t>(g.voxelCount()));
+    std::size_t n = 0;
+    for (int k = 0; k < g.dims.z; ++k)
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i) voxels[n++] = static_cast<float>(valueAtIndex(i, j, k));
+    return std::make_shared<const Volume>(g, VoxelStorage(std::move(voxels)));
+}
+
+TransferFunction constantTf(double alpha, const glm::dvec3& rgb) {
+    TransferFunction tf;
+    tf.opacityPoints = {{-1e6, alpha}, {1e6, alpha}};
+    tf.colorPoints = {{-1e6, rgb}, {1e6, rgb}};
+    return tf;
+}
+
+// The reference test's semi-transparent TF for the ML signal (values in [0, 1]).
+TransferFunction mlCompositeTf() {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {0.3, 0.0}, {0.6, 0.15}, {1.0, 0.4}};
+    tf.colorPoints = {{0.0, {0.1, 0.2, 0.9}}, {0.5, {0.9, 0.6, 0.2}}, {1.0, {1.0, 1.0, 1.0}}};
+    return tf;
+}
+
+glm::dmat3 rotationMatrix(const glm::dvec3& axis, double degrees) {
+    return glm::dmat3(glm::rotate(glm::dmat4(1.0), glm::radians(degrees), glm::normalize(axis)));
+}
+
+Image renderWith(Renderer& renderer, const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                 RenderStats* statsOut = nullptr) {
+    RenderStats stats;
+    Image image = renderer.render(scene, camera, settings, stats);
+    if (statsOut) *statsOut = stats;
+    return image;
+}
+
+Image shearWarp(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats* stats = nullptr) {
+    ShearWarpRenderer renderer;
+    return renderWith(renderer, scene, camera, settings, stats);
+}
+
+Image reference(const Scene& scene, const Camera& camera, const RenderSettings& settings) {
+    ReferenceRenderer renderer;
+    return renderWith(renderer, scene, camera, settings);
+}
+
+bool identical(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height) return false;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i)
+        for (int c = 0; c < 4; ++c)
+            if (!(a.pixels[i][c] == b.pixels[i][c])) return false;
+    return true;
+}
+
+std::string describe(const ImageDifference& d) {
+    char text[160];
+    std::snprintf(text, sizeof text, "RMSE %.5f, PSNR %.2f dB, max %.4f, SSIM %.4f", d.rmse, d.psnr, d.maxAbs, d.ssim);
+    return text;
+}
+
+// Where test images go, to be looked at: <build>/shearwarp_test_images (the working directory of ctest).
+std::filesystem::path imageDirectory() {
+    std::filesystem::path dir = std::filesystem::current_path() / "shearwarp_test_images";
+    std::filesystem::create_directories(dir);
+    return dir;
+}
+
+double maxAbsEntry(const glm::dmat4& m) {
+    double x = 0.0;
+    for (int c = 0; c < 4; ++c)
+        for (int r = 0; r < 4; ++r) x = std::max(x, std::abs(m[c][r]));
+    return x;
+}
+
+// --- The factorization ----------------------------------------------------------------------------------------
+
+TEST(ShearWarpFactorization, MultipliesBackToTheViewMatrixForRandomViews) {
+    std::mt19937 rng(6);
+    std::uniform_real_distribution<double> angle(-180.0, 180.0), unit(0.0, 1.0);
+    int perspectiveViews = 0, axesSeen[3] = {0, 0, 0};
+    double worstProduct = 0.0, worstKColumn = 0.0, worstRay = 0.0;
+    for (int trial = 0; trial < 400; ++trial) {
+        VolumeGeometry g;
+        g.dims = glm::ivec3(5 + int(unit(rng) * 60), 5 + int(unit(rng) * 60), 5 + int(unit(rng) * 60));
+        g.spacing = glm::dvec3(0.5 + unit(rng), 0.5 + unit(rng), 0.5 + 2.0 * unit(rng));
+        g.origin = glm::dvec3(angle(rng), angle(rng), angle(rng));
+        g.direction = rotationMatrix({unit(rng) - 0.5, unit(rng) - 0.5, unit(rng) - 0.5 + 1e-3}, angle(rng));
+        const Projection projection = trial % 2 ? Projection::Perspective : Projection::Orthographic;
+        Camera camera = frameVolume(g, projection);
+        camera.azimuthDegrees = angle(rng);
+        camera.elevationDegrees = 0.5 * angle(rng);
+        camera.rollDegrees = angle(rng);
+        camera.zoom = 0.5 + 2.0 * unit(rng);
+        const int width = 16 + int(unit(rng) * 300), height = 16 + int(unit(rng) * 300);
+        const ShearWarpFactorization f =
+            factorizeView(camera, g, width, height, g.boxMinIndex(), g.boxMaxIndex());
+        SCOPED_TRACE(testing::Message() << "trial " << trial);
+        perspectiveViews += f.perspective;
+        ++axesSeen[f.principalAxis];
+
+        // M_view = M_warp * M_shear * P.
+        const glm::dmat4 product = f.warp * f.shear * f.permutation;
+        const double scale = maxAbsEntry(f.imageFromIndex);
+        const double productError = maxAbsEntry(product - f.imageFromIndex) / scale;
+        EXPECT_LT(productError, 1e-9);
+        worstProduct = std::max(worstProduct, productError);
+        // The warp is 2D: the k column of its X, Y and W rows is zero.
+        const double warpScale = maxAbsEntry(f.warp);
+        for (int row : {0, 1, 3}) {
+            const double kEntry = std::abs(f.warp[2][row]) / warpScale;
+            EXPECT_LT(kEntry, 1e-9) << "row " << row;
+            worstKColumn = std::max(worstKColumn, kEntry);
+        }
+        // P is a permutation that puts the principal axis last; the principal axis is the one the viewing direction
+        // is most parallel to in index space; parallel shears are at most 1.
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) EXPECT_EQ(f.permutation[c][r], c == f.axes[r] ? 1.0 : 0.0);
+        EXPECT_EQ(f.axes.z, f.principalAxis);
+        if (!f.perspective) {
+            EXPECT_LE(std::abs(f.shearCoefficients.x), 1.0 + 1e-12);
+            EXPECT_LE(std::abs(f.shearCoefficients.y), 1.0 + 1e-12);
+            EXPECT_NEAR(f.sampleSpacingMm,
+                        glm::length(f.worldFromObject * glm::dvec3(-f.shearCoefficients, 1.0)), 1e-12);
+        }
+        // M_view agrees with the camera's own rays: points along the ray through pixel (x, y) land on (x, y).
+        const glm::dmat4 indexFromWorld = g.indexFromWorld();
+        for (int n = 0; n < 3; ++n) {
+            const double x = unit(rng) * width, y = unit(rng) * height;
+            const Ray ray = camera.rayThroughPixel(x, y, width, height);
+            for (double t : {0.3 * camera.distance, camera.distance, 1.7 * camera.distance}) {
+                const glm::dvec4 index = indexFromWorld * glm::dvec4(ray.at(t), 1.0);
+                const glm::dvec4 image = f.imageFromIndex * index;
+                const double error = std::max(std::abs(image.x / image.w - x), std::abs(image.y / image.w - y));
+                EXPECT_LT(error, 1e-9 * (width + height));
+                worstRay = std::max(worstRay, error);
+            }
+        }
+        // Slices are composited front to back: the first slice is nearer the eye than the last.
+        if (f.sliceCount > 1) {
+            const glm::dvec3 eyeIndex = glm::dvec3(indexFromWorld * glm::dvec4(camera.eye(), 1.0));
+            const double eyeK = eyeIndex[f.principalAxis];
+            const int last = f.firstSlice + (f.sliceCount - 1) * f.sliceStep;
+            if (f.perspective) {
+                EXPECT_LT(std::abs(f.firstSlice - eyeK), std::abs(last - eyeK));
+            } else {
+                const glm::dvec3 forward =
+                    glm::dvec3(indexFromWorld * (camera.worldFromView() * glm::dvec4(0, 0, -1, 0)));
+                EXPECT_GT(forward[f.principalAxis] * f.sliceStep, 0.0);
+            }
+        }
+    }
+    std::printf("factorization, 400 views: worst |M_warp M_shear P - M_view| %.2e, worst warp k column %.2e, worst "
+                "ray-to-pixel error %.2e px; axes x/y/z %d/%d/%d; %d perspective\n",
+                worstProduct, worstKColumn, worstRay, axesSeen[0], axesSeen[1], axesSeen[2], perspectiveViews);
+    EXPECT_GT(axesSeen[0] * axesSeen[1] * axesSeen[2], 0) << "every principal axis should occur";
+}
+
+// --- Beer-Lambert through a uniform box -----------------------------------------------------------------------
+//
+// The method's known error. Every slice sample of a uniform box is exact (values clamp to the edge voxels, so the
+// bilinear interpolation of a constant is that constant). Along the ray of an intermediate pixel the box occupies
+// k in [k_a, k_b] (continuous), L = (k_b - k_a) * Delta mm, Delta the spacing between slices along that ray; the
+// samples are the slices k in [k_a, k_b] (integers), N of them, so |N - (k_b - k_a)| <= 1: the optical depth is off by
+// at most one slice. With T = (1 - alpha)^(L / unit), |T_sampled - T| <= alpha_Delta = opacityCorrection(alpha,
+// Delta, unit), and each channel of the pixel, A * colour + (1 - A) * background, is off by at most
+// alpha_Delta * |colour - background|. The final pixel is a bilinear mix of four intermediate pixels, each with its own
+// ray: it lies between the smallest and largest of their exact values, widened by that bound. Pixels at the
+// silhouette mix rays inside and outside the box; this is what the warp does and the bound follows it.
+void expectUniformBox(const VolumeGeometry& g) {
+    constexpr double kAlpha = 0.25;
+    const glm::dvec3 kColor(0.5, 0.25, 0.75), kBackground(0.2, 0.4, 0.1);
+    const double unitDistance = g.smallestSpacing();
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
+    Scene scene(volume, constantTf(kAlpha, kColor));
+    scene.material.shade = false;
+    scene.background = kBackground;
+    struct Case {
+        Projection projection;
+        double azimuth, elevation, roll, distanceScale;
+    };
+    const Case cases[] = {
+        {Projection::Orthographic, 0, 0, 0, 1},     {Projection::Orthographic, 90, 0, 0, 1},
+        {Projection::Orthographic, 0, 90, 0, 1},    {Projection::Orthographic, 45, 0, 0, 1},
+        {Projection::Orthographic, 37, -23, 11, 1}, {Projection::Perspective, 0, 0, 0, 1},
+        {Projection::Perspective, 45, 45, 0, 1},    {Projection::Perspective, -71, 33, 17, 1},
+        {Projection::Perspective, 20, 10, 0, 0.15},  // close: strong perspective scaling
+    };
+    const glm::dmat4 worldFromIndex = g.worldFromIndex();
+    double worstRatio = 0.0;
+    for (const Case& cc : cases) {
+        Camera camera = frameVolume(g, cc.projection);
+        camera.azimuthDegrees = cc.azimuth;
+        camera.elevationDegrees = cc.elevation;
+        camera.rollDegrees = cc.roll;
+        camera.distance *= cc.distanceScale;
+        camera.zoom = 1.5;
+        RenderSettings settings;
+        settings.width = 40;
+        settings.height = 32;
+        settings.threads = 2;
+        ShearWarpRenderer renderer;
+        const Image image = renderWith(renderer, scene, camera, settings);
+        const ShearWarpFactorization& f = renderer.lastFactorization();
+        SCOPED_TRACE(testing::Message() << "camera az " << cc.azimuth << " el " << cc.elevation << " proj "
+                                        << int(cc.projection) << " axis " << f.principalAxis);
+        const glm::dvec3 eyeIndex = glm::dvec3(g.indexFromWorld() * glm::dvec4(camera.eye(), 1.0));
+
+        // Pixel value, bound and whether it hits, for the ray of intermediate pixel (u, w).
+        struct RayValue {
+            glm::dvec4 exact;
+            double bound;
+        };
+        auto intermediateRay = [&](int u, int w) -> RayValue {
+            const RayValue miss{glm::dvec4(kBackground, 0.0), 0.0};
+            if (u < 0 || w < 0 || u >= f.intermediateSize.x || w >= f.intermediateSize.y) return miss;
+            // Two points of the ray: where it crosses slices k0 and k0 + 1, in (i, j, k), then in index space.
+            auto pointAt = [&](double k) {
+                const double scale = f.sliceScale(int(k));
+                const glm::dvec2 offset = f.sliceOffset(int(k));
+                const glm::dvec3 object((u - offset.x) / scale, (w - offset.y) / scale, k);
+                glm::dvec3 index;
+                for (int a = 0; a < 3; ++a) index[f.axes[a]] = object[a];
+                return index;
+            };
+            const int k0 = f.firstSlice;
+            const glm::dvec3 p0 = pointAt(k0), p1 = pointAt(k0 + f.sliceStep);
+            const glm::dvec3 perSlice = p1 - p0;  // index units per slice along the ray
+            const double delta = glm::length(glm::dvec3(worldFromIndex * glm::dvec4(perSlice, 0.0)));
+            Ray ray;  // t in slices
+            ray.origin = p0;
+            ray.direction = perSlice;
+            double tMin = -std::numeric_limits<double>::infinity();
+            if (f.perspective) {
+                // The eye's parameter along this ray (the ray passes through it).
+                const int a = f.principalAxis;
+                tMin = (eyeIndex[a] - p0[a]) / perSlice[a];
+            }
+            const std::optional<RaySegment> s = intersectBox(ray, g.boxMinIndex(), g.boxMaxIndex(), tMin);
+            if (!s) return miss;
+            const double length = s->length() * delta;
+            const double a = opacityCorrection(kAlpha, length, unitDistance);
+            const double bound = opacityCorrection(kAlpha, delta, unitDistance);
+            return {glm::dvec4(a * kColor + (1.0 - a) * kBackground, a), bound};
+        };
+
+        int hits = 0;
+        for (int y = 0; y < settings.height; ++y)
+            for (int x = 0; x < settings.width; ++x) {
+                const glm::dvec3 h = f.intermediateFromImage * glm::dvec3(x, y, 1.0);
+                const double u = h.x / h.z, w = h.y / h.z;
+                const int u0 = int(std::floor(u)), w0 = int(std::floor(w));
+                const double fu = u - u0, fw = w - w0;
+                glm::dvec4 lo(1e9), hi(-1e9);
+                double bound = 0.0;
+                for (int dw = 0; dw < 2; ++dw)
+                    for (int du = 0; du < 2; ++du) {
+                        const double weight = (du ? fu : 1.0 - fu) * (dw ? fw : 1.0 - fw);
+                        if (weight <= 0.0) continue;
+                        const RayValue r = intermediateRay(u0 + du, w0 + dw);
+                        lo = glm::min(lo, r.exact);
+                        hi = glm::max(hi, r.exact);
+                        bound = std::max(bound, r.bound);
+                    }
+                const glm::dvec4 p = image.at(x, y);
+                if (p.a > 0.0) ++hits;
+                SCOPED_TRACE(testing::Message() << "pixel " << x << "," << y);
+                // 1e-4: classified colours are stored in 16 bits and composited in float.
+                for (int c = 0; c < 4; ++c) {
+                    const double channelBound =
+                        bound * (c < 3 ? std::abs(kColor[c] - kBackground[c]) : 1.0) + 1e-4;
+                    EXPECT_GE(p[c], lo[c] - channelBound) << "channel " << c;
+                    EXPECT_LE(p[c], hi[c] + channelBound) << "channel " << c;
+                    const double outside = std::max(lo[c] - p[c], p[c] - hi[c]);
+                    if (bound > 0.0 && c == 3) worstRatio = std::max(worstRatio, outside / bound);
+                }
+            }
+        EXPECT_GT(hits, settings.width * settings.height / 8) << "the box should fill part of the view";
+    }
+    std::printf("uniform box: worst alpha error beyond the neighbours' exact range, as a fraction of one slice's "
+                "opacity: %.3f\n",
+                worstRatio);
+}
+
+TEST(ShearWarpRenderer, UniformBoxMatchesBeerLambertWithinOneSlice) {
+    VolumeGeometry g;
+    g.dims = {7, 5, 9};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {3.0, -2.0, 10.0};
+    expectUniformBox(g);
+}
+
+TEST(ShearWarpRenderer, UniformBoxMatchesBeerLambertWithinOneSliceRotated) {
+    VolumeGeometry g;
+    g.dims = {7, 5, 9};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {-4.0, 6.0, 1.5};
+    g.direction = rotationMatrix({1.0, 2.0, 3.0}, 40.0);
+    expectUniformBox(g);
+}
+
+// --- Continuity across the principal-axis switch --------------------------------------------------------------
+
+TEST(ShearWarpRenderer, ImageIsContinuousAcrossThePrincipalAxisSwitch) {
+    // A cube of cubic voxels seen from the front, orbiting about the vertical: the viewing direction is equally
+    // parallel to x and y at azimuth 45, where the principal axis switches.
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(41));
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    auto at = [&](double azimuth, int* axis) {
+        Camera camera = frameVolume(volume->geometry());
+        camera.azimuthDegrees = azimuth;
+        camera.elevationDegrees = 10;
+        ShearWarpRenderer renderer;
+        Image image = renderWith(renderer, scene, camera, settings);
+        *axis = renderer.lastFactorization().principalAxis;
+        return image;
+    };
+    int a447, a449, a451, a453;
+    const Image i447 = at(44.7, &a447), i449 = at(44.9, &a449), i451 = at(45.1, &a451), i453 = at(45.3, &a453);
+    ASSERT_EQ(a447, a449);
+    ASSERT_NE(a449, a451) << "the principal axis should switch between 44.9 and 45.1 degrees";
+    ASSERT_EQ(a451, a453);
+    const double before = compareImages(i447, i449).rmse, across = compareImages(i449, i451).rmse,
+                 after = compareImages(i451, i453).rmse;
+    std::printf("axis switch: RMSE 44.7 vs 44.9 %.5f, 44.9 vs 45.1 %.5f (across), 45.1 vs 45.3 %.5f\n", before,
+                across, after);
+    // The switch resamples the volume along the other axis: slice positions and the bilinear footprint change, so
+    // the step across is somewhat larger than a 0.2-degree step on one side. 3x the larger neighbour still rules
+    // out a jump (a wrong shear or a missing opacity correction gives 10-100x).
+    EXPECT_LT(across, 3.0 * std::max(before, after));
+}
+
+// --- Against the reference ------------------------------------------------------------------------------------
+
+TEST(ShearWarpRenderer, MarschnerLobbMatchesTheReference) {
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(41));
+    Scene scene(volume, mlCompositeTf());  // shaded
+    scene.background = glm::dvec3(0.1);
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    settings.stepVoxels = 0.25;
+    struct View {
+        Projection projection;
+        double azimuth, elevation;
+        double rmseLimit;
+    };
+    // Limits: about 1.3x the RMSE measured when the test was written (printed below), so that a regression shows.
+    // Measured: 0.0317, 0.0439 (head-on, the rings sampled exactly at voxel columns), 0.0284. The error is the
+    // method's: pre-classification of a signal near the grid's Nyquist rate, and a 41-pixel intermediate image
+    // magnified to 64 by the warp.
+    const View views[] = {{Projection::Orthographic, 27, 19, 0.041},
+                          {Projection::Orthographic, 0, 0, 0.057},
+                          {Projection::Perspective, -50, 30, 0.037}};
+    for (const View& v : views) {
+        Camera camera = frameVolume(volume->geometry(), v.projection);
+        camera.azimuthDegrees = v.azimuth;
+        camera.elevationDegrees = v.elevation;
+        const Image sw = shearWarp(scene, camera, settings);
+        const Image ref = reference(scene, camera, settings);
+        const ImageDifference d = compareImages(sw, ref);
+        std::printf("ML 41^3 %s az %.0f el %.0f: shear-warp vs reference %s\n",
+                    v.projection == Projection::Perspective ? "perspective" : "parallel", v.azimuth, v.elevation,
+                    describe(d).c_str());
+        EXPECT_TRUE(allFiniteInUnitRange(sw));
+        EXPECT_LT(d.rmse, v.rmseLimit);
+        if (v.azimuth == 27) {
+            writeImage(sw, imageDirectory() / "ml_shearwarp.png");
+            writeImage(ref, imageDirectory() / "ml_reference.png");
+        }
+    }
+}
+
+std::filesystem::path ctHeadPath() {
+    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+        if (std::filesystem::exists(p)) return p;
+    return {};
+}
+
+TEST(ShearWarpRenderer, CtHeadMatchesTheReference) {
+    const std::filesystem::path path = ctHeadPath();
+    if (path.empty()) GTEST_SKIP() << "the CT head is not here (scripts/fetch-data.sh fetches data/Cranium.inv3)";
+    auto volume = std::make_shared<const Volume>(readVolume(path));
+    const Preset bone = findPreset("ct-bone");
+    Scene scene(volume, bone.transferFunction, bone.material);
+    RenderSettings settings;
+    settings.width = settings.height = 128;
+    settings.threads = 2;
+    settings.stepVoxels = 0.5;  // keeps the reference at a few seconds; 0.25 changes its image by < 0.004 RMSE
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    const Image sw = shearWarp(scene, camera, settings);
+    const Image ref = reference(scene, camera, settings);
+    const ImageDifference d = compareImages(sw, ref);
+    std::printf("CT head, ct-bone, 128^2, az 30: shear-warp vs reference %s\n", describe(d).c_str());
+    writeImage(sw, imageDirectory() / "ct_bone_shearwarp.png");
+    writeImage(ref, imageDirectory() / "ct_bone_reference.png");
+    // About 1.3x the RMSE measured when the test was written.
+    EXPECT_LT(d.rmse, 0.040);
+    EXPECT_GT(d.ssim, 0.90);
+}
+
+// --- Determinism, degenerate input, modes ---------------------------------------------------------------------
+
+TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(41));
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = 40;
+    settings.height = 56;
+    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+        Camera camera = frameVolume(volume->geometry(), projection);
+        camera.azimuthDegrees = 25;
+        camera.elevationDegrees = -12;
+        std::vector<Image> images;
+        std::vector<RenderStats> stats(3);
+        for (int threads : {1, 2, 3}) {
+            settings.threads = threads;
+            images.push_back(shearWarp(scene, camera, settings, &stats[threads - 1]));
+        }
+        EXPECT_TRUE(identical(images[0], images[1]));
+        EXPECT_TRUE(identical(images[0], images[2]));
+        EXPECT_EQ(stats[0].samplesTaken, stats[2].samplesTaken);
+        EXPECT_EQ(stats[0].samplesSkipped, stats[2].samplesSkipped);
+        EXPECT_GT(stats[0].samplesTaken, 0u);
+    }
+}
+
+TEST(ShearWarpRenderer, TransparentTfGivesExactlyTheBackground) {
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(21));
+    Scene scene(volume, constantTf(0.0, glm::dvec3(1.0)));
+    scene.background = glm::dvec3(0.3, 0.2, 0.1);
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    RenderStats stats;
+    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+        const Image image = shearWarp(scene, frameVolume(volume->geometry(), projection), settings, &stats);
+        for (const glm::dvec4& p : image.pixels) EXPECT_EQ(p, glm::dvec4(scene.background, 0.0));
+        EXPECT_EQ(stats.samplesTaken, 0u);
+        EXPECT_EQ(stats.extra.at("rle_voxels"), 0.0);
+    }
+}
+
+TEST(ShearWarpRenderer, OtherModesAreRefused) {
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(9));
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 8;
+    for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average}) {
+        settings.mode = mode;
+        EXPECT_THROW(shearWarp(scene, frameVolume(volume->geometry()), settings), UsageError);
+    }
+}
+
+TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) {
+    // An opaque ball: most of the box is transparent (skipped by the RLE), and the back of the ball is hidden
+    // (skipped by the opaque-pixel links).
+    auto volume = std::make_shared<const Volume>(makeBall(48));
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 1.0}, {255.0, 1.0}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
+    Scene scene(volume, tf);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 20;
+    RenderStats stats;
+    const Image image = shearWarp(scene, camera, settings, &stats);
+    std::printf("ball: %llu samples, %.0f skipped as transparent, %.0f as occluded\n",
+                (unsigned long long)stats.samplesTaken, stats.extra.at("skipped_transparent"),
+                stats.extra.at("skipped_occluded"));
+    EXPECT_GT(stats.extra.at("skipped_transparent"), double(stats.samplesTaken));
+    EXPECT_GT(stats.extra.at("skipped_occluded"), 0.0);
+    EXPECT_EQ(stats.samplesSkipped,
+              std::uint64_t(stats.extra.at("skipped_transparent") + stats.extra.at("skipped_occluded")));
+    // With links disabled (never opaque), the image differs by at most what the opacity threshold allows.
+    ShearWarpOptions noLinks;
+    noLinks.opaqueAlpha = 2.0;
+    ShearWarpRenderer plain(noLinks);
+    RenderStats plainStats;
+    const Image reference = renderWith(plain, scene, camera, settings, &plainStats);
+    EXPECT_EQ(plainStats.extra.at("skipped_occluded"), 0.0);
+    EXPECT_GT(plainStats.samplesTaken, stats.samplesTaken);
+    // 1 - opaqueAlpha of the brightest shaded colour (ambient + diffuse + specular = 1.2).
+    EXPECT_LE(compareImages(image, reference).maxAbs, (1.0 - ShearWarpOptions{}.opaqueAlpha) * 1.2 + 1e-6);
+}
+
+// --- Transfer-function changes and camera moves ---------------------------------------------------------------
+
+TEST(ShearWarpRenderer, TfChangeReclassifiesOnlyWhatChangesAndCameraMovesReclassifyNothing) {
+    auto volume = std::make_shared<const Volume>(makeSheppLogan(64));
+    const ValueRange range = volume->range();
+    TransferFunction tf;
+    const double mid = range.min + 0.5 * range.width();
+    tf.opacityPoints = {{range.min, 0.0}, {range.min + 0.1 * range.width(), 0.0}, {mid, 0.3}, {range.max, 0.6}};
+    tf.colorPoints = {{range.min, glm::dvec3(0.9, 0.5, 0.3)}, {range.max, glm::dvec3(1.0)}};
+    Scene scene(volume, tf);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 10;
+    ShearWarpRenderer renderer;
+    RenderStats first, moved, changed;
+    renderWith(renderer, scene, camera, settings, &first);
+    EXPECT_GT(first.extra.count("tf_change_ms"), 0u);
+
+    // A camera move within the same principal axis: no classification, no encoding.
+    camera.azimuthDegrees = 20;
+    renderWith(renderer, scene, camera, settings, &moved);
+    for (const auto& [stage, ms] : moved.stageMilliseconds) EXPECT_NE(stage, "classify");
+
+    // Changing only the upper half of the opacity ramp: bricks whose values stay below it keep their classification.
+    tf.opacityPoints.back().y = 0.9;
+    scene.setTransferFunction(tf);
+    const Image incremental = renderWith(renderer, scene, camera, settings, &changed);
+    std::printf("TF change: %.0f bricks reclassified, %.0f kept, %.0f transparent, latency %.2f ms\n",
+                changed.extra.at("reclassified_bricks"), changed.extra.at("kept_bricks"),
+                changed.extra.at("transparent_bricks"), changed.extra.at("tf_change_ms"));
+    EXPECT_GT(changed.extra.at("kept_bricks"), 0.0);
+    EXPECT_GT(changed.extra.at("reclassified_bricks"), 0.0);
+    // And the result is exactly what a fresh renderer draws with the new TF.
+    EXPECT_TRUE(identical(incremental, shearWarp(scene, camera, settings)));
+}
+
+}  // namespace
+}  // namespace volscope
