@@ -483,6 +483,26 @@ TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
     }
 }
 
+// A crop box, two lights (a headlight and a coloured world-space one) and a perspective view.
+TEST_P(GlTest, CropBoxAndLightsMatchTheReference) {
+    auto volume = makeMarschnerLobb(33);
+    Scene scene(volume, mlCompositeTf());
+    scene.crop = CropBox{{3.2, -0.5, 5.0}, {27.5, 20.25, 40.0}};
+    scene.lights.push_back(Light{{0.3, -0.8, 0.5}, {0.6, 0.5, 0.3}, false});
+    scene.background = {0.05, 0.1, 0.2};
+    Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
+    camera.azimuthDegrees = 65;
+    camera.elevationDegrees = -25;
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 48;
+    const Image image = render(scene, camera, settings);
+    expectFinite(image);
+    const ImageDifference d = compareWithReference(*this, scene, camera, settings, "ML crop, 2 lights, perspective", image);
+    EXPECT_LT(d.rmse, 5e-6);  // as for Marschner-Lobb above
+    EXPECT_LT(d.maxAbs, 1e-4);
+}
+
 // The gradient texture's formula at the volume's border: the outer half-voxel shell, where the reference's
 // central difference shrinks, seen edge-on by an orthographic camera along an axis and by a tilted one.
 TEST_P(GlTest, GradientTextureMatchesSampledGradientsAtTheBorder) {
@@ -638,6 +658,29 @@ TEST_P(GlTest, PassRestoresGlState) {
     EXPECT_EQ(framebuffer, 0);
     EXPECT_EQ(program, 0);
     glDisable(GL_BLEND);
+}
+
+TEST_P(GlTest, JitterIsSeededAndKeepsTheIntegral) {
+    auto volume = makeMarschnerLobb(25);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.stepVoxels = 0.5;
+    const Camera camera = frameVolume(volume->geometry());
+    const Image centred = render(scene, camera, settings);
+    renderer().options().jitter = true;
+    settings.seed = 7;
+    const Image a = render(scene, camera, settings), b = render(scene, camera, settings);
+    settings.seed = 8;
+    const Image c = render(scene, camera, settings);
+    EXPECT_EQ(compareImages(a, b).maxAbs, 0.0) << "the same seed must give the same image";
+    EXPECT_GT(compareImages(a, c).maxAbs, 0.0) << "another seed should move the samples";
+    // Jitter moves each sample within its interval: the image stays close to the centred lattice's (a half-voxel
+    // step on a smooth signal: a few per cent at most).
+    const ImageDifference d = compareImages(a, centred);
+    std::printf("[ jitter   ] jittered vs centred lattice: %s\n", describe(d).c_str());
+    EXPECT_LT(d.rmse, 0.02);
+    EXPECT_GT(d.rmse, 0.0);
 }
 
 TEST_P(GlTest, NoNanForDegenerateScenes) {
