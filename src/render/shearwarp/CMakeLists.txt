@@ -6,3 +6,14 @@ add_library(volscope_render_shearwarp STATIC
 )
 target_include_directories(volscope_render_shearwarp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 target_link_libraries(volscope_render_shearwarp PUBLIC volscope_core Threads::Threads)
+
+# The benchmark against the reference and, when VolPack is found, the VolPack peer (bench/).
+if(TARGET volscope_io)
+  add_subdirectory(${VOLSCOPE_SOURCE_DIR}/bench/volpack ${CMAKE_BINARY_DIR}/bench/volpack)
+  add_executable(shearwarp_bench ${VOLSCOPE_SOURCE_DIR}/bench/shearwarp_bench.cpp)
+  target_link_libraries(shearwarp_bench PRIVATE volscope_render_shearwarp volscope_render_reference volscope_io)
+  if(TARGET volscope_volpack_peer)
+    target_link_libraries(shearwarp_bench PRIVATE volscope_volpack_peer)
+    target_compile_definitions(shearwarp_bench PRIVATE VOLSCOPE_HAVE_VOLPACK)
+  endif()
+endif()

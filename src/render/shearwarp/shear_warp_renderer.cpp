@@ -23,8 +23,10 @@ typedef std::uint16_t V4u16 __attribute__((vector_size(8)));
 // Entries of the opacity-correction table over alpha in [0, 1]; linear interpolation between them is within 1e-7
 // of the exact ratio for alpha < 0.99, and within 1e-4 in the last entry (where the ratio has a kink at alpha = 1).
 constexpr int kAlphaEntries = 4096;
-// Rows of the intermediate image per task: enough tasks for 2-16 threads on a 256-row intermediate image.
-constexpr int kBandRows = 4;
+// Tasks per thread: the intermediate image is cut into this many bands of rows per thread, which threads take in
+// turn. A band runs through all slices with its rows inner, so it reads each slice's RLE scanlines for its rows as one
+// contiguous stretch; bands of a few rows would jump between slices and wait on memory at every row.
+constexpr int kBandsPerThread = 4;
 
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -66,7 +68,7 @@ struct RunCursor {
     }
 };
 
-struct Counters {
+struct alignas(64) Counters {  // one cache line per worker
     std::uint64_t taken = 0, transparent = 0, occluded = 0;
 };
 
@@ -97,9 +99,14 @@ struct FrameContext {
     int width = 0, height = 0;
 };
 
+// The intermediate image, with a border of one transparent pixel all round so that the warp's bilinear filter needs
+// no bounds checks: pixel (u, w) is at pixels[(w + 1) * stride + u + 1], stride = width + 2.
 struct Intermediate {
+    int stride = 0;
     std::vector<V4> pixels;
     std::vector<std::int32_t> links;  // opaquePixelLinks, (width + 1) per row: 0 = not opaque; the last is a sentinel
+    V4* row(int w) { return pixels.data() + std::size_t(w + 1) * stride + 1; }
+    const V4* row(int w) const { return pixels.data() + std::size_t(w + 1) * stride + 1; }
 };
 
 template <class Shade>
@@ -109,6 +116,21 @@ inline V4 shadeVoxel(const ClassifiedVoxel* v, const Shade* table) {
     const V4 c = __builtin_convertvector(q, V4) * splat(kClassifiedScale);
     const Shade& e = table[v->normal];
     return c * e.a + splat(c[3]) * e.s;
+}
+
+// Grey lights: shaded rgb = premultiplied rgb * a + alpha * s, alpha unchanged.
+struct GreyShade {
+    float a, s;
+};
+template <>
+inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table) {
+    V4u16 q;
+    std::memcpy(&q, v->premultiplied, sizeof q);
+    const V4 c = __builtin_convertvector(q, V4) * splat(kClassifiedScale);
+    const GreyShade e = table[v->normal];
+    V4 r = c * splat(e.a) + splat(c[3] * e.s);
+    r[3] = c[3];
+    return r;
 }
 
 // Finds the first pixel at or after u that is not opaque, compressing the path of links on the way.
@@ -124,33 +146,60 @@ inline int skipOpaque(std::int32_t* links, int u) {
     return v;
 }
 
+// What compositeRow needs of slice k, computed once per slice and band.
+struct SliceSetup {
+    const RleSlice* rle = nullptr;
+    double scale = 1.0;
+    glm::dvec2 offset{0.0};
+    int uFirst = 0, uLast = -1;
+    // Parallel projections: floor(i(u)) = u + iShift, frac(i(u)) = fi.
+    int iShift = 0;
+    float fi = 0.0f;
+};
+
+SliceSetup setupSlice(const FrameContext& c, int k) {
+    const ShearWarpFactorization& f = *c.f;
+    SliceSetup s;
+    s.rle = &c.rle->slice(k);
+    s.scale = f.sliceScale(k);
+    s.offset = f.sliceOffset(k);
+    s.uFirst = std::max(0, static_cast<int>(std::ceil(s.scale * c.boxMin.x + s.offset.x)));
+    s.uLast = std::min(c.width - 1, static_cast<int>(std::floor(s.scale * c.boxMax.x + s.offset.x)));
+    const double negOffset = -s.offset.x;
+    s.iShift = static_cast<int>(std::floor(negOffset));
+    s.fi = static_cast<float>(negOffset - s.iShift);
+    return s;
+}
+
 // Composites slice k into row w of the intermediate image. kParallel: slice scale 1, weights constant per slice.
 template <bool kParallel, class Shade>
-void compositeRow(const FrameContext& c, Intermediate& image, int k, int w, Counters& counters) {
+void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& image, int w, Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
-    const double scale = f.sliceScale(k);
-    const glm::dvec2 offset = f.sliceOffset(k);
+    if (s.uFirst > s.uLast) return;
+    const double scale = s.scale;
+    const glm::dvec2 offset = s.offset;
     const double j = (w - offset.y) / scale;
     if (!(j >= c.boxMin.y && j <= c.boxMax.y)) return;
     const int nj = f.dims.y;
     const int j0 = std::clamp(static_cast<int>(std::floor(j)), -1, nj - 1);
+    const RleSlice& slice = *s.rle;
+    // Two scanlines with one (transparent) run each: nothing to do on this row.
+    if (slice.runStart[j0 + 2] - slice.runStart[j0 + 1] == 1 && slice.runStart[j0 + 3] - slice.runStart[j0 + 2] == 1) {
+        counters.transparent += s.uLast - s.uFirst + 1;
+        return;
+    }
     const float fj = static_cast<float>(j - j0);
-    const int uFirst = std::max(0, static_cast<int>(std::ceil(scale * c.boxMin.x + offset.x)));
-    const int uLast = std::min(c.width - 1, static_cast<int>(std::floor(scale * c.boxMax.x + offset.x)));
-    if (uFirst > uLast) return;
+    const int uFirst = s.uFirst, uLast = s.uLast;
 
-    const RleSlice& slice = c.rle->slice(k);
     RunCursor a, b;
     a.init(slice, j0 + 1);
     b.init(slice, j0 + 2);
     const Shade* table = static_cast<const Shade*>(c.shade);
-    V4* row = image.pixels.data() + std::size_t(w) * c.width;
+    V4* row = image.row(w);
     std::int32_t* links = image.links.data() + std::size_t(w) * (c.width + 1);
 
-    // i(u) = (u - offset.x) / scale; for parallel projections floor(i(u)) = u + iShift and frac(i(u)) = fi.
-    const double negOffset = -offset.x;
-    const int iShift = static_cast<int>(std::floor(negOffset));
-    const float fiConst = static_cast<float>(negOffset - iShift);
+    const int iShift = s.iShift;
+    const float fiConst = s.fi;
     const float w11c = fiConst * fj, w01c = fiConst - w11c, w10c = fj - w11c, w00c = 1.0f - fiConst - fj + w11c;
 
     int u = uFirst;
@@ -281,13 +330,18 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
         key.insert(key.end(), {d.x, d.y, d.z, light.color.r, light.color.g, light.color.b});
     }
     if (key != shadeKey_) {
+        greyLights_ = true;
+        for (const WorldLight& l : lights) greyLights_ = greyLights_ && l.color.r == l.color.g && l.color.g == l.color.b;
         shadeTable_.resize(NormalTable::kSize);
+        greyShadeTable_.resize(2 * NormalTable::kSize);
         const Material& m = scene.material;
         parallelFor(threads, NormalTable::kSize, 512, [&](int n, int) {
             ShadeEntry& e = shadeTable_[n];
             if (!m.shade) {
                 e.a = V4{1.0f, 1.0f, 1.0f, 1.0f};
                 e.s = V4{0.0f, 0.0f, 0.0f, 0.0f};
+                greyShadeTable_[2 * n] = 1.0f;
+                greyShadeTable_[2 * n + 1] = 0.0f;
                 return;
             }
             const glm::dvec3 normal = NormalTable::decode(n);  // zero for kZeroNormal: lit as facing the light
@@ -301,6 +355,8 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
             }
             e.a = V4{float(a.r), float(a.g), float(a.b), 1.0f};
             e.s = V4{float(s.r), float(s.g), float(s.b), 0.0f};
+            greyShadeTable_[2 * n] = float(a.r);
+            greyShadeTable_[2 * n + 1] = float(s.r);
         });
         shadeKey_ = std::move(key);
     }
@@ -328,7 +384,8 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     FrameContext c;
     c.f = &f;
     c.rle = &rle;
-    c.shade = shadeTable_.data();
+    const bool grey = greyLights_ || !scene.material.shade;
+    c.shade = grey ? static_cast<const void*>(greyShadeTable_.data()) : static_cast<const void*>(shadeTable_.data());
     c.alphaCorrection = alphaCorrection_.data();
     auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
     c.boxMin = permute(boxMin);
@@ -337,24 +394,25 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     c.unitDistance = unitDistance;
     c.width = f.intermediateSize.x;
     c.height = f.intermediateSize.y;
-    Intermediate intermediate;
-    intermediate.pixels.resize(std::size_t(c.width) * c.height);
+    Intermediate intermediate;  // zeroed: transparent, not opaque
+    intermediate.stride = c.width + 2;
+    intermediate.pixels.resize(std::size_t(intermediate.stride) * (c.height + 2));
     intermediate.links.resize(std::size_t(c.width + 1) * c.height);
-    const int bands = (c.height + kBandRows - 1) / kBandRows;
+    const int bands = std::clamp(kBandsPerThread * threads, 1, std::max(1, c.height));
+    const int bandRows = (c.height + bands - 1) / bands;
     std::vector<Counters> counters(threads);
     parallelFor(threads, bands, 1, [&](int band, int worker) {
-        const int w0 = band * kBandRows, w1 = std::min(c.height, w0 + kBandRows);
-        std::fill(intermediate.pixels.begin() + std::size_t(w0) * c.width,
-                  intermediate.pixels.begin() + std::size_t(w1) * c.width, splat(0.0f));
-        std::fill(intermediate.links.begin() + std::size_t(w0) * (c.width + 1),
-                  intermediate.links.begin() + std::size_t(w1) * (c.width + 1), 0);
+        const int w0 = band * bandRows, w1 = std::min(c.height, w0 + bandRows);
         for (int n = 0; n < f.sliceCount; ++n) {
-            const int k = f.firstSlice + n * f.sliceStep;
+            const SliceSetup slice = setupSlice(c, f.firstSlice + n * f.sliceStep);
             for (int w = w0; w < w1; ++w) {
+                Counters& mine = counters[worker];
                 if (f.perspective)
-                    compositeRow<false, ShadeEntry>(c, intermediate, k, w, counters[worker]);
+                    grey ? compositeRow<false, GreyShade>(c, slice, intermediate, w, mine)
+                         : compositeRow<false, ShadeEntry>(c, slice, intermediate, w, mine);
                 else
-                    compositeRow<true, ShadeEntry>(c, intermediate, k, w, counters[worker]);
+                    grey ? compositeRow<true, GreyShade>(c, slice, intermediate, w, mine)
+                         : compositeRow<true, ShadeEntry>(c, slice, intermediate, w, mine);
             }
         }
     });
@@ -370,30 +428,42 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     start = std::chrono::steady_clock::now();
     Image image(settings.width, settings.height);
     const glm::dvec3 background = scene.background;
+    const glm::dvec4 backgroundPixel(background, 0.0);
     const glm::dmat3& fromImage = f.intermediateFromImage;
-    auto fetch = [&](int u, int w) -> V4 {
-        if (u < 0 || w < 0 || u >= c.width || w >= c.height) return splat(0.0f);
-        return intermediate.pixels[std::size_t(w) * c.width + u];
-    };
+    const bool perspective = f.perspective;
     parallelFor(threads, settings.height, 8, [&](int y, int) {
+        glm::dvec4* out = &image.at(0, y);
+        const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
         for (int x = 0; x < settings.width; ++x) {
-            const glm::dvec3 h = fromImage * glm::dvec3(x, y, 1.0);
-            glm::dvec4 result(background, 0.0);
-            if (h.z > 0.0 && c.width > 0) {
-                const double u = h.x / h.z, w = h.y / h.z;
-                if (u > -1.0 && w > -1.0 && u < c.width && w < c.height) {
-                    const int u0 = static_cast<int>(std::floor(u)), w0 = static_cast<int>(std::floor(w));
-                    const float fu = static_cast<float>(u - u0), fw = static_cast<float>(w - w0);
-                    const V4 top = fetch(u0, w0) + splat(fu) * (fetch(u0 + 1, w0) - fetch(u0, w0));
-                    const V4 bottom = fetch(u0, w0 + 1) + splat(fu) * (fetch(u0 + 1, w0 + 1) - fetch(u0, w0 + 1));
-                    const V4 p = top + splat(fw) * (bottom - top);
-                    FrontToBack accumulated;
-                    accumulated.color = glm::dvec3(p[0], p[1], p[2]);
-                    accumulated.alpha = p[3];
-                    result = glm::dvec4(accumulated.over(background), accumulated.alpha);
+            const glm::dvec3 h = h0 + double(x) * dx;
+            double u = h.x, w = h.y;
+            if (perspective) {
+                if (!(h.z > 0.0)) {
+                    out[x] = backgroundPixel;
+                    continue;
                 }
+                u /= h.z;
+                w /= h.z;
             }
-            image.at(x, y) = result;
+            if (!(u > -1.0 && w > -1.0 && u < c.width && w < c.height)) {
+                out[x] = backgroundPixel;
+                continue;
+            }
+            const int u0 = static_cast<int>(std::floor(u)), w0 = static_cast<int>(std::floor(w));
+            const float fu = static_cast<float>(u - u0), fw = static_cast<float>(w - w0);
+            const V4* r0 = intermediate.row(w0) + u0;
+            const V4* r1 = intermediate.row(w0 + 1) + u0;
+            const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
+            const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
+            const V4 p = top + splat(fw) * (bottom - top);
+            if (p[3] == 0.0f) {
+                out[x] = backgroundPixel;
+                continue;
+            }
+            FrontToBack accumulated;
+            accumulated.color = glm::dvec3(p[0], p[1], p[2]);
+            accumulated.alpha = p[3];
+            out[x] = glm::dvec4(accumulated.over(background), accumulated.alpha);
         }
     });
     stats.addStage("warp", millisecondsSince(start));

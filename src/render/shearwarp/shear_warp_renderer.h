@@ -74,6 +74,9 @@ private:
     RleVolume rle_[3];
     ShearWarpFactorization factorization_;
     std::vector<ShadeEntry> shadeTable_;
+    // With grey lights (the usual white headlight) the table is two floats a normal (131 KB, in L2) instead of eight.
+    std::vector<float> greyShadeTable_;
+    bool greyLights_ = false;
     std::vector<double> shadeKey_;
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;

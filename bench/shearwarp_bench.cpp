@@ -1,0 +1,245 @@
+// shearwarp_bench: volscope's shear-warp against the reference ray caster and, when it is built, VolPack 1.0b3 (the
+// peer, bench/volpack), on the CT head with the same classification and view, in one run.
+//
+//   shearwarp_bench [--ct PATH] [--frames N] [--size PX] [--out DIR] [--preset NAME] [--ref-step VOXELS]
+//
+// The classification both renderers see is the 8-bit quantization VolPack needs: the CT's HU range mapped to 0..255,
+// the transfer function evaluated at each of the 256 levels. volscope renders a uint8 volume with those levels
+// (ValueMapping from level to HU), so its classification is VolPack's; the reference renders the same uint8 volume.
+// Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
+// Times: the median over N frames of a fixed view after one warm-up frame (which classifies), per thread count.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "io/image_io.h"
+#include "io/preset_io.h"
+#include "io/volume_reader.h"
+#include "render/reference/reference_renderer.h"
+#include "render/shearwarp/shear_warp_renderer.h"
+#ifdef VOLSCOPE_HAVE_VOLPACK
+#include "volpack/volpack_peer.h"
+#endif
+
+using namespace volscope;
+
+namespace {
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+template <class F>
+std::vector<double> timeFrames(int frames, F&& frame) {
+    std::vector<double> ms;
+    for (int n = 0; n < frames; ++n) {
+        const auto start = std::chrono::steady_clock::now();
+        frame();
+        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    }
+    return ms;
+}
+
+std::filesystem::path findCt(const std::string& given) {
+    if (!given.empty()) return given;
+    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+        if (std::filesystem::exists(p)) return p;
+    return {};
+}
+
+TransferFunction boneRamp() {
+    TransferFunction tf;
+    tf.name = "bone-ramp";
+    tf.opacityPoints = {{-3024.0, 0.0}, {300.0, 0.0}, {1500.0, 0.8}, {3071.0, 0.8}};
+    tf.colorPoints = {{-3024.0, glm::dvec3(1.0)}, {3071.0, glm::dvec3(1.0)}};
+    return tf;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string ctArg, presetName, outDir = "shearwarp_bench_out";
+    int frames = 30, size = 512;
+    double refStep = 0.25;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto next = [&]() -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "%s needs a value\n", a.c_str());
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        if (a == "--ct") ctArg = next();
+        else if (a == "--frames") frames = std::stoi(next());
+        else if (a == "--size") size = std::stoi(next());
+        else if (a == "--out") outDir = next();
+        else if (a == "--preset") presetName = next();
+        else if (a == "--ref-step") refStep = std::stod(next());
+        else {
+            std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--size PX] [--out DIR] [--preset NAME] "
+                                 "[--ref-step VOXELS]\n", argv[0]);
+            return 2;
+        }
+    }
+    const std::filesystem::path ctPath = findCt(ctArg);
+    if (ctPath.empty()) {
+        std::fprintf(stderr, "no CT head: run scripts/fetch-data.sh or pass --ct\n");
+        return 3;
+    }
+    std::filesystem::create_directories(outDir);
+    const Volume ct = readVolume(ctPath);
+    const VolumeGeometry& g = ct.geometry();
+    std::printf("CT %s: %dx%dx%d, spacing %.3f %.3f %.3f mm, %.0f..%.0f HU\n", ctPath.c_str(), g.dims.x, g.dims.y,
+                g.dims.z, g.spacing.x, g.spacing.y, g.spacing.z, ct.range().min, ct.range().max);
+
+    // 8-bit quantization: level = round((HU - min) / (max - min) * 255).
+    const double lo = ct.range().min, hi = ct.range().max, levelHu = (hi - lo) / 255.0;
+    std::vector<std::uint8_t> levels(std::size_t(ct.voxelCount()));
+    for (int k = 0; k < g.dims.z; ++k)
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i)
+                levels[ct.index(i, j, k)] =
+                    static_cast<std::uint8_t>(std::lround((ct.value(i, j, k) - lo) / levelHu));
+    auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), ValueMapping{levelHu, lo});
+
+    TransferFunction tf = boneRamp();
+    Material material;
+    if (!presetName.empty()) {
+        const Preset p = findPreset(presetName);
+        tf = p.transferFunction;
+        material = p.material;
+    }
+    Scene scene(volume, tf, material);
+    const Camera camera = frameVolume(g);
+    RenderSettings settings;
+    settings.width = settings.height = size;
+
+    // The reference, cached by its parameters.
+    char refName[128];
+    std::snprintf(refName, sizeof refName, "reference_%s_%d_step%g.exr", tf.name.c_str(), size, refStep);
+    const std::filesystem::path refPath = std::filesystem::path(outDir) / refName;
+    Image ref;
+    if (std::filesystem::exists(refPath)) {
+        ref = readImage(refPath);
+    } else {
+        RenderSettings rs = settings;
+        rs.stepVoxels = refStep;
+        ReferenceRenderer reference;
+        RenderStats stats;
+        const auto start = std::chrono::steady_clock::now();
+        ref = reference.render(scene, camera, rs, stats);
+        std::printf("reference (step %g voxels): %.1f s\n", refStep,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+        writeImage(ref, refPath);
+    }
+    writeImage(ref, std::filesystem::path(outDir) / "reference.png");
+
+    // volscope's shear-warp, one and two threads.
+    double swMs[3] = {0, 0, 0};
+    ImageDifference swError;
+    for (int threads : {1, 2}) {
+        ShearWarpRenderer renderer;
+        settings.threads = threads;
+        RenderStats first;
+        Image image = renderer.render(scene, camera, settings, first);
+        RenderStats stats;
+        const std::vector<double> ms = timeFrames(frames, [&] {
+            stats = RenderStats{};
+            image = renderer.render(scene, camera, settings, stats);
+        });
+        swMs[threads] = median(ms);
+        swError = compareImages(image, ref);
+        std::printf("shearwarp %d thread%s: median %.2f ms (min %.2f) over %d frames; stages", threads,
+                    threads > 1 ? "s" : "", swMs[threads], *std::min_element(ms.begin(), ms.end()), frames);
+        for (const auto& [stage, t] : stats.stageMilliseconds) std::printf(" %s %.2f", stage.c_str(), t);
+        std::printf("; first frame (classify) %.1f ms; samples %llu, skipped transparent %.0f, occluded %.0f; "
+                    "intermediate %.0fx%.0f\n",
+                    first.totalMilliseconds(), (unsigned long long)stats.samplesTaken,
+                    stats.extra["skipped_transparent"], stats.extra["skipped_occluded"],
+                    stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
+        if (threads == 1) writeImage(image, std::filesystem::path(outDir) / "shearwarp.png");
+    }
+    std::printf("shearwarp vs reference: RMSE %.5f, PSNR %.2f dB, SSIM %.4f, max %.3f\n", swError.rmse, swError.psnr,
+                swError.ssim, swError.maxAbs);
+
+    // TF-change latency: move the ramp's top by 10 HU, render once (two threads).
+    {
+        ShearWarpRenderer renderer;
+        settings.threads = 2;
+        RenderStats stats;
+        renderer.render(scene, camera, settings, stats);
+        std::vector<double> latency;
+        for (int n = 0; n < 5; ++n) {
+            TransferFunction changed = tf;
+            changed.opacityPoints[2].x += 10.0 * (n + 1);
+            Scene changedScene(volume, changed, material);
+            RenderStats s;
+            renderer.render(changedScene, camera, settings, s);
+            latency.push_back(s.extra.count("tf_change_ms") ? s.extra["tf_change_ms"] : 0.0);
+            std::printf("TF change %d: classify+encode %.1f ms (%.0f bricks reclassified, %.0f kept, %.0f "
+                        "transparent), frame %.1f ms\n",
+                        n, latency.back(), s.extra["reclassified_bricks"], s.extra["kept_bricks"],
+                        s.extra["transparent_bricks"], s.totalMilliseconds());
+        }
+    }
+
+#ifdef VOLSCOPE_HAVE_VOLPACK
+    {
+        bench::VolPackInput in;
+        in.dims = g.dims;
+        in.density = levels;
+        in.opacity.resize(256);
+        for (int l = 0; l < 256; ++l) in.opacity[l] = static_cast<float>(scene.tfTable().lookup(lo + l * levelHu, 0).a);
+        // VolPack's object space from index space: largest dimension spans 1, voxel centres about the origin.
+        const int maxDim = std::max({g.dims.x, g.dims.y, g.dims.z});
+        glm::dmat4 indexFromObject{static_cast<double>(maxDim)};
+        indexFromObject[3] = glm::dvec4(0.5 * (glm::dvec3(g.dims) - 1.0), 1.0);
+        const glm::dvec2 half = camera.halfExtent(1.0);
+        glm::dmat4 eyeFromView(1.0);
+        // VolPack's viewer looks along +z of its eye space (measured: with our -z it composites from behind), so z
+        // flips; x and y, and so the image, are ours.
+        eyeFromView[0][0] = eyeFromView[1][1] = 0.5 / half.y;
+        eyeFromView[2][2] = -0.5 / half.y;
+        eyeFromView[3][2] = -0.5 / half.y * camera.distance;
+        in.eyeFromObject = eyeFromView * camera.viewFromWorld() * g.worldFromIndex() * indexFromObject;
+        in.material = material;
+        in.lightDirection = glm::dvec3(0.0, 0.0, 1.0);
+        in.width = in.height = size;
+        for (bool rgb : {false, true}) {
+            in.rgb = rgb;
+            bench::VolPackPeer peer;
+            const auto start = std::chrono::steady_clock::now();
+            peer.setup(in);
+            const double setupMs =
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+            peer.render();
+            const std::vector<double> ms = timeFrames(frames, [&] { peer.render(); });
+            const Image image = peer.image();
+            const ImageDifference d = compareImages(image, ref);
+            std::printf("volpack %s: median %.2f ms (min %.2f) over %d frames (normals+classify %.0f ms); vs "
+                        "reference RMSE %.5f, PSNR %.2f dB, SSIM %.4f\n",
+                        rgb ? "RGB " : "grey", median(ms), *std::min_element(ms.begin(), ms.end()), frames, setupMs,
+                        d.rmse, d.psnr, d.ssim);
+            if (!rgb) {
+                writeImage(image, std::filesystem::path(outDir) / "volpack.png");
+                std::printf("ratios (VolPack grey / shearwarp): 1 thread %.2fx, 2 threads %.2fx\n", median(ms) / swMs[1],
+                            median(ms) / swMs[2]);
+            }
+        }
+    }
+#else
+    std::printf("VolPack not built (install libvolpack1-dev and re-run cmake)\n");
+#endif
+    return 0;
+}

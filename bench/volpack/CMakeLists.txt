@@ -1,0 +1,11 @@
+# The VolPack peer (Lacroute's shear-warp library, Debian libvolpack1-dev), built only when VolPack is found.
+find_path(VOLPACK_INCLUDE_DIR volpack.h)
+find_library(VOLPACK_LIBRARY volpack)
+if(VOLPACK_INCLUDE_DIR AND VOLPACK_LIBRARY)
+  add_library(volscope_volpack_peer STATIC volpack_peer.cpp)
+  target_include_directories(volscope_volpack_peer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/.. ${VOLPACK_INCLUDE_DIR})
+  target_link_libraries(volscope_volpack_peer PUBLIC volscope_core ${VOLPACK_LIBRARY} m)
+  message(STATUS "VolPack found: ${VOLPACK_LIBRARY} (shearwarp_bench compares against it)")
+else()
+  message(STATUS "VolPack not found: shearwarp_bench runs without its peer (apt-get install libvolpack1-dev)")
+endif()
