@@ -2,13 +2,21 @@
 // error of each image against the double-precision reference, on the CT head.
 //
 //   volscope_gl_bench [--gl auto|egl|osmesa] [--tf ct-bone|ct-skin] [--size N] [--step VOXELS] [--frames N]
-//                     [--volume PATH] [--no-reference]
+//                     [--volume PATH] [--no-reference] [--export DIR]
+//
+// --export DIR also writes what bench/vtk_peer.py needs to render the same scene with VTK's
+// vtkGPUVolumeRayCastMapper and measure it against the same reference (bench/run_peer.sh runs both, one after the
+// other): DIR/volume.raw (int16, x fastest), DIR/reference.raw (float32 RGB, row 0 at the top) and DIR/scene.txt
+// (geometry, camera, TF, material, step, one "key values..." per line).
 //
 // Defaults follow the VTK peer of issue 4: 512x512, 0.5-voxel sample distance, shading on, ct-bone. Each
-// configuration renders once to warm up (shader compilation, uploads), then --frames times; the median of the
-// "raymarch" stage (draw to glFinish) and of the whole frame (upload + draw + readback) are printed.
+// configuration renders once to warm up (shader compilation, uploads), then --frames times; the minimum and median of
+// the "raymarch" stage (draw to glFinish) and the minimum of the whole frame (upload + draw + readback) are printed
+// (the minimum is the figure least disturbed by other load on a shared machine).
 #include <algorithm>
 #include <cstdio>
+#include <fstream>
+#include <variant>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -62,6 +70,7 @@ int main(int argc, char** argv) {
     int size = 512, frames = 3;
     double step = 0.5;
     bool withReference = true;
+    std::string exportDir;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -78,6 +87,7 @@ int main(int argc, char** argv) {
         else if (a == "--frames") frames = std::max(1, std::stoi(next()));
         else if (a == "--volume") volumePath = next();
         else if (a == "--no-reference") withReference = false;
+        else if (a == "--export") exportDir = next();
         else {
             std::fprintf(stderr, "unknown option %s (see the comment at the top of bench/gl_bench.cpp)\n", a.c_str());
             return 2;
@@ -125,6 +135,48 @@ int main(int argc, char** argv) {
         }
 
         using Filtering = RaymarchOptions::Filtering;
+        if (!exportDir.empty()) {
+            if (!withReference) throw UsageError("--export needs the reference");
+            if (volume->scalarType() != ScalarType::Int16) throw UsageError("--export writes int16 volumes only");
+            std::filesystem::create_directories(exportDir);
+            const auto& voxels = std::get<std::vector<std::int16_t>>(volume->voxels());
+            std::ofstream(exportDir + "/volume.raw", std::ios::binary)
+                .write(reinterpret_cast<const char*>(voxels.data()), std::streamsize(voxels.size() * 2));
+            std::vector<float> rgb;
+            for (const glm::dvec4& p : reference.pixels) rgb.insert(rgb.end(), {float(p.r), float(p.g), float(p.b)});
+            std::ofstream(exportDir + "/reference.raw", std::ios::binary)
+                .write(reinterpret_cast<const char*>(rgb.data()), std::streamsize(rgb.size() * 4));
+            std::ofstream txt(exportDir + "/scene.txt");
+            txt.precision(17);
+            const VolumeGeometry& g = volume->geometry();
+            const glm::dmat4 worldFromView = camera.worldFromView();
+            const glm::dvec3 eye(worldFromView[3]), up(worldFromView[1]);
+            txt << "dims " << g.dims.x << " " << g.dims.y << " " << g.dims.z << "\n"
+                << "spacing " << g.spacing.x << " " << g.spacing.y << " " << g.spacing.z << "\n"
+                << "origin " << g.origin.x << " " << g.origin.y << " " << g.origin.z << "\n"
+                << "direction";
+            for (int c = 0; c < 3; ++c) txt << " " << g.direction[c].x << " " << g.direction[c].y << " " << g.direction[c].z;
+            txt << "\nmapping " << volume->valueMapping().slope << " " << volume->valueMapping().intercept << "\n"
+                << "size " << size << " " << size << "\n"
+                << "eye " << eye.x << " " << eye.y << " " << eye.z << "\n"
+                << "target " << camera.target.x << " " << camera.target.y << " " << camera.target.z << "\n"
+                << "up " << up.x << " " << up.y << " " << up.z << "\n"
+                << "parallelScale " << 0.5 * camera.orthoHeight / camera.zoom << "\n"
+                << "stepMm " << settings.stepMillimetres(scene) << "\n"
+                << "unitDistance " << scene.unitDistance() << "\n"
+                << "material " << scene.material.ambient << " " << scene.material.diffuse << " "
+                << scene.material.specular << " " << scene.material.specularPower << "\n";
+            txt << "color";
+            for (const ColorPoint& p : scene.transferFunction().colorPoints)
+                txt << " " << p.value << " " << p.rgb.r << " " << p.rgb.g << " " << p.rgb.b;
+            txt << "\nopacity";
+            for (const ScalarPoint& p : scene.transferFunction().opacityPoints) txt << " " << p.x << " " << p.y;
+            txt << "\ngradientOpacity";
+            for (const ScalarPoint& p : scene.transferFunction().gradientOpacityPoints) txt << " " << p.x << " " << p.y;
+            txt << "\n";
+            std::printf("exported the scene and the reference to %s\n", exportDir.c_str());
+        }
+
         struct Config {
             const char* name;
             bool skipEmpty, earlyTermination;
@@ -139,7 +191,7 @@ int main(int argc, char** argv) {
             {"empty-space skipping, exact filtering", true, false, Filtering::Exact},
             {"no skips, exact filtering", false, false, Filtering::Exact},
         };
-        std::printf("%-46s %9s %9s %10s %10s %9s %9s %9s %9s\n", "configuration", "march ms", "frame ms", "samples",
+        std::printf("%-46s %9s %9s %9s %10s %10s %9s %9s %9s %9s\n", "configuration", "march min", "median", "frame min", "samples",
                     "skipped", "RMSE", "max err", "RMSE*", "max err*");
         std::printf("%-46s (RMSE, max err: against the reference with the same early termination; *: against the\n"
                     "%-46s  reference without, i.e. including what early termination leaves out)\n", "", "");
@@ -165,7 +217,9 @@ int main(int argc, char** argv) {
                 std::snprintf(same, sizeof same, "%9.3g %9.3g", d.rmse, d.maxAbs);
                 std::snprintf(full, sizeof full, "%9.3g %9.3g", e.rmse, e.maxAbs);
             }
-            std::printf("%-46s %9.1f %9.1f %10llu %10llu %s %s%s\n", c.name, median(march), median(total),
+            std::printf("%-46s %9.1f %9.1f %9.1f %10llu %10llu %s %s%s\n", c.name,
+                        *std::min_element(march.begin(), march.end()), median(march),
+                        *std::min_element(total.begin(), total.end()),
                         (unsigned long long)last.samplesTaken, (unsigned long long)last.samplesSkipped, same, full,
                         c.filtering == Filtering::Auto ? (last.extra["hardware_filtering"] > 0 ? "  (auto: hardware)"
                                                                                                 : "  (auto: exact)")

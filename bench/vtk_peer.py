@@ -1,0 +1,179 @@
+#!/usr/bin/python3
+"""The peer of issue 4: VTK 9.1's vtkGPUVolumeRayCastMapper on the scene bench/gl_bench.cpp --export wrote.
+
+    xvfb-run -a -s "-screen 0 1280x1024x24" /usr/bin/python3 bench/vtk_peer.py DIR [FRAMES [PNG]]
+
+Renders the CT with the same transfer function (colour, scalar opacity, gradient opacity), the same scalar-opacity
+unit distance, sample distance, shading coefficients, headlight, orthographic camera and image size; times FRAMES
+renders after a warm-up one (each Render() followed by glFinish through a pixel readback, as the ray-marcher's frame
+ends in its readback), then measures the last image against the reference renderer's. Debian's VTK has only the X
+render window, hence xvfb-run; its framebuffer is 8-bit RGB, so the comparison has a floor of ~1/(255 sqrt(12)) RMSE
+from quantisation alone. No numpy: plain Python over the pixel arrays.
+"""
+import array
+import math
+import sys
+import time
+
+import vtk
+
+
+def read_scene(path):
+    scene = {}
+    with open(path) as f:
+        for line in f:
+            key, *values = line.split()
+            scene[key] = [float(v) for v in values]
+    return scene
+
+
+def main():
+    directory = sys.argv[1]
+    frames = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+    s = read_scene(directory + "/scene.txt")
+    dims = [int(v) for v in s["dims"]]
+    width, height = (int(v) for v in s["size"])
+    direction = s["direction"]  # columns: world directions of the i, j, k axes
+
+    reader = vtk.vtkImageReader2()
+    reader.SetFileName(directory + "/volume.raw")
+    reader.SetDataScalarTypeToShort()
+    reader.SetDataByteOrderToLittleEndian()
+    reader.SetFileDimensionality(3)
+    reader.FileLowerLeftOn()  # x fastest from voxel (0,0,0): no row flip (the default reads images top-down)
+    reader.SetDataExtent(0, dims[0] - 1, 0, dims[1] - 1, 0, dims[2] - 1)
+    reader.SetDataSpacing(*s["spacing"])
+    reader.SetDataOrigin(0, 0, 0)  # origin and direction go into the volume's matrix below
+    reader.Update()
+    # A reflection in the prop's matrix renders mirrored in VTK 9.1's GPU mapper, so axes whose direction is -e_a
+    # (DICOM's LPS stacks often have one) are flipped in the data instead: index j' = n - 1 - j, origin moved to
+    # the far end, direction +e_a.
+    origin = list(s["origin"])
+    source = reader
+    for a in range(3):
+        column = direction[3 * a:3 * a + 3]
+        if column[a] == -1 and all(column[b] == 0 for b in range(3) if b != a):
+            flip = vtk.vtkImageFlip()
+            flip.SetInputConnection(source.GetOutputPort())
+            flip.SetFilteredAxis(a)
+            flip.FlipAboutOriginOff()
+            source = flip
+            origin[a] -= s["spacing"][a] * (dims[a] - 1)
+            direction[3 * a + a] = 1
+    slope, intercept = s["mapping"]
+    if slope != 1 or intercept != 0:  # TF points are in data units
+        shift = vtk.vtkImageShiftScale()
+        shift.SetInputConnection(source.GetOutputPort())
+        shift.SetScale(slope)
+        shift.SetShift(intercept / slope)
+        shift.SetOutputScalarTypeToFloat()
+        source = shift
+
+    color = vtk.vtkColorTransferFunction()
+    c = s["color"]
+    for i in range(0, len(c), 4):
+        color.AddRGBPoint(c[i], c[i + 1], c[i + 2], c[i + 3])
+    opacity = vtk.vtkPiecewiseFunction()
+    o = s["opacity"]
+    for i in range(0, len(o), 2):
+        opacity.AddPoint(o[i], o[i + 1])
+    prop = vtk.vtkVolumeProperty()
+    prop.SetColor(color)
+    prop.SetScalarOpacity(opacity)
+    prop.SetScalarOpacityUnitDistance(s["unitDistance"][0])
+    g = s.get("gradientOpacity", [])
+    if g:
+        gradient = vtk.vtkPiecewiseFunction()
+        for i in range(0, len(g), 2):
+            gradient.AddPoint(g[i], g[i + 1])
+        prop.SetGradientOpacity(gradient)
+    prop.SetInterpolationTypeToLinear()
+    prop.ShadeOn()
+    ambient, diffuse, specular, power = s["material"]
+    prop.SetAmbient(ambient)
+    prop.SetDiffuse(diffuse)
+    prop.SetSpecular(specular)
+    prop.SetSpecularPower(power)
+
+    mapper = vtk.vtkGPUVolumeRayCastMapper()
+    mapper.SetInputConnection(source.GetOutputPort())
+    mapper.AutoAdjustSampleDistancesOff()
+    mapper.SetSampleDistance(s["stepMm"][0])
+    mapper.SetBlendModeToComposite()
+    volume = vtk.vtkVolume()
+    volume.SetMapper(mapper)
+    volume.SetProperty(prop)
+    # world = origin + direction * (spacing * index): VTK's image is origin-free and axis-aligned, so the
+    # direction cosines and the origin become the prop's user matrix.
+    matrix = vtk.vtkMatrix4x4()
+    for r in range(3):
+        for col in range(3):
+            matrix.SetElement(r, col, direction[3 * col + r])
+        matrix.SetElement(r, 3, origin[r])
+    volume.SetUserMatrix(matrix)
+
+    renderer = vtk.vtkRenderer()
+    renderer.SetBackground(0, 0, 0)
+    renderer.AddVolume(volume)
+    window = vtk.vtkRenderWindow()
+    window.SetOffScreenRendering(1)
+    window.SetSize(width, height)
+    window.AddRenderer(renderer)
+    camera = renderer.GetActiveCamera()
+    camera.ParallelProjectionOn()
+    camera.SetPosition(*s["eye"])
+    camera.SetFocalPoint(*s["target"])
+    camera.SetViewUp(*s["up"])
+    camera.SetParallelScale(s["parallelScale"][0])
+    renderer.ResetCameraClippingRange()  # the default headlight follows the camera, as volscope's does
+
+    grab = vtk.vtkWindowToImageFilter()
+    grab.SetInput(window)
+    grab.SetInputBufferTypeToRGB()
+    grab.ReadFrontBufferOff()
+
+    def frame():
+        window.Render()
+        grab.Modified()
+        grab.Update()  # reads the pixels back: the frame is finished
+
+    frame()  # warm-up: upload, shader compilation
+    times = []
+    for _ in range(frames):
+        start = time.perf_counter()
+        frame()
+        times.append((time.perf_counter() - start) * 1000.0)
+    times.sort()
+    median = times[len(times) // 2]
+
+    if len(sys.argv) > 3:  # a PNG of the peer's image, for looking at
+        writer = vtk.vtkPNGWriter()
+        writer.SetFileName(sys.argv[3])
+        writer.SetInputConnection(grab.GetOutputPort())
+        writer.Write()
+    pixels = grab.GetOutput().GetPointData().GetScalars()
+    reference = array.array("f")
+    with open(directory + "/reference.raw", "rb") as f:
+        reference.frombytes(f.read())
+    squared, worst = 0.0, 0.0
+    for y in range(height):
+        row = height - 1 - y  # VTK's row 0 is the bottom
+        for x in range(width):
+            p = row * width + x
+            r = (y * width + x) * 3
+            for ch in range(3):
+                d = pixels.GetValue(p * 3 + ch) / 255.0 - reference[r + ch]
+                squared += d * d
+                worst = max(worst, abs(d))
+    rmse = math.sqrt(squared / (width * height * 3))
+    print("vtk peer: %s, vtkGPUVolumeRayCastMapper %dx%d, step %.4g mm, shading on" %
+          (vtk.vtkVersion.GetVTKVersion(), width, height, s["stepMm"][0]))
+    renderer_line = [l for l in window.ReportCapabilities().splitlines() if "renderer string" in l.lower()][:1]
+    print("vtk peer: %s" % (renderer_line[0].strip() if renderer_line else "OpenGL renderer unknown"))
+    print("vtk peer: frame min %.1f ms, median %.1f ms over %d frames (all: %s)" % (times[0], median, frames,
+          ", ".join("%.0f" % t for t in times)))
+    print("vtk peer: against the reference: RMSE %.3g, max %.3g" % (rmse, worst))
+
+
+if __name__ == "__main__":
+    main()
