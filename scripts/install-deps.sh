@@ -10,6 +10,7 @@ packages=(
   libopenimageio-dev libopencv-core-dev openimageio-tools
   libgtest-dev libbenchmark-dev
   libegl-dev libegl1-mesa-dev libgl-dev libosmesa6-dev libgl1-mesa-dri
+  libvolpack1-dev   # Lacroute's VolPack: the shear-warp peer in bench/volpack
 )
 
 missing=()
