@@ -10,6 +10,7 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <ostream>
 #include <optional>
 #include <string>
 #include <vector>
@@ -37,6 +38,10 @@
 #endif
 
 namespace volscope {
+namespace gl {
+// For test names and failure messages: "egl", "osmesa".
+void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backend); }
+}  // namespace gl
 namespace {
 
 using gl::GlBackend;
@@ -187,6 +192,26 @@ TEST_P(GlTest, ContextReportsWhatItIs) {
     std::printf("[ context  ] %s\n", line.c_str());
 }
 
+// Two renderers (two contexts on one EGL display, or two OSMesa contexts) at once; the first one going away must not
+// take the second one's context with it, and each must switch glad's function pointers to itself.
+TEST_P(GlTest, TwoRenderersAtOnce) {
+    auto volume = makeMarschnerLobb(9);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 16;
+    const Camera camera = frameVolume(volume->geometry());
+    const Image first = render(scene, camera, settings);
+    auto second = makeRaymarchRenderer(GetParam());
+    RenderStats stats;
+    const Image fromSecond = second->render(scene, camera, settings, stats);
+    const Image again = render(scene, camera, settings);  // switches back to the first context
+    EXPECT_EQ(compareImages(first, again).maxAbs, 0.0);
+    EXPECT_LT(compareImages(first, fromSecond).maxAbs, 1e-6);
+    renderer_.reset();
+    const Image afterFirstIsGone = second->render(scene, camera, settings, stats);
+    EXPECT_EQ(compareImages(fromSecond, afterFirstIsGone).maxAbs, 0.0);
+}
+
 TEST(GlContext, NoGlThrowsGlUnavailableWithBothReasons) {
     gl::GlContextOptions options;
     options.eglLibrary = "libEGL-volscope-missing.so.1";
@@ -213,6 +238,32 @@ TEST(GlContext, BackendNamesRoundTrip) {
     for (GlBackend b : {GlBackend::Auto, GlBackend::Egl, GlBackend::OsMesa})
         EXPECT_EQ(gl::parseGlBackend(gl::glBackendName(b)), b);
     EXPECT_FALSE(gl::parseGlBackend("vulkan"));
+}
+
+// A 3.3 core context (what volscope falls back to) must compile every variant: the shaders are written for GLSL 330.
+TEST_P(GlTest, ShadersCompileAsGlsl330InEveryVariant) {
+    const std::vector<std::vector<std::string>> variants = {
+        {"VS_MODE 0", "VS_MAX_LIGHTS 1"},
+        {"VS_MODE 0", "VS_MAX_LIGHTS 3", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_EMPTY_SPACE_SKIP", "VS_EARLY_TERMINATION",
+         "VS_JITTER", "VS_HARDWARE_FILTERING", "VS_GRADIENT_TEXTURE"},
+        {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_GRADIENT_TEXTURE"},
+        {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE"},
+        {"VS_MODE 1", "VS_MAX_LIGHTS 1"},
+        {"VS_MODE 2", "VS_MAX_LIGHTS 1", "VS_JITTER"},
+        {"VS_MODE 3", "VS_MAX_LIGHTS 1", "VS_HARDWARE_FILTERING"},
+    };
+    const gl::Shader vs = gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("fullscreen.vert", {}, 330), "vs");
+    for (const auto& defines : variants) {
+        std::string name;
+        for (const std::string& d : defines) name += d + " ";
+        try {
+            const gl::Shader fs =
+                gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader("raymarch.frag", defines, 330), name);
+            gl::linkProgram(vs, fs, name);
+        } catch (const Error& e) {
+            ADD_FAILURE() << e.what();
+        }
+    }
 }
 
 // --- The volume texture's value mapping ---------------------------------------------------------------------------

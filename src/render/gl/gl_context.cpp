@@ -105,9 +105,12 @@ public:
 
     ~EglContext() override {
         if (display_ != EGL_NO_DISPLAY) {
-            eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-            if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
-            eglTerminate(display_);
+            if (context_ != EGL_NO_CONTEXT) {
+                if (eglGetCurrentContext() == context_)
+                    eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+                eglDestroyContext(display_, context_);
+            }
+            releaseDisplay(display_);
         }
     }
 
@@ -131,9 +134,24 @@ private:
         throw GlUnavailable("EGL: " + what + " failed (error " + code + ")");
     }
 
+    // A platform display is one object per (platform, native display): two contexts share it, and eglTerminate
+    // would destroy both. It is initialised once per user and terminated when the last one goes.
+    static std::map<EGLDisplay, int>& displayUsers() {
+        static std::map<EGLDisplay, int> users;
+        return users;
+    }
+    static void releaseDisplay(EGLDisplay display) {
+        auto it = displayUsers().find(display);
+        if (it != displayUsers().end() && --it->second == 0) {
+            displayUsers().erase(it);
+            eglTerminate(display);
+        }
+    }
+
     bool initializeDisplay(EGLDisplay display) {
         EGLint major = 0, minor = 0;
         if (display == EGL_NO_DISPLAY || !eglInitialize(display, &major, &minor)) return false;
+        ++displayUsers()[display];
         display_ = display;
         version_ = std::to_string(major) + "." + std::to_string(minor);
         // Display extensions and the 1.x functions of this display's version.

@@ -140,6 +140,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     bool uploadedVolume = false, uploadedTf = false;
     if (m.volumeKey != &volume || m.volume.expired() || m.volume.lock() != scene.sharedVolume()) {
         m.volumeTexture = {};
+        m.volumeKey = nullptr;  // a failed upload must not leave the old key pointing at an empty texture
+        m.volume.reset();
         m.volumeTexture = gl::uploadVolume(volume, false);
         m.volume = scene.sharedVolume();
         m.volumeKey = &volume;
