@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -232,6 +233,15 @@ TEST(GlContext, NoGlThrowsGlUnavailableWithBothReasons) {
             }
         }
     }
+}
+
+TEST(GlContext, EnvironmentCanNameMissingLibraries) {
+    setenv("VOLSCOPE_EGL_LIBRARY", "libEGL-volscope-missing.so.1", 1);
+    setenv("VOLSCOPE_OSMESA_LIBRARY", "libOSMesa-volscope-missing.so.8", 1);
+    EXPECT_THROW(makeRaymarchRenderer(GlBackend::Auto), GlUnavailable);
+    unsetenv("VOLSCOPE_EGL_LIBRARY");
+    unsetenv("VOLSCOPE_OSMESA_LIBRARY");
+    EXPECT_EQ(gl::GlContextOptions{}.eglLibrary, "libEGL.so.1");
 }
 
 TEST(GlContext, BackendNamesRoundTrip) {

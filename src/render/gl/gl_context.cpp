@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <mutex>
@@ -257,6 +258,11 @@ private:
 };
 
 }  // namespace
+
+std::string GlContextOptions::defaultLibrary(const char* environmentVariable, const char* fallback) {
+    const char* value = std::getenv(environmentVariable);
+    return value && *value ? value : fallback;
+}
 
 std::string_view glBackendName(GlBackend backend) {
     switch (backend) {

@@ -36,9 +36,13 @@ struct GlContextOptions {
 #else
     bool debug = true;
 #endif
-    // Shared objects opened at run time; tests name a missing one to exercise the "no GL" path.
-    std::string eglLibrary = "libEGL.so.1";
-    std::string osmesaLibrary = "libOSMesa.so.8";
+    // Shared objects opened at run time. The defaults can be overridden by the environment variables
+    // VOLSCOPE_EGL_LIBRARY and VOLSCOPE_OSMESA_LIBRARY (naming a missing file exercises the "no GL" path from outside
+    // the process, e.g. in the CLI's end-to-end test); tests set these fields directly.
+    std::string eglLibrary = defaultLibrary("VOLSCOPE_EGL_LIBRARY", "libEGL.so.1");
+    std::string osmesaLibrary = defaultLibrary("VOLSCOPE_OSMESA_LIBRARY", "libOSMesa.so.8");
+
+    static std::string defaultLibrary(const char* environmentVariable, const char* fallback);
 };
 
 // What a context turned out to be, for --verbose.
