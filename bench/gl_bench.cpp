@@ -1,7 +1,7 @@
 // The ray-marcher's benchmark (a benchmark, not a test): frame time at 512x512 with and without each skip, and the
 // error of each image against the double-precision reference, on the CT head.
 //
-//   volscope_gl_bench [--gl auto|egl|osmesa] [--tf ct-bone|ct-skin] [--size N] [--step VOXELS] [--frames N]
+//   volscope_gl_bench [--gl auto|egl|osmesa] [--tf PRESET (ct-bone, ct-skin, ...: tf_presets/)] [--size N] [--step VOXELS] [--frames N]
 //                     [--volume PATH] [--no-reference] [--export DIR]
 //
 // --export DIR also writes what bench/vtk_peer.py needs to render the same scene with VTK's
@@ -26,6 +26,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "core/scene.h"
+#include "io/preset_io.h"
 #include "io/volume_reader.h"
 #include "render/gl/raymarch_renderer.h"
 #include "render/reference/reference_renderer.h"
@@ -33,24 +34,6 @@
 using namespace volscope;
 
 namespace {
-
-TransferFunction ctBoneTf() {
-    TransferFunction tf;
-    tf.name = "ct-bone";
-    tf.colorPoints = {{-3024, {0, 0, 0}}, {-16.4458, {0.729412, 0.254902, 0.301961}},
-                      {641.385, {0.905882, 0.815686, 0.552941}}, {3071, {1, 1, 1}}};
-    tf.opacityPoints = {{-3024, 0}, {-16.4458, 0}, {641.385, 0.715686}, {3071, 0.705882}};
-    return tf;
-}
-TransferFunction ctSkinTf() {
-    TransferFunction tf;
-    tf.name = "ct-skin";
-    tf.colorPoints = {{-3024, {0, 0, 0}},     {-600, {0.85, 0.6, 0.48}}, {-100, {0.97, 0.78, 0.66}},
-                      {200, {0.9, 0.7, 0.6}}, {400, {1, 0.97, 0.9}},     {3071, {1, 1, 1}}};
-    tf.opacityPoints = {{-3024, 0}, {-650, 0}, {-450, 0.12}, {-100, 0.12}, {60, 0}, {250, 0}, {500, 0.7}, {3071, 0.7}};
-    tf.gradientOpacityPoints = {{0, 0}, {60, 0.15}, {250, 1}, {5000, 1}};
-    return tf;
-}
 
 double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
@@ -105,8 +88,8 @@ int main(int argc, char** argv) {
         const auto backend = gl::parseGlBackend(glName);
         if (!backend) throw UsageError("--gl must be auto, egl or osmesa");
         auto volume = std::make_shared<const Volume>(readVolume(volumePath));
-        Scene scene(volume, tfName == "ct-skin" ? ctSkinTf() : ctBoneTf());
-        if (tfName == "ct-skin") scene.material = Material{true, 0.15, 0.8, 0.25, 20.0};
+        const Preset preset = readPresetFile(presetDirectory() / (tfName + ".json"));
+        Scene scene(volume, preset.transferFunction, preset.material);
         Camera camera = frameVolume(volume->geometry());
         camera.azimuthDegrees = 30;
         RenderSettings settings;

@@ -35,6 +35,7 @@
 #include "render/reference/reference_renderer.h"
 #endif
 #ifdef VOLSCOPE_HAVE_IO
+#include "io/preset_io.h"
 #include "io/volume_reader.h"
 #endif
 
@@ -93,25 +94,6 @@ TransferFunction greyRampTf(double lo, double hi) {
     TransferFunction tf;
     tf.opacityPoints = {{lo, 1.0}, {hi, 1.0}};
     tf.colorPoints = {{lo, glm::dvec3(0.0)}, {hi, glm::dvec3(1.0)}};
-    return tf;
-}
-
-// tf_presets/ct-bone.json and ct-skin.json, written out here so that this test needs no preset reader.
-TransferFunction ctBoneTf() {
-    TransferFunction tf;
-    tf.name = "ct-bone";
-    tf.colorPoints = {{-3024, {0, 0, 0}}, {-16.4458, {0.729412, 0.254902, 0.301961}},
-                      {641.385, {0.905882, 0.815686, 0.552941}}, {3071, {1, 1, 1}}};
-    tf.opacityPoints = {{-3024, 0}, {-16.4458, 0}, {641.385, 0.715686}, {3071, 0.705882}};
-    return tf;
-}
-TransferFunction ctSkinTf() {
-    TransferFunction tf;
-    tf.name = "ct-skin";
-    tf.colorPoints = {{-3024, {0, 0, 0}},          {-600, {0.85, 0.6, 0.48}}, {-100, {0.97, 0.78, 0.66}},
-                      {200, {0.9, 0.7, 0.6}},      {400, {1, 0.97, 0.9}},     {3071, {1, 1, 1}}};
-    tf.opacityPoints = {{-3024, 0}, {-650, 0}, {-450, 0.12}, {-100, 0.12}, {60, 0}, {250, 0}, {500, 0.7}, {3071, 0.7}};
-    tf.gradientOpacityPoints = {{0, 0}, {60, 0.15}, {250, 1}, {5000, 1}};
     return tf;
 }
 
@@ -632,9 +614,11 @@ TEST_P(GlTest, CtHeadMatchesTheReferenceAndSkippingChangesNothing) {
     settings.stepVoxels = 0.5;  // the benchmark's step; keeps the reference at a few seconds
     Camera camera = frameVolume(volume->geometry());
     camera.azimuthDegrees = 30;
-    for (const TransferFunction& tf : {ctBoneTf(), ctSkinTf()}) {
-        Scene scene(volume, tf);
-        if (tf.name == "ct-skin") scene.material = Material{true, 0.15, 0.8, 0.25, 20.0};  // the preset's shading
+#ifdef VOLSCOPE_HAVE_IO
+    for (const char* presetName : {"ct-bone", "ct-skin"}) {
+        const Preset preset = readPresetFile(presetDirectory() / (std::string(presetName) + ".json"));
+        const TransferFunction& tf = preset.transferFunction;
+        Scene scene(volume, tf, preset.material);
         RaymarchOptions& options = renderer().options();
         options.emptySpaceSkipping = true;
         settings.earlyTermination = false;
@@ -676,6 +660,7 @@ TEST_P(GlTest, CtHeadMatchesTheReferenceAndSkippingChangesNothing) {
         EXPECT_LE(compareImages(terminated, withSkip).maxAbs,
                   (1.0 - settings.terminationAlpha) * (mat.ambient + mat.diffuse + mat.specular) + 1e-6);
     }
+#endif
 }
 
 // --- Re-uploads and state -----------------------------------------------------------------------------------------
