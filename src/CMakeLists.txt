@@ -18,8 +18,9 @@ add_subdirectory(render/reference)
 
 # volscope_render: the renderer registry over every renderer library.
 add_library(volscope_render STATIC render/renderers.cpp)
-target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp)
+target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
 
 add_executable(volscope cli/main.cpp cli/commands.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
+add_subdirectory(render/gl)
 add_subdirectory(render/shearwarp)

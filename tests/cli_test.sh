@@ -89,7 +89,7 @@ done
 "$volscope" info --json v.nii.gz.nrrd | grep -q '"range":\[-180.0,140.0\]' && pass || fail "NIfTI scl_slope/scl_inter not applied: $("$volscope" info --json v.nii.gz.nrrd)"
 
 # --- Rendering, stats, sessions ---
-expect_ok render ml.nrrd --preset marschner-lobb --size 48x40 --output ml.png --stats --save-session s.json
+expect_ok render ml.nrrd --preset marschner-lobb --size 48x40 --renderer reference --output ml.png --stats --save-session s.json
 python3 -c 'import json,sys; j=json.loads(open(sys.argv[1]).read().splitlines()[-1]); assert j["samples_taken"] > 0 and j["width"] == 48' stdout \
   && pass || fail "--stats is not a JSON line with samples: $(cat stdout)"
 expect_ok render --session s.json --output ml-again.png
@@ -126,6 +126,13 @@ expect_error 2 "unknown renderer" out.png -- render ml.nrrd --renderer bogus --o
 echo '{"opacity": [[0,' >bad-tf.json
 expect_error 3 "bad-tf.json" out.png -- render ml.nrrd --tf bad-tf.json --output out.png
 expect_error 3 "nothing.json" out.png -- render --session nothing.json --output out.png
+
+# --- No OpenGL: a GL renderer asked for by name fails clearly (exit 5); auto falls back to the reference ---
+export VOLSCOPE_EGL_LIBRARY=/nonexistent/libEGL.so.1 VOLSCOPE_OSMESA_LIBRARY=/nonexistent/libOSMesa.so.8
+expect_error 5 "EGL" out.png -- render ml.nrrd --renderer raymarch --size 8x8 --output out.png
+expect_ok render ml.nrrd --preset marschner-lobb --size 48x40 --output ml-auto.png
+expect_ok compare ml.png ml-auto.png --max-rmse 0   # ml.png came from auto too: with GL absent it is the reference
+unset VOLSCOPE_EGL_LIBRARY VOLSCOPE_OSMESA_LIBRARY
 
 # --- The CT head, when the data is here ---
 ct=""

@@ -172,7 +172,7 @@ void runRender(const RenderOptions& o) {
     const double classifyMs = elapsedMs(classifyStart);
 
     std::unique_ptr<Renderer> renderer = makeRenderer(session.renderer, o.rendererOptions);
-    if (o.rendererOptions.verbose) std::cerr << "volscope: renderer " << renderer->name() << "\n";
+    if (o.rendererOptions.verbose) std::cerr << "volscope: renderer " << renderer->describe() << "\n";
     RenderStats stats;
     stats.addStage("read", readMs);
     stats.addStage("classify", classifyMs);

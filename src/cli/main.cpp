@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
     renderCmd->add_option("--preset", render.preset, "Bundled transfer-function preset (see `volscope presets`); default ct-bone");
     renderCmd->add_option("--tf", render.tfFile, "Transfer-function file: volscope JSON or a 3D Slicer presets.xml");
     renderCmd->add_option("--tf-name", render.tfName, "Which preset of a Slicer presets.xml (e.g. CT-Bone)");
-    renderCmd->add_option("--renderer", render.renderer, "auto or reference (default auto)");
+    renderCmd->add_option("--renderer", render.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, shearwarp or reference");
     renderCmd->add_option("--size", render.size, "Image size WxH (default 512x512)");
     renderCmd->add_option("--azimuth", render.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)");
     renderCmd->add_option("--elevation", render.elevation, "Degrees toward superior (default 0)");
@@ -146,10 +146,9 @@ int main(int argc, char** argv) {
     }
 
     try {
-        if (gl == "auto") render.rendererOptions.gl = GlBackend::Auto;
-        else if (gl == "egl") render.rendererOptions.gl = GlBackend::Egl;
-        else if (gl == "osmesa") render.rendererOptions.gl = GlBackend::OsMesa;
-        else throw UsageError("--gl must be auto, egl or osmesa, got '" + gl + "'");
+        const auto backend = gl::parseGlBackend(gl);
+        if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + gl + "'");
+        render.rendererOptions.gl = *backend;
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
         info.input.read = convert.input.read = render.input.read = readOptions;

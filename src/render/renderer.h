@@ -2,6 +2,7 @@
 // RenderSettings and RenderStats live in core/render_settings.h.
 #pragma once
 
+#include <string>
 #include <string_view>
 
 #include "core/camera.h"
@@ -15,6 +16,8 @@ class Renderer {
 public:
     virtual ~Renderer() = default;
     virtual std::string_view name() const = 0;
+    // One line for --verbose: the name, and for GL renderers the context they draw with.
+    virtual std::string describe() const { return std::string(name()); }
     virtual Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
                          RenderStats& stats) = 0;
 };

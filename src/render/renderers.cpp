@@ -1,18 +1,30 @@
 #include "render/renderers.h"
 
+#include <cstdio>
+
 #include "core/error.h"
+#include "render/gl/raymarch_renderer.h"
 #include "render/reference/reference_renderer.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 
 namespace volscope {
 
 std::vector<std::string> rendererNames() {
-    return {"auto", "reference", "shearwarp"};
+    return {"auto", "raymarch", "shearwarp", "reference"};
 }
 
-std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& /*options*/) {
-    // Until a GL renderer lands, the reference is also the fastest renderer there is.
-    if (name == "auto" || name == "reference") return std::make_unique<ReferenceRenderer>();
+std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& options) {
+    if (name == "raymarch") return makeRaymarchRenderer(options.gl);
+    if (name == "auto") {
+        try {
+            return makeRaymarchRenderer(options.gl);
+        } catch (const GlUnavailable& e) {
+            // The CPU reference is always there; slower, never wrong.
+            if (options.verbose) std::fprintf(stderr, "volscope: %s; using the reference renderer\n", e.what());
+            return std::make_unique<ReferenceRenderer>();
+        }
+    }
+    if (name == "reference") return std::make_unique<ReferenceRenderer>();
     if (name == "shearwarp") return std::make_unique<ShearWarpRenderer>();
     std::string known;
     for (const std::string& n : rendererNames()) known += (known.empty() ? "" : ", ") + n;

@@ -5,11 +5,12 @@
 #include <string>
 #include <vector>
 
+#include "render/gl/gl_context.h"
 #include "render/renderer.h"
 
 namespace volscope {
 
-enum class GlBackend { Auto, Egl, OsMesa };
+using gl::GlBackend;
 
 struct RendererOptions {
     GlBackend gl = GlBackend::Auto;
@@ -19,8 +20,9 @@ struct RendererOptions {
 // The names makeRenderer() knows, with "auto" first: the fastest renderer this machine can run.
 std::vector<std::string> rendererNames();
 
-// "reference", ... or "auto". Throws UsageError for an unknown name, GlUnavailable when a GL renderer is asked for
-// and no context can be made.
+// "raymarch", "shearwarp", "reference", or "auto": the GL ray-marcher where a GL context can be made, else the
+// reference (said on stderr with options.verbose). Throws UsageError for an unknown name, GlUnavailable when a GL
+// renderer is asked for by name and no context can be made.
 std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& options = {});
 
 }  // namespace volscope

@@ -56,7 +56,8 @@ public:
     Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats) override;
 
     const gl::GlContextInfo& contextInfo() const;
-    std::string contextDescription() const { return contextInfo().describe(); }  // for --verbose
+    std::string contextDescription() const { return contextInfo().describe(); }
+    std::string describe() const override { return "raymarch on " + contextDescription(); }
     RaymarchOptions& options() { return options_; }
     const RaymarchOptions& options() const { return options_; }
 
