@@ -11,6 +11,9 @@ packages=(
   libgtest-dev libbenchmark-dev
   libegl-dev libegl1-mesa-dev libgl-dev libosmesa6-dev libgl1-mesa-dri
   libvolpack1-dev   # Lacroute's VolPack: the shear-warp peer in bench/volpack
+  # GDCM for DICOM series; libgdcm-tools because GDCM's CMake config names its tools (gdcmdump ...) as targets
+  libgdcm-dev libgdcm-tools
+  python3-pydicom   # its data/test_files are real DICOM files dicom_test reads
 )
 
 missing=()

@@ -61,3 +61,10 @@ add_executable(shearwarp_test shearwarp_test.cpp)
 target_link_libraries(shearwarp_test PRIVATE volscope_render_shearwarp volscope_render_reference volscope_io
   GTest::gtest_main)
 gtest_discover_tests(shearwarp_test PROPERTIES LABELS cpu)
+
+# DICOM: series written with GDCM and read back (the CT head, an oblique anisotropic phantom), broken series, and the
+# real files of python3-pydicom's test_files (skipped when absent).
+find_package(GDCM 3.0 CONFIG REQUIRED)
+add_executable(dicom_test dicom_test.cpp)
+target_link_libraries(dicom_test PRIVATE volscope_io gdcmMSFF GTest::gtest_main)
+gtest_discover_tests(dicom_test PROPERTIES LABELS cpu)

@@ -659,7 +659,8 @@ TEST_F(IoTest, EmptyAndMissingFiles) {
         ADD_FAILURE() << "a missing file is not an unknown format";
     } catch (const FileError&) {
     }
-    EXPECT_CONTAINS(thrown<FileError>([&] { readVolume(dir_); }), "is a directory");
+    // A folder is read as a DICOM series (dicom_test covers those); an empty one has none.
+    EXPECT_CONTAINS(thrown<FileError>([&] { readVolume(dir_); }), "no DICOM image files");
 }
 
 TEST_F(IoTest, NotMyFormatVersusDamaged) {
@@ -674,7 +675,7 @@ TEST_F(IoTest, NotMyFormatVersusDamaged) {
     const std::string png = std::string("\x89PNG\r\n\x1a\n\0\0\0\rIHDR", 16) + std::string(40, '\0');
     writeFile(file("f.xyz"), png);
     EXPECT_CONTAINS(thrown<NotMyFormat>([&] { readVolume(file("f.xyz")); }),
-                    "f.xyz: not a volume volscope can read (tried NRRD, MetaImage, NIfTI-1, InVesalius)");
+                    "f.xyz: not a volume volscope can read (tried NRRD, MetaImage, NIfTI-1, InVesalius, DICOM)");
     // A PNG renamed .nii is claimed by its name and found damaged.
     writeFile(file("png.nii"), png + std::string(400, '\0'));
     EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("png.nii")); }), "png.nii: sizeof_hdr");
@@ -686,7 +687,7 @@ TEST_F(IoTest, NotMyFormatVersusDamaged) {
 TEST_F(IoTest, ReadersAreListedInOrder) {
     std::vector<std::string> names;
     for (const VolumeReader* r : volumeReaders()) names.emplace_back(r->name());
-    EXPECT_EQ(names, (std::vector<std::string>{"NRRD", "MetaImage", "NIfTI-1", "InVesalius"}));
+    EXPECT_EQ(names, (std::vector<std::string>{"NRRD", "MetaImage", "NIfTI-1", "InVesalius", "DICOM"}));
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/generators.h"
 #include "io/atomic_write.h"
+#include "io/dicom.h"
 #include "io/image_io.h"
 #include "io/nrrd_writer.h"
 #include "io/preset_io.h"
@@ -56,6 +57,14 @@ double elapsedMs(std::chrono::steady_clock::time_point since) {
 }  // namespace
 
 void runInfo(const InfoOptions& o) {
+    // A folder of DICOM files: its series first (the one read is the largest, or --series).
+    std::vector<DicomSeriesInfo> series;
+    if (std::filesystem::is_directory(o.input.path)) series = listDicomSeries(o.input.path);
+    if (!o.json)
+        for (const DicomSeriesInfo& s : series)
+            std::cout << "series:      " << (s.uid.empty() ? "(no SeriesInstanceUID)" : s.uid) << "  "
+                      << (s.modality.empty() ? "-" : s.modality) << "  " << s.sliceCount << " slices  " << s.columns
+                      << " x " << s.rows << "  " << s.description << "\n";
     const Volume v = readVolume(o.input.path, o.input.read);
     const VolumeGeometry& g = v.geometry();
     const ValueRange r = v.range();
@@ -71,6 +80,17 @@ void runInfo(const InfoOptions& o) {
         json d = json::array();
         for (int c = 0; c < 3; ++c) d.push_back({g.direction[c].x, g.direction[c].y, g.direction[c].z});
         j["direction"] = d;
+        if (!series.empty()) {
+            json list = json::array();
+            for (const DicomSeriesInfo& s : series)
+                list.push_back({{"uid", s.uid},
+                                {"description", s.description},
+                                {"modality", s.modality},
+                                {"slices", s.sliceCount},
+                                {"rows", s.rows},
+                                {"columns", s.columns}});
+            j["series"] = list;
+        }
         std::cout << j.dump() << "\n";
         return;
     }

@@ -20,6 +20,7 @@ struct VolumeInputOptions {
     std::uint64_t offset = 0;
     bool bigEndian = false;
     std::optional<float> replaceNonFinite;
+    std::string series;
 
     void add(CLI::App& app) {
         app.add_option("--raw-dims", dims, "Headerless raw input: dimensions X,Y,Z");
@@ -29,6 +30,7 @@ struct VolumeInputOptions {
         app.add_flag("--raw-big-endian", bigEndian, "Headerless raw input is big-endian");
         app.add_option("--replace-nonfinite", replaceNonFinite,
                        "Load NaN/Inf voxels replaced by this value (they are refused otherwise)");
+        app.add_option("--series", series, "A folder of DICOM files: the SeriesInstanceUID to read (default: the largest)");
     }
 
     static std::vector<double> numbers(const std::string& text, const char* option) {
@@ -51,6 +53,7 @@ struct VolumeInputOptions {
     ReadOptions toReadOptions() const {
         ReadOptions r;
         r.replaceNonFinite = replaceNonFinite;
+        r.dicomSeries = series;
         if (dims.empty() && type.empty()) return r;
         if (dims.empty() || type.empty()) throw UsageError("headerless raw input needs both --raw-dims and --raw-type");
         RawLayout raw;
@@ -83,7 +86,7 @@ int main(int argc, char** argv) {
 
     cli::InfoOptions info;
     CLI::App* infoCmd = app.add_subcommand("info", "Print a volume's dimensions, type, spacing, orientation and range");
-    infoCmd->add_option("FILE", info.input.path, "Volume file (.nrrd .nhdr .mha .mhd .nii .nii.gz .inv3, or raw)")->required();
+    infoCmd->add_option("FILE", info.input.path, "Volume file (.nrrd .nhdr .mha .mhd .nii .nii.gz .inv3 .dcm, raw) or a folder of DICOM files")->required();
     infoCmd->add_flag("--json", info.json, "Print one JSON line");
     inputOptions.add(*infoCmd);
 

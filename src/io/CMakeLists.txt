@@ -1,7 +1,12 @@
-# volscope_io: reading and writing files. Volume readers (NRRD, MetaImage, NIfTI-1, InVesalius, raw) and the NRRD
+# volscope_io: reading and writing files. Volume readers (NRRD, MetaImage, NIfTI-1, InVesalius, DICOM, raw) and the NRRD
 # writer; transfer-function presets (volscope JSON, 3D Slicer presets.xml), sessions, images (OpenImageIO).
+# GDCM 3 (Debian libgdcm-dev): its CMake config exports gdcmMSFF (images, readers, writers) and the libraries
+# below it; the config also names the gdcm tools (/usr/bin/gdcmdump ...), which libgdcm-tools provides.
+find_package(GDCM 3.0 CONFIG REQUIRED)
+
 add_library(volscope_io STATIC
   atomic_write.cpp
+  dicom.cpp
   image_io.cpp
   inv3.cpp
   metaimage.cpp
@@ -15,4 +20,4 @@ add_library(volscope_io STATIC
 )
 target_link_libraries(volscope_io
   PUBLIC volscope_core nlohmann_json::nlohmann_json
-  PRIVATE ZLIB::ZLIB LibArchive::LibArchive pugixml::pugixml OpenImageIO::OpenImageIO)
+  PRIVATE ZLIB::ZLIB LibArchive::LibArchive pugixml::pugixml OpenImageIO::OpenImageIO gdcmMSFF)

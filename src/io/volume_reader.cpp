@@ -11,6 +11,7 @@
 #include <new>
 #include <system_error>
 
+#include "io/dicom.h"
 #include "io/io_detail.h"
 
 namespace volscope {
@@ -411,6 +412,7 @@ std::span<const VolumeReader* const> volumeReaders() {
         r.push_back(io::makeMetaImageReader());
         r.push_back(io::makeNiftiReader());
         r.push_back(io::makeInv3Reader());
+        r.push_back(io::makeDicomReader());  // last: it also claims files by name (.dcm) without the preamble
         return r;
     }();
     static const auto pointers = [] {
@@ -423,6 +425,8 @@ std::span<const VolumeReader* const> volumeReaders() {
 
 Volume readVolume(const std::filesystem::path& path, const ReadOptions& options) {
     if (options.raw) return io::readRaw(path, *options.raw, options);
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) return readDicom(path, options);  // a folder is a DICOM series
 
     io::FileSource file(path, 0);  // throws FileError for a missing file or a directory
     if (file.size() == 0) throw DamagedFile(path, "file is empty");

@@ -2,8 +2,8 @@
 // file throws NotMyFormat and the next one tries; a reader that recognises the file and finds it broken throws
 // DamagedFile and no other reader is tried. Every message is one line, "<file>: <problem>".
 //
-// Formats: NRRD (.nrrd, .nhdr), MetaImage (.mha, .mhd), NIfTI-1 (.nii, .nii.gz), InVesalius projects (.inv3) and,
-// only when ReadOptions::raw is set, headerless raw voxels.
+// Formats: NRRD (.nrrd, .nhdr), MetaImage (.mha, .mhd), NIfTI-1 (.nii, .nii.gz), InVesalius projects (.inv3), DICOM
+// (a folder of series or one file, see dicom.h) and, only when ReadOptions::raw is set, headerless raw voxels.
 //
 // Voxel types: uint8, int16, uint16 and float32 are kept as stored. Other stored types are converted where this is
 // lossless or documented: int8 -> int16; int32 and uint32 -> float32 when every value is exactly representable
@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <optional>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -42,6 +43,8 @@ struct ReadOptions {
     std::optional<RawLayout> raw = std::nullopt;
     // NaN and infinite voxels are refused unless this is set; then they are replaced by this value.
     std::optional<float> replaceNonFinite = std::nullopt;
+    // A folder of DICOM files: the SeriesInstanceUID of the series to read; empty reads the largest (see dicom.h).
+    std::string dicomSeries = std::string();
 };
 
 class VolumeReader {

@@ -1,0 +1,686 @@
+// DICOM series and files through GDCM (see dicom.h for what is read and what is refused). GDCM parses the files,
+// decodes the pixel data (every transfer syntax it supports) and interprets the geometry tags (gdcm::ImageHelper,
+// gdcm::Image); this file groups files into series, orders slices along the normal and checks that they form one
+// regular grid, which GDCM leaves to its callers.
+#include "io/dicom.h"
+
+#include <gdcmDataSet.h>
+#include <gdcmImage.h>
+#include <gdcmImageHelper.h>
+#include <gdcmImageReader.h>
+#include <gdcmMediaStorage.h>
+#include <gdcmReader.h>
+#include <gdcmSequenceOfItems.h>
+#include <gdcmTrace.h>
+#include <gdcmUIDs.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <numbers>
+#include <optional>
+
+#include "io/io_detail.h"
+
+namespace volscope {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using io::formatNumber;
+
+const gdcm::Tag kPixelData(0x7fe0, 0x0010);
+const gdcm::Tag kSeriesInstanceUid(0x0020, 0x000e);
+const gdcm::Tag kSeriesDescription(0x0008, 0x103e);
+const gdcm::Tag kModality(0x0008, 0x0060);
+const gdcm::Tag kSopClassUid(0x0008, 0x0016);
+const gdcm::Tag kImagePositionPatient(0x0020, 0x0032);
+const gdcm::Tag kPerFrameFunctionalGroups(0x5200, 0x9230);
+const gdcm::Tag kPlanePositionSequence(0x0020, 0x9113);
+const gdcm::Tag kNumberOfFrames(0x0028, 0x0008);
+const gdcm::Tag kDoseGridScaling(0x3004, 0x000e);
+
+// Once per process: GDCM's diagnostics go to stderr by default, which would break volscope's one-line errors (the
+// reasons reach the user through our messages instead). Rescale tags are applied for every modality, as 3D Slicer
+// and ITK do, not only for those whose IOD lists them (GDCM's default leaves MR's out).
+void setUpGdcm() {
+    static std::once_flag once;
+    std::call_once(once, [] {
+        gdcm::Trace::SetDebug(false);
+        gdcm::Trace::SetWarning(false);
+        gdcm::Trace::SetError(false);
+        gdcm::ImageHelper::SetForceRescaleInterceptSlope(true);
+    });
+}
+
+std::string tagString(const gdcm::DataSet& ds, const gdcm::Tag& tag) {
+    if (!ds.FindDataElement(tag)) return {};
+    const gdcm::ByteValue* value = ds.GetDataElement(tag).GetByteValue();
+    if (!value || value->GetLength() == 0) return {};
+    std::string s(value->GetPointer(), value->GetLength());
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\0')) s.pop_back();
+    return std::string(io::trim(s));
+}
+
+// A decimal-string tag (DS) of `count` values separated by '\'.
+std::optional<glm::dvec3> tagVector3(const gdcm::DataSet& ds, const gdcm::Tag& tag) {
+    std::string s = tagString(ds, tag);
+    if (s.empty()) return std::nullopt;
+    std::replace(s.begin(), s.end(), '\\', ' ');
+    const auto v = io::parseDoubles(s);
+    if (!v || v->size() != 3) return std::nullopt;
+    return glm::dvec3((*v)[0], (*v)[1], (*v)[2]);
+}
+
+std::string sopClassName(const gdcm::File& file) {
+    gdcm::MediaStorage ms;
+    ms.SetFromFile(file);
+    if (ms.IsUndefined()) return "unknown SOP class";
+    gdcm::UIDs uid;
+    if (uid.SetFromUID(ms.GetString()) && uid.GetName()) return uid.GetName();
+    return ms.GetString();
+}
+
+// Whether the file starts with DICOM's 128-byte preamble and "DICM". Such a file whose file meta information is cut
+// short is refused here: GDCM 3.0.21 asserts (aborts) on it rather than failing the read.
+bool hasDicomPreamble(const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    unsigned char head[144] = {};
+    in.read(reinterpret_cast<char*>(head), sizeof head);
+    const auto got = static_cast<std::size_t>(in.gcount());
+    if (got < 132 || std::memcmp(head + 128, "DICM", 4) != 0) return false;
+    std::error_code ec;
+    const std::uint64_t size = fs::file_size(path, ec);
+    // (0002,0000) FileMetaInformationGroupLength, UL, explicit VR little endian: the meta group's length after it.
+    std::uint64_t metaEnd = 144;
+    if (got == sizeof head && head[132] == 0x02 && head[133] == 0 && head[134] == 0 && head[135] == 0 &&
+        head[136] == 'U' && head[137] == 'L')
+        metaEnd += std::uint64_t{head[140]} | std::uint64_t{head[141]} << 8 | std::uint64_t{head[142]} << 16 |
+                   std::uint64_t{head[143]} << 24;
+    if (ec || size < metaEnd)
+        throw DamagedFile(path, "file meta information is truncated (" + std::to_string(size) + " bytes, " +
+                                    std::to_string(metaEnd) + " needed)");
+    return true;
+}
+
+// Millimetres in messages, rounded to 0.1 um so that positions written with a few decimals read cleanly.
+std::string mm(double v) { return formatNumber(std::round(v * 1e4) / 1e4); }
+
+std::string vecString(const glm::dvec3& v) {
+    return "(" + formatNumber(v.x) + ", " + formatNumber(v.y) + ", " + formatNumber(v.z) + ")";
+}
+
+// What a series scan keeps of one file's header (read up to the pixel data).
+struct Header {
+    fs::path file;
+    std::string seriesUid, description, modality, sopClass;
+    unsigned columns = 0, rows = 0, frames = 1;
+    std::optional<glm::dvec3> position;  // ImagePositionPatient of a single-frame image
+    glm::dvec3 row{1, 0, 0}, column{0, 1, 0};
+    glm::dvec3 spacing{1, 1, 1};  // GDCM's: x between columns, y between rows, z its slice spacing guess
+    double slope = 1.0, intercept = 0.0;
+    gdcm::PixelFormat format;
+};
+
+Header readHeader(const gdcm::File& file, const fs::path& path) {
+    const gdcm::DataSet& ds = file.GetDataSet();
+    Header h;
+    h.file = path;
+    h.seriesUid = tagString(ds, kSeriesInstanceUid);
+    h.description = tagString(ds, kSeriesDescription);
+    h.modality = tagString(ds, kModality);
+    h.sopClass = sopClassName(file);
+    gdcm::MediaStorage ms;
+    ms.SetFromFile(file);
+    // GDCM 3.0.21 asserts (aborts) in ImageHelper::GetSpacingValue on an RT Dose without NumberOfFrames
+    // (pydicom's rtdose_1frame.dcm), so such a file is refused before GDCM looks at its geometry.
+    const bool dose = ms == gdcm::MediaStorage::RTDoseStorage;
+    if (dose && !ds.FindDataElement(kNumberOfFrames))
+        throw FileError(path, "RT Dose without NumberOfFrames: GDCM cannot read its geometry");
+    const std::vector<unsigned> dims = gdcm::ImageHelper::GetDimensionsValue(file);
+    if (dims.size() >= 2) {
+        h.columns = dims[0];
+        h.rows = dims[1];
+    }
+    if (dims.size() >= 3) h.frames = std::max(1u, dims[2]);
+    if (h.frames == 1) h.position = tagVector3(ds, kImagePositionPatient);
+    const std::vector<double> cosines = gdcm::ImageHelper::GetDirectionCosinesValue(file);
+    if (cosines.size() == 6) {
+        h.row = {cosines[0], cosines[1], cosines[2]};
+        h.column = {cosines[3], cosines[4], cosines[5]};
+    }
+    const std::vector<double> spacing = gdcm::ImageHelper::GetSpacingValue(file);
+    for (std::size_t a = 0; a < 3 && a < spacing.size(); ++a) h.spacing[static_cast<int>(a)] = spacing[a];
+    const std::vector<double> rescale = gdcm::ImageHelper::GetRescaleInterceptSlopeValue(file);
+    if (rescale.size() == 2) {
+        h.intercept = rescale[0];
+        h.slope = rescale[1];
+    }
+    // RT Dose scales its stored integers to Gy by DoseGridScaling; GDCM 3.0 leaves the slope at 1.
+    if (const std::string scaling = tagString(ds, kDoseGridScaling); dose && !scaling.empty() && h.slope == 1.0 &&
+                                                                   h.intercept == 0.0)
+        if (const auto v = io::parseDouble(scaling); v && *v > 0) h.slope = *v;
+    h.format = gdcm::ImageHelper::GetPixelFormatValue(file);
+    return h;
+}
+
+bool isImage(const Header& h) { return h.rows > 0 && h.columns > 0; }
+
+// The headers of the DICOM files directly in `dir`, in name order; `dicomFiles` counts DICOM files, images or not.
+std::vector<Header> scanDirectory(const fs::path& dir, int& dicomFiles) {
+    std::vector<fs::path> paths;
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        std::error_code typeEc;
+        if (it->is_regular_file(typeEc)) paths.push_back(it->path());
+    }
+    if (ec) throw FileError(dir, "cannot list the folder: " + ec.message());
+    std::sort(paths.begin(), paths.end());
+
+    std::vector<Header> headers;
+    dicomFiles = 0;
+    for (const fs::path& path : paths) {
+        const bool preamble = hasDicomPreamble(path);
+        gdcm::Reader reader;
+        reader.SetFileName(path.c_str());
+        if (!reader.ReadUpToTag(kPixelData)) {
+            if (preamble) throw DamagedFile(path, "DICOM header cannot be parsed (truncated or damaged file)");
+            continue;  // not DICOM: folders hold READMEs, thumbnails, ...
+        }
+        const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+        // Without the preamble, GDCM may make sense of other binary files; such a file counts only when it has the
+        // tags every DICOM object has.
+        if (!preamble && !ds.FindDataElement(kSopClassUid) && !ds.FindDataElement(kModality)) continue;
+        ++dicomFiles;
+        Header h = readHeader(reader.GetFile(), path);
+        if (isImage(h)) headers.push_back(std::move(h));
+    }
+    return headers;
+}
+
+std::vector<DicomSeriesInfo> groupSeries(const std::vector<Header>& headers) {
+    std::map<std::string, DicomSeriesInfo> byUid;
+    for (const Header& h : headers) {
+        DicomSeriesInfo& s = byUid[h.seriesUid];
+        if (s.files.empty()) {
+            s.uid = h.seriesUid;
+            s.description = h.description;
+            s.modality = h.modality;
+            s.rows = static_cast<int>(h.rows);
+            s.columns = static_cast<int>(h.columns);
+        }
+        s.sliceCount += static_cast<int>(h.frames);
+        s.files.push_back(h.file);
+    }
+    std::vector<DicomSeriesInfo> out;
+    for (auto& [uid, s] : byUid) out.push_back(std::move(s));
+    std::stable_sort(out.begin(), out.end(),
+                     [](const DicomSeriesInfo& a, const DicomSeriesInfo& b) { return a.sliceCount > b.sliceCount; });
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Slice order and spacing
+
+struct Plane {
+    std::string name;  // a file name or "frame N"
+    glm::dvec3 position;
+};
+
+struct Stack {
+    std::vector<std::size_t> order;  // planes in increasing position along the normal
+    double spacing = 0.0;            // between consecutive planes, mm (0 for a single plane)
+};
+
+// In-plane drift of slice positions allowed before a series counts as tilted: 1e-3 of the distance along the normal
+// (0.057 degrees) plus 5 um for positions written with three decimals.
+constexpr double kTiltSlope = 1e-3;
+constexpr double kPositionRoundingMm = 5e-3;
+
+Stack stackPlanes(const fs::path& where, const std::vector<Plane>& planes, const glm::dvec3& normal) {
+    Stack stack;
+    stack.order.resize(planes.size());
+    for (std::size_t i = 0; i < planes.size(); ++i) stack.order[i] = i;
+    if (planes.size() < 2) return stack;
+    std::vector<double> along(planes.size());
+    for (std::size_t i = 0; i < planes.size(); ++i) along[i] = glm::dot(planes[i].position, normal);
+    std::stable_sort(stack.order.begin(), stack.order.end(),
+                     [&](std::size_t a, std::size_t b) { return along[a] < along[b]; });
+
+    std::vector<double> gaps;
+    for (std::size_t i = 1; i < stack.order.size(); ++i) gaps.push_back(along[stack.order[i]] - along[stack.order[i - 1]]);
+    std::vector<double> sorted = gaps;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    const auto name = [&](std::size_t sorted) { return planes[stack.order[sorted]].name; };
+
+    for (std::size_t i = 0; i < gaps.size(); ++i)
+        if (gaps[i] <= kPositionRoundingMm)
+            throw DamagedFile(where, name(i) + " and " + name(i + 1) + " are at the same position " +
+                                         vecString(planes[stack.order[i]].position) +
+                                         " (several images per position, e.g. echoes or phases, are not one volume)");
+    for (std::size_t i = 0; i < gaps.size(); ++i) {
+        const double ratio = gaps[i] / median;
+        const double whole = std::round(ratio);
+        if (whole >= 2 && std::abs(ratio - whole) <= kDicomSpacingTolerance * whole) {
+            const int missing = static_cast<int>(whole) - 1;
+            throw DamagedFile(where, "missing slice" + std::string(missing > 1 ? "s" : "") + ": " +
+                                         mm(gaps[i]) + " mm between " + name(i) + " and " + name(i + 1) +
+                                         " where the other slices are " + mm(median) + " mm apart (" +
+                                         std::to_string(missing) + " slice" + (missing > 1 ? "s" : "") + " missing)");
+        }
+    }
+    for (std::size_t i = 0; i < gaps.size(); ++i)
+        if (std::abs(gaps[i] - median) > kDicomSpacingTolerance * median)
+            throw DamagedFile(where, "non-uniform slice spacing: " + mm(gaps[i]) + " mm between " + name(i) +
+                                         " and " + name(i + 1) + ", " + mm(median) +
+                                         " mm between most slices (volscope allows 1%)");
+
+    // Gantry tilt: the positions must advance along the normal; a tilted CT series steps sideways as well.
+    const glm::dvec3 first = planes[stack.order.front()].position;
+    for (std::size_t i = 1; i < stack.order.size(); ++i) {
+        const glm::dvec3 offset = planes[stack.order[i]].position - first;
+        const double distance = glm::dot(offset, normal);
+        const double sideways = glm::length(offset - distance * normal);
+        if (sideways > kTiltSlope * std::abs(distance) + kPositionRoundingMm) {
+            const glm::dvec3 last = planes[stack.order.back()].position - first;
+            const double angle = std::acos(std::clamp(glm::dot(glm::normalize(last), normal), -1.0, 1.0));
+            throw DamagedFile(where, "gantry tilt: slice positions advance at " +
+                                         formatNumber(std::round(angle * 180.0 / std::numbers::pi * 100.0) / 100.0) +
+                                         " degrees to the normal of ImageOrientationPatient (" + name(i) +
+                                         " is " + mm(sideways) + " mm off the line through " + name(0) +
+                                         "); volscope refuses tilted series rather than resample them");
+        }
+    }
+    // The mean of the gaps: positions are written to a few decimals, so this is the best estimate of the grid.
+    stack.spacing = (along[stack.order.back()] - along[stack.order.front()]) / static_cast<double>(gaps.size());
+    return stack;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Pixels
+
+enum class Target { UInt8, Int16, UInt16, Float32 };
+
+Target targetFor(const fs::path& path, const gdcm::PixelFormat& format) {
+    if (format.GetSamplesPerPixel() != 1)
+        throw FileError(path, "colour image (" + std::to_string(format.GetSamplesPerPixel()) +
+                                  " samples per pixel); volscope reads greyscale volumes only");
+    switch (format.GetScalarType()) {
+        case gdcm::PixelFormat::UINT8: return Target::UInt8;
+        case gdcm::PixelFormat::INT8: return Target::Int16;
+        case gdcm::PixelFormat::UINT16: return Target::UInt16;
+        case gdcm::PixelFormat::INT16: return Target::Int16;
+        case gdcm::PixelFormat::UINT32:
+        case gdcm::PixelFormat::INT32:
+        case gdcm::PixelFormat::FLOAT32:
+        case gdcm::PixelFormat::FLOAT64: return Target::Float32;
+        default: break;
+    }
+    throw FileError(path, "pixel format " + std::string(format.GetScalarTypeAsString()) + " (" +
+                              std::to_string(format.GetBitsAllocated()) +
+                              " bits allocated) is not supported; volscope reads 8, 12 and 16-bit, 32-bit and float "
+                              "greyscale data");
+}
+
+VoxelStorage allocate(Target target, std::size_t count) {
+    switch (target) {
+        case Target::UInt8: return std::vector<std::uint8_t>(count);
+        case Target::Int16: return std::vector<std::int16_t>(count);
+        case Target::UInt16: return std::vector<std::uint16_t>(count);
+        case Target::Float32: return std::vector<float>(count);
+    }
+    return {};
+}
+
+template <class S>
+S load(const char* p) {
+    S v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+
+double storedValue(const char* buffer, std::size_t i, gdcm::PixelFormat::ScalarType type) {
+    switch (type) {
+        case gdcm::PixelFormat::UINT8: return load<std::uint8_t>(buffer + i);
+        case gdcm::PixelFormat::INT8: return load<std::int8_t>(buffer + i);
+        case gdcm::PixelFormat::UINT16: return load<std::uint16_t>(buffer + 2 * i);
+        case gdcm::PixelFormat::INT16: return load<std::int16_t>(buffer + 2 * i);
+        case gdcm::PixelFormat::UINT32: return load<std::uint32_t>(buffer + 4 * i);
+        case gdcm::PixelFormat::INT32: return load<std::int32_t>(buffer + 4 * i);
+        case gdcm::PixelFormat::FLOAT32: return load<float>(buffer + 4 * i);
+        case gdcm::PixelFormat::FLOAT64: return load<double>(buffer + 8 * i);
+        default: return 0.0;
+    }
+}
+
+// Copies `count` decoded pixels into `out` from voxel `offset` on, applying slope/intercept when `rescale` (a
+// float32 volume of slices with different rescales); integer types are copied as stored.
+void copyPixels(const fs::path& path, const char* buffer, std::size_t count, gdcm::PixelFormat::ScalarType type,
+                VoxelStorage& out, std::size_t offset, const ValueMapping* rescale) {
+    std::visit(
+        [&](auto& voxels) {
+            using T = typename std::decay_t<decltype(voxels)>::value_type;
+            for (std::size_t i = 0; i < count; ++i) {
+                double v = storedValue(buffer, i, type);
+                if (rescale) v = rescale->apply(v);
+                if constexpr (std::is_same_v<T, float>) {
+                    const float f = static_cast<float>(v);
+                    const bool integer = type == gdcm::PixelFormat::UINT32 || type == gdcm::PixelFormat::INT32;
+                    if ((integer && !rescale && static_cast<double>(f) != v) ||
+                        (std::isfinite(v) && std::abs(v) > std::numeric_limits<float>::max()))
+                        throw DamagedFile(path, "pixel " + std::to_string(i) + " holds " + formatNumber(v) +
+                                                    ", which float32 cannot hold (volscope keeps 32-bit and float64 "
+                                                    "DICOM data as float32 only when it fits)");
+                    voxels[offset + i] = f;
+                } else {
+                    voxels[offset + i] = static_cast<T>(v);
+                }
+            }
+        },
+        out);
+}
+
+// The decoded pixel data of one file (every frame), checked against the dimensions the caller expects.
+std::vector<char> decodePixels(const fs::path& path, const gdcm::Image& image, unsigned columns, unsigned rows,
+                               unsigned frames) {
+    const unsigned gotFrames = image.GetNumberOfDimensions() >= 3 ? image.GetDimension(2) : 1;
+    if (image.GetColumns() != columns || image.GetRows() != rows || gotFrames != frames)
+        throw DamagedFile(path, "pixel data is " + std::to_string(image.GetColumns()) + " x " +
+                                    std::to_string(image.GetRows()) + " x " + std::to_string(gotFrames) +
+                                    ", the header says " + std::to_string(columns) + " x " + std::to_string(rows) +
+                                    " x " + std::to_string(frames));
+    const std::size_t expected = std::size_t{columns} * rows * frames * image.GetPixelFormat().GetPixelSize();
+    if (image.GetBufferLength() != expected)
+        throw DamagedFile(path, "pixel data decodes to " + std::to_string(image.GetBufferLength()) + " bytes, expected " +
+                                    std::to_string(expected));
+    std::vector<char> buffer(expected);
+    if (!image.GetBuffer(buffer.data())) {
+        const char* ts = gdcm::TransferSyntax::GetTSString(image.GetTransferSyntax());
+        throw DamagedFile(path, std::string("pixel data cannot be decoded (truncated, damaged, or a transfer syntax "
+                                            "GDCM cannot decode: ") +
+                                    (ts ? ts : "unknown") + ")");
+    }
+    // GDCM 3.0 byte-swaps big-endian pixel data as 16-bit words whatever the pixel size, which leaves the two
+    // halves of a 32-bit value in big-endian order (pydicom's rtdose_expb.dcm); put the words back in place.
+    const std::size_t size = image.GetPixelFormat().GetPixelSize();
+    if (image.GetTransferSyntax() == gdcm::TransferSyntax::ExplicitVRBigEndian && size > 2)
+        for (std::size_t at = 0; at + size <= buffer.size(); at += size)
+            for (std::size_t a = 0, b = size - 2; a < b; a += 2, b -= 2) {
+                std::swap(buffer[at + a], buffer[at + b]);
+                std::swap(buffer[at + a + 1], buffer[at + b + 1]);
+            }
+    return buffer;
+}
+
+// GDCM pads native pixel data that a truncated file cuts short (pydicom's MR_truncated.dcm reads as a full image),
+// so the length of the pixel data element is checked against the file: its header is found by its tag and length.
+void checkPixelDataComplete(const fs::path& path, const gdcm::DataSet& ds) {
+    if (!ds.FindDataElement(kPixelData)) return;
+    const gdcm::VL vl = ds.GetDataElement(kPixelData).GetVL();
+    if (vl.IsUndefined()) return;  // encapsulated (compressed): a cut stream fails to decode instead
+    const std::uint64_t length = static_cast<std::uint32_t>(vl);
+    std::ifstream in(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const auto u32 = [&](std::size_t at, bool big) {
+        std::uint64_t v = 0;
+        for (int b = 0; b < 4; ++b)
+            v |= std::uint64_t{static_cast<unsigned char>(bytes[at + static_cast<std::size_t>(big ? 3 - b : b)])} << (8 * b);
+        return v;
+    };
+    for (const bool big : {false, true}) {
+        const std::string tag = big ? std::string("\x7f\xe0\x00\x10", 4) : std::string("\xe0\x7f\x10\x00", 4);
+        for (std::size_t at = bytes.find(tag); at != std::string::npos; at = bytes.find(tag, at + 1)) {
+            std::size_t header = 0;
+            const std::string vr = bytes.substr(at + 4, 2);
+            if (at + 12 <= bytes.size() && (vr == "OW" || vr == "OB" || vr == "OF" || vr == "OD" || vr == "UN") &&
+                u32(at + 8, big) == length)
+                header = 12;  // explicit VR: tag, VR, 2 reserved bytes, 32-bit length
+            else if (at + 8 <= bytes.size() && u32(at + 4, big) == length)
+                header = 8;  // implicit VR: tag, 32-bit length
+            if (header == 0) continue;
+            const std::uint64_t found = bytes.size() - (at + header);
+            if (found < length)
+                throw DamagedFile(path, "pixel data is truncated: expected " + std::to_string(length) +
+                                            " bytes, found " + std::to_string(found));
+            return;
+        }
+    }
+}
+
+// Reads a file's image with GDCM after its header has been read and checked; its failure is damage.
+void readImage(const fs::path& path, gdcm::ImageReader& reader) {
+    reader.SetFileName(path.c_str());
+    if (!reader.Read()) throw DamagedFile(path, "image cannot be read (truncated or damaged pixel data)");
+    checkPixelDataComplete(path, reader.GetFile().GetDataSet());
+}
+
+glm::dvec3 unit(const fs::path& path, const glm::dvec3& v, std::string_view what) {
+    const double length = glm::length(v);
+    if (!(length > 0.5 && length < 2.0))  // direction cosines; tolerate sloppy scaling but not nonsense
+        throw DamagedFile(path, "ImageOrientationPatient " + std::string(what) + " direction " + vecString(v) +
+                                    " is not a unit vector");
+    return v / length;
+}
+
+// Orthonormal (row, column, normal) from ImageOrientationPatient.
+glm::dmat3 orientation(const fs::path& path, const glm::dvec3& row, const glm::dvec3& column) {
+    const glm::dvec3 r = unit(path, row, "row");
+    const glm::dvec3 c = unit(path, column, "column");
+    if (std::abs(glm::dot(r, c)) > 1e-4)  // validateGeometry()'s tolerance
+        throw DamagedFile(path, "ImageOrientationPatient row " + vecString(r) + " and column " + vecString(c) +
+                                    " are not perpendicular");
+    return glm::dmat3(r, c, glm::normalize(glm::cross(r, c)));
+}
+
+// The per-frame ImagePositionPatient of an enhanced multi-frame object, when every frame has one.
+std::optional<std::vector<glm::dvec3>> framePositions(const gdcm::DataSet& ds, unsigned frames) {
+    if (!ds.FindDataElement(kPerFrameFunctionalGroups)) return std::nullopt;
+    const gdcm::SmartPointer<gdcm::SequenceOfItems> groups =
+        ds.GetDataElement(kPerFrameFunctionalGroups).GetValueAsSQ();
+    if (!groups || groups->GetNumberOfItems() != frames) return std::nullopt;
+    std::vector<glm::dvec3> positions;
+    for (unsigned f = 1; f <= frames; ++f) {
+        const gdcm::DataSet& group = groups->GetItem(f).GetNestedDataSet();
+        if (!group.FindDataElement(kPlanePositionSequence)) return std::nullopt;
+        const gdcm::SmartPointer<gdcm::SequenceOfItems> plane =
+            group.GetDataElement(kPlanePositionSequence).GetValueAsSQ();
+        if (!plane || plane->GetNumberOfItems() < 1) return std::nullopt;
+        const auto p = tagVector3(plane->GetItem(1).GetNestedDataSet(), kImagePositionPatient);
+        if (!p) return std::nullopt;
+        positions.push_back(*p);
+    }
+    return positions;
+}
+
+// One file: a multi-frame object or a single image (a one-slice volume).
+Volume readFile(const fs::path& path, const ReadOptions& options) {
+    Header h;
+    {
+        const bool preamble = hasDicomPreamble(path);
+        gdcm::Reader plain;
+        plain.SetFileName(path.c_str());
+        if (!plain.Read()) {
+            if (preamble) throw DamagedFile(path, "DICOM file cannot be parsed (truncated or damaged)");
+            throw NotMyFormat(path, "not a DICOM file");
+        }
+        h = readHeader(plain.GetFile(), path);
+        if (!isImage(h) || !plain.GetFile().GetDataSet().FindDataElement(kPixelData))
+            throw FileError(path, "not an image (" + h.sopClass + " has no pixel data); volscope reads DICOM images only");
+    }
+    gdcm::ImageReader reader;
+    readImage(path, reader);
+    const gdcm::File& file = reader.GetFile();
+    const gdcm::Image& image = reader.GetImage();
+    const unsigned frames = image.GetNumberOfDimensions() >= 3 ? std::max(1u, image.GetDimension(2)) : 1;
+    const gdcm::PixelFormat format = image.GetPixelFormat();
+    const Target target = targetFor(path, format);
+
+    const double* cosines = image.GetDirectionCosines();
+    VolumeGeometry geometry;
+    geometry.dims = {static_cast<int>(image.GetColumns()), static_cast<int>(image.GetRows()), static_cast<int>(frames)};
+    geometry.direction = orientation(path, {cosines[0], cosines[1], cosines[2]}, {cosines[3], cosines[4], cosines[5]});
+    geometry.spacing = {image.GetSpacing(0), image.GetSpacing(1), image.GetSpacing(2)};
+    geometry.origin = {image.GetOrigin(0), image.GetOrigin(1), image.GetOrigin(2)};
+
+    std::vector<std::size_t> order(frames);
+    for (unsigned f = 0; f < frames; ++f) order[f] = f;
+    if (frames > 1) {
+        if (const auto positions = framePositions(file.GetDataSet(), frames)) {
+            std::vector<Plane> planes;
+            for (unsigned f = 0; f < frames; ++f) planes.push_back({"frame " + std::to_string(f + 1), (*positions)[f]});
+            const Stack stack = stackPlanes(path, planes, geometry.direction[2]);
+            order = stack.order;
+            geometry.spacing.z = stack.spacing;
+            geometry.origin = (*positions)[order.front()];
+        }
+        // Otherwise GDCM's geometry: the first frame's origin and its spacing between frames (e.g. RT Dose's
+        // GridFrameOffsetVector), frames in stored order.
+    }
+    io::checkGeometry(path, geometry);
+
+    const std::vector<char> buffer = decodePixels(path, image, image.GetColumns(), image.GetRows(), frames);
+    const std::size_t frameVoxels = std::size_t{image.GetColumns()} * image.GetRows();
+    VoxelStorage voxels = allocate(target, frameVoxels * frames);
+    for (std::size_t k = 0; k < order.size(); ++k)
+        copyPixels(path, buffer.data() + order[k] * frameVoxels * format.GetPixelSize(), frameVoxels,
+                   format.GetScalarType(), voxels, k * frameVoxels, nullptr);
+    Volume v = io::finishVolume(path, geometry, std::move(voxels), {h.slope, h.intercept}, options);
+    v.modality = h.modality;
+    v.description = h.description;
+    return v;
+}
+
+// A series of single-frame files.
+Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const ReadOptions& options) {
+    const Header& first = headers.front();
+    const auto differ = [](const glm::dvec3& a, const glm::dvec3& b, double tolerance) {
+        return glm::length(a - b) > tolerance;
+    };
+    for (const Header& h : headers) {
+        const std::string pair = first.file.filename().string() + " and " + h.file.filename().string();
+        if (h.frames != 1)
+            throw DamagedFile(dir, h.file.filename().string() + " is a multi-frame object inside a series of " +
+                                       std::to_string(headers.size()) + " files; volscope reads one or the other");
+        if (h.rows != first.rows || h.columns != first.columns)
+            throw DamagedFile(dir, "mixed image sizes: " + pair + " are " + std::to_string(first.columns) + " x " +
+                                       std::to_string(first.rows) + " and " + std::to_string(h.columns) + " x " +
+                                       std::to_string(h.rows));
+        if (differ(h.row, first.row, 1e-4) || differ(h.column, first.column, 1e-4))
+            throw DamagedFile(dir, "mixed orientations (ImageOrientationPatient) in " + pair);
+        if (std::abs(h.spacing.x - first.spacing.x) > 1e-4 * first.spacing.x ||
+            std::abs(h.spacing.y - first.spacing.y) > 1e-4 * first.spacing.y)
+            throw DamagedFile(dir, "mixed pixel spacings in " + pair);
+        if (!(h.format == first.format))
+            throw DamagedFile(dir, "mixed pixel formats in " + pair + " (bits allocated, stored or signedness)");
+        if (!h.position && headers.size() > 1)
+            throw DamagedFile(h.file, "no ImagePositionPatient, so its place in the series is unknown");
+    }
+    const Target sharedTarget = targetFor(first.file, first.format);
+
+    VolumeGeometry geometry;
+    geometry.direction = orientation(first.file, first.row, first.column);
+    std::vector<Plane> planes;
+    for (const Header& h : headers) planes.push_back({h.file.filename().string(), h.position.value_or(glm::dvec3(0))});
+    const Stack stack = stackPlanes(dir, planes, geometry.direction[2]);
+    geometry.dims = {static_cast<int>(first.columns), static_cast<int>(first.rows), static_cast<int>(headers.size())};
+    geometry.spacing = {first.spacing.x, first.spacing.y, headers.size() > 1 ? stack.spacing : first.spacing.z};
+    geometry.origin = planes[stack.order.front()].position;
+    io::checkGeometry(dir, geometry);
+
+    // One rescale for the whole series keeps the stored type; slices with different rescales (some PET and
+    // scanners that rescale per slice) are converted to float32 in data units, as ITK does.
+    bool sameRescale = true;
+    for (const Header& h : headers) sameRescale = sameRescale && h.slope == first.slope && h.intercept == first.intercept;
+    const Target target = sameRescale ? sharedTarget : Target::Float32;
+    const std::size_t sliceVoxels = std::size_t{first.columns} * first.rows;
+    VoxelStorage voxels;
+    try {
+        voxels = allocate(target, sliceVoxels * headers.size());
+    } catch (const std::bad_alloc&) {
+        throw FileError(dir, "not enough memory for " + std::to_string(sliceVoxels * headers.size()) + " voxels");
+    }
+    for (std::size_t k = 0; k < stack.order.size(); ++k) {
+        const Header& h = headers[stack.order[k]];
+        gdcm::ImageReader reader;
+        readImage(h.file, reader);
+        const gdcm::Image& image = reader.GetImage();
+        if (!(image.GetPixelFormat() == first.format))
+            throw DamagedFile(h.file, "pixel data format differs from its header's");
+        const std::vector<char> buffer = decodePixels(h.file, image, first.columns, first.rows, 1);
+        const ValueMapping rescale{h.slope, h.intercept};
+        copyPixels(h.file, buffer.data(), sliceVoxels, image.GetPixelFormat().GetScalarType(), voxels,
+                   k * sliceVoxels, sameRescale ? nullptr : &rescale);
+    }
+    const ValueMapping mapping = sameRescale ? ValueMapping{first.slope, first.intercept} : ValueMapping{};
+    Volume v = io::finishVolume(dir, geometry, std::move(voxels), mapping, options);
+    v.modality = first.modality;
+    v.description = first.description;
+    return v;
+}
+
+Volume readDirectory(const fs::path& dir, const ReadOptions& options) {
+    int dicomFiles = 0;
+    const std::vector<Header> headers = scanDirectory(dir, dicomFiles);
+    if (headers.empty())
+        throw FileError(dir, dicomFiles == 0 ? "no DICOM image files"
+                                             : "no DICOM image files (" + std::to_string(dicomFiles) +
+                                                   " DICOM files, none of them an image)");
+    const std::vector<DicomSeriesInfo> series = groupSeries(headers);
+    const DicomSeriesInfo* chosen = &series.front();
+    if (!options.dicomSeries.empty()) {
+        chosen = nullptr;
+        std::string uids;
+        for (const DicomSeriesInfo& s : series) {
+            if (s.uid == options.dicomSeries) chosen = &s;
+            uids += (uids.empty() ? "" : ", ") + s.uid;
+        }
+        if (!chosen)
+            throw FileError(dir, "no series with SeriesInstanceUID " + options.dicomSeries + " (the folder holds " +
+                                     uids + ")");
+    }
+    std::vector<Header> members;
+    for (const Header& h : headers)
+        if (h.seriesUid == chosen->uid) members.push_back(h);
+    if (members.size() == 1 && members.front().frames > 1) return readFile(members.front().file, options);
+    return readSeries(dir, members, options);
+}
+
+class DicomReader final : public VolumeReader {
+public:
+    std::string_view name() const override { return "DICOM"; }
+    bool claims(const fs::path& path, std::span<const std::byte> head) const override {
+        if (head.size() >= 132 && std::memcmp(head.data() + 128, "DICM", 4) == 0) return true;
+        return io::hasSuffix(path, ".dcm") || io::hasSuffix(path, ".dicom") || io::hasSuffix(path, ".ima");
+    }
+    Volume read(const fs::path& path, const ReadOptions& options) const override { return readDicom(path, options); }
+};
+
+}  // namespace
+
+std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& dir) {
+    setUpGdcm();
+    int dicomFiles = 0;
+    const std::vector<Header> headers = scanDirectory(dir, dicomFiles);
+    if (headers.empty()) throw FileError(dir, "no DICOM image files");
+    return groupSeries(headers);
+}
+
+Volume readDicom(const fs::path& path, const ReadOptions& options) {
+    setUpGdcm();
+    std::error_code ec;
+    if (fs::is_directory(path, ec)) return readDirectory(path, options);
+    if (!fs::exists(path, ec)) throw FileError(path, "no such file");
+    return readFile(path, options);
+}
+
+namespace io {
+std::unique_ptr<VolumeReader> makeDicomReader() { return std::make_unique<DicomReader>(); }
+}  // namespace io
+
+}  // namespace volscope

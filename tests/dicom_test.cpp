@@ -1,0 +1,490 @@
+// The DICOM reader: series written here with GDCM's own writer (CT Image Storage / MR Image Storage, one file per slice,
+// ImagePositionPatient and ImageOrientationPatient from the volume's geometry, file names shuffled) and read back;
+// broken series (a missing slice, uneven spacing, gantry tilt, mixed sizes, truncated files, no DICOM at all); and
+// the real files Debian's python3-pydicom ships in pydicom/data/test_files.
+#include <gtest/gtest.h>
+
+#include <gdcmAttribute.h>
+#include <gdcmImage.h>
+#include <gdcmImageWriter.h>
+#include <gdcmTrace.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "core/error.h"
+#include "core/generators.h"
+#include "io/dicom.h"
+#include "io/volume_reader.h"
+
+namespace volscope {
+namespace {
+
+namespace fs = std::filesystem;
+
+// GDCM's writer warns on stderr about defaults it fills in (PhotometricInterpretation ...); the reader silences it
+// for itself, the test for the writer.
+const bool kQuietGdcm = [] {
+    gdcm::Trace::SetWarning(false);
+    return true;
+}();
+
+class DicomTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+        dir_ = fs::temp_directory_path() / ("volscope_dicom_test_" + std::to_string(::getpid()) + "_" + info->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+    fs::path folder(const std::string& name) const {
+        fs::create_directories(dir_ / name);
+        return dir_ / name;
+    }
+
+    fs::path dir_;
+};
+
+// How a volume is written as a series. Stored value = (data value - intercept) / slope, in the volume's own type
+// (or uint16 when `asUInt16`).
+struct SeriesSpec {
+    std::string uid = "1.2.826.0.1.3680043.9.7433.1.1";
+    std::string description = "volscope test series";
+    std::string modality = "CT";
+    double slope = 1.0, intercept = 0.0;
+    bool asUInt16 = false;
+    // Position of slice k; by default origin + normal * spacing.z * k.
+    std::function<glm::dvec3(int)> position;
+    std::function<double(int)> interceptOf;  // per slice, overriding `intercept`
+    unsigned seed = 1;  // file-name shuffle
+};
+
+// Writes every slice of `v` as one file named IMxxxx in a shuffled order; returns the files by slice index.
+std::vector<fs::path> writeSeries(const fs::path& dir, const Volume& v, const SeriesSpec& spec) {
+    const VolumeGeometry& g = v.geometry();
+    std::vector<int> names(static_cast<std::size_t>(g.dims.z));
+    std::iota(names.begin(), names.end(), 0);
+    std::shuffle(names.begin(), names.end(), std::mt19937(spec.seed));
+    std::vector<fs::path> files;
+    const bool ct = spec.modality == "CT";
+    for (int k = 0; k < g.dims.z; ++k) {
+        gdcm::ImageWriter writer;
+        gdcm::Image& image = writer.GetImage();
+        image.SetNumberOfDimensions(2);
+        image.SetDimension(0, static_cast<unsigned>(g.dims.x));
+        image.SetDimension(1, static_cast<unsigned>(g.dims.y));
+        const ScalarType type = spec.asUInt16 ? ScalarType::UInt16 : v.scalarType();
+        image.SetPixelFormat(type == ScalarType::UInt16  ? gdcm::PixelFormat::UINT16
+                             : type == ScalarType::Int16 ? gdcm::PixelFormat::INT16
+                                                         : gdcm::PixelFormat::UINT8);
+        image.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+        image.SetSpacing(0, g.spacing.x);
+        image.SetSpacing(1, g.spacing.y);
+        image.SetSpacing(2, g.spacing.z);
+        const glm::dvec3 p = spec.position ? spec.position(k) : g.origin + g.direction[2] * (g.spacing.z * k);
+        // One coordinate at a time: Image::SetOrigin(const double*) keeps only as many as the image has dimensions.
+        for (unsigned c = 0; c < 3; ++c) image.SetOrigin(c, p[static_cast<int>(c)]);
+        const double cosines[6] = {g.direction[0].x, g.direction[0].y, g.direction[0].z,
+                                   g.direction[1].x, g.direction[1].y, g.direction[1].z};
+        image.SetDirectionCosines(cosines);
+        const double intercept = spec.interceptOf ? spec.interceptOf(k) : spec.intercept;
+        image.SetIntercept(intercept);
+        image.SetSlope(spec.slope);
+
+        std::vector<char> bytes;
+        const auto append = [&](auto stored) { bytes.insert(bytes.end(), (char*)&stored, (char*)&stored + sizeof stored); };
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i) {
+                const double stored = std::round((v.value(i, j, k) - intercept) / spec.slope);
+                if (type == ScalarType::UInt16) append(static_cast<std::uint16_t>(stored));
+                else if (type == ScalarType::Int16) append(static_cast<std::int16_t>(stored));
+                else append(static_cast<std::uint8_t>(stored));
+            }
+        gdcm::DataElement pixels(gdcm::Tag(0x7fe0, 0x0010));
+        pixels.SetByteValue(bytes.data(), static_cast<std::uint32_t>(bytes.size()));
+        image.SetDataElement(pixels);
+
+        gdcm::DataSet& ds = writer.GetFile().GetDataSet();
+        gdcm::Attribute<0x0008, 0x0016> sopClass;
+        sopClass.SetValue(ct ? "1.2.840.10008.5.1.4.1.1.2" : "1.2.840.10008.5.1.4.1.1.4");  // CT / MR Image Storage
+        ds.Replace(sopClass.GetAsDataElement());
+        gdcm::Attribute<0x0008, 0x0060> modality;
+        modality.SetValue(spec.modality);
+        ds.Replace(modality.GetAsDataElement());
+        gdcm::Attribute<0x0020, 0x000e> series;
+        series.SetValue(spec.uid);
+        ds.Replace(series.GetAsDataElement());
+        gdcm::Attribute<0x0008, 0x103e> description;
+        description.SetValue(spec.description);
+        ds.Replace(description.GetAsDataElement());
+
+        char name[32];
+        std::snprintf(name, sizeof name, "IM%04d", names[static_cast<std::size_t>(k)]);
+        const fs::path file = dir / (std::to_string(spec.seed) + name);
+        writer.SetFileName(file.c_str());
+        EXPECT_TRUE(writer.Write()) << file;
+        files.push_back(file);
+    }
+    return files;
+}
+
+template <class E>
+std::string thrown(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const E& e) {
+        return e.what();
+    } catch (const std::exception& e) {
+        ADD_FAILURE() << "threw another exception: " << e.what();
+        return {};
+    }
+    ADD_FAILURE() << "threw nothing";
+    return {};
+}
+
+void expectSameGeometry(const VolumeGeometry& a, const VolumeGeometry& b) {
+    EXPECT_EQ(a.dims, b.dims);
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(a.spacing[c], b.spacing[c], 1e-6) << c;
+        EXPECT_NEAR(a.origin[c], b.origin[c], 1e-6) << c;
+        for (int r = 0; r < 3; ++r) EXPECT_NEAR(a.direction[c][r], b.direction[c][r], 1e-6) << c << "," << r;
+    }
+}
+
+// Every voxel of `read` has the value of the voxel of `original` at the same world position, and that position is a
+// voxel centre of `original` (1e-6 voxels): the same grid in patient space, however it is indexed.
+void expectSameVoxelsInWorld(const Volume& original, const Volume& read) {
+    const glm::dmat4 originalFromRead = original.geometry().indexFromWorld() * read.geometry().worldFromIndex();
+    long long mismatches = 0;
+    for (int k = 0; k < read.dims().z; ++k)
+        for (int j = 0; j < read.dims().y; ++j)
+            for (int i = 0; i < read.dims().x; ++i) {
+                const glm::dvec3 o = glm::dvec3(originalFromRead * glm::dvec4(i, j, k, 1.0));
+                const glm::dvec3 r = glm::round(o);
+                ASSERT_LT(glm::length(o - r), 1e-6) << i << "," << j << "," << k;
+                if (original.value(int(r.x), int(r.y), int(r.z)) != read.value(i, j, k)) ++mismatches;
+            }
+    EXPECT_EQ(mismatches, 0);
+}
+
+// An oblique (rotated 30 degrees about z, then 20 about x) anisotropic Shepp-Logan head, int16.
+Volume obliquePhantom(int size = 24) {
+    const Volume base = makeSheppLogan(size);
+    VolumeGeometry g = base.geometry();
+    g.spacing = {0.7, 0.9, 2.5};
+    g.origin = {10.25, -20.5, 33.125};
+    const glm::dmat4 rotation = glm::rotate(glm::rotate(glm::dmat4(1.0), glm::radians(20.0), glm::dvec3(1, 0, 0)),
+                                            glm::radians(30.0), glm::dvec3(0, 0, 1));
+    g.direction = glm::dmat3(rotation);
+    return Volume(g, base.voxels(), base.valueMapping());
+}
+
+fs::path ctHeadPath() {
+    for (const fs::path& p : {fs::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3"),
+                             fs::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3"})
+        if (fs::exists(p)) return p;
+    return {};
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Round trips
+
+TEST_F(DicomTest, CtHeadRoundTripsThroughAShuffledSeries) {
+    const fs::path head = ctHeadPath();
+    if (head.empty()) GTEST_SKIP() << "no Cranium.inv3 (apt install invesalius-examples or scripts/fetch-data.sh)";
+    const Volume original = readVolume(head);
+    const fs::path dir = folder("head");
+    SeriesSpec spec;
+    spec.intercept = -1024;  // stored uint16 = HU + 1024, as many scanners store CT
+    spec.asUInt16 = true;
+    spec.description = "CT head";
+    writeSeries(dir, original, spec);
+
+    const Volume read = readVolume(dir);
+    EXPECT_EQ(read.scalarType(), ScalarType::UInt16);  // the stored type is kept, the rescale is the mapping
+    EXPECT_EQ(read.valueMapping().slope, 1.0);
+    EXPECT_EQ(read.valueMapping().intercept, -1024.0);
+    EXPECT_EQ(read.modality, "CT");
+    EXPECT_EQ(read.description, "CT head");
+    EXPECT_EQ(read.dims(), original.dims());
+    EXPECT_EQ(read.range().min, original.range().min);
+    EXPECT_EQ(read.range().max, original.range().max);
+    // The .inv3 geometry is left-handed (j toward anterior, k superior). DICOM's slice normal is row x column, so the
+    // series comes back right-handed with k reversed: the same grid in patient space, indexed the other way along k.
+    const VolumeGeometry& g = read.geometry();
+    EXPECT_NEAR(glm::determinant(g.direction), 1.0, 1e-9);
+    EXPECT_NEAR(g.spacing.z, original.spacing().z, 1e-6);
+    expectSameVoxelsInWorld(original, read);
+}
+
+TEST_F(DicomTest, ObliqueAnisotropicPhantomRoundTrips) {
+    const Volume original = obliquePhantom();
+    const fs::path dir = folder("phantom");
+    SeriesSpec spec;
+    spec.modality = "MR";
+    spec.seed = 7;
+    writeSeries(dir, original, spec);
+    const Volume read = readVolume(dir);
+    EXPECT_EQ(read.scalarType(), ScalarType::Int16);
+    EXPECT_EQ(read.modality, "MR");
+    expectSameGeometry(read.geometry(), original.geometry());
+    EXPECT_TRUE(std::get<std::vector<std::int16_t>>(read.voxels()) ==
+                std::get<std::vector<std::int16_t>>(original.voxels()));
+}
+
+TEST_F(DicomTest, OneFileOfASeriesIsAOneSliceVolume) {
+    const Volume original = obliquePhantom(8);
+    const auto files = writeSeries(folder("s"), original, {});
+    const Volume slice = readVolume(files[3]);
+    EXPECT_EQ(slice.dims(), glm::ivec3(8, 8, 1));
+    const glm::dvec3 expected = original.geometry().origin + original.geometry().direction[2] * (2.5 * 3);
+    EXPECT_NEAR(glm::length(slice.geometry().origin - expected), 0.0, 1e-6);
+    for (int j = 0; j < 8; ++j)
+        for (int i = 0; i < 8; ++i) EXPECT_EQ(slice.value(i, j, 0), original.value(i, j, 3));
+}
+
+TEST_F(DicomTest, DifferentRescalePerSliceBecomesFloatInDataUnits) {
+    const Volume original = obliquePhantom(8);
+    SeriesSpec spec;
+    spec.interceptOf = [](int k) { return k == 5 ? -100.0 : 0.0; };  // slice 5 stores value + 100
+    writeSeries(folder("s"), original, spec);
+    const Volume read = readVolume(dir_ / "s");
+    EXPECT_EQ(read.scalarType(), ScalarType::Float32);
+    EXPECT_EQ(read.valueMapping().slope, 1.0);
+    EXPECT_EQ(read.valueMapping().intercept, 0.0);
+    for (int k = 0; k < 8; ++k)
+        for (int j = 0; j < 8; ++j)
+            for (int i = 0; i < 8; ++i) ASSERT_EQ(read.value(i, j, k), original.value(i, j, k)) << i << j << k;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Several series, broken series
+
+TEST_F(DicomTest, TwoSeriesInOneFolder) {
+    const fs::path dir = folder("two");
+    SeriesSpec big;
+    big.uid = "1.2.3.4.1";
+    big.description = "big";
+    writeSeries(dir, obliquePhantom(12), big);
+    SeriesSpec small;
+    small.uid = "1.2.3.4.2";
+    small.description = "small";
+    small.seed = 2;
+    writeSeries(dir, makeSheppLogan(6), small);
+
+    const auto series = listDicomSeries(dir);
+    ASSERT_EQ(series.size(), 2u);
+    EXPECT_EQ(series[0].uid, "1.2.3.4.1");  // largest first
+    EXPECT_EQ(series[0].sliceCount, 12);
+    EXPECT_EQ(series[0].rows, 12);
+    EXPECT_EQ(series[0].description, "big");
+    EXPECT_EQ(series[1].uid, "1.2.3.4.2");
+    EXPECT_EQ(series[1].sliceCount, 6);
+    EXPECT_EQ(series[1].modality, "CT");
+
+    EXPECT_EQ(readVolume(dir).dims().z, 12);
+    ReadOptions options;
+    options.dicomSeries = "1.2.3.4.2";
+    const Volume small6 = readVolume(dir, options);
+    EXPECT_EQ(small6.dims(), glm::ivec3(6));
+    EXPECT_EQ(small6.description, "small");
+    options.dicomSeries = "9.9";
+    EXPECT_NE(thrown<FileError>([&] { readVolume(dir, options); }).find("no series with SeriesInstanceUID 9.9"),
+              std::string::npos);
+}
+
+TEST_F(DicomTest, MissingSliceIsNamed) {
+    const fs::path dir = folder("gap");
+    const auto files = writeSeries(dir, obliquePhantom(10), {});
+    fs::remove(files[4]);
+    const std::string message = thrown<DamagedFile>([&] { readVolume(dir); });
+    EXPECT_NE(message.find("missing slice"), std::string::npos) << message;
+    EXPECT_NE(message.find(files[3].filename().string() + " and " + files[5].filename().string()), std::string::npos)
+        << message;
+    EXPECT_NE(message.find("1 slice missing"), std::string::npos) << message;
+}
+
+TEST_F(DicomTest, NonUniformSpacingIsRefused) {
+    const Volume v = obliquePhantom(10);
+    SeriesSpec spec;
+    // Slices 6.. are 0.4 mm further on: one gap of 2.9 mm among 2.5 mm gaps.
+    spec.position = [&](int k) { return v.geometry().origin + v.geometry().direction[2] * (2.5 * k + (k >= 6 ? 0.4 : 0.0)); };
+    const auto files = writeSeries(folder("uneven"), v, spec);
+    const std::string message = thrown<DamagedFile>([&] { readVolume(dir_ / "uneven"); });
+    EXPECT_NE(message.find("non-uniform slice spacing: 2.9"), std::string::npos) << message;
+    EXPECT_NE(message.find(files[5].filename().string() + " and " + files[6].filename().string()), std::string::npos)
+        << message;
+}
+
+TEST_F(DicomTest, GantryTiltIsRefused) {
+    const Volume v = obliquePhantom(10);
+    SeriesSpec spec;
+    // Each slice steps 2.5 mm along the normal and tan(15 deg) * 2.5 mm along the column direction.
+    spec.position = [&](int k) {
+        const VolumeGeometry& g = v.geometry();
+        return g.origin + g.direction[2] * (2.5 * k) + g.direction[1] * (2.5 * k * std::tan(glm::radians(15.0)));
+    };
+    writeSeries(folder("tilt"), v, spec);
+    const std::string message = thrown<DamagedFile>([&] { readVolume(dir_ / "tilt"); });
+    EXPECT_NE(message.find("gantry tilt: slice positions advance at 15 degrees"), std::string::npos) << message;
+    EXPECT_NE(message.find("refuses tilted series"), std::string::npos) << message;
+}
+
+TEST_F(DicomTest, MixedSizesAreRefused) {
+    const fs::path dir = folder("mixed");
+    writeSeries(dir, makeSheppLogan(8), {});
+    SeriesSpec other;
+    other.seed = 3;
+    other.position = [](int k) { return glm::dvec3(0, 0, 100.0 + k); };
+    writeSeries(dir, makeSheppLogan(6), other);
+    EXPECT_NE(thrown<DamagedFile>([&] { readVolume(dir); }).find("mixed image sizes"), std::string::npos);
+}
+
+TEST_F(DicomTest, FolderWithoutDicom) {
+    const fs::path empty = folder("empty");
+    EXPECT_EQ(thrown<FileError>([&] { readVolume(empty); }), empty.string() + ": no DICOM image files");
+    const fs::path text = folder("text");
+    std::ofstream(text / "README.txt") << "not an image\n";
+    std::ofstream(text / "notes.dcm") << "not DICOM either, whatever the name says\n";
+    EXPECT_EQ(thrown<FileError>([&] { readVolume(text); }), text.string() + ": no DICOM image files");
+    EXPECT_EQ(thrown<FileError>([&] { listDicomSeries(text); }), text.string() + ": no DICOM image files");
+    // A file named .dcm that is not DICOM: no reader takes it.
+    EXPECT_NE(thrown<NotMyFormat>([&] { readVolume(text / "notes.dcm"); }).find("not a volume volscope can read"),
+              std::string::npos);
+}
+
+TEST_F(DicomTest, TruncatedFilesAreNamed) {
+    const fs::path dir = folder("cut");
+    const auto files = writeSeries(dir, obliquePhantom(10), {});
+    fs::resize_file(files[2], fs::file_size(files[2]) - 50);  // inside the pixel data
+    std::string message = thrown<DamagedFile>([&] { readVolume(dir); });
+    EXPECT_EQ(message.find(files[2].string() + ": pixel data is truncated"), 0u) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos);
+    fs::resize_file(files[7], 200);  // inside the header: the preamble is all that is left
+    message = thrown<DamagedFile>([&] { readVolume(dir); });
+    EXPECT_EQ(message.find(files[7].string() + ": "), 0u) << message;
+    message = thrown<DamagedFile>([&] { readVolume(files[7]); });
+    EXPECT_EQ(message.find(files[7].string() + ": "), 0u) << message;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// pydicom's test files
+
+const fs::path kPydicomFiles = "/usr/lib/python3/dist-packages/pydicom/data/test_files";
+
+#define REQUIRE_PYDICOM_FILES()                                                                         \
+    if (!fs::exists(kPydicomFiles))                                                                     \
+    GTEST_SKIP() << kPydicomFiles << " is absent (apt install python3-pydicom, scripts/install-deps.sh)"
+
+// Expected numbers from the raw PixelData bytes, unpacked with pydicom and struct (Debian's python3 has no numpy):
+//   d = pydicom.dcmread(f); v = struct.unpack('<%dh' % (len(d.PixelData) // 2), d.PixelData)
+// CT_small: 128 x 128 int16, stored 128..2191, first 175, 180, last 909, RescaleIntercept -1024.
+// MR_small: 64 x 64 int16, stored 127..2145, first 905, 1019, last 862, no rescale.
+// rtdose:   10 x 10 x 15 uint32, stored 795000..1254000, first 1249000, last 799000, DoseGridScaling 1e-6,
+//           PixelSpacing 10 10, GridFrameOffsetVector 0, 5, ... 70.
+TEST(PydicomFiles, CtSmall) {
+    REQUIRE_PYDICOM_FILES();
+    const Volume v = readVolume(kPydicomFiles / "CT_small.dcm");
+    EXPECT_EQ(v.dims(), glm::ivec3(128, 128, 1));
+    EXPECT_EQ(v.scalarType(), ScalarType::Int16);
+    EXPECT_EQ(v.modality, "CT");
+    EXPECT_EQ(v.value(0, 0, 0), 175 - 1024);
+    EXPECT_EQ(v.value(1, 0, 0), 180 - 1024);
+    EXPECT_EQ(v.value(127, 127, 0), 909 - 1024);
+    EXPECT_EQ(v.range().min, 128 - 1024);
+    EXPECT_EQ(v.range().max, 2191 - 1024);
+    EXPECT_NEAR(v.spacing().x, 0.661468, 1e-9);
+    EXPECT_NEAR(v.geometry().origin.x, -158.135803, 1e-9);
+    EXPECT_NEAR(v.geometry().origin.z, -75.699997, 1e-9);
+}
+
+TEST(PydicomFiles, MrSmallInEveryTransferSyntax) {
+    REQUIRE_PYDICOM_FILES();
+    const Volume reference = readVolume(kPydicomFiles / "MR_small.dcm");
+    EXPECT_EQ(reference.dims(), glm::ivec3(64, 64, 1));
+    EXPECT_EQ(reference.value(0, 0, 0), 905);
+    EXPECT_EQ(reference.value(1, 0, 0), 1019);
+    EXPECT_EQ(reference.value(63, 63, 0), 862);
+    EXPECT_EQ(reference.range().min, 127);
+    EXPECT_EQ(reference.range().max, 2145);
+    EXPECT_NEAR(reference.spacing().y, 0.3125, 1e-12);
+    // Big-endian, implicit VR, RLE, JPEG 2000 lossless, JPEG-LS lossless, deflate-free padding: the same pixels.
+    for (const char* name : {"MR_small_bigendian.dcm", "MR_small_expb.dcm", "MR_small_implicit.dcm", "MR_small_RLE.dcm",
+                             "MR_small_jp2klossless.dcm", "MR_small_jpeg_ls_lossless.dcm", "MR_small_padded.dcm"}) {
+        SCOPED_TRACE(name);
+        const Volume v = readVolume(kPydicomFiles / name);
+        expectSameGeometry(v.geometry(), reference.geometry());
+        EXPECT_TRUE(std::get<std::vector<std::int16_t>>(v.voxels()) ==
+                    std::get<std::vector<std::int16_t>>(reference.voxels()));
+    }
+}
+
+TEST(PydicomFiles, RtDoseMultiFrame) {
+    REQUIRE_PYDICOM_FILES();
+    const Volume v = readVolume(kPydicomFiles / "rtdose.dcm");
+    EXPECT_EQ(v.dims(), glm::ivec3(10, 10, 15));
+    EXPECT_EQ(v.scalarType(), ScalarType::Float32);  // uint32 kept as float32: every value is exact below 2^24
+    EXPECT_DOUBLE_EQ(v.valueMapping().slope, 1e-6);
+    EXPECT_DOUBLE_EQ(v.value(0, 0, 0), 1249000 * 1e-6);
+    EXPECT_DOUBLE_EQ(v.value(9, 9, 14), 799000 * 1e-6);
+    EXPECT_NEAR(v.spacing().z, 5.0, 1e-9);
+    EXPECT_NEAR(v.spacing().x, 10.0, 1e-9);
+    EXPECT_NEAR(v.geometry().origin.z, -761.87, 1e-9);
+    for (const char* name : {"rtdose_expb.dcm", "rtdose_rle.dcm"}) {
+        SCOPED_TRACE(name);
+        const Volume other = readVolume(kPydicomFiles / name);
+        expectSameGeometry(other.geometry(), v.geometry());
+        EXPECT_TRUE(std::get<std::vector<float>>(other.voxels()) == std::get<std::vector<float>>(v.voxels()));
+    }
+}
+
+TEST(PydicomFiles, CompressedCtSlices) {
+    REQUIRE_PYDICOM_FILES();
+    // JPEG 2000 (14 of 16 bits, signed, RescaleIntercept -1024): only the size and rescale can be checked here
+    // without a second JPEG 2000 decoder.
+    const Volume v = readVolume(kPydicomFiles / "693_J2KI.dcm");
+    EXPECT_EQ(v.dims(), glm::ivec3(512, 512, 1));
+    EXPECT_EQ(v.valueMapping().intercept, -1024);
+    EXPECT_EQ(v.modality, "CT");
+}
+
+TEST(PydicomFiles, NonImagesAndDamageAreRefusedByName) {
+    REQUIRE_PYDICOM_FILES();
+    const std::pair<const char*, const char*> cases[] = {
+        {"rtplan.dcm", "not an image (RT Plan Storage"},
+        {"rtstruct.dcm", "not an image"},
+        {"test-SR.dcm", "not an image"},
+        {"waveform_ecg.dcm", "not an image"},
+        {"SC_rgb.dcm", "colour image"},
+        {"SC_rgb_jpeg_dcmtk.dcm", "colour image"},
+        {"SC_rgb_rle_2frame.dcm", "colour image"},
+        {"MR_truncated.dcm", "pixel data is truncated: expected 8192 bytes, found 8130"},
+        {"rtdose_1frame.dcm", "RT Dose without NumberOfFrames"},
+        {"liver_1frame.dcm", "SINGLEBIT"},
+        {"rtplan_truncated.dcm", "cannot be parsed"},
+    };
+    for (const auto& [name, problem] : cases) {
+        const fs::path path = kPydicomFiles / name;
+        if (!fs::exists(path)) continue;  // Debian trims some of pydicom's files
+        SCOPED_TRACE(name);
+        const std::string message = thrown<FileError>([&] { readVolume(path); });
+        EXPECT_EQ(message.find(path.string() + ": "), 0u) << message;
+        EXPECT_NE(message.find(problem), std::string::npos) << message;
+        EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    }
+}
+
+}  // namespace
+}  // namespace volscope
