@@ -5,6 +5,7 @@ add_library(volscope_core STATIC
   core/generators.cpp
   core/metrics.cpp
   core/scene.cpp
+  core/slice_view.cpp
   core/transfer_function.cpp
   core/volume.cpp
 )
@@ -20,7 +21,7 @@ add_subdirectory(render/reference)
 add_library(volscope_render STATIC render/renderers.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
 
-add_executable(volscope cli/main.cpp cli/commands.cpp)
+add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
 add_subdirectory(render/gl)
 add_subdirectory(render/shearwarp)

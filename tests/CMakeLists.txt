@@ -68,3 +68,8 @@ find_package(GDCM 3.0 CONFIG REQUIRED)
 add_executable(dicom_test dicom_test.cpp)
 target_link_libraries(dicom_test PRIVATE volscope_io gdcmMSFF GTest::gtest_main)
 gtest_discover_tests(dicom_test PROPERTIES LABELS cpu)
+
+# The 2D views: markers in radiological orientation for one anatomy stored three ways, window/level, thick slabs.
+add_executable(slice_view_test slice_view_test.cpp)
+target_link_libraries(slice_view_test PRIVATE volscope_io GTest::gtest_main)
+gtest_discover_tests(slice_view_test PROPERTIES LABELS cpu)

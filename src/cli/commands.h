@@ -54,6 +54,19 @@ struct RenderOptions {
     RendererOptions rendererOptions;
 };
 
+// `volscope slice`: one axial, coronal or sagittal view through window/level to an image (slice_command.cpp).
+struct SliceOptions {
+    VolumeInput input;
+    std::string axis = "axial";
+    std::optional<int> index;  // default: the middle slice
+    std::optional<double> window, level;
+    std::optional<std::string> windowPreset;
+    double slabMm = 0.0;
+    std::string slabMode = "mip";
+    bool labels = true;
+    std::filesystem::path output;
+};
+
 struct CompareOptions {
     std::filesystem::path a, b;
     std::optional<double> maxRmse;
@@ -64,6 +77,7 @@ void runInfo(const InfoOptions& options);
 void runConvert(const ConvertOptions& options);
 void runGenerate(const GenerateOptions& options);
 void runRender(const RenderOptions& options);
+void runSlice(const SliceOptions& options);
 // Returns false when the images differ by more than --max-rmse.
 bool runCompare(const CompareOptions& options);
 void runPresets(const std::optional<std::filesystem::path>& slicerFile);

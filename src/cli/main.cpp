@@ -131,6 +131,22 @@ int main(int argc, char** argv) {
     renderCmd->add_flag("--verbose,-v", render.rendererOptions.verbose, "Say which renderer and GL context were used");
     inputOptions.add(*renderCmd);
 
+    cli::SliceOptions slice;
+    CLI::App* sliceCmd = app.add_subcommand("slice", "Write an axial, coronal or sagittal slice through window/level, "
+                                                     "in radiological orientation, to an image");
+    sliceCmd->add_option("FILE", slice.input.path, "Volume file or a folder of DICOM files")->required();
+    sliceCmd->add_option("--axis", slice.axis, "axial (from the feet), coronal (from the front) or sagittal (from the "
+                                               "patient's left)")->capture_default_str();
+    sliceCmd->add_option("--index", slice.index, "Slice number from the inferior / anterior / right end (default: middle)");
+    sliceCmd->add_option("--window", slice.window, "Window width in data units (default: the volume's range)");
+    sliceCmd->add_option("--level", slice.level, "Window centre in data units (default: the range's middle)");
+    sliceCmd->add_option("--window-preset", slice.windowPreset, "brain 80/40, soft-tissue 400/40, lung 1500/-600 or bone 2000/500");
+    sliceCmd->add_option("--slab", slice.slabMm, "Thick-slab thickness in mm (0: one slice)")->capture_default_str();
+    sliceCmd->add_option("--slab-mode", slice.slabMode, "mip, minip or average")->capture_default_str();
+    sliceCmd->add_flag("--labels,!--no-labels", slice.labels, "Orientation labels (L/R, A/P, S/I) at the edges")->capture_default_str();
+    sliceCmd->add_option("--output,-o", slice.output, "Output image (.png or .exr)")->required();
+    inputOptions.add(*sliceCmd);
+
     cli::CompareOptions compare;
     CLI::App* compareCmd = app.add_subcommand("compare", "Compare two images: RMSE, PSNR, max error, SSIM");
     compareCmd->add_option("A", compare.a, "Image")->required();
@@ -154,11 +170,12 @@ int main(int argc, char** argv) {
         render.rendererOptions.gl = *backend;
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
-        info.input.read = convert.input.read = render.input.read = readOptions;
+        info.input.read = convert.input.read = render.input.read = slice.input.read = readOptions;
         if (*infoCmd) cli::runInfo(info);
         else if (*convertCmd) cli::runConvert(convert);
         else if (*generateCmd) cli::runGenerate(generate);
         else if (*renderCmd) cli::runRender(render);
+        else if (*sliceCmd) cli::runSlice(slice);
         else if (*compareCmd) return cli::runCompare(compare) ? 0 : 1;
         else if (*presetsCmd) cli::runPresets(slicerFile);
         return 0;
