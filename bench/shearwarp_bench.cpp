@@ -1,19 +1,25 @@
 // shearwarp_bench: volscope's shear-warp against the reference ray caster and, when it is built, VolPack 1.0b3 (the
 // peer, bench/volpack), on the CT head with the same classification and view, in one run.
 //
-//   shearwarp_bench [--ct PATH] [--frames N] [--size PX] [--out DIR] [--preset NAME] [--ref-step VOXELS]
+//   shearwarp_bench [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] [--preset NAME] [--ref-step VOXELS]
+//                   [--azimuth DEG] [--elevation DEG]
 //
 // The classification both renderers see is the 8-bit quantization VolPack needs: the CT's HU range mapped to 0..255,
 // the transfer function evaluated at each of the 256 levels. volscope renders a uint8 volume with those levels
 // (ValueMapping from level to HU), so its classification is VolPack's; the reference renders the same uint8 volume.
 // Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
-// Times: the median over N frames of a fixed view after one warm-up frame (which classifies), per thread count.
+// Times: the median over N frames of a fixed view after one warm-up frame (which classifies). The renderers take turns
+// (VolPack grey, VolPack RGB, volscope 1 thread, 2 threads, volscope 1 thread through render()), N frames each, for
+// --reps rounds, so that a load from elsewhere on the machine hits all of them alike; a ratio is taken within a round
+// and the median over rounds is reported. volscope renders into one reused Image (renderInto, as an interactive
+// viewer would); the render() row shows the cost of a fresh 32-byte-a-pixel Image every frame.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -32,6 +38,13 @@
 using namespace volscope;
 
 namespace {
+
+bool identical(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height) return false;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i)
+        if (a.pixels[i] != b.pixels[i]) return false;
+    return true;
+}
 
 double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
@@ -69,8 +82,8 @@ TransferFunction boneRamp() {
 
 int main(int argc, char** argv) {
     std::string ctArg, presetName, outDir = "shearwarp_bench_out";
-    int frames = 30, size = 512;
-    double refStep = 0.25;
+    int frames = 30, size = 512, reps = 5;
+    double refStep = 0.25, azimuth = 0.0, elevation = 0.0;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -86,9 +99,12 @@ int main(int argc, char** argv) {
         else if (a == "--out") outDir = next();
         else if (a == "--preset") presetName = next();
         else if (a == "--ref-step") refStep = std::stod(next());
+        else if (a == "--reps") reps = std::max(1, std::stoi(next()));
+        else if (a == "--azimuth") azimuth = std::stod(next());
+        else if (a == "--elevation") elevation = std::stod(next());
         else {
-            std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--size PX] [--out DIR] [--preset NAME] "
-                                 "[--ref-step VOXELS]\n", argv[0]);
+            std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] "
+                                 "[--preset NAME] [--ref-step VOXELS] [--azimuth DEG] [--elevation DEG]\n", argv[0]);
             return 2;
         }
     }
@@ -121,13 +137,19 @@ int main(int argc, char** argv) {
         material = p.material;
     }
     Scene scene(volume, tf, material);
-    const Camera camera = frameVolume(g);
+    Camera camera = frameVolume(g);
+    camera.azimuthDegrees = azimuth;
+    camera.elevationDegrees = elevation;
     RenderSettings settings;
     settings.width = settings.height = size;
 
     // The reference, cached by its parameters.
     char refName[128];
-    std::snprintf(refName, sizeof refName, "reference_%s_%d_step%g.exr", tf.name.c_str(), size, refStep);
+    if (azimuth == 0.0 && elevation == 0.0)
+        std::snprintf(refName, sizeof refName, "reference_%s_%d_step%g.exr", tf.name.c_str(), size, refStep);
+    else
+        std::snprintf(refName, sizeof refName, "reference_%s_%d_step%g_az%g_el%g.exr", tf.name.c_str(), size,
+                      refStep, azimuth, elevation);
     const std::filesystem::path refPath = std::filesystem::path(outDir) / refName;
     Image ref;
     if (std::filesystem::exists(refPath)) {
@@ -145,33 +167,28 @@ int main(int argc, char** argv) {
     }
     writeImage(ref, std::filesystem::path(outDir) / "reference.png");
 
-    // volscope's shear-warp, one and two threads.
-    double swMs[3] = {0, 0, 0};
-    ImageDifference swError;
-    for (int threads : {1, 2}) {
-        ShearWarpRenderer renderer;
-        settings.threads = threads;
-        RenderStats first;
-        Image image = renderer.render(scene, camera, settings, first);
-        RenderStats stats;
-        const std::vector<double> ms = timeFrames(frames, [&] {
-            stats = RenderStats{};
-            image = renderer.render(scene, camera, settings, stats);
-        });
-        swMs[threads] = median(ms);
-        swError = compareImages(image, ref);
-        std::printf("shearwarp %d thread%s: median %.2f ms (min %.2f) over %d frames; stages", threads,
-                    threads > 1 ? "s" : "", swMs[threads], *std::min_element(ms.begin(), ms.end()), frames);
-        for (const auto& [stage, t] : stats.stageMilliseconds) std::printf(" %s %.2f", stage.c_str(), t);
-        std::printf("; first frame (classify) %.1f ms; samples %llu, skipped transparent %.0f, occluded %.0f; "
-                    "intermediate %.0fx%.0f\n",
-                    first.totalMilliseconds(), (unsigned long long)stats.samplesTaken,
+    // volscope's shear-warp, one and two threads: warm-up (classification) and accuracy; timed below.
+    ShearWarpRenderer sw1, sw2, swFresh;
+    Image swImage1, swImage2, swImageFresh;
+    {
+        RenderStats first1, first2, fresh, stats;
+        settings.threads = 1;
+        sw1.renderInto(scene, camera, settings, first1, swImage1);
+        swFresh.render(scene, camera, settings, fresh);
+        sw1.renderInto(scene, camera, settings, stats, swImage1);
+        settings.threads = 2;
+        sw2.renderInto(scene, camera, settings, first2, swImage2);
+        const ImageDifference d = compareImages(swImage1, ref);
+        std::printf("shearwarp: first frame (classify) %.1f ms with 1 thread, %.1f ms with 2; samples %llu, skipped "
+                    "transparent %.0f, occluded %.0f; intermediate %.0fx%.0f, principal axis %.0f, shear %.3f %.3f\n",
+                    first1.totalMilliseconds(), first2.totalMilliseconds(), (unsigned long long)stats.samplesTaken,
                     stats.extra["skipped_transparent"], stats.extra["skipped_occluded"],
-                    stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
-        if (threads == 1) writeImage(image, std::filesystem::path(outDir) / "shearwarp.png");
+                    stats.extra["intermediate_width"], stats.extra["intermediate_height"],
+                    stats.extra["principal_axis"], stats.extra["shear_i"], stats.extra["shear_j"]);
+        std::printf("shearwarp vs reference: RMSE %.5f, PSNR %.2f dB, SSIM %.4f, max %.3f\n", d.rmse, d.psnr, d.ssim,
+                    d.maxAbs);
+        writeImage(swImage1, std::filesystem::path(outDir) / "shearwarp.png");
     }
-    std::printf("shearwarp vs reference: RMSE %.5f, PSNR %.2f dB, SSIM %.4f, max %.3f\n", swError.rmse, swError.psnr,
-                swError.ssim, swError.maxAbs);
 
     // TF-change latency: move the ramp's top by 10 HU, render once (two threads).
     {
@@ -194,7 +211,16 @@ int main(int argc, char** argv) {
         }
     }
 
+    // The timed rounds.
+    struct Entry {
+        const char* name;
+        std::function<void()> frame;
+        std::vector<double> medians;
+        std::vector<double> stageComposite, stageWarp;
+    };
+    std::vector<Entry> entries;
 #ifdef VOLSCOPE_HAVE_VOLPACK
+    bench::VolPackPeer peers[2];
     {
         bench::VolPackInput in;
         in.dims = g.dims;
@@ -218,28 +244,73 @@ int main(int argc, char** argv) {
         in.width = in.height = size;
         for (bool rgb : {false, true}) {
             in.rgb = rgb;
-            bench::VolPackPeer peer;
+            bench::VolPackPeer& peer = peers[rgb];
             const auto start = std::chrono::steady_clock::now();
             peer.setup(in);
             const double setupMs =
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
             peer.render();
-            const std::vector<double> ms = timeFrames(frames, [&] { peer.render(); });
             const Image image = peer.image();
             const ImageDifference d = compareImages(image, ref);
-            std::printf("volpack %s: median %.2f ms (min %.2f) over %d frames (normals+classify %.0f ms); vs "
-                        "reference RMSE %.5f, PSNR %.2f dB, SSIM %.4f\n",
-                        rgb ? "RGB " : "grey", median(ms), *std::min_element(ms.begin(), ms.end()), frames, setupMs,
-                        d.rmse, d.psnr, d.ssim);
-            if (!rgb) {
-                writeImage(image, std::filesystem::path(outDir) / "volpack.png");
-                std::printf("ratios (VolPack grey / shearwarp): 1 thread %.2fx, 2 threads %.2fx\n", median(ms) / swMs[1],
-                            median(ms) / swMs[2]);
-            }
+            std::printf("volpack %s: normals+classify %.0f ms; vs reference RMSE %.5f, PSNR %.2f dB, SSIM %.4f\n",
+                        rgb ? "RGB " : "grey", setupMs, d.rmse, d.psnr, d.ssim);
+            if (!rgb) writeImage(image, std::filesystem::path(outDir) / "volpack.png");
         }
+        entries.push_back({"volpack grey", [&] { peers[0].render(); }, {}, {}, {}});
+        entries.push_back({"volpack RGB", [&] { peers[1].render(); }, {}, {}, {}});
     }
 #else
     std::printf("VolPack not built (install libvolpack1-dev and re-run cmake)\n");
 #endif
+    RenderStats lastStats;
+    auto swFrame = [&](ShearWarpRenderer& r, Image& image, int threads) {
+        settings.threads = threads;
+        lastStats = RenderStats{};
+        r.renderInto(scene, camera, settings, lastStats, image);
+    };
+    entries.push_back({"shearwarp 1 thread", [&] { swFrame(sw1, swImage1, 1); }, {}, {}, {}});
+    entries.push_back({"shearwarp 2 threads", [&] { swFrame(sw2, swImage2, 2); }, {}, {}, {}});
+    entries.push_back({"shearwarp 1 thread, render()", [&] {
+                           settings.threads = 1;
+                           lastStats = RenderStats{};
+                           swImageFresh = swFresh.render(scene, camera, settings, lastStats);
+                       }, {}, {}, {}});
+    for (int rep = 0; rep < reps; ++rep)
+        for (Entry& e : entries) {
+            std::vector<double> composite, warp;
+            const std::vector<double> ms = timeFrames(frames, [&] {
+                e.frame();
+                for (const auto& [stage, t] : lastStats.stageMilliseconds) {
+                    if (stage == "composite") composite.push_back(t);
+                    if (stage == "warp") warp.push_back(t);
+                }
+            });
+            e.medians.push_back(median(ms));
+            if (!composite.empty()) {
+                e.stageComposite.push_back(median(composite));
+                e.stageWarp.push_back(median(warp));
+            }
+            lastStats = RenderStats{};
+        }
+    std::printf("\n%d rounds of %d frames each, %dx%d:\n", reps, frames, size, size);
+    for (const Entry& e : entries) {
+        std::printf("  %-30s median %6.2f ms (round medians", e.name, median(e.medians));
+        for (double m : e.medians) std::printf(" %.2f", m);
+        std::printf(")");
+        if (!e.stageComposite.empty())
+            std::printf("; composite %.2f, warp %.2f", median(e.stageComposite), median(e.stageWarp));
+        std::printf("\n");
+    }
+    if (entries.size() >= 4 && std::string(entries[0].name) == "volpack grey") {
+        for (int n : {2, 3}) {
+            for (int peer : {0, 1}) {
+                std::vector<double> ratios;
+                for (int rep = 0; rep < reps; ++rep) ratios.push_back(entries[peer].medians[rep] / entries[n].medians[rep]);
+                std::printf("  ratio %s / %s (within rounds): median %.2fx\n", entries[peer].name, entries[n].name,
+                            median(ratios));
+            }
+        }
+    }
+    if (!identical(swImage1, swImage2)) std::printf("WARNING: the 1- and 2-thread images differ\n");
     return 0;
 }

@@ -466,6 +466,46 @@ TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     }
 }
 
+TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
+    // Parallel projections shade each voxel scanline once per slice (ShearWarpOptions::shadeScanlinesOnce); the
+    // per-sample path computes the same bilinear samples in another order of float operations.
+    // ML's semi-transparent signal, and a ball in an empty box (scanlines that are wholly transparent next to ones
+    // that are not, and opaque pixels).
+    TransferFunction ballTf;
+    ballTf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.7}, {255.0, 0.7}};
+    ballTf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
+    const Scene scenes[] = {Scene(std::make_shared<const Volume>(makeMarschnerLobb(41)), mlCompositeTf()),
+                            Scene(std::make_shared<const Volume>(makeBall(40)), ballTf)};
+    RenderSettings settings;
+    settings.width = 48;
+    settings.height = 40;
+    ShearWarpOptions perSample;
+    perSample.shadeScanlinesOnce = false;
+    struct View {
+        double azimuth, elevation, roll;
+    };
+    // Head-on (fi = fj = 0), sheared along one axis, along both, and both with a roll.
+    for (Scene scene : scenes) {
+        for (const View v : {View{0, 0, 0}, View{30, 0, 0}, View{25, -12, 0}, View{-140, 35, 20}}) {
+            Camera camera = frameVolume(scene.volume().geometry());
+            camera.azimuthDegrees = v.azimuth;
+            camera.elevationDegrees = v.elevation;
+            camera.rollDegrees = v.roll;
+            for (bool grey : {true, false}) {
+                scene.lights.front().color = grey ? glm::dvec3(1.0) : glm::dvec3(1.0, 0.8, 0.6);
+                RenderStats fastStats, slowStats;
+                ShearWarpRenderer fast, slow(perSample);
+                const Image a = renderWith(fast, scene, camera, settings, &fastStats);
+                const Image b = renderWith(slow, scene, camera, settings, &slowStats);
+                SCOPED_TRACE(testing::Message() << "az " << v.azimuth << " el " << v.elevation << " grey " << grey);
+                // Float rounding only: a few ulps of the accumulated colour.
+                EXPECT_LT(compareImages(a, b).maxAbs, 1e-5);
+                EXPECT_GT(fastStats.samplesTaken, 0u);
+            }
+        }
+    }
+}
+
 TEST(ShearWarpRenderer, TransparentTfGivesExactlyTheBackground) {
     auto volume = std::make_shared<const Volume>(makeMarschnerLobb(21));
     Scene scene(volume, constantTf(0.0, glm::dvec3(1.0)));

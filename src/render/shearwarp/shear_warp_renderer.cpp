@@ -6,6 +6,10 @@
 #include <cmath>
 #include <cstring>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "core/error.h"
 #include "core/optics.h"
 #include "render/shearwarp/parallel.h"
@@ -82,7 +86,8 @@ struct ShearWarpRenderer::ShadeEntry {
 };
 
 ShearWarpRenderer::ShearWarpRenderer() : ShearWarpRenderer(ShearWarpOptions{}) {}
-ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options) : options_(options) {}
+ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options)
+    : options_(options), intermediate_(std::make_unique<Intermediate>()) {}
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
 namespace {
@@ -99,9 +104,11 @@ struct FrameContext {
     int width = 0, height = 0;
 };
 
+}  // namespace
+
 // The intermediate image, with a border of one transparent pixel all round so that the warp's bilinear filter needs
 // no bounds checks: pixel (u, w) is at pixels[(w + 1) * stride + u + 1], stride = width + 2.
-struct Intermediate {
+struct ShearWarpRenderer::Intermediate {
     int stride = 0;
     std::vector<V4> pixels;
     std::vector<std::int32_t> links;  // opaquePixelLinks, (width + 1) per row: 0 = not opaque; the last is a sentinel
@@ -109,11 +116,26 @@ struct Intermediate {
     const V4* row(int w) const { return pixels.data() + std::size_t(w + 1) * stride + 1; }
 };
 
-template <class Shade>
-inline V4 shadeVoxel(const ClassifiedVoxel* v, const Shade* table) {
+namespace {
+
+using Intermediate = ShearWarpRenderer::Intermediate;
+
+// The premultiplied colour and opacity of a classified voxel, in [0, 1].
+inline V4 premultipliedColor(const ClassifiedVoxel* v) {
+#if defined(__SSE2__)
+    // Widen to 32 bits and convert: three instructions, where the generic conversion goes through scalars.
+    const __m128i q = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v->premultiplied));
+    return V4(_mm_cvtepi32_ps(_mm_unpacklo_epi16(q, _mm_setzero_si128()))) * splat(kClassifiedScale);
+#else
     V4u16 q;
     std::memcpy(&q, v->premultiplied, sizeof q);
-    const V4 c = __builtin_convertvector(q, V4) * splat(kClassifiedScale);
+    return __builtin_convertvector(q, V4) * splat(kClassifiedScale);
+#endif
+}
+
+template <class Shade>
+inline V4 shadeVoxel(const ClassifiedVoxel* v, const Shade* table) {
+    const V4 c = premultipliedColor(v);
     const Shade& e = table[v->normal];
     return c * e.a + splat(c[3]) * e.s;
 }
@@ -124,9 +146,7 @@ struct GreyShade {
 };
 template <>
 inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table) {
-    V4u16 q;
-    std::memcpy(&q, v->premultiplied, sizeof q);
-    const V4 c = __builtin_convertvector(q, V4) * splat(kClassifiedScale);
+    const V4 c = premultipliedColor(v);
     const GreyShade e = table[v->normal];
     V4 r = c * splat(e.a) + splat(c[3] * e.s);
     r[3] = c[3];
@@ -274,10 +294,254 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
     }
 }
 
+// --- Parallel projections: each voxel scanline shaded once per slice ------------------------------------------
+//
+// With a parallel projection the slice's weights are constant, so the i-interpolation of a voxel scanline does not
+// depend on the intermediate row that reads it: h[u] = (1 - fi) S[p0(u)] + fi S[p0(u) + 1], S the shaded voxels
+// (zero where transparent). Every voxel scanline feeds two intermediate rows (as the lower scanline of one and the
+// upper of the next), so a band shades and i-interpolates each scanline once into h, and a row's sample is then
+// (1 - fj) hA[u] + fj hB[u]: one shading per voxel instead of four per sample, and no run cursors in the pixel loop.
+// h is zero outside its spans (the pixels a non-transparent run reaches), so the pixel loop runs over the union of
+// the two scanlines' spans without asking which of them covers a pixel.
+
+// Spans of pixels [begin, end), increasing and disjoint, touching ones merged; storage for `capacity` of them is
+// allocated once (a row of width n has at most (n + 1) / 2 spans), so appending is two stores.
+struct Spans {
+    std::vector<std::pair<int, int>> items;
+    int count = 0;
+    void reserve(int capacity) { items.resize(std::size_t(std::max(capacity, 1))); }
+    void clear() { count = 0; }
+    bool empty() const { return count == 0; }
+    void append(int b, int e) {
+        if (count > 0 && items[count - 1].second == b) items[count - 1].second = e;
+        else items[count++] = {b, e};
+    }
+    const std::pair<int, int>* begin() const { return items.data(); }
+    const std::pair<int, int>* end() const { return items.data() + count; }
+    const std::pair<int, int>& operator[](int n) const { return items[n]; }
+};
+
+// A voxel scanline of one slice, shaded and interpolated along i, per intermediate pixel.
+struct ShadedScanline {
+    int scanline = -1;  // padded scanline index in the slice; -1: none
+    std::vector<V4> h;  // per pixel u of the intermediate row; zero outside `spans`
+    Spans spans;        // where h was written: `reach` less the pixels opaque in every row that reads it
+    Spans reach;        // the pixels a non-transparent voxel of the scanline reaches
+    int reached = 0;    // their number
+
+    void reset(int width) {
+        scanline = -1;
+        h.assign(std::size_t(width), splat(0.0f));
+        spans.reserve((width + 1) / 2 + 1);
+        reach.reserve((width + 1) / 2 + 1);
+        spans.clear();
+        reach.clear();
+    }
+};
+
+// Calls f(begin, end) for each span of the union of a and b (b may be null), in order.
+template <class F>
+inline void forEachUnionSpan(const Spans& a, const Spans* b, F&& f) {
+    if (!b || b->empty()) {
+        for (const auto& [begin, end] : a) f(begin, end);
+        return;
+    }
+    int ia = 0, ib = 0;
+    const int na = a.count, nb = b->count;
+    while (ia < na || ib < nb) {
+        // Start with the earlier span and absorb whatever overlaps or touches it.
+        int begin, end;
+        if (ib >= nb || (ia < na && a[ia].first <= (*b)[ib].first)) {
+            begin = a[ia].first;
+            end = a[ia++].second;
+        } else {
+            begin = (*b)[ib].first;
+            end = (*b)[ib++].second;
+        }
+        for (;;) {
+            if (ia < na && a[ia].first <= end) end = std::max(end, a[ia++].second);
+            else if (ib < nb && (*b)[ib].first <= end) end = std::max(end, (*b)[ib++].second);
+            else break;
+        }
+        f(begin, end);
+    }
+}
+
+struct ParallelSlice {
+    const RleSlice* rle = nullptr;
+    int c = 0;            // p0(u) = u + c, the padded position of the voxel left of pixel u
+    float fi = 0.0f;      // constant i weight
+    int uBegin = 0, uEnd = 0;  // pixels of the slice that the box covers, [uBegin, uEnd)
+};
+
+// Shades voxel scanline `scanline` of the slice into `out`, where a pixel is not opaque in one of the rows that will
+// read it (their opaque-pixel links: `readers`, one or two; opacity only grows, so what is skipped now is never read).
+template <class Shade>
+void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std::int32_t* const (&readers)[2],
+                   ShadedScanline& out) {
+    for (const auto& [b, e] : out.spans) std::fill(out.h.begin() + b, out.h.begin() + e, splat(0.0f));
+    out.spans.clear();
+    out.reach.clear();
+    out.reached = 0;
+    out.scanline = scanline;
+    const RleSlice& slice = *s.rle;
+    const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
+    const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
+    const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
+    const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
+    // With fi = 0 the pixel left of a run sees only its zero weight: leave it out of the span.
+    const int lead = s.fi == 0.0f ? 0 : 1;
+    std::int32_t* const linksA = readers[0];
+    std::int32_t* const linksB = readers[1];
+    auto visible = [&](int u) { return linksA[u] == 0 || (linksB && linksB[u] == 0); };
+    auto nextVisible = [&](int u) {
+        return linksB ? std::min(skipOpaque(linksA, u), skipOpaque(linksB, u)) : skipOpaque(linksA, u);
+    };
+    V4* h = out.h.data();
+    int p = static_cast<int>(*run++);  // the first (transparent) run
+    for (; run < runEnd; run += 2) {
+        const int start = p, end = p + static_cast<int>(*run);
+        p = end + (run + 1 < runEnd ? static_cast<int>(run[1]) : 0);
+        const ClassifiedVoxel* v = voxels - start;  // v[p]: the voxel at padded position p
+        voxels += end - start;
+        // The pixels with p0 or p0 + 1 in [start, end).
+        const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
+        if (ua >= ue) continue;
+        out.reach.append(ua, ue);
+        out.reached += ue - ua;
+        for (int u = nextVisible(ua); u < ue; u = nextVisible(u)) {
+            const int first = u;
+            if (lead == 0) {  // fi = 0: h[u] = S[p0(u)], exactly what the interpolation gives
+                for (; u < ue && visible(u); ++u) h[u] = shadeVoxel(v + u + s.c, table);
+            } else {
+                V4 left = u + s.c >= start ? shadeVoxel(v + u + s.c, table) : splat(0.0f);
+                for (; u < ue && visible(u); ++u) {
+                    const int right = u + s.c + 1;
+                    const V4 next = right < end ? shadeVoxel(v + right, table) : splat(0.0f);
+                    h[u] = w0 * left + w1 * next;
+                    left = next;
+                }
+            }
+            out.spans.append(first, u);
+            if (u >= ue) break;
+        }
+    }
+}
+
+// Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
+// its weight is 0) over the union of their spans.
+inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* row, std::int32_t* links,
+                           const ShadedScanline& a, const ShadedScanline* b, float fj, Counters& counters) {
+    const float* alphaCorrection = c.alphaCorrection;
+    const float opaqueAlpha = c.opaqueAlpha;
+    std::uint64_t taken = 0;
+    auto composite = [&](int u, const V4& sample) {
+        ++taken;
+        const float alpha = sample[3];
+        if (alpha > 0.0f) {
+            // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
+            const float x = alpha * kAlphaEntries;
+            const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
+            const float ratio = alphaCorrection[2 * e] + (x - e) * alphaCorrection[2 * e + 1];
+            V4& pixel = row[u];
+            pixel += splat((1.0f - pixel[3]) * ratio) * sample;
+            if (pixel[3] >= opaqueAlpha) links[u] = 1;
+        }
+    };
+    const V4 wa = splat(1.0f - fj), wb = splat(fj);
+    const V4* ha = a.h.data();
+    if (b) {
+        const V4* hb = b->h.data();
+        forEachUnionSpan(a.spans, &b->spans, [&](int begin, int end) {
+            for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1))
+                composite(u, wa * ha[u] + wb * hb[u]);
+        });
+    } else {
+        for (const auto& [begin, end] : a.spans)
+            for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1)) composite(u, wa * ha[u]);
+    }
+    int reached = a.reached;
+    if (b) {
+        reached = 0;
+        forEachUnionSpan(a.reach, &b->reach, [&](int begin, int end) { reached += end - begin; });
+    }
+    counters.taken += taken;
+    counters.occluded += std::uint64_t(reached) - taken;
+    counters.transparent += (s.uEnd - s.uBegin) - reached;
+}
+
+// floor for x > INT_MIN without a library call (SSE2 has no rounding instruction).
+inline int floorToInt(double x) {
+    const int i = static_cast<int>(x);
+    return i - (i > x);
+}
+
+// Composites slice k into rows [w0, w1) of the intermediate image (parallel projections). `scratch` holds two
+// scanlines, reused from row to row: row w's lower scanline is row w + 1's upper one.
+template <class Shade>
+void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1,
+                           ShadedScanline (&scratch)[2], Counters& counters) {
+    const ShearWarpFactorization& f = *c.f;
+    const SliceSetup setup = setupSlice(c, k);
+    if (setup.uFirst > setup.uLast) return;
+    ParallelSlice s;
+    s.rle = setup.rle;
+    s.c = setup.iShift + 1;
+    s.fi = setup.fi;
+    s.uBegin = setup.uFirst;
+    s.uEnd = setup.uLast + 1;
+    const Shade* table = static_cast<const Shade*>(c.shade);
+    const RleSlice& slice = *s.rle;
+    const int nj = f.dims.y;
+    auto links = [&](int w) { return image.links.data() + std::size_t(w) * (c.width + 1); };
+    auto rowInBox = [&](int w) {
+        const double j = w - setup.offset.y;
+        return j >= c.boxMin.y && j <= c.boxMax.y;
+    };
+    scratch[0].scanline = scratch[1].scanline = -1;  // their spans are still to be cleared
+    // The scanline `index`, shaded now unless a scratch buffer holds it; shading replaces the buffer that holds
+    // neither `keep` nor `next` (the one that will be wanted next) where it can.
+    auto scanline = [&](int index, int keep, int next, std::int32_t* const (&readers)[2]) -> const ShadedScanline& {
+        for (ShadedScanline& x : scratch)
+            if (x.scanline == index) return x;
+        const int held = scratch[0].scanline;
+        ShadedScanline& x = held >= 0 && (held == keep || held == next) ? scratch[1] : scratch[0];
+        shadeScanline(s, index, table, readers, x);
+        return x;
+    };
+    auto transparent = [&](int index) { return slice.runStart[index + 1] - slice.runStart[index] == 1; };
+    for (int w = w0; w < w1; ++w) {
+        if (!rowInBox(w)) continue;
+        const double j = w - setup.offset.y;
+        const int j0 = std::clamp(floorToInt(j), -1, nj - 1);
+        const float fj = static_cast<float>(j - j0);
+        const int upper = j0 + 1, lower = j0 + 2;  // padded scanline indices
+        const bool needLower = fj != 0.0f && !transparent(lower);
+        if (transparent(upper) && !needLower) {
+            counters.transparent += s.uEnd - s.uBegin;
+            continue;
+        }
+        // Readers: the upper scanline is this row's last use of it (row w - 1 is done, or another band's); the lower
+        // one is read again by row w + 1 when that row is in this band.
+        std::int32_t* const upperReaders[2] = {links(w), nullptr};
+        std::int32_t* const lowerReaders[2] = {links(w), w + 1 < w1 && rowInBox(w + 1) ? links(w + 1) : nullptr};
+        const ShadedScanline& a = scanline(upper, -1, lower, upperReaders);
+        const ShadedScanline* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
+        compositeSpans(c, s, image.row(w), links(w), a, b, fj, counters);
+    }
+}
+
 }  // namespace
 
 Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
                                 RenderStats& stats) {
+    Image image;
+    renderInto(scene, camera, settings, stats, image);
+    return image;
+}
+
+void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                   RenderStats& stats, Image& image) {
     if (settings.mode != CompositeMode::Composite) throw UsageError("shearwarp renders composite only");
     VS_CHECK_GT(settings.width, 0);
     VS_CHECK_GT(settings.height, 0);
@@ -394,15 +658,29 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     c.unitDistance = unitDistance;
     c.width = f.intermediateSize.x;
     c.height = f.intermediateSize.y;
-    Intermediate intermediate;  // zeroed: transparent, not opaque
+    // Cleared to transparent and not opaque; the storage is kept from frame to frame (a fresh allocation of this
+    // size is a fresh mapping, and its page faults cost more than the clearing).
+    Intermediate& intermediate = *intermediate_;
     intermediate.stride = c.width + 2;
-    intermediate.pixels.resize(std::size_t(intermediate.stride) * (c.height + 2));
-    intermediate.links.resize(std::size_t(c.width + 1) * c.height);
+    intermediate.pixels.assign(std::size_t(intermediate.stride) * (c.height + 2), splat(0.0f));
+    intermediate.links.assign(std::size_t(c.width + 1) * c.height, 0);
     const int bands = std::clamp(kBandsPerThread * threads, 1, std::max(1, c.height));
     const int bandRows = (c.height + bands - 1) / bands;
     std::vector<Counters> counters(threads);
+    const bool scanlines = !f.perspective && options_.shadeScanlinesOnce;
     parallelFor(threads, bands, 1, [&](int band, int worker) {
         const int w0 = band * bandRows, w1 = std::min(c.height, w0 + bandRows);
+        if (scanlines) {
+            ShadedScanline scratch[2];
+            scratch[0].reset(c.width);
+            scratch[1].reset(c.width);
+            for (int n = 0; n < f.sliceCount; ++n) {
+                const int k = f.firstSlice + n * f.sliceStep;
+                grey ? compositeBandParallel<GreyShade>(c, k, intermediate, w0, w1, scratch, counters[worker])
+                     : compositeBandParallel<ShadeEntry>(c, k, intermediate, w0, w1, scratch, counters[worker]);
+            }
+            return;
+        }
         for (int n = 0; n < f.sliceCount; ++n) {
             const SliceSetup slice = setupSlice(c, f.firstSlice + n * f.sliceStep);
             for (int w = w0; w < w1; ++w) {
@@ -425,8 +703,11 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     stats.addStage("composite", millisecondsSince(start));
 
     // --- Warp --------------------------------------------------------------------------------------------------
+    // Every pixel of `image` is written, so a reused image needs no clearing.
     start = std::chrono::steady_clock::now();
-    Image image(settings.width, settings.height);
+    if (image.width != settings.width || image.height != settings.height ||
+        image.pixels.size() != std::size_t(settings.width) * settings.height)
+        image = Image(settings.width, settings.height);
     const glm::dvec3 background = scene.background;
     const glm::dvec4 backgroundPixel(background, 0.0);
     const glm::dmat3& fromImage = f.intermediateFromImage;
@@ -434,7 +715,29 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     parallelFor(threads, settings.height, 8, [&](int y, int) {
         glm::dvec4* out = &image.at(0, y);
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
-        for (int x = 0; x < settings.width; ++x) {
+        // Parallel projections: (u, w) is affine in x, so the pixels that can see the intermediate image form one
+        // run; find it, widened by a pixel each side, and keep the exact test below for its ends.
+        int xBegin = 0, xEnd = settings.width;
+        if (!perspective) {
+            double lo = -1e300, hi = 1e300;
+            auto inside = [&](double a, double b, double size) {  // -1 < a + b x < size
+                if (b == 0.0) {
+                    if (!(a > -1.0 && a < size)) hi = -1e300;
+                    return;
+                }
+                const double x0 = (-1.0 - a) / b, x1 = (size - a) / b;
+                lo = std::max(lo, std::min(x0, x1));
+                hi = std::min(hi, std::max(x0, x1));
+            };
+            inside(h0.x, dx.x, c.width);
+            inside(h0.y, dx.y, c.height);
+            const double width = settings.width;
+            xBegin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, width));
+            xEnd = hi < lo ? xBegin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(xBegin), width));
+        }
+        std::fill(out, out + xBegin, backgroundPixel);
+        std::fill(out + xEnd, out + settings.width, backgroundPixel);
+        for (int x = xBegin; x < xEnd; ++x) {
             const glm::dvec3 h = h0 + double(x) * dx;
             double u = h.x, w = h.y;
             if (perspective) {
@@ -449,7 +752,10 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
                 out[x] = backgroundPixel;
                 continue;
             }
-            const int u0 = static_cast<int>(std::floor(u)), w0 = static_cast<int>(std::floor(w));
+            // floor for u, w > -1 without a library call (SSE2 has no rounding instruction)
+            int u0 = static_cast<int>(u), w0 = static_cast<int>(w);
+            u0 -= u0 > u;
+            w0 -= w0 > w;
             const float fu = static_cast<float>(u - u0), fw = static_cast<float>(w - w0);
             const V4* r0 = intermediate.row(w0) + u0;
             const V4* r1 = intermediate.row(w0 + 1) + u0;
@@ -481,7 +787,6 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
     stats.extra["threads"] = threads;
-    return image;
 }
 
 }  // namespace volscope

@@ -51,6 +51,9 @@ struct ShearWarpOptions {
     // for early termination at their own threshold). What is left unseen changes a pixel by at most 1 - this times
     // the brightest shaded colour: 1e-3, a quarter of an 8-bit level.
     double opaqueAlpha = 0.999;
+    // Parallel projections: shade and i-interpolate each voxel scanline once per slice and reuse it for the two
+    // intermediate rows that read it. false: the per-sample path perspective views take (for tests to compare).
+    bool shadeScanlinesOnce = true;
 };
 
 class ShearWarpRenderer : public Renderer {
@@ -62,9 +65,15 @@ public:
     std::string_view name() const override { return "shearwarp"; }
     Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
                  RenderStats& stats) override;
+    // The same image, written into `image`: its storage is reused when the size matches (every pixel is written),
+    // which spares an interactive caller the allocation and clearing of 32 bytes a pixel every frame.
+    void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
+                    Image& image);
 
     // The factorization of the last render.
     const ShearWarpFactorization& lastFactorization() const { return factorization_; }
+
+    struct Intermediate;  // the intermediate image (public for the compositing code's use only)
 
 private:
     struct ShadeEntry;
@@ -80,6 +89,7 @@ private:
     std::vector<double> shadeKey_;
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;
+    std::unique_ptr<Intermediate> intermediate_;  // kept from frame to frame for its storage
 };
 
 }  // namespace volscope
