@@ -10,7 +10,8 @@
 // 3. Composite the slices front to back into the intermediate image, whose scanlines run along voxel scanlines.
 //    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
 //    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
-//    quantized normal). For parallel projections the weights are constant per slice. Work is skipped twice:
+//    quantized normal). For parallel projections the weights are constant per slice, so each voxel scanline is
+//    shaded and interpolated along i once and reused by the two rows that read it. Work is skipped twice:
 //    runs of transparent voxels (from the RLE of both scanlines) are jumped over, and so are runs of opaque
 //    intermediate pixels (opaquePixelLinks, path-compressed offsets to the next non-opaque pixel).
 //    Opacity is corrected for the distance the ray travels per slice: sampleSpacingMm (sqrt(1 + s_i^2 + s_j^2)
