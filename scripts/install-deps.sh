@@ -10,6 +10,7 @@ packages=(
   libopenimageio-dev libopencv-core-dev openimageio-tools
   libgtest-dev libbenchmark-dev
   libegl-dev libegl1-mesa-dev libgl-dev libosmesa6-dev libgl1-mesa-dri
+  libglfw3-dev xvfb xauth   # the viewer's window; its tests run under xvfb-run
   libvolpack1-dev   # Lacroute's VolPack: the shear-warp peer in bench/volpack
   # GDCM for DICOM series; libgdcm-tools because GDCM's CMake config names its tools (gdcmdump ...) as targets
   libgdcm-dev libgdcm-tools

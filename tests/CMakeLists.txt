@@ -73,3 +73,13 @@ gtest_discover_tests(dicom_test PROPERTIES LABELS cpu)
 add_executable(slice_view_test slice_view_test.cpp)
 target_link_libraries(slice_view_test PRIVATE volscope_io GTest::gtest_main)
 gtest_discover_tests(slice_view_test PROPERTIES LABELS cpu)
+
+# The GLFW window context (label window), under a virtual X server.
+find_program(XVFB_RUN xvfb-run REQUIRED)
+add_executable(window_test window_test.cpp)
+target_link_libraries(window_test PRIVATE volscope_gl_window volscope_render_reference GTest::gtest_main)
+add_test(NAME window_test COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<TARGET_FILE:window_test>
+  --gtest_filter=Window.RaymarcherInAWindowMatchesTheReference)
+add_test(NAME window_test_no_display COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY --unset=WAYLAND_DISPLAY
+  $<TARGET_FILE:window_test> --gtest_filter=Window.NoDisplayIsGlUnavailable)
+set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;window")

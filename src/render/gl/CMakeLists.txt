@@ -40,3 +40,8 @@ if(TARGET volscope_render_reference AND TARGET volscope_io)
   add_executable(volscope_gl_bench "${PROJECT_SOURCE_DIR}/bench/gl_bench.cpp")
   target_link_libraries(volscope_gl_bench PRIVATE volscope_render_gl volscope_render_reference volscope_io)
 endif()
+
+# volscope_gl_window: a GLFW window as a GlContext, for the viewer; kept apart so headless tools need no X libraries.
+find_package(glfw3 CONFIG REQUIRED)
+add_library(volscope_gl_window STATIC glfw_context.cpp)
+target_link_libraries(volscope_gl_window PUBLIC volscope_render_gl PRIVATE glfw)

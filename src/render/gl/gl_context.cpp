@@ -269,6 +269,7 @@ std::string_view glBackendName(GlBackend backend) {
         case GlBackend::Auto: return "auto";
         case GlBackend::Egl: return "egl";
         case GlBackend::OsMesa: return "osmesa";
+        case GlBackend::Window: return "window";
     }
     return "unknown";
 }
@@ -348,6 +349,7 @@ std::unique_ptr<GlContext> createContext(GlBackend backend, const GlContextOptio
     switch (backend) {
         case GlBackend::Egl: return createEgl(options);
         case GlBackend::OsMesa: return createOsMesa(options);
+        case GlBackend::Window: throw GlUnavailable("a window context is made by createWindow() (glfw_context.h)");
         case GlBackend::Auto: break;
     }
     std::string eglReason;

@@ -5,7 +5,7 @@
 //   llvmpipe offers a headless machine), then the EGL device platform (EGL_EXT_platform_device, what an NVIDIA
 //   server offers). The context is made current with EGL_NO_SURFACE; renderers draw into their own framebuffers.
 // - OSMesa: Mesa's off-screen software context (OSMesaCreateContextAttribs, core profile).
-// - A GLFW window context for the viewer will implement the same interface (GlBackend::Window, later).
+// - A GLFW window for the viewer (glfw_context.h, GlBackend::Window).
 //
 // libEGL and libOSMesa are opened at run time (dlopen), and every GL entry point is loaded through glad with
 // eglGetProcAddress / OSMesaGetProcAddress. volscope links neither libGL nor libOpenGL, which avoids the trap where
@@ -22,7 +22,8 @@
 
 namespace volscope::gl {
 
-enum class GlBackend { Auto, Egl, OsMesa };
+// Window is the GLFW context of glfw_context.h, made only by createWindow() (never by Auto).
+enum class GlBackend { Auto, Egl, OsMesa, Window };
 
 std::string_view glBackendName(GlBackend backend);                // "auto", "egl", "osmesa"
 std::optional<GlBackend> parseGlBackend(std::string_view name);  // inverse of glBackendName
