@@ -127,6 +127,14 @@ echo '{"opacity": [[0,' >bad-tf.json
 expect_error 3 "bad-tf.json" out.png -- render ml.nrrd --tf bad-tf.json --output out.png
 expect_error 3 "nothing.json" out.png -- render --session nothing.json --output out.png
 
+# --- Slice views ---
+expect_ok slice ml.nrrd --axis coronal --window-preset bone --slab 0.5 --slab-mode average --output cor.png
+[ -s cor.png ] && pass || fail "slice wrote no image"
+expect_error 2 "--axis" out.png -- slice ml.nrrd --axis oblique --output out.png
+expect_error 2 "--index" out.png -- slice ml.nrrd --index 999 --output out.png
+expect_error 2 "window-preset" out.png -- slice ml.nrrd --window-preset liver --output out.png
+expect_error 3 "missing.nrrd" out.png -- slice missing.nrrd --output out.png
+
 # --- No OpenGL: a GL renderer asked for by name fails clearly (exit 5); auto falls back to the reference ---
 export VOLSCOPE_EGL_LIBRARY=/nonexistent/libEGL.so.1 VOLSCOPE_OSMESA_LIBRARY=/nonexistent/libOSMesa.so.8
 expect_error 5 "EGL" out.png -- render ml.nrrd --renderer raymarch --size 8x8 --output out.png

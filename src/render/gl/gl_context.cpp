@@ -1,11 +1,13 @@
 #include "render/gl/gl_context.h"
 
 #include <dlfcn.h>
+#include <link.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <string_view>
 #include <mutex>
 #include <vector>
 
@@ -51,6 +53,23 @@ struct Library {
     }
     void* symbol(const char* name) const { return handle ? dlsym(handle, name) : nullptr; }
 };
+
+// Mesa's libEGL dlopens its DRI driver (swrast_dri.so, iris_dri.so, ...) and dlcloses it at eglTerminate. Unloading a
+// GL driver in a running process is fragile (drivers keep threads and atexit handlers), and the allocations the
+// unloaded driver still holds then look like leaks that LeakSanitizer cannot attribute. Once a context works, every
+// loaded DRI driver is pinned (RTLD_NODELETE) so it stays until the process exits, as libEGL and libOSMesa do.
+void pinLoadedGlDrivers() {
+    std::vector<std::string> drivers;
+    dl_iterate_phdr(
+        [](dl_phdr_info* info, std::size_t, void* out) {
+            const std::string_view name = info->dlpi_name ? info->dlpi_name : "";
+            if (name.find("/dri/") != std::string_view::npos || name.ends_with("_dri.so"))
+                static_cast<std::vector<std::string>*>(out)->emplace_back(name);
+            return 0;
+        },
+        &drivers);
+    for (const std::string& driver : drivers) dlopen(driver.c_str(), RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+}
 
 std::string dlerrorString() {
     const char* e = dlerror();
@@ -325,6 +344,7 @@ void GlContext::initialize(GlBackend backend, std::string platform, bool debug) 
     if (info_.majorVersion * 10 + info_.minorVersion < 33)
         throw GlUnavailable(std::string(glBackendName(backend)) + ": OpenGL " + info_.version +
                             " is older than the 3.3 core profile volscope needs");
+    pinLoadedGlDrivers();
     glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &info_.max3DTextureSize);
     glGetIntegerv(GL_MAX_TEXTURE_SIZE, &info_.maxTextureSize);
     if (debug && glDebugMessageCallback) {
