@@ -158,6 +158,7 @@ void runRender(const RenderOptions& o) {
     }
     if (o.earlyTermination) settings.earlyTermination = *o.earlyTermination;
     if (o.threads) settings.threads = *o.threads;
+    if (o.seed) settings.seed = *o.seed;
     settings.verbose = o.rendererOptions.verbose;
     if (o.background) session.background = parseColor(*o.background);
 

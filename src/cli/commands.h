@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -49,6 +50,7 @@ struct RenderOptions {
     std::optional<std::string> background;  // r,g,b
     std::optional<bool> earlyTermination;
     std::optional<int> threads;
+    std::optional<std::uint64_t> seed;
     std::filesystem::path output;
     bool stats = false;
     RendererOptions rendererOptions;

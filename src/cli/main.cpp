@@ -124,6 +124,10 @@ int main(int argc, char** argv) {
     renderCmd->add_flag("--early-termination,!--no-early-termination", render.earlyTermination,
                         "Stop rays once they are opaque (off by default for the reference)");
     renderCmd->add_option("--threads", render.threads, "Worker threads (default 0: all cores)");
+    renderCmd->add_flag("--empty-space-skipping,!--no-empty-space-skipping", render.rendererOptions.emptySpaceSkipping,
+                        "raymarch: leap over bricks the transfer function makes empty (default on)");
+    renderCmd->add_flag("--jitter", render.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
+    renderCmd->add_option("--seed", render.seed, "Seed of the jitter (default 1)");
     renderCmd->add_option("--session", render.session, "Read volume, TF, camera and settings from a session file; options given override it");
     renderCmd->add_option("--save-session", render.saveSession, "Write what was rendered as a session file");
     renderCmd->add_flag("--stats", render.stats, "Print one JSON line: time per stage, samples taken and skipped");

@@ -13,11 +13,22 @@ std::vector<std::string> rendererNames() {
     return {"auto", "raymarch", "shearwarp", "reference"};
 }
 
+namespace {
+
+std::unique_ptr<Renderer> makeRaymarch(const RendererOptions& options) {
+    RaymarchOptions raymarch;
+    raymarch.emptySpaceSkipping = options.emptySpaceSkipping;
+    raymarch.jitter = options.jitter;
+    return makeRaymarchRenderer(options.gl, raymarch);
+}
+
+}  // namespace
+
 std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& options) {
-    if (name == "raymarch") return makeRaymarchRenderer(options.gl);
+    if (name == "raymarch") return makeRaymarch(options);
     if (name == "auto") {
         try {
-            return makeRaymarchRenderer(options.gl);
+            return makeRaymarch(options);
         } catch (const GlUnavailable& e) {
             // The CPU reference is always there; slower, never wrong.
             if (options.verbose) std::fprintf(stderr, "volscope: %s; using the reference renderer\n", e.what());

@@ -15,6 +15,8 @@ using gl::GlBackend;
 struct RendererOptions {
     GlBackend gl = GlBackend::Auto;
     bool verbose = false;
+    bool emptySpaceSkipping = true;  // raymarch: leap over bricks the TF makes empty
+    bool jitter = false;             // raymarch: seeded jitter of ray starts (RenderSettings::seed)
 };
 
 // The names makeRenderer() knows, with "auto" first: the fastest renderer this machine can run.
