@@ -31,6 +31,7 @@
 #include "render/gl/filtering_probe.h"
 #include "render/gl/raymarch_renderer.h"
 #include "render/gl/shader_library.h"
+#include "test_scenes.h"
 #ifdef VOLSCOPE_HAVE_REFERENCE
 #include "render/reference/reference_renderer.h"
 #endif
@@ -47,55 +48,9 @@ void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backe
 namespace {
 
 using gl::GlBackend;
+using namespace test;
 
-// --- Volumes, TFs and helpers built here ------------------------------------------------------------------------
-
-template <class T, class F>
-std::shared_ptr<const Volume> makeVolume(const VolumeGeometry& g, F valueAtIndex, ValueMapping mapping = {}) {
-    std::vector<T> voxels(static_cast<std::size_t>(g.voxelCount()));
-    std::size_t n = 0;
-    for (int k = 0; k < g.dims.z; ++k)
-        for (int j = 0; j < g.dims.y; ++j)
-            for (int i = 0; i < g.dims.x; ++i) voxels[n++] = static_cast<T>(valueAtIndex(i, j, k));
-    return std::make_shared<const Volume>(g, VoxelStorage(std::move(voxels)), mapping);
-}
-
-// Marschner & Lobb 1994, f_M = 6, alpha = 0.25, on [-1,1]^3 sampled at size^3 points (float32).
-std::shared_ptr<const Volume> makeMarschnerLobb(int size) {
-    constexpr double kPi = std::numbers::pi, kFm = 6.0, kAlpha = 0.25;
-    VolumeGeometry g;
-    g.dims = glm::ivec3(size);
-    g.spacing = glm::dvec3(2.0 / (size - 1));
-    g.origin = glm::dvec3(-1.0);
-    return makeVolume<float>(g, [&](int i, int j, int k) {
-        const glm::dvec3 p = g.origin + g.spacing * glm::dvec3(i, j, k);
-        const double r = std::sqrt(p.x * p.x + p.y * p.y);
-        return (1.0 - std::sin(kPi * p.z / 2.0) + kAlpha * (1.0 + std::cos(2.0 * kPi * kFm * std::cos(kPi * r / 2.0)))) /
-               (2.0 * (1.0 + kAlpha));
-    });
-}
-
-TransferFunction constantTf(double alpha, const glm::dvec3& rgb) {
-    TransferFunction tf;
-    tf.opacityPoints = {{-1e6, alpha}, {1e6, alpha}};
-    tf.colorPoints = {{-1e6, rgb}, {1e6, rgb}};
-    return tf;
-}
-
-// The reference test's semi-transparent TF for ML (values in [0, 1]); values below 0.3 are invisible.
-TransferFunction mlCompositeTf() {
-    TransferFunction tf;
-    tf.opacityPoints = {{0.0, 0.0}, {0.3, 0.0}, {0.6, 0.15}, {1.0, 0.4}};
-    tf.colorPoints = {{0.0, {0.1, 0.2, 0.9}}, {0.5, {0.9, 0.6, 0.2}}, {1.0, {1.0, 1.0, 1.0}}};
-    return tf;
-}
-
-TransferFunction greyRampTf(double lo, double hi) {
-    TransferFunction tf;
-    tf.opacityPoints = {{lo, 1.0}, {hi, 1.0}};
-    tf.colorPoints = {{lo, glm::dvec3(0.0)}, {hi, glm::dvec3(1.0)}};
-    return tf;
-}
+// --- Helpers (the shared volumes and TFs are in test_scenes.h) -----------------------------------------------------
 
 std::string describe(const ImageDifference& d) {
     char s[128];
@@ -178,7 +133,7 @@ TEST_P(GlTest, ContextReportsWhatItIs) {
 // Two renderers (two contexts on one EGL display, or two OSMesa contexts) at once; the first one going away must not
 // take the second one's context with it, and each must switch glad's function pointers to itself.
 TEST_P(GlTest, TwoRenderersAtOnce) {
-    auto volume = makeMarschnerLobb(9);
+    auto volume = makeMarschnerLobbVolume(9);
     Scene scene(volume, mlCompositeTf());
     RenderSettings settings;
     settings.width = settings.height = 16;
@@ -380,7 +335,7 @@ TEST_P(GlTest, LinearFilteringIsMeasuredPerFormat) {
         EXPECT_LE(error, 1.0 / 256.0 + 1e-6) << f.name;
     }
     // Auto then matches Exact to float rounding on this context, whichever it picked.
-    auto volume = makeMarschnerLobb(25);
+    auto volume = makeMarschnerLobbVolume(25);
     Scene scene(volume, mlCompositeTf());
     RenderSettings settings;
     settings.width = settings.height = 48;
@@ -483,7 +438,7 @@ ImageDifference compareWithReference(GlTest& test, const Scene& scene, const Cam
 
 #ifdef VOLSCOPE_HAVE_REFERENCE
 TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
-    auto volume = makeMarschnerLobb(41);
+    auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
     Camera camera = frameVolume(volume->geometry());
     camera.azimuthDegrees = 30;
@@ -528,7 +483,7 @@ TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
 
 // A crop box, two lights (a headlight and a coloured world-space one) and a perspective view.
 TEST_P(GlTest, CropBoxAndLightsMatchTheReference) {
-    auto volume = makeMarschnerLobb(33);
+    auto volume = makeMarschnerLobbVolume(33);
     Scene scene(volume, mlCompositeTf());
     scene.crop = CropBox{{3.2, -0.5, 5.0}, {27.5, 20.25, 40.0}};
     scene.lights.push_back(Light{{0.3, -0.8, 0.5}, {0.6, 0.5, 0.3}, false});
@@ -575,7 +530,7 @@ TEST_P(GlTest, GradientTextureMatchesSampledGradientsAtTheBorder) {
     }
 }
 TEST_P(GlTest, PerspectiveFromInsideMatchesTheReference) {
-    auto volume = makeMarschnerLobb(41);
+    auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
     Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
     camera.azimuthDegrees = -40;
@@ -666,7 +621,7 @@ TEST_P(GlTest, CtHeadMatchesTheReferenceAndSkippingChangesNothing) {
 // --- Re-uploads and state -----------------------------------------------------------------------------------------
 
 TEST_P(GlTest, CameraMovesUploadNothingAndTfChangesUploadOnlyTheTable) {
-    auto volume = makeMarschnerLobb(17);
+    auto volume = makeMarschnerLobbVolume(17);
     Scene scene(volume, mlCompositeTf());
     RenderSettings settings;
     settings.width = settings.height = 16;
@@ -686,7 +641,7 @@ TEST_P(GlTest, CameraMovesUploadNothingAndTfChangesUploadOnlyTheTable) {
 }
 
 TEST_P(GlTest, PassRestoresGlState) {
-    auto volume = makeMarschnerLobb(9);
+    auto volume = makeMarschnerLobbVolume(9);
     Scene scene(volume, mlCompositeTf());
     RenderSettings settings;
     settings.width = settings.height = 8;
@@ -707,7 +662,7 @@ TEST_P(GlTest, PassRestoresGlState) {
 }
 
 TEST_P(GlTest, JitterIsSeededAndKeepsTheIntegral) {
-    auto volume = makeMarschnerLobb(25);
+    auto volume = makeMarschnerLobbVolume(25);
     Scene scene(volume, mlCompositeTf());
     RenderSettings settings;
     settings.width = settings.height = 48;

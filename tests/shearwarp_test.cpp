@@ -28,40 +28,14 @@
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
 #include "render/shearwarp/shear_warp_renderer.h"
+#include "test_scenes.h"
 
 namespace volscope {
 namespace {
 
+using namespace test;
+
 // --- Helpers --------------------------------------------------------------------------------------------------
-
-template <class F>
-std::shared_ptr<const Volume> makeFloatVolume(const VolumeGeometry& g, F valueAtIndex) {
-    std::vector<float> voxels(static_cast<std::size_t>(g.voxelCount()));
-    std::size_t n = 0;
-    for (int k = 0; k < g.dims.z; ++k)
-        for (int j = 0; j < g.dims.y; ++j)
-            for (int i = 0; i < g.dims.x; ++i) voxels[n++] = static_cast<float>(valueAtIndex(i, j, k));
-    return std::make_shared<const Volume>(g, VoxelStorage(std::move(voxels)));
-}
-
-TransferFunction constantTf(double alpha, const glm::dvec3& rgb) {
-    TransferFunction tf;
-    tf.opacityPoints = {{-1e6, alpha}, {1e6, alpha}};
-    tf.colorPoints = {{-1e6, rgb}, {1e6, rgb}};
-    return tf;
-}
-
-// The reference test's semi-transparent TF for the ML signal (values in [0, 1]).
-TransferFunction mlCompositeTf() {
-    TransferFunction tf;
-    tf.opacityPoints = {{0.0, 0.0}, {0.3, 0.0}, {0.6, 0.15}, {1.0, 0.4}};
-    tf.colorPoints = {{0.0, {0.1, 0.2, 0.9}}, {0.5, {0.9, 0.6, 0.2}}, {1.0, {1.0, 1.0, 1.0}}};
-    return tf;
-}
-
-glm::dmat3 rotationMatrix(const glm::dvec3& axis, double degrees) {
-    return glm::dmat3(glm::rotate(glm::dmat4(1.0), glm::radians(degrees), glm::normalize(axis)));
-}
 
 Image renderWith(Renderer& renderer, const Scene& scene, const Camera& camera, const RenderSettings& settings,
                  RenderStats* statsOut = nullptr) {
