@@ -14,14 +14,15 @@ target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
 target_compile_definitions(volscope_core PUBLIC
   VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
 
-add_subdirectory(io)
-add_subdirectory(render/reference)
+add_subdirectory(io)                 # volscope_io: readers, writers, presets, sessions, images
+add_subdirectory(render/reference)   # volscope_render_reference: the double-precision ground truth
+add_subdirectory(render/shearwarp)   # volscope_render_shearwarp: Lacroute & Levoy on the CPU
+add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects, the ray-marcher; volscope_gl_window
 
 # volscope_render: the renderer registry over every renderer library.
 add_library(volscope_render STATIC render/renderers.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
 
+# The command line: a thin shell over the libraries.
 add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
-add_subdirectory(render/gl)
-add_subdirectory(render/shearwarp)
