@@ -4,6 +4,7 @@ add_library(volscope_core STATIC
   core/error.cpp
   core/generators.cpp
   core/metrics.cpp
+  core/orientation_marker.cpp
   core/scene.cpp
   core/slice_view.cpp
   core/transfer_function.cpp

@@ -10,6 +10,7 @@
 #include "core/generators.h"
 #include "core/image.h"
 #include "core/optics.h"
+#include "core/orientation_marker.h"
 #include "core/sampling.h"
 #include "core/transfer_function.h"
 #include "core/voxel_grid.h"
@@ -211,6 +212,27 @@ TEST(Camera, FitToVolumeTouchesTheBoxWithItsMargin) {
         tightest = std::max(tightest, used);
     }
     EXPECT_GT(tightest, 0.9);
+}
+
+TEST(OrientationMarker, AxesPointWhereTheCameraSeesThem) {
+    VolumeGeometry g;
+    g.dims = {10, 10, 10};
+    auto isColour = [](const glm::dvec4& p, int channel) { return p[channel] > 0.8 && p[(channel + 1) % 3] < 0.6; };
+    // From the front: L (red) points right, S (blue) points up; P (green) points into the screen (a dot).
+    Image front(140, 140);
+    drawOrientationMarker(front, frameVolume(g));
+    const double size = 140 / 7.0;
+    const int ox = int(1.3 * size), oy = int(140 - 1.3 * size);
+    EXPECT_TRUE(isColour(front.at(ox + int(0.7 * size), oy), 0));
+    EXPECT_TRUE(isColour(front.at(ox, oy - int(0.7 * size)), 2));
+    EXPECT_FALSE(isColour(front.at(ox - int(0.7 * size), oy), 0));
+    // From the patient's left (azimuth 90): P points right, L toward the viewer.
+    Camera left = frameVolume(g);
+    left.azimuthDegrees = 90;
+    Image side(140, 140);
+    drawOrientationMarker(side, left);
+    EXPECT_TRUE(side.at(ox + int(0.7 * size), oy).g > 0.8);
+    EXPECT_TRUE(isColour(side.at(ox, oy - int(0.7 * size)), 2));
 }
 
 TEST(Metrics, KnownDifferences) {

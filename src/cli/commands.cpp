@@ -11,6 +11,7 @@
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/generators.h"
+#include "core/orientation_marker.h"
 #include "io/atomic_write.h"
 #include "io/dicom.h"
 #include "io/image_io.h"
@@ -197,7 +198,8 @@ void runRender(const RenderOptions& o) {
     RenderStats stats;
     stats.addStage("read", readMs);
     stats.addStage("classify", classifyMs);
-    const Image image = renderer->render(scene, camera, settings, stats);
+    Image image = renderer->render(scene, camera, settings, stats);
+    if (o.orientationMarker) drawOrientationMarker(image, camera);
     const auto writeStart = std::chrono::steady_clock::now();
     writeImage(image, o.output);
     stats.addStage("write", elapsedMs(writeStart));

@@ -53,6 +53,7 @@ struct RenderOptions {
     std::optional<std::uint64_t> seed;
     std::filesystem::path output;
     bool stats = false;
+    bool orientationMarker = false;
     RendererOptions rendererOptions;
 };
 

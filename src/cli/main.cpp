@@ -130,6 +130,8 @@ int main(int argc, char** argv) {
     renderCmd->add_option("--seed", render.seed, "Seed of the jitter (default 1)");
     renderCmd->add_option("--session", render.session, "Read volume, TF, camera and settings from a session file; options given override it");
     renderCmd->add_option("--save-session", render.saveSession, "Write what was rendered as a session file");
+    renderCmd->add_flag("--orientation-marker", render.orientationMarker,
+                        "Draw the patient's axes (L red, P green, S blue) in the lower-left corner");
     renderCmd->add_flag("--stats", render.stats, "Print one JSON line: time per stage, samples taken and skipped");
     renderCmd->add_option("--gl", gl, "OpenGL context: auto, egl or osmesa")->capture_default_str();
     renderCmd->add_flag("--verbose,-v", render.rendererOptions.verbose, "Say which renderer and GL context were used");
