@@ -98,6 +98,10 @@ expect_ok render ml.nrrd --preset marschner-lobb --size 48x40 --azimuth 40 --out
 "$volscope" compare ml.png ml-turned.png --max-rmse 1e-6 >/dev/null 2>&1
 [ $? -eq 1 ] && pass || fail "compare --max-rmse did not fail on different images"
 expect_ok render ball.nrrd --preset marschner-lobb --mode mip --projection perspective --size 32x32 --output mip.exr
+expect_ok render ball.nrrd --preset marschner-lobb --size 96x96 --orientation-marker --output marker.png
+expect_ok render ball.nrrd --preset marschner-lobb --size 96x96 --output plain.png
+"$volscope" compare marker.png plain.png --max-rmse 1e-9 >/dev/null 2>&1
+[ $? -eq 1 ] && pass || fail "--orientation-marker drew nothing"
 
 # --- Bad input: one line, the file named, the right exit code, no output ---
 expect_error 3 "missing.nrrd" out.png -- render missing.nrrd --output out.png
