@@ -27,9 +27,12 @@
 #include "core/generators.h"
 #include "io/dicom.h"
 #include "io/volume_reader.h"
+#include "test_support.h"
 
 namespace volscope {
 namespace {
+
+using test::thrown;
 
 namespace fs = std::filesystem;
 
@@ -138,20 +141,6 @@ std::vector<fs::path> writeSeries(const fs::path& dir, const Volume& v, const Se
         files.push_back(file);
     }
     return files;
-}
-
-template <class E>
-std::string thrown(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const E& e) {
-        return e.what();
-    } catch (const std::exception& e) {
-        ADD_FAILURE() << "threw another exception: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "threw nothing";
-    return {};
 }
 
 void expectSameGeometry(const VolumeGeometry& a, const VolumeGeometry& b) {

@@ -19,9 +19,12 @@
 #include "core/error.h"
 #include "io/nrrd_writer.h"
 #include "io/volume_reader.h"
+#include "test_support.h"
 
 namespace volscope {
 namespace {
+
+using test::thrown;
 
 namespace fs = std::filesystem;
 
@@ -72,21 +75,6 @@ std::string compress(std::string_view data, bool gzip) {
     out.resize(z.total_out);
     deflateEnd(&z);
     return out;
-}
-
-// The message of the exception of type E that f throws; fails the test if f throws nothing or something else.
-template <class E>
-std::string thrown(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const E& e) {
-        return e.what();
-    } catch (const std::exception& e) {
-        ADD_FAILURE() << "threw the wrong type: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "did not throw";
-    return {};
 }
 
 #define EXPECT_CONTAINS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)
