@@ -4,7 +4,7 @@
 set -euo pipefail
 top=$(cd "$(dirname "$0")/.." && pwd)
 "$top/scripts/fetch-data.sh" >/dev/null
-build=$("$top/scripts/build.sh" "$@" | tail -n 1)
+build=$("$top/scripts/build.sh" -DVOLSCOPE_BUILD_TESTS=ON "$@" | tail -n 1)
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1
 export LSAN_OPTIONS=suppressions=$top/tests/lsan.supp:print_suppressions=0
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
