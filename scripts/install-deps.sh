@@ -4,7 +4,7 @@
 set -euo pipefail
 
 packages=(
-  cmake g++ make pkg-config
+  cmake g++ make pkg-config python3   # python3: cli_test writes its MHA/NIfTI fixtures with it
   libglm-dev libcli11-dev nlohmann-json3-dev libpugixml-dev libarchive-dev zlib1g-dev
   # OpenImageIO's exported CMake targets name the OpenCV headers and the tools (/usr/bin/iconvert ...)
   libopenimageio-dev libopencv-core-dev openimageio-tools
