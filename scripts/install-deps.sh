@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages volscope builds and tests with. Idempotent: installs only what is missing.
-# Usage (as root): scripts/install-deps.sh [--gl] [--viewer] [--sanitizers]
+# Usage (as root): scripts/install-deps.sh
 set -euo pipefail
 
 packages=(
