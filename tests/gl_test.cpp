@@ -63,27 +63,6 @@ void expectFinite(const Image& image) {
         for (int c = 0; c < 4; ++c) ASSERT_TRUE(std::isfinite(p[c])) << "a NaN or infinite pixel";
 }
 
-// The chord of a ray through the box [lo, hi] of index space, computed in world space on the oriented box.
-std::optional<double> chordLength(const VolumeGeometry& g, const Ray& ray, double tMin) {
-    const glm::dvec3 lo(-0.5), hi = glm::dvec3(g.dims) - 0.5;
-    glm::dvec3 center = g.origin;
-    double t0 = tMin, t1 = std::numeric_limits<double>::infinity();
-    for (int a = 0; a < 3; ++a) center += g.direction[a] * (g.spacing[a] * 0.5 * (lo[a] + hi[a]));
-    for (int a = 0; a < 3; ++a) {
-        const double half = 0.5 * (hi[a] - lo[a]) * g.spacing[a];
-        const double o = glm::dot(ray.origin - center, g.direction[a]), d = glm::dot(ray.direction, g.direction[a]);
-        if (std::abs(d) < 1e-300) {
-            if (std::abs(o) > half) return std::nullopt;
-            continue;
-        }
-        const double ta = (-half - o) / d, tb = (half - o) / d;
-        t0 = std::max(t0, std::min(ta, tb));
-        t1 = std::min(t1, std::max(ta, tb));
-    }
-    if (!(t1 > t0)) return std::nullopt;
-    return t1 - t0;
-}
-
 std::filesystem::path ctHeadPath() {
     for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
                                     std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
@@ -366,34 +345,26 @@ TEST_P(GlTest, UniformBoxMatchesBeerLambert) {
     Scene scene(volume, constantTf(kAlpha, kColor));
     scene.material.shade = false;
     scene.background = kBackground;
-    struct CameraCase {
-        Projection projection;
-        double azimuth, elevation, roll, distanceScale;
-    };
     const CameraCase cases[] = {{Projection::Orthographic, 0, 0, 0, 1.0},
                                 {Projection::Orthographic, 37, -23, 11, 1.0},
                                 {Projection::Perspective, -71, 33, 17, 1.0},
                                 {Projection::Perspective, 20, 10, 0, 0.02}};  // eye inside the box
     double worst = 0.0;
     for (const CameraCase& cc : cases) {
-        Camera camera = frameVolume(g, cc.projection);
-        camera.azimuthDegrees = cc.azimuth;
-        camera.elevationDegrees = cc.elevation;
-        camera.rollDegrees = cc.roll;
-        camera.distance *= cc.distanceScale;
-        camera.zoom = 1.5;
+        const Camera camera = cameraFor(g, cc);
         RenderSettings settings;
         settings.width = 40;
         settings.height = 32;
         const Image image = render(scene, camera, settings);
         expectFinite(image);
-        const double tMin = cc.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
+        const double tMin = tMinFor(camera);
+        const OrientedBox box = volumeBox(g);
         int hits = 0;
         for (int y = 0; y < settings.height; ++y)
             for (int x = 0; x < settings.width; ++x) {
-                const std::optional<double> chord =
-                    chordLength(g, camera.rayThroughPixel(x, y, settings.width, settings.height), tMin);
-                const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, *chord / g.smallestSpacing()) : 0.0;
+                const std::optional<Chord> chord =
+                    chordThrough(box, camera.rayThroughPixel(x, y, settings.width, settings.height), tMin);
+                const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, chord->length() / g.smallestSpacing()) : 0.0;
                 const glm::dvec3 expected = a * kColor + (1.0 - a) * kBackground;
                 const glm::dvec4 p = image.at(x, y);
                 hits += chord ? 1 : 0;

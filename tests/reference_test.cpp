@@ -37,55 +37,6 @@ double marschnerLobb(const glm::dvec3& p) {
     return MarschnerLobb{}.value(p);
 }
 
-// --- Chords computed here, in world space, on the oriented box ----------------------------------------------
-
-// The box [lo, hi] in index space of geometry g, as a world-space centre, unit axes and half-extents.
-struct OrientedBox {
-    glm::dvec3 center;
-    glm::dvec3 axis[3];
-    glm::dvec3 halfExtent;
-};
-
-OrientedBox orientedBox(const VolumeGeometry& g, const glm::dvec3& lo, const glm::dvec3& hi) {
-    OrientedBox b;
-    const glm::dvec3 mid = 0.5 * (lo + hi);
-    b.center = g.origin;
-    for (int a = 0; a < 3; ++a) {
-        b.axis[a] = g.direction[a];
-        b.center += b.axis[a] * (g.spacing[a] * mid[a]);
-        b.halfExtent[a] = 0.5 * (hi[a] - lo[a]) * g.spacing[a];
-    }
-    return b;
-}
-
-OrientedBox volumeBox(const VolumeGeometry& g) {
-    return orientedBox(g, glm::dvec3(-0.5), glm::dvec3(g.dims) - 0.5);
-}
-
-struct Chord {
-    double t0, t1;
-};
-
-std::optional<Chord> chordThrough(const OrientedBox& b, const Ray& ray, double tMin) {
-    double t0 = tMin, t1 = std::numeric_limits<double>::infinity();
-    for (int a = 0; a < 3; ++a) {
-        const double o = glm::dot(ray.origin - b.center, b.axis[a]), d = glm::dot(ray.direction, b.axis[a]);
-        if (std::abs(d) < 1e-300) {
-            if (std::abs(o) > b.halfExtent[a]) return std::nullopt;
-            continue;
-        }
-        const double ta = (-b.halfExtent[a] - o) / d, tb = (b.halfExtent[a] - o) / d;
-        t0 = std::max(t0, std::min(ta, tb));
-        t1 = std::min(t1, std::max(ta, tb));
-    }
-    if (!(t1 > t0)) return std::nullopt;
-    return Chord{t0, t1};
-}
-
-double tMinFor(const Camera& c) {
-    return c.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
-}
-
 Image renderWith(const Scene& scene, const Camera& camera, RenderSettings settings, RenderStats* statsOut = nullptr) {
     ReferenceRenderer renderer;
     RenderStats stats;
@@ -94,21 +45,7 @@ Image renderWith(const Scene& scene, const Camera& camera, RenderSettings settin
     return image;
 }
 
-bool identical(const Image& a, const Image& b) {
-    if (a.width != b.width || a.height != b.height) return false;
-    for (std::size_t i = 0; i < a.pixels.size(); ++i)
-        for (int c = 0; c < 4; ++c)
-            if (!(a.pixels[i][c] == b.pixels[i][c])) return false;
-    return true;
-}
-
 // --- Beer-Lambert through a uniform box -----------------------------------------------------------------------
-
-struct CameraCase {
-    Projection projection;
-    double azimuth, elevation, roll;
-    double distanceScale = 1.0;  // < 1 puts a perspective eye inside the box
-};
 
 void expectUniformBox(const VolumeGeometry& g) {
     constexpr double kAlpha = 0.25;                  // exact in float, as the TF table stores it
@@ -129,12 +66,7 @@ void expectUniformBox(const VolumeGeometry& g) {
         {Projection::Perspective, 20, 10, 0, 0.02},  // eye inside the box
     };
     for (const CameraCase& cc : cases) {
-        Camera camera = frameVolume(g, cc.projection);
-        camera.azimuthDegrees = cc.azimuth;
-        camera.elevationDegrees = cc.elevation;
-        camera.rollDegrees = cc.roll;
-        camera.distance *= cc.distanceScale;
-        camera.zoom = 1.5;  // frameVolume holds the bounding sphere; closer in, more rays cross the box
+        const Camera camera = cameraFor(g, cc);
         RenderSettings settings;
         settings.width = 40;
         settings.height = 32;

@@ -55,14 +55,6 @@ Image reference(const Scene& scene, const Camera& camera, const RenderSettings& 
     return renderWith(renderer, scene, camera, settings);
 }
 
-bool identical(const Image& a, const Image& b) {
-    if (a.width != b.width || a.height != b.height) return false;
-    for (std::size_t i = 0; i < a.pixels.size(); ++i)
-        for (int c = 0; c < 4; ++c)
-            if (!(a.pixels[i][c] == b.pixels[i][c])) return false;
-    return true;
-}
-
 std::string describe(const ImageDifference& d) {
     char text[160];
     std::snprintf(text, sizeof text, "RMSE %.5f, PSNR %.2f dB, max %.4f, SSIM %.4f", d.rmse, d.psnr, d.maxAbs, d.ssim);
@@ -185,11 +177,7 @@ void expectUniformBox(const VolumeGeometry& g) {
     Scene scene(volume, constantTf(kAlpha, kColor));
     scene.material.shade = false;
     scene.background = kBackground;
-    struct Case {
-        Projection projection;
-        double azimuth, elevation, roll, distanceScale;
-    };
-    const Case cases[] = {
+    const CameraCase cases[] = {
         {Projection::Orthographic, 0, 0, 0, 1},     {Projection::Orthographic, 90, 0, 0, 1},
         {Projection::Orthographic, 0, 90, 0, 1},    {Projection::Orthographic, 45, 0, 0, 1},
         {Projection::Orthographic, 37, -23, 11, 1}, {Projection::Perspective, 0, 0, 0, 1},
@@ -198,13 +186,8 @@ void expectUniformBox(const VolumeGeometry& g) {
     };
     const glm::dmat4 worldFromIndex = g.worldFromIndex();
     double worstRatio = 0.0;
-    for (const Case& cc : cases) {
-        Camera camera = frameVolume(g, cc.projection);
-        camera.azimuthDegrees = cc.azimuth;
-        camera.elevationDegrees = cc.elevation;
-        camera.rollDegrees = cc.roll;
-        camera.distance *= cc.distanceScale;
-        camera.zoom = 1.5;
+    for (const CameraCase& cc : cases) {
+        const Camera camera = cameraFor(g, cc);
         RenderSettings settings;
         settings.width = 40;
         settings.height = 32;

@@ -1,12 +1,19 @@
 // Volumes and transfer functions the renderer tests share, so that every renderer is held to the same scenes.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include "core/camera.h"
 #include "core/generators.h"
+#include "core/image.h"
+#include "core/sampling.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
 
@@ -60,6 +67,87 @@ inline TransferFunction mlCompositeTf() {
 
 inline glm::dmat3 rotationMatrix(const glm::dvec3& axis, double degrees) {
     return glm::dmat3(glm::rotate(glm::dmat4(1.0), glm::radians(degrees), glm::normalize(axis)));
+}
+
+// --- Chords computed independently of the renderers: in world space, on the oriented box ----------------------
+
+// The box [lo, hi] in index space of geometry g, as a world-space centre, unit axes and half-extents.
+struct OrientedBox {
+    glm::dvec3 center;
+    glm::dvec3 axis[3];
+    glm::dvec3 halfExtent;
+};
+
+inline OrientedBox orientedBox(const VolumeGeometry& g, const glm::dvec3& lo, const glm::dvec3& hi) {
+    OrientedBox b;
+    const glm::dvec3 mid = 0.5 * (lo + hi);
+    b.center = g.origin;
+    for (int a = 0; a < 3; ++a) {
+        b.axis[a] = g.direction[a];
+        b.center += b.axis[a] * (g.spacing[a] * mid[a]);
+        b.halfExtent[a] = 0.5 * (hi[a] - lo[a]) * g.spacing[a];
+    }
+    return b;
+}
+
+// The volume's own box: the union of its voxel cells.
+inline OrientedBox volumeBox(const VolumeGeometry& g) {
+    return orientedBox(g, glm::dvec3(-0.5), glm::dvec3(g.dims) - 0.5);
+}
+
+struct Chord {
+    double t0, t1;
+    double length() const { return t1 - t0; }
+};
+
+inline std::optional<Chord> chordThrough(const OrientedBox& b, const Ray& ray, double tMin) {
+    double t0 = tMin, t1 = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+        const double o = glm::dot(ray.origin - b.center, b.axis[a]), d = glm::dot(ray.direction, b.axis[a]);
+        if (std::abs(d) < 1e-300) {
+            if (std::abs(o) > b.halfExtent[a]) return std::nullopt;
+            continue;
+        }
+        const double ta = (-b.halfExtent[a] - o) / d, tb = (b.halfExtent[a] - o) / d;
+        t0 = std::max(t0, std::min(ta, tb));
+        t1 = std::min(t1, std::max(ta, tb));
+    }
+    if (!(t1 > t0)) return std::nullopt;
+    return Chord{t0, t1};
+}
+
+// Where rays start: perspective rays at the eye, orthographic ones see their whole line.
+inline double tMinFor(const Camera& c) {
+    return c.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
+}
+
+// --- Cameras the box tests orbit through ----------------------------------------------------------------------
+
+struct CameraCase {
+    Projection projection;
+    double azimuth, elevation, roll;
+    double distanceScale = 1.0;  // < 1 moves a perspective eye closer, or inside the box
+};
+
+// frameVolume from the case's direction, zoomed 1.5x: frameVolume holds the bounding sphere, and closer in more
+// rays cross the box.
+inline Camera cameraFor(const VolumeGeometry& g, const CameraCase& cc) {
+    Camera camera = frameVolume(g, cc.projection);
+    camera.azimuthDegrees = cc.azimuth;
+    camera.elevationDegrees = cc.elevation;
+    camera.rollDegrees = cc.roll;
+    camera.distance *= cc.distanceScale;
+    camera.zoom = 1.5;
+    return camera;
+}
+
+// Bit for bit, every channel of every pixel.
+inline bool identical(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height) return false;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i)
+        for (int c = 0; c < 4; ++c)
+            if (!(a.pixels[i][c] == b.pixels[i][c])) return false;
+    return true;
 }
 
 }  // namespace volscope::test
