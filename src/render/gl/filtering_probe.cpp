@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "render/gl/gl_objects.h"
+#include "render/gl/gl_textures.h"
 #include "render/gl/shader_library.h"
 
 namespace volscope::gl {
@@ -21,12 +22,7 @@ double measureLinearFilterError(GLenum internalFormat, bool is3D) {
     Texture texture = makeTexture();
     glActiveTexture(GL_TEXTURE0);
     glBindTexture(target, texture.id());
-    glTexParameteri(target, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTexParameteri(target, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glTexParameteri(target, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTexParameteri(target, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    glTexParameteri(target, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
-    glTexParameteri(target, GL_TEXTURE_MAX_LEVEL, 0);
+    setTextureSampling(target, true);
     // Texels 0 and 1 (as floats: GL converts to the internal format, 1.0 becoming the format's largest value).
     const float texels[2 * 4] = {0, 0, 0, 0, 1, 1, 1, 1};
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);

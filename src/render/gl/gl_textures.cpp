@@ -45,9 +45,7 @@ VolumeTextureFormat volumeTextureFormat(const Volume& volume) {
     return f;
 }
 
-namespace {
-
-void setSampling(GLenum target, bool linear) {
+void setTextureSampling(GLenum target, bool linear) {
     const GLint filter = linear ? GL_LINEAR : GL_NEAREST;
     glTexParameteri(target, GL_TEXTURE_MIN_FILTER, filter);
     glTexParameteri(target, GL_TEXTURE_MAG_FILTER, filter);
@@ -57,6 +55,8 @@ void setSampling(GLenum target, bool linear) {
     glTexParameteri(target, GL_TEXTURE_BASE_LEVEL, 0);
     glTexParameteri(target, GL_TEXTURE_MAX_LEVEL, 0);
 }
+
+namespace {
 
 std::string dimsText(const glm::ivec3& d) {
     return std::to_string(d.x) + "x" + std::to_string(d.y) + "x" + std::to_string(d.z);
@@ -78,7 +78,7 @@ VolumeTexture uploadVolume(const Volume& volume, bool linear) {
     }
     result.texture = makeTexture();
     glBindTexture(GL_TEXTURE_3D, result.texture.id());
-    setSampling(GL_TEXTURE_3D, linear);
+    setTextureSampling(GL_TEXTURE_3D, linear);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     std::vector<float> converted;
     const void* data = std::visit([](const auto& v) { return static_cast<const void*>(v.data()); }, volume.voxels());
@@ -125,7 +125,7 @@ Texture uploadGridGradients(const Volume& volume, bool linear) {
     }
     Texture texture = makeTexture();
     glBindTexture(GL_TEXTURE_3D, texture.id());
-    setSampling(GL_TEXTURE_3D, linear);
+    setTextureSampling(GL_TEXTURE_3D, linear);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_RGB32F, n.x, n.y, n.z, 0, GL_RGB, GL_FLOAT, g.data());
     char size[32];
@@ -144,7 +144,7 @@ Texture uploadTfTable(const TfTable& table, bool linear) {
     VS_CHECK_EQ(table.rgba.size(), std::size_t(table.valueCount) * table.gradientCount);
     Texture texture = makeTexture();
     glBindTexture(GL_TEXTURE_2D, texture.id());
-    setSampling(GL_TEXTURE_2D, linear);
+    setTextureSampling(GL_TEXTURE_2D, linear);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
     glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, table.valueCount, table.gradientCount, 0, GL_RGBA, GL_FLOAT,
                  table.rgba.data());
@@ -159,7 +159,7 @@ Texture uploadTfMaxAlpha(const TfTable& table) {
             maxAlpha[std::size_t(i)] = std::max(maxAlpha[std::size_t(i)], table.rgba[std::size_t(j) * table.valueCount + i].a);
     Texture texture = makeTexture();
     glBindTexture(GL_TEXTURE_2D, texture.id());
-    setSampling(GL_TEXTURE_2D, false);
+    setTextureSampling(GL_TEXTURE_2D, false);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
     glTexImage2D(GL_TEXTURE_2D, 0, GL_R32F, table.valueCount, 1, 0, GL_RED, GL_FLOAT, maxAlpha.data());
     checkGlError("uploading the transfer function's maximum-alpha table");
@@ -170,7 +170,7 @@ void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupanc
     VS_CHECK_EQ(occupancy.size(), std::size_t(dims.x) * dims.y * dims.z);
     if (!texture) texture = makeTexture();
     glBindTexture(GL_TEXTURE_3D, texture.id());
-    setSampling(GL_TEXTURE_3D, false);
+    setTextureSampling(GL_TEXTURE_3D, false);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_R8UI, dims.x, dims.y, dims.z, 0, GL_RED_INTEGER, GL_UNSIGNED_BYTE,
                  occupancy.data());

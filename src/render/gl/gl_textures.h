@@ -42,6 +42,10 @@ struct VolumeTextureFormat {
 
 VolumeTextureFormat volumeTextureFormat(const Volume& volume);
 
+// The sampling state of every volscope texture on the bound `target`: LINEAR or NEAREST, clamped to the edge (the
+// voxel-cell box of core/volume.h), one mip level. The filtering probe measures textures set up by this too.
+void setTextureSampling(GLenum target, bool linear);
+
 struct VolumeTexture {
     Texture texture;
     VolumeTextureFormat format;
