@@ -7,28 +7,33 @@
 
 namespace volscope {
 
+namespace {
+
+// Linear interpolation through points sorted by key(p), constant beyond the ends.
+template <class Point, class Key, class Value>
+auto interpolateSorted(const std::vector<Point>& points, double x, Key key, Value value) {
+    if (x <= key(points.front())) return value(points.front());
+    if (x >= key(points.back())) return value(points.back());
+    const auto upper =
+        std::upper_bound(points.begin(), points.end(), x, [&](double v, const Point& p) { return v < key(p); });
+    const Point& b = *upper;
+    const Point& a = *(upper - 1);
+    const double t = key(b) > key(a) ? (x - key(a)) / (key(b) - key(a)) : 1.0;
+    return value(a) + (value(b) - value(a)) * t;
+}
+
+}  // namespace
+
 double interpolatePoints(const std::vector<ScalarPoint>& points, double x) {
     if (points.empty()) return 0.0;
-    if (x <= points.front().x) return points.front().y;
-    if (x >= points.back().x) return points.back().y;
-    const auto upper = std::upper_bound(points.begin(), points.end(), x,
-                                        [](double v, const ScalarPoint& p) { return v < p.x; });
-    const ScalarPoint& b = *upper;
-    const ScalarPoint& a = *(upper - 1);
-    const double t = b.x > a.x ? (x - a.x) / (b.x - a.x) : 1.0;
-    return a.y + (b.y - a.y) * t;
+    return interpolateSorted(points, x, [](const ScalarPoint& p) { return p.x; },
+                             [](const ScalarPoint& p) { return p.y; });
 }
 
 glm::dvec3 interpolateColor(const std::vector<ColorPoint>& points, double value) {
     if (points.empty()) return glm::dvec3(1.0);
-    if (value <= points.front().value) return points.front().rgb;
-    if (value >= points.back().value) return points.back().rgb;
-    const auto upper = std::upper_bound(points.begin(), points.end(), value,
-                                        [](double v, const ColorPoint& p) { return v < p.value; });
-    const ColorPoint& b = *upper;
-    const ColorPoint& a = *(upper - 1);
-    const double t = b.value > a.value ? (value - a.value) / (b.value - a.value) : 1.0;
-    return glm::mix(a.rgb, b.rgb, t);
+    return interpolateSorted(points, value, [](const ColorPoint& p) { return p.value; },
+                             [](const ColorPoint& p) { return p.rgb; });
 }
 
 double TfWidget::opacityAt(double value, double g) const {
