@@ -13,6 +13,13 @@ option(VOLSCOPE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(VOLSCOPE_WERROR "Treat warnings as errors" OFF)
 option(VOLSCOPE_BUILD_TESTS "Build the test suite" ON)
 
+# ccache, where installed, makes rebuilds in fresh clones and worktrees cheap; it changes no output.
+find_program(VOLSCOPE_CCACHE ccache)
+if(VOLSCOPE_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER "${VOLSCOPE_CCACHE}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${VOLSCOPE_CCACHE}")
+endif()
+
 add_compile_options(-Wall -Wextra)
 if(VOLSCOPE_WERROR)
   add_compile_options(-Werror)

@@ -15,6 +15,11 @@ packages=(
   # GDCM for DICOM series; libgdcm-tools because GDCM's CMake config names its tools (gdcmdump ...) as targets
   libgdcm-dev libgdcm-tools
   python3-pydicom   # its data/test_files are real DICOM files dicom_test reads
+  libimgui-dev      # the viewer's UI, with its GLFW and OpenGL 3 backends
+  libfftw3-dev      # Fourier volume rendering
+  clang libclang-rt-14-dev   # libFuzzer targets for the readers and the JSON formats
+  python3-matplotlib         # volscope bench's plot of error against time
+  ccache            # optional: cheap rebuilds in fresh clones; CMake uses it where found
 )
 
 missing=()
