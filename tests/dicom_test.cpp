@@ -317,18 +317,68 @@ TEST_F(DicomTest, NonUniformSpacingIsRefused) {
         << message;
 }
 
-TEST_F(DicomTest, GantryTiltIsRefused) {
+// A series acquired with the gantry tilted 15 degrees: each slice steps 2.5 mm along the normal and
+// tan(15 deg) * 2.5 mm along the column direction. The slices sample a field linear in patient space, so the
+// resampled volume must hold that field at each of its own voxel centres (bilinear interpolation is exact for a
+// linear field; only the int16 rounding remains, at most 1 stored unit), and voxels no slice covers hold air.
+TEST_F(DicomTest, GantryTiltIsResampledAlongTheNormal) {
+    const Volume base = obliquePhantom(12);
+    const VolumeGeometry& g = base.geometry();
+    const double step = 2.5, shift = step * std::tan(glm::radians(15.0));
+    const auto slicePosition = [&](int k) { return g.origin + g.direction[2] * (step * k) + g.direction[1] * (shift * k); };
+    const auto field = [](const glm::dvec3& p) { return 3.0 * p.x - 2.0 * p.y + 5.0 * p.z + 100.0; };
+    std::vector<std::int16_t> voxels;
+    for (int k = 0; k < g.dims.z; ++k)
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i)
+                voxels.push_back(static_cast<std::int16_t>(std::lround(
+                    field(slicePosition(k) + g.direction[0] * (g.spacing.x * i) + g.direction[1] * (g.spacing.y * j)))));
+    const Volume acquired(g, std::move(voxels), ValueMapping{});
+    SeriesSpec spec;
+    spec.position = slicePosition;
+    writeSeries(folder("tilt"), acquired, spec);
+
+    const Volume v = readVolume(dir_ / "tilt");
+    const VolumeGeometry& r = v.geometry();
+    ASSERT_EQ(v.notes.size(), 1u);
+    EXPECT_NE(v.notes.front().find("gantry tilt of 15 degrees resampled"), std::string::npos) << v.notes.front();
+    EXPECT_NEAR(r.spacing.z, step, 1e-6);
+    for (int c = 0; c < 3; ++c)
+        for (int e = 0; e < 3; ++e) EXPECT_NEAR(r.direction[c][e], g.direction[c][e], 1e-6);
+    // The last slice is shifted 11 * 0.67 mm = 8.2 pixels of 0.9 mm along the columns: 9 more rows.
+    EXPECT_EQ(r.dims, glm::ivec3(g.dims.x, g.dims.y + 9, g.dims.z));
+    const double lowest = acquired.range().min;
+    int covered = 0, padded = 0;
+    for (int k = 0; k < r.dims.z; ++k)
+        for (int j = 0; j < r.dims.y; ++j)
+            for (int i = 0; i < r.dims.x; ++i) {
+                const glm::dvec3 p = glm::dvec3(r.worldFromIndex() * glm::dvec4(i, j, k, 1.0));
+                // Where this voxel sits in its own acquired slice, in pixels along the column direction.
+                const double row = glm::dot(p - slicePosition(k), g.direction[1]) / g.spacing.y;
+                if (row < -0.5 || row > g.dims.y - 0.5) {
+                    EXPECT_EQ(v.value(i, j, k), lowest) << i << "," << j << "," << k;
+                    ++padded;
+                } else if (row >= 0 && row <= g.dims.y - 1) {
+                    EXPECT_NEAR(v.value(i, j, k), field(p), 1.0 + 1e-6) << i << "," << j << "," << k;
+                    ++covered;
+                }
+            }
+    EXPECT_GT(covered, g.dims.x * g.dims.y * g.dims.z * 9 / 10);
+    EXPECT_GT(padded, 0);
+}
+
+// Positions that drift sideways but not along one line are not a tilted acquisition: refused, naming the slice.
+TEST_F(DicomTest, SlicesOffAStraightLineAreRefused) {
     const Volume v = obliquePhantom(10);
     SeriesSpec spec;
-    // Each slice steps 2.5 mm along the normal and tan(15 deg) * 2.5 mm along the column direction.
     spec.position = [&](int k) {
         const VolumeGeometry& g = v.geometry();
-        return g.origin + g.direction[2] * (2.5 * k) + g.direction[1] * (2.5 * k * std::tan(glm::radians(15.0)));
+        return g.origin + g.direction[2] * (2.5 * k) + g.direction[1] * (k == 4 ? 3.0 : 0.0);
     };
-    writeSeries(folder("tilt"), v, spec);
-    const std::string message = thrown<DamagedFile>([&] { readVolume(dir_ / "tilt"); });
-    EXPECT_NE(message.find("gantry tilt: slice positions advance at 15 degrees"), std::string::npos) << message;
-    EXPECT_NE(message.find("refuses tilted series"), std::string::npos) << message;
+    writeSeries(folder("crooked"), v, spec);
+    const std::string message = thrown<DamagedFile>([&] { readVolume(dir_ / "crooked"); });
+    EXPECT_NE(message.find("slice positions do not lie on a straight line"), std::string::npos) << message;
+    EXPECT_NE(message.find("3 mm off the line"), std::string::npos) << message;
 }
 
 TEST_F(DicomTest, MixedSizesAreRefused) {

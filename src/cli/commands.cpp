@@ -77,7 +77,8 @@ void runInfo(const InfoOptions& o) {
                   {"origin", {g.origin.x, g.origin.y, g.origin.z}},
                   {"range", {r.min, r.max}},
                   {"modality", v.modality},
-                  {"description", v.description}};
+                  {"description", v.description},
+                  {"notes", v.notes}};
         json d = json::array();
         for (int c = 0; c < 3; ++c) d.push_back({g.direction[c].x, g.direction[c].y, g.direction[c].z});
         j["direction"] = d;
@@ -109,6 +110,7 @@ void runInfo(const InfoOptions& o) {
                   << "\n";
     if (!v.modality.empty()) std::cout << "modality:    " << v.modality << "\n";
     if (!v.description.empty()) std::cout << "description: " << v.description << "\n";
+    for (const std::string& note : v.notes) std::cout << "note:        " << note << "\n";
 }
 
 void runConvert(const ConvertOptions& o) {

@@ -110,6 +110,8 @@ public:
     // Free-form description kept from the file (patient name, modality, series description).
     std::string description;
     std::string modality;  // "CT", "MR", ... or empty
+    // What a reader did to the data that the user should know, one sentence each (e.g. a resampled gantry tilt).
+    std::vector<std::string> notes;
 
 private:
     VolumeGeometry geometry_;

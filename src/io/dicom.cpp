@@ -235,6 +235,10 @@ struct Plane {
 struct Stack {
     std::vector<std::size_t> order;  // planes in increasing position along the normal
     double spacing = 0.0;            // between consecutive planes, mm (0 for a single plane)
+    // Gantry tilt: the in-plane offset of each plane (in sorted order) from the first, in pixels along the row and
+    // column directions; empty for an untilted stack.
+    std::vector<glm::dvec2> tiltShift;
+    double tiltDegrees = 0.0;
 };
 
 // In-plane drift of slice positions allowed before a series counts as tilted: 1e-3 of the distance along the normal
@@ -242,7 +246,9 @@ struct Stack {
 constexpr double kTiltSlope = 1e-3;
 constexpr double kPositionRoundingMm = 5e-3;
 
-Stack stackPlanes(const fs::path& where, const std::vector<Plane>& planes, const glm::dvec3& normal) {
+Stack stackPlanes(const fs::path& where, const std::vector<Plane>& planes, const glm::dmat3& direction,
+                  const glm::dvec2& pixelSpacing) {
+    const glm::dvec3 rowDirection = direction[0], columnDirection = direction[1], normal = direction[2];
     Stack stack;
     stack.order.resize(planes.size());
     for (std::size_t i = 0; i < planes.size(); ++i) stack.order[i] = i;
@@ -281,20 +287,32 @@ Stack stackPlanes(const fs::path& where, const std::vector<Plane>& planes, const
                                          " and " + name(i + 1) + ", " + mm(median) +
                                          " mm between most slices (volscope allows 1%)");
 
-    // Gantry tilt: the positions must advance along the normal; a tilted CT series steps sideways as well.
+    // Gantry tilt: a tilted CT series steps sideways as well as along the normal. A straight sideways drift (the
+    // table moved along a tilted gantry) is kept as per-plane in-plane shifts for resampleTilt(); anything else is
+    // not one volume.
     const glm::dvec3 first = planes[stack.order.front()].position;
+    const glm::dvec3 lastOffset = planes[stack.order.back()].position - first;
+    const double lastDistance = glm::dot(lastOffset, normal);
+    const glm::dvec3 drift = (lastOffset - lastDistance * normal) / lastDistance;  // sideways mm per mm along
+    bool tilted = false;
     for (std::size_t i = 1; i < stack.order.size(); ++i) {
         const glm::dvec3 offset = planes[stack.order[i]].position - first;
         const double distance = glm::dot(offset, normal);
-        const double sideways = glm::length(offset - distance * normal);
-        if (sideways > kTiltSlope * std::abs(distance) + kPositionRoundingMm) {
-            const glm::dvec3 last = planes[stack.order.back()].position - first;
-            const double angle = std::acos(std::clamp(glm::dot(glm::normalize(last), normal), -1.0, 1.0));
-            throw DamagedFile(where, "gantry tilt: slice positions advance at " +
-                                         formatNumber(std::round(angle * 180.0 / std::numbers::pi * 100.0) / 100.0) +
-                                         " degrees to the normal of ImageOrientationPatient (" + name(i) +
-                                         " is " + mm(sideways) + " mm off the line through " + name(0) +
-                                         "); volscope refuses tilted series rather than resample them");
+        const glm::dvec3 sideways = offset - distance * normal;
+        if (glm::length(sideways) > kTiltSlope * std::abs(distance) + kPositionRoundingMm) tilted = true;
+        const double offLine = glm::length(sideways - drift * distance);
+        if (offLine > kTiltSlope * std::abs(distance) + kPositionRoundingMm)
+            throw DamagedFile(where, "slice positions do not lie on a straight line: " + name(i) + " is " +
+                                         mm(offLine) + " mm off the line through " + name(0) + " and " +
+                                         name(stack.order.size() - 1));
+    }
+    if (tilted) {
+        stack.tiltDegrees = std::atan(glm::length(drift)) * 180.0 / std::numbers::pi;
+        for (std::size_t i = 0; i < stack.order.size(); ++i) {
+            const glm::dvec3 offset = planes[stack.order[i]].position - first;
+            const glm::dvec3 sideways = offset - glm::dot(offset, normal) * normal;
+            stack.tiltShift.push_back({glm::dot(sideways, rowDirection) / pixelSpacing.x,
+                                       glm::dot(sideways, columnDirection) / pixelSpacing.y});
         }
     }
     // The mean of the gaps: positions are written to a few decimals, so this is the best estimate of the grid.
@@ -468,6 +486,57 @@ glm::dvec3 unit(const fs::path& path, const glm::dvec3& v, std::string_view what
     return v / length;
 }
 
+// Resamples a gantry-tilted stack onto a grid whose third axis is the slice normal, as 3D Slicer's acquisition
+// geometry regularisation does. Each plane already lies at its right distance along the normal, so output plane k is
+// input plane k shifted in-plane by -tiltShift[k] (bilinear, within the plane only). The grid grows to cover every
+// plane; voxels that no plane covers get the lowest stored value (air, for CT). Integer types round to nearest.
+void resampleTilt(VolumeGeometry& geometry, VoxelStorage& voxels, const Stack& stack) {
+    glm::dvec2 lo(0.0), hi(0.0);
+    for (const glm::dvec2& s : stack.tiltShift) lo = glm::min(lo, s), hi = glm::max(hi, s);
+    const glm::ivec2 first(static_cast<int>(std::floor(lo.x + 1e-6)), static_cast<int>(std::floor(lo.y + 1e-6)));
+    const glm::ivec2 last(static_cast<int>(std::ceil(hi.x - 1e-6)), static_cast<int>(std::ceil(hi.y - 1e-6)));
+    const int nx = geometry.dims.x, ny = geometry.dims.y, nz = geometry.dims.z;
+    const int outX = nx + last.x - first.x, outY = ny + last.y - first.y;
+
+    std::visit(
+        [&](auto& in) {
+            using T = typename std::decay_t<decltype(in)>::value_type;
+            const T padding = in.empty() ? T{} : *std::min_element(in.begin(), in.end());
+            std::decay_t<decltype(in)> out(std::size_t{static_cast<std::size_t>(outX)} * outY * nz, padding);
+            for (int k = 0; k < nz; ++k) {
+                const T* plane = in.data() + std::size_t{static_cast<std::size_t>(nx)} * ny * k;
+                const glm::dvec2 shift = stack.tiltShift[static_cast<std::size_t>(k)];
+                const auto at = [&](int i, int j) {
+                    return static_cast<double>(plane[std::size_t{static_cast<std::size_t>(std::clamp(j, 0, ny - 1))} * nx +
+                                                     std::clamp(i, 0, nx - 1)]);
+                };
+                for (int j = 0; j < outY; ++j)
+                    for (int i = 0; i < outX; ++i) {
+                        // This output voxel in plane k's own pixel coordinates.
+                        const double u = first.x + i - shift.x, v = first.y + j - shift.y;
+                        if (u < -0.5 || v < -0.5 || u > nx - 0.5 || v > ny - 0.5) continue;
+                        const int i0 = static_cast<int>(std::floor(u)), j0 = static_cast<int>(std::floor(v));
+                        const double fu = u - i0, fv = v - j0;
+                        const double value = (1 - fv) * ((1 - fu) * at(i0, j0) + fu * at(i0 + 1, j0)) +
+                                             fv * ((1 - fu) * at(i0, j0 + 1) + fu * at(i0 + 1, j0 + 1));
+                        T& o = out[(std::size_t{static_cast<std::size_t>(k)} * outY + j) * outX + i];
+                        if constexpr (std::is_integral_v<T>) o = static_cast<T>(std::lround(value));
+                        else o = static_cast<T>(value);
+                    }
+            }
+            in = std::move(out);
+        },
+        voxels);
+    geometry.origin += geometry.direction[0] * (first.x * geometry.spacing.x) +
+                       geometry.direction[1] * (first.y * geometry.spacing.y);
+    geometry.dims = {outX, outY, nz};
+}
+
+std::string tiltNote(const Stack& stack) {
+    return "gantry tilt of " + formatNumber(std::round(stack.tiltDegrees * 100.0) / 100.0) +
+           " degrees resampled onto a grid along the slice normal";
+}
+
 // Orthonormal (row, column, normal) from ImageOrientationPatient.
 glm::dmat3 orientation(const fs::path& path, const glm::dvec3& row, const glm::dvec3& column) {
     const glm::dvec3 r = unit(path, row, "row");
@@ -530,11 +599,12 @@ Volume readFile(const fs::path& path, const ReadOptions& options) {
 
     std::vector<std::size_t> order(frames);
     for (unsigned f = 0; f < frames; ++f) order[f] = f;
+    Stack stack;
     if (frames > 1) {
         if (const auto positions = framePositions(file.GetDataSet(), frames)) {
             std::vector<Plane> planes;
             for (unsigned f = 0; f < frames; ++f) planes.push_back({"frame " + std::to_string(f + 1), (*positions)[f]});
-            const Stack stack = stackPlanes(path, planes, geometry.direction[2]);
+            stack = stackPlanes(path, planes, geometry.direction, {geometry.spacing.x, geometry.spacing.y});
             order = stack.order;
             geometry.spacing.z = stack.spacing;
             geometry.origin = (*positions)[order.front()];
@@ -550,9 +620,11 @@ Volume readFile(const fs::path& path, const ReadOptions& options) {
     for (std::size_t k = 0; k < order.size(); ++k)
         copyPixels(path, buffer.data() + order[k] * frameVoxels * format.GetPixelSize(), frameVoxels,
                    format.GetScalarType(), voxels, k * frameVoxels, nullptr);
+    if (!stack.tiltShift.empty()) resampleTilt(geometry, voxels, stack);
     Volume v = io::finishVolume(path, geometry, std::move(voxels), {h.slope, h.intercept}, options);
     v.modality = h.modality;
     v.description = h.description;
+    if (!stack.tiltShift.empty()) v.notes.push_back(tiltNote(stack));
     return v;
 }
 
@@ -587,7 +659,7 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
     geometry.direction = orientation(first.file, first.row, first.column);
     std::vector<Plane> planes;
     for (const Header& h : headers) planes.push_back({h.file.filename().string(), h.position.value_or(glm::dvec3(0))});
-    const Stack stack = stackPlanes(dir, planes, geometry.direction[2]);
+    const Stack stack = stackPlanes(dir, planes, geometry.direction, glm::dvec2(first.spacing));
     geometry.dims = {static_cast<int>(first.columns), static_cast<int>(first.rows), static_cast<int>(headers.size())};
     geometry.spacing = {first.spacing.x, first.spacing.y, headers.size() > 1 ? stack.spacing : first.spacing.z};
     geometry.origin = planes[stack.order.front()].position;
@@ -617,10 +689,12 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
         copyPixels(h.file, buffer.data(), sliceVoxels, image.GetPixelFormat().GetScalarType(), voxels,
                    k * sliceVoxels, sameRescale ? nullptr : &rescale);
     }
+    if (!stack.tiltShift.empty()) resampleTilt(geometry, voxels, stack);
     const ValueMapping mapping = sameRescale ? ValueMapping{first.slope, first.intercept} : ValueMapping{};
     Volume v = io::finishVolume(dir, geometry, std::move(voxels), mapping, options);
     v.modality = first.modality;
     v.description = first.description;
+    if (!stack.tiltShift.empty()) v.notes.push_back(tiltNote(stack));
     return v;
 }
 

@@ -7,8 +7,9 @@
 // - the spacing between slices comes from those positions (SliceThickness is not a spacing);
 // - refused, each with a message naming the files: mixed image sizes, orientations, pixel spacings or pixel formats;
 //   two slices at one position; a gap that is a whole number of spacings (missing slices); other non-uniform spacing
-//   beyond kDicomSpacingTolerance; gantry tilt (positions not advancing along the normal: volscope refuses a tilted
-//   series rather than resample it).
+//   beyond kDicomSpacingTolerance; positions that stray sideways off a straight line.
+// - Gantry tilt (positions that advance along the normal and drift sideways along a straight line) is resampled,
+//   within each slice, onto a grid along the normal that covers every slice, and said in Volume::notes.
 // - Multi-frame (enhanced) objects: per-frame ImagePositionPatient from the per-frame functional groups when every
 //   frame has one (then sorted and checked as a series is), else GDCM's own geometry (gdcm::Image origin, direction
 //   cosines and spacing, e.g. RT Dose's GridFrameOffsetVector).
