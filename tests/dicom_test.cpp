@@ -7,6 +7,9 @@
 #include <gdcmAttribute.h>
 #include <gdcmImage.h>
 #include <gdcmImageWriter.h>
+#include <gdcmReader.h>
+#include <gdcmSequenceOfItems.h>
+#include <gdcmWriter.h>
 #include <gdcmTrace.h>
 
 #include <unistd.h>
@@ -256,6 +259,101 @@ TEST_F(DicomTest, DifferentRescalePerSliceBecomesFloatInDataUnits) {
     for (int k = 0; k < 8; ++k)
         for (int j = 0; j < 8; ++j)
             for (int i = 0; i < 8; ++i) ASSERT_EQ(read.value(i, j, k), original.value(i, j, k)) << i << j << k;
+}
+
+// An Enhanced CT object whose frames carry rescales of their own (Pixel Value Transformation in the per-frame
+// functional groups), written with its frames in reverse position order: read back sorted, in data units.
+TEST_F(DicomTest, EnhancedMultiFramePerFrameRescaleBecomesFloatInDataUnits) {
+    const int n = 6, frames = 4;
+    const double intercepts[frames] = {-1024.0, -1000.0, -900.0, -1024.0};
+    const double slopes[frames] = {1.0, 1.0, 2.0, 1.0};
+    const auto dataValue = [](int i, int j, int k) { return -500.0 + 37.0 * i - 11.0 * j + 100.0 * k; };
+    const fs::path file = dir_ / "enhanced.dcm";
+    {
+        gdcm::ImageWriter writer;
+        gdcm::Image& image = writer.GetImage();
+        image.SetNumberOfDimensions(3);
+        for (unsigned d = 0; d < 2; ++d) image.SetDimension(d, n);
+        image.SetDimension(2, frames);
+        image.SetPixelFormat(gdcm::PixelFormat::INT16);
+        image.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+        image.SetSpacing(0, 0.8);
+        image.SetSpacing(1, 0.8);
+        image.SetSpacing(2, 2.0);
+        std::vector<std::int16_t> stored;
+        for (int f = 0; f < frames; ++f)  // frame f holds slice k = frames - 1 - f
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i)
+                    stored.push_back(static_cast<std::int16_t>(
+                        std::lround((dataValue(i, j, frames - 1 - f) - intercepts[f]) / slopes[f])));
+        gdcm::DataElement pixels(gdcm::Tag(0x7fe0, 0x0010));
+        pixels.SetByteValue(reinterpret_cast<const char*>(stored.data()), static_cast<std::uint32_t>(2 * stored.size()));
+        image.SetDataElement(pixels);
+        gdcm::Attribute<0x0008, 0x0016> sopClass;
+        sopClass.SetValue("1.2.840.10008.5.1.4.1.1.2.1");  // Enhanced CT Image Storage
+        writer.GetFile().GetDataSet().Replace(sopClass.GetAsDataElement());
+        writer.SetFileName(file.c_str());
+        ASSERT_TRUE(writer.Write());
+    }
+    {
+        // GDCM writes the plane positions per frame; put positions in reverse order and a rescale in every frame.
+        gdcm::Reader reader;
+        reader.SetFileName(file.c_str());
+        ASSERT_TRUE(reader.Read());
+        gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+        gdcm::DataElement groupsElement = ds.GetDataElement(gdcm::Tag(0x5200, 0x9230));
+        gdcm::SmartPointer<gdcm::SequenceOfItems> groups = groupsElement.GetValueAsSQ();
+        ASSERT_TRUE(groups && groups->GetNumberOfItems() == frames);
+        for (int f = 0; f < frames; ++f) {
+            gdcm::DataSet& group = groups->GetItem(f + 1).GetNestedDataSet();
+            const auto sequenceOf = [](const gdcm::DataSet& item, gdcm::Tag tag) {
+                gdcm::SmartPointer<gdcm::SequenceOfItems> sq = new gdcm::SequenceOfItems;
+                sq->SetLengthToUndefined();
+                gdcm::Item it;
+                it.SetVLToUndefined();
+                it.SetNestedDataSet(item);
+                sq->AddItem(it);
+                gdcm::DataElement e(tag);
+                e.SetVR(gdcm::VR::SQ);
+                e.SetValue(*sq);
+                e.SetVLToUndefined();
+                return e;
+            };
+            gdcm::DataSet position;
+            gdcm::Attribute<0x0020, 0x0032> ipp;
+            ipp.SetValue(0.0, 0);
+            ipp.SetValue(0.0, 1);
+            ipp.SetValue(2.0 * (frames - 1 - f), 2);
+            position.Insert(ipp.GetAsDataElement());
+            group.Replace(sequenceOf(position, gdcm::Tag(0x0020, 0x9113)));
+            gdcm::DataSet rescale;
+            gdcm::Attribute<0x0028, 0x1052> intercept;
+            intercept.SetValue(intercepts[f]);
+            gdcm::Attribute<0x0028, 0x1053> slope;
+            slope.SetValue(slopes[f]);
+            rescale.Insert(intercept.GetAsDataElement());
+            rescale.Insert(slope.GetAsDataElement());
+            group.Replace(sequenceOf(rescale, gdcm::Tag(0x0028, 0x9145)));
+        }
+        groupsElement.SetValue(*groups);
+        ds.Replace(groupsElement);
+        gdcm::Writer writer;
+        writer.SetFile(reader.GetFile());
+        writer.SetFileName(file.c_str());
+        ASSERT_TRUE(writer.Write());
+    }
+    const Volume v = readVolume(file);
+    EXPECT_EQ(v.scalarType(), ScalarType::Float32);
+    EXPECT_EQ(v.dims(), glm::ivec3(n, n, frames));
+    EXPECT_NEAR(v.geometry().spacing.z, 2.0, 1e-9);
+    EXPECT_NEAR(v.geometry().origin.z, 0.0, 1e-9);
+    for (int k = 0; k < frames; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                // Slope 2 rounds to the nearest even step of the data value.
+                const double expected = dataValue(i, j, k);
+                ASSERT_NEAR(v.value(i, j, k), expected, k == 1 ? 1.0 : 0.0) << i << "," << j << "," << k;
+            }
 }
 
 // ---------------------------------------------------------------------------------------------------------------

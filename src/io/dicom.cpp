@@ -42,6 +42,9 @@ const gdcm::Tag kSopClassUid(0x0008, 0x0016);
 const gdcm::Tag kImagePositionPatient(0x0020, 0x0032);
 const gdcm::Tag kPerFrameFunctionalGroups(0x5200, 0x9230);
 const gdcm::Tag kPlanePositionSequence(0x0020, 0x9113);
+const gdcm::Tag kPixelValueTransformationSequence(0x0028, 0x9145);
+const gdcm::Tag kRescaleIntercept(0x0028, 0x1052);
+const gdcm::Tag kRescaleSlope(0x0028, 0x1053);
 const gdcm::Tag kNumberOfFrames(0x0028, 0x0008);
 const gdcm::Tag kDoseGridScaling(0x3004, 0x000e);
 
@@ -547,20 +550,42 @@ glm::dmat3 orientation(const fs::path& path, const glm::dvec3& row, const glm::d
     return glm::dmat3(r, c, glm::normalize(glm::cross(r, c)));
 }
 
-// The per-frame ImagePositionPatient of an enhanced multi-frame object, when every frame has one.
-std::optional<std::vector<glm::dvec3>> framePositions(const gdcm::DataSet& ds, unsigned frames) {
-    if (!ds.FindDataElement(kPerFrameFunctionalGroups)) return std::nullopt;
+// The item of a per-frame functional group sequence's nested sequence `tag`, frame f (1-based), or null.
+const gdcm::DataSet* frameGroupItem(const gdcm::DataSet& ds, unsigned f, const gdcm::Tag& tag) {
+    if (!ds.FindDataElement(kPerFrameFunctionalGroups)) return nullptr;
     const gdcm::SmartPointer<gdcm::SequenceOfItems> groups =
         ds.GetDataElement(kPerFrameFunctionalGroups).GetValueAsSQ();
-    if (!groups || groups->GetNumberOfItems() != frames) return std::nullopt;
+    if (!groups || f > groups->GetNumberOfItems()) return nullptr;
+    const gdcm::DataSet& group = groups->GetItem(f).GetNestedDataSet();
+    if (!group.FindDataElement(tag)) return nullptr;
+    const gdcm::SmartPointer<gdcm::SequenceOfItems> items = group.GetDataElement(tag).GetValueAsSQ();
+    if (!items || items->GetNumberOfItems() < 1) return nullptr;
+    return &items->GetItem(1).GetNestedDataSet();
+}
+
+// The per-frame RescaleSlope/RescaleIntercept of an enhanced multi-frame object (Pixel Value Transformation in the
+// per-frame functional groups), when every frame has its own; otherwise the shared one GDCM reads applies.
+std::optional<std::vector<ValueMapping>> frameRescales(const fs::path& path, const gdcm::DataSet& ds, unsigned frames) {
+    std::vector<ValueMapping> rescales;
+    for (unsigned f = 1; f <= frames; ++f) {
+        const gdcm::DataSet* item = frameGroupItem(ds, f, kPixelValueTransformationSequence);
+        if (!item) return std::nullopt;
+        const auto slope = io::parseDouble(tagString(*item, kRescaleSlope));
+        const auto intercept = io::parseDouble(tagString(*item, kRescaleIntercept));
+        if (!slope || !intercept || !std::isfinite(*slope) || !std::isfinite(*intercept) || *slope == 0.0)
+            throw DamagedFile(path, "frame " + std::to_string(f) + " has an unreadable or zero RescaleSlope/"
+                                    "RescaleIntercept in its Pixel Value Transformation");
+        rescales.push_back({*slope, *intercept});
+    }
+    return rescales;
+}
+
+// The per-frame ImagePositionPatient of an enhanced multi-frame object, when every frame has one.
+std::optional<std::vector<glm::dvec3>> framePositions(const gdcm::DataSet& ds, unsigned frames) {
     std::vector<glm::dvec3> positions;
     for (unsigned f = 1; f <= frames; ++f) {
-        const gdcm::DataSet& group = groups->GetItem(f).GetNestedDataSet();
-        if (!group.FindDataElement(kPlanePositionSequence)) return std::nullopt;
-        const gdcm::SmartPointer<gdcm::SequenceOfItems> plane =
-            group.GetDataElement(kPlanePositionSequence).GetValueAsSQ();
-        if (!plane || plane->GetNumberOfItems() < 1) return std::nullopt;
-        const auto p = tagVector3(plane->GetItem(1).GetNestedDataSet(), kImagePositionPatient);
+        const gdcm::DataSet* item = frameGroupItem(ds, f, kPlanePositionSequence);
+        const auto p = item ? tagVector3(*item, kImagePositionPatient) : std::nullopt;
         if (!p) return std::nullopt;
         positions.push_back(*p);
     }
@@ -614,14 +639,24 @@ Volume readFile(const fs::path& path, const ReadOptions& options) {
     }
     io::checkGeometry(path, geometry);
 
+    // Frames with rescales of their own become float32 in data units, as a series of differently rescaled slices does.
+    ValueMapping mapping{h.slope, h.intercept};
+    std::optional<std::vector<ValueMapping>> rescales = frameRescales(path, file.GetDataSet(), frames);
+    if (rescales && std::all_of(rescales->begin(), rescales->end(), [&](const ValueMapping& m) {
+            return m.slope == rescales->front().slope && m.intercept == rescales->front().intercept;
+        })) {
+        mapping = rescales->front();
+        rescales.reset();
+    }
     const std::vector<char> buffer = decodePixels(path, image, image.GetColumns(), image.GetRows(), frames);
     const std::size_t frameVoxels = std::size_t{image.GetColumns()} * image.GetRows();
-    VoxelStorage voxels = allocate(target, frameVoxels * frames);
+    VoxelStorage voxels = allocate(rescales ? Target::Float32 : target, frameVoxels * frames);
     for (std::size_t k = 0; k < order.size(); ++k)
         copyPixels(path, buffer.data() + order[k] * frameVoxels * format.GetPixelSize(), frameVoxels,
-                   format.GetScalarType(), voxels, k * frameVoxels, nullptr);
+                   format.GetScalarType(), voxels, k * frameVoxels, rescales ? &(*rescales)[order[k]] : nullptr);
+    if (rescales) mapping = ValueMapping{};
     if (!stack.tiltShift.empty()) resampleTilt(geometry, voxels, stack);
-    Volume v = io::finishVolume(path, geometry, std::move(voxels), {h.slope, h.intercept}, options);
+    Volume v = io::finishVolume(path, geometry, std::move(voxels), mapping, options);
     v.modality = h.modality;
     v.description = h.description;
     if (!stack.tiltShift.empty()) v.notes.push_back(tiltNote(stack));

@@ -15,7 +15,8 @@
 //   cosines and spacing, e.g. RT Dose's GridFrameOffsetVector).
 // Values: RescaleSlope/RescaleIntercept become the ValueMapping and the stored type is kept (uint8, int16, uint16;
 // int8 -> int16; int32/uint32 -> float32 when exact, as volume_reader.h says). Slices with different rescales are
-// converted to float32 in data units. Compressed transfer syntaxes are decoded by GDCM (JPEG, JPEG-LS, JPEG 2000, RLE).
+// converted to float32 in data units, and so are the frames of a multi-frame object with per-frame rescales (Pixel
+// Value Transformation in the per-frame functional groups). Compressed transfer syntaxes are decoded by GDCM (JPEG, JPEG-LS, JPEG 2000, RLE).
 // Colour images, non-image objects (RT plans, structured reports) and packed 12-bit data are refused.
 #pragma once
 
