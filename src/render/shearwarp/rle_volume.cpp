@@ -1,9 +1,11 @@
 #include "render/shearwarp/rle_volume.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "core/error.h"
 #include "core/optics.h"
@@ -113,6 +115,13 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
                 }
         });
         if (sameVolume) return;
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (std::int64_t n = 0; n < volume.voxelCount(); ++n) {
+            lo = std::min(lo, static_cast<double>(grid.data[n]));
+            hi = std::max(hi, static_cast<double>(grid.data[n]));
+        }
+        storedMin_ = lo;
+        storedMax_ = hi;
         const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
         parallelFor(threads, bricks, 16, [&](int b, int) {
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
@@ -193,27 +202,56 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     }
     stats.reclassifiedBricks = static_cast<int>(todo.size());
 
+    // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
+    auto classifyValue = [&](double value, double gradientMagnitude, std::uint16_t (&out)[4]) {
+        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude);
+        if (!(rgba.a > transparentAlpha)) {
+            out[0] = out[1] = out[2] = out[3] = 0;
+            return;
+        }
+        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
+        for (int ch = 0; ch < 4; ++ch) out[ch] = quantize(p[ch]);
+    };
     visitVoxelGrid(volume, [&](const auto& grid) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
+        // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a
+        // table indexed by it, and copy per voxel (the same numbers as a lookup per voxel, without the doubles).
+        std::vector<std::array<std::uint16_t, 4>> byStored;
+        int storedMin = 0;
+        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) {
+            if (!gradientTable && !todo.empty()) {
+                storedMin = static_cast<int>(storedMin_);
+                byStored.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
+                parallelFor(threads, static_cast<int>(byStored.size()), 1024, [&](int s, int) {
+                    std::uint16_t q[4];
+                    classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, q);
+                    std::copy(q, q + 4, byStored[s].begin());
+                });
+            }
+        }
         parallelFor(threads, static_cast<int>(todo.size()), 4, [&](int t, int) {
             const int b = todo[t];
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
             const glm::ivec3 lo = bc * kBrick, hi = glm::min(lo + kBrick, dims_);
             ClassifiedVoxel* out = pool_.data() + std::size_t(slot_[b]) * kBrick * kBrick * kBrick;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const std::size_t v = volume.index(i, j, k);
-                        const double value = grid.mapping.apply(grid.stored(i, j, k));
-                        const glm::dvec4 rgba = table.lookup(value, gradientTable ? gradientMagnitude_[v] : 0.0);
-                        ClassifiedVoxel& c = out[((k - lo.z) * kBrick + (j - lo.y)) * kBrick + (i - lo.x)];
-                        c.normal = normals_[v];
-                        if (!(rgba.a > transparentAlpha)) {
-                            c.premultiplied[0] = c.premultiplied[1] = c.premultiplied[2] = c.premultiplied[3] = 0;
-                            continue;
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const std::size_t row = volume.index(0, j, k);
+                    ClassifiedVoxel* c = out + ((k - lo.z) * kBrick + (j - lo.y)) * kBrick - lo.x;
+                    if (!byStored.empty()) {
+                        for (int i = lo.x; i < hi.x; ++i) {
+                            const auto& q = byStored[std::size_t(int(grid.data[row + i]) - storedMin)];
+                            std::copy(q.begin(), q.end(), c[i].premultiplied);
+                            c[i].normal = normals_[row + i];
                         }
-                        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
-                        for (int ch = 0; ch < 4; ++ch) c.premultiplied[ch] = quantize(p[ch]);
+                        continue;
                     }
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
+                        classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0, c[i].premultiplied);
+                        c[i].normal = normals_[row + i];
+                    }
+                }
         });
     });
 

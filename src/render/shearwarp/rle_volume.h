@@ -3,8 +3,10 @@
 // ClassifiedVolume: the volume cut into 8^3 bricks, each with the min/max of its voxel values. A transfer-function
 // change reclassifies only bricks that can change: a brick whose value range maps to opacity <= the transparency
 // threshold everywhere is marked transparent without touching a voxel; a brick whose table entries are the same in
-// the old and the new table keeps its classified voxels; only the rest are looked up again. Normals (grid central
-// differences, quantized to a hemisphere octahedral map) are computed once per volume.
+// the old and the new table keeps its classified voxels; only the rest are looked up again. For integer voxels of
+// up to 16 bits and a 1D table the lookup is done once per stored value (at most 65536 of them) and the voxels copy
+// their entry. Normals (grid central differences, quantized to a hemisphere octahedral map) are computed once per
+// volume.
 //
 // RleVolume: one run-length encoded copy per principal axis, slice by slice along k, scanlines along i, with runs
 // alternating transparent / non-transparent (starting with a transparent run, possibly empty). Only non-transparent
@@ -90,6 +92,7 @@ private:
     glm::ivec3 dims_{0};
     glm::ivec3 brickDims_{0};
     std::vector<double> brickMin_, brickMax_;
+    double storedMin_ = 0.0, storedMax_ = 0.0;   // the stored (unmapped) voxel values' range
     std::vector<std::uint16_t> normals_;          // per voxel, x fastest
     std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
     std::vector<int> slot_;                       // per brick: index in pool_, or -1 when transparent
