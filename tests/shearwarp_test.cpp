@@ -2,7 +2,9 @@
 // the factorization multiplies back to the view matrix and its warp is 2D; a uniform box matches Beer-Lambert within
 // the error of sampling on slice planes; the image is continuous across the principal-axis switch; Marschner-Lobb and
 // the CT head match the reference within measured RMSEs; the image does not depend on the thread count; an empty TF
-// gives the background; a TF change reclassifies only what it must, and a camera move reclassifies nothing.
+// gives the background; a TF change reclassifies only what it must, and a camera move reclassifies nothing. MIP,
+// MinIP and average: exact for a linear field, within measured RMSEs of the reference on ML (with a TF under which a
+// ray's maximum can be transparent), bit-identical across thread counts.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -478,15 +480,169 @@ TEST(ShearWarpRenderer, TransparentTfGivesExactlyTheBackground) {
     }
 }
 
-TEST(ShearWarpRenderer, OtherModesAreRefused) {
-    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(9));
+// --- Mip, MinIp, Average -------------------------------------------------------------------------------------
+
+const char* modeName(CompositeMode mode) {
+    switch (mode) {
+        case CompositeMode::Mip: return "mip";
+        case CompositeMode::MinIp: return "minip";
+        case CompositeMode::Average: return "average";
+        case CompositeMode::Composite: break;
+    }
+    return "composite";
+}
+
+// Pixels whose 3x3 neighbourhood is covered (alpha 1 under an opaque TF) in both images: away from the box's edge,
+// where the warp's footprint straddles it and the two renderers draw the edge differently.
+double maxInteriorDifference(const Image& a, const Image& b, int* interiorPixels) {
+    double worst = 0.0;
+    int count = 0;
+    for (int y = 1; y + 1 < a.height; ++y)
+        for (int x = 1; x + 1 < a.width; ++x) {
+            bool inside = true;
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx)
+                    inside = inside && a.at(x + dx, y + dy).a == 1.0 && b.at(x + dx, y + dy).a == 1.0;
+            if (!inside) continue;
+            ++count;
+            for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.at(x, y)[c] - b.at(x, y)[c]));
+        }
+    *interiorPixels = count;
+    return worst;
+}
+
+TEST(ShearWarpRenderer, ProjectionsOfALinearFieldAreExactInside) {
+    // value = x + 2 y + 3 z (scaled to [0, 1]), seen head-on (rays along an index axis). Bilinear resampling in a
+    // slice and the warp's bilinear filter reproduce a linear field exactly; along the ray the reference's samples
+    // beyond the first and last voxel centres are clamped to them (VoxelGrid::sample), so its maximum and minimum are
+    // the values at those centres, which are shear-warp's first and last slice samples, and its length-weighted mean
+    // of the clamped line is, by symmetry, their mean, as is the mean of shear-warp's equally spaced slice samples.
+    // So inside the box the two agree to float rounding (values <= 1, a sum of <= 17 samples: 1e-5 is ample).
+    VolumeGeometry g;
+    g.dims = glm::ivec3(17, 13, 11);
+    const double scale = 1.0 / (16 + 2 * 12 + 3 * 10);
+    auto volume = makeFloatVolume(g, [&](int i, int j, int k) { return scale * (i + 2 * j + 3 * k); });
+    Scene scene(volume, greyRampTf(0.0, 1.0));  // opaque, red = value
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.stepVoxels = 0.125;
+    for (double azimuth : {0.0, 90.0}) {
+        Camera camera = frameVolume(g);
+        camera.azimuthDegrees = azimuth;
+        for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average}) {
+            settings.mode = mode;
+            RenderStats stats;
+            const Image sw = shearWarp(scene, camera, settings, &stats);
+            const Image ref = reference(scene, camera, settings);
+            int interior = 0;
+            const double worst = maxInteriorDifference(sw, ref, &interior);
+            std::printf("linear field %s, az %.0f: %d interior pixels, max difference %.2e\n", modeName(mode), azimuth,
+                        interior, worst);
+            EXPECT_GT(interior, 100);
+            EXPECT_LT(worst, 1e-5) << modeName(mode) << " az " << azimuth;
+            EXPECT_GT(stats.samplesTaken, 0u);
+        }
+    }
+}
+
+TEST(ShearWarpRenderer, ProjectionsMatchTheReference) {
+    // ML's signal reduced along the ray, then classified: a grey ramp (red = value) and one whose opacity falls to 0
+    // above 0.7, so that a ray's largest value can be transparent: the TF must apply after the reduction, and a MIP
+    // that skipped transparent voxels would show the largest visible value there instead.
+    auto volume = makeMarschnerLobbVolume(33);
+    TransferFunction window;
+    window.opacityPoints = {{0.0, 0.2}, {0.6, 1.0}, {0.7, 0.0}, {1.0, 0.0}};
+    window.colorPoints = {{0.0, glm::dvec3(0.1, 0.2, 0.9)}, {1.0, glm::dvec3(1.0, 0.9, 0.2)}};
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    settings.stepVoxels = 0.25;
+    struct View {
+        Projection projection;
+        double azimuth, elevation;
+    };
+    const View views[] = {{Projection::Orthographic, 0, 0}, {Projection::Orthographic, 27, 19},
+                          {Projection::Perspective, -50, 30}};
+    // Limits: about 1.3x the largest RMSE measured over the three views when the test was written (printed below;
+    // grey: MIP 0.063, MinIP 0.062, average 0.060; window TF: MIP 0.034, average 0.024). Most of it is the box's
+    // edge, where the grey ramp is opaque against the background: the warp's bilinear footprint blends the edge
+    // over about two final pixels (the intermediate image has one pixel per voxel, 33 here, magnified to 64) where
+    // the reference's rays either hit the box or miss it. The rest is the method's: one sample per slice, where the
+    // reference takes four per voxel, so a MIP of ML's near-Nyquist rings finds slightly lower maxima.
+    struct Case {
+        CompositeMode mode;
+        bool windowTf;
+        double rmseLimit;
+    };
+    const Case cases[] = {{CompositeMode::Mip, false, 0.082},    {CompositeMode::Mip, true, 0.045},
+                          {CompositeMode::MinIp, false, 0.081},  {CompositeMode::Average, false, 0.078},
+                          {CompositeMode::Average, true, 0.032}};
+    for (const Case& cs : cases) {
+        Scene scene(volume, cs.windowTf ? window : greyRampTf(0.0, 1.0));
+        scene.background = glm::dvec3(0.2, 0.1, 0.0);
+        settings.mode = cs.mode;
+        for (const View& v : views) {
+            Camera camera = frameVolume(volume->geometry(), v.projection);
+            camera.azimuthDegrees = v.azimuth;
+            camera.elevationDegrees = v.elevation;
+            const Image sw = shearWarp(scene, camera, settings);
+            const Image ref = reference(scene, camera, settings);
+            const ImageDifference d = compareImages(sw, ref);
+            std::printf("ML 33^3 %s%s %s az %.0f el %.0f: %s\n", modeName(cs.mode), cs.windowTf ? " (window TF)" : "",
+                        v.projection == Projection::Perspective ? "perspective" : "parallel", v.azimuth, v.elevation,
+                        describe(d).c_str());
+            EXPECT_TRUE(allFiniteInUnitRange(sw));
+            EXPECT_LT(d.rmse, cs.rmseLimit) << modeName(cs.mode);
+            if (cs.mode == CompositeMode::Mip && v.azimuth == 27) {
+                writeImage(sw, imageDirectory() / (cs.windowTf ? "ml_mip_window_shearwarp.png" : "ml_mip_shearwarp.png"));
+                writeImage(ref, imageDirectory() / (cs.windowTf ? "ml_mip_window_reference.png" : "ml_mip_reference.png"));
+            }
+        }
+    }
+}
+
+TEST(ShearWarpRenderer, AMipWhoseMaximumIsTransparentShowsTheBackground) {
+    // A ball: value 200 inside, 0 outside, a one-voxel linear edge between (core/generators.h). TF: 0 and 200 up
+    // transparent, the values between opaque. Every ray through the ball's middle has 200 as its maximum, so MIP
+    // shows the background there, exactly; a MIP over the visible voxels only would show the edge's values.
+    auto volume = std::make_shared<const Volume>(makeBall(32));
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {1.0, 1.0}, {199.0, 1.0}, {200.0, 0.0}, {255.0, 0.0}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {255.0, glm::dvec3(1.0)}};
+    Scene scene(volume, tf);
+    scene.background = glm::dvec3(0.0, 0.0, 1.0);
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    settings.mode = CompositeMode::Mip;
+    const Image sw = shearWarp(scene, frameVolume(volume->geometry()), settings);
+    const Image ref = reference(scene, frameVolume(volume->geometry()), settings);
+    for (int y = 12; y < 20; ++y)
+        for (int x = 12; x < 20; ++x) {
+            EXPECT_EQ(sw.at(x, y), glm::dvec4(scene.background, 0.0)) << x << "," << y;
+            EXPECT_EQ(ref.at(x, y), glm::dvec4(scene.background, 0.0)) << x << "," << y;
+        }
+}
+
+TEST(ShearWarpRenderer, ProjectionsAreBitIdenticalForAnyThreadCount) {
+    auto volume = makeMarschnerLobbVolume(21);
     Scene scene(volume, mlCompositeTf());
     RenderSettings settings;
-    settings.width = settings.height = 8;
-    for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average}) {
-        settings.mode = mode;
-        EXPECT_THROW(shearWarp(scene, frameVolume(volume->geometry()), settings), UsageError);
-    }
+    settings.width = 40;
+    settings.height = 56;
+    for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average})
+        for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+            Camera camera = frameVolume(volume->geometry(), projection);
+            camera.azimuthDegrees = 25;
+            camera.elevationDegrees = -12;
+            settings.mode = mode;
+            std::vector<Image> images;
+            for (int threads : {1, 2, 3}) {
+                settings.threads = threads;
+                images.push_back(shearWarp(scene, camera, settings));
+            }
+            EXPECT_TRUE(identical(images[0], images[1])) << modeName(mode);
+            EXPECT_TRUE(identical(images[0], images[2])) << modeName(mode);
+        }
 }
 
 TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) {
@@ -523,6 +679,39 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
 }
 
 // --- Transfer-function changes and camera moves ---------------------------------------------------------------
+
+TEST(ClassifiedVolume, ClassificationByStoredValueMatchesALookupPerVoxel) {
+    // int16 voxels are classified once per stored value and copied; float voxels are looked up one by one. The same
+    // values (exact in both types, with a slope and intercept) must give the same classified voxels, bit for bit.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(19, 12, 10);  // not a multiple of the brick size
+    auto stored = [](int i, int j, int k) { return double((i * 37 + j * 11 + k * 5) % 300 - 100); };
+    const ValueMapping mapping{0.5, -20.0};
+    auto asInt16 = makeVolume<std::int16_t>(g, stored, mapping);
+    auto asFloat = makeFloatVolume(g, [&](int i, int j, int k) { return mapping.apply(stored(i, j, k)); });
+    TransferFunction tf;
+    tf.opacityPoints = {{-80.0, 0.0}, {-30.0, 0.0}, {20.0, 0.6}, {60.0, 0.2}, {100.0, 0.9}};
+    tf.colorPoints = {{-80.0, glm::dvec3(0.2, 0.3, 0.9)}, {100.0, glm::dvec3(1.0, 0.7, 0.1)}};
+    const Scene scene(asFloat, tf);
+    ClassifiedVolume a, b;
+    a.classify(*asInt16, scene.tfTable(), 0.0, 2);
+    b.classify(*asFloat, scene.tfTable(), 0.0, 2);
+    ASSERT_EQ(a.nonTransparentVoxels(), b.nonTransparentVoxels());
+    EXPECT_GT(a.nonTransparentVoxels(), 0u);
+    int compared = 0;
+    for (int k = 0; k < g.dims.z; ++k)
+        for (int j = 0; j < g.dims.y; ++j)
+            for (int i = 0; i < g.dims.x; ++i) {
+                const ClassifiedVoxel* va = a.voxel({i, j, k});
+                const ClassifiedVoxel* vb = b.voxel({i, j, k});
+                ASSERT_EQ(va == nullptr, vb == nullptr) << i << "," << j << "," << k;
+                if (!va) continue;
+                ++compared;
+                for (int c = 0; c < 4; ++c) EXPECT_EQ(va->premultiplied[c], vb->premultiplied[c]);
+                EXPECT_EQ(va->normal, vb->normal);
+            }
+    EXPECT_GT(compared, 100);
+}
 
 TEST(ShearWarpRenderer, TfChangeReclassifiesOnlyWhatChangesAndCameraMovesReclassifyNothing) {
     auto volume = std::make_shared<const Volume>(makeSheppLogan(64));

@@ -87,7 +87,7 @@ struct ShearWarpRenderer::ShadeEntry {
 
 ShearWarpRenderer::ShearWarpRenderer() : ShearWarpRenderer(ShearWarpOptions{}) {}
 ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options)
-    : options_(options), intermediate_(std::make_unique<Intermediate>()) {}
+    : options_(options), intermediate_(std::make_unique<Intermediate>()), reduced_(std::make_unique<ReducedImage>()) {}
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
 namespace {
@@ -531,6 +531,69 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     }
 }
 
+// Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
+// intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
+// -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out) writes it from the bilinear footprint u0 = floor(u),
+// fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width;
+// elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing.
+template <class Pixel>
+void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
+                 const glm::dvec4& missed, Pixel&& pixel) {
+    if (image.width != settings.width || image.height != settings.height ||
+        image.pixels.size() != std::size_t(settings.width) * settings.height)
+        image = Image(settings.width, settings.height);
+    const int width = f.intermediateSize.x, height = f.intermediateSize.y;
+    const glm::dmat3& fromImage = f.intermediateFromImage;
+    const bool perspective = f.perspective;
+    parallelFor(threads, settings.height, 8, [&](int y, int) {
+        glm::dvec4* out = &image.at(0, y);
+        const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
+        // Parallel projections: (u, w) is affine in x, so the pixels that can see the intermediate image form one
+        // run; find it, widened by a pixel each side, and keep the exact test below for its ends.
+        int xBegin = 0, xEnd = settings.width;
+        if (!perspective) {
+            double lo = -1e300, hi = 1e300;
+            auto inside = [&](double a, double b, double size) {  // -1 < a + b x < size
+                if (b == 0.0) {
+                    if (!(a > -1.0 && a < size)) hi = -1e300;
+                    return;
+                }
+                const double x0 = (-1.0 - a) / b, x1 = (size - a) / b;
+                lo = std::max(lo, std::min(x0, x1));
+                hi = std::min(hi, std::max(x0, x1));
+            };
+            inside(h0.x, dx.x, width);
+            inside(h0.y, dx.y, height);
+            const double imageWidth = settings.width;
+            xBegin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, imageWidth));
+            xEnd = hi < lo ? xBegin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(xBegin), imageWidth));
+        }
+        std::fill(out, out + xBegin, missed);
+        std::fill(out + xEnd, out + settings.width, missed);
+        for (int x = xBegin; x < xEnd; ++x) {
+            const glm::dvec3 h = h0 + double(x) * dx;
+            double u = h.x, w = h.y;
+            if (perspective) {
+                if (!(h.z > 0.0)) {
+                    out[x] = missed;
+                    continue;
+                }
+                u /= h.z;
+                w /= h.z;
+            }
+            if (!(u > -1.0 && w > -1.0 && u < width && w < height)) {
+                out[x] = missed;
+                continue;
+            }
+            // floor for u, w > -1 without a library call (SSE2 has no rounding instruction)
+            int u0 = static_cast<int>(u), w0 = static_cast<int>(w);
+            u0 -= u0 > u;
+            w0 -= w0 > w;
+            pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out[x]);
+        }
+    });
+}
+
 }  // namespace
 
 Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
@@ -542,18 +605,22 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
 
 void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings,
                                    RenderStats& stats, Image& image) {
-    if (settings.mode != CompositeMode::Composite) throw UsageError("shearwarp renders composite only");
     VS_CHECK_GT(settings.width, 0);
     VS_CHECK_GT(settings.height, 0);
     const int threads = shearwarp::resolveThreadCount(settings.threads);
     const Volume& volume = scene.volume();
+    if (volume_.expired() || volume_.lock() != scene.sharedVolume()) {
+        classified_.reset();
+        for (ValueSlices& v : values_) v.reset();
+        volume_ = scene.sharedVolume();
+    }
+    if (settings.mode != CompositeMode::Composite) {
+        renderReduction(scene, camera, settings, threads, stats, image);
+        return;
+    }
 
     // --- Classification and encoding, only when something changed ---------------------------------------------
     auto start = std::chrono::steady_clock::now();
-    if (volume_.expired() || volume_.lock() != scene.sharedVolume()) {
-        classified_.reset();
-        volume_ = scene.sharedVolume();
-    }
     const ClassifiedVolume::Stats cs =
         classified_.classify(volume, scene.tfTable(), options_.transparentAlpha, threads);
     glm::dvec3 boxMin, boxMax;
@@ -703,74 +770,32 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
     stats.addStage("composite", millisecondsSince(start));
 
     // --- Warp --------------------------------------------------------------------------------------------------
-    // Every pixel of `image` is written, so a reused image needs no clearing.
     start = std::chrono::steady_clock::now();
-    if (image.width != settings.width || image.height != settings.height ||
-        image.pixels.size() != std::size_t(settings.width) * settings.height)
-        image = Image(settings.width, settings.height);
     const glm::dvec3 background = scene.background;
     const glm::dvec4 backgroundPixel(background, 0.0);
-    const glm::dmat3& fromImage = f.intermediateFromImage;
-    const bool perspective = f.perspective;
-    parallelFor(threads, settings.height, 8, [&](int y, int) {
-        glm::dvec4* out = &image.at(0, y);
-        const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
-        // Parallel projections: (u, w) is affine in x, so the pixels that can see the intermediate image form one
-        // run; find it, widened by a pixel each side, and keep the exact test below for its ends.
-        int xBegin = 0, xEnd = settings.width;
-        if (!perspective) {
-            double lo = -1e300, hi = 1e300;
-            auto inside = [&](double a, double b, double size) {  // -1 < a + b x < size
-                if (b == 0.0) {
-                    if (!(a > -1.0 && a < size)) hi = -1e300;
-                    return;
-                }
-                const double x0 = (-1.0 - a) / b, x1 = (size - a) / b;
-                lo = std::max(lo, std::min(x0, x1));
-                hi = std::min(hi, std::max(x0, x1));
-            };
-            inside(h0.x, dx.x, c.width);
-            inside(h0.y, dx.y, c.height);
-            const double width = settings.width;
-            xBegin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, width));
-            xEnd = hi < lo ? xBegin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(xBegin), width));
+    // FrontToBack::over (colour + (1 - alpha) background, clamped to [0, 1]) in float, on the filtered pixel's
+    // four channels at once: the intermediate image is float already, and this is the warp's per-pixel cost.
+    const V4 background4{float(background.r), float(background.g), float(background.b), 0.0f};
+    warpToImage(f, threads, settings, image, backgroundPixel, [&](int u0, int w0, float fu, float fw, glm::dvec4& out) {
+        const V4* r0 = intermediate.row(w0) + u0;
+        const V4* r1 = intermediate.row(w0 + 1) + u0;
+        const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
+        const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
+        const V4 p = top + splat(fw) * (bottom - top);
+        if (p[3] == 0.0f) {
+            out = backgroundPixel;
+            return;
         }
-        std::fill(out, out + xBegin, backgroundPixel);
-        std::fill(out + xEnd, out + settings.width, backgroundPixel);
-        for (int x = xBegin; x < xEnd; ++x) {
-            const glm::dvec3 h = h0 + double(x) * dx;
-            double u = h.x, w = h.y;
-            if (perspective) {
-                if (!(h.z > 0.0)) {
-                    out[x] = backgroundPixel;
-                    continue;
-                }
-                u /= h.z;
-                w /= h.z;
-            }
-            if (!(u > -1.0 && w > -1.0 && u < c.width && w < c.height)) {
-                out[x] = backgroundPixel;
-                continue;
-            }
-            // floor for u, w > -1 without a library call (SSE2 has no rounding instruction)
-            int u0 = static_cast<int>(u), w0 = static_cast<int>(w);
-            u0 -= u0 > u;
-            w0 -= w0 > w;
-            const float fu = static_cast<float>(u - u0), fw = static_cast<float>(w - w0);
-            const V4* r0 = intermediate.row(w0) + u0;
-            const V4* r1 = intermediate.row(w0 + 1) + u0;
-            const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
-            const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
-            const V4 p = top + splat(fw) * (bottom - top);
-            if (p[3] == 0.0f) {
-                out[x] = backgroundPixel;
-                continue;
-            }
-            FrontToBack accumulated;
-            accumulated.color = glm::dvec3(p[0], p[1], p[2]);
-            accumulated.alpha = p[3];
-            out[x] = glm::dvec4(accumulated.over(background), accumulated.alpha);
-        }
+        V4 o = p + splat(1.0f - p[3]) * background4;
+#if defined(__SSE2__)
+        o = V4(_mm_min_ps(_mm_max_ps(__m128(o), _mm_setzero_ps()), _mm_set1_ps(1.0f)));
+        o[3] = p[3];
+        _mm_storeu_pd(&out.x, _mm_cvtps_pd(__m128(o)));
+        _mm_storeu_pd(&out.z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
+#else
+        for (int ch = 0; ch < 3; ++ch) o[ch] = std::clamp(o[ch], 0.0f, 1.0f);
+        out = glm::dvec4(o[0], o[1], o[2], p[3]);
+#endif
     });
     stats.addStage("warp", millisecondsSince(start));
 
@@ -786,6 +811,79 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
     stats.extra["intermediate_height"] = c.height;
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
+    stats.extra["threads"] = threads;
+}
+
+// Mip, MinIp and Average (value_projection.h): the slices' values reduced per intermediate pixel, warped, and the
+// reduced value classified per final pixel at zero gradient, premultiplied and over the background, as the reference
+// does. At the box's edge the warp's footprint is partly uncovered: the value is the mean over the covered corners
+// and the classified opacity is scaled by the covered fraction (the same edge the composite warp draws).
+void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                        int threads, RenderStats& stats, Image& image) {
+    const Volume& volume = scene.volume();
+    glm::dvec3 boxMin, boxMax;
+    scene.indexBox(boxMin, boxMax);
+    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax);
+    const ShearWarpFactorization& f = factorization_;
+    auto start = std::chrono::steady_clock::now();
+    ValueSlices& values = values_[f.principalAxis];
+    if (!values.valid(&volume)) {
+        values.build(volume, f.principalAxis, threads);
+        stats.addStage("resample", millisecondsSince(start));  // the permuted copy, once per volume and axis
+    }
+
+    start = std::chrono::steady_clock::now();
+    auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
+    ReducedImage& reduced = *reduced_;
+    const std::uint64_t samples =
+        reduceSlices(f, values, settings.mode, permute(boxMin), permute(boxMax), threads, reduced);
+    stats.addStage("reduce", millisecondsSince(start));
+
+    start = std::chrono::steady_clock::now();
+    const glm::dvec3 background = scene.background;
+    const glm::dvec4 missed(background, 0.0);
+    const TfTable& table = scene.tfTable();
+    const std::size_t stride = std::size_t(reduced.stride);
+    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4& out) {
+        const std::size_t e = std::size_t(w0 + 1) * stride + std::size_t(u0 + 1);
+        const std::size_t corner[4] = {e, e + 1, e + stride, e + stride + 1};
+        const double weight[4] = {(1.0 - fu) * (1.0 - fw), double(fu) * (1.0 - fw), (1.0 - fu) * double(fw),
+                                  double(fu) * fw};
+        double covered = 0.0, value = 0.0;
+        int corners = 0;
+        for (int n = 0; n < 4; ++n)
+            if (reduced.coverage[corner[n]] > 0.0f) {
+                covered += weight[n];
+                value += weight[n] * reduced.value[corner[n]];
+                ++corners;
+            }
+        if (!(covered > 0.0)) {
+            out = missed;
+            return;
+        }
+        if (corners == 4) {  // inside: full coverage, and the lerp form (equal corners give exactly their value)
+            const float* v = reduced.value.data();
+            const double top = v[e] + fu * (double(v[e + 1]) - v[e]);
+            const double bottom = v[e + stride] + fu * (double(v[e + stride + 1]) - v[e + stride]);
+            value = top + fw * (bottom - top);
+            covered = 1.0;
+        } else {
+            value /= covered;
+        }
+        const glm::dvec4 classified = table.lookup(value, 0.0);
+        FrontToBack accumulated;
+        accumulated.add(premultiply(glm::dvec3(classified), classified.a * covered));
+        out = glm::dvec4(accumulated.over(background), accumulated.alpha);
+    });
+    stats.addStage("warp", millisecondsSince(start));
+
+    stats.raysCast += std::uint64_t(reduced.width) * reduced.height;
+    stats.samplesTaken += samples;
+    stats.extra["principal_axis"] = f.principalAxis;
+    stats.extra["shear_i"] = f.shearCoefficients.x;
+    stats.extra["shear_j"] = f.shearCoefficients.y;
+    stats.extra["intermediate_width"] = reduced.width;
+    stats.extra["intermediate_height"] = reduced.height;
     stats.extra["threads"] = threads;
 }
 

@@ -24,7 +24,10 @@
 // interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
 // chord is quantized, see the tests); the final image is resampled from an intermediate image at about the
 // volume's resolution; normals are quantized (about 0.7 degrees); in perspective, specular highlights use the
-// direction to the volume's centre. Composite mode only: other modes throw UsageError.
+// direction to the volume's centre.
+//
+// Mip, MinIp and Average (value_projection.h) reduce the slices' bilinearly resampled values instead of compositing
+// classified voxels, and classify the warped reduced value per final pixel, as the reference does.
 //
 // Stats: stages "classify" (classification and encoding, when they ran), "shade" (the normal table), "composite",
 // "warp"; samplesTaken (slice samples composited), samplesSkipped (transparent by RLE + occluded by links), and
@@ -41,6 +44,7 @@
 #include "render/renderer.h"
 #include "render/shearwarp/rle_volume.h"
 #include "render/shearwarp/shear_warp_factorization.h"
+#include "render/shearwarp/value_projection.h"
 
 namespace volscope {
 
@@ -78,6 +82,9 @@ public:
 
 private:
     struct ShadeEntry;
+    void renderReduction(const Scene& scene, const Camera& camera, const RenderSettings& settings, int threads,
+                         RenderStats& stats, Image& image);
+
     ShearWarpOptions options_;
     std::weak_ptr<const Volume> volume_;
     ClassifiedVolume classified_;
@@ -91,6 +98,8 @@ private:
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;
     std::unique_ptr<Intermediate> intermediate_;  // kept from frame to frame for its storage
+    ValueSlices values_[3];                        // Mip, MinIp, Average: the values per principal axis
+    std::unique_ptr<ReducedImage> reduced_;
 };
 
 }  // namespace volscope
