@@ -2,7 +2,7 @@
 // peer, bench/volpack), on the CT head with the same classification and view, in one run.
 //
 //   shearwarp_bench [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] [--preset NAME] [--ref-step VOXELS]
-//                   [--azimuth DEG] [--elevation DEG]
+//                   [--azimuth DEG] [--elevation DEG] [--dump-levels FILE]
 //
 // The classification both renderers see is the 8-bit quantization VolPack needs: the CT's HU range mapped to 0..255,
 // the transfer function evaluated at each of the 256 levels. volscope renders a uint8 volume with those levels
@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -31,6 +32,7 @@
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
 #include "render/shearwarp/shear_warp_renderer.h"
+#include "shearwarp_scene.h"
 #ifdef VOLSCOPE_HAVE_VOLPACK
 #include "volpack/volpack_peer.h"
 #endif
@@ -51,13 +53,24 @@ double median(std::vector<double> v) {
     return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
+// CPU time of the calling thread, ms: on a shared machine a single-threaded frame's CPU time is what the frame cost,
+// where its wall time also counts the time other processes held the core.
+double threadCpuMs() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+// Wall time per frame, and (into cpuMs) the calling thread's CPU time per frame.
 template <class F>
-std::vector<double> timeFrames(int frames, F&& frame) {
+std::vector<double> timeFrames(int frames, F&& frame, std::vector<double>& cpuMs) {
     std::vector<double> ms;
     for (int n = 0; n < frames; ++n) {
+        const double cpuStart = threadCpuMs();
         const auto start = std::chrono::steady_clock::now();
         frame();
         ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        cpuMs.push_back(threadCpuMs() - cpuStart);
     }
     return ms;
 }
@@ -70,18 +83,11 @@ std::filesystem::path findCt(const std::string& given) {
     return {};
 }
 
-TransferFunction boneRamp() {
-    TransferFunction tf;
-    tf.name = "bone-ramp";
-    tf.opacityPoints = {{-3024.0, 0.0}, {300.0, 0.0}, {1500.0, 0.8}, {3071.0, 0.8}};
-    tf.colorPoints = {{-3024.0, glm::dvec3(1.0)}, {3071.0, glm::dvec3(1.0)}};
-    return tf;
-}
 
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string ctArg, presetName, outDir = "shearwarp_bench_out";
+    std::string ctArg, presetName, dumpLevels, outDir = "shearwarp_bench_out";
     int frames = 30, size = 512, reps = 5;
     double refStep = 0.25, azimuth = 0.0, elevation = 0.0;
     for (int i = 1; i < argc; ++i) {
@@ -102,9 +108,11 @@ int main(int argc, char** argv) {
         else if (a == "--reps") reps = std::max(1, std::stoi(next()));
         else if (a == "--azimuth") azimuth = std::stod(next());
         else if (a == "--elevation") elevation = std::stod(next());
+        else if (a == "--dump-levels") dumpLevels = next();
         else {
             std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] "
-                                 "[--preset NAME] [--ref-step VOXELS] [--azimuth DEG] [--elevation DEG]\n", argv[0]);
+                                 "[--preset NAME] [--ref-step VOXELS] [--azimuth DEG] [--elevation DEG] [--dump-levels FILE]\n",
+                         argv[0]);
             return 2;
         }
     }
@@ -128,8 +136,19 @@ int main(int argc, char** argv) {
                 levels[ct.index(i, j, k)] =
                     static_cast<std::uint8_t>(std::lround((ct.value(i, j, k) - lo) / levelHu));
     auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), ValueMapping{levelHu, lo});
+    if (!dumpLevels.empty()) {  // for shearwarp_profile (callgrind)
+        std::FILE* out = std::fopen(dumpLevels.c_str(), "wb");
+        if (!out || std::fwrite(levels.data(), 1, levels.size(), out) != levels.size() || std::fclose(out) != 0) {
+            std::fprintf(stderr, "%s: cannot write the levels\n", dumpLevels.c_str());
+            return 4;
+        }
+        std::printf("levels written; profile with:\n  valgrind --tool=callgrind shearwarp_profile %s %d %d %d %.17g %.17g "
+                    "%.17g %.17g %.17g --frames 10\n", dumpLevels.c_str(), g.dims.x, g.dims.y, g.dims.z, g.spacing.x,
+                    g.spacing.y, g.spacing.z, levelHu, lo);
+        return 0;
+    }
 
-    TransferFunction tf = boneRamp();
+    TransferFunction tf = bench::boneRamp();
     Material material;
     if (!presetName.empty()) {
         const Preset p = findPreset(presetName);
@@ -190,24 +209,55 @@ int main(int argc, char** argv) {
         writeImage(swImage1, std::filesystem::path(outDir) / "shearwarp.png");
     }
 
-    // TF-change latency: move the ramp's top by 10 HU, render once (two threads).
+    // TF-change latency: move the ramp's top by 10 HU, render once (two threads). Camera-move latency: a turn of 5
+    // degrees (same principal axis: no classification, no encoding) and one of 90 (another principal axis: its
+    // run-length encoding once, no classification), each render timed whole.
     {
         ShearWarpRenderer renderer;
         settings.threads = 2;
         RenderStats stats;
         renderer.render(scene, camera, settings, stats);
-        std::vector<double> latency;
+        std::vector<double> latency, frame;
         for (int n = 0; n < 5; ++n) {
             TransferFunction changed = tf;
             changed.opacityPoints[2].x += 10.0 * (n + 1);
             Scene changedScene(volume, changed, material);
             RenderStats s;
+            const auto start = std::chrono::steady_clock::now();
             renderer.render(changedScene, camera, settings, s);
+            frame.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
             latency.push_back(s.extra.count("tf_change_ms") ? s.extra["tf_change_ms"] : 0.0);
-            std::printf("TF change %d: classify+encode %.1f ms (%.0f bricks reclassified, %.0f kept, %.0f "
-                        "transparent), frame %.1f ms\n",
-                        n, latency.back(), s.extra["reclassified_bricks"], s.extra["kept_bricks"],
-                        s.extra["transparent_bricks"], s.totalMilliseconds());
+            std::printf("TF change %d: classify+encode %.1f ms (classify %.1f, encode %.1f; %.0f bricks reclassified, "
+                        "%.0f kept, %.0f transparent), whole render %.1f ms\n",
+                        n, latency.back(), s.extra["classify_ms"], s.extra["encode_ms"], s.extra["reclassified_bricks"],
+                        s.extra["kept_bricks"], s.extra["transparent_bricks"], frame.back());
+        }
+        std::printf("TF change: median classify+encode %.1f ms, median whole render %.1f ms\n", median(latency),
+                    median(frame));
+        std::vector<double> moves;
+        for (int n = 0; n < 5; ++n) {
+            Camera moved = camera;
+            moved.azimuthDegrees += 5.0 * (n + 1);
+            RenderStats s;
+            const auto start = std::chrono::steady_clock::now();
+            renderer.render(scene, moved, settings, s);
+            moves.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+            bool classified = false;
+            for (const auto& [stage, ms] : s.stageMilliseconds) classified = classified || stage == "classify";
+            std::printf("camera move %d (azimuth +%d): whole render %.1f ms, %s\n", n, 5 * (n + 1), moves.back(),
+                        classified ? "CLASSIFIED (wrong)" : "no classification or encoding");
+        }
+        std::printf("camera move: median whole render %.1f ms\n", median(moves));
+        for (int n = 0; n < 2; ++n) {
+            Camera side = camera;
+            side.azimuthDegrees += 90.0;
+            RenderStats s;
+            const auto start = std::chrono::steady_clock::now();
+            renderer.render(scene, side, settings, s);
+            const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+            std::printf("camera move to another principal axis (%s): whole render %.1f ms, encode %.1f ms, classify "
+                        "%.1f ms\n", n == 0 ? "first time" : "again", ms, s.extra.count("encode_ms") ? s.extra["encode_ms"] : 0.0,
+                        s.extra.count("classify_ms") ? s.extra["classify_ms"] : 0.0);
         }
     }
 
@@ -217,6 +267,7 @@ int main(int argc, char** argv) {
         std::function<void()> frame;
         std::vector<double> medians;
         std::vector<double> stageComposite, stageWarp;
+        std::vector<double> cpuMedians;  // the calling thread's CPU time (meaningful for the 1-thread entries)
     };
     std::vector<Entry> entries;
 #ifdef VOLSCOPE_HAVE_VOLPACK
@@ -256,8 +307,8 @@ int main(int argc, char** argv) {
                         rgb ? "RGB " : "grey", setupMs, d.rmse, d.psnr, d.ssim);
             if (!rgb) writeImage(image, std::filesystem::path(outDir) / "volpack.png");
         }
-        entries.push_back({"volpack grey", [&] { peers[0].render(); }, {}, {}, {}});
-        entries.push_back({"volpack RGB", [&] { peers[1].render(); }, {}, {}, {}});
+        entries.push_back({"volpack grey", [&] { peers[0].render(); }, {}, {}, {}, {}});
+        entries.push_back({"volpack RGB", [&] { peers[1].render(); }, {}, {}, {}, {}});
     }
 #else
     std::printf("VolPack not built (install libvolpack1-dev and re-run cmake)\n");
@@ -268,24 +319,25 @@ int main(int argc, char** argv) {
         lastStats = RenderStats{};
         r.renderInto(scene, camera, settings, lastStats, image);
     };
-    entries.push_back({"shearwarp 1 thread", [&] { swFrame(sw1, swImage1, 1); }, {}, {}, {}});
-    entries.push_back({"shearwarp 2 threads", [&] { swFrame(sw2, swImage2, 2); }, {}, {}, {}});
+    entries.push_back({"shearwarp 1 thread", [&] { swFrame(sw1, swImage1, 1); }, {}, {}, {}, {}});
+    entries.push_back({"shearwarp 2 threads", [&] { swFrame(sw2, swImage2, 2); }, {}, {}, {}, {}});
     entries.push_back({"shearwarp 1 thread, render()", [&] {
                            settings.threads = 1;
                            lastStats = RenderStats{};
                            swImageFresh = swFresh.render(scene, camera, settings, lastStats);
-                       }, {}, {}, {}});
+                       }, {}, {}, {}, {}});
     for (int rep = 0; rep < reps; ++rep)
         for (Entry& e : entries) {
-            std::vector<double> composite, warp;
+            std::vector<double> composite, warp, cpu;
             const std::vector<double> ms = timeFrames(frames, [&] {
                 e.frame();
                 for (const auto& [stage, t] : lastStats.stageMilliseconds) {
                     if (stage == "composite") composite.push_back(t);
                     if (stage == "warp") warp.push_back(t);
                 }
-            });
+            }, cpu);
             e.medians.push_back(median(ms));
+            e.cpuMedians.push_back(median(cpu));
             if (!composite.empty()) {
                 e.stageComposite.push_back(median(composite));
                 e.stageWarp.push_back(median(warp));
@@ -299,15 +351,22 @@ int main(int argc, char** argv) {
         std::printf(")");
         if (!e.stageComposite.empty())
             std::printf("; composite %.2f, warp %.2f", median(e.stageComposite), median(e.stageWarp));
-        std::printf("\n");
+        std::printf("; thread CPU %.2f ms\n", median(e.cpuMedians));
     }
     if (entries.size() >= 4 && std::string(entries[0].name) == "volpack grey") {
         for (int n : {2, 3}) {
             for (int peer : {0, 1}) {
                 std::vector<double> ratios;
                 for (int rep = 0; rep < reps; ++rep) ratios.push_back(entries[peer].medians[rep] / entries[n].medians[rep]);
-                std::printf("  ratio %s / %s (within rounds): median %.2fx\n", entries[peer].name, entries[n].name,
+                std::printf("  ratio %s / %s (within rounds): median %.2fx", entries[peer].name, entries[n].name,
                             median(ratios));
+                if (n == 2) {  // one thread each: the ratio of the calling thread's CPU time too
+                    std::vector<double> cpuRatios;
+                    for (int rep = 0; rep < reps; ++rep)
+                        cpuRatios.push_back(entries[peer].cpuMedians[rep] / entries[n].cpuMedians[rep]);
+                    std::printf(", of thread CPU time %.2fx", median(cpuRatios));
+                }
+                std::printf("\n");
             }
         }
     }

@@ -1,0 +1,67 @@
+// shearwarp_profile: renders shearwarp_bench's scene (the CT head's 8-bit levels, the bone ramp, head-on, parallel)
+// without OpenImageIO, for valgrind --tool=callgrind, which cannot load OpenImageIO's libhwy (it executes rdtscp at
+// load time). The levels come from `shearwarp_bench --dump-levels FILE`, which prints this program's command line:
+//
+//   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
+//
+// One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N.
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/scene.h"
+#include "render/shearwarp/shear_warp_renderer.h"
+#include "shearwarp_scene.h"
+
+using namespace volscope;
+
+int main(int argc, char** argv) {
+    if (argc < 10) {
+        std::fprintf(stderr, "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]\n",
+                     argv[0]);
+        return 2;
+    }
+    VolumeGeometry g;
+    g.dims = glm::ivec3(std::stoi(argv[2]), std::stoi(argv[3]), std::stoi(argv[4]));
+    g.spacing = glm::dvec3(std::stod(argv[5]), std::stod(argv[6]), std::stod(argv[7]));
+    const ValueMapping mapping{std::stod(argv[8]), std::stod(argv[9])};
+    int frames = 10, size = 512, threads = 1;
+    for (int i = 10; i + 1 < argc; i += 2) {
+        const std::string a = argv[i];
+        if (a == "--frames") frames = std::stoi(argv[i + 1]);
+        else if (a == "--size") size = std::stoi(argv[i + 1]);
+        else if (a == "--threads") threads = std::stoi(argv[i + 1]);
+        else {
+            std::fprintf(stderr, "unknown option %s\n", a.c_str());
+            return 2;
+        }
+    }
+    std::vector<std::uint8_t> levels(std::size_t(g.voxelCount()));
+    std::ifstream in(argv[1], std::ios::binary);
+    if (!in.read(reinterpret_cast<char*>(levels.data()), std::streamsize(levels.size()))) {
+        std::fprintf(stderr, "%s: cannot read %zu bytes\n", argv[1], levels.size());
+        return 3;
+    }
+    auto volume = std::make_shared<const Volume>(g, VoxelStorage(std::move(levels)), mapping);
+    Scene scene(volume, bench::boneRamp(), Material{});
+    const Camera camera = frameVolume(g);
+    RenderSettings settings;
+    settings.width = settings.height = size;
+    settings.threads = threads;
+    ShearWarpRenderer renderer;
+    Image image;
+    RenderStats stats;
+    renderer.renderInto(scene, camera, settings, stats, image);
+    for (int n = 0; n < frames; ++n) {
+        stats = RenderStats{};
+        renderer.renderInto(scene, camera, settings, stats, image);
+    }
+    std::printf("%d frames, last: %.2f ms, %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
+                "shearwarp_bench's first lines)\n", frames, stats.totalMilliseconds(),
+                (unsigned long long)stats.samplesTaken, stats.extra["principal_axis"],
+                stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
+    return 0;
+}
