@@ -218,10 +218,11 @@ int main(int argc, char** argv) {
         RenderStats stats;
         renderer.render(scene, camera, settings, stats);
         std::vector<double> latency, frame;
+        Scene changedScene = scene;
         for (int n = 0; n < 5; ++n) {
             TransferFunction changed = tf;
             changed.opacityPoints[2].x += 10.0 * (n + 1);
-            Scene changedScene(volume, changed, material);
+            changedScene.setTransferFunction(changed);
             RenderStats s;
             const auto start = std::chrono::steady_clock::now();
             renderer.render(changedScene, camera, settings, s);
@@ -240,7 +241,7 @@ int main(int argc, char** argv) {
             moved.azimuthDegrees += 5.0 * (n + 1);
             RenderStats s;
             const auto start = std::chrono::steady_clock::now();
-            renderer.render(scene, moved, settings, s);
+            renderer.render(changedScene, moved, settings, s);  // the last TF: nothing to classify
             moves.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
             bool classified = false;
             for (const auto& [stage, ms] : s.stageMilliseconds) classified = classified || stage == "classify";
@@ -253,7 +254,7 @@ int main(int argc, char** argv) {
             side.azimuthDegrees += 90.0;
             RenderStats s;
             const auto start = std::chrono::steady_clock::now();
-            renderer.render(scene, side, settings, s);
+            renderer.render(changedScene, side, settings, s);
             const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
             std::printf("camera move to another principal axis (%s): whole render %.1f ms, encode %.1f ms, classify "
                         "%.1f ms\n", n == 0 ? "first time" : "again", ms, s.extra.count("encode_ms") ? s.extra["encode_ms"] : 0.0,

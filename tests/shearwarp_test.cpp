@@ -680,6 +680,72 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
 
 // --- Transfer-function changes and camera moves ---------------------------------------------------------------
 
+TEST(ShearWarpRenderer, OpacityThresholdDropsExactlyTheVoxelsAtOrBelowIt) {
+    // ML under its composite TF: the voxels kept are those whose classified opacity (TfTable::lookup of the voxel's
+    // value, at zero gradient) is above the threshold, counted here independently (ML's TF has no gradient axis); the image stays within the
+    // opacity left out. A threshold outside [0, 1) is a usage error.
+    auto volume = makeMarschnerLobbVolume(21);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    const Camera camera = frameVolume(volume->geometry());
+    std::vector<Image> images;
+    for (double threshold : {0.0, 0.05}) {
+        std::uint64_t expected = 0;
+        for (int k = 0; k < 21; ++k)
+            for (int j = 0; j < 21; ++j)
+                for (int i = 0; i < 21; ++i)
+                    {
+                        // kept: above the threshold, and not 0 once quantized to 16 bits (ClassifiedVoxel)
+                        const double a = scene.tfTable().lookup(volume->value(i, j, k), 0.0).a;
+                        expected += a > threshold && std::lround(a * 65535.0) > 0;
+                    }
+        ShearWarpOptions options;
+        options.transparentAlpha = threshold;
+        ShearWarpRenderer renderer(options);
+        RenderStats stats;
+        images.push_back(renderWith(renderer, scene, camera, settings, &stats));
+        std::printf("threshold %.2f: %.0f voxels kept (expected %llu)\n", threshold,
+                    stats.extra.at("nontransparent_voxels"), (unsigned long long)expected);
+        EXPECT_EQ(stats.extra.at("nontransparent_voxels"), double(expected));
+        EXPECT_GT(expected, 0u);
+    }
+    EXPECT_FALSE(identical(images[0], images[1]));
+    // Each dropped voxel had opacity <= 0.05 per unit distance; a ray crosses at most 2 * 21 sample spacings of them.
+    EXPECT_LT(compareImages(images[0], images[1]).maxAbs, 1.0 - std::pow(1.0 - 0.05, 2 * 21));
+    for (double bad : {-0.1, 1.0, std::nan("")}) {
+        ShearWarpOptions options;
+        options.transparentAlpha = bad;
+        EXPECT_THROW(ShearWarpRenderer{options}, UsageError);
+    }
+}
+
+TEST(ShearWarpRenderer, TfChangeEncodesOnlyTheSlicesItChanges) {
+    // value = j (the index axis a head-on view looks along, so k of the run-length encoding). A TF change above
+    // value 15.5 changes only the bricks of j = 16..23: the slices of the other two brick layers keep their
+    // encoding, and the image is what a fresh renderer draws.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(20, 24, 18);
+    auto volume = makeFloatVolume(g, [](int, int j, int) { return double(j); });
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.05}, {15.5, 0.05}, {23.0, 0.1}};
+    tf.colorPoints = {{0.0, glm::dvec3(0.2, 0.5, 1.0)}, {23.0, glm::dvec3(1.0, 0.5, 0.2)}};
+    Scene scene(volume, tf);
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    const Camera camera = frameVolume(g);
+    ShearWarpRenderer renderer;
+    RenderStats first, changed;
+    renderWith(renderer, scene, camera, settings, &first);
+    ASSERT_EQ(first.extra.at("principal_axis"), 1.0);
+    EXPECT_EQ(first.extra.at("encoded_slices"), 24.0);
+    tf.opacityPoints.back().y = 0.6;
+    scene.setTransferFunction(tf);
+    const Image incremental = renderWith(renderer, scene, camera, settings, &changed);
+    EXPECT_EQ(changed.extra.at("encoded_slices"), 8.0);
+    EXPECT_TRUE(identical(incremental, shearWarp(scene, camera, settings)));
+}
+
 TEST(ClassifiedVolume, ClassificationByStoredValueMatchesALookupPerVoxel) {
     // int16 voxels are classified once per stored value and copied; float voxels are looked up one by one. The same
     // values (exact in both types, with a slope and intercept) must give the same classified voxels, bit for bit.
@@ -744,6 +810,8 @@ TEST(ShearWarpRenderer, TfChangeReclassifiesOnlyWhatChangesAndCameraMovesReclass
                 changed.extra.at("transparent_bricks"), changed.extra.at("tf_change_ms"));
     EXPECT_GT(changed.extra.at("kept_bricks"), 0.0);
     EXPECT_GT(changed.extra.at("reclassified_bricks"), 0.0);
+    std::printf("TF change: %.0f of 64 slices encoded again\n", changed.extra.at("encoded_slices"));
+    EXPECT_GT(changed.extra.at("encoded_slices"), 0.0);
     // And the result is exactly what a fresh renderer draws with the new TF.
     EXPECT_TRUE(identical(incremental, shearWarp(scene, camera, settings)));
 }

@@ -92,6 +92,8 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         brickMax_.assign(bricks, 0.0);
         slot_.assign(bricks, -1);
         slotOf_.assign(bricks, -1);
+        brickRevision_.assign(bricks, 0);
+        layoutRevision_ = revision_ + 1;  // encodings of an earlier volume are void as a whole
         pool_.clear();
         table_ = TfTable{};
         transparentAlpha_ = -1.0;
@@ -179,11 +181,13 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
     stats.bricks = bricks;
     const double step = table.valueStep();
+    const std::uint64_t next = revision_ + 1;  // the revision this classification will have
     std::vector<int> todo;
     for (int b = 0; b < bricks; ++b) {
         const int i0 = std::clamp(static_cast<int>(std::floor((brickMin_[b] - table.valueMin) / step)), 0, n - 1);
         const int i1 = std::clamp(static_cast<int>(std::ceil((brickMax_[b] - table.valueMin) / step)), 0, n - 1);
         if (!(rangeMax.max(i0, i1) > transparentAlpha)) {
+            if (slot_[b] >= 0) brickRevision_[b] = next;
             slot_[b] = -1;
             ++stats.transparentBricks;
             continue;
@@ -198,6 +202,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
             pool_.resize(pool_.size() + kBrick * kBrick * kBrick);
         }
         slot_[b] = slotOf_[b];
+        brickRevision_[b] = next;
         todo.push_back(b);
     }
     stats.reclassifiedBricks = static_cast<int>(todo.size());
@@ -265,7 +270,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     nonTransparent_ = count;
     table_ = table;
     transparentAlpha_ = transparentAlpha;
-    ++revision_;
+    revision_ = next;
     stats.classifyMs = millisecondsSince(start);
     return stats;
 }
@@ -299,16 +304,37 @@ struct RunWriter {
 
 void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int threads) {
     const auto start = std::chrono::steady_clock::now();
-    axis_ = principalAxis;
     const glm::ivec3 axes((principalAxis + 1) % 3, (principalAxis + 2) % 3, principalAxis);
     const glm::ivec3 full = classified.dims();
-    dims_ = glm::ivec3(full[axes.x], full[axes.y], full[axes.z]);
-    const int ni = dims_.x, nj = dims_.y, nk = dims_.z;
-    slices_.assign(nk, RleSlice{});
+    const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
+    const int ni = dims.x, nj = dims.y, nk = dims.z;
     constexpr int kB = ClassifiedVolume::kBrick;
+    // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
+    const bool incremental = built_ && axis_ == principalAxis && dims_ == dims &&
+                             revision_ >= classified.layoutRevision() && int(slices_.size()) == nk;
+    std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
+    if (incremental) {
+        const glm::ivec3 bd = classified.brickDims();
+        for (int b = 0; b < bd.x * bd.y * bd.z; ++b)
+            if (classified.brickRevision(b) > revision_) {
+                const glm::ivec3 bc(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
+                layerChanged[bc[axes.z]] = 1;
+            }
+    } else {
+        slices_.resize(nk);  // every slice is cleared below; their storage is kept (no reallocation while growing)
+    }
+    axis_ = principalAxis;
+    dims_ = dims;
+    // A voxel's neighbour along i inside a brick (x fastest, then y, then z).
+    const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
+    std::vector<char> encoded(nk, 0);
 
     parallelFor(threads, nk, 1, [&](int k, int) {
+        if (!layerChanged[k / kB]) return;
+        encoded[k] = 1;
         RleSlice& s = slices_[k];
+        s.runs.clear();
+        s.voxels.clear();
         s.runStart.assign(nj + 3, 0);
         s.voxelStart.assign(nj + 3, 0);
         glm::ivec3 p(0);
@@ -333,14 +359,12 @@ void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int
                     writer.add(false, static_cast<std::uint32_t>(i1 - i0));
                     continue;
                 }
-                const ClassifiedVoxel* voxels = classified.brickVoxels(brick);
-                glm::ivec3 local = p % kB;
-                for (int i = i0; i < i1; ++i) {
-                    local[axes.x] = i % kB;
-                    const ClassifiedVoxel& v = voxels[(local.z * kB + local.y) * kB + local.x];
-                    const bool visible = v.premultiplied[3] != 0;
+                const glm::ivec3 local = p % kB;  // local[axes.x] = 0
+                const ClassifiedVoxel* v = classified.brickVoxels(brick) + (local.z * kB + local.y) * kB + local.x;
+                for (int i = i0; i < i1; ++i, v += strideI) {
+                    const bool visible = v->premultiplied[3] != 0;
                     writer.add(visible, 1);
-                    if (visible) s.voxels.push_back(v);
+                    if (visible) s.voxels.push_back(*v);
                 }
             }
             single(ni - 1);  // the pad after the last voxel
@@ -354,6 +378,7 @@ void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int
         stored_ += s.voxels.size();
         runs_ += s.runs.size();
     }
+    encodedSlices_ = static_cast<int>(std::count(encoded.begin(), encoded.end(), 1));
     built_ = true;
     revision_ = classified.revision();
     buildMs_ = millisecondsSince(start);

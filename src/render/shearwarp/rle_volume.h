@@ -84,6 +84,10 @@ public:
     std::uint64_t nonTransparentVoxels() const { return nonTransparent_; }
     // Bumped whenever some voxel's classification may have changed.
     std::uint64_t revision() const { return revision_; }
+    // The revision of the classification that last changed brick b (reclassified, or made transparent).
+    std::uint64_t brickRevision(int b) const { return brickRevision_[b]; }
+    // Encodings older than this are of another volume (or another size) and must be redone whole.
+    std::uint64_t layoutRevision() const { return layoutRevision_; }
 
 private:
     void prepare(const Volume& volume, bool needGradientMagnitude, int threads);
@@ -97,6 +101,8 @@ private:
     std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
     std::vector<int> slot_;                       // per brick: index in pool_, or -1 when transparent
     std::vector<int> slotOf_;                     // per brick: its slot when it has ever had one, else -1
+    std::vector<std::uint64_t> brickRevision_;    // per brick: see brickRevision()
+    std::uint64_t layoutRevision_ = 0;
     std::vector<ClassifiedVoxel> pool_;
     TfTable table_;                               // the table of the last classification
     double transparentAlpha_ = -1.0;
@@ -114,7 +120,9 @@ struct RleSlice {
 
 class RleVolume {
 public:
-    // Encodes `classified` with k along index axis `principalAxis` (i, j follow cyclically).
+    // Encodes `classified` with k along index axis `principalAxis` (i, j follow cyclically). When this copy holds an
+    // earlier classification of the same volume for the same axis, only the slices through bricks that changed since
+    // are encoded again.
     void build(const ClassifiedVolume& classified, int principalAxis, int threads);
 
     bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
@@ -124,6 +132,7 @@ public:
     std::uint64_t storedVoxels() const { return stored_; }
     std::uint64_t runCount() const { return runs_; }
     double buildMs() const { return buildMs_; }
+    int encodedSlices() const { return encodedSlices_; }  // by the last build
 
 private:
     bool built_ = false;
@@ -133,6 +142,7 @@ private:
     std::vector<RleSlice> slices_;
     std::uint64_t stored_ = 0, runs_ = 0;
     double buildMs_ = 0.0;
+    int encodedSlices_ = 0;
 };
 
 }  // namespace volscope

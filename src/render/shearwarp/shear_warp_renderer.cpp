@@ -5,6 +5,7 @@
 #include <climits>
 #include <cmath>
 #include <cstring>
+#include <string>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -87,7 +88,11 @@ struct ShearWarpRenderer::ShadeEntry {
 
 ShearWarpRenderer::ShearWarpRenderer() : ShearWarpRenderer(ShearWarpOptions{}) {}
 ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options)
-    : options_(options), intermediate_(std::make_unique<Intermediate>()), reduced_(std::make_unique<ReducedImage>()) {}
+    : options_(options), intermediate_(std::make_unique<Intermediate>()), reduced_(std::make_unique<ReducedImage>()) {
+    if (!(options_.transparentAlpha >= 0.0 && options_.transparentAlpha < 1.0))
+        throw UsageError("shearwarp: the opacity threshold must be in [0, 1), not " +
+                         std::to_string(options_.transparentAlpha));
+}
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
 namespace {
@@ -531,10 +536,25 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     }
 }
 
+// The final image is written with streaming stores: 32 bytes a pixel, 8 MB at 512^2, written and not read again
+// during the frame; a normal store would first read each cache line it fills (and evict the intermediate image).
+inline void streamStore(glm::dvec4* p, const glm::dvec4& v) {
+#if defined(__SSE2__)
+    _mm_stream_pd(&p->x, _mm_set_pd(v.y, v.x));
+    _mm_stream_pd(&p->z, _mm_set_pd(v.w, v.z));
+#else
+    *p = v;
+#endif
+}
+inline void streamFill(glm::dvec4* begin, glm::dvec4* end, const glm::dvec4& v) {
+    for (; begin < end; ++begin) streamStore(begin, v);
+}
+
 // Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
 // intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
 // -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out) writes it from the bilinear footprint u0 = floor(u),
-// fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width;
+// fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width
+// (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing.
 template <class Pixel>
 void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
@@ -568,29 +588,32 @@ void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSetti
             xBegin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, imageWidth));
             xEnd = hi < lo ? xBegin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(xBegin), imageWidth));
         }
-        std::fill(out, out + xBegin, missed);
-        std::fill(out + xEnd, out + settings.width, missed);
+        streamFill(out, out + xBegin, missed);
+        streamFill(out + xEnd, out + settings.width, missed);
         for (int x = xBegin; x < xEnd; ++x) {
             const glm::dvec3 h = h0 + double(x) * dx;
             double u = h.x, w = h.y;
             if (perspective) {
                 if (!(h.z > 0.0)) {
-                    out[x] = missed;
+                    streamStore(out + x, missed);
                     continue;
                 }
                 u /= h.z;
                 w /= h.z;
             }
             if (!(u > -1.0 && w > -1.0 && u < width && w < height)) {
-                out[x] = missed;
+                streamStore(out + x, missed);
                 continue;
             }
             // floor for u, w > -1 without a library call (SSE2 has no rounding instruction)
             int u0 = static_cast<int>(u), w0 = static_cast<int>(w);
             u0 -= u0 > u;
             w0 -= w0 > w;
-            pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out[x]);
+            pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x);
         }
+#if defined(__SSE2__)
+        _mm_sfence();  // the row's streaming stores are done before the parallel loop's join publishes them
+#endif
     });
 }
 
@@ -639,6 +662,7 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
         if (!cs.unchanged) stats.extra["tf_change_ms"] = ms;
         stats.extra["classify_ms"] = cs.prepareMs + cs.classifyMs;
         stats.extra["encode_ms"] = encoded ? rle.buildMs() : 0.0;
+        stats.extra["encoded_slices"] = encoded ? rle.encodedSlices() : 0;
         stats.extra["reclassified_bricks"] = cs.reclassifiedBricks;
         stats.extra["kept_bricks"] = cs.keptBricks;
         stats.extra["transparent_bricks"] = cs.transparentBricks;
@@ -729,14 +753,21 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
     // size is a fresh mapping, and its page faults cost more than the clearing).
     Intermediate& intermediate = *intermediate_;
     intermediate.stride = c.width + 2;
-    intermediate.pixels.assign(std::size_t(intermediate.stride) * (c.height + 2), splat(0.0f));
-    intermediate.links.assign(std::size_t(c.width + 1) * c.height, 0);
+    // Each band clears its own rows just before compositing them (in parallel, and into the cache it is about to
+    // work in); the border rows above and below are cleared here.
+    intermediate.pixels.resize(std::size_t(intermediate.stride) * (c.height + 2));
+    intermediate.links.resize(std::size_t(c.width + 1) * c.height);
+    std::fill(intermediate.row(-1) - 1, intermediate.row(0) - 1, splat(0.0f));
+    std::fill(intermediate.row(c.height) - 1, intermediate.row(c.height + 1) - 1, splat(0.0f));
     const int bands = std::clamp(kBandsPerThread * threads, 1, std::max(1, c.height));
     const int bandRows = (c.height + bands - 1) / bands;
     std::vector<Counters> counters(threads);
     const bool scanlines = !f.perspective && options_.shadeScanlinesOnce;
     parallelFor(threads, bands, 1, [&](int band, int worker) {
-        const int w0 = band * bandRows, w1 = std::min(c.height, w0 + bandRows);
+        const int w0 = std::min(c.height, band * bandRows), w1 = std::min(c.height, w0 + bandRows);
+        std::fill(intermediate.row(w0) - 1, intermediate.row(w1) - 1, splat(0.0f));
+        std::fill(intermediate.links.begin() + std::ptrdiff_t(w0) * (c.width + 1),
+                  intermediate.links.begin() + std::ptrdiff_t(w1) * (c.width + 1), 0);
         if (scanlines) {
             ShadedScanline scratch[2];
             scratch[0].reset(c.width);
@@ -776,25 +807,25 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
     // FrontToBack::over (colour + (1 - alpha) background, clamped to [0, 1]) in float, on the filtered pixel's
     // four channels at once: the intermediate image is float already, and this is the warp's per-pixel cost.
     const V4 background4{float(background.r), float(background.g), float(background.b), 0.0f};
-    warpToImage(f, threads, settings, image, backgroundPixel, [&](int u0, int w0, float fu, float fw, glm::dvec4& out) {
+    warpToImage(f, threads, settings, image, backgroundPixel, [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
         const V4* r0 = intermediate.row(w0) + u0;
         const V4* r1 = intermediate.row(w0 + 1) + u0;
         const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
         const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
         const V4 p = top + splat(fw) * (bottom - top);
         if (p[3] == 0.0f) {
-            out = backgroundPixel;
+            streamStore(out, backgroundPixel);
             return;
         }
         V4 o = p + splat(1.0f - p[3]) * background4;
 #if defined(__SSE2__)
         o = V4(_mm_min_ps(_mm_max_ps(__m128(o), _mm_setzero_ps()), _mm_set1_ps(1.0f)));
         o[3] = p[3];
-        _mm_storeu_pd(&out.x, _mm_cvtps_pd(__m128(o)));
-        _mm_storeu_pd(&out.z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
+        _mm_stream_pd(&out->x, _mm_cvtps_pd(__m128(o)));
+        _mm_stream_pd(&out->z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
 #else
         for (int ch = 0; ch < 3; ++ch) o[ch] = std::clamp(o[ch], 0.0f, 1.0f);
-        out = glm::dvec4(o[0], o[1], o[2], p[3]);
+        *out = glm::dvec4(o[0], o[1], o[2], p[3]);
 #endif
     });
     stats.addStage("warp", millisecondsSince(start));
@@ -844,7 +875,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const glm::dvec4 missed(background, 0.0);
     const TfTable& table = scene.tfTable();
     const std::size_t stride = std::size_t(reduced.stride);
-    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4& out) {
+    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
         const std::size_t e = std::size_t(w0 + 1) * stride + std::size_t(u0 + 1);
         const std::size_t corner[4] = {e, e + 1, e + stride, e + stride + 1};
         const double weight[4] = {(1.0 - fu) * (1.0 - fw), double(fu) * (1.0 - fw), (1.0 - fu) * double(fw),
@@ -858,7 +889,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
                 ++corners;
             }
         if (!(covered > 0.0)) {
-            out = missed;
+            streamStore(out, missed);
             return;
         }
         if (corners == 4) {  // inside: full coverage, and the lerp form (equal corners give exactly their value)
@@ -873,7 +904,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
         const glm::dvec4 classified = table.lookup(value, 0.0);
         FrontToBack accumulated;
         accumulated.add(premultiply(glm::dvec3(classified), classified.a * covered));
-        out = glm::dvec4(accumulated.over(background), accumulated.alpha);
+        streamStore(out, glm::dvec4(accumulated.over(background), accumulated.alpha));
     });
     stats.addStage("warp", millisecondsSince(start));
 

@@ -50,7 +50,8 @@ namespace volscope {
 
 struct ShearWarpOptions {
     // Voxels with opacity (per unitDistance) at or below this are transparent: not stored, never sampled. 0 skips
-    // only voxels that cannot contribute at all.
+    // only voxels that cannot contribute at all. In [0, 1) (the constructor throws UsageError otherwise); the CLI's
+    // `render --opacity-threshold`.
     double transparentAlpha = 0.0;
     // An intermediate pixel whose opacity reaches this is opaque and skipped from then on (unless the settings ask
     // for early termination at their own threshold). What is left unseen changes a pixel by at most 1 - this times
