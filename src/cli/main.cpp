@@ -126,6 +126,8 @@ int main(int argc, char** argv) {
     renderCmd->add_option("--threads", render.threads, "Worker threads (default 0: all cores)");
     renderCmd->add_flag("--empty-space-skipping,!--no-empty-space-skipping", render.rendererOptions.emptySpaceSkipping,
                         "raymarch: leap over bricks the transfer function makes empty (default on)");
+    renderCmd->add_option("--opacity-threshold", render.rendererOptions.opacityThreshold,
+                          "shearwarp: voxels of opacity at or below this, in [0, 1), are skipped (default 0)");
     renderCmd->add_flag("--jitter", render.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
     renderCmd->add_option("--seed", render.seed, "Seed of the jitter (default 1)");
     renderCmd->add_option("--session", render.session, "Read volume, TF, camera and settings from a session file; options given override it");

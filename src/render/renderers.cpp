@@ -36,7 +36,11 @@ std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOp
         }
     }
     if (name == "reference") return std::make_unique<ReferenceRenderer>();
-    if (name == "shearwarp") return std::make_unique<ShearWarpRenderer>();
+    if (name == "shearwarp") {
+        ShearWarpOptions shearWarp;
+        shearWarp.transparentAlpha = options.opacityThreshold;
+        return std::make_unique<ShearWarpRenderer>(shearWarp);
+    }
     std::string known;
     for (const std::string& n : rendererNames()) known += (known.empty() ? "" : ", ") + n;
     throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");

@@ -17,6 +17,7 @@ struct RendererOptions {
     bool verbose = false;
     bool emptySpaceSkipping = true;  // raymarch: leap over bricks the TF makes empty
     bool jitter = false;             // raymarch: seeded jitter of ray starts (RenderSettings::seed)
+    double opacityThreshold = 0.0;   // shearwarp: voxels of opacity at or below this are transparent (ShearWarpOptions)
 };
 
 // The names makeRenderer() knows, with "auto" first: the fastest renderer this machine can run.
