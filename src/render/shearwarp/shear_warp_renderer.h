@@ -5,8 +5,8 @@
 // 1. Factorize the view (shear_warp_factorization.h): principal axis, shear (and perspective scale) per slice, 2D warp.
 // 2. Classify only if the transfer function's table changed (rle_volume.h: bricks whose opacity range is zero are
 //    skipped, bricks whose table entries did not change are kept), and run-length encode the copy for this
-//    principal axis if it is out of date. A camera move never reclassifies; it encodes an axis's copy at most once
-//    per classification.
+//    principal axis if it is out of date (only its slices through bricks that changed). A camera move never
+//    reclassifies; it encodes an axis's copy at most once per classification.
 // 3. Composite the slices front to back into the intermediate image, whose scanlines run along voxel scanlines.
 //    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
 //    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
@@ -27,13 +27,15 @@
 // direction to the volume's centre.
 //
 // Mip, MinIp and Average (value_projection.h) reduce the slices' bilinearly resampled values instead of compositing
-// classified voxels, and classify the warped reduced value per final pixel, as the reference does.
+// classified voxels, and classify the warped reduced value per final pixel, as the reference does. They need no
+// classification: a TF change costs them nothing but the warp's lookups.
 //
 // Stats: stages "classify" (classification and encoding, when they ran), "shade" (the normal table), "composite",
-// "warp"; samplesTaken (slice samples composited), samplesSkipped (transparent by RLE + occluded by links), and
+// "warp"; for the reductions "resample" (an axis's value copy, once per volume and axis), "reduce", "warp".
+// samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
 // skipped_occluded, rle_voxels, nontransparent_voxels, reclassified_bricks, kept_bricks, transparent_bricks,
-// tf_change_ms when this render followed a transfer-function change).
+// classify_ms, encode_ms, encoded_slices, and tf_change_ms when this render followed a transfer-function change).
 #pragma once
 
 #include <cstdint>
