@@ -369,6 +369,30 @@ TEST(ShearWarpRenderer, MarschnerLobbMatchesTheReference) {
     }
 }
 
+TEST(ShearWarpRenderer, ColouredLightsMatchTheReference) {
+    // A coloured headlight and a coloured world-space light take the full-colour shading table (the grey one serves
+    // only grey lights): each channel's Blinn-Phong must match the reference's, with ML's colour TF.
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    scene.lights.front().color = glm::dvec3(1.0, 0.6, 0.3);
+    Light side;
+    side.headlight = false;
+    side.direction = glm::normalize(glm::dvec3(1.0, -0.5, 0.3));
+    side.color = glm::dvec3(0.2, 0.3, 0.8);
+    scene.lights.push_back(side);
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    settings.stepVoxels = 0.25;
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 27;
+    camera.elevationDegrees = 19;
+    const ImageDifference d = compareImages(shearWarp(scene, camera, settings), reference(scene, camera, settings));
+    std::printf("ML 41^3, coloured lights: shear-warp vs reference %s\n", describe(d).c_str());
+    // Measured 0.0345 (the white-light case of MarschnerLobbMatchesTheReference: 0.0317 for this view); its limit.
+    EXPECT_LT(d.rmse, 0.041);
+}
+
 std::filesystem::path ctHeadPath() {
     for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
                                     std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
