@@ -1,9 +1,11 @@
 #include "render/shearwarp/rle_volume.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "core/error.h"
 #include "core/optics.h"
@@ -90,6 +92,8 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         brickMax_.assign(bricks, 0.0);
         slot_.assign(bricks, -1);
         slotOf_.assign(bricks, -1);
+        brickRevision_.assign(bricks, 0);
+        layoutRevision_ = revision_ + 1;  // encodings of an earlier volume are void as a whole
         pool_.clear();
         table_ = TfTable{};
         transparentAlpha_ = -1.0;
@@ -113,6 +117,13 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
                 }
         });
         if (sameVolume) return;
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (std::int64_t n = 0; n < volume.voxelCount(); ++n) {
+            lo = std::min(lo, static_cast<double>(grid.data[n]));
+            hi = std::max(hi, static_cast<double>(grid.data[n]));
+        }
+        storedMin_ = lo;
+        storedMax_ = hi;
         const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
         parallelFor(threads, bricks, 16, [&](int b, int) {
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
@@ -170,11 +181,13 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
     stats.bricks = bricks;
     const double step = table.valueStep();
+    const std::uint64_t next = revision_ + 1;  // the revision this classification will have
     std::vector<int> todo;
     for (int b = 0; b < bricks; ++b) {
         const int i0 = std::clamp(static_cast<int>(std::floor((brickMin_[b] - table.valueMin) / step)), 0, n - 1);
         const int i1 = std::clamp(static_cast<int>(std::ceil((brickMax_[b] - table.valueMin) / step)), 0, n - 1);
         if (!(rangeMax.max(i0, i1) > transparentAlpha)) {
+            if (slot_[b] >= 0) brickRevision_[b] = next;
             slot_[b] = -1;
             ++stats.transparentBricks;
             continue;
@@ -189,31 +202,61 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
             pool_.resize(pool_.size() + kBrick * kBrick * kBrick);
         }
         slot_[b] = slotOf_[b];
+        brickRevision_[b] = next;
         todo.push_back(b);
     }
     stats.reclassifiedBricks = static_cast<int>(todo.size());
 
+    // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
+    auto classifyValue = [&](double value, double gradientMagnitude, std::uint16_t (&out)[4]) {
+        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude);
+        if (!(rgba.a > transparentAlpha)) {
+            out[0] = out[1] = out[2] = out[3] = 0;
+            return;
+        }
+        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
+        for (int ch = 0; ch < 4; ++ch) out[ch] = quantize(p[ch]);
+    };
     visitVoxelGrid(volume, [&](const auto& grid) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
+        // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a
+        // table indexed by it, and copy per voxel (the same numbers as a lookup per voxel, without the doubles).
+        std::vector<std::array<std::uint16_t, 4>> byStored;
+        int storedMin = 0;
+        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) {
+            if (!gradientTable && !todo.empty()) {
+                storedMin = static_cast<int>(storedMin_);
+                byStored.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
+                parallelFor(threads, static_cast<int>(byStored.size()), 1024, [&](int s, int) {
+                    std::uint16_t q[4];
+                    classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, q);
+                    std::copy(q, q + 4, byStored[s].begin());
+                });
+            }
+        }
         parallelFor(threads, static_cast<int>(todo.size()), 4, [&](int t, int) {
             const int b = todo[t];
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
             const glm::ivec3 lo = bc * kBrick, hi = glm::min(lo + kBrick, dims_);
             ClassifiedVoxel* out = pool_.data() + std::size_t(slot_[b]) * kBrick * kBrick * kBrick;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const std::size_t v = volume.index(i, j, k);
-                        const double value = grid.mapping.apply(grid.stored(i, j, k));
-                        const glm::dvec4 rgba = table.lookup(value, gradientTable ? gradientMagnitude_[v] : 0.0);
-                        ClassifiedVoxel& c = out[((k - lo.z) * kBrick + (j - lo.y)) * kBrick + (i - lo.x)];
-                        c.normal = normals_[v];
-                        if (!(rgba.a > transparentAlpha)) {
-                            c.premultiplied[0] = c.premultiplied[1] = c.premultiplied[2] = c.premultiplied[3] = 0;
-                            continue;
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const std::size_t row = volume.index(0, j, k);
+                    ClassifiedVoxel* c = out + ((k - lo.z) * kBrick + (j - lo.y)) * kBrick - lo.x;
+                    if (!byStored.empty()) {
+                        for (int i = lo.x; i < hi.x; ++i) {
+                            const auto& q = byStored[std::size_t(int(grid.data[row + i]) - storedMin)];
+                            std::copy(q.begin(), q.end(), c[i].premultiplied);
+                            c[i].normal = normals_[row + i];
                         }
-                        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
-                        for (int ch = 0; ch < 4; ++ch) c.premultiplied[ch] = quantize(p[ch]);
+                        continue;
                     }
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
+                        classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0, c[i].premultiplied);
+                        c[i].normal = normals_[row + i];
+                    }
+                }
         });
     });
 
@@ -227,7 +270,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     nonTransparent_ = count;
     table_ = table;
     transparentAlpha_ = transparentAlpha;
-    ++revision_;
+    revision_ = next;
     stats.classifyMs = millisecondsSince(start);
     return stats;
 }
@@ -261,16 +304,37 @@ struct RunWriter {
 
 void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int threads) {
     const auto start = std::chrono::steady_clock::now();
-    axis_ = principalAxis;
     const glm::ivec3 axes((principalAxis + 1) % 3, (principalAxis + 2) % 3, principalAxis);
     const glm::ivec3 full = classified.dims();
-    dims_ = glm::ivec3(full[axes.x], full[axes.y], full[axes.z]);
-    const int ni = dims_.x, nj = dims_.y, nk = dims_.z;
-    slices_.assign(nk, RleSlice{});
+    const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
+    const int ni = dims.x, nj = dims.y, nk = dims.z;
     constexpr int kB = ClassifiedVolume::kBrick;
+    // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
+    const bool incremental = built_ && axis_ == principalAxis && dims_ == dims &&
+                             revision_ >= classified.layoutRevision() && int(slices_.size()) == nk;
+    std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
+    if (incremental) {
+        const glm::ivec3 bd = classified.brickDims();
+        for (int b = 0; b < bd.x * bd.y * bd.z; ++b)
+            if (classified.brickRevision(b) > revision_) {
+                const glm::ivec3 bc(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
+                layerChanged[bc[axes.z]] = 1;
+            }
+    } else {
+        slices_.resize(nk);  // every slice is cleared below; their storage is kept (no reallocation while growing)
+    }
+    axis_ = principalAxis;
+    dims_ = dims;
+    // A voxel's neighbour along i inside a brick (x fastest, then y, then z).
+    const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
+    std::vector<char> encoded(nk, 0);
 
     parallelFor(threads, nk, 1, [&](int k, int) {
+        if (!layerChanged[k / kB]) return;
+        encoded[k] = 1;
         RleSlice& s = slices_[k];
+        s.runs.clear();
+        s.voxels.clear();
         s.runStart.assign(nj + 3, 0);
         s.voxelStart.assign(nj + 3, 0);
         glm::ivec3 p(0);
@@ -295,14 +359,12 @@ void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int
                     writer.add(false, static_cast<std::uint32_t>(i1 - i0));
                     continue;
                 }
-                const ClassifiedVoxel* voxels = classified.brickVoxels(brick);
-                glm::ivec3 local = p % kB;
-                for (int i = i0; i < i1; ++i) {
-                    local[axes.x] = i % kB;
-                    const ClassifiedVoxel& v = voxels[(local.z * kB + local.y) * kB + local.x];
-                    const bool visible = v.premultiplied[3] != 0;
+                const glm::ivec3 local = p % kB;  // local[axes.x] = 0
+                const ClassifiedVoxel* v = classified.brickVoxels(brick) + (local.z * kB + local.y) * kB + local.x;
+                for (int i = i0; i < i1; ++i, v += strideI) {
+                    const bool visible = v->premultiplied[3] != 0;
                     writer.add(visible, 1);
-                    if (visible) s.voxels.push_back(v);
+                    if (visible) s.voxels.push_back(*v);
                 }
             }
             single(ni - 1);  // the pad after the last voxel
@@ -316,6 +378,7 @@ void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int
         stored_ += s.voxels.size();
         runs_ += s.runs.size();
     }
+    encodedSlices_ = static_cast<int>(std::count(encoded.begin(), encoded.end(), 1));
     built_ = true;
     revision_ = classified.revision();
     buildMs_ = millisecondsSince(start);

@@ -3,8 +3,10 @@
 // ClassifiedVolume: the volume cut into 8^3 bricks, each with the min/max of its voxel values. A transfer-function
 // change reclassifies only bricks that can change: a brick whose value range maps to opacity <= the transparency
 // threshold everywhere is marked transparent without touching a voxel; a brick whose table entries are the same in
-// the old and the new table keeps its classified voxels; only the rest are looked up again. Normals (grid central
-// differences, quantized to a hemisphere octahedral map) are computed once per volume.
+// the old and the new table keeps its classified voxels; only the rest are looked up again. For integer voxels of
+// up to 16 bits and a 1D table the lookup is done once per stored value (at most 65536 of them) and the voxels copy
+// their entry. Normals (grid central differences, quantized to a hemisphere octahedral map) are computed once per
+// volume.
 //
 // RleVolume: one run-length encoded copy per principal axis, slice by slice along k, scanlines along i, with runs
 // alternating transparent / non-transparent (starting with a transparent run, possibly empty). Only non-transparent
@@ -82,6 +84,10 @@ public:
     std::uint64_t nonTransparentVoxels() const { return nonTransparent_; }
     // Bumped whenever some voxel's classification may have changed.
     std::uint64_t revision() const { return revision_; }
+    // The revision of the classification that last changed brick b (reclassified, or made transparent).
+    std::uint64_t brickRevision(int b) const { return brickRevision_[b]; }
+    // Encodings older than this are of another volume (or another size) and must be redone whole.
+    std::uint64_t layoutRevision() const { return layoutRevision_; }
 
 private:
     void prepare(const Volume& volume, bool needGradientMagnitude, int threads);
@@ -90,10 +96,13 @@ private:
     glm::ivec3 dims_{0};
     glm::ivec3 brickDims_{0};
     std::vector<double> brickMin_, brickMax_;
+    double storedMin_ = 0.0, storedMax_ = 0.0;   // the stored (unmapped) voxel values' range
     std::vector<std::uint16_t> normals_;          // per voxel, x fastest
     std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
     std::vector<int> slot_;                       // per brick: index in pool_, or -1 when transparent
     std::vector<int> slotOf_;                     // per brick: its slot when it has ever had one, else -1
+    std::vector<std::uint64_t> brickRevision_;    // per brick: see brickRevision()
+    std::uint64_t layoutRevision_ = 0;
     std::vector<ClassifiedVoxel> pool_;
     TfTable table_;                               // the table of the last classification
     double transparentAlpha_ = -1.0;
@@ -111,7 +120,9 @@ struct RleSlice {
 
 class RleVolume {
 public:
-    // Encodes `classified` with k along index axis `principalAxis` (i, j follow cyclically).
+    // Encodes `classified` with k along index axis `principalAxis` (i, j follow cyclically). When this copy holds an
+    // earlier classification of the same volume for the same axis, only the slices through bricks that changed since
+    // are encoded again.
     void build(const ClassifiedVolume& classified, int principalAxis, int threads);
 
     bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
@@ -121,6 +132,7 @@ public:
     std::uint64_t storedVoxels() const { return stored_; }
     std::uint64_t runCount() const { return runs_; }
     double buildMs() const { return buildMs_; }
+    int encodedSlices() const { return encodedSlices_; }  // by the last build
 
 private:
     bool built_ = false;
@@ -130,6 +142,7 @@ private:
     std::vector<RleSlice> slices_;
     std::uint64_t stored_ = 0, runs_ = 0;
     double buildMs_ = 0.0;
+    int encodedSlices_ = 0;
 };
 
 }  // namespace volscope

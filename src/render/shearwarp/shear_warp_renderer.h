@@ -5,8 +5,8 @@
 // 1. Factorize the view (shear_warp_factorization.h): principal axis, shear (and perspective scale) per slice, 2D warp.
 // 2. Classify only if the transfer function's table changed (rle_volume.h: bricks whose opacity range is zero are
 //    skipped, bricks whose table entries did not change are kept), and run-length encode the copy for this
-//    principal axis if it is out of date. A camera move never reclassifies; it encodes an axis's copy at most once
-//    per classification.
+//    principal axis if it is out of date (only its slices through bricks that changed). A camera move never
+//    reclassifies; it encodes an axis's copy at most once per classification.
 // 3. Composite the slices front to back into the intermediate image, whose scanlines run along voxel scanlines.
 //    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
 //    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
@@ -24,13 +24,18 @@
 // interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
 // chord is quantized, see the tests); the final image is resampled from an intermediate image at about the
 // volume's resolution; normals are quantized (about 0.7 degrees); in perspective, specular highlights use the
-// direction to the volume's centre. Composite mode only: other modes throw UsageError.
+// direction to the volume's centre.
+//
+// Mip, MinIp and Average (value_projection.h) reduce the slices' bilinearly resampled values instead of compositing
+// classified voxels, and classify the warped reduced value per final pixel, as the reference does. They need no
+// classification: a TF change costs them nothing but the warp's lookups.
 //
 // Stats: stages "classify" (classification and encoding, when they ran), "shade" (the normal table), "composite",
-// "warp"; samplesTaken (slice samples composited), samplesSkipped (transparent by RLE + occluded by links), and
+// "warp"; for the reductions "resample" (an axis's value copy, once per volume and axis), "reduce", "warp".
+// samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
 // skipped_occluded, rle_voxels, nontransparent_voxels, reclassified_bricks, kept_bricks, transparent_bricks,
-// tf_change_ms when this render followed a transfer-function change).
+// classify_ms, encode_ms, encoded_slices, and tf_change_ms when this render followed a transfer-function change).
 #pragma once
 
 #include <cstdint>
@@ -41,12 +46,14 @@
 #include "render/renderer.h"
 #include "render/shearwarp/rle_volume.h"
 #include "render/shearwarp/shear_warp_factorization.h"
+#include "render/shearwarp/value_projection.h"
 
 namespace volscope {
 
 struct ShearWarpOptions {
     // Voxels with opacity (per unitDistance) at or below this are transparent: not stored, never sampled. 0 skips
-    // only voxels that cannot contribute at all.
+    // only voxels that cannot contribute at all. In [0, 1) (the constructor throws UsageError otherwise); the CLI's
+    // `render --opacity-threshold`.
     double transparentAlpha = 0.0;
     // An intermediate pixel whose opacity reaches this is opaque and skipped from then on (unless the settings ask
     // for early termination at their own threshold). What is left unseen changes a pixel by at most 1 - this times
@@ -78,6 +85,9 @@ public:
 
 private:
     struct ShadeEntry;
+    void renderReduction(const Scene& scene, const Camera& camera, const RenderSettings& settings, int threads,
+                         RenderStats& stats, Image& image);
+
     ShearWarpOptions options_;
     std::weak_ptr<const Volume> volume_;
     ClassifiedVolume classified_;
@@ -91,6 +101,8 @@ private:
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;
     std::unique_ptr<Intermediate> intermediate_;  // kept from frame to frame for its storage
+    ValueSlices values_[3];                        // Mip, MinIp, Average: the values per principal axis
+    std::unique_ptr<ReducedImage> reduced_;
 };
 
 }  // namespace volscope
