@@ -50,3 +50,29 @@ bool mayBeVisible(float value) {
     int i0 = int(clamp(floor(x), 0.0, last)), i1 = int(clamp(ceil(x), 0.0, last));
     return texelFetch(tfMaxAlphaTexture, ivec2(i0, 0), 0).r > 0.0 || texelFetch(tfMaxAlphaTexture, ivec2(i1, 0), 0).r > 0.0;
 }
+
+// Pre-integrated classification of a segment whose value goes from sFront to sBack (Engel, Kraus, Ertl 2001).
+// Mirrors PreintegrationTable::lookup (core/preintegration.h): a size x size RGBA32F texture, s_f fastest, of
+// premultiplied colour and opacity over PreintegrationTable::segmentLength, read bilinearly with the coordinates
+// clamped to the table.
+uniform sampler2D preintegrationTexture;
+uniform int preintegrationSize;
+uniform float preintegrationValueMin;
+uniform float preintegrationInvValueStep;  // 1 / PreintegrationTable::valueStep()
+
+vec4 preintegrationEntry(int f, int b) { return texelFetch(preintegrationTexture, ivec2(f, b), 0); }
+
+vec4 lookupPreintegrated(float sFront, float sBack) {
+    vec2 x = clamp((vec2(sFront, sBack) - preintegrationValueMin) * preintegrationInvValueStep, vec2(0.0),
+                   vec2(float(preintegrationSize - 1)));
+#ifdef VS_HARDWARE_FILTERING
+    return texture(preintegrationTexture, (x + 0.5) / float(preintegrationSize));
+#else
+    ivec2 i0 = min(ivec2(x), ivec2(preintegrationSize - 1));
+    ivec2 i1 = min(i0 + 1, ivec2(preintegrationSize - 1));
+    vec2 f = x - vec2(i0);
+    vec4 a = mix(preintegrationEntry(i0.x, i0.y), preintegrationEntry(i1.x, i0.y), f.x);
+    vec4 b = mix(preintegrationEntry(i0.x, i1.y), preintegrationEntry(i1.x, i1.y), f.x);
+    return mix(a, b, f.y);
+#endif
+}

@@ -37,3 +37,19 @@ void add(inout FrontToBack acc, vec4 premultiplied) {
 
 // Clamped to [0, 1] as FrontToBack::over clamps (display-referred: highlights can pass 1).
 vec3 over(FrontToBack acc, vec3 background) { return clamp(acc.color + (1.0 - acc.alpha) * background, 0.0, 1.0); }
+
+// Mirrors rescaleSegment (core/preintegration.h): a pre-integrated entry for fromLength mm used over toLength mm.
+vec4 rescaleSegment(vec4 entry, float fromLength, float toLength) {
+    if (!(entry.a > 0.0) || !(toLength > 0.0)) return vec4(0.0);
+    float alpha = opacityCorrection(entry.a, toLength, fromLength);
+    return vec4(entry.rgb * (alpha / entry.a), alpha);
+}
+
+// Shades a premultiplied (pre-integrated) colour: lighting is linear in the colour, so shading the colour per unit
+// opacity and premultiplying again is shading the segment's colour. Needs shading.glsl with VS_MAX_LIGHTS.
+#ifdef VS_MAX_LIGHTS
+vec4 shadePremultiplied(vec4 premultiplied, vec3 gradient, vec3 toEye) {
+    if (!(premultiplied.a > 0.0)) return premultiplied;
+    return vec4(shadeSample(premultiplied.rgb / premultiplied.a, gradient, toEye) * premultiplied.a, premultiplied.a);
+}
+#endif

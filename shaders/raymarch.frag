@@ -9,10 +9,13 @@
 //   VS_JITTER              seeded per-pixel offset of the sample lattice, against wood-grain
 //   VS_HARDWARE_FILTERING  the texture unit's trilinear/linear filtering instead of exact interpolation
 //   VS_MAX_LIGHTS          size of the light arrays
+//   VS_PREINTEGRATED       pre-integrated classification (Engel, Kraus, Ertl 2001) of each sample's interval, from
+//                          the values at its two ends (shared with the neighbours), for 1D TFs (composite only)
 //
 // Empty-space skipping keeps the sample lattice: a ray in an empty brick jumps to the first lattice sample at or
 // beyond the brick's exit, so every sample it does take sits where the reference puts it.
 
+#include "camera_ray.glsl"
 #include "sampling.glsl"
 #include "gradient.glsl"
 #include "classification.glsl"
@@ -24,27 +27,15 @@
 #define VS_MODE_MINIP 2
 #define VS_MODE_AVERAGE 3
 
-// The camera, as Camera::rayThroughPixel builds rays (core/camera.cpp), carried into index space.
-uniform mat4 indexFromView;
-uniform mat3 worldFromViewAxes;  // rotation part of Camera::worldFromView(): world ray directions
-uniform vec2 halfExtent;         // Camera::halfExtent(aspect)
-uniform vec2 viewportSize;
-uniform bool perspective;
-
 uniform vec3 boxMin;  // Scene::indexBox
 uniform vec3 boxMax;
 uniform float stepMm;        // RenderSettings::stepMillimetres
 uniform float unitDistance;  // Scene::unitDistance
 uniform vec3 background;
 
-uniform Material material;
-uniform int lightCount;
-uniform vec3 lightToLight[VS_MAX_LIGHTS];  // world space, unit
-uniform vec3 lightColor[VS_MAX_LIGHTS];
-uniform float minGradient;  // kMinGradientFraction * the volume's largest grid gradient
-
 uniform float terminationAlpha;
 uniform uint jitterSeed;
+uniform float preintegrationLength;  // PreintegrationTable::segmentLength (== stepMm)
 
 // Brick grid for empty-space skipping (src/render/gl/brick_grid.h): brick b covers the index-space box
 // [b * brickSize - 0.5, (b + 1) * brickSize - 0.5); occupancy 0 means no sample in it can have alpha > 0.
@@ -64,13 +55,6 @@ uint pcgHash(uint v) {
     return (word >> 22u) ^ word;
 }
 
-vec3 shadeSample(vec3 rgb, vec3 gradient, vec3 toEye) {
-    vec3 sum = vec3(0.0);
-    for (int l = 0; l < lightCount; ++l)
-        sum += shadeBlinnPhong(rgb, gradient, minGradient, lightToLight[l], toEye, lightColor[l], material);
-    return sum;
-}
-
 // Ray parameter at which o + t d leaves the box of brick `brick`.
 float brickExit(vec3 o, vec3 invD, ivec3 brick) {
     vec3 lo = vec3(brick) * brickSize - 0.5, hi = lo + brickSize;
@@ -82,13 +66,8 @@ void main() {
     fragStats = uvec4(0u);
     fragColor = vec4(background, 0.0);
 
-    // Camera::rayThroughPixel: NDC of the pixel centre. gl_FragCoord.y counts from the bottom and the image is
-    // flipped on readback (row 0 at the top), so ndcY = 1 - 2 (row + 0.5) / height = 2 gl_FragCoord.y / height - 1.
-    vec2 ndc = 2.0 * gl_FragCoord.xy / viewportSize - 1.0;
-    vec3 dirView = perspective ? normalize(vec3(ndc * halfExtent, -1.0)) : vec3(0.0, 0.0, -1.0);
-    vec3 originView = perspective ? vec3(0.0) : vec3(ndc * halfExtent, 0.0);
-    vec3 o = (indexFromView * vec4(originView, 1.0)).xyz;
-    vec3 d = mat3(indexFromView) * dirView;  // not unit in index space: t stays in world mm
+    vec3 o, d, dirView;
+    fragmentRay(o, d, dirView);  // camera_ray.glsl; d is not unit in index space: t stays in world mm
     vec3 toEye = -(worldFromViewAxes * dirView);
 
     float tEntry, tExit;
@@ -113,6 +92,10 @@ void main() {
 #ifdef VS_EMPTY_SPACE_SKIP
     vec3 invD = 1.0 / d;  // +-inf on axes the ray is parallel to; brickExit's max/min then ignore them
 #endif
+#ifdef VS_PREINTEGRATED
+    float frontValue = 0.0;
+    bool haveFront = false;
+#endif
     int i = 0;
     while (i < count) {
         vec2 s = sampleAt(i, fullSteps, remainder, stepMm, jitter);
@@ -132,6 +115,38 @@ void main() {
             next = min(max(next, i + 1), count);
             skippedEmpty += uint(next - i);
             i = next;
+#ifdef VS_PREINTEGRATED
+            haveFront = false;  // the next interval's front end was not sampled
+#endif
+            continue;
+        }
+#endif
+#ifdef VS_PREINTEGRATED
+        {
+            // Sample i stands for the interval [a, a + s.y] (jitter moves only its point sample, not its ends).
+            float a = s.x - jitter * s.y;
+            if (!haveFront) {
+                frontValue = sampleVolume(entry + a * d);
+                ++taken;
+            }
+            float backValue = sampleVolume(entry + (a + s.y) * d);
+            ++taken;
+            ++i;
+            vec4 segment = rescaleSegment(lookupPreintegrated(frontValue, backValue), preintegrationLength, s.y);
+            frontValue = backValue;
+            haveFront = true;
+            if (!(segment.a > 0.0)) continue;
+#ifdef VS_SHADE
+            segment = shadePremultiplied(segment, gradientAt(entry + (a + 0.5 * s.y) * d), toEye);
+#endif
+            add(acc, segment);
+#ifdef VS_EARLY_TERMINATION
+            if (acc.alpha >= terminationAlpha) {
+                fragStats.z = uint(count - i);
+                fragStats.w = 1u;
+                break;
+            }
+#endif
             continue;
         }
 #endif

@@ -19,3 +19,19 @@ vec3 shadeBlinnPhong(vec3 rgb, vec3 gradient, float minGradient, vec3 toLight, v
     float highlight = nDotH > 0.0 ? pow(nDotH, m.specularPower) : (m.specularPower == 0.0 ? 1.0 : 0.0);
     return (rgb * (m.ambient + m.diffuse * nDotL) + m.specular * highlight) * lightColor;
 }
+
+// The scene's material and lights (Scene::material, Scene::lights), summed over the lights as the reference does.
+#ifdef VS_MAX_LIGHTS
+uniform Material material;
+uniform int lightCount;
+uniform vec3 lightToLight[VS_MAX_LIGHTS];  // world space, unit
+uniform vec3 lightColor[VS_MAX_LIGHTS];
+uniform float minGradient;  // kMinGradientFraction * the volume's largest grid gradient
+
+vec3 shadeSample(vec3 rgb, vec3 gradient, vec3 toEye) {
+    vec3 sum = vec3(0.0);
+    for (int l = 0; l < lightCount; ++l)
+        sum += shadeBlinnPhong(rgb, gradient, minGradient, lightToLight[l], toEye, lightColor[l], material);
+    return sum;
+}
+#endif

@@ -5,6 +5,8 @@ add_library(volscope_core STATIC
   core/generators.cpp
   core/metrics.cpp
   core/orientation_marker.cpp
+  core/preintegration.cpp
+  core/proxy_slices.cpp
   core/scene.cpp
   core/slice_view.cpp
   core/transfer_function.cpp

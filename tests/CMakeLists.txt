@@ -83,3 +83,24 @@ add_test(NAME window_test COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<T
 add_test(NAME window_test_no_display COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY --unset=WAYLAND_DISPLAY
   $<TARGET_FILE:window_test> --gtest_filter=Window.NoDisplayIsGlUnavailable)
 set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;window")
+
+# View-aligned 3D-texture slicing: the proxy geometry and the pre-integration table (label cpu), and the slicing
+# renderer once per backend (labels gl;egl and gl;osmesa) against Beer-Lambert and the reference, with its skips,
+# blend orders, pre-integration (also the ray-marcher's), perspective and the 8-bit target.
+add_executable(slicing_test slicing_test.cpp)
+target_link_libraries(slicing_test PRIVATE volscope_render_gl volscope_render_reference volscope_io GTest::gtest_main)
+gtest_discover_tests(slicing_test TEST_FILTER "Proxy*:Preintegration.*" TEST_LIST slicing_test_cpu)
+gtest_discover_tests(slicing_test TEST_FILTER "Egl/*" TEST_LIST slicing_test_egl)
+gtest_discover_tests(slicing_test TEST_FILTER "OsMesa/*" TEST_LIST slicing_test_osmesa)
+file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/slicing_test_labels.cmake" [=[
+if(slicing_test_cpu)
+  set_tests_properties(${slicing_test_cpu} PROPERTIES LABELS "cpu")
+endif()
+if(slicing_test_egl)
+  set_tests_properties(${slicing_test_egl} PROPERTIES LABELS "gl;egl")
+endif()
+if(slicing_test_osmesa)
+  set_tests_properties(${slicing_test_osmesa} PROPERTIES LABELS "gl;osmesa")
+endif()
+]=])
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/slicing_test_labels.cmake")

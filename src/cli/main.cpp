@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
     renderCmd->add_option("--preset", render.preset, "Bundled transfer-function preset (see `volscope presets`); default ct-bone");
     renderCmd->add_option("--tf", render.tfFile, "Transfer-function file: volscope JSON or a 3D Slicer presets.xml");
     renderCmd->add_option("--tf-name", render.tfName, "Which preset of a Slicer presets.xml (e.g. CT-Bone)");
-    renderCmd->add_option("--renderer", render.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, shearwarp or reference");
+    renderCmd->add_option("--renderer", render.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, slice (view-aligned 3D-texture slicing), shearwarp or reference");
     renderCmd->add_option("--size", render.size, "Image size WxH (default 512x512)");
     renderCmd->add_option("--azimuth", render.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)");
     renderCmd->add_option("--elevation", render.elevation, "Degrees toward superior (default 0)");
@@ -125,9 +125,15 @@ int main(int argc, char** argv) {
                         "Stop rays once they are opaque (off by default for the reference)");
     renderCmd->add_option("--threads", render.threads, "Worker threads (default 0: all cores)");
     renderCmd->add_flag("--empty-space-skipping,!--no-empty-space-skipping", render.rendererOptions.emptySpaceSkipping,
-                        "raymarch: leap over bricks the transfer function makes empty (default on)");
+                        "raymarch, slice: leap over (no polygons in) bricks the transfer function makes empty (default on)");
     renderCmd->add_flag("--jitter", render.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
     renderCmd->add_option("--seed", render.seed, "Seed of the jitter (default 1)");
+    renderCmd->add_flag("--preintegration", render.rendererOptions.preintegration,
+                        "raymarch, slice: pre-integrated classification of a 1D transfer function (default off)");
+    renderCmd->add_flag("--back-to-front", render.rendererOptions.backToFront,
+                        "slice: blend planes back to front (default front to back, which --early-termination needs)");
+    renderCmd->add_flag("--8-bit-target", render.rendererOptions.eightBitTarget,
+                        "slice: blend into RGBA8 instead of RGBA32F (to see what it costs; default off)");
     renderCmd->add_option("--session", render.session, "Read volume, TF, camera and settings from a session file; options given override it");
     renderCmd->add_option("--save-session", render.saveSession, "Write what was rendered as a session file");
     renderCmd->add_flag("--orientation-marker", render.orientationMarker,

@@ -4,13 +4,14 @@
 
 #include "core/error.h"
 #include "render/gl/raymarch_renderer.h"
+#include "render/gl/slicing_renderer.h"
 #include "render/reference/reference_renderer.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 
 namespace volscope {
 
 std::vector<std::string> rendererNames() {
-    return {"auto", "raymarch", "shearwarp", "reference"};
+    return {"auto", "raymarch", "slice", "shearwarp", "reference"};
 }
 
 namespace {
@@ -19,13 +20,24 @@ std::unique_ptr<Renderer> makeRaymarch(const RendererOptions& options) {
     RaymarchOptions raymarch;
     raymarch.emptySpaceSkipping = options.emptySpaceSkipping;
     raymarch.jitter = options.jitter;
+    raymarch.preintegration = options.preintegration;
     return makeRaymarchRenderer(options.gl, raymarch);
+}
+
+std::unique_ptr<Renderer> makeSlicing(const RendererOptions& options) {
+    SlicingOptions slicing;
+    slicing.emptySpaceSkipping = options.emptySpaceSkipping;
+    slicing.preintegration = options.preintegration;
+    slicing.blendOrder = options.backToFront ? SlicingOptions::BlendOrder::BackToFront : SlicingOptions::BlendOrder::FrontToBack;
+    slicing.floatTarget = !options.eightBitTarget;
+    return makeSlicingRenderer(options.gl, slicing);
 }
 
 }  // namespace
 
 std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& options) {
     if (name == "raymarch") return makeRaymarch(options);
+    if (name == "slice") return makeSlicing(options);
     if (name == "auto") {
         try {
             return makeRaymarch(options);

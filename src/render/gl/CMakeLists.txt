@@ -29,6 +29,8 @@ add_library(volscope_render_gl STATIC
   gl_objects.cpp
   gl_textures.cpp
   raymarch_renderer.cpp
+  slicing_renderer.cpp
+  volume_uniforms.cpp
   shader_library.cpp
   "${VOLSCOPE_EMBEDDED_SHADERS}"
 )

@@ -10,11 +10,13 @@
 #include <glm/gtc/type_ptr.hpp>
 
 #include "core/error.h"
+#include "core/preintegration.h"
 #include "render/gl/brick_grid.h"
 #include "render/gl/filtering_probe.h"
 #include "render/gl/gl_objects.h"
 #include "render/gl/gl_textures.h"
 #include "render/gl/shader_library.h"
+#include "render/gl/volume_uniforms.h"
 
 namespace volscope {
 
@@ -26,7 +28,8 @@ double millisecondsSince(Clock::time_point start) {
 }
 
 // Texture units the ray-marcher binds.
-enum TextureUnit : GLint { kVolumeUnit = 0, kTfUnit = 1, kTfMaxAlphaUnit = 2, kOccupancyUnit = 3, kGradientUnit = 4 };
+enum TextureUnit : GLint { kVolumeUnit = 0, kTfUnit = 1, kTfMaxAlphaUnit = 2, kOccupancyUnit = 3, kGradientUnit = 4,
+                         kPreintegrationUnit = 5 };
 
 // Per-fragment stats (the uvec4 at location 1 of raymarch.frag).
 constexpr std::uint32_t kFlagTerminated = 1;
@@ -54,6 +57,13 @@ struct RaymarchRenderer::Impl {
     gl::Texture tfTexture, tfMaxAlphaTexture, occupancyTexture;
     std::size_t emptyBricks = 0;
     bool occupancyCurrent = false;
+
+    // The pre-integration table, for (the TF above, the step, the size).
+    bool preintegrationCurrent = false;
+    double preintegrationLength = 0.0;
+    int preintegrationSize = 0;
+    PreintegrationTable preintegrationTable;
+    gl::Texture preintegrationTexture;
 
     gl::FilteringProbe filteringProbe;
     gl::Framebuffer framebuffer;
@@ -158,6 +168,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         m.tfRevision = scene.transferFunctionRevision();
         m.tfStorage = table.rgba.data();
         m.occupancyCurrent = false;
+        m.preintegrationCurrent = false;
         uploadedTf = true;
     }
     const bool composite = settings.mode == CompositeMode::Composite;
@@ -175,6 +186,18 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
             m.occupancyCurrent = true;
         }
     }
+    const bool preintegrated = composite && options_.preintegration && table.gradientCount == 1;
+    double preintegrationMs = 0.0;
+    if (preintegrated && (!m.preintegrationCurrent || m.preintegrationLength != settings.stepMillimetres(scene) ||
+                          m.preintegrationSize != options_.preintegrationSize)) {
+        const auto start = Clock::now();
+        m.preintegrationTable = preintegrate(table, settings.stepMillimetres(scene), options_.preintegrationSize);
+        m.preintegrationTexture = gl::uploadPreintegrationTable(m.preintegrationTable, false);
+        m.preintegrationLength = settings.stepMillimetres(scene);
+        m.preintegrationSize = options_.preintegrationSize;
+        m.preintegrationCurrent = true;
+        preintegrationMs = millisecondsSince(start);
+    }
     const bool needGradients = composite && (scene.material.shade || table.gradientCount > 1);
     const bool useGradientTexture =
         needGradients && gl::gridGradientBytes(volume) <= options_.gradientTextureMaxBytes;
@@ -191,7 +214,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
                             (!useGradientTexture || m.filteringProbe.isExact(GL_RGB32F, true));
     // The filter mode may change between frames without a re-upload.
     for (auto [target, texture] : {std::pair{GL_TEXTURE_3D, &m.volumeTexture.texture}, std::pair{GL_TEXTURE_2D, &m.tfTexture},
-                                   std::pair{GL_TEXTURE_3D, &m.gradientTexture}}) {
+                                   std::pair{GL_TEXTURE_3D, &m.gradientTexture},
+                                   std::pair{GL_TEXTURE_2D, &m.preintegrationTexture}}) {
         if (!*texture) continue;
         glBindTexture(target, texture->id());
         const GLint filter = hardwareFiltering ? GL_LINEAR : GL_NEAREST;
@@ -216,23 +240,18 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     if (options_.jitter) defines.push_back("VS_JITTER");
     if (hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
     if (useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
+    if (preintegrated) defines.push_back("VS_PREINTEGRATED");
     const gl::Program& program = m.program(defines);
     const GLuint p = program.id();
     glUseProgram(p);
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
 
-    // --- Uniforms, computed in double as the reference computes them, then rounded once to float.
-    const VolumeGeometry& geometry = volume.geometry();
-    const double aspect = double(settings.width) / double(settings.height);
+    // --- Uniforms of the shared includes (volume_uniforms.h), then the ray-marcher's own.
     const glm::dmat4 worldFromView = camera.worldFromView();
-    const glm::mat4 indexFromView(geometry.indexFromWorld() * worldFromView);
-    glUniformMatrix4fv(loc("indexFromView"), 1, GL_FALSE, glm::value_ptr(indexFromView));
-    const glm::mat3 worldFromViewAxes{glm::dmat3(worldFromView)};
-    glUniformMatrix3fv(loc("worldFromViewAxes"), 1, GL_FALSE, glm::value_ptr(worldFromViewAxes));
-    const glm::vec2 halfExtent(camera.halfExtent(aspect));
-    glUniform2f(loc("halfExtent"), halfExtent.x, halfExtent.y);
-    glUniform2f(loc("viewportSize"), float(settings.width), float(settings.height));
-    glUniform1i(loc("perspective"), camera.projection == Projection::Perspective ? 1 : 0);
+    gl::setCameraRayUniforms(p, camera, volume.geometry(), settings.width, settings.height);
+    gl::setVolumeUniforms(p, volume, m.volumeTexture.format);
+    gl::setTfUniforms(p, table);
+    if (shade) gl::setShadingUniforms(p, scene, worldFromView);
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     glUniform3f(loc("boxMin"), float(boxMin.x), float(boxMin.y), float(boxMin.z));
@@ -242,38 +261,6 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     glUniform1f(loc("stepMm"), float(step));
     glUniform1f(loc("unitDistance"), float(scene.unitDistance()));
     glUniform3f(loc("background"), float(scene.background.r), float(scene.background.g), float(scene.background.b));
-
-    glUniform3i(loc("volumeDims"), volume.dims().x, volume.dims().y, volume.dims().z);
-    glUniform1f(loc("dataScale"), float(m.volumeTexture.format.dataScale));
-    glUniform1f(loc("dataOffset"), float(m.volumeTexture.format.dataOffset));
-    glUniform3f(loc("volumeSpacing"), float(geometry.spacing.x), float(geometry.spacing.y), float(geometry.spacing.z));
-    const glm::mat3 direction(geometry.direction);
-    glUniformMatrix3fv(loc("worldFromIndexAxes"), 1, GL_FALSE, glm::value_ptr(direction));
-
-    glUniform2i(loc("tfCount"), table.valueCount, table.gradientCount);
-    glUniform1f(loc("tfValueMin"), float(table.valueMin));
-    glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
-    glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? 1.0 / table.gradientStep() : 0.0));
-
-    if (shade) {
-        glUniform1f(loc("material.ambient"), float(scene.material.ambient));
-        glUniform1f(loc("material.diffuse"), float(scene.material.diffuse));
-        glUniform1f(loc("material.specular"), float(scene.material.specular));
-        glUniform1f(loc("material.specularPower"), float(scene.material.specularPower));
-        std::vector<glm::vec3> toLight, color;
-        for (const Light& light : scene.lights) {
-            const glm::dvec3 d = light.headlight ? glm::dmat3(worldFromView) * light.direction : light.direction;
-            toLight.emplace_back(glm::normalize(d));
-            color.emplace_back(light.color);
-        }
-        glUniform1i(loc("lightCount"), GLint(toLight.size()));
-        if (!toLight.empty()) {
-            glUniform3fv(loc("lightToLight"), GLsizei(toLight.size()), glm::value_ptr(toLight[0]));
-            glUniform3fv(loc("lightColor"), GLsizei(color.size()), glm::value_ptr(color[0]));
-        }
-        const double maxGradient = volume.stats().maxGradientMagnitude;
-        glUniform1f(loc("minGradient"), float(maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0));
-    }
     glUniform1f(loc("terminationAlpha"), float(settings.terminationAlpha));
     glUniform1ui(loc("jitterSeed"), GLuint(settings.seed ^ (settings.seed >> 32)));
     if (skipEmpty) {
@@ -281,6 +268,13 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         glUniform1f(loc("brickSize"), float(m.bricks.brickSize));
     }
 
+    if (preintegrated) {
+        gl::setPreintegrationUniforms(p, m.preintegrationTable);
+        glUniform1f(loc("preintegrationLength"), float(m.preintegrationTable.segmentLength));
+        glUniform1i(loc("preintegrationTexture"), kPreintegrationUnit);
+        glActiveTexture(GL_TEXTURE0 + kPreintegrationUnit);
+        glBindTexture(GL_TEXTURE_2D, m.preintegrationTexture.id());
+    }
     glUniform1i(loc("volumeTexture"), kVolumeUnit);
     glUniform1i(loc("tfTexture"), kTfUnit);
     glUniform1i(loc("tfMaxAlphaTexture"), kTfMaxAlphaUnit);
@@ -346,6 +340,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["gradient_texture"] = useGradientTexture ? 1.0 : 0.0;
     stats.extra["hardware_filtering"] = hardwareFiltering ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(taken) / (double(settings.width) * settings.height);
+    stats.extra["preintegrated"] = preintegrated ? 1.0 : 0.0;
+    stats.extra["preintegration_ms"] = preintegrationMs;
     return image;
 }
 

@@ -14,7 +14,7 @@
 // (skipped in empty bricks + left after early termination); extra: samples_skipped_empty,
 // samples_skipped_termination, rays_terminated_early, bricks, bricks_empty, uploaded_volume, uploaded_tf,
 // uploaded_gradients, gradient_texture (1 when gradients came from the gradient texture), hardware_filtering (1 when
-// the texture unit interpolated), samples_per_pixel.
+// the texture unit interpolated), samples_per_pixel, preintegrated, preintegration_ms (table rebuilt this frame).
 #pragma once
 
 #include <memory>
@@ -43,6 +43,11 @@ struct RaymarchOptions {
     // values: see shaders/gradient.glsl), made once per volume when it needs at most this many bytes (12 per
     // voxel: 85 MiB for a 256x256x108 CT); larger volumes, or 0 here, compute gradients from the volume texture.
     std::size_t gradientTextureMaxBytes = std::size_t(512) << 20;
+    // Pre-integrated classification (core/preintegration.h) of each sample's interval, composite mode with a 1D TF
+    // only (ignored otherwise; stats extra "preintegrated" says which); the table is rebuilt only when the TF
+    // revision, the step or the size changes.
+    bool preintegration = false;
+    int preintegrationSize = 256;
 };
 
 class RaymarchRenderer final : public Renderer {

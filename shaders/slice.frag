@@ -1,0 +1,84 @@
+// View-aligned 3D-texture slicing (Ikits, Kniss, Lefohn, Hansen, GPU Gems 2004, ch. 39): one fragment per pixel
+// and proxy plane, classified and shaded with the ray-marcher's includes, blended in plane order by the fixed
+// function (src/render/gl/slicing_renderer.cpp sets the blend equation). Defines:
+//   VS_SHADE, VS_TF_USES_GRADIENT, VS_HARDWARE_FILTERING, VS_GRADIENT_TEXTURE, VS_MAX_LIGHTS as in raymarch.frag;
+//   VS_PREINTEGRATED   classify the segment to the next plane from the pre-integration table
+//
+// The sample sits where the pixel's ray (Camera::rayThroughPixel) meets the plane, so the polygons decide only
+// coverage. Plane k at view depth sliceFront + (k + 0.5) sliceSpacing is met by a ray at the angle theta to the view
+// axis after t_k = depth_k / cos(theta): planes stay perpendicular to the view axis in perspective too, and the
+// slab between two planes is sliceSpacing / cos(theta) long along the ray, which the opacity correction uses.
+// At the ray's ends, the first and the last plane it meets also stand for the bit of the chord beyond them, so
+// that a plane's slabs add up to the ray's whole chord through the box (as the last partial sample of
+// core/sampling.h does): a uniform box gets Beer-Lambert's opacity exactly, whatever the slice spacing.
+
+#include "camera_ray.glsl"
+#include "sampling.glsl"
+#include "gradient.glsl"
+#include "classification.glsl"
+#include "shading.glsl"
+#include "compositing.glsl"
+
+uniform vec3 boxMin;  // Scene::indexBox
+uniform vec3 boxMax;
+uniform float sliceFront;    // SliceStack::front
+uniform float sliceSpacing;  // SliceStack::spacing, mm along the view axis
+uniform float unitDistance;
+uniform float preintegrationLength;  // PreintegrationTable::segmentLength (== sliceSpacing)
+
+flat in int planeIndex;
+layout(location = 0) out vec4 fragColor;  // premultiplied colour and opacity of this plane's slab
+
+void main() {
+    fragColor = vec4(0.0);
+    vec3 o, d, dirView;
+    fragmentRay(o, d, dirView);
+    vec3 toEye = -(worldFromViewAxes * dirView);
+    float tEntry, tExit;
+    if (!intersectBox(o, d, boxMin, boxMax, perspective ? 0.0 : -3.0e38, tEntry, tExit)) return;
+    float cosTheta = -dirView.z;
+    float spacing = sliceSpacing / cosTheta;
+    float tPlane = (sliceFront + (float(planeIndex) + 0.5) * sliceSpacing) / cosTheta;
+    // This ray's own test, not the rasteriser's, decides whether the plane is in the box (the neighbours' rule
+    // below asks the same question of planes k - 1 and k + 1).
+    if (tPlane < tEntry || tPlane > tExit) return;
+    vec3 entry = o + tEntry * d;
+#ifdef VS_PREINTEGRATED
+    // The segment from this plane to the next, with the chord's ends added to the first and last plane.
+    float start = tPlane - spacing < tEntry ? tEntry : tPlane;
+    float end = min(tPlane + spacing, tExit);
+    float sFront = sampleVolume(entry + (start - tEntry) * d);
+    float sBack = sampleVolume(entry + (end - tEntry) * d);
+    vec4 segment = rescaleSegment(lookupPreintegrated(sFront, sBack), preintegrationLength, end - start);
+    if (!(segment.a > 0.0)) return;
+#ifdef VS_SHADE
+    segment = shadePremultiplied(segment, gradientAt(entry + (0.5 * (start + end) - tEntry) * d), toEye);
+#endif
+    fragColor = segment;
+#else
+    // The slab of one spacing around the plane, with the chord's ends added to the first and last plane.
+    float start = tPlane - spacing < tEntry ? tEntry : tPlane - 0.5 * spacing;
+    float end = tPlane + spacing > tExit ? tExit : tPlane + 0.5 * spacing;
+    vec3 p = entry + (tPlane - tEntry) * d;
+    float value = sampleVolume(p);
+    vec4 classified;
+    vec3 gradient = vec3(0.0);
+    bool haveGradient = false;
+#ifdef VS_TF_USES_GRADIENT
+    if (!mayBeVisible(value)) return;
+    gradient = gradientAt(p);
+    haveGradient = true;
+    classified = lookupTf(value, length(gradient));
+#else
+    classified = lookupTf(value, 0.0);
+#endif
+    if (!(classified.a > 0.0)) return;
+    float alpha = opacityCorrection(classified.a, end - start, unitDistance);
+    vec3 rgb = classified.rgb;
+#ifdef VS_SHADE
+    if (!haveGradient) gradient = gradientAt(p);
+    rgb = shadeSample(rgb, gradient, toEye);
+#endif
+    fragColor = premultiply(rgb, alpha);
+#endif
+}

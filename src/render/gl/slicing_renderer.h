@@ -1,0 +1,73 @@
+// View-aligned 3D-texture slicing (Ikits, Kniss, Lefohn, Hansen, "Volume Rendering Techniques", GPU Gems 2004,
+// ch. 39): planes perpendicular to the view axis, spaced by the ray-marcher's step, cut by the volume's box into
+// proxy polygons on the CPU (core/proxy_slices.h), textured from the 3D volume, classified, shaded and opacity
+// corrected per fragment with the ray-marcher's shader includes (shaders/slice.frag), and blended in plane order
+// with premultiplied colour into a float target:
+// - back to front: (ONE, ONE_MINUS_SRC_ALPHA), "over";
+// - front to back: (ONE_MINUS_DST_ALPHA, ONE), "under" (Porter & Duff 1984), which allows the opacity skip.
+// Options: pre-integrated classification of the segment between planes for 1D TFs (Engel, Kraus, Ertl 2001;
+// core/preintegration.h), rebuilt only when the TF revision or the spacing changes; an 8-bit target (to measure
+// what it costs); two skips, each switchable:
+// - empty bricks: no polygon (or part of one) is made in bricks of the ray-marcher's brick grid (brick_grid.h) that
+//   the TF makes invisible; polygons are cut per non-empty brick instead of over the whole box. With
+//   pre-integration a segment reaches one spacing behind its plane, so the grid is dilated by one brick (and the
+//   skip is off for spacings over a brick);
+// - opaque image (front to back, RenderSettings::earlyTermination): planes are drawn in batches; before each batch
+//   a pass marks the pixels whose accumulated opacity has reached terminationAlpha (or that the box does not
+//   cover) in the depth buffer, so that later fragments there are rejected by the depth test, and an occlusion
+//   query counts them: once every pixel is marked, the remaining planes are not drawn.
+// Composite mode only.
+//
+// Stats: stages "upload", "proxy" (the polygons), "slice" (drawing to glFinish), "readback"; samplesTaken
+// (fragments shaded, from an occlusion query); extra: planes, polygons, vertices, planes_drawn, bricks,
+// bricks_empty, preintegrated, preintegration_ms (when the table was rebuilt this frame), uploaded_volume,
+// uploaded_tf, hardware_filtering.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "render/gl/gl_context.h"
+#include "render/renderer.h"
+
+namespace volscope {
+
+struct SlicingOptions {
+    enum class BlendOrder { FrontToBack, BackToFront };
+    BlendOrder blendOrder = BlendOrder::FrontToBack;
+    bool emptySpaceSkipping = true;
+    int brickSize = 8;
+    bool preintegration = false;
+    int preintegrationSize = 256;  // entries per axis of the table
+    bool floatTarget = true;       // false: RGBA8, only to measure its error (thin opacities round to 0 below 1/510)
+    int planesPerBatch = 16;       // planes between two opacity checks (early termination)
+    // As RaymarchOptions::filtering: the texture unit's filtering where it measures exact, else texelFetch.
+    bool hardwareFilteringWhereExact = true;
+};
+
+class SlicingRenderer final : public Renderer {
+public:
+    explicit SlicingRenderer(std::unique_ptr<gl::GlContext> context, SlicingOptions options = {});
+    ~SlicingRenderer() override;
+
+    std::string_view name() const override { return "slice"; }
+    // Throws UsageError for a mode other than composite; gl::GlResourceError as the ray-marcher does.
+    Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats) override;
+
+    const gl::GlContextInfo& contextInfo() const;
+    std::string describe() const override { return "slice on " + contextInfo().describe(); }
+    SlicingOptions& options() { return options_; }
+    const SlicingOptions& options() const { return options_; }
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+    SlicingOptions options_;
+};
+
+std::unique_ptr<SlicingRenderer> makeSlicingRenderer(gl::GlBackend backend = gl::GlBackend::Auto,
+                                                     SlicingOptions options = {},
+                                                     const gl::GlContextOptions& contextOptions = {});
+
+}  // namespace volscope

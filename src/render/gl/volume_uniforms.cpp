@@ -1,0 +1,82 @@
+#include "render/gl/volume_uniforms.h"
+
+#include <vector>
+
+#include <glm/gtc/type_ptr.hpp>
+
+#include "core/optics.h"
+
+namespace volscope::gl {
+
+void setCameraRayUniforms(GLuint p, const Camera& camera, const VolumeGeometry& geometry, int width, int height) {
+    const double aspect = double(width) / double(height);
+    const glm::dmat4 worldFromView = camera.worldFromView();
+    const glm::mat4 indexFromView(geometry.indexFromWorld() * worldFromView);
+    glUniformMatrix4fv(glGetUniformLocation(p, "indexFromView"), 1, GL_FALSE, glm::value_ptr(indexFromView));
+    const glm::mat3 worldFromViewAxes{glm::dmat3(worldFromView)};
+    glUniformMatrix3fv(glGetUniformLocation(p, "worldFromViewAxes"), 1, GL_FALSE, glm::value_ptr(worldFromViewAxes));
+    const glm::vec2 halfExtent(camera.halfExtent(aspect));
+    glUniform2f(glGetUniformLocation(p, "halfExtent"), halfExtent.x, halfExtent.y);
+    glUniform2f(glGetUniformLocation(p, "viewportSize"), float(width), float(height));
+    glUniform1i(glGetUniformLocation(p, "perspective"), camera.projection == Projection::Perspective ? 1 : 0);
+}
+
+void setVolumeUniforms(GLuint p, const Volume& volume, const VolumeTextureFormat& format) {
+    auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
+    const VolumeGeometry& geometry = volume.geometry();
+    glUniform3i(loc("volumeDims"), volume.dims().x, volume.dims().y, volume.dims().z);
+    glUniform1f(loc("dataScale"), float(format.dataScale));
+    glUniform1f(loc("dataOffset"), float(format.dataOffset));
+    glUniform3f(loc("volumeSpacing"), float(geometry.spacing.x), float(geometry.spacing.y), float(geometry.spacing.z));
+    const glm::mat3 direction(geometry.direction);
+    glUniformMatrix3fv(loc("worldFromIndexAxes"), 1, GL_FALSE, glm::value_ptr(direction));
+}
+
+void setTfUniforms(GLuint p, const TfTable& table) {
+    auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
+    glUniform2i(loc("tfCount"), table.valueCount, table.gradientCount);
+    glUniform1f(loc("tfValueMin"), float(table.valueMin));
+    glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
+    glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? 1.0 / table.gradientStep() : 0.0));
+}
+
+void setPreintegrationUniforms(GLuint p, const PreintegrationTable& table) {
+    glUniform1i(glGetUniformLocation(p, "preintegrationSize"), table.size);
+    glUniform1f(glGetUniformLocation(p, "preintegrationValueMin"), float(table.valueMin));
+    glUniform1f(glGetUniformLocation(p, "preintegrationInvValueStep"),
+                float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
+}
+
+void setShadingUniforms(GLuint p, const Scene& scene, const glm::dmat4& worldFromView) {
+    auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
+    glUniform1f(loc("material.ambient"), float(scene.material.ambient));
+    glUniform1f(loc("material.diffuse"), float(scene.material.diffuse));
+    glUniform1f(loc("material.specular"), float(scene.material.specular));
+    glUniform1f(loc("material.specularPower"), float(scene.material.specularPower));
+    std::vector<glm::vec3> toLight, color;
+    for (const Light& light : scene.lights) {
+        const glm::dvec3 d = light.headlight ? glm::dmat3(worldFromView) * light.direction : light.direction;
+        toLight.emplace_back(glm::normalize(d));
+        color.emplace_back(light.color);
+    }
+    glUniform1i(loc("lightCount"), GLint(toLight.size()));
+    if (!toLight.empty()) {
+        glUniform3fv(loc("lightToLight"), GLsizei(toLight.size()), glm::value_ptr(toLight[0]));
+        glUniform3fv(loc("lightColor"), GLsizei(color.size()), glm::value_ptr(color[0]));
+    }
+    const double maxGradient = scene.volume().stats().maxGradientMagnitude;
+    glUniform1f(loc("minGradient"), float(maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0));
+}
+
+Texture uploadPreintegrationTable(const PreintegrationTable& table, bool linear) {
+    std::vector<glm::vec4> rgba(table.rgba.begin(), table.rgba.end());
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_2D, texture.id());
+    setTextureSampling(GL_TEXTURE_2D, linear);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, table.size, table.size, 0, GL_RGBA, GL_FLOAT, rgba.data());
+    checkGlError("uploading the " + std::to_string(table.size) + "^2 pre-integration table");
+    return texture;
+}
+
+}  // namespace volscope::gl

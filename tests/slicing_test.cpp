@@ -1,0 +1,638 @@
+// View-aligned 3D-texture slicing and pre-integrated classification.
+//
+// CPU (label cpu): the proxy geometry of core/proxy_slices.h (planes through a corner or along an edge, views along
+// an axis, a box one voxel thick, convexity and order, the slabs' polygons integrating to the box's volume, shared
+// faces cut bit-identically) and the pre-integration table of core/preintegration.h against analytic answers.
+// GL (labels gl;egl and gl;osmesa, once per backend; a backend this machine lacks skips with a message): the slicing
+// renderer against Beer-Lambert and the double-precision reference, its convergence as the slices get denser, both
+// blend orders, both skips on and off, pre-integration in it and in the ray-marcher, perspective off the axis, the
+// 8-bit target. Images are small (<= 64x64): llvmpipe on two cores is slow.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <glad/gl.h>
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/optics.h"
+#include "core/preintegration.h"
+#include "core/proxy_slices.h"
+#include "core/scene.h"
+#include "io/preset_io.h"
+#include "io/volume_reader.h"
+#include "render/gl/gl_objects.h"
+#include "render/gl/raymarch_renderer.h"
+#include "render/gl/shader_library.h"
+#include "render/gl/slicing_renderer.h"
+#include "render/reference/reference_renderer.h"
+#include "test_scenes.h"
+#include "test_support.h"
+
+namespace volscope {
+namespace gl {
+void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backend); }
+}  // namespace gl
+namespace {
+
+using gl::GlBackend;
+using namespace test;
+
+// --- Proxy geometry -----------------------------------------------------------------------------------------------
+
+// Twice the signed area of the polygon projected on the plane perpendicular to `normal` (index space).
+double polygonArea(const SlicePolygon& p, const glm::dvec3& normal) {
+    glm::dvec3 sum(0.0);
+    for (int i = 0; i < p.count; ++i) sum += glm::cross(p.vertices[i], p.vertices[(i + 1) % p.count]);
+    return 0.5 * std::abs(glm::dot(sum, glm::normalize(normal)));
+}
+
+// Every vertex on the plane and on the box's surface; consecutive edges all turn the same way (convex, in order).
+void expectValidPolygon(const SlicePolygon& p, const DepthFunction& depth, double planeDepth, const glm::dvec3& lo,
+                        const glm::dvec3& hi) {
+    ASSERT_TRUE(p.count == 0 || (p.count >= 3 && p.count <= 6)) << p.count;
+    const double scale = glm::length(hi - lo) * glm::length(depth.gradient);
+    for (int i = 0; i < p.count; ++i) {
+        const glm::dvec3& v = p.vertices[i];
+        EXPECT_NEAR(depth(v), planeDepth, 1e-12 * std::max(1.0, scale));
+        int onFace = 0;
+        for (int a = 0; a < 3; ++a) {
+            EXPECT_GE(v[a], lo[a] - 1e-12);
+            EXPECT_LE(v[a], hi[a] + 1e-12);
+            onFace += (std::abs(v[a] - lo[a]) < 1e-12 || std::abs(v[a] - hi[a]) < 1e-12) ? 1 : 0;
+        }
+        EXPECT_GE(onFace, 1) << "vertex inside the box";
+    }
+    double sign = 0.0;
+    for (int i = 0; i < p.count; ++i) {
+        const glm::dvec3 e0 = p.vertices[(i + 1) % p.count] - p.vertices[i];
+        const glm::dvec3 e1 = p.vertices[(i + 2) % p.count] - p.vertices[(i + 1) % p.count];
+        const double turn = glm::dot(glm::cross(e0, e1), depth.gradient);
+        EXPECT_NE(turn, 0.0) << "three vertices in a line";
+        if (sign == 0.0) sign = turn;
+        EXPECT_GT(turn * sign, 0.0) << "not convex or out of order at vertex " << i;
+    }
+}
+
+TEST(ProxySlices, ViewAlongAnAxisCutsRectanglesAndTheFaceItself) {
+    const glm::dvec3 lo(0.0), hi(2.0, 3.0, 4.0);
+    const DepthFunction depth{{0.0, 0.0, 1.0}, 0.0};
+    for (double d : {0.0, 1.0, 2.5, 4.0}) {  // 0 and 4: the plane is a face
+        const SlicePolygon p = intersectPlaneBox(depth, d, lo, hi);
+        ASSERT_EQ(p.count, 4) << d;
+        expectValidPolygon(p, depth, d, lo, hi);
+        EXPECT_DOUBLE_EQ(polygonArea(p, depth.gradient), 6.0);
+    }
+    EXPECT_EQ(intersectPlaneBox(depth, -1e-9, lo, hi).count, 0);
+    EXPECT_EQ(intersectPlaneBox(depth, 4.0 + 1e-9, lo, hi).count, 0);
+}
+
+TEST(ProxySlices, PlanesThroughCornersAndAlongEdges) {
+    const glm::dvec3 lo(0.0), hi(1.0);
+    // Along the diagonal (1,1,1): a corner alone (no area), the triangle through three corners, the regular
+    // hexagon, the other triangle, the far corner.
+    const DepthFunction diagonal{{1.0, 1.0, 1.0}, 0.0};
+    const int counts[] = {0, 3, 6, 3, 0};
+    const double areas[] = {0.0, std::sqrt(3.0) / 2.0, 3.0 * std::sqrt(3.0) / 4.0, std::sqrt(3.0) / 2.0, 0.0};
+    const double depths[] = {0.0, 1.0, 1.5, 2.0, 3.0};
+    for (int n = 0; n <= 4; ++n) {
+        const double at = depths[n];
+        const SlicePolygon p = intersectPlaneBox(diagonal, at, lo, hi);
+        EXPECT_EQ(p.count, counts[n]) << "depth " << at;
+        expectValidPolygon(p, diagonal, at, lo, hi);
+        EXPECT_NEAR(polygonArea(p, diagonal.gradient), areas[n], 1e-12) << "depth " << at;
+    }
+    // Along (1,1,0): depth 0 touches the edge x = y = 0 only (no area); depth 1 holds two opposite edges (a
+    // rectangle of sqrt 2 by 1); depth 2 the far edge.
+    const DepthFunction edgeOn{{1.0, 1.0, 0.0}, 0.0};
+    EXPECT_EQ(intersectPlaneBox(edgeOn, 0.0, lo, hi).count, 0);
+    EXPECT_EQ(intersectPlaneBox(edgeOn, 2.0, lo, hi).count, 0);
+    const SlicePolygon p = intersectPlaneBox(edgeOn, 1.0, lo, hi);
+    ASSERT_EQ(p.count, 4);
+    expectValidPolygon(p, edgeOn, 1.0, lo, hi);
+    EXPECT_NEAR(polygonArea(p, edgeOn.gradient), std::sqrt(2.0), 1e-12);
+    // A flat box has no area; a box one voxel thick does.
+    EXPECT_EQ(intersectPlaneBox(diagonal, 0.5, glm::dvec3(0.0), glm::dvec3(1.0, 1.0, 0.0)).count, 0);
+}
+
+// The slabs' polygons integrate to the box's volume (midpoint rule over the depth: sum of area * spacing / |grad|),
+// for random views of an ordinary box and of one a voxel thick; the error is the midpoint rule's, O(spacing^2).
+TEST(ProxySlices, SlabsIntegrateToTheBoxVolume) {
+    std::mt19937 random(7);
+    std::normal_distribution<double> normal;
+    struct Box {
+        glm::dvec3 lo, hi;
+    };
+    const Box boxes[] = {{glm::dvec3(-0.5), glm::dvec3(9.5, 6.5, 4.5)}, {glm::dvec3(-0.5), glm::dvec3(15.5, 11.5, 0.5)}};
+    for (const Box& box : boxes) {
+        const glm::dvec3 extent = box.hi - box.lo;
+        const double volume = extent.x * extent.y * extent.z;
+        for (int trial = 0; trial < 20; ++trial) {
+            const DepthFunction depth{glm::normalize(glm::dvec3(normal(random), normal(random), normal(random))), 3.0};
+            const SliceStack stack = sliceStack(depth, box.lo, box.hi, 0.01, -1e9);
+            double sum = 0.0;
+            for (int k = 0; k < stack.count; ++k) {
+                const SlicePolygon p = intersectPlaneBox(depth, stack.depth(k), box.lo, box.hi);
+                expectValidPolygon(p, depth, stack.depth(k), box.lo, box.hi);
+                sum += polygonArea(p, depth.gradient) * stack.spacing;
+            }
+            // Midpoint rule on a piecewise-quadratic area: relative error ~ (spacing / thickness)^2.
+            EXPECT_NEAR(sum, volume, 2e-3 * volume) << "trial " << trial;
+        }
+    }
+}
+
+TEST(ProxySlices, BoxesSharingAFaceCutItIdentically) {
+    const DepthFunction depth{glm::normalize(glm::dvec3(0.3, -0.7, 0.64)), 10.0};
+    const glm::dvec3 a0(-0.5), a1(7.5, 7.5, 7.5), b0(7.5, -0.5, -0.5), b1(15.5, 7.5, 7.5);
+    const std::vector<std::array<glm::dvec3, 2>> both = {{a0, a1}, {b0, b1}};
+    const SliceStack stack = sliceStack(depth, a0, b1, 0.37, -1e9);
+    int shared = 0;
+    for (int k = 0; k < stack.count; ++k) {
+        const SlicePolygon pa = intersectPlaneBox(depth, stack.depth(k), a0, a1);
+        const SlicePolygon pb = intersectPlaneBox(depth, stack.depth(k), b0, b1);
+        for (int i = 0; i < pa.count; ++i) {
+            if (pa.vertices[i].x != 7.5) continue;
+            bool found = false;
+            for (int j = 0; j < pb.count; ++j) found = found || pb.vertices[j] == pa.vertices[i];
+            EXPECT_TRUE(found) << "plane " << k << ": a vertex on the shared face differs between the boxes";
+            ++shared;
+        }
+    }
+    EXPECT_GT(shared, 10);
+    // The triangles: every vertex carries its plane, planes come in the order asked for.
+    for (bool frontToBack : {true, false}) {
+        const ProxyGeometry g = proxySlices(depth, stack, both, frontToBack);
+        ASSERT_EQ(g.firstVertex.size(), g.planeOfBatch.size() + 1);
+        EXPECT_EQ(g.vertices.size() % 3, 0u);
+        for (std::size_t n = 0; n < g.planeOfBatch.size(); ++n) {
+            if (n > 0) {
+                EXPECT_EQ(g.planeOfBatch[n] > g.planeOfBatch[n - 1], frontToBack);
+            }
+            for (int v = g.firstVertex[n]; v < g.firstVertex[n + 1]; ++v)
+                EXPECT_EQ(g.vertices[std::size_t(v)].w, float(g.planeOfBatch[n]));
+        }
+    }
+}
+
+TEST(ProxySlices, StackCoversTheDepthRange) {
+    const DepthFunction depth{{0.0, 0.0, 1.0}, 100.0};
+    const SliceStack stack = sliceStack(depth, glm::dvec3(0.0), glm::dvec3(1.0, 1.0, 10.0), 0.3, -1e9);
+    EXPECT_DOUBLE_EQ(stack.front, 100.0);
+    EXPECT_EQ(stack.count, 34);  // ceil(10 / 0.3)
+    EXPECT_GE(stack.front + stack.count * stack.spacing, 110.0);
+    const SliceStack clipped = sliceStack(depth, glm::dvec3(0.0), glm::dvec3(1.0, 1.0, 10.0), 0.3, 105.0);
+    EXPECT_DOUBLE_EQ(clipped.front, 105.0);
+    EXPECT_EQ(clipped.count, 17);
+    EXPECT_EQ(depthFromIndex(glm::dmat4(1.0))(glm::dvec3(1.0, 2.0, -3.0)), 3.0);
+}
+
+// --- Pre-integration ------------------------------------------------------------------------------------------------
+
+TfTable tableOf(const TransferFunction& tf, double lo, double hi, double unit, int count = 4096) {
+    return rasterize(tf, lo, hi, 0.0, unit, count, 1);
+}
+
+TEST(Preintegration, ConstantTfIsBeerLambertEverywhere) {
+    const glm::dvec3 rgb(0.2, 0.5, 0.9);
+    const TfTable table = tableOf(constantTf(0.3, rgb), 0.0, 100.0, 2.0);
+    const PreintegrationTable pre = preintegrate(table, 0.7, 64);
+    const double expected = 1.0 - std::pow(1.0 - 0.3, 0.7 / 2.0);
+    double worst = 0.0;
+    for (int b = 0; b < pre.size; ++b)
+        for (int f = 0; f < pre.size; ++f) {
+            const glm::dvec4 e = pre.entry(f, b);
+            worst = std::max({worst, std::abs(e.a - expected), glm::length(glm::dvec3(e) - rgb * expected)});
+        }
+    // Sub-segments composited in double: exact to rounding (float table entries are not involved: alpha is 0.3).
+    EXPECT_LT(worst, 1e-7) << worst;
+    // Twice the length is two segments composited.
+    const glm::dvec4 one = pre.lookup(10.0, 60.0), two = rescaleSegment(one, 0.7, 1.4);
+    FrontToBack acc;
+    acc.add(one);
+    acc.add(one);
+    EXPECT_NEAR(two.a, acc.alpha, 1e-12);
+    EXPECT_NEAR(two.r, acc.color.r, 1e-12);
+}
+
+// s_f == s_b is a point sample: exactly the ray-marcher's opacity-corrected sample of the TF there.
+TEST(Preintegration, EqualEndsAreThePointSampleAndTheLimitIsContinuous) {
+    const TfTable table = tableOf(mlCompositeTf(), 0.0, 1.0, 0.05);
+    const double length = 0.02;
+    const PreintegrationTable pre = preintegrate(table, length, 129);
+    for (int i = 0; i < pre.size; i += 8) {
+        const double s = pre.valueMin + i * pre.valueStep();
+        const glm::dvec4 c = table.lookup(s, 0.0);
+        const double alpha = opacityCorrection(c.a, length, table.unitDistance);
+        const glm::dvec4 e = pre.entry(i, i);
+        EXPECT_NEAR(e.a, alpha, 1e-14) << s;
+        EXPECT_NEAR(e.g, c.g * alpha, 1e-14) << s;
+    }
+    // Next to the diagonal, entries differ from the point sample by at most what the TF changes over the gap: its
+    // steepest opacity slope is 0.375 per unit value, and alpha' = 1 - (1 - alpha)^r (r = length / unitDistance)
+    // changes by r (1 - alpha)^(r - 1) per unit alpha, at most r 0.6^(r - 1) for its largest alpha of 0.4.
+    const double r = length / table.unitDistance;
+    for (int i = 10; i < 118; i += 9) {
+        const glm::dvec4 diag = pre.entry(i, i), next = pre.entry(i, i + 1);
+        EXPECT_LE(std::abs(next.a - diag.a), 0.375 * pre.valueStep() * r * std::pow(0.6, r - 1.0) + 1e-12) << i;
+    }
+}
+
+// Extinction linear in the value: alpha(s) = 1 - exp(-unit (p + q s)). The segment's opacity is then exact:
+// 1 - exp(-L (p + q (s_f + s_b) / 2)), the same both ways; the dense TF table's interpolation is the only error.
+TEST(Preintegration, LinearExtinctionHasTheAnalyticOpacity) {
+    const double p = 0.5, q = 4.0, unit = 0.1, length = 0.25;
+    TransferFunction tf;
+    for (int n = 0; n <= 400; ++n) {
+        const double s = n / 400.0;
+        tf.opacityPoints.push_back({s, 1.0 - std::exp(-unit * (p + q * s))});
+    }
+    tf.colorPoints = {{0.0, glm::dvec3(0.7)}, {1.0, glm::dvec3(0.7)}};
+    const PreintegrationTable pre = preintegrate(tableOf(tf, 0.0, 1.0, unit), length, 65);
+    double worst = 0.0;
+    for (int b = 0; b < pre.size; b += 4)
+        for (int f = 0; f < pre.size; f += 4) {
+            const double sf = f * pre.valueStep(), sb = b * pre.valueStep();
+            const double expected = 1.0 - std::exp(-length * (p + q * 0.5 * (sf + sb)));
+            const glm::dvec4 e = pre.entry(f, b);
+            worst = std::max(worst, std::abs(e.a - expected));
+            EXPECT_NEAR(e.a, pre.entry(b, f).a, 1e-12);           // opacity does not depend on direction
+            EXPECT_NEAR(e.r, double(0.7f) * e.a, 1e-12);  // constant colour (a float table entry): c * opacity
+        }
+    // 1e-6: the 4096-entry table interpolates alpha linearly where 1 - exp is convex (curvature ~ (unit q)^2,
+    // spacing 1/4096: 1e-8), and the sub-segment midpoint rule on a linear extinction is exact.
+    EXPECT_LT(worst, 1e-6);
+}
+
+TEST(Preintegration, ThinFeatureBetweenSamplesIsSeen) {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {0.49, 0.0}, {0.5, 0.8}, {0.51, 0.0}, {1.0, 0.0}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {1.0, glm::dvec3(1.0)}};
+    const TfTable table = tableOf(tf, 0.0, 1.0, 1.0);
+    const PreintegrationTable pre = preintegrate(table, 1.0, 257);
+    EXPECT_EQ(table.lookup(0.2, 0.0).a, 0.0);
+    EXPECT_EQ(table.lookup(0.8, 0.0).a, 0.0);
+    // The ramp's integral: 0.8 peak over 0.02 wide, a fraction 0.02 / 0.6 of the segment: roughly 0.8 * 0.5 * 0.033.
+    const double a = pre.lookup(0.2, 0.8).a;
+    EXPECT_GT(a, 0.01);
+    EXPECT_LT(a, 0.03);
+    EXPECT_NEAR(pre.lookup(0.8, 0.2).a, a, 1e-12);
+}
+
+TEST(Preintegration, GradientTfIsRefused) {
+    TransferFunction tf = mlCompositeTf();
+    tf.gradientOpacityPoints = {{0.0, 0.0}, {1.0, 1.0}};
+    const TfTable table = rasterize(tf, 0.0, 1.0, 1.0, 1.0, 64, 8);
+    const std::string message = thrown<UsageError>([&] { preintegrate(table, 1.0); });
+    EXPECT_NE(message.find("1D"), std::string::npos) << message;
+}
+
+// --- The slicing renderer, per backend ------------------------------------------------------------------------------
+
+std::string describe(const ImageDifference& d) {
+    char s[128];
+    std::snprintf(s, sizeof s, "RMSE %.3g, max %.3g, SSIM %.5f", d.rmse, d.maxAbs, d.ssim);
+    return s;
+}
+
+Image referenceImage(const Scene& scene, const Camera& camera, const RenderSettings& settings) {
+    ReferenceRenderer reference;
+    RenderStats stats;
+    return reference.render(scene, camera, settings, stats);
+}
+
+std::shared_ptr<const Volume> ctHead() {
+    static std::shared_ptr<const Volume> volume = [] {
+        for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                        std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+            if (std::filesystem::exists(p)) return std::make_shared<const Volume>(readVolume(p));
+        return std::shared_ptr<const Volume>();
+    }();
+    return volume;
+}
+
+class SlicingTest : public testing::TestWithParam<GlBackend> {
+protected:
+    void SetUp() override {
+        try {
+            slicer_ = makeSlicingRenderer(GetParam());
+        } catch (const GlUnavailable& e) {
+            GTEST_SKIP() << "no " << gl::glBackendName(GetParam()) << " context on this machine: " << e.what();
+        }
+    }
+    Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats* out = nullptr) {
+        RenderStats stats;
+        Image image = slicer_->render(scene, camera, settings, stats);
+        if (out) *out = stats;
+        return image;
+    }
+    std::unique_ptr<SlicingRenderer> slicer_;
+};
+
+std::string backendName(const testing::TestParamInfo<GlBackend>& info) {
+    return info.param == GlBackend::Egl ? "Egl" : "OsMesa";
+}
+
+TEST_P(SlicingTest, ShadersCompileAsGlsl330InEveryVariant) {
+    const std::vector<std::vector<std::string>> variants = {
+        {"VS_MAX_LIGHTS 1"},
+        {"VS_MAX_LIGHTS 2", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_HARDWARE_FILTERING", "VS_GRADIENT_TEXTURE"},
+        {"VS_MAX_LIGHTS 1", "VS_SHADE", "VS_PREINTEGRATED"},
+        {"VS_MAX_LIGHTS 1", "VS_PREINTEGRATED", "VS_HARDWARE_FILTERING"},
+    };
+    const gl::Shader vs = gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("slice.vert", {}, 330), "slice.vert");
+    const gl::Shader fullscreen =
+        gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("fullscreen.vert", {}, 330), "fullscreen.vert");
+    for (const auto& defines : variants) {
+        try {
+            gl::linkProgram(vs, gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader("slice.frag", defines, 330), "slice"),
+                            "slice");
+            std::vector<std::string> raymarch = defines;
+            raymarch.insert(raymarch.end(), {"VS_MODE 0", "VS_EMPTY_SPACE_SKIP", "VS_EARLY_TERMINATION", "VS_JITTER"});
+            gl::linkProgram(fullscreen,
+                            gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader("raymarch.frag", raymarch, 330), "raymarch"),
+                            "raymarch");
+        } catch (const Error& e) {
+            ADD_FAILURE() << e.what();
+        }
+    }
+    gl::linkProgram(fullscreen, gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader("slice_mark.frag", {}, 330), "mark"),
+                    "mark");
+}
+
+// A uniform box: every pixel is Beer-Lambert for its chord, whatever the spacing, since a ray's first and last
+// planes stand for the ends of its chord (slice.frag).
+TEST_P(SlicingTest, UniformBoxMatchesBeerLambertAtAnySpacing) {
+    const double kAlpha = 0.2;
+    const glm::dvec3 kColor(0.9, 0.5, 0.2), kBackground(0.1, 0.2, 0.3);
+    VolumeGeometry g;
+    g.dims = {7, 5, 9};
+    g.spacing = {1.0, 0.7, 1.3};
+    g.origin = {-4.0, 6.0, 1.5};
+    g.direction = rotationMatrix({1, 2, 3}, 40.0);
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
+    Scene scene(volume, constantTf(kAlpha, kColor));
+    scene.material.shade = false;
+    scene.background = kBackground;
+    const CameraCase cases[] = {{Projection::Orthographic, 37, -23, 11, 1.0}, {Projection::Perspective, -71, 33, 17, 1.0},
+                                {Projection::Perspective, 20, 10, 0, 0.02}};
+    for (const CameraCase& cc : cases)
+        for (double step : {0.25, 1.5}) {
+            const Camera camera = cameraFor(g, cc);
+            RenderSettings settings;
+            settings.width = 40;
+            settings.height = 32;
+            settings.stepVoxels = step;
+            const Image image = render(scene, camera, settings);
+            const OrientedBox box = volumeBox(g);
+            int hits = 0, off = 0;
+            double worst = 0.0;
+            for (int y = 0; y < settings.height; ++y)
+                for (int x = 0; x < settings.width; ++x) {
+                    const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
+                    const std::optional<Chord> chord = chordThrough(box, ray, tMinFor(camera));
+                    const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, chord->length() / g.smallestSpacing()) : 0.0;
+                    const double e = std::abs(image.at(x, y).a - a);
+                    // A chord shorter than a slab may meet no plane at all and is lost: slicing's own limit at the
+                    // silhouette. A chord of a slab or more (slabs are spacing / cos(theta) long, < 1.1 spacing in
+                    // these views) meets a plane, and then the ends rule makes it exact.
+                    if (!chord || chord->length() < 1.1 * settings.stepMillimetres(scene)) continue;
+                    ++hits;
+                    worst = std::max(worst, e);
+                    // 2e-5 as for the ray-marcher (float rounding over ~100 slabs). A pixel centre that the
+                    // rasteriser and the shader's ray-box test place on different sides of a polygon's edge (within
+                    // float rounding of the box's outline) can lose or gain one slab: counted, not failed.
+                    off += e > 2e-5 ? 1 : 0;
+                }
+            std::printf("[ box      ] az %4.0f step %.2f: %d of %d pixels off by > 2e-5, worst %.3g\n", cc.azimuth, step,
+                        off, hits, worst);
+            EXPECT_GT(hits, settings.width * settings.height / 10);
+            EXPECT_LE(off, hits / 100) << "more than 1% of the pixels off: not a rounding effect at the outline";
+        }
+}
+
+// Marschner-Lobb against the reference at the same step, and convergence toward the reference at a fine step as the
+// planes get denser.
+TEST_P(SlicingTest, MarschnerLobbMatchesAndConvergesToTheReference) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 20;
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.stepVoxels = 0.125;
+    const Image truth = referenceImage(scene, camera, settings);
+    double previous = 1.0;
+    for (double step : {2.0, 1.0, 0.5, 0.25, 0.125}) {
+        settings.stepVoxels = step;
+        const Image image = render(scene, camera, settings);
+        const ImageDifference d = compareImages(image, truth);
+        std::printf("[ converge ] ML step %.3f voxel: %s\n", step, describe(d).c_str());
+        EXPECT_LT(d.rmse, previous) << "no closer to the reference at step " << step;
+        previous = d.rmse;
+    }
+    // At the reference's own step: planes and the ray lattice sample different points (a plane's depth, a ray's
+    // entry + (i + 0.5) step), so what is left is sampling error of a shaded signal at 1/8 voxel.
+    EXPECT_LT(previous, 2e-3);
+}
+
+TEST_P(SlicingTest, BlendOrdersAgreeAndSkipsChangeNothing) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = -50;
+    camera.elevationDegrees = 35;
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.stepVoxels = 0.5;
+    SlicingOptions& options = slicer_->options();
+    for (bool preintegration : {false, true}) {
+        options.preintegration = preintegration;
+        options.blendOrder = SlicingOptions::BlendOrder::FrontToBack;
+        options.emptySpaceSkipping = false;
+        RenderStats plainStats, skipStats;
+        const Image plain = render(scene, camera, settings, &plainStats);
+        options.blendOrder = SlicingOptions::BlendOrder::BackToFront;
+        const Image backToFront = render(scene, camera, settings);
+        options.emptySpaceSkipping = true;
+        const Image backToFrontSkipping = render(scene, camera, settings);
+        options.blendOrder = SlicingOptions::BlendOrder::FrontToBack;
+        const Image skipping = render(scene, camera, settings, &skipStats);
+        // Over and under composite the same slabs in opposite orders: equal up to float rounding (1e-6 per blend,
+        // a few hundred blends).
+        EXPECT_LT(compareImages(plain, backToFront).maxAbs, 1e-5);
+        // The skip removes only polygons in bricks where every sample has alpha 0; the remaining fragments sample
+        // the pixel's own ray at the same plane, so the same numbers come out (1e-6: the compiler may schedule
+        // the same arithmetic differently). Bricks cut the outline of a plane's polygon into pieces whose float
+        // vertices lie within rounding of the whole polygon's edge, so a pixel centre on that edge can be covered
+        // in one and not in the other: at most 0.2% of the pixels may differ, by one slab.
+        for (const ImageDifference& d : {compareImages(plain, skipping, 1e-6),
+                                         compareImages(backToFront, backToFrontSkipping, 1e-6)}) {
+            std::printf("[ skip     ] on vs off: %lld pixels differ by > 1e-6, max %.3g\n", d.pixelsOverTolerance,
+                        d.maxAbs);
+            EXPECT_LE(d.pixelsOverTolerance, settings.width * settings.height / 500);
+        }
+        EXPECT_LT(skipStats.samplesTaken, plainStats.samplesTaken);
+        EXPECT_GT(skipStats.extra["bricks_empty"], 0.0);
+        EXPECT_EQ(skipStats.extra["preintegrated"], preintegration ? 1.0 : 0.0);
+        std::printf("[ skip     ] ML%s: fragments %llu -> %llu, polygons %.0f -> %.0f\n",
+                    preintegration ? " pre-integrated" : "", (unsigned long long)plainStats.samplesTaken,
+                    (unsigned long long)skipStats.samplesTaken, plainStats.extra["polygons"], skipStats.extra["polygons"]);
+    }
+}
+
+TEST_P(SlicingTest, CtHeadMatchesTheReferenceAndTheOpacitySkipStaysWithinItsBound) {
+    auto volume = ctHead();
+    if (!volume) GTEST_SKIP() << "the CT head (data/Cranium.inv3) is not here";
+    const Preset preset = readPresetFile(presetDirectory() / "ct-bone.json");
+    Scene scene(volume, preset.transferFunction, preset.material);
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.stepVoxels = 0.5;
+    const Image reference = referenceImage(scene, camera, settings);
+    RenderStats full;
+    const Image image = render(scene, camera, settings, &full);
+    const ImageDifference d = compareImages(image, reference);
+    std::printf("[ vs ref   ] CT head ct-bone, step 0.5: %s\n", describe(d).c_str());
+    // The same step as the reference but other sample points (a plane, not the ray's lattice) on bone edges of
+    // ~1500 HU per voxel: 64 px of a 256 voxel head put ~4 voxels in a pixel, so a pixel sees a ramp crossed at a
+    // different depth. Measured ~6e-3; 1.5e-2 leaves room for the other backend's rounding.
+    EXPECT_LT(d.rmse, 1.5e-2);
+    EXPECT_GT(d.ssim, 0.98);
+    settings.earlyTermination = true;
+    slicer_->options().planesPerBatch = 8;
+    RenderStats early;
+    const Image terminated = render(scene, camera, settings, &early);
+    std::printf("[ opaque   ] planes drawn %.0f of %.0f, fragments %llu vs %llu\n", early.extra["planes_drawn"],
+                early.extra["planes_with_polygons"], (unsigned long long)early.samplesTaken,
+                (unsigned long long)full.samplesTaken);
+    EXPECT_LT(early.samplesTaken, full.samplesTaken);
+    // What a marked pixel leaves out: (1 - A) times the brightest a shaded slab can be.
+    const Material& mat = scene.material;
+    EXPECT_LE(compareImages(terminated, image).maxAbs,
+              (1.0 - settings.terminationAlpha) * (mat.ambient + mat.diffuse + mat.specular) + 1e-6);
+}
+
+// At a low sampling rate pre-integration lowers the error against the reference at a fine step, in the slicer and
+// in the ray-marcher. The case it is for: a smooth volume (the distance from the centre, linear along a ray but near
+// the centre, as pre-integration assumes between two samples) and a TF with a thin shell (half a voxel wide in
+// value) that point samples 2 voxels apart step over. On a signal that is not linear between samples (Marschner-Lobb
+// at 2 voxels) it does not help: its end-point interpolation then errs like the trapezoid rule, twice the midpoint
+// rule of point samples.
+TEST_P(SlicingTest, PreintegrationLowersTheErrorAtLowSamplingRates) {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(32);
+    auto volume = makeFloatVolume(g, [](int i, int j, int k) { return glm::length(glm::dvec3(i, j, k) - 15.5); });
+    TransferFunction thin;
+    thin.opacityPoints = {{0.0, 0.0}, {9.75, 0.0}, {10.0, 0.8}, {10.25, 0.0}, {30.0, 0.0}};
+    thin.colorPoints = {{0.0, {0.9, 0.6, 0.2}}, {30.0, {1.0, 1.0, 1.0}}};
+    Scene scene(volume, thin);
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 20;
+    camera.elevationDegrees = 10;
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.stepVoxels = 0.125;
+    const Image truth = referenceImage(scene, camera, settings);
+    auto raymarcher = makeRaymarchRenderer(GetParam());
+    settings.stepVoxels = 2.0;
+    double errors[2][2];
+    for (int pre = 0; pre < 2; ++pre) {
+        slicer_->options().preintegration = pre == 1;
+        raymarcher->options().preintegration = pre == 1;
+        RenderStats stats;
+        errors[0][pre] = compareImages(render(scene, camera, settings), truth).rmse;
+        errors[1][pre] = compareImages(raymarcher->render(scene, camera, settings, stats), truth).rmse;
+        EXPECT_EQ(stats.extra["preintegrated"], double(pre));
+    }
+    std::printf("[ preint   ] step 2 voxels, RMSE vs reference at 1/8: slice %.4f -> %.4f, raymarch %.4f -> %.4f\n",
+                errors[0][0], errors[0][1], errors[1][0], errors[1][1]);
+    EXPECT_LT(errors[0][1], 0.5 * errors[0][0]);
+    EXPECT_LT(errors[1][1], 0.5 * errors[1][0]);
+    // The table is rebuilt on a TF change only.
+    RenderStats again, changed;
+    raymarcher->render(scene, camera, settings, again);
+    EXPECT_EQ(again.extra["preintegration_ms"], 0.0);
+    scene.setTransferFunction(thin);
+    raymarcher->render(scene, camera, settings, changed);
+    EXPECT_GT(changed.extra["preintegration_ms"], 0.0);
+}
+
+// Perspective: planes stay perpendicular to the view axis, so off the axis a plane meets a ray at the angle theta
+// (the slab is spacing / cos(theta) long along it, which the opacity correction takes into account) and the samples
+// are no longer at the ray lattice's depths. The error against the reference is measured at the centre and the
+// corners of a wide view.
+TEST_P(SlicingTest, PerspectiveErrorOffTheAxis) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
+    camera.fieldOfViewDegrees = 60;
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 20;
+    fitToVolume(camera, volume->geometry(), 1.0);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.stepVoxels = 0.25;
+    const Image image = render(scene, camera, settings);
+    const Image reference = referenceImage(scene, camera, settings);
+    const ImageDifference d = compareImages(image, reference);
+    double centre = 0.0, corners = 0.0;
+    int nc = 0, nk = 0;
+    for (int y = 0; y < settings.height; ++y)
+        for (int x = 0; x < settings.width; ++x) {
+            const double r = std::hypot(x + 0.5 - 24.0, y + 0.5 - 24.0) / 24.0;
+            const glm::dvec3 e = glm::dvec3(image.at(x, y)) - glm::dvec3(reference.at(x, y));
+            if (r < 0.3) centre += glm::dot(e, e), ++nc;
+            if (r > 0.9) corners += glm::dot(e, e), ++nk;
+        }
+    centre = std::sqrt(centre / (3 * nc));
+    corners = std::sqrt(corners / (3 * nk));
+    std::printf("[ persp.   ] 60 degree view, step 1/4: %s; RMSE within 0.3 of the centre %.3g, beyond 0.9 %.3g\n",
+                describe(d).c_str(), centre, corners);
+    // Sampling error as on the axis (the orthographic bound at 1/4 voxel), not more: the slab length is corrected.
+    EXPECT_LT(d.rmse, 5e-3);
+}
+
+// The 8-bit target rounds each blended slab to 1/255: thin opacities at a fine step vanish.
+TEST_P(SlicingTest, EightBitTargetCostsAccuracy) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    const Camera camera = frameVolume(volume->geometry());
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    settings.stepVoxels = 0.125;
+    const Image truth = referenceImage(scene, camera, settings);
+    const double floatError = compareImages(render(scene, camera, settings), truth).rmse;
+    slicer_->options().floatTarget = false;
+    const double byteError = compareImages(render(scene, camera, settings), truth).rmse;
+    std::printf("[ 8-bit    ] RMSE float target %.4f, RGBA8 target %.4f\n", floatError, byteError);
+    EXPECT_GT(byteError, 5.0 * floatError);
+}
+
+TEST_P(SlicingTest, OnlyCompositeMode) {
+    auto volume = makeMarschnerLobbVolume(9);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 8;
+    settings.mode = CompositeMode::Mip;
+    RenderStats stats;
+    const std::string message =
+        thrown<UsageError>([&] { slicer_->render(scene, frameVolume(volume->geometry()), settings, stats); });
+    EXPECT_NE(message.find("composite"), std::string::npos) << message;
+}
+
+INSTANTIATE_TEST_SUITE_P(Egl, SlicingTest, testing::Values(GlBackend::Egl), backendName);
+INSTANTIATE_TEST_SUITE_P(OsMesa, SlicingTest, testing::Values(GlBackend::OsMesa), backendName);
+
+}  // namespace
+}  // namespace volscope
