@@ -2,7 +2,13 @@
 // error of each image against the double-precision reference, on the CT head.
 //
 //   volscope_gl_bench [--gl auto|egl|osmesa] [--tf PRESET (ct-bone, ct-skin, ...: tf_presets/)] [--size N] [--step VOXELS] [--frames N]
-//                     [--volume PATH] [--no-reference] [--export DIR]
+//                     [--volume PATH] [--no-reference] [--export DIR] [--slicing-size N] [--no-slicing]
+//
+// After the ray-marcher's table, the slicing renderer (slicing_renderer.h) and the ray-marcher side by side on the
+// same scene at --slicing-size (default 256: llvmpipe slices slowly) for slice spacings of 2, 1, 0.5 and 0.25
+// voxel: frame time (the "slice" or "raymarch" stage, and the CPU's proxy-polygon stage) and the error against
+// the reference at 0.25 voxel (the finest spacing: the closest to the exact integral), with and without
+// pre-integration and each skip, and one row with the 8-bit target.
 //
 // --export DIR also writes what bench/vtk_peer.py needs to render the same scene with VTK's
 // vtkGPUVolumeRayCastMapper and measure it against the same reference (bench/run_peer.sh runs both, one after the
@@ -29,6 +35,7 @@
 #include "io/preset_io.h"
 #include "io/volume_reader.h"
 #include "render/gl/raymarch_renderer.h"
+#include "render/gl/slicing_renderer.h"
 #include "render/reference/reference_renderer.h"
 
 using namespace volscope;
@@ -46,13 +53,80 @@ double stage(const RenderStats& s, const std::string& name) {
     return 0.0;
 }
 
+// The slicing renderer next to the ray-marcher, per spacing; see the comment at the top.
+void benchSlicing(gl::GlBackend backend, const Scene& scene, const Camera& camera, int size, int frames,
+                  bool withReference) {
+    RenderSettings settings;
+    settings.width = settings.height = size;
+    const double spacings[] = {2.0, 1.0, 0.5, 0.25};
+    Image truth;
+    if (withReference) {
+        ReferenceRenderer ref;
+        RenderStats stats;
+        settings.stepVoxels = 0.25;
+        truth = ref.render(scene, camera, settings, stats);
+        std::printf("\nslicing  %dx%d; errors against the reference at 0.25 voxel (%.0f ms)\n", size, size,
+                    stats.totalMilliseconds());
+    }
+    auto slicer = makeSlicingRenderer(backend);
+    auto raymarcher = makeRaymarchRenderer(backend);
+    struct Config {
+        const char* name;
+        bool slicing, preintegration, skipEmpty, opaqueSkip, floatTarget;
+    };
+    const Config configs[] = {
+        {"slice, both skips", true, false, true, true, true},
+        {"slice, no skips", true, false, false, false, true},
+        {"slice, empty bricks only", true, false, true, false, true},
+        {"slice, pre-integrated, both skips", true, true, true, true, true},
+        {"slice, pre-integrated, no skips", true, true, false, false, true},
+        {"raymarch, both skips", false, false, true, true, true},
+        {"raymarch, pre-integrated, both skips", false, true, true, true, true},
+    };
+    std::printf("%-7s %-38s %9s %9s %9s %9s %11s %9s %9s\n", "spacing", "configuration", "draw min", "median",
+                "proxy", "frame min", "fragments", "RMSE", "max err");
+    auto run = [&](double spacing, const Config& c) {
+        settings.stepVoxels = spacing;
+        settings.earlyTermination = c.opaqueSkip;
+        Renderer* renderer = c.slicing ? static_cast<Renderer*>(slicer.get()) : raymarcher.get();
+        slicer->options().preintegration = raymarcher->options().preintegration = c.preintegration;
+        slicer->options().emptySpaceSkipping = raymarcher->options().emptySpaceSkipping = c.skipEmpty;
+        slicer->options().floatTarget = c.floatTarget;
+        RenderStats warm;
+        renderer->render(scene, camera, settings, warm);
+        std::vector<double> draw, total, proxy;
+        RenderStats last;
+        Image image;
+        for (int f = 0; f < frames; ++f) {
+            last = {};
+            image = renderer->render(scene, camera, settings, last);
+            draw.push_back(stage(last, c.slicing ? "slice" : "raymarch"));
+            proxy.push_back(stage(last, "proxy"));
+            total.push_back(last.totalMilliseconds());
+        }
+        char error[64] = "        -         -";
+        if (withReference) {
+            const ImageDifference d = compareImages(image, truth);
+            std::snprintf(error, sizeof error, "%9.3g %9.3g", d.rmse, d.maxAbs);
+        }
+        std::printf("%-7.3g %-38s %9.1f %9.1f %9.1f %9.1f %11llu %s\n", spacing, c.name,
+                    *std::min_element(draw.begin(), draw.end()), median(draw), median(proxy),
+                    *std::min_element(total.begin(), total.end()), (unsigned long long)last.samplesTaken, error);
+    };
+    for (double spacing : spacings)
+        for (const Config& c : configs) run(spacing, c);
+    run(0.25, {"slice, both skips, 8-bit target", true, false, true, true, false});
+    settings.earlyTermination = false;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     std::string glName = "auto", tfName = "ct-bone", volumePath;
     int size = 512, frames = 3;
     double step = 0.5;
-    bool withReference = true;
+    bool withReference = true, withSlicing = true;
+    int slicingSize = 256;
     std::string exportDir;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -71,6 +145,8 @@ int main(int argc, char** argv) {
         else if (a == "--volume") volumePath = next();
         else if (a == "--no-reference") withReference = false;
         else if (a == "--export") exportDir = next();
+        else if (a == "--slicing-size") slicingSize = std::stoi(next());
+        else if (a == "--no-slicing") withSlicing = false;
         else {
             std::fprintf(stderr, "unknown option %s (see the comment at the top of bench/gl_bench.cpp)\n", a.c_str());
             return 2;
@@ -208,6 +284,7 @@ int main(int argc, char** argv) {
                                                                                                 : "  (auto: exact)")
                                                        : "");
         }
+        if (withSlicing) benchSlicing(*backend, scene, camera, slicingSize, frames, withReference);
         return 0;
     } catch (const Error& e) {
         std::fprintf(stderr, "volscope_gl_bench: %s\n", e.what());

@@ -29,13 +29,26 @@ uniform float preintegrationLength;  // PreintegrationTable::segmentLength (== s
 flat in int planeIndex;
 layout(location = 0) out vec4 fragColor;  // premultiplied colour and opacity of this plane's slab
 
+// intersectBox (sampling.glsl) without its loop and branches: the same slab test (Kay & Kajiya 1986) on whole
+// vectors, which llvmpipe runs about twice as fast per fragment (a loop over vector components is indexed
+// dynamically). A zero direction component gives +-inf here, as 1 / d does, and the test then keeps exactly the
+// rays inside that slab; only a ray exactly on a box face along it (0 * inf) differs, and that one has no chord.
+bool intersectBoxBranchless(vec3 o, vec3 d, float tMin, out float tEntry, out float tExit) {
+    vec3 invD = 1.0 / d;
+    vec3 tA = (boxMin - o) * invD, tB = (boxMax - o) * invD;
+    vec3 tNear = min(tA, tB), tFar = max(tA, tB);
+    tEntry = max(max(tNear.x, tNear.y), max(tNear.z, tMin));
+    tExit = min(min(tFar.x, tFar.y), tFar.z);
+    return tExit > tEntry;
+}
+
 void main() {
     fragColor = vec4(0.0);
     vec3 o, d, dirView;
     fragmentRay(o, d, dirView);
     vec3 toEye = -(worldFromViewAxes * dirView);
     float tEntry, tExit;
-    if (!intersectBox(o, d, boxMin, boxMax, perspective ? 0.0 : -3.0e38, tEntry, tExit)) return;
+    if (!intersectBoxBranchless(o, d, perspective ? 0.0 : -3.0e38, tEntry, tExit)) return;
     float cosTheta = -dirView.z;
     float spacing = sliceSpacing / cosTheta;
     float tPlane = (sliceFront + (float(planeIndex) + 0.5) * sliceSpacing) / cosTheta;

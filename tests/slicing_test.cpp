@@ -454,6 +454,7 @@ TEST_P(SlicingTest, BlendOrdersAgreeAndSkipsChangeNothing) {
     settings.width = settings.height = 48;
     settings.stepVoxels = 0.5;
     SlicingOptions& options = slicer_->options();
+    options.brickSize = 8;  // a 41^3 volume has 6^3 such bricks; at 16 the pre-integration dilation fills them all
     for (bool preintegration : {false, true}) {
         options.preintegration = preintegration;
         options.blendOrder = SlicingOptions::BlendOrder::FrontToBack;
@@ -570,8 +571,7 @@ TEST_P(SlicingTest, PreintegrationLowersTheErrorAtLowSamplingRates) {
 
 // Perspective: planes stay perpendicular to the view axis, so off the axis a plane meets a ray at the angle theta
 // (the slab is spacing / cos(theta) long along it, which the opacity correction takes into account) and the samples
-// are no longer at the ray lattice's depths. The error against the reference is measured at the centre and the
-// corners of a wide view.
+// are no longer at the ray lattice's depths. The error against the reference is measured by angle in a wide view.
 TEST_P(SlicingTest, PerspectiveErrorOffTheAxis) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
@@ -586,21 +586,32 @@ TEST_P(SlicingTest, PerspectiveErrorOffTheAxis) {
     const Image image = render(scene, camera, settings);
     const Image reference = referenceImage(scene, camera, settings);
     const ImageDifference d = compareImages(image, reference);
-    double centre = 0.0, corners = 0.0;
-    int nc = 0, nk = 0;
+    // RMSE by the ray's angle to the view axis (pixels the volume covers, reference alpha > 0.01).
+    const glm::dvec3 axis = -glm::dvec3(camera.worldFromView()[2]);
+    double sum[3] = {0, 0, 0};
+    int count[3] = {0, 0, 0};
     for (int y = 0; y < settings.height; ++y)
         for (int x = 0; x < settings.width; ++x) {
-            const double r = std::hypot(x + 0.5 - 24.0, y + 0.5 - 24.0) / 24.0;
+            if (reference.at(x, y).a < 0.01) continue;
+            const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
+            const double degrees = glm::degrees(std::acos(std::min(1.0, glm::dot(ray.direction, axis))));
+            const int bin = std::min(2, int(degrees / 10.0));
             const glm::dvec3 e = glm::dvec3(image.at(x, y)) - glm::dvec3(reference.at(x, y));
-            if (r < 0.3) centre += glm::dot(e, e), ++nc;
-            if (r > 0.9) corners += glm::dot(e, e), ++nk;
+            sum[bin] += glm::dot(e, e);
+            count[bin] += 3;
         }
-    centre = std::sqrt(centre / (3 * nc));
-    corners = std::sqrt(corners / (3 * nk));
-    std::printf("[ persp.   ] 60 degree view, step 1/4: %s; RMSE within 0.3 of the centre %.3g, beyond 0.9 %.3g\n",
-                describe(d).c_str(), centre, corners);
-    // Sampling error as on the axis (the orthographic bound at 1/4 voxel), not more: the slab length is corrected.
+    double rmse[3];
+    for (int b = 0; b < 3; ++b) rmse[b] = count[b] ? std::sqrt(sum[b] / count[b]) : 0.0;
+    std::printf("[ persp.   ] 60 degree view, step 1/4: %s; RMSE at 0-10, 10-20, 20+ degrees off the axis: %.3g, %.3g, "
+                "%.3g (%d, %d, %d pixels)\n",
+                describe(d).c_str(), rmse[0], rmse[1], rmse[2], count[0] / 3, count[1] / 3, count[2] / 3);
+    // Sampling error as on the axis (the orthographic figure at 1/4 voxel is 2.3e-3), not more.
     EXPECT_LT(d.rmse, 5e-3);
+    ASSERT_GT(count[2], 30);
+    // Measured 2.0e-3, 2.7e-3, 5.4e-3: the error grows off the axis, where the samples sit furthest from the ray
+    // lattice's depths and where the box's outline (chords shorter than a slab, which meet no plane) lies. 1e-2
+    // holds it; leaving out the 1 / cos(theta) slab length would add ~6% of each pixel's opacity at 20 degrees.
+    EXPECT_LT(rmse[2], 1e-2);
 }
 
 // The 8-bit target rounds each blended slab to 1/255: thin opacities at a fine step vanish.

@@ -37,7 +37,9 @@ struct SlicingOptions {
     enum class BlendOrder { FrontToBack, BackToFront };
     BlendOrder blendOrder = BlendOrder::FrontToBack;
     bool emptySpaceSkipping = true;
-    int brickSize = 8;
+    // 16, not the ray-marcher's 8: every non-empty brick is a polygon per plane, and on llvmpipe (CT head, 256^2,
+    // step 0.5) 8^3 bricks made 139k polygons and a slower frame than 16^3 bricks' 44k (docs/BENCHMARKS.md).
+    int brickSize = 16;
     bool preintegration = false;
     int preintegrationSize = 256;  // entries per axis of the table
     bool floatTarget = true;       // false: RGBA8, only to measure its error (thin opacities round to 0 below 1/510)
