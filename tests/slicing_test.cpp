@@ -614,6 +614,31 @@ TEST_P(SlicingTest, PerspectiveErrorOffTheAxis) {
     EXPECT_LT(rmse[2], 1e-2);
 }
 
+// A view the box fills, of a dense material: every pixel turns opaque after a few planes, and the remaining planes
+// are not drawn at all.
+TEST_P(SlicingTest, OpaqueImageStopsDrawingPlanes) {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(16);
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 1.0; });
+    Scene scene(volume, constantTf(0.8, {0.8, 0.7, 0.6}));
+    Camera camera = frameVolume(g);
+    camera.zoom = 4.0;  // the view window inside the box's front face
+    RenderSettings settings;
+    settings.width = settings.height = 24;
+    settings.stepVoxels = 0.5;
+    RenderStats all, early;
+    const Image full = render(scene, camera, settings, &all);
+    settings.earlyTermination = true;
+    slicer_->options().planesPerBatch = 4;
+    const Image stopped = render(scene, camera, settings, &early);
+    std::printf("[ opaque   ] planes drawn %.0f of %.0f\n", early.extra["planes_drawn"], all.extra["planes_drawn"]);
+    EXPECT_LT(early.extra["planes_drawn"], 0.5 * all.extra["planes_drawn"]);
+    EXPECT_EQ(early.extra["pixels_marked_done"], double(settings.width * settings.height));
+    const Material& mat = scene.material;
+    EXPECT_LE(compareImages(stopped, full).maxAbs,
+              (1.0 - settings.terminationAlpha) * (mat.ambient + mat.diffuse + mat.specular) + 1e-6);
+}
+
 // The 8-bit target rounds each blended slab to 1/255: thin opacities at a fine step vanish.
 TEST_P(SlicingTest, EightBitTargetCostsAccuracy) {
     auto volume = makeMarschnerLobbVolume(41);
