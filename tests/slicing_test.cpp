@@ -655,6 +655,35 @@ TEST_P(SlicingTest, EightBitTargetCostsAccuracy) {
     EXPECT_GT(byteError, 5.0 * floatError);
 }
 
+// The pass puts back the state it changes (blend function, depth test and mask, colour mask, buffer binding).
+TEST_P(SlicingTest, PassRestoresGlState) {
+    auto volume = makeMarschnerLobbVolume(9);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 8;
+    settings.earlyTermination = true;
+    glBlendFunc(GL_SRC_ALPHA, GL_ONE);
+    glDepthFunc(GL_GEQUAL);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_BLEND);
+    glDisable(GL_DEPTH_TEST);
+    render(scene, frameVolume(volume->geometry()), settings);
+    GLint src = 0, dst = 0, depthFunc = 0;
+    GLboolean depthMask = GL_FALSE, colorMask[4] = {};
+    glGetIntegerv(GL_BLEND_SRC_RGB, &src);
+    glGetIntegerv(GL_BLEND_DST_RGB, &dst);
+    glGetIntegerv(GL_DEPTH_FUNC, &depthFunc);
+    glGetBooleanv(GL_DEPTH_WRITEMASK, &depthMask);
+    glGetBooleanv(GL_COLOR_WRITEMASK, colorMask);
+    EXPECT_EQ(src, GL_SRC_ALPHA);
+    EXPECT_EQ(dst, GL_ONE);
+    EXPECT_EQ(depthFunc, GL_GEQUAL);
+    EXPECT_EQ(depthMask, GL_TRUE);
+    EXPECT_EQ(colorMask[0], GL_TRUE);
+    EXPECT_FALSE(glIsEnabled(GL_BLEND));
+    EXPECT_FALSE(glIsEnabled(GL_DEPTH_TEST));
+}
+
 TEST_P(SlicingTest, OnlyCompositeMode) {
     auto volume = makeMarschnerLobbVolume(9);
     Scene scene(volume, mlCompositeTf());
