@@ -1,4 +1,7 @@
 include(GoogleTest)
+# List each test binary's cases when ctest runs, not as a post-build step: on a loaded machine the post-build listing
+# can pass its timeout, and CMake then deletes the freshly linked binary.
+set(CMAKE_GTEST_DISCOVER_TESTS_DISCOVERY_MODE PRE_TEST)
 
 # The reference ray caster against analytic answers (Beer-Lambert, Marschner-Lobb extremes, ramp means).
 add_executable(reference_test reference_test.cpp)
