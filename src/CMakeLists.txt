@@ -1,11 +1,14 @@
 # volscope_core: volume, gradients, histograms, transfer functions, camera, images, metrics. No OpenGL.
 add_library(volscope_core STATIC
+  core/boundary_suggestion.cpp
   core/camera.cpp
   core/error.cpp
   core/generators.cpp
   core/metrics.cpp
   core/orientation_marker.cpp
+  core/probe.cpp
   core/scene.cpp
+  core/second_derivative.cpp
   core/slice_view.cpp
   core/transfer_function.cpp
   core/volume.cpp

@@ -70,6 +70,18 @@ struct SliceOptions {
     std::filesystem::path output;
 };
 
+// `volscope suggest-tf`: Kindlmann & Durkin's semi-automatic boundaries (core/boundary_suggestion.h) written as a
+// TF preset (suggest_command.cpp).
+struct SuggestTfOptions {
+    VolumeInput input;
+    std::filesystem::path output;
+    double width = 0.0;  // mm; 0: the estimated sigma
+    double peak = 0.8;
+    double offset = 0.0;
+    double gradientThreshold = -1.0;  // fraction of max g; negative: automatic
+    int bins = 256;
+};
+
 struct CompareOptions {
     std::filesystem::path a, b;
     std::optional<double> maxRmse;
@@ -84,5 +96,6 @@ void runSlice(const SliceOptions& options);
 // Returns false when the images differ by more than --max-rmse.
 bool runCompare(const CompareOptions& options);
 void runPresets(const std::optional<std::filesystem::path>& slicerFile);
+void runSuggestTf(const SuggestTfOptions& options);
 
 }  // namespace volscope::cli

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
+#include <tuple>
 
 #include "core/error.h"
 
@@ -58,19 +60,66 @@ double TfWidget::opacityAt(double value, double g) const {
     return 0.0;
 }
 
-glm::dvec4 TransferFunction::evaluate(double value, double g) const {
-    if (is2D()) {
-        // Widgets add their opacities (clamped to 1); the colour is their opacity-weighted mean.
-        double alphaSum = 0.0;
-        glm::dvec3 colorSum(0.0);
-        for (const TfWidget& w : widgets) {
-            const double a = w.opacityAt(value, g);
-            alphaSum += a;
-            colorSum += a * w.rgb;
+double TfWidget::gradientPosition(double g) const {
+    double t = 0.0;
+    switch (shape) {
+        case Shape::Triangle: t = height > 0.0 ? g / height : 1.0; break;
+        case Shape::Rectangle: t = height > gradientMin ? (g - gradientMin) / (height - gradientMin) : 1.0; break;
+        case Shape::Gaussian: {
+            const double sd = 0.5 * height;
+            t = sd > 0.0 ? (g - (gradientCenter - sd)) / (2.0 * sd) : 1.0;
+            break;
         }
-        if (alphaSum <= 0.0) return glm::dvec4(0.0);
-        return glm::dvec4(colorSum / alphaSum, std::min(alphaSum, 1.0));
     }
+    return std::clamp(t, 0.0, 1.0);
+}
+
+double TfWidget::emphasisWeight(double g, double secondDerivative) const {
+    if (!(boundaryEmphasis > 0.0)) return 1.0;
+    const double x = secondDerivativeWidth > 0.0 ? secondDerivative / secondDerivativeWidth : 0.0;
+    const double b = x * x < 1.0 ? (1.0 - x * x) * (1.0 - x * x) : 0.0;
+    return 1.0 - boundaryEmphasis * gradientPosition(g) * (1.0 - b);
+}
+
+double TfWidget::opacityAt(double value, double g, double secondDerivative) const {
+    const double a = opacityAt(value, g);
+    return a > 0.0 ? a * emphasisWeight(g, secondDerivative) : 0.0;
+}
+
+double suggestedSecondDerivativeWidth(double gradientAtTop, double sigmaMm) {
+    VS_CHECK_GT(sigmaMm, 0.0);
+    return gradientAtTop / (sigmaMm * std::sqrt(std::numbers::e));
+}
+
+bool TransferFunction::usesSecondDerivative() const {
+    return std::any_of(widgets.begin(), widgets.end(), [](const TfWidget& w) { return w.usesEmphasis(); });
+}
+
+namespace {
+
+// Widgets add their opacities (clamped to 1); the colour is their opacity-weighted mean.
+template <class OpacityOf>
+glm::dvec4 combineWidgets(const std::vector<TfWidget>& widgets, OpacityOf opacityOf) {
+    double alphaSum = 0.0;
+    glm::dvec3 colorSum(0.0);
+    for (const TfWidget& w : widgets) {
+        const double a = opacityOf(w);
+        alphaSum += a;
+        colorSum += a * w.rgb;
+    }
+    if (alphaSum <= 0.0) return glm::dvec4(0.0);
+    return glm::dvec4(colorSum / alphaSum, std::min(alphaSum, 1.0));
+}
+
+}  // namespace
+
+glm::dvec4 TransferFunction::evaluate(double value, double g, double secondDerivative) const {
+    if (!is2D()) return evaluate(value, g);
+    return combineWidgets(widgets, [&](const TfWidget& w) { return w.opacityAt(value, g, secondDerivative); });
+}
+
+glm::dvec4 TransferFunction::evaluate(double value, double g) const {
+    if (is2D()) return combineWidgets(widgets, [&](const TfWidget& w) { return w.opacityAt(value, g); });
     double alpha = interpolatePoints(opacityPoints, value);
     if (!gradientOpacityPoints.empty()) alpha *= interpolatePoints(gradientOpacityPoints, g);
     return glm::dvec4(interpolateColor(colorPoints, value), std::clamp(alpha, 0.0, 1.0));
@@ -98,6 +147,10 @@ void TransferFunction::validate(const std::string& where) const {
         if (!finite(w.center) || !finite(w.width) || !finite(w.height) || !(w.width >= 0) || !(w.height >= 0) ||
             !(w.opacity >= 0 && w.opacity <= 1))
             throw UsageError(where + ": widget has a non-finite or negative size, or opacity outside [0, 1]");
+    for (const TfWidget& w : widgets)
+        if (!(w.boundaryEmphasis >= 0 && w.boundaryEmphasis <= 1) || !finite(w.secondDerivativeWidth) ||
+            (w.usesEmphasis() && !(w.secondDerivativeWidth > 0)))
+            throw UsageError(where + ": widget's boundaryEmphasis must be in [0, 1] and its secondDerivativeWidth > 0");
     if (!finite(unitDistance) || unitDistance < 0.0) throw UsageError(where + ": unitDistance must be >= 0");
 }
 
@@ -121,19 +174,57 @@ glm::dvec4 TfTable::lookup(double value, double g) const {
     return a + (b - a) * gf;
 }
 
+glm::dvec4 TfTable::lookup(double value, double g, double secondDerivative) const {
+    if (emphasis.empty()) return lookup(value, g);
+    // Mirrors lookupTfEmphasis in shaders/classification.glsl: trilinear between the entries, each coordinate
+    // clamped to its axis (the f'' axis ends where every widget's weight has become constant).
+    auto coordinate = [](double x, int count) {
+        x = std::clamp(x, 0.0, double(count - 1));
+        const int i0 = std::min(static_cast<int>(x), count - 1);
+        return std::tuple{i0, std::min(i0 + 1, count - 1), x - i0};
+    };
+    const EmphasisTable& e = emphasis;
+    const double gStep = gradientMax / (e.gradientCount - 1);
+    const auto [vi0, vi1, vf] = coordinate(valueStep() > 0 ? (value - valueMin) / valueStep() : 0.0, valueCount);
+    const auto [gi0, gi1, gf] = coordinate(gStep > 0 ? g / gStep : 0.0, e.gradientCount);
+    const auto [si0, si1, sf] =
+        coordinate((secondDerivative + e.secondDerivativeMax) / e.secondDerivativeStep(), e.secondDerivativeCount);
+    auto entry = [&](int i, int j, int k) {
+        return glm::dvec4(e.rgba[(std::size_t(k) * e.gradientCount + j) * valueCount + i]);
+    };
+    auto bilinear = [&](int k) {
+        const glm::dvec4 a = entry(vi0, gi0, k) + (entry(vi1, gi0, k) - entry(vi0, gi0, k)) * vf;
+        const glm::dvec4 b = entry(vi0, gi1, k) + (entry(vi1, gi1, k) - entry(vi0, gi1, k)) * vf;
+        return a + (b - a) * gf;
+    };
+    const glm::dvec4 a = bilinear(si0), b = bilinear(si1);
+    return a + (b - a) * sf;
+}
+
+std::vector<float> TfTable::maxAlphaPerValue() const {
+    std::vector<float> m(std::size_t(valueCount), 0.0f);
+    auto cover = [&](const std::vector<glm::vec4>& entries) {
+        for (std::size_t e = 0; e < entries.size(); ++e)
+            m[e % std::size_t(valueCount)] = std::max(m[e % std::size_t(valueCount)], entries[e].a);
+    };
+    cover(rgba);
+    cover(emphasis.rgba);
+    return m;
+}
+
 double TfTable::maxAlphaOver(double lo, double hi) const {
-    if (valueCount <= 1 || !(valueStep() > 0)) {
+    auto maxOf = [](const std::vector<glm::vec4>& entries, int count, int i0, int i1) {
         double m = 0.0;
-        for (const glm::vec4& e : rgba) m = std::max(m, double(e.a));
+        for (std::size_t row = 0; row * count < entries.size(); ++row)
+            for (int i = i0; i <= i1; ++i) m = std::max(m, double(entries[row * count + i].a));
         return m;
-    }
-    // Entries whose linear-interpolation support touches [lo, hi].
+    };
+    if (valueCount <= 1 || !(valueStep() > 0))
+        return std::max(maxOf(rgba, valueCount, 0, valueCount - 1), maxOf(emphasis.rgba, valueCount, 0, valueCount - 1));
+    // Entries whose linear-interpolation support touches [lo, hi]; the emphasis table shares the value entries.
     const int i0 = std::clamp(static_cast<int>(std::floor((lo - valueMin) / valueStep())), 0, valueCount - 1);
     const int i1 = std::clamp(static_cast<int>(std::ceil((hi - valueMin) / valueStep())), 0, valueCount - 1);
-    double m = 0.0;
-    for (int j = 0; j < gradientCount; ++j)
-        for (int i = i0; i <= i1; ++i) m = std::max(m, double(rgba[std::size_t(j) * valueCount + i].a));
-    return m;
+    return std::max(maxOf(rgba, valueCount, i0, i1), maxOf(emphasis.rgba, valueCount, i0, i1));
 }
 
 TfTable rasterize(const TransferFunction& tf, double valueMin, double valueMax, double gradientMax,
@@ -158,6 +249,24 @@ TfTable rasterize(const TransferFunction& tf, double valueMin, double valueMax, 
             const double g = j * table.gradientStep();
             table.rgba[std::size_t(j) * table.valueCount + i] = glm::vec4(tf.evaluate(v, g));
         }
+    if (tf.usesSecondDerivative() && table.gradientCount > 1) {
+        EmphasisTable& e = table.emphasis;
+        e.gradientCount = kEmphasisGradientCount;
+        e.secondDerivativeCount = kEmphasisSecondDerivativeCount;
+        for (const TfWidget& w : tf.widgets)
+            if (w.usesEmphasis()) e.secondDerivativeMax = std::max(e.secondDerivativeMax, w.secondDerivativeWidth);
+        e.rgba.resize(std::size_t(table.valueCount) * e.gradientCount * e.secondDerivativeCount);
+        const double gStep = table.gradientMax / (e.gradientCount - 1);
+        for (int k = 0; k < e.secondDerivativeCount; ++k) {
+            const double s = -e.secondDerivativeMax + k * e.secondDerivativeStep();
+            for (int j = 0; j < e.gradientCount; ++j)
+                for (int i = 0; i < table.valueCount; ++i) {
+                    const double v = valueMin + i * table.valueStep();
+                    e.rgba[(std::size_t(k) * e.gradientCount + j) * table.valueCount + i] =
+                        glm::vec4(tf.evaluate(v, j * gStep, s));
+                }
+        }
+    }
     return table;
 }
 

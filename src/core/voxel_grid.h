@@ -2,7 +2,7 @@
 // per render, so the per-sample code is a plain template with no variant dispatch.
 //
 // The sampling and gradient formulas here are the ones every CPU renderer uses; shaders/sampling.glsl and
-// shaders/gradient.glsl mirror them (sampleVolume, gradientAt).
+// shaders/gradient.glsl mirror them (sampleVolume, gradientAt, secondDerivativeAt).
 #pragma once
 
 #include <algorithm>
@@ -62,6 +62,57 @@ struct VoxelGrid {
                            (stored(i, j + 1, k) - stored(i, j - 1, k)) / (2.0 * spacing.y),
                            (stored(i, j, k + 1) - stored(i, j, k - 1)) / (2.0 * spacing.z)};
         return direction * (mapping.slope * g);
+    }
+
+    // The second directional derivative along the gradient at voxel (i,j,k), f'' = g^T H g / |g|^2 in data units
+    // per mm^2 (Kindlmann & Durkin 1998, eq. 4; Kniss et al. 2002), from the grid: g by central differences
+    // (gridGradient), H by second central differences (diagonal: f(+1) - 2 f(0) + f(-1); mixed: the four diagonal
+    // neighbours). Both are exact for quadratics. It is a Rayleigh quotient of H, bounded by H's largest
+    // eigenvalue magnitude however small g is, so only g = 0 exactly (a constant neighbourhood: no boundary, and no
+    // direction) needs the convention f'' = 0. The rotation to world axes cancels (g^T D^T D H D^T D g), so this
+    // works in the spacing-scaled index axes.
+    double gridSecondDerivative(int i, int j, int k) const {
+        const double f0 = stored(i, j, k);
+        const double xp = stored(i + 1, j, k), xm = stored(i - 1, j, k);
+        const double yp = stored(i, j + 1, k), ym = stored(i, j - 1, k);
+        const double zp = stored(i, j, k + 1), zm = stored(i, j, k - 1);
+        const double gx = (xp - xm) / (2.0 * spacing.x), gy = (yp - ym) / (2.0 * spacing.y),
+                     gz = (zp - zm) / (2.0 * spacing.z);
+        const double g2 = gx * gx + gy * gy + gz * gz;
+        if (!(g2 > 0.0)) return 0.0;
+        const double hxx = (xp - 2.0 * f0 + xm) / (spacing.x * spacing.x);
+        const double hyy = (yp - 2.0 * f0 + ym) / (spacing.y * spacing.y);
+        const double hzz = (zp - 2.0 * f0 + zm) / (spacing.z * spacing.z);
+        auto mixed = [&](int di, int dj, int dk, int ei, int ej, int ek, double s) {
+            return (stored(i + di + ei, j + dj + ej, k + dk + ek) - stored(i + di - ei, j + dj - ej, k + dk - ek) -
+                    stored(i - di + ei, j - dj + ej, k - dk + ek) + stored(i - di - ei, j - dj - ej, k - dk - ek)) /
+                   (4.0 * s);
+        };
+        const double hxy = mixed(1, 0, 0, 0, 1, 0, spacing.x * spacing.y);
+        const double hxz = mixed(1, 0, 0, 0, 0, 1, spacing.x * spacing.z);
+        const double hyz = mixed(0, 1, 0, 0, 0, 1, spacing.y * spacing.z);
+        const double gHg = gx * gx * hxx + gy * gy * hyy + gz * gz * hzz +
+                           2.0 * (gx * gy * hxy + gx * gz * hxz + gy * gz * hyz);
+        return mapping.slope * gHg / g2;  // g and H both scale with the slope: their quotient once
+    }
+
+    // f'' at an index-space position: trilinear interpolation of gridSecondDerivative with the clamping of
+    // sample(). Interpolating the per-voxel values (rather than forming g^T H g / |g|^2 from interpolated g and H)
+    // is what a precomputed derivative volume gives (Kniss et al. 2002 store f'' in a texture), so the GL
+    // ray-marcher's R32F texture of these values (secondDerivativeVolume, core/second_derivative.h) and this agree
+    // to float rounding.
+    double secondDerivative(const glm::dvec3& p) const {
+        const glm::dvec3 q = glm::clamp(p, glm::dvec3(0.0), glm::dvec3(dims - 1));
+        const glm::ivec3 base = glm::min(glm::ivec3(glm::floor(q)), glm::max(dims - 2, glm::ivec3(0)));
+        const glm::dvec3 f = q - glm::dvec3(base);
+        const glm::ivec3 b1 = glm::min(base + 1, dims - 1);
+        auto lerp = [](double a, double b, double t) { return a + (b - a) * t; };
+        auto at = [&](int i, int j, int k) { return gridSecondDerivative(i, j, k); };
+        const double c00 = lerp(at(base.x, base.y, base.z), at(b1.x, base.y, base.z), f.x);
+        const double c01 = lerp(at(base.x, b1.y, base.z), at(b1.x, b1.y, base.z), f.x);
+        const double c10 = lerp(at(base.x, base.y, b1.z), at(b1.x, base.y, b1.z), f.x);
+        const double c11 = lerp(at(base.x, b1.y, b1.z), at(b1.x, b1.y, b1.z), f.x);
+        return lerp(lerp(c00, c01, f.y), lerp(c10, c11, f.y), f.z);
     }
 };
 

@@ -115,6 +115,9 @@ Preset presetFromJson(const json& j, const std::string& where) {
                 widget.gradientMin = w.value("gradientMin", 0.0);
                 widget.gradientCenter = w.value("gradientCenter", 0.0);
                 widget.opacity = w.value("opacity", 1.0);
+                // The third axis (absent in older files: no emphasis).
+                widget.boundaryEmphasis = w.value("boundaryEmphasis", 0.0);
+                widget.secondDerivativeWidth = w.value("secondDerivativeWidth", widget.secondDerivativeWidth);
                 if (w.contains("color")) {
                     const auto c = rowOf(w["color"], 3, where + ": widget color");
                     widget.rgb = {c[0], c[1], c[2]};
@@ -152,11 +155,17 @@ json presetToJson(const Preset& p) {
     }
     if (!tf.widgets.empty()) {
         j["widgets"] = json::array();
-        for (const TfWidget& w : tf.widgets)
-            j["widgets"].push_back({{"shape", shapeName(w.shape)}, {"center", w.center}, {"width", w.width},
-                                    {"height", w.height}, {"shear", w.shear}, {"gradientMin", w.gradientMin},
-                                    {"gradientCenter", w.gradientCenter}, {"opacity", w.opacity},
-                                    {"color", {w.rgb.r, w.rgb.g, w.rgb.b}}});
+        for (const TfWidget& w : tf.widgets) {
+            json jw = {{"shape", shapeName(w.shape)}, {"center", w.center}, {"width", w.width},
+                       {"height", w.height}, {"shear", w.shear}, {"gradientMin", w.gradientMin},
+                       {"gradientCenter", w.gradientCenter}, {"opacity", w.opacity},
+                       {"color", {w.rgb.r, w.rgb.g, w.rgb.b}}};
+            if (w.usesEmphasis()) {  // written only when on, so files without emphasis stay as they were
+                jw["boundaryEmphasis"] = w.boundaryEmphasis;
+                jw["secondDerivativeWidth"] = w.secondDerivativeWidth;
+            }
+            j["widgets"].push_back(jw);
+        }
     }
     if (tf.unitDistance > 0) j["unitDistance"] = tf.unitDistance;
     j["shading"] = {{"enabled", p.material.shade},   {"ambient", p.material.ambient},
