@@ -83,3 +83,9 @@ add_test(NAME window_test COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<T
 add_test(NAME window_test_no_display COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY --unset=WAYLAND_DISPLAY
   $<TARGET_FILE:window_test> --gtest_filter=Window.NoDisplayIsGlUnavailable)
 set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;window")
+
+# Transfer-function science: f'' against analytic fields, boundary emphasis (table, JSON, the reference on a blurred
+# step), dual-domain probes, Kindlmann & Durkin's boundary suggestion (a blurred ball; the CT head when present).
+add_executable(tf_science_test tf_science_test.cpp)
+target_link_libraries(tf_science_test PRIVATE volscope_render_reference volscope_io GTest::gtest_main)
+gtest_discover_tests(tf_science_test PROPERTIES LABELS cpu)

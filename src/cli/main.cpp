@@ -160,6 +160,19 @@ int main(int argc, char** argv) {
     compareCmd->add_option("--max-rmse", compare.maxRmse, "Exit with 1 when the RMSE is larger");
     compareCmd->add_option("--tolerance", compare.tolerance, "Per-channel difference that counts a pixel")->capture_default_str();
 
+    cli::SuggestTfOptions suggest;
+    CLI::App* suggestCmd = app.add_subcommand("suggest-tf", "Suggest a transfer function from the volume's boundaries "
+                                                            "(Kindlmann & Durkin 1998)");
+    suggestCmd->add_option("FILE", suggest.input.path, "Volume file or a folder of DICOM files")->required();
+    suggestCmd->add_option("--output,-o", suggest.output, "Output TF preset (.json)")->required();
+    suggestCmd->add_option("--width", suggest.width, "Half-width in mm of the boundary-emphasis function (0: the estimated sigma)")->capture_default_str();
+    suggestCmd->add_option("--peak", suggest.peak, "Largest opacity, at the boundaries' middle")->capture_default_str();
+    suggestCmd->add_option("--offset", suggest.offset, "Shift in mm of the opacity toward higher values")->capture_default_str();
+    suggestCmd->add_option("--gradient-threshold", suggest.gradientThreshold,
+                           "g_thresh as a fraction of the largest mean gradient (negative: automatic)")->capture_default_str();
+    suggestCmd->add_option("--bins", suggest.bins, "Value bins")->capture_default_str();
+    inputOptions.add(*suggestCmd);
+
     std::optional<std::filesystem::path> slicerFile;
     CLI::App* presetsCmd = app.add_subcommand("presets", "List the bundled transfer-function presets");
     presetsCmd->add_option("--slicer", slicerFile, "List the presets of a 3D Slicer presets.xml instead");
@@ -177,6 +190,7 @@ int main(int argc, char** argv) {
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
         info.input.read = convert.input.read = render.input.read = slice.input.read = readOptions;
+        suggest.input.read = readOptions;
         if (*infoCmd) cli::runInfo(info);
         else if (*convertCmd) cli::runConvert(convert);
         else if (*generateCmd) cli::runGenerate(generate);
@@ -184,6 +198,7 @@ int main(int argc, char** argv) {
         else if (*sliceCmd) cli::runSlice(slice);
         else if (*compareCmd) return cli::runCompare(compare) ? 0 : 1;
         else if (*presetsCmd) cli::runPresets(slicerFile);
+        else if (*suggestCmd) cli::runSuggestTf(suggest);
         return 0;
     } catch (const Error& e) {
         std::fprintf(stderr, "volscope: error: %s\n", e.what());

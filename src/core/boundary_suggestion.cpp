@@ -125,6 +125,20 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
         s.alpha[b] = o.peak * std::max(0.0, 1.0 - std::abs(s.p[b] - o.offset) / width);
     }
 
+    // Bins with too few voxels to say anything (empty ones included: a ball's voxels take discrete values) get
+    // their opacity by linear interpolation between the nearest bins that do, so that a renderer sampling values
+    // between them sees no holes.
+    {
+        int previous = -1;
+        for (int b = 0; b <= hv.valueBins; ++b) {
+            if (b < hv.valueBins && std::isnan(s.g[b])) continue;
+            if (previous >= 0 && b < hv.valueBins)
+                for (int m = previous + 1; m < b; ++m)
+                    s.alpha[m] = s.alpha[previous] + (s.alpha[b] - s.alpha[previous]) * double(m - previous) / (b - previous);
+            previous = b;
+        }
+    }
+
     // Boundaries: runs of bins with opacity.
     for (int b = 0; b < hv.valueBins;) {
         if (!(s.alpha[b] > 0.0)) {
@@ -133,9 +147,10 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
         }
         const int start = b;
         SuggestedBoundary boundary;
-        int peak = b;
+        int peak = -1;  // the largest alpha among bins with data (interpolated bins lie between those)
         for (; b < hv.valueBins && s.alpha[b] > 0.0; ++b)
-            if (s.alpha[b] > s.alpha[peak]) peak = b;
+            if (!std::isnan(s.g[b]) && (peak < 0 || s.alpha[b] > s.alpha[peak])) peak = b;
+        if (peak < 0) peak = start;
         const double binWidth = (hv.valueMax - hv.valueMin) / hv.valueBins;
         boundary.valueLow = hv.valueMin + start * binWidth;
         boundary.valueHigh = hv.valueMin + b * binWidth;

@@ -63,8 +63,8 @@ struct SuggestedBoundary {
 
 struct BoundarySuggestion {
     HistogramVolume histogram;
-    // Per value bin (valueBins): centre, voxel count, g(v), h(v), p(v) (mm; NaN where g(v) <= g_thresh or the bin
-    // is nearly empty) and alpha(v).
+    // Per value bin (valueBins): centre, voxel count, g(v), h(v) (NaN for nearly empty bins), p(v) (mm; NaN
+    // also where g(v) <= g_thresh) and alpha(v) (in nearly empty bins interpolated from their neighbours).
     std::vector<double> value, g, h, p, alpha;
     std::vector<std::uint64_t> count;
     double sigma = 0.0;  // mm, K&D eq. 9

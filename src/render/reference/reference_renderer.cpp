@@ -36,6 +36,7 @@ struct RayContext {
     CompositeMode mode = CompositeMode::Composite;
     const TfTable* table = nullptr;
     bool tfUsesGradient = false;  // the table has a gradient axis
+    bool tfUsesSecondDerivative = false;  // and a third axis, f'' (boundary emphasis)
     // Per value entry of the table, its largest alpha over every gradient row (only when tfUsesGradient): a sample
     // whose neighbouring entries are all 0 here is invisible whatever its gradient, so its gradient is not needed.
     std::vector<float> maxAlphaOverGradient;
@@ -103,7 +104,9 @@ glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& wor
                 if (!c.mayBeVisible(value)) continue;
                 gradient = grid.gradient(p);
                 haveGradient = true;
-                classified = table.lookup(value, glm::length(gradient));
+                classified = c.tfUsesSecondDerivative
+                                 ? table.lookup(value, glm::length(gradient), grid.secondDerivative(p))
+                                 : table.lookup(value, glm::length(gradient));
             } else {
                 classified = table.lookup(value, 0.0);
             }
@@ -159,14 +162,8 @@ RayContext makeContext(const Scene& scene, const Camera& camera, const RenderSet
     c.table = &scene.tfTable();
     VS_CHECK_GT(c.table->valueCount, 1);
     c.tfUsesGradient = c.table->gradientCount > 1;
-    if (c.tfUsesGradient) {
-        const TfTable& t = *c.table;
-        c.maxAlphaOverGradient.assign(t.valueCount, 0.0f);
-        for (int j = 0; j < t.gradientCount; ++j)
-            for (int i = 0; i < t.valueCount; ++i)
-                c.maxAlphaOverGradient[i] =
-                    std::max(c.maxAlphaOverGradient[i], t.rgba[std::size_t(j) * t.valueCount + i].a);
-    }
+    c.tfUsesSecondDerivative = c.table->usesSecondDerivative();
+    if (c.tfUsesGradient) c.maxAlphaOverGradient = c.table->maxAlphaPerValue();  // covers the third axis too
     c.material = scene.material;
     c.shade = scene.material.shade;
     if (c.shade && settings.mode == CompositeMode::Composite) {

@@ -13,7 +13,9 @@
 // - Composite: value = trilinear sample; (rgb, alpha) = tfTable().lookup(value, |gradient|); alpha is corrected for
 //   the interval length against scene.unitDistance(); when material.shade, rgb is Blinn-Phong shaded, summed over
 //   scene.lights (a headlight's direction is in view space), with toEye = -ray direction and no usable normal below
-//   kMinGradientFraction * the volume's largest grid gradient. The shaded colour is not clamped. Samples are
+//   kMinGradientFraction * the volume's largest grid gradient. The shaded colour is not clamped. When the TF has
+//   boundary emphasis (tfTable().usesSecondDerivative()), the lookup is tfTable().lookup(value, |gradient|, f'')
+//   with f'' = VoxelGrid::secondDerivative (trilinear interpolation of per-voxel g^T H g / |g|^2), in double. Samples are
 //   composited front to back; pixel rgb = accumulated colour over scene.background, pixel alpha = accumulated alpha.
 //   The gradient is computed only for samples whose opacity can be non-zero (a zero-alpha sample adds exactly
 //   nothing, so this changes no result). The ray stops early only when settings.earlyTermination is set, once its
