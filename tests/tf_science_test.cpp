@@ -434,15 +434,22 @@ TEST(BoundarySuggestion, BlurredBallRecoversSigmaAndPutsThePeakAtTheBoundary) {
         for (std::uint32_t c : s.histogram.counts) total += c;
         EXPECT_EQ(total, std::uint64_t(ball->voxelCount()));
     }
-    // An offset of one sigma toward higher values puts the peak where x = +sigma: 100 Phi(1) = 84.1.
+    // An offset of one sigma toward higher values moves the opacity's peak to x = +sigma: 100 Phi(1) = 84.1; the
+    // boundary's middle (h = 0) stays at 50.
+    auto peakOfAlpha = [](const BoundarySuggestion& s) {
+        return int(std::max_element(s.alpha.begin(), s.alpha.end()) - s.alpha.begin());
+    };
     BoundarySuggestionOptions o;
     o.offset = 2.0;
     const BoundarySuggestion shifted = suggestBoundaries(*blurredBall(2.0), o);
     ASSERT_FALSE(shifted.boundaries.empty());
-    EXPECT_NEAR(shifted.boundaries.back().peakValue, 84.1, 3.0);
+    EXPECT_NEAR(shifted.value[peakOfAlpha(shifted)], 84.1, 3.0);
+    EXPECT_NEAR(shifted.boundaries[0].peakValue, 50.0, 2.0);
     // The TF has the opacity at the bin centres.
     const BoundarySuggestion s = suggestBoundaries(*blurredBall(2.0));
-    EXPECT_NEAR(s.transferFunction.evaluate(s.boundaries[0].peakValue, 0.0).a, s.boundaries[0].peakAlpha, 1e-12);
+    const int peak = peakOfAlpha(s);
+    EXPECT_NEAR(s.transferFunction.evaluate(s.value[peak], 0.0).a, s.alpha[peak], 1e-12);
+    EXPECT_NEAR(s.value[peak], 50.0, 2.0);
     EXPECT_EQ(s.transferFunction.evaluate(2.0, 0.0).a, 0.0);
     s.transferFunction.validate("suggestion");
 }

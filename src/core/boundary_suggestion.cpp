@@ -98,10 +98,8 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
     s.g.assign(hv.valueBins, nan);
     s.h.assign(hv.valueBins, nan);
     double maxG = 0.0, maxH = -std::numeric_limits<double>::infinity(), minH = std::numeric_limits<double>::infinity();
-    int mostCommon = 0;
     for (int b = 0; b < hv.valueBins; ++b) {
         s.value[b] = hv.valueBinCenter(b);
-        if (s.count[b] > s.count[mostCommon]) mostCommon = b;
         if (s.count[b] < minCount) continue;
         s.g[b] = sumFirst[b] / double(s.count[b]);
         s.h[b] = sumSecond[b] / double(s.count[b]);
@@ -111,9 +109,18 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
     }
     // K&D eq. 9.
     s.sigma = (maxG > 0.0 && maxH > minH) ? 2.0 * maxG / (std::sqrt(std::numbers::e) * (maxH - minH)) : 0.0;
-    s.gradientThreshold = o.gradientThresholdFraction >= 0.0 ? o.gradientThresholdFraction * maxG
-                          : std::isnan(s.g[mostCommon])      ? 0.0
-                                                             : s.g[mostCommon];
+    if (o.gradientThresholdFraction >= 0.0) {
+        s.gradientThreshold = o.gradientThresholdFraction * maxG;
+    } else {
+        // Automatic: twice the median f' over all voxels. Most voxels of a scan lie inside homogeneous material
+        // (air, soft tissue), where f' is the noise's gradient, so the median measures the noise and a value bin
+        // whose mean f' stays below twice it is a material's interior, not a boundary. (The CT head's air and soft
+        // tissue both have mean f' ~18 HU/mm, its median f' is ~9, its boundaries' f' 300-550.)
+        std::vector<float> sorted = first;
+        const std::size_t half = sorted.size() / 2;
+        std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(half), sorted.end());
+        s.gradientThreshold = sorted.empty() ? 0.0 : 2.0 * sorted[half];
+    }
 
     // p(v) (K&D eq. 8, with g_thresh) and alpha(v) = b(p(v)).
     const double width = o.width > 0.0 ? o.width : s.sigma;
@@ -139,25 +146,57 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
         }
     }
 
-    // Boundaries: runs of bins with opacity.
+    // Boundaries. A boundary's middle is where h(v) crosses zero from above (p(v) = 0, f'' turning from positive to
+    // negative with increasing value) in a bin range with opacity; its extent is the run of bins with opacity
+    // around it, split at the least opacity between two middles when one run holds several (boundaries that share
+    // values, such as soft tissue/bone and the bone's inner boundaries on a CT). A run with no crossing (opacity
+    // from a flank alone) is one boundary, peaked at its largest alpha.
+    const double binWidth = (hv.valueMax - hv.valueMin) / hv.valueBins;
     for (int b = 0; b < hv.valueBins;) {
         if (!(s.alpha[b] > 0.0)) {
             ++b;
             continue;
         }
-        const int start = b;
-        SuggestedBoundary boundary;
-        int peak = -1;  // the largest alpha among bins with data (interpolated bins lie between those)
-        for (; b < hv.valueBins && s.alpha[b] > 0.0; ++b)
-            if (!std::isnan(s.g[b]) && (peak < 0 || s.alpha[b] > s.alpha[peak])) peak = b;
-        if (peak < 0) peak = start;
-        const double binWidth = (hv.valueMax - hv.valueMin) / hv.valueBins;
-        boundary.valueLow = hv.valueMin + start * binWidth;
-        boundary.valueHigh = hv.valueMin + b * binWidth;
-        boundary.peakValue = s.value[peak];
-        boundary.peakAlpha = s.alpha[peak];
-        boundary.meanGradient = s.g[peak];
-        s.boundaries.push_back(boundary);
+        const int runStart = b;
+        while (b < hv.valueBins && s.alpha[b] > 0.0) ++b;
+        const int runEnd = b;  // exclusive
+        // Crossings: between consecutive bins with data, h > 0 then h <= 0; the middle by linear interpolation.
+        struct Middle {
+            int before, after;  // the bins with data either side of the crossing
+            double value;       // where h = 0
+        };
+        std::vector<Middle> middles;
+        int previous = -1;
+        for (int m = runStart; m < runEnd; ++m) {
+            if (std::isnan(s.p[m])) continue;
+            if (previous >= 0 && s.h[previous] > 0.0 && s.h[m] <= 0.0) {
+                const double f = s.h[previous] / (s.h[previous] - s.h[m]);
+                middles.push_back({previous, m, s.value[previous] + f * (s.value[m] - s.value[previous])});
+            }
+            previous = m;
+        }
+        std::vector<int> cuts{runStart};
+        for (std::size_t c = 1; c < middles.size(); ++c) {
+            // Cut in [after of the one, before of the next], so that each crossing's two bins stay together.
+            int least = middles[c - 1].after;
+            for (int m = middles[c - 1].after; m <= middles[c].before; ++m)
+                if (s.alpha[m] < s.alpha[least]) least = m;
+            cuts.push_back(least);
+        }
+        cuts.push_back(runEnd);
+        for (std::size_t seg = 0; seg + 1 < cuts.size(); ++seg) {
+            SuggestedBoundary boundary;
+            boundary.valueLow = hv.valueMin + cuts[seg] * binWidth;
+            boundary.valueHigh = hv.valueMin + cuts[seg + 1] * binWidth;
+            int peak = -1;  // the largest alpha among bins with data
+            for (int m = cuts[seg]; m < cuts[seg + 1]; ++m)
+                if (!std::isnan(s.g[m]) && (peak < 0 || s.alpha[m] > s.alpha[peak])) peak = m;
+            if (peak < 0) peak = cuts[seg];
+            boundary.peakValue = seg < middles.size() ? middles[seg].value : s.value[peak];
+            boundary.peakAlpha = s.alpha[peak];
+            boundary.meanGradient = s.g[peak];
+            s.boundaries.push_back(boundary);
+        }
     }
 
     TransferFunction& tf = s.transferFunction;

@@ -46,19 +46,19 @@ struct BoundarySuggestionOptions {
     double width = 0.0;
     double peak = 0.8;
     double offset = 0.0;  // mm; > 0 moves opacity to the boundary's higher-value side
-    // g_thresh as a fraction of max g; negative: automatic (the mean f' of the most common value bin, i.e. the
-    // noise gradient of the volume's dominant material).
+    // g_thresh as a fraction of max g; negative: automatic (twice the median f' over all voxels, a measure of the
+    // noise gradient inside the volume's homogeneous materials).
     double gradientThresholdFraction = -1.0;
     // Value bins holding fewer voxels than this fraction of the volume get no opacity (their means are noise).
     double minBinFraction = 1e-5;
 };
 
-// One boundary found: a contiguous run of value bins with opacity.
+// One boundary found: value bins with opacity around one middle (see suggestBoundaries).
 struct SuggestedBoundary {
-    double valueLow = 0.0, valueHigh = 0.0;  // data units, edges of the run
-    double peakValue = 0.0;                  // where alpha is largest in the run
-    double peakAlpha = 0.0;
-    double meanGradient = 0.0;  // g(v) at the peak
+    double valueLow = 0.0, valueHigh = 0.0;  // data units, edges of its bins
+    double peakValue = 0.0;  // its middle: where h(v) crosses zero (interpolated), else the bin of largest alpha
+    double peakAlpha = 0.0;  // the largest alpha of its bins
+    double meanGradient = 0.0;  // g(v) at the bin of largest alpha
 };
 
 struct BoundarySuggestion {
