@@ -39,10 +39,36 @@ vec4 lookupTf(float value, float gradientMagnitude) {
 #endif
 }
 
+// The third axis (boundary emphasis): mirrors TfTable::lookup(value, g, f'') (core/transfer_function.cpp), trilinear
+// between the entries of the emphasis table with each coordinate clamped to its axis. The table is a 2D texture of
+// tfCount.x x (tfEmphasisCount.x * tfEmphasisCount.y) texels, row j + tfEmphasisCount.x * k for gradient entry j and
+// f'' entry k; always interpolated here from texelFetch (the f'' axis has no hardware-filtering counterpart in a
+// 2D texture). It shares the value axis (tfValueMin, tfInvValueStep) with tfTexture.
+uniform sampler2D tfEmphasisTexture;
+uniform ivec2 tfEmphasisCount;           // EmphasisTable::gradientCount, secondDerivativeCount
+uniform float tfEmphasisInvGradientStep;  // (gradientCount - 1) / TfTable::gradientMax
+uniform float tfSecondDerivativeMax;      // EmphasisTable::secondDerivativeMax
+uniform float tfInvSecondDerivativeStep;  // 1 / EmphasisTable::secondDerivativeStep()
+
+vec4 tfEmphasisEntry(int i, int j, int k) { return texelFetch(tfEmphasisTexture, ivec2(i, j + tfEmphasisCount.x * k), 0); }
+
+vec4 lookupTfEmphasis(float value, float gradientMagnitude, float secondDerivative) {
+    int vi0, vi1, gi0, gi1, si0, si1;
+    float vf, gf, sf;
+    tfCoordinate((value - tfValueMin) * tfInvValueStep, tfCount.x, vi0, vi1, vf);
+    tfCoordinate(gradientMagnitude * tfEmphasisInvGradientStep, tfEmphasisCount.x, gi0, gi1, gf);
+    tfCoordinate((secondDerivative + tfSecondDerivativeMax) * tfInvSecondDerivativeStep, tfEmphasisCount.y, si0, si1, sf);
+    vec4 a0 = mix(mix(tfEmphasisEntry(vi0, gi0, si0), tfEmphasisEntry(vi1, gi0, si0), vf),
+                  mix(tfEmphasisEntry(vi0, gi1, si0), tfEmphasisEntry(vi1, gi1, si0), vf), gf);
+    vec4 a1 = mix(mix(tfEmphasisEntry(vi0, gi0, si1), tfEmphasisEntry(vi1, gi0, si1), vf),
+                  mix(tfEmphasisEntry(vi0, gi1, si1), tfEmphasisEntry(vi1, gi1, si1), vf), gf);
+    return mix(a0, a1, sf);
+}
+
 // Mirrors ReferenceRenderer's mayBeVisible (src/render/reference/reference_renderer.cpp): false only when the
 // entries lookupTf() interpolates between have zero alpha at every gradient magnitude, so that the sample is
 // invisible whatever its gradient and needs none. tfMaxAlphaTexture: valueCount x 1, R32F, the largest alpha of
-// each value entry over the gradient rows.
+// each value entry over the gradient rows and the emphasis table's rows (TfTable::maxAlphaPerValue).
 uniform sampler2D tfMaxAlphaTexture;
 bool mayBeVisible(float value) {
     float x = (value - tfValueMin) * tfInvValueStep;

@@ -4,6 +4,7 @@
 //   VS_MODE                VS_MODE_COMPOSITE, VS_MODE_MIP, VS_MODE_MINIP or VS_MODE_AVERAGE
 //   VS_SHADE               Blinn-Phong shading (composite only)
 //   VS_TF_USES_GRADIENT    the TF table has a gradient axis
+//   VS_TF_USES_SECOND_DERIVATIVE  and the third axis, f'' (boundary emphasis; composite only)
 //   VS_EMPTY_SPACE_SKIP    leap over bricks the TF makes invisible (composite only)
 //   VS_EARLY_TERMINATION   stop once the accumulated alpha reaches terminationAlpha (composite only)
 //   VS_JITTER              seeded per-pixel offset of the sample lattice, against wood-grain
@@ -145,7 +146,11 @@ void main() {
         if (!mayBeVisible(value)) continue;
         gradient = gradientAt(p);
         haveGradient = true;
+#ifdef VS_TF_USES_SECOND_DERIVATIVE
+        classified = lookupTfEmphasis(value, length(gradient), secondDerivativeAt(p));
+#else
         classified = lookupTf(value, length(gradient));
+#endif
 #else
         classified = lookupTf(value, 0.0);
 #endif

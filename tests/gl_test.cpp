@@ -173,6 +173,7 @@ TEST_P(GlTest, ShadersCompileAsGlsl330InEveryVariant) {
         {"VS_MODE 0", "VS_MAX_LIGHTS 3", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_EMPTY_SPACE_SKIP", "VS_EARLY_TERMINATION",
          "VS_JITTER", "VS_HARDWARE_FILTERING", "VS_GRADIENT_TEXTURE"},
         {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_GRADIENT_TEXTURE"},
+        {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_TF_USES_GRADIENT", "VS_TF_USES_SECOND_DERIVATIVE", "VS_HARDWARE_FILTERING"},
         {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE"},
         {"VS_MODE 1", "VS_MAX_LIGHTS 1"},
         {"VS_MODE 2", "VS_MAX_LIGHTS 1", "VS_JITTER"},
@@ -469,6 +470,40 @@ TEST_P(GlTest, CropBoxAndLightsMatchTheReference) {
     expectFinite(image);
     const ImageDifference d = compareWithReference(*this, scene, camera, settings, "ML crop, 2 lights, perspective", image);
     EXPECT_LT(d.rmse, 5e-6);  // as for Marschner-Lobb above
+    EXPECT_LT(d.maxAbs, 1e-4);
+}
+
+// Boundary emphasis (the third TF axis): the GLSL's f'' texture and emphasis-table lookup against the reference's
+// on-the-fly f'' and TfTable::lookup(value, g, f''); and the emphasis must change the picture.
+TEST_P(GlTest, BoundaryEmphasisMatchesTheReference) {
+    auto volume = makeMarschnerLobbVolume(41);
+    TransferFunction tf;
+    TfWidget w;
+    w.shape = TfWidget::Shape::Triangle;
+    w.center = 0.5;
+    w.width = 1.2;
+    w.height = 3.0;
+    w.opacity = 0.4;
+    w.rgb = {0.9, 0.6, 0.3};
+    w.secondDerivativeWidth = 15.0;
+    tf.widgets = {w};
+    Scene scene(volume, tf);
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 20;
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    const Image off = render(scene, camera, settings);
+    tf.widgets[0].boundaryEmphasis = 1.0;
+    scene.setTransferFunction(tf);
+    RenderStats stats;
+    const Image on = render(scene, camera, settings, &stats);
+    expectFinite(on);
+    EXPECT_EQ(stats.extra["second_derivative"], 1.0);
+    EXPECT_GT(compareImages(on, off).rmse, 0.01) << "emphasis did not change the picture";
+    const ImageDifference d = compareWithReference(*this, scene, camera, settings, "ML boundary emphasis", on);
+    // As for Marschner-Lobb above, plus f'' stored as float (relative 6e-8) before the emphasis lookup.
+    EXPECT_LT(d.rmse, 5e-6);
     EXPECT_LT(d.maxAbs, 1e-4);
 }
 

@@ -5,6 +5,7 @@
 #include <limits>
 #include <variant>
 
+#include "core/second_derivative.h"
 #include "core/voxel_grid.h"
 
 namespace volscope::gl {
@@ -153,16 +154,46 @@ Texture uploadTfTable(const TfTable& table, bool linear) {
 }
 
 Texture uploadTfMaxAlpha(const TfTable& table) {
-    std::vector<float> maxAlpha(std::size_t(table.valueCount), 0.0f);
-    for (int j = 0; j < table.gradientCount; ++j)
-        for (int i = 0; i < table.valueCount; ++i)
-            maxAlpha[std::size_t(i)] = std::max(maxAlpha[std::size_t(i)], table.rgba[std::size_t(j) * table.valueCount + i].a);
+    const std::vector<float> maxAlpha = table.maxAlphaPerValue();  // covers the emphasis table too
     Texture texture = makeTexture();
     glBindTexture(GL_TEXTURE_2D, texture.id());
     setTextureSampling(GL_TEXTURE_2D, false);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
     glTexImage2D(GL_TEXTURE_2D, 0, GL_R32F, table.valueCount, 1, 0, GL_RED, GL_FLOAT, maxAlpha.data());
     checkGlError("uploading the transfer function's maximum-alpha table");
+    return texture;
+}
+
+Texture uploadEmphasisTable(const TfTable& table) {
+    const EmphasisTable& e = table.emphasis;
+    VS_CHECK(!e.empty());
+    const int rows = e.gradientCount * e.secondDerivativeCount;
+    GLint maxSize = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &maxSize);
+    if (table.valueCount > maxSize || rows > maxSize)
+        throw GlResourceError("boundary-emphasis table of " + std::to_string(table.valueCount) + "x" + std::to_string(rows) +
+                              " entries exceeds GL_MAX_TEXTURE_SIZE " + std::to_string(maxSize));
+    VS_CHECK_EQ(e.rgba.size(), std::size_t(table.valueCount) * rows);
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_2D, texture.id());
+    setTextureSampling(GL_TEXTURE_2D, false);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, table.valueCount, rows, 0, GL_RGBA, GL_FLOAT, e.rgba.data());
+    checkGlError("uploading the boundary-emphasis table");
+    return texture;
+}
+
+Texture uploadSecondDerivatives(const Volume& volume) {
+    const glm::ivec3 n = volume.dims();
+    const std::vector<float> values = secondDerivativeVolume(volume);
+    while (glGetError() != GL_NO_ERROR) {
+    }
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_3D, texture.id());
+    setTextureSampling(GL_TEXTURE_3D, false);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, n.x, n.y, n.z, 0, GL_RED, GL_FLOAT, values.data());
+    checkGlError("uploading the " + dimsText(n) + " second-derivative texture (R32F)");
     return texture;
 }
 

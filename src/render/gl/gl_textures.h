@@ -66,6 +66,14 @@ std::size_t gridGradientBytes(const Volume& volume);
 Texture uploadTfTable(const TfTable& table, bool linear);
 Texture uploadTfMaxAlpha(const TfTable& table);
 
+// The third axis (boundary emphasis): table.emphasis as a valueCount x (gradientCount * secondDerivativeCount)
+// RGBA32F 2D texture, value fastest, row j + gradientCount * k = gradient entry j, f'' entry k (a 2D texture,
+// because 4096 value entries exceed llvmpipe's 2048 3D limit); NEAREST, the shader interpolates
+// (lookupTfEmphasis). And the per-voxel f'' (secondDerivativeVolume, core/second_derivative.h) as an R32F 3D
+// texture, NEAREST, interpolated by secondDerivativeAt in shaders/gradient.glsl.
+Texture uploadEmphasisTable(const TfTable& table);
+Texture uploadSecondDerivatives(const Volume& volume);
+
 // (Re)fills `texture` (made when empty) as a 3D R8UI texture (NEAREST) of the given bytes, x fastest.
 void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupancy, const glm::ivec3& dims);
 

@@ -26,7 +26,15 @@ double millisecondsSince(Clock::time_point start) {
 }
 
 // Texture units the ray-marcher binds.
-enum TextureUnit : GLint { kVolumeUnit = 0, kTfUnit = 1, kTfMaxAlphaUnit = 2, kOccupancyUnit = 3, kGradientUnit = 4 };
+enum TextureUnit : GLint {
+    kVolumeUnit = 0,
+    kTfUnit = 1,
+    kTfMaxAlphaUnit = 2,
+    kOccupancyUnit = 3,
+    kGradientUnit = 4,
+    kTfEmphasisUnit = 5,       // the third axis: the emphasis table
+    kSecondDerivativeUnit = 6  // and the per-voxel f''
+};
 
 // Per-fragment stats (the uvec4 at location 1 of raymarch.frag).
 constexpr std::uint32_t kFlagTerminated = 1;
@@ -46,12 +54,14 @@ struct RaymarchRenderer::Impl {
     gl::BrickGrid bricks;
     bool haveBricks = false;
     gl::Texture gradientTexture;  // empty until a frame needs gradients and the volume is small enough
+    gl::Texture secondDerivativeTexture;  // empty until a frame's TF has boundary emphasis
 
     // The TF table: (scene, revision, table storage) identifies it.
     const Scene* tfScene = nullptr;
     std::uint64_t tfRevision = 0;
     const void* tfStorage = nullptr;
     gl::Texture tfTexture, tfMaxAlphaTexture, occupancyTexture;
+    gl::Texture tfEmphasisTexture;  // empty unless the table has the third axis
     std::size_t emptyBricks = 0;
     bool occupancyCurrent = false;
 
@@ -148,12 +158,14 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         m.haveBricks = false;
         m.occupancyCurrent = false;
         m.gradientTexture.reset();
+        m.secondDerivativeTexture.reset();
         uploadedVolume = true;
     }
     if (m.tfScene != &scene || m.tfRevision != scene.transferFunctionRevision() || m.tfStorage != table.rgba.data() ||
         !m.tfTexture) {
         m.tfTexture = gl::uploadTfTable(table, false);
         m.tfMaxAlphaTexture = gl::uploadTfMaxAlpha(table);
+        m.tfEmphasisTexture = table.usesSecondDerivative() ? gl::uploadEmphasisTable(table) : gl::Texture{};
         m.tfScene = &scene;
         m.tfRevision = scene.transferFunctionRevision();
         m.tfStorage = table.rgba.data();
@@ -183,6 +195,9 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         m.gradientTexture = gl::uploadGridGradients(volume, false);
         uploadedGradients = true;
     }
+    // The third axis: classify with f'' only in composite mode (the other modes classify at zero gradient).
+    const bool useSecondDerivative = composite && table.usesSecondDerivative();
+    if (useSecondDerivative && !m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume);
     // Hardware filtering where asked for, or where it measures exact for every format this frame samples.
     bool hardwareFiltering = options_.filtering == RaymarchOptions::Filtering::Hardware;
     if (options_.filtering == RaymarchOptions::Filtering::Auto)
@@ -211,6 +226,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         "VS_MAX_LIGHTS " + std::to_string(std::max<std::size_t>(1, scene.lights.size()))};
     if (shade) defines.push_back("VS_SHADE");
     if (table.gradientCount > 1) defines.push_back("VS_TF_USES_GRADIENT");
+    if (useSecondDerivative) defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
     if (skipEmpty) defines.push_back("VS_EMPTY_SPACE_SKIP");
     if (composite && settings.earlyTermination) defines.push_back("VS_EARLY_TERMINATION");
     if (options_.jitter) defines.push_back("VS_JITTER");
@@ -254,6 +270,14 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     glUniform1f(loc("tfValueMin"), float(table.valueMin));
     glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
     glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? 1.0 / table.gradientStep() : 0.0));
+    if (useSecondDerivative) {
+        const EmphasisTable& e = table.emphasis;
+        glUniform2i(loc("tfEmphasisCount"), e.gradientCount, e.secondDerivativeCount);
+        glUniform1f(loc("tfEmphasisInvGradientStep"),
+                    float(table.gradientMax > 0 ? (e.gradientCount - 1) / table.gradientMax : 0.0));
+        glUniform1f(loc("tfSecondDerivativeMax"), float(e.secondDerivativeMax));
+        glUniform1f(loc("tfInvSecondDerivativeStep"), float(1.0 / e.secondDerivativeStep()));
+    }
 
     if (shade) {
         glUniform1f(loc("material.ambient"), float(scene.material.ambient));
@@ -286,6 +310,12 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     glUniform1i(loc("tfMaxAlphaTexture"), kTfMaxAlphaUnit);
     glUniform1i(loc("occupancyTexture"), kOccupancyUnit);
     glUniform1i(loc("gradientTexture"), kGradientUnit);
+    glUniform1i(loc("tfEmphasisTexture"), kTfEmphasisUnit);
+    glUniform1i(loc("secondDerivativeTexture"), kSecondDerivativeUnit);
+    glActiveTexture(GL_TEXTURE0 + kTfEmphasisUnit);
+    glBindTexture(GL_TEXTURE_2D, useSecondDerivative ? m.tfEmphasisTexture.id() : 0);
+    glActiveTexture(GL_TEXTURE0 + kSecondDerivativeUnit);
+    glBindTexture(GL_TEXTURE_3D, useSecondDerivative ? m.secondDerivativeTexture.id() : 0);
     glActiveTexture(GL_TEXTURE0 + kGradientUnit);
     glBindTexture(GL_TEXTURE_3D, useGradientTexture ? m.gradientTexture.id() : 0);
     glActiveTexture(GL_TEXTURE0 + kVolumeUnit);
@@ -344,6 +374,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["uploaded_tf"] = uploadedTf ? 1.0 : 0.0;
     stats.extra["uploaded_gradients"] = uploadedGradients ? 1.0 : 0.0;
     stats.extra["gradient_texture"] = useGradientTexture ? 1.0 : 0.0;
+    stats.extra["second_derivative"] = useSecondDerivative ? 1.0 : 0.0;
     stats.extra["hardware_filtering"] = hardwareFiltering ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(taken) / (double(settings.width) * settings.height);
     return image;
