@@ -139,6 +139,17 @@ expect_error 2 "--index" out.png -- slice ml.nrrd --index 999 --output out.png
 expect_error 2 "window-preset" out.png -- slice ml.nrrd --window-preset liver --output out.png
 expect_error 3 "missing.nrrd" out.png -- slice missing.nrrd --output out.png
 
+# --- suggest-tf: Kindlmann & Durkin boundaries as a TF preset that render reads back ---
+expect_ok suggest-tf ball.nrrd --output suggested.json
+grep -q '"sigma_mm"' stdout && grep -q '"peak_value"' stdout && pass || fail "suggest-tf summary: $(cat stdout)"
+expect_ok render ball.nrrd --tf suggested.json --renderer reference --size 16x16 --output suggested.png
+expect_error 3 "missing.nrrd" suggested-missing.json -- suggest-tf missing.nrrd --output suggested-missing.json
+expect_error 4 "no-such-dir" - -- suggest-tf ball.nrrd --output no-such-dir/tf.json
+expect_error 2 "peak" suggested-bad.json -- suggest-tf ball.nrrd --output suggested-bad.json --peak 0
+expect_error 2 ".json" suggested.txt -- suggest-tf ball.nrrd --output suggested.txt
+printf 'not a volume' >junk.nrrd
+expect_error 3 "junk.nrrd" suggested-junk.json -- suggest-tf junk.nrrd --output suggested-junk.json
+
 # --- No OpenGL: a GL renderer asked for by name fails clearly (exit 5); auto falls back to the reference ---
 export VOLSCOPE_EGL_LIBRARY=/nonexistent/libEGL.so.1 VOLSCOPE_OSMESA_LIBRARY=/nonexistent/libOSMesa.so.8
 expect_error 5 "EGL" out.png -- render ml.nrrd --renderer raymarch --size 8x8 --output out.png
