@@ -17,10 +17,13 @@ int binOf(double x, double lo, double hi, int bins) {
     return std::clamp(static_cast<int>((x - lo) / (hi - lo) * bins), 0, bins - 1);
 }
 
-// Colours for the boundaries found, lowest value first: the first two read as skin and bone on a CT (air/skin and
-// soft tissue/bone are its two strongest boundaries), the rest are told apart by hue.
-constexpr glm::dvec3 kBoundaryColors[] = {{0.9, 0.65, 0.5}, {1.0, 0.96, 0.88}, {0.8, 0.25, 0.2},
-                                          {0.3, 0.5, 0.9},  {0.4, 0.8, 0.4},   {0.9, 0.8, 0.3}};
+// The colour of boundary i of n, lowest value first: from skin (the lowest boundary of a CT is air/skin) through
+// tissue red to bone ivory (its highest are soft tissue/bone and the bone's own), piecewise linear in i / (n - 1).
+glm::dvec3 boundaryColor(std::size_t i, std::size_t n) {
+    const glm::dvec3 skin(0.9, 0.65, 0.5), tissue(0.8, 0.3, 0.25), bone(1.0, 0.96, 0.88);
+    const double t = n > 1 ? double(i) / double(n - 1) : 0.0;
+    return t < 0.5 ? glm::mix(skin, tissue, 2.0 * t) : glm::mix(tissue, bone, 2.0 * t - 1.0);
+}
 
 void checkOptions(const BoundarySuggestionOptions& o) {
     if (o.valueBins < 2 || o.valueBins > 65536 || o.gradientBins < 1 || o.gradientBins > 4096 ||
@@ -177,9 +180,10 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
         }
         std::vector<int> cuts{runStart};
         for (std::size_t c = 1; c < middles.size(); ++c) {
-            // Cut in [after of the one, before of the next], so that each crossing's two bins stay together.
-            int least = middles[c - 1].after;
-            for (int m = middles[c - 1].after; m <= middles[c].before; ++m)
+            // Cut in (after of the one, before of the next], so that each crossing's two bins stay with it.
+            const int first = std::min(middles[c - 1].after + 1, middles[c].before);
+            int least = first;
+            for (int m = first; m <= middles[c].before; ++m)
                 if (s.alpha[m] < s.alpha[least]) least = m;
             cuts.push_back(least);
         }
@@ -202,9 +206,8 @@ BoundarySuggestion suggestBoundaries(const Volume& volume, const BoundarySuggest
     TransferFunction& tf = s.transferFunction;
     tf.name = "suggested";
     for (int b = 0; b < hv.valueBins; ++b) tf.opacityPoints.push_back({s.value[b], s.alpha[b]});
-    constexpr std::size_t kColors = sizeof(kBoundaryColors) / sizeof(kBoundaryColors[0]);
     for (std::size_t i = 0; i < s.boundaries.size(); ++i) {
-        const glm::dvec3 rgb = kBoundaryColors[i % kColors];
+        const glm::dvec3 rgb = boundaryColor(i, s.boundaries.size());
         tf.colorPoints.push_back({s.boundaries[i].valueLow, rgb});
         tf.colorPoints.push_back({s.boundaries[i].valueHigh, rgb});
     }

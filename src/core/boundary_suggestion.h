@@ -70,7 +70,8 @@ struct BoundarySuggestion {
     double sigma = 0.0;  // mm, K&D eq. 9
     double gradientThreshold = 0.0;
     std::vector<SuggestedBoundary> boundaries;
-    // A 1D TF: opacity alpha(v) at the bin centres, a colour per boundary (so that each shows apart).
+    // A 1D TF: opacity alpha(v) at the bin centres, a colour per boundary (skin to tissue red to bone ivory, lowest
+    // value first, so that each shows apart).
     TransferFunction transferFunction;
 };
 
