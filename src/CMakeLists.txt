@@ -1,5 +1,6 @@
 # volscope_core: volume, gradients, histograms, transfer functions, camera, images, metrics. No OpenGL.
 add_library(volscope_core STATIC
+  core/boundary_suggestion.cpp
   core/camera.cpp
   core/error.cpp
   core/generators.cpp
@@ -7,7 +8,9 @@ add_library(volscope_core STATIC
   core/orientation_marker.cpp
   core/preintegration.cpp
   core/proxy_slices.cpp
+  core/probe.cpp
   core/scene.cpp
+  core/second_derivative.cpp
   core/slice_view.cpp
   core/transfer_function.cpp
   core/volume.cpp
@@ -27,5 +30,5 @@ add_library(volscope_render STATIC render/renderers.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
 
 # The command line: a thin shell over the libraries.
-add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp)
+add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/suggest_command.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)

@@ -107,3 +107,8 @@ if(slicing_test_osmesa)
 endif()
 ]=])
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/slicing_test_labels.cmake")
+# Transfer-function science: f'' against analytic fields, boundary emphasis (table, JSON, the reference on a blurred
+# step), dual-domain probes, Kindlmann & Durkin's boundary suggestion (a blurred ball; the CT head when present).
+add_executable(tf_science_test tf_science_test.cpp)
+target_link_libraries(tf_science_test PRIVATE volscope_render_reference volscope_io GTest::gtest_main)
+gtest_discover_tests(tf_science_test PROPERTIES LABELS cpu)
