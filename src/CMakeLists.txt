@@ -18,11 +18,14 @@ target_compile_definitions(volscope_core PUBLIC
 add_subdirectory(io)                 # volscope_io: readers, writers, presets, sessions, images
 add_subdirectory(render/reference)   # volscope_render_reference: the double-precision ground truth
 add_subdirectory(render/shearwarp)   # volscope_render_shearwarp: Lacroute & Levoy on the CPU
+add_subdirectory(render/splat)       # volscope_render_splat: Westover's splatting with image-aligned sheet buffers
+add_subdirectory(render/fourier)     # volscope_render_fourier: Malzbender's Fourier volume rendering (FFTW)
 add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects, the ray-marcher; volscope_gl_window
 
 # volscope_render: the renderer registry over every renderer library.
 add_library(volscope_render STATIC render/renderers.cpp)
-target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
+target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl
+  volscope_render_splat volscope_render_fourier)
 
 # The command line: a thin shell over the libraries.
 add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp)

@@ -83,3 +83,17 @@ add_test(NAME window_test COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<T
 add_test(NAME window_test_no_display COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY --unset=WAYLAND_DISPLAY
   $<TARGET_FILE:window_test> --gtest_filter=Window.NoDisplayIsGlUnavailable)
 set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;window")
+
+# The Fourier volume renderer: a Gaussian blob against its analytic projection, the filters' ghosting, the reference's
+# Average mode on Marschner-Lobb, Shepp-Logan and the CT head, the spectrum's cache, refused modes and projections.
+add_executable(fourier_test fourier_test.cpp)
+target_link_libraries(fourier_test PRIVATE volscope_render_fourier volscope_render_reference volscope_io
+  GTest::gtest_main)
+gtest_discover_tests(fourier_test PROPERTIES LABELS cpu)
+
+# The splatting renderer: a voxel's footprints integrate to its kernel, no gaps on a constant block, no ripple on a
+# ramp, no popping at the principal-axis switch, the reference on Marschner-Lobb and the CT head, the contributing
+# voxels and occlusion skipping.
+add_executable(splat_test splat_test.cpp)
+target_link_libraries(splat_test PRIVATE volscope_render_splat volscope_render_reference volscope_io GTest::gtest_main)
+gtest_discover_tests(splat_test PROPERTIES LABELS cpu)

@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
     renderCmd->add_option("--preset", render.preset, "Bundled transfer-function preset (see `volscope presets`); default ct-bone");
     renderCmd->add_option("--tf", render.tfFile, "Transfer-function file: volscope JSON or a 3D Slicer presets.xml");
     renderCmd->add_option("--tf-name", render.tfName, "Which preset of a Slicer presets.xml (e.g. CT-Bone)");
-    renderCmd->add_option("--renderer", render.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, shearwarp or reference");
+    renderCmd->add_option("--renderer", render.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, shearwarp, splat, fourier or reference");
     renderCmd->add_option("--size", render.size, "Image size WxH (default 512x512)");
     renderCmd->add_option("--azimuth", render.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)");
     renderCmd->add_option("--elevation", render.elevation, "Degrees toward superior (default 0)");
@@ -128,6 +128,19 @@ int main(int argc, char** argv) {
                         "raymarch: leap over bricks the transfer function makes empty (default on)");
     renderCmd->add_flag("--jitter", render.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
     renderCmd->add_option("--seed", render.seed, "Seed of the jitter (default 1)");
+    renderCmd->add_option("--splat-radius", render.rendererOptions.splat.radius, "splat: Gaussian kernel radius, voxels")
+        ->capture_default_str();
+    renderCmd->add_option("--splat-sigma", render.rendererOptions.splat.sigma, "splat: Gaussian sigma, voxels")
+        ->capture_default_str();
+    renderCmd->add_option("--splat-sheet", render.rendererOptions.splat.sheetVoxels,
+                          "splat: sheet-buffer slab thickness, voxels of the smallest spacing")
+        ->capture_default_str();
+    std::string fourierFilter(spectrumFilterName(render.rendererOptions.fourier.filter));
+    renderCmd->add_option("--fourier-filter", fourierFilter, "fourier: spectrum resampling filter, linear, keys or lanczos3")
+        ->capture_default_str();
+    renderCmd->add_option("--fourier-padding", render.rendererOptions.fourier.padding,
+                          "fourier: zero padding, times each dimension, in [1, 4]")
+        ->capture_default_str();
     renderCmd->add_option("--session", render.session, "Read volume, TF, camera and settings from a session file; options given override it");
     renderCmd->add_option("--save-session", render.saveSession, "Write what was rendered as a session file");
     renderCmd->add_flag("--orientation-marker", render.orientationMarker,
@@ -174,6 +187,9 @@ int main(int argc, char** argv) {
         const auto backend = gl::parseGlBackend(gl);
         if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + gl + "'");
         render.rendererOptions.gl = *backend;
+        const auto filter = parseSpectrumFilter(fourierFilter);
+        if (!filter) throw UsageError("--fourier-filter must be linear, keys or lanczos3, got '" + fourierFilter + "'");
+        render.rendererOptions.fourier.filter = *filter;
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
         info.input.read = convert.input.read = render.input.read = slice.input.read = readOptions;

@@ -10,7 +10,7 @@
 namespace volscope {
 
 std::vector<std::string> rendererNames() {
-    return {"auto", "raymarch", "shearwarp", "reference"};
+    return {"auto", "raymarch", "shearwarp", "splat", "fourier", "reference"};
 }
 
 namespace {
@@ -37,6 +37,8 @@ std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOp
     }
     if (name == "reference") return std::make_unique<ReferenceRenderer>();
     if (name == "shearwarp") return std::make_unique<ShearWarpRenderer>();
+    if (name == "splat") return std::make_unique<SplatRenderer>(options.splat);
+    if (name == "fourier") return std::make_unique<FourierRenderer>(options.fourier);
     std::string known;
     for (const std::string& n : rendererNames()) known += (known.empty() ? "" : ", ") + n;
     throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");

@@ -5,8 +5,10 @@
 #include <string>
 #include <vector>
 
+#include "render/fourier/fourier_renderer.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
+#include "render/splat/splat_renderer.h"
 
 namespace volscope {
 
@@ -17,12 +19,14 @@ struct RendererOptions {
     bool verbose = false;
     bool emptySpaceSkipping = true;  // raymarch: leap over bricks the TF makes empty
     bool jitter = false;             // raymarch: seeded jitter of ray starts (RenderSettings::seed)
+    SplatOptions splat;              // splat: kernel radius and sigma, sheet thickness
+    FourierOptions fourier;          // fourier: spectrum resampling filter, zero padding
 };
 
 // The names makeRenderer() knows, with "auto" first: the fastest renderer this machine can run.
 std::vector<std::string> rendererNames();
 
-// "raymarch", "shearwarp", "reference", or "auto": the GL ray-marcher where a GL context can be made, else the
+// "raymarch", "shearwarp", "splat", "fourier", "reference", or "auto": the GL ray-marcher where a GL context can be made, else the
 // reference (said on stderr with options.verbose). Throws UsageError for an unknown name, GlUnavailable when a GL
 // renderer is asked for by name and no context can be made.
 std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& options = {});

@@ -1,0 +1,456 @@
+#include "render/fourier/fourier_renderer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <limits>
+#include <mutex>
+
+#include <fftw3.h>
+
+#include "core/error.h"
+#include "core/sampling.h"
+#include "core/voxel_grid.h"
+#include "render/shearwarp/parallel.h"
+
+namespace volscope {
+
+using shearwarp::parallelFor;
+using shearwarp::resolveThreadCount;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Largest FFT side a frame may ask for (a 16384^2 complex slice is 1 GiB in float); a view zoomed so far in that it
+// needs more is refused rather than allocated.
+constexpr int kMaxImageFft = 16384;
+
+// The exact length (mm) of the ray through the centre of pixel (x, y) inside the volume box; 0 when it misses.
+double chordLength(const Camera& camera, const VolumeGeometry& g, const glm::dmat4& indexFromWorld, int x, int y,
+                   int width, int height) {
+    const Ray world = camera.rayThroughPixel(x, y, width, height);
+    Ray ray;  // in index space, t in world mm
+    ray.origin = glm::dvec3(indexFromWorld * glm::dvec4(world.origin, 1.0));
+    ray.direction = glm::dvec3(indexFromWorld * glm::dvec4(world.direction, 0.0));
+    const std::optional<RaySegment> segment = intersectBox(ray, g.boxMinIndex(), g.boxMaxIndex());
+    return segment ? segment->length() : 0.0;
+}
+
+double millisecondsSince(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+// FFTW's planner is not thread-safe: plans are made and destroyed under one lock (execution needs none).
+std::mutex& plannerMutex() {
+    static std::mutex m;
+    return m;
+}
+
+// The smallest even n >= target whose prime factors are 2, 3, 5 and 7, the sizes FFTW's codelets transform fastest.
+int fftSize(int target) {
+    for (int n = std::max(2, target);; ++n) {
+        if (n % 2) continue;
+        int r = n;
+        for (int p : {2, 3, 5, 7})
+            while (r % p == 0) r /= p;
+        if (r == 1) return n;
+    }
+}
+
+double sinc(double x) {
+    if (std::abs(x) < 1e-12) return 1.0;
+    return std::sin(kPi * x) / (kPi * x);
+}
+
+int halfWidth(SpectrumFilter f) {
+    switch (f) {
+        case SpectrumFilter::Linear: return 1;
+        case SpectrumFilter::Keys: return 2;
+        case SpectrumFilter::Lanczos3: return 3;
+    }
+    return 1;
+}
+
+// The filter's weight at distance t (spectrum bins).
+double filterWeight(SpectrumFilter f, double t) {
+    t = std::abs(t);
+    switch (f) {
+        case SpectrumFilter::Linear: return t < 1.0 ? 1.0 - t : 0.0;
+        case SpectrumFilter::Keys:  // Keys, "Cubic convolution interpolation for digital image processing", 1981, a = -1/2
+            if (t < 1.0) return (1.5 * t - 2.5) * t * t + 1.0;
+            if (t < 2.0) return ((-0.5 * t + 2.5) * t - 4.0) * t + 2.0;
+            return 0.0;
+        case SpectrumFilter::Lanczos3: return t < 3.0 ? sinc(t) * sinc(t / 3.0) : 0.0;
+    }
+    return 0.0;
+}
+
+// The filter's Fourier transform at xi (cycles per bin): 2 * integral_0^r h(t) cos(2 pi xi t) dt, by Simpson's rule
+// on intervals that end at the integers, where the piecewise kernels have their kinks.
+double filterResponse(SpectrumFilter f, double xi) {
+    const int r = halfWidth(f);
+    constexpr int kIntervalsPerBin = 128;  // even; the integrand is smooth between integers
+    const int n = r * kIntervalsPerBin;
+    const double h = double(r) / n;
+    double sum = 0.0;
+    for (int i = 0; i <= n; ++i) {
+        const double t = i * h;
+        const double w = (i == 0 || i == n) ? 1.0 : (i % 2 ? 4.0 : 2.0);
+        sum += w * filterWeight(f, t) * std::cos(2.0 * kPi * xi * t);
+    }
+    return 2.0 * sum * h / 3.0;
+}
+
+}  // namespace
+
+std::string_view spectrumFilterName(SpectrumFilter filter) {
+    switch (filter) {
+        case SpectrumFilter::Linear: return "linear";
+        case SpectrumFilter::Keys: return "keys";
+        case SpectrumFilter::Lanczos3: return "lanczos3";
+    }
+    return "linear";
+}
+
+std::optional<SpectrumFilter> parseSpectrumFilter(std::string_view name) {
+    for (SpectrumFilter f : {SpectrumFilter::Linear, SpectrumFilter::Keys, SpectrumFilter::Lanczos3})
+        if (name == spectrumFilterName(f)) return f;
+    return std::nullopt;
+}
+
+// The centred 3D spectrum F(kappa) = sum_x (f(x) - c) / w(x) exp(-2 pi i kappa . (x - x_c)), kappa = m / P cycles per
+// voxel, for m in [0, P_x/2] x [0, P_y) x [0, P_z) (the other half is its conjugate: f is real).
+struct FourierRenderer::Spectrum {
+    std::weak_ptr<const Volume> volume;
+    const Volume* volumeAddress = nullptr;
+    SpectrumFilter filter = SpectrumFilter::Linear;
+    double padding = 0.0;
+    glm::ivec3 size{0};  // P
+    int halfX = 0;       // P_x / 2 + 1
+    double offset = 0.0;  // c
+    fftwf_complex* data = nullptr;
+
+    Spectrum() = default;
+    Spectrum(const Spectrum&) = delete;
+    Spectrum& operator=(const Spectrum&) = delete;
+    ~Spectrum() {
+        if (data) fftwf_free(data);
+    }
+
+    std::complex<float> bin(int x, int y, int z) const {
+        const fftwf_complex& c = data[(std::size_t(z) * size.y + y) * halfX + x];
+        return {c[0], c[1]};
+    }
+    // F at integer bin (jx, jy, jz), any integers: the spectrum of sampled data is periodic in P, and the half not
+    // stored is the conjugate of its mirror.
+    std::complex<float> at(int jx, int jy, int jz) const {
+        auto wrap = [](int j, int n) { return ((j % n) + n) % n; };
+        const int x = wrap(jx, size.x);
+        if (x < halfX) return bin(x, wrap(jy, size.y), wrap(jz, size.z));
+        return std::conj(bin(size.x - x, wrap(-jy, size.y), wrap(-jz, size.z)));
+    }
+};
+
+namespace {
+
+using Spectrum = FourierRenderer::Spectrum;
+
+void buildSpectrum(Spectrum& s, const Volume& volume, const FourierOptions& options) {
+    const glm::ivec3 n = volume.dims();
+    for (int a = 0; a < 3; ++a) s.size[a] = fftSize(static_cast<int>(std::ceil(options.padding * n[a])));
+    s.halfX = s.size.x / 2 + 1;
+    s.filter = options.filter;
+    s.padding = options.padding;
+
+    // c: the mean of the six faces' voxels.
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        double sum = 0.0;
+        std::int64_t count = 0;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    if (!(i == 0 || j == 0 || k == 0 || i == n.x - 1 || j == n.y - 1 || k == n.z - 1)) {
+                        i = n.x - 2;  // jump to the far face of this row
+                        continue;
+                    }
+                    sum += grid.mapping.apply(grid.stored(i, j, k));
+                    ++count;
+                }
+        s.offset = count ? sum / double(count) : 0.0;
+    });
+
+    // Pre-compensation: 1 / (the filter's response at the voxel's distance from the centre, in cycles per bin).
+    glm::ivec3 origin;  // where voxel 0 sits in the padded grid
+    std::vector<float> inverseResponse[3];
+    for (int a = 0; a < 3; ++a) {
+        origin[a] = (s.size[a] - n[a]) / 2;
+        const double centre = 0.5 * (n[a] - 1);
+        inverseResponse[a].resize(n[a]);
+        for (int i = 0; i < n[a]; ++i)
+            inverseResponse[a][i] = static_cast<float>(1.0 / filterResponse(s.filter, (i - centre) / s.size[a]));
+    }
+
+    const std::size_t complexCount = std::size_t(s.size.z) * s.size.y * s.halfX;
+    s.data = static_cast<fftwf_complex*>(fftwf_malloc(sizeof(fftwf_complex) * complexCount));
+    if (!s.data) throw Error("fourier: cannot allocate the " + std::to_string(complexCount * 8 >> 20) + " MiB spectrum");
+    // In place: the real input has rows of 2 * halfX floats.
+    float* real = reinterpret_cast<float*>(s.data);
+    const std::size_t rowStride = 2 * std::size_t(s.halfX);
+    std::fill(real, real + 2 * complexCount, 0.0f);
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j) {
+                float* row = real + (std::size_t(k + origin.z) * s.size.y + (j + origin.y)) * rowStride + origin.x;
+                const float wjk = inverseResponse[1][j] * inverseResponse[2][k];
+                for (int i = 0; i < n.x; ++i)
+                    row[i] = static_cast<float>(grid.mapping.apply(grid.stored(i, j, k)) - s.offset) *
+                             inverseResponse[0][i] * wjk;
+            }
+    });
+    fftwf_plan plan;
+    {
+        std::lock_guard<std::mutex> lock(plannerMutex());
+        plan = fftwf_plan_dft_r2c_3d(s.size.z, s.size.y, s.size.x, real, s.data, FFTW_ESTIMATE);
+    }
+    if (!plan) throw Error("fourier: FFTW could not plan the 3D transform");
+    fftwf_execute(plan);
+    {
+        std::lock_guard<std::mutex> lock(plannerMutex());
+        fftwf_destroy_plan(plan);
+    }
+
+    // Centre the phase on the volume's centre: F(kappa) = G(m) exp(2 pi i m (o + x_c) / P), m reduced to
+    // [-P/2, P/2). The Nyquist bins (m = -P/2) have no conjugate partner of the same phase; they are set to zero.
+    glm::dvec3 shift;
+    for (int a = 0; a < 3; ++a) shift[a] = origin[a] + 0.5 * (n[a] - 1);
+    for (int z = 0; z < s.size.z; ++z) {
+        const int mz = z < s.size.z / 2 ? z : z - s.size.z;
+        for (int y = 0; y < s.size.y; ++y) {
+            const int my = y < s.size.y / 2 ? y : y - s.size.y;
+            fftwf_complex* row = s.data + (std::size_t(z) * s.size.y + y) * s.halfX;
+            for (int x = 0; x < s.halfX; ++x) {
+                if (2 * mz == -s.size.z || 2 * my == -s.size.y || 2 * x == s.size.x) {
+                    row[x][0] = row[x][1] = 0.0f;
+                    continue;
+                }
+                const double phase = 2.0 * kPi *
+                                     (double(x) * shift.x / s.size.x + double(my) * shift.y / s.size.y +
+                                      double(mz) * shift.z / s.size.z);
+                const std::complex<double> g(row[x][0], row[x][1]);
+                const std::complex<double> f = g * std::polar(1.0, phase);
+                row[x][0] = static_cast<float>(f.real());
+                row[x][1] = static_cast<float>(f.imag());
+            }
+        }
+    }
+}
+
+void checkSupported(const Scene& scene, const Camera& camera) {
+    if (camera.projection != Projection::Orthographic)
+        throw UsageError("the fourier renderer draws parallel projections only (the projection-slice theorem holds "
+                         "for parallel rays); use --projection ortho");
+    if (scene.crop) throw UsageError("the fourier renderer does not crop (its spectrum is of the whole volume)");
+}
+
+// An FFTW buffer, freed with fftwf_free.
+template <class T>
+struct FftwBuffer {
+    T* p = nullptr;
+    explicit FftwBuffer(std::size_t count) : p(static_cast<T*>(fftwf_malloc(sizeof(T) * count))) {
+        if (!p) throw Error("fourier: cannot allocate an image FFT buffer");
+    }
+    FftwBuffer(const FftwBuffer&) = delete;
+    FftwBuffer& operator=(const FftwBuffer&) = delete;
+    ~FftwBuffer() { fftwf_free(p); }
+};
+
+}  // namespace
+
+FourierRenderer::FourierRenderer() : FourierRenderer(FourierOptions{}) {}
+FourierRenderer::FourierRenderer(FourierOptions options) : options_(options) {
+    if (!(options_.padding >= 1.0 && options_.padding <= 4.0))
+        throw UsageError("fourier padding must be in [1, 4], got " + std::to_string(options_.padding));
+}
+FourierRenderer::~FourierRenderer() = default;
+
+std::vector<double> FourierRenderer::lineIntegrals(const Scene& scene, const Camera& camera, int width, int height,
+                                                   RenderStats& stats, int threads) {
+    VS_CHECK_GT(width, 0);
+    VS_CHECK_GT(height, 0);
+    checkSupported(scene, camera);
+    const Volume& volume = scene.volume();
+    threads = resolveThreadCount(threads);
+
+    // The spectrum, unless the cached one is of this volume with these options.
+    const bool cached = spectrum_ && spectrum_->volume.lock() == scene.sharedVolume() &&
+                        spectrum_->volumeAddress == &volume && spectrum_->filter == options_.filter &&
+                        spectrum_->padding == options_.padding;
+    if (!cached) {
+        const auto start = std::chrono::steady_clock::now();
+        spectrum_.reset();
+        auto s = std::make_unique<Spectrum>();
+        s->volume = scene.sharedVolume();
+        s->volumeAddress = &volume;
+        buildSpectrum(*s, volume, options_);
+        spectrum_ = std::move(s);
+        stats.addStage("spectrum", millisecondsSince(start));
+    }
+    const Spectrum& spectrum = *spectrum_;
+    stats.extra["spectrum_cached"] = cached ? 1.0 : 0.0;
+    stats.extra["fft_size_x"] = spectrum.size.x;
+    stats.extra["fft_size_y"] = spectrum.size.y;
+    stats.extra["fft_size_z"] = spectrum.size.z;
+
+    // The image plane: axis 1 = view x (right), axis 2 = view -y (down the image), so that pixel (x, y) sits at
+    // (-h.x + (x + 0.5) dp, -h.y + (y + 0.5) dp).
+    const VolumeGeometry& g = volume.geometry();
+    const glm::dmat4 viewFromWorld = camera.viewFromWorld();
+    const glm::dmat3 worldFromView = glm::transpose(glm::dmat3(viewFromWorld));
+    const glm::dvec3 e1 = worldFromView[0], e2 = -worldFromView[1];
+    const glm::dvec2 h = camera.halfExtent(double(width) / height);
+    const double dp = 2.0 * h.y / height;
+    const glm::dvec3 centreView = glm::dvec3(viewFromWorld * glm::dvec4(g.centerWorld(), 1.0));
+    const glm::dvec2 centre(centreView.x, -centreView.y);
+    const double radius = 0.5 * g.diagonalLength();
+
+    // Per axis: the grid's first node C (pixel 0 at node `first`) and its size M, covering the image and the
+    // volume's projection, so that the periodic copies of the projection fall outside the image.
+    int first[2], fftSide[2];
+    double nodeZero[2];
+    const int pixels[2] = {width, height};
+    const double pixelZero[2] = {-h.x + 0.5 * dp, -h.y + 0.5 * dp};
+    for (int a = 0; a < 2; ++a) {
+        const double lo = std::min(pixelZero[a], centre[a] - radius);
+        const double hi = std::max(pixelZero[a] + (pixels[a] - 1) * dp, centre[a] + radius);
+        first[a] = static_cast<int>(std::ceil((pixelZero[a] - lo) / dp));
+        nodeZero[a] = pixelZero[a] - first[a] * dp;
+        const double nodes = std::ceil((hi - nodeZero[a]) / dp) + 2.0;
+        if (!(nodes <= kMaxImageFft))
+            throw UsageError("the fourier renderer would need a " + std::to_string(static_cast<long long>(nodes)) +
+                             "-point image FFT for this view (zoom out or use a smaller image)");
+        fftSide[a] = fftSize(static_cast<int>(nodes));
+    }
+    const int mu = fftSide[0], mv = fftSide[1], halfU = mu / 2 + 1;
+    stats.extra["image_fft_u"] = mu;
+    stats.extra["image_fft_v"] = mv;
+
+    // Fill the slice: k = k1 e1 + k2 e2 cycles/mm, kappa = A^T k cycles/voxel, q = kappa P bins.
+    const auto sliceStart = std::chrono::steady_clock::now();
+    const glm::dmat3 worldFromIndexLinear = g.direction * glm::dmat3(glm::dvec3(g.spacing.x, 0, 0),
+                                                                     glm::dvec3(0, g.spacing.y, 0),
+                                                                     glm::dvec3(0, 0, g.spacing.z));
+    const double detA = std::abs(glm::determinant(worldFromIndexLinear));
+    // kappa_a = column a of A . k.
+    glm::dvec3 kappaPerK1, kappaPerK2;
+    for (int a = 0; a < 3; ++a) {
+        kappaPerK1[a] = glm::dot(worldFromIndexLinear[a], e1);
+        kappaPerK2[a] = glm::dot(worldFromIndexLinear[a], e2);
+    }
+    const double dk1 = 1.0 / (mu * dp), dk2 = 1.0 / (mv * dp);
+    const int r = halfWidth(spectrum.filter), taps = 2 * r;
+    FftwBuffer<fftwf_complex> slice(std::size_t(mv) * halfU);
+    FftwBuffer<float> projection(std::size_t(mv) * mu);
+    parallelFor(threads, mv, 8, [&](int l, int) {
+        const int lr = l < mv / 2 ? l : l - mv;
+        const double k2 = lr * dk2;
+        fftwf_complex* row = slice.p + std::size_t(l) * halfU;
+        for (int m = 0; m < halfU; ++m) {
+            const double k1 = m * dk1;
+            const glm::dvec3 kappa = k1 * kappaPerK1 + k2 * kappaPerK2;
+            std::complex<double> value(0.0);
+            // Beyond the grid's Nyquist rate the band-limited volume has no energy; the image's Nyquist column and
+            // row have no conjugate partner, and are left at zero as in the 3D spectrum.
+            const bool inBand = std::abs(kappa.x) < 0.5 && std::abs(kappa.y) < 0.5 && std::abs(kappa.z) < 0.5 &&
+                                2 * m != mu && 2 * lr != -mv;
+            if (inBand) {
+                const glm::dvec3 q = kappa * glm::dvec3(spectrum.size);
+                glm::ivec3 base;
+                double w[3][6];
+                for (int a = 0; a < 3; ++a) {
+                    base[a] = static_cast<int>(std::floor(q[a])) - r + 1;
+                    for (int t = 0; t < taps; ++t) w[a][t] = filterWeight(spectrum.filter, q[a] - (base[a] + t));
+                }
+                for (int tz = 0; tz < taps; ++tz)
+                    for (int ty = 0; ty < taps; ++ty) {
+                        const double wyz = w[2][tz] * w[1][ty];
+                        if (wyz == 0.0) continue;
+                        std::complex<double> sum(0.0);
+                        for (int tx = 0; tx < taps; ++tx)
+                            sum += w[0][tx] * std::complex<double>(
+                                                  spectrum.at(base.x + tx, base.y + ty, base.z + tz));
+                        value += wyz * sum;
+                    }
+                // The phase that puts node (0, 0) at (nodeZero - centre), and the Jacobian of index space.
+                const double phase = 2.0 * kPi * (k1 * (nodeZero[0] - centre[0]) + k2 * (nodeZero[1] - centre[1]));
+                value *= detA * std::polar(1.0, phase) * (dk1 * dk2);
+            }
+            row[m][0] = static_cast<float>(value.real());
+            row[m][1] = static_cast<float>(value.imag());
+        }
+    });
+    stats.addStage("slice", millisecondsSince(sliceStart));
+
+    const auto fftStart = std::chrono::steady_clock::now();
+    fftwf_plan plan;
+    {
+        std::lock_guard<std::mutex> lock(plannerMutex());
+        plan = fftwf_plan_dft_c2r_2d(mv, mu, slice.p, projection.p, FFTW_ESTIMATE);
+    }
+    if (!plan) throw Error("fourier: FFTW could not plan the 2D transform");
+    fftwf_execute(plan);
+    {
+        std::lock_guard<std::mutex> lock(plannerMutex());
+        fftwf_destroy_plan(plan);
+    }
+    stats.addStage("inverse_fft", millisecondsSince(fftStart));
+
+    // Add c times each ray's exact chord through the volume box.
+    const auto finishStart = std::chrono::steady_clock::now();
+    std::vector<double> integrals(std::size_t(width) * height);
+    const glm::dmat4 indexFromWorld = g.indexFromWorld();
+    std::uint64_t rays = 0;
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
+            const double chord = chordLength(camera, g, indexFromWorld, x, y, width, height);
+            rays += chord > 0.0;
+            integrals[std::size_t(y) * width + x] =
+                double(projection.p[std::size_t(first[1] + y) * mu + first[0] + x]) + spectrum.offset * chord;
+        }
+    stats.raysCast += rays;
+    stats.addStage("finish", millisecondsSince(finishStart));
+    return integrals;
+}
+
+Image FourierRenderer::render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                              RenderStats& stats) {
+    if (settings.mode != CompositeMode::Average)
+        throw UsageError("the fourier renderer draws line integrals only: use --mode average");
+    checkSupported(scene, camera);
+    const std::vector<double> integrals =
+        lineIntegrals(scene, camera, settings.width, settings.height, stats, settings.threads);
+
+    // The reference's Average mode: the mean along the chord, classified once at zero gradient.
+    const auto start = std::chrono::steady_clock::now();
+    const VolumeGeometry& g = scene.volume().geometry();
+    const glm::dmat4 indexFromWorld = g.indexFromWorld();
+    const TfTable& table = scene.tfTable();
+    Image image(settings.width, settings.height);
+    for (int y = 0; y < settings.height; ++y)
+        for (int x = 0; x < settings.width; ++x) {
+            const double chord = chordLength(camera, g, indexFromWorld, x, y, settings.width, settings.height);
+            if (!(chord > 0.0)) {
+                image.at(x, y) = glm::dvec4(scene.background, 0.0);
+                continue;
+            }
+            const double mean = integrals[std::size_t(y) * settings.width + x] / chord;
+            const glm::dvec4 classified = table.lookup(mean, 0.0);
+            FrontToBack accumulated;
+            accumulated.add(premultiply(glm::dvec3(classified), classified.a));
+            image.at(x, y) = glm::dvec4(accumulated.over(scene.background), accumulated.alpha);
+        }
+    stats.addStage("classify", millisecondsSince(start));
+    return image;
+}
+
+}  // namespace volscope

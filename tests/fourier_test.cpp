@@ -1,0 +1,303 @@
+// The Fourier volume renderer (Malzbender 1993): a Gaussian blob's line integrals against its analytic projection,
+// from oblique views of an anisotropic, rotated grid; the default resampling filter is the one of least error; the
+// reference's Average mode on Marschner-Lobb, Shepp-Logan and the CT head within measured RMSEs; the spectrum is
+// computed once per volume and kept across views and TF changes; what the method cannot draw is a UsageError.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/generators.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "io/image_io.h"
+#include "io/volume_reader.h"
+#include "render/fourier/fourier_renderer.h"
+#include "render/reference/reference_renderer.h"
+#include "test_scenes.h"
+
+namespace volscope {
+namespace {
+
+using namespace test;
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::filesystem::path imageDirectory() {
+    std::filesystem::path dir = std::filesystem::current_path() / "fourier_test_images";
+    std::filesystem::create_directories(dir);
+    return dir;
+}
+
+std::string describe(const ImageDifference& d) {
+    char text[160];
+    std::snprintf(text, sizeof text, "RMSE %.5f, PSNR %.2f dB, max %.4f, SSIM %.4f", d.rmse, d.psnr, d.maxAbs, d.ssim);
+    return text;
+}
+
+// A Gaussian blob exp(-|w - w_c|^2 / (2 s^2)) (world mm) of peak `peak`, on a grid of anisotropic spacing turned in
+// space, centred at `centre` (world). Its projection along any direction is peak sqrt(2 pi) s exp(-rho^2 / (2 s^2)),
+// rho the ray's distance from the centre.
+struct Blob {
+    VolumeGeometry geometry;
+    glm::dvec3 centre;
+    double s = 3.0;
+    double peak = 100.0;
+};
+
+Blob makeBlobGeometry(glm::dvec3 offsetVoxels = glm::dvec3(0.0)) {
+    Blob b;
+    b.geometry.dims = {36, 30, 26};
+    b.geometry.spacing = {1.0, 1.2, 1.4};
+    b.geometry.origin = {-5.0, 3.0, 12.0};
+    b.geometry.direction = rotationMatrix({1.0, -2.0, 0.5}, 35.0);
+    const glm::dvec3 centreIndex = 0.5 * (glm::dvec3(b.geometry.dims) - 1.0) + offsetVoxels;
+    b.centre = glm::dvec3(b.geometry.worldFromIndex() * glm::dvec4(centreIndex, 1.0));
+    return b;
+}
+
+std::shared_ptr<const Volume> blobVolume(const Blob& b) {
+    const glm::dmat4 worldFromIndex = b.geometry.worldFromIndex();
+    return makeFloatVolume(b.geometry, [&](int i, int j, int k) {
+        const glm::dvec3 w = glm::dvec3(worldFromIndex * glm::dvec4(i, j, k, 1.0));
+        const glm::dvec3 d = w - b.centre;
+        return b.peak * std::exp(-glm::dot(d, d) / (2.0 * b.s * b.s));
+    });
+}
+
+// The largest error of the line integrals against the analytic projection, over a few oblique views, relative to the
+// projection's peak.
+double blobError(const Blob& b, FourierOptions options) {
+    auto volume = blobVolume(b);
+    Scene scene(volume, greyRampTf(0.0, 1.0));
+    FourierRenderer renderer(options);
+    const int size = 48;
+    const double analyticPeak = b.peak * std::sqrt(2.0 * kPi) * b.s;
+    double worst = 0.0;
+    struct View {
+        double azimuth, elevation, roll;
+    };
+    for (const View v : {View{0, 0, 0}, View{33, 21, 0}, View{-118, -47, 29}, View{71, 80, -10}}) {
+        Camera camera = frameVolume(b.geometry);
+        camera.azimuthDegrees = v.azimuth;
+        camera.elevationDegrees = v.elevation;
+        camera.rollDegrees = v.roll;
+        camera.zoom = 1.7;
+        RenderStats stats;
+        const std::vector<double> integrals = renderer.lineIntegrals(scene, camera, size, size, stats, 2);
+        for (int y = 0; y < size; ++y)
+            for (int x = 0; x < size; ++x) {
+                const Ray ray = camera.rayThroughPixel(x, y, size, size);
+                const glm::dvec3 d = b.centre - ray.origin;
+                const glm::dvec3 perpendicular = d - glm::dot(d, ray.direction) * ray.direction;
+                const double rho2 = glm::dot(perpendicular, perpendicular);
+                const double exact = analyticPeak * std::exp(-rho2 / (2.0 * b.s * b.s));
+                worst = std::max(worst, std::abs(integrals[std::size_t(y) * size + x] - exact) / analyticPeak);
+            }
+    }
+    return worst;
+}
+
+TEST(FourierRenderer, CentredGaussianBlobMatchesItsAnalyticProjection) {
+    const Blob b = makeBlobGeometry();
+    const double error = blobError(b, FourierOptions{});
+    std::printf("centred Gaussian blob (s = 3 mm, 36x30x26, spacing 1/1.2/1.4, rotated), default filter: worst line "
+                "integral error %.2e of the peak\n",
+                error);
+    // The blob is band-limited (its spectrum at the grid's Nyquist rate is exp(-2 pi^2 s^2 / (4 h^2)) ~ 1e-10 for
+    // the coarsest spacing 1.4 mm), and its tails at the faces are exp(-(13 * 1.0)^2 / 18) ~ 1e-4 of the peak, which
+    // the face mean c keeps from stepping. What is left is the filter's ghosting and float rounding; measured 1.6e-3.
+    EXPECT_LT(error, 2.5e-3);
+}
+
+TEST(FourierRenderer, DefaultFilterGhostsLeastOnAnOffCentreBlob) {
+    // Off centre the blob's ghosts (its periodic replicas times the filter's response) are largest; with padding 1.25
+    // they sit close, where the filters differ most.
+    const Blob b = makeBlobGeometry(glm::dvec3(7.0, -5.0, 4.0));
+    double errors[3];
+    const SpectrumFilter filters[] = {SpectrumFilter::Linear, SpectrumFilter::Keys, SpectrumFilter::Lanczos3};
+    for (int f = 0; f < 3; ++f) {
+        FourierOptions options;
+        options.filter = filters[f];
+        options.padding = 1.25;
+        errors[f] = blobError(b, options);
+        std::printf("off-centre blob, padding 1.25, %s: worst error %.2e of the peak\n",
+                    std::string(spectrumFilterName(filters[f])).c_str(), errors[f]);
+    }
+    const double defaultError = errors[int(FourierOptions{}.filter)];
+    EXPECT_LE(defaultError, *std::min_element(errors, errors + 3));
+    // Linear interpolation of the spectrum ghosts at the percent level (its response sinc^2 at a replica's
+    // distance); the wider filters do far better.
+    EXPECT_GT(errors[0], 3.0 * defaultError);
+}
+
+// --- Against the reference's Average mode -----------------------------------------------------------------------
+
+struct Compared {
+    ImageDifference difference;
+    Image fourier, reference;
+};
+
+Compared compareWithReference(const Scene& scene, const Camera& camera, int size, double stepVoxels) {
+    RenderSettings settings;
+    settings.width = settings.height = size;
+    settings.mode = CompositeMode::Average;
+    settings.threads = 2;
+    settings.stepVoxels = stepVoxels;
+    FourierRenderer fourier;
+    ReferenceRenderer reference;
+    RenderStats stats;
+    Compared c;
+    c.fourier = fourier.render(scene, camera, settings, stats);
+    c.reference = reference.render(scene, camera, settings, stats);
+    c.difference = compareImages(c.fourier, c.reference);
+    return c;
+}
+
+TEST(FourierRenderer, MarschnerLobbMatchesTheReferenceAverage) {
+    auto volume = makeMarschnerLobbVolume(41);
+    // Means along chords of ML lie near 0.5; a ramp over [0.3, 0.7] makes their differences visible.
+    Scene scene(volume, greyRampTf(0.3, 0.7));
+    scene.background = glm::dvec3(0.1);
+    struct View {
+        double azimuth, elevation, limit;
+    };
+    // Limits: about 1.3x the RMSE measured when the test was written (printed below): 0.0140, 0.0334, 0.0507. The
+    // ramp magnifies mean errors 2.5x. Most of the error is at the silhouette, where the chord is short and the
+    // band-limited projection's ringing is divided by it; the oblique views have more silhouette.
+    for (const View v : {View{0, 0, 0.019}, View{27, 19, 0.044}, View{-50, 35, 0.066}}) {
+        Camera camera = frameVolume(volume->geometry());
+        camera.azimuthDegrees = v.azimuth;
+        camera.elevationDegrees = v.elevation;
+        const Compared c = compareWithReference(scene, camera, 64, 0.25);
+        std::printf("ML 41^3 az %.0f el %.0f, average mode: fourier vs reference %s\n", v.azimuth, v.elevation,
+                    describe(c.difference).c_str());
+        EXPECT_TRUE(allFiniteInUnitRange(c.fourier));
+        EXPECT_LT(c.difference.rmse, v.limit);
+        if (v.azimuth == 27) {
+            writeImage(c.fourier, imageDirectory() / "ml_average_fourier.png");
+            writeImage(c.reference, imageDirectory() / "ml_average_reference.png");
+        }
+    }
+}
+
+TEST(FourierRenderer, SheppLoganMatchesTheReferenceAverage) {
+    auto volume = std::make_shared<const Volume>(makeSheppLogan(48));
+    const ValueRange range = volume->range();
+    Scene scene(volume, greyRampTf(range.min, range.min + 0.5 * range.width()));
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 15;
+    const Compared c = compareWithReference(scene, camera, 64, 0.25);
+    std::printf("Shepp-Logan 48^3 az 30 el 15, average mode: fourier vs reference %s\n",
+                describe(c.difference).c_str());
+    writeImage(c.fourier, imageDirectory() / "shepp_logan_average_fourier.png");
+    writeImage(c.reference, imageDirectory() / "shepp_logan_average_reference.png");
+    // About 1.3x the RMSE measured when the test was written (0.0215): ringing of the ellipsoids' sharp edges,
+    // visible as dots where short chords at the box's silhouette divide it.
+    EXPECT_LT(c.difference.rmse, 0.028);
+}
+
+std::filesystem::path ctHeadPath() {
+    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+        if (std::filesystem::exists(p)) return p;
+    return {};
+}
+
+TEST(FourierRenderer, CtHeadMatchesTheReferenceAverage) {
+    const std::filesystem::path path = ctHeadPath();
+    if (path.empty()) GTEST_SKIP() << "the CT head is not here (scripts/fetch-data.sh fetches data/Cranium.inv3)";
+    auto volume = std::make_shared<const Volume>(readVolume(path));
+    // An X-ray-like grey ramp over the means that occur (air -1024 HU to about bone averaged with soft tissue).
+    Scene scene(volume, greyRampTf(-1000.0, 200.0));
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    const Compared c = compareWithReference(scene, camera, 96, 1.0);
+    std::printf("CT head 96^2 az 30, average mode: fourier vs reference %s\n", describe(c.difference).c_str());
+    writeImage(c.fourier, imageDirectory() / "ct_average_fourier.png");
+    writeImage(c.reference, imageDirectory() / "ct_average_reference.png");
+    // About 1.3x the RMSE measured when the test was written (0.0095).
+    EXPECT_LT(c.difference.rmse, 0.0125);
+}
+
+// --- The spectrum's cache, and what the method refuses -------------------------------------------------------------
+
+TEST(FourierRenderer, SpectrumIsComputedOncePerVolumeAndKeptAcrossViewsAndTfChanges) {
+    auto volume = makeMarschnerLobbVolume(21);
+    Scene scene(volume, greyRampTf(0.3, 0.7));
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    settings.mode = CompositeMode::Average;
+    FourierRenderer renderer;
+    Camera camera = frameVolume(volume->geometry());
+    RenderStats first, second, third;
+    const Image a = renderer.render(scene, camera, settings, first);
+    camera.azimuthDegrees = 40;
+    renderer.render(scene, camera, settings, second);
+    scene.setTransferFunction(greyRampTf(0.4, 0.6));
+    camera.azimuthDegrees = 0;
+    const Image c = renderer.render(scene, camera, settings, third);
+    EXPECT_EQ(first.extra.at("spectrum_cached"), 0.0);
+    EXPECT_EQ(second.extra.at("spectrum_cached"), 1.0);
+    EXPECT_EQ(third.extra.at("spectrum_cached"), 1.0);
+    // The new TF changes the picture, and a fresh renderer draws the same picture from scratch.
+    EXPECT_GT(compareImages(a, c).rmse, 0.01);
+    FourierRenderer fresh;
+    RenderStats freshStats;
+    EXPECT_TRUE(identical(fresh.render(scene, camera, settings, freshStats), c));
+    // Another volume is a new spectrum.
+    Scene other(makeMarschnerLobbVolume(21), greyRampTf(0.3, 0.7));
+    RenderStats otherStats;
+    renderer.render(other, camera, settings, otherStats);
+    EXPECT_EQ(otherStats.extra.at("spectrum_cached"), 0.0);
+}
+
+TEST(FourierRenderer, ImageDoesNotDependOnTheThreadCount) {
+    auto volume = makeMarschnerLobbVolume(21);
+    Scene scene(volume, greyRampTf(0.3, 0.7));
+    RenderSettings settings;
+    settings.width = 40;
+    settings.height = 28;
+    settings.mode = CompositeMode::Average;
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 20;
+    std::vector<Image> images;
+    for (int threads : {1, 3}) {
+        settings.threads = threads;
+        FourierRenderer renderer;
+        RenderStats stats;
+        images.push_back(renderer.render(scene, camera, settings, stats));
+    }
+    EXPECT_TRUE(identical(images[0], images[1]));
+}
+
+TEST(FourierRenderer, RefusesWhatTheProjectionSliceTheoremCannotDraw) {
+    auto volume = makeMarschnerLobbVolume(9);
+    Scene scene(volume, greyRampTf(0.3, 0.7));
+    RenderSettings settings;
+    settings.width = settings.height = 8;
+    FourierRenderer renderer;
+    RenderStats stats;
+    for (CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp}) {
+        settings.mode = mode;
+        EXPECT_THROW(renderer.render(scene, frameVolume(volume->geometry()), settings, stats), UsageError);
+    }
+    settings.mode = CompositeMode::Average;
+    EXPECT_THROW(renderer.render(scene, frameVolume(volume->geometry(), Projection::Perspective), settings, stats),
+                 UsageError);
+    Scene cropped = scene;
+    cropped.crop = CropBox{glm::dvec3(0.0), glm::dvec3(4.0)};
+    EXPECT_THROW(renderer.render(cropped, frameVolume(volume->geometry()), settings, stats), UsageError);
+    FourierOptions badPadding;
+    badPadding.padding = 0.5;
+    EXPECT_THROW(FourierRenderer{badPadding}, UsageError);
+}
+
+}  // namespace
+}  // namespace volscope
