@@ -127,6 +127,12 @@ expect_error 4 "out.bmp" out.bmp -- render ml.nrrd --size 8x8 --output out.bmp
 expect_error 2 "--size" out.png -- render ml.nrrd --size 0x0 --output out.png
 expect_error 2 "--mode" out.png -- render ml.nrrd --mode bogus --output out.png
 expect_error 2 "unknown renderer" out.png -- render ml.nrrd --renderer bogus --output out.png
+expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer splat --splat-radius 1.6 --output splat.png
+expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer fourier --mode average --output fourier.png
+expect_error 2 "--mode average" out.png -- render ml.nrrd --renderer fourier --output out.png
+expect_error 2 "--fourier-filter" out.png -- render ml.nrrd --renderer fourier --mode average --fourier-filter cubic --output out.png
+expect_error 2 "splat kernel radius" out.png -- render ml.nrrd --renderer splat --splat-radius 0.1 --output out.png
+expect_error 2 "composites only" out.png -- render ml.nrrd --renderer splat --mode mip --output out.png
 echo '{"opacity": [[0,' >bad-tf.json
 expect_error 3 "bad-tf.json" out.png -- render ml.nrrd --tf bad-tf.json --output out.png
 expect_error 3 "nothing.json" out.png -- render --session nothing.json --output out.png

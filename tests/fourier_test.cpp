@@ -111,8 +111,9 @@ TEST(FourierRenderer, CentredGaussianBlobMatchesItsAnalyticProjection) {
                 error);
     // The blob is band-limited (its spectrum at the grid's Nyquist rate is exp(-2 pi^2 s^2 / (4 h^2)) ~ 1e-10 for
     // the coarsest spacing 1.4 mm), and its tails at the faces are exp(-(13 * 1.0)^2 / 18) ~ 1e-4 of the peak, which
-    // the face mean c keeps from stepping. What is left is the filter's ghosting and float rounding; measured 1.6e-3.
-    EXPECT_LT(error, 2.5e-3);
+    // the face mean c keeps from stepping. What is left is the filter's ghosting and float rounding; measured 2.3e-3
+    // (1.6e-3 with padding 2).
+    EXPECT_LT(error, 3e-3);
 }
 
 TEST(FourierRenderer, DefaultFilterGhostsLeastOnAnOffCentreBlob) {
@@ -167,10 +168,10 @@ TEST(FourierRenderer, MarschnerLobbMatchesTheReferenceAverage) {
     struct View {
         double azimuth, elevation, limit;
     };
-    // Limits: about 1.3x the RMSE measured when the test was written (printed below): 0.0140, 0.0334, 0.0507. The
+    // Limits: about 1.3x the RMSE measured when the test was written (printed below): 0.0137, 0.0262, 0.0545. The
     // ramp magnifies mean errors 2.5x. Most of the error is at the silhouette, where the chord is short and the
     // band-limited projection's ringing is divided by it; the oblique views have more silhouette.
-    for (const View v : {View{0, 0, 0.019}, View{27, 19, 0.044}, View{-50, 35, 0.066}}) {
+    for (const View v : {View{0, 0, 0.018}, View{27, 19, 0.035}, View{-50, 35, 0.071}}) {
         Camera camera = frameVolume(volume->geometry());
         camera.azimuthDegrees = v.azimuth;
         camera.elevationDegrees = v.elevation;
@@ -198,9 +199,9 @@ TEST(FourierRenderer, SheppLoganMatchesTheReferenceAverage) {
                 describe(c.difference).c_str());
     writeImage(c.fourier, imageDirectory() / "shepp_logan_average_fourier.png");
     writeImage(c.reference, imageDirectory() / "shepp_logan_average_reference.png");
-    // About 1.3x the RMSE measured when the test was written (0.0215): ringing of the ellipsoids' sharp edges,
-    // visible as dots where short chords at the box's silhouette divide it.
-    EXPECT_LT(c.difference.rmse, 0.028);
+    // About 1.3x the RMSE measured when the test was written (0.0326; 0.0215 with padding 2): ringing of the
+    // ellipsoids' sharp edges, visible as dots where short chords at the box's silhouette divide it.
+    EXPECT_LT(c.difference.rmse, 0.042);
 }
 
 std::filesystem::path ctHeadPath() {
@@ -222,8 +223,8 @@ TEST(FourierRenderer, CtHeadMatchesTheReferenceAverage) {
     std::printf("CT head 96^2 az 30, average mode: fourier vs reference %s\n", describe(c.difference).c_str());
     writeImage(c.fourier, imageDirectory() / "ct_average_fourier.png");
     writeImage(c.reference, imageDirectory() / "ct_average_reference.png");
-    // About 1.3x the RMSE measured when the test was written (0.0095).
-    EXPECT_LT(c.difference.rmse, 0.0125);
+    // About 1.3x the RMSE measured when the test was written (0.0083).
+    EXPECT_LT(c.difference.rmse, 0.011);
 }
 
 // --- The spectrum's cache, and what the method refuses -------------------------------------------------------------

@@ -53,8 +53,9 @@ struct FourierOptions {
     // Lanczos-3 ghosts least at equal padding (docs/BENCHMARKS.md: "Fourier volume rendering" measures all three).
     SpectrumFilter filter = SpectrumFilter::Lanczos3;
     // Each dimension is zero-padded to at least this many times its size (then to a size FFTW transforms fast).
-    // 2: the replicas sit a whole volume away, where the filters' responses are small.
-    double padding = 2.0;
+    // 1.5: with Lanczos-3 it measured lower error than 2 on the CT head and on Marschner-Lobb (docs/BENCHMARKS.md),
+    // at 2.4x less memory (the CT head's spectrum: 92 MiB against 217 MiB).
+    double padding = 1.5;
 };
 
 class FourierRenderer : public Renderer {
