@@ -77,7 +77,7 @@ TEST(SplatFootprint, SingleVoxelFootprintsIntegrateToTheKernelIntegral) {
                                 {Projection::Orthographic, 37, -23, 11, 1}, {Projection::Perspective, 0, 0, 0, 1},
                                 {Projection::Perspective, -71, 33, 17, 1}};
     double worst = 0.0;
-    for (const SplatOptions options : {SplatOptions{}, SplatOptions{1.6, 0.7, 0.3, 0.999}}) {
+    for (const SplatOptions options : {SplatOptions{}, SplatOptions{2.0, 0.6, 0.3, 0.999}}) {
         for (const CameraCase& cc : cases) {
             Camera camera = cameraFor(g, cc);
             camera.zoom = 3.0;  // about 3 pixels a voxel: the footprint spans about 10 pixels
@@ -149,8 +149,9 @@ TEST(SplatRenderer, LinearRampShowsNoRipple) {
     // A ramp along i seen head-on along k, through an opaque TF: each pixel shows the reconstructed value at its
     // point, whose exact value is the i coordinate there. The normalized Gaussian sum reproduces a linear function up
     // to a ripple with the grid's period (truncation breaks the symmetry of the weights); away from the faces (where
-    // the kernels are one-sided) it must stay under 1.5% of a voxel's step (the defaults' ripple, computed for points
-    // on a 9^3 grid in a cell, is 0.9%).
+    // the kernels are one-sided) it must stay under 5% of a voxel's step: the defaults' ripple, computed for points
+    // on a 9^3 grid in a cell, is 4.6% (3.7% measured here) (radius 2 with sigma 0.6 would give 0.9%, at a blur the reference comparison
+    // measures as the larger error; see SplatOptions).
     VolumeGeometry g;
     g.dims = {24, 24, 8};
     Scene scene(makeFloatVolume(g, [](int i, int, int) { return double(i); }), greyRampTf(0.0, 23.0));
@@ -175,7 +176,7 @@ TEST(SplatRenderer, LinearRampShowsNoRipple) {
         }
     std::printf("linear ramp: worst reconstruction error %.4f voxel steps over %d pixels\n", worst, counted);
     EXPECT_GT(counted, 1000);
-    EXPECT_LT(worst, 0.015);
+    EXPECT_LT(worst, 0.05);
 }
 
 // --- Popping ------------------------------------------------------------------------------------------------------
@@ -217,12 +218,13 @@ TEST(SplatRenderer, MarschnerLobbMatchesTheReference) {
         Projection projection;
         double azimuth, elevation, limit;
     };
-    // Limits: about 1.3x the RMSE measured when the test was written (printed below): 0.0295, 0.0238, 0.0223. The
-    // error is the method's: normalized Gaussian reconstruction (sigma 0.6) of a signal near the grid's Nyquist rate
-    // blurs its rings, where the reference interpolates trilinearly; one classification per half-voxel slab.
-    const View views[] = {{Projection::Orthographic, 27, 19, 0.039},
-                          {Projection::Orthographic, 0, 0, 0.031},
-                          {Projection::Perspective, -50, 30, 0.029}};
+    // Limits: about 1.3x the RMSE measured when the test was written (printed below): 0.0107, 0.0099, 0.0078. The
+    // error is the method's: normalized Gaussian reconstruction (sigma 0.5) of a signal near the grid's Nyquist rate
+    // blurs its rings a little, where the reference interpolates trilinearly; one classification per half-voxel
+    // slab. (Shear-warp measures 0.032, 0.044, 0.028 on the same scene and views.)
+    const View views[] = {{Projection::Orthographic, 27, 19, 0.014},
+                          {Projection::Orthographic, 0, 0, 0.013},
+                          {Projection::Perspective, -50, 30, 0.0102}};
     for (const View& v : views) {
         Camera camera = frameVolume(volume->geometry(), v.projection);
         camera.azimuthDegrees = v.azimuth;
@@ -267,9 +269,9 @@ TEST(SplatRenderer, CtHeadMatchesTheReference) {
         const char* preset;
         double limit;
     };
-    // About 1.3x the RMSE measured when the test was written: 0.0168 and 0.0123, most of it at the bone's and the
+    // About 1.3x the RMSE measured when the test was written: 0.0090 and 0.0054, most of it at the bone's and the
     // skin's edges, which the Gaussian softens.
-    for (const Case c : {Case{"ct-bone", 0.022}, Case{"ct-skin", 0.016}}) {
+    for (const Case c : {Case{"ct-bone", 0.0117}, Case{"ct-skin", 0.0071}}) {
         const Preset preset = findPreset(c.preset);
         Scene scene(volume, preset.transferFunction, preset.material);
         scene.crop = crop;
@@ -325,11 +327,11 @@ TEST(SplatRenderer, ContributingVoxelsAreRebuiltOnlyWhenTheTfChanges) {
     render(renderer, scene, camera, settings, &moved);
     EXPECT_TRUE(hasListStage(first));
     EXPECT_FALSE(hasListStage(moved)) << "a camera move must not rebuild the list";
-    // The ball's outside is transparent; voxels more than ceil(2 radius) = 4 voxels (a cube's half-width) from its
-    // visible part are not in the list: a ball of radius 25.6 + 4 sqrt(3) voxels is at most 47% of the box.
+    // The ball's outside is transparent; voxels more than ceil(2 radius) = 3 voxels (a cube's half-width) from its
+    // visible part are not in the list: a ball of radius 25.6 + 3 sqrt(3) voxels is at most 40% of the box.
     const double ballVoxels = first.extra.at("contributing_voxels");
     EXPECT_GT(ballVoxels, 0.0);
-    EXPECT_LT(ballVoxels, 0.5 * double(volume->voxelCount()));
+    EXPECT_LT(ballVoxels, 0.42 * double(volume->voxelCount()));
     // A TF that makes everything visible: rebuilt, every voxel contributes.
     scene.setTransferFunction(constantTf(0.1, glm::dvec3(1.0)));
     render(renderer, scene, camera, settings, &changed);
@@ -390,8 +392,8 @@ TEST(SplatRenderer, RefusesOtherModesAndBadKernels) {
         EXPECT_THROW(splat(scene, frameVolume(volume->geometry()), settings), UsageError);
     }
     EXPECT_THROW(SplatRenderer(SplatOptions{0.3, 0.2, 0.5, 0.999}), UsageError);  // radius < 0.5: gaps
-    EXPECT_THROW(SplatRenderer(SplatOptions{2.0, 0.0, 0.5, 0.999}), UsageError);
-    EXPECT_THROW(SplatRenderer(SplatOptions{2.0, 0.6, 0.0, 0.999}), UsageError);
+    EXPECT_THROW(SplatRenderer(SplatOptions{1.3, 0.0, 0.5, 0.999}), UsageError);
+    EXPECT_THROW(SplatRenderer(SplatOptions{1.3, 0.5, 0.0, 0.999}), UsageError);
 }
 
 }  // namespace

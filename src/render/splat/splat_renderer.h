@@ -48,14 +48,16 @@ namespace volscope {
 
 struct SplatOptions {
     // Kernel radius in voxels. sqrt(3)/2 ~ 0.87 is the farthest any point is from its nearest voxel centre: a smaller
-    // radius leaves gaps. The normalized sum of kernels reproduces constants exactly at any radius, but a linear ramp
-    // only up to a ripple that the truncation causes: 2.0 with sigma 0.6 keeps it under 1% of a voxel step (measured
-    // by LinearRampShowsNoRipple; 1.6 with sigma 0.7 gives 6%, 2.5 costs twice the work for 0.4%).
-    double radius = 2.0;
-    // Gaussian standard deviation in voxels: the blur. 0.6 passes 64% at half the grid's Nyquist frequency
-    // (exp(-2 pi^2 sigma^2 f^2), f = 1/4); with radius 2 it is the sigma of least ripple (0.5 ripples 2.3%, 0.7 2.5%).
-    // docs/BENCHMARKS.md measures the error against the reference for other choices.
-    double sigma = 0.6;
+    // radius leaves gaps. 1.3 reaches the 19 nearest voxels of any point with margin, and measured the least error
+    // against the reference of the settings tried, on the CT head and Marschner-Lobb (docs/BENCHMARKS.md), at a
+    // third of the work of radius 2 (the work grows as radius^3).
+    double radius = 1.3;
+    // Gaussian standard deviation in voxels: the blur. The normalized sum of kernels reproduces constants exactly at
+    // any sigma; a linear ramp only up to a ripple that the truncation causes. Wider kernels ripple less (radius 2,
+    // sigma 0.6: 0.9% of a voxel step) but blur edges more, and blur is what the comparison with the reference
+    // measured as the larger error (CT head ct-bone RMSE 0.0056 at 1.3/0.5, 0.0122 at 2.0/0.6, 0.0132 at 1.6/0.7).
+    // At 1.3/0.5 the ripple is 4-5% of a voxel step (LinearRampShowsNoRipple), a few HU on a CT's edges.
+    double sigma = 0.5;
     // Slab thickness in units of the volume's smallest spacing.
     double sheetVoxels = 0.5;
     // A pixel at or above this opacity is opaque: nothing behind it is splatted or classified. What is left unseen
