@@ -89,11 +89,12 @@ set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;wi
 add_executable(fourier_test fourier_test.cpp)
 target_link_libraries(fourier_test PRIVATE volscope_render_fourier volscope_render_reference volscope_io
   GTest::gtest_main)
-gtest_discover_tests(fourier_test PROPERTIES LABELS cpu)
+gtest_discover_tests(fourier_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cpu)
 
 # The splatting renderer: a voxel's footprints integrate to its kernel, no gaps on a constant block, no ripple on a
 # ramp, no popping at the principal-axis switch, the reference on Marschner-Lobb and the CT head, the contributing
 # voxels and occlusion skipping.
 add_executable(splat_test splat_test.cpp)
 target_link_libraries(splat_test PRIVATE volscope_render_splat volscope_render_reference volscope_io GTest::gtest_main)
-gtest_discover_tests(splat_test PROPERTIES LABELS cpu)
+# A generous listing timeout: on a loaded 2-core machine the default 5 s was seen to run out.
+gtest_discover_tests(splat_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cpu)

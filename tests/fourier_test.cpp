@@ -28,18 +28,6 @@ using namespace test;
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::filesystem::path imageDirectory() {
-    std::filesystem::path dir = std::filesystem::current_path() / "fourier_test_images";
-    std::filesystem::create_directories(dir);
-    return dir;
-}
-
-std::string describe(const ImageDifference& d) {
-    char text[160];
-    std::snprintf(text, sizeof text, "RMSE %.5f, PSNR %.2f dB, max %.4f, SSIM %.4f", d.rmse, d.psnr, d.maxAbs, d.ssim);
-    return text;
-}
-
 // A Gaussian blob exp(-|w - w_c|^2 / (2 s^2)) (world mm) of peak `peak`, on a grid of anisotropic spacing turned in
 // space, centred at `centre` (world). Its projection along any direction is peak sqrt(2 pi) s exp(-rho^2 / (2 s^2)),
 // rho the ray's distance from the centre.
@@ -177,12 +165,12 @@ TEST(FourierRenderer, MarschnerLobbMatchesTheReferenceAverage) {
         camera.elevationDegrees = v.elevation;
         const Compared c = compareWithReference(scene, camera, 64, 0.25);
         std::printf("ML 41^3 az %.0f el %.0f, average mode: fourier vs reference %s\n", v.azimuth, v.elevation,
-                    describe(c.difference).c_str());
+                    differenceSummary(c.difference).c_str());
         EXPECT_TRUE(allFiniteInUnitRange(c.fourier));
         EXPECT_LT(c.difference.rmse, v.limit);
         if (v.azimuth == 27) {
-            writeImage(c.fourier, imageDirectory() / "ml_average_fourier.png");
-            writeImage(c.reference, imageDirectory() / "ml_average_reference.png");
+            writeImage(c.fourier, testImageDirectory("fourier_test_images") / "ml_average_fourier.png");
+            writeImage(c.reference, testImageDirectory("fourier_test_images") / "ml_average_reference.png");
         }
     }
 }
@@ -196,23 +184,16 @@ TEST(FourierRenderer, SheppLoganMatchesTheReferenceAverage) {
     camera.elevationDegrees = 15;
     const Compared c = compareWithReference(scene, camera, 64, 0.25);
     std::printf("Shepp-Logan 48^3 az 30 el 15, average mode: fourier vs reference %s\n",
-                describe(c.difference).c_str());
-    writeImage(c.fourier, imageDirectory() / "shepp_logan_average_fourier.png");
-    writeImage(c.reference, imageDirectory() / "shepp_logan_average_reference.png");
+                differenceSummary(c.difference).c_str());
+    writeImage(c.fourier, testImageDirectory("fourier_test_images") / "shepp_logan_average_fourier.png");
+    writeImage(c.reference, testImageDirectory("fourier_test_images") / "shepp_logan_average_reference.png");
     // About 1.3x the RMSE measured when the test was written (0.0326; 0.0215 with padding 2): ringing of the
     // ellipsoids' sharp edges, visible as dots where short chords at the box's silhouette divide it.
     EXPECT_LT(c.difference.rmse, 0.042);
 }
 
-std::filesystem::path ctHeadPath() {
-    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
-                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
-        if (std::filesystem::exists(p)) return p;
-    return {};
-}
-
 TEST(FourierRenderer, CtHeadMatchesTheReferenceAverage) {
-    const std::filesystem::path path = ctHeadPath();
+    const std::filesystem::path path = ctHeadFile();
     if (path.empty()) GTEST_SKIP() << "the CT head is not here (scripts/fetch-data.sh fetches data/Cranium.inv3)";
     auto volume = std::make_shared<const Volume>(readVolume(path));
     // An X-ray-like grey ramp over the means that occur (air -1024 HU to about bone averaged with soft tissue).
@@ -220,9 +201,9 @@ TEST(FourierRenderer, CtHeadMatchesTheReferenceAverage) {
     Camera camera = frameVolume(volume->geometry());
     camera.azimuthDegrees = 30;
     const Compared c = compareWithReference(scene, camera, 96, 1.0);
-    std::printf("CT head 96^2 az 30, average mode: fourier vs reference %s\n", describe(c.difference).c_str());
-    writeImage(c.fourier, imageDirectory() / "ct_average_fourier.png");
-    writeImage(c.reference, imageDirectory() / "ct_average_reference.png");
+    std::printf("CT head 96^2 az 30, average mode: fourier vs reference %s\n", differenceSummary(c.difference).c_str());
+    writeImage(c.fourier, testImageDirectory("fourier_test_images") / "ct_average_fourier.png");
+    writeImage(c.reference, testImageDirectory("fourier_test_images") / "ct_average_reference.png");
     // About 1.3x the RMSE measured when the test was written (0.0083).
     EXPECT_LT(c.difference.rmse, 0.011);
 }

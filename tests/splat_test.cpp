@@ -29,18 +29,6 @@ namespace {
 
 using namespace test;
 
-std::filesystem::path imageDirectory() {
-    std::filesystem::path dir = std::filesystem::current_path() / "splat_test_images";
-    std::filesystem::create_directories(dir);
-    return dir;
-}
-
-std::string describe(const ImageDifference& d) {
-    char text[160];
-    std::snprintf(text, sizeof text, "RMSE %.5f, PSNR %.2f dB, max %.4f, SSIM %.4f", d.rmse, d.psnr, d.maxAbs, d.ssim);
-    return text;
-}
-
 Image render(Renderer& renderer, const Scene& scene, const Camera& camera, const RenderSettings& settings,
              RenderStats* statsOut = nullptr) {
     RenderStats stats;
@@ -234,25 +222,18 @@ TEST(SplatRenderer, MarschnerLobbMatchesTheReference) {
         const ImageDifference d = compareImages(s, ref);
         std::printf("ML 41^3 %s az %.0f el %.0f: splat vs reference %s\n",
                     v.projection == Projection::Perspective ? "perspective" : "parallel", v.azimuth, v.elevation,
-                    describe(d).c_str());
+                    differenceSummary(d).c_str());
         EXPECT_TRUE(allFiniteInUnitRange(s));
         EXPECT_LT(d.rmse, v.limit);
         if (v.azimuth == 27) {
-            writeImage(s, imageDirectory() / "ml_splat.png");
-            writeImage(ref, imageDirectory() / "ml_reference.png");
+            writeImage(s, testImageDirectory("splat_test_images") / "ml_splat.png");
+            writeImage(ref, testImageDirectory("splat_test_images") / "ml_reference.png");
         }
     }
 }
 
-std::filesystem::path ctHeadPath() {
-    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
-                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
-        if (std::filesystem::exists(p)) return p;
-    return {};
-}
-
 TEST(SplatRenderer, CtHeadMatchesTheReference) {
-    const std::filesystem::path path = ctHeadPath();
+    const std::filesystem::path path = ctHeadFile();
     if (path.empty()) GTEST_SKIP() << "the CT head is not here (scripts/fetch-data.sh fetches data/Cranium.inv3)";
     auto volume = std::make_shared<const Volume>(readVolume(path));
     RenderSettings settings;
@@ -278,14 +259,22 @@ TEST(SplatRenderer, CtHeadMatchesTheReference) {
         const Image s = splat(scene, camera, settings);
         const Image ref = reference(scene, camera, settings);
         const ImageDifference d = compareImages(s, ref);
-        std::printf("CT head cropped, %s, 96^2, az 30: splat vs reference %s\n", c.preset, describe(d).c_str());
-        writeImage(s, imageDirectory() / (std::string(c.preset) + "_splat.png"));
-        writeImage(ref, imageDirectory() / (std::string(c.preset) + "_reference.png"));
+        std::printf("CT head cropped, %s, 96^2, az 30: splat vs reference %s\n", c.preset, differenceSummary(d).c_str());
+        writeImage(s, testImageDirectory("splat_test_images") / (std::string(c.preset) + "_splat.png"));
+        writeImage(ref, testImageDirectory("splat_test_images") / (std::string(c.preset) + "_reference.png"));
         EXPECT_LT(d.rmse, c.limit);
     }
 }
 
 // --- Determinism, the contributing voxels, occlusion, bad input ----------------------------------------------------
+
+// For makeBall (0 outside, 200 inside): transparent below `from`, rising to `alpha` at `to`, one skin colour.
+TransferFunction ballTf(double from, double to, double alpha) {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {from, 0.0}, {to, alpha}, {255.0, alpha}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
+    return tf;
+}
 
 TEST(SplatRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     auto volume = makeMarschnerLobbVolume(21);
@@ -309,10 +298,7 @@ TEST(SplatRenderer, ImageIsBitIdenticalForAnyThreadCount) {
 
 TEST(SplatRenderer, ContributingVoxelsAreRebuiltOnlyWhenTheTfChanges) {
     auto volume = std::make_shared<const Volume>(makeBall(64));
-    TransferFunction tf;
-    tf.opacityPoints = {{0.0, 0.0}, {150.0, 0.0}, {200.0, 0.6}, {255.0, 0.6}};
-    tf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
-    Scene scene(volume, tf);
+    Scene scene(volume, ballTf(150.0, 200.0, 0.6));
     RenderSettings settings;
     settings.width = settings.height = 32;
     SplatRenderer renderer;
@@ -356,10 +342,7 @@ TEST(SplatRenderer, TransparentTfGivesExactlyTheBackground) {
 
 TEST(SplatRenderer, SkipsOccludedVoxelsWithinItsBound) {
     auto volume = std::make_shared<const Volume>(makeBall(40));
-    TransferFunction tf;
-    tf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 1.0}, {255.0, 1.0}};
-    tf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
-    Scene scene(volume, tf);
+    Scene scene(volume, ballTf(50.0, 100.0, 1.0));
     RenderSettings settings;
     settings.width = settings.height = 64;
     Camera camera = frameVolume(volume->geometry());

@@ -3,9 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <limits>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <glm/gtc/matrix_transform.hpp>
@@ -139,6 +142,29 @@ inline Camera cameraFor(const VolumeGeometry& g, const CameraCase& cc) {
     camera.distance *= cc.distanceScale;
     camera.zoom = 1.5;
     return camera;
+}
+
+// The CT head where scripts/fetch-data.sh puts it, or where Debian's invesalius-examples installs it; empty when
+// neither is there (tests then skip).
+inline std::filesystem::path ctHeadFile() {
+    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+        if (std::filesystem::exists(p)) return p;
+    return {};
+}
+
+// One line of the figures every image comparison prints.
+inline std::string differenceSummary(const ImageDifference& d) {
+    char text[160];
+    std::snprintf(text, sizeof text, "RMSE %.5f, PSNR %.2f dB, max %.4f, SSIM %.4f", d.rmse, d.psnr, d.maxAbs, d.ssim);
+    return text;
+}
+
+// Where a test's images go, to be looked at: <build>/<name> (ctest's working directory).
+inline std::filesystem::path testImageDirectory(const std::string& name) {
+    std::filesystem::path dir = std::filesystem::current_path() / name;
+    std::filesystem::create_directories(dir);
+    return dir;
 }
 
 // Bit for bit, every channel of every pixel.
