@@ -147,10 +147,12 @@ bool project(const View& v, const SplatFootprint& fp, const glm::vec3& world, Pr
     p.py = float(y);
     p.depth = float(depth);
     p.pixelsPerMm = float(ppm);
-    p.x0 = std::max(0, static_cast<int>(std::ceil(x - fp.extentX() * ppm)));
-    p.x1 = std::min(v.width - 1, static_cast<int>(std::floor(x + fp.extentX() * ppm)));
-    p.y0 = std::max(0, static_cast<int>(std::ceil(y - fp.extentY() * ppm)));
-    p.y1 = std::min(v.height - 1, static_cast<int>(std::floor(y + fp.extentY() * ppm)));
+    // Clamped before the conversion: a kernel just in front of a perspective eye projects arbitrarily far.
+    auto pixel = [](double t, int last) { return static_cast<int>(std::clamp(t, -1.0, double(last) + 1.0)); };
+    p.x0 = std::max(0, pixel(std::ceil(x - fp.extentX() * ppm), v.width - 1));
+    p.x1 = std::min(v.width - 1, pixel(std::floor(x + fp.extentX() * ppm), v.width - 1));
+    p.y0 = std::max(0, pixel(std::ceil(y - fp.extentY() * ppm), v.height - 1));
+    p.y1 = std::min(v.height - 1, pixel(std::floor(y + fp.extentY() * ppm), v.height - 1));
     const double sheet = fp.sheetMm();
     p.firstSheet = std::max(0, static_cast<int>(std::floor((depth - fp.extentZ() - v.sheetFront) / sheet)));
     p.lastSheet = std::min(v.sheets - 1, static_cast<int>(std::floor((depth + fp.extentZ() - v.sheetFront) / sheet)));
