@@ -11,7 +11,7 @@
 namespace volscope {
 
 std::vector<std::string> rendererNames() {
-    return {"auto", "raymarch", "slice", "shearwarp", "reference"};
+    return {"auto", "raymarch", "slice", "shearwarp", "splat", "fourier", "reference"};
 }
 
 namespace {
@@ -53,6 +53,8 @@ std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOp
         shearWarp.transparentAlpha = options.opacityThreshold;
         return std::make_unique<ShearWarpRenderer>(shearWarp);
     }
+    if (name == "splat") return std::make_unique<SplatRenderer>(options.splat);
+    if (name == "fourier") return std::make_unique<FourierRenderer>(options.fourier);
     std::string known;
     for (const std::string& n : rendererNames()) known += (known.empty() ? "" : ", ") + n;
     throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");

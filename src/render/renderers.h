@@ -5,8 +5,10 @@
 #include <string>
 #include <vector>
 
+#include "render/fourier/fourier_renderer.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
+#include "render/splat/splat_renderer.h"
 
 namespace volscope {
 
@@ -23,13 +25,15 @@ struct RendererOptions {
     bool preintegration = false;     // pre-integrated classification of 1D TFs (Engel, Kraus, Ertl 2001)
     bool backToFront = false;        // slice: blend back to front ("over") instead of front to back ("under")
     bool eightBitTarget = false;     // slice: RGBA8 instead of RGBA32F, only to measure what it costs
+    SplatOptions splat;              // splat: kernel radius and sigma, sheet thickness
+    FourierOptions fourier;          // fourier: spectrum resampling filter, zero padding
 };
 
 // The names makeRenderer() knows, with "auto" first: the fastest renderer this machine can run.
 std::vector<std::string> rendererNames();
 
-// "raymarch", "slice", "shearwarp", "reference", or "auto": the GL ray-marcher where a GL context can be made, else the
-// reference (said on stderr with options.verbose). Throws UsageError for an unknown name, GlUnavailable when a GL
+// "raymarch", "slice", "shearwarp", "splat", "fourier", "reference", or "auto": the GL ray-marcher where a GL context
+// can be made, else the reference (said on stderr with options.verbose). Throws UsageError for an unknown name, GlUnavailable when a GL
 // renderer is asked for by name and no context can be made.
 std::unique_ptr<Renderer> makeRenderer(const std::string& name, const RendererOptions& options = {});
 
