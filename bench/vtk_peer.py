@@ -2,6 +2,10 @@
 """The peer of issue 4: VTK 9.1's vtkGPUVolumeRayCastMapper on the scene bench/gl_bench.cpp --export wrote.
 
     xvfb-run -a -s "-screen 0 1280x1024x24" /usr/bin/python3 bench/vtk_peer.py DIR [FRAMES [PNG]]
+        [--mapper gpu|fixedpoint] [--json OUT.json]
+
+--mapper fixedpoint renders with vtkFixedPointVolumeRayCastMapper (VTK's multi-threaded CPU ray caster) instead;
+--json writes the timings for `volscope bench`, which measures the PNG against its reference itself.
 
 Renders the CT with the same transfer function (colour, scalar opacity, gradient opacity), the same scalar-opacity
 unit distance, sample distance, shading coefficients, headlight, orthographic camera and image size; times FRAMES
@@ -10,9 +14,10 @@ ends in its readback), then measures the last image against the reference render
 render window, hence xvfb-run; its framebuffer is 8-bit RGB, so the comparison has a floor of ~1/(255 sqrt(12)) RMSE
 from quantisation alone. No numpy: plain Python over the pixel arrays.
 """
+import argparse
 import array
+import json
 import math
-import sys
 import time
 
 import vtk
@@ -28,8 +33,15 @@ def read_scene(path):
 
 
 def main():
-    directory = sys.argv[1]
-    frames = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+    parser = argparse.ArgumentParser(description="VTK 9.1 on the scene volscope exported")
+    parser.add_argument("directory")
+    parser.add_argument("frames", nargs="?", type=int, default=3)
+    parser.add_argument("png", nargs="?")
+    parser.add_argument("--mapper", choices=["gpu", "fixedpoint"], default="gpu")
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    directory = args.directory
+    frames = args.frames
     s = read_scene(directory + "/scene.txt")
     dims = [int(v) for v in s["dims"]]
     width, height = (int(v) for v in s["size"])
@@ -95,7 +107,12 @@ def main():
     prop.SetSpecular(specular)
     prop.SetSpecularPower(power)
 
-    mapper = vtk.vtkGPUVolumeRayCastMapper()
+    if args.mapper == "gpu":
+        mapper = vtk.vtkGPUVolumeRayCastMapper()
+    else:
+        mapper = vtk.vtkFixedPointVolumeRayCastMapper()
+        mapper.SetImageSampleDistance(1.0)  # one ray per pixel, as volscope casts
+        mapper.SetInteractiveSampleDistance(s["stepMm"][0])  # never coarser while "interacting"
     mapper.SetInputConnection(source.GetOutputPort())
     mapper.AutoAdjustSampleDistancesOff()
     mapper.SetSampleDistance(s["stepMm"][0])
@@ -146,9 +163,9 @@ def main():
     times.sort()
     median = times[len(times) // 2]
 
-    if len(sys.argv) > 3:  # a PNG of the peer's image, for looking at
+    if args.png:  # a PNG of the peer's image, for looking at
         writer = vtk.vtkPNGWriter()
-        writer.SetFileName(sys.argv[3])
+        writer.SetFileName(args.png)
         writer.SetInputConnection(grab.GetOutputPort())
         writer.Write()
     pixels = grab.GetOutput().GetPointData().GetScalars()
@@ -166,13 +183,19 @@ def main():
                 squared += d * d
                 worst = max(worst, abs(d))
     rmse = math.sqrt(squared / (width * height * 3))
-    print("vtk peer: %s, vtkGPUVolumeRayCastMapper %dx%d, step %.4g mm, shading on" %
-          (vtk.vtkVersion.GetVTKVersion(), width, height, s["stepMm"][0]))
+    print("vtk peer: %s, %s %dx%d, step %.4g mm, shading on" %
+          (vtk.vtkVersion.GetVTKVersion(), mapper.GetClassName(), width, height, s["stepMm"][0]))
     renderer_line = [l for l in window.ReportCapabilities().splitlines() if "renderer string" in l.lower()][:1]
-    print("vtk peer: %s" % (renderer_line[0].strip() if renderer_line else "OpenGL renderer unknown"))
+    gl_renderer = renderer_line[0].strip() if renderer_line else "OpenGL renderer unknown"
+    print("vtk peer: %s" % gl_renderer)
     print("vtk peer: frame min %.1f ms, median %.1f ms over %d frames (all: %s)" % (times[0], median, frames,
           ", ".join("%.0f" % t for t in times)))
     print("vtk peer: against the reference: RMSE %.3g, max %.3g" % (rmse, worst))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"vtk": vtk.vtkVersion.GetVTKVersion(), "mapper": mapper.GetClassName(),
+                       "gl_renderer": gl_renderer, "frames": frames, "min_ms": times[0], "median_ms": median,
+                       "frame_ms": times, "rmse": rmse, "max_abs": worst}, f)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,10 @@ add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects,
 add_library(volscope_render STATIC render/renderers.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
 
+add_subdirectory(bench)              # volscope_bench: the engine of `volscope bench`
+
 # The command line: a thin shell over the libraries.
 add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
+target_sources(volscope PRIVATE cli/bench_command.cpp)
+target_link_libraries(volscope PRIVATE volscope_bench)

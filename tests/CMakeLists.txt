@@ -83,3 +83,8 @@ add_test(NAME window_test COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<T
 add_test(NAME window_test_no_display COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY --unset=WAYLAND_DISPLAY
   $<TARGET_FILE:window_test> --gtest_filter=Window.NoDisplayIsGlUnavailable)
 set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;window")
+
+# `volscope bench` on a tiny case: columns and finite values of its CSV and JSON, the skip and latency tables, the
+# reference cache, usage errors. The GL ray-marcher takes part where a context can be made.
+add_test(NAME bench_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh $<TARGET_FILE:volscope>)
+set_tests_properties(bench_test PROPERTIES LABELS cpu)

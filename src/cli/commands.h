@@ -7,8 +7,13 @@
 #include <optional>
 #include <string>
 
+#include "bench/bench.h"
 #include "io/volume_reader.h"
 #include "render/renderers.h"
+
+namespace CLI {
+class App;
+}
 
 namespace volscope::cli {
 
@@ -75,6 +80,17 @@ struct CompareOptions {
     std::optional<double> maxRmse;
     double tolerance = 1.0 / 255.0;
 };
+
+// `volscope bench` (bench_command.cpp, over src/bench/): options and their registration with the parser.
+struct BenchOptions {
+    bench::BenchConfig config;
+    bool quick = false;
+    std::string scenes, renderers, views, gl = "auto";
+    std::optional<int> size, frames;
+    bool maxSecondsGiven = false;
+};
+CLI::App* addBenchCommand(CLI::App& app, BenchOptions& options);
+int runBenchCommand(BenchOptions& options, int argc, char** argv);
 
 void runInfo(const InfoOptions& options);
 void runConvert(const ConvertOptions& options);

@@ -164,6 +164,9 @@ int main(int argc, char** argv) {
     CLI::App* presetsCmd = app.add_subcommand("presets", "List the bundled transfer-function presets");
     presetsCmd->add_option("--slicer", slicerFile, "List the presets of a 3D Slicer presets.xml instead");
 
+    cli::BenchOptions bench;
+    CLI::App* benchCmd = cli::addBenchCommand(app, bench);
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -184,6 +187,7 @@ int main(int argc, char** argv) {
         else if (*sliceCmd) cli::runSlice(slice);
         else if (*compareCmd) return cli::runCompare(compare) ? 0 : 1;
         else if (*presetsCmd) cli::runPresets(slicerFile);
+        else if (*benchCmd) return cli::runBenchCommand(bench, argc, argv);
         return 0;
     } catch (const Error& e) {
         std::fprintf(stderr, "volscope: error: %s\n", e.what());

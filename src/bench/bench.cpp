@@ -1,0 +1,439 @@
+// The engine of `volscope bench`: for each scene, view, renderer and variant, a cold first frame (upload and
+// classification are read from its stages), one warm-up frame, then the timed frames through Google Benchmark (one
+// iteration per repetition, wall-clock time: the renderers are multi-threaded or draw on a GL device, so CPU time of
+// the calling thread would say nothing), and the error of the last frame against the reference.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <unistd.h>
+
+#include <benchmark/benchmark.h>
+
+#include "bench/bench.h"
+#include "core/error.h"
+
+namespace volscope::bench {
+
+namespace {
+
+double millisecondsSince(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+double stageMs(const RenderStats& stats, const std::string& name) {
+    double ms = 0.0;
+    for (const auto& [stage, t] : stats.stageMilliseconds)
+        if (stage == name) ms += t;
+    return ms;
+}
+
+bool hasStage(const RenderStats& stats, const std::string& name) {
+    return std::any_of(stats.stageMilliseconds.begin(), stats.stageMilliseconds.end(),
+                       [&](const auto& s) { return s.first == name; });
+}
+
+double extra(const RenderStats& stats, const std::string& key, double otherwise = -1.0) {
+    const auto it = stats.extra.find(key);
+    return it == stats.extra.end() ? otherwise : it->second;
+}
+
+double median(std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double loadAverage() {
+    std::ifstream in("/proc/loadavg");
+    double load = -1.0;
+    in >> load;
+    return load;
+}
+
+// Collects the per-repetition wall times (ms) and Google Benchmark's median aggregate of one benchmark.
+class CollectingReporter : public benchmark::BenchmarkReporter {
+public:
+    FrameTimes times;
+    std::string error;
+
+    bool ReportContext(const Context&) override { return true; }
+    void ReportRuns(const std::vector<Run>& runs) override {
+        for (const Run& run : runs) {
+            if (run.error_occurred) error = run.error_message;
+            const double ms = run.GetAdjustedRealTime() * toMilliseconds(run.time_unit);
+            if (run.run_type == Run::RT_Iteration) times.frameMs.push_back(ms);
+            else if (run.aggregate_name == "median") times.medianMs = ms;
+        }
+    }
+
+private:
+    static double toMilliseconds(benchmark::TimeUnit unit) {
+        switch (unit) {
+            case benchmark::kNanosecond: return 1e-6;
+            case benchmark::kMicrosecond: return 1e-3;
+            case benchmark::kMillisecond: return 1.0;
+            case benchmark::kSecond: return 1e3;
+        }
+        return 1.0;
+    }
+};
+
+struct Measured {
+    Measurement m;
+    Image image;
+};
+
+Measured measure(const BenchScene& scene, const BenchView& view, const Image& reference, const RendererSweep& sweep,
+                 const Variant& variant, const BenchConfig& config, std::string* glDescription) {
+    Knobs knobs;
+    knobs.settings.width = knobs.settings.height = config.size;
+    knobs.options.gl = config.gl;
+    variant.apply(knobs);
+    std::unique_ptr<Renderer> renderer = makeRenderer(sweep.renderer, knobs.options);
+    if (glDescription && glDescription->empty() && renderer->describe() != renderer->name())
+        *glDescription = renderer->describe();
+    const Camera camera = viewCamera(scene, view);
+
+    Measured out;
+    Measurement& m = out.m;
+    m.scene = scene.name;
+    m.view = view.name;
+    m.renderer = sweep.renderer;
+    m.settings = variant.name;
+
+    RenderStats cold;
+    auto start = std::chrono::steady_clock::now();
+    renderer->render(*scene.scene, camera, knobs.settings, cold);
+    m.firstFrameMs = millisecondsSince(start);
+    m.uploadMs = stageMs(cold, "upload");
+    m.classifyMs = stageMs(cold, "classify");
+
+    RenderStats warm;
+    start = std::chrono::steady_clock::now();
+    renderer->render(*scene.scene, camera, knobs.settings, warm);
+    const double warmMs = millisecondsSince(start);
+    const int frames = framesFor(warmMs, config);
+
+    std::vector<RenderStats> frameStats;
+    frameStats.reserve(std::size_t(frames));
+    const FrameTimes timed =
+        timeFrames(scene.name + "/" + view.name + "/" + sweep.renderer + "/" + variant.name, frames, [&] {
+            RenderStats stats;
+            out.image = renderer->render(*scene.scene, camera, knobs.settings, stats);
+            benchmark::DoNotOptimize(out.image.pixels.data());
+            frameStats.push_back(std::move(stats));
+        });
+    m.frames = static_cast<int>(timed.frameMs.size());
+    m.medianMs = timed.medianMs;
+    m.minMs = timed.minMs;
+    for (const auto& [stage, ms] : frameStats.front().stageMilliseconds) {
+        std::vector<double> each;
+        for (const RenderStats& s : frameStats) each.push_back(stageMs(s, stage));
+        m.medianStageMs.emplace_back(stage, median(each));
+    }
+    m.samplesTaken = double(frameStats.back().samplesTaken);
+    m.samplesSkipped = double(frameStats.back().samplesSkipped);
+    const ImageDifference d = compareImages(out.image, reference);
+    m.rmse = d.rmse;
+    m.psnr = d.psnr;
+    m.ssim = d.ssim;
+    m.maxAbs = d.maxAbs;
+    return out;
+}
+
+std::string describeStages(const RenderStats& stats) {
+    std::string s;
+    char buf[96];
+    for (const auto& [stage, ms] : stats.stageMilliseconds) {
+        std::snprintf(buf, sizeof buf, "%s%s %.1f", s.empty() ? "" : " + ", stage.c_str(), ms);
+        s += buf;
+    }
+    return s;
+}
+
+// Shear-warp says it classified by tf_change_ms (its "classify" stage also covers run-length encoding, which a
+// camera move may need once per principal axis).
+bool reclassified(const RenderStats& stats) { return extra(stats, "tf_change_ms") >= 0; }
+
+// What a frame recomputed, from what the renderer says in its stats; empty when it says nothing about caching.
+std::string describeRecomputed(const RenderStats& stats) {
+    std::vector<std::string> items;
+    if (extra(stats, "uploaded_volume") > 0) items.push_back("volume upload");
+    if (extra(stats, "uploaded_gradients") > 0) items.push_back("gradient texture");
+    if (extra(stats, "uploaded_tf") > 0) items.push_back("TF texture upload");
+    if (extra(stats, "bricks") >= 0 && extra(stats, "uploaded_tf") > 0) items.push_back("brick occupancy");
+    if (extra(stats, "tf_change_ms") >= 0) {  // shear-warp: classification ran (the TF changed)
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "classification (%.0f bricks reclassified, %.0f kept)",
+                      extra(stats, "reclassified_bricks", 0), extra(stats, "kept_bricks", 0));
+        items.push_back(buf);
+    }
+    if (extra(stats, "encode_ms") > 0) items.push_back("run-length encoding of this principal axis's copy");
+    std::string s;
+    for (const std::string& i : items) s += (s.empty() ? "" : ", ") + i;
+    return s.empty() ? "the frame only" : s;
+}
+
+// Camera-move and TF-edit latency of one renderer in its usual configuration: the frame after the change, and
+// what it redid. A camera move must not reclassify or upload; a TF edit must not re-upload the volume.
+void measureLatency(const BenchScene& bs, const BenchView& view, const RendererSweep& sweep, const Variant& variant,
+                    const BenchConfig& config, BenchResults& results) {
+    Knobs knobs;
+    knobs.settings.width = knobs.settings.height = config.size;
+    knobs.options.gl = config.gl;
+    variant.apply(knobs);
+    std::unique_ptr<Renderer> renderer = makeRenderer(sweep.renderer, knobs.options);
+    Scene scene = *bs.scene;
+    Camera camera = viewCamera(bs, view);
+    RenderStats cold, warm;
+    renderer->render(scene, camera, knobs.settings, cold);
+    renderer->render(scene, camera, knobs.settings, warm);
+    // A renderer that caches says so: GL renderers report uploads, CPU ones a "classify" stage when they ran it.
+    const bool reportsCaching = extra(cold, "uploaded_volume") >= 0 || hasStage(cold, "classify");
+
+    // Camera moves: two steps of 5 degrees of azimuth, as a drag in a viewer makes them (from the 45-degree view
+    // the first crosses shear-warp's principal-axis switch; the second is a move within one axis).
+    auto start = std::chrono::steady_clock::now();
+    for (const char* event : {"camera move", "camera move again"}) {
+        camera.azimuthDegrees += 5.0;
+        RenderStats moved;
+        start = std::chrono::steady_clock::now();
+        renderer->render(scene, camera, knobs.settings, moved);
+        LatencyRow cam{bs.name, sweep.renderer + " " + variant.name, event, millisecondsSince(start),
+                       describeStages(moved), describeRecomputed(moved), "ok"};
+        if (!reportsCaching) {
+            cam.recomputed = "everything: the renderer keeps nothing between frames";
+            cam.verdict = "not reported";
+        } else if (reclassified(moved) || extra(moved, "uploaded_tf") > 0 || extra(moved, "uploaded_volume") > 0) {
+            cam.verdict = "VIOLATION: a camera move reclassified or uploaded";
+        }
+        results.latency.push_back(cam);
+    }
+
+    // TF edit: every opacity point moved by 1% of the value range (dragging the ramp); the table is rasterised
+    // again (Scene::setTransferFunction), then one frame.
+    TransferFunction tf = scene.transferFunction();
+    const double shift = 0.01 * scene.volume().range().width();
+    for (ScalarPoint& p : tf.opacityPoints) p.x += shift;
+    RenderStats edited;
+    start = std::chrono::steady_clock::now();
+    const auto tableStart = start;
+    scene.setTransferFunction(tf);
+    const double tableMs = millisecondsSince(tableStart);
+    renderer->render(scene, camera, knobs.settings, edited);
+    char stages[64];
+    std::snprintf(stages, sizeof stages, "tf table %.1f + ", tableMs);
+    LatencyRow edit{bs.name, sweep.renderer + " " + variant.name, "tf edit", millisecondsSince(start),
+                    stages + describeStages(edited), describeRecomputed(edited), "ok"};
+    if (!reportsCaching) {
+        edit.recomputed = "everything: the renderer keeps nothing between frames";
+        edit.verdict = "not reported";
+    } else if (extra(edited, "uploaded_volume") > 0) {
+        edit.verdict = "VIOLATION: a TF edit re-uploaded the volume";
+    }
+    results.latency.push_back(edit);
+}
+
+void addSkipRows(const BenchScene& scene, const RendererSweep& sweep, const std::map<std::string, Measured>& done,
+                 BenchResults& results) {
+    const Measured* on = nullptr;
+    for (const Variant& v : sweep.variants)
+        if (v.skipRole == SkipRole::SkipsOn && done.count(v.name)) on = &done.at(v.name);
+    if (!on) return;
+    for (const Variant& v : sweep.variants) {
+        if (v.skipRole != SkipRole::SkipOff || !done.count(v.name)) continue;
+        const Measured& off = done.at(v.name);
+        SkipRow row;
+        row.scene = scene.name;
+        row.renderer = sweep.renderer;
+        row.skip = v.skip;
+        row.onMs = on->m.medianMs;
+        row.offMs = off.m.medianMs;
+        row.speedUp = row.offMs / std::max(row.onMs, 1e-9);
+        row.rmseOn = on->m.rmse;
+        row.rmseOff = off.m.rmse;
+        const ImageDifference d = compareImages(on->image, off.image);
+        row.rmseAdded = d.rmse;
+        row.maxAdded = d.maxAbs;
+        row.note = d.maxAbs == 0.0 ? "no pixel changed" : "";
+        row.note += " (" + on->m.settings + " against " + off.m.settings + ")";
+        results.skips.push_back(row);
+    }
+    for (const std::string& fixed : sweep.fixedSkips)
+        results.skips.push_back({scene.name, sweep.renderer, fixed, 0, 0, 0, 0, 0, 0, 0, "not switchable"});
+}
+
+// volscope / peer at matched error: for each peer row, each renderer's fastest variant on the same scene and view
+// whose RMSE is at most the peer's.
+void addRatios(BenchResults& results) {
+    for (const Measurement& peer : results.measurements) {
+        if (!peer.peer) continue;
+        std::map<std::string, const Measurement*> best;
+        for (const Measurement& m : results.measurements) {
+            if (m.peer || m.scene != peer.scene || m.view != peer.view || m.rmse > peer.rmse) continue;
+            const Measurement*& b = best[m.renderer];
+            if (!b || m.medianMs < b->medianMs) b = &m;
+        }
+        for (const auto& [renderer, m] : best)
+            results.ratios.push_back({peer.scene, peer.view, peer.renderer + " " + peer.settings, renderer,
+                                      m->settings, peer.medianMs, peer.rmse, m->medianMs, m->rmse,
+                                      m->medianMs / peer.medianMs});
+    }
+}
+
+template <class T>
+std::vector<std::string> checkedNames(const std::vector<std::string>& given, const std::vector<T>& known,
+                                      const char* option, std::string (*nameOf)(const T&)) {
+    for (const std::string& g : given) {
+        bool found = false;
+        for (const T& k : known) found = found || nameOf(k) == g;
+        if (!found) {
+            std::string list;
+            for (const T& k : known) list += (list.empty() ? "" : ", ") + nameOf(k);
+            throw UsageError(std::string(option) + ": unknown name '" + g + "' (known: " + list + ")");
+        }
+    }
+    return given;
+}
+
+}  // namespace
+
+FrameTimes timeFrames(const std::string& id, int repetitions, const std::function<void()>& frame) {
+    benchmark::RegisterBenchmark(id.c_str(), [&](benchmark::State& state) {
+        for (auto _ : state) frame();
+    })
+        ->Iterations(1)
+        ->Repetitions(repetitions)
+        ->UseRealTime()
+        ->Unit(benchmark::kMillisecond);
+    CollectingReporter reporter;
+    benchmark::RunSpecifiedBenchmarks(&reporter);
+    benchmark::ClearRegisteredBenchmarks();
+    if (!reporter.error.empty()) throw Error("benchmark " + id + ": " + reporter.error);
+    FrameTimes& t = reporter.times;
+    if (t.medianMs < 0.0) t.medianMs = median(t.frameMs);  // one repetition: no aggregates
+    t.minMs = t.frameMs.empty() ? 0.0 : *std::min_element(t.frameMs.begin(), t.frameMs.end());
+    return t;
+}
+
+int framesFor(double warmMs, const BenchConfig& config) {
+    return std::clamp(static_cast<int>(config.maxSeconds * 1000.0 / std::max(warmMs, 1e-3)), 2,
+                      std::max(2, config.frames));
+}
+
+Progress::Progress(int total) : total_(std::max(total, 1)), tty_(isatty(STDERR_FILENO) != 0) {}
+
+Progress::~Progress() {
+    if (tty_) std::fprintf(stderr, "\r\033[K");
+}
+
+void Progress::step(const std::string& what) {
+    ++done_;
+    if (!tty_) return;
+    constexpr int kWidth = 30;
+    const int filled = kWidth * std::min(done_, total_) / total_;
+    std::fprintf(stderr, "\r\033[K[%s%s] %d/%d %s", std::string(std::size_t(filled), '#').c_str(),
+                 std::string(std::size_t(kWidth - filled), '.').c_str(), done_, total_, what.substr(0, 60).c_str());
+    std::fflush(stderr);
+}
+
+void Progress::message(const std::string& line) {
+    std::fprintf(stderr, "%svolscope bench: %s\n", tty_ ? "\r\033[K" : "", line.c_str());
+}
+
+BenchResults runBench(const BenchConfig& config) {
+    if (config.size < 16 || config.size > 4096) throw UsageError("--size must be 16..4096 pixels");
+    if (config.frames < 1) throw UsageError("--frames must be at least 1");
+    if (!(config.maxSeconds > 0.0)) throw UsageError("--max-seconds must be > 0");
+    if (!(config.referenceStep > 0.0) || config.referenceStep > 4.0)
+        throw UsageError("--reference-step must be in (0, 4] voxels");
+
+    // What to run.
+    std::vector<RendererSweep> sweeps;
+    checkedNames<RendererSweep>(config.renderers, rendererSweeps(), "--renderers",
+                                [](const RendererSweep& s) { return s.renderer; });
+    for (const RendererSweep& s : rendererSweeps()) {
+        if (!config.renderers.empty() &&
+            std::find(config.renderers.begin(), config.renderers.end(), s.renderer) == config.renderers.end())
+            continue;
+        RendererSweep chosen{s.renderer, {}, s.fixedSkips};
+        for (const Variant& v : s.variants)
+            if (!config.quick || v.quick) chosen.variants.push_back(v);
+        sweeps.push_back(chosen);
+    }
+    std::vector<BenchView> views;
+    checkedNames<BenchView>(config.views, benchViews(), "--views", [](const BenchView& v) { return v.name; });
+    for (const BenchView& v : benchViews()) {
+        const bool named = std::find(config.views.begin(), config.views.end(), v.name) != config.views.end();
+        if (config.views.empty() ? (!config.quick || v.name == kSweepView) : named) views.push_back(v);
+    }
+    const std::vector<BenchScene> scenes = makeScenes(config.scenes, config.ctPath, config.syntheticSize);
+    if (scenes.empty()) throw UsageError("no scene to run (the CT scenes need the CT head: --ct PATH)");
+    std::filesystem::create_directories(config.output);
+
+    int total = 0;
+    for (std::size_t s = 0; s < scenes.size(); ++s)
+        for (const BenchView& view : views) {
+            ++total;
+            for (const RendererSweep& sweep : sweeps) {
+                for (const Variant& v : sweep.variants) total += (view.name == kSweepView || v.allViews);
+                total += view.name == kSweepView ? 1 : 0;  // latency
+            }
+        }
+
+    BenchResults results;
+    results.loadBefore = loadAverage();
+    const auto start = std::chrono::steady_clock::now();
+    Progress progress(total);
+    std::map<std::string, std::string> unavailable;  // renderer -> why it cannot run here
+    for (const BenchScene& scene : scenes) {
+        for (const BenchView& view : views) {
+            progress.step(scene.name + " " + view.name + " reference");
+            const Image reference = referenceImage(scene, view, config);
+            for (const RendererSweep& sweep : sweeps) {
+                if (unavailable.count(sweep.renderer)) continue;
+                std::map<std::string, Measured> done;
+                try {
+                    for (const Variant& v : sweep.variants) {
+                        if (view.name != kSweepView && !v.allViews) continue;
+                        progress.step(scene.name + " " + view.name + " " + sweep.renderer + " " + v.name);
+                        Measured one = measure(scene, view, reference, sweep, v, config, &results.glDescription);
+                        results.measurements.push_back(one.m);
+                        done.emplace(v.name, std::move(one));
+                    }
+                } catch (const GlUnavailable& e) {
+                    unavailable[sweep.renderer] = e.what();
+                    progress.message(sweep.renderer + " skipped: " + e.what());
+                    results.messages.push_back(sweep.renderer + " skipped: " + e.what());
+                    continue;
+                }
+                if (view.name != kSweepView) continue;
+                addSkipRows(scene, sweep, done, results);
+                const Variant* usual = nullptr;
+                for (const Variant& v : sweep.variants)
+                    if (!usual && v.allViews) usual = &v;
+                if (!usual && !sweep.variants.empty()) usual = &sweep.variants.front();
+                progress.step(scene.name + " " + sweep.renderer + " latency");
+                if (usual) measureLatency(scene, view, sweep, *usual, config, results);
+            }
+            if (config.peers && view.name == kSweepView) {
+                progress.message("peers on " + scene.name + " " + view.name);
+                const std::size_t before = results.messages.size();
+                if (scene.ctPeerScene) runVtkPeers(scene, view, reference, config, results);
+                if (scene.volpackPeerScene) runVolPackPeer(scene, view, reference, config, results);
+                for (std::size_t i = before; i < results.messages.size(); ++i) progress.message(results.messages[i]);
+            }
+        }
+    }
+    results.seconds = millisecondsSince(start) / 1000.0;
+    results.loadAfter = loadAverage();
+    addRatios(results);
+    writeResults(results, config);
+    return results;
+}
+
+}  // namespace volscope::bench

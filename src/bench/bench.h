@@ -1,0 +1,194 @@
+// `volscope bench`: run time against error for every renderer over a fixed set of scenes and views, with a sweep of
+// each renderer's quality knobs, the skips measured one by one, the latency of a transfer-function edit and of a
+// camera move, and the peers (VTK 9.1, VolPack) measured in the same run against the same reference.
+//
+// The pieces: scenes (bench_scenes.cpp: the CT head with ct-bone / ct-skin, Marschner-Lobb, Shepp-Logan, and an
+// 8-bit quantised CT with a grey bone ramp that VolPack can render too), views, the renderer sweeps (bench_sweeps.cpp:
+// one table entry per renderer), the engine (bench.cpp: warm-up, Google Benchmark timing, error against cached
+// reference images), the peers (bench_peers.cpp) and the outputs (bench_report.cpp: CSV, JSON, Markdown summary, the
+// plot through scripts/bench_plot.py).
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/render_settings.h"
+#include "core/scene.h"
+#include "render/renderers.h"
+
+namespace volscope::bench {
+
+// ---- Renderer sweeps: adding a renderer is one entry in rendererSweeps() (bench_sweeps.cpp). ----
+
+// What a variant may change: the settings every renderer shares and the options makeRenderer() takes.
+struct Knobs {
+    RenderSettings settings;
+    RendererOptions options;
+};
+
+// The part a variant plays in the skip table: SkipsOn is the configuration every skip is measured against (all of
+// the renderer's skips on); SkipOff is that configuration with one skip (Variant::skip) turned off.
+enum class SkipRole { None, SkipsOn, SkipOff };
+
+struct Variant {
+    std::string name;                          // the CSV's `settings` column, e.g. "step=0.5 ess=on et=0.99"
+    std::function<void(Knobs&)> apply;         // sets the knobs from the defaults (image size is set before)
+    bool quick = false;                        // part of `--quick`
+    bool allViews = false;                     // run on every view (the others run on the sweep view only)
+    SkipRole skipRole = SkipRole::None;
+    std::string skip{};                        // SkipOff: the skip this variant turns off
+};
+
+struct RendererSweep {
+    std::string renderer;  // a makeRenderer() name
+    std::vector<Variant> variants;
+    // Skips this renderer has that no knob turns off (said in the skip table, e.g. shear-warp's run-length
+    // encoding of transparent voxels, which is its data structure).
+    std::vector<std::string> fixedSkips{};
+};
+
+const std::vector<RendererSweep>& rendererSweeps();
+
+// ---- Scenes and views ----
+
+struct BenchScene {
+    std::string name;         // "ct-bone", "marschner-lobb", ...
+    std::string description;  // for the report
+    std::shared_ptr<const Scene> scene;
+    std::string cacheKey;     // identifies the volume and TF for the reference cache
+    bool ctPeerScene = false;      // the VTK peers render it (an int16 CT)
+    bool volpackPeerScene = false; // VolPack renders it (uint8 volume, grey opacity-only TF)
+    std::vector<std::uint8_t> volpackLevels{};  // volpackPeerScene: the 8-bit levels, x fastest
+};
+
+struct BenchView {
+    std::string name;  // "front", "left", "az45", "az45-el45"
+    double azimuthDegrees = 0.0, elevationDegrees = 0.0;
+};
+
+// Names of every scene and view the bench knows, in order.
+std::vector<std::string> sceneNames();
+std::vector<BenchView> benchViews();
+// The view every knob sweep runs on (the others run each renderer's allViews variants).
+inline constexpr const char* kSweepView = "az45";
+
+// Builds the named scenes; CT scenes are skipped with a message on stderr when no CT head is found. Throws
+// UsageError for an unknown name.
+std::vector<BenchScene> makeScenes(const std::vector<std::string>& names, const std::filesystem::path& ctPath,
+                                   int syntheticSize);
+Camera viewCamera(const BenchScene& scene, const BenchView& view);
+
+// ---- The run ----
+
+struct BenchConfig {
+    std::vector<std::string> scenes;     // empty: all
+    std::vector<std::string> renderers;  // empty: all in rendererSweeps()
+    std::vector<std::string> views;      // empty: all (quick: the sweep view)
+    int size = 512;
+    bool quick = false;
+    int frames = 7;             // timed frames per measurement (fewer when a frame is slow, see maxSeconds)
+    double maxSeconds = 20.0;   // a measurement's timed frames stop at about this long (at least 2 frames)
+    double referenceStep = 0.125;
+    std::filesystem::path output = "bench_out";
+    std::filesystem::path cache;  // reference images; empty: OUTPUT/reference_cache
+    std::filesystem::path ctPath; // empty: data/Cranium.inv3 or Debian's invesalius-examples copy
+    int syntheticSize = 0;        // 0: 64 for Marschner-Lobb, 128 for Shepp-Logan
+    bool peers = false;
+    bool plot = true;
+    gl::GlBackend gl = gl::GlBackend::Auto;
+    std::string commandLine;  // recorded in the JSON
+};
+
+struct Measurement {
+    std::string scene, view, renderer, settings;
+    bool peer = false;      // a peer (VTK, VolPack), not a volscope renderer
+    int frames = 0;
+    double medianMs = 0, minMs = 0;
+    double firstFrameMs = 0, uploadMs = 0, classifyMs = 0;  // the warm-up (first) frame
+    std::vector<std::pair<std::string, double>> medianStageMs;  // each stage's median over the timed frames
+    double rmse = 0, psnr = 0, ssim = 0, maxAbs = 0;
+    double samplesTaken = 0, samplesSkipped = 0;
+    std::string note;
+};
+
+struct SkipRow {
+    std::string scene, renderer, skip;
+    double onMs = 0, offMs = 0, speedUp = 0;
+    double rmseOn = 0, rmseOff = 0;  // against the reference
+    double rmseAdded = 0, maxAdded = 0;  // the image with the skip against the image without it
+    std::string note{};
+};
+
+struct LatencyRow {
+    std::string scene, renderer, event;  // "camera move" or "tf edit"
+    double ms = 0;          // what the user waits: for a TF edit, the table rasterisation and the frame
+    std::string stages;     // each stage that ran, with its time
+    std::string recomputed; // what this renderer redid, from its stats
+    std::string verdict{};  // "ok", "VIOLATION: ...", or "not reported"
+};
+
+struct PeerRatio {
+    std::string scene, view, peer, renderer, settings;
+    double peerMs = 0, peerRmse = 0, volscopeMs = 0, volscopeRmse = 0, ratio = 0;  // ratio = volscope / peer
+};
+
+struct BenchResults {
+    std::vector<Measurement> measurements;
+    std::vector<SkipRow> skips;
+    std::vector<LatencyRow> latency;
+    std::vector<PeerRatio> ratios;
+    std::vector<std::string> messages;  // what was skipped and why
+    std::string glDescription;
+    double seconds = 0;
+    double loadBefore = -1, loadAfter = -1;  // 1-minute load average
+};
+
+// Runs everything BenchConfig asks for and writes the outputs. Throws UsageError for bad options.
+BenchResults runBench(const BenchConfig& config);
+
+// ---- Pieces the engine and the peers share ----
+
+// Times `frame` through Google Benchmark: `repetitions` repetitions of one iteration each, wall-clock.
+struct FrameTimes {
+    std::vector<double> frameMs;
+    double medianMs = -1.0, minMs = 0.0;
+};
+FrameTimes timeFrames(const std::string& id, int repetitions, const std::function<void()>& frame);
+// How many timed frames a measurement gets after a warm-up frame of warmMs: as many as fit in maxSeconds, at
+// least 2 (a median needs more than one), at most config.frames.
+int framesFor(double warmMs, const BenchConfig& config);
+
+// The reference image of (scene, view), read from the cache or rendered and cached.
+Image referenceImage(const BenchScene& scene, const BenchView& view, const BenchConfig& config);
+std::filesystem::path defaultCtPath();
+
+// Peers: each appends its measurements (and messages when it cannot run).
+void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
+                 BenchResults& results);
+void runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
+                    BenchResults& results);
+
+// Outputs (bench_report.cpp).
+void writeResults(const BenchResults& results, const BenchConfig& config);
+std::string summaryMarkdown(const BenchResults& results, const BenchConfig& config);
+
+// Progress on stderr, only when stderr is a terminal.
+class Progress {
+public:
+    explicit Progress(int total);
+    ~Progress();
+    void step(const std::string& what);
+    void message(const std::string& line);  // a line that must not be overwritten by the bar
+
+private:
+    int total_, done_ = 0;
+    bool tty_;
+};
+
+}  // namespace volscope::bench

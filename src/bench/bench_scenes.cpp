@@ -1,0 +1,167 @@
+// The benchmark's scenes and views, and the reference images, cached on disk.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "bench/bench.h"
+#include "core/error.h"
+#include "core/generators.h"
+#include "io/image_io.h"
+#include "io/preset_io.h"
+#include "io/volume_reader.h"
+#include "render/reference/reference_renderer.h"
+
+namespace volscope::bench {
+
+namespace {
+
+// The 8-bit scene VolPack can render as well (it takes 8-bit scalars and an opacity per level, grey): the CT's HU range
+// in 256 levels, and a white bone ramp, opacity 0 at 300 HU to 0.8 at 1500 HU (shearwarp_bench's scene).
+TransferFunction boneRamp() {
+    TransferFunction tf;
+    tf.name = "bone-ramp";
+    tf.opacityPoints = {{-3024.0, 0.0}, {300.0, 0.0}, {1500.0, 0.8}, {3071.0, 0.8}};
+    tf.colorPoints = {{-3024.0, glm::dvec3(1.0)}, {3071.0, glm::dvec3(1.0)}};
+    return tf;
+}
+
+// FNV-1a, 64 bits: names a cache file after everything the reference image depends on.
+std::uint64_t fnv1a(const std::string& text) {
+    std::uint64_t h = 14695981039346656037ull;
+    for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
+    return h;
+}
+
+std::string describeScene(const std::string& volumeId, const Scene& scene) {
+    Preset p{scene.transferFunction(), scene.material, {}};
+    return volumeId + "|" + presetToJson(p).dump();
+}
+
+BenchScene withPreset(std::string name, std::string description, std::shared_ptr<const Volume> volume,
+                      const std::string& volumeId, const std::string& presetName) {
+    const Preset preset = findPreset(presetName);
+    auto scene = std::make_shared<Scene>(volume, preset.transferFunction, preset.material);
+    BenchScene b{std::move(name), std::move(description), scene, describeScene(volumeId, *scene)};
+    return b;
+}
+
+}  // namespace
+
+std::vector<std::string> sceneNames() {
+    return {"ct-bone", "ct-skin", "marschner-lobb", "shepp-logan", "ct-u8-ramp"};
+}
+
+std::vector<BenchView> benchViews() {
+    return {{"front", 0.0, 0.0}, {"left", 90.0, 0.0}, {"az45", 45.0, 0.0}, {"az45-el45", 45.0, 45.0}};
+}
+
+std::filesystem::path defaultCtPath() {
+    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
+                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
+        if (std::filesystem::exists(p)) return p;
+    return {};
+}
+
+std::vector<BenchScene> makeScenes(const std::vector<std::string>& names, const std::filesystem::path& ctPathGiven,
+                                   int syntheticSize) {
+    const std::vector<std::string> known = sceneNames();
+    for (const std::string& n : names)
+        if (std::find(known.begin(), known.end(), n) == known.end()) {
+            std::string list;
+            for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+            throw UsageError("--scenes: unknown scene '" + n + "' (known: " + list + ")");
+        }
+    auto wanted = [&](const std::string& n) {
+        return names.empty() || std::find(names.begin(), names.end(), n) != names.end();
+    };
+
+    std::vector<BenchScene> scenes;
+    std::shared_ptr<const Volume> ct;
+    std::string ctId;
+    if (wanted("ct-bone") || wanted("ct-skin") || wanted("ct-u8-ramp")) {
+        const std::filesystem::path ctPath = ctPathGiven.empty() ? defaultCtPath() : ctPathGiven;
+        if (ctPath.empty()) {
+            std::fprintf(stderr, "volscope bench: no CT head (data/Cranium.inv3; scripts/fetch-data.sh, or --ct "
+                                 "PATH): the CT scenes are skipped\n");
+        } else {
+            ct = std::make_shared<const Volume>(readVolume(ctPath));
+            ctId = ctPath.string() + ":" + std::to_string(std::filesystem::file_size(ctPath));
+        }
+    }
+    if (ct && wanted("ct-bone")) {
+        scenes.push_back(withPreset("ct-bone", "CT head, ct-bone (mostly opaque)", ct, ctId, "ct-bone"));
+        scenes.back().ctPeerScene = true;
+    }
+    if (ct && wanted("ct-skin")) {
+        scenes.push_back(withPreset("ct-skin", "CT head, ct-skin (semi-transparent)", ct, ctId, "ct-skin"));
+        scenes.back().ctPeerScene = true;
+    }
+    if (wanted("marschner-lobb")) {
+        const int n = syntheticSize > 0 ? syntheticSize : 64;
+        auto v = std::make_shared<const Volume>(makeMarschnerLobb(n));
+        scenes.push_back(withPreset("marschner-lobb", "Marschner-Lobb " + std::to_string(n) + "^3, its 0.5 shell", v,
+                                    "marschner-lobb:" + std::to_string(n), "marschner-lobb"));
+    }
+    if (wanted("shepp-logan")) {
+        const int n = syntheticSize > 0 ? syntheticSize : 128;
+        auto v = std::make_shared<const Volume>(makeSheppLogan(n));
+        scenes.push_back(withPreset("shepp-logan", "3D Shepp-Logan " + std::to_string(n) + "^3", v,
+                                    "shepp-logan:" + std::to_string(n), "shepp-logan"));
+    }
+    if (ct && wanted("ct-u8-ramp")) {
+        // level = round((HU - min) / (max - min) * 255); the volume keeps the levels with a mapping back to HU.
+        const VolumeGeometry& g = ct->geometry();
+        const double lo = ct->range().min, levelHu = (ct->range().max - lo) / 255.0;
+        std::vector<std::uint8_t> levels(std::size_t(ct->voxelCount()));
+        for (int k = 0; k < g.dims.z; ++k)
+            for (int j = 0; j < g.dims.y; ++j)
+                for (int i = 0; i < g.dims.x; ++i)
+                    levels[ct->index(i, j, k)] = static_cast<std::uint8_t>(std::lround((ct->value(i, j, k) - lo) / levelHu));
+        auto v = std::make_shared<const Volume>(g, VoxelStorage(levels), ValueMapping{levelHu, lo});
+        auto scene = std::make_shared<Scene>(v, boneRamp(), Material{});
+        BenchScene b{"ct-u8-ramp", "CT head in 8 bits, grey bone ramp 300..1500 HU (VolPack's scene)", scene,
+                     describeScene(ctId + ":u8", *scene)};
+        b.volpackPeerScene = true;
+        b.volpackLevels = std::move(levels);
+        scenes.push_back(std::move(b));
+    }
+    return scenes;
+}
+
+Camera viewCamera(const BenchScene& scene, const BenchView& view) {
+    Camera camera = frameVolume(scene.scene->volume().geometry());
+    camera.azimuthDegrees = view.azimuthDegrees;
+    camera.elevationDegrees = view.elevationDegrees;
+    return camera;
+}
+
+Image referenceImage(const BenchScene& scene, const BenchView& view, const BenchConfig& config) {
+    std::ostringstream key;
+    key.precision(17);
+    key << scene.cacheKey << "|" << view.azimuthDegrees << "," << view.elevationDegrees << "|" << config.size << "|"
+        << config.referenceStep;
+    char name[160];
+    std::snprintf(name, sizeof name, "%s_%s_%d_step%g_%016llx.exr", scene.name.c_str(), view.name.c_str(), config.size,
+                  config.referenceStep, static_cast<unsigned long long>(fnv1a(key.str())));
+    const std::filesystem::path cacheDir = config.cache.empty() ? config.output / "reference_cache" : config.cache;
+    const std::filesystem::path path = cacheDir / name;
+    if (std::filesystem::exists(path)) {
+        Image cached = readImage(path);
+        if (cached.width == config.size && cached.height == config.size) return cached;
+    }
+    ReferenceRenderer reference;
+    RenderSettings settings;
+    settings.width = settings.height = config.size;
+    settings.stepVoxels = config.referenceStep;
+    RenderStats stats;
+    Image image = reference.render(*scene.scene, viewCamera(scene, view), settings, stats);
+    std::filesystem::create_directories(cacheDir);
+    writeImage(image, path);
+    // What was cached (EXR, float RGBA), so that a first run and a rerun measure against the same pixels.
+    return readImage(path);
+}
+
+}  // namespace volscope::bench

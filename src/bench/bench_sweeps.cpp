@@ -1,0 +1,103 @@
+// The knob sweep of each renderer: one entry per renderer. To add a renderer, add an entry with its makeRenderer()
+// name and its variants; each variant starts from the default RenderSettings and RendererOptions (image size set)
+// and changes what it names. Mark the variants --quick runs, the ones every view runs (allViews: the renderer's
+// usual configuration), and for the skip table one SkipsOn variant plus one SkipOff variant per skip.
+#include "bench/bench.h"
+
+namespace volscope::bench {
+
+namespace {
+
+// Shear-warp's opaque-pixel links skip intermediate pixels whose opacity reached the threshold (0.999 by default,
+// RenderSettings::terminationAlpha when early termination is asked for). Accumulated opacity never exceeds 1, so a
+// threshold of 2 turns the skip off without another option.
+constexpr double kNeverOpaque = 2.0;
+
+}  // namespace
+
+const std::vector<RendererSweep>& rendererSweeps() {
+    static const std::vector<RendererSweep> sweeps = {
+        {"raymarch",
+         {
+             // The usual configuration: half-voxel steps (the VTK peer's sample distance), every skip on.
+             {"step=0.5 ess=on et=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+              }, true, true, SkipRole::SkipsOn},
+             {"step=0.5 ess=off et=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.emptySpaceSkipping = false;
+              }, true, false, SkipRole::SkipOff, "empty-space skipping"},
+             {"step=0.5 ess=on et=off", [](Knobs& k) { k.settings.stepVoxels = 0.5; }, true, false, SkipRole::SkipOff,
+              "early termination"},
+             {"step=0.5 ess=off et=off", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.options.emptySpaceSkipping = false;
+              }},
+             {"step=0.5 ess=on et=0.95", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.settings.terminationAlpha = 0.95;
+              }},
+             {"step=0.5 ess=on et=0.99 jitter", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.jitter = true;
+              }},
+             {"step=0.125 ess=on et=0.99", [](Knobs& k) { k.settings.earlyTermination = true; }},
+             {"step=0.25 ess=on et=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.25;
+                  k.settings.earlyTermination = true;
+              }},
+             {"step=1 ess=on et=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 1.0;
+                  k.settings.earlyTermination = true;
+              }, true},
+             {"step=2 ess=on et=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 2.0;
+                  k.settings.earlyTermination = true;
+              }},
+         },
+         {}},
+        {"shearwarp",
+         {
+             // The sampling is one sample per slice whatever the step: threads and the opaque-pixel threshold are
+             // its knobs.
+             {"threads=all opaque=0.999", [](Knobs&) {}, true, true, SkipRole::SkipsOn},
+             {"threads=all opaque=off", [](Knobs& k) {
+                  k.settings.earlyTermination = true;
+                  k.settings.terminationAlpha = kNeverOpaque;
+              }, true, false, SkipRole::SkipOff, "opaque-pixel links"},
+             {"threads=1 opaque=0.999", [](Knobs& k) { k.settings.threads = 1; }, true},
+             {"threads=all opaque=0.99", [](Knobs& k) {
+                  k.settings.earlyTermination = true;
+                  k.settings.terminationAlpha = 0.99;
+              }},
+             {"threads=all opaque=0.95", [](Knobs& k) {
+                  k.settings.earlyTermination = true;
+                  k.settings.terminationAlpha = 0.95;
+              }},
+         },
+         {"run-length encoding of transparent voxels (the method's data structure, always on)"}},
+        {"reference",
+         {
+             // Ground truth is this renderer at BenchConfig::referenceStep; coarser steps show its own trade-off.
+             {"step=0.5 et=off", [](Knobs& k) { k.settings.stepVoxels = 0.5; }, true, true, SkipRole::SkipOff,
+              "early termination"},
+             {"step=0.5 et=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+              }, true, false, SkipRole::SkipsOn},
+             {"step=1 et=off", [](Knobs& k) { k.settings.stepVoxels = 1.0; }},
+             {"step=0.5 et=off threads=1", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.threads = 1;
+              }},
+         },
+         {}},
+    };
+    return sweeps;
+}
+
+}  // namespace volscope::bench

@@ -1,0 +1,83 @@
+// `volscope bench`: the command line of the benchmark (src/bench/): run time against error for every renderer, its
+// knob sweep, the skips, TF-edit and camera-move latency, and the peers.
+#include <cstdio>
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+
+#include "bench/bench.h"
+#include "cli/commands.h"
+#include "core/error.h"
+
+namespace volscope::cli {
+
+namespace {
+
+std::vector<std::string> splitList(const std::string& text, const char* option) {
+    std::vector<std::string> out;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ','))
+        if (!item.empty()) out.push_back(item);
+    if (!text.empty() && out.empty()) throw UsageError(std::string(option) + " needs comma-separated names");
+    return out;
+}
+
+}  // namespace
+
+CLI::App* addBenchCommand(CLI::App& app, BenchOptions& o) {
+    CLI::App* cmd = app.add_subcommand(
+        "bench", "Benchmark every renderer: median frame time against error (RMSE, PSNR, SSIM) vs the reference, "
+                 "knob sweeps, skips, TF-edit and camera-move latency, peers; CSV, JSON, Markdown and a plot");
+    std::string sceneList, viewList;
+    for (const std::string& n : bench::sceneNames()) sceneList += (sceneList.empty() ? "" : ", ") + n;
+    for (const bench::BenchView& v : bench::benchViews()) viewList += (viewList.empty() ? "" : ", ") + v.name;
+    cmd->add_flag("--quick", o.quick, "A small subset (two scenes, the sweep view, fewer variants, 256 px, 3 frames, 3 s "
+                                      "a measurement): "
+                                      "a smoke run of under two minutes");
+    cmd->add_option("--scenes", o.scenes, "Comma-separated scenes (default all: " + sceneList + ")");
+    cmd->add_option("--renderers", o.renderers, "Comma-separated renderers (default: every renderer with a sweep)");
+    cmd->add_option("--views", o.views, "Comma-separated views (default all: " + viewList + "; --quick: az45)");
+    cmd->add_option("--size", o.size, "Image size in pixels, square (default 512; --quick 256)");
+    cmd->add_option("--frames", o.frames, "Timed frames per measurement after warm-up (default 7; --quick 3)");
+    cmd->add_option("--max-seconds", o.config.maxSeconds, "Stop a measurement's timed frames at about this long, but "
+                                                          "take at least 2 (--quick: 3)")
+        ->capture_default_str()
+        ->each([&o](const std::string&) { o.maxSecondsGiven = true; });
+    cmd->add_option("--reference-step", o.config.referenceStep,
+                    "Step of the reference images, voxels of the smallest spacing")->capture_default_str();
+    cmd->add_option("--output,-o", o.config.output, "Output folder")->capture_default_str();
+    cmd->add_option("--cache", o.config.cache, "Folder of cached reference images (default: OUTPUT/reference_cache)");
+    cmd->add_option("--ct", o.config.ctPath, "The CT head (default: data/Cranium.inv3, or Debian's "
+                                             "invesalius-examples copy)");
+    cmd->add_option("--synthetic-size", o.config.syntheticSize,
+                    "Voxels per side of Marschner-Lobb and Shepp-Logan (default 64 and 128)");
+    cmd->add_flag("--peers", o.config.peers, "Also measure VTK 9.1 (python3-vtk9 under xvfb-run) and VolPack, "
+                                             "skipped with a message where missing");
+    cmd->add_flag("--plot,!--no-plot", o.config.plot, "Make plot.png with scripts/bench_plot.py (default on)");
+    cmd->add_option("--gl", o.gl, "OpenGL context for the GL renderers: auto, egl or osmesa")->capture_default_str();
+    return cmd;
+}
+
+int runBenchCommand(BenchOptions& o, int argc, char** argv) {
+    bench::BenchConfig c = o.config;
+    c.quick = o.quick;
+    c.scenes = splitList(o.scenes, "--scenes");
+    c.renderers = splitList(o.renderers, "--renderers");
+    c.views = splitList(o.views, "--views");
+    c.size = o.size.value_or(o.quick ? 256 : 512);
+    c.frames = o.frames.value_or(o.quick ? 3 : 7);
+    if (o.quick && !o.maxSecondsGiven) c.maxSeconds = 3.0;
+    if (o.quick && c.scenes.empty()) c.scenes = {"marschner-lobb", "ct-bone"};
+    const auto backend = gl::parseGlBackend(o.gl);
+    if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + o.gl + "'");
+    c.gl = *backend;
+    for (int i = 0; i < argc; ++i) c.commandLine += (i ? " " : "") + std::string(i ? argv[i] : "volscope");
+    const bench::BenchResults results = bench::runBench(c);
+    std::fputs(bench::summaryMarkdown(results, c).c_str(), stdout);
+    std::printf("\nwrote %s/{results.csv,results.json,skips.csv,latency.csv,ratios.csv,summary.md%s}\n",
+                c.output.string().c_str(), c.plot ? ",plot.png" : "");
+    return 0;
+}
+
+}  // namespace volscope::cli

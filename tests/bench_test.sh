@@ -1,0 +1,101 @@
+#!/usr/bin/env bash
+# `volscope bench` end to end on a tiny case: the CSV and JSON have the documented columns and finite numbers, the
+# skip and latency tables are filled and hold no violation, a rerun reads the cached references instead of
+# rendering them again, and bad options are usage errors (exit 2, one line). Timings are not checked (speed belongs
+# in the benchmark itself).
+# Usage: bench_test.sh VOLSCOPE_BINARY
+set -u
+volscope=$(readlink -f "$1")
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cd "$work"
+failed=0
+fail() { echo "FAIL: $*"; failed=$((failed + 1)); }
+
+tiny=(bench --quick --scenes marschner-lobb --synthetic-size 20 --size 40 --frames 2 --max-seconds 1 --output out)
+if ! "$volscope" "${tiny[@]}" >stdout 2>stderr; then
+  fail "volscope ${tiny[*]} failed: $(cat stderr)"
+else
+  /usr/bin/python3 - out <<'PY' || fail "the outputs are not what they should be (above)"
+import csv, json, math, sys
+out = sys.argv[1]
+errors = []
+with open(out + "/results.csv", newline="") as f:
+    rows = list(csv.DictReader(f))
+need = ["scene", "view", "renderer", "settings", "median_ms", "rmse", "psnr", "ssim", "max_abs", "frames",
+        "first_frame_ms", "upload_ms", "classify_ms"]
+missing = [c for c in need if c not in (rows[0].keys() if rows else [])]
+if missing or not rows:
+    errors.append("results.csv lacks columns %s or rows" % missing)
+renderers = {r["renderer"] for r in rows}
+for name in ("reference", "shearwarp"):  # the CPU renderers always run; raymarch only where GL works
+    if name not in renderers:
+        errors.append("no %s rows" % name)
+for r in rows:
+    for c in ("median_ms", "rmse", "psnr", "ssim", "max_abs"):
+        if not math.isfinite(float(r[c])):
+            errors.append("%s %s: %s is %s" % (r["renderer"], r["settings"], c, r[c]))
+    if not (float(r["median_ms"]) > 0 and 0 <= float(r["rmse"]) <= 1 and -1 <= float(r["ssim"]) <= 1):
+        errors.append("out of range: %s" % r)
+    if int(r["frames"]) < 2:
+        errors.append("fewer than 2 timed frames: %s" % r)
+    if r["scene"] != "marschner-lobb" or r["view"] != "az45":
+        errors.append("a row for a scene or view not asked for: %s" % r)
+j = json.load(open(out + "/results.json"))
+if len(j["results"]) != len(rows):
+    errors.append("results.json has %d results, the CSV %d" % (len(j["results"]), len(rows)))
+for key in ("command", "machine", "skips", "latency", "ratios"):
+    if key not in j:
+        errors.append("results.json lacks %s" % key)
+with open(out + "/skips.csv", newline="") as f:
+    skips = list(csv.DictReader(f))
+for name in ("reference", "shearwarp"):
+    measured = [s for s in skips if s["renderer"] == name and s["note"] != "not switchable"]
+    if not measured:
+        errors.append("no skip row for %s" % name)
+    for s in measured:
+        if not (float(s["speed_up"]) > 0 and math.isfinite(float(s["rmse_added"]))):
+            errors.append("bad skip row %s" % s)
+with open(out + "/latency.csv", newline="") as f:
+    latency = list(csv.DictReader(f))
+if {l["event"] for l in latency} != {"camera move", "camera move again", "tf edit"}:
+    errors.append("latency.csv lacks an event: %s" % latency)
+for l in latency:
+    if "VIOLATION" in l["verdict"]:
+        errors.append("latency: %s" % l)
+print("\n".join(errors))
+sys.exit(1 if errors else 0)
+PY
+  cached=$(ls out/reference_cache | wc -l)
+  [ "$cached" -eq 1 ] || fail "expected 1 cached reference, found $cached"
+  before=$(stat -c %Y out/reference_cache/*.exr)
+  sleep 1
+  "$volscope" "${tiny[@]}" --renderers shearwarp >stdout2 2>stderr2 || fail "rerun failed: $(cat stderr2)"
+  [ "$(stat -c %Y out/reference_cache/*.exr)" = "$before" ] || fail "the rerun rendered the reference again"
+  if /usr/bin/python3 -c 'import matplotlib' 2>/dev/null; then
+    [ -s out/plot.png ] || fail "no plot.png although matplotlib is installed"
+  fi
+fi
+
+# Bad options: exit 2 with one line.
+# (CLI11's own parse errors add a "Run with --help" line, so only volscope's checks are held to one line.)
+expect_usage() {
+  "$volscope" bench --output bad "$@" >stdout 2>stderr
+  local rc=$?
+  if [ $rc -ne 2 ]; then fail "volscope bench $* exited $rc, wanted 2: $(cat stderr)"; return; fi
+  if [ "$1" != --no-such-option ] && [ "$(wc -l <stderr)" -ne 1 ]; then
+    fail "volscope bench $* printed $(wc -l <stderr) lines: $(cat stderr)"
+  fi
+}
+expect_usage --scenes no-such-scene
+expect_usage --renderers no-such-renderer
+expect_usage --views sideways
+expect_usage --size 0
+expect_usage --frames 0
+expect_usage --reference-step -1
+expect_usage --gl vulkan
+expect_usage --no-such-option
+[ ! -e bad/results.csv ] || fail "a failed run left bad/results.csv"
+
+if [ $failed -ne 0 ]; then echo "$failed failures"; exit 1; fi
+echo "bench_test: all passed"
