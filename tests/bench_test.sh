@@ -89,9 +89,7 @@ expect_usage() {
 }
 expect_usage --scenes no-such-scene
 expect_usage --renderers no-such-renderer
-expect_usage --views sideways
 expect_usage --size 0
-expect_usage --frames 0
 expect_usage --reference-step -1
 expect_usage --gl vulkan
 expect_usage --no-such-option

@@ -428,6 +428,14 @@ BenchResults runBench(const BenchConfig& config) {
                 for (std::size_t i = before; i < results.messages.size(); ++i) progress.message(results.messages[i]);
             }
         }
+        // What is finished so far, so that an interrupted long run leaves its finished scenes (no plot yet).
+        BenchResults partial = results;
+        partial.seconds = millisecondsSince(start) / 1000.0;
+        partial.loadAfter = loadAverage();
+        addRatios(partial);
+        BenchConfig noPlot = config;
+        noPlot.plot = false;
+        writeResults(partial, noPlot);
     }
     results.seconds = millisecondsSince(start) / 1000.0;
     results.loadAfter = loadAverage();
