@@ -125,3 +125,7 @@ gtest_discover_tests(fourier_test PROPERTIES LABELS cpu)
 add_executable(splat_test splat_test.cpp)
 target_link_libraries(splat_test PRIVATE volscope_render_splat volscope_render_reference volscope_io GTest::gtest_main)
 gtest_discover_tests(splat_test PROPERTIES LABELS cpu)
+# `volscope bench` on a tiny case: columns and finite values of its CSV and JSON, the skip and latency tables, the
+# reference cache, usage errors. The GL ray-marcher takes part where a context can be made.
+add_test(NAME bench_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh $<TARGET_FILE:volscope>)
+set_tests_properties(bench_test PROPERTIES LABELS cpu)
