@@ -24,6 +24,8 @@ add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects,
 add_library(volscope_render STATIC render/renderers.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl)
 
+add_subdirectory(app)                # volscope_app: the interactive viewer (GLFW + Dear ImGui)
+
 # The command line: a thin shell over the libraries.
-add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp)
-target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
+add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/view_command.cpp)
+target_link_libraries(volscope PRIVATE volscope_render volscope_io volscope_app CLI11::CLI11)

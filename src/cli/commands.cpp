@@ -6,6 +6,7 @@
 #include <iostream>
 #include <sstream>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "core/camera.h"
@@ -56,6 +57,32 @@ double elapsedMs(std::chrono::steady_clock::time_point since) {
 }
 
 }  // namespace
+
+void addSceneOptions(CLI::App& command, RenderOptions& o, std::string& gl) {
+    command.add_option("--preset", o.preset, "Bundled transfer-function preset (see `volscope presets`); default ct-bone");
+    command.add_option("--tf", o.tfFile, "Transfer-function file: volscope JSON or a 3D Slicer presets.xml");
+    command.add_option("--tf-name", o.tfName, "Which preset of a Slicer presets.xml (e.g. CT-Bone)");
+    command.add_option("--renderer", o.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, shearwarp or reference");
+    command.add_option("--size", o.size, "Image size WxH (default 512x512)");
+    command.add_option("--azimuth", o.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)");
+    command.add_option("--elevation", o.elevation, "Degrees toward superior (default 0)");
+    command.add_option("--roll", o.roll, "Degrees about the view axis (default 0)");
+    command.add_option("--zoom", o.zoom, "Magnification (default 1: the whole volume fits)");
+    command.add_option("--projection", o.projection, "ortho or perspective (default ortho)");
+    command.add_option("--step", o.step, "Sample spacing in voxels of the smallest spacing (default 0.125)");
+    command.add_option("--mode", o.mode, "composite, mip, minip or average (default composite)");
+    command.add_option("--background", o.background, "Background colour r,g,b in [0,1] (default 0,0,0)");
+    command.add_flag("--early-termination,!--no-early-termination", o.earlyTermination,
+                        "Stop rays once they are opaque (off by default for the reference)");
+    command.add_option("--threads", o.threads, "Worker threads (default 0: all cores)");
+    command.add_flag("--empty-space-skipping,!--no-empty-space-skipping", o.rendererOptions.emptySpaceSkipping,
+                        "raymarch: leap over bricks the transfer function makes empty (default on)");
+    command.add_flag("--jitter", o.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
+    command.add_option("--seed", o.seed, "Seed of the jitter (default 1)");
+    command.add_option("--session", o.session, "Read volume, TF, camera and settings from a session file; options given override it");
+    command.add_option("--gl", gl, "OpenGL context: auto, egl or osmesa")->capture_default_str();
+    command.add_flag("--verbose,-v", o.rendererOptions.verbose, "Say which renderer and GL context were used");
+}
 
 void runInfo(const InfoOptions& o) {
     // A folder of DICOM files: its series first (the one read is the largest, or --series).
@@ -132,12 +159,11 @@ void runGenerate(const GenerateOptions& o) {
     writeNrrd(*v, o.output, true);
 }
 
-void runRender(const RenderOptions& o) {
-    const auto start = std::chrono::steady_clock::now();
+PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
     Session session;
     if (o.session) session = readSession(*o.session);
     if (!o.input.path.empty()) session.volumePath = o.input.path;
-    if (session.volumePath.empty()) throw UsageError("render needs a volume FILE (or a --session that names one)");
+    if (session.volumePath.empty()) throw UsageError(command + " needs a volume FILE (or a --session that names one)");
     if (o.renderer) session.renderer = *o.renderer;
     if (session.renderer.empty()) session.renderer = "auto";
 
@@ -163,7 +189,7 @@ void runRender(const RenderOptions& o) {
     settings.verbose = o.rendererOptions.verbose;
     if (o.background) session.background = parseColor(*o.background);
 
-    checkWritableDestination(o.output);
+    if (!o.output.empty()) checkWritableDestination(o.output);
     const auto readStart = std::chrono::steady_clock::now();
     auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
     const double readMs = elapsedMs(readStart);
@@ -186,6 +212,17 @@ void runRender(const RenderOptions& o) {
     // A session's camera is kept as saved; a new one is fitted to the volume as this view sees it.
     if (!session.camera) fitToVolume(camera, volume->geometry(), double(settings.width) / settings.height);
     session.camera = camera;
+    return {std::move(session), std::move(volume), camera, readMs};
+}
+
+void runRender(const RenderOptions& o) {
+    const auto start = std::chrono::steady_clock::now();
+    PreparedScene prepared = prepareScene(o);
+    Session& session = prepared.session;
+    const RenderSettings& settings = session.render;
+    const std::shared_ptr<const Volume>& volume = prepared.volume;
+    const Camera& camera = prepared.camera;
+    const double readMs = prepared.readMs;
 
     const auto classifyStart = std::chrono::steady_clock::now();
     Scene scene(volume, session.preset->transferFunction, session.preset->material);

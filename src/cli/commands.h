@@ -3,12 +3,19 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <cstdint>
 #include <optional>
 #include <string>
 
+#include "core/camera.h"
+#include "io/session_io.h"
 #include "io/volume_reader.h"
 #include "render/renderers.h"
+
+namespace CLI {
+class App;
+}
 
 namespace volscope::cli {
 
@@ -70,11 +77,37 @@ struct SliceOptions {
     std::filesystem::path output;
 };
 
+// `volscope view`: the interactive viewer (view_command.cpp), over the same scene options as `render`.
+struct ViewOptions {
+    RenderOptions scene;  // scene.output stays empty
+    std::optional<std::filesystem::path> replay;      // recorded input to play instead of waiting for a person
+    std::optional<std::filesystem::path> screenshot;  // what the window shows, after the replay or the first settled frame
+    std::string windowSize = "1280x800";
+};
+
 struct CompareOptions {
     std::filesystem::path a, b;
     std::optional<double> maxRmse;
     double tolerance = 1.0 / 255.0;
 };
+
+// The options `render` and `view` share: transfer function, renderer, size, camera, sampling, session, GL context
+// (into `gl`, parsed by main).
+void addSceneOptions(CLI::App& command, RenderOptions& options, std::string& gl);
+
+// What those options describe: the session (TF, settings, renderer), the volume it reads and the camera. Checks that
+// options.output can be written (when set) before reading; `command` names the command in messages.
+struct PreparedScene {
+    Session session;
+    std::shared_ptr<const Volume> volume;
+    Camera camera;
+    double readMs = 0.0;
+};
+PreparedScene prepareScene(const RenderOptions& options, const std::string& command = "render");
+
+// Registers `view` (view_command.cpp); main adds the volume-input options and runs runView.
+CLI::App* addViewCommand(CLI::App& app, ViewOptions& options, std::string& gl);
+void runView(const ViewOptions& options);
 
 void runInfo(const InfoOptions& options);
 void runConvert(const ConvertOptions& options);

@@ -108,34 +108,16 @@ int main(int argc, char** argv) {
     CLI::App* renderCmd = app.add_subcommand("render", "Render a volume to an image, offscreen");
     renderCmd->add_option("FILE", render.input.path, "Volume file");
     renderCmd->add_option("--output,-o", render.output, "Output image (.png or .exr)")->required();
-    renderCmd->add_option("--preset", render.preset, "Bundled transfer-function preset (see `volscope presets`); default ct-bone");
-    renderCmd->add_option("--tf", render.tfFile, "Transfer-function file: volscope JSON or a 3D Slicer presets.xml");
-    renderCmd->add_option("--tf-name", render.tfName, "Which preset of a Slicer presets.xml (e.g. CT-Bone)");
-    renderCmd->add_option("--renderer", render.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, shearwarp or reference");
-    renderCmd->add_option("--size", render.size, "Image size WxH (default 512x512)");
-    renderCmd->add_option("--azimuth", render.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)");
-    renderCmd->add_option("--elevation", render.elevation, "Degrees toward superior (default 0)");
-    renderCmd->add_option("--roll", render.roll, "Degrees about the view axis (default 0)");
-    renderCmd->add_option("--zoom", render.zoom, "Magnification (default 1: the whole volume fits)");
-    renderCmd->add_option("--projection", render.projection, "ortho or perspective (default ortho)");
-    renderCmd->add_option("--step", render.step, "Sample spacing in voxels of the smallest spacing (default 0.125)");
-    renderCmd->add_option("--mode", render.mode, "composite, mip, minip or average (default composite)");
-    renderCmd->add_option("--background", render.background, "Background colour r,g,b in [0,1] (default 0,0,0)");
-    renderCmd->add_flag("--early-termination,!--no-early-termination", render.earlyTermination,
-                        "Stop rays once they are opaque (off by default for the reference)");
-    renderCmd->add_option("--threads", render.threads, "Worker threads (default 0: all cores)");
-    renderCmd->add_flag("--empty-space-skipping,!--no-empty-space-skipping", render.rendererOptions.emptySpaceSkipping,
-                        "raymarch: leap over bricks the transfer function makes empty (default on)");
-    renderCmd->add_flag("--jitter", render.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
-    renderCmd->add_option("--seed", render.seed, "Seed of the jitter (default 1)");
-    renderCmd->add_option("--session", render.session, "Read volume, TF, camera and settings from a session file; options given override it");
+    cli::addSceneOptions(*renderCmd, render, gl);
     renderCmd->add_option("--save-session", render.saveSession, "Write what was rendered as a session file");
     renderCmd->add_flag("--orientation-marker", render.orientationMarker,
                         "Draw the patient's axes (L red, P green, S blue) in the lower-left corner");
     renderCmd->add_flag("--stats", render.stats, "Print one JSON line: time per stage, samples taken and skipped");
-    renderCmd->add_option("--gl", gl, "OpenGL context: auto, egl or osmesa")->capture_default_str();
-    renderCmd->add_flag("--verbose,-v", render.rendererOptions.verbose, "Say which renderer and GL context were used");
     inputOptions.add(*renderCmd);
+
+    cli::ViewOptions view;
+    CLI::App* viewCmd = cli::addViewCommand(app, view, gl);
+    inputOptions.add(*viewCmd);
 
     cli::SliceOptions slice;
     CLI::App* sliceCmd = app.add_subcommand("slice", "Write an axial, coronal or sagittal slice through window/level, "
@@ -173,15 +155,16 @@ int main(int argc, char** argv) {
     try {
         const auto backend = gl::parseGlBackend(gl);
         if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + gl + "'");
-        render.rendererOptions.gl = *backend;
+        render.rendererOptions.gl = view.scene.rendererOptions.gl = *backend;
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
-        info.input.read = convert.input.read = render.input.read = slice.input.read = readOptions;
+        info.input.read = convert.input.read = render.input.read = slice.input.read = view.scene.input.read = readOptions;
         if (*infoCmd) cli::runInfo(info);
         else if (*convertCmd) cli::runConvert(convert);
         else if (*generateCmd) cli::runGenerate(generate);
         else if (*renderCmd) cli::runRender(render);
         else if (*sliceCmd) cli::runSlice(slice);
+        else if (*viewCmd) cli::runView(view);
         else if (*compareCmd) return cli::runCompare(compare) ? 0 : 1;
         else if (*presetsCmd) cli::runPresets(slicerFile);
         return 0;

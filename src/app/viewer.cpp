@@ -1,0 +1,1129 @@
+#include "app/viewer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <condition_variable>
+#include <functional>
+#include <future>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include <glad/gl.h>
+#include <GLFW/glfw3.h>
+#include <imgui.h>
+#include <imgui_stdlib.h>
+#include <backends/imgui_impl_glfw.h>
+#include <backends/imgui_impl_opengl3.h>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/optics.h"
+#include "core/orientation_marker.h"
+#include "core/sampling.h"
+#include "core/voxel_grid.h"
+#include "io/image_io.h"
+#include "io/preset_io.h"
+#include "render/gl/gl_objects.h"
+#include "render/gl/glfw_context.h"
+#include "render/reference/reference_renderer.h"
+
+namespace volscope::app {
+
+namespace {
+
+// How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
+// one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
+constexpr double kRefineDelaySeconds = 0.25;
+// The preview while dragging: half the resolution (a quarter of the rays) and four times the step.
+constexpr int kPreviewDownscale = 2;
+constexpr double kPreviewStepFactor = 4.0;
+// A click is a press and release within this many pixels (ImGui's own drag threshold is 6).
+constexpr float kClickSlopPixels = 4.0f;
+
+double nowSeconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// Image (double RGBA, row 0 at the top) to 8-bit RGBA rows in the same order: texture row 0 is then v = 0,
+// which ImGui draws at the top.
+std::vector<unsigned char> toRgba8(const Image& image) {
+    std::vector<unsigned char> bytes(std::size_t(image.width) * image.height * 4);
+    for (std::size_t i = 0; i < image.pixels.size(); ++i)
+        for (int c = 0; c < 4; ++c)
+            bytes[4 * i + c] = static_cast<unsigned char>(std::lround(std::clamp(image.pixels[i][c], 0.0, 1.0) * 255.0));
+    return bytes;
+}
+
+void uploadTexture(GLuint texture, int width, int height, GLenum format, const void* data) {
+    glBindTexture(GL_TEXTURE_2D, texture);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    const GLint internal = format == GL_RED ? GL_R8 : GL_RGBA8;
+    glTexImage2D(GL_TEXTURE_2D, 0, internal, width, height, 0, format, GL_UNSIGNED_BYTE, data);
+    if (format == GL_RED) {  // grey: replicate red into green and blue
+        const GLint swizzle[4] = {GL_RED, GL_RED, GL_RED, GL_ONE};
+        glTexParameteriv(GL_TEXTURE_2D, GL_TEXTURE_SWIZZLE_RGBA, swizzle);
+    }
+    glBindTexture(GL_TEXTURE_2D, 0);
+}
+
+void* textureId(const gl::Texture& t) { return reinterpret_cast<void*>(static_cast<std::intptr_t>(t.id())); }
+
+// The thread every renderer lives on. A thread has one current context per API vendor under glvnd: with the
+// window's GLX context current, eglMakeCurrent fails with EGL_BAD_ACCESS, and OSMesa's dispatch would replace
+// GLX's. So the renderers (and the EGL or OSMesa contexts they make) are created, used and destroyed here, and
+// the window's context never leaves the main thread. call() runs a task there and waits for it.
+class RenderThread {
+public:
+    RenderThread() : thread_([this] { loop(); }) {}
+    ~RenderThread() {
+        {
+            std::lock_guard lock(mutex_);
+            stop_ = true;
+        }
+        wake_.notify_all();
+        thread_.join();
+    }
+    void call(const std::function<void()>& task) {
+        std::exception_ptr failure;
+        {
+            std::unique_lock lock(mutex_);
+            task_ = [&] {
+                try {
+                    task();
+                } catch (...) {
+                    failure = std::current_exception();
+                }
+            };
+            wake_.notify_all();
+            done_.wait(lock, [&] { return !task_; });
+        }
+        if (failure) std::rethrow_exception(failure);
+    }
+
+private:
+    void loop() {
+        std::unique_lock lock(mutex_);
+        for (;;) {
+            wake_.wait(lock, [&] { return stop_ || bool(task_); });
+            if (stop_) return;
+            task_();
+            task_ = nullptr;
+            done_.notify_all();
+        }
+    }
+    std::mutex mutex_;
+    std::condition_variable wake_, done_;
+    std::function<void()> task_;
+    bool stop_ = false;
+    std::thread thread_;
+};
+
+}  // namespace
+
+struct Viewer::Impl {
+    ViewerConfig config;
+    std::unique_ptr<gl::GlfwContext> window;
+    bool imguiReady = false;
+    bool replaying = false;
+
+    std::optional<Scene> scene;
+    Camera camera;
+    Camera initialCamera;
+    RenderSettings settings;  // the refined view's; width and height follow the 3D panel
+    std::string rendererName;
+    std::string presetDescription;
+
+    RenderThread renderThread;
+    std::map<std::string, std::unique_ptr<Renderer>> renderers;  // made, used and destroyed on renderThread
+    std::map<std::string, double> frameMs;  // last refined frame time per renderer
+    std::map<std::string, std::string> rendererFailures;
+
+    // The 3D view.
+    gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
+    Image refinedImage;  // the last full-quality render (no marker)
+    glm::ivec2 viewSize{0};
+    glm::dvec2 viewMin{0.0}, viewMax{0.0};
+    bool viewDirty = true;
+    bool viewRefined = false;
+    bool previewShown = false;
+    double lastInteraction = -1e9;
+    double lastFrameMs = 0.0;
+    bool orientationMarker = true;
+
+    // The window's frame, drawn into our own framebuffer so that screenshots read what was drawn even from a
+    // hidden window (the default framebuffer of an unmapped window has no defined contents).
+    gl::Framebuffer frameFbo;
+    gl::Texture frameColor;
+    glm::ivec2 frameSize{0};
+
+    TfEditorState editor;
+    SliceViewState slice;
+    std::uint64_t uploadedSliceRevision = 0;
+    std::optional<ProbeReport> probe;
+
+    // Error against the reference, on a worker thread.
+    std::future<ImageDifference> errorJob;
+    std::string errorJobRenderer;
+    std::optional<ImageDifference> error;
+    std::string errorRenderer;
+
+    // Replayed input for the next frame.
+    struct Input {
+        glm::dvec2 mouse{-1e6};
+        bool down[3] = {false, false, false};
+        double wheel = 0.0;
+        int key = 0;
+        bool shift = false, ctrl = false;
+    } input;
+
+    // Text fields and messages.
+    std::string sessionPath = "session.json", tfPath = "tf.json", screenshotPath = "view.png",
+                slicerPath = "../shared/data/slicer-presets.xml", turntableFolder = "turntable";
+    int turntableFrames = 36;
+    std::vector<Preset> slicerPresets;
+    std::string message;
+    bool quit = false;
+
+    explicit Impl(ViewerConfig c) : config(std::move(c)) {}
+
+    const Volume& volume() const { return scene->volume(); }
+
+    // ---- setup ---------------------------------------------------------------------------------------------------
+
+    void open() {
+        VS_CHECK(config.volume != nullptr);
+        Session& s = config.session;
+        const Preset preset = s.preset ? *s.preset : findPreset("ct-bone");
+        presetDescription = preset.description;
+        scene.emplace(config.volume, preset.transferFunction, preset.material);
+        scene->lights = s.lights;
+        scene->background = s.background;
+        settings = s.render;
+        rendererName = s.renderer.empty() ? "auto" : s.renderer;
+        camera = s.camera ? *s.camera : frameVolume(volume().geometry());
+        if (!s.camera) fitToVolume(camera, volume().geometry(), 1.0);
+        initialCamera = camera;
+        slice.windowLevel = defaultWindowLevel(volume());
+
+        gl::WindowOptions w;
+        w.width = config.windowWidth;
+        w.height = config.windowHeight;
+        w.visible = config.visible;
+        w.title = "volscope - " + s.volumePath.filename().string();
+        window = gl::createWindow(w);
+        window->makeCurrent();
+        glfwSwapInterval(1);
+
+        IMGUI_CHECKVERSION();
+        ImGui::CreateContext();
+        ImGuiIO& io = ImGui::GetIO();
+        io.IniFilename = nullptr;  // the layout is fixed; nothing to remember between runs
+        ImGui::StyleColorsDark();
+        ImGui_ImplGlfw_InitForOpenGL(window->window(), true);
+        ImGui_ImplOpenGL3_Init("#version 330");
+        imguiReady = true;
+
+        volumeTexture = gl::makeTexture();
+        sliceTexture = gl::makeTexture();
+        valueHistogramTexture = gl::makeTexture();
+        jointHistogramTexture = gl::makeTexture();
+        const VolumeStats& stats = volume().stats();
+        const auto valueImage = logHistogramImage(stats.valueHistogram, VolumeStats::kValueBins, 1);
+        uploadTexture(valueHistogramTexture.id(), VolumeStats::kValueBins, 1, GL_RED, valueImage.data());
+        const auto jointImage = logHistogramImage(stats.jointHistogram, VolumeStats::kValueBins, VolumeStats::kGradientBins);
+        uploadTexture(jointHistogramTexture.id(), VolumeStats::kValueBins, VolumeStats::kGradientBins, GL_RED,
+                      jointImage.data());
+        editor.valueHistogramTexture = textureId(valueHistogramTexture);
+        editor.jointHistogramTexture = textureId(jointHistogramTexture);
+    }
+
+    void close() {
+        if (errorJob.valid()) errorJob.wait();
+        renderThread.call([&] { renderers.clear(); });  // GL renderers free their objects on their thread
+        if (!window) return;
+        window->makeCurrent();
+        volumeTexture = {};
+        sliceTexture = {};
+        valueHistogramTexture = {};
+        jointHistogramTexture = {};
+        frameColor = {};
+        frameFbo = {};
+        if (imguiReady) {
+            ImGui_ImplOpenGL3_Shutdown();
+            ImGui_ImplGlfw_Shutdown();
+            ImGui::DestroyContext();
+        }
+        window.reset();
+    }
+
+    // ---- renderers -----------------------------------------------------------------------------------------------
+
+    Renderer* renderer(const std::string& name) {
+        auto it = renderers.find(name);
+        if (it != renderers.end()) return it->second.get();
+        if (rendererFailures.count(name)) return nullptr;
+        try {
+            Renderer* raw = nullptr;
+            renderThread.call([&] {
+                auto r = makeRenderer(name, config.rendererOptions);
+                raw = r.get();
+                renderers[name] = std::move(r);
+            });
+            window->makeCurrent();  // glad's functions now point at the renderer's context: back to the window's
+            return raw;
+        } catch (const Error& e) {
+            rendererFailures[name] = e.what();
+            if (config.rendererOptions.verbose) std::fprintf(stderr, "volscope: renderer %s: %s\n", name.c_str(), e.what());
+            message = e.what();
+            window->makeCurrent();
+            return nullptr;
+        }
+    }
+
+    void selectRenderer(const std::string& name) {
+        const auto names = rendererNames();
+        if (std::find(names.begin(), names.end(), name) == names.end()) {
+            std::string known;
+            for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+            throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
+        }
+        rendererName = name;
+        error.reset();
+        viewDirty = true;
+    }
+
+    // Renders the 3D view now, coarse (preview) or refined, and uploads it.
+    void render3D(bool preview) {
+        if (viewSize.x < 8 || viewSize.y < 8) return;
+        Renderer* r = renderer(rendererName);
+        if (!r) {
+            if (rendererName == "reference") return;
+            rendererName = "reference";  // always there
+            r = renderer(rendererName);
+        }
+        RenderSettings s = settings;
+        s.width = viewSize.x;
+        s.height = viewSize.y;
+        if (preview) {
+            s.width = std::max(8, viewSize.x / kPreviewDownscale);
+            s.height = std::max(8, viewSize.y / kPreviewDownscale);
+            s.stepVoxels *= kPreviewStepFactor;
+        }
+        Camera c = camera;
+        RenderStats stats;
+        const auto start = std::chrono::steady_clock::now();
+        Image image;
+        try {
+            renderThread.call([&] { image = r->render(*scene, c, s, stats); });
+        } catch (const Error& e) {
+            message = rendererName + ": " + e.what();
+            window->makeCurrent();
+            viewDirty = false;
+            return;
+        }
+        lastFrameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+        window->makeCurrent();
+        if (!preview) {
+            refinedImage = image;
+            frameMs[rendererName] = lastFrameMs;
+        }
+        if (orientationMarker) drawOrientationMarker(image, camera);
+        const auto bytes = toRgba8(image);
+        uploadTexture(volumeTexture.id(), image.width, image.height, GL_RGBA, bytes.data());
+        viewRefined = !preview;
+        previewShown = preview;
+        viewDirty = false;
+    }
+
+    void startErrorJob() {
+        if (errorJob.valid() || refinedImage.empty()) return;
+        // Copies: the worker must not see later edits. The volume is shared and immutable.
+        Scene copy = *scene;
+        RenderSettings s = settings;
+        s.width = refinedImage.width;
+        s.height = refinedImage.height;
+        errorJobRenderer = rendererName;
+        errorJob = std::async(std::launch::async, [copy = std::move(copy), c = camera, s, shown = refinedImage] {
+            ReferenceRenderer reference;
+            RenderStats stats;
+            const Image ref = reference.render(copy, c, s, stats);
+            glfwPostEmptyEvent();  // wake the event loop to show the result
+            return compareImages(shown, ref);
+        });
+        message = "computing the error against the reference...";
+    }
+
+    void pollErrorJob() {
+        if (!errorJob.valid() || errorJob.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+        try {
+            error = errorJob.get();
+            errorRenderer = errorJobRenderer;
+            message.clear();
+        } catch (const std::exception& e) {
+            message = std::string("error job: ") + e.what();
+        }
+    }
+
+    // ---- model edits shared by buttons, keys and replayed actions -------------------------------------------------
+
+    void setTransferFunction(TransferFunction tf) {
+        scene->setTransferFunction(std::move(tf));
+        error.reset();
+        viewDirty = true;
+    }
+
+    void applyPreset(const Preset& p) {
+        setTransferFunction(p.transferFunction);
+        scene->material = p.material;
+        presetDescription = p.description;
+        editor.selectedWidgets.clear();
+        editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
+        editor.showSecondTab = false;
+    }
+
+    Session currentSession() const {
+        Session s;
+        s.volumePath = std::filesystem::absolute(config.session.volumePath);
+        s.renderer = rendererName;
+        s.preset = Preset{scene->transferFunction(), scene->material, presetDescription};
+        s.camera = camera;
+        s.lights = scene->lights;
+        s.background = scene->background;
+        s.render = settings;
+        s.render.width = std::max(viewSize.x, 1);
+        s.render.height = std::max(viewSize.y, 1);
+        return s;
+    }
+
+    void loadSession(const std::filesystem::path& path) {
+        Session s = readSession(path);
+        if (!s.volumePath.empty() &&
+            std::filesystem::weakly_canonical(s.volumePath) !=
+                std::filesystem::weakly_canonical(std::filesystem::absolute(config.session.volumePath)))
+            message = path.string() + ": names another volume (" + s.volumePath.string() +
+                      "); its transfer function and camera are applied to this one";
+        if (s.preset) applyPreset(*s.preset);
+        if (s.camera) camera = *s.camera;
+        scene->lights = s.lights;
+        scene->background = s.background;
+        const int w = settings.width, h = settings.height;
+        settings = s.render;
+        settings.width = w;
+        settings.height = h;
+        if (!s.renderer.empty()) selectRenderer(s.renderer);
+        viewDirty = true;
+    }
+
+    void writeScreenshot(const std::filesystem::path& path) {
+        if (refinedImage.empty()) throw UsageError("no 3D image yet");
+        Image image = refinedImage;
+        if (orientationMarker) drawOrientationMarker(image, camera);
+        writeImage(image, path);
+        message = "wrote " + path.string();
+    }
+
+    void turntable(int frames, const std::filesystem::path& folder) {
+        if (frames < 1 || frames > 3600) throw UsageError("turntable frames must be 1..3600");
+        std::filesystem::create_directories(folder);
+        Renderer* r = renderer(rendererName);
+        if (!r) throw UsageError("renderer " + rendererName + " is not available");
+        RenderSettings s = settings;
+        s.width = std::max(viewSize.x, 8);
+        s.height = std::max(viewSize.y, 8);
+        for (int i = 0; i < frames; ++i) {
+            Camera c = camera;
+            c.azimuthDegrees = camera.azimuthDegrees + 360.0 * i / frames;
+            RenderStats stats;
+            Image image;
+            renderThread.call([&] { image = r->render(*scene, c, s, stats); });
+            window->makeCurrent();
+            if (orientationMarker) drawOrientationMarker(image, c);
+            char name[32];
+            std::snprintf(name, sizeof name, "frame_%04d.png", i);
+            writeImage(image, folder / name);
+        }
+        message = "wrote " + std::to_string(frames) + " frames to " + folder.string();
+    }
+
+    void setProbe(const ProbeReport& p) {
+        probe = p;
+        editor.marker = DomainMarker{p.value, p.gradientMagnitude, p.secondDerivative};
+        slice.marker = p.world;
+        // Linked views: the slice view moves to the probed point.
+        int index = 0;
+        slicePixelOf(slice.plane, p.world, &index);
+        if (index >= 0 && index < slice.plane.sliceCount && index != slice.index) {
+            slice.index = index;
+            slice.dirty = true;
+        }
+    }
+
+    ProbeReport probePoint(const glm::dvec3& world) const;
+    std::optional<ProbeReport> probeRay(const Ray& ray) const;
+
+    void placeWidgetAtProbe() {
+        if (!probe) throw UsageError("nothing probed yet: click in the 3D view or the slice view first");
+        TransferFunction tf = scene->transferFunction();
+        tf.widgets.push_back(makeWidget(TfWidget::Shape::Triangle, probe->value, probe->gradientMagnitude,
+                                        volume().range(), volume().stats().maxGradientMagnitude));
+        editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+        setTransferFunction(std::move(tf));
+    }
+
+    void command(const std::string& name, const nlohmann::json& a);
+    Image windowImage() const;
+
+    // ---- the frame ------------------------------------------------------------------------------------------------
+
+    void drawMenuAndStatus();
+    bool draw3DPanel(const ImVec2& pos, const ImVec2& size);
+    bool drawSliceView(const ImVec2& pos, const ImVec2& size);
+    bool drawEditor(const ImVec2& pos, const ImVec2& size);
+    void drawControls(const ImVec2& pos, const ImVec2& size);
+    void handleKeys();
+
+    void feedReplayInput() {
+        ImGuiIO& io = ImGui::GetIO();
+        int w = 0, h = 0, fw = 0, fh = 0;
+        glfwGetWindowSize(window->window(), &w, &h);
+        glfwGetFramebufferSize(window->window(), &fw, &fh);
+        io.DisplaySize = ImVec2(float(w), float(h));
+        io.DisplayFramebufferScale = ImVec2(w > 0 ? float(fw) / w : 1.0f, h > 0 ? float(fh) / h : 1.0f);
+        io.DeltaTime = 1.0f / 60.0f;
+        io.MousePos = ImVec2(float(input.mouse.x), float(input.mouse.y));
+        for (int b = 0; b < 3; ++b) io.MouseDown[b] = input.down[b];
+        io.MouseWheel = float(input.wheel);
+        input.wheel = 0.0;
+        std::fill(std::begin(io.KeysDown), std::end(io.KeysDown), false);
+        if (input.key > 0 && input.key < int(IM_ARRAYSIZE(io.KeysDown))) io.KeysDown[input.key] = true;
+        io.KeyShift = input.shift;
+        io.KeyCtrl = input.ctrl;
+    }
+
+    void frame() {
+        window->makeCurrent();
+        pollErrorJob();
+        ImGui_ImplOpenGL3_NewFrame();
+        if (replaying) feedReplayInput();
+        else ImGui_ImplGlfw_NewFrame();
+        ImGui::NewFrame();
+
+        const ImVec2 display = ImGui::GetIO().DisplaySize;
+        // Layout: 3D view and slice view side by side on top, controls below them, the TF editor on the right.
+        const float menu = ImGui::GetFrameHeight();
+        const float editorWidth = std::clamp(display.x * 0.34f, 300.0f, 520.0f);
+        const float left = display.x - editorWidth;
+        const float topHeight = std::max(display.y * 0.66f, 200.0f);
+        drawMenuAndStatus();
+        bool interacting = false;
+        interacting |= draw3DPanel(ImVec2(0, menu), ImVec2(left * 0.58f, topHeight - menu));
+        interacting |= drawSliceView(ImVec2(left * 0.58f, menu), ImVec2(left * 0.42f, topHeight - menu));
+        drawControls(ImVec2(0, topHeight), ImVec2(left, display.y - topHeight));
+        interacting |= drawEditor(ImVec2(left, menu), ImVec2(editorWidth, display.y - menu));
+        handleKeys();
+        ImGui::Render();
+
+        // The 3D view: a preview while something is being dragged, refined once the mouse rests.
+        const double now = nowSeconds();
+        if (interacting) lastInteraction = now;
+        const bool mouseHeld = ImGui::IsAnyMouseDown();
+        if (viewDirty) render3D(interacting);
+        else if (!viewRefined && !mouseHeld && now - lastInteraction >= kRefineDelaySeconds) render3D(false);
+        else if (!viewRefined && replaying && !mouseHeld) render3D(false);  // replays do not wait for the clock
+        updateSliceImage(slice, volume());
+        if (slice.revision != uploadedSliceRevision) {
+            const auto bytes = toRgba8(slice.image);
+            uploadTexture(sliceTexture.id(), slice.image.width, slice.image.height, GL_RGBA, bytes.data());
+            uploadedSliceRevision = slice.revision;
+        }
+
+        // Draw the UI into our framebuffer, then show it.
+        int fw = 0, fh = 0;
+        glfwGetFramebufferSize(window->window(), &fw, &fh);
+        fw = std::max(fw, 1);
+        fh = std::max(fh, 1);
+        if (!frameFbo || frameSize != glm::ivec2(fw, fh)) {
+            frameColor = gl::makeTexture();
+            glBindTexture(GL_TEXTURE_2D, frameColor.id());
+            glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, fw, fh, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+            glBindTexture(GL_TEXTURE_2D, 0);
+            frameFbo = gl::makeFramebuffer();
+            glBindFramebuffer(GL_FRAMEBUFFER, frameFbo.id());
+            glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, frameColor.id(), 0);
+            VS_CHECK(glCheckFramebufferStatus(GL_FRAMEBUFFER) == GL_FRAMEBUFFER_COMPLETE);
+            frameSize = {fw, fh};
+        }
+        glBindFramebuffer(GL_FRAMEBUFFER, frameFbo.id());
+        glViewport(0, 0, fw, fh);
+        glClearColor(0.08f, 0.08f, 0.1f, 1.0f);
+        glClear(GL_COLOR_BUFFER_BIT);
+        ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, frameFbo.id());
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+        glBlitFramebuffer(0, 0, fw, fh, 0, 0, fw, fh, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+        glfwSwapBuffers(window->window());
+    }
+
+    // Pending work that needs another frame without new input.
+    bool busy() const {
+        return viewDirty || !viewRefined || slice.dirty || errorJob.valid();
+    }
+
+    // ---- replay --------------------------------------------------------------------------------------------------
+
+    glm::dvec2 toWindow(const ReplayEvent& e, glm::dvec2 p) const {
+        if (e.region == "window") return p;
+        if (e.region == "tf2d" || e.region == "tf1d") {
+            const DomainCanvas& c = e.region == "tf2d" ? editor.canvas2D : editor.canvas1D;
+            if (!c.valid())
+                throw UsageError("replay event " + std::to_string(e.number) + ": the " + e.region + " editor is not shown");
+            return c.pixelAt(p.x, p.y);
+        }
+        if (e.region == "3d") {
+            const glm::dvec2 scale = (viewMax - viewMin) / glm::dvec2(glm::max(viewSize, glm::ivec2(1)));
+            return viewMin + (p + 0.5) * scale;
+        }
+        // slice: image pixels to window pixels
+        const glm::dvec2 scale = (slice.imageMax - slice.imageMin) /
+                                 glm::dvec2(std::max(slice.image.width, 1), std::max(slice.image.height, 1));
+        return slice.imageMin + (p + 0.5) * scale;
+    }
+
+    void step() { frame(); }
+
+    void play(const ReplayEvent& e) {
+        auto button = [&](bool down) {
+            input.down[e.button] = down;
+            step();
+        };
+        switch (e.kind) {
+            case ReplayEvent::Kind::MouseMove: input.mouse = toWindow(e, e.at); step(); break;
+            case ReplayEvent::Kind::MouseDown: input.mouse = toWindow(e, e.at); button(true); break;
+            case ReplayEvent::Kind::MouseUp: input.mouse = toWindow(e, e.at); button(false); break;
+            case ReplayEvent::Kind::Click:
+                input.mouse = toWindow(e, e.at);
+                step();  // hover first, as a real pointer would
+                button(true);
+                button(false);
+                break;
+            case ReplayEvent::Kind::Drag: {
+                // Both ends are mapped before the drag starts: the layout the script aimed at.
+                const glm::dvec2 from = toWindow(e, e.at), to = toWindow(e, e.to);
+                input.mouse = from;
+                step();
+                button(true);
+                for (int i = 1; i <= e.steps; ++i) {
+                    input.mouse = from + (to - from) * (double(i) / e.steps);
+                    step();
+                }
+                button(false);
+                break;
+            }
+            case ReplayEvent::Kind::Scroll:
+                input.mouse = toWindow(e, e.at);
+                step();
+                input.wheel = e.scroll;
+                step();
+                break;
+            case ReplayEvent::Kind::Key:
+                input.key = e.key;
+                input.shift = e.shift;
+                input.ctrl = e.ctrl;
+                step();
+                input.key = 0;
+                input.shift = input.ctrl = false;
+                step();
+                break;
+            case ReplayEvent::Kind::Action:
+                command(e.action, e.arguments);
+                step();
+                break;
+            case ReplayEvent::Kind::Settle: settle(); break;
+        }
+    }
+
+    void settle() {
+        // A bounded number of frames: ImGui settles in two, a refine takes one, an error job ends on its own.
+        for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
+            if (errorJob.valid()) errorJob.wait();
+            frame();
+        }
+    }
+};
+
+// ---- probing ---------------------------------------------------------------------------------------------------
+
+ProbeReport Viewer::Impl::probePoint(const glm::dvec3& world) const {
+    ProbeReport p;
+    p.world = world;
+    const glm::dvec3 index = glm::dvec3(volume().geometry().indexFromWorld() * glm::dvec4(world, 1.0));
+    visitVoxelGrid(volume(), [&](const auto& grid) {
+        p.value = grid.sample(index);
+        p.gradientMagnitude = glm::length(grid.gradient(index));
+    });
+    return p;
+}
+
+std::optional<ProbeReport> Viewer::Impl::probeRay(const Ray& ray) const {
+    // The first point along the ray where the accumulated opacity reaches one half: what the eye sees there.
+    glm::dvec3 boxMin, boxMax;
+    scene->indexBox(boxMin, boxMax);
+    const glm::dmat4 indexFromWorld = volume().geometry().indexFromWorld();
+    Ray indexRay{glm::dvec3(indexFromWorld * glm::dvec4(ray.origin, 1.0)),
+                 glm::dvec3(indexFromWorld * glm::dvec4(ray.direction, 0.0))};
+    const auto segment = intersectBox(indexRay, boxMin, boxMax, 0.0);
+    if (!segment) return std::nullopt;
+    const double step = settings.stepMillimetres(*scene);
+    double transmittance = 1.0;
+    std::optional<ProbeReport> last;
+    for (double t = segment->tEntry + 0.5 * step; t < segment->tExit; t += step) {
+        ProbeReport p = probePoint(ray.at(t));
+        const double alpha = scene->tfTable().lookup(p.value, p.gradientMagnitude).a;
+        transmittance *= 1.0 - opacityCorrection(alpha, step, scene->unitDistance());
+        last = p;
+        if (transmittance <= 0.5) return p;
+    }
+    return last;
+}
+
+// ---- panels -------------------------------------------------------------------------------------------------------
+
+namespace {
+constexpr ImGuiWindowFlags kPanel = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
+                                    ImGuiWindowFlags_NoBringToFrontOnFocus | ImGuiWindowFlags_NoSavedSettings;
+void placeNext(const ImVec2& pos, const ImVec2& size) {
+    ImGui::SetNextWindowPos(pos);
+    ImGui::SetNextWindowSize(size);
+}
+}  // namespace
+
+void Viewer::Impl::drawMenuAndStatus() {
+    if (!ImGui::BeginMainMenuBar()) return;
+    if (ImGui::BeginMenu("Presets")) {
+        for (const std::string& name : presetNames())
+            if (ImGui::MenuItem(name.c_str())) command("preset", {{"name", name}});
+        if (!slicerPresets.empty() && ImGui::BeginMenu("3D Slicer")) {
+            for (const Preset& p : slicerPresets)
+                if (ImGui::MenuItem(p.transferFunction.name.c_str())) applyPreset(p);
+            ImGui::EndMenu();
+        }
+        ImGui::EndMenu();
+    }
+    if (ImGui::BeginMenu("Renderer")) {
+        for (const std::string& name : rendererNames())
+            if (ImGui::MenuItem(name.c_str(), nullptr, name == rendererName)) command("renderer", {{"name", name}});
+        ImGui::EndMenu();
+    }
+    ImGui::Separator();
+    ImGui::TextUnformatted(message.c_str());
+    ImGui::EndMainMenuBar();
+}
+
+bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
+    placeNext(pos, size);
+    bool interacting = false;
+    ImGui::Begin("3D view", nullptr, kPanel);
+    // Status line: renderer, frame time, preview or refined.
+    const double shownMs = lastFrameMs;
+    ImGui::Text("%s  %.1f ms  %s", rendererName.c_str(), shownMs,
+                previewShown ? "preview: 1/2 resolution, 4x step (refines when the mouse rests)" : "refined");
+    ImVec2 avail = ImGui::GetContentRegionAvail();
+    const glm::ivec2 wanted(std::max(int(avail.x), 8), std::max(int(avail.y), 8));
+    if (wanted != viewSize) {
+        viewSize = wanted;
+        viewDirty = true;
+    }
+    const ImVec2 origin = ImGui::GetCursorScreenPos();
+    ImGui::InvisibleButton("##view", ImVec2(float(viewSize.x), float(viewSize.y)),
+                           ImGuiButtonFlags_MouseButtonLeft | ImGuiButtonFlags_MouseButtonRight |
+                               ImGuiButtonFlags_MouseButtonMiddle);
+    viewMin = {origin.x, origin.y};
+    viewMax = {origin.x + viewSize.x, origin.y + viewSize.y};
+    ImGui::GetWindowDrawList()->AddImage(textureId(volumeTexture), origin,
+                                         ImVec2(origin.x + viewSize.x, origin.y + viewSize.y));
+    ImGuiIO& io = ImGui::GetIO();
+    const glm::dvec2 delta(io.MouseDelta.x, io.MouseDelta.y);
+    if (ImGui::IsItemActive() && (delta.x != 0 || delta.y != 0)) {
+        const double mmPerPixel = camera.projection == Projection::Orthographic
+                                      ? camera.orthoHeight / camera.zoom / viewSize.y
+                                      : 2.0 * camera.distance * std::tan(glm::radians(0.5 * camera.fieldOfViewDegrees)) /
+                                            camera.zoom / viewSize.y;
+        if (ImGui::IsMouseDragging(ImGuiMouseButton_Left, kClickSlopPixels) && !io.KeyShift) {
+            // Orbit: the volume turns with the mouse, as if held (0.4 degrees per pixel).
+            camera.azimuthDegrees -= 0.4 * delta.x;
+            camera.elevationDegrees = std::clamp(camera.elevationDegrees + 0.4 * delta.y, -89.0, 89.0);
+            interacting = viewDirty = true;
+        } else if (ImGui::IsMouseDragging(ImGuiMouseButton_Middle, 0.0f) ||
+                   (io.KeyShift && ImGui::IsMouseDragging(ImGuiMouseButton_Left, kClickSlopPixels))) {
+            const glm::dmat4 worldFromView = camera.worldFromView();
+            const glm::dvec3 right(worldFromView[0]), up(worldFromView[1]);
+            camera.target -= (right * delta.x - up * delta.y) * mmPerPixel;
+            interacting = viewDirty = true;
+        } else if (ImGui::IsMouseDragging(ImGuiMouseButton_Right, 0.0f)) {
+            camera.zoom = std::clamp(camera.zoom * std::exp(-0.01 * delta.y), 0.05, 50.0);
+            interacting = viewDirty = true;
+        }
+    }
+    if (ImGui::IsItemHovered() && io.MouseWheel != 0) {
+        camera.zoom = std::clamp(camera.zoom * std::pow(1.1, io.MouseWheel), 0.05, 50.0);
+        interacting = viewDirty = true;
+    }
+    if (ImGui::IsItemDeactivated() && ImGui::IsMouseReleased(ImGuiMouseButton_Left) &&
+        io.MouseDragMaxDistanceSqr[0] < kClickSlopPixels * kClickSlopPixels) {
+        const Ray ray = camera.rayThroughPixel(io.MousePos.x - origin.x, io.MousePos.y - origin.y, viewSize.x,
+                                               viewSize.y);
+        if (auto p = probeRay(ray)) setProbe(*p);
+        else message = "the ray misses the volume";
+    }
+    ImGui::End();
+    return interacting;
+}
+
+bool Viewer::Impl::drawSliceView(const ImVec2& pos, const ImVec2& size) {
+    placeNext(pos, size);
+    ImGui::Begin("Slice", nullptr, kPanel);
+    const SlicePanelResult r = drawSlicePanel(slice, volume(), textureId(sliceTexture));
+    if (r.probe) setProbe(probePoint(*r.probe));
+    ImGui::End();
+    return r.interacting;
+}
+
+bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
+    placeNext(pos, size);
+    ImGui::Begin("Transfer function", nullptr, kPanel);
+    ImGui::TextWrapped("%s", scene->transferFunction().name.empty() ? "(unnamed)" : scene->transferFunction().name.c_str());
+    // The editor edits a copy of the scene's TF for this frame and hands it back only when it changed, so the
+    // table is rasterised (and the renderers re-upload it) only then.
+    TransferFunction tf = scene->transferFunction();
+    const TfEditorResult r = drawTransferFunctionEditor(tf, editor, volume().range(), volume().stats());
+    if (r.changed) setTransferFunction(std::move(tf));
+
+    ImGui::Separator();
+    if (probe) {
+        ImGui::Text("probe (%.1f, %.1f, %.1f) mm LPS", probe->world.x, probe->world.y, probe->world.z);
+        ImGui::Text("value %.2f  |gradient| %.3f", probe->value, probe->gradientMagnitude);
+        if (probe->secondDerivative) ImGui::Text("f'' %.4f", *probe->secondDerivative);
+        if (ImGui::Button("place widget here")) command("place-widget", nlohmann::json::object());
+    } else {
+        ImGui::TextDisabled("click in the 3D or slice view to probe");
+    }
+    ImGui::End();
+    return r.interacting;
+}
+
+void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
+    placeNext(pos, size);
+    ImGui::Begin("Scene", nullptr, kPanel);
+    auto guarded = [&](const std::string& name, const nlohmann::json& args) {
+        try {
+            command(name, args);
+        } catch (const Error& e) {
+            message = e.what();
+        }
+    };
+    // The renderer switch, with each one's last refined frame time.
+    for (const std::string& name : rendererNames()) {
+        std::string label = name;
+        if (auto it = frameMs.find(name); it != frameMs.end()) {
+            char ms[32];
+            std::snprintf(ms, sizeof ms, " %.0f ms", it->second);
+            label += ms;
+        }
+        if (rendererFailures.count(name)) label += " (unavailable)";
+        if (name != rendererNames().front()) ImGui::SameLine();
+        if (ImGui::RadioButton(label.c_str(), name == rendererName)) guarded("renderer", {{"name", name}});
+    }
+    float step = float(settings.stepVoxels);
+    ImGui::SetNextItemWidth(120);
+    if (ImGui::SliderFloat("step (voxels)", &step, 0.05f, 2.0f, "%.3f", ImGuiSliderFlags_Logarithmic)) {
+        settings.stepVoxels = step;
+        viewDirty = true;
+    }
+    ImGui::SameLine();
+    int mode = int(settings.mode);
+    ImGui::SetNextItemWidth(110);
+    if (ImGui::Combo("mode", &mode, "composite\0mip\0minip\0average\0")) {
+        settings.mode = CompositeMode(mode);
+        viewDirty = true;
+    }
+    ImGui::SameLine();
+    if (ImGui::Checkbox("marker", &orientationMarker)) viewDirty = true;
+    ImGui::SameLine();
+    if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
+
+    if (ImGui::Button(errorJob.valid() ? "computing..." : "error vs reference")) guarded("compute-error", nlohmann::json::object());
+    ImGui::SameLine();
+    if (error)
+        ImGui::Text("%s vs reference: RMSE %.5f  PSNR %.1f dB  SSIM %.4f  max %.4f", errorRenderer.c_str(), error->rmse,
+                    error->psnr, error->ssim, error->maxAbs);
+    else
+        ImGui::TextDisabled("(computed in the background on request)");
+
+    ImGui::SetNextItemWidth(260);
+    ImGui::InputText("##tfpath", &tfPath);
+    ImGui::SameLine();
+    if (ImGui::Button("load TF")) guarded("load-tf", {{"path", tfPath}});
+    ImGui::SameLine();
+    if (ImGui::Button("save TF")) guarded("save-tf", {{"path", tfPath}});
+    ImGui::SetNextItemWidth(260);
+    ImGui::InputText("##sessionpath", &sessionPath);
+    ImGui::SameLine();
+    if (ImGui::Button("load session")) guarded("load-session", {{"path", sessionPath}});
+    ImGui::SameLine();
+    if (ImGui::Button("save session")) guarded("save-session", {{"path", sessionPath}});
+    ImGui::SetNextItemWidth(260);
+    ImGui::InputText("##shot", &screenshotPath);
+    ImGui::SameLine();
+    if (ImGui::Button("screenshot (.png/.exr)")) guarded("screenshot", {{"path", screenshotPath}});
+    ImGui::SetNextItemWidth(260);
+    ImGui::InputText("##turn", &turntableFolder);
+    ImGui::SameLine();
+    ImGui::SetNextItemWidth(80);
+    ImGui::InputInt("frames", &turntableFrames);
+    ImGui::SameLine();
+    if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
+    ImGui::SetNextItemWidth(260);
+    ImGui::InputText("##slicer", &slicerPath);
+    ImGui::SameLine();
+    if (ImGui::Button("import Slicer presets.xml")) guarded("import-slicer", {{"file", slicerPath}});
+    ImGui::End();
+}
+
+void Viewer::Impl::handleKeys() {
+    ImGuiIO& io = ImGui::GetIO();
+    if (io.WantTextInput) return;
+    auto pressed = [](int key) { return ImGui::IsKeyPressed(key, false); };
+    auto guarded = [&](const std::string& name, const nlohmann::json& args) {
+        try {
+            command(name, args);
+        } catch (const Error& e) {
+            message = e.what();
+        }
+    };
+    if (pressed(GLFW_KEY_R)) guarded("reset-camera", nlohmann::json::object());
+    if (pressed(GLFW_KEY_1)) guarded("slice", {{"axis", "axial"}});
+    if (pressed(GLFW_KEY_2)) guarded("slice", {{"axis", "coronal"}});
+    if (pressed(GLFW_KEY_3)) guarded("slice", {{"axis", "sagittal"}});
+    if (pressed(GLFW_KEY_UP) || pressed(GLFW_KEY_PAGE_UP)) guarded("slice", {{"index", slice.index + 1}});
+    if (pressed(GLFW_KEY_DOWN) || pressed(GLFW_KEY_PAGE_DOWN)) guarded("slice", {{"index", slice.index - 1}});
+    if (pressed(GLFW_KEY_P)) guarded("place-widget", nlohmann::json::object());
+    if (pressed(GLFW_KEY_E)) guarded("compute-error", nlohmann::json::object());
+    if (pressed(GLFW_KEY_TAB)) {
+        const auto names = rendererNames();
+        auto it = std::find(names.begin(), names.end(), rendererName);
+        const std::size_t next = it == names.end() ? 0 : (std::size_t(it - names.begin()) + 1) % names.size();
+        guarded("renderer", {{"name", names[next]}});
+    }
+}
+
+// ---- commands -----------------------------------------------------------------------------------------------------
+
+void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
+    auto str = [&](const char* key) {
+        if (!a.contains(key) || !a[key].is_string()) throw UsageError(name + " needs \"" + key + "\"");
+        return a[key].get<std::string>();
+    };
+    auto num = [&](const char* key, double fallback) { return a.contains(key) ? a[key].get<double>() : fallback; };
+    if (name == "preset") {
+        applyPreset(findPreset(str("name")));
+    } else if (name == "import-slicer") {
+        slicerPresets = importSlicerPresets(str("file"));
+        if (a.contains("name")) {
+            const std::string wanted = str("name");
+            auto it = std::find_if(slicerPresets.begin(), slicerPresets.end(),
+                                   [&](const Preset& p) { return p.transferFunction.name == wanted; });
+            if (it == slicerPresets.end()) throw UsageError(str("file") + ": no preset named '" + wanted + "'");
+            applyPreset(*it);
+        }
+        message = "imported " + std::to_string(slicerPresets.size()) + " presets (Presets > 3D Slicer)";
+    } else if (name == "load-tf") {
+        applyPreset(readPresetFile(str("path"), a.value("name", std::string())));
+    } else if (name == "save-tf") {
+        writePresetFile(Preset{scene->transferFunction(), scene->material, presetDescription}, str("path"));
+        message = "wrote " + str("path");
+    } else if (name == "load-session") {
+        loadSession(str("path"));
+    } else if (name == "save-session") {
+        writeSession(currentSession(), str("path"));
+        message = "wrote " + str("path");
+    } else if (name == "screenshot") {
+        writeScreenshot(str("path"));
+    } else if (name == "save-window") {
+        writeImage(windowImage(), str("path"));
+    } else if (name == "turntable") {
+        turntable(int(num("frames", 36)), str("folder"));
+    } else if (name == "renderer") {
+        selectRenderer(str("name"));
+    } else if (name == "add-widget") {
+        const std::string shape = a.value("shape", std::string("triangle"));
+        const TfWidget::Shape s = shape == "rectangle" ? TfWidget::Shape::Rectangle
+                                  : shape == "gaussian" ? TfWidget::Shape::Gaussian
+                                  : shape == "triangle" ? TfWidget::Shape::Triangle
+                                                        : throw UsageError("add-widget: shape must be triangle, rectangle or gaussian");
+        TransferFunction tf = scene->transferFunction();
+        const double gMax = volume().stats().maxGradientMagnitude;
+        tf.widgets.push_back(makeWidget(s, num("value", 0.5 * (volume().range().min + volume().range().max)),
+                                        num("gradient", 0.25 * gMax), volume().range(), gMax));
+        editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+        setTransferFunction(std::move(tf));
+        command("set-widget", [&] {
+            nlohmann::json rest = a;
+            rest["index"] = editor.selectedWidgets.empty() ? 0 : *editor.selectedWidgets.begin();
+            return rest;
+        }());
+    } else if (name == "set-widget") {
+        TransferFunction tf = scene->transferFunction();
+        const int i = a.value("index", -1);
+        if (i < 0 || i >= int(tf.widgets.size()))
+            throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " + std::to_string(tf.widgets.size()) + ")");
+        TfWidget& w = tf.widgets[i];
+        w.center = num("center", w.center);
+        w.width = num("width", w.width);
+        w.height = num("height", w.height);
+        w.shear = num("shear", w.shear);
+        w.gradientMin = num("gradientMin", w.gradientMin);
+        w.gradientCenter = num("gradientCenter", w.gradientCenter);
+        w.opacity = std::clamp(num("opacity", w.opacity), 0.0, 1.0);
+        if (a.contains("color")) {
+            const auto& c = a["color"];
+            if (!c.is_array() || c.size() != 3) throw UsageError("set-widget: color must be [r, g, b]");
+            w.rgb = {c[0].get<double>(), c[1].get<double>(), c[2].get<double>()};
+        }
+        tf.validate("set-widget");
+        setTransferFunction(std::move(tf));
+    } else if (name == "select-widget") {
+        const int i = a.value("index", -1);
+        if (!a.value("add", false)) editor.selectedWidgets.clear();
+        if (i >= 0 && i < int(scene->transferFunction().widgets.size())) editor.selectedWidgets.insert(i);
+    } else if (name == "delete-widgets") {
+        TransferFunction tf = scene->transferFunction();
+        for (auto it = editor.selectedWidgets.rbegin(); it != editor.selectedWidgets.rend(); ++it)
+            if (*it < int(tf.widgets.size())) tf.widgets.erase(tf.widgets.begin() + *it);
+        editor.selectedWidgets.clear();
+        setTransferFunction(std::move(tf));
+    } else if (name == "window-preset") {
+        const auto wl = windowPreset(str("name"));
+        if (!wl) throw UsageError("unknown window preset '" + str("name") + "'");
+        slice.windowLevel = *wl;
+        slice.dirty = true;
+    } else if (name == "window-level") {
+        slice.windowLevel = {std::max(num("window", slice.windowLevel.window), 1e-6), num("level", slice.windowLevel.level)};
+        slice.dirty = true;
+    } else if (name == "slice") {
+        if (a.contains("axis")) {
+            const auto axis = parseSliceAxis(str("axis"));
+            if (!axis) throw UsageError("slice: axis must be axial, coronal or sagittal");
+            if (*axis != slice.axis) slice.index = -1;
+            slice.axis = *axis;
+        }
+        if (a.contains("index")) slice.index = std::clamp(a["index"].get<int>(), 0, std::max(slice.plane.sliceCount - 1, 0));
+        slice.dirty = true;
+    } else if (name == "camera") {
+        camera.azimuthDegrees = num("azimuth", camera.azimuthDegrees);
+        camera.elevationDegrees = num("elevation", camera.elevationDegrees);
+        camera.rollDegrees = num("roll", camera.rollDegrees);
+        camera.zoom = std::max(num("zoom", camera.zoom), 1e-3);
+        viewDirty = true;
+    } else if (name == "reset-camera") {
+        camera = initialCamera;
+        viewDirty = true;
+    } else if (name == "probe") {
+        const auto& w = a.at("world");
+        setProbe(probePoint({w[0].get<double>(), w[1].get<double>(), w[2].get<double>()}));
+    } else if (name == "place-widget") {
+        placeWidgetAtProbe();
+    } else if (name == "compute-error") {
+        startErrorJob();
+    } else if (name == "quit") {
+        quit = true;
+    } else {
+        throw UsageError("unknown viewer command '" + name + "'");
+    }
+}
+
+Image Viewer::Impl::windowImage() const {
+    const Impl& m = *this;
+    m.window->makeCurrent();
+    Image image(m.frameSize.x, m.frameSize.y);
+    if (!m.frameFbo) return image;
+    std::vector<unsigned char> bytes(std::size_t(m.frameSize.x) * m.frameSize.y * 4);
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, m.frameFbo.id());
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glReadPixels(0, 0, m.frameSize.x, m.frameSize.y, GL_RGBA, GL_UNSIGNED_BYTE, bytes.data());
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
+    for (int y = 0; y < m.frameSize.y; ++y)  // GL's row 0 is the bottom
+        for (int x = 0; x < m.frameSize.x; ++x) {
+            const unsigned char* p = &bytes[(std::size_t(m.frameSize.y - 1 - y) * m.frameSize.x + x) * 4];
+            image.at(x, y) = glm::dvec4(p[0], p[1], p[2], 255.0) / 255.0;
+        }
+    return image;
+}
+
+// ---- Viewer ---------------------------------------------------------------------------------------------------------
+
+Viewer::Viewer(ViewerConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {
+    try {
+        impl_->open();
+    } catch (...) {
+        impl_->close();
+        throw;
+    }
+}
+
+Viewer::~Viewer() { impl_->close(); }
+
+void Viewer::run() {
+    Impl& m = *impl_;
+    m.replaying = false;
+    int extraFrames = 2;
+    while (!glfwWindowShouldClose(m.window->window()) && !m.quit) {
+        m.frame();
+        // ImGui settles hover and focus in the frame after an event; after that the loop sleeps until the next
+        // event, or until a coarse view is due to be refined.
+        if (extraFrames > 0) {
+            --extraFrames;
+            continue;
+        }
+        if (m.viewDirty || m.slice.dirty) continue;
+        if (!m.viewRefined) glfwWaitEventsTimeout(kRefineDelaySeconds);
+        else glfwWaitEvents();
+        extraFrames = 2;
+    }
+}
+
+void Viewer::replay(const std::vector<ReplayEvent>& events) {
+    Impl& m = *impl_;
+    m.replaying = true;
+    m.settle();  // the first frame lays the panels out: regions exist before events aim at them
+    for (const ReplayEvent& e : events) {
+        try {
+            m.play(e);
+        } catch (const UsageError& x) {
+            throw UsageError("replay event " + std::to_string(e.number) + ": " + x.what());
+        }
+        if (m.quit) break;
+    }
+    m.settle();
+}
+
+void Viewer::settle() {
+    impl_->replaying = true;
+    impl_->settle();
+}
+
+Image Viewer::windowImage() const { return impl_->windowImage(); }
+const Image& Viewer::volumeImage() const { return impl_->refinedImage; }
+const Scene& Viewer::scene() const { return *impl_->scene; }
+const Camera& Viewer::camera() const { return impl_->camera; }
+const std::optional<ProbeReport>& Viewer::probe() const { return impl_->probe; }
+const TfEditorState& Viewer::editorState() const { return impl_->editor; }
+std::string Viewer::rendererName() const { return impl_->rendererName; }
+void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
+
+}  // namespace volscope::app

@@ -1,0 +1,85 @@
+// The interactive viewer (`volscope view`): a GLFW window with Dear ImGui holding the 3D view, the
+// transfer-function editor (tf_editor.h) and a linked 2D slice view (slice_panel.h), over the same Scene, Camera
+// and renderers (makeRenderer) that `volscope render` uses. Every renderer draws offscreen into an Image that the
+// window shows as a texture, so each one appears the same way, with its frame time.
+//
+// Interaction that stays fast: the window waits for events (glfwWaitEvents) and draws only when something
+// changed; while the mouse drags (orbit, pan, TF widget, window/level) the 3D view renders at half resolution and
+// four times the step, and refines once the mouse has been still for kRefineDelaySeconds. The error of the current
+// renderer against the reference is computed on request on a background thread.
+//
+// Commands (buttons, keys, and replay "action" events alike):
+//   preset {name} · import-slicer {file, name} · load-tf {path} · save-tf {path} · load-session {path} ·
+//   save-session {path} · screenshot {path} (the 3D image, .png or .exr) · save-window {path} · turntable {frames,
+//   folder} · renderer {name} · add-widget {shape, value, gradient} · set-widget {index, center, width, height,
+//   shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} · delete-widgets ·
+//   window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth, elevation, roll,
+//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · compute-error · quit
+// Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
+// Delete delete the selected widgets, P place a widget at the probe, E error against the reference.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json_fwd.hpp>
+
+#include "app/replay.h"
+#include "app/slice_panel.h"
+#include "app/tf_editor.h"
+#include "io/session_io.h"
+#include "render/renderers.h"
+
+namespace volscope::app {
+
+struct ViewerConfig {
+    Session session;                       // volume path, renderer, preset, camera (optional), lights, settings
+    std::shared_ptr<const Volume> volume;  // read from session.volumePath by the caller
+    RendererOptions rendererOptions;
+    int windowWidth = 1280, windowHeight = 800;
+    bool visible = true;  // hidden windows still draw (replays, tests)
+};
+
+// A sample probed in the data (dual-domain interaction).
+struct ProbeReport {
+    glm::dvec3 world{0.0};
+    double value = 0.0;
+    double gradientMagnitude = 0.0;
+    std::optional<double> secondDerivative;
+};
+
+class Viewer {
+public:
+    // Opens the window; throws GlUnavailable when there is no display.
+    explicit Viewer(ViewerConfig config);
+    ~Viewer();
+    Viewer(const Viewer&) = delete;
+    Viewer& operator=(const Viewer&) = delete;
+
+    // Until the window is closed: waits for events, draws what changed.
+    void run();
+    // Plays a script; each event gets the frames it needs, and the last frame is settled (refined) when it ends.
+    void replay(const std::vector<ReplayEvent>& events);
+    // Draws frames until the 3D view shows a refined (full-quality) image and nothing is pending.
+    void settle();
+
+    // What the window shows (the last frame, UI included), and the last refined 3D image (before the marker).
+    Image windowImage() const;
+    const Image& volumeImage() const;
+    const Scene& scene() const;
+    const Camera& camera() const;
+    const std::optional<ProbeReport>& probe() const;
+    const TfEditorState& editorState() const;
+    std::string rendererName() const;
+
+    // One command by name with its arguments (the replay's "action" events and the UI's buttons).
+    void command(const std::string& name, const nlohmann::json& arguments);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace volscope::app

@@ -1,0 +1,57 @@
+// `volscope view`: the interactive viewer (src/app/viewer.h) over the scene `render` would draw; with --replay it
+// plays recorded input in a hidden window and with --screenshot saves what the window shows.
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+
+#include "app/replay.h"
+#include "app/viewer.h"
+#include "cli/commands.h"
+#include "core/error.h"
+#include "io/atomic_write.h"
+#include "io/image_io.h"
+
+namespace volscope::cli {
+
+CLI::App* addViewCommand(CLI::App& app, ViewOptions& o, std::string& gl) {
+    CLI::App* cmd = app.add_subcommand("view", "Open the interactive viewer: 3D view, transfer-function editor, slice view");
+    cmd->add_option("FILE", o.scene.input.path, "Volume file or a folder of DICOM files");
+    addSceneOptions(*cmd, o.scene, gl);
+    cmd->add_option("--replay", o.replay, "Play recorded input (events.json) in a hidden window, then exit");
+    cmd->add_option("--screenshot", o.screenshot,
+                    "Save what the window shows (.png or .exr) after the replay, or after the first settled frame, then exit");
+    cmd->add_option("--window-size", o.windowSize, "Window size WxH")->capture_default_str();
+    return cmd;
+}
+
+void runView(const ViewOptions& o) {
+    int width = 0, height = 0;
+    {
+        char x = 0;
+        std::istringstream in(o.windowSize);
+        if (!(in >> width >> x >> height) || (x != 'x' && x != 'X') || !in.eof() || width < 320 || height < 240 ||
+            width > 8192 || height > 8192)
+            throw UsageError("--window-size must be WxH with W 320..8192 and H 240..8192, got '" + o.windowSize + "'");
+    }
+    std::vector<app::ReplayEvent> events;
+    if (o.replay) events = app::readReplay(*o.replay);
+    if (o.screenshot) checkWritableDestination(*o.screenshot);
+
+    PreparedScene prepared = prepareScene(o.scene, "view");
+    app::ViewerConfig config;
+    config.session = std::move(prepared.session);
+    config.session.camera = prepared.camera;
+    config.volume = std::move(prepared.volume);
+    config.rendererOptions = o.scene.rendererOptions;
+    config.windowWidth = width;
+    config.windowHeight = height;
+    // A scripted or screenshot run needs no person: the window stays hidden.
+    config.visible = !o.replay && !o.screenshot;
+    app::Viewer viewer(std::move(config));
+    if (o.replay) viewer.replay(events);
+    else if (o.screenshot) viewer.settle();
+    else viewer.run();
+    if (o.screenshot) writeImage(viewer.windowImage(), *o.screenshot);
+}
+
+}  // namespace volscope::cli
