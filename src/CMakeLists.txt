@@ -1,11 +1,14 @@
 # volscope_core: volume, gradients, histograms, transfer functions, camera, images, metrics. No OpenGL.
 add_library(volscope_core STATIC
+  core/boundary_suggestion.cpp
   core/camera.cpp
   core/error.cpp
   core/generators.cpp
   core/metrics.cpp
   core/orientation_marker.cpp
+  core/probe.cpp
   core/scene.cpp
+  core/second_derivative.cpp
   core/slice_view.cpp
   core/transfer_function.cpp
   core/volume.cpp
@@ -27,5 +30,5 @@ target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_
 add_subdirectory(app)                # volscope_app: the interactive viewer (GLFW + Dear ImGui)
 
 # The command line: a thin shell over the libraries.
-add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/view_command.cpp)
+add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/suggest_command.cpp cli/view_command.cpp)
 target_link_libraries(volscope PRIVATE volscope_render volscope_io volscope_app CLI11::CLI11)
