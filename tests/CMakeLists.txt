@@ -89,3 +89,13 @@ set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;wi
 add_executable(tf_science_test tf_science_test.cpp)
 target_link_libraries(tf_science_test PRIVATE volscope_render_reference volscope_io GTest::gtest_main)
 gtest_discover_tests(tf_science_test PROPERTIES LABELS cpu)
+
+# The interactive viewer (label window): replayed input in a hidden window under xvfb-run (skipped with a message
+# when xvfb-run is missing): a widget dragged over the bone peak, probes on known fields, a session round trip; and
+# `volscope view --replay --screenshot` end to end.
+add_executable(viewer_test viewer_test.cpp)
+target_link_libraries(viewer_test PRIVATE volscope_app GTest::gtest_main)
+add_test(NAME viewer_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh $<TARGET_FILE:viewer_test>)
+add_test(NAME viewer_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh
+  ${CMAKE_CURRENT_SOURCE_DIR}/viewer_cli_test.sh $<TARGET_FILE:volscope>)
+set_tests_properties(viewer_test viewer_cli_test PROPERTIES LABELS "gl;window" SKIP_RETURN_CODE 77)

@@ -341,7 +341,7 @@ bool edit2D(TransferFunction& tf, TfEditorState& s, const ValueRange& range, con
                                     IM_COL32(255, 200, 40, 255));
     }
     if (s.marker) {
-        const glm::dvec2 p = c.pixelAt(s.marker->value, s.marker->gradientMagnitude);
+        const glm::dvec2 p = glm::clamp(c.pixelAt(s.marker->value, s.marker->gradientMagnitude), c.minPixel, c.maxPixel);
         draw->AddCircle(toIm(p), 6.0f, IM_COL32(255, 255, 0, 255), 16, 2.0f);
         draw->AddLine(toIm(p - glm::dvec2(10, 0)), toIm(p + glm::dvec2(10, 0)), IM_COL32(255, 255, 0, 255));
         draw->AddLine(toIm(p - glm::dvec2(0, 10)), toIm(p + glm::dvec2(0, 10)), IM_COL32(255, 255, 0, 255));
@@ -425,6 +425,26 @@ bool edit2D(TransferFunction& tf, TfEditorState& s, const ValueRange& range, con
         if (w.shape != TfWidget::Shape::Gaussian) field("gradient cut-off", w.gradientMin, gradientSpeed, 0.0);
         if (w.shape == TfWidget::Shape::Gaussian) field("gradient centre", w.gradientCenter, gradientSpeed, 0.0);
         w.gradientMin = std::min(w.gradientMin, w.height);
+
+        // The third axis (Kniss et al. 2002): toward the widget's top, opacity only near f'' = 0, the boundary's
+        // middle; at its bottom, whatever f''.
+        float emphasis = float(w.boundaryEmphasis);
+        if (ImGui::SliderFloat("boundary emphasis", &emphasis, 0.0f, 1.0f)) {
+            for (int i : s.selectedWidgets)
+                if (i >= 0 && i < int(widgets.size())) widgets[i].boundaryEmphasis = emphasis;
+            changed = true;
+        }
+        if (w.boundaryEmphasis > 0.0) {
+            field("f'' width (per mm^2)", w.secondDerivativeWidth, float(std::max(w.secondDerivativeWidth, 1e-3) / 100.0),
+                  1e-9);
+            if (s.sigmaMm > 0.0) {
+                ImGui::SameLine();
+                if (ImGui::SmallButton("from sigma")) {
+                    w.secondDerivativeWidth = suggestedSecondDerivativeWidth(w.height, s.sigmaMm);
+                    changed = true;
+                }
+            }
+        }
     }
     return changed;
 }

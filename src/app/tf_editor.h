@@ -32,11 +32,11 @@ struct DomainCanvas {
     glm::dvec2 domainAt(glm::dvec2 pixel) const;  // (value, y)
 };
 
-// A sample marked in the TF domain (dual-domain interaction): value, gradient magnitude and, where known, f''.
+// A sample marked in the TF domain (dual-domain interaction): value, gradient magnitude and f''.
 struct DomainMarker {
     double value = 0.0;
     double gradientMagnitude = 0.0;
-    std::optional<double> secondDerivative;
+    double secondDerivative = 0.0;
 };
 
 struct TfEditorState {
@@ -45,6 +45,7 @@ struct TfEditorState {
     int selectedColorPoint = -1;
     bool showSecondTab = false;  // which tab was last shown: false 1D, true 2D
     std::optional<DomainMarker> marker;
+    double sigmaMm = 0.0;  // boundary width from the last Kindlmann & Durkin suggestion (0: none yet)
     DomainCanvas canvas1D, canvas2D;
     void* valueHistogramTexture = nullptr;  // ImTextureIDs the viewer made from the volume's histograms
     void* jointHistogramTexture = nullptr;

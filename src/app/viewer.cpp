@@ -21,6 +21,7 @@
 
 #include "core/error.h"
 #include "core/optics.h"
+#include "core/boundary_suggestion.h"
 #include "core/orientation_marker.h"
 #include "core/sampling.h"
 #include "core/voxel_grid.h"
@@ -164,7 +165,7 @@ struct Viewer::Impl {
     TfEditorState editor;
     SliceViewState slice;
     std::uint64_t uploadedSliceRevision = 0;
-    std::optional<ProbeReport> probe;
+    std::optional<ProbeSample> probe;
 
     // Error against the reference, on a worker thread.
     std::future<ImageDifference> errorJob;
@@ -204,7 +205,7 @@ struct Viewer::Impl {
         scene->lights = s.lights;
         scene->background = s.background;
         settings = s.render;
-        rendererName = s.renderer.empty() ? "auto" : s.renderer;
+        selectRenderer(s.renderer.empty() ? "auto" : s.renderer);  // an unknown name is a UsageError, before any window
         camera = s.camera ? *s.camera : frameVolume(volume().geometry());
         if (!s.camera) fitToVolume(camera, volume().geometry(), 1.0);
         initialCamera = camera;
@@ -450,7 +451,7 @@ struct Viewer::Impl {
         message = "wrote " + std::to_string(frames) + " frames to " + folder.string();
     }
 
-    void setProbe(const ProbeReport& p) {
+    void setProbe(const ProbeSample& p) {
         probe = p;
         editor.marker = DomainMarker{p.value, p.gradientMagnitude, p.secondDerivative};
         slice.marker = p.world;
@@ -463,8 +464,6 @@ struct Viewer::Impl {
         }
     }
 
-    ProbeReport probePoint(const glm::dvec3& world) const;
-    std::optional<ProbeReport> probeRay(const Ray& ray) const;
 
     void placeWidgetAtProbe() {
         if (!probe) throw UsageError("nothing probed yet: click in the 3D view or the slice view first");
@@ -477,6 +476,21 @@ struct Viewer::Impl {
 
     void command(const std::string& name, const nlohmann::json& a);
     Image windowImage() const;
+
+    // Kindlmann & Durkin's semi-automatic boundaries as the new (1D) TF; sigma is kept for the emphasis widths.
+    void suggest(const nlohmann::json& a) {
+        BoundarySuggestionOptions options;
+        options.width = a.value("width", options.width);
+        options.peak = a.value("peak", options.peak);
+        options.offset = a.value("offset", options.offset);
+        const BoundarySuggestion suggestion = suggestBoundaries(volume(), options);
+        editor.sigmaMm = suggestion.sigma;
+        Preset p{suggestion.transferFunction, scene->material, "Kindlmann & Durkin boundaries"};
+        if (p.transferFunction.name.empty()) p.transferFunction.name = "suggested (Kindlmann & Durkin)";
+        applyPreset(p);
+        message = "suggested " + std::to_string(suggestion.boundaries.size()) + " boundaries, sigma " +
+                  std::to_string(suggestion.sigma) + " mm";
+    }
 
     // ---- the frame ------------------------------------------------------------------------------------------------
 
@@ -657,41 +671,6 @@ struct Viewer::Impl {
     }
 };
 
-// ---- probing ---------------------------------------------------------------------------------------------------
-
-ProbeReport Viewer::Impl::probePoint(const glm::dvec3& world) const {
-    ProbeReport p;
-    p.world = world;
-    const glm::dvec3 index = glm::dvec3(volume().geometry().indexFromWorld() * glm::dvec4(world, 1.0));
-    visitVoxelGrid(volume(), [&](const auto& grid) {
-        p.value = grid.sample(index);
-        p.gradientMagnitude = glm::length(grid.gradient(index));
-    });
-    return p;
-}
-
-std::optional<ProbeReport> Viewer::Impl::probeRay(const Ray& ray) const {
-    // The first point along the ray where the accumulated opacity reaches one half: what the eye sees there.
-    glm::dvec3 boxMin, boxMax;
-    scene->indexBox(boxMin, boxMax);
-    const glm::dmat4 indexFromWorld = volume().geometry().indexFromWorld();
-    Ray indexRay{glm::dvec3(indexFromWorld * glm::dvec4(ray.origin, 1.0)),
-                 glm::dvec3(indexFromWorld * glm::dvec4(ray.direction, 0.0))};
-    const auto segment = intersectBox(indexRay, boxMin, boxMax, 0.0);
-    if (!segment) return std::nullopt;
-    const double step = settings.stepMillimetres(*scene);
-    double transmittance = 1.0;
-    std::optional<ProbeReport> last;
-    for (double t = segment->tEntry + 0.5 * step; t < segment->tExit; t += step) {
-        ProbeReport p = probePoint(ray.at(t));
-        const double alpha = scene->tfTable().lookup(p.value, p.gradientMagnitude).a;
-        transmittance *= 1.0 - opacityCorrection(alpha, step, scene->unitDistance());
-        last = p;
-        if (transmittance <= 0.5) return p;
-    }
-    return last;
-}
-
 // ---- panels -------------------------------------------------------------------------------------------------------
 
 namespace {
@@ -776,10 +755,13 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     }
     if (ImGui::IsItemDeactivated() && ImGui::IsMouseReleased(ImGuiMouseButton_Left) &&
         io.MouseDragMaxDistanceSqr[0] < kClickSlopPixels * kClickSlopPixels) {
-        const Ray ray = camera.rayThroughPixel(io.MousePos.x - origin.x, io.MousePos.y - origin.y, viewSize.x,
-                                               viewSize.y);
-        if (auto p = probeRay(ray)) setProbe(*p);
-        else message = "the ray misses the volume";
+        // Along the ray through the clicked pixel (centres at +0.5) to where it turns opaque, as the reference sees it.
+        RenderSettings s = settings;
+        s.width = viewSize.x;
+        s.height = viewSize.y;
+        const RayProbe ray = probeRay(*scene, camera, s, io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
+        if (const ProbeSample* p = ray.surface()) setProbe(*p);
+        else message = ray.hitVolume ? "nothing visible along that ray" : "the ray misses the volume";
     }
     ImGui::End();
     return interacting;
@@ -789,14 +771,15 @@ bool Viewer::Impl::drawSliceView(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     ImGui::Begin("Slice", nullptr, kPanel);
     const SlicePanelResult r = drawSlicePanel(slice, volume(), textureId(sliceTexture));
-    if (r.probe) setProbe(probePoint(*r.probe));
+    if (r.probe) setProbe(probePoint(*scene, *r.probe));
     ImGui::End();
     return r.interacting;
 }
 
 bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
-    ImGui::Begin("Transfer function", nullptr, kPanel);
+    // Always a scrollbar: the canvases keep their width when the selection's properties make the panel overflow.
+    ImGui::Begin("Transfer function", nullptr, kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
     ImGui::TextWrapped("%s", scene->transferFunction().name.empty() ? "(unnamed)" : scene->transferFunction().name.c_str());
     // The editor edits a copy of the scene's TF for this frame and hands it back only when it changed, so the
     // table is rasterised (and the renderers re-upload it) only then.
@@ -808,10 +791,17 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     if (probe) {
         ImGui::Text("probe (%.1f, %.1f, %.1f) mm LPS", probe->world.x, probe->world.y, probe->world.z);
         ImGui::Text("value %.2f  |gradient| %.3f", probe->value, probe->gradientMagnitude);
-        if (probe->secondDerivative) ImGui::Text("f'' %.4f", *probe->secondDerivative);
+        ImGui::Text("f'' %.4f per mm^2  TF alpha %.3f", probe->secondDerivative, probe->classified.a);
         if (ImGui::Button("place widget here")) command("place-widget", nlohmann::json::object());
     } else {
         ImGui::TextDisabled("click in the 3D or slice view to probe");
+    }
+    if (ImGui::Button("suggest (Kindlmann & Durkin)")) {
+        try {
+            command("suggest", nlohmann::json::object());
+        } catch (const Error& e) {
+            message = e.what();
+        }
     }
     ImGui::End();
     return r.interacting;
@@ -1035,7 +1025,18 @@ void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
         viewDirty = true;
     } else if (name == "probe") {
         const auto& w = a.at("world");
-        setProbe(probePoint({w[0].get<double>(), w[1].get<double>(), w[2].get<double>()}));
+        if (!w.is_array() || w.size() != 3) throw UsageError("probe: world must be [x, y, z] (mm, LPS)");
+        setProbe(probePoint(*scene, {w[0].get<double>(), w[1].get<double>(), w[2].get<double>()}));
+    } else if (name == "probe-pixel") {
+        const auto& at = a.at("at");
+        RenderSettings s = settings;
+        s.width = viewSize.x;
+        s.height = viewSize.y;
+        const RayProbe ray = probeRay(*scene, camera, s, at[0].get<double>(), at[1].get<double>());
+        if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
+        setProbe(*ray.surface());
+    } else if (name == "suggest") {
+        suggest(a);
     } else if (name == "place-widget") {
         placeWidgetAtProbe();
     } else if (name == "compute-error") {
@@ -1121,7 +1122,7 @@ Image Viewer::windowImage() const { return impl_->windowImage(); }
 const Image& Viewer::volumeImage() const { return impl_->refinedImage; }
 const Scene& Viewer::scene() const { return *impl_->scene; }
 const Camera& Viewer::camera() const { return impl_->camera; }
-const std::optional<ProbeReport>& Viewer::probe() const { return impl_->probe; }
+const std::optional<ProbeSample>& Viewer::probe() const { return impl_->probe; }
 const TfEditorState& Viewer::editorState() const { return impl_->editor; }
 std::string Viewer::rendererName() const { return impl_->rendererName; }
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }

@@ -14,7 +14,7 @@
 //   folder} · renderer {name} · add-widget {shape, value, gradient} · set-widget {index, center, width, height,
 //   shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} · delete-widgets ·
 //   window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth, elevation, roll,
-//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · compute-error · quit
+//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · suggest {width, peak, offset} · compute-error · quit
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
 // Delete delete the selected widgets, P place a widget at the probe, E error against the reference.
 #pragma once
@@ -29,6 +29,7 @@
 #include "app/replay.h"
 #include "app/slice_panel.h"
 #include "app/tf_editor.h"
+#include "core/probe.h"
 #include "io/session_io.h"
 #include "render/renderers.h"
 
@@ -40,14 +41,6 @@ struct ViewerConfig {
     RendererOptions rendererOptions;
     int windowWidth = 1280, windowHeight = 800;
     bool visible = true;  // hidden windows still draw (replays, tests)
-};
-
-// A sample probed in the data (dual-domain interaction).
-struct ProbeReport {
-    glm::dvec3 world{0.0};
-    double value = 0.0;
-    double gradientMagnitude = 0.0;
-    std::optional<double> secondDerivative;
 };
 
 class Viewer {
@@ -70,7 +63,8 @@ public:
     const Image& volumeImage() const;
     const Scene& scene() const;
     const Camera& camera() const;
-    const std::optional<ProbeReport>& probe() const;
+    // The last probed sample (core/probe.h): a click in the slice view, or along a 3D view ray where it turns opaque.
+    const std::optional<ProbeSample>& probe() const;
     const TfEditorState& editorState() const;
     std::string rendererName() const;
 
