@@ -475,6 +475,14 @@ struct Viewer::Impl {
     }
 
     void command(const std::string& name, const nlohmann::json& a);
+    // For buttons and keys: a failure becomes the status-bar message.
+    void tryCommand(const std::string& name, const nlohmann::json& a) {
+        try {
+            command(name, a);
+        } catch (const Error& e) {
+            message = e.what();
+        }
+    }
     Image windowImage() const;
 
     // Kindlmann & Durkin's semi-automatic boundaries as the new (1D) TF; sigma is kept for the emphasis widths.
@@ -686,7 +694,7 @@ void Viewer::Impl::drawMenuAndStatus() {
     if (!ImGui::BeginMainMenuBar()) return;
     if (ImGui::BeginMenu("Presets")) {
         for (const std::string& name : presetNames())
-            if (ImGui::MenuItem(name.c_str())) command("preset", {{"name", name}});
+            if (ImGui::MenuItem(name.c_str())) tryCommand("preset", {{"name", name}});
         if (!slicerPresets.empty() && ImGui::BeginMenu("3D Slicer")) {
             for (const Preset& p : slicerPresets)
                 if (ImGui::MenuItem(p.transferFunction.name.c_str())) applyPreset(p);
@@ -696,7 +704,7 @@ void Viewer::Impl::drawMenuAndStatus() {
     }
     if (ImGui::BeginMenu("Renderer")) {
         for (const std::string& name : rendererNames())
-            if (ImGui::MenuItem(name.c_str(), nullptr, name == rendererName)) command("renderer", {{"name", name}});
+            if (ImGui::MenuItem(name.c_str(), nullptr, name == rendererName)) tryCommand("renderer", {{"name", name}});
         ImGui::EndMenu();
     }
     ImGui::Separator();
@@ -792,17 +800,11 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
         ImGui::Text("probe (%.1f, %.1f, %.1f) mm LPS", probe->world.x, probe->world.y, probe->world.z);
         ImGui::Text("value %.2f  |gradient| %.3f", probe->value, probe->gradientMagnitude);
         ImGui::Text("f'' %.4f per mm^2  TF alpha %.3f", probe->secondDerivative, probe->classified.a);
-        if (ImGui::Button("place widget here")) command("place-widget", nlohmann::json::object());
+        if (ImGui::Button("place widget here")) tryCommand("place-widget", nlohmann::json::object());
     } else {
         ImGui::TextDisabled("click in the 3D or slice view to probe");
     }
-    if (ImGui::Button("suggest (Kindlmann & Durkin)")) {
-        try {
-            command("suggest", nlohmann::json::object());
-        } catch (const Error& e) {
-            message = e.what();
-        }
-    }
+    if (ImGui::Button("suggest (Kindlmann & Durkin)")) tryCommand("suggest", nlohmann::json::object());
     ImGui::End();
     return r.interacting;
 }
@@ -810,13 +812,7 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
 void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     ImGui::Begin("Scene", nullptr, kPanel);
-    auto guarded = [&](const std::string& name, const nlohmann::json& args) {
-        try {
-            command(name, args);
-        } catch (const Error& e) {
-            message = e.what();
-        }
-    };
+    auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
     // The renderer switch, with each one's last refined frame time.
     for (const std::string& name : rendererNames()) {
         std::string label = name;
@@ -855,22 +851,20 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     else
         ImGui::TextDisabled("(computed in the background on request)");
 
-    ImGui::SetNextItemWidth(260);
-    ImGui::InputText("##tfpath", &tfPath);
-    ImGui::SameLine();
-    if (ImGui::Button("load TF")) guarded("load-tf", {{"path", tfPath}});
-    ImGui::SameLine();
-    if (ImGui::Button("save TF")) guarded("save-tf", {{"path", tfPath}});
-    ImGui::SetNextItemWidth(260);
-    ImGui::InputText("##sessionpath", &sessionPath);
-    ImGui::SameLine();
-    if (ImGui::Button("load session")) guarded("load-session", {{"path", sessionPath}});
-    ImGui::SameLine();
-    if (ImGui::Button("save session")) guarded("save-session", {{"path", sessionPath}});
-    ImGui::SetNextItemWidth(260);
-    ImGui::InputText("##shot", &screenshotPath);
-    ImGui::SameLine();
-    if (ImGui::Button("screenshot (.png/.exr)")) guarded("screenshot", {{"path", screenshotPath}});
+    // A path field and the commands that take it.
+    auto pathRow = [&](const char* id, std::string& path, const char* key,
+                       std::initializer_list<std::pair<const char*, const char*>> buttons) {
+        ImGui::SetNextItemWidth(260);
+        ImGui::InputText(id, &path);
+        for (const auto& [label, commandName] : buttons) {
+            ImGui::SameLine();
+            if (ImGui::Button(label)) guarded(commandName, {{key, path}});
+        }
+    };
+    pathRow("##tfpath", tfPath, "path", {{"load TF", "load-tf"}, {"save TF", "save-tf"}});
+    pathRow("##sessionpath", sessionPath, "path", {{"load session", "load-session"}, {"save session", "save-session"}});
+    pathRow("##shot", screenshotPath, "path", {{"screenshot (.png/.exr)", "screenshot"}});
+    pathRow("##slicer", slicerPath, "file", {{"import Slicer presets.xml", "import-slicer"}});
     ImGui::SetNextItemWidth(260);
     ImGui::InputText("##turn", &turntableFolder);
     ImGui::SameLine();
@@ -878,10 +872,6 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     ImGui::InputInt("frames", &turntableFrames);
     ImGui::SameLine();
     if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
-    ImGui::SetNextItemWidth(260);
-    ImGui::InputText("##slicer", &slicerPath);
-    ImGui::SameLine();
-    if (ImGui::Button("import Slicer presets.xml")) guarded("import-slicer", {{"file", slicerPath}});
     ImGui::End();
 }
 
@@ -889,13 +879,7 @@ void Viewer::Impl::handleKeys() {
     ImGuiIO& io = ImGui::GetIO();
     if (io.WantTextInput) return;
     auto pressed = [](int key) { return ImGui::IsKeyPressed(key, false); };
-    auto guarded = [&](const std::string& name, const nlohmann::json& args) {
-        try {
-            command(name, args);
-        } catch (const Error& e) {
-            message = e.what();
-        }
-    };
+    auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
     if (pressed(GLFW_KEY_R)) guarded("reset-camera", nlohmann::json::object());
     if (pressed(GLFW_KEY_1)) guarded("slice", {{"axis", "axial"}});
     if (pressed(GLFW_KEY_2)) guarded("slice", {{"axis", "coronal"}});
