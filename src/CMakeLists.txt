@@ -34,8 +34,9 @@ target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_
 
 add_subdirectory(bench)              # volscope_bench: the engine of `volscope bench`
 
+add_subdirectory(app)                # volscope_app: the interactive viewer (GLFW + Dear ImGui)
+
 # The command line: a thin shell over the libraries.
-add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/suggest_command.cpp)
-target_link_libraries(volscope PRIVATE volscope_render volscope_io CLI11::CLI11)
-target_sources(volscope PRIVATE cli/bench_command.cpp)
-target_link_libraries(volscope PRIVATE volscope_bench)
+add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/suggest_command.cpp cli/view_command.cpp
+  cli/bench_command.cpp)
+target_link_libraries(volscope PRIVATE volscope_render volscope_io volscope_app volscope_bench CLI11::CLI11)
