@@ -1,5 +1,7 @@
 #include "core/scene.h"
 
+#include <atomic>
+
 #include "core/error.h"
 
 namespace volscope {
@@ -18,7 +20,8 @@ void Scene::setTransferFunction(TransferFunction transferFunction) {
     // The gradient axis spans the volume's largest grid gradient; only TFs that use gradients pay for the stats.
     const double gradientMax = transferFunction_.usesGradient() ? volume_->stats().maxGradientMagnitude : 0.0;
     table_ = rasterize(transferFunction_, range.min, range.max, gradientMax, unit);
-    ++revision_;
+    static std::atomic<std::uint64_t> lastRevision{0};
+    revision_ = ++lastRevision;
 }
 
 void Scene::indexBox(glm::dvec3& boxMin, glm::dvec3& boxMax) const {

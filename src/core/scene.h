@@ -27,9 +27,12 @@ public:
     const std::shared_ptr<const Volume>& sharedVolume() const { return volume_; }
 
     const TransferFunction& transferFunction() const { return transferFunction_; }
-    // Re-rasterises the table and bumps the revision, so renderers re-upload the table and nothing else.
+    // Re-rasterises the table and gives it a new revision, so renderers re-upload the table and nothing else.
     void setTransferFunction(TransferFunction transferFunction);
     const TfTable& tfTable() const { return table_; }
+    // Unique in the process for every table ever rasterised (one counter for all scenes), so that a renderer that
+    // keeps the revision it uploaded can never mistake another scene's table for it, even when that scene sits at
+    // the address of one that is gone and its table's storage was allocated where the old one's was.
     std::uint64_t transferFunctionRevision() const { return revision_; }
     // The slab thickness (mm) the TF's opacities are stated for: the TF's own, or the smallest voxel spacing.
     double unitDistance() const { return table_.unitDistance; }
