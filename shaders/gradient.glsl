@@ -14,6 +14,13 @@ uniform vec3 volumeSpacing;       // mm between voxel centres along i, j, k
 uniform mat3 worldFromIndexAxes;  // VolumeGeometry::direction (orthonormal)
 uniform sampler3D gradientTexture;
 
+// Mirrors gradientMagnitude (core/optics.h): |gradient| from the gradient scaled by its largest component, so that
+// gradients of float32 data of ~1e30 (whose squares overflow float's 3.4e38) keep a finite length and a normal.
+float gradientMagnitude(vec3 gradient) {
+    float largest = max(max(abs(gradient.x), abs(gradient.y)), abs(gradient.z));
+    return largest > 0.0 ? largest * length(gradient / largest) : 0.0;
+}
+
 vec3 gradientAt(vec3 p) {
 #ifdef VS_GRADIENT_TEXTURE
     vec3 n = vec3(volumeDims);

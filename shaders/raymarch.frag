@@ -145,7 +145,7 @@ void main() {
         if (!mayBeVisible(value)) continue;
         gradient = gradientAt(p);
         haveGradient = true;
-        classified = lookupTf(value, length(gradient));
+        classified = lookupTf(value, gradientMagnitude(gradient));
 #else
         classified = lookupTf(value, 0.0);
 #endif

@@ -9,9 +9,10 @@ struct Material {
 
 vec3 shadeBlinnPhong(vec3 rgb, vec3 gradient, float minGradient, vec3 toLight, vec3 toEye, vec3 lightColor,
                      Material m) {
-    float g = length(gradient);
+    float g = gradientMagnitude(gradient);  // gradient.glsl
     if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse) * lightColor;
-    vec3 n = gradient / g;
+    vec3 scaled = gradient / max(max(abs(gradient.x), abs(gradient.y)), abs(gradient.z));
+    vec3 n = scaled / length(scaled);
     float nDotL = abs(dot(n, toLight));
     vec3 h = normalize(toLight + toEye);
     float nDotH = abs(dot(n, h));

@@ -50,12 +50,21 @@ inline constexpr double kMinGradientFraction = 1e-6;
 // With no usable normal (|gradient| <= minGradient, e.g. inside a constant region) the sample is lit as if it
 // faced the light, without a highlight: colour * (ambient + diffuse). A constant volume thus renders its TF colour
 // scaled by ambient + diffuse, and never a NaN.
+// |gradient|, computed from the gradient scaled by its largest component so that it cannot overflow where the
+// squares would (in double beyond ~1e154; the GLSL mirror in shaders/gradient.glsl, in float, beyond ~1e19, which
+// float32 volumes of 1e30 reach).
+inline double gradientMagnitude(const glm::dvec3& gradient) {
+    const double largest = std::max({std::abs(gradient.x), std::abs(gradient.y), std::abs(gradient.z)});
+    return largest > 0.0 ? largest * glm::length(gradient / largest) : 0.0;
+}
+
 inline glm::dvec3 shadeBlinnPhong(const glm::dvec3& rgb, const glm::dvec3& gradient, double minGradient,
                                   const glm::dvec3& toLight, const glm::dvec3& toEye, const glm::dvec3& lightColor,
                                   const Material& m) {
-    const double g = glm::length(gradient);
+    const double g = gradientMagnitude(gradient);
     if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse) * lightColor;
-    const glm::dvec3 n = gradient / g;
+    const glm::dvec3 scaled = gradient / std::max({std::abs(gradient.x), std::abs(gradient.y), std::abs(gradient.z)});
+    const glm::dvec3 n = scaled / glm::length(scaled);
     const double nDotL = std::abs(glm::dot(n, toLight));
     const glm::dvec3 h = glm::normalize(toLight + toEye);
     const double nDotH = std::abs(glm::dot(n, h));

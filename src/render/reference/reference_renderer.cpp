@@ -103,7 +103,7 @@ glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& wor
                 if (!c.mayBeVisible(value)) continue;
                 gradient = grid.gradient(p);
                 haveGradient = true;
-                classified = table.lookup(value, glm::length(gradient));
+                classified = table.lookup(value, gradientMagnitude(gradient));
             } else {
                 classified = table.lookup(value, 0.0);
             }
