@@ -107,7 +107,10 @@ glm::dvec4 TfTable::lookup(double value, double g) const {
         const int i0 = std::min(static_cast<int>(x), count - 1);
         return std::pair{i0, x - i0};
     };
-    const auto [vi, vf] = coordinate(valueStep() > 0 ? (value - valueMin) / valueStep() : 0.0, valueCount);
+    // Not a structured binding: the lambda below captures them, which clang before 16 refuses.
+    const std::pair<int, double> v = coordinate(valueStep() > 0 ? (value - valueMin) / valueStep() : 0.0, valueCount);
+    const int vi = v.first;
+    const double vf = v.second;
     const int vi1 = std::min(vi + 1, valueCount - 1);
     auto row = [&](int gj) {
         const glm::dvec4 a(rgba[std::size_t(gj) * valueCount + vi]);
