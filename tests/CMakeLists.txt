@@ -83,3 +83,11 @@ add_test(NAME window_test COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<T
 add_test(NAME window_test_no_display COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY --unset=WAYLAND_DISPLAY
   $<TARGET_FILE:window_test> --gtest_filter=Window.NoDisplayIsGlUnavailable)
 set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;window")
+
+# The numerical stress suite: every renderer on extreme steps, opacities, grids, spacings, views and values, against
+# the reference; determinism and thread counts; non-finite voxels at load. Cpu/* runs everywhere (label cpu), Gl/*
+# needs a GL context (label gl) and skips without one.
+add_executable(stress_test stress_test.cpp)
+target_link_libraries(stress_test PRIVATE volscope_render volscope_io GTest::gtest_main)
+gtest_discover_tests(stress_test TEST_FILTER "Cpu/*:StressLoad.*:StressScene.*" TEST_LIST stress_test_cpu PROPERTIES LABELS cpu)
+gtest_discover_tests(stress_test TEST_FILTER "Gl/*" TEST_LIST stress_test_gl PROPERTIES LABELS gl)
