@@ -12,6 +12,8 @@ endif()
 option(VOLSCOPE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VOLSCOPE_WERROR "Treat warnings as errors" OFF)
 option(VOLSCOPE_BUILD_TESTS "Build the test suite" ON)
+# libFuzzer targets for the readers and the JSON files (clang only: CC=clang CXX=clang++; scripts/fuzz.sh).
+option(VOLSCOPE_FUZZ "Build the libFuzzer targets, everything instrumented with ASan and UBSan" OFF)
 
 # ccache, where installed, makes rebuilds in fresh clones and worktrees cheap; it changes no output.
 find_program(VOLSCOPE_CCACHE ccache)
@@ -26,6 +28,12 @@ if(VOLSCOPE_WERROR)
 endif()
 if(VOLSCOPE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(VOLSCOPE_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -47,4 +55,6 @@ if(VOLSCOPE_BUILD_TESTS)
   enable_testing()
   find_package(GTest CONFIG REQUIRED)
   add_subdirectory(tests)
+elseif(VOLSCOPE_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
