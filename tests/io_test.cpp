@@ -572,6 +572,25 @@ TEST_F(IoTest, AbsurdDimensionsAreRefusedBeforeAllocating) {
     EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("huge.mha")); }), "huge.mha: dimension 2 is 100000");
 }
 
+// A compressed stream cannot be checked against the header before it is inflated: the reader must grow its voxels
+// with the data, not allocate what the header claims. Regression: 1024^3 float voxels claimed by a few bytes of gzip
+// were allocated (4 GiB) before the first read, which the fuzz targets' -malloc_limit_mb=512 forbids (the inputs
+// are tests/fuzz/corpus/{nrrd,metaimage}/regression-*). The truncation is reported with the header's total, across
+// the reader's 16 MiB chunks.
+TEST_F(IoTest, CompressedDataClaimingGigabytesFailsAtItsEnd) {
+    const std::string packed = compress(std::string(20u << 20, '\x07'), true);  // 20 MiB of data: two chunks
+    writeFile(file("claims.nrrd"), nrrdHeader("type: float\ndimension: 3\nsizes: 1024 1024 1024\nendian: little\n"
+                                              "encoding: gzip\n") +
+                                       packed);
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("claims.nrrd")); }),
+                    "claims.nrrd: data is truncated: expected 4294967296 bytes, found 20971520");
+    writeFile(file("claims64.nrrd"), nrrdHeader("type: double\ndimension: 3\nsizes: 1024 1024 1024\n"
+                                                "endian: little\nencoding: gzip\n") +
+                                         packed);
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("claims64.nrrd")); }),
+                    "claims64.nrrd: data is truncated: expected 8589934592 bytes, found 20971520");
+}
+
 TEST_F(IoTest, UnknownTypeAndEncoding) {
     writeFile(file("type.nrrd"), nrrdHeader("type: quaternion\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n"));
     EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("type.nrrd")); }), "type.nrrd: type 'quaternion'");

@@ -187,12 +187,38 @@ void swapBytes(std::byte* data, std::size_t count, std::size_t size) {
 
 bool needsSwap(Endian endian) { return (endian == Endian::Big) != (std::endian::native == std::endian::big); }
 
+// Reads up to out.size() bytes, as many as the source has; returns how many.
+std::size_t readAvailable(ByteSource& source, std::span<std::byte> out) {
+    std::size_t got = 0;
+    while (got < out.size()) {
+        const std::size_t r = source.read(out.subspan(got));
+        if (r == 0) break;
+        got += r;
+    }
+    return got;
+}
+
+// Voxels per read: 16 MiB of the widest stored type. The result grows a chunk at a time as data arrives, so that a
+// header that claims more voxels than its (compressed, or short) data holds fails at the end of the data, having
+// allocated about what the data held, and not at an allocation of the size it claimed.
+constexpr std::size_t kChunkBytes = std::size_t{16} << 20;
+
 template <class T>
 std::vector<T> readNative(const std::filesystem::path& path, ByteSource& source, Endian endian, std::size_t count) {
-    std::vector<T> out(count);
-    auto bytes = std::as_writable_bytes(std::span(out));
-    readExactly(path, source, bytes);
-    if (needsSwap(endian)) swapBytes(bytes.data(), count, sizeof(T));
+    std::vector<T> out;
+    const std::size_t chunk = kChunkBytes / sizeof(T);
+    std::size_t done = 0;
+    while (done < count) {
+        const std::size_t n = std::min(count - done, chunk);
+        out.resize(done + n);
+        auto bytes = std::as_writable_bytes(std::span(out).subspan(done, n));
+        const std::size_t got = readAvailable(source, bytes);
+        if (got != bytes.size())
+            throw DamagedFile(path, "data is truncated: expected " + std::to_string(count * sizeof(T)) +
+                                        " bytes, found " + std::to_string(done * sizeof(T) + got));
+        if (needsSwap(endian)) swapBytes(bytes.data(), n, sizeof(T));
+        done += n;
+    }
     return out;
 }
 
@@ -200,19 +226,15 @@ std::vector<T> readNative(const std::filesystem::path& path, ByteSource& source,
 template <class From, class To, class Convert>
 std::vector<To> readConverted(const std::filesystem::path& path, ByteSource& source, Endian endian, std::size_t count,
                               Convert convert, std::string_view why) {
-    std::vector<To> out(count);
+    std::vector<To> out;
     constexpr std::size_t kChunk = std::size_t{1} << 18;  // voxels per read: 2 MiB of float64, small next to `out`
     std::vector<From> chunk(std::min(count, kChunk));
     std::size_t done = 0;
     while (done < count) {
         const std::size_t n = std::min(count - done, kChunk);
         auto bytes = std::as_writable_bytes(std::span(chunk).first(n));
-        std::size_t got = 0;
-        while (got < bytes.size()) {
-            const std::size_t r = source.read(bytes.subspan(got));
-            if (r == 0) break;
-            got += r;
-        }
+        const std::size_t got = readAvailable(source, bytes);
+        out.resize(done + n);  // grows with the data, as readNative does
         if (got != bytes.size())
             throw DamagedFile(path, "data is truncated: expected " + std::to_string(count * sizeof(From)) +
                                         " bytes, found " + std::to_string(done * sizeof(From) + got));

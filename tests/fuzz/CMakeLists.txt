@@ -34,7 +34,10 @@ function(volscope_fuzz_target name source)
       target_link_options(${target} PRIVATE -fsanitize=fuzzer)
     else()
       add_test(NAME fuzz_corpus_${name} COMMAND ${target} ${corpus})
-      set_tests_properties(fuzz_corpus_${name} PROPERTIES LABELS cpu)
+      # Under the sanitizers, one allocation over 512 MiB fails the replay as -malloc_limit_mb=512 fails a fuzz run
+      # (scripts/test.sh's ASAN_OPTIONS, with that limit added; other builds ignore the variable).
+      set_tests_properties(fuzz_corpus_${name} PROPERTIES LABELS cpu ENVIRONMENT
+        "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:max_allocation_size_mb=512")
     endif()
   endforeach()
 endfunction()

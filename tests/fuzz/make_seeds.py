@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 # Writes the seed corpora of the fuzz targets (tests/fuzz/corpus/<target>/seed-*): small valid files of each format,
-# each exercising a different path of its reader. Run from anywhere; it writes next to itself. The inputs found by
-# fuzzing that once crashed a target are kept beside the seeds as crash-* and are not touched here.
+# each exercising a different path of its reader. Run from anywhere; it writes next to itself. Inputs that once
+# crashed a target (crash-*) or that guard a fix (regression-*) are kept beside the seeds and are not touched here.
 import gzip, io, json, os, struct, tarfile, zlib
 
 here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "corpus")
