@@ -21,18 +21,27 @@
 namespace volscope::fuzz {
 
 // A scratch folder of this process, made on first use and removed at exit (also when the fuzzer stops the process
-// through exit(), as it does at -max_total_time; a crash leaves it, in the system's temporary folder).
-inline const std::filesystem::path& scratchDirectory() {
-    static const std::filesystem::path dir = [] {
+// through exit(), as it does at -max_total_time; a crash leaves it, in the system's temporary folder). Its owner is
+// a function-local static, whose destructor exit() runs.
+struct ScratchDirectory {
+    std::filesystem::path path;
+    ScratchDirectory() {
         std::string pattern = (std::filesystem::temp_directory_path() / "volscope-fuzz-XXXXXX").string();
         if (!mkdtemp(pattern.data())) {
             std::perror("volscope fuzz: mkdtemp");
             std::abort();
         }
-        std::atexit([] { std::filesystem::remove_all(scratchDirectory()); });
-        return std::filesystem::path(pattern);
-    }();
-    return dir;
+        path = pattern;
+    }
+    ~ScratchDirectory() {
+        std::error_code ignored;
+        std::filesystem::remove_all(path, ignored);
+    }
+};
+
+inline const std::filesystem::path& scratchDirectory() {
+    static const ScratchDirectory dir;
+    return dir.path;
 }
 
 // Writes `data` to <scratch>/<name> and returns the path.
