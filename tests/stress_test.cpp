@@ -539,6 +539,19 @@ TEST_P(StressTest, BitIdenticalTwiceAndForAnyThreadCount) {
 // its table allocated where the last one's was: revisions are unique in the process. Regression: the ray-marcher
 // drew scenes with the previous scene's TF (ConstantVolumeHasNoGradient drew alpha 1 with alpha 0.3's table, and
 // TinyAndOddGrids every grid after the first with the first one's), because every scene's first revision was 1.
+// Gradients beyond float's range (the per-voxel magnitudes are kept as float) land in the top histogram bin.
+// Regression: converting the inf bin position to int was undefined behaviour (fuzz_nifti, a large scl_slope).
+TEST(StressScene, HistogramsOfGradientsBeyondFloat) {
+    const VolumeGeometry g = grid({3, 2, 2});
+    const Volume volume(g, VoxelStorage(std::vector<float>{0, 3e38f, 0, 3e38f, 0, 3e38f, 0, 3e38f, 0, 3e38f, 0, 3e38f}),
+                        ValueMapping{1e10, 0.0});
+    const VolumeStats& stats = volume.stats();
+    EXPECT_GT(stats.maxGradientMagnitude, 1e47);
+    std::uint64_t total = 0;
+    for (std::uint64_t n : stats.jointHistogram) total += n;
+    EXPECT_EQ(total, 12u);
+}
+
 TEST(StressScene, TransferFunctionRevisionsAreUniqueAcrossScenes) {
     auto volume = smoothVolume(grid({3, 3, 3}));
     Scene a(volume, smoothTf()), b(volume, smoothTf());

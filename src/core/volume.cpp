@@ -102,10 +102,13 @@ ValueRange storedRange(const std::vector<T>& voxels) {
     return r;
 }
 
+// Clamped in double before the conversion: a gradient magnitude beyond float's range is stored as inf, and a
+// double outside int's range converted to int is undefined behaviour (found by fuzz_nifti: a large scl_slope).
 int binOf(double x, double lo, double hi, int bins) {
     if (!(hi > lo)) return 0;
-    const int b = static_cast<int>((x - lo) / (hi - lo) * bins);
-    return std::clamp(b, 0, bins - 1);
+    const double b = (x - lo) / (hi - lo) * bins;
+    if (!(b > 0.0)) return 0;  // also NaN (inf / inf)
+    return b >= bins - 1 ? bins - 1 : static_cast<int>(b);
 }
 
 }  // namespace
