@@ -162,9 +162,9 @@ void main() {
         gradient = gradientAt(p);
         haveGradient = true;
 #ifdef VS_TF_USES_SECOND_DERIVATIVE
-        classified = lookupTfEmphasis(value, length(gradient), secondDerivativeAt(p));
+        classified = lookupTfEmphasis(value, gradientMagnitude(gradient), secondDerivativeAt(p));
 #else
-        classified = lookupTf(value, length(gradient));
+        classified = lookupTf(value, gradientMagnitude(gradient));
 #endif
 #else
         classified = lookupTf(value, 0.0);

@@ -138,3 +138,11 @@ add_test(NAME viewer_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh $<T
 add_test(NAME viewer_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh
   ${CMAKE_CURRENT_SOURCE_DIR}/viewer_cli_test.sh $<TARGET_FILE:volscope>)
 set_tests_properties(viewer_test viewer_cli_test PROPERTIES LABELS "gl;window" SKIP_RETURN_CODE 77)
+# The numerical stress suite: every renderer on extreme steps, opacities, grids, spacings, views and values, against
+# the reference; determinism and thread counts; non-finite voxels at load. Cpu/* runs everywhere (label cpu), Gl/*
+# needs a GL context (label gl) and skips without one.
+add_executable(stress_test stress_test.cpp)
+target_link_libraries(stress_test PRIVATE volscope_render volscope_io GTest::gtest_main)
+gtest_discover_tests(stress_test TEST_FILTER "Cpu/*:StressLoad.*:StressScene.*" TEST_LIST stress_test_cpu PROPERTIES LABELS cpu)
+gtest_discover_tests(stress_test TEST_FILTER "Gl/*" TEST_LIST stress_test_gl PROPERTIES LABELS gl)
+add_subdirectory(fuzz)  # the fuzz targets' corpora, replayed (tests/fuzz/CMakeLists.txt)

@@ -105,8 +105,8 @@ glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& wor
                 gradient = grid.gradient(p);
                 haveGradient = true;
                 classified = c.tfUsesSecondDerivative
-                                 ? table.lookup(value, glm::length(gradient), grid.secondDerivative(p))
-                                 : table.lookup(value, glm::length(gradient));
+                                 ? table.lookup(value, gradientMagnitude(gradient), grid.secondDerivative(p))
+                                 : table.lookup(value, gradientMagnitude(gradient));
             } else {
                 classified = table.lookup(value, 0.0);
             }

@@ -110,7 +110,7 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
                 for (int i = 0; i < dims.x; ++i) {
                     const std::size_t n = volume.index(i, j, k);
                     const glm::dvec3 g = grid.gridGradient(i, j, k);
-                    const double length = glm::length(g);
+                    const double length = gradientMagnitude(g);
                     if (!sameVolume) normals_[n] = std::uint16_t(length > minGradient ? NormalTable::encode(g / length)
                                                                                       : NormalTable::kZeroNormal);
                     if (needGradientMagnitude) gradientMagnitude_[n] = static_cast<float>(length);

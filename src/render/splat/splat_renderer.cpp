@@ -512,7 +512,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
                     if (!(overlap > 0.0)) continue;
                     ++count.classified;
                     const glm::dvec3 gradient = weighted / double(w);
-                    const glm::dvec4 classified = table.lookup(value, tfUsesGradient ? glm::length(gradient) : 0.0);
+                    const glm::dvec4 classified = table.lookup(value, tfUsesGradient ? gradientMagnitude(gradient) : 0.0);
                     if (!(classified.a > 0.0)) continue;
                     const double alpha = opacityCorrection(classified.a, overlap * ray.lengthPerDepth, unitDistance);
                     glm::dvec3 rgb(classified);
