@@ -75,10 +75,22 @@ constexpr Tolerance kRaymarchTolerance{5e-5, 5e-4, 1e-4};
 // colours are 16-bit, 1.5e-5 a step; measured 5.4e-5 on 16 thin slices).
 constexpr Tolerance kShearWarpTolerance{0.08, 0.8, 1e-4};
 
+// Splatting reconstructs with a Gaussian (radius 1.3, sigma 0.5 voxel), not trilinearly, and samples slabs of half
+// a voxel: a blur of the reference. Worst measured here: RMSE 0.0665 (eye inside the volume, whose near slabs are
+// cut by the near plane), max 0.38 (a 50:1 grid's silhouette): 0.085 and 0.5. Analytic: its slabs composite in
+// double (Beer-Lambert to 5.3e-9 over 1600 samples), so the ray-marcher's 1e-4.
+constexpr Tolerance kSplatTolerance{0.085, 0.5, 1e-4};
+
+// Slicing samples where each pixel's ray meets a view-aligned plane, not at the reference's ray samples: equal in the
+// limit, apart at coarse steps (RMSE 0.081 at 4 voxels, measured) and at an opaque volume's silhouette pixels (max
+// 0.775, as for shear-warp): 0.1 and 0.8. Analytic: 1600 planes blended in RGBA32F, 1.28e-4 off Beer-Lambert: 2e-4.
+constexpr Tolerance kSliceTolerance{0.1, 0.8, 2e-4};
+
 // CPU renderers (test label cpu). Add a renderer here, or in kGlRenderers, with its tolerance.
 const RendererUnderTest kCpuRenderers[] = {
     // Itself: 0. Analytic answers: 1e-7, its TF table's float entries (0.02 is 0.0199999996).
     {"reference", {0.0, 0.0, 1e-7}},
+    {"splat", kSplatTolerance},
     {"shearwarp", kShearWarpTolerance, false,
      {{"spike", "pre-classification: voxels are classified before interpolation, so a TF spike narrower than the "
                 "value step between neighbouring voxels is seen at voxels, not where the field crosses it (RMSE 0.12 "
@@ -89,6 +101,9 @@ const RendererUnderTest kCpuRenderers[] = {
 
 // Renderers that need an OpenGL context (test label gl); skipped with a message where none can be made.
 const RendererUnderTest kGlRenderers[] = {
+    {"slice", kSliceTolerance, false,
+     {{"denormal values", "as for raymarch: llvmpipe flushes float32 denormals to zero (RMSE 0.0715, SSIM 0.43; the "
+                          "coarse-step tolerance would hide it)"}}},
     {"raymarch", kRaymarchTolerance, false,
      {{"denormal values", "float32 denormals (< 1.2e-38) are flushed to zero by llvmpipe's float arithmetic, so "
                           "every sample reads 0 (RMSE 0.07); needs the volume and TF uploaded in normalised units"}}},

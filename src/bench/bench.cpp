@@ -92,6 +92,7 @@ Measured measure(const BenchScene& scene, const BenchView& view, const Image& re
     Knobs knobs;
     knobs.settings.width = knobs.settings.height = config.size;
     knobs.options.gl = config.gl;
+    knobs.settings.mode = sweep.mode;
     variant.apply(knobs);
     std::unique_ptr<Renderer> renderer = makeRenderer(sweep.renderer, knobs.options);
     if (glDescription && glDescription->empty() && renderer->describe() != renderer->name())
@@ -185,6 +186,7 @@ void measureLatency(const BenchScene& bs, const BenchView& view, const RendererS
     Knobs knobs;
     knobs.settings.width = knobs.settings.height = config.size;
     knobs.options.gl = config.gl;
+    knobs.settings.mode = sweep.mode;
     variant.apply(knobs);
     std::unique_ptr<Renderer> renderer = makeRenderer(sweep.renderer, knobs.options);
     Scene scene = *bs.scene;
@@ -360,7 +362,7 @@ BenchResults runBench(const BenchConfig& config) {
         if (!config.renderers.empty() &&
             std::find(config.renderers.begin(), config.renderers.end(), s.renderer) == config.renderers.end())
             continue;
-        RendererSweep chosen{s.renderer, {}, s.fixedSkips};
+        RendererSweep chosen{s.renderer, {}, s.fixedSkips, s.mode};
         for (const Variant& v : s.variants)
             if (!config.quick || v.quick) chosen.variants.push_back(v);
         sweeps.push_back(chosen);
@@ -393,9 +395,13 @@ BenchResults runBench(const BenchConfig& config) {
     for (const BenchScene& scene : scenes) {
         for (const BenchView& view : views) {
             progress.step(scene.name + " " + view.name + " reference");
-            const Image reference = referenceImage(scene, view, config);
+            std::map<CompositeMode, Image> references;
+            references.emplace(CompositeMode::Composite, referenceImage(scene, view, config));
             for (const RendererSweep& sweep : sweeps) {
                 if (unavailable.count(sweep.renderer)) continue;
+                if (!references.count(sweep.mode))
+                    references.emplace(sweep.mode, referenceImage(scene, view, config, sweep.mode));
+                const Image& reference = references.at(sweep.mode);
                 std::map<std::string, Measured> done;
                 try {
                     for (const Variant& v : sweep.variants) {
@@ -423,6 +429,7 @@ BenchResults runBench(const BenchConfig& config) {
             if (config.peers && view.name == kSweepView) {
                 progress.message("peers on " + scene.name + " " + view.name);
                 const std::size_t before = results.messages.size();
+                const Image& reference = references.at(CompositeMode::Composite);
                 if (scene.ctPeerScene) runVtkPeers(scene, view, reference, config, results);
                 if (scene.volpackPeerScene) runVolPackPeer(scene, view, reference, config, results);
                 for (std::size_t i = before; i < results.messages.size(); ++i) progress.message(results.messages[i]);

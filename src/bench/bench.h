@@ -51,6 +51,9 @@ struct RendererSweep {
     // Skips this renderer has that no knob turns off (said in the skip table, e.g. shear-warp's run-length
     // encoding of transparent voxels, which is its data structure).
     std::vector<std::string> fixedSkips{};
+    // The compositing mode every variant renders and the reference is computed in (Fourier rendering is X-ray-like
+    // line integrals only: the reference's Average mode).
+    CompositeMode mode = CompositeMode::Composite;
 };
 
 const std::vector<RendererSweep>& rendererSweeps();
@@ -165,7 +168,8 @@ FrameTimes timeFrames(const std::string& id, int repetitions, const std::functio
 int framesFor(double warmMs, const BenchConfig& config);
 
 // The reference image of (scene, view), read from the cache or rendered and cached.
-Image referenceImage(const BenchScene& scene, const BenchView& view, const BenchConfig& config);
+Image referenceImage(const BenchScene& scene, const BenchView& view, const BenchConfig& config,
+                     CompositeMode mode = CompositeMode::Composite);
 std::filesystem::path defaultCtPath();
 
 // Peers: each appends its measurements (and messages when it cannot run).

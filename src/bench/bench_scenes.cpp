@@ -138,13 +138,17 @@ Camera viewCamera(const BenchScene& scene, const BenchView& view) {
     return camera;
 }
 
-Image referenceImage(const BenchScene& scene, const BenchView& view, const BenchConfig& config) {
+Image referenceImage(const BenchScene& scene, const BenchView& view, const BenchConfig& config, CompositeMode mode) {
     std::ostringstream key;
     key.precision(17);
     key << scene.cacheKey << "|" << view.azimuthDegrees << "," << view.elevationDegrees << "|" << config.size << "|"
         << config.referenceStep;
-    char name[160];
-    std::snprintf(name, sizeof name, "%s_%s_%d_step%g_%016llx.exr", scene.name.c_str(), view.name.c_str(), config.size,
+    // The composite reference keeps its old key, so caches made before modes were swept stay valid.
+    if (mode != CompositeMode::Composite) key << "|mode" << static_cast<int>(mode);
+    const std::string viewName = mode == CompositeMode::Composite ? view.name : view.name + "_mode" +
+                                                                                    std::to_string(static_cast<int>(mode));
+    char name[192];
+    std::snprintf(name, sizeof name, "%s_%s_%d_step%g_%016llx.exr", scene.name.c_str(), viewName.c_str(), config.size,
                   config.referenceStep, static_cast<unsigned long long>(fnv1a(key.str())));
     const std::filesystem::path cacheDir = config.cache.empty() ? config.output / "reference_cache" : config.cache;
     const std::filesystem::path path = cacheDir / name;
@@ -156,6 +160,7 @@ Image referenceImage(const BenchScene& scene, const BenchView& view, const Bench
     RenderSettings settings;
     settings.width = settings.height = config.size;
     settings.stepVoxels = config.referenceStep;
+    settings.mode = mode;
     RenderStats stats;
     Image image = reference.render(*scene.scene, viewCamera(scene, view), settings, stats);
     std::filesystem::create_directories(cacheDir);

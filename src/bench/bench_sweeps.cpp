@@ -80,6 +80,80 @@ const std::vector<RendererSweep>& rendererSweeps() {
               }},
          },
          {"run-length encoding of transparent voxels (the method's data structure, always on)"}},
+        {"slice",
+         {
+             // Plane spacing is the step; front to back so that the opaque-image skip can work.
+             {"spacing=0.5 bricks=on opaque=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+              }, true, true, SkipRole::SkipsOn},
+             {"spacing=0.5 bricks=off opaque=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.emptySpaceSkipping = false;
+              }, true, false, SkipRole::SkipOff, "empty-brick polygons"},
+             {"spacing=0.5 bricks=on opaque=off", [](Knobs& k) { k.settings.stepVoxels = 0.5; }, true, false,
+              SkipRole::SkipOff, "opaque-image skip"},
+             {"spacing=0.5 preint", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.preintegration = true;
+              }},
+             {"spacing=0.5 back-to-front", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.options.backToFront = true;
+              }},
+             {"spacing=0.5 rgba8", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.eightBitTarget = true;
+              }},
+             {"spacing=0.25 bricks=on opaque=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.25;
+                  k.settings.earlyTermination = true;
+              }},
+             {"spacing=1 bricks=on opaque=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 1.0;
+                  k.settings.earlyTermination = true;
+              }, true},
+             {"spacing=2 bricks=on opaque=0.99", [](Knobs& k) {
+                  k.settings.stepVoxels = 2.0;
+                  k.settings.earlyTermination = true;
+              }},
+             {"spacing=2 preint", [](Knobs& k) {
+                  k.settings.stepVoxels = 2.0;
+                  k.settings.earlyTermination = true;
+                  k.options.preintegration = true;
+              }},
+         },
+         {}},
+        {"splat",
+         {
+             // The defaults (radius 1.3, sigma 0.5, sheet 0.5) had the least error of the kernels measured.
+             {"radius=1.3 sigma=0.5 sheet=0.5", [](Knobs&) {}, true, true},
+             {"radius=1.6 sigma=0.6 sheet=0.5", [](Knobs& k) {
+                  k.options.splat.radius = 1.6;
+                  k.options.splat.sigma = 0.6;
+              }},
+             {"radius=2 sigma=0.7 sheet=0.5", [](Knobs& k) {
+                  k.options.splat.radius = 2.0;
+                  k.options.splat.sigma = 0.7;
+              }},
+             {"radius=1.3 sigma=0.5 sheet=1", [](Knobs& k) { k.options.splat.sheetVoxels = 1.0; }, true},
+             {"radius=1.3 sigma=0.5 sheet=0.25", [](Knobs& k) { k.options.splat.sheetVoxels = 0.25; }},
+         },
+         {"contributing-voxel list (rebuilt on a TF change only; always on)",
+          "occluded voxels behind opaque sheet tiles (always on)"}},
+        {"fourier",
+         {
+             {"lanczos3 padding=1.5", [](Knobs&) {}, true, true},
+             {"keys padding=1.5", [](Knobs& k) { k.options.fourier.filter = SpectrumFilter::Keys; }},
+             {"linear padding=1.5", [](Knobs& k) { k.options.fourier.filter = SpectrumFilter::Linear; }, true},
+             {"lanczos3 padding=2", [](Knobs& k) { k.options.fourier.padding = 2.0; }},
+             {"lanczos3 padding=1.25", [](Knobs& k) { k.options.fourier.padding = 1.25; }},
+         },
+         {},
+         CompositeMode::Average},
         {"reference",
          {
              // Ground truth is this renderer at BenchConfig::referenceStep; coarser steps show its own trade-off.
