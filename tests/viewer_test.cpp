@@ -170,6 +170,33 @@ TEST(Viewer, SliceProbeReportsTheKnownValueAndGradient) {
     EXPECT_DOUBLE_EQ(viewer.scene().transferFunction().widgets[0].center, viewer.probe()->value);
 }
 
+// Window/level by drag in the slice view, as on a reading workstation: right widens the window, up raises the level,
+// by a thousandth of the volume's range per window pixel; a preset sets the usual CT values; a drag is not a probe.
+TEST(Viewer, DraggingInTheSliceViewAdjustsWindowAndLevel) {
+    REQUIRE_DISPLAY();
+    auto volume = skullPhantom(24);
+    TransferFunction tf;
+    tf.opacityPoints = {{-1000, 0}, {1000, 0}};
+    app::Viewer viewer(smallViewer(volume, tf));
+    viewer.replay(app::parseReplay(nlohmann::json::parse(R"({"events": [{"action": "slice", "axis": "axial"}]})"), "test"));
+    viewer.settle();
+    const WindowLevel start = viewer.sliceView().windowLevel;
+    const std::uint64_t revision = viewer.sliceView().revision;
+    viewer.replay(app::parseReplay(
+        nlohmann::json::parse(R"({"events": [{"drag": [[4, 12], [16, 12]], "in": "slice", "steps": 6}]})"), "test"));
+    const WindowLevel wider = viewer.sliceView().windowLevel;
+    EXPECT_GT(wider.window, start.window + 10.0) << "a drag to the right widens the window";
+    EXPECT_DOUBLE_EQ(wider.level, start.level) << "a horizontal drag keeps the level";
+    EXPECT_FALSE(viewer.probe().has_value()) << "a drag is not a click";
+    viewer.replay(app::parseReplay(
+        nlohmann::json::parse(R"({"events": [{"drag": [[12, 16], [12, 4]], "in": "slice", "steps": 6}]})"), "test"));
+    const WindowLevel raised = viewer.sliceView().windowLevel;
+    EXPECT_GT(raised.level, wider.level + 10.0) << "a drag upward raises the level";
+    EXPECT_DOUBLE_EQ(raised.window, wider.window) << "a vertical drag keeps the window";
+    viewer.settle();
+    EXPECT_GT(viewer.sliceView().revision, revision) << "the slice image is redrawn with the new window";
+}
+
 TEST(Viewer, ASavedSessionReloadsToTheSameImage) {
     REQUIRE_DISPLAY();
     auto volume = skullPhantom(24);

@@ -1108,6 +1108,7 @@ const Scene& Viewer::scene() const { return *impl_->scene; }
 const Camera& Viewer::camera() const { return impl_->camera; }
 const std::optional<ProbeSample>& Viewer::probe() const { return impl_->probe; }
 const TfEditorState& Viewer::editorState() const { return impl_->editor; }
+const SliceViewState& Viewer::sliceView() const { return impl_->slice; }
 std::string Viewer::rendererName() const { return impl_->rendererName; }
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
 

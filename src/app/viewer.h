@@ -66,6 +66,7 @@ public:
     // The last probed sample (core/probe.h): a click in the slice view, or along a 3D view ray where it turns opaque.
     const std::optional<ProbeSample>& probe() const;
     const TfEditorState& editorState() const;
+    const SliceViewState& sliceView() const;
     std::string rendererName() const;
 
     // One command by name with its arguments (the replay's "action" events and the UI's buttons).
