@@ -81,7 +81,11 @@ void main() {
     if (!mayBeVisible(value)) return;
     gradient = gradientAt(p);
     haveGradient = true;
+#ifdef VS_TF_USES_SECOND_DERIVATIVE
+    classified = lookupTfEmphasis(value, gradientMagnitude(gradient), secondDerivativeAt(p));
+#else
     classified = lookupTf(value, gradientMagnitude(gradient));
+#endif
 #else
     classified = lookupTf(value, 0.0);
 #endif

@@ -346,6 +346,7 @@ TEST_P(SlicingTest, ShadersCompileAsGlsl330InEveryVariant) {
         {"VS_MAX_LIGHTS 2", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_HARDWARE_FILTERING", "VS_GRADIENT_TEXTURE"},
         {"VS_MAX_LIGHTS 1", "VS_SHADE", "VS_PREINTEGRATED"},
         {"VS_MAX_LIGHTS 1", "VS_PREINTEGRATED", "VS_HARDWARE_FILTERING"},
+        {"VS_MAX_LIGHTS 1", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_TF_USES_SECOND_DERIVATIVE"},
     };
     const gl::Shader vs = gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("slice.vert", {}, 330), "slice.vert");
     const gl::Shader fullscreen =
@@ -442,6 +443,41 @@ TEST_P(SlicingTest, MarschnerLobbMatchesAndConvergesToTheReference) {
     // At the reference's own step: planes and the ray lattice sample different points (a plane's depth, a ray's
     // entry + (i + 0.5) step), so what is left is sampling error of a shaded signal at 1/8 voxel.
     EXPECT_LT(previous, 2e-3);
+}
+
+// Boundary emphasis (the TF's f'' axis, Kniss et al. 2002) classifies as in the ray-marcher and the reference: the
+// same widget as gl_test's, on Marschner-Lobb, with and without emphasis.
+TEST_P(SlicingTest, BoundaryEmphasisMatchesTheReference) {
+    auto volume = makeMarschnerLobbVolume(41);
+    TransferFunction tf;
+    TfWidget w;
+    w.shape = TfWidget::Shape::Triangle;
+    w.center = 0.5;
+    w.width = 1.2;
+    w.height = 3.0;
+    w.opacity = 0.4;
+    w.rgb = {0.9, 0.6, 0.3};
+    w.secondDerivativeWidth = 15.0;
+    tf.widgets = {w};
+    Scene scene(volume, tf);
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 20;
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.stepVoxels = 0.25;
+    const Image off = render(scene, camera, settings);
+    tf.widgets[0].boundaryEmphasis = 1.0;
+    scene.setTransferFunction(tf);
+    RenderStats stats;
+    const Image on = render(scene, camera, settings, &stats);
+    EXPECT_EQ(stats.extra["second_derivative"], 1.0);
+    EXPECT_GT(compareImages(on, off).rmse, 0.01) << "emphasis did not change the picture";
+    const ImageDifference d = compareImages(on, referenceImage(scene, camera, settings));
+    std::printf("[ emphasis ] ML boundary emphasis at 1/4 voxel: %s\n", describe(d).c_str());
+    // Planes and the reference's ray lattice sample different points: the sampling error of MarschnerLobbMatches...
+    // at this step, not a classification difference (without emphasis the same bound holds).
+    EXPECT_LT(d.rmse, 4e-3);
 }
 
 TEST_P(SlicingTest, BlendOrdersAgreeAndSkipsChangeNothing) {

@@ -277,14 +277,6 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     glUniform1f(loc("stepMm"), float(step));
     glUniform1f(loc("unitDistance"), float(scene.unitDistance()));
     glUniform3f(loc("background"), float(scene.background.r), float(scene.background.g), float(scene.background.b));
-    if (useSecondDerivative) {
-        const EmphasisTable& e = table.emphasis;
-        glUniform2i(loc("tfEmphasisCount"), e.gradientCount, e.secondDerivativeCount);
-        glUniform1f(loc("tfEmphasisInvGradientStep"),
-                    float(table.gradientMax > 0 ? (e.gradientCount - 1) / table.gradientMax : 0.0));
-        glUniform1f(loc("tfSecondDerivativeMax"), float(e.secondDerivativeMax));
-        glUniform1f(loc("tfInvSecondDerivativeStep"), float(1.0 / e.secondDerivativeStep()));
-    }
     glUniform1f(loc("terminationAlpha"), float(settings.terminationAlpha));
     glUniform1ui(loc("jitterSeed"), GLuint(settings.seed ^ (settings.seed >> 32)));
     if (skipEmpty) {

@@ -30,7 +30,7 @@ double millisecondsSince(Clock::time_point start) {
 }
 
 enum TextureUnit : GLint { kVolumeUnit = 0, kTfUnit = 1, kTfMaxAlphaUnit = 2, kPreintegrationUnit = 3,
-                           kGradientUnit = 4, kAccumulatedUnit = 5 };
+                           kGradientUnit = 4, kAccumulatedUnit = 5, kTfEmphasisUnit = 6, kSecondDerivativeUnit = 7 };
 
 // The blend state a pass changes and StateGuard does not keep; put back on destruction.
 class BlendStateGuard {
@@ -82,6 +82,8 @@ struct SlicingRenderer::Impl {
     std::uint64_t tfRevision = 0;
     const void* tfStorage = nullptr;
     gl::Texture tfTexture, tfMaxAlphaTexture;
+    gl::Texture tfEmphasisTexture;        // empty unless the table has the third axis (boundary emphasis)
+    gl::Texture secondDerivativeTexture;  // per-voxel f'', made the first time a TF needs it
 
     // The pre-integration table: for (TF as above, segment length, size).
     bool preintegrationCurrent = false;
@@ -210,12 +212,14 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
         m.haveBricks = false;
         m.occupancyCurrent = false;
         m.gradientTexture.reset();
+        m.secondDerivativeTexture.reset();
         uploadedVolume = true;
     }
     if (m.tfScene != &scene || m.tfRevision != scene.transferFunctionRevision() || m.tfStorage != table.rgba.data() ||
         !m.tfTexture) {
         m.tfTexture = gl::uploadTfTable(table, false);
         m.tfMaxAlphaTexture = gl::uploadTfMaxAlpha(table);
+        m.tfEmphasisTexture = table.usesSecondDerivative() ? gl::uploadEmphasisTable(table) : gl::Texture{};
         m.tfScene = &scene;
         m.tfRevision = scene.transferFunctionRevision();
         m.tfStorage = table.rgba.data();
@@ -339,6 +343,12 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     if (hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
     if (useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
     if (preintegrated) defines.push_back("VS_PREINTEGRATED");
+    // Boundary emphasis (the TF's f'' axis), as the ray-marcher classifies it.
+    const bool useSecondDerivative = table.usesSecondDerivative();
+    if (useSecondDerivative) {
+        defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
+        if (!m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume);
+    }
     const gl::Program& sliceProgram = m.program("slice.vert", "slice.frag", defines);
     const GLuint p = sliceProgram.id();
     glUseProgram(p);
@@ -364,15 +374,19 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     glUniform1i(loc("tfMaxAlphaTexture"), kTfMaxAlphaUnit);
     glUniform1i(loc("preintegrationTexture"), kPreintegrationUnit);
     glUniform1i(loc("gradientTexture"), kGradientUnit);
-    const std::pair<GLenum, GLuint> bindings[] = {
-        {GL_TEXTURE_3D, m.volumeTexture.texture.id()},
-        {GL_TEXTURE_2D, m.tfTexture.id()},
-        {GL_TEXTURE_2D, m.tfMaxAlphaTexture.id()},
-        {GL_TEXTURE_2D, preintegrated ? m.preintegrationTexture.id() : 0},
-        {GL_TEXTURE_3D, useGradientTexture ? m.gradientTexture.id() : 0}};
-    for (int unit = 0; unit < 5; ++unit) {
+    glUniform1i(loc("tfEmphasisTexture"), kTfEmphasisUnit);
+    glUniform1i(loc("secondDerivativeTexture"), kSecondDerivativeUnit);
+    const std::pair<GLint, std::pair<GLenum, GLuint>> bindings[] = {
+        {kVolumeUnit, {GL_TEXTURE_3D, m.volumeTexture.texture.id()}},
+        {kTfUnit, {GL_TEXTURE_2D, m.tfTexture.id()}},
+        {kTfMaxAlphaUnit, {GL_TEXTURE_2D, m.tfMaxAlphaTexture.id()}},
+        {kPreintegrationUnit, {GL_TEXTURE_2D, preintegrated ? m.preintegrationTexture.id() : 0}},
+        {kGradientUnit, {GL_TEXTURE_3D, useGradientTexture ? m.gradientTexture.id() : 0}},
+        {kTfEmphasisUnit, {GL_TEXTURE_2D, useSecondDerivative ? m.tfEmphasisTexture.id() : 0}},
+        {kSecondDerivativeUnit, {GL_TEXTURE_3D, useSecondDerivative ? m.secondDerivativeTexture.id() : 0}}};
+    for (const auto& [unit, binding] : bindings) {
         glActiveTexture(GL_TEXTURE0 + unit);
-        glBindTexture(bindings[unit].first, bindings[unit].second);
+        glBindTexture(binding.first, binding.second);
     }
 
     // --- Drawing: the planes in order, blended; front to back in batches with the opacity skip between them.
@@ -473,6 +487,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
 
     stats.samplesTaken += fragments;
     stats.extra["planes"] = double(stack.count);
+    stats.extra["second_derivative"] = useSecondDerivative ? 1.0 : 0.0;
     stats.extra["planes_drawn"] = double(planesDrawn);
     stats.extra["planes_with_polygons"] = double(batches);
     stats.extra["pixels_marked_done"] = double(marked);

@@ -38,6 +38,14 @@ void setTfUniforms(GLuint p, const TfTable& table) {
     glUniform1f(loc("tfValueMin"), float(table.valueMin));
     glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
     glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? 1.0 / table.gradientStep() : 0.0));
+    if (table.usesSecondDerivative()) {  // the third axis (classification.glsl's lookupTfEmphasis)
+        const EmphasisTable& e = table.emphasis;
+        glUniform2i(loc("tfEmphasisCount"), e.gradientCount, e.secondDerivativeCount);
+        glUniform1f(loc("tfEmphasisInvGradientStep"),
+                    float(table.gradientMax > 0 ? (e.gradientCount - 1) / table.gradientMax : 0.0));
+        glUniform1f(loc("tfSecondDerivativeMax"), float(e.secondDerivativeMax));
+        glUniform1f(loc("tfInvSecondDerivativeStep"), float(1.0 / e.secondDerivativeStep()));
+    }
 }
 
 void setPreintegrationUniforms(GLuint p, const PreintegrationTable& table) {
