@@ -393,6 +393,44 @@ TEST(ShearWarpRenderer, ColouredLightsMatchTheReference) {
     EXPECT_LT(d.rmse, 0.041);
 }
 
+// Boundary emphasis (the TF's f'' axis, Kniss et al. 2002): voxels are classified with their own f''
+// (core/second_derivative.h). The widget of gl_test's case on Marschner-Lobb: with emphasis, shear-warp is closer to
+// the reference with emphasis than its image without emphasis is, and adds little to the method's own error on this
+// TF (pre-classification of a signal near the grid's Nyquist rate, see MarschnerLobbMatchesTheReference).
+TEST(ShearWarpRenderer, BoundaryEmphasisMatchesTheReference) {
+    auto volume = makeMarschnerLobbVolume(41);
+    TransferFunction tf;
+    TfWidget w;
+    w.shape = TfWidget::Shape::Triangle;
+    w.center = 0.5;
+    w.width = 1.2;
+    w.height = 3.0;
+    w.opacity = 0.4;
+    w.rgb = {0.9, 0.6, 0.3};
+    w.secondDerivativeWidth = 15.0;
+    tf.widgets = {w};
+    Scene scene(volume, tf);
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    settings.stepVoxels = 0.25;
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 27;
+    camera.elevationDegrees = 19;
+    const Image off = shearWarp(scene, camera, settings);
+    const ImageDifference method = compareImages(off, reference(scene, camera, settings));
+    tf.widgets[0].boundaryEmphasis = 1.0;
+    scene.setTransferFunction(tf);
+    const Image on = shearWarp(scene, camera, settings);
+    const Image ref = reference(scene, camera, settings);
+    const ImageDifference d = compareImages(on, ref), ignored = compareImages(off, ref);
+    std::printf("ML 41^3, boundary emphasis: shear-warp vs reference %s (emphasis ignored: %s; this TF without "
+                "emphasis, both renderers: %s)\n",
+                describe(d).c_str(), describe(ignored).c_str(), describe(method).c_str());
+    EXPECT_LT(d.rmse, 0.7 * ignored.rmse) << "the emphasis made no difference";
+    EXPECT_LT(d.rmse, 1.3 * method.rmse) << "emphasis adds more than the method's own error on this TF";
+}
+
 std::filesystem::path ctHeadPath() {
     for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
                                     std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/optics.h"
+#include "core/second_derivative.h"
 #include "core/voxel_grid.h"
 #include "render/shearwarp/parallel.h"
 
@@ -99,6 +100,7 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         transparentAlpha_ = -1.0;
         normals_.assign(std::size_t(volume.voxelCount()), std::uint16_t(NormalTable::kZeroNormal));
         gradientMagnitude_.clear();
+        secondDerivative_.clear();
     }
     const double maxGradient = volume.stats().maxGradientMagnitude;
     const double minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;
@@ -155,13 +157,17 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     if (firstTime || gradientTable) stats.prepareMs = millisecondsSince(start);
     start = std::chrono::steady_clock::now();
 
-    // Per value entry: its largest alpha over every gradient row, and whether it changed since the last table.
+    // Boundary emphasis (the TF's f'' axis): classify with the per-voxel f'' that the GL renderers sample too
+    // (core/second_derivative.h), computed once per volume.
+    const bool emphasis = table.usesSecondDerivative();
+    if (emphasis && secondDerivative_.empty()) secondDerivative_ = secondDerivativeVolume(volume);
+
+    // Per value entry: its largest alpha over every gradient row (and f'', with emphasis), and whether it changed
+    // since the last table.
     const int n = table.valueCount;
-    std::vector<float> entryMax(n, 0.0f);
-    for (int j = 0; j < table.gradientCount; ++j)
-        for (int i = 0; i < n; ++i) entryMax[i] = std::max(entryMax[i], table.rgba[std::size_t(j) * n + i].a);
-    const RangeMax rangeMax(std::move(entryMax));
-    const bool comparable = !firstTime && sameLayout(table, table_) && transparentAlpha == transparentAlpha_;
+    const RangeMax rangeMax(table.maxAlphaPerValue());
+    const bool comparable = !firstTime && sameLayout(table, table_) && transparentAlpha == transparentAlpha_ &&
+                            table.emphasis.rgba == table_.emphasis.rgba;
     std::vector<int> changedBefore(n + 1, 0);  // changedBefore[i]: entries < i that differ
     for (int i = 0; i < n; ++i) {
         bool changed = !comparable;
@@ -208,8 +214,9 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     stats.reclassifiedBricks = static_cast<int>(todo.size());
 
     // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
-    auto classifyValue = [&](double value, double gradientMagnitude, std::uint16_t (&out)[4]) {
-        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude);
+    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, std::uint16_t (&out)[4]) {
+        const glm::dvec4 rgba =
+            emphasis ? table.lookup(value, gradientMagnitude, secondDerivative) : table.lookup(value, gradientMagnitude);
         if (!(rgba.a > transparentAlpha)) {
             out[0] = out[1] = out[2] = out[3] = 0;
             return;
@@ -229,7 +236,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
                 byStored.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
                 parallelFor(threads, static_cast<int>(byStored.size()), 1024, [&](int s, int) {
                     std::uint16_t q[4];
-                    classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, q);
+                    classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, q);
                     std::copy(q, q + 4, byStored[s].begin());
                 });
             }
@@ -253,7 +260,8 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
                     }
                     for (int i = lo.x; i < hi.x; ++i) {
                         const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
-                        classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0, c[i].premultiplied);
+                        classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0,
+                                      emphasis ? secondDerivative_[row + i] : 0.0, c[i].premultiplied);
                         c[i].normal = normals_[row + i];
                     }
                 }

@@ -99,6 +99,7 @@ private:
     double storedMin_ = 0.0, storedMax_ = 0.0;   // the stored (unmapped) voxel values' range
     std::vector<std::uint16_t> normals_;          // per voxel, x fastest
     std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
+    std::vector<float> secondDerivative_;         // per voxel f'', only for tables with boundary emphasis
     std::vector<int> slot_;                       // per brick: index in pool_, or -1 when transparent
     std::vector<int> slotOf_;                     // per brick: its slot when it has ever had one, else -1
     std::vector<std::uint64_t> brickRevision_;    // per brick: see brickRevision()
