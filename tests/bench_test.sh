@@ -66,8 +66,9 @@ for l in latency:
 print("\n".join(errors))
 sys.exit(1 if errors else 0)
 PY
+  # One reference per compositing mode the sweeps use: composite, and average for the Fourier renderer.
   cached=$(ls out/reference_cache | wc -l)
-  [ "$cached" -eq 1 ] || fail "expected 1 cached reference, found $cached"
+  [ "$cached" -eq 2 ] || fail "expected 2 cached references (composite, average), found $cached"
   before=$(stat -c %Y out/reference_cache/*.exr)
   sleep 1
   "$volscope" "${tiny[@]}" --renderers shearwarp >stdout2 2>stderr2 || fail "rerun failed: $(cat stderr2)"

@@ -94,21 +94,21 @@ void addSceneOptions(CLI::App& command, RenderOptions& o, std::string& gl) {
     command.add_option("--splat-sheet", o.rendererOptions.splat.sheetVoxels,
                        "splat: sheet-buffer slab thickness, voxels of the smallest spacing")
         ->capture_default_str();
-    command
-        .add_option_function<std::string>(
-            "--fourier-filter",
-            [&o](const std::string& name) {
-                const auto filter = parseSpectrumFilter(name);
-                if (!filter) throw CLI::ValidationError("--fourier-filter", "must be linear, keys or lanczos3, got '" + name + "'");
-                o.rendererOptions.fourier.filter = *filter;
-            },
-            "fourier: spectrum resampling filter, linear, keys or lanczos3 (default lanczos3)");
+    command.add_option("--fourier-filter", o.fourierFilter,
+                       "fourier: spectrum resampling filter, linear, keys or lanczos3 (default lanczos3)");
     command.add_option("--fourier-padding", o.rendererOptions.fourier.padding,
                        "fourier: zero padding, times each dimension, in [1, 4]")
         ->capture_default_str();
     command.add_option("--session", o.session, "Read volume, TF, camera and settings from a session file; options given override it");
     command.add_option("--gl", gl, "OpenGL context: auto, egl or osmesa")->capture_default_str();
     command.add_flag("--verbose,-v", o.rendererOptions.verbose, "Say which renderer and GL context were used");
+}
+
+void applyFourierFilter(RenderOptions& o) {
+    if (!o.fourierFilter) return;
+    const auto filter = parseSpectrumFilter(*o.fourierFilter);
+    if (!filter) throw UsageError("--fourier-filter must be linear, keys or lanczos3, got '" + *o.fourierFilter + "'");
+    o.rendererOptions.fourier.filter = *filter;
 }
 
 void runInfo(const InfoOptions& o) {

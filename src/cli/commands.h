@@ -63,7 +63,11 @@ struct RenderOptions {
     bool stats = false;
     bool orientationMarker = false;
     RendererOptions rendererOptions;
+    std::optional<std::string> fourierFilter;  // into rendererOptions.fourier by applyFourierFilter()
 };
+
+// Parses RenderOptions::fourierFilter into its renderer option; UsageError for an unknown name.
+void applyFourierFilter(RenderOptions& options);
 
 // `volscope slice`: one axial, coronal or sagittal view through window/level to an image (slice_command.cpp).
 struct SliceOptions {

@@ -172,6 +172,8 @@ int main(int argc, char** argv) {
         const auto backend = gl::parseGlBackend(gl);
         if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + gl + "'");
         render.rendererOptions.gl = view.scene.rendererOptions.gl = *backend;
+        cli::applyFourierFilter(render);
+        cli::applyFourierFilter(view.scene);
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
         info.input.read = convert.input.read = render.input.read = slice.input.read = view.scene.input.read = readOptions;

@@ -19,7 +19,7 @@ ProbeSample classifyAt(const VoxelGrid<T>& grid, const TfTable& table, const glm
     s.index = index;
     s.value = grid.sample(index);
     s.gradient = grid.gradient(index);
-    s.gradientMagnitude = glm::length(s.gradient);
+    s.gradientMagnitude = gradientMagnitude(s.gradient);  // as the renderers classify (core/optics.h)
     s.secondDerivative = grid.secondDerivative(index);
     if (table.usesSecondDerivative()) s.classified = table.lookup(s.value, s.gradientMagnitude, s.secondDerivative);
     else s.classified = table.lookup(s.value, table.gradientCount > 1 ? s.gradientMagnitude : 0.0);
