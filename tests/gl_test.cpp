@@ -477,25 +477,14 @@ TEST_P(GlTest, CropBoxAndLightsMatchTheReference) {
 // on-the-fly f'' and TfTable::lookup(value, g, f''); and the emphasis must change the picture.
 TEST_P(GlTest, BoundaryEmphasisMatchesTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
-    TransferFunction tf;
-    TfWidget w;
-    w.shape = TfWidget::Shape::Triangle;
-    w.center = 0.5;
-    w.width = 1.2;
-    w.height = 3.0;
-    w.opacity = 0.4;
-    w.rgb = {0.9, 0.6, 0.3};
-    w.secondDerivativeWidth = 15.0;
-    tf.widgets = {w};
-    Scene scene(volume, tf);
+    Scene scene(volume, mlBoundaryTf());
     Camera camera = frameVolume(volume->geometry());
     camera.azimuthDegrees = 30;
     camera.elevationDegrees = 20;
     RenderSettings settings;
     settings.width = settings.height = 64;
     const Image off = render(scene, camera, settings);
-    tf.widgets[0].boundaryEmphasis = 1.0;
-    scene.setTransferFunction(tf);
+    scene.setTransferFunction(mlBoundaryTf(1.0));
     RenderStats stats;
     const Image on = render(scene, camera, settings, &stats);
     expectFinite(on);

@@ -399,17 +399,7 @@ TEST(ShearWarpRenderer, ColouredLightsMatchTheReference) {
 // TF (pre-classification of a signal near the grid's Nyquist rate, see MarschnerLobbMatchesTheReference).
 TEST(ShearWarpRenderer, BoundaryEmphasisMatchesTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
-    TransferFunction tf;
-    TfWidget w;
-    w.shape = TfWidget::Shape::Triangle;
-    w.center = 0.5;
-    w.width = 1.2;
-    w.height = 3.0;
-    w.opacity = 0.4;
-    w.rgb = {0.9, 0.6, 0.3};
-    w.secondDerivativeWidth = 15.0;
-    tf.widgets = {w};
-    Scene scene(volume, tf);
+    Scene scene(volume, mlBoundaryTf());
     RenderSettings settings;
     settings.width = settings.height = 64;
     settings.threads = 2;
@@ -419,8 +409,7 @@ TEST(ShearWarpRenderer, BoundaryEmphasisMatchesTheReference) {
     camera.elevationDegrees = 19;
     const Image off = shearWarp(scene, camera, settings);
     const ImageDifference method = compareImages(off, reference(scene, camera, settings));
-    tf.widgets[0].boundaryEmphasis = 1.0;
-    scene.setTransferFunction(tf);
+    scene.setTransferFunction(mlBoundaryTf(1.0));
     const Image on = shearWarp(scene, camera, settings);
     const Image ref = reference(scene, camera, settings);
     const ImageDifference d = compareImages(on, ref), ignored = compareImages(off, ref);

@@ -59,6 +59,23 @@ inline TransferFunction greyRampTf(double lo, double hi) {
     return tf;
 }
 
+// One Kniss triangle widget over the ML signal with an f'' width for boundary emphasis (Kniss et al. 2002), which is
+// off until boundaryEmphasis is set: the renderers' emphasis tests against the reference.
+inline TransferFunction mlBoundaryTf(double boundaryEmphasis = 0.0) {
+    TransferFunction tf;
+    TfWidget w;
+    w.shape = TfWidget::Shape::Triangle;
+    w.center = 0.5;
+    w.width = 1.2;
+    w.height = 3.0;
+    w.opacity = 0.4;
+    w.rgb = {0.9, 0.6, 0.3};
+    w.secondDerivativeWidth = 15.0;
+    w.boundaryEmphasis = boundaryEmphasis;
+    tf.widgets = {w};
+    return tf;
+}
+
 // A semi-transparent TF for the ML signal (values in [0, 1]): values below 0.3 are invisible, colour and opacity
 // vary with the value.
 inline TransferFunction mlCompositeTf() {
