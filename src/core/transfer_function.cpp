@@ -181,27 +181,31 @@ glm::dvec4 TfTable::lookup(double value, double g, double secondDerivative) cons
     if (emphasis.empty()) return lookup(value, g);
     // Mirrors lookupTfEmphasis in shaders/classification.glsl: trilinear between the entries, each coordinate
     // clamped to its axis (the f'' axis ends where every widget's weight has become constant).
+    struct Axis {
+        int i0, i1;  // the entries either side
+        double f;    // and the weight of i1
+    };
     auto coordinate = [](double x, int count) {
         x = std::clamp(x, 0.0, double(count - 1));
         const int i0 = std::min(static_cast<int>(x), count - 1);
-        return std::tuple{i0, std::min(i0 + 1, count - 1), x - i0};
+        return Axis{i0, std::min(i0 + 1, count - 1), x - i0};
     };
     const EmphasisTable& e = emphasis;
     const double gStep = gradientMax / (e.gradientCount - 1);
-    const auto [vi0, vi1, vf] = coordinate(valueStep() > 0 ? (value - valueMin) / valueStep() : 0.0, valueCount);
-    const auto [gi0, gi1, gf] = coordinate(gStep > 0 ? g / gStep : 0.0, e.gradientCount);
-    const auto [si0, si1, sf] =
+    const Axis v = coordinate(valueStep() > 0 ? (value - valueMin) / valueStep() : 0.0, valueCount);
+    const Axis gr = coordinate(gStep > 0 ? g / gStep : 0.0, e.gradientCount);
+    const Axis s =
         coordinate((secondDerivative + e.secondDerivativeMax) / e.secondDerivativeStep(), e.secondDerivativeCount);
     auto entry = [&](int i, int j, int k) {
         return glm::dvec4(e.rgba[(std::size_t(k) * e.gradientCount + j) * valueCount + i]);
     };
     auto bilinear = [&](int k) {
-        const glm::dvec4 a = entry(vi0, gi0, k) + (entry(vi1, gi0, k) - entry(vi0, gi0, k)) * vf;
-        const glm::dvec4 b = entry(vi0, gi1, k) + (entry(vi1, gi1, k) - entry(vi0, gi1, k)) * vf;
-        return a + (b - a) * gf;
+        const glm::dvec4 a = entry(v.i0, gr.i0, k) + (entry(v.i1, gr.i0, k) - entry(v.i0, gr.i0, k)) * v.f;
+        const glm::dvec4 b = entry(v.i0, gr.i1, k) + (entry(v.i1, gr.i1, k) - entry(v.i0, gr.i1, k)) * v.f;
+        return a + (b - a) * gr.f;
     };
-    const glm::dvec4 a = bilinear(si0), b = bilinear(si1);
-    return a + (b - a) * sf;
+    const glm::dvec4 a = bilinear(s.i0), b = bilinear(s.i1);
+    return a + (b - a) * s.f;
 }
 
 std::vector<float> TfTable::maxAlphaPerValue() const {
