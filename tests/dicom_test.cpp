@@ -21,6 +21,7 @@
 #include <functional>
 #include <numeric>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,7 @@
 #include "core/error.h"
 #include "core/generators.h"
 #include "io/dicom.h"
+#include "io/dicom_structure.h"
 #include "io/volume_reader.h"
 #include "test_support.h"
 
@@ -509,6 +511,7 @@ TEST_F(DicomTest, TruncatedFilesAreNamed) {
     std::string message = thrown<DamagedFile>([&] { readVolume(dir); });
     EXPECT_EQ(message.find(files[2].string() + ": pixel data is truncated"), 0u) << message;
     EXPECT_EQ(message.find('\n'), std::string::npos);
+    fs::remove(files[2]);
     fs::resize_file(files[7], 200);  // inside the header: the preamble is all that is left
     message = thrown<DamagedFile>([&] { readVolume(dir); });
     EXPECT_EQ(message.find(files[7].string() + ": "), 0u) << message;
@@ -610,7 +613,7 @@ TEST(PydicomFiles, NonImagesAndDamageAreRefusedByName) {
         {"MR_truncated.dcm", "pixel data is truncated: expected 8192 bytes, found 8130"},
         {"rtdose_1frame.dcm", "RT Dose without NumberOfFrames"},
         {"liver_1frame.dcm", "SINGLEBIT"},
-        {"rtplan_truncated.dcm", "cannot be parsed"},
+        {"rtplan_truncated.dcm", "(300a,00b0) at byte 1418 declares 976 bytes, but the file has only 711 left"},
     };
     for (const auto& [name, problem] : cases) {
         const fs::path path = kPydicomFiles / name;
@@ -620,6 +623,229 @@ TEST(PydicomFiles, NonImagesAndDamageAreRefusedByName) {
         EXPECT_EQ(message.find(path.string() + ": "), 0u) << message;
         EXPECT_NE(message.find(problem), std::string::npos) << message;
         EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    }
+}
+
+
+// The structure walk (io/dicom_structure.h) on bytes built here: a writer of data elements in one encoding.
+class DicomBytes {
+public:
+    explicit DicomBytes(io::DicomEncoding e = {}) : e_(e) {}
+    DicomBytes& preamble() {
+        bytes_.assign(128, '\0');
+        bytes_ += "DICM";
+        return *this;
+    }
+    // The file meta group (always explicit VR little endian) naming the data set's transfer syntax.
+    DicomBytes& fileMeta(std::string uid) {
+        const io::DicomEncoding data = e_;
+        e_ = {};
+        if (uid.size() % 2) uid += '\0';
+        element(0x0002, 0x0000, "UL", std::string("\x0c\0\0\0", 4));  // the length of what follows
+        element(0x0002, 0x0010, "UI", uid);
+        e_ = data;
+        return *this;
+    }
+    // A header with the given length (0xffffffff: undefined), followed by nothing.
+    DicomBytes& header(std::uint16_t g, std::uint16_t el, const std::string& vr, std::uint32_t length) {
+        u16(g), u16(el);
+        const bool item = g == 0xfffe;
+        if (!e_.explicitVr || item) return u32(length);
+        bytes_ += vr;
+        const bool longForm = vr == "OB" || vr == "OW" || vr == "SQ" || vr == "UN" || vr == "UT";
+        return longForm ? (u16(0), u32(length)) : u16(static_cast<std::uint16_t>(length));
+    }
+    DicomBytes& element(std::uint16_t g, std::uint16_t el, const std::string& vr, const std::string& value) {
+        header(g, el, vr, static_cast<std::uint32_t>(value.size()));
+        bytes_ += value;
+        return *this;
+    }
+    DicomBytes& item(std::uint32_t length = kUndefined) { return header(0xfffe, 0xe000, "", length); }
+    DicomBytes& itemEnd() { return header(0xfffe, 0xe00d, "", 0); }
+    DicomBytes& sequenceEnd() { return header(0xfffe, 0xe0dd, "", 0); }
+    DicomBytes& raw(const std::string& b) {
+        bytes_ += b;
+        return *this;
+    }
+    std::size_t size() const { return bytes_.size(); }
+    const std::string& bytes() const { return bytes_; }
+
+    // The walk's verdict: "" when the structure is sound.
+    std::string problem() const {
+        std::istringstream in(bytes_);
+        const io::DicomStructure s = io::walkDicomStructure(in, bytes_.size());
+        return s.problem.value_or("");
+    }
+
+    static constexpr std::uint32_t kUndefined = 0xffffffffu;
+
+private:
+    DicomBytes& u16(std::uint16_t v) {
+        const char b[2] = {static_cast<char>(v & 0xff), static_cast<char>(v >> 8)};
+        bytes_ += e_.bigEndian ? std::string{b[1], b[0]} : std::string{b[0], b[1]};
+        return *this;
+    }
+    DicomBytes& u32(std::uint32_t v) {
+        return e_.bigEndian ? (u16(static_cast<std::uint16_t>(v >> 16)), u16(static_cast<std::uint16_t>(v)))
+                            : (u16(static_cast<std::uint16_t>(v)), u16(static_cast<std::uint16_t>(v >> 16)));
+    }
+    io::DicomEncoding e_;
+    std::string bytes_;
+};
+
+const std::string kExplicitLittle = "1.2.840.10008.1.2.1", kImplicitLittle = "1.2.840.10008.1.2",
+                  kExplicitBig = "1.2.840.10008.1.2.2", kJpegBaseline = "1.2.840.10008.1.2.4.50";
+
+// Nested sequences of defined and undefined length, a private UN sequence and native pixel data, in one encoding.
+DicomBytes soundDataSet(io::DicomEncoding e, const std::string& uid) {
+    DicomBytes d(e);
+    d.preamble().fileMeta(uid).element(0x0008, 0x0060, "CS", "CT");
+    // A defined-length sequence holding one defined-length item of one element (8 + 10 bytes).
+    d.header(0x0008, 0x1140, "SQ", 8 + 8 + 2 + (e.explicitVr ? 0 : 2)).item(8 + 2 + (e.explicitVr ? 0 : 2));
+    d.element(0x0008, 0x1150, "UI", e.explicitVr ? "12" : "1234");
+    // An undefined-length sequence of two undefined-length items, the second holding a sequence of its own.
+    d.header(0x0040, 0x0275, "SQ", DicomBytes::kUndefined);
+    d.item().element(0x0040, 0x0007, "LO", "AB").itemEnd();
+    d.item().header(0x0040, 0x0008, "SQ", DicomBytes::kUndefined).item().itemEnd().sequenceEnd().itemEnd();
+    d.sequenceEnd();
+    d.element(0x7fe0, 0x0010, "OW", std::string(8, '\x01'));
+    return d;
+}
+
+TEST(DicomStructure, SoundFilesPassInEveryEncoding) {
+    EXPECT_EQ(soundDataSet({true, false, false}, kExplicitLittle).problem(), "");
+    EXPECT_EQ(soundDataSet({false, false, false}, kImplicitLittle).problem(), "");
+    EXPECT_EQ(soundDataSet({true, true, false}, kExplicitBig).problem(), "");
+    // Encapsulated pixel data: an empty offset table and two fragments up to the sequence delimiter.
+    DicomBytes jpeg;
+    jpeg.preamble().fileMeta(kJpegBaseline).element(0x0008, 0x0060, "CS", "CT");
+    jpeg.header(0x7fe0, 0x0010, "OB", DicomBytes::kUndefined).item(0).item(4).raw("abcd").item(2).raw("ef").sequenceEnd();
+    EXPECT_EQ(jpeg.problem(), "");
+    // An undefined-length UN holds an implicit VR sequence, whatever the file's syntax (PS3.5 §6.2.2).
+    DicomBytes un;
+    un.preamble().fileMeta(kExplicitLittle).header(0x0009, 0x1010, "UN", DicomBytes::kUndefined);
+    un.raw(DicomBytes({false, false, false}).item().element(0x0009, 0x1011, "", "ab").itemEnd().sequenceEnd().bytes());
+    EXPECT_EQ(un.problem(), "");
+}
+
+// Every problem below reached GDCM before this walk existed; the first two made it abort or allocate 1.4 GB.
+TEST(DicomStructure, BrokenStructureIsRefusedWithWhereAndWhat) {
+    const std::string sound = soundDataSet({true, false, false}, kExplicitLittle).bytes();
+    const auto walk = [](const std::string& bytes) {
+        std::istringstream in(bytes);
+        return io::walkDicomStructure(in, bytes.size()).problem.value_or("");
+    };
+    // The file meta group cut short, or with nothing after it: GDCM 3.0.21 asserts.
+    EXPECT_CONTAINS(walk(sound.substr(0, 150)), "cut short");
+    EXPECT_CONTAINS(walk(DicomBytes().preamble().fileMeta(kExplicitLittle).bytes()),
+                    "no data set after the file meta information");
+    EXPECT_CONTAINS(walk(DicomBytes().preamble().raw(std::string(8, 'x')).bytes()), "no file meta information");
+    // A length past the end of the file, of its item, of its sequence.
+    DicomBytes huge;
+    huge.preamble().fileMeta(kExplicitLittle).header(0x0010, 0x0010, "UT", 1431655765u).raw("Doe^John");
+    EXPECT_EQ(huge.problem(), "(0010,0010) at byte " + std::to_string(huge.size() - 8) +
+                                  " declares 1431655765 bytes, but the file has only 8 left");
+    DicomBytes longItem;
+    longItem.preamble().fileMeta(kExplicitLittle).header(0x0008, 0x1140, "SQ", 16).item(400).raw(std::string(8, 'a'));
+    EXPECT_CONTAINS(longItem.problem(), "(fffe,e000) at byte");
+    EXPECT_CONTAINS(longItem.problem(), "declares 400 bytes, but its sequence has only 8 left");
+    DicomBytes pixels;
+    pixels.preamble().fileMeta(kExplicitLittle).header(0x7fe0, 0x0010, "OW", 8192).raw(std::string(100, 'p'));
+    EXPECT_EQ(pixels.problem(), "pixel data is truncated: expected 8192 bytes, found 100");
+    // Undefined length where only sequences and pixel data may have it; items and delimiters out of place.
+    DicomBytes undefined;
+    undefined.preamble().fileMeta(kExplicitLittle).header(0x0010, 0x0010, "UT", DicomBytes::kUndefined).raw("abcdefgh");
+    EXPECT_CONTAINS(undefined.problem(), "(0010,0010) (UT) at byte");
+    EXPECT_CONTAINS(undefined.problem(), "has undefined length, which only sequences and pixel data may have");
+    DicomBytes stray;
+    stray.preamble().fileMeta(kExplicitLittle).item(0).element(0x0008, 0x0060, "CS", "CT");
+    EXPECT_CONTAINS(stray.problem(), "an item or delimiter (fffe,e000) at byte 172 outside a sequence");
+    DicomBytes open;
+    open.preamble().fileMeta(kExplicitLittle).header(0x0040, 0x0275, "SQ", DicomBytes::kUndefined).item();
+    open.element(0x0040, 0x0007, "LO", "AB");
+    EXPECT_CONTAINS(open.problem(), "has no item delimiter");
+    // An explicit VR big endian data set whose first element has no VR (GDCM then reads it as little endian and
+    // allocates what the misread length says); little endian falls back to implicit VR, as GDCM does.
+    DicomBytes noVr({false, true, false});
+    noVr.preamble().fileMeta(kExplicitBig).element(0x0008, 0x0060, "", "CT");
+    EXPECT_CONTAINS(noVr.problem(), "the first element of the explicit VR big endian data set, at byte 172, has no value");
+    EXPECT_EQ(DicomBytes({false, false, false}).preamble().fileMeta(kExplicitLittle).element(0x0008, 0x0060, "", "CT")
+                  .problem(), "");
+    // An item delimiter with a length (a fuzzed copy of pydicom's nested_priv_SQ.dcm made GDCM assert).
+    DicomBytes delimiter;
+    delimiter.preamble().fileMeta(kExplicitLittle).header(0x0040, 0x0275, "SQ", DicomBytes::kUndefined).item();
+    delimiter.element(0x0040, 0x0007, "LO", "AB").header(0xfffe, 0xe00d, "", 6912).sequenceEnd();
+    EXPECT_CONTAINS(delimiter.problem(), "the delimiter (fffe,e00d) at byte");
+    EXPECT_CONTAINS(delimiter.problem(), "has length 6912 instead of 0");
+    DicomBytes notAnItem;
+    notAnItem.preamble().fileMeta(kExplicitLittle).header(0x0040, 0x0275, "SQ", DicomBytes::kUndefined);
+    notAnItem.element(0x0040, 0x0007, "LO", "AB").sequenceEnd();
+    EXPECT_CONTAINS(notAnItem.problem(), "a sequence holds (0040,0007) at byte");
+    DicomBytes fragment;
+    fragment.preamble().fileMeta(kJpegBaseline).header(0x7fe0, 0x0010, "OB", DicomBytes::kUndefined).item(0);
+    fragment.item(DicomBytes::kUndefined).sequenceEnd();
+    EXPECT_CONTAINS(fragment.problem(), "encapsulated pixel data holds (fffe,e000)");
+    // An invalid value representation, and a meta group with a sequence in it.
+    DicomBytes badVr;
+    badVr.preamble().fileMeta(kExplicitLittle).element(0x0008, 0x0060, "CS", "CT").element(0x0008, 0x0070, "zz", "ab");
+    EXPECT_CONTAINS(badVr.problem(), "data element (0008,0070) at byte 182 has no valid value representation");
+    DicomBytes metaSequence;
+    metaSequence.preamble().fileMeta(kExplicitLittle).header(0x0002, 0x0100, "SQ", 0).element(0x0008, 0x0060, "CS", "CT");
+    EXPECT_CONTAINS(metaSequence.problem(), "the file meta information holds (0002,0100) as a sequence");
+    // Image Pixel attributes GDCM asserts on, in either byte order.
+    for (const bool big : {false, true}) {
+        const io::DicomEncoding e{true, big, false};
+        const std::string uid = big ? kExplicitBig : kExplicitLittle;
+        const std::string seventyOne = big ? std::string("\0G", 2) : std::string("G\0", 2);
+        EXPECT_EQ(DicomBytes(e).preamble().fileMeta(uid).element(0x0028, 0x0002, "US", seventyOne).problem(),
+                  "SamplesPerPixel (0028,0002) is 71, which no image can have");
+        const std::string sixteen = big ? std::string("\0\x10", 2) : std::string("\x10\0", 2);
+        const std::string twelve = big ? std::string("\0\x0c", 2) : std::string("\x0c\0", 2);
+        EXPECT_EQ(DicomBytes(e).preamble().fileMeta(uid).element(0x0028, 0x0100, "US", twelve)
+                      .element(0x0028, 0x0101, "US", sixteen).problem(),
+                  "BitsStored (0028,0101) is 16 with BitsAllocated 12");
+    }
+    EXPECT_EQ(DicomBytes().preamble().fileMeta(kExplicitLittle).element(0x0028, 0x0103, "US", std::string("\x01\0\x01\0", 4)).problem(),
+              "PixelRepresentation (0028,0103) is not one 16-bit value");
+    // Nesting deeper than kDicomMaxSequenceDepth.
+    DicomBytes deep;
+    deep.preamble().fileMeta(kExplicitLittle);
+    for (int level = 0; level <= io::kDicomMaxSequenceDepth; ++level)
+        deep.header(0x0040, 0x0275, "SQ", DicomBytes::kUndefined).item();
+    EXPECT_CONTAINS(deep.problem(), "sequences nested deeper than 64");
+}
+
+// No false refusals: every file of pydicom's test set that GDCM itself reads passes the walk, except the ones the
+// walk exists to catch (a truncated pixel data element GDCM pads, a DICOMDIR whose item runs past its sequence,
+// on which GDCM aborts).
+TEST(PydicomFiles, EveryFileGdcmReadsPassesTheStructureWalk) {
+    REQUIRE_PYDICOM_FILES();
+    int walked = 0;
+    for (const auto& entry : fs::recursive_directory_iterator(kPydicomFiles)) {
+        const fs::path& path = entry.path();
+        if (!entry.is_regular_file() || path.extension() == ".txt" || path.extension() == ".json" ||
+            path.extension() == ".dump" || path.filename() == "DICOMDIR-nooffset")
+            continue;
+        std::ifstream in(path, std::ios::binary);
+        const io::DicomStructure s = io::walkDicomStructure(in, fs::file_size(path));
+        gdcm::Reader reader;
+        reader.SetFileName(path.c_str());
+        const bool gdcmReads = reader.Read();
+        SCOPED_TRACE(path.string() + ": " + s.problem.value_or("sound"));
+        if (path.filename() == "MR_truncated.dcm") {
+            EXPECT_TRUE(gdcmReads);
+            EXPECT_TRUE(s.problem);
+        } else if (gdcmReads) {
+            EXPECT_FALSE(s.problem);
+            ++walked;
+        }
+    }
+    EXPECT_GT(walked, 40);
+    const fs::path nooffset = kPydicomFiles / "dicomdirtests" / "DICOMDIR-nooffset";
+    if (fs::exists(nooffset)) {
+        std::ifstream in(nooffset, std::ios::binary);
+        EXPECT_CONTAINS(io::walkDicomStructure(in, fs::file_size(nooffset)).problem.value_or(""),
+                        "declares 248 bytes, but its sequence has only 224 left");
     }
 }
 

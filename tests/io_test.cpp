@@ -77,8 +77,6 @@ std::string compress(std::string_view data, bool gzip) {
     return out;
 }
 
-#define EXPECT_CONTAINS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)
-
 void expectNear(const glm::dvec3& a, const glm::dvec3& b, double tolerance) {
     for (int i = 0; i < 3; ++i) EXPECT_NEAR(a[i], b[i], tolerance) << "component " << i;
 }

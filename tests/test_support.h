@@ -25,3 +25,6 @@ std::string thrown(const std::function<void()>& f) {
 }
 
 }  // namespace volscope::test
+
+// That `text` holds `part`, printing the whole text when it does not.
+#define EXPECT_CONTAINS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)

@@ -7,6 +7,7 @@ find_package(GDCM 3.0 CONFIG REQUIRED)
 add_library(volscope_io STATIC
   atomic_write.cpp
   dicom.cpp
+  dicom_structure.cpp
   image_io.cpp
   inv3.cpp
   metaimage.cpp

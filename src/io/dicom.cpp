@@ -24,6 +24,7 @@
 #include <numbers>
 #include <optional>
 
+#include "io/dicom_structure.h"
 #include "io/io_detail.h"
 
 namespace volscope {
@@ -89,26 +90,21 @@ std::string sopClassName(const gdcm::File& file) {
     return ms.GetString();
 }
 
-// Whether the file starts with DICOM's 128-byte preamble and "DICM". Such a file whose file meta information is cut
-// short is refused here: GDCM 3.0.21 asserts (aborts) on it rather than failing the read.
-bool hasDicomPreamble(const fs::path& path) {
+// What a file is, once its data element structure has been walked (dicom_structure.h) and before GDCM reads it.
+// A file with the DICM prefix whose structure is broken is damaged; one without the prefix is taken for another
+// kind of file (folders hold READMEs and thumbnails beside the images).
+enum class DicomFile { NotDicom, WithoutPreamble, WithPreamble };
+
+DicomFile checkStructure(const fs::path& path, std::string* why = nullptr) {
     std::ifstream in(path, std::ios::binary);
-    unsigned char head[144] = {};
-    in.read(reinterpret_cast<char*>(head), sizeof head);
-    const auto got = static_cast<std::size_t>(in.gcount());
-    if (got < 132 || std::memcmp(head + 128, "DICM", 4) != 0) return false;
     std::error_code ec;
     const std::uint64_t size = fs::file_size(path, ec);
-    // (0002,0000) FileMetaInformationGroupLength, UL, explicit VR little endian: the meta group's length after it.
-    std::uint64_t metaEnd = 144;
-    if (got == sizeof head && head[132] == 0x02 && head[133] == 0 && head[134] == 0 && head[135] == 0 &&
-        head[136] == 'U' && head[137] == 'L')
-        metaEnd += std::uint64_t{head[140]} | std::uint64_t{head[141]} << 8 | std::uint64_t{head[142]} << 16 |
-                   std::uint64_t{head[143]} << 24;
-    if (ec || size < metaEnd)
-        throw DamagedFile(path, "file meta information is truncated (" + std::to_string(size) + " bytes, " +
-                                    std::to_string(metaEnd) + " needed)");
-    return true;
+    if (!in || ec) throw FileError(path, "cannot open the file");
+    const io::DicomStructure s = io::walkDicomStructure(in, size);
+    if (!s.problem) return s.hasPreamble ? DicomFile::WithPreamble : DicomFile::WithoutPreamble;
+    if (s.hasPreamble) throw DamagedFile(path, *s.problem);
+    if (why) *why = *s.problem;
+    return DicomFile::NotDicom;
 }
 
 // Millimetres in messages, rounded to 0.1 um so that positions written with a few decimals read cleanly.
@@ -188,7 +184,9 @@ std::vector<Header> scanDirectory(const fs::path& dir, int& dicomFiles) {
     std::vector<Header> headers;
     dicomFiles = 0;
     for (const fs::path& path : paths) {
-        const bool preamble = hasDicomPreamble(path);
+        const DicomFile kind = checkStructure(path);
+        if (kind == DicomFile::NotDicom) continue;
+        const bool preamble = kind == DicomFile::WithPreamble;
         gdcm::Reader reader;
         reader.SetFileName(path.c_str());
         if (!reader.ReadUpToTag(kPixelData)) {
@@ -439,46 +437,10 @@ std::vector<char> decodePixels(const fs::path& path, const gdcm::Image& image, u
     return buffer;
 }
 
-// GDCM pads native pixel data that a truncated file cuts short (pydicom's MR_truncated.dcm reads as a full image),
-// so the length of the pixel data element is checked against the file: its header is found by its tag and length.
-void checkPixelDataComplete(const fs::path& path, const gdcm::DataSet& ds) {
-    if (!ds.FindDataElement(kPixelData)) return;
-    const gdcm::VL vl = ds.GetDataElement(kPixelData).GetVL();
-    if (vl.IsUndefined()) return;  // encapsulated (compressed): a cut stream fails to decode instead
-    const std::uint64_t length = static_cast<std::uint32_t>(vl);
-    std::ifstream in(path, std::ios::binary);
-    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const auto u32 = [&](std::size_t at, bool big) {
-        std::uint64_t v = 0;
-        for (int b = 0; b < 4; ++b)
-            v |= std::uint64_t{static_cast<unsigned char>(bytes[at + static_cast<std::size_t>(big ? 3 - b : b)])} << (8 * b);
-        return v;
-    };
-    for (const bool big : {false, true}) {
-        const std::string tag = big ? std::string("\x7f\xe0\x00\x10", 4) : std::string("\xe0\x7f\x10\x00", 4);
-        for (std::size_t at = bytes.find(tag); at != std::string::npos; at = bytes.find(tag, at + 1)) {
-            std::size_t header = 0;
-            const std::string vr = bytes.substr(at + 4, 2);
-            if (at + 12 <= bytes.size() && (vr == "OW" || vr == "OB" || vr == "OF" || vr == "OD" || vr == "UN") &&
-                u32(at + 8, big) == length)
-                header = 12;  // explicit VR: tag, VR, 2 reserved bytes, 32-bit length
-            else if (at + 8 <= bytes.size() && u32(at + 4, big) == length)
-                header = 8;  // implicit VR: tag, 32-bit length
-            if (header == 0) continue;
-            const std::uint64_t found = bytes.size() - (at + header);
-            if (found < length)
-                throw DamagedFile(path, "pixel data is truncated: expected " + std::to_string(length) +
-                                            " bytes, found " + std::to_string(found));
-            return;
-        }
-    }
-}
-
 // Reads a file's image with GDCM after its header has been read and checked; its failure is damage.
 void readImage(const fs::path& path, gdcm::ImageReader& reader) {
     reader.SetFileName(path.c_str());
     if (!reader.Read()) throw DamagedFile(path, "image cannot be read (truncated or damaged pixel data)");
-    checkPixelDataComplete(path, reader.GetFile().GetDataSet());
 }
 
 glm::dvec3 unit(const fs::path& path, const glm::dvec3& v, std::string_view what) {
@@ -596,7 +558,10 @@ std::optional<std::vector<glm::dvec3>> framePositions(const gdcm::DataSet& ds, u
 Volume readFile(const fs::path& path, const ReadOptions& options) {
     Header h;
     {
-        const bool preamble = hasDicomPreamble(path);
+        std::string why;
+        const DicomFile kind = checkStructure(path, &why);
+        if (kind == DicomFile::NotDicom) throw NotMyFormat(path, "not a DICOM file (" + why + ")");
+        const bool preamble = kind == DicomFile::WithPreamble;
         gdcm::Reader plain;
         plain.SetFileName(path.c_str());
         if (!plain.Read()) {
