@@ -12,7 +12,9 @@
 #include <gdcmWriter.h>
 #include <gdcmTrace.h>
 
+#include <signal.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -30,6 +32,7 @@
 #include "core/error.h"
 #include "core/generators.h"
 #include "io/dicom.h"
+#include "io/child_process.h"
 #include "io/dicom_structure.h"
 #include "io/volume_reader.h"
 #include "test_support.h"
@@ -712,6 +715,21 @@ DicomBytes soundDataSet(io::DicomEncoding e, const std::string& uid) {
     return d;
 }
 
+// A raw deflate stream (RFC 1951), as the Deflated Explicit VR Little Endian syntax stores its data set.
+std::string rawDeflate(const std::string& bytes) {
+    z_stream z{};
+    deflateInit2(&z, Z_BEST_COMPRESSION, Z_DEFLATED, -MAX_WBITS, 8, Z_DEFAULT_STRATEGY);
+    std::string out(deflateBound(&z, static_cast<uLong>(bytes.size())), '\0');
+    z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(bytes.data()));
+    z.avail_in = static_cast<uInt>(bytes.size());
+    z.next_out = reinterpret_cast<Bytef*>(out.data());
+    z.avail_out = static_cast<uInt>(out.size());
+    deflate(&z, Z_FINISH);
+    out.resize(z.total_out);
+    deflateEnd(&z);
+    return out;
+}
+
 TEST(DicomStructure, SoundFilesPassInEveryEncoding) {
     EXPECT_EQ(soundDataSet({true, false, false}, kExplicitLittle).problem(), "");
     EXPECT_EQ(soundDataSet({false, false, false}, kImplicitLittle).problem(), "");
@@ -752,6 +770,15 @@ TEST(DicomStructure, BrokenStructureIsRefusedWithWhereAndWhat) {
     DicomBytes pixels;
     pixels.preamble().fileMeta(kExplicitLittle).header(0x7fe0, 0x0010, "OW", 8192).raw(std::string(100, 'p'));
     EXPECT_EQ(pixels.problem(), "pixel data is truncated: expected 8192 bytes, found 100");
+    // The same inside a deflated data set, which is inflated and walked (GDCM allocated 1.9 GB for a fuzzed one).
+    const std::string deflated = "1.2.840.10008.1.2.1.99";
+    const std::string inner = DicomBytes().element(0x0008, 0x0060, "CS", "CT").header(0x0010, 0x0010, "UT", 1900000000u)
+                                  .raw("Doe^John").bytes();
+    EXPECT_EQ(DicomBytes().preamble().fileMeta(deflated).raw(rawDeflate(inner)).problem(),
+              "(0010,0010) at byte 22 declares 1900000000 bytes, but the file has only 8 left");
+    EXPECT_EQ(DicomBytes().preamble().fileMeta(deflated).raw(rawDeflate(inner.substr(0, 10))).problem(), "");
+    EXPECT_CONTAINS(DicomBytes().preamble().fileMeta(deflated).raw(rawDeflate(inner).substr(0, 12)).problem(),
+                    "the deflated data set cannot be inflated");
     // Undefined length where only sequences and pixel data may have it; items and delimiters out of place.
     DicomBytes undefined;
     undefined.preamble().fileMeta(kExplicitLittle).header(0x0010, 0x0010, "UT", DicomBytes::kUndefined).raw("abcdefgh");
@@ -846,6 +873,79 @@ TEST(PydicomFiles, EveryFileGdcmReadsPassesTheStructureWalk) {
         std::ifstream in(nooffset, std::ios::binary);
         EXPECT_CONTAINS(io::walkDicomStructure(in, fs::file_size(nooffset)).problem.value_or(""),
                         "declares 248 bytes, but its sequence has only 224 left");
+    }
+}
+
+
+// Reading in a child process (io/child_process.h): what the child returns or throws arrives whole in the parent, a
+// failed assertion in the child (as GDCM's are) is the file's damage, and a crash stays a bug.
+TEST(ChildProcess, VolumesSeriesAndErrorsArriveWhole) {
+    Volume v = makeMarschnerLobb(9);
+    v.description = "Marschner-Lobb";
+    v.modality = "MR";
+    v.notes = {"first note", "second"};
+    const Volume back = io::readInChildProcess("ml.dcm", "GDCM", std::function<Volume()>([&] { return v; }));
+    EXPECT_EQ(back.dims(), v.dims());
+    EXPECT_EQ(back.geometry().direction, v.geometry().direction);
+    EXPECT_EQ(back.geometry().origin, v.geometry().origin);
+    EXPECT_EQ(back.scalarType(), v.scalarType());
+    EXPECT_TRUE(back.voxels() == v.voxels());
+    EXPECT_EQ(back.description, v.description);
+    EXPECT_EQ(back.modality, "MR");
+    EXPECT_EQ(back.notes, v.notes);
+
+    DicomSeriesInfo info{"1.2.3", "head", "CT", 108, 256, 256, {"a.dcm", "b.dcm"}};
+    const auto series = io::readInChildProcess(
+        "dir", "GDCM", std::function<std::vector<DicomSeriesInfo>()>([&] { return std::vector{info, info}; }));
+    ASSERT_EQ(series.size(), 2u);
+    EXPECT_EQ(series[1].uid, "1.2.3");
+    EXPECT_EQ(series[1].sliceCount, 108);
+    EXPECT_EQ(series[1].files, info.files);
+
+    const std::string damaged = thrown<DamagedFile>([] {
+        io::readInChildProcess("x.dcm", "GDCM", std::function<Volume()>([]() -> Volume {
+            throw DamagedFile("x.dcm", "pixel data is truncated");
+        }));
+    });
+    EXPECT_EQ(damaged, "x.dcm: pixel data is truncated");
+    EXPECT_EQ(thrown<NotMyFormat>([] {
+                  io::readInChildProcess("y", "GDCM", std::function<Volume()>([]() -> Volume {
+                      throw NotMyFormat("y", "not a DICOM file");
+                  }));
+              }),
+              "y: not a DICOM file");
+}
+
+}  // namespace
+}  // namespace volscope
+
+// What assert() calls when its check fails, as GDCM's do (glibc declares it only without NDEBUG).
+extern "C" [[noreturn]] void __assert_fail(const char* assertion, const char* file, unsigned int line,
+                                           const char* function) noexcept;
+
+namespace volscope {
+namespace {
+
+TEST(ChildProcess, AFailedAssertionIsTheFilesDamageAndACrashIsABug) {
+    const std::string asserted = thrown<DamagedFile>([] {
+        io::readInChildProcess("z.dcm", "GDCM", std::function<Volume()>([]() -> Volume {
+            __assert_fail("pi != PhotometricInterpretation::UNKNOW", "/build/gdcmPixmapReader.cxx", 633, "ReadImage");
+        }));
+    });
+    EXPECT_EQ(asserted, "z.dcm: GDCM cannot read it: its check `pi != PhotometricInterpretation::UNKNOW` "
+                        "(gdcmPixmapReader.cxx:633) failed, so the file is damaged or holds values GDCM does not take");
+    try {
+        io::readInChildProcess("w.dcm", "GDCM", std::function<Volume()>([]() -> Volume {
+            ::signal(SIGSEGV, SIG_DFL);
+            ::raise(SIGSEGV);
+            _exit(0);
+        }));
+        ADD_FAILURE() << "a crashed child read as a volume";
+    } catch (const FileError& e) {
+        ADD_FAILURE() << "a crash taken for the file's fault: " << e.what();
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::Internal);
+        EXPECT_CONTAINS(e.what(), "w.dcm: GDCM's reader crashed (signal ");
     }
 }
 

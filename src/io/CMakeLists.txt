@@ -6,6 +6,7 @@ find_package(GDCM 3.0 CONFIG REQUIRED)
 
 add_library(volscope_io STATIC
   atomic_write.cpp
+  child_process.cpp
   dicom.cpp
   dicom_structure.cpp
   image_io.cpp

@@ -18,12 +18,14 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <map>
 #include <mutex>
 #include <numbers>
 #include <optional>
 
+#include "io/child_process.h"
 #include "io/dicom_structure.h"
 #include "io/io_detail.h"
 
@@ -737,20 +739,26 @@ public:
 
 }  // namespace
 
+// GDCM reads in a child process (io/child_process.h): an assertion of GDCM's on a damaged file then ends the child,
+// and volscope says so, instead of aborting.
 std::vector<DicomSeriesInfo> listDicomSeries(const fs::path& dir) {
-    setUpGdcm();
-    int dicomFiles = 0;
-    const std::vector<Header> headers = scanDirectory(dir, dicomFiles);
-    if (headers.empty()) throw FileError(dir, "no DICOM image files");
-    return groupSeries(headers);
+    return io::readInChildProcess(dir, "GDCM", std::function<std::vector<DicomSeriesInfo>()>([&] {
+        setUpGdcm();
+        int dicomFiles = 0;
+        const std::vector<Header> headers = scanDirectory(dir, dicomFiles);
+        if (headers.empty()) throw FileError(dir, "no DICOM image files");
+        return groupSeries(headers);
+    }));
 }
 
 Volume readDicom(const fs::path& path, const ReadOptions& options) {
-    setUpGdcm();
     std::error_code ec;
-    if (fs::is_directory(path, ec)) return readDirectory(path, options);
-    if (!fs::exists(path, ec)) throw FileError(path, "no such file");
-    return readFile(path, options);
+    const bool folder = fs::is_directory(path, ec);
+    if (!folder && !fs::exists(path, ec)) throw FileError(path, "no such file");
+    return io::readInChildProcess(path, "GDCM", std::function<Volume()>([&] {
+        setUpGdcm();
+        return folder ? readDirectory(path, options) : readFile(path, options);
+    }));
 }
 
 namespace io {
