@@ -185,6 +185,7 @@ void expectUniformBox(const VolumeGeometry& g) {
         {Projection::Orthographic, 37, -23, 11, 1}, {Projection::Perspective, 0, 0, 0, 1},
         {Projection::Perspective, 45, 45, 0, 1},    {Projection::Perspective, -71, 33, 17, 1},
         {Projection::Perspective, 20, 10, 0, 0.15},  // close: strong perspective scaling
+        {Projection::Perspective, 20, 10, 0, 0.05},  // the eye inside the box
     };
     const glm::dmat4 worldFromIndex = g.worldFromIndex();
     double worstRatio = 0.0;
@@ -326,6 +327,103 @@ TEST(ShearWarpRenderer, ImageIsContinuousAcrossThePrincipalAxisSwitch) {
     // the step across is somewhat larger than a 0.2-degree step on one side. 3x the larger neighbour still rules
     // out a jump (a wrong shear or a missing opacity correction gives 10-100x).
     EXPECT_LT(across, 3.0 * std::max(before, after));
+}
+
+// --- A perspective eye inside the volume ----------------------------------------------------------------------
+
+// A linear field, unshaded, semi-transparent, on an 11x10x9 grid (the stress suite's), with a perspective eye on a
+// line from outside the box to near its centre (frameVolume's distance times `distanceScale`).
+struct EyeInsideScene {
+    VolumeGeometry g;
+    Scene scene;
+    RenderSettings settings;
+    EyeInsideScene() : g(grid()), scene(field(g), tf()) {
+        scene.material.shade = false;
+        scene.background = glm::dvec3(0.25, 0.5, 0.125);
+        settings.width = settings.height = 24;
+        settings.stepVoxels = 0.25;
+    }
+    static VolumeGeometry grid() {
+        VolumeGeometry g;
+        g.dims = {11, 10, 9};
+        return g;
+    }
+    static std::shared_ptr<const Volume> field(const VolumeGeometry& g) {
+        return makeFloatVolume(g, [](int i, int j, int k) { return 40.0 + 3.0 * i + 2.0 * j + 4.0 * k; });
+    }
+    static TransferFunction tf() {
+        TransferFunction tf;
+        tf.opacityPoints = {{20.0, 0.0}, {60.0, 0.2}, {100.0, 0.6}};
+        tf.colorPoints = {{0.0, {0.2, 0.3, 0.9}}, {50.0, {0.9, 0.5, 0.2}}, {100.0, {1.0, 0.95, 0.9}}};
+        return tf;
+    }
+    Camera camera(double azimuth, double distanceScale) const {
+        return cameraFor(g, {Projection::Perspective, azimuth, 15.0, 0.0, distanceScale});
+    }
+    bool eyeInside(const Camera& camera) const {
+        const glm::dvec3 e = glm::dvec3(g.indexFromWorld() * glm::dvec4(camera.eye(), 1.0));
+        return glm::all(glm::greaterThan(e, g.boxMinIndex())) && glm::all(glm::lessThan(e, g.boxMaxIndex()));
+    }
+};
+
+TEST(ShearWarpRenderer, EyeInsideTheVolumeMatchesTheReference) {
+    // With the eye inside, the front slice is a fraction of a voxel from it. Two things went wrong there: the
+    // reference slice (one intermediate pixel a voxel) was that front slice, so the whole 24-pixel view was warped
+    // from 3x3 intermediate rays, and the slices behind it were sampled once every several voxels; and the first
+    // slice's sample stood for a whole slab, where the ray starts at the eye (RMSE 0.006-0.075 here before). Measured now: RMSE 0.0004-0.0039 on this smooth field (0.0005 from outside); 0.006
+    // leaves room for the slices' placement, which shifts by up to half a slice as the eye moves.
+    EyeInsideScene s;
+    for (double azimuth : {0.0, 37.0, 90.0, 200.0})
+        for (double distanceScale : {0.02, 0.06, 0.1}) {
+            const Camera camera = s.camera(azimuth, distanceScale);
+            ASSERT_TRUE(s.eyeInside(camera));
+            ShearWarpRenderer renderer;
+            const Image sw = renderWith(renderer, s.scene, camera, s.settings);
+            const ShearWarpFactorization& f = renderer.lastFactorization();
+            const ImageDifference d = compareImages(sw, reference(s.scene, camera, s.settings));
+            std::printf("eye inside, az %.0f, distance x%.2f: intermediate %dx%d, first slice thickness %.2f, %s\n",
+                        azimuth, distanceScale, f.intermediateSize.x, f.intermediateSize.y, f.firstSliceThickness,
+                        describe(d).c_str());
+            EXPECT_LT(d.rmse, 0.006) << "az " << azimuth << ", distance x" << distanceScale;
+            // Every slice is sampled at least once a voxel (at the front slice's scale 1, the back ones were not).
+            for (int n = 0; n < f.sliceCount; ++n)
+                EXPECT_GE(f.sliceScale(f.firstSlice + n * f.sliceStep), 1.0 - 1e-9) << "slice " << n;
+        }
+}
+
+TEST(ShearWarpRenderer, ImageIsContinuousAsTheEyeEntersTheVolume) {
+    // The eye moves in steps of 1% of frameVolume's distance (0.3-0.4 voxel) from well outside the box, through its
+    // face, to near its centre, crossing slices on the way. The view itself changes from step to step (the
+    // reference's images differ by RMSE 0.0011-0.0042); shear-warp's steps follow the reference's within 0.002
+    // (measured 0.0008 at most, where the eye crosses slice 0 next to the face) and stay within 0.006 of it
+    // (measured 0.0014 at most). Before the fix, entering the box jumped by 0.05 and more.
+    EyeInsideScene s;
+    Image previous, previousReference;
+    int inside = 0, outside = 0;
+    double worstVsReference = 0.0, worstStepDifference = 0.0;
+    for (int n = 30; n >= 2; --n) {
+        const double distanceScale = 0.01 * n;
+        const Camera camera = s.camera(20.0, distanceScale);
+        (s.eyeInside(camera) ? inside : outside)++;
+        const Image sw = shearWarp(s.scene, camera, s.settings);
+        const Image ref = reference(s.scene, camera, s.settings);
+        SCOPED_TRACE(testing::Message() << "distance x" << distanceScale << (s.eyeInside(camera) ? " (inside)" : ""));
+        const double vsReference = compareImages(sw, ref).rmse;
+        worstVsReference = std::max(worstVsReference, vsReference);
+        EXPECT_LT(vsReference, 0.006);
+        if (previous.width) {
+            const double step = compareImages(sw, previous).rmse;
+            const double referenceStep = compareImages(ref, previousReference).rmse;
+            worstStepDifference = std::max(worstStepDifference, std::abs(step - referenceStep));
+            EXPECT_LT(std::abs(step - referenceStep), 0.002) << "step " << step << ", reference's " << referenceStep;
+        }
+        previous = sw;
+        previousReference = ref;
+    }
+    std::printf("eye entering the volume: worst RMSE against the reference %.5f, worst step difference %.5f\n",
+                worstVsReference, worstStepDifference);
+    EXPECT_GT(inside, 5);
+    EXPECT_GT(outside, 5);
 }
 
 // --- Against the reference ------------------------------------------------------------------------------------

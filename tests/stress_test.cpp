@@ -94,9 +94,7 @@ const RendererUnderTest kCpuRenderers[] = {
     {"shearwarp", kShearWarpTolerance, false,
      {{"spike", "pre-classification: voxels are classified before interpolation, so a TF spike narrower than the "
                 "value step between neighbouring voxels is seen at voxels, not where the field crosses it (RMSE 0.12 "
-                "along the ramp); inherent to the method"},
-      {"inside", "eye inside the volume (perspective): the image is uniformly darker than the reference's (RMSE "
-                 "0.10), as if slices in front of the eye were partly missed"}}},
+                "along the ramp); inherent to the method"}}},
 };
 
 // Renderers that need an OpenGL context (test label gl); skipped with a message where none can be made.

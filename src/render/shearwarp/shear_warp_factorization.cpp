@@ -14,6 +14,15 @@ namespace {
 // The reference clips its rays at the eye (t >= 0), so what is lost is at most this thin slab in front of the eye.
 constexpr double kMinSliceDistanceFromEye = 1e-3;
 
+// Perspective: Lacroute puts the reference slice (scale 1, one intermediate pixel a voxel) at the front slice, and the
+// slices behind it are sampled more coarsely. With the eye inside the volume, or just outside it, the front slice is
+// a fraction of a voxel from the eye and the whole view crosses it within a voxel or two: the image was warped from
+// 3x3 intermediate rays. So the reference slice moves back, toward the back slice (at which every slice is sampled at
+// least once a voxel), but no farther than where the intermediate image has this many pixels per final pixel
+// (linear, at the image centre): 0.5 is a voxel magnified 2x, about what a parallel view of the stress suite's small
+// volumes shows. Eyes at frameVolume's distance, whose front slice is nearly as far as the back one, barely change.
+constexpr double kMinIntermediatePerImagePixel = 0.5;
+
 glm::dvec3 transformPoint(const glm::dmat4& m, const glm::dvec3& p) {
     const glm::dvec4 h = m * glm::dvec4(p, 1.0);
     return glm::dvec3(h) / h.w;
@@ -59,13 +68,12 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     // Viewing direction in index space: for perspective, from the eye toward the centre of the box.
     const glm::dvec3 eyeIndex = transformPoint(indexFromWorld, camera.eye());
     const glm::dvec3 centerIndex = 0.5 * (boxMin + boxMax);
-    glm::dvec3 direction;
-    if (f.perspective) {
-        direction = centerIndex - eyeIndex;
-    } else {
-        const glm::dvec3 forwardWorld = glm::dvec3(glm::inverse(viewFromWorld) * glm::dvec4(0, 0, -1, 0));
-        direction = glm::dvec3(indexFromWorld * glm::dvec4(forwardWorld, 0.0));
-    }
+    const glm::dvec3 forwardWorld = glm::dvec3(glm::inverse(viewFromWorld) * glm::dvec4(0, 0, -1, 0));
+    glm::dvec3 direction = glm::dvec3(indexFromWorld * glm::dvec4(forwardWorld, 0.0));
+    // Perspective from outside the box: toward its centre. From inside, the box is all around the eye and only the
+    // slices ahead are drawn: the axis comes from the viewing direction (the centre may even be behind the eye).
+    const bool eyeInBox = glm::all(glm::greaterThan(eyeIndex, boxMin)) && glm::all(glm::lessThan(eyeIndex, boxMax));
+    if (f.perspective && !eyeInBox) direction = centerIndex - eyeIndex;
     // Principal axis: the largest component of the direction in index space. Ties go to the lower axis, so the
     // choice is deterministic; the image is continuous across the switch either way.
     int c = 0;
@@ -99,18 +107,8 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     }
     f.firstSlice = kFront;
     f.sliceCount = std::max(0, (kBack - kFront) * f.sliceStep + 1);
-
-    if (f.perspective) {
-        f.referenceSlice = f.firstSlice;
-        const double s_w = 1.0 / (f.referenceSlice - f.eyeObject.z);
-        f.perspectiveCoefficient = s_w;
-        f.shearCoefficients = glm::dvec2(f.eyeObject.x, f.eyeObject.y) * s_w;
-    } else {
-        f.referenceSlice = 0.0;
-        f.perspectiveCoefficient = 0.0;
-        f.shearCoefficients = glm::dvec2(-d.x / d.z, -d.y / d.z);
-        f.sampleSpacingMm = glm::length(f.worldFromObject * glm::dvec3(-f.shearCoefficients, 1.0));
-    }
+    if (f.perspective && f.eyeObject.z > boxMin[c] && f.eyeObject.z < boxMax[c])
+        f.firstSliceThickness = (f.firstSlice + 0.5 * f.sliceStep - f.eyeObject.z) * f.sliceStep;
 
     // M_shear without its translation, then the warp without it, to find what of the intermediate plane is seen.
     auto shearMatrix = [&](const glm::dvec2& t) {
@@ -138,6 +136,45 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
             for (int row = 0; row < 3; ++row) m[col][row] = warp[cols[col]][rows[row]];
         return m;
     };
+
+    // Perspective: the reference slice kr, at distance (kr - e_k) along k from the eye; s_w = 1 / (kr - e_k), and the
+    // eye's foot point is at (0, 0) of the untranslated intermediate plane.
+    auto setReferenceSlice = [&](double kr) {
+        f.referenceSlice = kr;
+        const double s_w = 1.0 / (kr - f.eyeObject.z);
+        f.perspectiveCoefficient = s_w;
+        f.shearCoefficients = glm::dvec2(f.eyeObject.x, f.eyeObject.y) * s_w;
+    };
+    if (f.perspective) {
+        setReferenceSlice(f.firstSlice);
+        // Intermediate pixels per final pixel at the image centre: sqrt |det d(u, w) / d(x, y)| of the perspective map.
+        // The plane at kr scales with its distance from the eye, so this figure does too.
+        const glm::dmat3 fromImage = glm::inverse(warp2D(warpFor(shearMatrix(glm::dvec2(0.0)))));
+        bool allInFront = true;  // else the preimage of the view is unbounded: keep the front slice (the old way)
+        for (const glm::dvec2 corner : {glm::dvec2(-0.5, -0.5), glm::dvec2(width - 0.5, -0.5),
+                                        glm::dvec2(-0.5, height - 0.5), glm::dvec2(width - 0.5, height - 0.5)})
+            allInFront = allInFront && (fromImage * glm::dvec3(corner, 1.0)).z > 0.0;
+        const glm::dvec3 h = fromImage * glm::dvec3(0.5 * (width - 1), 0.5 * (height - 1), 1.0);
+        if (allInFront && f.sliceCount > 0 && h.z > 0.0) {
+            // d(u/h.z)/dx = (dx.x - u dx.z) / h.z, for x and y.
+            const glm::dvec3 dx = fromImage[0], dy = fromImage[1];
+            const double u = h.x / h.z, w = h.y / h.z;
+            const double det = ((dx.x - u * dx.z) * (dy.y - w * dy.z) - (dx.y - w * dx.z) * (dy.x - u * dy.z)) /
+                               (h.z * h.z);
+            const double perPixel = std::sqrt(std::abs(det));
+            // Distances from the eye along k, in slices.
+            const double front = (f.firstSlice - f.eyeObject.z) * f.sliceStep, back = front + (f.sliceCount - 1);
+            if (perPixel > 0.0 && perPixel < kMinIntermediatePerImagePixel) {
+                const double fine = front * kMinIntermediatePerImagePixel / perPixel;
+                setReferenceSlice(f.eyeObject.z + std::min(fine, back) * f.sliceStep);
+            }
+        }
+    } else {
+        f.referenceSlice = 0.0;
+        f.perspectiveCoefficient = 0.0;
+        f.shearCoefficients = glm::dvec2(-d.x / d.z, -d.y / d.z);
+        f.sampleSpacingMm = glm::length(f.worldFromObject * glm::dvec3(-f.shearCoefficients, 1.0));
+    }
 
     // Extent of the slices in the untranslated intermediate plane.
     double uLo = std::numeric_limits<double>::infinity(), uHi = -uLo, wLo = uLo, wHi = -uLo;

@@ -42,7 +42,10 @@ struct ShearWarpFactorization {
 
     glm::dvec2 shearCoefficients{0.0};  // s_i, s_j
     double perspectiveCoefficient = 0.0;  // s_w (0 for parallel projections)
-    double referenceSlice = 0.0;          // k_ref: the slice M_shear does not scale (the front slice in perspective)
+    // k_ref: the slice M_shear does not scale. Perspective: the front slice, or where the front slice is so near the
+    // eye that the intermediate image would be coarser than half the final one (the eye inside or at the volume),
+    // farther back, at most to the back slice; it need not be a whole slice.
+    double referenceSlice = 0.0;
     glm::dvec2 translation{0.0};          // added to (u, w) after the shear
     glm::ivec2 intermediateSize{0};       // pixels; pixel (u, w)'s centre at intermediate coordinates (u, w)
 
@@ -50,6 +53,11 @@ struct ShearWarpFactorization {
     int firstSlice = 0;
     int sliceStep = 1;
     int sliceCount = 0;
+    // Slices' worth of ray the first slice's sample stands for. Each slice stands for the slab within half a slice of
+    // it; with a perspective eye inside the box's range along k the ray starts at the eye, so the first slice drawn
+    // stands for the ray from the eye to the far side of its slab: (k_first + step / 2 - e_k) * step, in (0.5, 1.5]
+    // (up to half a slab behind the eye, whose slice cannot be drawn, is folded into it). 1 otherwise.
+    double firstSliceThickness = 1.0;
 
     // Parallel projections: millimetres a ray travels from one slice to the next (sqrt(1 + s_i^2 + s_j^2) slices
     // for 1 mm cubic voxels).

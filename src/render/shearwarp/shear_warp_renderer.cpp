@@ -40,7 +40,8 @@ double millisecondsSince(std::chrono::steady_clock::time_point start) {
 V4 splat(float x) { return V4{x, x, x, x}; }
 
 // Walks one RLE scanline forward: at(p) is the voxel at padded position p, or nullptr when it is transparent.
-// Positions asked for never decrease.
+// Positions asked for never decrease; pair(p) asks for p and p + 1 and stays at p's run, so that the next pair may
+// start at p again (a perspective slice magnified into the intermediate image has several pixels per voxel).
 struct RunCursor {
     const std::uint32_t* run = nullptr;
     const std::uint32_t* runLast = nullptr;
@@ -70,6 +71,15 @@ struct RunCursor {
     const ClassifiedVoxel* at(int p) {
         while (p >= end) advance();
         return nonTransparent ? data + (p - start) : nullptr;
+    }
+    void pair(int p, const ClassifiedVoxel*& v0, const ClassifiedVoxel*& v1) {
+        v0 = at(p);
+        if (p + 1 < end) {
+            v1 = nonTransparent ? v0 + 1 : nullptr;
+        } else {
+            RunCursor next = *this;  // p + 1 is in a later run
+            v1 = next.at(p + 1);
+        }
     }
 };
 
@@ -180,6 +190,7 @@ struct SliceSetup {
     // Parallel projections: floor(i(u)) = u + iShift, frac(i(u)) = fi.
     int iShift = 0;
     float fi = 0.0f;
+    double thickness = 1.0;  // slices' worth of ray a sample stands for (ShearWarpFactorization::firstSliceThickness)
 };
 
 SliceSetup setupSlice(const FrameContext& c, int k) {
@@ -193,6 +204,7 @@ SliceSetup setupSlice(const FrameContext& c, int k) {
     const double negOffset = -s.offset.x;
     s.iShift = static_cast<int>(std::floor(negOffset));
     s.fi = static_cast<float>(negOffset - s.iShift);
+    if (k == f.firstSlice) s.thickness = f.firstSliceThickness;
     return s;
 }
 
@@ -246,14 +258,19 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
             p0 = std::clamp(i0, -1, f.dims.x - 1) + 1;
             fi = static_cast<float>(i - (p0 - 1));
         }
-        const ClassifiedVoxel* a0 = a.at(p0);
-        const ClassifiedVoxel* a1 = a.at(p0 + 1);
-        const ClassifiedVoxel* b0 = b.at(p0);
-        const ClassifiedVoxel* b1 = b.at(p0 + 1);
+        const ClassifiedVoxel *a0, *a1, *b0, *b1;
+        a.pair(p0, a0, a1);
+        b.pair(p0, b0, b1);
         if (!(a0 || a1 || b0 || b1)) {
-            // Both scanlines are transparent from p0 to their runs' ends: the next pixel that can see a voxel has
-            // p0 + 1 at the nearer end.
-            const int nextP = std::min(a.end, b.end);
+            // Both scanlines are transparent from p0 to their runs' ends (p0's runs, or when p0 + 1 starts the next
+            // run, that one's): the next pixel that can see a voxel has p0 + 1 at the nearer end.
+            auto transparentEnd = [p0](const RunCursor& r) {
+                if (p0 + 1 < r.end) return r.end;
+                RunCursor next = r;
+                next.at(p0 + 1);
+                return next.end;
+            };
+            const int nextP = std::min(transparentEnd(a), transparentEnd(b));
             int nextU;
             if constexpr (kParallel) {
                 nextU = nextP - 2 - iShift;
@@ -288,7 +305,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
                 const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
                 ratio = c.alphaCorrection[2 * e] + (x - e) * c.alphaCorrection[2 * e + 1];
             } else {
-                const double spacing = f.sampleSpacingMmAt(u, w);
+                const double spacing = f.sampleSpacingMmAt(u, w) * s.thickness;
                 ratio = static_cast<float>(opacityCorrection(alpha, spacing, c.unitDistance) / alpha);
             }
             V4& pixel = row[u];
@@ -671,8 +688,12 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
     // --- Shading table and opacity correction, only when the lighting or the spacing changed --------------------
     start = std::chrono::steady_clock::now();
     const glm::dmat3 worldFromView(camera.worldFromView());
-    const glm::dvec3 toEye =
-        f.perspective ? glm::normalize(camera.eye() - volume.geometry().centerWorld()) : worldFromView[2];
+    // Perspective: toward the eye from the volume's centre, or the view's backward axis when the eye is at the centre
+    // (where that direction is undefined).
+    const glm::dvec3 centreToEye = camera.eye() - volume.geometry().centerWorld();
+    const glm::dvec3 toEye = f.perspective && glm::length(centreToEye) > 1e-9 * volume.geometry().diagonalLength()
+                                 ? glm::normalize(centreToEye)
+                                 : worldFromView[2];
     std::vector<double> key{double(scene.material.shade), scene.material.ambient, scene.material.diffuse,
                             scene.material.specular, scene.material.specularPower, toEye.x, toEye.y, toEye.z};
     struct WorldLight {
