@@ -9,7 +9,8 @@
 // (ValueMapping from level to HU), so its classification is VolPack's; the reference renders the same uint8 volume.
 // Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
 // Times: the median over N frames of a fixed view after one warm-up frame (which classifies). The renderers take turns
-// (VolPack grey, VolPack RGB, volscope 1 thread, 2 threads, volscope 1 thread through render()), N frames each, for
+// (VolPack grey, VolPack RGB, volscope 1 thread, 2 threads, volscope 1 thread through render(), volscope 1 thread
+// into an 8-bit target), N frames each, for
 // --reps rounds, so that a load from elsewhere on the machine hits all of them alike; a ratio is taken within a round
 // and the median over rounds is reported. volscope renders into one reused Image (renderInto, as an interactive
 // viewer would); the render() row shows the cost of a fresh 32-byte-a-pixel Image every frame.
@@ -327,6 +328,14 @@ int main(int argc, char** argv) {
                            lastStats = RenderStats{};
                            swImageFresh = swFresh.render(scene, camera, settings, lastStats);
                        }, {}, {}, {}, {}});
+    // Into an 8-bit RGBA target, as VolPack's frame writes 8-bit pixels (the Image rows write 32 bytes a pixel).
+    ShearWarpRenderer sw8;
+    Rgba8Image swImage8;
+    entries.push_back({"shearwarp 1 thread, 8-bit", [&] {
+                           settings.threads = 1;
+                           lastStats = RenderStats{};
+                           sw8.renderInto(scene, camera, settings, lastStats, swImage8);
+                       }, {}, {}, {}, {}});
     for (int rep = 0; rep < reps; ++rep)
         for (Entry& e : entries) {
             std::vector<double> composite, warp, cpu;
@@ -354,14 +363,14 @@ int main(int argc, char** argv) {
             std::printf("; composite %.2f, warp %.2f", median(e.stageComposite), median(e.stageWarp));
         std::printf("; thread CPU %.2f ms\n", median(e.cpuMedians));
     }
-    if (entries.size() >= 4 && std::string(entries[0].name) == "volpack grey") {
-        for (int n : {2, 3}) {
+    if (entries.size() >= 6 && std::string(entries[0].name) == "volpack grey") {
+        for (int n : {2, 3, 5}) {
             for (int peer : {0, 1}) {
                 std::vector<double> ratios;
                 for (int rep = 0; rep < reps; ++rep) ratios.push_back(entries[peer].medians[rep] / entries[n].medians[rep]);
                 std::printf("  ratio %s / %s (within rounds): median %.2fx", entries[peer].name, entries[n].name,
                             median(ratios));
-                if (n == 2) {  // one thread each: the ratio of the calling thread's CPU time too
+                if (n != 3) {  // one thread each: the ratio of the calling thread's CPU time too
                     std::vector<double> cpuRatios;
                     for (int rep = 0; rep < reps; ++rep)
                         cpuRatios.push_back(entries[peer].cpuMedians[rep] / entries[n].cpuMedians[rep]);

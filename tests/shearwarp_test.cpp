@@ -574,6 +574,45 @@ TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     }
 }
 
+TEST(ShearWarpRenderer, EightBitTargetIsTheImageQuantized) {
+    // renderInto(Rgba8Image&) warps straight to 8 bits: each channel is the Image's value times 255, rounded (ties to
+    // even in float, so a channel may differ from lround by one level at a tie; measured: none here). Composite
+    // (parallel and perspective) and a reduction (MIP, quantized after its warp), on Marschner-Lobb.
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(33));
+    Scene scene(volume, mlCompositeTf());
+    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 48;
+    for (CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip})
+        for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+            settings.mode = mode;
+            const Camera camera = cameraFor(volume->geometry(), {projection, 30, 20, 0, 1});
+            ShearWarpRenderer renderer;
+            RenderStats stats;
+            Image image;
+            renderer.renderInto(scene, camera, settings, stats, image);
+            Rgba8Image bytes;
+            bytes.pixels.assign(7, 0u);  // a wrong size: reallocated
+            renderer.renderInto(scene, camera, settings, stats, bytes);
+            ASSERT_EQ(bytes.width, settings.width);
+            ASSERT_EQ(bytes.height, settings.height);
+            ASSERT_EQ(bytes.pixels.size(), image.pixels.size());
+            int offByOne = 0, covered = 0;
+            for (std::size_t n = 0; n < image.pixels.size(); ++n) {
+                if (image.pixels[n].a > 0.0) ++covered;
+                for (int ch = 0; ch < 4; ++ch) {
+                    const long expected = std::lround(image.pixels[n][ch] * 255.0);
+                    const long got = (bytes.pixels[n] >> (8 * ch)) & 0xff;
+                    ASSERT_LE(std::abs(got - expected), 1) << "pixel " << n << " channel " << ch;
+                    if (got != expected) ++offByOne;
+                }
+            }
+            EXPECT_GT(covered, 200);
+            EXPECT_LE(offByOne, 4) << "ties only";
+        }
+}
+
 TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     // Parallel projections shade each voxel scanline once per slice (ShearWarpOptions::shadeScanlinesOnce); the
     // per-sample path computes the same bilinear samples in another order of float operations.

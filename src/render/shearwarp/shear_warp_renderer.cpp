@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <type_traits>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -566,6 +567,26 @@ inline void streamStore(glm::dvec4* p, const glm::dvec4& v) {
 inline void streamFill(glm::dvec4* begin, glm::dvec4* end, const glm::dvec4& v) {
     for (; begin < end; ++begin) streamStore(begin, v);
 }
+// The 8-bit target: 4 bytes a pixel, written with plain stores (a 512^2 frame is 1 MB, which stays in the caches).
+inline void streamStore(std::uint32_t* p, std::uint32_t v) { *p = v; }
+inline void streamFill(std::uint32_t* begin, std::uint32_t* end, std::uint32_t v) { std::fill(begin, end, v); }
+
+// RGBA8 of a colour in [0, 1] (and alpha): round(255 x), as io's 8-bit writers quantize.
+inline std::uint32_t packRgba8(const V4& o) {
+#if defined(__SSE2__)
+    const __m128i i = _mm_cvtps_epi32(_mm_mul_ps(__m128(o), _mm_set1_ps(255.0f)));
+    const __m128i w = _mm_packs_epi32(i, i);
+    return static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_packus_epi16(w, w)));
+#else
+    std::uint32_t r = 0;
+    for (int ch = 0; ch < 4; ++ch)
+        r |= std::uint32_t(std::lrint(std::clamp(o[ch], 0.0f, 1.0f) * 255.0f)) << (8 * ch);
+    return r;
+#endif
+}
+inline std::uint32_t packRgba8(const glm::dvec4& v) {
+    return packRgba8(V4{float(v.r), float(v.g), float(v.b), float(v.a)});
+}
 
 // Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
 // intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
@@ -573,17 +594,14 @@ inline void streamFill(glm::dvec4* begin, glm::dvec4* end, const glm::dvec4& v) 
 // fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width
 // (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing.
-template <class Pixel>
-void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
-                 const glm::dvec4& missed, Pixel&& pixel) {
-    if (image.width != settings.width || image.height != settings.height ||
-        image.pixels.size() != std::size_t(settings.width) * settings.height)
-        image = Image(settings.width, settings.height);
+template <class Out, class Pixel>
+void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
+              const Out& missed, Pixel&& pixel) {
     const int width = f.intermediateSize.x, height = f.intermediateSize.y;
     const glm::dmat3& fromImage = f.intermediateFromImage;
     const bool perspective = f.perspective;
     parallelFor(threads, settings.height, 8, [&](int y, int) {
-        glm::dvec4* out = &image.at(0, y);
+        Out* out = pixels + std::size_t(y) * settings.width;
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
         // Parallel projections: (u, w) is affine in x, so the pixels that can see the intermediate image form one
         // run; find it, widened by a pixel each side, and keep the exact test below for its ends.
@@ -634,6 +652,15 @@ void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSetti
     });
 }
 
+template <class Pixel>
+void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
+                 const glm::dvec4& missed, Pixel&& pixel) {
+    if (image.width != settings.width || image.height != settings.height ||
+        image.pixels.size() != std::size_t(settings.width) * settings.height)
+        image = Image(settings.width, settings.height);
+    warpRows(f, threads, settings, image.pixels.data(), missed, pixel);
+}
+
 }  // namespace
 
 Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
@@ -645,6 +672,23 @@ Image ShearWarpRenderer::render(const Scene& scene, const Camera& camera, const 
 
 void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings,
                                    RenderStats& stats, Image& image) {
+    renderTarget(scene, camera, settings, stats, image);
+}
+
+void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                   RenderStats& stats, Rgba8Image& image) {
+    if (image.width != settings.width || image.height != settings.height ||
+        image.pixels.size() != std::size_t(settings.width) * settings.height) {
+        image.width = settings.width;
+        image.height = settings.height;
+        image.pixels.assign(std::size_t(settings.width) * settings.height, 0u);
+    }
+    renderTarget(scene, camera, settings, stats, image);
+}
+
+template <class Target>
+void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                     RenderStats& stats, Target& image) {
     VS_CHECK_GT(settings.width, 0);
     VS_CHECK_GT(settings.height, 0);
     const int threads = shearwarp::resolveThreadCount(settings.threads);
@@ -655,7 +699,13 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
         volume_ = scene.sharedVolume();
     }
     if (settings.mode != CompositeMode::Composite) {
-        renderReduction(scene, camera, settings, threads, stats, image);
+        if constexpr (std::is_same_v<Target, Image>) {
+            renderReduction(scene, camera, settings, threads, stats, image);
+        } else {
+            Image full;
+            renderReduction(scene, camera, settings, threads, stats, full);
+            for (std::size_t n = 0; n < full.pixels.size(); ++n) image.pixels[n] = packRgba8(full.pixels[n]);
+        }
         return;
     }
 
@@ -828,27 +878,47 @@ void ShearWarpRenderer::renderInto(const Scene& scene, const Camera& camera, con
     // FrontToBack::over (colour + (1 - alpha) background, clamped to [0, 1]) in float, on the filtered pixel's
     // four channels at once: the intermediate image is float already, and this is the warp's per-pixel cost.
     const V4 background4{float(background.r), float(background.g), float(background.b), 0.0f};
-    warpToImage(f, threads, settings, image, backgroundPixel, [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
+    // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw), over the background (clamped colour, the
+    // footprint's alpha); false where it is empty (the background pixel then).
+    auto filtered = [&](int u0, int w0, float fu, float fw, V4& o) {
         const V4* r0 = intermediate.row(w0) + u0;
         const V4* r1 = intermediate.row(w0 + 1) + u0;
         const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
         const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
         const V4 p = top + splat(fw) * (bottom - top);
-        if (p[3] == 0.0f) {
-            streamStore(out, backgroundPixel);
-            return;
-        }
-        V4 o = p + splat(1.0f - p[3]) * background4;
+        if (p[3] == 0.0f) return false;
+        o = p + splat(1.0f - p[3]) * background4;
 #if defined(__SSE2__)
         o = V4(_mm_min_ps(_mm_max_ps(__m128(o), _mm_setzero_ps()), _mm_set1_ps(1.0f)));
-        o[3] = p[3];
-        _mm_stream_pd(&out->x, _mm_cvtps_pd(__m128(o)));
-        _mm_stream_pd(&out->z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
 #else
         for (int ch = 0; ch < 3; ++ch) o[ch] = std::clamp(o[ch], 0.0f, 1.0f);
-        *out = glm::dvec4(o[0], o[1], o[2], p[3]);
 #endif
-    });
+        o[3] = p[3];
+        return true;
+    };
+    if constexpr (std::is_same_v<Target, Image>) {
+        warpToImage(f, threads, settings, image, backgroundPixel,
+                    [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
+                        V4 o;
+                        if (!filtered(u0, w0, fu, fw, o)) {
+                            streamStore(out, backgroundPixel);
+                            return;
+                        }
+#if defined(__SSE2__)
+                        _mm_stream_pd(&out->x, _mm_cvtps_pd(__m128(o)));
+                        _mm_stream_pd(&out->z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
+#else
+                        *out = glm::dvec4(o[0], o[1], o[2], o[3]);
+#endif
+                    });
+    } else {
+        const std::uint32_t background8 = packRgba8(backgroundPixel);
+        warpRows(f, threads, settings, image.pixels.data(), background8,
+                 [&](int u0, int w0, float fu, float fw, std::uint32_t* out) {
+                     V4 o;
+                     *out = filtered(u0, w0, fu, fw, o) ? packRgba8(o) : background8;
+                 });
+    }
     stats.addStage("warp", millisecondsSince(start));
 
     stats.raysCast += std::uint64_t(c.width) * c.height;

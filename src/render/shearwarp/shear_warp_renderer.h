@@ -64,6 +64,16 @@ struct ShearWarpOptions {
     bool shadeScanlinesOnce = true;
 };
 
+// An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a
+// viewer uploads as a texture, and what VolPack writes (1 or 3 bytes a pixel). Each channel is 255 x of the Image
+// the same render gives, rounded to nearest (ties to even, in float: io's writers' lround can differ by a level at a
+// tie). 4 bytes a pixel against an Image's 32: the warp writes 1 MB, not 8, at 512^2.
+struct Rgba8Image {
+    int width = 0;
+    int height = 0;
+    std::vector<std::uint32_t> pixels;
+};
+
 class ShearWarpRenderer : public Renderer {
 public:
     ShearWarpRenderer();
@@ -77,6 +87,9 @@ public:
     // which spares an interactive caller the allocation and clearing of 32 bytes a pixel every frame.
     void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
                     Image& image);
+    // The same image quantized to 8 bits, written directly by the warp (its storage reused likewise).
+    void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
+                    Rgba8Image& image);
 
     // The factorization of the last render.
     const ShearWarpFactorization& lastFactorization() const { return factorization_; }
@@ -85,6 +98,9 @@ public:
 
 private:
     struct ShadeEntry;
+    template <class Target>
+    void renderTarget(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
+                      Target& image);
     void renderReduction(const Scene& scene, const Camera& camera, const RenderSettings& settings, int threads,
                          RenderStats& stats, Image& image);
 
