@@ -150,7 +150,7 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
         // Intermediate pixels per final pixel at the image centre: sqrt |det d(u, w) / d(x, y)| of the perspective map.
         // The plane at kr scales with its distance from the eye, so this figure does too.
         const glm::dmat3 fromImage = glm::inverse(warp2D(warpFor(shearMatrix(glm::dvec2(0.0)))));
-        bool allInFront = true;  // else the preimage of the view is unbounded: keep the front slice (the old way)
+        bool allInFront = true;  // else the view's preimage is unbounded: keep Lacroute's front slice
         for (const glm::dvec2 corner : {glm::dvec2(-0.5, -0.5), glm::dvec2(width - 0.5, -0.5),
                                         glm::dvec2(-0.5, height - 0.5), glm::dvec2(width - 0.5, height - 0.5)})
             allInFront = allInFront && (fromImage * glm::dvec3(corner, 1.0)).z > 0.0;
