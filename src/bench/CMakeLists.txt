@@ -8,3 +8,6 @@ if(TARGET volscope_volpack_peer)
   target_link_libraries(volscope_bench PRIVATE volscope_volpack_peer)
   target_compile_definitions(volscope_bench PRIVATE VOLSCOPE_HAVE_VOLPACK)
 endif()
+# The pre-integration table's build time, O(N^2) against the O(N^3) reference (bench/preintegration_bench.cpp).
+add_executable(preintegration_bench "${PROJECT_SOURCE_DIR}/bench/preintegration_bench.cpp")
+target_link_libraries(preintegration_bench PRIVATE volscope_core benchmark::benchmark)

@@ -6,8 +6,8 @@
 // the cure for slicing artifacts at low sampling rates.
 //
 // Built in double precision from the rasterised 1D TF (TfTable): each segment is integrated front to back in
-// sub-segments no longer than a quarter of a table entry in value (the TF is linear between its entries), each
-// with the extinction tau = -log1p(-alpha) / unitDistance of its midpoint value. The s_f == s_b case is its limit,
+// sub-segments a quarter of a table entry long in value (the TF is linear between its entries), each with the
+// extinction tau = -log1p(-alpha) / unitDistance of its midpoint value; in O(N^2) for N entries, as below. The s_f == s_b case is its limit,
 // one sub-segment: alpha' = opacityCorrection(alpha(s), segmentLength, unitDistance), colour c(s) alpha', exactly a
 // point sample of the ray-marcher. shaders/classification.glsl (lookupPreintegrated) and
 // shaders/compositing.glsl (rescaleSegment) mirror lookup() and rescaleSegment().
@@ -36,7 +36,16 @@ struct PreintegrationTable {
 };
 
 // Throws volscope::Error (UsageError) for a TF table with a gradient axis: the table is for 1D TFs only.
-PreintegrationTable preintegrate(const TfTable& table, double segmentLength, int size = 256);
+// O(N^2) in the table size: the sub-segments of one value gap all have the same length, so each gap composites
+// its windows of cells from running block prefixes and suffixes (preintegration.cpp); `threads` workers (0: all
+// cores) take one gap at a time, and the table does not depend on their number.
+PreintegrationTable preintegrate(const TfTable& table, double segmentLength, int size = 256, int threads = 0);
+
+// The same table composited entry by entry, sub-segment by sub-segment, front to back: O(N^3), kept to test and to
+// time preintegrate() against. Its s_f == s_b limit and sub-segments are the same; the two differ by the order of
+// rounding only (below 1e-12 on the tests' TFs), except where a TF entry is opaque (alpha 1): there this one
+// interpolates inf - inf into a NaN, the fast one makes the cell opaque.
+PreintegrationTable preintegrateReference(const TfTable& table, double segmentLength, int size = 256);
 
 // A segment `toLength` mm long from an entry integrated over `fromLength`: the opacity corrected as for a point
 // sample, 1 - (1 - alpha)^(to / from), the colour scaled alike (exact where the TF is constant over the segment).
