@@ -3,12 +3,19 @@
 //
 //   volscope_gl_bench [--gl auto|egl|osmesa] [--tf PRESET (ct-bone, ct-skin, ...: tf_presets/)] [--size N] [--step VOXELS] [--frames N]
 //                     [--volume PATH] [--no-reference] [--export DIR] [--slicing-size N] [--no-slicing]
+//                     [--slice-proxy-only]
 //
 // After the ray-marcher's table, the slicing renderer (slicing_renderer.h) and the ray-marcher side by side on the
 // same scene at --slicing-size (default 256: llvmpipe slices slowly) for slice spacings of 2, 1, 0.5 and 0.25
 // voxel: frame time (the "slice" or "raymarch" stage, and the CPU's proxy-polygon stage) and the error against
 // the reference at 0.25 voxel (the finest spacing: the closest to the exact integral), with and without
 // pre-integration and each skip, and one row with the 8-bit target.
+//
+// --slice-proxy-only runs only the proxy comparison (benchSliceProxy): the slicer with CPU and with vertex-shader
+// proxy polygons (SlicingOptions::proxy) at --slicing-size, spacings 1, 0.5 and 0.25 voxel, the empty-brick skip on
+// (CPU: polygons per non-empty brick; vertex: the non-empty bricks' bounding box) and off, opaque skip on. The two
+// proxies alternate frame by frame, so that the machine's load falls on both alike; the ratio of their medians is
+// printed, with the image difference between them.
 //
 // --export DIR also writes what bench/vtk_peer.py needs to render the same scene with VTK's
 // vtkGPUVolumeRayCastMapper and measure it against the same reference (bench/run_peer.sh runs both, one after the
@@ -23,6 +30,7 @@
 #include <cstdio>
 #include <fstream>
 #include <variant>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -119,13 +127,49 @@ void benchSlicing(gl::GlBackend backend, const Scene& scene, const Camera& camer
     settings.earlyTermination = false;
 }
 
+// CPU against vertex-shader proxy polygons; see the comment at the top.
+void benchSliceProxy(gl::GlBackend backend, const Scene& scene, const Camera& camera, int size, int frames) {
+    RenderSettings settings;
+    settings.width = settings.height = size;
+    settings.earlyTermination = true;
+    auto slicer = makeSlicingRenderer(backend);
+    std::printf("\nslice proxy  %dx%d, %d frames each, alternating; opaque skip on; %s\n", size, size, frames,
+                slicer->describe().c_str());
+    std::printf("%-7s %-12s %10s %10s %10s %10s %10s %10s %9s %10s %10s %11s\n", "spacing", "brick skip",
+                "cpu frame", "cpu proxy", "cpu draw", "vtx frame", "vtx proxy", "vtx draw", "vtx/cpu", "cpu frags",
+                "vtx frags", "max |diff|");
+    for (double spacing : {1.0, 0.5, 0.25})
+        for (bool skip : {true, false}) {
+            settings.stepVoxels = spacing;
+            slicer->options().emptySpaceSkipping = skip;
+            std::vector<double> frame[2], proxy[2], draw[2];
+            Image image[2];
+            std::uint64_t fragments[2] = {0, 0};
+            for (int f = -1; f < frames; ++f)  // frame -1 warms up (shaders, uploads)
+                for (int v = 0; v < 2; ++v) {
+                    slicer->options().proxy = v ? SliceProxy::VertexShader : SliceProxy::Cpu;
+                    RenderStats stats;
+                    image[v] = slicer->render(scene, camera, settings, stats);
+                    fragments[v] = stats.samplesTaken;
+                    if (f < 0) continue;
+                    frame[v].push_back(stats.totalMilliseconds());
+                    proxy[v].push_back(stage(stats, "proxy"));
+                    draw[v].push_back(stage(stats, "slice"));
+                }
+            std::printf("%-7.3g %-12s %10.1f %10.2f %10.1f %10.1f %10.2f %10.1f %9.3f %9.2fM %9.2fM %11.3g\n",
+                        spacing, skip ? "on" : "off", median(frame[0]), median(proxy[0]), median(draw[0]),
+                        median(frame[1]), median(proxy[1]), median(draw[1]), median(frame[1]) / median(frame[0]),
+                        fragments[0] * 1e-6, fragments[1] * 1e-6, compareImages(image[0], image[1]).maxAbs);
+        }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     std::string glName = "auto", tfName = "ct-bone", volumePath;
     int size = 512, frames = 3;
     double step = 0.5;
-    bool withReference = true, withSlicing = true;
+    bool withReference = true, withSlicing = true, sliceProxyOnly = false;
     int slicingSize = 256;
     std::string exportDir;
     for (int i = 1; i < argc; ++i) {
@@ -147,6 +191,7 @@ int main(int argc, char** argv) {
         else if (a == "--export") exportDir = next();
         else if (a == "--slicing-size") slicingSize = std::stoi(next());
         else if (a == "--no-slicing") withSlicing = false;
+        else if (a == "--slice-proxy-only") sliceProxyOnly = true;
         else {
             std::fprintf(stderr, "unknown option %s (see the comment at the top of bench/gl_bench.cpp)\n", a.c_str());
             return 2;
@@ -172,6 +217,10 @@ int main(int argc, char** argv) {
         settings.width = settings.height = size;
         settings.stepVoxels = step;
 
+        if (sliceProxyOnly) {
+            benchSliceProxy(*backend, scene, camera, slicingSize, frames);
+            return 0;
+        }
         auto renderer = makeRaymarchRenderer(*backend);
         std::printf("volume   %s: %dx%dx%d %s\n", volumePath.c_str(), volume->dims().x, volume->dims().y,
                     volume->dims().z, std::string(scalarTypeName(volume->scalarType())).c_str());

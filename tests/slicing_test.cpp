@@ -194,6 +194,85 @@ TEST(ProxySlices, StackCoversTheDepthRange) {
     EXPECT_EQ(depthFromIndex(glm::dmat4(1.0))(glm::dvec3(1.0, 2.0, -3.0)), 3.0);
 }
 
+// Rezk-Salama & Kolb's paths (pathPolygon, which shaders/slice_proxy.vert mirrors) make the CPU's polygon: the same
+// area in their slot order (a wrong order folds the ring and changes its area) and the same corners, for views along
+// an axis (planes through faces too), at 45 degrees, along a diagonal (planes through corners and edges), 1e-6
+// degree off an axis, at random, and for a box one voxel thick. A face 1e-6 degree off the plane makes the polygon
+// ill-conditioned: a rounding of 1e-16 in a depth moves a vertex by 1e-16 / sin(1e-6 degree) ~ 6e-9 along that face,
+// and the two algorithms round depths differently. So the area is held between the CPU's areas at the plane and
+// 1e-12 of the box's size in front of and behind it (plus 1e-12 of its square), which is tight where the problem is
+// well-conditioned; the vertices are compared (to 1e-9 of the size) where every axis is at least 1e-3 off the plane.
+TEST(ProxySlices, PathPolygonIsTheCpuPolygon) {
+    std::vector<glm::dvec3> views = {{0, 0, 1}, {0, 0, -1}, {1, 0, 0}, {0, -1, 0}, {1, 1, 0}, {1, 0, -1},
+                                     {1, 1, 1}, {-1, 1, -1}, {1, -1, 1}};
+    const double tiny = 1e-6 * std::acos(-1.0) / 180.0;  // 1e-6 degree
+    views.push_back({0.0, std::sin(tiny), std::cos(tiny)});
+    views.push_back({std::sin(tiny), -std::sin(tiny), -std::cos(tiny)});
+    views.push_back(glm::dvec3(std::cos(tiny), 0.0, std::sin(tiny)));
+    std::mt19937 random(11);
+    std::normal_distribution<double> normal;
+    for (int n = 0; n < 40; ++n) views.push_back({normal(random), normal(random), normal(random)});
+    const std::array<glm::dvec3, 2> boxes[] = {{glm::dvec3(0.0), glm::dvec3(1.0)},
+                                               {glm::dvec3(-0.5), glm::dvec3(6.5, 4.5, 8.5)},
+                                               {glm::dvec3(-0.5), glm::dvec3(40.5, 30.5, 0.5)}};
+    int polygons = 0;
+    for (const auto& [lo, hi] : boxes) {
+        const double size = glm::length(hi - lo), delta = 1e-12 * size;
+        for (const glm::dvec3& view : views) {
+            const DepthFunction depth{glm::normalize(view), 2.5};
+            const glm::dvec3 g = glm::abs(depth.gradient);
+            const bool wellConditioned = std::min({g.x, g.y, g.z}) > 1e-3;
+            std::vector<double> planes;
+            for (int corner = 0; corner < 8; ++corner)  // through every corner
+                planes.push_back(depth(glm::dvec3((corner & 1) ? hi.x : lo.x, (corner & 2) ? hi.y : lo.y,
+                                                  (corner & 4) ? hi.z : lo.z)));
+            const SliceStack stack = sliceStack(depth, lo, hi, glm::length(hi - lo) / 23.0, -1e9);
+            for (int k = 0; k < stack.count; ++k) planes.push_back(stack.depth(k));
+            planes.push_back(stack.front - 0.1);  // outside: no area
+            planes.push_back(stack.front + stack.count * stack.spacing + 0.1);
+            for (double plane : planes) {
+                const SlicePolygon cpu = intersectPlaneBox(depth, plane, lo, hi);
+                const SlicePolygon path = pathPolygon(depth, plane, lo, hi);
+                ASSERT_EQ(path.count, 6);
+                const double area = polygonArea(path, depth.gradient), cpuArea = polygonArea(cpu, depth.gradient);
+                const double before = polygonArea(intersectPlaneBox(depth, plane - delta, lo, hi), depth.gradient);
+                const double after = polygonArea(intersectPlaneBox(depth, plane + delta, lo, hi), depth.gradient);
+                EXPECT_GE(area, std::min({cpuArea, before, after}) - delta * size);
+                EXPECT_LE(area, std::max({cpuArea, before, after}) + delta * size)
+                    << "view " << view.x << "," << view.y << "," << view.z << " plane " << plane;
+                for (int i = 0; i < 6; ++i) {
+                    const glm::dvec3& v = path.vertices[std::size_t(i)];
+                    if (cpu.count > 0) {
+                        EXPECT_NEAR(depth(v), plane, delta);
+                    }
+                    EXPECT_TRUE(glm::all(glm::greaterThanEqual(v, lo)) && glm::all(glm::lessThanEqual(v, hi)));
+                }
+                if (cpu.count == 0) continue;
+                ++polygons;
+                if (!wellConditioned) continue;
+                auto near = [&](const glm::dvec3& v, const SlicePolygon& in) {
+                    for (int i = 0; i < in.count; ++i)
+                        if (glm::length(in.vertices[std::size_t(i)] - v) <= 1e-9 * size) return true;
+                    return false;
+                };
+                for (int i = 0; i < cpu.count; ++i)
+                    EXPECT_TRUE(near(cpu.vertices[std::size_t(i)], path)) << "a CPU corner is missing, plane " << plane;
+                for (int i = 0; i < 6; ++i)
+                    EXPECT_TRUE(near(path.vertices[std::size_t(i)], cpu)) << "a corner too many, plane " << plane;
+            }
+        }
+    }
+    EXPECT_GT(polygons, 1000);
+    // The far face of a view along an axis (where the dotted edges' ends matter) and the face at the front.
+    const DepthFunction alongZ{{0.0, 0.0, 1.0}, 0.0};
+    for (double d : {0.0, 4.0})
+        EXPECT_DOUBLE_EQ(polygonArea(pathPolygon(alongZ, d, glm::dvec3(0.0), glm::dvec3(2.0, 3.0, 4.0)), alongZ.gradient),
+                         6.0);
+    EXPECT_EQ(parseSliceProxy("vertex"), SliceProxy::VertexShader);
+    EXPECT_EQ(parseSliceProxy("cpu"), SliceProxy::Cpu);
+    EXPECT_FALSE(parseSliceProxy("gpu"));
+}
+
 // --- Pre-integration ------------------------------------------------------------------------------------------------
 
 TfTable tableOf(const TransferFunction& tf, double lo, double hi, double unit, int count = 4096) {
@@ -286,6 +365,56 @@ TEST(Preintegration, ThinFeatureBetweenSamplesIsSeen) {
     EXPECT_NEAR(pre.lookup(0.8, 0.2).a, a, 1e-12);
 }
 
+// The O(N^2) table against the O(N^3) sequential composite it replaces, on a TF of sharp spikes (a table entry wide,
+// up to alpha 0.98, colours changing across them) and segments from a tenth to 5x the unit distance (entries from
+// nearly transparent to nearly opaque). Both use the same sub-segments; only the order of rounding differs, so
+// 1e-12 is asked (the brief's bound was 1e-6). The thread count does not change a bit.
+TEST(Preintegration, FastTableMatchesTheSequentialReference) {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}};
+    std::mt19937 random(5);
+    std::uniform_real_distribution<double> uniform(0.0, 1.0);
+    for (int spike = 1; spike <= 12; ++spike) {
+        const double at = spike / 13.0, width = 0.004 + 0.01 * uniform(random);
+        tf.opacityPoints.push_back({at - width, 0.02 * uniform(random)});
+        tf.opacityPoints.push_back({at, 0.5 + 0.48 * uniform(random)});
+        tf.opacityPoints.push_back({at + width, 0.02 * uniform(random)});
+    }
+    tf.opacityPoints.push_back({1.0, 0.0});
+    for (int n = 0; n <= 8; ++n)
+        tf.colorPoints.push_back({n / 8.0, glm::dvec3(uniform(random), uniform(random), uniform(random))});
+    const TfTable table = tableOf(tf, 0.0, 1.0, 0.5);
+    for (double length : {0.05, 0.5, 2.5}) {
+        const PreintegrationTable fast = preintegrate(table, length, 97);
+        const PreintegrationTable slow = preintegrateReference(table, length, 97);
+        double worst = 0.0, largest = 0.0;
+        for (std::size_t i = 0; i < fast.rgba.size(); ++i) {
+            const glm::dvec4 d = glm::abs(fast.rgba[i] - slow.rgba[i]);
+            worst = std::max({worst, d.r, d.g, d.b, d.a});
+            largest = std::max(largest, slow.rgba[i].a);
+        }
+        std::printf("[ preint   ] L %.2f: fast vs reference max |difference| %.3g (largest alpha %.4f)\n", length,
+                    worst, largest);
+        EXPECT_LT(worst, 1e-12) << "length " << length;
+        EXPECT_GT(largest, 0.1);
+        const PreintegrationTable one = preintegrate(table, length, 97, 1), three = preintegrate(table, length, 97, 3);
+        EXPECT_TRUE(one.rgba == fast.rgba && three.rgba == fast.rgba) << "the table depends on the thread count";
+    }
+}
+
+// An opaque TF entry (alpha 1, tau = inf) makes the segments through it opaque, with no NaN.
+TEST(Preintegration, OpaqueEntriesAreOpaqueNotNan) {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {0.4, 0.0}, {0.45, 1.0}, {0.55, 1.0}, {0.6, 0.0}, {1.0, 0.0}};
+    tf.colorPoints = {{0.0, glm::dvec3(0.2)}, {1.0, glm::dvec3(0.8)}};
+    const PreintegrationTable pre = preintegrate(tableOf(tf, 0.0, 1.0, 1.0), 0.5, 65);
+    for (const glm::dvec4& e : pre.rgba) ASSERT_FALSE(std::isnan(e.r + e.g + e.b + e.a));
+    EXPECT_EQ(pre.lookup(0.5, 0.5).a, 1.0);
+    EXPECT_EQ(pre.lookup(0.1, 0.9).a, 1.0);
+    EXPECT_EQ(pre.lookup(0.9, 0.1).a, 1.0);
+    EXPECT_EQ(pre.lookup(0.1, 0.2).a, 0.0);
+}
+
 TEST(Preintegration, GradientTfIsRefused) {
     TransferFunction tf = mlCompositeTf();
     tf.gradientOpacityPoints = {{0.0, 0.0}, {1.0, 1.0}};
@@ -349,6 +478,10 @@ TEST_P(SlicingTest, ShadersCompileAsGlsl330InEveryVariant) {
         {"VS_MAX_LIGHTS 1", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_TF_USES_SECOND_DERIVATIVE"},
     };
     const gl::Shader vs = gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("slice.vert", {}, 330), "slice.vert");
+    const gl::Shader proxyVs =
+        gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("slice_proxy.vert", {}, 330), "slice_proxy.vert");
+    gl::linkProgram(proxyVs, gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader("slice.frag", variants[0], 330),
+                                               "slice"), "slice_proxy");
     const gl::Shader fullscreen =
         gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("fullscreen.vert", {}, 330), "fullscreen.vert");
     for (const auto& defines : variants) {
@@ -513,6 +646,103 @@ TEST_P(SlicingTest, BlendOrdersAgreeAndSkipsChangeNothing) {
                     preintegration ? " pre-integrated" : "", (unsigned long long)plainStats.samplesTaken,
                     (unsigned long long)skipStats.samplesTaken, plainStats.extra["polygons"], skipStats.extra["polygons"]);
     }
+}
+
+// The vertex-shader proxy (shaders/slice_proxy.vert) against the CPU's polygons: the same fragments, so the same
+// image, on views along an axis, 1e-6 degree off it, at 45 degrees, along a diagonal and in perspective, for
+// Marschner-Lobb and for a box one voxel thick, in both blend orders, with and without the empty-brick skip (the
+// vertex proxy then cuts the non-empty bricks' bounding box). The fragment shader decides each sample from the
+// pixel's own ray, so only coverage can differ: a pixel centre within float rounding of a polygon's outline (the
+// vertices are rounded differently: double then float here, float there) gains or loses one slab. Hence: at most
+// 0.2% of the pixels differ by more than 1e-6, and without the brick skip the RMSE stays below 1e-4 (measured: 0,
+// the same images). With the skip the CPU cuts polygons along every non-empty brick's faces, the vertex proxy does
+// not, and pixel centres on those interior edges differ by one slab as in BlendOrdersAgreeAndSkipsChangeNothing
+// (measured: up to 3 of 1600 pixels, RMSE 4e-4): only the pixel count is bounded then.
+TEST_P(SlicingTest, VertexProxyMakesTheCpuProxysImage) {
+    VolumeGeometry thin;
+    thin.dims = {24, 20, 1};
+    thin.spacing = {1.0, 1.2, 0.8};
+    auto thinVolume = makeFloatVolume(thin, [](int i, int j, int) { return 0.05 * (i + 2 * j); });
+    TransferFunction thinTf;
+    thinTf.opacityPoints = {{0.0, 0.1}, {3.0, 0.9}};
+    thinTf.colorPoints = {{0.0, {0.9, 0.5, 0.2}}, {3.0, {0.2, 0.6, 1.0}}};
+    struct Case {
+        const char* name;
+        bool thinBox;
+        CameraCase camera;
+    };
+    const Case cases[] = {{"ML along an axis", false, {Projection::Orthographic, 0, 0, 0}},
+                          {"ML 1e-6 degree off an axis", false, {Projection::Orthographic, 1e-6, 1e-6, 0}},
+                          {"ML 45 degrees", false, {Projection::Orthographic, 45, 0, 0}},
+                          {"ML along a diagonal", false, {Projection::Orthographic, 45, 35.264389682754654, 0}},
+                          {"ML perspective", false, {Projection::Perspective, -50, 35, 10}},
+                          {"thin box", true, {Projection::Orthographic, 30, 20, 0}},
+                          {"thin box along its thin axis", true, {Projection::Orthographic, 0, 90, 0}},
+                          {"thin box edge-on", true, {Projection::Orthographic, 90, 0, 0}}};
+    auto ml = makeMarschnerLobbVolume(41);
+    SlicingOptions& options = slicer_->options();
+    options.brickSize = 8;
+    RenderSettings settings;
+    settings.width = settings.height = 40;
+    settings.stepVoxels = 0.5;
+    int compared = 0;
+    for (const Case& c : cases) {
+        Scene scene(c.thinBox ? thinVolume : ml, c.thinBox ? thinTf : mlCompositeTf());
+        const Camera camera = cameraFor(scene.volume().geometry(), c.camera);
+        for (bool skip : {false, true})
+            for (auto order : {SlicingOptions::BlendOrder::FrontToBack, SlicingOptions::BlendOrder::BackToFront}) {
+                if (c.thinBox && skip) continue;  // its bricks are all full
+                options.emptySpaceSkipping = skip;
+                options.blendOrder = order;
+                options.proxy = SliceProxy::Cpu;
+                RenderStats cpuStats, vertexStats;
+                const Image cpu = render(scene, camera, settings, &cpuStats);
+                options.proxy = SliceProxy::VertexShader;
+                const Image vertex = render(scene, camera, settings, &vertexStats);
+                EXPECT_EQ(vertexStats.extra["vertex_proxy"], 1.0);
+                EXPECT_EQ(vertexStats.extra["vertices"], 0.0);
+                const ImageDifference d = compareImages(cpu, vertex, 1e-6);
+                std::printf("[ vproxy   ] %-28s skip %d %s: %lld px > 1e-6, RMSE %.3g, max %.3g, fragments %llu vs %llu\n",
+                            c.name, skip, order == SlicingOptions::BlendOrder::FrontToBack ? "f2b" : "b2f",
+                            d.pixelsOverTolerance, d.rmse, d.maxAbs, (unsigned long long)cpuStats.samplesTaken,
+                            (unsigned long long)vertexStats.samplesTaken);
+                EXPECT_LE(d.pixelsOverTolerance, settings.width * settings.height / 500) << c.name;
+                if (!skip) {
+                    EXPECT_LT(d.rmse, 1e-4) << c.name;
+                }
+                EXPECT_GT(cpuStats.samplesTaken, 0u);
+                if (skip) {
+                    EXPECT_GT(vertexStats.extra["bricks_empty"], 0.0);
+                }
+                ++compared;
+            }
+    }
+    EXPECT_EQ(compared, 26);
+    options.proxy = SliceProxy::Cpu;
+}
+
+// The vertex proxy converges to the reference as MarschnerLobbMatchesAndConvergesToTheReference holds the CPU proxy
+// to: the same bound at the reference's step.
+TEST_P(SlicingTest, VertexProxyMatchesTheReference) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 30;
+    camera.elevationDegrees = 20;
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.stepVoxels = 0.125;
+    const Image truth = referenceImage(scene, camera, settings);
+    slicer_->options().proxy = SliceProxy::VertexShader;
+    double previous = 1.0;
+    for (double step : {1.0, 0.25, 0.125}) {
+        settings.stepVoxels = step;
+        const ImageDifference d = compareImages(render(scene, camera, settings), truth);
+        std::printf("[ vproxy   ] ML step %.3f voxel: %s\n", step, describe(d).c_str());
+        EXPECT_LT(d.rmse, previous) << "no closer to the reference at step " << step;
+        previous = d.rmse;
+    }
+    EXPECT_LT(previous, 2e-3);
 }
 
 TEST_P(SlicingTest, CtHeadMatchesTheReferenceAndTheOpacitySkipStaysWithinItsBound) {

@@ -99,6 +99,13 @@ const std::vector<RendererSweep>& rendererSweeps() {
                   k.settings.earlyTermination = true;
                   k.options.preintegration = true;
               }},
+             // The proxy polygons in the vertex shader (the non-empty bricks' bounding box) instead of the default
+             // CPU polygons per non-empty brick (SlicingOptions::proxy: the faster on llvmpipe).
+             {"spacing=0.5 proxy=vertex", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.sliceProxy = SliceProxy::VertexShader;
+              }, true},
              {"spacing=0.5 back-to-front", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.options.backToFront = true;

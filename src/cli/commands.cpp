@@ -87,6 +87,9 @@ void addSceneOptions(CLI::App& command, RenderOptions& o, std::string& gl) {
                      "slice: blend planes back to front (default front to back, which --early-termination needs)");
     command.add_flag("--8-bit-target", o.rendererOptions.eightBitTarget,
                      "slice: blend into RGBA8 instead of RGBA32F (to see what it costs; default off)");
+    command.add_option("--slice-proxy", o.sliceProxy,
+                       "slice: proxy polygons made on the cpu or in the vertex shader (Rezk-Salama & Kolb 2005); "
+                       "default cpu, the faster here");
     command.add_option("--splat-radius", o.rendererOptions.splat.radius, "splat: Gaussian kernel radius, voxels")
         ->capture_default_str();
     command.add_option("--splat-sigma", o.rendererOptions.splat.sigma, "splat: Gaussian sigma, voxels")
@@ -102,6 +105,13 @@ void addSceneOptions(CLI::App& command, RenderOptions& o, std::string& gl) {
     command.add_option("--session", o.session, "Read volume, TF, camera and settings from a session file; options given override it");
     command.add_option("--gl", gl, "OpenGL context: auto, egl or osmesa")->capture_default_str();
     command.add_flag("--verbose,-v", o.rendererOptions.verbose, "Say which renderer and GL context were used");
+}
+
+void applySliceProxy(RenderOptions& o) {
+    if (!o.sliceProxy) return;
+    const auto proxy = parseSliceProxy(*o.sliceProxy);
+    if (!proxy) throw UsageError("--slice-proxy must be cpu or vertex, got '" + *o.sliceProxy + "'");
+    o.rendererOptions.sliceProxy = *proxy;
 }
 
 void applyFourierFilter(RenderOptions& o) {

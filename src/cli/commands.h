@@ -64,10 +64,13 @@ struct RenderOptions {
     bool orientationMarker = false;
     RendererOptions rendererOptions;
     std::optional<std::string> fourierFilter;  // into rendererOptions.fourier by applyFourierFilter()
+    std::optional<std::string> sliceProxy;     // into rendererOptions.sliceProxy by applySliceProxy()
 };
 
 // Parses RenderOptions::fourierFilter into its renderer option; UsageError for an unknown name.
 void applyFourierFilter(RenderOptions& options);
+// Parses RenderOptions::sliceProxy ("cpu" or "vertex") alike.
+void applySliceProxy(RenderOptions& options);
 
 // `volscope slice`: one axial, coronal or sagittal view through window/level to an image (slice_command.cpp).
 struct SliceOptions {

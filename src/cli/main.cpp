@@ -174,6 +174,8 @@ int main(int argc, char** argv) {
         render.rendererOptions.gl = view.scene.rendererOptions.gl = *backend;
         cli::applyFourierFilter(render);
         cli::applyFourierFilter(view.scene);
+        cli::applySliceProxy(render);
+        cli::applySliceProxy(view.scene);
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
         info.input.read = convert.input.read = render.input.read = slice.input.read = view.scene.input.read = readOptions;

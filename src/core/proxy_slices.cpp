@@ -125,20 +125,26 @@ SliceStack sliceStack(const DepthFunction& depth, const glm::dvec3& lo, const gl
     return stack;
 }
 
+std::pair<int, int> planesCrossing(const DepthFunction& depth, const SliceStack& stack, const glm::dvec3& lo,
+                                   const glm::dvec3& hi) {
+    double nearest = std::numeric_limits<double>::infinity(), farthest = -nearest;
+    for (int corner = 0; corner < 8; ++corner) {
+        const glm::dvec3 p((corner & 1) ? hi.x : lo.x, (corner & 2) ? hi.y : lo.y, (corner & 4) ? hi.z : lo.z);
+        nearest = std::min(nearest, depth(p));
+        farthest = std::max(farthest, depth(p));
+    }
+    // Planes k with nearest <= front + (k + 0.5) spacing <= farthest.
+    const int k0 = std::max(0, int(std::ceil((nearest - stack.front) / stack.spacing - 0.5)));
+    const int k1 = std::min(stack.count - 1, int(std::floor((farthest - stack.front) / stack.spacing - 0.5)));
+    return {k0, k1};
+}
+
 ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
                           const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack) {
     ProxyGeometry geometry;
     std::vector<std::vector<glm::vec4>> perPlane(std::size_t(std::max(stack.count, 0)));
     for (const auto& [lo, hi] : boxes) {
-        double nearest = std::numeric_limits<double>::infinity(), farthest = -nearest;
-        for (int corner = 0; corner < 8; ++corner) {
-            const glm::dvec3 p((corner & 1) ? hi.x : lo.x, (corner & 2) ? hi.y : lo.y, (corner & 4) ? hi.z : lo.z);
-            nearest = std::min(nearest, depth(p));
-            farthest = std::max(farthest, depth(p));
-        }
-        // Planes k with nearest <= front + (k + 0.5) spacing <= farthest.
-        const int k0 = std::max(0, int(std::ceil((nearest - stack.front) / stack.spacing - 0.5)));
-        const int k1 = std::min(stack.count - 1, int(std::floor((farthest - stack.front) / stack.spacing - 0.5)));
+        const auto [k0, k1] = planesCrossing(depth, stack, lo, hi);
         for (int k = k0; k <= k1; ++k) {
             const SlicePolygon polygon = intersectPlaneBox(depth, stack.depth(k), lo, hi);
             if (polygon.count < 3) continue;
@@ -158,6 +164,65 @@ ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
     }
     geometry.firstVertex.push_back(int(geometry.vertices.size()));
     return geometry;
+}
+
+std::optional<SliceProxy> parseSliceProxy(std::string_view name) {
+    if (name == "cpu") return SliceProxy::Cpu;
+    if (name == "vertex") return SliceProxy::VertexShader;
+    return std::nullopt;
+}
+
+const char* sliceProxyName(SliceProxy proxy) { return proxy == SliceProxy::Cpu ? "cpu" : "vertex"; }
+
+int frontCorner(const DepthFunction& depth) {
+    return (depth.gradient.x < 0.0 ? 1 : 0) | (depth.gradient.y < 0.0 ? 2 : 0) | (depth.gradient.z < 0.0 ? 4 : 0);
+}
+
+SlicePolygon pathPolygon(const DepthFunction& depth, double planeDepth, const glm::dvec3& lo, const glm::dvec3& hi) {
+    const int front = frontCorner(depth);
+    // Corners by their bits relative to the front corner; depths relative to it (the plane's too).
+    auto corner = [&](int bits) {
+        bits ^= front;
+        return glm::dvec3((bits & 1) ? hi.x : lo.x, (bits & 2) ? hi.y : lo.y, (bits & 4) ? hi.z : lo.z);
+    };
+    const glm::dvec3 origin = corner(0);
+    auto depthOf = [&](int bits) { return glm::dot(depth.gradient, corner(bits) - origin); };
+    const double plane = planeDepth - depth(origin);
+    // The point at `plane` on the edge i -> j (depths di <= dj), clamped to it; a perpendicular edge gives i.
+    auto onEdge = [&](int i, int j, double di, double dj) {
+        const double lambda = dj > di ? std::clamp((plane - di) / (dj - di), 0.0, 1.0) : 0.0;
+        return corner(i) + lambda * (corner(j) - corner(i));
+    };
+    auto onPath = [&](int p) {
+        const int a = 1 << p, b = a | (1 << ((p + 1) % 3));
+        const double da = depthOf(a), db = depthOf(b), dBack = depthOf(7);
+        // The last edge that starts at or before the plane: a plane through a face perpendicular to the path's
+        // first edges (a view along an axis) then finds that face's corners, as intersectPlaneBox does.
+        if (plane >= db) return onEdge(b, 7, db, dBack);
+        if (plane >= da) return onEdge(a, b, da, db);
+        return onEdge(0, a, 0.0, da);
+    };
+    SlicePolygon polygon;
+    polygon.count = 6;
+    // Outside [front, back] no polygon: every slot at the front corner (a perpendicular last edge would otherwise
+    // keep its start).
+    if (!(plane >= 0.0 && plane <= depthOf(7))) {
+        polygon.vertices.fill(origin);
+        return polygon;
+    }
+    constexpr int kPathOfSlot[6] = {0, 0, 2, 2, 1, 1};
+    for (int slot = 0; slot < 6; ++slot) {
+        const int p = kPathOfSlot[slot];
+        glm::dvec3 v = onPath(p);
+        if (slot % 2 == 1) {
+            const int a = 1 << p, c = a | (1 << ((p + 2) % 3));
+            const double da = depthOf(a), dc = depthOf(c);
+            // Both ends included: the far face of a view along an axis needs its corner from this edge.
+            if (plane >= da && plane <= dc) v = onEdge(a, c, da, dc);
+        }
+        polygon.vertices[std::size_t(slot)] = v;
+    }
+    return polygon;
 }
 
 }  // namespace volscope

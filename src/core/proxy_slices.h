@@ -9,6 +9,9 @@
 #pragma once
 
 #include <array>
+#include <optional>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -53,6 +56,10 @@ struct SliceStack {
 SliceStack sliceStack(const DepthFunction& depth, const glm::dvec3& lo, const glm::dvec3& hi, double spacing,
                       double minDepth);
 
+// The planes k of `stack` with nearest <= depth(k) <= farthest over the corners of [lo, hi]: first > last if none.
+std::pair<int, int> planesCrossing(const DepthFunction& depth, const SliceStack& stack, const glm::dvec3& lo,
+                                   const glm::dvec3& hi);
+
 // Triangles (fans of the polygons) ready to draw: xyz the index-space vertex, w the plane index k (exact in float
 // up to 2^24). Planes are ordered front to back or back to front; firstVertex[n] is where the n-th plane drawn
 // starts (size planes + 1), so that a renderer can draw them in batches.
@@ -68,5 +75,27 @@ struct ProxyGeometry {
 // order among themselves.
 ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
                           const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack);
+
+// --- The vertex-shader proxy (Rezk-Salama & Kolb, "A Vertex Program for Efficient Box-Plane Intersection", VMV
+// 2005; GPU Gems 2004 ch. 39, listing 39-1): no polygons on the CPU, one fan of 6 vertex slots per plane whose
+// positions the vertex shader finds (shaders/slice_proxy.vert mirrors pathPolygon()).
+enum class SliceProxy { Cpu, VertexShader };
+std::optional<SliceProxy> parseSliceProxy(std::string_view name);  // "cpu" or "vertex"
+const char* sliceProxyName(SliceProxy proxy);
+
+// The corner of [lo, hi] nearest the eye (least depth), as 3 bits: bit a set takes hi[a]. Every edge away from it
+// has non-decreasing depth, so each of the three monotone paths front -> back meets every plane between once.
+int frontCorner(const DepthFunction& depth);
+
+// The plane depth(p) == planeDepth through [lo, hi] by Rezk-Salama & Kolb's rule: with e0, e1, e2 the axes x, y, z,
+// front corner v0 and back corner v7 = v0 ^ 7, path p runs v0 -> v0^e_p -> v0^e_p^e_(p+1) -> v7; slots 0, 2, 4
+// are where the plane meets paths 0, 2, 1, and slot 2i+1 is where it meets the edge v0^e_p -> v0^e_p^e_(p+2) that
+// leaves the previous slot's path toward the next (if it does; else the previous slot again). The 6 slots are then
+// the polygon in cyclic order, with repeats (3 to 6 distinct points). On a path the plane is cut on the last edge
+// that starts at or before it, and a slot's edge counts with both its ends: a plane through a corner, along an edge
+// or containing a face (a view along an axis) then finds the corners intersectPlaneBox finds. A plane outside the
+// box collapses onto the front or back corner (no area); a zero-extent box or an edge perpendicular to the view
+// gives repeats, never a NaN. count is always 6.
+SlicePolygon pathPolygon(const DepthFunction& depth, double planeDepth, const glm::dvec3& lo, const glm::dvec3& hi);
 
 }  // namespace volscope

@@ -30,6 +30,7 @@ std::unique_ptr<Renderer> makeSlicing(const RendererOptions& options) {
     slicing.preintegration = options.preintegration;
     slicing.blendOrder = options.backToFront ? SlicingOptions::BlendOrder::BackToFront : SlicingOptions::BlendOrder::FrontToBack;
     slicing.floatTarget = !options.eightBitTarget;
+    if (options.sliceProxy) slicing.proxy = *options.sliceProxy;
     return makeSlicingRenderer(options.gl, slicing);
 }
 

@@ -2,9 +2,11 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "core/proxy_slices.h"
 #include "render/fourier/fourier_renderer.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
@@ -25,6 +27,7 @@ struct RendererOptions {
     bool preintegration = false;     // pre-integrated classification of 1D TFs (Engel, Kraus, Ertl 2001)
     bool backToFront = false;        // slice: blend back to front ("over") instead of front to back ("under")
     bool eightBitTarget = false;     // slice: RGBA8 instead of RGBA32F, only to measure what it costs
+    std::optional<SliceProxy> sliceProxy;  // slice: CPU or vertex-shader proxy polygons (unset: SlicingOptions')
     SplatOptions splat;              // splat: kernel radius and sigma, sheet thickness
     FourierOptions fourier;          // fourier: spectrum resampling filter, zero padding
 };

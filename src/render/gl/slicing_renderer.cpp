@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <map>
+#include <tuple>
 #include <vector>
 
 #include <glad/gl.h>
@@ -68,6 +69,9 @@ struct SlicingRenderer::Impl {
     std::map<std::string, gl::Program> programs;
     gl::VertexArray vertexArray, emptyVertexArray;
     gl::Buffer vertexBuffer;
+    // The vertex-shader proxy's only geometry: the slot numbers of a 6-slot polygon's fan, 4 triangles.
+    gl::VertexArray slotVertexArray;
+    gl::Buffer slotBuffer;
 
     std::weak_ptr<const Volume> volume;
     const Volume* volumeKey = nullptr;
@@ -77,6 +81,17 @@ struct SlicingRenderer::Impl {
     bool haveBricks = false;
     std::vector<std::uint8_t> occupancy;  // per brick, under the current TF
     bool occupancyCurrent = false;
+    std::uint64_t occupancyGeneration = 0;  // counts the occupancy's recomputations
+    // The vertex proxy's box under the empty-brick skip: the non-empty bricks' bounding box (none if all are
+    // empty), for (occupancyGeneration, dilated, the scene's box).
+    struct OccupiedBox {
+        std::uint64_t generation = ~std::uint64_t(0);
+        bool dilated = false;
+        glm::dvec3 sceneMin{0.0}, sceneMax{0.0};
+        bool any = false;
+        glm::dvec3 lo{0.0}, hi{0.0};
+        std::size_t emptyBricks = 0;
+    } occupiedBox;
 
     const Scene* tfScene = nullptr;
     std::uint64_t tfRevision = 0;
@@ -168,6 +183,14 @@ SlicingRenderer::SlicingRenderer(std::unique_ptr<gl::GlContext> context, Slicing
     glBindBuffer(GL_ARRAY_BUFFER, impl_->vertexBuffer.id());
     glEnableVertexAttribArray(0);
     glVertexAttribPointer(0, 4, GL_FLOAT, GL_FALSE, sizeof(glm::vec4), nullptr);
+    impl_->slotVertexArray = gl::makeVertexArray();
+    impl_->slotBuffer = gl::makeBuffer();
+    glBindVertexArray(impl_->slotVertexArray.id());
+    glBindBuffer(GL_ARRAY_BUFFER, impl_->slotBuffer.id());
+    const float fan[12] = {0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5};
+    glBufferData(GL_ARRAY_BUFFER, sizeof fan, fan, GL_STATIC_DRAW);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 1, GL_FLOAT, GL_FALSE, sizeof(float), nullptr);
     glBindVertexArray(0);
     glBindBuffer(GL_ARRAY_BUFFER, 0);
 }
@@ -253,6 +276,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
         if (!m.occupancyCurrent) {
             m.occupancy = gl::brickOccupancy(m.bricks, table);
             m.occupancyCurrent = true;
+            ++m.occupancyGeneration;
         }
     }
     const bool needGradients = scene.material.shade || table.gradientCount > 1;
@@ -300,6 +324,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
         minDepth = nearClip * (1.0 + 1e-3);
     }
     const SliceStack stack = sliceStack(depth, boxMin, boxMax, spacing, minDepth);
+    const bool vertexProxy = options_.proxy == SliceProxy::VertexShader;
     std::vector<std::array<glm::dvec3, 2>> boxes;
     std::size_t emptyBricks = 0;
     if (skipEmpty) {
@@ -316,23 +341,50 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
                     }
             return false;
         };
-        const double s = m.bricks.brickSize;
-        for (int z = 0; z < n.z; ++z)
-            for (int y = 0; y < n.y; ++y)
-                for (int x = 0; x < n.x; ++x) {
-                    if (!occupied(x, y, z)) {
-                        ++emptyBricks;
-                        continue;
+        Impl::OccupiedBox& ob = m.occupiedBox;
+        const bool boxCurrent = ob.generation == m.occupancyGeneration && ob.dilated == preintegrated &&
+                                ob.sceneMin == boxMin && ob.sceneMax == boxMax;
+        // The vertex proxy needs the non-empty bricks' bounding box only when the TF (or the crop) changed.
+        if (!vertexProxy || !boxCurrent) {
+            ob = {};
+            ob.lo = boxMax;
+            ob.hi = boxMin;
+            const double s = m.bricks.brickSize;
+            for (int z = 0; z < n.z; ++z)
+                for (int y = 0; y < n.y; ++y)
+                    for (int x = 0; x < n.x; ++x) {
+                        if (!occupied(x, y, z)) {
+                            ++ob.emptyBricks;
+                            continue;
+                        }
+                        const glm::dvec3 lo = glm::max(glm::dvec3(x, y, z) * s - 0.5, boxMin);
+                        const glm::dvec3 hi = glm::min(glm::dvec3(x + 1, y + 1, z + 1) * s - 0.5, boxMax);
+                        if (!(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z)) continue;
+                        if (!vertexProxy) boxes.push_back({lo, hi});
+                        ob.lo = glm::min(ob.lo, lo);
+                        ob.hi = glm::max(ob.hi, hi);
+                        ob.any = true;
                     }
-                    const glm::dvec3 lo = glm::max(glm::dvec3(x, y, z) * s - 0.5, boxMin);
-                    const glm::dvec3 hi = glm::min(glm::dvec3(x + 1, y + 1, z + 1) * s - 0.5, boxMax);
-                    if (hi.x > lo.x && hi.y > lo.y && hi.z > lo.z) boxes.push_back({lo, hi});
-                }
+            ob.generation = m.occupancyGeneration;
+            ob.dilated = preintegrated;
+            ob.sceneMin = boxMin;
+            ob.sceneMax = boxMax;
+        }
+        emptyBricks = ob.emptyBricks;
+        if (vertexProxy && ob.any) boxes.push_back({ob.lo, ob.hi});
     } else {
         boxes.push_back({boxMin, boxMax});
     }
     const bool frontToBack = options_.blendOrder == SlicingOptions::BlendOrder::FrontToBack;
-    const ProxyGeometry proxy = proxySlices(depth, stack, boxes, frontToBack);
+    // The CPU proxy: per-plane batches of triangles. The vertex proxy: the range of planes through its one box,
+    // drawn as instances in plane order.
+    ProxyGeometry proxy;
+    int vertexFirst = 0, vertexLast = -1;
+    if (!vertexProxy) {
+        proxy = proxySlices(depth, stack, boxes, frontToBack);
+    } else if (!boxes.empty()) {
+        std::tie(vertexFirst, vertexLast) = planesCrossing(depth, stack, boxes[0][0], boxes[0][1]);
+    }
     stats.addStage("proxy", millisecondsSince(proxyStart));
 
     // --- Programs and uniforms.
@@ -349,7 +401,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
         defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
         if (!m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume);
     }
-    const gl::Program& sliceProgram = m.program("slice.vert", "slice.frag", defines);
+    const gl::Program& sliceProgram = m.program(vertexProxy ? "slice_proxy.vert" : "slice.vert", "slice.frag", defines);
     const GLuint p = sliceProgram.id();
     glUseProgram(p);
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
@@ -368,6 +420,17 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     glUniform3f(loc("boxMax"), float(boxMax.x), float(boxMax.y), float(boxMax.z));
     glUniform1f(loc("sliceFront"), float(stack.front));
     glUniform1f(loc("sliceSpacing"), float(stack.spacing));
+    if (vertexProxy && !boxes.empty()) {
+        const glm::dvec3 lo = boxes[0][0], hi = boxes[0][1];
+        const int front = frontCorner(depth);
+        const glm::dvec3 frontPoint((front & 1) ? hi.x : lo.x, (front & 2) ? hi.y : lo.y, (front & 4) ? hi.z : lo.z);
+        glUniform3f(loc("proxyMin"), float(lo.x), float(lo.y), float(lo.z));
+        glUniform3f(loc("proxyMax"), float(hi.x), float(hi.y), float(hi.z));
+        glUniform1i(loc("frontCorner"), front);
+        glUniform3f(loc("depthGradient"), float(depth.gradient.x), float(depth.gradient.y), float(depth.gradient.z));
+        glUniform1f(loc("firstPlaneDepth"), float(stack.depth(0) - depth(frontPoint)));
+        glUniform1i(loc("planeStep"), frontToBack ? 1 : -1);
+    }
     glUniform1f(loc("unitDistance"), float(scene.unitDistance()));
     glUniform1i(loc("volumeTexture"), kVolumeUnit);
     glUniform1i(loc("tfTexture"), kTfUnit);
@@ -401,10 +464,13 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
     glClearDepth(1.0);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-    glBindVertexArray(m.vertexArray.id());
-    glBindBuffer(GL_ARRAY_BUFFER, m.vertexBuffer.id());
-    glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(proxy.vertices.size() * sizeof(glm::vec4)),
-                 proxy.vertices.empty() ? nullptr : proxy.vertices.data(), GL_STREAM_DRAW);
+    const GLuint planeVertexArray = vertexProxy ? m.slotVertexArray.id() : m.vertexArray.id();
+    glBindVertexArray(planeVertexArray);
+    if (!vertexProxy) {
+        glBindBuffer(GL_ARRAY_BUFFER, m.vertexBuffer.id());
+        glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(proxy.vertices.size() * sizeof(glm::vec4)),
+                     proxy.vertices.empty() ? nullptr : proxy.vertices.data(), GL_STREAM_DRAW);
+    }
     glEnable(GL_BLEND);
     if (frontToBack)
         glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
@@ -413,7 +479,8 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     const bool opacitySkip = frontToBack && settings.earlyTermination;
     gl::Query fragmentQuery = gl::makeQuery(), markQuery = gl::makeQuery();
     std::uint64_t fragments = 0;
-    const int batches = int(proxy.planeOfBatch.size());
+    // Batches are planes with polygons (CPU) or planes through the proxy box (vertex shader).
+    const int batches = vertexProxy ? std::max(0, vertexLast - vertexFirst + 1) : int(proxy.planeOfBatch.size());
     int planesDrawn = 0, marked = 0;
     const std::int64_t pixels = std::int64_t(settings.width) * settings.height;
     if (opacitySkip) {
@@ -426,8 +493,13 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     for (int first = 0; first < batches;) {
         const int last = opacitySkip ? std::min(batches, first + options_.planesPerBatch) : batches;
         glBeginQuery(GL_SAMPLES_PASSED, fragmentQuery.id());
-        glDrawArrays(GL_TRIANGLES, proxy.firstVertex[std::size_t(first)],
-                     proxy.firstVertex[std::size_t(last)] - proxy.firstVertex[std::size_t(first)]);
+        if (vertexProxy) {
+            glUniform1i(loc("firstPlane"), frontToBack ? vertexFirst + first : vertexLast - first);
+            glDrawArraysInstanced(GL_TRIANGLES, 0, 12, last - first);
+        } else {
+            glDrawArrays(GL_TRIANGLES, proxy.firstVertex[std::size_t(first)],
+                         proxy.firstVertex[std::size_t(last)] - proxy.firstVertex[std::size_t(first)]);
+        }
         glEndQuery(GL_SAMPLES_PASSED);
         GLuint64 passed = 0;
         glGetQueryObjectui64v(fragmentQuery.id(), GL_QUERY_RESULT, &passed);
@@ -465,7 +537,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
         glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
         glDepthMask(GL_FALSE);
         glDepthFunc(GL_LESS);
-        glBindVertexArray(m.vertexArray.id());
+        glBindVertexArray(planeVertexArray);
         glUseProgram(p);
         if (std::int64_t(markedNow) >= pixels) break;
     }
@@ -491,7 +563,8 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     stats.extra["planes_drawn"] = double(planesDrawn);
     stats.extra["planes_with_polygons"] = double(batches);
     stats.extra["pixels_marked_done"] = double(marked);
-    stats.extra["polygons"] = double(proxy.polygons);
+    stats.extra["polygons"] = vertexProxy ? double(batches) : double(proxy.polygons);
+    stats.extra["vertex_proxy"] = vertexProxy ? 1.0 : 0.0;
     stats.extra["vertices"] = double(proxy.vertices.size());
     stats.extra["bricks"] = skipEmpty ? double(m.bricks.brickCount()) : 0.0;
     stats.extra["bricks_empty"] = double(emptyBricks);

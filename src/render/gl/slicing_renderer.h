@@ -5,6 +5,7 @@
 // with premultiplied colour into a float target:
 // - back to front: (ONE, ONE_MINUS_SRC_ALPHA), "over";
 // - front to back: (ONE_MINUS_DST_ALPHA, ONE), "under" (Porter & Duff 1984), which allows the opacity skip.
+// The polygons may instead be made by the vertex shader (SlicingOptions::proxy, Rezk-Salama & Kolb 2005).
 // Options: pre-integrated classification of the segment between planes for 1D TFs (Engel, Kraus, Ertl 2001;
 // core/preintegration.h), rebuilt only when the TF revision or the spacing changes; an 8-bit target (to measure
 // what it costs); two skips, each switchable:
@@ -19,7 +20,8 @@
 // Composite mode only.
 //
 // Stats: stages "upload", "proxy" (the polygons), "slice" (drawing to glFinish), "readback"; samplesTaken
-// (fragments shaded, from an occlusion query); extra: planes, polygons, vertices, planes_drawn, bricks,
+// (fragments shaded, from an occlusion query); extra: planes, polygons (the vertex proxy: planes drawn as
+// instances), vertices (uploaded this frame), vertex_proxy, planes_drawn, bricks,
 // bricks_empty, preintegrated, preintegration_ms (when the table was rebuilt this frame), uploaded_volume,
 // uploaded_tf, hardware_filtering.
 #pragma once
@@ -28,6 +30,7 @@
 #include <string>
 #include <string_view>
 
+#include "core/proxy_slices.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
 
@@ -37,6 +40,16 @@ struct SlicingOptions {
     enum class BlendOrder { FrontToBack, BackToFront };
     BlendOrder blendOrder = BlendOrder::FrontToBack;
     bool emptySpaceSkipping = true;
+    // Where the proxy polygons are made: on the CPU per frame (core/proxy_slices.h; per non-empty brick with the
+    // empty-brick skip), or in the vertex shader (shaders/slice_proxy.vert, Rezk-Salama & Kolb 2005: one static
+    // buffer, one instance per plane; with the empty-brick skip it cuts the bounding box of the non-empty bricks).
+    // The CPU is the default, measured faster: on llvmpipe (CT head, ct-bone, 256^2, opaque skip on; EGL; medians
+    // of 3 frames, the two alternating) the vertex proxy's frame took 1.32x the CPU's at 0.5 voxel with the brick
+    // skip (1.35x at 0.25, 1.85x at 1): the non-empty bricks' bounding box is the whole head's box, so it shades
+    // 5.16M fragments where the CPU's per-brick polygons shade 1.93M, and the 77 ms of CPU polygons per frame
+    // saved do not make up for that. Without the brick skip the two are even (0.99-1.02x; the CPU's one box costs
+    // under 2 ms). docs/BENCHMARKS.md, "Slicing".
+    SliceProxy proxy = SliceProxy::Cpu;
     // 16, not the ray-marcher's 8: every non-empty brick is a polygon per plane, and on llvmpipe (CT head, 256^2,
     // step 0.5) 8^3 bricks made 139k polygons and a slower frame than 16^3 bricks' 44k (docs/BENCHMARKS.md).
     int brickSize = 16;
