@@ -2,11 +2,13 @@
 //
 // CPU (label cpu): the proxy geometry of core/proxy_slices.h (planes through a corner or along an edge, views along
 // an axis, a box one voxel thick, convexity and order, the slabs' polygons integrating to the box's volume, shared
-// faces cut bit-identically) and the pre-integration table of core/preintegration.h against analytic answers.
+// faces cut bit-identically), the vertex-shader proxy's rule (pathPolygon) against those polygons, and the
+// pre-integration table of core/preintegration.h against analytic answers and against its O(N^3) reference.
 // GL (labels gl;egl and gl;osmesa, once per backend; a backend this machine lacks skips with a message): the slicing
 // renderer against Beer-Lambert and the double-precision reference, its convergence as the slices get denser, both
 // blend orders, both skips on and off, pre-integration in it and in the ray-marcher, perspective off the axis, the
-// 8-bit target. Images are small (<= 64x64): llvmpipe on two cores is slow.
+// 8-bit target, the vertex-shader proxy against the CPU's polygons and the reference. Images are small (<= 64x64):
+// llvmpipe on two cores is slow.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
