@@ -267,9 +267,10 @@ TEST(ProxySlices, PathPolygonIsTheCpuPolygon) {
     EXPECT_GT(polygons, 1000);
     // The far face of a view along an axis (where the dotted edges' ends matter) and the face at the front.
     const DepthFunction alongZ{{0.0, 0.0, 1.0}, 0.0};
-    for (double d : {0.0, 4.0})
-        EXPECT_DOUBLE_EQ(polygonArea(pathPolygon(alongZ, d, glm::dvec3(0.0), glm::dvec3(2.0, 3.0, 4.0)), alongZ.gradient),
-                         6.0);
+    for (double d : {0.0, 4.0}) {
+        const SlicePolygon face = pathPolygon(alongZ, d, glm::dvec3(0.0), glm::dvec3(2.0, 3.0, 4.0));
+        EXPECT_DOUBLE_EQ(polygonArea(face, alongZ.gradient), 6.0) << d;
+    }
     EXPECT_EQ(parseSliceProxy("vertex"), SliceProxy::VertexShader);
     EXPECT_EQ(parseSliceProxy("cpu"), SliceProxy::Cpu);
     EXPECT_FALSE(parseSliceProxy("gpu"));

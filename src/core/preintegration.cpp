@@ -148,7 +148,8 @@ PreintegrationTable preintegrate(const TfTable& table, double segmentLength, int
         const double length = segmentLength / k;
         for (int c = 0; c < cells; ++c) {
             const double t = cellTau[std::size_t(c)];
-            sample[std::size_t(c)] = premultiply(cellRgb[std::size_t(c)], std::isinf(t) ? 1.0 : -std::expm1(-t * length));
+            const double alpha = std::isinf(t) ? 1.0 : -std::expm1(-t * length);
+            sample[std::size_t(c)] = premultiply(cellRgb[std::size_t(c)], alpha);
         }
         // Front to back (s_f < s_b) the cells in increasing order; back to front the same cells reversed.
         for (int reversed = 0; reversed < 2; ++reversed) {

@@ -7,8 +7,8 @@
 //
 // Built in double precision from the rasterised 1D TF (TfTable): each segment is integrated front to back in
 // sub-segments a quarter of a table entry long in value (the TF is linear between its entries), each with the
-// extinction tau = -log1p(-alpha) / unitDistance of its midpoint value; in O(N^2) for N entries, as below. The s_f == s_b case is its limit,
-// one sub-segment: alpha' = opacityCorrection(alpha(s), segmentLength, unitDistance), colour c(s) alpha', exactly a
+// extinction tau = -log1p(-alpha) / unitDistance of its midpoint value; in O(N^2) for N entries, as below. The
+// s_f == s_b case is its limit, one sub-segment: alpha' = opacityCorrection(alpha(s), segmentLength, unitDistance), colour c(s) alpha', exactly a
 // point sample of the ray-marcher. shaders/classification.glsl (lookupPreintegrated) and
 // shaders/compositing.glsl (rescaleSegment) mirror lookup() and rescaleSegment().
 #pragma once
