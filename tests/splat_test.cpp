@@ -232,6 +232,38 @@ TEST(SplatRenderer, MarschnerLobbMatchesTheReference) {
     }
 }
 
+// Boundary emphasis, the TF's third axis (Kniss et al. 2002): the sheet carries the kernels' f'' as it carries their
+// value, and classifies with it, as the reference does with its trilinear f''. Against the reference with emphasis
+// on, splat must be clearly closer than the same renderer ignoring the emphasis, and add little to the method's own
+// error on this TF. Measured when written (printed below): 0.0163 with emphasis, 0.1050 ignoring it, 0.0155 for
+// the TF without emphasis. ML at 64^3, not shear-warp's 41^3: there the signal is near the grid's Nyquist rate and
+// the kernels' blur (0.025 RMSE) is as large as the emphasis's whole effect on the reference (0.028), so the test
+// could not tell the two apart (0.0161 with emphasis, 0.0185 ignoring it).
+TEST(SplatRenderer, BoundaryEmphasisMatchesTheReference) {
+    auto volume = makeMarschnerLobbVolume(64);
+    Scene scene(volume, mlBoundaryTf());
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    settings.stepVoxels = 0.25;
+    Camera camera = frameVolume(volume->geometry());
+    camera.azimuthDegrees = 27;
+    camera.elevationDegrees = 19;
+    SplatRenderer renderer;  // one renderer throughout: the TF change alone must rebuild what emphasis needs
+    const Image off = render(renderer, scene, camera, settings);
+    const ImageDifference method = compareImages(off, reference(scene, camera, settings));
+    scene.setTransferFunction(mlBoundaryTf(1.0));
+    const Image on = render(renderer, scene, camera, settings);
+    const Image ref = reference(scene, camera, settings);
+    const ImageDifference d = compareImages(on, ref), ignored = compareImages(off, ref);
+    std::printf("ML 64^3, boundary emphasis: splat vs reference %s (emphasis ignored: %s; this TF without emphasis, "
+                "both renderers: %s)\n",
+                differenceSummary(d).c_str(), differenceSummary(ignored).c_str(), differenceSummary(method).c_str());
+    EXPECT_TRUE(allFiniteInUnitRange(on));
+    EXPECT_LT(d.rmse, 0.3 * ignored.rmse) << "the emphasis made too little difference";
+    EXPECT_LT(d.rmse, 1.3 * method.rmse) << "emphasis adds more than the method's own error on this TF";
+}
+
 TEST(SplatRenderer, CtHeadMatchesTheReference) {
     const std::filesystem::path path = ctHeadFile();
     if (path.empty()) GTEST_SKIP() << "the CT head is not here (scripts/fetch-data.sh fetches data/Cranium.inv3)";

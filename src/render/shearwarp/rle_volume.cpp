@@ -215,8 +215,8 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
 
     // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
     auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, std::uint16_t (&out)[4]) {
-        const glm::dvec4 rgba =
-            emphasis ? table.lookup(value, gradientMagnitude, secondDerivative) : table.lookup(value, gradientMagnitude);
+        // TfTable::lookup classifies with f'' only when the table has the third axis (splatting calls it so too).
+        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude, secondDerivative);
         if (!(rgba.a > transparentAlpha)) {
             out[0] = out[1] = out[2] = out[3] = 0;
             return;

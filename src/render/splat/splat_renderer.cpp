@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/optics.h"
 #include "core/sampling.h"
+#include "core/second_derivative.h"
 #include "core/voxel_grid.h"
 #include "render/shearwarp/parallel.h"
 
@@ -96,6 +97,7 @@ struct SplatRenderer::Contributor {
     glm::vec3 world;
     float value;      // data units
     glm::vec3 gradient;  // world units (grid central differences)
+    float secondDerivative;  // f'' (core/second_derivative.h), 0 unless the TF has boundary emphasis
 };
 
 namespace {
@@ -299,15 +301,12 @@ void dilatedRanges(const Volume& volume, int reach, int threads, std::vector<flo
 }
 
 // The largest alpha over value ranges, in O(1) a query: a sparse table of maxima over the TF table's value entries
-// (each the largest over every gradient row). The entries asked about are those TfTable::maxAlphaOver reads.
+// (each the largest over every gradient row and f'' row, TfTable::maxAlphaPerValue). The entries asked about are
+// those TfTable::maxAlphaOver reads.
 class RangeMaxAlpha {
 public:
     explicit RangeMaxAlpha(const TfTable& t) : table_(t) {
-        std::vector<float> level(t.valueCount, 0.0f);
-        for (int j = 0; j < t.gradientCount; ++j)
-            for (int i = 0; i < t.valueCount; ++i)
-                level[i] = std::max(level[i], t.rgba[std::size_t(j) * t.valueCount + i].a);
-        levels_.push_back(level);
+        levels_.push_back(t.maxAlphaPerValue());
         for (int width = 1; 2 * width <= t.valueCount; width *= 2) {
             const std::vector<float>& prev = levels_.back();
             std::vector<float> next(t.valueCount - 2 * width + 1);
@@ -330,9 +329,14 @@ private:
     std::vector<std::vector<float>> levels_;
 };
 
+// The emphasis table counts: switching boundary emphasis on leaves rgba as it was, but the contributors then need
+// their f''.
 bool sameTable(const TfTable& a, const TfTable& b) {
     return a.valueCount == b.valueCount && a.gradientCount == b.gradientCount && a.valueMin == b.valueMin &&
-           a.valueMax == b.valueMax && a.gradientMax == b.gradientMax && a.rgba == b.rgba;
+           a.valueMax == b.valueMax && a.gradientMax == b.gradientMax && a.rgba == b.rgba &&
+           a.emphasis.gradientCount == b.emphasis.gradientCount &&
+           a.emphasis.secondDerivativeCount == b.emphasis.secondDerivativeCount &&
+           a.emphasis.secondDerivativeMax == b.emphasis.secondDerivativeMax && a.emphasis.rgba == b.emphasis.rgba;
 }
 
 }  // namespace
@@ -347,6 +351,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     const VolumeGeometry& g = volume.geometry();
     const int threads = resolveThreadCount(settings.threads);
     const TfTable& table = scene.tfTable();
+    const bool emphasis = table.usesSecondDerivative();
 
     // The contributing voxels, rebuilt when the volume or the TF's table changed.
     const bool sameVolume = volume_.lock() == scene.sharedVolume() && volumeAddress_ == &volume;
@@ -355,6 +360,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
         dilatedRanges(volume, static_cast<int>(std::ceil(2.0 * options_.radius)), threads, rangeMin_, rangeMax_);
         volume_ = scene.sharedVolume();
         volumeAddress_ = &volume;
+        secondDerivative_.clear();
         haveList_ = false;
         stats.addStage("ranges", millisecondsSince(start));
     }
@@ -362,6 +368,9 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     scene.indexBox(boxMin, boxMax);
     if (!haveList_ || !sameTable(table_, table) || boxMin != listBoxMin_ || boxMax != listBoxMax_) {
         const auto start = std::chrono::steady_clock::now();
+        // Boundary emphasis (the TF's f'' axis): each kernel carries its voxel's f'', the per-voxel values that
+        // shear-warp classifies with and the GL renderers sample, computed once per volume.
+        if (emphasis && secondDerivative_.empty()) secondDerivative_ = secondDerivativeVolume(volume);
         const glm::dmat4 worldFromIndex = g.worldFromIndex();
         const RangeMaxAlpha visible(table);
         const glm::ivec3 n = volume.dims();
@@ -383,6 +392,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
                         c.world = glm::vec3(worldFromIndex * glm::dvec4(i, j, k, 1.0));
                         c.value = float(grid.mapping.apply(grid.stored(i, j, k)));
                         c.gradient = glm::vec3(grid.gridGradient(i, j, k));
+                        c.secondDerivative = emphasis ? secondDerivative_[v] : 0.0f;
                         out.push_back(c);
                     }
             });
@@ -451,13 +461,14 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     Image image(settings.width, settings.height);
     const int width = settings.width;
     const int tiles = (width + kTile - 1) / kTile;
+    const int channels = emphasis ? 6 : 5;
     std::vector<Counters> counters(threads);
     parallelFor(threads, bands, 1, [&](int band, int worker) {
         Counters& count = counters[worker];
         const int rowBegin = band * kBandRows, rowEnd = std::min(settings.height, rowBegin + kBandRows);
         const int rows = rowEnd - rowBegin;
-        // Sheet buffer: weight, weighted value, weighted gradient, per pixel.
-        std::vector<float> sheet(std::size_t(5) * width * rows, 0.0f);
+        // Sheet buffer: weight, weighted value, weighted gradient (and weighted f'' with emphasis), per pixel.
+        std::vector<float> sheet(std::size_t(channels) * width * rows, 0.0f);
         std::vector<FrontToBack> pixels(std::size_t(width) * rows);
         std::vector<char> tileOpaque(tiles, 0);
         const std::vector<int>& list = bandLists[band];
@@ -483,12 +494,13 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
                 dirtyBegin = std::min(dirtyBegin, p.x0);
                 dirtyEnd = std::max(dirtyEnd, p.x1);
                 rasterize(footprint, view, p, s, rowBegin, rowEnd, [&](int x, int y, float w) {
-                    float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * 5;
+                    float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * channels;
                     e[0] += w;
                     e[1] += w * c.value;
                     e[2] += w * c.gradient.x;
                     e[3] += w * c.gradient.y;
                     e[4] += w * c.gradient.z;
+                    if (emphasis) e[5] += w * c.secondDerivative;
                     ++count.footprintPixels;
                 });
             }
@@ -499,12 +511,15 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
             const double front = view.sheetFront + s * sheetMm, back = front + sheetMm;
             for (int y = rowBegin; y < rowEnd; ++y)
                 for (int x = dirtyBegin; x <= dirtyEnd; ++x) {
-                    float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * 5;
+                    float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * channels;
                     const float w = e[0];
                     if (!(w > 0.0f)) continue;
                     const glm::dvec3 weighted(e[2], e[3], e[4]);
                     const double value = double(e[1]) / w;
-                    std::fill(e, e + 5, 0.0f);
+                    // f'' normalized as the value is: the kernels' reconstruction of the per-voxel f'', as the
+                    // reference interpolates the same per-voxel values trilinearly (VoxelGrid::secondDerivative).
+                    const double secondDerivative = emphasis ? double(e[5]) / w : 0.0;
+                    std::fill(e, e + channels, 0.0f);
                     FrontToBack& pixel = pixels[std::size_t(y - rowBegin) * width + x];
                     if (pixel.alpha >= opaque) continue;
                     const PixelRay& ray = rays[std::size_t(y) * width + x];
@@ -512,7 +527,8 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
                     if (!(overlap > 0.0)) continue;
                     ++count.classified;
                     const glm::dvec3 gradient = weighted / double(w);
-                    const glm::dvec4 classified = table.lookup(value, tfUsesGradient ? gradientMagnitude(gradient) : 0.0);
+                    const glm::dvec4 classified =
+                        table.lookup(value, tfUsesGradient ? gradientMagnitude(gradient) : 0.0, secondDerivative);
                     if (!(classified.a > 0.0)) continue;
                     const double alpha = opacityCorrection(classified.a, overlap * ray.lengthPerDepth, unitDistance);
                     glm::dvec3 rgb(classified);

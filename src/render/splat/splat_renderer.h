@@ -11,7 +11,9 @@
 // the footprint's extent): a cumulative integral along depth, so that a kernel's slab footprints add up to its whole
 // integral whatever the slab positions. Per slab, the kernels it cuts are splatted into the sheet buffer: weight, and
 // weight times value and grid gradient (core's VoxelGrid::gridGradient). Then each sheet pixel is classified from
-// its normalized value value = sum(w v) / sum(w) (post-classification), its opacity corrected for the length of its
+// its normalized value value = sum(w v) / sum(w) (post-classification) and gradient, and, for a TF with boundary
+// emphasis (its third axis, Kniss et al. 2002), its f'' normalized the same way from each voxel's own
+// (core/second_derivative.h, the values shear-warp classifies with); its opacity corrected for the length of its
 // ray inside both the slab and the volume box (core's opacityCorrection against scene.unitDistance()), shaded with
 // the splatted gradient (core's shadeBlinnPhong, lights as the reference sets them), and composited front to back
 // into the image (core's FrontToBack).
@@ -119,6 +121,7 @@ private:
     std::weak_ptr<const Volume> volume_;
     const Volume* volumeAddress_ = nullptr;
     std::vector<float> rangeMin_, rangeMax_;  // per voxel, over the cube its kernel's samples reach
+    std::vector<float> secondDerivative_;     // per voxel f'', only once a TF with boundary emphasis needs it
     TfTable table_;  // the table and the region rays see that the list was built for
     glm::dvec3 listBoxMin_{0.0}, listBoxMax_{0.0};
     bool haveList_ = false;
