@@ -4,10 +4,18 @@
 // - a click in the slice view probes the world point under the mouse and reports a linear field's known value and
 //   gradient (and f'' = 0); a click in the 3D view probes where the ray turns opaque;
 // - a saved session, loaded by a new viewer, renders the same image;
+// - while the mouse drags (orbit or a TF widget) the 3D view renders previews at half resolution and four times the
+//   step, and on release refines to exactly what the same renderer makes offline;
+// - the error against the reference is computed on a worker for each refined view: 0 for the reference itself, what
+//   core's compareImages gives for shear-warp (and the GL ray-marcher where there is one), anew after a camera or
+//   TF change;
 // - bad replay scripts are refused with the file and the event named.
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -18,6 +26,7 @@
 #include "io/nrrd_writer.h"
 #include "io/session_io.h"
 #include "io/volume_reader.h"
+#include "render/reference/reference_renderer.h"
 
 namespace volscope {
 namespace {
@@ -230,6 +239,195 @@ TEST(Viewer, ASavedSessionReloadsToTheSameImage) {
     const ImageDifference d = compareImages(first, again.volumeImage());
     EXPECT_EQ(d.maxAbs, 0.0) << "rmse " << d.rmse;
     EXPECT_GT(opaqueFraction(first), 0.05) << "something was drawn";
+}
+
+// A TF that shows the skull phantom's tissue faintly and its bone shell: something in most pixels.
+TransferFunction skullTf() {
+    TransferFunction tf;
+    tf.opacityPoints = {{-1000, 0}, {0, 0}, {40, 0.05}, {500, 0.05}, {1000, 0.6}};
+    tf.colorPoints = {{-1000, {0.2, 0.2, 0.2}}, {40, {0.8, 0.3, 0.2}}, {1000, {1.0, 0.9, 0.8}}};
+    return tf;
+}
+
+Image renderOffline(const std::string& name, const Scene& scene, const Camera& camera, const RenderSettings& settings) {
+    auto renderer = makeRenderer(name);
+    RenderStats stats;
+    return renderer->render(scene, camera, settings, stats);
+}
+
+std::vector<app::ViewRender> rendersAfter(const app::Viewer& viewer, std::uint64_t serial) {
+    std::vector<app::ViewRender> out;
+    for (const app::ViewRender& r : viewer.renderLog())
+        if (r.serial > serial) out.push_back(r);
+    return out;
+}
+
+std::uint64_t lastSerial(const app::Viewer& viewer) {
+    const auto log = viewer.renderLog();
+    return log.empty() ? 0 : log.back().serial;
+}
+
+// Every render of a drag but the last is a preview (half the size, four times the step); the last, after the release,
+// is the refined view at the session's step, and the image shown is what the same renderer makes of the same scene,
+// camera and settings offline.
+void expectPreviewsThenRefined(const app::Viewer& viewer, const std::vector<app::ViewRender>& renders, int steps,
+                               double stepVoxels) {
+    ASSERT_GE(renders.size(), 2u) << "a drag should render previews and then refine";
+    const app::ViewRender& refined = renders.back();
+    EXPECT_EQ(refined.quality, app::ViewRender::Quality::Refined);
+    EXPECT_EQ(refined.renderer, viewer.rendererName());
+    EXPECT_EQ(refined.settings.width, viewer.volumeImage().width);
+    EXPECT_EQ(refined.settings.height, viewer.volumeImage().height);
+    EXPECT_DOUBLE_EQ(refined.settings.stepVoxels, stepVoxels);
+    int previews = 0;
+    for (std::size_t i = 0; i + 1 < renders.size(); ++i) {
+        const app::ViewRender& r = renders[i];
+        SCOPED_TRACE(testing::Message() << "render " << i << " of the drag");
+        EXPECT_EQ(r.quality, app::ViewRender::Quality::Preview);
+        EXPECT_EQ(r.settings.width, refined.settings.width / app::kPreviewDownscale);
+        EXPECT_EQ(r.settings.height, refined.settings.height / app::kPreviewDownscale);
+        EXPECT_DOUBLE_EQ(r.settings.stepVoxels, stepVoxels * app::kPreviewStepFactor);
+        previews += r.quality == app::ViewRender::Quality::Preview;
+    }
+    // One preview per step that moved the mouse past ImGui's drag threshold: all but perhaps the first.
+    EXPECT_GE(previews, steps - 1);
+    const Image offline = renderOffline(refined.renderer, viewer.scene(), viewer.camera(), refined.settings);
+    const ImageDifference d = compareImages(viewer.volumeImage(), offline);
+    EXPECT_LE(d.maxAbs, 1e-12) << "the refined view differs from the offline render: rmse " << d.rmse;
+    long long seen = 0;
+    for (const glm::dvec4& p : offline.pixels) seen += p.a > 0.05;
+    EXPECT_GT(double(seen) / double(offline.pixels.size()), 0.05) << "something was drawn";
+}
+
+TEST(Viewer, DraggingRendersPreviewsAndReleaseRefinesToTheOfflineImage) {
+    REQUIRE_DISPLAY();
+    // CPU renderers, so that the offline render runs here beside the window's context; the reference steps along
+    // rays (the preview's step counts), shear-warp does not (only its size does).
+    for (const std::string renderer : {"reference", "shearwarp"}) {
+        SCOPED_TRACE(renderer);
+        app::ViewerConfig config = smallViewer(skullPhantom(24), skullTf());
+        config.session.renderer = renderer;
+        app::Viewer viewer(std::move(config));
+        viewer.settle();
+        ASSERT_EQ(viewer.rendererName(), renderer);
+        ASSERT_FALSE(viewer.renderLog().empty());
+        EXPECT_EQ(viewer.renderLog().back().quality, app::ViewRender::Quality::Refined) << "a settled view is refined";
+
+        // Orbit: a left drag in the 3D view, 6 steps of about 7 pixels.
+        std::uint64_t before = lastSerial(viewer);
+        const double azimuth = viewer.camera().azimuthDegrees;
+        viewer.replay(app::parseReplay(
+            nlohmann::json::parse(R"({"events": [{"drag": [[40, 40], [80, 60]], "in": "3d", "steps": 6}]})"), "test"));
+        EXPECT_NE(viewer.camera().azimuthDegrees, azimuth) << "the drag should have orbited the camera";
+        {
+            SCOPED_TRACE("orbit");
+            expectPreviewsThenRefined(viewer, rendersAfter(viewer, before), 6, 0.5);
+        }
+
+        // A TF widget dragged along the value axis in the 2D editor, from the tissue onto the bone peak.
+        viewer.command("add-widget", {{"shape", "rectangle"}, {"value", 40}, {"gradient", 0}, {"opacity", 0.3}});
+        viewer.settle();
+        before = lastSerial(viewer);
+        const double gMax = viewer.scene().volume().stats().maxGradientMagnitude;
+        const double center = viewer.scene().transferFunction().widgets.at(0).center;
+        const std::string y = std::to_string(0.05 * gMax);  // inside the rectangle: gradient 0 to 0.1 gMax
+        viewer.replay(app::parseReplay(
+            nlohmann::json::parse(R"({"events": [{"drag": [[40, )" + y + R"(], [1000, )" + y +
+                                  R"(]], "in": "tf2d", "steps": 5}]})"),
+            "test"));
+        EXPECT_GT(viewer.scene().transferFunction().widgets.at(0).center, center + 300.0) << "the widget should have moved";
+        {
+            SCOPED_TRACE("TF widget");
+            expectPreviewsThenRefined(viewer, rendersAfter(viewer, before), 5, 0.5);
+        }
+    }
+}
+
+void expectSameDifference(const ImageDifference& a, const ImageDifference& b) {
+    EXPECT_NEAR(a.rmse, b.rmse, 1e-6);
+    EXPECT_NEAR(a.maxAbs, b.maxAbs, 1e-6);
+    EXPECT_NEAR(a.ssim, b.ssim, 1e-6);
+    if (std::isfinite(a.psnr) || std::isfinite(b.psnr)) {
+        EXPECT_NEAR(a.psnr, b.psnr, 1e-6);
+    } else {
+        EXPECT_EQ(a.psnr, b.psnr);  // both infinite: identical images
+    }
+}
+
+// The readout after settle: for the view shown now, by this renderer, equal to core's comparison of the image shown
+// with an offline reference image of the same scene, camera and settings; computed off the UI thread.
+ImageDifference expectCurrentError(const app::Viewer& viewer) {
+    const app::ErrorReadout e = viewer.errorReadout();
+    EXPECT_TRUE(e.tracking);
+    EXPECT_FALSE(e.computing) << "settle waits for the worker";
+    EXPECT_TRUE(e.difference.has_value());
+    if (!e.difference) return {};
+    EXPECT_EQ(e.viewRevision, viewer.viewRevision()) << "the readout is of an earlier view";
+    EXPECT_EQ(e.renderer, viewer.rendererName());
+    EXPECT_NE(e.worker, std::this_thread::get_id()) << "the error was computed on the UI thread";
+    const RenderSettings settings = viewer.renderLog().back().settings;
+    ReferenceRenderer reference;
+    RenderStats stats;
+    const Image ref = reference.render(viewer.scene(), viewer.camera(), settings, stats);
+    expectSameDifference(*e.difference, compareImages(viewer.volumeImage(), ref));
+    return *e.difference;
+}
+
+TEST(Viewer, ErrorAgainstTheReferenceIsComputedOnAWorkerForEachView) {
+    REQUIRE_DISPLAY();
+    app::ViewerConfig config = smallViewer(skullPhantom(24), skullTf());
+    config.session.renderer = "reference";
+    app::Viewer viewer(std::move(config));
+    viewer.settle();
+    EXPECT_FALSE(viewer.errorReadout().tracking);
+    // The request returns at once: the result is taken from the worker by a later frame, never by the command.
+    viewer.command("compute-error", nlohmann::json::object());
+    EXPECT_TRUE(viewer.errorReadout().computing) << "the request should have started the worker";
+    EXPECT_FALSE(viewer.errorReadout().difference.has_value());
+    viewer.settle();
+    const ImageDifference self = expectCurrentError(viewer);
+    EXPECT_EQ(self.maxAbs, 0.0) << "the reference against itself";
+    EXPECT_EQ(self.rmse, 0.0);
+
+    viewer.command("renderer", {{"name", "shearwarp"}});
+    viewer.settle();
+    const ImageDifference shearWarp = expectCurrentError(viewer);
+    std::printf("skull phantom 24^3, shear-warp vs reference: rmse %.6f psnr %.2f ssim %.5f max %.5f\n", shearWarp.rmse,
+                shearWarp.psnr, shearWarp.ssim, shearWarp.maxAbs);
+    EXPECT_GT(shearWarp.rmse, 1e-4) << "shear-warp's method error should show";
+
+    // A camera change: a new view, a new value, without asking again.
+    const std::uint64_t revision = viewer.viewRevision();
+    viewer.command("camera", {{"azimuth", 40}, {"elevation", 25}});
+    viewer.settle();
+    EXPECT_GT(viewer.viewRevision(), revision);
+    const ImageDifference turned = expectCurrentError(viewer);
+    EXPECT_NE(turned.rmse, shearWarp.rmse) << "the error was not recomputed for the new camera";
+
+    // A TF change.
+    viewer.command("add-widget", {{"shape", "gaussian"}, {"value", 40}, {"gradient", 0}, {"opacity", 0.4},
+                                  {"color", {0.9, 0.3, 0.2}}});
+    viewer.settle();
+    const ImageDifference edited = expectCurrentError(viewer);
+    EXPECT_NE(edited.rmse, turned.rmse) << "the error was not recomputed for the new TF";
+
+    // The GL ray-marcher, where this display has one.
+    viewer.command("renderer", {{"name", "raymarch"}});
+    viewer.settle();
+    if (viewer.rendererName() == "raymarch") {
+        const ImageDifference raymarch = expectCurrentError(viewer);
+        std::printf("skull phantom 24^3, raymarch vs reference: rmse %.6f psnr %.2f ssim %.5f max %.5f\n", raymarch.rmse,
+                    raymarch.psnr, raymarch.ssim, raymarch.maxAbs);
+    } else {
+        std::printf("SKIP part: no GL ray-marcher here (the viewer fell back to %s)\n", viewer.rendererName().c_str());
+    }
+
+    // Off: no readout, no worker.
+    viewer.command("compute-error", {{"track", false}});
+    viewer.command("camera", {{"azimuth", 80}});
+    viewer.settle();
+    EXPECT_FALSE(viewer.errorReadout().difference.has_value());
+    EXPECT_FALSE(viewer.errorReadout().computing);
 }
 
 TEST(Viewer, BadReplayScriptsNameTheFileAndTheEvent) {

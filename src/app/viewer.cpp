@@ -38,9 +38,8 @@ namespace {
 // How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
 // one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
 constexpr double kRefineDelaySeconds = 0.25;
-// The preview while dragging: half the resolution (a quarter of the rays) and four times the step.
-constexpr int kPreviewDownscale = 2;
-constexpr double kPreviewStepFactor = 4.0;
+// Renders kept in the log: a long drag's previews, without growing for the whole session.
+constexpr std::size_t kRenderLogSize = 512;
 // A click is a press and release within this many pixels (ImGui's own drag threshold is 6).
 constexpr float kClickSlopPixels = 4.0f;
 
@@ -147,11 +146,16 @@ struct Viewer::Impl {
     // The 3D view.
     gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
     Image refinedImage;  // the last full-quality render (no marker)
+    std::uint64_t refinedRevision = 0;  // counts refinedImage's
     glm::ivec2 viewSize{0};
     glm::dvec2 viewMin{0.0}, viewMax{0.0};
     bool viewDirty = true;
     bool viewRefined = false;
     bool previewShown = false;
+    bool renderFailed = false;  // the last render threw: refinedImage is not of the current scene and camera
+    std::vector<ViewRender> renderLog;
+    std::uint64_t renderSerial = 0;
+    bool settling = false;
     double lastInteraction = -1e9;
     double lastFrameMs = 0.0;
     bool orientationMarker = true;
@@ -168,10 +172,14 @@ struct Viewer::Impl {
     std::optional<ProbeSample> probe;
 
     // Error against the reference, on a worker thread.
-    std::future<ImageDifference> errorJob;
+    struct ErrorResult {
+        ImageDifference difference;
+        std::thread::id worker;
+    };
+    std::future<ErrorResult> errorJob;
     std::string errorJobRenderer;
-    std::optional<ImageDifference> error;
-    std::string errorRenderer;
+    std::uint64_t errorJobRevision = 0;
+    ErrorReadout errorReadout;
 
     // Replayed input for the next frame.
     struct Input {
@@ -294,7 +302,6 @@ struct Viewer::Impl {
             throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
         }
         rendererName = name;
-        error.reset();
         viewDirty = true;
     }
 
@@ -315,6 +322,9 @@ struct Viewer::Impl {
             s.height = std::max(8, viewSize.y / kPreviewDownscale);
             s.stepVoxels *= kPreviewStepFactor;
         }
+        if (renderLog.size() >= kRenderLogSize) renderLog.erase(renderLog.begin(), renderLog.begin() + kRenderLogSize / 2);
+        renderLog.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, rendererName, s,
+                             ++renderSerial});
         Camera c = camera;
         RenderStats stats;
         const auto start = std::chrono::steady_clock::now();
@@ -325,12 +335,15 @@ struct Viewer::Impl {
             message = rendererName + ": " + e.what();
             window->makeCurrent();
             viewDirty = false;
+            renderFailed = true;
             return;
         }
+        renderFailed = false;
         lastFrameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         window->makeCurrent();
         if (!preview) {
             refinedImage = image;
+            ++refinedRevision;
             frameMs[rendererName] = lastFrameMs;
         }
         if (orientationMarker) drawOrientationMarker(image, camera);
@@ -341,40 +354,59 @@ struct Viewer::Impl {
         viewDirty = false;
     }
 
+    // The 3D view shows a refined image of the scene and camera as they are now.
+    bool viewCurrent() const { return viewRefined && !viewDirty && !renderFailed && !refinedImage.empty(); }
+
+    // Starts the worker on the current refined view when tracking asks for it and the worker is free; a view that
+    // changes meanwhile gets its own job when this one ends (one at a time, so a drag does not queue renders).
     void startErrorJob() {
-        if (errorJob.valid() || refinedImage.empty()) return;
-        // Copies: the worker must not see later edits. The volume is shared and immutable.
+        if (!errorReadout.tracking || errorJob.valid() || !viewCurrent()) return;
+        if (errorReadout.difference && errorReadout.viewRevision == refinedRevision) return;
+        // Copies: the worker must not see later edits. The volume is shared and immutable. The settings are the
+        // refined render's own (the last log entry, as the render thread got them).
+        VS_CHECK(!renderLog.empty() && renderLog.back().quality == ViewRender::Quality::Refined);
         Scene copy = *scene;
-        RenderSettings s = settings;
-        s.width = refinedImage.width;
-        s.height = refinedImage.height;
+        const RenderSettings s = renderLog.back().settings;
+        VS_CHECK_EQ(s.width, refinedImage.width);
+        VS_CHECK_EQ(s.height, refinedImage.height);
         errorJobRenderer = rendererName;
+        errorJobRevision = refinedRevision;
         errorJob = std::async(std::launch::async, [copy = std::move(copy), c = camera, s, shown = refinedImage] {
             ReferenceRenderer reference;
             RenderStats stats;
             const Image ref = reference.render(copy, c, s, stats);
+            ErrorResult result{compareImages(shown, ref), std::this_thread::get_id()};
             glfwPostEmptyEvent();  // wake the event loop to show the result
-            return compareImages(shown, ref);
+            return result;
         });
-        message = "computing the error against the reference...";
     }
 
     void pollErrorJob() {
         if (!errorJob.valid() || errorJob.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
         try {
-            error = errorJob.get();
-            errorRenderer = errorJobRenderer;
-            message.clear();
+            const ErrorResult result = errorJob.get();
+            if (!errorReadout.tracking) return;  // turned off while the worker was busy
+            // Kept even when the view has changed since: it is shown as an earlier view's until the next arrives.
+            errorReadout.difference = result.difference;
+            errorReadout.worker = result.worker;
+            errorReadout.renderer = errorJobRenderer;
+            errorReadout.viewRevision = errorJobRevision;
         } catch (const std::exception& e) {
-            message = std::string("error job: ") + e.what();
+            message = std::string("error against the reference: ") + e.what();
+            errorReadout.tracking = false;  // the same failure would repeat for every view
         }
+    }
+
+    void trackError(bool on) {
+        errorReadout.tracking = on;
+        if (!on) errorReadout.difference.reset();
+        startErrorJob();
     }
 
     // ---- model edits shared by buttons, keys and replayed actions -------------------------------------------------
 
     void setTransferFunction(TransferFunction tf) {
         scene->setTransferFunction(std::move(tf));
-        error.reset();
         viewDirty = true;
     }
 
@@ -550,13 +582,15 @@ struct Viewer::Impl {
         handleKeys();
         ImGui::Render();
 
-        // The 3D view: a preview while something is being dragged, refined once the mouse rests.
+        // The 3D view: a preview while something is being dragged, refined once the mouse is up and has rested.
+        // Replays do not wait for the clock: they refine on release, and settle() refines whatever the buttons.
         const double now = nowSeconds();
         if (interacting) lastInteraction = now;
         const bool mouseHeld = ImGui::IsAnyMouseDown();
+        const bool rested = replaying ? !mouseHeld || settling : !mouseHeld && now - lastInteraction >= kRefineDelaySeconds;
         if (viewDirty) render3D(interacting);
-        else if (!viewRefined && !mouseHeld && now - lastInteraction >= kRefineDelaySeconds) render3D(false);
-        else if (!viewRefined && replaying && !mouseHeld) render3D(false);  // replays do not wait for the clock
+        else if (!viewRefined && rested) render3D(false);
+        startErrorJob();
         updateSliceImage(slice, volume());
         if (slice.revision != uploadedSliceRevision) {
             const auto bytes = toRgba8(slice.image);
@@ -594,7 +628,8 @@ struct Viewer::Impl {
 
     // Pending work that needs another frame without new input.
     bool busy() const {
-        return viewDirty || !viewRefined || slice.dirty || errorJob.valid();
+        return viewDirty || !viewRefined || slice.dirty || errorJob.valid() ||
+               (errorReadout.tracking && viewCurrent() && errorReadout.viewRevision != refinedRevision);
     }
 
     // ---- replay --------------------------------------------------------------------------------------------------
@@ -671,11 +706,14 @@ struct Viewer::Impl {
     }
 
     void settle() {
-        // A bounded number of frames: ImGui settles in two, a refine takes one, an error job ends on its own.
+        // A bounded number of frames: ImGui settles in two, a refine takes one, an error job ends on its own (the
+        // wait is the script's, not the window's: a person's window keeps drawing while the worker computes).
+        settling = true;
         for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
             if (errorJob.valid()) errorJob.wait();
             frame();
         }
+        settling = false;
     }
 };
 
@@ -718,8 +756,11 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     ImGui::Begin("3D view", nullptr, kPanel);
     // Status line: renderer, frame time, preview or refined.
     const double shownMs = lastFrameMs;
-    ImGui::Text("%s  %.1f ms  %s", rendererName.c_str(), shownMs,
-                previewShown ? "preview: 1/2 resolution, 4x step (refines when the mouse rests)" : "refined");
+    if (previewShown)
+        ImGui::Text("%s  %.1f ms  preview: 1/%d resolution, %gx step (refines when the mouse rests)", rendererName.c_str(),
+                    shownMs, kPreviewDownscale, kPreviewStepFactor);
+    else
+        ImGui::Text("%s  %.1f ms  refined", rendererName.c_str(), shownMs);
     ImVec2 avail = ImGui::GetContentRegionAvail();
     const glm::ivec2 wanted(std::max(int(avail.x), 8), std::max(int(avail.y), 8));
     if (wanted != viewSize) {
@@ -843,13 +884,21 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
 
-    if (ImGui::Button(errorJob.valid() ? "computing..." : "error vs reference")) guarded("compute-error", nlohmann::json::object());
+    bool track = errorReadout.tracking;
+    if (ImGui::Checkbox("error vs reference", &track)) guarded("compute-error", {{"track", track}});
     ImGui::SameLine();
-    if (error)
-        ImGui::Text("%s vs reference: RMSE %.5f  PSNR %.1f dB  SSIM %.4f  max %.4f", errorRenderer.c_str(), error->rmse,
-                    error->psnr, error->ssim, error->maxAbs);
-    else
-        ImGui::TextDisabled("(computed in the background on request)");
+    const ErrorReadout& e = errorReadout;
+    if (e.difference) {
+        const bool current = e.viewRevision == refinedRevision;
+        const char* format = "%s vs reference: RMSE %.5f  PSNR %.1f dB  SSIM %.4f  max %.4f%s";
+        const char* note = current ? "" : errorJob.valid() ? "  (an earlier view; computing)" : "  (an earlier view)";
+        if (current) ImGui::Text(format, e.renderer.c_str(), e.difference->rmse, e.difference->psnr, e.difference->ssim,
+                                 e.difference->maxAbs, note);
+        else ImGui::TextDisabled(format, e.renderer.c_str(), e.difference->rmse, e.difference->psnr, e.difference->ssim,
+                                 e.difference->maxAbs, note);
+    } else {
+        ImGui::TextDisabled(errorJob.valid() ? "(computing on a worker...)" : "(computed in the background on request)");
+    }
 
     // A path field and the commands that take it.
     auto pathRow = [&](const char* id, std::string& path, const char* key,
@@ -887,7 +936,7 @@ void Viewer::Impl::handleKeys() {
     if (pressed(GLFW_KEY_UP) || pressed(GLFW_KEY_PAGE_UP)) guarded("slice", {{"index", slice.index + 1}});
     if (pressed(GLFW_KEY_DOWN) || pressed(GLFW_KEY_PAGE_DOWN)) guarded("slice", {{"index", slice.index - 1}});
     if (pressed(GLFW_KEY_P)) guarded("place-widget", nlohmann::json::object());
-    if (pressed(GLFW_KEY_E)) guarded("compute-error", nlohmann::json::object());
+    if (pressed(GLFW_KEY_E)) guarded("compute-error", {{"track", !errorReadout.tracking}});
     if (pressed(GLFW_KEY_TAB)) {
         const auto names = rendererNames();
         auto it = std::find(names.begin(), names.end(), rendererName);
@@ -1024,7 +1073,7 @@ void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
     } else if (name == "place-widget") {
         placeWidgetAtProbe();
     } else if (name == "compute-error") {
-        startErrorJob();
+        trackError(a.value("track", true));
     } else if (name == "quit") {
         quit = true;
     } else {
@@ -1110,6 +1159,13 @@ const std::optional<ProbeSample>& Viewer::probe() const { return impl_->probe; }
 const TfEditorState& Viewer::editorState() const { return impl_->editor; }
 const SliceViewState& Viewer::sliceView() const { return impl_->slice; }
 std::string Viewer::rendererName() const { return impl_->rendererName; }
+std::vector<ViewRender> Viewer::renderLog() const { return impl_->renderLog; }
+std::uint64_t Viewer::viewRevision() const { return impl_->refinedRevision; }
+ErrorReadout Viewer::errorReadout() const {
+    ErrorReadout r = impl_->errorReadout;
+    r.computing = impl_->errorJob.valid();
+    return r;
+}
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
 
 }  // namespace volscope::app

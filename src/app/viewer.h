@@ -4,9 +4,15 @@
 // window shows as a texture, so each one appears the same way, with its frame time.
 //
 // Interaction that stays fast: the window waits for events (glfwWaitEvents) and draws only when something
-// changed; while the mouse drags (orbit, pan, TF widget, window/level) the 3D view renders at half resolution and
-// four times the step, and refines once the mouse has been still for kRefineDelaySeconds. The error of the current
-// renderer against the reference is computed on request on a background thread.
+// changed; while the mouse drags (orbit, pan, zoom, TF widget) the 3D view renders a preview at 1/kPreviewDownscale
+// the resolution and kPreviewStepFactor times the step, and refines (the session's settings at the panel's size)
+// once the button is up and the mouse has rested for kRefineDelaySeconds; replays refine on release, without the
+// clock. renderLog() lists what each render was asked for.
+//
+// The error against the reference: once requested (button, E, compute-error), every refined view's image is
+// compared with a ReferenceRenderer image of the same scene, camera and settings (core compareImages, what
+// `volscope compare` reports) on a worker thread, so the window keeps drawing; a result for an earlier view is
+// shown as such until the current one arrives (errorReadout()).
 //
 // Commands (buttons, keys, and replay "action" events alike):
 //   preset {name} · import-slicer {file, name} · load-tf {path} · save-tf {path} · load-session {path} ·
@@ -14,21 +20,26 @@
 //   folder} · renderer {name} · add-widget {shape, value, gradient} · set-widget {index, center, width, height,
 //   shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} · delete-widgets ·
 //   window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth, elevation, roll,
-//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · suggest {width, peak, offset} · compute-error · quit
+//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · suggest {width, peak, offset} ·
+//   compute-error {track: true (default) or false} · quit
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
-// Delete delete the selected widgets, P place a widget at the probe, E error against the reference.
+// Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <nlohmann/json_fwd.hpp>
 
 #include "app/replay.h"
 #include "app/slice_panel.h"
 #include "app/tf_editor.h"
+#include "core/image.h"
 #include "core/probe.h"
 #include "io/session_io.h"
 #include "render/renderers.h"
@@ -41,6 +52,30 @@ struct ViewerConfig {
     RendererOptions rendererOptions;
     int windowWidth = 1280, windowHeight = 800;
     bool visible = true;  // hidden windows still draw (replays, tests)
+};
+
+// The preview while dragging: half the resolution (a quarter of the rays) and four times the step. Renderers that
+// do not step along rays (shear-warp, splatting, Fourier) preview at the lower resolution only.
+inline constexpr int kPreviewDownscale = 2;
+inline constexpr double kPreviewStepFactor = 4.0;
+
+// One render of the 3D view, as the render thread was asked for it.
+struct ViewRender {
+    enum class Quality { Preview, Refined };
+    Quality quality = Quality::Refined;
+    std::string renderer;
+    RenderSettings settings;   // what the renderer got: the image size and step among them
+    std::uint64_t serial = 0;  // 1 for the viewer's first render, then one more for each
+};
+
+// The background error of the shown 3D image against the reference.
+struct ErrorReadout {
+    bool tracking = false;   // requested: recomputed for every refined view until turned off
+    bool computing = false;  // a job is on the worker
+    std::optional<ImageDifference> difference;  // the last result (none yet, or tracking off)...
+    std::string renderer;                        // ...for this renderer's image...
+    std::uint64_t viewRevision = 0;              // ...of this refined view (Viewer::viewRevision())
+    std::thread::id worker;                      // ...computed on this thread
 };
 
 class Viewer {
@@ -68,6 +103,11 @@ public:
     const TfEditorState& editorState() const;
     const SliceViewState& sliceView() const;
     std::string rendererName() const;
+    // The 3D view's renders, oldest first (the last few hundred).
+    std::vector<ViewRender> renderLog() const;
+    // Counts the refined views: one more each time the 3D view shows a new full-quality image.
+    std::uint64_t viewRevision() const;
+    ErrorReadout errorReadout() const;
 
     // One command by name with its arguments (the replay's "action" events and the UI's buttons).
     void command(const std::string& name, const nlohmann::json& arguments);
