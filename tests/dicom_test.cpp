@@ -730,6 +730,25 @@ std::string rawDeflate(const std::string& bytes) {
     return out;
 }
 
+// A sound structure whose native pixel data is shorter than Rows x Columns says: GDCM would copy the image's size
+// out of the shorter element (found by fuzzing, as a heap overflow under AddressSanitizer).
+TEST_F(DicomTest, PixelDataShorterThanTheImageIsRefused) {
+    const auto us = [](std::uint16_t v) { return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)}; };
+    DicomBytes d;
+    d.preamble().fileMeta(kExplicitLittle);
+    d.element(0x0008, 0x0016, "UI", std::string("1.2.840.10008.5.1.4.1.1.2") + '\0').element(0x0008, 0x0060, "CS", "CT");
+    d.element(0x0028, 0x0002, "US", us(1)).element(0x0028, 0x0004, "CS", "MONOCHROME2 ");
+    d.element(0x0028, 0x0010, "US", us(260)).element(0x0028, 0x0011, "US", us(3));
+    d.element(0x0028, 0x0100, "US", us(16)).element(0x0028, 0x0101, "US", us(16));
+    d.element(0x0028, 0x0102, "US", us(15)).element(0x0028, 0x0103, "US", us(1));
+    d.element(0x7fe0, 0x0010, "OW", std::string(24, '\x02'));
+    ASSERT_EQ(d.problem(), "");
+    const fs::path path = folder("short") / "short.dcm";
+    std::ofstream(path, std::ios::binary) << d.bytes();
+    EXPECT_EQ(thrown<DamagedFile>([&] { readVolume(path); }),
+              path.string() + ": pixel data is truncated: expected 1560 bytes for 3 x 260 x 1, found 24");
+}
+
 TEST(DicomStructure, SoundFilesPassInEveryEncoding) {
     EXPECT_EQ(soundDataSet({true, false, false}, kExplicitLittle).problem(), "");
     EXPECT_EQ(soundDataSet({false, false, false}, kImplicitLittle).problem(), "");

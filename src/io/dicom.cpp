@@ -420,6 +420,12 @@ std::vector<char> decodePixels(const fs::path& path, const gdcm::Image& image, u
     if (image.GetBufferLength() != expected)
         throw DamagedFile(path, "pixel data decodes to " + std::to_string(image.GetBufferLength()) + " bytes, expected " +
                                     std::to_string(expected));
+    // Native pixel data shorter than the image: GDCM would copy the image's size from it regardless (reading past
+    // the element's buffer), so it is refused here.
+    if (const gdcm::ByteValue* native = image.GetDataElement().GetByteValue(); native && native->GetLength() < expected)
+        throw DamagedFile(path, "pixel data is truncated: expected " + std::to_string(expected) + " bytes for " +
+                                    std::to_string(columns) + " x " + std::to_string(rows) + " x " +
+                                    std::to_string(frames) + ", found " + std::to_string(native->GetLength()));
     std::vector<char> buffer(expected);
     if (!image.GetBuffer(buffer.data())) {
         const char* ts = gdcm::TransferSyntax::GetTSString(image.GetTransferSyntax());
