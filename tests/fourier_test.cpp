@@ -71,9 +71,7 @@ double blobError(const Blob& b, FourierOptions options) {
         double azimuth, elevation, roll;
     };
     for (const View v : {View{0, 0, 0}, View{33, 21, 0}, View{-118, -47, 29}, View{71, 80, -10}}) {
-        Camera camera = frameVolume(b.geometry);
-        camera.azimuthDegrees = v.azimuth;
-        camera.elevationDegrees = v.elevation;
+        Camera camera = orbitCamera(b.geometry, v.azimuth, v.elevation);
         camera.rollDegrees = v.roll;
         camera.zoom = 1.7;
         RenderStats stats;
@@ -160,9 +158,7 @@ TEST(FourierRenderer, MarschnerLobbMatchesTheReferenceAverage) {
     // ramp magnifies mean errors 2.5x. Most of the error is at the silhouette, where the chord is short and the
     // band-limited projection's ringing is divided by it; the oblique views have more silhouette.
     for (const View v : {View{0, 0, 0.018}, View{27, 19, 0.035}, View{-50, 35, 0.071}}) {
-        Camera camera = frameVolume(volume->geometry());
-        camera.azimuthDegrees = v.azimuth;
-        camera.elevationDegrees = v.elevation;
+        Camera camera = orbitCamera(volume->geometry(), v.azimuth, v.elevation);
         const Compared c = compareWithReference(scene, camera, 64, 0.25);
         std::printf("ML 41^3 az %.0f el %.0f, average mode: fourier vs reference %s\n", v.azimuth, v.elevation,
                     differenceSummary(c.difference).c_str());
@@ -179,9 +175,7 @@ TEST(FourierRenderer, SheppLoganMatchesTheReferenceAverage) {
     auto volume = std::make_shared<const Volume>(makeSheppLogan(48));
     const ValueRange range = volume->range();
     Scene scene(volume, greyRampTf(range.min, range.min + 0.5 * range.width()));
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 30;
-    camera.elevationDegrees = 15;
+    Camera camera = orbitCamera(volume->geometry(), 30, 15);
     const Compared c = compareWithReference(scene, camera, 64, 0.25);
     std::printf("Shepp-Logan 48^3 az 30 el 15, average mode: fourier vs reference %s\n",
                 differenceSummary(c.difference).c_str());

@@ -412,9 +412,7 @@ ImageDifference compareWithReference(GlTest& test, const Scene& scene, const Cam
 TEST_P(GlTest, MarschnerLobbMatchesTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 30;
-    camera.elevationDegrees = 20;
+    Camera camera = orbitCamera(volume->geometry(), 30, 20);
     RenderSettings settings;
     settings.width = settings.height = 96;
     // Composite, shaded, with gradients from the gradient texture and from 6 extra trilinear samples; and the
@@ -460,9 +458,7 @@ TEST_P(GlTest, CropBoxAndLightsMatchTheReference) {
     scene.crop = CropBox{{3.2, -0.5, 5.0}, {27.5, 20.25, 40.0}};
     scene.lights.push_back(Light{{0.3, -0.8, 0.5}, {0.6, 0.5, 0.3}, false});
     scene.background = {0.05, 0.1, 0.2};
-    Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
-    camera.azimuthDegrees = 65;
-    camera.elevationDegrees = -25;
+    Camera camera = orbitCamera(volume->geometry(), 65, -25, Projection::Perspective);
     RenderSettings settings;
     settings.width = 64;
     settings.height = 48;
@@ -478,9 +474,7 @@ TEST_P(GlTest, CropBoxAndLightsMatchTheReference) {
 TEST_P(GlTest, BoundaryEmphasisMatchesTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlBoundaryTf());
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 30;
-    camera.elevationDegrees = 20;
+    Camera camera = orbitCamera(volume->geometry(), 30, 20);
     RenderSettings settings;
     settings.width = settings.height = 64;
     const Image off = render(scene, camera, settings);
@@ -510,9 +504,7 @@ TEST_P(GlTest, GradientTextureMatchesSampledGradientsAtTheBorder) {
     settings.width = settings.height = 48;
     for (double azimuth : {0.0, 33.0}) {
         renderer().options().filtering = azimuth == 0.0 ? RaymarchOptions::Filtering::Exact : RaymarchOptions::Filtering::Auto;
-        Camera camera = frameVolume(g);
-        camera.azimuthDegrees = azimuth;
-        camera.elevationDegrees = azimuth / 2;
+        Camera camera = orbitCamera(g, azimuth, azimuth / 2);
         renderer().options().gradientTextureMaxBytes = std::size_t(1) << 30;
         const Image fromTexture = render(scene, camera, settings);
         renderer().options().gradientTextureMaxBytes = 0;

@@ -178,9 +178,7 @@ TEST(ReferenceRenderer, CompositeConvergesAsTheStepShrinks) {
     Scene scene(volume, mlCompositeTf());
     scene.material.shade = false;
     scene.background = glm::dvec3(0.1, 0.1, 0.1);
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 27;
-    camera.elevationDegrees = 19;
+    Camera camera = orbitCamera(volume->geometry(), 27, 19);
     RenderSettings settings;
     settings.width = settings.height = 48;
     settings.threads = 2;
@@ -234,9 +232,7 @@ double expectMipAndMinIpOfMarschnerLobb(int size) {
     std::printf("ML %d^3: trilinear bound %.4f, sampling bound %.4f, tolerance %.4f (value units)\n", size,
                 interpolationBound, lipschitz * 0.5 * std::max(rendererStep, denseStep), tolerance);
 
-    Camera camera = frameVolume(g);
-    camera.azimuthDegrees = 31;
-    camera.elevationDegrees = 17;
+    Camera camera = orbitCamera(g, 31, 17);
     const OrientedBox box = volumeBox(g);
     double worstOverModes = 0.0;
     for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp}) {
@@ -298,9 +294,7 @@ TEST(ReferenceRenderer, AverageOfALinearRampIsItsMeanAlongTheChord) {
     const OrientedBox box = orientedBox(g, glm::dvec3(0.0), glm::dvec3(g.dims - 1));
 
     for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
-        Camera camera = frameVolume(g, projection);
-        camera.azimuthDegrees = -38;
-        camera.elevationDegrees = 24;
+        Camera camera = orbitCamera(g, -38, 24, projection);
         RenderSettings settings;
         settings.width = settings.height = 40;
         settings.mode = CompositeMode::Average;
@@ -374,9 +368,7 @@ TEST(ReferenceRenderer, TransparentTfGivesExactlyTheBackground) {
 TEST(ReferenceRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());  // shaded
-    Camera camera = frameVolume(volume->geometry(), Projection::Perspective);
-    camera.azimuthDegrees = 25;
-    camera.elevationDegrees = -12;
+    Camera camera = orbitCamera(volume->geometry(), 25, -12, Projection::Perspective);
     RenderSettings settings;
     settings.width = 40;  // not a multiple of the tile size
     settings.height = 56;

@@ -91,9 +91,8 @@ TEST(ShearWarpFactorization, MultipliesBackToTheViewMatrixForRandomViews) {
         g.origin = glm::dvec3(angle(rng), angle(rng), angle(rng));
         g.direction = rotationMatrix({unit(rng) - 0.5, unit(rng) - 0.5, unit(rng) - 0.5 + 1e-3}, angle(rng));
         const Projection projection = trial % 2 ? Projection::Perspective : Projection::Orthographic;
-        Camera camera = frameVolume(g, projection);
-        camera.azimuthDegrees = angle(rng);
-        camera.elevationDegrees = 0.5 * angle(rng);
+        const double azimuth = angle(rng);  // drawn in this order: the views are the seed's
+        Camera camera = orbitCamera(g, azimuth, 0.5 * angle(rng), projection);
         camera.rollDegrees = angle(rng);
         camera.zoom = 0.5 + 2.0 * unit(rng);
         const int width = 16 + int(unit(rng) * 300), height = 16 + int(unit(rng) * 300);
@@ -306,9 +305,7 @@ TEST(ShearWarpRenderer, ImageIsContinuousAcrossThePrincipalAxisSwitch) {
     settings.width = settings.height = 64;
     settings.threads = 2;
     auto at = [&](double azimuth, int* axis) {
-        Camera camera = frameVolume(volume->geometry());
-        camera.azimuthDegrees = azimuth;
-        camera.elevationDegrees = 10;
+        Camera camera = orbitCamera(volume->geometry(), azimuth, 10);
         ShearWarpRenderer renderer;
         Image image = renderWith(renderer, scene, camera, settings);
         *axis = renderer.lastFactorization().principalAxis;
@@ -449,9 +446,7 @@ TEST(ShearWarpRenderer, MarschnerLobbMatchesTheReference) {
                           {Projection::Orthographic, 0, 0, 0.057},
                           {Projection::Perspective, -50, 30, 0.037}};
     for (const View& v : views) {
-        Camera camera = frameVolume(volume->geometry(), v.projection);
-        camera.azimuthDegrees = v.azimuth;
-        camera.elevationDegrees = v.elevation;
+        Camera camera = orbitCamera(volume->geometry(), v.azimuth, v.elevation, v.projection);
         const Image sw = shearWarp(scene, camera, settings);
         const Image ref = reference(scene, camera, settings);
         const ImageDifference d = compareImages(sw, ref);
@@ -482,9 +477,7 @@ TEST(ShearWarpRenderer, ColouredLightsMatchTheReference) {
     settings.width = settings.height = 64;
     settings.threads = 2;
     settings.stepVoxels = 0.25;
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 27;
-    camera.elevationDegrees = 19;
+    Camera camera = orbitCamera(volume->geometry(), 27, 19);
     const ImageDifference d = compareImages(shearWarp(scene, camera, settings), reference(scene, camera, settings));
     std::printf("ML 41^3, coloured lights: shear-warp vs reference %s\n", describe(d).c_str());
     // Measured 0.0345 (the white-light case of MarschnerLobbMatchesTheReference: 0.0317 for this view); its limit.
@@ -502,9 +495,7 @@ TEST(ShearWarpRenderer, BoundaryEmphasisMatchesTheReference) {
     settings.width = settings.height = 64;
     settings.threads = 2;
     settings.stepVoxels = 0.25;
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 27;
-    camera.elevationDegrees = 19;
+    Camera camera = orbitCamera(volume->geometry(), 27, 19);
     const Image off = shearWarp(scene, camera, settings);
     const ImageDifference method = compareImages(off, reference(scene, camera, settings));
     scene.setTransferFunction(mlBoundaryTf(1.0));
@@ -557,9 +548,7 @@ TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     settings.width = 40;
     settings.height = 56;
     for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
-        Camera camera = frameVolume(volume->geometry(), projection);
-        camera.azimuthDegrees = 25;
-        camera.elevationDegrees = -12;
+        Camera camera = orbitCamera(volume->geometry(), 25, -12, projection);
         std::vector<Image> images;
         std::vector<RenderStats> stats(3);
         for (int threads : {1, 2, 3}) {
@@ -634,9 +623,7 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     // Head-on (fi = fj = 0), sheared along one axis, along both, and both with a roll.
     for (Scene scene : scenes) {
         for (const View v : {View{0, 0, 0}, View{30, 0, 0}, View{25, -12, 0}, View{-140, 35, 20}}) {
-            Camera camera = frameVolume(scene.volume().geometry());
-            camera.azimuthDegrees = v.azimuth;
-            camera.elevationDegrees = v.elevation;
+            Camera camera = orbitCamera(scene.volume().geometry(), v.azimuth, v.elevation);
             camera.rollDegrees = v.roll;
             for (bool grey : {true, false}) {
                 scene.lights.front().color = grey ? glm::dvec3(1.0) : glm::dvec3(1.0, 0.8, 0.6);
@@ -770,9 +757,7 @@ TEST(ShearWarpRenderer, ProjectionsMatchTheReference) {
         scene.background = glm::dvec3(0.2, 0.1, 0.0);
         settings.mode = cs.mode;
         for (const View& v : views) {
-            Camera camera = frameVolume(volume->geometry(), v.projection);
-            camera.azimuthDegrees = v.azimuth;
-            camera.elevationDegrees = v.elevation;
+            Camera camera = orbitCamera(volume->geometry(), v.azimuth, v.elevation, v.projection);
             const Image sw = shearWarp(scene, camera, settings);
             const Image ref = reference(scene, camera, settings);
             const ImageDifference d = compareImages(sw, ref);
@@ -819,9 +804,7 @@ TEST(ShearWarpRenderer, ProjectionsAreBitIdenticalForAnyThreadCount) {
     settings.height = 56;
     for (CompositeMode mode : {CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average})
         for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
-            Camera camera = frameVolume(volume->geometry(), projection);
-            camera.azimuthDegrees = 25;
-            camera.elevationDegrees = -12;
+            Camera camera = orbitCamera(volume->geometry(), 25, -12, projection);
             settings.mode = mode;
             std::vector<Image> images;
             for (int threads : {1, 2, 3}) {

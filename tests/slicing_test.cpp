@@ -560,9 +560,7 @@ TEST_P(SlicingTest, UniformBoxMatchesBeerLambertAtAnySpacing) {
 TEST_P(SlicingTest, MarschnerLobbMatchesAndConvergesToTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 30;
-    camera.elevationDegrees = 20;
+    Camera camera = orbitCamera(volume->geometry(), 30, 20);
     RenderSettings settings;
     settings.width = settings.height = 64;
     settings.stepVoxels = 0.125;
@@ -586,9 +584,7 @@ TEST_P(SlicingTest, MarschnerLobbMatchesAndConvergesToTheReference) {
 TEST_P(SlicingTest, BoundaryEmphasisMatchesTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlBoundaryTf());
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 30;
-    camera.elevationDegrees = 20;
+    Camera camera = orbitCamera(volume->geometry(), 30, 20);
     RenderSettings settings;
     settings.width = settings.height = 64;
     settings.stepVoxels = 0.25;
@@ -608,9 +604,7 @@ TEST_P(SlicingTest, BoundaryEmphasisMatchesTheReference) {
 TEST_P(SlicingTest, BlendOrdersAgreeAndSkipsChangeNothing) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = -50;
-    camera.elevationDegrees = 35;
+    Camera camera = orbitCamera(volume->geometry(), -50, 35);
     RenderSettings settings;
     settings.width = settings.height = 48;
     settings.stepVoxels = 0.5;
@@ -729,9 +723,7 @@ TEST_P(SlicingTest, VertexProxyMakesTheCpuProxysImage) {
 TEST_P(SlicingTest, VertexProxyMatchesTheReference) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 30;
-    camera.elevationDegrees = 20;
+    Camera camera = orbitCamera(volume->geometry(), 30, 20);
     RenderSettings settings;
     settings.width = settings.height = 64;
     settings.stepVoxels = 0.125;
@@ -796,9 +788,7 @@ TEST_P(SlicingTest, PreintegrationLowersTheErrorAtLowSamplingRates) {
     thin.opacityPoints = {{0.0, 0.0}, {9.75, 0.0}, {10.0, 0.8}, {10.25, 0.0}, {30.0, 0.0}};
     thin.colorPoints = {{0.0, {0.9, 0.6, 0.2}}, {30.0, {1.0, 1.0, 1.0}}};
     Scene scene(volume, thin);
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 20;
-    camera.elevationDegrees = 10;
+    Camera camera = orbitCamera(volume->geometry(), 20, 10);
     RenderSettings settings;
     settings.width = settings.height = 48;
     settings.stepVoxels = 0.125;

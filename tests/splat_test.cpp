@@ -176,9 +176,7 @@ TEST(SplatRenderer, NoPoppingAcrossThePrincipalAxisSwitch) {
     settings.width = settings.height = 64;
     settings.threads = 2;
     auto at = [&](double azimuth) {
-        Camera camera = frameVolume(volume->geometry());
-        camera.azimuthDegrees = azimuth;
-        camera.elevationDegrees = 10;
+        Camera camera = orbitCamera(volume->geometry(), azimuth, 10);
         return splat(scene, camera, settings);
     };
     const Image i447 = at(44.7), i449 = at(44.9), i451 = at(45.1), i453 = at(45.3);
@@ -214,9 +212,7 @@ TEST(SplatRenderer, MarschnerLobbMatchesTheReference) {
                           {Projection::Orthographic, 0, 0, 0.013},
                           {Projection::Perspective, -50, 30, 0.0102}};
     for (const View& v : views) {
-        Camera camera = frameVolume(volume->geometry(), v.projection);
-        camera.azimuthDegrees = v.azimuth;
-        camera.elevationDegrees = v.elevation;
+        Camera camera = orbitCamera(volume->geometry(), v.azimuth, v.elevation, v.projection);
         const Image s = splat(scene, camera, settings);
         const Image ref = reference(scene, camera, settings);
         const ImageDifference d = compareImages(s, ref);
@@ -246,9 +242,7 @@ TEST(SplatRenderer, BoundaryEmphasisMatchesTheReference) {
     settings.width = settings.height = 64;
     settings.threads = 2;
     settings.stepVoxels = 0.25;
-    Camera camera = frameVolume(volume->geometry());
-    camera.azimuthDegrees = 27;
-    camera.elevationDegrees = 19;
+    Camera camera = orbitCamera(volume->geometry(), 27, 19);
     SplatRenderer renderer;  // one renderer throughout: the TF change alone must rebuild what emphasis needs
     const Image off = render(renderer, scene, camera, settings);
     const ImageDifference method = compareImages(off, reference(scene, camera, settings));
@@ -315,9 +309,7 @@ TEST(SplatRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     settings.width = 40;
     settings.height = 56;
     for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
-        Camera camera = frameVolume(volume->geometry(), projection);
-        camera.azimuthDegrees = 25;
-        camera.elevationDegrees = -12;
+        Camera camera = orbitCamera(volume->geometry(), 25, -12, projection);
         std::vector<Image> images;
         for (int threads : {1, 2, 3}) {
             settings.threads = threads;

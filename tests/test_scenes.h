@@ -151,6 +151,15 @@ struct CameraCase {
 
 // frameVolume from the case's direction, zoomed 1.5x: frameVolume holds the bounding sphere, and closer in more
 // rays cross the box.
+// The volume framed (frameVolume) and orbited to `azimuth` and `elevation` degrees, as most tests look at it.
+inline Camera orbitCamera(const VolumeGeometry& g, double azimuth, double elevation,
+                          Projection projection = Projection::Orthographic) {
+    Camera camera = frameVolume(g, projection);
+    camera.azimuthDegrees = azimuth;
+    camera.elevationDegrees = elevation;
+    return camera;
+}
+
 inline Camera cameraFor(const VolumeGeometry& g, const CameraCase& cc) {
     Camera camera = frameVolume(g, cc.projection);
     camera.azimuthDegrees = cc.azimuth;
