@@ -69,7 +69,7 @@ gtest_discover_tests(shearwarp_test PROPERTIES LABELS cpu)
 # real files of python3-pydicom's test_files (skipped when absent).
 find_package(GDCM 3.0 CONFIG REQUIRED)
 add_executable(dicom_test dicom_test.cpp)
-target_link_libraries(dicom_test PRIVATE volscope_io gdcmMSFF ZLIB::ZLIB GTest::gtest_main)
+target_link_libraries(dicom_test PRIVATE volscope_io volscope_render_reference gdcmMSFF ZLIB::ZLIB GTest::gtest_main)
 gtest_discover_tests(dicom_test PROPERTIES LABELS cpu)
 
 # The 2D views: markers in radiological orientation for one anatomy stored three ways, window/level, thick slabs.

@@ -1,6 +1,7 @@
 // The DICOM reader: series written here with GDCM's own writer (CT Image Storage / MR Image Storage, one file per slice,
 // ImagePositionPatient and ImageOrientationPatient from the volume's geometry, file names shuffled) and read back;
-// broken series (a missing slice, uneven spacing, gantry tilt, mixed sizes, truncated files, no DICOM at all); and
+// broken series (a missing slice, uneven spacing, gantry tilt, mixed sizes, truncated files, no DICOM at all); the same
+// anatomy stored by NRRD, NIfTI, MetaImage and DICOM in different index orders rendering the same image; and
 // the real files Debian's python3-pydicom ships in pydicom/data/test_files.
 #include <gtest/gtest.h>
 
@@ -17,6 +18,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -34,7 +36,10 @@
 #include "io/dicom.h"
 #include "io/child_process.h"
 #include "io/dicom_structure.h"
+#include "io/nrrd_writer.h"
 #include "io/volume_reader.h"
+#include "render/reference/reference_renderer.h"
+#include "test_scenes.h"
 #include "test_support.h"
 
 namespace volscope {
@@ -359,6 +364,196 @@ TEST_F(DicomTest, EnhancedMultiFramePerFrameRescaleBecomesFloatInDataUnits) {
                 const double expected = dataValue(i, j, k);
                 ASSERT_NEAR(v.value(i, j, k), expected, k == 1 ? 1.0 : 0.0) << i << "," << j << "," << k;
             }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The same anatomy from every format: NRRD, NIfTI (sform and qform, RAS), MetaImage and DICOM each store the
+// oblique phantom in their own way and with their own index order; read back, each must render the same image.
+
+// `v` stored with new index axis a running along old axis axisOf[a], backwards where reversed[a]: the same voxels
+// at the same patient positions, indexed another way.
+Volume storedWithAxes(const Volume& v, const glm::ivec3& axisOf, const glm::bvec3& reversed) {
+    const VolumeGeometry& g = v.geometry();
+    VolumeGeometry out = g;
+    for (int a = 0; a < 3; ++a) {
+        const int o = axisOf[a];
+        out.dims[a] = g.dims[o];
+        out.spacing[a] = g.spacing[o];
+        out.direction[a] = reversed[a] ? -g.direction[o] : g.direction[o];
+    }
+    glm::ivec3 first;  // the old index of the new voxel (0,0,0)
+    for (int a = 0; a < 3; ++a) first[axisOf[a]] = reversed[a] ? g.dims[axisOf[a]] - 1 : 0;
+    out.origin = glm::dvec3(g.worldFromIndex() * glm::dvec4(glm::dvec3(first), 1.0));
+    std::vector<std::int16_t> voxels(static_cast<std::size_t>(out.voxelCount()));
+    std::size_t n = 0;
+    for (int k = 0; k < out.dims.z; ++k)
+        for (int j = 0; j < out.dims.y; ++j)
+            for (int i = 0; i < out.dims.x; ++i) {
+                const glm::ivec3 index(i, j, k);
+                glm::ivec3 old;
+                for (int a = 0; a < 3; ++a) old[axisOf[a]] = reversed[a] ? out.dims[a] - 1 - index[a] : index[a];
+                voxels[n++] = static_cast<std::int16_t>(v.value(old.x, old.y, old.z));
+            }
+    return Volume(out, std::move(voxels), v.valueMapping());
+}
+
+std::string int16Bytes(const Volume& v) {
+    const auto& voxels = std::get<std::vector<std::int16_t>>(v.voxels());
+    return std::string(reinterpret_cast<const char*>(voxels.data()), voxels.size() * sizeof(std::int16_t));
+}
+
+// The unit quaternion (a, b, c, d), a >= 0, of a proper rotation, from its largest component (Shepperd 1978).
+std::array<double, 4> quaternionOf(const glm::dmat3& m) {
+    const auto r = [&m](int row, int column) { return m[column][row]; };
+    const double trace = r(0, 0) + r(1, 1) + r(2, 2);
+    std::array<double, 4> q;
+    if (trace > r(0, 0) && trace > r(1, 1) && trace > r(2, 2)) {
+        const double a = 0.5 * std::sqrt(1.0 + trace);
+        q = {a, (r(2, 1) - r(1, 2)) / (4 * a), (r(0, 2) - r(2, 0)) / (4 * a), (r(1, 0) - r(0, 1)) / (4 * a)};
+    } else if (r(0, 0) >= r(1, 1) && r(0, 0) >= r(2, 2)) {
+        const double b = 0.5 * std::sqrt(1.0 + r(0, 0) - r(1, 1) - r(2, 2));
+        q = {(r(2, 1) - r(1, 2)) / (4 * b), b, (r(0, 1) + r(1, 0)) / (4 * b), (r(0, 2) + r(2, 0)) / (4 * b)};
+    } else if (r(1, 1) >= r(2, 2)) {
+        const double c = 0.5 * std::sqrt(1.0 - r(0, 0) + r(1, 1) - r(2, 2));
+        q = {(r(0, 2) - r(2, 0)) / (4 * c), (r(0, 1) + r(1, 0)) / (4 * c), c, (r(1, 2) + r(2, 1)) / (4 * c)};
+    } else {
+        const double d = 0.5 * std::sqrt(1.0 - r(0, 0) - r(1, 1) + r(2, 2));
+        q = {(r(1, 0) - r(0, 1)) / (4 * d), (r(0, 2) + r(2, 0)) / (4 * d), (r(1, 2) + r(2, 1)) / (4 * d), d};
+    }
+    if (q[0] < 0.0)
+        for (double& x : q) x = -x;
+    return q;
+}
+
+// A NIfTI-1 file (.nii, little-endian int16) with the volume's geometry as the sform (method 3) or as the qform
+// quaternion (method 2), both in NIfTI's RAS: x and y of every LPS vector negated.
+void writeNifti(const fs::path& path, const Volume& v, bool asQform) {
+    const VolumeGeometry& g = v.geometry();
+    const glm::dmat3 rasFromLps(glm::dvec3(-1, 0, 0), glm::dvec3(0, -1, 0), glm::dvec3(0, 0, 1));
+    const glm::dmat3 direction = rasFromLps * g.direction;
+    const glm::dvec3 origin = rasFromLps * g.origin;
+    std::string h(352, '\0');
+    const auto put = [&h](std::size_t at, auto value) { std::memcpy(&h[at], &value, sizeof value); };
+    put(0, std::int32_t{348});
+    const std::int16_t dims[8] = {3, std::int16_t(g.dims.x), std::int16_t(g.dims.y), std::int16_t(g.dims.z), 1, 1, 1, 1};
+    std::memcpy(&h[40], dims, sizeof dims);
+    put(70, std::int16_t{4});   // datatype: int16
+    put(72, std::int16_t{16});  // bitpix
+    // The qform's rotation is proper; a left-handed grid sets qfac = pixdim[0] = -1, which flips the third axis.
+    const double qfac = glm::determinant(direction) < 0.0 ? -1.0 : 1.0;
+    const float pixdim[8] = {float(qfac), float(g.spacing.x), float(g.spacing.y), float(g.spacing.z), 1, 1, 1, 1};
+    std::memcpy(&h[76], pixdim, sizeof pixdim);
+    put(108, 352.0f);  // vox_offset
+    put(112, 1.0f);    // scl_slope
+    h[123] = 2;        // xyzt_units: mm
+    if (asQform) {
+        put(252, std::int16_t{1});
+        glm::dmat3 rotation = direction;
+        rotation[2] *= qfac;
+        const auto [a, b, c, d] = quaternionOf(rotation);
+        EXPECT_GT(a, 0.1) << path << ": nifti1_io recovers a = sqrt(1 - b^2 - c^2 - d^2), imprecise near 0";
+        put(256, float(b)), put(260, float(c)), put(264, float(d));
+        put(268, float(origin.x)), put(272, float(origin.y)), put(276, float(origin.z));
+    } else {
+        put(254, std::int16_t{1});
+        for (int r = 0; r < 3; ++r) {
+            const float row[4] = {float(direction[0][r] * g.spacing.x), float(direction[1][r] * g.spacing.y),
+                                  float(direction[2][r] * g.spacing.z), float(origin[r])};
+            std::memcpy(&h[280 + 16 * std::size_t(r)], row, sizeof row);
+        }
+    }
+    std::memcpy(&h[344], "n+1", 4);
+    std::ofstream(path, std::ios::binary) << h << int16Bytes(v);
+}
+
+// A MetaImage (.mha, header and data in one file) in LPS, TransformMatrix holding each axis's direction in turn.
+void writeMetaImage(const fs::path& path, const Volume& v) {
+    const VolumeGeometry& g = v.geometry();
+    std::ostringstream header;
+    header.precision(17);
+    header << "ObjectType = Image\nNDims = 3\nDimSize = " << g.dims.x << " " << g.dims.y << " " << g.dims.z
+           << "\nElementType = MET_SHORT\nElementSpacing = " << g.spacing.x << " " << g.spacing.y << " "
+           << g.spacing.z << "\nOffset = " << g.origin.x << " " << g.origin.y << " " << g.origin.z
+           << "\nTransformMatrix =";
+    for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) header << " " << g.direction[a][c];
+    header << "\nBinaryDataByteOrderMSB = False\nElementDataFile = LOCAL\n";
+    std::ofstream(path, std::ios::binary) << header.str() << int16Bytes(v);
+}
+
+TEST_F(DicomTest, SameAnatomyRendersTheSameFromEveryFormat) {
+    // The oblique phantom with a bright block at one corner, so that a mirrored or turned volume looks different.
+    const Volume phantom = obliquePhantom(20);
+    VolumeGeometry g = phantom.geometry();
+    std::vector<std::int16_t> voxels = std::get<std::vector<std::int16_t>>(phantom.voxels());
+    for (int k = 3; k < 7; ++k)
+        for (int j = 4; j < 8; ++j)
+            for (int i = 12; i < 16; ++i) voxels[phantom.index(i, j, k)] = 1000;
+    const Volume original(g, std::move(voxels));
+
+    const Volume reversedI = storedWithAxes(original, {0, 1, 2}, {true, false, false});   // left-handed
+    const Volume cycled = storedWithAxes(original, {2, 0, 1}, {false, false, false});      // k, i, j
+    const Volume turned = storedWithAxes(original, {1, 0, 2}, {false, true, true});        // j, -i, -k
+    struct Stored {
+        std::string what;
+        fs::path path;
+    };
+    std::vector<Stored> stored;
+    const auto add = [&](const std::string& what, const fs::path& path) { stored.push_back({what, path}); };
+    // NIfTI keeps its geometry in float32, which moves positions by about 1e-6 mm and the image by about as much;
+    // the other formats carry it in full (decimal text with 17 digits, or DICOM's DS strings of 16 characters).
+    const auto tolerance = [](const Stored& s) { return s.path.extension() == ".nii" ? 1e-5 : 1e-12; };
+    writeNrrd(original, dir_ / "original.nrrd", false);
+    add("NRRD", dir_ / "original.nrrd");
+    writeNrrd(turned, dir_ / "turned.nrrd", true);
+    add("NRRD, axes j,-i,-k", dir_ / "turned.nrrd");
+    writeNifti(dir_ / "reversed-sform.nii", reversedI, false);
+    add("NIfTI sform, i reversed", dir_ / "reversed-sform.nii");
+    writeNifti(dir_ / "reversed-qform.nii", reversedI, true);
+    add("NIfTI qform (qfac -1), i reversed", dir_ / "reversed-qform.nii");
+    writeNifti(dir_ / "cycled-qform.nii", cycled, true);
+    add("NIfTI qform, axes k,i,j", dir_ / "cycled-qform.nii");
+    writeMetaImage(dir_ / "cycled.mha", cycled);
+    add("MetaImage, axes k,i,j", dir_ / "cycled.mha");
+    writeMetaImage(dir_ / "turned.mha", turned);
+    add("MetaImage, axes j,-i,-k", dir_ / "turned.mha");
+    writeSeries(folder("series"), original, {});
+    add("DICOM series", dir_ / "series");
+    SeriesSpec againstNormal;
+    againstNormal.seed = 3;
+    writeSeries(folder("reversed-series"), reversedI, againstNormal);  // positions run against row x column
+    add("DICOM series, i reversed", dir_ / "reversed-series");
+
+    // Shaded and semi-transparent, so that the gradient's direction (the lighting) must come through too.
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {150.0, 0.0}, {400.0, 0.08}, {1000.0, 0.4}};
+    tf.colorPoints = {{0.0, {0.2, 0.3, 0.9}}, {400.0, {0.9, 0.6, 0.3}}, {1000.0, {1.0, 1.0, 1.0}}};
+    RenderSettings settings;
+    settings.width = settings.height = 40;
+    settings.stepVoxels = 0.5;
+    settings.threads = 2;
+    const auto render = [&](const Volume& v, const Camera& camera) {
+        Scene scene(std::make_shared<const Volume>(v), tf);
+        RenderStats stats;
+        return ReferenceRenderer().render(scene, camera, settings, stats);
+    };
+    for (const auto& [azimuth, elevation] : {std::pair{0.0, 0.0}, std::pair{130.0, -35.0}}) {
+        // The anatomical framing (frameVolume: the patient's front, superior up) depends on the patient box only.
+        const Camera camera = test::orbitCamera(g, azimuth, elevation);
+        const Image expected = render(original, camera);
+        // The test can fail: the phantom mirrored left-right in patient space renders visibly differently.
+        const Volume mirrored(g, reversedI.voxels());
+        const double mirroredRmse = compareImages(render(mirrored, camera), expected).rmse;
+        EXPECT_GT(mirroredRmse, 0.01);
+        for (const Stored& s : stored) {
+            const Volume read = readVolume(s.path);
+            const ImageDifference d = compareImages(render(read, camera), expected);
+            std::printf("az %g el %g, %-34s RMSE %.3g, max %.3g (mirrored: RMSE %.3g)\n", azimuth, elevation,
+                        s.what.c_str(), d.rmse, d.maxAbs, mirroredRmse);
+            EXPECT_LT(d.rmse, tolerance(s)) << s.what;
+            EXPECT_LT(d.maxAbs, 10 * tolerance(s)) << s.what;
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------------------------
