@@ -18,10 +18,10 @@
 namespace volscope {
 namespace {
 
-TransferFunction rampTf() {
+TransferFunction rampTf(double scale = 1.0) {
     TransferFunction tf;
-    tf.colorPoints = {{0.0, {0.0, 0.0, 0.0}}, {100.0, {1.0, 0.5, 0.25}}};
-    tf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.8}};
+    tf.colorPoints = {{0.0, {0.0, 0.0, 0.0}}, {100.0 * scale, {1.0, 0.5, 0.25}}};
+    tf.opacityPoints = {{0.0, 0.0}, {50.0 * scale, 0.0}, {100.0 * scale, 0.8}};
     return tf;
 }
 
@@ -51,6 +51,11 @@ TEST(TransferFunction, TableLookupMatchesEvaluationAtEntries) {
     EXPECT_NEAR(table.lookup(75.5, 0.0).a, 0.5 * (tf.evaluate(75, 0).a + tf.evaluate(76, 0).a), 1e-7);
     EXPECT_NEAR(table.maxAlphaOver(0.0, 49.0), 0.0, 1e-12);
     EXPECT_NEAR(table.maxAlphaOver(0.0, 100.0), 0.8, 1e-7);
+    // Ranges of any width, even billions of tables wide (a brick's margin around values of 1e-40), stay in the table.
+    EXPECT_NEAR(table.maxAlphaOver(-1e300, 1e300), 0.8, 1e-7);
+    EXPECT_NEAR(table.maxAlphaOver(60.0, 1e300), 0.8, 1e-7);
+    EXPECT_NEAR(table.maxAlphaOver(-1e300, 10.0), 0.0, 1e-12);
+    EXPECT_NEAR(rasterize(rampTf(1e-42), 0.0, 100e-42, 0.0, 1.0, 101).maxAlphaOver(-1e-5, 1e-5), 0.8, 1e-7);
 }
 
 TEST(TransferFunction, KnissTriangleWidget) {

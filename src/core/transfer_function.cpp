@@ -229,8 +229,10 @@ double TfTable::maxAlphaOver(double lo, double hi) const {
     if (valueCount <= 1 || !(valueStep() > 0))
         return std::max(maxOf(rgba, valueCount, 0, valueCount - 1), maxOf(emphasis.rgba, valueCount, 0, valueCount - 1));
     // Entries whose linear-interpolation support touches [lo, hi]; the emphasis table shares the value entries.
-    const int i0 = std::clamp(static_cast<int>(std::floor((lo - valueMin) / valueStep())), 0, valueCount - 1);
-    const int i1 = std::clamp(static_cast<int>(std::ceil((hi - valueMin) / valueStep())), 0, valueCount - 1);
+    // Clamped before the conversion: a range far wider than the table (1e-5 around denormal values) is no int.
+    const auto entry = [this](double x) { return static_cast<int>(std::clamp(x, 0.0, double(valueCount - 1))); };
+    const int i0 = entry(std::floor((lo - valueMin) / valueStep()));
+    const int i1 = entry(std::ceil((hi - valueMin) / valueStep()));
     return std::max(maxOf(rgba, valueCount, i0, i1), maxOf(emphasis.rgba, valueCount, i0, i1));
 }
 
