@@ -1,6 +1,8 @@
 // Classification through the rasterised transfer function. Mirrors TfTable::lookup (core/transfer_function.cpp):
 // the table is an RGBA32F texture of valueCount x gradientCount texels, value fastest, colour not premultiplied,
 // alpha per unitDistance; lookup interpolates linearly between entries with the coordinate clamped to the table.
+// Values, gradient magnitudes and f'' arrive in shader units (sampling.glsl); setTfUniforms maps the table's axes
+// into the same units.
 
 uniform sampler2D tfTexture;
 uniform ivec2 tfCount;      // valueCount, gradientCount

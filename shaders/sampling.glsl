@@ -1,25 +1,26 @@
 // Volume access and sample placement. Mirrors core/voxel_grid.h (VoxelGrid::sample) and core/sampling.h
 // (intersectBox, placeSamples, sampleAt): the same clamping, the same lattice, the same last partial interval.
 //
-// The volume texture holds the stored voxels in a normalised or float format; data units (HU) are
-// dataScale * texel + dataOffset, from volumeTextureFormat() in src/render/gl/gl_textures.cpp, which also chose the
-// format. The mapping is linear, so mapping after interpolation equals interpolating mapped values.
+// The volume texture holds the stored voxels in a normalised or float format. Values here are in shader units,
+// valueSign * texel, never in data units (HU): data = valueUnit * value + dataOffset (VolumeTextureFormat in
+// src/render/gl/gl_textures.h), and every uniform compared with a value is given in shader units. The mapping is
+// linear, so interpolating texels and mapping after equals interpolating mapped values.
 
 uniform sampler3D volumeTexture;
 uniform ivec3 volumeDims;
-uniform float dataScale;
-uniform float dataOffset;
+uniform float valueSign;  // VolumeTextureFormat::valueSign: +-1, so that a larger value is a larger data value
 
 float texelAt(ivec3 i) { return texelFetch(volumeTexture, i, 0).r; }
 
-// Mirrors VoxelGrid::sample: trilinear interpolation at an index-space position, clamped to the edge, in data units.
+// Mirrors VoxelGrid::sample: trilinear interpolation at an index-space position, clamped to the edge, in shader
+// units.
 // Done by hand from texelFetch by default, because fixed-function filtering may quantise its weights (llvmpipe
 // uses 8-bit fractions: an error of up to 1/512 of the difference between neighbouring voxels, ~2 HU at a
 // 1000 HU bone edge). VS_HARDWARE_FILTERING uses the texture unit instead (faster on a GPU, for measuring).
 float sampleVolume(vec3 p) {
 #ifdef VS_HARDWARE_FILTERING
     // CLAMP_TO_EDGE at texcoord (index + 0.5) / n clamps exactly as VoxelGrid::sample does (core/volume.h).
-    return dataScale * texture(volumeTexture, (p + 0.5) / vec3(volumeDims)).r + dataOffset;
+    return valueSign * texture(volumeTexture, (p + 0.5) / vec3(volumeDims)).r;
 #else
     vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
     ivec3 base = min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
@@ -35,7 +36,7 @@ float sampleVolume(vec3 p) {
     float c111 = texelAt(b1);
     float c00 = mix(c000, c100, f.x), c01 = mix(c010, c110, f.x);
     float c10 = mix(c001, c101, f.x), c11 = mix(c011, c111, f.x);
-    return dataScale * mix(mix(c00, c01, f.y), mix(c10, c11, f.y), f.z) + dataOffset;
+    return valueSign * mix(mix(c00, c01, f.y), mix(c10, c11, f.y), f.z);
 #endif
 }
 

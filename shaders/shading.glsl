@@ -27,7 +27,7 @@ uniform Material material;
 uniform int lightCount;
 uniform vec3 lightToLight[VS_MAX_LIGHTS];  // world space, unit
 uniform vec3 lightColor[VS_MAX_LIGHTS];
-uniform float minGradient;  // kMinGradientFraction * the volume's largest grid gradient
+uniform float minGradient;  // kMinGradientFraction * the volume's largest grid gradient, in shader units
 
 vec3 shadeSample(vec3 rgb, vec3 gradient, vec3 toEye) {
     vec3 sum = vec3(0.0);

@@ -195,20 +195,19 @@ TEST_P(GlTest, ShadersCompileAsGlsl330InEveryVariant) {
 
 // --- The volume texture's value mapping ---------------------------------------------------------------------------
 
-// Reads every voxel of the uploaded texture back through texelFetch and the same dataScale/dataOffset the
-// ray-marcher uses, and returns the largest difference from Volume::value.
+// Reads every voxel of the uploaded texture back through texelFetch, maps it to data units in double as
+// VolumeTextureFormat defines it (the shaders compare values in its shader units instead, and get every uniform
+// mapped the other way), and returns the largest difference from Volume::value.
 double valueMappingError(const Volume& volume) {
     gl::StateGuard guard;
     const gl::VolumeTexture texture = gl::uploadVolume(volume, false);
     const glm::ivec3 n = volume.dims();
     const std::string fragment = R"(
         uniform sampler3D volumeTexture;
-        uniform float dataScale, dataOffset;
         uniform int slice;
         out vec4 color;
         void main() {
-            float v = texelFetch(volumeTexture, ivec3(ivec2(gl_FragCoord.xy), slice), 0).r;
-            color = vec4(dataScale * v + dataOffset, 0.0, 0.0, 1.0);
+            color = vec4(texelFetch(volumeTexture, ivec3(ivec2(gl_FragCoord.xy), slice), 0).r, 0.0, 0.0, 1.0);
         })";
     const gl::Shader vs = gl::compileShader(GL_VERTEX_SHADER, gl::composeShader("fullscreen.vert", {}, 330), "vs");
     const gl::Shader fs = gl::compileShader(GL_FRAGMENT_SHADER, "#version 330 core\n" + fragment, "fs");
@@ -223,8 +222,6 @@ double valueMappingError(const Volume& volume) {
     gl::VertexArray vao = gl::makeVertexArray();
     glBindVertexArray(vao.id());
     glUseProgram(program.id());
-    glUniform1f(glGetUniformLocation(program.id(), "dataScale"), float(texture.format.dataScale));
-    glUniform1f(glGetUniformLocation(program.id(), "dataOffset"), float(texture.format.dataOffset));
     glActiveTexture(GL_TEXTURE0);
     glBindTexture(GL_TEXTURE_3D, texture.texture.id());
     glViewport(0, 0, n.x, n.y);
@@ -236,7 +233,8 @@ double valueMappingError(const Volume& volume) {
         const Image image = gl::readImage(n.x, n.y, GL_COLOR_ATTACHMENT0);
         for (int j = 0; j < n.y; ++j)
             for (int i = 0; i < n.x; ++i)
-                worst = std::max(worst, std::abs(image.at(i, n.y - 1 - j).r - volume.value(i, j, k)));
+                worst = std::max(worst, std::abs(texture.format.dataScale * image.at(i, n.y - 1 - j).r +
+                                                 texture.format.dataOffset - volume.value(i, j, k)));
     }
     gl::checkGlError("value-mapping readback");
     return worst;
@@ -253,7 +251,7 @@ TEST_P(GlTest, VolumeTextureKeepsEveryStoredValue) {
         double tolerance;
     };
     // Tolerances: 1 ulp of float at the largest |value| of each case (2^-9 below 32768, 2^-8 below 65536): the
-    // SNORM/UNORM texel is the float nearest s / (2^b - 1), and multiplying back by 2^b - 1 rounds once more.
+    // SNORM/UNORM texel is the float nearest s / (2^b - 1).
     const Case cases[] = {
         {makeVolume<std::int16_t>(g16, [](int i, int j, int) { return std::max(-32767, i + 256 * j - 32768); }, ct),
          "R16_SNORM", 0x1p-9},
@@ -277,6 +275,21 @@ TEST_P(GlTest, VolumeTextureKeepsEveryStoredValue) {
     const double ctError = valueMappingError(*ctVolume);
     std::printf("[ mapping  ] R16_SNORM, -1024..3071 HU      largest error %.3g HU\n", ctError);
     EXPECT_LE(ctError, 0x1p-12);
+    // float32 far from 1 (denormals, which a GPU flushes to zero, and 1e30) goes up scaled by a power of two, exactly;
+    // float32 of ordinary size goes up as it is.
+    for (const double scale : {1e-42, 1e-20, 1.0, 1e30}) {
+        const auto floats = makeVolume<float>(VolumeGeometry{{64, 4, 1}}, [scale](int i, int j, int) {
+            return scale * (i - 20 + 0.25 * j);
+        });
+        const gl::VolumeTextureFormat f = gl::volumeTextureFormat(*floats);
+        const bool scaled = scale < 1e-9 || scale > 1e9;
+        EXPECT_EQ(std::string(f.name), scaled ? "R32F (scaled by a power of two)" : "R32F") << scale;
+        int exponent = 0;
+        EXPECT_EQ(std::frexp(f.normaliser, &exponent), 0.5) << "a power of two: " << f.normaliser;
+        const double error = valueMappingError(*floats);
+        std::printf("[ mapping  ] %-28s values of %g: largest error %.3g\n", f.name, scale, error);
+        EXPECT_EQ(error, 0.0) << scale;
+    }
 }
 
 TEST_P(GlTest, VolumeLargerThanMax3DTextureIsAClearError) {

@@ -16,8 +16,11 @@ BrickGrid computeBrickGrid(const Volume& volume, int brickSize) {
     const glm::ivec3 dims = volume.dims();
     grid.count = (dims + brickSize - 1) / brickSize;
     const std::size_t n = std::size_t(grid.count.x) * grid.count.y * grid.count.z;
-    grid.minValue.assign(n, std::numeric_limits<float>::infinity());
-    grid.maxValue.assign(n, -std::numeric_limits<float>::infinity());
+    grid.minValue.assign(n, std::numeric_limits<double>::infinity());
+    grid.maxValue.assign(n, -std::numeric_limits<double>::infinity());
+    // The scale of the shader's rounding, in data units: it works in shader units of order 1 (gl_textures.h), so a
+    // value rounds by ~1e-7 of the volume's largest magnitude, however small or large that is.
+    const double magnitude = std::max(std::abs(volume.range().min), std::abs(volume.range().max));
     visitVoxelGrid(volume, [&](const auto& voxels) {
         // Stored ranges first (per brick, over its voxels and the apron), mapped to data units at the end.
         std::vector<double> lo(n, std::numeric_limits<double>::infinity()), hi(n, -std::numeric_limits<double>::infinity());
@@ -54,9 +57,9 @@ BrickGrid computeBrickGrid(const Volume& volume, int brickSize) {
             const double a = voxels.mapping.apply(lo[b]), c = voxels.mapping.apply(hi[b]);
             // Widened by 1e-5 of the magnitude: the shader's float interpolation and mapping round by a few ulps
             // (1e-7 relative each), and a sample a rounding beyond the range must still find its TF entries inside.
-            const double margin = 1e-5 * std::max({1.0, std::abs(a), std::abs(c)});
-            grid.minValue[b] = static_cast<float>(std::min(a, c) - margin);
-            grid.maxValue[b] = static_cast<float>(std::max(a, c) + margin);
+            const double margin = 1e-5 * std::max({magnitude, std::abs(a), std::abs(c)});
+            grid.minValue[b] = std::min(a, c) - margin;
+            grid.maxValue[b] = std::max(a, c) + margin;
         }
     });
     return grid;

@@ -21,7 +21,7 @@ namespace volscope::gl {
 struct BrickGrid {
     int brickSize = 8;  // 8^3 voxels: a 256x256x108 CT has 32x32x14 bricks, small enough to upload per TF change
     glm::ivec3 count{0};
-    std::vector<float> minValue, maxValue;  // data units, per brick, x fastest (float: what the shader compares in)
+    std::vector<double> minValue, maxValue;  // data units, per brick, x fastest
 
     std::size_t index(int bx, int by, int bz) const { return (std::size_t(bz) * count.y + by) * count.x + bx; }
     std::size_t brickCount() const { return minValue.size(); }

@@ -1,6 +1,7 @@
 #include "render/gl/gl_textures.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <limits>
 #include <variant>
@@ -37,9 +38,21 @@ VolumeTextureFormat volumeTextureFormat(const Volume& volume) {
                 f = {GL_R16_SNORM, GL_RED, GL_SHORT, "R16_SNORM", false, 32767.0};
             break;
         }
-        case ScalarType::Float32:
-            f = {GL_R32F, GL_RED, GL_FLOAT, "R32F", false, 1.0};
+        case ScalarType::Float32: {
+            // Scaled only where float arithmetic on the values would lose them: below 2^-32 a gradient's square
+            // nears the denormals (and denormal voxels are flushed to zero), above 2^32 it nears float's overflow.
+            const ValueRange r = volume.range();
+            const ValueMapping& m = volume.valueMapping();
+            const double largest = std::max(std::abs(r.min - m.intercept), std::abs(r.max - m.intercept)) / std::abs(m.slope);
+            int exponent = 0;
+            if (largest > 0.0 && std::isfinite(largest) && (largest < 0x1p-32 || largest > 0x1p32))
+                std::frexp(largest, &exponent);
+            if (exponent == 0)
+                f = {GL_R32F, GL_RED, GL_FLOAT, "R32F", false, 1.0};
+            else
+                f = {GL_R32F, GL_RED, GL_FLOAT, "R32F (scaled by a power of two)", true, std::ldexp(1.0, exponent)};
             break;
+        }
     }
     f.dataScale = volume.valueMapping().slope * f.normaliser;
     f.dataOffset = volume.valueMapping().intercept;
@@ -84,8 +97,10 @@ VolumeTexture uploadVolume(const Volume& volume, bool linear) {
     std::vector<float> converted;
     const void* data = std::visit([](const auto& v) { return static_cast<const void*>(v.data()); }, volume.voxels());
     if (f.convertToFloat) {
-        const auto& v = std::get<std::vector<std::int16_t>>(volume.voxels());
-        converted.assign(v.begin(), v.end());
+        std::visit([&](const auto& v) {
+            converted.resize(v.size());
+            for (std::size_t i = 0; i < v.size(); ++i) converted[i] = float(double(v[i]) / f.normaliser);
+        }, volume.voxels());
         data = converted.data();
     }
     glTexImage3D(GL_TEXTURE_3D, 0, GLint(f.internalFormat), dims.x, dims.y, dims.z, 0, f.format, f.type, data);
@@ -107,16 +122,17 @@ std::size_t gridGradientBytes(const Volume& volume) {
     return std::size_t(volume.voxelCount()) * 3 * sizeof(float);
 }
 
-Texture uploadGridGradients(const Volume& volume, bool linear) {
+Texture uploadGridGradients(const Volume& volume, const VolumeTextureFormat& format, bool linear) {
     const glm::ivec3 n = volume.dims();
     std::vector<float> g(std::size_t(volume.voxelCount()) * 3);
     visitVoxelGrid(volume, [&](const auto& grid) {
-        const double slope = grid.mapping.slope;
+        const double slope = format.toShaderDerivative(grid.mapping.slope);  // shader units per stored unit
         std::size_t o = 0;
         for (int k = 0; k < n.z; ++k)
             for (int j = 0; j < n.y; ++j)
                 for (int i = 0; i < n.x; ++i, o += 3) {
-                    // VoxelGrid::gridGradient without `direction *`: the shader rotates after interpolating.
+                    // VoxelGrid::gridGradient without `direction *` (the shader rotates after interpolating), in
+                    // shader units.
                     g[o] = float(slope * (grid.stored(i + 1, j, k) - grid.stored(i - 1, j, k)) / (2.0 * grid.spacing.x));
                     g[o + 1] = float(slope * (grid.stored(i, j + 1, k) - grid.stored(i, j - 1, k)) / (2.0 * grid.spacing.y));
                     g[o + 2] = float(slope * (grid.stored(i, j, k + 1) - grid.stored(i, j, k - 1)) / (2.0 * grid.spacing.z));
@@ -183,9 +199,10 @@ Texture uploadEmphasisTable(const TfTable& table) {
     return texture;
 }
 
-Texture uploadSecondDerivatives(const Volume& volume) {
+Texture uploadSecondDerivatives(const Volume& volume, const VolumeTextureFormat& format) {
     const glm::ivec3 n = volume.dims();
-    const std::vector<float> values = secondDerivativeVolume(volume);
+    std::vector<float> values = secondDerivativeVolume(volume);
+    for (float& v : values) v = float(format.toShaderDerivative(v));
     while (glGetError() != GL_NO_ERROR) {
     }
     Texture texture = makeTexture();

@@ -215,12 +215,12 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
         needGradients && gl::gridGradientBytes(volume) <= options_.gradientTextureMaxBytes;
     bool uploadedGradients = false;
     if (useGradientTexture && !m.gradientTexture) {
-        m.gradientTexture = gl::uploadGridGradients(volume, false);
+        m.gradientTexture = gl::uploadGridGradients(volume, m.volumeTexture.format, false);
         uploadedGradients = true;
     }
     // The third axis: classify with f'' only in composite mode (the other modes classify at zero gradient).
     const bool useSecondDerivative = composite && table.usesSecondDerivative();
-    if (useSecondDerivative && !m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume);
+    if (useSecondDerivative && !m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume, m.volumeTexture.format);
     // Hardware filtering where asked for, or where it measures exact for every format this frame samples.
     bool hardwareFiltering = options_.filtering == RaymarchOptions::Filtering::Hardware;
     if (options_.filtering == RaymarchOptions::Filtering::Auto)
@@ -266,8 +266,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     const glm::dmat4 worldFromView = camera.worldFromView();
     gl::setCameraRayUniforms(p, camera, volume.geometry(), settings.width, settings.height);
     gl::setVolumeUniforms(p, volume, m.volumeTexture.format);
-    gl::setTfUniforms(p, table);
-    if (shade) gl::setShadingUniforms(p, scene, worldFromView);
+    gl::setTfUniforms(p, table, m.volumeTexture.format);
+    if (shade) gl::setShadingUniforms(p, scene, m.volumeTexture.format, worldFromView);
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     glUniform3f(loc("boxMin"), float(boxMin.x), float(boxMin.y), float(boxMin.z));
@@ -285,7 +285,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     }
 
     if (preintegrated) {
-        gl::setPreintegrationUniforms(p, m.preintegrationTable);
+        gl::setPreintegrationUniforms(p, m.preintegrationTable, m.volumeTexture.format);
         glUniform1f(loc("preintegrationLength"), float(m.preintegrationTable.segmentLength));
         glUniform1i(loc("preintegrationTexture"), kPreintegrationUnit);
         glActiveTexture(GL_TEXTURE0 + kPreintegrationUnit);

@@ -281,7 +281,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     }
     const bool needGradients = scene.material.shade || table.gradientCount > 1;
     const bool useGradientTexture = needGradients && gl::gridGradientBytes(volume) <= (std::size_t(512) << 20);
-    if (useGradientTexture && !m.gradientTexture) m.gradientTexture = gl::uploadGridGradients(volume, false);
+    if (useGradientTexture && !m.gradientTexture) m.gradientTexture = gl::uploadGridGradients(volume, m.volumeTexture.format, false);
     const bool hardwareFiltering =
         options_.hardwareFilteringWhereExact && m.filteringProbe.isExact(m.volumeTexture.format.internalFormat, true) &&
         m.filteringProbe.isExact(GL_RGBA32F, false) && (!useGradientTexture || m.filteringProbe.isExact(GL_RGB32F, true));
@@ -399,7 +399,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     const bool useSecondDerivative = table.usesSecondDerivative();
     if (useSecondDerivative) {
         defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
-        if (!m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume);
+        if (!m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume, m.volumeTexture.format);
     }
     const gl::Program& sliceProgram = m.program(vertexProxy ? "slice_proxy.vert" : "slice.vert", "slice.frag", defines);
     const GLuint p = sliceProgram.id();
@@ -410,10 +410,10 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     glUniformMatrix4fv(loc("clipFromIndex"), 1, GL_FALSE, glm::value_ptr(clipFromIndex));
     gl::setCameraRayUniforms(p, camera, geometry, settings.width, settings.height);
     gl::setVolumeUniforms(p, volume, m.volumeTexture.format);
-    gl::setTfUniforms(p, table);
-    if (shade) gl::setShadingUniforms(p, scene, camera.worldFromView());
+    gl::setTfUniforms(p, table, m.volumeTexture.format);
+    if (shade) gl::setShadingUniforms(p, scene, m.volumeTexture.format, camera.worldFromView());
     if (preintegrated) {
-        gl::setPreintegrationUniforms(p, m.preintegrationTable);
+        gl::setPreintegrationUniforms(p, m.preintegrationTable, m.volumeTexture.format);
         glUniform1f(loc("preintegrationLength"), float(m.preintegrationTable.segmentLength));
     }
     glUniform3f(loc("boxMin"), float(boxMin.x), float(boxMin.y), float(boxMin.z));

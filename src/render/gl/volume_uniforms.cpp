@@ -25,37 +25,39 @@ void setVolumeUniforms(GLuint p, const Volume& volume, const VolumeTextureFormat
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
     const VolumeGeometry& geometry = volume.geometry();
     glUniform3i(loc("volumeDims"), volume.dims().x, volume.dims().y, volume.dims().z);
-    glUniform1f(loc("dataScale"), float(format.dataScale));
-    glUniform1f(loc("dataOffset"), float(format.dataOffset));
+    glUniform1f(loc("valueSign"), float(format.valueSign()));
     glUniform3f(loc("volumeSpacing"), float(geometry.spacing.x), float(geometry.spacing.y), float(geometry.spacing.z));
     const glm::mat3 direction(geometry.direction);
     glUniformMatrix3fv(loc("worldFromIndexAxes"), 1, GL_FALSE, glm::value_ptr(direction));
 }
 
-void setTfUniforms(GLuint p, const TfTable& table) {
+// The table axes in shader units (gl_textures.h): an entry index is (value - min) / step in either units, so the
+// minimum maps as a value and each 1 / step as the reciprocal of a derivative (times valueUnit).
+void setTfUniforms(GLuint p, const TfTable& table, const VolumeTextureFormat& format) {
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
+    const double unit = format.valueUnit();
     glUniform2i(loc("tfCount"), table.valueCount, table.gradientCount);
-    glUniform1f(loc("tfValueMin"), float(table.valueMin));
-    glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
-    glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? 1.0 / table.gradientStep() : 0.0));
+    glUniform1f(loc("tfValueMin"), float(format.toShaderValue(table.valueMin)));
+    glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? unit / table.valueStep() : 0.0));
+    glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? unit / table.gradientStep() : 0.0));
     if (table.usesSecondDerivative()) {  // the third axis (classification.glsl's lookupTfEmphasis)
         const EmphasisTable& e = table.emphasis;
         glUniform2i(loc("tfEmphasisCount"), e.gradientCount, e.secondDerivativeCount);
         glUniform1f(loc("tfEmphasisInvGradientStep"),
-                    float(table.gradientMax > 0 ? (e.gradientCount - 1) / table.gradientMax : 0.0));
-        glUniform1f(loc("tfSecondDerivativeMax"), float(e.secondDerivativeMax));
-        glUniform1f(loc("tfInvSecondDerivativeStep"), float(1.0 / e.secondDerivativeStep()));
+                    float(table.gradientMax > 0 ? unit * (e.gradientCount - 1) / table.gradientMax : 0.0));
+        glUniform1f(loc("tfSecondDerivativeMax"), float(format.toShaderDerivative(e.secondDerivativeMax)));
+        glUniform1f(loc("tfInvSecondDerivativeStep"), float(unit / e.secondDerivativeStep()));
     }
 }
 
-void setPreintegrationUniforms(GLuint p, const PreintegrationTable& table) {
+void setPreintegrationUniforms(GLuint p, const PreintegrationTable& table, const VolumeTextureFormat& format) {
     glUniform1i(glGetUniformLocation(p, "preintegrationSize"), table.size);
-    glUniform1f(glGetUniformLocation(p, "preintegrationValueMin"), float(table.valueMin));
+    glUniform1f(glGetUniformLocation(p, "preintegrationValueMin"), float(format.toShaderValue(table.valueMin)));
     glUniform1f(glGetUniformLocation(p, "preintegrationInvValueStep"),
-                float(table.valueStep() > 0 ? 1.0 / table.valueStep() : 0.0));
+                float(table.valueStep() > 0 ? format.valueUnit() / table.valueStep() : 0.0));
 }
 
-void setShadingUniforms(GLuint p, const Scene& scene, const glm::dmat4& worldFromView) {
+void setShadingUniforms(GLuint p, const Scene& scene, const VolumeTextureFormat& format, const glm::dmat4& worldFromView) {
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
     glUniform1f(loc("material.ambient"), float(scene.material.ambient));
     glUniform1f(loc("material.diffuse"), float(scene.material.diffuse));
@@ -73,7 +75,8 @@ void setShadingUniforms(GLuint p, const Scene& scene, const glm::dmat4& worldFro
         glUniform3fv(loc("lightColor"), GLsizei(color.size()), glm::value_ptr(color[0]));
     }
     const double maxGradient = scene.volume().stats().maxGradientMagnitude;
-    glUniform1f(loc("minGradient"), float(maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0));
+    glUniform1f(loc("minGradient"),
+                float(maxGradient > 0.0 ? format.toShaderDerivative(kMinGradientFraction * maxGradient) : 0.0));
 }
 
 Texture uploadPreintegrationTable(const PreintegrationTable& table, bool linear) {
