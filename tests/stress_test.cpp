@@ -59,6 +59,9 @@ struct RendererUnderTest {
     // Cases this renderer is known to fail, with the bug: the case is skipped with that message (a bug in code this
     // suite may not change, listed so that it is fixed and the entry removed).
     std::map<std::string, std::string> knownBugs = {};
+    // Cases where the method itself departs further from the reference than `tolerance`, with the error it is held
+    // to instead (measured, and the reason beside it).
+    std::map<std::string, Tolerance> methodTolerances = {};
 };
 
 // The ray-marcher computes what the reference computes, in float: sample positions to ~1e-6 voxel, composited
@@ -91,20 +94,16 @@ const RendererUnderTest kCpuRenderers[] = {
     // Itself: 0. Analytic answers: 1e-7, its TF table's float entries (0.02 is 0.0199999996).
     {"reference", {0.0, 0.0, 1e-7}},
     {"splat", kSplatTolerance},
-    {"shearwarp", kShearWarpTolerance, false,
-     {{"spike", "pre-classification: voxels are classified before interpolation, so a TF spike narrower than the "
-                "value step between neighbouring voxels is seen at voxels, not where the field crosses it (RMSE 0.12 "
-                "along the ramp); inherent to the method"}}},
+    // Pre-classification: voxels are classified before interpolation, so a TF spike narrower than the value step
+    // between neighbouring voxels (10 HU here) is seen at voxels, not where the field crosses it: measured RMSE
+    // 0.117, max 0.443, looking along the ramp; inherent to the method (Lacroute & Levoy 1994 classify voxels).
+    {"shearwarp", kShearWarpTolerance, false, {}, {{"spike", {0.15, 0.6, 1e-4}}}},
 };
 
 // Renderers that need an OpenGL context (test label gl); skipped with a message where none can be made.
 const RendererUnderTest kGlRenderers[] = {
-    {"slice", kSliceTolerance, false,
-     {{"denormal values", "as for raymarch: llvmpipe flushes float32 denormals to zero (RMSE 0.0715, SSIM 0.43; the "
-                          "coarse-step tolerance would hide it)"}}},
-    {"raymarch", kRaymarchTolerance, false,
-     {{"denormal values", "float32 denormals (< 1.2e-38) are flushed to zero by llvmpipe's float arithmetic, so "
-                          "every sample reads 0 (RMSE 0.07); needs the volume and TF uploaded in normalised units"}}},
+    {"slice", kSliceTolerance, false, {}},
+    {"raymarch", kRaymarchTolerance, false, {}},
 };
 
 void PrintTo(const RendererUnderTest& r, std::ostream* out) { *out << r.name; }
@@ -325,7 +324,6 @@ TEST_P(StressTest, OpacityOneEverywhereShowsTheFirstSample) {
 // A ramp volume (0..100 HU along x, int16) and a TF that is 0 except a spike one HU wide at 50 HU. Over this
 // volume's 102 HU the 4096-entry table gives the spike ~40 entries, so every renderer that reads the table sees it.
 TEST_P(StressTest, TransferFunctionSpikeOneHuWide) {
-    SKIP_IF_KNOWN_BUG("spike");
     const VolumeGeometry g = grid({11, 7, 7});
     auto volume = makeVolume<std::int16_t>(g, [](int i, int j, int k) { return 10 * i + (j + k) % 3; });
     TransferFunction tf;
@@ -337,8 +335,11 @@ TEST_P(StressTest, TransferFunctionSpikeOneHuWide) {
     // has converged.
     RenderSettings settings = tinySettings();
     settings.stepVoxels = 0.02;
-    check("spike 1 HU wide", scene, orbit(g, 30, 20), settings);
-    check("spike 1 HU wide, along x", scene, orbit(g, 90, 0), settings);
+    const auto& method = GetParam().methodTolerances;
+    const std::optional<Tolerance> tolerance =
+        method.count("spike") ? std::optional<Tolerance>(method.at("spike")) : std::nullopt;
+    check("spike 1 HU wide", scene, orbit(g, 30, 20), settings, tolerance);
+    check("spike 1 HU wide, along x", scene, orbit(g, 90, 0), settings, tolerance);
 }
 
 // Opacity reaches exactly 1 at one value (and only there): opacity correction's alpha >= 1 branch, where
@@ -466,10 +467,16 @@ void StressTest::checkScaledValues(const std::string& name, double scale) {
     const VolumeGeometry g = grid({9, 8, 7});
     const Camera camera = orbit(g, 30, 20);
     const Scene scene = smoothScene(smoothVolume(g, scale), scale);
-    check(name, scene, camera, tinySettings());
-    // The reference sees the picture of 0..100 (float rounding of the scaled voxels; denormals keep fewer bits).
-    const Image plain = reference(smoothScene(smoothVolume(g)), camera, tinySettings());
+    const Image image = check(name, scene, camera, tinySettings());
+    // The reference sees the picture of 0..100 (float rounding of the scaled voxels; denormals keep fewer bits), and so
+    // does the renderer: a renderer whose values underflow or overflow draws another picture, even where its own
+    // tolerance against the reference is too coarse to tell.
+    const Scene plainScene = smoothScene(smoothVolume(g));
+    const Image plain = reference(plainScene, camera, tinySettings());
     EXPECT_LT(compareImages(reference(scene, camera, tinySettings()), plain).rmse, 1e-3) << name;
+    const ImageDifference own = compareImages(image, render(plainScene, camera, tinySettings()));
+    std::printf("[ %-9s ] %-44s %s\n", GetParam().name, (name + " vs 0..100").c_str(), describe(own).c_str());
+    EXPECT_LT(own.rmse, 1e-3) << name << ": " << describe(own);
 }
 
 TEST_P(StressTest, HugeFloatValues) {
