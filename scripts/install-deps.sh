@@ -19,6 +19,7 @@ packages=(
   libfftw3-dev      # Fourier volume rendering
   clang libclang-rt-14-dev   # libFuzzer targets for the readers and the JSON formats
   python3-matplotlib         # volscope bench's plot of error against time
+  python3-vtk9               # volscope bench --peers: VTK 9.1's GPU and fixed-point ray casters
   ccache            # optional: cheap rebuilds in fresh clones; CMake uses it where found
 )
 
