@@ -27,6 +27,7 @@
 #include "io/session_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
+#include "test_support.h"
 
 namespace volscope {
 namespace {
@@ -424,6 +425,12 @@ TEST(Viewer, ErrorAgainstTheReferenceIsComputedOnAWorkerForEachView) {
 
     // Off: no readout, no worker.
     viewer.command("compute-error", {{"track", false}});
+    try {
+        viewer.command("compute-error", {{"track", "yes"}});
+        ADD_FAILURE() << "accepted a string for a boolean";
+    } catch (const UsageError& e) {
+        EXPECT_CONTAINS(e.what(), "compute-error: an argument is missing or of the wrong type in {\"track\":\"yes\"}");
+    }
     viewer.command("camera", {{"azimuth", 80}});
     viewer.settle();
     EXPECT_FALSE(viewer.errorReadout().difference.has_value());

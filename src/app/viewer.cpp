@@ -507,6 +507,7 @@ struct Viewer::Impl {
     }
 
     void command(const std::string& name, const nlohmann::json& a);
+    void dispatch(const std::string& name, const nlohmann::json& a);
     // For buttons and keys: a failure becomes the status-bar message.
     void tryCommand(const std::string& name, const nlohmann::json& a) {
         try {
@@ -947,7 +948,16 @@ void Viewer::Impl::handleKeys() {
 
 // ---- commands -----------------------------------------------------------------------------------------------------
 
+// An argument of the wrong type (or a missing array) is the command's usage error, not the JSON library's exception.
 void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
+    try {
+        dispatch(name, a);
+    } catch (const nlohmann::json::exception& e) {
+        throw UsageError(name + ": an argument is missing or of the wrong type in " + a.dump() + " (" + e.what() + ")");
+    }
+}
+
+void Viewer::Impl::dispatch(const std::string& name, const nlohmann::json& a) {
     auto str = [&](const char* key) {
         if (!a.contains(key) || !a[key].is_string()) throw UsageError(name + " needs \"" + key + "\"");
         return a[key].get<std::string>();
