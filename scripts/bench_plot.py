@@ -58,8 +58,10 @@ def main():
                 continue
             points = [(float(r["median_ms"]), max(float(r["rmse"]), floor), r["settings"]) for r in mine]
             peer = mine[0]["peer"] == "1"
+            mode = mine[0].get("mode", "composite")  # results.csv of older runs has no mode column
+            label = name if mode == "composite" else "%s (%s mode, x-ray TF)" % (name, mode)
             ax.scatter([p[0] for p in points], [p[1] for p in points], color=colours[name],
-                       marker="*" if peer else "o", s=90 if peer else 22, label=name, zorder=3)
+                       marker="*" if peer else "o", s=90 if peer else 22, label=label, zorder=3)
             if not peer and len(points) > 1:
                 front = pareto(points)
                 ax.step([p[0] for p in front], [p[1] for p in front], where="post", color=colours[name],

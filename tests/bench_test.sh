@@ -22,7 +22,7 @@ out = sys.argv[1]
 errors = []
 with open(out + "/results.csv", newline="") as f:
     rows = list(csv.DictReader(f))
-need = ["scene", "view", "renderer", "settings", "median_ms", "rmse", "psnr", "ssim", "max_abs", "frames",
+need = ["scene", "view", "renderer", "settings", "mode", "median_ms", "rmse", "psnr", "ssim", "max_abs", "frames",
         "first_frame_ms", "upload_ms", "classify_ms"]
 missing = [c for c in need if c not in (rows[0].keys() if rows else [])]
 if missing or not rows:
@@ -41,6 +41,12 @@ for r in rows:
         errors.append("fewer than 2 timed frames: %s" % r)
     if r["scene"] != "marschner-lobb" or r["view"] != "az45":
         errors.append("a row for a scene or view not asked for: %s" % r)
+    # Fourier draws line integrals only, measured against the reference's average mode (on an x-ray ramp TF, which
+    # shows the mean: not the background everywhere); every other renderer composites.
+    if r["mode"] != ("average" if r["renderer"] == "fourier" else "composite"):
+        errors.append("wrong compositing mode: %s" % r)
+    if r["renderer"] == "fourier" and not float(r["rmse"]) > 0:
+        errors.append("a Fourier image equal to its reference to the bit: both are the background? %s" % r)
 j = json.load(open(out + "/results.json"))
 if len(j["results"]) != len(rows):
     errors.append("results.json has %d results, the CSV %d" % (len(j["results"]), len(rows)))

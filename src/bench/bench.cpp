@@ -13,6 +13,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/bench.h"
+#include "io/session_io.h"
 #include "core/error.h"
 
 namespace volscope::bench {
@@ -105,6 +106,7 @@ Measured measure(const BenchScene& scene, const BenchView& view, const Image& re
     m.view = view.name;
     m.renderer = sweep.renderer;
     m.settings = variant.name;
+    m.mode = compositeModeName(sweep.mode);
 
     RenderStats cold;
     auto start = std::chrono::steady_clock::now();
@@ -269,14 +271,15 @@ void addSkipRows(const BenchScene& scene, const RendererSweep& sweep, const std:
         results.skips.push_back({scene.name, sweep.renderer, fixed, 0, 0, 0, 0, 0, 0, 0, "not switchable"});
 }
 
-// volscope / peer at matched error: for each peer row, each renderer's fastest variant on the same scene and view
-// whose RMSE is at most the peer's.
+// volscope / peer at matched error: for each peer row, each renderer's fastest variant on the same scene, view and
+// compositing mode whose RMSE is at most the peer's.
 void addRatios(BenchResults& results) {
     for (const Measurement& peer : results.measurements) {
         if (!peer.peer) continue;
         std::map<std::string, const Measurement*> best;
         for (const Measurement& m : results.measurements) {
-            if (m.peer || m.scene != peer.scene || m.view != peer.view || m.rmse > peer.rmse) continue;
+            if (m.peer || m.scene != peer.scene || m.view != peer.view || m.mode != peer.mode || m.rmse > peer.rmse)
+                continue;
             const Measurement*& b = best[m.renderer];
             if (!b || m.medianMs < b->medianMs) b = &m;
         }
@@ -399,15 +402,16 @@ BenchResults runBench(const BenchConfig& config) {
             references.emplace(CompositeMode::Composite, referenceImage(scene, view, config));
             for (const RendererSweep& sweep : sweeps) {
                 if (unavailable.count(sweep.renderer)) continue;
+                const BenchScene modeScene = scene.forMode(sweep.mode);
                 if (!references.count(sweep.mode))
-                    references.emplace(sweep.mode, referenceImage(scene, view, config, sweep.mode));
+                    references.emplace(sweep.mode, referenceImage(modeScene, view, config, sweep.mode));
                 const Image& reference = references.at(sweep.mode);
                 std::map<std::string, Measured> done;
                 try {
                     for (const Variant& v : sweep.variants) {
                         if (view.name != kSweepView && !v.allViews) continue;
                         progress.step(scene.name + " " + view.name + " " + sweep.renderer + " " + v.name);
-                        Measured one = measure(scene, view, reference, sweep, v, config, &results.glDescription);
+                        Measured one = measure(modeScene, view, reference, sweep, v, config, &results.glDescription);
                         results.measurements.push_back(one.m);
                         done.emplace(v.name, std::move(one));
                     }
@@ -418,13 +422,13 @@ BenchResults runBench(const BenchConfig& config) {
                     continue;
                 }
                 if (view.name != kSweepView) continue;
-                addSkipRows(scene, sweep, done, results);
+                addSkipRows(modeScene, sweep, done, results);
                 const Variant* usual = nullptr;
                 for (const Variant& v : sweep.variants)
                     if (!usual && v.allViews) usual = &v;
                 if (!usual && !sweep.variants.empty()) usual = &sweep.variants.front();
                 progress.step(scene.name + " " + sweep.renderer + " latency");
-                if (usual) measureLatency(scene, view, sweep, *usual, config, results);
+                if (usual) measureLatency(modeScene, view, sweep, *usual, config, results);
             }
             if (config.peers && view.name == kSweepView) {
                 progress.message("peers on " + scene.name + " " + view.name);

@@ -65,6 +65,13 @@ struct BenchScene {
     std::string description;  // for the report
     std::shared_ptr<const Scene> scene;
     std::string cacheKey;     // identifies the volume and TF for the reference cache
+    // The same volume for the line-integral (average) mode: an X-ray-like opaque grey ramp over the values a ray's
+    // mean takes (air to soft tissue for CT), since the scene's own TF (bone, skin) classifies most means as
+    // transparent and every image would be the background. Used by sweeps whose mode is Average, and by their
+    // reference (forMode).
+    std::shared_ptr<const Scene> averageScene{};
+    std::string averageCacheKey{};
+    BenchScene forMode(CompositeMode mode) const;
     bool ctPeerScene = false;      // the VTK peers render it (an int16 CT)
     bool volpackPeerScene = false; // VolPack renders it (uint8 volume, grey opacity-only TF)
     std::vector<std::uint8_t> volpackLevels{};  // volpackPeerScene: the 8-bit levels, x fastest
@@ -110,6 +117,7 @@ struct BenchConfig {
 
 struct Measurement {
     std::string scene, view, renderer, settings;
+    std::string mode = "composite";  // the compositing mode: the reference it is measured against, and its TF
     bool peer = false;      // a peer (VTK, VolPack), not a volscope renderer
     int frames = 0;
     double medianMs = 0, minMs = 0;

@@ -40,13 +40,29 @@ std::string describeScene(const std::string& volumeId, const Scene& scene) {
     return volumeId + "|" + presetToJson(p).dump();
 }
 
+// An opaque grey ramp from black at `lo` to white at `hi`: average mode's picture is the ray's mean value in grey, an
+// X-ray (README: the ct-xray example).
+void addAverageScene(BenchScene& b, std::shared_ptr<const Volume> volume, const std::string& volumeId, double lo,
+                     double hi) {
+    TransferFunction tf;
+    tf.name = "x-ray ramp";
+    tf.opacityPoints = {{lo, 1.0}, {hi, 1.0}};
+    tf.colorPoints = {{lo, glm::dvec3(0.0)}, {hi, glm::dvec3(1.0)}};
+    b.averageScene = std::make_shared<Scene>(std::move(volume), tf, Material{});
+    b.averageCacheKey = describeScene(volumeId, *b.averageScene);
+}
+
 BenchScene withPreset(std::string name, std::string description, std::shared_ptr<const Volume> volume,
-                      const std::string& volumeId, const std::string& presetName) {
+                      const std::string& volumeId, const std::string& presetName, double averageLo, double averageHi) {
     const Preset preset = findPreset(presetName);
     auto scene = std::make_shared<Scene>(volume, preset.transferFunction, preset.material);
     BenchScene b{std::move(name), std::move(description), scene, describeScene(volumeId, *scene)};
+    addAverageScene(b, volume, volumeId, averageLo, averageHi);
     return b;
 }
+
+// Air to soft tissue: a ray's mean HU through the head.
+constexpr double kCtAverageLo = -1000.0, kCtAverageHi = 200.0;
 
 }  // namespace
 
@@ -92,24 +108,27 @@ std::vector<BenchScene> makeScenes(const std::vector<std::string>& names, const 
         }
     }
     if (ct && wanted("ct-bone")) {
-        scenes.push_back(withPreset("ct-bone", "CT head, ct-bone (mostly opaque)", ct, ctId, "ct-bone"));
+        scenes.push_back(withPreset("ct-bone", "CT head, ct-bone (mostly opaque)", ct, ctId, "ct-bone", kCtAverageLo,
+                                    kCtAverageHi));
         scenes.back().ctPeerScene = true;
     }
     if (ct && wanted("ct-skin")) {
-        scenes.push_back(withPreset("ct-skin", "CT head, ct-skin (semi-transparent)", ct, ctId, "ct-skin"));
+        scenes.push_back(withPreset("ct-skin", "CT head, ct-skin (semi-transparent)", ct, ctId, "ct-skin", kCtAverageLo,
+                                    kCtAverageHi));
         scenes.back().ctPeerScene = true;
     }
     if (wanted("marschner-lobb")) {
         const int n = syntheticSize > 0 ? syntheticSize : 64;
         auto v = std::make_shared<const Volume>(makeMarschnerLobb(n));
         scenes.push_back(withPreset("marschner-lobb", "Marschner-Lobb " + std::to_string(n) + "^3, its 0.5 shell", v,
-                                    "marschner-lobb:" + std::to_string(n), "marschner-lobb"));
+                                    "marschner-lobb:" + std::to_string(n), "marschner-lobb", 0.3, 0.7));
     }
     if (wanted("shepp-logan")) {
         const int n = syntheticSize > 0 ? syntheticSize : 128;
         auto v = std::make_shared<const Volume>(makeSheppLogan(n));
+        // Values x1000: brain about 200, skull 1000, air 0 round the head.
         scenes.push_back(withPreset("shepp-logan", "3D Shepp-Logan " + std::to_string(n) + "^3", v,
-                                    "shepp-logan:" + std::to_string(n), "shepp-logan"));
+                                    "shepp-logan:" + std::to_string(n), "shepp-logan", 0.0, 400.0));
     }
     if (ct && wanted("ct-u8-ramp")) {
         // level = round((HU - min) / (max - min) * 255); the volume keeps the levels with a mapping back to HU.
@@ -124,11 +143,18 @@ std::vector<BenchScene> makeScenes(const std::vector<std::string>& names, const 
         auto scene = std::make_shared<Scene>(v, boneRamp(), Material{});
         BenchScene b{"ct-u8-ramp", "CT head in 8 bits, grey bone ramp 300..1500 HU (VolPack's scene)", scene,
                      describeScene(ctId + ":u8", *scene)};
+        addAverageScene(b, v, ctId + ":u8", kCtAverageLo, kCtAverageHi);
         b.volpackPeerScene = true;
         b.volpackLevels = std::move(levels);
         scenes.push_back(std::move(b));
     }
     return scenes;
+}
+
+BenchScene BenchScene::forMode(CompositeMode mode) const {
+    if (mode == CompositeMode::Composite || !averageScene) return *this;
+    BenchScene b{name, description + ", " + averageScene->transferFunction().name, averageScene, averageCacheKey};
+    return b;  // no peers: they render the composite scene
 }
 
 Camera viewCamera(const BenchScene& scene, const BenchView& view) {
