@@ -69,6 +69,9 @@ if {l["event"] for l in latency} != {"camera move", "camera move again", "tf edi
 for l in latency:
     if "VIOLATION" in l["verdict"]:
         errors.append("latency: %s" % l)
+    # Every renderer that keeps state between frames says what it redid (the reference keeps nothing).
+    if not l["renderer"].startswith("reference") and l["verdict"] != "ok":
+        errors.append("latency not reported: %s" % l)
 print("\n".join(errors))
 sys.exit(1 if errors else 0)
 PY

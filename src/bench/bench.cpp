@@ -159,8 +159,8 @@ std::string describeStages(const RenderStats& stats) {
 }
 
 // Shear-warp says it classified by tf_change_ms (its "classify" stage also covers run-length encoding, which a
-// camera move may need once per principal axis).
-bool reclassified(const RenderStats& stats) { return extra(stats, "tf_change_ms") >= 0; }
+// camera move may need once per principal axis); splatting by a "list" stage (its contributing voxels).
+bool reclassified(const RenderStats& stats) { return extra(stats, "tf_change_ms") >= 0 || hasStage(stats, "list"); }
 
 // What a frame recomputed, from what the renderer says in its stats; empty when it says nothing about caching.
 std::string describeRecomputed(const RenderStats& stats) {
@@ -176,6 +176,7 @@ std::string describeRecomputed(const RenderStats& stats) {
         items.push_back(buf);
     }
     if (extra(stats, "encode_ms") > 0) items.push_back("run-length encoding of this principal axis's copy");
+    if (hasStage(stats, "list")) items.push_back("contributing-voxel list");
     std::string s;
     for (const std::string& i : items) s += (s.empty() ? "" : ", ") + i;
     return s.empty() ? "the frame only" : s;
@@ -196,8 +197,9 @@ void measureLatency(const BenchScene& bs, const BenchView& view, const RendererS
     RenderStats cold, warm;
     renderer->render(scene, camera, knobs.settings, cold);
     renderer->render(scene, camera, knobs.settings, warm);
-    // A renderer that caches says so: GL renderers report uploads, CPU ones a "classify" stage when they ran it.
-    const bool reportsCaching = extra(cold, "uploaded_volume") >= 0 || hasStage(cold, "classify");
+    // A renderer that caches says so: GL renderers report uploads, CPU ones a "classify" (or splatting's "list")
+    // stage when they ran it.
+    const bool reportsCaching = extra(cold, "uploaded_volume") >= 0 || hasStage(cold, "classify") || hasStage(cold, "list");
 
     // Camera moves: two steps of 5 degrees of azimuth, as a drag in a viewer makes them (from the 45-degree view
     // the first crosses shear-warp's principal-axis switch; the second is a move within one axis).
