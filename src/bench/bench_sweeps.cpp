@@ -105,7 +105,7 @@ const std::vector<RendererSweep>& rendererSweeps() {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
                   k.options.sliceProxy = SliceProxy::VertexShader;
-              }, true},
+              }},
              {"spacing=0.5 back-to-front", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.options.backToFront = true;
@@ -122,7 +122,7 @@ const std::vector<RendererSweep>& rendererSweeps() {
              {"spacing=1 bricks=on opaque=0.99", [](Knobs& k) {
                   k.settings.stepVoxels = 1.0;
                   k.settings.earlyTermination = true;
-              }, true},
+              }},
              {"spacing=2 bricks=on opaque=0.99", [](Knobs& k) {
                   k.settings.stepVoxels = 2.0;
                   k.settings.earlyTermination = true;
@@ -146,7 +146,7 @@ const std::vector<RendererSweep>& rendererSweeps() {
                   k.options.splat.radius = 2.0;
                   k.options.splat.sigma = 0.7;
               }},
-             {"radius=1.3 sigma=0.5 sheet=1", [](Knobs& k) { k.options.splat.sheetVoxels = 1.0; }, true},
+             {"radius=1.3 sigma=0.5 sheet=1", [](Knobs& k) { k.options.splat.sheetVoxels = 1.0; }},
              {"radius=1.3 sigma=0.5 sheet=0.25", [](Knobs& k) { k.options.splat.sheetVoxels = 0.25; }},
          },
          {"contributing-voxel list (rebuilt on a TF change only; always on)",
