@@ -6,6 +6,8 @@
 // image bit for bit.
 //
 // Renderers come by name from makeRenderer(); kCpuRenderers and kGlRenderers below list them with their tolerances.
+// The Fourier renderer draws line integrals only: FourierStress holds it to the cases that mean something in
+// average mode (grids, spacings, views, values).
 // Adding a renderer is one line in one of those tables. Images are tiny (16-32 px) and volumes small (<= 17^3): the
 // suite runs in CI on two cores, and again under AddressSanitizer.
 #include <algorithm>
@@ -88,6 +90,12 @@ constexpr Tolerance kSplatTolerance{0.085, 0.5, 1e-4};
 // limit, apart at coarse steps (RMSE 0.081 at 4 voxels, measured) and at an opaque volume's silhouette pixels (max
 // 0.775, as for shear-warp): 0.1 and 0.8. Analytic: 1600 planes blended in RGBA32F, 1.28e-4 off Beer-Lambert: 2e-4.
 constexpr Tolerance kSliceTolerance{0.1, 0.8, 2e-4};
+
+// Fourier volume rendering: line integrals from a resampled spectrum (FourierStress below), on grids of a few voxels
+// whose spectra are a handful of samples: measured RMSE 0.0456 (2x2x2), max 0.148 (5x7x11 and 1:50); the same
+// figures at spacings of 1e-3 and 1e3 mm and at values of 1e30 and 1e-42. 1x1x1 and a constant volume are exact
+// (4e-17). Hence 0.06 and 0.2; it draws no analytic cases here.
+constexpr Tolerance kFourierTolerance{0.06, 0.2, 0.0};
 
 // CPU renderers (test label cpu). Add a renderer here, or in kGlRenderers, with its tolerance.
 const RendererUnderTest kCpuRenderers[] = {
@@ -623,6 +631,64 @@ TEST(StressLoad, NonFiniteVoxelsAreRefusedUnlessReplaced) {
         }
     }
     std::filesystem::remove_all(dir);
+}
+
+// --- Fourier volume rendering: the line-integral (average) mode, the only one the method draws ---------------------
+
+// The geometric and value cases of the suite for the Fourier renderer, against the reference's average mode under an
+// opaque grey ramp (the picture is the ray's mean value): finite pixels in [0, 1] and within kFourierTolerance. Its
+// error is the spectrum's resampling and the periodic replicas of the padded volume; fourier_test measures it on
+// real volumes (CT head 0.0091 at 512^2 in the bench).
+TEST(FourierStress, LineIntegralsStayFiniteAndNearTheReferenceAverage) {
+    struct Case {
+        std::string name;
+        VolumeGeometry g;
+        double scale = 1.0;
+        bool constant = false;
+    };
+    const std::vector<Case> cases = {
+        {"9x8x7", grid({9, 8, 7})},
+        {"odd 5x7x11", grid({5, 7, 11})},
+        {"1x1x1", grid({1, 1, 1})},
+        {"1x9x9", grid({1, 9, 9})},
+        {"2x2x2", grid({2, 2, 2})},
+        {"anisotropy 1:50", grid({9, 9, 4}, {1.0, 1.0, 50.0})},
+        {"spacing 1e-3 mm", grid({9, 8, 7}, glm::dvec3(1e-3))},
+        {"spacing 1e3 mm", grid({9, 8, 7}, glm::dvec3(1e3))},
+        {"constant", grid({9, 8, 7}), 1.0, true},
+        {"values to 1e30", grid({9, 8, 7}), 1e28},
+        {"denormal values", grid({9, 8, 7}), 1e-42},
+    };
+    const std::vector<std::pair<double, double>> views = {{0, 0}, {90, 0}, {0, 90}, {45, 35.26}, {135, -35.26},
+                                                         {1e-6, 1e-6}, {45 + 1e-6, 0}, {30, 20}};
+    const std::unique_ptr<Renderer> fourier = makeRenderer("fourier");
+    const std::unique_ptr<Renderer> reference = makeRenderer("reference");
+    RenderSettings settings = tinySettings();
+    settings.mode = CompositeMode::Average;
+    double worst = 0.0;
+    for (const Case& c : cases) {
+        ImageDifference caseWorst{};
+        const auto volume = c.constant ? makeVolume<float>(c.g, [](int, int, int) { return 40.0; })
+                                       : smoothVolume(c.g, c.scale);
+        Scene scene(volume, greyRampTf(0.0, 100.0 * c.scale));
+        scene.background = kBackground;
+        for (const auto& [azimuth, elevation] : views) {
+            const Camera camera = orbit(c.g, azimuth, elevation);
+            RenderStats stats;
+            const Image image = fourier->render(scene, camera, settings, stats);
+            const std::string label = c.name + ", az " + std::to_string(azimuth) + " el " + std::to_string(elevation);
+            EXPECT_TRUE(allFiniteInUnitRange(image)) << label << ": a pixel is NaN, infinite or outside [0, 1]";
+            const ImageDifference d = compareImages(image, reference->render(scene, camera, settings, stats));
+            worst = std::max(worst, d.rmse);
+            if (d.rmse > caseWorst.rmse) caseWorst = d;
+            caseWorst.maxAbs = std::max(caseWorst.maxAbs, d.maxAbs);
+            EXPECT_LE(d.rmse, kFourierTolerance.rmse) << label << ": " << describe(d);
+            EXPECT_LE(d.maxAbs, kFourierTolerance.maxAbs) << label << ": " << describe(d);
+        }
+        std::printf("[ fourier   ] %-44s worst view: %s\n", c.name.c_str(), describe(caseWorst).c_str());
+    }
+    std::printf("[ fourier   ] worst RMSE against the reference's average mode over %zu cases x %zu views: %.3g\n",
+                cases.size(), views.size(), worst);
 }
 
 }  // namespace
