@@ -143,6 +143,7 @@ set_tests_properties(viewer_test viewer_cli_test PROPERTIES LABELS "gl;window" S
 # needs a GL context (label gl) and skips without one.
 add_executable(stress_test stress_test.cpp)
 target_link_libraries(stress_test PRIVATE volscope_render volscope_io GTest::gtest_main)
-gtest_discover_tests(stress_test TEST_FILTER "Cpu/*:StressLoad.*:StressScene.*" TEST_LIST stress_test_cpu PROPERTIES LABELS cpu)
+gtest_discover_tests(stress_test TEST_FILTER "Cpu/*:StressLoad.*:StressScene.*:FourierStress.*" TEST_LIST stress_test_cpu
+                     PROPERTIES LABELS cpu)
 gtest_discover_tests(stress_test TEST_FILTER "Gl/*" TEST_LIST stress_test_gl PROPERTIES LABELS gl)
 add_subdirectory(fuzz)  # the fuzz targets' corpora, replayed (tests/fuzz/CMakeLists.txt)
