@@ -75,6 +75,10 @@ for l in latency:
 print("\n".join(errors))
 sys.exit(1 if errors else 0)
 PY
+  # Not a terminal: the progress comes as ten lines, the last at the last step.
+  progress=$(grep -c "^volscope bench: [0-9]*/[0-9]* " stderr)
+  [ "$progress" -eq 10 ] || fail "expected 10 progress lines on a non-terminal stderr, found $progress: $(cat stderr)"
+  grep -q "^volscope bench: \([0-9]*\)/\1 " stderr || fail "no progress line for the last step: $(cat stderr)"
   # One reference per compositing mode the sweeps use: composite, and average for the Fourier renderer.
   cached=$(ls out/reference_cache | wc -l)
   [ "$cached" -eq 2 ] || fail "expected 2 cached references (composite, average), found $cached"

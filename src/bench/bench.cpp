@@ -340,7 +340,11 @@ Progress::~Progress() {
 
 void Progress::step(const std::string& what) {
     ++done_;
-    if (!tty_) return;
+    if (!tty_) {
+        if (10 * done_ / total_ != 10 * (done_ - 1) / total_)
+            std::fprintf(stderr, "volscope bench: %d/%d %s\n", done_, total_, what.c_str());
+        return;
+    }
     constexpr int kWidth = 30;
     const int filled = kWidth * std::min(done_, total_) / total_;
     std::fprintf(stderr, "\r\033[K[%s%s] %d/%d %s", std::string(std::size_t(filled), '#').c_str(),

@@ -191,6 +191,7 @@ void writeResults(const BenchResults& results, const BenchConfig& config);
 std::string summaryMarkdown(const BenchResults& results, const BenchConfig& config);
 
 // Progress on stderr, only when stderr is a terminal.
+// A bar redrawn in place on a terminal; elsewhere (a log, CI) a line each time another tenth of the steps is done.
 class Progress {
 public:
     explicit Progress(int total);
