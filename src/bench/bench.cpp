@@ -13,7 +13,6 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/bench.h"
-#include "io/session_io.h"
 #include "core/error.h"
 
 namespace volscope::bench {
@@ -106,7 +105,7 @@ Measured measure(const BenchScene& scene, const BenchView& view, const Image& re
     m.view = view.name;
     m.renderer = sweep.renderer;
     m.settings = variant.name;
-    m.mode = compositeModeName(sweep.mode);
+    m.mode = sweep.mode;
 
     RenderStats cold;
     auto start = std::chrono::steady_clock::now();
@@ -199,7 +198,8 @@ void measureLatency(const BenchScene& bs, const BenchView& view, const RendererS
     renderer->render(scene, camera, knobs.settings, warm);
     // A renderer that caches says so: GL renderers report uploads, CPU ones a "classify" (or splatting's "list")
     // stage when they ran it.
-    const bool reportsCaching = extra(cold, "uploaded_volume") >= 0 || hasStage(cold, "classify") || hasStage(cold, "list");
+    const bool reportsCaching =
+        extra(cold, "uploaded_volume") >= 0 || hasStage(cold, "classify") || hasStage(cold, "list");
 
     // Camera moves: two steps of 5 degrees of azimuth, as a drag in a viewer makes them (from the 45-degree view
     // the first crosses shear-warp's principal-axis switch; the second is a move within one axis).

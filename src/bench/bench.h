@@ -117,7 +117,7 @@ struct BenchConfig {
 
 struct Measurement {
     std::string scene, view, renderer, settings;
-    std::string mode = "composite";  // the compositing mode: the reference it is measured against, and its TF
+    CompositeMode mode = CompositeMode::Composite;  // the reference it is measured against, and so its TF
     bool peer = false;      // a peer (VTK, VolPack), not a volscope renderer
     int frames = 0;
     double medianMs = 0, minMs = 0;
@@ -190,8 +190,7 @@ void runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image&
 void writeResults(const BenchResults& results, const BenchConfig& config);
 std::string summaryMarkdown(const BenchResults& results, const BenchConfig& config);
 
-// Progress on stderr, only when stderr is a terminal.
-// A bar redrawn in place on a terminal; elsewhere (a log, CI) a line each time another tenth of the steps is done.
+// Progress on stderr: a bar redrawn in place on a terminal; elsewhere (a log, CI) a line each time another tenth of the steps is done.
 class Progress {
 public:
     explicit Progress(int total);

@@ -13,6 +13,7 @@
 
 #include "bench/bench.h"
 #include "io/atomic_write.h"
+#include "io/session_io.h"
 
 namespace volscope::bench {
 
@@ -53,7 +54,8 @@ std::string resultsCsv(const BenchResults& r) {
          "psnr,ssim,max_abs,samples_taken,samples_skipped,stages,note\n";
     for (const Measurement& m : r.measurements)
         o << csvField(m.scene) << "," << csvField(m.view) << "," << csvField(m.renderer) << "," << csvField(m.settings)
-          << "," << m.mode << "," << (m.peer ? 1 : 0) << "," << m.frames << "," << number(m.medianMs) << "," << number(m.minMs) << ","
+          << "," << compositeModeName(m.mode) << "," << (m.peer ? 1 : 0) << "," << m.frames << ","
+          << number(m.medianMs) << "," << number(m.minMs) << ","
           << number(m.firstFrameMs) << "," << number(m.uploadMs) << "," << number(m.classifyMs) << ","
           << number(m.rmse) << "," << number(m.psnr) << "," << number(m.ssim) << "," << number(m.maxAbs) << ","
           << number(m.samplesTaken) << "," << number(m.samplesSkipped) << "," << csvField(stagesText(m)) << ","
@@ -109,7 +111,8 @@ std::string resultsJson(const BenchResults& r, const BenchConfig& c) {
         nlohmann::json stages = nlohmann::json::object();
         for (const auto& [stage, ms] : m.medianStageMs) stages[stage] = ms;
         rows.push_back({{"scene", m.scene}, {"view", m.view}, {"renderer", m.renderer}, {"settings", m.settings},
-                        {"mode", m.mode}, {"peer", m.peer}, {"frames", m.frames}, {"median_ms", m.medianMs}, {"min_ms", m.minMs},
+                        {"mode", compositeModeName(m.mode)}, {"peer", m.peer}, {"frames", m.frames},
+                        {"median_ms", m.medianMs}, {"min_ms", m.minMs},
                         {"first_frame_ms", m.firstFrameMs}, {"upload_ms", m.uploadMs}, {"classify_ms", m.classifyMs},
                         {"rmse", m.rmse}, {"psnr", finiteOrNull(m.psnr)}, {"ssim", m.ssim}, {"max_abs", m.maxAbs},
                         {"samples_taken", m.samplesTaken}, {"samples_skipped", m.samplesSkipped},
@@ -155,7 +158,8 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
          "PSNR dB | SSIM | max |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Measurement& m : r.measurements)
         o << "| " << m.scene << " | " << m.view << " | " << m.renderer << (m.peer ? " (peer)" : "")
-          << (m.mode == "composite" ? "" : " (" + m.mode + " mode, x-ray ramp)") << " | " << m.settings << " | " << m.frames << " | " << fixed(m.medianMs, 1) << " | " << fixed(m.firstFrameMs, 1)
+          << (m.mode == CompositeMode::Composite ? "" : " (" + compositeModeName(m.mode) + " mode, x-ray ramp)")
+          << " | " << m.settings << " | " << m.frames << " | " << fixed(m.medianMs, 1) << " | " << fixed(m.firstFrameMs, 1)
           << " | " << fixed(m.uploadMs, 1) << " | " << fixed(m.classifyMs, 1) << " | " << sci(m.rmse) << " | "
           << (std::isfinite(m.psnr) ? fixed(m.psnr, 1) : std::string("inf")) << " | " << fixed(m.ssim, 4) << " | "
           << sci(m.maxAbs) << " |\n";
