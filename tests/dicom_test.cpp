@@ -435,7 +435,8 @@ void writeNifti(const fs::path& path, const Volume& v, bool asQform) {
     std::string h(352, '\0');
     const auto put = [&h](std::size_t at, auto value) { std::memcpy(&h[at], &value, sizeof value); };
     put(0, std::int32_t{348});
-    const std::int16_t dims[8] = {3, std::int16_t(g.dims.x), std::int16_t(g.dims.y), std::int16_t(g.dims.z), 1, 1, 1, 1};
+    const std::int16_t dims[8] = {3, std::int16_t(g.dims.x), std::int16_t(g.dims.y), std::int16_t(g.dims.z),
+                                  1, 1, 1, 1};
     std::memcpy(&h[40], dims, sizeof dims);
     put(70, std::int16_t{4});   // datatype: int16
     put(72, std::int16_t{16});  // bitpix

@@ -43,7 +43,8 @@ VolumeTextureFormat volumeTextureFormat(const Volume& volume) {
             // nears the denormals (and denormal voxels are flushed to zero), above 2^32 it nears float's overflow.
             const ValueRange r = volume.range();
             const ValueMapping& m = volume.valueMapping();
-            const double largest = std::max(std::abs(r.min - m.intercept), std::abs(r.max - m.intercept)) / std::abs(m.slope);
+            const double largest =
+                std::max(std::abs(r.min - m.intercept), std::abs(r.max - m.intercept)) / std::abs(m.slope);
             int exponent = 0;
             if (largest > 0.0 && std::isfinite(largest) && (largest < 0x1p-32 || largest > 0x1p32))
                 std::frexp(largest, &exponent);

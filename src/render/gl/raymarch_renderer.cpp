@@ -220,7 +220,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     }
     // The third axis: classify with f'' only in composite mode (the other modes classify at zero gradient).
     const bool useSecondDerivative = composite && table.usesSecondDerivative();
-    if (useSecondDerivative && !m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume, m.volumeTexture.format);
+    if (useSecondDerivative && !m.secondDerivativeTexture)
+        m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume, m.volumeTexture.format);
     // Hardware filtering where asked for, or where it measures exact for every format this frame samples.
     bool hardwareFiltering = options_.filtering == RaymarchOptions::Filtering::Hardware;
     if (options_.filtering == RaymarchOptions::Filtering::Auto)

@@ -281,7 +281,8 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     }
     const bool needGradients = scene.material.shade || table.gradientCount > 1;
     const bool useGradientTexture = needGradients && gl::gridGradientBytes(volume) <= (std::size_t(512) << 20);
-    if (useGradientTexture && !m.gradientTexture) m.gradientTexture = gl::uploadGridGradients(volume, m.volumeTexture.format, false);
+    if (useGradientTexture && !m.gradientTexture)
+        m.gradientTexture = gl::uploadGridGradients(volume, m.volumeTexture.format, false);
     const bool hardwareFiltering =
         options_.hardwareFilteringWhereExact && m.filteringProbe.isExact(m.volumeTexture.format.internalFormat, true) &&
         m.filteringProbe.isExact(GL_RGBA32F, false) && (!useGradientTexture || m.filteringProbe.isExact(GL_RGB32F, true));
@@ -399,7 +400,8 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     const bool useSecondDerivative = table.usesSecondDerivative();
     if (useSecondDerivative) {
         defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
-        if (!m.secondDerivativeTexture) m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume, m.volumeTexture.format);
+        if (!m.secondDerivativeTexture)
+            m.secondDerivativeTexture = gl::uploadSecondDerivatives(volume, m.volumeTexture.format);
     }
     const gl::Program& sliceProgram = m.program(vertexProxy ? "slice_proxy.vert" : "slice.vert", "slice.frag", defines);
     const GLuint p = sliceProgram.id();

@@ -31,14 +31,24 @@ void setVolumeUniforms(GLuint p, const Volume& volume, const VolumeTextureFormat
     glUniformMatrix3fv(loc("worldFromIndexAxes"), 1, GL_FALSE, glm::value_ptr(direction));
 }
 
-// The table axes in shader units (gl_textures.h): an entry index is (value - min) / step in either units, so the
-// minimum maps as a value and each 1 / step as the reciprocal of a derivative (times valueUnit).
+namespace {
+
+// A table's value axis in shader units (gl_textures.h): an entry index is (value - min) / step in either units, so
+// the minimum maps as a value and 1 / step as the reciprocal of a derivative (times valueUnit). The gradient and f''
+// axes below map the same way.
+void setValueAxisUniforms(GLuint p, const char* minName, const char* invStepName, double valueMin, double valueStep,
+                          const VolumeTextureFormat& format) {
+    glUniform1f(glGetUniformLocation(p, minName), float(format.toShaderValue(valueMin)));
+    glUniform1f(glGetUniformLocation(p, invStepName), float(valueStep > 0 ? format.valueUnit() / valueStep : 0.0));
+}
+
+}  // namespace
+
 void setTfUniforms(GLuint p, const TfTable& table, const VolumeTextureFormat& format) {
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
     const double unit = format.valueUnit();
     glUniform2i(loc("tfCount"), table.valueCount, table.gradientCount);
-    glUniform1f(loc("tfValueMin"), float(format.toShaderValue(table.valueMin)));
-    glUniform1f(loc("tfInvValueStep"), float(table.valueStep() > 0 ? unit / table.valueStep() : 0.0));
+    setValueAxisUniforms(p, "tfValueMin", "tfInvValueStep", table.valueMin, table.valueStep(), format);
     glUniform1f(loc("tfInvGradientStep"), float(table.gradientStep() > 0 ? unit / table.gradientStep() : 0.0));
     if (table.usesSecondDerivative()) {  // the third axis (classification.glsl's lookupTfEmphasis)
         const EmphasisTable& e = table.emphasis;
@@ -52,12 +62,12 @@ void setTfUniforms(GLuint p, const TfTable& table, const VolumeTextureFormat& fo
 
 void setPreintegrationUniforms(GLuint p, const PreintegrationTable& table, const VolumeTextureFormat& format) {
     glUniform1i(glGetUniformLocation(p, "preintegrationSize"), table.size);
-    glUniform1f(glGetUniformLocation(p, "preintegrationValueMin"), float(format.toShaderValue(table.valueMin)));
-    glUniform1f(glGetUniformLocation(p, "preintegrationInvValueStep"),
-                float(table.valueStep() > 0 ? format.valueUnit() / table.valueStep() : 0.0));
+    setValueAxisUniforms(p, "preintegrationValueMin", "preintegrationInvValueStep", table.valueMin, table.valueStep(),
+                         format);
 }
 
-void setShadingUniforms(GLuint p, const Scene& scene, const VolumeTextureFormat& format, const glm::dmat4& worldFromView) {
+void setShadingUniforms(GLuint p, const Scene& scene, const VolumeTextureFormat& format,
+                        const glm::dmat4& worldFromView) {
     auto loc = [p](const char* name) { return glGetUniformLocation(p, name); };
     glUniform1f(loc("material.ambient"), float(scene.material.ambient));
     glUniform1f(loc("material.diffuse"), float(scene.material.diffuse));
