@@ -3,7 +3,9 @@
 // load time). The levels come from `shearwarp_bench --dump-levels FILE`, which prints this program's command line:
 //
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
+//                     [--azimuth DEG] [--elevation DEG] [--rgba8]
 //
+// --rgba8 renders into the 8-bit target (shearwarp_bench's "8-bit" row) instead of the double Image.
 // One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N.
 #include <cstdio>
 #include <fstream>
@@ -20,7 +22,9 @@ using namespace volscope;
 
 int main(int argc, char** argv) {
     if (argc < 10) {
-        std::fprintf(stderr, "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]\n",
+        std::fprintf(stderr,
+                     "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
+                     "[--azimuth DEG] [--elevation DEG] [--rgba8]\n",
                      argv[0]);
         return 2;
     }
@@ -29,9 +33,22 @@ int main(int argc, char** argv) {
     g.spacing = glm::dvec3(std::stod(argv[5]), std::stod(argv[6]), std::stod(argv[7]));
     const ValueMapping mapping{std::stod(argv[8]), std::stod(argv[9])};
     int frames = 10, size = 512, threads = 1;
-    for (int i = 10; i + 1 < argc; i += 2) {
+    double azimuth = 0.0, elevation = 0.0;
+    bool rgba8 = false;
+    for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
+        if (a == "--rgba8") {
+            rgba8 = true;
+            --i;
+            continue;
+        }
+        if (i + 1 >= argc) {
+            std::fprintf(stderr, "%s needs a value\n", a.c_str());
+            return 2;
+        }
         if (a == "--frames") frames = std::stoi(argv[i + 1]);
+        else if (a == "--azimuth") azimuth = std::stod(argv[i + 1]);
+        else if (a == "--elevation") elevation = std::stod(argv[i + 1]);
         else if (a == "--size") size = std::stoi(argv[i + 1]);
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
         else {
@@ -47,18 +64,22 @@ int main(int argc, char** argv) {
     }
     auto volume = std::make_shared<const Volume>(g, VoxelStorage(std::move(levels)), mapping);
     Scene scene(volume, bench::boneRamp(), Material{});
-    const Camera camera = frameVolume(g);
+    Camera camera = frameVolume(g);
+    camera.azimuthDegrees = azimuth;
+    camera.elevationDegrees = elevation;
     RenderSettings settings;
     settings.width = settings.height = size;
     settings.threads = threads;
     ShearWarpRenderer renderer;
     Image image;
+    Rgba8Image image8;
     RenderStats stats;
-    renderer.renderInto(scene, camera, settings, stats, image);
-    for (int n = 0; n < frames; ++n) {
+    auto frame = [&] {
         stats = RenderStats{};
-        renderer.renderInto(scene, camera, settings, stats, image);
-    }
+        rgba8 ? renderer.renderInto(scene, camera, settings, stats, image8)
+              : renderer.renderInto(scene, camera, settings, stats, image);
+    };
+    for (int n = 0; n <= frames; ++n) frame();
     std::printf("%d frames, last: %.2f ms, %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
                 "shearwarp_bench's first lines)\n", frames, stats.totalMilliseconds(),
                 (unsigned long long)stats.samplesTaken, stats.extra["principal_axis"],

@@ -620,9 +620,11 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     struct View {
         double azimuth, elevation, roll;
     };
-    // Head-on (fi = fj = 0), sheared along one axis, along both, and both with a roll.
+    // Head-on (fi = fj = 0); sheared along one axis (az 30 along j; el 30 and az 120 along i, whose rows fall on
+    // voxel scanlines, fj = 0, and are shaded and composited in one pass); along both, and both with a roll.
+    const View views[] = {{0, 0, 0}, {30, 0, 0}, {0, 30, 0}, {120, 0, 0}, {25, -12, 0}, {-140, 35, 20}};
     for (Scene scene : scenes) {
-        for (const View v : {View{0, 0, 0}, View{30, 0, 0}, View{25, -12, 0}, View{-140, 35, 20}}) {
+        for (const View v : views) {
             Camera camera = orbitCamera(scene.volume().geometry(), v.azimuth, v.elevation);
             camera.rollDegrees = v.roll;
             for (bool grey : {true, false}) {

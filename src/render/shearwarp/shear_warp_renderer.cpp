@@ -453,23 +453,27 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
 
 // Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
 // its weight is 0) over the union of their spans.
+// Composites one parallel-projection sample into intermediate pixel u (front to back, opacity corrected for the
+// slice spacing), and marks the pixel opaque when it has become so.
+inline void compositeSample(const FrameContext& c, V4* row, std::int32_t* links, int u, const V4& sample) {
+    const float alpha = sample[3];
+    if (alpha > 0.0f) {
+        // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
+        const float x = alpha * kAlphaEntries;
+        const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
+        const float ratio = c.alphaCorrection[2 * e] + (x - e) * c.alphaCorrection[2 * e + 1];
+        V4& pixel = row[u];
+        pixel += splat((1.0f - pixel[3]) * ratio) * sample;
+        if (pixel[3] >= c.opaqueAlpha) links[u] = 1;
+    }
+}
+
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* row, std::int32_t* links,
                            const ShadedScanline& a, const ShadedScanline* b, float fj, Counters& counters) {
-    const float* alphaCorrection = c.alphaCorrection;
-    const float opaqueAlpha = c.opaqueAlpha;
     std::uint64_t taken = 0;
     auto composite = [&](int u, const V4& sample) {
         ++taken;
-        const float alpha = sample[3];
-        if (alpha > 0.0f) {
-            // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
-            const float x = alpha * kAlphaEntries;
-            const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
-            const float ratio = alphaCorrection[2 * e] + (x - e) * alphaCorrection[2 * e + 1];
-            V4& pixel = row[u];
-            pixel += splat((1.0f - pixel[3]) * ratio) * sample;
-            if (pixel[3] >= opaqueAlpha) links[u] = 1;
-        }
+        compositeSample(c, row, links, u, sample);
     };
     const V4 wa = splat(1.0f - fj), wb = splat(fj);
     const V4* ha = a.h.data();
@@ -487,6 +491,54 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
     if (b) {
         reached = 0;
         forEachUnionSpan(a.reach, &b->reach, [&](int begin, int end) { reached += end - begin; });
+    }
+    counters.taken += taken;
+    counters.occluded += std::uint64_t(reached) - taken;
+    counters.transparent += (s.uEnd - s.uBegin) - reached;
+}
+
+// Slices whose rows fall on voxel scanlines (fj = 0: parallel views about a volume axis, such as head-on and 45
+// degrees about the vertical) read one scanline a row, and no other row reads it: shading it into a buffer to share
+// would be wasted. Such a row is shaded and composited in one pass over the scanline's non-transparent runs and the
+// row's non-opaque pixels, as VolPack does, carrying the right voxel's shading to the next pixel. The sample is the
+// one compositeSpans would take (w0 S[p0] + w1 S[p0 + 1], zero outside the runs), bit for bit.
+template <class Shade>
+void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, V4* row,
+                       std::int32_t* links, Counters& counters) {
+    const RleSlice& slice = *s.rle;
+    const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
+    const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
+    const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
+    const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
+    const int lead = s.fi == 0.0f ? 0 : 1;  // as in shadeScanline
+    std::uint64_t taken = 0;
+    int reached = 0;
+    int p = static_cast<int>(*run++);
+    for (; run < runEnd; run += 2) {
+        const int start = p, end = p + static_cast<int>(*run);
+        p = end + (run + 1 < runEnd ? static_cast<int>(run[1]) : 0);
+        const ClassifiedVoxel* v = voxels - start;
+        voxels += end - start;
+        const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
+        if (ua >= ue) continue;
+        reached += ue - ua;
+        if (lead == 0) {
+            for (int u = skipOpaque(links, ua); u < ue; u = skipOpaque(links, u + 1)) {
+                ++taken;
+                compositeSample(c, row, links, u, shadeVoxel(v + u + s.c, table));
+            }
+            continue;
+        }
+        int carried = INT_MIN;  // the pixel whose right voxel `right` holds
+        V4 right = splat(0.0f);
+        for (int u = skipOpaque(links, ua); u < ue; u = skipOpaque(links, u + 1)) {
+            const int p0 = u + s.c;
+            const V4 left = u == carried + 1 ? right : p0 >= start ? shadeVoxel(v + p0, table) : splat(0.0f);
+            right = p0 + 1 < end ? shadeVoxel(v + p0 + 1, table) : splat(0.0f);
+            carried = u;
+            ++taken;
+            compositeSample(c, row, links, u, w0 * left + w1 * right);
+        }
     }
     counters.taken += taken;
     counters.occluded += std::uint64_t(reached) - taken;
@@ -542,6 +594,10 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         const bool needLower = fj != 0.0f && !transparent(lower);
         if (transparent(upper) && !needLower) {
             counters.transparent += s.uEnd - s.uBegin;
+            continue;
+        }
+        if (fj == 0.0f) {  // fj is the slice's: no row of it reads a second scanline
+            compositeScanline(c, s, upper, table, image.row(w), links(w), counters);
             continue;
         }
         // Readers: the upper scanline is this row's last use of it (row w - 1 is done, or another band's); the lower
