@@ -644,63 +644,91 @@ inline std::uint32_t packRgba8(const glm::dvec4& v) {
     return packRgba8(V4{float(v.r), float(v.g), float(v.b), float(v.a)});
 }
 
+// Whether intermediate position (u, w) is inside the warp's footprint: -1 < u < width, -1 < w < height.
+inline bool seesIntermediate(double u, double w, int width, int height) {
+    return u > -1.0 && w > -1.0 && u < width && w < height;
+}
+
+// Parallel projections: the pixels x in [0, imageWidth) of a final row whose (u, w) = h0 + x dx see the intermediate
+// image. h0 + x dx is monotone in x in floating point too (a product and a sum, each rounded monotonically), so they
+// form one run [begin, end): found from the exact bounds, widened by a pixel each side, and its ends trimmed by the
+// per-pixel test itself, so that every pixel inside passes it and none outside does.
+inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx, int width, int height,
+                                      int imageWidth) {
+    double lo = -1e300, hi = 1e300;
+    auto inside = [&](double a, double b, double size) {  // -1 < a + b x < size
+        if (b == 0.0) {
+            if (!(a > -1.0 && a < size)) hi = -1e300;
+            return;
+        }
+        const double x0 = (-1.0 - a) / b, x1 = (size - a) / b;
+        lo = std::max(lo, std::min(x0, x1));
+        hi = std::min(hi, std::max(x0, x1));
+    };
+    inside(h0.x, dx.x, width);
+    inside(h0.y, dx.y, height);
+    int begin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, double(imageWidth)));
+    int end = hi < lo ? begin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(begin), double(imageWidth)));
+    auto sees = [&](int x) {
+        const glm::dvec3 h = h0 + double(x) * dx;
+        return seesIntermediate(h.x, h.y, width, height);
+    };
+    while (begin < end && !sees(begin)) ++begin;
+    while (end > begin && !sees(end - 1)) --end;
+    return {begin, end};
+}
+
+// A row hook for warpRows that handles no row.
+struct NoRowSpan {
+    template <class Out>
+    bool operator()(int, int, int, int, const glm::dvec3&, Out*) const {
+        return false;
+    }
+};
+
 // Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
 // intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
-// -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out) writes it from the bilinear footprint u0 = floor(u),
-// fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width
-// (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
-// elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing.
-template <class Out, class Pixel>
+// -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out, worker) writes it from the bilinear footprint
+// u0 = floor(u), fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and
+// u0 + 1 = width (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
+// elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. `worker` is
+// the thread running the row (for scratch of its own). Parallel projections: span(y, worker, begin, end, h0, out) may
+// write a row's whole visible run [begin, end) itself (pixel x at h0 + x intermediateFromImage[0]) and return true.
+template <class Out, class Pixel, class Span = NoRowSpan>
 void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
-              const Out& missed, Pixel&& pixel) {
+              const Out& missed, Pixel&& pixel, Span&& span = Span{}) {
     const int width = f.intermediateSize.x, height = f.intermediateSize.y;
     const glm::dmat3& fromImage = f.intermediateFromImage;
     const bool perspective = f.perspective;
-    parallelFor(threads, settings.height, 8, [&](int y, int) {
+    parallelFor(threads, settings.height, 8, [&](int y, int worker) {
         Out* out = pixels + std::size_t(y) * settings.width;
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
-        // Parallel projections: (u, w) is affine in x, so the pixels that can see the intermediate image form one
-        // run; find it, widened by a pixel each side, and keep the exact test below for its ends.
-        int xBegin = 0, xEnd = settings.width;
         if (!perspective) {
-            double lo = -1e300, hi = 1e300;
-            auto inside = [&](double a, double b, double size) {  // -1 < a + b x < size
-                if (b == 0.0) {
-                    if (!(a > -1.0 && a < size)) hi = -1e300;
-                    return;
+            const auto [begin, end] = visibleRun(h0, dx, width, height, settings.width);
+            streamFill(out, out + begin, missed);
+            streamFill(out + end, out + settings.width, missed);
+            if (!span(y, worker, begin, end, h0, out)) {
+                for (int x = begin; x < end; ++x) {
+                    const glm::dvec3 h = h0 + double(x) * dx;
+                    const int u0 = floorToInt(h.x), w0 = floorToInt(h.y);
+                    pixel(u0, w0, static_cast<float>(h.x - u0), static_cast<float>(h.y - w0), out + x, worker);
                 }
-                const double x0 = (-1.0 - a) / b, x1 = (size - a) / b;
-                lo = std::max(lo, std::min(x0, x1));
-                hi = std::min(hi, std::max(x0, x1));
-            };
-            inside(h0.x, dx.x, width);
-            inside(h0.y, dx.y, height);
-            const double imageWidth = settings.width;
-            xBegin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, imageWidth));
-            xEnd = hi < lo ? xBegin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(xBegin), imageWidth));
-        }
-        streamFill(out, out + xBegin, missed);
-        streamFill(out + xEnd, out + settings.width, missed);
-        for (int x = xBegin; x < xEnd; ++x) {
-            const glm::dvec3 h = h0 + double(x) * dx;
-            double u = h.x, w = h.y;
-            if (perspective) {
+            }
+        } else {
+            for (int x = 0; x < settings.width; ++x) {
+                const glm::dvec3 h = h0 + double(x) * dx;
                 if (!(h.z > 0.0)) {
                     streamStore(out + x, missed);
                     continue;
                 }
-                u /= h.z;
-                w /= h.z;
+                const double u = h.x / h.z, w = h.y / h.z;
+                if (!seesIntermediate(u, w, width, height)) {
+                    streamStore(out + x, missed);
+                    continue;
+                }
+                const int u0 = floorToInt(u), w0 = floorToInt(w);
+                pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x, worker);
             }
-            if (!(u > -1.0 && w > -1.0 && u < width && w < height)) {
-                streamStore(out + x, missed);
-                continue;
-            }
-            // floor for u, w > -1 without a library call (SSE2 has no rounding instruction)
-            int u0 = static_cast<int>(u), w0 = static_cast<int>(w);
-            u0 -= u0 > u;
-            w0 -= w0 > w;
-            pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x);
         }
 #if defined(__SSE2__)
         _mm_sfence();  // the row's streaming stores are done before the parallel loop's join publishes them
@@ -708,13 +736,13 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
     });
 }
 
-template <class Pixel>
+template <class Pixel, class Span = NoRowSpan>
 void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
-                 const glm::dvec4& missed, Pixel&& pixel) {
+                 const glm::dvec4& missed, Pixel&& pixel, Span&& span = Span{}) {
     if (image.width != settings.width || image.height != settings.height ||
         image.pixels.size() != std::size_t(settings.width) * settings.height)
         image = Image(settings.width, settings.height);
-    warpRows(f, threads, settings, image.pixels.data(), missed, pixel);
+    warpRows(f, threads, settings, image.pixels.data(), missed, pixel, span);
 }
 
 }  // namespace
@@ -934,47 +962,81 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     // FrontToBack::over (colour + (1 - alpha) background, clamped to [0, 1]) in float, on the filtered pixel's
     // four channels at once: the intermediate image is float already, and this is the warp's per-pixel cost.
     const V4 background4{float(background.r), float(background.g), float(background.b), 0.0f};
-    // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw), over the background (clamped colour, the
-    // footprint's alpha); false where it is empty (the background pixel then).
-    auto filtered = [&](int u0, int w0, float fu, float fw, V4& o) {
-        const V4* r0 = intermediate.row(w0) + u0;
-        const V4* r1 = intermediate.row(w0 + 1) + u0;
-        const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
-        const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
-        const V4 p = top + splat(fw) * (bottom - top);
-        if (p[3] == 0.0f) return false;
-        o = p + splat(1.0f - p[3]) * background4;
+    // A filtered footprint p over the background (clamped colour, p's alpha) into the target; the background pixel
+    // where p is empty.
+    const std::uint32_t background8 = packRgba8(backgroundPixel);
+    auto write = [&](const V4& p, auto* out) {
+        constexpr bool kDouble = std::is_same_v<std::remove_pointer_t<decltype(out)>, glm::dvec4>;
+        if (p[3] == 0.0f) {
+            if constexpr (kDouble) streamStore(out, backgroundPixel);
+            else *out = background8;
+            return;
+        }
+        V4 o = p + splat(1.0f - p[3]) * background4;
 #if defined(__SSE2__)
         o = V4(_mm_min_ps(_mm_max_ps(__m128(o), _mm_setzero_ps()), _mm_set1_ps(1.0f)));
 #else
         for (int ch = 0; ch < 3; ++ch) o[ch] = std::clamp(o[ch], 0.0f, 1.0f);
 #endif
         o[3] = p[3];
+        if constexpr (kDouble) {
+#if defined(__SSE2__)
+            _mm_stream_pd(&out->x, _mm_cvtps_pd(__m128(o)));
+            _mm_stream_pd(&out->z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
+#else
+            *out = glm::dvec4(o[0], o[1], o[2], o[3]);
+#endif
+        } else {
+            *out = packRgba8(o);
+        }
+    };
+    // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw).
+    auto pixel = [&](int u0, int w0, float fu, float fw, auto* out, int) {
+        const V4* r0 = intermediate.row(w0) + u0;
+        const V4* r1 = intermediate.row(w0 + 1) + u0;
+        const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
+        const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
+        write(top + splat(fw) * (bottom - top), out);
+    };
+    // Separable warps. Where a row of the final image runs along an intermediate row (w constant along x: dx.y = 0)
+    // or column (u constant: dx.x = 0, the head-on view of a volume stored head to foot), all its pixels read the same
+    // pair of intermediate rows (or columns) at the same weight. The pair is lerped once per intermediate pixel the
+    // row reaches, into the worker's `line`, and each final pixel does one lerp along it instead of three, and finds
+    // its footprint from one coordinate. The result differs from the general footprint's by float rounding only.
+    const glm::dvec3 dx = f.intermediateFromImage[0];
+    const bool alongRows = dx.y == 0.0, alongColumns = !alongRows && dx.x == 0.0;
+    std::vector<std::vector<V4>> lines(alongRows || alongColumns ? threads : 0);
+    const std::size_t stride = std::size_t(intermediate.stride);
+    auto span = [&](int, int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
+        if (!(alongRows || alongColumns) || begin >= end) return alongRows || alongColumns;
+        // n: the coordinate along the line (u along rows, w along columns); m: the constant one.
+        const double n0 = alongRows ? h0.x : h0.y, dn = alongRows ? dx.x : dx.y, m = alongRows ? h0.y : h0.x;
+        const int m0 = floorToInt(m);
+        const V4 fm = splat(static_cast<float>(m - m0));
+        const int first = floorToInt(n0 + double(begin) * dn), last = floorToInt(n0 + double(end - 1) * dn);
+        const int lo = std::min(first, last), hi = std::max(first, last) + 1;  // the line's reach, in [-1, size]
+        std::vector<V4>& line = lines[worker];
+        line.resize(std::size_t(alongRows ? c.width : c.height) + 2);
+        V4* t = line.data() + 1;  // t[n], n in [-1, size]
+        if (alongRows) {
+            const V4* r0 = intermediate.row(m0);
+            const V4* r1 = intermediate.row(m0 + 1);
+            for (int n = lo; n <= hi; ++n) t[n] = r0[n] + fm * (r1[n] - r0[n]);
+        } else {
+            const V4* p = intermediate.row(lo) + m0;
+            for (int n = lo; n <= hi; ++n, p += stride) t[n] = p[0] + fm * (p[1] - p[0]);
+        }
+        for (int x = begin; x < end; ++x) {
+            const double n = n0 + double(x) * dn;
+            const int i = floorToInt(n);
+            write(t[i] + splat(static_cast<float>(n - i)) * (t[i + 1] - t[i]), out + x);
+        }
         return true;
     };
-    if constexpr (std::is_same_v<Target, Image>) {
-        warpToImage(f, threads, settings, image, backgroundPixel,
-                    [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
-                        V4 o;
-                        if (!filtered(u0, w0, fu, fw, o)) {
-                            streamStore(out, backgroundPixel);
-                            return;
-                        }
-#if defined(__SSE2__)
-                        _mm_stream_pd(&out->x, _mm_cvtps_pd(__m128(o)));
-                        _mm_stream_pd(&out->z, _mm_cvtps_pd(_mm_movehl_ps(__m128(o), __m128(o))));
-#else
-                        *out = glm::dvec4(o[0], o[1], o[2], o[3]);
-#endif
-                    });
-    } else {
-        const std::uint32_t background8 = packRgba8(backgroundPixel);
-        warpRows(f, threads, settings, image.pixels.data(), background8,
-                 [&](int u0, int w0, float fu, float fw, std::uint32_t* out) {
-                     V4 o;
-                     *out = filtered(u0, w0, fu, fw, o) ? packRgba8(o) : background8;
-                 });
-    }
+    if constexpr (std::is_same_v<Target, Image>)
+        warpToImage(f, threads, settings, image, backgroundPixel, pixel, span);
+    else
+        warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span);
     stats.addStage("warp", millisecondsSince(start));
 
     stats.raysCast += std::uint64_t(c.width) * c.height;
@@ -1022,7 +1084,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const glm::dvec4 missed(background, 0.0);
     const TfTable& table = scene.tfTable();
     const std::size_t stride = std::size_t(reduced.stride);
-    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
+    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4* out, int) {
         const std::size_t e = std::size_t(w0 + 1) * stride + std::size_t(u0 + 1);
         const std::size_t corner[4] = {e, e + 1, e + stride, e + stride + 1};
         const double weight[4] = {(1.0 - fu) * (1.0 - fw), double(fu) * (1.0 - fw), (1.0 - fu) * double(fw),
