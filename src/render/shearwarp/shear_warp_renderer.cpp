@@ -325,7 +325,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
 // upper of the next), so a band shades and i-interpolates each scanline once into h, and a row's sample is then
 // (1 - fj) hA[u] + fj hB[u]: one shading per voxel instead of four per sample, and no run cursors in the pixel loop.
 // h is zero outside its spans (the pixels a non-transparent run reaches), so the pixel loop runs over the union of
-// the two scanlines' spans without asking which of them covers a pixel.
+// the two scanlines' reach without asking which of them covers a pixel.
 
 // Spans of pixels [begin, end), increasing and disjoint, touching ones merged; storage for `capacity` of them is
 // allocated once (a row of width n has at most (n + 1) / 2 spans), so appending is two stores.
@@ -350,7 +350,6 @@ struct ShadedScanline {
     std::vector<V4> h;  // per pixel u of the intermediate row; zero outside `spans`
     Spans spans;        // where h was written: `reach` less the pixels opaque in every row that reads it
     Spans reach;        // the pixels a non-transparent voxel of the scanline reaches
-    int reached = 0;    // their number
 
     void reset(int width) {
         scanline = -1;
@@ -405,7 +404,6 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     for (const auto& [b, e] : out.spans) std::fill(out.h.begin() + b, out.h.begin() + e, splat(0.0f));
     out.spans.clear();
     out.reach.clear();
-    out.reached = 0;
     out.scanline = scanline;
     const RleSlice& slice = *s.rle;
     const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
@@ -431,7 +429,6 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
         const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
         if (ua >= ue) continue;
         out.reach.append(ua, ue);
-        out.reached += ue - ua;
         for (int u = nextVisible(ua); u < ue; u = nextVisible(u)) {
             const int first = u;
             if (lead == 0) {  // fi = 0: h[u] = S[p0(u)], exactly what the interpolation gives
@@ -451,46 +448,56 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     }
 }
 
-// Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
-// its weight is 0) over the union of their spans.
-// Composites one parallel-projection sample into intermediate pixel u (front to back, opacity corrected for the
-// slice spacing), and marks the pixel opaque when it has become so.
-inline void compositeSample(const FrameContext& c, V4* row, std::int32_t* links, int u, const V4& sample) {
-    const float alpha = sample[3];
-    if (alpha > 0.0f) {
-        // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
-        const float x = alpha * kAlphaEntries;
-        const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
-        const float ratio = c.alphaCorrection[2 * e] + (x - e) * c.alphaCorrection[2 * e + 1];
-        V4& pixel = row[u];
-        pixel += splat((1.0f - pixel[3]) * ratio) * sample;
-        if (pixel[3] >= c.opaqueAlpha) links[u] = 1;
-    }
-}
+// Composites parallel-projection samples into one intermediate row (front to back, opacity corrected for the slice
+// spacing) and marks pixels opaque when they become so. A local copy of what it reads, so that the compiler keeps it in
+// registers across the row's stores.
+struct RowCompositor {
+    V4* row;
+    std::int32_t* links;
+    const float* alphaCorrection;
+    float opaqueAlpha;
 
+    RowCompositor(const FrameContext& c, V4* row, std::int32_t* links)
+        : row(row), links(links), alphaCorrection(c.alphaCorrection), opaqueAlpha(c.opaqueAlpha) {}
+    void operator()(int u, const V4& sample) const {
+        const float alpha = sample[3];
+        if (alpha > 0.0f) {
+            // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
+            const float x = alpha * kAlphaEntries;
+            const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
+            const float ratio = alphaCorrection[2 * e] + (x - e) * alphaCorrection[2 * e + 1];
+            V4& pixel = row[u];
+            pixel += splat((1.0f - pixel[3]) * ratio) * sample;
+            if (pixel[3] >= opaqueAlpha) links[u] = 1;
+        }
+    }
+};
+
+// Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
+// its weight is 0) over the union of their reach. Every pixel there that is not opaque in this row was shaded by each
+// scanline that reaches it (this row reads both), and h is zero where a scanline does not reach; so the loop needs
+// no other bookkeeping, and the union's size is the row's reached count.
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* row, std::int32_t* links,
                            const ShadedScanline& a, const ShadedScanline* b, float fj, Counters& counters) {
+    const RowCompositor compositeSample(c, row, links);
     std::uint64_t taken = 0;
-    auto composite = [&](int u, const V4& sample) {
-        ++taken;
-        compositeSample(c, row, links, u, sample);
+    int reached = 0;
+    auto composite = [&](int begin, int end, auto&& sampleAt) {
+        reached += end - begin;
+        for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1)) {
+            ++taken;
+            compositeSample(u, sampleAt(u));
+        }
     };
     const V4 wa = splat(1.0f - fj), wb = splat(fj);
     const V4* ha = a.h.data();
     if (b) {
         const V4* hb = b->h.data();
-        forEachUnionSpan(a.spans, &b->spans, [&](int begin, int end) {
-            for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1))
-                composite(u, wa * ha[u] + wb * hb[u]);
+        forEachUnionSpan(a.reach, &b->reach, [&](int begin, int end) {
+            composite(begin, end, [&](int u) { return wa * ha[u] + wb * hb[u]; });
         });
     } else {
-        for (const auto& [begin, end] : a.spans)
-            for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1)) composite(u, wa * ha[u]);
-    }
-    int reached = a.reached;
-    if (b) {
-        reached = 0;
-        forEachUnionSpan(a.reach, &b->reach, [&](int begin, int end) { reached += end - begin; });
+        for (const auto& [begin, end] : a.reach) composite(begin, end, [&](int u) { return wa * ha[u]; });
     }
     counters.taken += taken;
     counters.occluded += std::uint64_t(reached) - taken;
@@ -511,6 +518,7 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
     const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
     const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
     const int lead = s.fi == 0.0f ? 0 : 1;  // as in shadeScanline
+    const RowCompositor compositeSample(c, row, links);
     std::uint64_t taken = 0;
     int reached = 0;
     int p = static_cast<int>(*run++);
@@ -525,7 +533,7 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
         if (lead == 0) {
             for (int u = skipOpaque(links, ua); u < ue; u = skipOpaque(links, u + 1)) {
                 ++taken;
-                compositeSample(c, row, links, u, shadeVoxel(v + u + s.c, table));
+                compositeSample(u, shadeVoxel(v + u + s.c, table));
             }
             continue;
         }
@@ -537,7 +545,7 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
             right = p0 + 1 < end ? shadeVoxel(v + p0 + 1, table) : splat(0.0f);
             carried = u;
             ++taken;
-            compositeSample(c, row, links, u, w0 * left + w1 * right);
+            compositeSample(u, w0 * left + w1 * right);
         }
     }
     counters.taken += taken;
