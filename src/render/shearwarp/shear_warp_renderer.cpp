@@ -172,7 +172,8 @@ inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table
 // Finds the first pixel at or after u that is not opaque, compressing the path of links on the way.
 inline int skipOpaque(std::int32_t* links, int u) {
     if (links[u] == 0) return u;
-    int v = u;
+    int v = u + links[u];
+    if (links[v] == 0) return v;  // one link: the path is as short as it gets
     while (links[v] != 0) v += links[v];
     while (links[u] != 0) {
         const int next = u + links[u];
