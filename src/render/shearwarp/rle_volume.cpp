@@ -380,6 +380,12 @@ void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int
         }
         s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
         s.voxelStart[nj + 2] = static_cast<std::uint32_t>(s.voxels.size());
+        s.occupiedBegin = s.occupiedEnd = 0;
+        for (int pj = 0; pj < nj + 2; ++pj)
+            if (s.voxelStart[pj + 1] > s.voxelStart[pj]) {
+                if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
+                s.occupiedEnd = pj + 1;
+            }
     });
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {

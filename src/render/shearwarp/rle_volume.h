@@ -117,6 +117,8 @@ struct RleSlice {
     std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
     std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
     std::vector<ClassifiedVoxel> voxels;
+    // The padded scanlines [occupiedBegin, occupiedEnd) hold every non-transparent voxel (equal: the slice has none).
+    int occupiedBegin = 0, occupiedEnd = 0;
 };
 
 class RleVolume {

@@ -594,8 +594,24 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         return x;
     };
     auto transparent = [&](int index) { return slice.runStart[index + 1] - slice.runStart[index] == 1; };
-    for (int w = w0; w < w1; ++w) {
-        if (!rowInBox(w)) continue;
+    // Only rows whose scanlines (j0 + 1 and j0 + 2) can reach the slice's occupied ones are visited; the other rows
+    // in the box are transparent, and counted as such at once. Both the box test and j0 are monotone in w, so the
+    // rows in the box and the rows to visit are intervals, found by bisection.
+    auto firstRow = [](int lo, int hi, auto&& pred) {  // the first w in [lo, hi) where pred turns true, or hi
+        while (lo < hi) {
+            const int mid = lo + (hi - lo) / 2;
+            if (pred(mid)) hi = mid;
+            else lo = mid + 1;
+        }
+        return lo;
+    };
+    auto j0Of = [&](int w) { return std::clamp(floorToInt(w - setup.offset.y), -1, nj - 1); };
+    const int boxBegin = firstRow(w0, w1, [&](int w) { return w - setup.offset.y >= c.boxMin.y; });
+    const int boxEnd = firstRow(boxBegin, w1, [&](int w) { return !rowInBox(w); });
+    const int visitBegin = firstRow(boxBegin, boxEnd, [&](int w) { return j0Of(w) + 2 >= slice.occupiedBegin; });
+    const int visitEnd = firstRow(visitBegin, boxEnd, [&](int w) { return j0Of(w) + 1 >= slice.occupiedEnd; });
+    counters.transparent += std::uint64_t((visitBegin - boxBegin) + (boxEnd - visitEnd)) * (s.uEnd - s.uBegin);
+    for (int w = visitBegin; w < visitEnd; ++w) {
         const double j = w - setup.offset.y;
         const int j0 = std::clamp(floorToInt(j), -1, nj - 1);
         const float fj = static_cast<float>(j - j0);
@@ -612,7 +628,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         // Readers: the upper scanline is this row's last use of it (row w - 1 is done, or another band's); the lower
         // one is read again by row w + 1 when that row is in this band.
         std::int32_t* const upperReaders[2] = {links(w), nullptr};
-        std::int32_t* const lowerReaders[2] = {links(w), w + 1 < w1 && rowInBox(w + 1) ? links(w + 1) : nullptr};
+        std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
         const ShadedScanline& a = scanline(upper, -1, lower, upperReaders);
         const ShadedScanline* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
         compositeSpans(c, s, image.row(w), links(w), a, b, fj, counters);
