@@ -415,7 +415,6 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     const int lead = s.fi == 0.0f ? 0 : 1;
     std::int32_t* const linksA = readers[0];
     std::int32_t* const linksB = readers[1];
-    auto visible = [&](int u) { return linksA[u] == 0 || (linksB && linksB[u] == 0); };
     auto nextVisible = [&](int u) {
         return linksB ? std::min(skipOpaque(linksA, u), skipOpaque(linksB, u)) : skipOpaque(linksA, u);
     };
@@ -430,22 +429,25 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
         const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
         if (ua >= ue) continue;
         out.reach.append(ua, ue);
-        for (int u = nextVisible(ua); u < ue; u = nextVisible(u)) {
-            const int first = u;
-            if (lead == 0) {  // fi = 0: h[u] = S[p0(u)], exactly what the interpolation gives
-                for (; u < ue && visible(u); ++u) h[u] = shadeVoxel(v + u + s.c, table);
-            } else {
-                V4 left = u + s.c >= start ? shadeVoxel(v + u + s.c, table) : splat(0.0f);
-                for (; u < ue && visible(u); ++u) {
-                    const int right = u + s.c + 1;
-                    const V4 next = right < end ? shadeVoxel(v + right, table) : splat(0.0f);
-                    h[u] = w0 * left + w1 * next;
-                    left = next;
-                }
+        // From the first pixel a reader sees to the run's end: checking each pixel's links costs more than shading
+        // the few voxels behind opaque pixels in both rows that are left among them.
+        int u = nextVisible(ua);
+        if (u >= ue) continue;
+        const int first = u;
+        if (lead == 0) {  // fi = 0: h[u] = S[p0(u)], exactly what the interpolation gives
+            for (; u < ue; ++u) h[u] = shadeVoxel(v + u + s.c, table);
+        } else {
+            // The pixel right of the run's last voxel (p0 + 1 = end) takes w0 S[p0] + w1 0, when the box has it.
+            const int inside = std::min(ue, end - s.c - 1);
+            V4 left = u + s.c >= start ? shadeVoxel(v + u + s.c, table) : splat(0.0f);
+            for (; u < inside; ++u) {
+                const V4 next = shadeVoxel(v + u + s.c + 1, table);
+                h[u] = w0 * left + w1 * next;
+                left = next;
             }
-            out.spans.append(first, u);
-            if (u >= ue) break;
+            if (u < ue) h[u++] = w0 * left + w1 * splat(0.0f);
         }
+        out.spans.append(first, u);
     }
 }
 
