@@ -563,6 +563,77 @@ TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     }
 }
 
+TEST(ShearWarpRenderer, RenderIntoAReusedImageIsRender) {
+    // Renderer::renderInto through the interface: shear-warp reuses the Image's storage (it writes every pixel, so a
+    // stale one full of NaN comes out as render() gives it, bit for bit); the reference takes the default, render()
+    // moved in. An Image of another size is replaced. Head-on (the separable warp along columns), 45 degrees about
+    // the vertical (along rows), oblique (the general warp), perspective, and MIP.
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(33));
+    Scene scene(volume, mlCompositeTf());
+    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    RenderSettings settings;
+    settings.width = 40;
+    settings.height = 36;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    struct View {
+        Projection projection;
+        double azimuth, elevation;
+        CompositeMode mode;
+    };
+    const View views[] = {{Projection::Orthographic, 0, 0, CompositeMode::Composite},
+                          {Projection::Orthographic, 45, 0, CompositeMode::Composite},
+                          {Projection::Orthographic, 30, 20, CompositeMode::Composite},
+                          {Projection::Perspective, 30, 20, CompositeMode::Composite},
+                          {Projection::Orthographic, 30, 20, CompositeMode::Mip}};
+    ShearWarpRenderer shearwarp;
+    ReferenceRenderer reference;
+    for (Renderer* renderer : {static_cast<Renderer*>(&shearwarp), static_cast<Renderer*>(&reference)})
+        for (const View& v : views) {
+            SCOPED_TRACE(testing::Message() << renderer->name() << " az " << v.azimuth << " el " << v.elevation);
+            settings.mode = v.mode;
+            const Camera camera = cameraFor(volume->geometry(), {v.projection, v.azimuth, v.elevation, 0, 1});
+            RenderStats stats;
+            const Image expected = renderer->render(scene, camera, settings, stats);
+            Image wrongSize(3, 5, glm::dvec4(nan));
+            renderer->renderInto(scene, camera, settings, stats, wrongSize);
+            EXPECT_TRUE(identical(wrongSize, expected));
+            Image stale(settings.width, settings.height, glm::dvec4(nan));
+            const glm::dvec4* storage = stale.pixels.data();
+            renderer->renderInto(scene, camera, settings, stats, stale);
+            EXPECT_TRUE(identical(stale, expected));
+            if (renderer == &shearwarp) {
+                EXPECT_EQ(stale.pixels.data(), storage) << "the storage was not reused";
+            }
+        }
+}
+
+TEST(ShearWarpRenderer, SeparableWarpMatchesTheGeneralWarp) {
+    // Views whose final rows run along intermediate rows or columns take the separable warp (one lerp per final pixel
+    // along a pre-lerped line); the same view turned by 1e-7 degrees takes the general bilinear footprint. Both must
+    // give the same image to float rounding and the turn's own change. Here az 0, az 45 and el 30 lerp along
+    // intermediate columns, az 90, az 120 and el 90 along rows (halving either lerp's weight fails them).
+    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(33));
+    Scene scene(volume, mlCompositeTf());
+    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    const double turn = 1e-7;
+    for (const auto& [azimuth, elevation] : {std::pair{0.0, 0.0}, {45.0, 0.0}, {90.0, 0.0}, {0.0, 30.0}, {0.0, 90.0},
+                                            {120.0, 0.0}}) {
+        SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation);
+        Camera camera = orbitCamera(volume->geometry(), azimuth, elevation);
+        Camera turned = camera;
+        turned.rollDegrees += turn;
+        const Image separable = shearWarp(scene, camera, settings);
+        const Image general = shearWarp(scene, turned, settings);
+        EXPECT_LT(compareImages(separable, general).maxAbs, 1e-4);
+        EXPECT_GT(compareImages(separable, Image(settings.width, settings.height, glm::dvec4(scene.background, 0.0)))
+                      .maxAbs,
+                  0.1);
+    }
+}
+
 TEST(ShearWarpRenderer, EightBitTargetIsTheImageQuantized) {
     // renderInto(Rgba8Image&) warps straight to 8 bits: each channel is the Image's value times 255, rounded (ties to
     // even in float, so a channel may differ from lround by one level at a tie; measured: none here). Composite

@@ -116,7 +116,7 @@ Measured measure(const BenchScene& scene, const BenchView& view, const Image& re
 
     RenderStats warm;
     start = std::chrono::steady_clock::now();
-    renderer->render(*scene.scene, camera, knobs.settings, warm);
+    renderer->renderInto(*scene.scene, camera, knobs.settings, warm, out.image);
     const double warmMs = millisecondsSince(start);
     const int frames = framesFor(warmMs, config);
 
@@ -125,7 +125,8 @@ Measured measure(const BenchScene& scene, const BenchView& view, const Image& re
     const FrameTimes timed =
         timeFrames(scene.name + "/" + view.name + "/" + sweep.renderer + "/" + variant.name, frames, [&] {
             RenderStats stats;
-            out.image = renderer->render(*scene.scene, camera, knobs.settings, stats);
+            // Into the same Image every frame, as a viewer draws (a renderer that can reuses its storage).
+            renderer->renderInto(*scene.scene, camera, knobs.settings, stats, out.image);
             benchmark::DoNotOptimize(out.image.pixels.data());
             frameStats.push_back(std::move(stats));
         });

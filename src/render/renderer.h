@@ -20,6 +20,12 @@ public:
     virtual std::string describe() const { return std::string(name()); }
     virtual Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
                          RenderStats& stats) = 0;
+    // The same image, into `image`: a renderer may reuse its storage when the size matches (and then writes every
+    // pixel), as an interactive caller or a benchmark wants every frame. By default, render() moved in.
+    virtual void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                            RenderStats& stats, Image& image) {
+        image = render(scene, camera, settings, stats);
+    }
 };
 
 }  // namespace volscope

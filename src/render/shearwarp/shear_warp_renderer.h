@@ -86,7 +86,7 @@ public:
     // The same image, written into `image`: its storage is reused when the size matches (every pixel is written),
     // which spares an interactive caller the allocation and clearing of 32 bytes a pixel every frame.
     void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
-                    Image& image);
+                    Image& image) override;
     // The same image quantized to 8 bits, written directly by the warp (its storage reused likewise).
     void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
                     Rgba8Image& image);
