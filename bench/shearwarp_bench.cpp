@@ -244,10 +244,16 @@ int main(int argc, char** argv) {
             const auto start = std::chrono::steady_clock::now();
             renderer.render(changedScene, moved, settings, s);  // the last TF: nothing to classify
             moves.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
-            bool classified = false;
-            for (const auto& [stage, ms] : s.stageMilliseconds) classified = classified || stage == "classify";
+            bool staged = false;  // the "classify" stage: classification or encoding ran
+            for (const auto& [stage, ms] : s.stageMilliseconds) staged = staged || stage == "classify";
+            // A move may cross into another principal axis (from an oblique start view): encoding that axis's copy,
+            // once, is right there; classifying is wrong anywhere.
+            const bool classified = staged && s.extra.count("classify_ms") && s.extra.at("classify_ms") > 0.0;
+            const char* verdict = classified ? "CLASSIFIED (wrong)"
+                                  : staged   ? "encoded another principal axis's copy (first time there)"
+                                             : "no classification or encoding";
             std::printf("camera move %d (azimuth +%d): whole render %.1f ms, %s\n", n, 5 * (n + 1), moves.back(),
-                        classified ? "CLASSIFIED (wrong)" : "no classification or encoding");
+                        verdict);
         }
         std::printf("camera move: median whole render %.1f ms\n", median(moves));
         for (int n = 0; n < 2; ++n) {
