@@ -11,14 +11,17 @@
 //    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
 //    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
 //    quantized normal). For parallel projections the weights are constant per slice, so each voxel scanline is
-//    shaded and interpolated along i once and reused by the two rows that read it. Work is skipped twice:
+//    shaded and interpolated along i once and reused by the two rows that read it; where a slice's rows fall on
+//    voxel scanlines (views about a volume axis) a row reads one scanline, and is shaded and composited in one
+//    pass over its runs. Work is skipped twice:
 //    runs of transparent voxels (from the RLE of both scanlines) are jumped over, and so are runs of opaque
 //    intermediate pixels (opaquePixelLinks, path-compressed offsets to the next non-opaque pixel).
 //    Opacity is corrected for the distance the ray travels per slice: sampleSpacingMm (sqrt(1 + s_i^2 + s_j^2)
 //    slices for unit voxels) against scene.unitDistance(), with core's opacityCorrection. Rows of the intermediate
 //    image are independent: threads take bands of them, each running through all slices, so the image does not
 //    depend on the thread count.
-// 4. Warp the intermediate image to the final one with bilinear filtering, over the scene's background.
+// 4. Warp the intermediate image to the final one with bilinear filtering, over the scene's background (separably
+//    where final rows run along intermediate rows or columns: one lerp a pixel along a line lerped once).
 //
 // Differences from the reference ray caster, all inherent to the method: voxels are classified and shaded before
 // interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
