@@ -563,14 +563,20 @@ TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     }
 }
 
+// Marschner-Lobb (33^3) over a coloured background, where a pixel the warp misses or mis-blends shows.
+Scene mlOnBackground() {
+    Scene scene(std::make_shared<const Volume>(makeMarschnerLobb(33)), mlCompositeTf());
+    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    return scene;
+}
+
 TEST(ShearWarpRenderer, RenderIntoAReusedImageIsRender) {
     // Renderer::renderInto through the interface: shear-warp reuses the Image's storage (it writes every pixel, so a
     // stale one full of NaN comes out as render() gives it, bit for bit); the reference takes the default, render()
-    // moved in. An Image of another size is replaced. Head-on (the separable warp along columns), 45 degrees about
-    // the vertical (along rows), oblique (the general warp), perspective, and MIP.
-    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(33));
-    Scene scene(volume, mlCompositeTf());
-    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    // moved in. An Image of another size is replaced. Head-on and 45 degrees about the vertical (separable warps),
+    // oblique (the general warp), perspective, and MIP.
+    Scene scene = mlOnBackground();
+    const std::shared_ptr<const Volume> volume = scene.sharedVolume();
     RenderSettings settings;
     settings.width = 40;
     settings.height = 36;
@@ -612,9 +618,8 @@ TEST(ShearWarpRenderer, SeparableWarpMatchesTheGeneralWarp) {
     // along a pre-lerped line); the same view turned by 1e-7 degrees takes the general bilinear footprint. Both must
     // give the same image to float rounding and the turn's own change. Here az 0, az 45 and el 30 lerp along
     // intermediate columns, az 90, az 120 and el 90 along rows (halving either lerp's weight fails them).
-    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(33));
-    Scene scene(volume, mlCompositeTf());
-    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    Scene scene = mlOnBackground();
+    const std::shared_ptr<const Volume> volume = scene.sharedVolume();
     RenderSettings settings;
     settings.width = 64;
     settings.height = 56;
@@ -638,9 +643,8 @@ TEST(ShearWarpRenderer, EightBitTargetIsTheImageQuantized) {
     // renderInto(Rgba8Image&) warps straight to 8 bits: each channel is the Image's value times 255, rounded (ties to
     // even in float, so a channel may differ from lround by one level at a tie; measured: none here). Composite
     // (parallel and perspective) and a reduction (MIP, quantized after its warp), on Marschner-Lobb.
-    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(33));
-    Scene scene(volume, mlCompositeTf());
-    scene.background = glm::dvec3(0.2, 0.4, 0.1);
+    Scene scene = mlOnBackground();
+    const std::shared_ptr<const Volume> volume = scene.sharedVolume();
     RenderSettings settings;
     settings.width = 64;
     settings.height = 48;
