@@ -143,9 +143,11 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "%s: cannot write the levels\n", dumpLevels.c_str());
             return 4;
         }
+        const glm::dmat3& d = g.direction;  // the orientation turns the head: without it the view is another one
         std::printf("levels written; profile with:\n  valgrind --tool=callgrind shearwarp_profile %s %d %d %d %.17g %.17g "
-                    "%.17g %.17g %.17g --frames 10\n", dumpLevels.c_str(), g.dims.x, g.dims.y, g.dims.z, g.spacing.x,
-                    g.spacing.y, g.spacing.z, levelHu, lo);
+                    "%.17g %.17g %.17g --direction %.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g --frames 10\n",
+                    dumpLevels.c_str(), g.dims.x, g.dims.y, g.dims.z, g.spacing.x, g.spacing.y, g.spacing.z, levelHu, lo,
+                    d[0].x, d[0].y, d[0].z, d[1].x, d[1].y, d[1].z, d[2].x, d[2].y, d[2].z);
         return 0;
     }
 

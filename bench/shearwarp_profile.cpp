@@ -3,8 +3,10 @@
 // load time). The levels come from `shearwarp_bench --dump-levels FILE`, which prints this program's command line:
 //
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
-//                     [--azimuth DEG] [--elevation DEG] [--rgba8]
+//                     [--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]
 //
+// --direction: the volume's axes in world space (VolumeGeometry::direction's columns), as the dump prints them; the
+// default, the identity, mirrors a volume stored with another orientation, and so renders another view of it.
 // --rgba8 renders into the 8-bit target (shearwarp_bench's "8-bit" row) instead of the double Image.
 // One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N.
 #include <cstdio>
@@ -24,7 +26,7 @@ int main(int argc, char** argv) {
     if (argc < 10) {
         std::fprintf(stderr,
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
-                     "[--azimuth DEG] [--elevation DEG] [--rgba8]\n",
+                     "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]\n",
                      argv[0]);
         return 2;
     }
@@ -49,6 +51,15 @@ int main(int argc, char** argv) {
         if (a == "--frames") frames = std::stoi(argv[i + 1]);
         else if (a == "--azimuth") azimuth = std::stod(argv[i + 1]);
         else if (a == "--elevation") elevation = std::stod(argv[i + 1]);
+        else if (a == "--direction") {
+            double d[9];
+            if (std::sscanf(argv[i + 1], "%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &d[0], &d[1], &d[2], &d[3], &d[4], &d[5],
+                            &d[6], &d[7], &d[8]) != 9) {
+                std::fprintf(stderr, "--direction needs 9 comma-separated numbers, not %s\n", argv[i + 1]);
+                return 2;
+            }
+            g.direction = glm::dmat3(d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8]);
+        }
         else if (a == "--size") size = std::stoi(argv[i + 1]);
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
         else {
