@@ -397,6 +397,27 @@ struct ParallelSlice {
     int uBegin = 0, uEnd = 0;  // pixels of the slice that the box covers, [uBegin, uEnd)
 };
 
+// Calls f(start, end, v, ua, ue) for each non-transparent run [start, end) of padded scanline `scanline` of the slice
+// that reaches a pixel of the box: [ua, ue) are the pixels with p0 or p0 + 1 in the run (with fi = 0 the pixel left
+// of a run sees only its zero weight, and is left out), and v[p] is the voxel at padded position p.
+template <class F>
+inline void forEachReachingRun(const ParallelSlice& s, int scanline, F&& f) {
+    const RleSlice& slice = *s.rle;
+    const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
+    const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
+    const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
+    const int lead = s.fi == 0.0f ? 0 : 1;
+    int p = static_cast<int>(*run++);  // the first (transparent) run
+    for (; run < runEnd; run += 2) {
+        const int start = p, end = p + static_cast<int>(*run);
+        p = end + (run + 1 < runEnd ? static_cast<int>(run[1]) : 0);
+        const ClassifiedVoxel* v = voxels - start;
+        voxels += end - start;
+        const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
+        if (ua < ue) f(start, end, v, ua, ue);
+    }
+}
+
 // Shades voxel scanline `scanline` of the slice into `out`, where a pixel is not opaque in one of the rows that will
 // read it (their opaque-pixel links: `readers`, one or two; opacity only grows, so what is skipped now is never read).
 template <class Shade>
@@ -406,35 +427,21 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     out.spans.clear();
     out.reach.clear();
     out.scanline = scanline;
-    const RleSlice& slice = *s.rle;
-    const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
-    const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
-    const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
     const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
-    // With fi = 0 the pixel left of a run sees only its zero weight: leave it out of the span.
-    const int lead = s.fi == 0.0f ? 0 : 1;
     std::int32_t* const linksA = readers[0];
     std::int32_t* const linksB = readers[1];
     auto nextVisible = [&](int u) {
         return linksB ? std::min(skipOpaque(linksA, u), skipOpaque(linksB, u)) : skipOpaque(linksA, u);
     };
     V4* h = out.h.data();
-    int p = static_cast<int>(*run++);  // the first (transparent) run
-    for (; run < runEnd; run += 2) {
-        const int start = p, end = p + static_cast<int>(*run);
-        p = end + (run + 1 < runEnd ? static_cast<int>(run[1]) : 0);
-        const ClassifiedVoxel* v = voxels - start;  // v[p]: the voxel at padded position p
-        voxels += end - start;
-        // The pixels with p0 or p0 + 1 in [start, end).
-        const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
-        if (ua >= ue) continue;
+    forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
         out.reach.append(ua, ue);
         // From the first pixel a reader sees to the run's end: checking each pixel's links costs more than shading
         // the few voxels behind opaque pixels in both rows that are left among them.
         int u = nextVisible(ua);
-        if (u >= ue) continue;
+        if (u >= ue) return;
         const int first = u;
-        if (lead == 0) {  // fi = 0: h[u] = S[p0(u)], exactly what the interpolation gives
+        if (s.fi == 0.0f) {  // h[u] = S[p0(u)], exactly what the interpolation gives
             for (; u < ue; ++u) h[u] = shadeVoxel(v + u + s.c, table);
         } else {
             // The pixel right of the run's last voxel (p0 + 1 = end) takes w0 S[p0] + w1 0, when the box has it.
@@ -448,7 +455,7 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
             if (u < ue) h[u++] = w0 * left + w1 * splat(0.0f);
         }
         out.spans.append(first, u);
-    }
+    });
 }
 
 // Composites parallel-projection samples into one intermediate row (front to back, opacity corrected for the slice
@@ -515,30 +522,18 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
 template <class Shade>
 void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, V4* row,
                        std::int32_t* links, Counters& counters) {
-    const RleSlice& slice = *s.rle;
-    const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
-    const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
-    const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
     const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
-    const int lead = s.fi == 0.0f ? 0 : 1;  // as in shadeScanline
     const RowCompositor compositeSample(c, row, links);
     std::uint64_t taken = 0;
     int reached = 0;
-    int p = static_cast<int>(*run++);
-    for (; run < runEnd; run += 2) {
-        const int start = p, end = p + static_cast<int>(*run);
-        p = end + (run + 1 < runEnd ? static_cast<int>(run[1]) : 0);
-        const ClassifiedVoxel* v = voxels - start;
-        voxels += end - start;
-        const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
-        if (ua >= ue) continue;
+    forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
         reached += ue - ua;
-        if (lead == 0) {
+        if (s.fi == 0.0f) {
             for (int u = skipOpaque(links, ua); u < ue; u = skipOpaque(links, u + 1)) {
                 ++taken;
                 compositeSample(u, shadeVoxel(v + u + s.c, table));
             }
-            continue;
+            return;
         }
         int carried = INT_MIN;  // the pixel whose right voxel `right` holds
         V4 right = splat(0.0f);
@@ -550,7 +545,7 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
             ++taken;
             compositeSample(u, w0 * left + w1 * right);
         }
-    }
+    });
     counters.taken += taken;
     counters.occluded += std::uint64_t(reached) - taken;
     counters.transparent += (s.uEnd - s.uBegin) - reached;
