@@ -86,6 +86,12 @@ struct RunCursor {
 
 struct alignas(64) Counters {  // one cache line per worker
     std::uint64_t taken = 0, transparent = 0, occluded = 0;
+    // A row of `pixels` in the box, of which `reached` are reached by a non-transparent voxel and `taken` sampled.
+    void addRow(std::uint64_t rowTaken, int reached, int pixels) {
+        taken += rowTaken;
+        occluded += std::uint64_t(reached) - rowTaken;
+        transparent += pixels - reached;
+    }
 };
 
 }  // namespace
@@ -181,6 +187,12 @@ inline int skipOpaque(std::int32_t* links, int u) {
         u = next;
     }
     return v;
+}
+
+// Calls f(u) for each pixel u in [begin, end) that is not opaque, in order.
+template <class F>
+inline void forEachNonOpaque(std::int32_t* links, int begin, int end, F&& f) {
+    for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1)) f(u);
 }
 
 // What compositeRow needs of slice k, computed once per slice and band.
@@ -494,10 +506,10 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
     int reached = 0;
     auto composite = [&](int begin, int end, auto&& sampleAt) {
         reached += end - begin;
-        for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1)) {
+        forEachNonOpaque(links, begin, end, [&](int u) {
             ++taken;
             compositeSample(u, sampleAt(u));
-        }
+        });
     };
     const V4 wa = splat(1.0f - fj), wb = splat(fj);
     const V4* ha = a.h.data();
@@ -509,9 +521,7 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
     } else {
         for (const auto& [begin, end] : a.reach) composite(begin, end, [&](int u) { return wa * ha[u]; });
     }
-    counters.taken += taken;
-    counters.occluded += std::uint64_t(reached) - taken;
-    counters.transparent += (s.uEnd - s.uBegin) - reached;
+    counters.addRow(taken, reached, s.uEnd - s.uBegin);
 }
 
 // Slices whose rows fall on voxel scanlines (fj = 0: parallel views about a volume axis, such as head-on and 45
@@ -529,26 +539,24 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
     forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
         reached += ue - ua;
         if (s.fi == 0.0f) {
-            for (int u = skipOpaque(links, ua); u < ue; u = skipOpaque(links, u + 1)) {
+            forEachNonOpaque(links, ua, ue, [&](int u) {
                 ++taken;
                 compositeSample(u, shadeVoxel(v + u + s.c, table));
-            }
+            });
             return;
         }
         int carried = INT_MIN;  // the pixel whose right voxel `right` holds
         V4 right = splat(0.0f);
-        for (int u = skipOpaque(links, ua); u < ue; u = skipOpaque(links, u + 1)) {
+        forEachNonOpaque(links, ua, ue, [&](int u) {
             const int p0 = u + s.c;
             const V4 left = u == carried + 1 ? right : p0 >= start ? shadeVoxel(v + p0, table) : splat(0.0f);
             right = p0 + 1 < end ? shadeVoxel(v + p0 + 1, table) : splat(0.0f);
             carried = u;
             ++taken;
             compositeSample(u, w0 * left + w1 * right);
-        }
+        });
     });
-    counters.taken += taken;
-    counters.occluded += std::uint64_t(reached) - taken;
-    counters.transparent += (s.uEnd - s.uBegin) - reached;
+    counters.addRow(taken, reached, s.uEnd - s.uBegin);
 }
 
 // floor for x > INT_MIN without a library call (SSE2 has no rounding instruction).
@@ -703,19 +711,19 @@ inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx
 // A row hook for warpRows that handles no row.
 struct NoRowSpan {
     template <class Out>
-    bool operator()(int, int, int, int, const glm::dvec3&, Out*) const {
+    bool operator()(int, int, int, const glm::dvec3&, Out*) const {
         return false;
     }
 };
 
 // Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
 // intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
-// -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out, worker) writes it from the bilinear footprint
-// u0 = floor(u), fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and
-// u0 + 1 = width (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
-// elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. `worker` is
-// the thread running the row (for scratch of its own). Parallel projections: span(y, worker, begin, end, h0, out) may
-// write a row's whole visible run [begin, end) itself (pixel x at h0 + x intermediateFromImage[0]) and return true.
+// -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out) writes it from the bilinear footprint u0 = floor(u),
+// fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width
+// (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
+// elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. Parallel
+// projections: span(worker, begin, end, h0, out) may write a row's whole visible run [begin, end) itself (pixel x at
+// h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true.
 template <class Out, class Pixel, class Span = NoRowSpan>
 void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
               const Out& missed, Pixel&& pixel, Span&& span = Span{}) {
@@ -729,11 +737,11 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
             const auto [begin, end] = visibleRun(h0, dx, width, height, settings.width);
             streamFill(out, out + begin, missed);
             streamFill(out + end, out + settings.width, missed);
-            if (!span(y, worker, begin, end, h0, out)) {
+            if (!span(worker, begin, end, h0, out)) {
                 for (int x = begin; x < end; ++x) {
                     const glm::dvec3 h = h0 + double(x) * dx;
                     const int u0 = floorToInt(h.x), w0 = floorToInt(h.y);
-                    pixel(u0, w0, static_cast<float>(h.x - u0), static_cast<float>(h.y - w0), out + x, worker);
+                    pixel(u0, w0, static_cast<float>(h.x - u0), static_cast<float>(h.y - w0), out + x);
                 }
             }
         } else {
@@ -749,7 +757,7 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
                     continue;
                 }
                 const int u0 = floorToInt(u), w0 = floorToInt(w);
-                pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x, worker);
+                pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x);
             }
         }
 #if defined(__SSE2__)
@@ -1013,7 +1021,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         }
     };
     // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw).
-    auto pixel = [&](int u0, int w0, float fu, float fw, auto* out, int) {
+    auto pixel = [&](int u0, int w0, float fu, float fw, auto* out) {
         const V4* r0 = intermediate.row(w0) + u0;
         const V4* r1 = intermediate.row(w0 + 1) + u0;
         const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
@@ -1026,11 +1034,14 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     // row reaches, into the worker's `line`, and each final pixel does one lerp along it instead of three, and finds
     // its footprint from one coordinate. The result differs from the general footprint's by float rounding only.
     const glm::dvec3 dx = f.intermediateFromImage[0];
-    const bool alongRows = dx.y == 0.0, alongColumns = !alongRows && dx.x == 0.0;
-    std::vector<std::vector<V4>> lines(alongRows || alongColumns ? threads : 0);
+    const bool alongRows = !f.perspective && dx.y == 0.0;
+    const bool alongColumns = !f.perspective && !alongRows && dx.x == 0.0;
+    const bool separable = alongRows || alongColumns;
+    std::vector<std::vector<V4>> lines(separable ? threads : 0);
     const std::size_t stride = std::size_t(intermediate.stride);
-    auto span = [&](int, int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
-        if (!(alongRows || alongColumns) || begin >= end) return alongRows || alongColumns;
+    auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
+        if (!separable) return false;
+        if (begin >= end) return true;
         // n: the coordinate along the line (u along rows, w along columns); m: the constant one.
         const double n0 = alongRows ? h0.x : h0.y, dn = alongRows ? dx.x : dx.y, m = alongRows ? h0.y : h0.x;
         const int m0 = floorToInt(m);
@@ -1106,7 +1117,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const glm::dvec4 missed(background, 0.0);
     const TfTable& table = scene.tfTable();
     const std::size_t stride = std::size_t(reduced.stride);
-    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4* out, int) {
+    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
         const std::size_t e = std::size_t(w0 + 1) * stride + std::size_t(u0 + 1);
         const std::size_t corner[4] = {e, e + 1, e + stride, e + stride + 1};
         const double weight[4] = {(1.0 - fu) * (1.0 - fw), double(fu) * (1.0 - fw), (1.0 - fu) * double(fw),
