@@ -8,9 +8,12 @@
 // --direction: the volume's axes in world space (VolumeGeometry::direction's columns), as the dump prints them; the
 // default, the identity, mirrors a volume stored with another orientation, and so renders another view of it.
 // --rgba8 renders into the 8-bit target (shearwarp_bench's "8-bit" row) instead of the double Image.
-// One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N.
+// One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N. It prints
+// the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -90,10 +93,23 @@ int main(int argc, char** argv) {
         rgba8 ? renderer.renderInto(scene, camera, settings, stats, image8)
               : renderer.renderInto(scene, camera, settings, stats, image);
     };
-    for (int n = 0; n <= frames; ++n) frame();
-    std::printf("%d frames, last: %.2f ms, %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
-                "shearwarp_bench's first lines)\n", frames, stats.totalMilliseconds(),
-                (unsigned long long)stats.samplesTaken, stats.extra["principal_axis"],
-                stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
+    // Medians over the frames after the first (which classifies and encodes), whole frame and per stage.
+    std::map<std::string, std::vector<double>> times;
+    for (int n = 0; n <= frames; ++n) {
+        frame();
+        if (n == 0) continue;
+        times["frame"].push_back(stats.totalMilliseconds());
+        for (const auto& [stage, ms] : stats.stageMilliseconds) times[stage].push_back(ms);
+    }
+    auto median = [](std::vector<double> v) {
+        if (v.empty()) return 0.0;
+        std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+        return v[v.size() / 2];
+    };
+    std::printf("%d frames, last: %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
+                "shearwarp_bench's first lines)\nmedian ms:", frames, (unsigned long long)stats.samplesTaken,
+                stats.extra["principal_axis"], stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
+    for (const auto& [stage, v] : times) std::printf(" %s %.3f", stage.c_str(), median(v));
+    std::printf("\n");
     return 0;
 }

@@ -674,6 +674,16 @@ inline std::uint32_t packRgba8(const glm::dvec4& v) {
     return packRgba8(V4{float(v.r), float(v.g), float(v.b), float(v.a)});
 }
 
+// Asks for the cache line holding p. GCC 12's dead-code elimination drops __builtin_prefetch (and so _mm_prefetch)
+// from the warp's pixel loop, so on x86 the instruction is written out.
+inline void prefetchLine(const void* p) {
+#if defined(__SSE2__) && defined(__GNUC__)
+    asm volatile("prefetcht0 %0" : : "m"(*static_cast<const char*>(p)));
+#else
+    __builtin_prefetch(p, 0, 3);
+#endif
+}
+
 // Whether intermediate position (u, w) is inside the warp's footprint: -1 < u < width, -1 < w < height.
 inline bool seesIntermediate(double u, double w, int width, int height) {
     return u > -1.0 && w > -1.0 && u < width && w < height;
@@ -715,6 +725,16 @@ struct NoRowSpan {
         return false;
     }
 };
+// A prefetch hook for warpRows that fetches nothing.
+struct NoPrefetch {
+    void operator()(double, double) const {}
+};
+// How many pixels ahead along a final row the warp asks for its footprint (parallel projections). A final row crosses
+// the intermediate image obliquely in general, a new cache line every pixel or two, in a pattern the hardware's
+// stride prefetchers do not follow. 8 pixels ahead hid most of that latency on the 2-core VM: the warp of the CT head
+// at azimuth 30, elevation 20 took 0.71x (double target) and 0.74x (8-bit) the time without it, at azimuth 10,
+// elevation 40 0.85x; 4 and 16 pixels a little less.
+constexpr int kWarpPrefetchDistance = 8;
 
 // Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
 // intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
@@ -723,10 +743,12 @@ struct NoRowSpan {
 // (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. Parallel
 // projections: span(worker, begin, end, h0, out) may write a row's whole visible run [begin, end) itself (pixel x at
-// h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true.
-template <class Out, class Pixel, class Span = NoRowSpan>
+// h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true;
+// otherwise, before each pixel, prefetch(u, w) is told the intermediate position kWarpPrefetchDistance pixels on,
+// which may lie outside the image.
+template <class Out, class Pixel, class Span = NoRowSpan, class Prefetch = NoPrefetch>
 void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
-              const Out& missed, Pixel&& pixel, Span&& span = Span{}) {
+              const Out& missed, Pixel&& pixel, Span&& span = Span{}, Prefetch&& prefetch = Prefetch{}) {
     const int width = f.intermediateSize.x, height = f.intermediateSize.y;
     const glm::dmat3& fromImage = f.intermediateFromImage;
     const bool perspective = f.perspective;
@@ -738,8 +760,10 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
             streamFill(out, out + begin, missed);
             streamFill(out + end, out + settings.width, missed);
             if (!span(worker, begin, end, h0, out)) {
+                const glm::dvec3 ahead = double(kWarpPrefetchDistance) * dx;
                 for (int x = begin; x < end; ++x) {
                     const glm::dvec3 h = h0 + double(x) * dx;
+                    prefetch(h.x + ahead.x, h.y + ahead.y);
                     const int u0 = floorToInt(h.x), w0 = floorToInt(h.y);
                     pixel(u0, w0, static_cast<float>(h.x - u0), static_cast<float>(h.y - w0), out + x);
                 }
@@ -766,13 +790,13 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
     });
 }
 
-template <class Pixel, class Span = NoRowSpan>
+template <class Pixel, class Span = NoRowSpan, class Prefetch = NoPrefetch>
 void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
-                 const glm::dvec4& missed, Pixel&& pixel, Span&& span = Span{}) {
+                 const glm::dvec4& missed, Pixel&& pixel, Span&& span = Span{}, Prefetch&& prefetch = Prefetch{}) {
     if (image.width != settings.width || image.height != settings.height ||
         image.pixels.size() != std::size_t(settings.width) * settings.height)
         image = Image(settings.width, settings.height);
-    warpRows(f, threads, settings, image.pixels.data(), missed, pixel, span);
+    warpRows(f, threads, settings, image.pixels.data(), missed, pixel, span, prefetch);
 }
 
 }  // namespace
@@ -1066,10 +1090,18 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         }
         return true;
     };
+    // The footprint's two rows at (u, w), clamped to the image and its border.
+    auto prefetch = [&](double u, double w) {
+        const int u0 = static_cast<int>(std::clamp(u, -1.0, double(c.width)));
+        const int w0 = static_cast<int>(std::clamp(w, -1.0, double(c.height - 1)));
+        const V4* p = intermediate.row(w0) + u0;
+        prefetchLine(p);
+        prefetchLine(p + stride);
+    };
     if constexpr (std::is_same_v<Target, Image>)
-        warpToImage(f, threads, settings, image, backgroundPixel, pixel, span);
+        warpToImage(f, threads, settings, image, backgroundPixel, pixel, span, prefetch);
     else
-        warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span);
+        warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span, prefetch);
     stats.addStage("warp", millisecondsSince(start));
 
     stats.raysCast += std::uint64_t(c.width) * c.height;
