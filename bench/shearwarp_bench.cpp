@@ -283,26 +283,7 @@ int main(int argc, char** argv) {
 #ifdef VOLSCOPE_HAVE_VOLPACK
     bench::VolPackPeer peers[2];
     {
-        bench::VolPackInput in;
-        in.dims = g.dims;
-        in.density = levels;
-        in.opacity.resize(256);
-        for (int l = 0; l < 256; ++l) in.opacity[l] = static_cast<float>(scene.tfTable().lookup(lo + l * levelHu, 0).a);
-        // VolPack's object space from index space: largest dimension spans 1, voxel centres about the origin.
-        const int maxDim = std::max({g.dims.x, g.dims.y, g.dims.z});
-        glm::dmat4 indexFromObject{static_cast<double>(maxDim)};
-        indexFromObject[3] = glm::dvec4(0.5 * (glm::dvec3(g.dims) - 1.0), 1.0);
-        const glm::dvec2 half = camera.halfExtent(1.0);
-        glm::dmat4 eyeFromView(1.0);
-        // VolPack's viewer looks along +z of its eye space (measured: with our -z it composites from behind), so z
-        // flips; x and y, and so the image, are ours.
-        eyeFromView[0][0] = eyeFromView[1][1] = 0.5 / half.y;
-        eyeFromView[2][2] = -0.5 / half.y;
-        eyeFromView[3][2] = -0.5 / half.y * camera.distance;
-        in.eyeFromObject = eyeFromView * camera.viewFromWorld() * g.worldFromIndex() * indexFromObject;
-        in.material = material;
-        in.lightDirection = glm::dvec3(0.0, 0.0, 1.0);
-        in.width = in.height = size;
+        bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
         for (bool rgb : {false, true}) {
             in.rgb = rgb;
             bench::VolPackPeer& peer = peers[rgb];

@@ -4,13 +4,17 @@
 //
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
 //                     [--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]
+//                     [--volpack grey|rgb]
 //
 // --direction: the volume's axes in world space (VolumeGeometry::direction's columns), as the dump prints them; the
 // default, the identity, mirrors a volume stored with another orientation, and so renders another view of it.
 // --rgba8 renders into the 8-bit target (shearwarp_bench's "8-bit" row) instead of the double Image.
+// --volpack renders the same scene and view with the peer instead (when it is built): callgrind's cost of
+// VolPackPeer::render is the peer's per frame.
 // One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N. It prints
 // the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -22,6 +26,9 @@
 #include "core/scene.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "shearwarp_scene.h"
+#ifdef VOLSCOPE_HAVE_VOLPACK
+#include "volpack/volpack_peer.h"
+#endif
 
 using namespace volscope;
 
@@ -29,7 +36,8 @@ int main(int argc, char** argv) {
     if (argc < 10) {
         std::fprintf(stderr,
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
-                     "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]\n",
+                     "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8] "
+                     "[--volpack grey|rgb]\n",
                      argv[0]);
         return 2;
     }
@@ -40,6 +48,7 @@ int main(int argc, char** argv) {
     int frames = 10, size = 512, threads = 1;
     double azimuth = 0.0, elevation = 0.0;
     bool rgba8 = false;
+    std::string volpack;  // "grey" or "rgb": render with the peer
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
         if (a == "--rgba8") {
@@ -64,6 +73,13 @@ int main(int argc, char** argv) {
             g.direction = glm::dmat3(d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8]);
         }
         else if (a == "--size") size = std::stoi(argv[i + 1]);
+        else if (a == "--volpack") {
+            volpack = argv[i + 1];
+            if (volpack != "grey" && volpack != "rgb") {
+                std::fprintf(stderr, "--volpack takes grey or rgb, not %s\n", argv[i + 1]);
+                return 2;
+            }
+        }
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
         else {
             std::fprintf(stderr, "unknown option %s\n", a.c_str());
@@ -76,7 +92,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "%s: cannot read %zu bytes\n", argv[1], levels.size());
         return 3;
     }
-    auto volume = std::make_shared<const Volume>(g, VoxelStorage(std::move(levels)), mapping);
+    auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), mapping);
     Scene scene(volume, bench::boneRamp(), Material{});
     Camera camera = frameVolume(g);
     camera.azimuthDegrees = azimuth;
@@ -84,6 +100,27 @@ int main(int argc, char** argv) {
     RenderSettings settings;
     settings.width = settings.height = size;
     settings.threads = threads;
+    if (!volpack.empty()) {
+#ifdef VOLSCOPE_HAVE_VOLPACK
+        bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
+        in.rgb = volpack == "rgb";
+        bench::VolPackPeer peer;
+        peer.setup(in);
+        std::vector<double> ms;
+        for (int n = 0; n <= frames; ++n) {
+            const auto start = std::chrono::steady_clock::now();
+            peer.render();
+            if (n > 0) ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        }
+        std::nth_element(ms.begin(), ms.begin() + std::ptrdiff_t(ms.size() / 2), ms.end());
+        std::printf("volpack %s, %d frames\nmedian ms: frame %.3f\n", volpack.c_str(), frames,
+                    ms.empty() ? 0.0 : ms[ms.size() / 2]);
+        return 0;
+#else
+        std::fprintf(stderr, "--volpack: VolPack was not found when this was built (apt-get install libvolpack1-dev)\n");
+        return 2;
+#endif
+    }
     ShearWarpRenderer renderer;
     Image image;
     Rgba8Image image8;

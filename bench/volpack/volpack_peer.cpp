@@ -1,5 +1,6 @@
 #include "volpack_peer.h"
 
+#include <algorithm>
 #include <cstddef>
 #include <stdexcept>
 #include <string>
@@ -126,6 +127,33 @@ Image VolPackPeer::image() const {
             image.at(x, y) = glm::dvec4(r, g, b, 1.0);
         }
     return image;
+}
+
+VolPackInput volPackInputFor(const Scene& scene, const std::vector<std::uint8_t>& levels, const Camera& camera,
+                             int size) {
+    const VolumeGeometry& g = scene.volume().geometry();
+    VolPackInput in;
+    in.dims = g.dims;
+    in.density = levels;
+    in.opacity.resize(256);
+    const ValueMapping& mapping = scene.volume().valueMapping();
+    for (int l = 0; l < 256; ++l) in.opacity[l] = static_cast<float>(scene.tfTable().lookup(mapping.apply(l), 0).a);
+    // VolPack's object space from index space: largest dimension spans 1, voxel centres about the origin.
+    const int maxDim = std::max({g.dims.x, g.dims.y, g.dims.z});
+    glm::dmat4 indexFromObject{static_cast<double>(maxDim)};
+    indexFromObject[3] = glm::dvec4(0.5 * (glm::dvec3(g.dims) - 1.0), 1.0);
+    const glm::dvec2 half = camera.halfExtent(1.0);
+    glm::dmat4 eyeFromView(1.0);
+    // VolPack's viewer looks along +z of its eye space (measured: with our -z it composites from behind), so z
+    // flips; x and y, and so the image, are ours.
+    eyeFromView[0][0] = eyeFromView[1][1] = 0.5 / half.y;
+    eyeFromView[2][2] = -0.5 / half.y;
+    eyeFromView[3][2] = -0.5 / half.y * camera.distance;
+    in.eyeFromObject = eyeFromView * camera.viewFromWorld() * g.worldFromIndex() * indexFromObject;
+    in.material = scene.material;
+    in.lightDirection = glm::dvec3(0.0, 0.0, 1.0);
+    in.width = in.height = size;
+    return in;
 }
 
 }  // namespace volscope::bench

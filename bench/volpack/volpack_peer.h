@@ -10,8 +10,10 @@
 
 #include <glm/glm.hpp>
 
+#include "core/camera.h"
 #include "core/image.h"
 #include "core/optics.h"
+#include "core/scene.h"
 
 namespace volscope::bench {
 
@@ -29,6 +31,12 @@ struct VolPackInput {
     double minVoxelOpacity = 0.0;
     int width = 512, height = 512;
 };
+
+// The peer's input for a scene whose volume stores 8-bit levels (`levels`, x fastest, the volume's own voxels): the
+// transfer function's opacity at zero gradient for each level's value, the scene's material, a headlight, and the
+// camera's parallel view at size x size.
+VolPackInput volPackInputFor(const Scene& scene, const std::vector<std::uint8_t>& levels, const Camera& camera,
+                             int size);
 
 class VolPackPeer {
 public:
