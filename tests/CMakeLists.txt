@@ -127,7 +127,7 @@ target_link_libraries(splat_test PRIVATE volscope_render_splat volscope_render_r
 gtest_discover_tests(splat_test PROPERTIES LABELS cpu)
 # `volscope bench` on a tiny case: columns and finite values of its CSV and JSON, the skip and latency tables, the
 # reference cache, usage errors. The GL ray-marcher takes part where a context can be made.
-add_test(NAME bench_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh $<TARGET_FILE:volscope>)
+add_test(NAME bench_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh $<TARGET_FILE:volscope> ${VOLSCOPE_SOURCE_DIR})
 set_tests_properties(bench_test PROPERTIES LABELS cpu)
 # The interactive viewer (label window): replayed input in a hidden window under xvfb-run (skipped with a message
 # when xvfb-run is missing): a widget dragged over the bone peak, probes on known fields, a session round trip; and

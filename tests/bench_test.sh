@@ -3,9 +3,11 @@
 # skip and latency tables are filled and hold no violation, a rerun reads the cached references instead of
 # rendering them again, and bad options are usage errors (exit 2, one line). Timings are not checked (speed belongs
 # in the benchmark itself).
-# Usage: bench_test.sh VOLSCOPE_BINARY
+# With the CT head and VolPack, the VolPack peer's ratio also comes from paired rounds.
+# Usage: bench_test.sh VOLSCOPE_BINARY [SOURCE_DIR]
 set -u
 volscope=$(readlink -f "$1")
+source_dir=$(readlink -f "${2:-.}")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cd "$work"
@@ -89,6 +91,43 @@ PY
   if /usr/bin/python3 -c 'import matplotlib' 2>/dev/null; then
     [ -s out/plot.png ] || fail "no plot.png although matplotlib is installed"
   fi
+fi
+
+# The VolPack peer, on the 8-bit CT scene: its ratio row has the paired rounds' figure beside the plain one.
+ct=""
+for f in "$source_dir/data/Cranium.inv3" /usr/share/doc/invesalius-examples/examples/Cranium.inv3; do
+  [ -f "$f" ] && ct=$f && break
+done
+peers=(bench --scenes ct-u8-ramp --renderers shearwarp --views az45 --size 64 --frames 2 --max-seconds 1 --peers
+       --output peers_out)
+if [ -z "$ct" ]; then
+  echo "SKIP: the VolPack peer's paired rounds (no CT head; scripts/fetch-data.sh fetches it)"
+elif ! "$volscope" "${peers[@]}" --ct "$ct" >stdout 2>stderr; then
+  fail "volscope ${peers[*]} failed: $(cat stderr)"
+elif grep -q "VolPack peer skipped" stderr; then
+  echo "SKIP: the VolPack peer's paired rounds ($(grep "VolPack peer skipped" stderr))"
+else
+  /usr/bin/python3 - peers_out <<'PY' || fail "the VolPack ratio rows are not what they should be (above)"
+import csv, json, math, sys
+out = sys.argv[1]
+errors = []
+with open(out + "/ratios.csv", newline="") as f:
+    rows = [r for r in csv.DictReader(f) if r["peer"].startswith("volpack")]
+if not rows:
+    errors.append("no VolPack row in ratios.csv")
+for r in rows:
+    if int(r["paired_rounds"]) < 3 or int(r["paired_frames_per_round"]) < 1:
+        errors.append("no paired rounds: %s" % r)
+    elif not (math.isfinite(float(r["paired_ratio"])) and float(r["paired_ratio"]) > 0):
+        errors.append("bad paired ratio: %s" % r)
+j = json.load(open(out + "/results.json"))
+if not any(x.get("paired_rounds", 0) >= 3 for x in j["ratios"]):
+    errors.append("results.json's ratios lack the paired rounds: %s" % j["ratios"])
+if "paired (rounds x frames)" not in open(out + "/summary.md").read():
+    errors.append("summary.md's ratio table lacks the paired column")
+print("\n".join(errors))
+sys.exit(1 if errors else 0)
+PY
 fi
 
 # Bad options: exit 2 with one line.

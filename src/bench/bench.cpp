@@ -87,17 +87,33 @@ struct Measured {
     Image image;
 };
 
+// A variant ready to draw: its knobs, its renderer and the view's camera.
+struct PreparedVariant {
+    Knobs knobs;
+    std::unique_ptr<Renderer> renderer;
+    Camera camera;
+};
+
+PreparedVariant prepare(const BenchScene& scene, const BenchView& view, const RendererSweep& sweep,
+                        const Variant& variant, const BenchConfig& config) {
+    PreparedVariant p;
+    p.knobs.settings.width = p.knobs.settings.height = config.size;
+    p.knobs.options.gl = config.gl;
+    p.knobs.settings.mode = sweep.mode;
+    variant.apply(p.knobs);
+    p.renderer = makeRenderer(sweep.renderer, p.knobs.options);
+    p.camera = viewCamera(scene, view);
+    return p;
+}
+
 Measured measure(const BenchScene& scene, const BenchView& view, const Image& reference, const RendererSweep& sweep,
                  const Variant& variant, const BenchConfig& config, std::string* glDescription) {
-    Knobs knobs;
-    knobs.settings.width = knobs.settings.height = config.size;
-    knobs.options.gl = config.gl;
-    knobs.settings.mode = sweep.mode;
-    variant.apply(knobs);
-    std::unique_ptr<Renderer> renderer = makeRenderer(sweep.renderer, knobs.options);
+    PreparedVariant prepared = prepare(scene, view, sweep, variant, config);
+    const Knobs& knobs = prepared.knobs;
+    Renderer* renderer = prepared.renderer.get();
     if (glDescription && glDescription->empty() && renderer->describe() != renderer->name())
         *glDescription = renderer->describe();
-    const Camera camera = viewCamera(scene, view);
+    const Camera& camera = prepared.camera;
 
     Measured out;
     Measurement& m = out.m;
@@ -274,22 +290,90 @@ void addSkipRows(const BenchScene& scene, const RendererSweep& sweep, const std:
         results.skips.push_back({scene.name, sweep.renderer, fixed, 0, 0, 0, 0, 0, 0, 0, "not switchable"});
 }
 
-// volscope / peer at matched error: for each peer row, each renderer's fastest variant on the same scene, view and
-// compositing mode whose RMSE is at most the peer's.
+std::string peerName(const Measurement& peer) { return peer.renderer + " " + peer.settings; }
+
+// At matched error: for a peer row, each renderer's fastest variant on the same scene, view and compositing mode
+// whose RMSE is at most the peer's.
+std::map<std::string, const Measurement*> matchedVariants(const BenchResults& results, const Measurement& peer) {
+    std::map<std::string, const Measurement*> best;
+    for (const Measurement& m : results.measurements) {
+        if (m.peer || m.scene != peer.scene || m.view != peer.view || m.mode != peer.mode || m.rmse > peer.rmse)
+            continue;
+        const Measurement*& b = best[m.renderer];
+        if (!b || m.medianMs < b->medianMs) b = &m;
+    }
+    return best;
+}
+
+// volscope / peer at matched error, with the paired rounds' ratio where the peer had them.
 void addRatios(BenchResults& results) {
     for (const Measurement& peer : results.measurements) {
         if (!peer.peer) continue;
-        std::map<std::string, const Measurement*> best;
-        for (const Measurement& m : results.measurements) {
-            if (m.peer || m.scene != peer.scene || m.view != peer.view || m.mode != peer.mode || m.rmse > peer.rmse)
-                continue;
-            const Measurement*& b = best[m.renderer];
-            if (!b || m.medianMs < b->medianMs) b = &m;
+        for (const auto& [renderer, m] : matchedVariants(results, peer)) {
+            PeerRatio r{peer.scene, peer.view, peerName(peer), renderer, m->settings, peer.medianMs, peer.rmse,
+                        m->medianMs, m->rmse, m->medianMs / peer.medianMs};
+            for (const PairedTiming& p : results.paired)
+                if (p.scene == r.scene && p.view == r.view && p.peer == r.peer && p.renderer == r.renderer &&
+                    p.settings == r.settings) {
+                    r.pairedRatio = p.ratio;
+                    r.pairedRounds = p.rounds;
+                    r.pairedFramesPerRound = p.framesPerRound;
+                }
+            results.ratios.push_back(r);
         }
-        for (const auto& [renderer, m] : best)
-            results.ratios.push_back({peer.scene, peer.view, peer.renderer + " " + peer.settings, renderer,
-                                      m->settings, peer.medianMs, peer.rmse, m->medianMs, m->rmse,
-                                      m->medianMs / peer.medianMs});
+    }
+}
+
+// Rounds of a paired timing: each times a few frames of the peer and of the variant, the two in turn (which goes
+// first alternates), so that a burst of load from elsewhere on this shared machine falls on both; the ratio is taken
+// within each round, and its median over the rounds is the figure (shearwarp_bench does the same).
+constexpr int kPairedRounds = 7;
+
+double frameMilliseconds(const std::function<void()>& frame) {
+    const auto start = std::chrono::steady_clock::now();
+    frame();
+    return millisecondsSince(start);
+}
+
+// Times the in-process peer `peerFrame` (whose row is `peer`) against each renderer's matched variant.
+void addPairedTimings(const BenchScene& scene, const BenchView& view, const std::vector<RendererSweep>& sweeps,
+                      const Measurement& peer, const std::function<void()>& peerFrame, const BenchConfig& config,
+                      BenchResults& results) {
+    for (const auto& [renderer, m] : matchedVariants(results, peer)) {
+        const RendererSweep* sweep = nullptr;
+        const Variant* variant = nullptr;
+        for (const RendererSweep& s : sweeps)
+            if (s.renderer == renderer)
+                for (const Variant& v : s.variants)
+                    if (v.name == m->settings) {
+                        sweep = &s;
+                        variant = &v;
+                    }
+        if (!variant) continue;
+        const BenchScene modeScene = scene.forMode(sweep->mode);
+        PreparedVariant p = prepare(modeScene, view, *sweep, *variant, config);
+        Image image;
+        auto frame = [&] {
+            RenderStats stats;
+            p.renderer->renderInto(*modeScene.scene, p.camera, p.knobs.settings, stats, image);
+        };
+        frame();  // the cold frame (upload, classification)
+        const double slower = std::max(frameMilliseconds(frame), frameMilliseconds(peerFrame));
+        // As many frames a round as keep the rounds within --max-seconds, 1 to 5.
+        const int frames = std::clamp(
+            static_cast<int>(config.maxSeconds * 1000.0 / (2.0 * kPairedRounds * std::max(slower, 1e-3))), 1, 5);
+        std::vector<double> ratios;
+        for (int round = 0; round < kPairedRounds; ++round) {
+            std::vector<double> mine, theirs;
+            for (int turn = 0; turn < 2; ++turn) {
+                const bool peerTurn = (turn == 0) == (round % 2 == 0);
+                for (int n = 0; n < frames; ++n)
+                    (peerTurn ? theirs : mine).push_back(frameMilliseconds(peerTurn ? peerFrame : frame));
+            }
+            ratios.push_back(median(mine) / median(theirs));
+        }
+        results.paired.push_back(
+            {scene.name, view.name, peerName(peer), renderer, m->settings, median(ratios), kPairedRounds, frames});
     }
 }
 
@@ -442,7 +526,18 @@ BenchResults runBench(const BenchConfig& config) {
                 const std::size_t before = results.messages.size();
                 const Image& reference = references.at(CompositeMode::Composite);
                 if (scene.ctPeerScene) runVtkPeers(scene, view, reference, config, results);
-                if (scene.volpackPeerScene) runVolPackPeer(scene, view, reference, config, results);
+                if (scene.volpackPeerScene) {
+                    const std::function<void()> peerFrame = runVolPackPeer(scene, view, reference, config, results);
+                    if (peerFrame) {
+                        progress.message("paired rounds: volpack against each renderer's matched variant");
+                        const Measurement peer = results.measurements.back();
+                        try {
+                            addPairedTimings(scene, view, sweeps, peer, peerFrame, config, results);
+                        } catch (const Error& e) {
+                            results.messages.push_back(std::string("paired rounds stopped: ") + e.what());
+                        }
+                    }
+                }
                 for (std::size_t i = before; i < results.messages.size(); ++i) progress.message(results.messages[i]);
             }
         }

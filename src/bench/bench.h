@@ -147,6 +147,17 @@ struct LatencyRow {
 struct PeerRatio {
     std::string scene, view, peer, renderer, settings;
     double peerMs = 0, peerRmse = 0, volscopeMs = 0, volscopeRmse = 0, ratio = 0;  // ratio = volscope / peer
+    // A peer that renders in this process (VolPack) is timed again against the variant in alternating rounds: the
+    // median over rounds of volscope's median / the peer's within the round. 0 (and 0 rounds) where not paired.
+    double pairedRatio = 0;
+    int pairedRounds = 0, pairedFramesPerRound = 0;
+};
+
+// A peer and one renderer variant timed in alternating rounds (PeerRatio::pairedRatio).
+struct PairedTiming {
+    std::string scene, view, peer, renderer, settings;
+    double ratio = 0;
+    int rounds = 0, framesPerRound = 0;
 };
 
 struct BenchResults {
@@ -154,6 +165,7 @@ struct BenchResults {
     std::vector<SkipRow> skips;
     std::vector<LatencyRow> latency;
     std::vector<PeerRatio> ratios;
+    std::vector<PairedTiming> paired;
     std::vector<std::string> messages;  // what was skipped and why
     std::string glDescription;
     double seconds = 0;
@@ -180,11 +192,12 @@ Image referenceImage(const BenchScene& scene, const BenchView& view, const Bench
                      CompositeMode mode = CompositeMode::Composite);
 std::filesystem::path defaultCtPath();
 
-// Peers: each appends its measurements (and messages when it cannot run).
+// Peers: each appends its measurements (and messages when it cannot run). VolPack renders in this process: its
+// runner returns one more frame of the peer (empty when it did not run), for the paired rounds.
 void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
                  BenchResults& results);
-void runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
-                    BenchResults& results);
+std::function<void()> runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image& reference,
+                                     const BenchConfig& config, BenchResults& results);
 
 // Outputs (bench_report.cpp).
 void writeResults(const BenchResults& results, const BenchConfig& config);

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <variant>
 
 #include <nlohmann/json.hpp>
@@ -147,34 +148,13 @@ void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& re
 }
 
 #ifdef VOLSCOPE_HAVE_VOLPACK
-void runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
-                    BenchResults& results) {
-    const Scene& s = *scene.scene;
-    const VolumeGeometry& g = s.volume().geometry();
-    const ValueMapping mapping = s.volume().valueMapping();
+std::function<void()> runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image& reference,
+                                     const BenchConfig& config, BenchResults& results) {
     const Camera camera = viewCamera(scene, view);
-    VolPackInput in;
-    in.dims = g.dims;
-    in.density = scene.volpackLevels;
-    in.opacity.resize(256);
-    for (int l = 0; l < 256; ++l)
-        in.opacity[std::size_t(l)] = static_cast<float>(s.tfTable().lookup(mapping.intercept + l * mapping.slope, 0).a);
-    // VolPack's object space from index space: the largest dimension spans 1, voxel centres about the origin.
-    const int maxDim = std::max({g.dims.x, g.dims.y, g.dims.z});
-    glm::dmat4 indexFromObject{static_cast<double>(maxDim)};
-    indexFromObject[3] = glm::dvec4(0.5 * (glm::dvec3(g.dims) - 1.0), 1.0);
-    // VolPack's eye space: the image window is [-1/2, 1/2]^2 and the viewer looks along +z (so z flips).
-    const double halfHeight = camera.halfExtent(1.0).y;
-    glm::dmat4 eyeFromView(1.0);
-    eyeFromView[0][0] = eyeFromView[1][1] = 0.5 / halfHeight;
-    eyeFromView[2][2] = -0.5 / halfHeight;
-    eyeFromView[3][2] = -0.5 / halfHeight * camera.distance;
-    in.eyeFromObject = eyeFromView * camera.viewFromWorld() * g.worldFromIndex() * indexFromObject;
-    in.material = s.material;
-    in.lightDirection = glm::dvec3(0.0, 0.0, 1.0);
-    in.width = in.height = config.size;
+    const VolPackInput in = volPackInputFor(*scene.scene, scene.volpackLevels, camera, config.size);
 
-    ::volscope::bench::VolPackPeer peer;
+    auto shared = std::make_shared<::volscope::bench::VolPackPeer>();
+    ::volscope::bench::VolPackPeer& peer = *shared;
     auto start = std::chrono::steady_clock::now();
     peer.setup(in);
     const double setupMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -196,10 +176,13 @@ void runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image&
     m.firstFrameMs = setupMs + warmMs;
     m.note = "VolPack 1.0b3: normals and classification in classify_ms";
     results.measurements.push_back(m);
+    return [shared] { shared->render(); };
 }
 #else
-void runVolPackPeer(const BenchScene&, const BenchView&, const Image&, const BenchConfig&, BenchResults& results) {
+std::function<void()> runVolPackPeer(const BenchScene&, const BenchView&, const Image&, const BenchConfig&,
+                                     BenchResults& results) {
     results.messages.push_back("VolPack peer skipped: not built (apt-get install libvolpack1-dev, re-run cmake)");
+    return {};
 }
 #endif
 

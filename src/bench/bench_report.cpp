@@ -84,11 +84,14 @@ std::string latencyCsv(const BenchResults& r) {
 
 std::string ratiosCsv(const BenchResults& r) {
     std::ostringstream o;
-    o << "scene,view,peer,renderer,settings,peer_ms,peer_rmse,volscope_ms,volscope_rmse,ratio\n";
+    o << "scene,view,peer,renderer,settings,peer_ms,peer_rmse,volscope_ms,volscope_rmse,ratio,paired_ratio,"
+         "paired_rounds,paired_frames_per_round\n";
     for (const PeerRatio& p : r.ratios)
         o << csvField(p.scene) << "," << csvField(p.view) << "," << csvField(p.peer) << "," << csvField(p.renderer)
           << "," << csvField(p.settings) << "," << number(p.peerMs) << "," << number(p.peerRmse) << ","
-          << number(p.volscopeMs) << "," << number(p.volscopeRmse) << "," << number(p.ratio) << "\n";
+          << number(p.volscopeMs) << "," << number(p.volscopeRmse) << "," << number(p.ratio) << ","
+          << (p.pairedRounds > 0 ? number(p.pairedRatio) : std::string()) << "," << p.pairedRounds << ","
+          << p.pairedFramesPerRound << "\n";
     return o.str();
 }
 
@@ -131,7 +134,9 @@ std::string resultsJson(const BenchResults& r, const BenchConfig& c) {
     for (const PeerRatio& p : r.ratios)
         ratios.push_back({{"scene", p.scene}, {"view", p.view}, {"peer", p.peer}, {"renderer", p.renderer},
                           {"settings", p.settings}, {"peer_ms", p.peerMs}, {"peer_rmse", p.peerRmse},
-                          {"volscope_ms", p.volscopeMs}, {"volscope_rmse", p.volscopeRmse}, {"ratio", p.ratio}});
+                          {"volscope_ms", p.volscopeMs}, {"volscope_rmse", p.volscopeRmse}, {"ratio", p.ratio},
+                          {"paired_ratio", p.pairedRounds > 0 ? nlohmann::json(p.pairedRatio) : nlohmann::json()},
+                          {"paired_rounds", p.pairedRounds}, {"paired_frames_per_round", p.pairedFramesPerRound}});
     return j.dump(1) + "\n";
 }
 
@@ -187,12 +192,21 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
     }
     if (!r.ratios.empty()) {
         o << "\nvolscope / peer at matched error (each renderer's fastest variant with RMSE at most the peer's; < 1: "
-             "volscope is faster):\n\n| scene | peer | peer ms | peer RMSE | renderer | settings | ms | RMSE | ratio "
-             "|\n|---|---|---|---|---|---|---|---|---|\n";
-        for (const PeerRatio& p : r.ratios)
+             "volscope is faster). `ratio` divides the medians of the two measurements above, taken at different "
+             "times; `paired` is the median over rounds that time the peer and the variant in turn, the ratio taken within each round (peers that "
+             "render in this process only), and is the figure to quote on a shared machine:\n\n| scene | peer | peer "
+             "ms | peer RMSE | renderer | settings | ms | RMSE | ratio | paired (rounds x frames) |\n"
+             "|---|---|---|---|---|---|---|---|---|---|\n";
+        for (const PeerRatio& p : r.ratios) {
             o << "| " << p.scene << " | " << p.peer << " | " << fixed(p.peerMs, 1) << " | " << sci(p.peerRmse) << " | "
               << p.renderer << " | " << p.settings << " | " << fixed(p.volscopeMs, 1) << " | " << sci(p.volscopeRmse)
-              << " | " << fixed(p.ratio, 3) << " |\n";
+              << " | " << fixed(p.ratio, 3) << " | ";
+            if (p.pairedRounds > 0)
+                o << fixed(p.pairedRatio, 3) << " (" << p.pairedRounds << " x " << p.pairedFramesPerRound << ")";
+            else
+                o << "not paired";
+            o << " |\n";
+        }
     }
     for (const std::string& m : r.messages) o << "\nNote: " << m << "\n";
     return o.str();
