@@ -717,6 +717,41 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     }
 }
 
+TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
+    // Rows read from two shaded scanlines composite four pixels at a time (ShearWarpOptions::compositeFourPixels),
+    // with the opacity correction, transmittance and opaque test four wide: the same float operations per pixel, so
+    // the image and the counts are those of one pixel at a time, bit for bit. Views with both shears non-zero (the
+    // four-wide path), with opaque pixels and early termination (groups broken by links), grey and coloured lights.
+    TransferFunction ballTf;
+    ballTf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.7}, {255.0, 0.7}};
+    ballTf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
+    const Scene scenes[] = {Scene(std::make_shared<const Volume>(makeMarschnerLobb(41)), mlCompositeTf()),
+                            Scene(std::make_shared<const Volume>(makeBall(40)), ballTf)};
+    ShearWarpOptions oneAtATime;
+    oneAtATime.compositeFourPixels = false;
+    for (Scene scene : scenes) {
+        for (const auto& [azimuth, elevation] : {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}}) {
+            for (bool terminate : {false, true}) {
+                RenderSettings settings;
+                settings.width = 64;
+                settings.height = 56;
+                settings.earlyTermination = terminate;
+                settings.terminationAlpha = 0.6;
+                const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
+                RenderStats fourStats, oneStats;
+                ShearWarpRenderer four, one(oneAtATime);
+                const Image a = renderWith(four, scene, camera, settings, &fourStats);
+                const Image b = renderWith(one, scene, camera, settings, &oneStats);
+                SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
+                EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
+                EXPECT_EQ(fourStats.samplesTaken, oneStats.samplesTaken);
+                EXPECT_EQ(fourStats.samplesSkipped, oneStats.samplesSkipped);
+                EXPECT_GT(fourStats.samplesTaken, 0u);
+            }
+        }
+    }
+}
+
 TEST(ShearWarpRenderer, TransparentTfGivesExactlyTheBackground) {
     auto volume = std::make_shared<const Volume>(makeMarschnerLobb(21));
     Scene scene(volume, constantTf(0.0, glm::dvec3(1.0)));

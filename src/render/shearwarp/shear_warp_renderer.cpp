@@ -124,6 +124,7 @@ struct FrameContext {
     float opaqueAlpha = 1.0f;
     double unitDistance = 1.0;
     int width = 0, height = 0;
+    bool fourPixels = true;  // ShearWarpOptions::compositeFourPixels
 };
 
 }  // namespace
@@ -493,7 +494,47 @@ struct RowCompositor {
             if (pixel[3] >= opaqueAlpha) links[u] = 1;
         }
     }
+    // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
+    // part (the correction, the transmittance, the opaque test) four pixels wide. A sample of zero opacity, which the
+    // call above skips, is zero in every channel (premultiplied colour), and adding it leaves the pixel as it is.
+    void four(int u, const V4 (&sample)[4]) const {
+#if defined(__SSE2__)
+        V4* pixel = row + u;
+        const V4 alpha{sample[0][3], sample[1][3], sample[2][3], sample[3][3]};
+        const V4 pixelAlpha{pixel[0][3], pixel[1][3], pixel[2][3], pixel[3][3]};
+        const V4 x = alpha * splat(float(kAlphaEntries));
+        // min(int(x), last) as int(min(x, last)): the same for x >= 0 (a NaN would take the last entry)
+        const __m128i e = _mm_cvttps_epi32(_mm_min_ps(__m128(x), _mm_set1_ps(float(kAlphaEntries - 1))));
+        alignas(16) std::int32_t entry[4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(entry), e);
+        // (value, slope) pairs, two floats each: transposed into the four values and the four slopes
+        auto pair = [&](int n) {
+            return _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(alphaCorrection + 2 * entry[n])));
+        };
+        const __m128 p01 = _mm_unpacklo_ps(pair(0), pair(1)), p23 = _mm_unpacklo_ps(pair(2), pair(3));
+        const V4 value = V4(_mm_movelh_ps(p01, p23)), slope = V4(_mm_movehl_ps(p23, p01));
+        const V4 ratio = value + (x - V4(_mm_cvtepi32_ps(e))) * slope;
+        const V4 t = (splat(1.0f) - pixelAlpha) * ratio;
+        for (int n = 0; n < 4; ++n) pixel[n] += splat(t[n]) * sample[n];
+        const int opaque = _mm_movemask_ps(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha)));
+        if (opaque)
+            for (int n = 0; n < 4; ++n)
+                if (opaque >> n & 1) links[u + n] = 1;
+#else
+        for (int n = 0; n < 4; ++n) (*this)(u + n, sample[n]);
+#endif
+    }
 };
+
+// Whether none of pixels u..u + 3 is opaque.
+inline bool noneOpaque4(const std::int32_t* links, int u) {
+#if defined(__SSE2__)
+    const __m128i l = _mm_loadu_si128(reinterpret_cast<const __m128i*>(links + u));
+    return _mm_movemask_epi8(_mm_cmpeq_epi32(l, _mm_setzero_si128())) == 0xFFFF;
+#else
+    return (links[u] | links[u + 1] | links[u + 2] | links[u + 3]) == 0;
+#endif
+}
 
 // Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
 // its weight is 0) over the union of their reach. Every pixel there that is not opaque in this row was shaded by each
@@ -506,10 +547,19 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
     int reached = 0;
     auto composite = [&](int begin, int end, auto&& sampleAt) {
         reached += end - begin;
-        forEachNonOpaque(links, begin, end, [&](int u) {
-            ++taken;
-            compositeSample(u, sampleAt(u));
-        });
+        // Four pixels at a time where four in a row are not opaque, one at a time elsewhere.
+        for (int u = skipOpaque(links, begin); u < end;) {
+            if (c.fourPixels && u + 4 <= end && noneOpaque4(links, u)) {
+                const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
+                compositeSample.four(u, samples);
+                taken += 4;
+                u = skipOpaque(links, u + 4);
+            } else {
+                compositeSample(u, sampleAt(u));
+                ++taken;
+                u = skipOpaque(links, u + 1);
+            }
+        }
     };
     const V4 wa = splat(1.0f - fj), wb = splat(fj);
     const V4* ha = a.h.data();
@@ -727,7 +777,48 @@ struct NoRowSpan {
 };
 // A prefetch hook for warpRows that fetches nothing.
 struct NoPrefetch {
-    void operator()(double, double) const {}
+    void operator()(int, int) const {}
+};
+
+// A parallel projection's final row, stepped in 32.32 fixed point: (u + 1, w + 1) times 2^32, so that the positions
+// the footprint admits (-1 < u < width, -1 < w < height) are positive, and a pixel costs two integer adds where the
+// double position costs a multiply, two floors and four conversions (the warp of the CT head at azimuth 30, elevation
+// 20 took 0.67x (double target) to 0.76x (8-bit) the time).
+// The result differs from the double position's by float rounding (2e-7 at most in the CT head's views).
+struct FixedPointRow {
+    static constexpr double kOne = 4294967296.0;  // 2^32
+    std::int64_t u = 0, w = 0, du = 0, dw = 0;
+
+    static int whole(std::int64_t v) { return static_cast<int>(v >> 32) - 1; }  // floor(u), from -1
+    static float fraction(std::int64_t v) {
+        return static_cast<float>(v & 0xFFFFFFFF) * static_cast<float>(1.0 / kOne);
+    }
+    // The run of n pixels from position `first` with step d. The run's ends are inside the footprint; rounding
+    // the step to 2^-32 moves the last position by up to n 2^-33 pixel (1e-7 for 1000 pixels), so the start (and, for
+    // a run as long as the image, the step) is nudged by as much to keep both ends, and so every position between
+    // (the steps are exact), at floor(u) in [-1, width - 1] and floor(w) in [-1, height - 1].
+    FixedPointRow(const glm::dvec3& first, const glm::dvec3& d, int n, int width, int height) {
+        auto fixed = [](double v) { return static_cast<std::int64_t>(std::llround(v * kOne)); };
+        u = fixed(first.x + 1.0);
+        w = fixed(first.y + 1.0);
+        du = fixed(d.x);
+        dw = fixed(d.y);
+        keepInside(u, du, n, width);
+        keepInside(w, dw, n, height);
+    }
+    // Keeps v and v + (n - 1) dv in [0, (size + 1) 2^32).
+    static void keepInside(std::int64_t& v, std::int64_t& dv, int n, int size) {
+        const std::int64_t limit = (std::int64_t(size + 1) << 32) - 1;
+        std::int64_t last = v + std::int64_t(n - 1) * dv;
+        if (std::abs(last - v) > limit) {  // n >= 2: shorten the step
+            const std::int64_t shorter = (std::abs(last - v) - limit + n - 2) / (n - 1);
+            dv += dv > 0 ? -shorter : shorter;
+            last = v + std::int64_t(n - 1) * dv;
+        }
+        const std::int64_t lo = std::min(v, last), hi = std::max(v, last);
+        if (lo < 0) v -= lo;
+        else if (hi > limit) v -= hi - limit;
+    }
 };
 // How many pixels ahead along a final row the warp asks for its footprint (parallel projections). A final row crosses
 // the intermediate image obliquely in general, a new cache line every pixel or two, in a pattern the hardware's
@@ -744,8 +835,8 @@ constexpr int kWarpPrefetchDistance = 8;
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. Parallel
 // projections: span(worker, begin, end, h0, out) may write a row's whole visible run [begin, end) itself (pixel x at
 // h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true;
-// otherwise, before each pixel, prefetch(u, w) is told the intermediate position kWarpPrefetchDistance pixels on,
-// which may lie outside the image.
+// otherwise, before each pixel, prefetch(u0, w0) is told the footprint kWarpPrefetchDistance pixels on, which may
+// lie outside the image.
 template <class Out, class Pixel, class Span = NoRowSpan, class Prefetch = NoPrefetch>
 void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
               const Out& missed, Pixel&& pixel, Span&& span = Span{}, Prefetch&& prefetch = Prefetch{}) {
@@ -760,12 +851,12 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
             streamFill(out, out + begin, missed);
             streamFill(out + end, out + settings.width, missed);
             if (!span(worker, begin, end, h0, out)) {
-                const glm::dvec3 ahead = double(kWarpPrefetchDistance) * dx;
-                for (int x = begin; x < end; ++x) {
-                    const glm::dvec3 h = h0 + double(x) * dx;
-                    prefetch(h.x + ahead.x, h.y + ahead.y);
-                    const int u0 = floorToInt(h.x), w0 = floorToInt(h.y);
-                    pixel(u0, w0, static_cast<float>(h.x - u0), static_cast<float>(h.y - w0), out + x);
+                FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, width, height);
+                const std::int64_t aheadU = kWarpPrefetchDistance * r.du, aheadW = kWarpPrefetchDistance * r.dw;
+                for (int x = begin; x < end; ++x, r.u += r.du, r.w += r.dw) {
+                    prefetch(FixedPointRow::whole(r.u + aheadU), FixedPointRow::whole(r.w + aheadW));
+                    pixel(FixedPointRow::whole(r.u), FixedPointRow::whole(r.w), FixedPointRow::fraction(r.u),
+                          FixedPointRow::fraction(r.w), out + x);
                 }
             }
         } else {
@@ -958,6 +1049,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     c.unitDistance = unitDistance;
     c.width = f.intermediateSize.x;
     c.height = f.intermediateSize.y;
+    c.fourPixels = options_.compositeFourPixels;
     // Cleared to transparent and not opaque; the storage is kept from frame to frame (a fresh allocation of this
     // size is a fresh mapping, and its page faults cost more than the clearing).
     Intermediate& intermediate = *intermediate_;
@@ -1090,11 +1182,9 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         }
         return true;
     };
-    // The footprint's two rows at (u, w), clamped to the image and its border.
-    auto prefetch = [&](double u, double w) {
-        const int u0 = static_cast<int>(std::clamp(u, -1.0, double(c.width)));
-        const int w0 = static_cast<int>(std::clamp(w, -1.0, double(c.height - 1)));
-        const V4* p = intermediate.row(w0) + u0;
+    // The footprint's two rows at (u0, w0), clamped to the image and its border.
+    auto prefetch = [&](int u0, int w0) {
+        const V4* p = intermediate.row(std::clamp(w0, -1, c.height - 1)) + std::clamp(u0, -1, c.width);
         prefetchLine(p);
         prefetchLine(p + stride);
     };

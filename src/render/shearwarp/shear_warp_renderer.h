@@ -65,6 +65,9 @@ struct ShearWarpOptions {
     // Parallel projections: shade and i-interpolate each voxel scanline once per slice and reuse it for the two
     // intermediate rows that read it. false: the per-sample path perspective views take (for tests to compare).
     bool shadeScanlinesOnce = true;
+    // Those rows composite four pixels at a time where four in a row are not opaque, bit for bit what one at a time
+    // gives. false: one at a time (for tests to compare).
+    bool compositeFourPixels = true;
 };
 
 // An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a
