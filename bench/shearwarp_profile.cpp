@@ -100,6 +100,11 @@ int main(int argc, char** argv) {
     RenderSettings settings;
     settings.width = settings.height = size;
     settings.threads = threads;
+    auto median = [](std::vector<double> v) {
+        if (v.empty()) return 0.0;
+        std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+        return v[v.size() / 2];
+    };
     if (!volpack.empty()) {
 #ifdef VOLSCOPE_HAVE_VOLPACK
         bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
@@ -110,14 +115,14 @@ int main(int argc, char** argv) {
         for (int n = 0; n <= frames; ++n) {
             const auto start = std::chrono::steady_clock::now();
             peer.render();
-            if (n > 0) ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+            const std::chrono::duration<double, std::milli> took = std::chrono::steady_clock::now() - start;
+            if (n > 0) ms.push_back(took.count());
         }
-        std::nth_element(ms.begin(), ms.begin() + std::ptrdiff_t(ms.size() / 2), ms.end());
-        std::printf("volpack %s, %d frames\nmedian ms: frame %.3f\n", volpack.c_str(), frames,
-                    ms.empty() ? 0.0 : ms[ms.size() / 2]);
+        std::printf("volpack %s, %d frames\nmedian ms: frame %.3f\n", volpack.c_str(), frames, median(ms));
         return 0;
 #else
-        std::fprintf(stderr, "--volpack: VolPack was not found when this was built (apt-get install libvolpack1-dev)\n");
+        std::fprintf(stderr, "--volpack: VolPack was not found when this was built "
+                             "(apt-get install libvolpack1-dev)\n");
         return 2;
 #endif
     }
@@ -138,11 +143,6 @@ int main(int argc, char** argv) {
         times["frame"].push_back(stats.totalMilliseconds());
         for (const auto& [stage, ms] : stats.stageMilliseconds) times[stage].push_back(ms);
     }
-    auto median = [](std::vector<double> v) {
-        if (v.empty()) return 0.0;
-        std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
-        return v[v.size() / 2];
-    };
     std::printf("%d frames, last: %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
                 "shearwarp_bench's first lines)\nmedian ms:", frames, (unsigned long long)stats.samplesTaken,
                 stats.extra["principal_axis"], stats.extra["intermediate_width"], stats.extra["intermediate_height"]);

@@ -677,16 +677,20 @@ TEST(ShearWarpRenderer, EightBitTargetIsTheImageQuantized) {
         }
 }
 
-TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
-    // Parallel projections shade each voxel scanline once per slice (ShearWarpOptions::shadeScanlinesOnce); the
-    // per-sample path computes the same bilinear samples in another order of float operations.
-    // ML's semi-transparent signal, and a ball in an empty box (scanlines that are wholly transparent next to ones
-    // that are not, and opaque pixels).
+// Scenes for comparing two ways of compositing: ML's semi-transparent signal, and a ball in an empty box (scanlines
+// that are wholly transparent next to ones that are not, and opaque pixels).
+std::vector<Scene> signalAndBallScenes() {
     TransferFunction ballTf;
     ballTf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.7}, {255.0, 0.7}};
     ballTf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
-    const Scene scenes[] = {Scene(std::make_shared<const Volume>(makeMarschnerLobb(41)), mlCompositeTf()),
-                            Scene(std::make_shared<const Volume>(makeBall(40)), ballTf)};
+    return {Scene(std::make_shared<const Volume>(makeMarschnerLobb(41)), mlCompositeTf()),
+            Scene(std::make_shared<const Volume>(makeBall(40)), ballTf)};
+}
+
+TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
+    // Parallel projections shade each voxel scanline once per slice (ShearWarpOptions::shadeScanlinesOnce); the
+    // per-sample path computes the same bilinear samples in another order of float operations.
+    const std::vector<Scene> scenes = signalAndBallScenes();
     RenderSettings settings;
     settings.width = 48;
     settings.height = 40;
@@ -721,15 +725,10 @@ TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
     // Rows read from two shaded scanlines composite four pixels at a time (ShearWarpOptions::compositeFourPixels),
     // with the opacity correction, transmittance and opaque test four wide: the same float operations per pixel, so
     // the image and the counts are those of one pixel at a time, bit for bit. Views with both shears non-zero (the
-    // four-wide path), with opaque pixels and early termination (groups broken by links), grey and coloured lights.
-    TransferFunction ballTf;
-    ballTf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.7}, {255.0, 0.7}};
-    ballTf.colorPoints = {{0.0, glm::dvec3(1.0, 0.8, 0.6)}, {255.0, glm::dvec3(1.0, 0.8, 0.6)}};
-    const Scene scenes[] = {Scene(std::make_shared<const Volume>(makeMarschnerLobb(41)), mlCompositeTf()),
-                            Scene(std::make_shared<const Volume>(makeBall(40)), ballTf)};
+    // four-wide path), with opaque pixels and early termination (groups broken by links).
     ShearWarpOptions oneAtATime;
     oneAtATime.compositeFourPixels = false;
-    for (Scene scene : scenes) {
+    for (const Scene& scene : signalAndBallScenes()) {
         for (const auto& [azimuth, elevation] : {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}}) {
             for (bool terminate : {false, true}) {
                 RenderSettings settings;

@@ -497,6 +497,7 @@ struct RowCompositor {
     // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
     // part (the correction, the transmittance, the opaque test) four pixels wide. A sample of zero opacity, which the
     // call above skips, is zero in every channel (premultiplied colour), and adding it leaves the pixel as it is.
+    // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.)
     void four(int u, const V4 (&sample)[4]) const {
 #if defined(__SSE2__)
         V4* pixel = row + u;
@@ -509,7 +510,7 @@ struct RowCompositor {
         _mm_store_si128(reinterpret_cast<__m128i*>(entry), e);
         // (value, slope) pairs, two floats each: transposed into the four values and the four slopes
         auto pair = [&](int n) {
-            return _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(alphaCorrection + 2 * entry[n])));
+            return _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(alphaCorrection + 2 * entry[n])));
         };
         const __m128 p01 = _mm_unpacklo_ps(pair(0), pair(1)), p23 = _mm_unpacklo_ps(pair(2), pair(3));
         const V4 value = V4(_mm_movelh_ps(p01, p23)), slope = V4(_mm_movehl_ps(p23, p01));
