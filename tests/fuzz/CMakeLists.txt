@@ -37,7 +37,7 @@ function(volscope_fuzz_target name source)
       # Under the sanitizers, one allocation over 512 MiB fails the replay as -malloc_limit_mb=512 fails a fuzz run
       # (scripts/test.sh's ASAN_OPTIONS, with that limit added; other builds ignore the variable).
       set_tests_properties(fuzz_corpus_${name} PROPERTIES LABELS cpu ENVIRONMENT
-        "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:max_allocation_size_mb=512")
+        "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:intercept_tls_get_addr=0:max_allocation_size_mb=512")
     endif()
   endforeach()
 endfunction()
