@@ -176,6 +176,14 @@ inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table
     return r;
 }
 
+// Corrected / uncorrected opacity for a sample of opacity alpha > 0 (parallel projections: one spacing a frame),
+// interpolated in the frame's table of (value, slope) pairs. RowCompositor::four computes it four wide, alike.
+inline float correctionRatio(const float* table, float alpha) {
+    const float x = alpha * kAlphaEntries;
+    const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
+    return table[2 * e] + (x - e) * table[2 * e + 1];
+}
+
 // Finds the first pixel at or after u that is not opaque, compressing the path of links on the way.
 inline int skipOpaque(std::int32_t* links, int u) {
     if (links[u] == 0) return u;
@@ -315,10 +323,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
         if (alpha > 0.0f) {
             float ratio;
             if constexpr (kParallel) {
-                // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
-                const float x = alpha * kAlphaEntries;
-                const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
-                ratio = c.alphaCorrection[2 * e] + (x - e) * c.alphaCorrection[2 * e + 1];
+                ratio = correctionRatio(c.alphaCorrection, alpha);
             } else {
                 const double spacing = f.sampleSpacingMmAt(u, w) * s.thickness;
                 ratio = static_cast<float>(opacityCorrection(alpha, spacing, c.unitDistance) / alpha);
@@ -485,10 +490,7 @@ struct RowCompositor {
     void operator()(int u, const V4& sample) const {
         const float alpha = sample[3];
         if (alpha > 0.0f) {
-            // corrected / uncorrected opacity, interpolated in the table (value, slope pairs)
-            const float x = alpha * kAlphaEntries;
-            const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
-            const float ratio = alphaCorrection[2 * e] + (x - e) * alphaCorrection[2 * e + 1];
+            const float ratio = correctionRatio(alphaCorrection, alpha);
             V4& pixel = row[u];
             pixel += splat((1.0f - pixel[3]) * ratio) * sample;
             if (pixel[3] >= opaqueAlpha) links[u] = 1;
