@@ -2,11 +2,15 @@
 // peer, bench/volpack), on the CT head with the same classification and view, in one run.
 //
 //   shearwarp_bench [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] [--preset NAME] [--ref-step VOXELS]
-//                   [--azimuth DEG] [--elevation DEG] [--dump-levels FILE]
+//                   [--azimuth DEG] [--elevation DEG] [--opaque A] [--transparent A] [--dump-levels FILE]
 //
 // The classification both renderers see is the 8-bit quantization VolPack needs: the CT's HU range mapped to 0..255,
 // the transfer function evaluated at each of the 256 levels. volscope renders a uint8 volume with those levels
 // (ValueMapping from level to HU), so its classification is VolPack's; the reference renders the same uint8 volume.
+// --opaque and --transparent set both renderers' thresholds alike: the opacity at which an intermediate pixel is opaque
+// (volscope's ShearWarpOptions::opaqueAlpha, VolPack's VP_MAX_RAY_OPACITY; 0.999 by default in both) and the voxel
+// opacity at or below which a voxel is transparent (transparentAlpha, VP_MIN_VOXEL_OPACITY; 0). Together they trade
+// error for time, so that the two can be compared as run time against error.
 // Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
 // Times: the median over N frames of a fixed view after one warm-up frame (which classifies). The renderers take turns
 // (VolPack grey, VolPack RGB, volscope 1 thread, 2 threads, volscope 1 thread through render(), volscope 1 thread
@@ -18,6 +22,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -91,6 +96,7 @@ int main(int argc, char** argv) {
     std::string ctArg, presetName, dumpLevels, outDir = "shearwarp_bench_out";
     int frames = 30, size = 512, reps = 5;
     double refStep = 0.25, azimuth = 0.0, elevation = 0.0;
+    ShearWarpOptions swOptions;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -99,6 +105,15 @@ int main(int argc, char** argv) {
                 std::exit(2);
             }
             return argv[++i];
+        };
+        auto fraction = [&](const std::string& text) {  // an opacity in [0, 1]
+            char* end = nullptr;
+            const double v = std::strtod(text.c_str(), &end);
+            if (text.empty() || *end != '\0' || !(v >= 0.0 && v <= 1.0)) {
+                std::fprintf(stderr, "%s takes an opacity in [0, 1], not '%s'\n", a.c_str(), text.c_str());
+                std::exit(2);
+            }
+            return v;
         };
         if (a == "--ct") ctArg = next();
         else if (a == "--frames") frames = std::stoi(next());
@@ -109,13 +124,20 @@ int main(int argc, char** argv) {
         else if (a == "--reps") reps = std::max(1, std::stoi(next()));
         else if (a == "--azimuth") azimuth = std::stod(next());
         else if (a == "--elevation") elevation = std::stod(next());
+        else if (a == "--opaque") swOptions.opaqueAlpha = fraction(next());
+        else if (a == "--transparent") swOptions.transparentAlpha = fraction(next());
         else if (a == "--dump-levels") dumpLevels = next();
         else {
             std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] "
-                                 "[--preset NAME] [--ref-step VOXELS] [--azimuth DEG] [--elevation DEG] [--dump-levels FILE]\n",
+                                 "[--preset NAME] [--ref-step VOXELS] [--azimuth DEG] [--elevation DEG] [--opaque A] "
+                                 "[--transparent A] [--dump-levels FILE]\n",
                          argv[0]);
             return 2;
         }
+    }
+    if (!(swOptions.transparentAlpha < 1.0) || !(swOptions.opaqueAlpha > 0.0)) {
+        std::fprintf(stderr, "--transparent must be below 1 and --opaque above 0\n");
+        return 2;
     }
     const std::filesystem::path ctPath = findCt(ctArg);
     if (ctPath.empty()) {
@@ -190,7 +212,7 @@ int main(int argc, char** argv) {
     writeImage(ref, std::filesystem::path(outDir) / "reference.png");
 
     // volscope's shear-warp, one and two threads: warm-up (classification) and accuracy; timed below.
-    ShearWarpRenderer sw1, sw2, swFresh;
+    ShearWarpRenderer sw1(swOptions), sw2(swOptions), swFresh(swOptions);
     Image swImage1, swImage2, swImageFresh;
     {
         RenderStats first1, first2, fresh, stats;
@@ -216,7 +238,7 @@ int main(int argc, char** argv) {
     // degrees (same principal axis: no classification, no encoding) and one of 90 (another principal axis: its
     // run-length encoding once, no classification), each render timed whole.
     {
-        ShearWarpRenderer renderer;
+        ShearWarpRenderer renderer(swOptions);
         settings.threads = 2;
         RenderStats stats;
         renderer.render(scene, camera, settings, stats);
@@ -284,6 +306,8 @@ int main(int argc, char** argv) {
     bench::VolPackPeer peers[2];
     {
         bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
+        in.maxRayOpacity = swOptions.opaqueAlpha;
+        in.minVoxelOpacity = swOptions.transparentAlpha;
         for (bool rgb : {false, true}) {
             in.rgb = rgb;
             bench::VolPackPeer& peer = peers[rgb];
@@ -318,7 +342,7 @@ int main(int argc, char** argv) {
                            swImageFresh = swFresh.render(scene, camera, settings, lastStats);
                        }, {}, {}, {}, {}});
     // Into an 8-bit RGBA target, as VolPack's frame writes 8-bit pixels (the Image rows write 32 bytes a pixel).
-    ShearWarpRenderer sw8;
+    ShearWarpRenderer sw8(swOptions);
     Rgba8Image swImage8;
     entries.push_back({"shearwarp 1 thread, 8-bit", [&] {
                            settings.threads = 1;
