@@ -106,11 +106,12 @@ int main(int argc, char** argv) {
             }
             return argv[++i];
         };
-        auto fraction = [&](const std::string& text) {  // an opacity in [0, 1]
+        auto number = [&]() {  // the whole of the next argument as a number
+            const std::string text = next();
             char* end = nullptr;
             const double v = std::strtod(text.c_str(), &end);
-            if (text.empty() || *end != '\0' || !(v >= 0.0 && v <= 1.0)) {
-                std::fprintf(stderr, "%s takes an opacity in [0, 1], not '%s'\n", a.c_str(), text.c_str());
+            if (text.empty() || *end != '\0') {
+                std::fprintf(stderr, "%s takes a number, not '%s'\n", a.c_str(), text.c_str());
                 std::exit(2);
             }
             return v;
@@ -124,8 +125,8 @@ int main(int argc, char** argv) {
         else if (a == "--reps") reps = std::max(1, std::stoi(next()));
         else if (a == "--azimuth") azimuth = std::stod(next());
         else if (a == "--elevation") elevation = std::stod(next());
-        else if (a == "--opaque") swOptions.opaqueAlpha = fraction(next());
-        else if (a == "--transparent") swOptions.transparentAlpha = fraction(next());
+        else if (a == "--opaque") swOptions.opaqueAlpha = number();
+        else if (a == "--transparent") swOptions.transparentAlpha = number();
         else if (a == "--dump-levels") dumpLevels = next();
         else {
             std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] "
@@ -135,8 +136,9 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    if (!(swOptions.transparentAlpha < 1.0) || !(swOptions.opaqueAlpha > 0.0)) {
-        std::fprintf(stderr, "--transparent must be below 1 and --opaque above 0\n");
+    if (!(swOptions.opaqueAlpha > 0.0 && swOptions.opaqueAlpha <= 1.0) ||
+        !(swOptions.transparentAlpha >= 0.0 && swOptions.transparentAlpha < 1.0)) {
+        std::fprintf(stderr, "--opaque takes an opacity in (0, 1] and --transparent one in [0, 1)\n");
         return 2;
     }
     const std::filesystem::path ctPath = findCt(ctArg);
