@@ -95,7 +95,8 @@ def main():
             print(f"{n:12.0f}  {m.group(1)}: {m.group(2)[:100]}")
     print(f"total {sum(decades.values()):.0f}")
     for decade in sorted(decades, reverse=True):
-        print(f"  run {decade}-{decade * 10 - 1} times: {distinct[decade]} instructions, {decades[decade]:.0f} executed")
+        times = f"{decade}-{decade * 10 - 1} times" if decade else "less than once"
+        print(f"  run {times}: {distinct[decade]} instructions, {decades[decade]:.0f} executed")
 
 
 if __name__ == "__main__":
