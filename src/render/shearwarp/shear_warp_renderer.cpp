@@ -727,13 +727,14 @@ inline std::uint32_t packRgba8(const glm::dvec4& v) {
     return packRgba8(V4{float(v.r), float(v.g), float(v.b), float(v.a)});
 }
 
-// Asks for the cache line holding p. GCC 12's dead-code elimination drops __builtin_prefetch (and so _mm_prefetch)
-// from the warp's pixel loop, so on x86 the instruction is written out.
-inline void prefetchLine(const void* p) {
+// Asks for the cache line holding address p, which need not be inside any object (a prefetch never faults). GCC 12's
+// dead-code elimination drops __builtin_prefetch (and so _mm_prefetch) from the warp's pixel loop, so on x86 the
+// instruction is written out.
+inline void prefetchLine(std::uintptr_t p) {
 #if defined(__SSE2__) && defined(__GNUC__)
-    asm volatile("prefetcht0 %0" : : "m"(*static_cast<const char*>(p)));
+    asm volatile("prefetcht0 (%0)" : : "r"(p));
 #else
-    __builtin_prefetch(p, 0, 3);
+    __builtin_prefetch(reinterpret_cast<const void*>(p), 0, 3);
 #endif
 }
 
@@ -838,8 +839,8 @@ constexpr int kWarpPrefetchDistance = 8;
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. Parallel
 // projections: span(worker, begin, end, h0, out) may write a row's whole visible run [begin, end) itself (pixel x at
 // h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true;
-// otherwise, before each pixel, prefetch(u0, w0) is told the footprint kWarpPrefetchDistance pixels on, which may
-// lie outside the image.
+// otherwise, before each pixel, prefetch(u0, w0) is told the pixel's footprint, and may ask for the one
+// kWarpPrefetchDistance pixels on.
 template <class Out, class Pixel, class Span = NoRowSpan, class Prefetch = NoPrefetch>
 void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
               const Out& missed, Pixel&& pixel, Span&& span = Span{}, Prefetch&& prefetch = Prefetch{}) {
@@ -847,6 +848,10 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
     const glm::dmat3& fromImage = f.intermediateFromImage;
     const bool perspective = f.perspective;
     parallelFor(threads, settings.height, 8, [&](int y, int worker) {
+        // Copies in the row's own frame, which no store of the row can reach: the compiler keeps what they hold in
+        // registers (the originals are reached through references that the pixel stores might alias).
+        auto pixelHere = pixel;
+        auto prefetchHere = prefetch;
         Out* out = pixels + std::size_t(y) * settings.width;
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
         if (!perspective) {
@@ -855,11 +860,10 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
             streamFill(out + end, out + settings.width, missed);
             if (!span(worker, begin, end, h0, out)) {
                 FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, width, height);
-                const std::int64_t aheadU = kWarpPrefetchDistance * r.du, aheadW = kWarpPrefetchDistance * r.dw;
                 for (int x = begin; x < end; ++x, r.u += r.du, r.w += r.dw) {
-                    prefetch(FixedPointRow::whole(r.u + aheadU), FixedPointRow::whole(r.w + aheadW));
-                    pixel(FixedPointRow::whole(r.u), FixedPointRow::whole(r.w), FixedPointRow::fraction(r.u),
-                          FixedPointRow::fraction(r.w), out + x);
+                    const int u0 = FixedPointRow::whole(r.u), w0 = FixedPointRow::whole(r.w);
+                    prefetchHere(u0, w0);
+                    pixelHere(u0, w0, FixedPointRow::fraction(r.u), FixedPointRow::fraction(r.w), out + x);
                 }
             }
         } else {
@@ -875,7 +879,7 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
                     continue;
                 }
                 const int u0 = floorToInt(u), w0 = floorToInt(w);
-                pixel(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x);
+                pixelHere(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x);
             }
         }
 #if defined(__SSE2__)
@@ -1114,7 +1118,10 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     // A filtered footprint p over the background (clamped colour, p's alpha) into the target; the background pixel
     // where p is empty.
     const std::uint32_t background8 = packRgba8(backgroundPixel);
-    auto write = [&](const V4& p, auto* out) {
+    // The per-pixel lambdas capture by value, and warpRows copies them into each row: the target's 32-bit stores
+    // could otherwise alias the ints they read through references (the stride, the image's size), and the compiler
+    // reloaded those at every pixel.
+    auto write = [backgroundPixel, background4, background8](const V4& p, auto* out) {
         constexpr bool kDouble = std::is_same_v<std::remove_pointer_t<decltype(out)>, glm::dvec4>;
         if (p[3] == 0.0f) {
             if constexpr (kDouble) streamStore(out, backgroundPixel);
@@ -1140,9 +1147,11 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         }
     };
     // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw).
-    auto pixel = [&](int u0, int w0, float fu, float fw, auto* out) {
-        const V4* r0 = intermediate.row(w0) + u0;
-        const V4* r1 = intermediate.row(w0 + 1) + u0;
+    const V4* const origin = intermediate.row(0);  // intermediate pixel (0, 0)
+    const std::ptrdiff_t rowStride = intermediate.stride;
+    auto pixel = [origin, rowStride, write](int u0, int w0, float fu, float fw, auto* out) {
+        const V4* r0 = origin + w0 * rowStride + u0;
+        const V4* r1 = r0 + rowStride;
         const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
         const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
         write(top + splat(fw) * (bottom - top), out);
@@ -1185,11 +1194,17 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         }
         return true;
     };
-    // The footprint's two rows at (u0, w0), clamped to the image and its border.
-    auto prefetch = [&](int u0, int w0) {
-        const V4* p = intermediate.row(std::clamp(w0, -1, c.height - 1)) + std::clamp(u0, -1, c.width);
+    // The footprint kWarpPrefetchDistance pixels on, as an offset from this one's: the rounded step along the row, in
+    // whole rows and pixels. It may miss the true footprint by a pixel or a row (the pair of rows still covers it in
+    // the latter case), which costs a hint, not a result; and it may fall outside the image, which a prefetch allows.
+    const glm::dvec3 step = f.intermediateFromImage[0] * double(kWarpPrefetchDistance);
+    const std::ptrdiff_t aheadBytes =
+        (std::ptrdiff_t(std::lround(step.y)) * rowStride + std::ptrdiff_t(std::lround(step.x))) *
+        std::ptrdiff_t(sizeof(V4));
+    auto prefetch = [origin, rowStride, aheadBytes](int u0, int w0) {
+        const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(origin + w0 * rowStride + u0) + aheadBytes;
         prefetchLine(p);
-        prefetchLine(p + stride);
+        prefetchLine(p + rowStride * sizeof(V4));
     };
     if constexpr (std::is_same_v<Target, Image>)
         warpToImage(f, threads, settings, image, backgroundPixel, pixel, span, prefetch);
