@@ -382,7 +382,7 @@ struct ShadedScanline {
 
 // Calls f(begin, end) for each span of the union of a and b (b may be null), in order.
 template <class F>
-inline void forEachUnionSpan(const Spans& a, const Spans* b, F&& f) {
+__attribute__((always_inline)) inline void forEachUnionSpan(const Spans& a, const Spans* b, F&& f) {
     if (!b || b->empty()) {
         for (const auto& [begin, end] : a) f(begin, end);
         return;
@@ -545,14 +545,18 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // no other bookkeeping, and the union's size is the row's reached count.
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* row, std::int32_t* links,
                            const ShadedScanline& a, const ShadedScanline* b, float fj, Counters& counters) {
+    // The lambdas capture by value and return what they count: a local captured by reference has its address
+    // taken, and the compiler then keeps it in memory and reloads it after every store to the row that might alias it
+    // (the weights and the compositor's threshold are floats, as the row is).
     const RowCompositor compositeSample(c, row, links);
-    std::uint64_t taken = 0;
-    int reached = 0;
-    auto composite = [&](int begin, int end, auto&& sampleAt) {
-        reached += end - begin;
-        // Four pixels at a time where four in a row are not opaque, one at a time elsewhere.
+    const bool fourPixels = c.fourPixels;
+    // The samples taken in [begin, end): four pixels at a time where four in a row are not opaque, one at a time
+    // elsewhere.
+    auto composite = [compositeSample, links, fourPixels](int begin, int end, auto sampleAt)
+                         __attribute__((always_inline)) {
+        std::uint64_t taken = 0;
         for (int u = skipOpaque(links, begin); u < end;) {
-            if (c.fourPixels && u + 4 <= end && noneOpaque4(links, u)) {
+            if (fourPixels && u + 4 <= end && noneOpaque4(links, u)) {
                 const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
                 compositeSample.four(u, samples);
                 taken += 4;
@@ -563,16 +567,23 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
                 u = skipOpaque(links, u + 1);
             }
         }
+        return taken;
     };
     const V4 wa = splat(1.0f - fj), wb = splat(fj);
-    const V4* ha = a.h.data();
+    const V4* const ha = a.h.data();
+    std::uint64_t taken = 0;
+    int reached = 0;
     if (b) {
-        const V4* hb = b->h.data();
-        forEachUnionSpan(a.reach, &b->reach, [&](int begin, int end) {
-            composite(begin, end, [&](int u) { return wa * ha[u] + wb * hb[u]; });
+        const V4* const hb = b->h.data();
+        forEachUnionSpan(a.reach, &b->reach, [&taken, &reached, composite, wa, wb, ha, hb](int begin, int end) {
+            reached += end - begin;
+            taken += composite(begin, end, [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; });
         });
     } else {
-        for (const auto& [begin, end] : a.reach) composite(begin, end, [&](int u) { return wa * ha[u]; });
+        for (const auto& [begin, end] : a.reach) {
+            reached += end - begin;
+            taken += composite(begin, end, [wa, ha](int u) { return wa * ha[u]; });
+        }
     }
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
 }
