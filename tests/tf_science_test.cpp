@@ -214,6 +214,24 @@ TEST(BoundaryEmphasis, TableHasAThirdAxisOnlyWhenAWidgetUsesIt) {
     EXPECT_EQ(on.maxAlphaPerValue().size(), 256u);
 }
 
+TEST(TfTable, GreyColoursAsksEveryEntryOfBothTables) {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {100.0, 0.8}};
+    tf.colorPoints = {{0.0, glm::dvec3(0.2)}, {60.0, glm::dvec3(0.7)}, {100.0, glm::dvec3(1.0)}};
+    EXPECT_TRUE(rasterize(tf, 0.0, 100.0, 0.0, 1.0, 256).greyColours());
+    tf.colorPoints[1].rgb = {0.7, 0.7, 0.69};  // one channel off, between two grey points
+    EXPECT_FALSE(rasterize(tf, 0.0, 100.0, 0.0, 1.0, 256).greyColours());
+    // A grey widget with boundary emphasis: grey in both tables; an entry of the emphasis table off grey is enough.
+    TransferFunction emphasised;
+    emphasised.widgets = {emphasisRectangle(1.0, 5.0)};
+    emphasised.widgets[0].rgb = glm::dvec3(0.5);
+    TfTable table = rasterize(emphasised, 0.0, 100.0, 20.0, 1.0, 256, 32);
+    ASSERT_FALSE(table.emphasis.empty());
+    EXPECT_TRUE(table.greyColours());
+    table.emphasis.rgba[table.emphasis.rgba.size() / 2].g += 0.01f;
+    EXPECT_FALSE(table.greyColours());
+}
+
 TEST(BoundaryEmphasis, PresetJsonRoundTripAndOlderFilesStayWithout) {
     const nlohmann::json old = nlohmann::json::parse(R"({"name": "w", "widgets": [
         {"shape": "triangle", "center": 100, "width": 40, "height": 50, "opacity": 0.5, "color": [1, 0, 0]}]})");

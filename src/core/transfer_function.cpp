@@ -219,6 +219,13 @@ std::vector<float> TfTable::maxAlphaPerValue() const {
     return m;
 }
 
+bool TfTable::greyColours() const {
+    auto grey = [](const std::vector<glm::vec4>& entries) {
+        return std::all_of(entries.begin(), entries.end(), [](const glm::vec4& e) { return e.r == e.g && e.g == e.b; });
+    };
+    return grey(rgba) && grey(emphasis.rgba);
+}
+
 double TfTable::maxAlphaOver(double lo, double hi) const {
     auto maxOf = [](const std::vector<glm::vec4>& entries, int count, int i0, int i1) {
         double m = 0.0;

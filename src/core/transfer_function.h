@@ -143,6 +143,8 @@ struct TfTable {
     // Per value entry, the largest alpha over every gradient row (and every row of the emphasis table): a sample
     // whose two neighbouring value entries are 0 here is invisible whatever its gradient and f''.
     std::vector<float> maxAlphaPerValue() const;
+    // Whether every entry's colour is grey (r = g = b), in both tables: then so is every colour lookup() gives.
+    bool greyColours() const;
 
     EmphasisTable emphasis;  // empty unless the TF uses boundary emphasis
     bool usesSecondDerivative() const { return !emphasis.empty(); }

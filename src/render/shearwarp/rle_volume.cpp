@@ -97,6 +97,7 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         layoutRevision_ = revision_ + 1;  // encodings of an earlier volume are void as a whole
         pool_.clear();
         table_ = TfTable{};
+        greyColours_ = false;
         transparentAlpha_ = -1.0;
         normals_.assign(std::size_t(volume.voxelCount()), std::uint16_t(NormalTable::kZeroNormal));
         gradientMagnitude_.clear();
@@ -277,6 +278,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     }
     nonTransparent_ = count;
     table_ = table;
+    greyColours_ = table.greyColours();
     transparentAlpha_ = transparentAlpha;
     revision_ = next;
     stats.classifyMs = millisecondsSince(start);

@@ -82,6 +82,8 @@ public:
         return c->premultiplied[3] != 0 ? c : nullptr;
     }
     std::uint64_t nonTransparentVoxels() const { return nonTransparent_; }
+    // Whether every voxel's colour is grey (premultiplied r = g = b): the table's colours are.
+    bool greyColours() const { return greyColours_; }
     // Bumped whenever some voxel's classification may have changed.
     std::uint64_t revision() const { return revision_; }
     // The revision of the classification that last changed brick b (reclassified, or made transparent).
@@ -108,6 +110,7 @@ private:
     TfTable table_;                               // the table of the last classification
     double transparentAlpha_ = -1.0;
     std::uint64_t nonTransparent_ = 0;
+    bool greyColours_ = false;
     std::uint64_t revision_ = 0;
 };
 
