@@ -721,33 +721,53 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     }
 }
 
+// Renders `scene` at three views with both shears non-zero, with and without early termination (pixels made opaque
+// mid-row, which break runs and groups of pixels), with the default options and with `other`; expects the same image
+// and counts, bit for bit.
+void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other) {
+    for (const auto& [azimuth, elevation] : {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}}) {
+        for (bool terminate : {false, true}) {
+            RenderSettings settings;
+            settings.width = 64;
+            settings.height = 56;
+            settings.earlyTermination = terminate;
+            settings.terminationAlpha = 0.6;
+            const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
+            RenderStats defaultStats, otherStats;
+            ShearWarpRenderer byDefault, withOther(other);
+            const Image a = renderWith(byDefault, scene, camera, settings, &defaultStats);
+            const Image b = renderWith(withOther, scene, camera, settings, &otherStats);
+            SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
+            EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
+            EXPECT_EQ(defaultStats.samplesTaken, otherStats.samplesTaken);
+            EXPECT_EQ(defaultStats.samplesSkipped, otherStats.samplesSkipped);
+            EXPECT_GT(defaultStats.samplesTaken, 0u);
+        }
+    }
+}
+
 TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
     // Rows read from two shaded scanlines composite four pixels at a time (ShearWarpOptions::compositeFourPixels),
     // with the opacity correction, transmittance and opaque test four wide: the same float operations per pixel, so
-    // the image and the counts are those of one pixel at a time, bit for bit. Views with both shears non-zero (the
-    // four-wide path), with opaque pixels and early termination (groups broken by links).
+    // the image and the counts are those of one pixel at a time, bit for bit.
     ShearWarpOptions oneAtATime;
     oneAtATime.compositeFourPixels = false;
-    for (const Scene& scene : signalAndBallScenes()) {
-        for (const auto& [azimuth, elevation] : {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}}) {
-            for (bool terminate : {false, true}) {
-                RenderSettings settings;
-                settings.width = 64;
-                settings.height = 56;
-                settings.earlyTermination = terminate;
-                settings.terminationAlpha = 0.6;
-                const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
-                RenderStats fourStats, oneStats;
-                ShearWarpRenderer four, one(oneAtATime);
-                const Image a = renderWith(four, scene, camera, settings, &fourStats);
-                const Image b = renderWith(one, scene, camera, settings, &oneStats);
-                SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
-                EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
-                EXPECT_EQ(fourStats.samplesTaken, oneStats.samplesTaken);
-                EXPECT_EQ(fourStats.samplesSkipped, oneStats.samplesSkipped);
-                EXPECT_GT(fourStats.samplesTaken, 0u);
-            }
-        }
+    for (const Scene& scene : signalAndBallScenes()) expectDefaultOptionsGive(scene, oneAtATime);
+}
+
+TEST(ShearWarpRenderer, GreyPairShadingIsOneVoxelAtATime) {
+    // A grey TF under a grey light shades the scanlines read by two rows two voxels at a time
+    // (ShearWarpOptions::shadeGreyPairs), with both voxels' luminance and opacity in one register: the same products
+    // and sums, so the image and the counts are those of one voxel at a time, bit for bit. The two scenes made grey.
+    ShearWarpOptions oneAtATime;
+    oneAtATime.shadeGreyPairs = false;
+    for (Scene scene : signalAndBallScenes()) {
+        TransferFunction grey = scene.transferFunction();
+        for (auto& [value, rgb] : grey.colorPoints) rgb = glm::dvec3((rgb.r + rgb.g + rgb.b) / 3.0);
+        scene.setTransferFunction(grey);
+        scene.lights.front().color = glm::dvec3(1.0);
+        ASSERT_TRUE(scene.tfTable().greyColours());
+        expectDefaultOptionsGive(scene, oneAtATime);
     }
 }
 

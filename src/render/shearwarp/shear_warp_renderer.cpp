@@ -125,6 +125,7 @@ struct FrameContext {
     double unitDistance = 1.0;
     int width = 0, height = 0;
     bool fourPixels = true;  // ShearWarpOptions::compositeFourPixels
+    bool greyPairs = false;  // ShearWarpOptions::shadeGreyPairs, for a grey classification under grey lights
 };
 
 }  // namespace
@@ -174,6 +175,31 @@ inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table
     V4 r = c * splat(e.a) + splat(c[3] * e.s);
     r[3] = c[3];
     return r;
+}
+
+// shadeVoxel<GreyShade> of voxels v[0] and v[1] when their colours are grey (r = g = b), bit for bit: the two
+// luminances and opacities in one register, (r0, r1, alpha0, alpha1) (a0, a1, s0, s1), so that one multiply and one
+// add shade both (the same products, summed the same way), then each expanded to (L, L, L, alpha).
+inline void shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table, V4& first, V4& second) {
+#if defined(__SSE2__)
+    const __m128i q0 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v[0].premultiplied));
+    const __m128i q1 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v[1].premultiplied));
+    const __m128i q = _mm_unpacklo_epi16(q0, q1);                   // r0 r1 g0 g1 b0 b1 a0 a1, 16 bits each
+    const __m128i ra = _mm_shuffle_epi32(q, _MM_SHUFFLE(3, 3, 3, 0));  // r0 r1 a0 a1 in the low 64 bits
+    const __m128 c = _mm_mul_ps(_mm_cvtepi32_ps(_mm_unpacklo_epi16(ra, _mm_setzero_si128())),
+                                _mm_set1_ps(kClassifiedScale));
+    const __m128 e = _mm_loadh_pi(
+        _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&table[v[0].normal]))),
+        reinterpret_cast<const __m64*>(&table[v[1].normal]));                  // a0 s0 a1 s1
+    const __m128 p = _mm_mul_ps(c, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 1, 2, 0)));  // r0 a0, r1 a1, alpha0 s0, alpha1 s1
+    const __m128 l = _mm_add_ps(p, _mm_movehl_ps(p, p));                            // L0 L1
+    const __m128 la = _mm_unpacklo_ps(l, _mm_movehl_ps(c, c));                      // L0 alpha0 L1 alpha1
+    first = V4(_mm_shuffle_ps(la, la, _MM_SHUFFLE(1, 0, 0, 0)));
+    second = V4(_mm_shuffle_ps(la, la, _MM_SHUFFLE(3, 2, 2, 2)));
+#else
+    first = shadeVoxel(v, table);
+    second = shadeVoxel(v + 1, table);
+#endif
 }
 
 // Corrected / uncorrected opacity for a sample of opacity alpha > 0 (parallel projections: one spacing a frame),
@@ -413,6 +439,7 @@ struct ParallelSlice {
     int c = 0;            // p0(u) = u + c, the padded position of the voxel left of pixel u
     float fi = 0.0f;      // constant i weight
     int uBegin = 0, uEnd = 0;  // pixels of the slice that the box covers, [uBegin, uEnd)
+    bool greyPairs = false;    // FrameContext::greyPairs
 };
 
 // Calls f(start, end, v, ua, ue) for each non-transparent run [start, end) of padded scanline `scanline` of the slice
@@ -465,6 +492,17 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
             // The pixel right of the run's last voxel (p0 + 1 = end) takes w0 S[p0] + w1 0, when the box has it.
             const int inside = std::min(ue, end - s.c - 1);
             V4 left = u + s.c >= start ? shadeVoxel(v + u + s.c, table) : splat(0.0f);
+            if constexpr (std::is_same_v<Shade, GreyShade>) {
+                if (s.greyPairs) {
+                    for (; u + 1 < inside; u += 2) {
+                        V4 next, after;
+                        shadeGreyPair(v + u + s.c + 1, table, next, after);
+                        h[u] = w0 * left + w1 * next;
+                        h[u + 1] = w0 * next + w1 * after;
+                        left = after;
+                    }
+                }
+            }
             for (; u < inside; ++u) {
                 const V4 next = shadeVoxel(v + u + s.c + 1, table);
                 h[u] = w0 * left + w1 * next;
@@ -643,6 +681,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     s.fi = setup.fi;
     s.uBegin = setup.uFirst;
     s.uEnd = setup.uLast + 1;
+    s.greyPairs = c.greyPairs;
     const Shade* table = static_cast<const Shade*>(c.shade);
     const RleSlice& slice = *s.rle;
     const int nj = f.dims.y;
@@ -1068,6 +1107,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     c.width = f.intermediateSize.x;
     c.height = f.intermediateSize.y;
     c.fourPixels = options_.compositeFourPixels;
+    c.greyPairs = grey && classified_.greyColours() && options_.shadeGreyPairs;
     // Cleared to transparent and not opaque; the storage is kept from frame to frame (a fresh allocation of this
     // size is a fresh mapping, and its page faults cost more than the clearing).
     Intermediate& intermediate = *intermediate_;
