@@ -68,8 +68,9 @@ struct ShearWarpOptions {
     // Those rows composite four pixels at a time where four in a row are not opaque, bit for bit what one at a time
     // gives. false: one at a time (for tests to compare).
     bool compositeFourPixels = true;
-    // Grey TFs under grey lights: those scanlines are shaded two voxels at a time, with both voxels' luminance and
-    // opacity in one register, bit for bit what one at a time gives. false: one at a time (for tests to compare).
+    // Grey TFs under grey lights (or unshaded): the voxel scanlines that two rows read are shaded two voxels at a
+    // time, with both voxels' luminance and opacity in one register, bit for bit what one at a time gives. false: one
+    // at a time (for tests to compare).
     bool shadeGreyPairs = true;
 };
 
