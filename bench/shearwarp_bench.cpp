@@ -54,11 +54,6 @@ bool identical(const Image& a, const Image& b) {
     return true;
 }
 
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? 0.0 : v[v.size() / 2];
-}
-
 // CPU time of the calling thread, ms: on a shared machine a single-threaded frame's CPU time is what the frame cost,
 // where its wall time also counts the time other processes held the core.
 double threadCpuMs() {
@@ -91,6 +86,8 @@ std::filesystem::path findCt(const std::string& given) {
 
 
 }  // namespace
+
+using bench::median;
 
 int main(int argc, char** argv) {
     std::string ctArg, presetName, dumpLevels, outDir = "shearwarp_bench_out";

@@ -100,11 +100,6 @@ int main(int argc, char** argv) {
     RenderSettings settings;
     settings.width = settings.height = size;
     settings.threads = threads;
-    auto median = [](std::vector<double> v) {
-        if (v.empty()) return 0.0;
-        std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
-        return v[v.size() / 2];
-    };
     if (!volpack.empty()) {
 #ifdef VOLSCOPE_HAVE_VOLPACK
         bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
@@ -118,7 +113,7 @@ int main(int argc, char** argv) {
             const std::chrono::duration<double, std::milli> took = std::chrono::steady_clock::now() - start;
             if (n > 0) ms.push_back(took.count());
         }
-        std::printf("volpack %s, %d frames\nmedian ms: frame %.3f\n", volpack.c_str(), frames, median(ms));
+        std::printf("volpack %s, %d frames\nmedian ms: frame %.3f\n", volpack.c_str(), frames, bench::median(ms));
         return 0;
 #else
         std::fprintf(stderr, "--volpack: VolPack was not found when this was built "
@@ -146,7 +141,7 @@ int main(int argc, char** argv) {
     std::printf("%d frames, last: %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
                 "shearwarp_bench's first lines)\nmedian ms:", frames, (unsigned long long)stats.samplesTaken,
                 stats.extra["principal_axis"], stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
-    for (const auto& [stage, v] : times) std::printf(" %s %.3f", stage.c_str(), median(v));
+    for (const auto& [stage, v] : times) std::printf(" %s %.3f", stage.c_str(), bench::median(v));
     std::printf("\n");
     return 0;
 }

@@ -1,5 +1,9 @@
-// The scene shearwarp_bench and shearwarp_profile render: the CT head's bone ramp.
+// What shearwarp_bench and shearwarp_profile share: the scene they render (the CT head's bone ramp), and the median
+// they report.
 #pragma once
+
+#include <algorithm>
+#include <vector>
 
 #include "core/transfer_function.h"
 
@@ -12,6 +16,13 @@ inline TransferFunction boneRamp() {
     tf.opacityPoints = {{-3024.0, 0.0}, {300.0, 0.0}, {1500.0, 0.8}, {3071.0, 0.8}};
     tf.colorPoints = {{-3024.0, glm::dvec3(1.0)}, {3071.0, glm::dvec3(1.0)}};
     return tf;
+}
+
+// The upper median (the middle of an odd count), 0 for none.
+inline double median(std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+    return v[v.size() / 2];
 }
 
 }  // namespace volscope::bench

@@ -193,9 +193,10 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
     if (!r.ratios.empty()) {
         o << "\nvolscope / peer at matched error (each renderer's fastest variant with RMSE at most the peer's; < 1: "
              "volscope is faster). `ratio` divides the medians of the two measurements above, taken at different "
-             "times; `paired` is the median over rounds that time the peer and the variant in turn, the ratio taken within each round (peers that "
-             "render in this process only), and is the figure to quote on a shared machine:\n\n| scene | peer | peer "
-             "ms | peer RMSE | renderer | settings | ms | RMSE | ratio | paired (rounds x frames) |\n"
+             "times; `paired` is the median over rounds that time the peer and the variant in turn, the ratio taken "
+             "within each round (peers that render in this process only), and is the figure to quote on a shared "
+             "machine:\n\n| scene | peer | peer ms | peer RMSE | renderer | settings | ms | RMSE | ratio | paired "
+             "(rounds x frames) |\n"
              "|---|---|---|---|---|---|---|---|---|---|\n";
         for (const PeerRatio& p : r.ratios) {
             o << "| " << p.scene << " | " << p.peer << " | " << fixed(p.peerMs, 1) << " | " << sci(p.peerRmse) << " | "
