@@ -755,20 +755,86 @@ TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
     for (const Scene& scene : signalAndBallScenes()) expectDefaultOptionsGive(scene, oneAtATime);
 }
 
-TEST(ShearWarpRenderer, GreyPairShadingIsOneVoxelAtATime) {
-    // A grey TF under a grey light shades the scanlines read by two rows two voxels at a time
-    // (ShearWarpOptions::shadeGreyPairs), with both voxels' luminance and opacity in one register: the same products
-    // and sums, so the image and the counts are those of one voxel at a time, bit for bit. The two scenes made grey.
-    ShearWarpOptions oneAtATime;
-    oneAtATime.shadeGreyPairs = false;
-    for (Scene scene : signalAndBallScenes()) {
+// The two scenes made grey: every colour of the TF grey, a white light, a grey background.
+std::vector<Scene> greyScenes() {
+    std::vector<Scene> scenes = signalAndBallScenes();
+    for (Scene& scene : scenes) {
         TransferFunction grey = scene.transferFunction();
         for (auto& [value, rgb] : grey.colorPoints) rgb = glm::dvec3((rgb.r + rgb.g + rgb.b) / 3.0);
         scene.setTransferFunction(grey);
         scene.lights.front().color = glm::dvec3(1.0);
-        ASSERT_TRUE(scene.tfTable().greyColours());
-        expectDefaultOptionsGive(scene, oneAtATime);
+        scene.background = glm::dvec3(0.25);
     }
+    return scenes;
+}
+
+TEST(ShearWarpRenderer, GreyIntermediateIsTheColourPath) {
+    // A grey scene composites and warps luminance and opacity only (ShearWarpOptions::greyIntermediate), through the
+    // same float operations per channel as the colour pixels: the image (both targets) and the counts are the colour
+    // path's, bit for bit. Views sheared along both axes (rows read two scanlines, paired shading and four-pixel
+    // compositing), about a volume axis (rows read one scanline: fj = 0, and fi = 0 head-on), and with early
+    // termination at 0.6 (pixels made opaque mid-row).
+    ShearWarpOptions colour;
+    colour.greyIntermediate = false;
+    for (const Scene& scene : greyScenes()) {
+        ASSERT_TRUE(scene.tfTable().greyColours());
+        for (const auto& [azimuth, elevation] :
+             {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}, {0.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}}) {
+            for (bool terminate : {false, true}) {
+                RenderSettings settings;
+                settings.width = 64;
+                settings.height = 56;
+                settings.earlyTermination = terminate;
+                settings.terminationAlpha = 0.6;
+                const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
+                SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
+                ShearWarpRenderer grey, inColour(colour);
+                RenderStats greyStats, colourStats;
+                const Image a = renderWith(grey, scene, camera, settings, &greyStats);
+                const Image b = renderWith(inColour, scene, camera, settings, &colourStats);
+                EXPECT_EQ(greyStats.extra.at("grey_intermediate"), 1.0);
+                EXPECT_EQ(colourStats.extra.at("grey_intermediate"), 0.0);
+                EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
+                EXPECT_EQ(greyStats.samplesTaken, colourStats.samplesTaken);
+                EXPECT_EQ(greyStats.samplesSkipped, colourStats.samplesSkipped);
+                EXPECT_GT(greyStats.samplesTaken, 0u);
+                Rgba8Image greyBytes, colourBytes;
+                grey.renderInto(scene, camera, settings, greyStats, greyBytes);
+                inColour.renderInto(scene, camera, settings, colourStats, colourBytes);
+                EXPECT_EQ(greyBytes.pixels, colourBytes.pixels);
+            }
+        }
+    }
+}
+
+TEST(ShearWarpRenderer, GreyIntermediateOnlyWhereEveryColourIsGrey) {
+    // A colour in the TF, the light or the background, or a perspective view (whose samples are not shaded once per
+    // scanline), keeps colour pixels.
+    const Scene grey = greyScenes().front();
+    RenderSettings settings;
+    settings.width = 32;
+    settings.height = 28;
+    auto usesGrey = [&](const Scene& scene, Projection projection) {
+        RenderStats stats;
+        shearWarp(scene, cameraFor(scene.volume().geometry(), {projection, 30, 20, 0, 1}), settings, &stats);
+        return stats.extra.at("grey_intermediate") == 1.0;
+    };
+    EXPECT_TRUE(usesGrey(grey, Projection::Orthographic));
+    EXPECT_FALSE(usesGrey(grey, Projection::Perspective));
+    Scene colouredBackground = grey;
+    colouredBackground.background = glm::dvec3(0.25, 0.25, 0.3);
+    EXPECT_FALSE(usesGrey(colouredBackground, Projection::Orthographic));
+    Scene colouredLight = grey;
+    colouredLight.lights.front().color = glm::dvec3(1.0, 0.9, 1.0);
+    EXPECT_FALSE(usesGrey(colouredLight, Projection::Orthographic));
+    Scene colouredTf = grey;
+    TransferFunction tf = grey.transferFunction();
+    tf.colorPoints.front().rgb = glm::dvec3(0.5, 0.5, 0.6);
+    colouredTf.setTransferFunction(tf);
+    EXPECT_FALSE(usesGrey(colouredTf, Projection::Orthographic));
+    Scene unshaded = colouredLight;
+    unshaded.material.shade = false;  // the light's colour no longer matters
+    EXPECT_TRUE(usesGrey(unshaded, Projection::Orthographic));
 }
 
 TEST(ShearWarpRenderer, TransparentTfGivesExactlyTheBackground) {

@@ -25,6 +25,8 @@ namespace {
 // Four floats in one SIMD register (GCC/Clang vector extensions: SSE on x86-64, NEON on ARM).
 typedef float V4 __attribute__((vector_size(16)));
 typedef std::uint16_t V4u16 __attribute__((vector_size(8)));
+// Two floats: a grey pixel, (L, alpha).
+typedef float V2 __attribute__((vector_size(8)));
 
 // Entries of the opacity-correction table over alpha in [0, 1]; linear interpolation between them is within 1e-7
 // of the exact ratio for alpha < 0.99, and within 1e-4 in the last entry (where the ratio has a kink at alpha = 1).
@@ -39,6 +41,29 @@ double millisecondsSince(std::chrono::steady_clock::time_point start) {
 }
 
 V4 splat(float x) { return V4{x, x, x, x}; }
+
+// The intermediate image's pixels, and the shaded scanlines': premultiplied colour and opacity, V4 (r, g, b, alpha);
+// or, for a grey scene (grey classification, grey lights or none, grey background: ShearWarpOptions::greyIntermediate),
+// luminance and opacity, V2 (L, alpha). Each channel of a grey pixel goes through the same float operations as a
+// colour channel, so the grey path's image is the colour path's, bit for bit, in half the bytes and arithmetic.
+template <class P>
+inline P splatTo(float x) {
+    if constexpr (std::is_same_v<P, V4>) return V4{x, x, x, x};
+    else return V2{x, x};
+}
+template <class P>
+inline float alphaOf(const P& p) {
+    return p[sizeof(P) / sizeof(float) - 1];
+}
+inline V4 asColour(const V4& p) { return p; }
+inline V4 asColour(const V2& p) { return V4{p[0], p[0], p[0], p[1]}; }
+// Two grey pixels, p[0] and p[1], in one register (L0, alpha0, L1, alpha1), and back.
+inline V4 loadGreyPair(const V2* p) {
+    V4 r;
+    std::memcpy(&r, p, sizeof r);
+    return r;
+}
+inline void storeGreyPair(V2* p, const V4& r) { std::memcpy(p, &r, sizeof r); }
 
 // Walks one RLE scanline forward: at(p) is the voxel at padded position p, or nullptr when it is transparent.
 // Positions asked for never decrease; pair(p) asks for p and p + 1 and stays at p's run, so that the next pair may
@@ -125,19 +150,26 @@ struct FrameContext {
     double unitDistance = 1.0;
     int width = 0, height = 0;
     bool fourPixels = true;  // ShearWarpOptions::compositeFourPixels
-    bool greyPairs = false;  // ShearWarpOptions::shadeGreyPairs, for a grey classification under grey lights
 };
 
 }  // namespace
 
 // The intermediate image, with a border of one transparent pixel all round so that the warp's bilinear filter needs
-// no bounds checks: pixel (u, w) is at pixels[(w + 1) * stride + u + 1], stride = width + 2.
+// no bounds checks: pixel (u, w) is at row<P>(0)[w * stride + u], stride = width + 2, P the frame's pixel (V4, or V2
+// for a grey scene: the same storage, of which it uses half).
 struct ShearWarpRenderer::Intermediate {
     int stride = 0;
-    std::vector<V4> pixels;
+    std::vector<V4> storage;
     std::vector<std::int32_t> links;  // opaquePixelLinks, (width + 1) per row: 0 = not opaque; the last is a sentinel
-    V4* row(int w) { return pixels.data() + std::size_t(w + 1) * stride + 1; }
-    const V4* row(int w) const { return pixels.data() + std::size_t(w + 1) * stride + 1; }
+    template <class P>
+    P* row(int w) {
+        return reinterpret_cast<P*>(storage.data()) + std::size_t(w + 1) * stride + 1;
+    }
+    // Rows [w0, w1), borders included, to transparent.
+    template <class P>
+    void clearRows(int w0, int w1) {
+        std::fill(row<P>(w0) - 1, row<P>(w1) - 1, splatTo<P>(0.0f));
+    }
 };
 
 namespace {
@@ -177,10 +209,23 @@ inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table
     return r;
 }
 
-// shadeVoxel<GreyShade> of voxels v[0] and v[1] when their colours are grey (r = g = b), bit for bit: the two
-// luminances and opacities in one register, (r0, r1, alpha0, alpha1) (a0, a1, s0, s1), so that one multiply and one
-// add shade both (the same products, summed the same way), then each expanded to (L, L, L, alpha).
-inline void shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table, V4& first, V4& second) {
+// A grey voxel (r = g = b) shaded as a grey pixel: shadeVoxel<GreyShade>'s r and alpha, by the same operations.
+inline V2 shadeLuminance(const ClassifiedVoxel* v, const GreyShade* table) {
+    const V4 c = premultipliedColor(v);
+    const GreyShade e = table[v->normal];
+    return V2{c[0] * e.a + c[3] * e.s, c[3]};
+}
+
+// The shaded voxel as a pixel of type P (a grey pixel only under grey lights).
+template <class P, class Shade>
+inline P shaded(const ClassifiedVoxel* v, const Shade* table) {
+    if constexpr (std::is_same_v<P, V4>) return shadeVoxel(v, table);
+    else return shadeLuminance(v, table);
+}
+
+// shadeLuminance of voxels v[0] and v[1], bit for bit, as two grey pixels in one register: both luminances and
+// opacities as (r0, r1, alpha0, alpha1) times (a0, a1, s0, s1), so that one multiply and one add shade both.
+inline V4 shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table) {
 #if defined(__SSE2__)
     const __m128i q0 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v[0].premultiplied));
     const __m128i q1 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v[1].premultiplied));
@@ -193,12 +238,10 @@ inline void shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table, V4& 
         reinterpret_cast<const __m64*>(&table[v[1].normal]));                  // a0 s0 a1 s1
     const __m128 p = _mm_mul_ps(c, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 1, 2, 0)));  // r0 a0, r1 a1, alpha0 s0, alpha1 s1
     const __m128 l = _mm_add_ps(p, _mm_movehl_ps(p, p));                            // L0 L1
-    const __m128 la = _mm_unpacklo_ps(l, _mm_movehl_ps(c, c));                      // L0 alpha0 L1 alpha1
-    first = V4(_mm_shuffle_ps(la, la, _MM_SHUFFLE(1, 0, 0, 0)));
-    second = V4(_mm_shuffle_ps(la, la, _MM_SHUFFLE(3, 2, 2, 2)));
+    return V4(_mm_unpacklo_ps(l, _mm_movehl_ps(c, c)));                             // L0 alpha0 L1 alpha1
 #else
-    first = shadeVoxel(v, table);
-    second = shadeVoxel(v + 1, table);
+    const V2 first = shadeLuminance(v, table), second = shadeLuminance(v + 1, table);
+    return V4{first[0], first[1], second[0], second[1]};
 #endif
 }
 
@@ -281,7 +324,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
     a.init(slice, j0 + 1);
     b.init(slice, j0 + 2);
     const Shade* table = static_cast<const Shade*>(c.shade);
-    V4* row = image.row(w);
+    V4* row = image.row<V4>(w);
     std::int32_t* links = image.links.data() + std::size_t(w) * (c.width + 1);
 
     const int iShift = s.iShift;
@@ -389,16 +432,17 @@ struct Spans {
     const std::pair<int, int>& operator[](int n) const { return items[n]; }
 };
 
-// A voxel scanline of one slice, shaded and interpolated along i, per intermediate pixel.
+// A voxel scanline of one slice, shaded and interpolated along i, per intermediate pixel (of type P).
+template <class P>
 struct ShadedScanline {
     int scanline = -1;  // padded scanline index in the slice; -1: none
-    std::vector<V4> h;  // per pixel u of the intermediate row; zero outside `spans`
+    std::vector<P> h;   // per pixel u of the intermediate row; zero outside `spans`
     Spans spans;        // where h was written: `reach` less the pixels opaque in every row that reads it
     Spans reach;        // the pixels a non-transparent voxel of the scanline reaches
 
     void reset(int width) {
         scanline = -1;
-        h.assign(std::size_t(width), splat(0.0f));
+        h.assign(std::size_t(width), splatTo<P>(0.0f));
         spans.reserve((width + 1) / 2 + 1);
         reach.reserve((width + 1) / 2 + 1);
         spans.clear();
@@ -439,7 +483,6 @@ struct ParallelSlice {
     int c = 0;            // p0(u) = u + c, the padded position of the voxel left of pixel u
     float fi = 0.0f;      // constant i weight
     int uBegin = 0, uEnd = 0;  // pixels of the slice that the box covers, [uBegin, uEnd)
-    bool greyPairs = false;    // FrameContext::greyPairs
 };
 
 // Calls f(start, end, v, ua, ue) for each non-transparent run [start, end) of padded scanline `scanline` of the slice
@@ -465,20 +508,20 @@ inline void forEachReachingRun(const ParallelSlice& s, int scanline, F&& f) {
 
 // Shades voxel scanline `scanline` of the slice into `out`, where a pixel is not opaque in one of the rows that will
 // read it (their opaque-pixel links: `readers`, one or two; opacity only grows, so what is skipped now is never read).
-template <class Shade>
+template <class Shade, class P>
 void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std::int32_t* const (&readers)[2],
-                   ShadedScanline& out) {
-    for (const auto& [b, e] : out.spans) std::fill(out.h.begin() + b, out.h.begin() + e, splat(0.0f));
+                   ShadedScanline<P>& out) {
+    for (const auto& [b, e] : out.spans) std::fill(out.h.begin() + b, out.h.begin() + e, splatTo<P>(0.0f));
     out.spans.clear();
     out.reach.clear();
     out.scanline = scanline;
-    const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
+    const P w0 = splatTo<P>(1.0f - s.fi), w1 = splatTo<P>(s.fi);
     std::int32_t* const linksA = readers[0];
     std::int32_t* const linksB = readers[1];
     auto nextVisible = [&](int u) {
         return linksB ? std::min(skipOpaque(linksA, u), skipOpaque(linksB, u)) : skipOpaque(linksA, u);
     };
-    V4* h = out.h.data();
+    P* h = out.h.data();
     forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
         out.reach.append(ua, ue);
         // From the first pixel a reader sees to the run's end: checking each pixel's links costs more than shading
@@ -487,62 +530,93 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
         if (u >= ue) return;
         const int first = u;
         if (s.fi == 0.0f) {  // h[u] = S[p0(u)], exactly what the interpolation gives
-            for (; u < ue; ++u) h[u] = shadeVoxel(v + u + s.c, table);
+            for (; u < ue; ++u) h[u] = shaded<P>(v + u + s.c, table);
         } else {
             // The pixel right of the run's last voxel (p0 + 1 = end) takes w0 S[p0] + w1 0, when the box has it.
             const int inside = std::min(ue, end - s.c - 1);
-            V4 left = u + s.c >= start ? shadeVoxel(v + u + s.c, table) : splat(0.0f);
-            if constexpr (std::is_same_v<Shade, GreyShade>) {
-                if (s.greyPairs) {
-                    for (; u + 1 < inside; u += 2) {
-                        V4 next, after;
-                        shadeGreyPair(v + u + s.c + 1, table, next, after);
-                        h[u] = w0 * left + w1 * next;
-                        h[u + 1] = w0 * next + w1 * after;
-                        left = after;
-                    }
+            P left = u + s.c >= start ? shaded<P>(v + u + s.c, table) : splatTo<P>(0.0f);
+            if constexpr (std::is_same_v<P, V2>) {
+                // Two pixels a step, from the voxels right of each, (S[p0 + 1], S[p0 + 2]), and the pair left of
+                // them, (S[p0], S[p0 + 1]).
+                const V4 w0Pair = splat(w0[0]), w1Pair = splat(w1[0]);
+                for (; u + 1 < inside; u += 2) {
+                    const V4 right = shadeGreyPair(v + u + s.c + 1, table);
+                    const V4 leftPair{left[0], left[1], right[0], right[1]};
+                    storeGreyPair(h + u, w0Pair * leftPair + w1Pair * right);
+                    left = V2{right[2], right[3]};
                 }
             }
             for (; u < inside; ++u) {
-                const V4 next = shadeVoxel(v + u + s.c + 1, table);
+                const P next = shaded<P>(v + u + s.c + 1, table);
                 h[u] = w0 * left + w1 * next;
                 left = next;
             }
-            if (u < ue) h[u++] = w0 * left + w1 * splat(0.0f);
+            if (u < ue) h[u++] = w0 * left + w1 * splatTo<P>(0.0f);
         }
         out.spans.append(first, u);
     });
 }
 
-// Composites parallel-projection samples into one intermediate row (front to back, opacity corrected for the slice
-// spacing) and marks pixels opaque when they become so. A local copy of what it reads, so that the compiler keeps it in
-// registers across the row's stores.
+// Composites parallel-projection samples into one intermediate row of pixels P (front to back, opacity corrected for
+// the slice spacing) and marks pixels opaque when they become so. A local copy of what it reads, so that the compiler
+// keeps it in registers across the row's stores.
+template <class P>
 struct RowCompositor {
-    V4* row;
+    P* row;
     std::int32_t* links;
     const float* alphaCorrection;
     float opaqueAlpha;
 
-    RowCompositor(const FrameContext& c, V4* row, std::int32_t* links)
+    RowCompositor(const FrameContext& c, P* row, std::int32_t* links)
         : row(row), links(links), alphaCorrection(c.alphaCorrection), opaqueAlpha(c.opaqueAlpha) {}
-    void operator()(int u, const V4& sample) const {
-        const float alpha = sample[3];
+    void operator()(int u, const P& sample) const {
+        const float alpha = alphaOf(sample);
         if (alpha > 0.0f) {
             const float ratio = correctionRatio(alphaCorrection, alpha);
-            V4& pixel = row[u];
-            pixel += splat((1.0f - pixel[3]) * ratio) * sample;
-            if (pixel[3] >= opaqueAlpha) links[u] = 1;
+            P& pixel = row[u];
+            pixel += splatTo<P>((1.0f - alphaOf(pixel)) * ratio) * sample;
+            if (alphaOf(pixel) >= opaqueAlpha) links[u] = 1;
         }
     }
     // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
     // part (the correction, the transmittance, the opaque test) four pixels wide. A sample of zero opacity, which the
     // call above skips, is zero in every channel (premultiplied colour), and adding it leaves the pixel as it is.
     // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.)
+    // Colour pixels: the four samples.
     void four(int u, const V4 (&sample)[4]) const {
 #if defined(__SSE2__)
         V4* pixel = row + u;
         const V4 alpha{sample[0][3], sample[1][3], sample[2][3], sample[3][3]};
         const V4 pixelAlpha{pixel[0][3], pixel[1][3], pixel[2][3], pixel[3][3]};
+        const V4 t = transmittedRatio(alpha, pixelAlpha);
+        for (int n = 0; n < 4; ++n) pixel[n] += splat(t[n]) * sample[n];
+        markOpaque(u, alpha, pixelAlpha, t);
+#else
+        for (int n = 0; n < 4; ++n) (*this)(u + n, sample[n]);
+#endif
+    }
+    // Grey pixels: the samples of pixels u, u + 1 and of u + 2, u + 3 as two pairs (L, alpha, L, alpha).
+    void four(int u, const V4& samples01, const V4& samples23) const {
+#if defined(__SSE2__)
+        V2* pixel = row + u;
+        const V4 pixels01 = loadGreyPair(pixel), pixels23 = loadGreyPair(pixel + 2);
+        const V4 alpha(_mm_shuffle_ps(__m128(samples01), __m128(samples23), _MM_SHUFFLE(3, 1, 3, 1)));
+        const V4 pixelAlpha(_mm_shuffle_ps(__m128(pixels01), __m128(pixels23), _MM_SHUFFLE(3, 1, 3, 1)));
+        const V4 t = transmittedRatio(alpha, pixelAlpha);
+        storeGreyPair(pixel, pixels01 + V4(_mm_unpacklo_ps(__m128(t), __m128(t))) * samples01);
+        storeGreyPair(pixel + 2, pixels23 + V4(_mm_unpackhi_ps(__m128(t), __m128(t))) * samples23);
+        markOpaque(u, alpha, pixelAlpha, t);
+#else
+        (*this)(u, V2{samples01[0], samples01[1]});
+        (*this)(u + 1, V2{samples01[2], samples01[3]});
+        (*this)(u + 2, V2{samples23[0], samples23[1]});
+        (*this)(u + 3, V2{samples23[2], samples23[3]});
+#endif
+    }
+
+#if defined(__SSE2__)
+    // (1 - the pixels' opacity) times the correction ratio of the samples' opacity: what each sample is weighted by.
+    V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha) const {
         const V4 x = alpha * splat(float(kAlphaEntries));
         // min(int(x), last) as int(min(x, last)): the same for x >= 0 (a NaN would take the last entry)
         const __m128i e = _mm_cvttps_epi32(_mm_min_ps(__m128(x), _mm_set1_ps(float(kAlphaEntries - 1))));
@@ -555,16 +629,16 @@ struct RowCompositor {
         const __m128 p01 = _mm_unpacklo_ps(pair(0), pair(1)), p23 = _mm_unpacklo_ps(pair(2), pair(3));
         const V4 value = V4(_mm_movelh_ps(p01, p23)), slope = V4(_mm_movehl_ps(p23, p01));
         const V4 ratio = value + (x - V4(_mm_cvtepi32_ps(e))) * slope;
-        const V4 t = (splat(1.0f) - pixelAlpha) * ratio;
-        for (int n = 0; n < 4; ++n) pixel[n] += splat(t[n]) * sample[n];
+        return (splat(1.0f) - pixelAlpha) * ratio;
+    }
+    // Marks the pixels whose opacity the samples brought to the threshold.
+    void markOpaque(int u, const V4& alpha, const V4& pixelAlpha, const V4& t) const {
         const int opaque = _mm_movemask_ps(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha)));
         if (opaque)
             for (int n = 0; n < 4; ++n)
                 if (opaque >> n & 1) links[u + n] = 1;
-#else
-        for (int n = 0; n < 4; ++n) (*this)(u + n, sample[n]);
-#endif
     }
+#endif
 };
 
 // Whether none of pixels u..u + 3 is opaque.
@@ -581,22 +655,27 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // its weight is 0) over the union of their reach. Every pixel there that is not opaque in this row was shaded by each
 // scanline that reaches it (this row reads both), and h is zero where a scanline does not reach; so the loop needs
 // no other bookkeeping, and the union's size is the row's reached count.
-inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* row, std::int32_t* links,
-                           const ShadedScanline& a, const ShadedScanline* b, float fj, Counters& counters) {
+template <class P>
+inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row, std::int32_t* links,
+                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Counters& counters) {
     // The lambdas capture by value and return what they count: a local captured by reference has its address
     // taken, and the compiler then keeps it in memory and reloads it after every store to the row that might alias it
     // (the weights and the compositor's threshold are floats, as the row is).
-    const RowCompositor compositeSample(c, row, links);
+    const RowCompositor<P> compositeSample(c, row, links);
     const bool fourPixels = c.fourPixels;
     // The samples taken in [begin, end): four pixels at a time where four in a row are not opaque, one at a time
-    // elsewhere.
-    auto composite = [compositeSample, links, fourPixels](int begin, int end, auto sampleAt)
+    // elsewhere. sampleAt(u) is pixel u's sample; pairAt(u), for grey pixels, those of u and u + 1 in one register.
+    auto composite = [compositeSample, links, fourPixels](int begin, int end, auto sampleAt, auto pairAt)
                          __attribute__((always_inline)) {
         std::uint64_t taken = 0;
         for (int u = skipOpaque(links, begin); u < end;) {
             if (fourPixels && u + 4 <= end && noneOpaque4(links, u)) {
-                const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
-                compositeSample.four(u, samples);
+                if constexpr (std::is_same_v<P, V4>) {
+                    const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
+                    compositeSample.four(u, samples);
+                } else {
+                    compositeSample.four(u, pairAt(u), pairAt(u + 2));
+                }
                 taken += 4;
                 u = skipOpaque(links, u + 4);
             } else {
@@ -607,20 +686,31 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
         }
         return taken;
     };
-    const V4 wa = splat(1.0f - fj), wb = splat(fj);
-    const V4* const ha = a.h.data();
+    const P wa = splatTo<P>(1.0f - fj), wb = splatTo<P>(fj);
+    const V4 waPair = splat(1.0f - fj), wbPair = splat(fj);
+    const P* const ha = a.h.data();
     std::uint64_t taken = 0;
     int reached = 0;
     if (b) {
-        const V4* const hb = b->h.data();
-        forEachUnionSpan(a.reach, &b->reach, [&taken, &reached, composite, wa, wb, ha, hb](int begin, int end) {
+        const P* const hb = b->h.data();
+        auto sampleAt = [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; };
+        auto pairAt = [waPair, wbPair, ha, hb](int u) {
+            if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u) + wbPair * loadGreyPair(hb + u);
+            else return V4{};  // colour pixels composite four samples of sampleAt
+        };
+        forEachUnionSpan(a.reach, &b->reach, [&taken, &reached, composite, sampleAt, pairAt](int begin, int end) {
             reached += end - begin;
-            taken += composite(begin, end, [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; });
+            taken += composite(begin, end, sampleAt, pairAt);
         });
     } else {
+        auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
+        auto pairAt = [waPair, ha](int u) {
+            if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u);
+            else return V4{};
+        };
         for (const auto& [begin, end] : a.reach) {
             reached += end - begin;
-            taken += composite(begin, end, [wa, ha](int u) { return wa * ha[u]; });
+            taken += composite(begin, end, sampleAt, pairAt);
         }
     }
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
@@ -631,11 +721,11 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, V4* ro
 // would be wasted. Such a row is shaded and composited in one pass over the scanline's non-transparent runs and the
 // row's non-opaque pixels, as VolPack does, carrying the right voxel's shading to the next pixel. The sample is the
 // one compositeSpans would take (w0 S[p0] + w1 S[p0 + 1], zero outside the runs), bit for bit.
-template <class Shade>
-void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, V4* row,
+template <class Shade, class P>
+void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, P* row,
                        std::int32_t* links, Counters& counters) {
-    const V4 w0 = splat(1.0f - s.fi), w1 = splat(s.fi);
-    const RowCompositor compositeSample(c, row, links);
+    const P w0 = splatTo<P>(1.0f - s.fi), w1 = splatTo<P>(s.fi);
+    const RowCompositor<P> compositeSample(c, row, links);
     std::uint64_t taken = 0;
     int reached = 0;
     forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
@@ -643,16 +733,16 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
         if (s.fi == 0.0f) {
             forEachNonOpaque(links, ua, ue, [&](int u) {
                 ++taken;
-                compositeSample(u, shadeVoxel(v + u + s.c, table));
+                compositeSample(u, shaded<P>(v + u + s.c, table));
             });
             return;
         }
         int carried = INT_MIN;  // the pixel whose right voxel `right` holds
-        V4 right = splat(0.0f);
+        P right = splatTo<P>(0.0f);
         forEachNonOpaque(links, ua, ue, [&](int u) {
             const int p0 = u + s.c;
-            const V4 left = u == carried + 1 ? right : p0 >= start ? shadeVoxel(v + p0, table) : splat(0.0f);
-            right = p0 + 1 < end ? shadeVoxel(v + p0 + 1, table) : splat(0.0f);
+            const P left = u == carried + 1 ? right : p0 >= start ? shaded<P>(v + p0, table) : splatTo<P>(0.0f);
+            right = p0 + 1 < end ? shaded<P>(v + p0 + 1, table) : splatTo<P>(0.0f);
             carried = u;
             ++taken;
             compositeSample(u, w0 * left + w1 * right);
@@ -669,9 +759,9 @@ inline int floorToInt(double x) {
 
 // Composites slice k into rows [w0, w1) of the intermediate image (parallel projections). `scratch` holds two
 // scanlines, reused from row to row: row w's lower scanline is row w + 1's upper one.
-template <class Shade>
+template <class Shade, class P>
 void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1,
-                           ShadedScanline (&scratch)[2], Counters& counters) {
+                           ShadedScanline<P> (&scratch)[2], Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
     const SliceSetup setup = setupSlice(c, k);
     if (setup.uFirst > setup.uLast) return;
@@ -681,7 +771,6 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     s.fi = setup.fi;
     s.uBegin = setup.uFirst;
     s.uEnd = setup.uLast + 1;
-    s.greyPairs = c.greyPairs;
     const Shade* table = static_cast<const Shade*>(c.shade);
     const RleSlice& slice = *s.rle;
     const int nj = f.dims.y;
@@ -693,11 +782,11 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     scratch[0].scanline = scratch[1].scanline = -1;  // their spans are still to be cleared
     // The scanline `index`, shaded now unless a scratch buffer holds it; shading replaces the buffer that holds
     // neither `keep` nor `next` (the one that will be wanted next) where it can.
-    auto scanline = [&](int index, int keep, int next, std::int32_t* const (&readers)[2]) -> const ShadedScanline& {
-        for (ShadedScanline& x : scratch)
+    auto scanline = [&](int index, int keep, int next, std::int32_t* const (&readers)[2]) -> const ShadedScanline<P>& {
+        for (ShadedScanline<P>& x : scratch)
             if (x.scanline == index) return x;
         const int held = scratch[0].scanline;
-        ShadedScanline& x = held >= 0 && (held == keep || held == next) ? scratch[1] : scratch[0];
+        ShadedScanline<P>& x = held >= 0 && (held == keep || held == next) ? scratch[1] : scratch[0];
         shadeScanline(s, index, table, readers, x);
         return x;
     };
@@ -730,17 +819,28 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
             continue;
         }
         if (fj == 0.0f) {  // fj is the slice's: no row of it reads a second scanline
-            compositeScanline(c, s, upper, table, image.row(w), links(w), counters);
+            compositeScanline(c, s, upper, table, image.row<P>(w), links(w), counters);
             continue;
         }
         // Readers: the upper scanline is this row's last use of it (row w - 1 is done, or another band's); the lower
         // one is read again by row w + 1 when that row is in this band.
         std::int32_t* const upperReaders[2] = {links(w), nullptr};
         std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
-        const ShadedScanline& a = scanline(upper, -1, lower, upperReaders);
-        const ShadedScanline* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
-        compositeSpans(c, s, image.row(w), links(w), a, b, fj, counters);
+        const ShadedScanline<P>& a = scanline(upper, -1, lower, upperReaders);
+        const ShadedScanline<P>* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
+        compositeSpans(c, s, image.row<P>(w), links(w), a, b, fj, counters);
     }
+}
+
+// Composites every slice into rows [w0, w1) (parallel projections), in pixels P.
+template <class Shade, class P>
+void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int w1, Counters& counters) {
+    ShadedScanline<P> scratch[2];
+    scratch[0].reset(c.width);
+    scratch[1].reset(c.width);
+    const ShearWarpFactorization& f = *c.f;
+    for (int n = 0; n < f.sliceCount; ++n)
+        compositeBandParallel<Shade, P>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters);
 }
 
 // The final image is written with streaming stores: 32 bytes a pixel, 8 MB at 512^2, written and not read again
@@ -1107,35 +1207,38 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     c.width = f.intermediateSize.x;
     c.height = f.intermediateSize.y;
     c.fourPixels = options_.compositeFourPixels;
-    c.greyPairs = grey && classified_.greyColours() && options_.shadeGreyPairs;
+    const bool scanlines = !f.perspective && options_.shadeScanlinesOnce;
+    const glm::dvec3 background = scene.background;
+    // Luminance and opacity only, where every colour in the frame is grey (see splatTo): the paths that shade scanlines
+    // once (the per-sample path of perspective views keeps colour pixels).
+    const bool greyIntermediate = options_.greyIntermediate && scanlines && grey && classified_.greyColours() &&
+                                  background.r == background.g && background.g == background.b;
     // Cleared to transparent and not opaque; the storage is kept from frame to frame (a fresh allocation of this
     // size is a fresh mapping, and its page faults cost more than the clearing).
     Intermediate& intermediate = *intermediate_;
     intermediate.stride = c.width + 2;
     // Each band clears its own rows just before compositing them (in parallel, and into the cache it is about to
     // work in); the border rows above and below are cleared here.
-    intermediate.pixels.resize(std::size_t(intermediate.stride) * (c.height + 2));
+    intermediate.storage.resize(std::size_t(intermediate.stride) * (c.height + 2));
     intermediate.links.resize(std::size_t(c.width + 1) * c.height);
-    std::fill(intermediate.row(-1) - 1, intermediate.row(0) - 1, splat(0.0f));
-    std::fill(intermediate.row(c.height) - 1, intermediate.row(c.height + 1) - 1, splat(0.0f));
+    auto clearRows = [&](int w0, int w1) {
+        greyIntermediate ? intermediate.clearRows<V2>(w0, w1) : intermediate.clearRows<V4>(w0, w1);
+    };
+    clearRows(-1, 0);
+    clearRows(c.height, c.height + 1);
     const int bands = std::clamp(kBandsPerThread * threads, 1, std::max(1, c.height));
     const int bandRows = (c.height + bands - 1) / bands;
     std::vector<Counters> counters(threads);
-    const bool scanlines = !f.perspective && options_.shadeScanlinesOnce;
     parallelFor(threads, bands, 1, [&](int band, int worker) {
         const int w0 = std::min(c.height, band * bandRows), w1 = std::min(c.height, w0 + bandRows);
-        std::fill(intermediate.row(w0) - 1, intermediate.row(w1) - 1, splat(0.0f));
+        clearRows(w0, w1);
         std::fill(intermediate.links.begin() + std::ptrdiff_t(w0) * (c.width + 1),
                   intermediate.links.begin() + std::ptrdiff_t(w1) * (c.width + 1), 0);
         if (scanlines) {
-            ShadedScanline scratch[2];
-            scratch[0].reset(c.width);
-            scratch[1].reset(c.width);
-            for (int n = 0; n < f.sliceCount; ++n) {
-                const int k = f.firstSlice + n * f.sliceStep;
-                grey ? compositeBandParallel<GreyShade>(c, k, intermediate, w0, w1, scratch, counters[worker])
-                     : compositeBandParallel<ShadeEntry>(c, k, intermediate, w0, w1, scratch, counters[worker]);
-            }
+            Counters& mine = counters[worker];
+            if (greyIntermediate) compositeBandSlices<GreyShade, V2>(c, intermediate, w0, w1, mine);
+            else if (grey) compositeBandSlices<GreyShade, V4>(c, intermediate, w0, w1, mine);
+            else compositeBandSlices<ShadeEntry, V4>(c, intermediate, w0, w1, mine);
             return;
         }
         for (int n = 0; n < f.sliceCount; ++n) {
@@ -1161,7 +1264,6 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
 
     // --- Warp --------------------------------------------------------------------------------------------------
     start = std::chrono::steady_clock::now();
-    const glm::dvec3 background = scene.background;
     const glm::dvec4 backgroundPixel(background, 0.0);
     // FrontToBack::over (colour + (1 - alpha) background, clamped to [0, 1]) in float, on the filtered pixel's
     // four channels at once: the intermediate image is float already, and this is the warp's per-pixel cost.
@@ -1197,16 +1299,6 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             *out = packRgba8(o);
         }
     };
-    // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw).
-    const V4* const origin = intermediate.row(0);  // intermediate pixel (0, 0)
-    const std::ptrdiff_t rowStride = intermediate.stride;
-    auto pixel = [origin, rowStride, write](int u0, int w0, float fu, float fw, auto* out) {
-        const V4* r0 = origin + w0 * rowStride + u0;
-        const V4* r1 = r0 + rowStride;
-        const V4 top = r0[0] + splat(fu) * (r0[1] - r0[0]);
-        const V4 bottom = r1[0] + splat(fu) * (r1[1] - r1[0]);
-        write(top + splat(fw) * (bottom - top), out);
-    };
     // Separable warps. Where a row of the final image runs along an intermediate row (w constant along x: dx.y = 0)
     // or column (u constant: dx.x = 0, the head-on view of a volume stored head to foot), all its pixels read the same
     // pair of intermediate rows (or columns) at the same weight. The pair is lerped once per intermediate pixel the
@@ -1216,51 +1308,78 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     const bool alongRows = !f.perspective && dx.y == 0.0;
     const bool alongColumns = !f.perspective && !alongRows && dx.x == 0.0;
     const bool separable = alongRows || alongColumns;
-    std::vector<std::vector<V4>> lines(separable ? threads : 0);
-    const std::size_t stride = std::size_t(intermediate.stride);
-    auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
-        if (!separable) return false;
-        if (begin >= end) return true;
-        // n: the coordinate along the line (u along rows, w along columns); m: the constant one.
-        const double n0 = alongRows ? h0.x : h0.y, dn = alongRows ? dx.x : dx.y, m = alongRows ? h0.y : h0.x;
-        const int m0 = floorToInt(m);
-        const V4 fm = splat(static_cast<float>(m - m0));
-        const int first = floorToInt(n0 + double(begin) * dn), last = floorToInt(n0 + double(end - 1) * dn);
-        const int lo = std::min(first, last), hi = std::max(first, last) + 1;  // the line's reach, in [-1, size]
-        std::vector<V4>& line = lines[worker];
-        line.resize(std::size_t(alongRows ? c.width : c.height) + 2);
-        V4* t = line.data() + 1;  // t[n], n in [-1, size]
-        if (alongRows) {
-            const V4* r0 = intermediate.row(m0);
-            const V4* r1 = intermediate.row(m0 + 1);
-            for (int n = lo; n <= hi; ++n) t[n] = r0[n] + fm * (r1[n] - r0[n]);
-        } else {
-            const V4* p = intermediate.row(lo) + m0;
-            for (int n = lo; n <= hi; ++n, p += stride) t[n] = p[0] + fm * (p[1] - p[0]);
-        }
-        for (int x = begin; x < end; ++x) {
-            const double n = n0 + double(x) * dn;
-            const int i = floorToInt(n);
-            write(t[i] + splat(static_cast<float>(n - i)) * (t[i + 1] - t[i]), out + x);
-        }
-        return true;
+    const std::ptrdiff_t rowStride = intermediate.stride;
+    // The warp from intermediate pixels P (a P{} picks them); each filtered pixel is written as colour.
+    auto warpFrom = [&](auto pixelType) {
+        using P = decltype(pixelType);
+        // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw).
+        const P* const origin = intermediate.row<P>(0);  // intermediate pixel (0, 0)
+        auto pixel = [origin, rowStride, write](int u0, int w0, float fu, float fw, auto* out) {
+            const P* r0 = origin + w0 * rowStride + u0;
+            const P* r1 = r0 + rowStride;
+#if defined(__SSE2__)
+            if constexpr (std::is_same_v<P, V2>) {
+                // Both rows' lerps along u in one register: (r0[0], r1[0]) to (r0[1], r1[1]) gives (top, bottom).
+                const __m128 x0 = __m128(loadGreyPair(r0)), x1 = __m128(loadGreyPair(r1));
+                const V4 left(_mm_movelh_ps(x0, x1)), right(_mm_movehl_ps(x1, x0));
+                const V4 rows = left + splat(fu) * (right - left);  // (top, bottom)
+                const V4 bottom(_mm_movehl_ps(__m128(rows), __m128(rows)));
+                const __m128 p = __m128(rows + splat(fw) * (bottom - rows));  // (L, alpha) in the low half
+                write(V4(_mm_shuffle_ps(p, p, _MM_SHUFFLE(1, 0, 0, 0))), out);
+                return;
+            }
+#endif
+            const P top = r0[0] + splatTo<P>(fu) * (r0[1] - r0[0]);
+            const P bottom = r1[0] + splatTo<P>(fu) * (r1[1] - r1[0]);
+            write(asColour(top + splatTo<P>(fw) * (bottom - top)), out);
+        };
+        std::vector<std::vector<P>> lines(separable ? threads : 0);
+        auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
+            if (!separable) return false;
+            if (begin >= end) return true;
+            // n: the coordinate along the line (u along rows, w along columns); m: the constant one.
+            const double n0 = alongRows ? h0.x : h0.y, dn = alongRows ? dx.x : dx.y, m = alongRows ? h0.y : h0.x;
+            const int m0 = floorToInt(m);
+            const P fm = splatTo<P>(static_cast<float>(m - m0));
+            const int first = floorToInt(n0 + double(begin) * dn), last = floorToInt(n0 + double(end - 1) * dn);
+            const int lo = std::min(first, last), hi = std::max(first, last) + 1;  // the line's reach, in [-1, size]
+            std::vector<P>& line = lines[worker];
+            line.resize(std::size_t(alongRows ? c.width : c.height) + 2);
+            P* t = line.data() + 1;  // t[n], n in [-1, size]
+            if (alongRows) {
+                const P* r0 = intermediate.row<P>(m0);
+                const P* r1 = intermediate.row<P>(m0 + 1);
+                for (int n = lo; n <= hi; ++n) t[n] = r0[n] + fm * (r1[n] - r0[n]);
+            } else {
+                const P* p = intermediate.row<P>(lo) + m0;
+                for (int n = lo; n <= hi; ++n, p += rowStride) t[n] = p[0] + fm * (p[1] - p[0]);
+            }
+            for (int x = begin; x < end; ++x) {
+                const double n = n0 + double(x) * dn;
+                const int i = floorToInt(n);
+                write(asColour(t[i] + splatTo<P>(static_cast<float>(n - i)) * (t[i + 1] - t[i])), out + x);
+            }
+            return true;
+        };
+        // The footprint kWarpPrefetchDistance pixels on, as an offset from this one's: the rounded step along the row,
+        // in whole rows and pixels. It may miss the true footprint by a pixel or a row (the pair of rows still covers
+        // it in the latter case), which costs a hint, not a result; and it may fall outside the image, which a
+        // prefetch allows.
+        const glm::dvec3 step = f.intermediateFromImage[0] * double(kWarpPrefetchDistance);
+        const std::ptrdiff_t aheadBytes =
+            (std::ptrdiff_t(std::lround(step.y)) * rowStride + std::ptrdiff_t(std::lround(step.x))) *
+            std::ptrdiff_t(sizeof(P));
+        auto prefetch = [origin, rowStride, aheadBytes](int u0, int w0) {
+            const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(origin + w0 * rowStride + u0) + aheadBytes;
+            prefetchLine(p);
+            prefetchLine(p + rowStride * sizeof(P));
+        };
+        if constexpr (std::is_same_v<Target, Image>)
+            warpToImage(f, threads, settings, image, backgroundPixel, pixel, span, prefetch);
+        else
+            warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span, prefetch);
     };
-    // The footprint kWarpPrefetchDistance pixels on, as an offset from this one's: the rounded step along the row, in
-    // whole rows and pixels. It may miss the true footprint by a pixel or a row (the pair of rows still covers it in
-    // the latter case), which costs a hint, not a result; and it may fall outside the image, which a prefetch allows.
-    const glm::dvec3 step = f.intermediateFromImage[0] * double(kWarpPrefetchDistance);
-    const std::ptrdiff_t aheadBytes =
-        (std::ptrdiff_t(std::lround(step.y)) * rowStride + std::ptrdiff_t(std::lround(step.x))) *
-        std::ptrdiff_t(sizeof(V4));
-    auto prefetch = [origin, rowStride, aheadBytes](int u0, int w0) {
-        const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(origin + w0 * rowStride + u0) + aheadBytes;
-        prefetchLine(p);
-        prefetchLine(p + rowStride * sizeof(V4));
-    };
-    if constexpr (std::is_same_v<Target, Image>)
-        warpToImage(f, threads, settings, image, backgroundPixel, pixel, span, prefetch);
-    else
-        warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span, prefetch);
+    greyIntermediate ? warpFrom(V2{}) : warpFrom(V4{});
     stats.addStage("warp", millisecondsSince(start));
 
     stats.raysCast += std::uint64_t(c.width) * c.height;
@@ -1275,6 +1394,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     stats.extra["intermediate_height"] = c.height;
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
+    stats.extra["grey_intermediate"] = greyIntermediate ? 1.0 : 0.0;
     stats.extra["threads"] = threads;
 }
 

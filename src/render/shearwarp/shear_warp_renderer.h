@@ -37,8 +37,9 @@
 // "warp"; for the reductions "resample" (an axis's value copy, once per volume and axis), "reduce", "warp".
 // samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
-// skipped_occluded, rle_voxels, nontransparent_voxels, reclassified_bricks, kept_bricks, transparent_bricks,
-// classify_ms, encode_ms, encoded_slices, and tf_change_ms when this render followed a transfer-function change).
+// skipped_occluded, rle_voxels, nontransparent_voxels, grey_intermediate, reclassified_bricks, kept_bricks,
+// transparent_bricks, classify_ms, encode_ms, encoded_slices, and tf_change_ms when this render followed a
+// transfer-function change).
 #pragma once
 
 #include <cstdint>
@@ -68,10 +69,12 @@ struct ShearWarpOptions {
     // Those rows composite four pixels at a time where four in a row are not opaque, bit for bit what one at a time
     // gives. false: one at a time (for tests to compare).
     bool compositeFourPixels = true;
-    // Grey TFs under grey lights (or unshaded): the voxel scanlines that two rows read are shaded two voxels at a
-    // time, with both voxels' luminance and opacity in one register, bit for bit what one at a time gives. false: one
-    // at a time (for tests to compare).
-    bool shadeGreyPairs = true;
+    // A grey scene (every colour of the TF grey, grey lights or no shading, a grey background) composites and warps
+    // luminance and opacity only, two floats a pixel instead of four, where the scanlines are shaded once: each
+    // channel through the same float operations as the colour path's, so the image is that path's, bit for bit. Its
+    // scanlines are shaded two voxels at a time, both voxels' luminance and opacity in one register, and composited
+    // two pixels to a register. false: colour pixels (for tests to compare). Stats: extra "grey_intermediate".
+    bool greyIntermediate = true;
 };
 
 // An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a
