@@ -22,6 +22,8 @@
 //    depend on the thread count.
 // 4. Warp the intermediate image to the final one with bilinear filtering, over the scene's background (separably
 //    where final rows run along intermediate rows or columns: one lerp a pixel along a line lerped once).
+// A grey scene (every colour of the TF, the lights and the background grey) composites and warps luminance and opacity
+// only, as VolPack's grey pixels do (ShearWarpOptions::greyIntermediate): the colour path's image, bit for bit.
 //
 // Differences from the reference ray caster, all inherent to the method: voxels are classified and shaded before
 // interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
