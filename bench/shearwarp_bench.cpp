@@ -13,9 +13,8 @@
 // error for time, so that the two can be compared as run time against error.
 // Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
 // Times: the median over N frames of a fixed view after one warm-up frame (which classifies). The renderers take turns
-// (VolPack grey, VolPack RGB, volscope 1 thread, 2 threads, volscope 1 thread through render(), volscope 1 thread
-// into an 8-bit target), N frames each, for
-// --reps rounds, so that a load from elsewhere on the machine hits all of them alike; a ratio is taken within a round
+// (VolPack grey, VolPack RGB, volscope 1 thread, 2 threads, volscope 1 thread through render(), volscope 1 and 2
+// threads into an 8-bit target), N frames each, for --reps rounds, so that a load from elsewhere on the machine hits all of them alike; a ratio is taken within a round
 // and the median over rounds is reported. volscope renders into one reused Image (renderInto, as an interactive
 // viewer would); the render() row shows the cost of a fresh 32-byte-a-pixel Image every frame.
 #include <algorithm>
@@ -348,6 +347,21 @@ int main(int argc, char** argv) {
                            lastStats = RenderStats{};
                            sw8.renderInto(scene, camera, settings, lastStats, swImage8);
                        }, {}, {}, {}, {}});
+    ShearWarpRenderer sw8Two(swOptions);
+    Rgba8Image swImage8Two;
+    // Their warm-up frames (classification and encoding), outside the timed rounds as the others' are.
+    {
+        RenderStats warmUp;
+        settings.threads = 1;
+        sw8.renderInto(scene, camera, settings, warmUp, swImage8);
+        settings.threads = 2;
+        sw8Two.renderInto(scene, camera, settings, warmUp, swImage8Two);
+    }
+    entries.push_back({"shearwarp 2 threads, 8-bit", [&] {
+                           settings.threads = 2;
+                           lastStats = RenderStats{};
+                           sw8Two.renderInto(scene, camera, settings, lastStats, swImage8Two);
+                       }, {}, {}, {}, {}});
     for (int rep = 0; rep < reps; ++rep)
         for (Entry& e : entries) {
             std::vector<double> composite, warp, cpu;
@@ -375,14 +389,14 @@ int main(int argc, char** argv) {
             std::printf("; composite %.2f, warp %.2f", median(e.stageComposite), median(e.stageWarp));
         std::printf("; thread CPU %.2f ms\n", median(e.cpuMedians));
     }
-    if (entries.size() >= 6 && std::string(entries[0].name) == "volpack grey") {
-        for (int n : {2, 3, 5}) {
+    if (entries.size() >= 7 && std::string(entries[0].name) == "volpack grey") {
+        for (int n : {2, 3, 5, 6}) {
             for (int peer : {0, 1}) {
                 std::vector<double> ratios;
                 for (int rep = 0; rep < reps; ++rep) ratios.push_back(entries[peer].medians[rep] / entries[n].medians[rep]);
                 std::printf("  ratio %s / %s (within rounds): median %.2fx", entries[peer].name, entries[n].name,
                             median(ratios));
-                if (n != 3) {  // one thread each: the ratio of the calling thread's CPU time too
+                if (n != 3 && n != 6) {  // one thread each: the ratio of the calling thread's CPU time too
                     std::vector<double> cpuRatios;
                     for (int rep = 0; rep < reps; ++rep)
                         cpuRatios.push_back(entries[peer].cpuMedians[rep] / entries[n].cpuMedians[rep]);
@@ -392,6 +406,7 @@ int main(int argc, char** argv) {
             }
         }
     }
-    if (!identical(swImage1, swImage2)) std::printf("WARNING: the 1- and 2-thread images differ\n");
+    if (!identical(swImage1, swImage2) || swImage8.pixels != swImage8Two.pixels)
+        std::printf("WARNING: the 1- and 2-thread images differ\n");
     return 0;
 }
