@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -721,11 +722,16 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     }
 }
 
-// Renders `scene` at three views with both shears non-zero, with and without early termination (pixels made opaque
-// mid-row, which break runs and groups of pixels), with the default options and with `other`; expects the same image
-// and counts, bit for bit.
-void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other) {
-    for (const auto& [azimuth, elevation] : {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}}) {
+// Orbit views (azimuth, elevation); these three have both shears non-zero.
+using OrbitViews = std::vector<std::pair<double, double>>;
+const OrbitViews kBothShears = {{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}};
+
+// Renders `scene` at `views`, with and without early termination (pixels made opaque mid-row, which break runs and
+// groups of pixels), with the default options and with `other`; expects the same image in both targets and the same
+// counts, bit for bit. checkStats(default's, other's), when given, looks at each pair of renders' stats too.
+void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other, const OrbitViews& views = kBothShears,
+                              const std::function<void(const RenderStats&, const RenderStats&)>& checkStats = {}) {
+    for (const auto& [azimuth, elevation] : views) {
         for (bool terminate : {false, true}) {
             RenderSettings settings;
             settings.width = 64;
@@ -738,10 +744,15 @@ void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other)
             const Image a = renderWith(byDefault, scene, camera, settings, &defaultStats);
             const Image b = renderWith(withOther, scene, camera, settings, &otherStats);
             SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
+            if (checkStats) checkStats(defaultStats, otherStats);
             EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
             EXPECT_EQ(defaultStats.samplesTaken, otherStats.samplesTaken);
             EXPECT_EQ(defaultStats.samplesSkipped, otherStats.samplesSkipped);
             EXPECT_GT(defaultStats.samplesTaken, 0u);
+            Rgba8Image aBytes, bBytes;
+            byDefault.renderInto(scene, camera, settings, defaultStats, aBytes);
+            withOther.renderInto(scene, camera, settings, otherStats, bBytes);
+            EXPECT_EQ(aBytes.pixels, bBytes.pixels);
         }
     }
 }
@@ -771,39 +782,18 @@ std::vector<Scene> greyScenes() {
 TEST(ShearWarpRenderer, GreyIntermediateIsTheColourPath) {
     // A grey scene composites and warps luminance and opacity only (ShearWarpOptions::greyIntermediate), through the
     // same float operations per channel as the colour pixels: the image (both targets) and the counts are the colour
-    // path's, bit for bit. Views sheared along both axes (rows read two scanlines, paired shading and four-pixel
-    // compositing), about a volume axis (rows read one scanline: fj = 0, and fi = 0 head-on), and with early
-    // termination at 0.6 (pixels made opaque mid-row).
+    // path's, bit for bit. Views sheared along both axes (rows read two scanlines: paired shading and four-pixel
+    // compositing) and about a volume axis (rows read one scanline: fj = 0, and fi = 0 head-on).
     ShearWarpOptions colour;
     colour.greyIntermediate = false;
+    OrbitViews views = kBothShears;
+    views.insert(views.end(), {{0.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}});
     for (const Scene& scene : greyScenes()) {
         ASSERT_TRUE(scene.tfTable().greyColours());
-        for (const auto& [azimuth, elevation] :
-             {std::pair{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}, {0.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}}) {
-            for (bool terminate : {false, true}) {
-                RenderSettings settings;
-                settings.width = 64;
-                settings.height = 56;
-                settings.earlyTermination = terminate;
-                settings.terminationAlpha = 0.6;
-                const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
-                SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
-                ShearWarpRenderer grey, inColour(colour);
-                RenderStats greyStats, colourStats;
-                const Image a = renderWith(grey, scene, camera, settings, &greyStats);
-                const Image b = renderWith(inColour, scene, camera, settings, &colourStats);
-                EXPECT_EQ(greyStats.extra.at("grey_intermediate"), 1.0);
-                EXPECT_EQ(colourStats.extra.at("grey_intermediate"), 0.0);
-                EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
-                EXPECT_EQ(greyStats.samplesTaken, colourStats.samplesTaken);
-                EXPECT_EQ(greyStats.samplesSkipped, colourStats.samplesSkipped);
-                EXPECT_GT(greyStats.samplesTaken, 0u);
-                Rgba8Image greyBytes, colourBytes;
-                grey.renderInto(scene, camera, settings, greyStats, greyBytes);
-                inColour.renderInto(scene, camera, settings, colourStats, colourBytes);
-                EXPECT_EQ(greyBytes.pixels, colourBytes.pixels);
-            }
-        }
+        expectDefaultOptionsGive(scene, colour, views, [](const RenderStats& grey, const RenderStats& inColour) {
+            EXPECT_EQ(grey.extra.at("grey_intermediate"), 1.0);
+            EXPECT_EQ(inColour.extra.at("grey_intermediate"), 0.0);
+        });
     }
 }
 
