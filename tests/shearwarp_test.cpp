@@ -542,26 +542,32 @@ TEST(ShearWarpRenderer, CtHeadMatchesTheReference) {
 
 // --- Determinism, degenerate input, modes ---------------------------------------------------------------------
 
+std::vector<Scene> greyScenes();
+
 TEST(ShearWarpRenderer, ImageIsBitIdenticalForAnyThreadCount) {
-    auto volume = std::make_shared<const Volume>(makeMarschnerLobb(41));
-    Scene scene(volume, mlCompositeTf());
+    // ML in colour, and a grey scene (whose parallel views composite grey pixels).
+    const Scene scenes[] = {Scene(std::make_shared<const Volume>(makeMarschnerLobb(41)), mlCompositeTf()),
+                            greyScenes().front()};
     RenderSettings settings;
     settings.width = 40;
     settings.height = 56;
-    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
-        Camera camera = orbitCamera(volume->geometry(), 25, -12, projection);
-        std::vector<Image> images;
-        std::vector<RenderStats> stats(3);
-        for (int threads : {1, 2, 3}) {
-            settings.threads = threads;
-            images.push_back(shearWarp(scene, camera, settings, &stats[threads - 1]));
+    for (const Scene& scene : scenes)
+        for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+            Camera camera = orbitCamera(scene.volume().geometry(), 25, -12, projection);
+            std::vector<Image> images;
+            std::vector<RenderStats> stats(3);
+            for (int threads : {1, 2, 3}) {
+                settings.threads = threads;
+                images.push_back(shearWarp(scene, camera, settings, &stats[threads - 1]));
+            }
+            EXPECT_TRUE(identical(images[0], images[1]));
+            EXPECT_TRUE(identical(images[0], images[2]));
+            EXPECT_EQ(stats[0].samplesTaken, stats[2].samplesTaken);
+            EXPECT_EQ(stats[0].samplesSkipped, stats[2].samplesSkipped);
+            EXPECT_GT(stats[0].samplesTaken, 0u);
+            const bool greyPixels = &scene == &scenes[1] && projection == Projection::Orthographic;
+            EXPECT_EQ(stats[2].extra.at("grey_intermediate"), greyPixels ? 1.0 : 0.0);
         }
-        EXPECT_TRUE(identical(images[0], images[1]));
-        EXPECT_TRUE(identical(images[0], images[2]));
-        EXPECT_EQ(stats[0].samplesTaken, stats[2].samplesTaken);
-        EXPECT_EQ(stats[0].samplesSkipped, stats[2].samplesSkipped);
-        EXPECT_GT(stats[0].samplesTaken, 0u);
-    }
 }
 
 // Marschner-Lobb (33^3) over a coloured background, where a pixel the warp misses or mis-blends shows.
