@@ -209,17 +209,21 @@ int main(int argc, char** argv) {
     }
     writeImage(ref, std::filesystem::path(outDir) / "reference.png");
 
-    // volscope's shear-warp, one and two threads: warm-up (classification) and accuracy; timed below.
-    ShearWarpRenderer sw1(swOptions), sw2(swOptions), swFresh(swOptions);
+    // volscope's shear-warp, one and two threads, into an Image and into an 8-bit target (as VolPack's frame writes
+    // 8-bit pixels; the Image rows write 32 bytes a pixel): warm-up (classification) and accuracy; timed below.
+    ShearWarpRenderer sw1(swOptions), sw2(swOptions), swFresh(swOptions), sw8(swOptions), sw8Two(swOptions);
     Image swImage1, swImage2, swImageFresh;
+    Rgba8Image swImage8, swImage8Two;
     {
-        RenderStats first1, first2, fresh, stats;
+        RenderStats first1, first2, fresh, stats, warmUp;
         settings.threads = 1;
         sw1.renderInto(scene, camera, settings, first1, swImage1);
         swFresh.render(scene, camera, settings, fresh);
+        sw8.renderInto(scene, camera, settings, warmUp, swImage8);
         sw1.renderInto(scene, camera, settings, stats, swImage1);
         settings.threads = 2;
         sw2.renderInto(scene, camera, settings, first2, swImage2);
+        sw8Two.renderInto(scene, camera, settings, warmUp, swImage8Two);
         const ImageDifference d = compareImages(swImage1, ref);
         std::printf("shearwarp: first frame (classify) %.1f ms with 1 thread, %.1f ms with 2; samples %llu, skipped "
                     "transparent %.0f, occluded %.0f; intermediate %.0fx%.0f, principal axis %.0f, shear %.3f %.3f\n",
@@ -339,24 +343,11 @@ int main(int argc, char** argv) {
                            lastStats = RenderStats{};
                            swImageFresh = swFresh.render(scene, camera, settings, lastStats);
                        }, {}, {}, {}, {}});
-    // Into an 8-bit RGBA target, as VolPack's frame writes 8-bit pixels (the Image rows write 32 bytes a pixel).
-    ShearWarpRenderer sw8(swOptions);
-    Rgba8Image swImage8;
     entries.push_back({"shearwarp 1 thread, 8-bit", [&] {
                            settings.threads = 1;
                            lastStats = RenderStats{};
                            sw8.renderInto(scene, camera, settings, lastStats, swImage8);
                        }, {}, {}, {}, {}});
-    ShearWarpRenderer sw8Two(swOptions);
-    Rgba8Image swImage8Two;
-    // Their warm-up frames (classification and encoding), outside the timed rounds as the others' are.
-    {
-        RenderStats warmUp;
-        settings.threads = 1;
-        sw8.renderInto(scene, camera, settings, warmUp, swImage8);
-        settings.threads = 2;
-        sw8Two.renderInto(scene, camera, settings, warmUp, swImage8Two);
-    }
     entries.push_back({"shearwarp 2 threads, 8-bit", [&] {
                            settings.threads = 2;
                            lastStats = RenderStats{};
