@@ -731,6 +731,14 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
 // Orbit views (azimuth, elevation); these three have both shears non-zero.
 using OrbitViews = std::vector<std::pair<double, double>>;
 const OrbitViews kBothShears = {{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}};
+// Views about a volume axis: head-on (fi = fj = 0); sheared along j only (az 30: fi = 0, rows read two scanlines);
+// along i only (el 30, az 120: fj = 0, rows fall on voxel scanlines and are shaded and composited in one pass).
+const OrbitViews kAxisViews = {{0.0, 0.0}, {30.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}};
+OrbitViews allViews() {
+    OrbitViews views = kBothShears;
+    views.insert(views.end(), kAxisViews.begin(), kAxisViews.end());
+    return views;
+}
 
 // Renders `scene` at `views`, with and without early termination (pixels made opaque mid-row, which break runs and
 // groups of pixels), with the default options and with `other`; expects the same image in both targets and the same
@@ -763,16 +771,20 @@ void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other,
     }
 }
 
+// The two scenes made grey: every colour of the TF grey, a white light, a grey background.
+std::vector<Scene> greyScenes();
+
 TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
-    // Rows read from two shaded scanlines composite four pixels at a time (ShearWarpOptions::compositeFourPixels),
-    // with the opacity correction, transmittance and opaque test four wide: the same float operations per pixel, so
-    // the image and the counts are those of one pixel at a time, bit for bit.
+    // Rows composite four pixels at a time (ShearWarpOptions::compositeFourPixels), whether they read two shaded
+    // scanlines or one in a single pass, with the opacity correction, transmittance and opaque test four wide: the
+    // same float operations per pixel, so the image and the counts are those of one pixel at a time, bit for bit. In
+    // colour and in grey (whose voxels are shaded in pairs).
     ShearWarpOptions oneAtATime;
     oneAtATime.compositeFourPixels = false;
-    for (const Scene& scene : signalAndBallScenes()) expectDefaultOptionsGive(scene, oneAtATime);
+    for (const Scene& scene : signalAndBallScenes()) expectDefaultOptionsGive(scene, oneAtATime, allViews());
+    for (const Scene& scene : greyScenes()) expectDefaultOptionsGive(scene, oneAtATime, allViews());
 }
 
-// The two scenes made grey: every colour of the TF grey, a white light, a grey background.
 std::vector<Scene> greyScenes() {
     std::vector<Scene> scenes = signalAndBallScenes();
     for (Scene& scene : scenes) {
@@ -789,14 +801,12 @@ TEST(ShearWarpRenderer, GreyIntermediateIsTheColourPath) {
     // A grey scene composites and warps luminance and opacity only (ShearWarpOptions::greyIntermediate), through the
     // same float operations per channel as the colour pixels: the image (both targets) and the counts are the colour
     // path's, bit for bit. Views sheared along both axes (rows read two scanlines: paired shading and four-pixel
-    // compositing) and about a volume axis (rows read one scanline: fj = 0, and fi = 0 head-on).
+    // compositing) and about a volume axis (kAxisViews).
     ShearWarpOptions colour;
     colour.greyIntermediate = false;
-    OrbitViews views = kBothShears;
-    views.insert(views.end(), {{0.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}});
     for (const Scene& scene : greyScenes()) {
         ASSERT_TRUE(scene.tfTable().greyColours());
-        expectDefaultOptionsGive(scene, colour, views, [](const RenderStats& grey, const RenderStats& inColour) {
+        expectDefaultOptionsGive(scene, colour, allViews(), [](const RenderStats& grey, const RenderStats& inColour) {
             EXPECT_EQ(grey.extra.at("grey_intermediate"), 1.0);
             EXPECT_EQ(inColour.extra.at("grey_intermediate"), 0.0);
         });

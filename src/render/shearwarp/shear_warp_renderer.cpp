@@ -530,6 +530,8 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
         if (u >= ue) return;
         const int first = u;
         if (s.fi == 0.0f) {  // h[u] = S[p0(u)], exactly what the interpolation gives
+            if constexpr (std::is_same_v<P, V2>)
+                for (; u + 1 < ue; u += 2) storeGreyPair(h + u, shadeGreyPair(v + u + s.c, table));
             for (; u < ue; ++u) h[u] = shaded<P>(v + u + s.c, table);
         } else {
             // The pixel right of the run's last voxel (p0 + 1 = end) takes w0 S[p0] + w1 0, when the box has it.
@@ -720,33 +722,77 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
 // degrees about the vertical) read one scanline a row, and no other row reads it: shading it into a buffer to share
 // would be wasted. Such a row is shaded and composited in one pass over the scanline's non-transparent runs and the
 // row's non-opaque pixels, as VolPack does, carrying the right voxel's shading to the next pixel. The sample is the
-// one compositeSpans would take (w0 S[p0] + w1 S[p0 + 1], zero outside the runs), bit for bit.
+// one compositeSpans would take (w0 S[p0] + w1 S[p0 + 1], zero outside the runs), bit for bit. Where four pixels in a
+// row are not opaque and their voxels are inside the run, they are composited together (RowCompositor::four), and
+// grey voxels are shaded in pairs.
 template <class Shade, class P>
 void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, P* row,
                        std::int32_t* links, Counters& counters) {
+    constexpr bool kGrey = std::is_same_v<P, V2>;
     const P w0 = splatTo<P>(1.0f - s.fi), w1 = splatTo<P>(s.fi);
+    const V4 w0Pair = splat(1.0f - s.fi), w1Pair = splat(s.fi);
     const RowCompositor<P> compositeSample(c, row, links);
+    const bool fourPixels = c.fourPixels;
+    const int shift = s.c;
     std::uint64_t taken = 0;
     int reached = 0;
     forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
         reached += ue - ua;
+        // Four pixels whose voxels, S[p0] to S[p0 + 4] (to S[p0 + 3] with fi = 0), are all in the run, none opaque.
+        auto four = [&](int u, int last) { return fourPixels && u + 4 <= ue && last < end && noneOpaque4(links, u); };
         if (s.fi == 0.0f) {
-            forEachNonOpaque(links, ua, ue, [&](int u) {
-                ++taken;
-                compositeSample(u, shaded<P>(v + u + s.c, table));
-            });
+            for (int u = skipOpaque(links, ua); u < ue;) {
+                const int p0 = u + shift;
+                if (four(u, p0 + 3)) {
+                    if constexpr (kGrey) {
+                        compositeSample.four(u, shadeGreyPair(v + p0, table), shadeGreyPair(v + p0 + 2, table));
+                    } else {
+                        const V4 samples[4] = {shaded<P>(v + p0, table), shaded<P>(v + p0 + 1, table),
+                                               shaded<P>(v + p0 + 2, table), shaded<P>(v + p0 + 3, table)};
+                        compositeSample.four(u, samples);
+                    }
+                    taken += 4;
+                    u = skipOpaque(links, u + 4);
+                } else {
+                    compositeSample(u, shaded<P>(v + p0, table));
+                    ++taken;
+                    u = skipOpaque(links, u + 1);
+                }
+            }
             return;
         }
         int carried = INT_MIN;  // the pixel whose right voxel `right` holds
         P right = splatTo<P>(0.0f);
-        forEachNonOpaque(links, ua, ue, [&](int u) {
-            const int p0 = u + s.c;
+        for (int u = skipOpaque(links, ua); u < ue;) {
+            const int p0 = u + shift;
             const P left = u == carried + 1 ? right : p0 >= start ? shaded<P>(v + p0, table) : splatTo<P>(0.0f);
-            right = p0 + 1 < end ? shaded<P>(v + p0 + 1, table) : splatTo<P>(0.0f);
-            carried = u;
-            ++taken;
-            compositeSample(u, w0 * left + w1 * right);
-        });
+            if (four(u, p0 + 4)) {
+                if constexpr (kGrey) {
+                    // (S[p0 + 1], S[p0 + 2]) and (S[p0 + 3], S[p0 + 4]), and the pairs left of them
+                    const V4 right12 = shadeGreyPair(v + p0 + 1, table), right34 = shadeGreyPair(v + p0 + 3, table);
+                    const V4 left01{left[0], left[1], right12[0], right12[1]};
+                    const V4 left23{right12[2], right12[3], right34[0], right34[1]};
+                    compositeSample.four(u, w0Pair * left01 + w1Pair * right12, w0Pair * left23 + w1Pair * right34);
+                    right = V2{right34[2], right34[3]};
+                } else {
+                    const P s1 = shaded<P>(v + p0 + 1, table), s2 = shaded<P>(v + p0 + 2, table),
+                            s3 = shaded<P>(v + p0 + 3, table);
+                    right = shaded<P>(v + p0 + 4, table);
+                    const V4 samples[4] = {w0 * left + w1 * s1, w0 * s1 + w1 * s2, w0 * s2 + w1 * s3,
+                                           w0 * s3 + w1 * right};
+                    compositeSample.four(u, samples);
+                }
+                carried = u + 3;
+                taken += 4;
+                u = skipOpaque(links, u + 4);
+            } else {
+                right = p0 + 1 < end ? shaded<P>(v + p0 + 1, table) : splatTo<P>(0.0f);
+                carried = u;
+                ++taken;
+                compositeSample(u, w0 * left + w1 * right);
+                u = skipOpaque(links, u + 1);
+            }
+        }
     });
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
 }
