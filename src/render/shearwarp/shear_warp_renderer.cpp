@@ -267,12 +267,6 @@ inline int skipOpaque(std::int32_t* links, int u) {
     return v;
 }
 
-// Calls f(u) for each pixel u in [begin, end) that is not opaque, in order.
-template <class F>
-inline void forEachNonOpaque(std::int32_t* links, int begin, int end, F&& f) {
-    for (int u = skipOpaque(links, begin); u < end; u = skipOpaque(links, u + 1)) f(u);
-}
-
 // What compositeRow needs of slice k, computed once per slice and band.
 struct SliceSetup {
     const RleSlice* rle = nullptr;
