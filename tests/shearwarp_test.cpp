@@ -706,8 +706,9 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
     struct View {
         double azimuth, elevation, roll;
     };
-    // Head-on (fi = fj = 0); sheared along one axis (az 30 along j; el 30 and az 120 along i, whose rows fall on
-    // voxel scanlines, fj = 0, and are shaded and composited in one pass); along both, and both with a roll.
+    // Head-on (fi = fj = 0); sheared along one axis (el 30 and az 120 along i, whose rows fall on voxel scanlines,
+    // fj = 0, and are shaded and composited in one pass; az 30 along j, turned along i by scanlinesAlongShear); along
+    // both, and both with a roll.
     const View views[] = {{0, 0, 0}, {30, 0, 0}, {0, 30, 0}, {120, 0, 0}, {25, -12, 0}, {-140, 35, 20}};
     for (Scene scene : scenes) {
         for (const View v : views) {
@@ -731,9 +732,13 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
 // Orbit views (azimuth, elevation); these three have both shears non-zero.
 using OrbitViews = std::vector<std::pair<double, double>>;
 const OrbitViews kBothShears = {{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}};
-// Views about a volume axis: head-on (fi = fj = 0); sheared along j only (az 30: fi = 0, rows read two scanlines);
-// along i only (el 30, az 120: fj = 0, rows fall on voxel scanlines and are shaded and composited in one pass).
+// Views about a volume axis: head-on (fi = fj = 0); sheared along i only (el 30, az 120: fj = 0, rows fall on voxel
+// scanlines and are shaded and composited in one pass); az 30, sheared along j in the cyclic order of the axes, which
+// ShearWarpOptions::scanlinesAlongShear turns into a shear along i.
 const OrbitViews kAxisViews = {{0.0, 0.0}, {30.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}};
+// The one view of kAxisViews sheared along j only: with the cyclic order of the axes (scanlinesAlongShear off) its
+// rows read two scanlines with fi = 0.
+const OrbitViews kAlongJOnly = {{30.0, 0.0}};
 OrbitViews allViews() {
     OrbitViews views = kBothShears;
     views.insert(views.end(), kAxisViews.begin(), kAxisViews.end());
@@ -741,10 +746,11 @@ OrbitViews allViews() {
 }
 
 // Renders `scene` at `views`, with and without early termination (pixels made opaque mid-row, which break runs and
-// groups of pixels), with the default options and with `other`; expects the same image in both targets and the same
-// counts, bit for bit. checkStats(default's, other's), when given, looks at each pair of renders' stats too.
-void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other, const OrbitViews& views = kBothShears,
-                              const std::function<void(const RenderStats&, const RenderStats&)>& checkStats = {}) {
+// groups of pixels), with the options `base` and `other`; expects the same image in both targets and the same counts,
+// bit for bit. checkStats(base's, other's), when given, looks at each pair of renders' stats too.
+void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const ShearWarpOptions& other,
+                       const OrbitViews& views = kBothShears,
+                       const std::function<void(const RenderStats&, const RenderStats&)>& checkStats = {}) {
     for (const auto& [azimuth, elevation] : views) {
         for (bool terminate : {false, true}) {
             RenderSettings settings;
@@ -754,7 +760,7 @@ void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other,
             settings.terminationAlpha = 0.6;
             const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
             RenderStats defaultStats, otherStats;
-            ShearWarpRenderer byDefault, withOther(other);
+            ShearWarpRenderer byDefault(base), withOther(other);
             const Image a = renderWith(byDefault, scene, camera, settings, &defaultStats);
             const Image b = renderWith(withOther, scene, camera, settings, &otherStats);
             SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
@@ -774,6 +780,83 @@ void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other,
 // The two scenes made grey: every colour of the TF grey, a white light, a grey background.
 std::vector<Scene> greyScenes();
 
+void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other, const OrbitViews& views = kBothShears,
+                              const std::function<void(const RenderStats&, const RenderStats&)>& checkStats = {}) {
+    expectOptionsGive(scene, ShearWarpOptions{}, other, views, checkStats);
+}
+
+// `options` with the cyclic order of the axes.
+ShearWarpOptions cyclicAxes(ShearWarpOptions options) {
+    options.scanlinesAlongShear = false;
+    return options;
+}
+
+TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
+    // A parallel view sheared along j only takes its voxel scanlines along j instead (scanlinesAlongShear), so that
+    // its rows fall on voxel scanlines: the same samples in a transposed intermediate image, which the warp turns
+    // back. The image is the cyclic order's but for float rounding: composited, in colour and grey, and as a MIP
+    // (whose value copy follows the same order of the axes).
+    const ShearWarpOptions cyclic = cyclicAxes({});
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    std::vector<Scene> scenes = signalAndBallScenes();
+    const std::vector<Scene> grey = greyScenes();
+    scenes.insert(scenes.end(), grey.begin(), grey.end());
+    for (const Scene& scene : scenes) {
+        for (const double azimuth : {30.0, -20.0, 160.0}) {
+            for (const CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip}) {
+                settings.mode = mode;
+                const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, 0.0);
+                SCOPED_TRACE(testing::Message() << "az " << azimuth << " mode " << int(mode));
+                RenderStats alongShearStats, cyclicStats;
+                ShearWarpRenderer alongShear, inCyclicOrder(cyclic);
+                const Image a = renderWith(alongShear, scene, camera, settings, &alongShearStats);
+                const Image b = renderWith(inCyclicOrder, scene, camera, settings, &cyclicStats);
+                // The cyclic order shears along j only; the swapped one along i only, and its rows need one scanline.
+                EXPECT_EQ(cyclicStats.extra.at("shear_i"), 0.0);
+                EXPECT_NE(cyclicStats.extra.at("shear_j"), 0.0);
+                EXPECT_EQ(alongShearStats.extra.at("shear_j"), 0.0);
+                EXPECT_EQ(alongShearStats.extra.at("shear_i"), cyclicStats.extra.at("shear_j"));
+                EXPECT_EQ(alongShearStats.extra.at("intermediate_width"), cyclicStats.extra.at("intermediate_height"));
+                EXPECT_EQ(alongShearStats.extra.at("intermediate_height"), cyclicStats.extra.at("intermediate_width"));
+                EXPECT_EQ(alongShearStats.samplesTaken, cyclicStats.samplesTaken);
+                EXPECT_GT(alongShearStats.samplesTaken, 0u);
+                EXPECT_LT(compareImages(a, b).maxAbs, 1e-5);
+            }
+        }
+    }
+    // One renderer going between the orders keeps a copy of the RLE and of the values for each: every image is a
+    // fresh renderer's.
+    for (const CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip}) {
+        settings.mode = mode;
+        ShearWarpRenderer going;
+        for (const double elevation : {0.0, 10.0, 0.0, 10.0}) {
+            const Camera camera = orbitCamera(scenes.front().volume().geometry(), 30.0, elevation);
+            ShearWarpRenderer fresh;
+            SCOPED_TRACE(testing::Message() << "el " << elevation << " mode " << int(mode));
+            EXPECT_EQ(compareImages(renderWith(going, scenes.front(), camera, settings),
+                                    renderWith(fresh, scenes.front(), camera, settings))
+                          .maxAbs,
+                      0.0);
+        }
+    }
+    // The swapped factorization multiplies back to the view, and its warp is 2D.
+    const VolumeGeometry& g = scenes.front().volume().geometry();
+    for (const double azimuth : {30.0, -20.0, 160.0}) {
+        const ShearWarpFactorization f = factorizeView(orbitCamera(g, azimuth, 0.0), g, settings.width,
+                                                       settings.height, g.boxMinIndex(), g.boxMaxIndex());
+        EXPECT_EQ(f.axes, glm::ivec3((f.principalAxis + 2) % 3, (f.principalAxis + 1) % 3, f.principalAxis));
+        EXPECT_LT(maxAbsEntry(f.warp * f.shear * f.permutation - f.imageFromIndex) / maxAbsEntry(f.imageFromIndex),
+                  1e-9);
+        for (int row : {0, 1, 3}) EXPECT_LT(std::abs(f.warp[2][row]) / maxAbsEntry(f.warp), 1e-9);
+    }
+    // Perspective views keep the cyclic order: their rays diverge, and no row falls on a scanline.
+    const ShearWarpFactorization f = factorizeView(cameraFor(g, {Projection::Perspective, 30, 0, 0, 1}), g,
+                                                   settings.width, settings.height, g.boxMinIndex(), g.boxMaxIndex());
+    EXPECT_EQ(f.axes, glm::ivec3((f.principalAxis + 1) % 3, (f.principalAxis + 2) % 3, f.principalAxis));
+}
+
 TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
     // Rows composite four pixels at a time (ShearWarpOptions::compositeFourPixels), whether they read two shaded
     // scanlines or one in a single pass, with the opacity correction, transmittance and opaque test four wide: the
@@ -781,8 +864,11 @@ TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
     // colour and in grey (whose voxels are shaded in pairs).
     ShearWarpOptions oneAtATime;
     oneAtATime.compositeFourPixels = false;
-    for (const Scene& scene : signalAndBallScenes()) expectDefaultOptionsGive(scene, oneAtATime, allViews());
-    for (const Scene& scene : greyScenes()) expectDefaultOptionsGive(scene, oneAtATime, allViews());
+    for (const std::vector<Scene>& scenes : {signalAndBallScenes(), greyScenes()})
+        for (const Scene& scene : scenes) {
+            expectDefaultOptionsGive(scene, oneAtATime, allViews());
+            expectOptionsGive(scene, cyclicAxes({}), cyclicAxes(oneAtATime), kAlongJOnly);
+        }
 }
 
 std::vector<Scene> greyScenes() {
@@ -804,12 +890,14 @@ TEST(ShearWarpRenderer, GreyIntermediateIsTheColourPath) {
     // compositing) and about a volume axis (kAxisViews).
     ShearWarpOptions colour;
     colour.greyIntermediate = false;
+    auto tookGreyPath = [](const RenderStats& grey, const RenderStats& inColour) {
+        EXPECT_EQ(grey.extra.at("grey_intermediate"), 1.0);
+        EXPECT_EQ(inColour.extra.at("grey_intermediate"), 0.0);
+    };
     for (const Scene& scene : greyScenes()) {
         ASSERT_TRUE(scene.tfTable().greyColours());
-        expectDefaultOptionsGive(scene, colour, allViews(), [](const RenderStats& grey, const RenderStats& inColour) {
-            EXPECT_EQ(grey.extra.at("grey_intermediate"), 1.0);
-            EXPECT_EQ(inColour.extra.at("grey_intermediate"), 0.0);
-        });
+        expectDefaultOptionsGive(scene, colour, allViews(), tookGreyPath);
+        expectOptionsGive(scene, cyclicAxes({}), cyclicAxes(colour), kAlongJOnly, tookGreyPath);
     }
 }
 

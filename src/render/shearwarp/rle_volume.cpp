@@ -312,15 +312,14 @@ struct RunWriter {
 
 }  // namespace
 
-void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int threads) {
+void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int threads) {
     const auto start = std::chrono::steady_clock::now();
-    const glm::ivec3 axes((principalAxis + 1) % 3, (principalAxis + 2) % 3, principalAxis);
     const glm::ivec3 full = classified.dims();
     const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
     const int ni = dims.x, nj = dims.y, nk = dims.z;
     constexpr int kB = ClassifiedVolume::kBrick;
     // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
-    const bool incremental = built_ && axis_ == principalAxis && dims_ == dims &&
+    const bool incremental = built_ && axes_ == axes && dims_ == dims &&
                              revision_ >= classified.layoutRevision() && int(slices_.size()) == nk;
     std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
     if (incremental) {
@@ -333,7 +332,7 @@ void RleVolume::build(const ClassifiedVolume& classified, int principalAxis, int
     } else {
         slices_.resize(nk);  // every slice is cleared below; their storage is kept (no reallocation while growing)
     }
-    axis_ = principalAxis;
+    axes_ = axes;
     dims_ = dims;
     // A voxel's neighbour along i inside a brick (x fastest, then y, then z).
     const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;

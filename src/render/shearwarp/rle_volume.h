@@ -8,10 +8,11 @@
 // their entry. Normals (grid central differences, quantized to a hemisphere octahedral map) are computed once per
 // volume.
 //
-// RleVolume: one run-length encoded copy per principal axis, slice by slice along k, scanlines along i, with runs
-// alternating transparent / non-transparent (starting with a transparent run, possibly empty). Only non-transparent
-// voxels are stored. Each slice is padded by one voxel on every side in i and j (copies of the edge voxels), so that
-// bilinear resampling clamps at the volume's edge as VoxelGrid::sample does.
+// RleVolume: one run-length encoded copy per order of the axes (ShearWarpFactorization::axes: the cyclic one for each
+// principal axis, and the one with i and j swapped), slice by slice along k, scanlines along i, with runs alternating
+// transparent / non-transparent (starting with a transparent run, possibly empty). Only non-transparent voxels are
+// stored. Each slice is padded by one voxel on every side in i and j (copies of the edge voxels), so that bilinear
+// resampling clamps at the volume's edge as VoxelGrid::sample does.
 #pragma once
 
 #include <cstdint>
@@ -126,13 +127,13 @@ struct RleSlice {
 
 class RleVolume {
 public:
-    // Encodes `classified` with k along index axis `principalAxis` (i, j follow cyclically). When this copy holds an
-    // earlier classification of the same volume for the same axis, only the slices through bricks that changed since
-    // are encoded again.
-    void build(const ClassifiedVolume& classified, int principalAxis, int threads);
+    // Encodes `classified` with i, j, k along index axes `axes` (ShearWarpFactorization::axes: scanlines along i). When
+    // this copy holds an earlier classification of the same volume for the same axes, only the slices through bricks
+    // that changed since are encoded again.
+    void build(const ClassifiedVolume& classified, const glm::ivec3& axes, int threads);
 
     bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
-    int principalAxis() const { return axis_; }
+    const glm::ivec3& axes() const { return axes_; }
     const glm::ivec3& dims() const { return dims_; }  // ni, nj, nk (unpadded)
     const RleSlice& slice(int k) const { return slices_[k]; }
     std::uint64_t storedVoxels() const { return stored_; }
@@ -143,7 +144,7 @@ public:
 private:
     bool built_ = false;
     std::uint64_t revision_ = 0;
-    int axis_ = 2;
+    glm::ivec3 axes_{0, 1, 2};
     glm::ivec3 dims_{0};
     std::vector<RleSlice> slices_;
     std::uint64_t stored_ = 0, runs_ = 0;

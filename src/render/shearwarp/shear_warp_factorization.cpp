@@ -23,6 +23,10 @@ constexpr double kMinSliceDistanceFromEye = 1e-3;
 // volumes shows. Eyes at frameVolume's distance, whose front slice is nearly as far as the back one, barely change.
 constexpr double kMinIntermediatePerImagePixel = 0.5;
 
+// Parallel shears at or below this are zero (a view about a volume axis whose direction carries rounding): 1e-12 of a
+// voxel a slice moves a slice by under 1e-8 voxel across a 10^4-slice volume.
+constexpr double kNoShear = 1e-12;
+
 glm::dvec3 transformPoint(const glm::dmat4& m, const glm::dvec3& p) {
     const glm::dvec4 h = m * glm::dvec4(p, 1.0);
     return glm::dvec3(h) / h.w;
@@ -53,7 +57,7 @@ double ShearWarpFactorization::sampleSpacingMmAt(double u, double w) const {
 }
 
 ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
-                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax) {
+                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax, bool scanlinesAlongShear) {
     VS_CHECK_GT(width, 0);
     VS_CHECK_GT(height, 0);
     ShearWarpFactorization f;
@@ -81,6 +85,11 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
         if (std::abs(direction[a]) > std::abs(direction[c])) c = a;
     f.principalAxis = c;
     f.axes = glm::ivec3((c + 1) % 3, (c + 2) % 3, c);
+    // A parallel view sheared along j only (about the i axis) takes its scanlines along j instead: i and j swapped, so
+    // that the only shear is along the scanlines and every intermediate row falls on one voxel scanline.
+    auto noShear = [&](int a) { return std::abs(direction[a]) <= kNoShear * std::abs(direction[c]); };
+    if (!f.perspective && scanlinesAlongShear && noShear(f.axes.x) && !noShear(f.axes.y))
+        std::swap(f.axes.x, f.axes.y);
     f.dims = glm::ivec3(geometry.dims[f.axes.x], geometry.dims[f.axes.y], geometry.dims[f.axes.z]);
     f.permutation = glm::dmat4(0.0);
     for (int r = 0; r < 3; ++r) f.permutation[f.axes[r]][r] = 1.0;
@@ -173,6 +182,9 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
         f.referenceSlice = 0.0;
         f.perspectiveCoefficient = 0.0;
         f.shearCoefficients = glm::dvec2(-d.x / d.z, -d.y / d.z);
+        // A shear that rounding alone made non-zero is zero: every slice then lands on whole pixels along that axis.
+        for (int a = 0; a < 2; ++a)
+            if (std::abs(f.shearCoefficients[a]) <= kNoShear) f.shearCoefficients[a] = 0.0;
         f.sampleSpacingMm = glm::length(f.worldFromObject * glm::dvec3(-f.shearCoefficients, 1.0));
     }
 

@@ -9,7 +9,10 @@
 //   Camera::rayThroughPixel.
 // - P permutes index axes into standard object space (i, j, k): k is the principal axis (the index axis most
 //   parallel to the viewing direction, so |shear| <= 1 and every ray crosses every slice it meets once), i and j
-//   follow cyclically, so voxel scanlines run along i.
+//   follow cyclically, so voxel scanlines run along i. A parallel view sheared along j only (about the i axis) swaps
+//   i and j, so that the one shear runs along the scanlines and every intermediate row falls on a voxel scanline:
+//   the renderer then composites each row from one scanline, in one pass (scanlinesAlongShear; the swap transposes
+//   the intermediate image, which the warp undoes).
 // - M_shear takes slice k to sheared object space: for a parallel projection it translates slice k by
 //   (s_i, s_j) * (k - k_ref) (the shearCoefficients, from the permuted view direction: s = -v_ij / v_k); for a
 //   perspective one it also scales it by 1 / (1 + s_w (k - k_ref)) about the eye's foot point, so that all rays
@@ -30,7 +33,7 @@ namespace volscope {
 struct ShearWarpFactorization {
     bool perspective = false;
     int principalAxis = 2;             // index-space axis of k (0 x, 1 y, 2 z)
-    glm::ivec3 axes{0, 1, 2};          // index-space axis of i, j, k
+    glm::ivec3 axes{0, 1, 2};          // index-space axis of i, j, k (k + 1, k + 2, k mod 3, or i and j swapped)
     glm::ivec3 dims{1};                // volume size along i, j, k
 
     glm::dmat4 imageFromIndex{1.0};    // M_view
@@ -81,8 +84,10 @@ glm::dmat4 imageFromView(const Camera& camera, int width, int height, double nea
 
 // Factorizes the view of the index-space box [boxMin, boxMax] (Scene::indexBox) of a volume with this geometry, seen
 // by `camera` in a width x height image. The intermediate image covers the box's slices, clipped to what the final
-// image shows.
+// image shows. scanlinesAlongShear: a parallel view sheared along j only swaps i and j (see above); false keeps the
+// cyclic order (for tests to compare).
 ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
-                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax);
+                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax,
+                                     bool scanlinesAlongShear = true);
 
 }  // namespace volscope

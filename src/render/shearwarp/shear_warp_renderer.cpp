@@ -36,6 +36,12 @@ constexpr int kAlphaEntries = 4096;
 // contiguous stretch; bands of a few rows would jump between slices and wait on memory at every row.
 constexpr int kBandsPerThread = 4;
 
+// The RLE (and value) copy for the factorization's order of the axes: two per principal axis, i and j cyclic or
+// swapped.
+int copyFor(const ShearWarpFactorization& f) {
+    return 2 * f.principalAxis + (f.axes.x == (f.principalAxis + 1) % 3 ? 0 : 1);
+}
+
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
@@ -1141,12 +1147,13 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         classified_.classify(volume, scene.tfTable(), options_.transparentAlpha, threads);
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax);
+    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
+                                   options_.scanlinesAlongShear);
     const ShearWarpFactorization& f = factorization_;
-    RleVolume& rle = rle_[f.principalAxis];
+    RleVolume& rle = rle_[copyFor(f)];
     bool encoded = false;
     if (!rle.valid(classified_.revision())) {
-        rle.build(classified_, f.principalAxis, threads);
+        rle.build(classified_, f.axes, threads);
         encoded = true;
     }
     if (!cs.unchanged || encoded) {
@@ -1447,12 +1454,13 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const Volume& volume = scene.volume();
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax);
+    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
+                                   options_.scanlinesAlongShear);
     const ShearWarpFactorization& f = factorization_;
     auto start = std::chrono::steady_clock::now();
-    ValueSlices& values = values_[f.principalAxis];
+    ValueSlices& values = values_[copyFor(f)];
     if (!values.valid(&volume)) {
-        values.build(volume, f.principalAxis, threads);
+        values.build(volume, f.axes, threads);
         stats.addStage("resample", millisecondsSince(start));  // the permuted copy, once per volume and axis
     }
 

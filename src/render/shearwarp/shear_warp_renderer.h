@@ -5,15 +5,16 @@
 // 1. Factorize the view (shear_warp_factorization.h): principal axis, shear (and perspective scale) per slice, 2D warp.
 // 2. Classify only if the transfer function's table changed (rle_volume.h: bricks whose opacity range is zero are
 //    skipped, bricks whose table entries did not change are kept), and run-length encode the copy for this
-//    principal axis if it is out of date (only its slices through bricks that changed). A camera move never
-//    reclassifies; it encodes an axis's copy at most once per classification.
+//    order of the axes if it is out of date (only its slices through bricks that changed). A camera move never
+//    reclassifies; it encodes each copy at most once per classification.
 // 3. Composite the slices front to back into the intermediate image, whose scanlines run along voxel scanlines.
 //    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
 //    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
 //    quantized normal). For parallel projections the weights are constant per slice, so each voxel scanline is
 //    shaded and interpolated along i once and reused by the two rows that read it; where a slice's rows fall on
-//    voxel scanlines (views about a volume axis) a row reads one scanline, and is shaded and composited in one
-//    pass over its runs. Work is skipped twice:
+//    voxel scanlines (views about a volume axis: a view sheared along j only takes its scanlines along j, see
+//    scanlinesAlongShear) a row reads one scanline, and is shaded and composited in one pass over its runs. Work is
+//    skipped twice:
 //    runs of transparent voxels (from the RLE of both scanlines) are jumped over, and so are runs of opaque
 //    intermediate pixels (opaquePixelLinks, path-compressed offsets to the next non-opaque pixel).
 //    Opacity is corrected for the distance the ray travels per slice: sampleSpacingMm (sqrt(1 + s_i^2 + s_j^2)
@@ -71,6 +72,11 @@ struct ShearWarpOptions {
     // Those rows composite four pixels at a time where four in a row are not opaque, bit for bit what one at a time
     // gives. false: one at a time (for tests to compare).
     bool compositeFourPixels = true;
+    // A parallel view sheared along one in-slice axis only (a view about the other one) takes its voxel scanlines
+    // along the sheared axis, so that every intermediate row falls on one scanline and is shaded and composited in
+    // one pass (ShearWarpFactorization's scanlinesAlongShear; the first such view of an order of the axes encodes its
+    // own RLE copy). false: scanlines along the axis after the principal one, cyclically (for tests to compare).
+    bool scanlinesAlongShear = true;
     // A grey scene (every colour of the TF grey, grey lights or no shading, a grey background) composites and warps
     // luminance and opacity only, two floats a pixel instead of four, where the scanlines are shaded once: each
     // channel through the same float operations as the colour path's, so the image is that path's, bit for bit. Its
@@ -122,7 +128,8 @@ private:
     ShearWarpOptions options_;
     std::weak_ptr<const Volume> volume_;
     ClassifiedVolume classified_;
-    RleVolume rle_[3];
+    // One copy per order of the axes (copyFor: the principal axis, and whether i and j are swapped).
+    RleVolume rle_[6];
     ShearWarpFactorization factorization_;
     std::vector<ShadeEntry> shadeTable_;
     // With grey lights (the usual white headlight) the table is two floats a normal (131 KB, in L2) instead of eight.
@@ -132,7 +139,7 @@ private:
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;
     std::unique_ptr<Intermediate> intermediate_;  // kept from frame to frame for its storage
-    ValueSlices values_[3];                        // Mip, MinIp, Average: the values per principal axis
+    ValueSlices values_[6];                        // Mip, MinIp, Average: the values per order of the axes
     std::unique_ptr<ReducedImage> reduced_;
 };
 

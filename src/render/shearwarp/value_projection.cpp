@@ -13,8 +13,7 @@ namespace volscope {
 
 using shearwarp::parallelFor;
 
-void ValueSlices::build(const Volume& volume, int principalAxis, int threads) {
-    const glm::ivec3 axes((principalAxis + 1) % 3, (principalAxis + 2) % 3, principalAxis);
+void ValueSlices::build(const Volume& volume, const glm::ivec3& axes, int threads) {
     const glm::ivec3 full = volume.dims();
     const int ni = full[axes.x], nj = full[axes.y], nk = full[axes.z];
     stride_ = ni + 2;

@@ -12,8 +12,9 @@
 // *visible* value instead. So every slice sample inside the box is taken; the loop over a row is dense and
 // vectorises (parallel projections).
 //
-// ValueSlices: one copy of the values per principal axis, permuted to (i, j, k) and padded by one voxel of edge
-// copies in i and j, like RleVolume, so that bilinear resampling clamps at the edge as VoxelGrid::sample does.
+// ValueSlices: one copy of the values per order of the axes (ShearWarpFactorization::axes), permuted to (i, j, k) and
+// padded by one voxel of edge copies in i and j, like RleVolume, so that bilinear resampling clamps at the edge as
+// VoxelGrid::sample does.
 #pragma once
 
 #include <cstdint>
@@ -27,7 +28,7 @@ namespace volscope {
 
 class ValueSlices {
 public:
-    void build(const Volume& volume, int principalAxis, int threads);
+    void build(const Volume& volume, const glm::ivec3& axes, int threads);  // i, j, k along `axes`, as RleVolume
     bool valid(const Volume* volume) const { return volume_ == volume && volume_ != nullptr; }
     void reset() { volume_ = nullptr; }
     int stride() const { return stride_; }  // ni + 2
@@ -51,7 +52,7 @@ struct ReducedImage {
     std::vector<float> count;     // samples reduced into the pixel (scratch for the average)
 };
 
-// Reduces the slices of `values` (the copy for f.principalAxis) into `out` with `mode` (Mip, MinIp or Average), for
+// Reduces the slices of `values` (the copy for f.axes) into `out` with `mode` (Mip, MinIp or Average), for
 // the box [boxMin, boxMax] in (i, j, k); returns the number of slice samples. Rows are independent: the result does
 // not depend on `threads`.
 std::uint64_t reduceSlices(const ShearWarpFactorization& f, const ValueSlices& values, CompositeMode mode,
