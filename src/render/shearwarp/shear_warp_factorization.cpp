@@ -23,8 +23,8 @@ constexpr double kMinSliceDistanceFromEye = 1e-3;
 // volumes shows. Eyes at frameVolume's distance, whose front slice is nearly as far as the back one, barely change.
 constexpr double kMinIntermediatePerImagePixel = 0.5;
 
-// Parallel shears at or below this are zero (a view about a volume axis whose direction carries rounding): 1e-12 of a
-// voxel a slice moves a slice by under 1e-8 voxel across a 10^4-slice volume.
+// Parallel shears at or below this are zero (a view about a volume axis whose direction carries rounding): a shear of
+// 1e-12 voxel a slice moves the last of 10^4 slices by 1e-8 voxel.
 constexpr double kNoShear = 1e-12;
 
 glm::dvec3 transformPoint(const glm::dmat4& m, const glm::dvec3& p) {
