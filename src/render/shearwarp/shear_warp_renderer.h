@@ -37,7 +37,8 @@
 // classification: a TF change costs them nothing but the warp's lookups.
 //
 // Stats: stages "classify" (classification and encoding, when they ran), "shade" (the normal table), "composite",
-// "warp"; for the reductions "resample" (an axis's value copy, once per volume and axis), "reduce", "warp".
+// "warp"; for the reductions "resample" (the value copy for an order of the axes, once per volume and order),
+// "reduce", "warp".
 // samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
 // skipped_occluded, rle_voxels, nontransparent_voxels, grey_intermediate, reclassified_bricks, kept_bricks,
