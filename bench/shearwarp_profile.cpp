@@ -4,7 +4,7 @@
 //
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
 //                     [--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]
-//                     [--volpack grey|rgb]
+//                     [--volpack grey|rgb] [--compare OPTION]
 //
 // --direction: the volume's axes in world space (VolumeGeometry::direction's columns), as the dump prints them; the
 // default, the identity, mirrors a volume stored with another orientation, and so renders another view of it.
@@ -13,6 +13,10 @@
 // VolPackPeer::render is the peer's per frame.
 // One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N. It prints
 // the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
+// --compare OPTION times what a ShearWarpOptions switch is worth: one renderer with the defaults and one with OPTION
+// off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate)
+// render N pairs of frames, in alternating order, and it prints both medians and the median over pairs of off / on.
+// Frame by frame, a shared machine's slow and quiet spells fall on both alike.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -37,7 +41,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr,
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
                      "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8] "
-                     "[--volpack grey|rgb]\n",
+                     "[--volpack grey|rgb] [--compare OPTION]\n",
                      argv[0]);
         return 2;
     }
@@ -49,6 +53,7 @@ int main(int argc, char** argv) {
     double azimuth = 0.0, elevation = 0.0;
     bool rgba8 = false;
     std::string volpack;  // "grey" or "rgb": render with the peer
+    std::string compare;  // a ShearWarpOptions switch to time off against on
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
         if (a == "--rgba8") {
@@ -81,6 +86,7 @@ int main(int argc, char** argv) {
             }
         }
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
+        else if (a == "--compare") compare = argv[i + 1];
         else {
             std::fprintf(stderr, "unknown option %s\n", a.c_str());
             return 2;
@@ -121,15 +127,58 @@ int main(int argc, char** argv) {
         return 2;
 #endif
     }
-    ShearWarpRenderer renderer;
+    ShearWarpOptions off;
+    if (compare == "shadeScanlinesOnce") off.shadeScanlinesOnce = false;
+    else if (compare == "compositeFourPixels") off.compositeFourPixels = false;
+    else if (compare == "scanlinesAlongShear") off.scanlinesAlongShear = false;
+    else if (compare == "scanlinesAlongLongerAxis") off.scanlinesAlongLongerAxis = false;
+    else if (compare == "greyIntermediate") off.greyIntermediate = false;
+    else if (!compare.empty()) {
+        std::fprintf(stderr, "--compare: no ShearWarpOptions switch %s\n", compare.c_str());
+        return 2;
+    }
+    ShearWarpRenderer renderer, rendererOff(off);
     Image image;
     Rgba8Image image8;
     RenderStats stats;
-    auto frame = [&] {
+    auto frameWith = [&](ShearWarpRenderer& r) {
         stats = RenderStats{};
-        rgba8 ? renderer.renderInto(scene, camera, settings, stats, image8)
-              : renderer.renderInto(scene, camera, settings, stats, image);
+        rgba8 ? r.renderInto(scene, camera, settings, stats, image8) : r.renderInto(scene, camera, settings, stats, image);
     };
+    auto frame = [&] { frameWith(renderer); };
+    if (!compare.empty()) {
+        auto stage = [&](const std::string& name) {
+            for (const auto& [n, ms] : stats.stageMilliseconds)
+                if (n == name) return ms;
+            return 0.0;
+        };
+        frameWith(renderer);
+        const RenderStats on = stats;
+        frameWith(rendererOff);
+        std::printf("samples %llu / %llu, RLE copy's runs %.0f / %.0f, intermediate %.0fx%.0f / %.0fx%.0f (on / off)\n",
+                    (unsigned long long)on.samplesTaken, (unsigned long long)stats.samplesTaken,
+                    on.extra.at("rle_runs"), stats.extra.at("rle_runs"), on.extra.at("intermediate_width"),
+                    on.extra.at("intermediate_height"), stats.extra.at("intermediate_width"),
+                    stats.extra.at("intermediate_height"));
+        // [0]: defaults, [1]: the switch off; frame, composite, warp.
+        std::vector<double> ms[2][3], ratio[3];
+        for (int n = 0; n < frames; ++n) {
+            for (int turn = 0; turn < 2; ++turn) {
+                const int which = (n + turn) % 2;  // alternate which renders first
+                frameWith(which ? rendererOff : renderer);
+                ms[which][0].push_back(stats.totalMilliseconds());
+                ms[which][1].push_back(stage("composite"));
+                ms[which][2].push_back(stage("warp"));
+            }
+            for (int s = 0; s < 3; ++s) ratio[s].push_back(ms[1][s].back() / ms[0][s].back());
+        }
+        const char* names[3] = {"frame", "composite", "warp"};
+        std::printf("%d pairs; median ms with %s on / off, and of off / on over pairs:\n", frames, compare.c_str());
+        for (int s = 0; s < 3; ++s)
+            std::printf("  %-9s %8.3f %8.3f  %.3fx\n", names[s], bench::median(ms[0][s]), bench::median(ms[1][s]),
+                        bench::median(ratio[s]));
+        return 0;
+    }
     // Medians over the frames after the first (which classifies and encodes), whole frame and per stage.
     std::map<std::string, std::vector<double>> times;
     for (int n = 0; n <= frames; ++n) {
@@ -138,9 +187,10 @@ int main(int argc, char** argv) {
         times["frame"].push_back(stats.totalMilliseconds());
         for (const auto& [stage, ms] : stats.stageMilliseconds) times[stage].push_back(ms);
     }
-    std::printf("%d frames, last: %llu samples; principal axis %.0f, intermediate %.0fx%.0f (compare with "
-                "shearwarp_bench's first lines)\nmedian ms:", frames, (unsigned long long)stats.samplesTaken,
-                stats.extra["principal_axis"], stats.extra["intermediate_width"], stats.extra["intermediate_height"]);
+    std::printf("%d frames, last: %llu samples; principal axis %.0f, intermediate %.0fx%.0f, RLE copy %.0f runs "
+                "(compare with shearwarp_bench's first lines)\nmedian ms:", frames,
+                (unsigned long long)stats.samplesTaken, stats.extra["principal_axis"],
+                stats.extra["intermediate_width"], stats.extra["intermediate_height"], stats.extra["rle_runs"]);
     for (const auto& [stage, v] : times) std::printf(" %s %.3f", stage.c_str(), bench::median(v));
     std::printf("\n");
     return 0;

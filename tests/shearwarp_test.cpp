@@ -83,7 +83,7 @@ double maxAbsEntry(const glm::dmat4& m) {
 TEST(ShearWarpFactorization, MultipliesBackToTheViewMatrixForRandomViews) {
     std::mt19937 rng(6);
     std::uniform_real_distribution<double> angle(-180.0, 180.0), unit(0.0, 1.0);
-    int perspectiveViews = 0, axesSeen[3] = {0, 0, 0};
+    int perspectiveViews = 0, axesSeen[3] = {0, 0, 0}, swappedForLength = 0;
     double worstProduct = 0.0, worstKColumn = 0.0, worstRay = 0.0;
     for (int trial = 0; trial < 400; ++trial) {
         VolumeGeometry g;
@@ -121,6 +121,15 @@ TEST(ShearWarpFactorization, MultipliesBackToTheViewMatrixForRandomViews) {
         for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 3; ++c) EXPECT_EQ(f.permutation[c][r], c == f.axes[r] ? 1.0 : 0.0);
         EXPECT_EQ(f.axes.z, f.principalAxis);
+        // Scanlines (i) run along the only shear, or with both shears along the slice's longer axis (cyclic on a
+        // tie); perspective views keep the cyclic order.
+        const bool cyclic = f.axes.x == (f.principalAxis + 1) % 3;
+        const bool shearI = f.shearCoefficients.x != 0.0, shearJ = f.shearCoefficients.y != 0.0;
+        if (f.perspective || (!shearI && !shearJ)) EXPECT_TRUE(cyclic);
+        else if (shearI != shearJ) EXPECT_TRUE(shearI);
+        else if (g.dims[f.axes.x] == g.dims[f.axes.y]) EXPECT_TRUE(cyclic);
+        else EXPECT_GT(g.dims[f.axes.x], g.dims[f.axes.y]);
+        swappedForLength += !f.perspective && shearI && shearJ && !cyclic;
         if (!f.perspective) {
             EXPECT_LE(std::abs(f.shearCoefficients.x), 1.0 + 1e-12);
             EXPECT_LE(std::abs(f.shearCoefficients.y), 1.0 + 1e-12);
@@ -158,6 +167,7 @@ TEST(ShearWarpFactorization, MultipliesBackToTheViewMatrixForRandomViews) {
                 "ray-to-pixel error %.2e px; axes x/y/z %d/%d/%d; %d perspective\n",
                 worstProduct, worstKColumn, worstRay, axesSeen[0], axesSeen[1], axesSeen[2], perspectiveViews);
     EXPECT_GT(axesSeen[0] * axesSeen[1] * axesSeen[2], 0) << "every principal axis should occur";
+    EXPECT_GT(swappedForLength, 0) << "some views should swap i and j for the longer scanlines";
 }
 
 // --- Beer-Lambert through a uniform box -----------------------------------------------------------------------
@@ -777,7 +787,8 @@ void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const S
     }
 }
 
-// The two scenes made grey: every colour of the TF grey, a white light, a grey background.
+// A scene made grey: every colour of the TF grey, a white light, a grey background; and the two scenes so made.
+Scene greyed(Scene scene);
 std::vector<Scene> greyScenes();
 
 void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other, const OrbitViews& views = kBothShears,
@@ -857,6 +868,69 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
     EXPECT_EQ(f.axes, glm::ivec3((f.principalAxis + 1) % 3, (f.principalAxis + 2) % 3, f.principalAxis));
 }
 
+// The ML signal on 40 x 40 x 20 voxels of 1 x 1 x 2 mm, a stack of thick slices as CT acquires them: a slice with
+// principal axis y has 20 voxels along i in the cyclic order (z) and 40 along j (x).
+Scene thickSliceScene() {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(40, 40, 20);
+    g.spacing = glm::dvec3(1.0, 1.0, 2.0);
+    const auto volume = makeFloatVolume(g, [&](int i, int j, int k) {
+        const glm::dvec3 signal = 2.0 * glm::dvec3(i, j, k) / glm::dvec3(g.dims - 1) - 1.0;
+        return MarschnerLobb{}.value(signal);
+    });
+    return Scene(volume, mlCompositeTf());
+}
+
+TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
+    // A parallel view sheared along both in-slice axes takes its voxel scanlines along the slice's longer axis
+    // (ShearWarpOptions::scanlinesAlongLongerAxis): where that is j in the cyclic order, i and j swap, and the
+    // samples are the same in a transposed intermediate image; elsewhere nothing changes, bit for bit. In colour and
+    // in grey, composited and as a MIP.
+    ShearWarpOptions cyclic;
+    cyclic.scanlinesAlongLongerAxis = false;
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    const Scene colour = thickSliceScene(), grey = greyed(thickSliceScene());
+    int swappedViews = 0;
+    for (const Scene* scene : {&colour, &grey}) {
+        for (const auto& [azimuth, elevation] : OrbitViews{{25.0, -12.0}, {-160.0, 30.0}, {10.0, 25.0}, {60.0, 40.0},
+                                                           {100.0, 20.0}, {20.0, 70.0}}) {
+            for (const CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip}) {
+                settings.mode = mode;
+                const Camera camera = orbitCamera(scene->volume().geometry(), azimuth, elevation);
+                SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " mode " << int(mode)
+                                                << " grey " << (scene == &grey));
+                RenderStats longerStats, cyclicStats;
+                ShearWarpRenderer alongLonger, inCyclicOrder(cyclic);
+                const Image a = renderWith(alongLonger, *scene, camera, settings, &longerStats);
+                const Image b = renderWith(inCyclicOrder, *scene, camera, settings, &cyclicStats);
+                ASSERT_NE(cyclicStats.extra.at("shear_i"), 0.0);
+                ASSERT_NE(cyclicStats.extra.at("shear_j"), 0.0);
+                if (mode == CompositeMode::Composite) {
+                    EXPECT_EQ(longerStats.extra.at("grey_intermediate"), scene == &grey ? 1.0 : 0.0);
+                }
+                EXPECT_EQ(longerStats.samplesTaken, cyclicStats.samplesTaken);
+                EXPECT_GT(longerStats.samplesTaken, 0u);
+                if (longerStats.extra.at("shear_i") == cyclicStats.extra.at("shear_i")) {
+                    // Not swapped: the cyclic i is the longer axis already, or as long as j.
+                    EXPECT_NE(longerStats.extra.at("principal_axis"), 1.0);
+                    EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
+                    continue;
+                }
+                ++swappedViews;
+                EXPECT_EQ(longerStats.extra.at("principal_axis"), 1.0);
+                EXPECT_EQ(longerStats.extra.at("shear_i"), cyclicStats.extra.at("shear_j"));
+                EXPECT_EQ(longerStats.extra.at("shear_j"), cyclicStats.extra.at("shear_i"));
+                EXPECT_EQ(longerStats.extra.at("intermediate_width"), cyclicStats.extra.at("intermediate_height"));
+                EXPECT_EQ(longerStats.extra.at("intermediate_height"), cyclicStats.extra.at("intermediate_width"));
+                EXPECT_LT(compareImages(a, b).maxAbs, 1e-5);
+            }
+        }
+    }
+    EXPECT_GE(swappedViews, 8);  // at least two views with principal axis y, four renders each
+}
+
 TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
     // Rows composite four pixels at a time (ShearWarpOptions::compositeFourPixels), whether they read two shaded
     // scanlines or one in a single pass, with the opacity correction, transmittance and opaque test four wide: the
@@ -871,15 +945,18 @@ TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
         }
 }
 
+Scene greyed(Scene scene) {
+    TransferFunction grey = scene.transferFunction();
+    for (auto& [value, rgb] : grey.colorPoints) rgb = glm::dvec3((rgb.r + rgb.g + rgb.b) / 3.0);
+    scene.setTransferFunction(grey);
+    scene.lights.front().color = glm::dvec3(1.0);
+    scene.background = glm::dvec3(0.25);
+    return scene;
+}
+
 std::vector<Scene> greyScenes() {
     std::vector<Scene> scenes = signalAndBallScenes();
-    for (Scene& scene : scenes) {
-        TransferFunction grey = scene.transferFunction();
-        for (auto& [value, rgb] : grey.colorPoints) rgb = glm::dvec3((rgb.r + rgb.g + rgb.b) / 3.0);
-        scene.setTransferFunction(grey);
-        scene.lights.front().color = glm::dvec3(1.0);
-        scene.background = glm::dvec3(0.25);
-    }
+    for (Scene& scene : scenes) scene = greyed(scene);
     return scenes;
 }
 

@@ -57,7 +57,8 @@ double ShearWarpFactorization::sampleSpacingMmAt(double u, double w) const {
 }
 
 ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
-                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax, bool scanlinesAlongShear) {
+                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax,
+                                     const ScanlineRule& scanlines) {
     VS_CHECK_GT(width, 0);
     VS_CHECK_GT(height, 0);
     ShearWarpFactorization f;
@@ -86,9 +87,13 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     f.principalAxis = c;
     f.axes = glm::ivec3((c + 1) % 3, (c + 2) % 3, c);
     // A parallel view sheared along j only (about the i axis) takes its scanlines along j instead: i and j swapped, so
-    // that the only shear is along the scanlines and every intermediate row falls on one voxel scanline.
-    auto noShear = [&](int a) { return std::abs(direction[a]) <= kNoShear * std::abs(direction[c]); };
-    if (!f.perspective && scanlinesAlongShear && noShear(f.axes.x) && !noShear(f.axes.y))
+    // that the only shear is along the scanlines and every intermediate row falls on one voxel scanline. One sheared
+    // along both takes them along the slice's longer axis: fewer scanlines, and fewer runs for the same voxels.
+    auto sheared = [&](int a) { return std::abs(direction[a]) > kNoShear * std::abs(direction[c]); };
+    const bool shearI = sheared(f.axes.x), shearJ = sheared(f.axes.y);
+    const bool longerJ = geometry.dims[f.axes.y] > geometry.dims[f.axes.x];
+    if (!f.perspective && ((scanlines.alongOnlyShear && !shearI && shearJ) ||
+                           (scanlines.alongLongerAxis && shearI && shearJ && longerJ)))
         std::swap(f.axes.x, f.axes.y);
     f.dims = glm::ivec3(geometry.dims[f.axes.x], geometry.dims[f.axes.y], geometry.dims[f.axes.z]);
     f.permutation = glm::dmat4(0.0);

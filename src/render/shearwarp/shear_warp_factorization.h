@@ -9,10 +9,11 @@
 //   Camera::rayThroughPixel.
 // - P permutes index axes into standard object space (i, j, k): k is the principal axis (the index axis most
 //   parallel to the viewing direction, so |shear| <= 1 and every ray crosses every slice it meets once), i and j
-//   follow cyclically, so voxel scanlines run along i. A parallel view sheared along j only (about the i axis) swaps
-//   i and j, so that the one shear runs along the scanlines and every intermediate row falls on a voxel scanline:
-//   the renderer then composites each row from one scanline, in one pass (scanlinesAlongShear; the swap transposes
-//   the intermediate image, which the warp undoes).
+//   follow cyclically, so voxel scanlines run along i. Parallel views may swap i and j (ScanlineRule; the swap
+//   transposes the intermediate image, which the warp undoes): a view sheared along j only, so that the one shear
+//   runs along the scanlines and every intermediate row falls on a voxel scanline (the renderer then composites each
+//   row from one scanline, in one pass); and a view sheared along both, when j has more voxels than i, so that the
+//   scanlines are the slice's longer ones.
 // - M_shear takes slice k to sheared object space: for a parallel projection it translates slice k by
 //   (s_i, s_j) * (k - k_ref) (the shearCoefficients, from the permuted view direction: s = -v_ij / v_k); for a
 //   perspective one it also scales it by 1 / (1 + s_w (k - k_ref)) about the eye's foot point, so that all rays
@@ -82,12 +83,21 @@ struct ShearWarpFactorization {
 // depth row.
 glm::dmat4 imageFromView(const Camera& camera, int width, int height, double nearPlane, double farPlane);
 
+// Which in-slice axis a parallel view's voxel scanlines run along: i after the principal axis, cyclically, unless a
+// rule swaps i and j. Perspective views keep the cyclic order: their rays diverge, and no row falls on a scanline.
+struct ScanlineRule {
+    // Sheared along j only (a view about the i axis): swap, so that the one shear runs along the scanlines.
+    bool alongOnlyShear = true;
+    // Sheared along both: swap when j has more voxels than i, so that the scanlines run along the longer axis.
+    bool alongLongerAxis = true;
+};
+
 // Factorizes the view of the index-space box [boxMin, boxMax] (Scene::indexBox) of a volume with this geometry, seen
 // by `camera` in a width x height image. The intermediate image covers the box's slices, clipped to what the final
-// image shows. scanlinesAlongShear: a parallel view sheared along j only swaps i and j (see above); false keeps the
-// cyclic order (for tests to compare).
+// image shows. `scanlines` picks the order of i and j (see above); ScanlineRule{false, false} keeps the cyclic order
+// (for tests to compare).
 ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
                                      const glm::dvec3& boxMin, const glm::dvec3& boxMax,
-                                     bool scanlinesAlongShear = true);
+                                     const ScanlineRule& scanlines = {});
 
 }  // namespace volscope

@@ -1148,7 +1148,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   options_.scanlinesAlongShear);
+                                   {options_.scanlinesAlongShear, options_.scanlinesAlongLongerAxis});
     const ShearWarpFactorization& f = factorization_;
     RleVolume& rle = rle_[copyFor(f)];
     bool encoded = false;
@@ -1440,6 +1440,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     stats.extra["intermediate_width"] = c.width;
     stats.extra["intermediate_height"] = c.height;
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
+    stats.extra["rle_runs"] = double(rle.runCount());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
     stats.extra["grey_intermediate"] = greyIntermediate ? 1.0 : 0.0;
     stats.extra["threads"] = threads;
@@ -1455,7 +1456,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   options_.scanlinesAlongShear);
+                                   {options_.scanlinesAlongShear, options_.scanlinesAlongLongerAxis});
     const ShearWarpFactorization& f = factorization_;
     auto start = std::chrono::steady_clock::now();
     ValueSlices& values = values_[copyFor(f)];

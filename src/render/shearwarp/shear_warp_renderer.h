@@ -78,6 +78,13 @@ struct ShearWarpOptions {
     // one pass (ShearWarpFactorization's scanlinesAlongShear; the first such view of an order of the axes encodes its
     // own RLE copy). false: scanlines along the axis after the principal one, cyclically (for tests to compare).
     bool scanlinesAlongShear = true;
+    // A parallel view sheared along both in-slice axes takes its scanlines along the slice's longer axis (the first
+    // such view of an order of the axes encodes its own RLE copy, as above). The CT head (256 x 256 x 108 voxels) at
+    // such views with principal axis y: scanlines along x (256) instead of z (108), 15% fewer runs for the same
+    // voxels, the frame 1.03-1.10x faster on one thread: the composite 1.03-1.04x, the warp 1.03-1.56x, its final
+    // rows then running along intermediate rows (docs/BENCHMARKS.md, `shearwarp_profile --compare`). false: the
+    // cyclic order there (for tests to compare).
+    bool scanlinesAlongLongerAxis = true;
     // A grey scene (every colour of the TF grey, grey lights or no shading, a grey background) composites and warps
     // luminance and opacity only, two floats a pixel instead of four, where the scanlines are shaded once: each
     // channel through the same float operations as the colour path's, so the image is that path's, bit for bit. Its
