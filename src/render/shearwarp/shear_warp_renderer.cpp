@@ -33,7 +33,10 @@ typedef float V2 __attribute__((vector_size(8)));
 constexpr int kAlphaEntries = 4096;
 // Tasks per thread: the intermediate image is cut into this many bands of rows per thread, which threads take in
 // turn. A band runs through all slices with its rows inner, so it reads each slice's RLE scanlines for its rows as one
-// contiguous stretch; bands of a few rows would jump between slices and wait on memory at every row.
+// contiguous stretch; bands of a few rows would jump between slices and wait on memory at every row. One thread takes
+// the whole image as one band: it has no load to balance, and each band's edge costs a scanline shaded twice and a
+// setup of every slice (the CT head on one thread, one band against four: head-on 1.06x the frame rate, azimuth 60
+// 1.03x, azimuth 30 elevation 20 1.01x).
 constexpr int kBandsPerThread = 4;
 
 // The RLE (and value) copy for the factorization's order of the axes: two per principal axis, i and j cyclic or
@@ -1273,7 +1276,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     };
     clearRows(-1, 0);
     clearRows(c.height, c.height + 1);
-    const int bands = std::clamp(kBandsPerThread * threads, 1, std::max(1, c.height));
+    const int bands = std::clamp(threads == 1 ? 1 : kBandsPerThread * threads, 1, std::max(1, c.height));
     const int bandRows = (c.height + bands - 1) / bands;
     std::vector<Counters> counters(threads);
     parallelFor(threads, bands, 1, [&](int band, int worker) {
