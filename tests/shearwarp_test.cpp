@@ -892,10 +892,10 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
     settings.width = 64;
     settings.height = 56;
     const Scene colour = thickSliceScene(), grey = greyed(thickSliceScene());
+    const OrbitViews views = {{25.0, -12.0}, {-160.0, 30.0}, {10.0, 25.0}, {60.0, 40.0}, {100.0, 20.0}, {20.0, 70.0}};
     int swappedViews = 0;
     for (const Scene* scene : {&colour, &grey}) {
-        for (const auto& [azimuth, elevation] : OrbitViews{{25.0, -12.0}, {-160.0, 30.0}, {10.0, 25.0}, {60.0, 40.0},
-                                                           {100.0, 20.0}, {20.0, 70.0}}) {
+        for (const auto& [azimuth, elevation] : views) {
             for (const CompositeMode mode : {CompositeMode::Composite, CompositeMode::Mip}) {
                 settings.mode = mode;
                 const Camera camera = orbitCamera(scene->volume().geometry(), azimuth, elevation);
@@ -929,6 +929,28 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
         }
     }
     EXPECT_GE(swappedViews, 8);  // at least two views with principal axis y, four renders each
+    // The rule reads the box that is rendered. Cropped to 10 voxels along x, a slice with principal axis y is longer
+    // along z, its cyclic i, and keeps the cyclic order; one with principal axis z is longer along y, its cyclic j.
+    Scene cropped = thickSliceScene();
+    cropped.crop = CropBox{glm::dvec3(14.5, -0.5, -0.5), glm::dvec3(24.5, 39.5, 19.5)};
+    settings.mode = CompositeMode::Composite;
+    int principalSeen[3] = {0, 0, 0};
+    for (const auto& [azimuth, elevation] : views) {
+        const Camera camera = orbitCamera(cropped.volume().geometry(), azimuth, elevation);
+        SCOPED_TRACE(testing::Message() << "cropped, az " << azimuth << " el " << elevation);
+        RenderStats longerStats, cyclicStats;
+        ShearWarpRenderer alongLonger, inCyclicOrder(cyclic);
+        const Image a = renderWith(alongLonger, cropped, camera, settings, &longerStats);
+        const Image b = renderWith(inCyclicOrder, cropped, camera, settings, &cyclicStats);
+        const int principal = int(longerStats.extra.at("principal_axis"));
+        ++principalSeen[principal];
+        const bool swapped = longerStats.extra.at("shear_i") != cyclicStats.extra.at("shear_i");
+        EXPECT_EQ(swapped, principal == 2);
+        EXPECT_EQ(longerStats.samplesTaken, cyclicStats.samplesTaken);
+        EXPECT_LT(compareImages(a, b).maxAbs, 1e-5);
+    }
+    EXPECT_GT(principalSeen[1], 0);
+    EXPECT_GT(principalSeen[2], 0);
 }
 
 TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {

@@ -88,10 +88,12 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     f.axes = glm::ivec3((c + 1) % 3, (c + 2) % 3, c);
     // A parallel view sheared along j only (about the i axis) takes its scanlines along j instead: i and j swapped, so
     // that the only shear is along the scanlines and every intermediate row falls on one voxel scanline. One sheared
-    // along both takes them along the slice's longer axis: fewer scanlines, and fewer runs for the same voxels.
+    // along both takes them along the slice's longer axis, in voxels of the box: fewer scanlines, and fewer runs for
+    // the same voxels.
     auto sheared = [&](int a) { return std::abs(direction[a]) > kNoShear * std::abs(direction[c]); };
     const bool shearI = sheared(f.axes.x), shearJ = sheared(f.axes.y);
-    const bool longerJ = geometry.dims[f.axes.y] > geometry.dims[f.axes.x];
+    const glm::dvec3 extent = boxMax - boxMin;
+    const bool longerJ = extent[f.axes.y] > extent[f.axes.x];
     if (!f.perspective && ((scanlines.alongOnlyShear && !shearI && shearJ) ||
                            (scanlines.alongLongerAxis && shearI && shearJ && longerJ)))
         std::swap(f.axes.x, f.axes.y);

@@ -88,7 +88,8 @@ glm::dmat4 imageFromView(const Camera& camera, int width, int height, double nea
 struct ScanlineRule {
     // Sheared along j only (a view about the i axis): swap, so that the one shear runs along the scanlines.
     bool alongOnlyShear = true;
-    // Sheared along both: swap when j has more voxels than i, so that the scanlines run along the longer axis.
+    // Sheared along both: swap when the box is longer along j than along i (in voxels), so that the scanlines run
+    // along the longer axis.
     bool alongLongerAxis = true;
 };
 
