@@ -305,6 +305,42 @@ TEST(ShearWarpRenderer, UniformBoxMatchesBeerLambertWithinOneSliceRotated) {
     expectUniformBox(g);
 }
 
+TEST(ShearWarpRenderer, OpacityCorrectionIsExactForNearlyOpaqueSamples) {
+    // The per-sample correction alpha' = 1 - (1 - alpha)^d (d: the sample spacing over the TF's unit distance) comes
+    // from a table for parallel views. Where d < 1 it has a cusp at alpha = 1 that linear interpolation misses (by
+    // 3% at d = 0.3 and alpha in [0.99, 1)), so those samples are corrected exactly. A slab two voxels thick, seen
+    // head-on through both slices, with a nearly opaque TF whose unit distance is 3.3 voxels (d = 0.3) and one of
+    // unit distance 1 (d = 1, where the table is exact): the centre pixel's opacity is 1 - (1 - alpha')^2, alpha' from
+    // the voxels' 16-bit opacity.
+    VolumeGeometry g;
+    g.dims = {12, 2, 12};
+    auto volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
+    for (const double alpha : {0.9999, 0.99, 0.8})
+        for (const double unitDistance : {3.3, 1.0}) {
+            TransferFunction tf = constantTf(alpha, glm::dvec3(1.0));
+            tf.unitDistance = unitDistance;
+            Scene scene(volume, tf);
+            scene.material.shade = false;
+            RenderSettings settings;
+            settings.width = settings.height = 33;
+            for (const bool fourPixels : {true, false}) {
+                ShearWarpOptions options;
+                options.compositeFourPixels = fourPixels;
+                options.opaqueAlpha = 1.0;  // both slices always
+                ShearWarpRenderer renderer(options);
+                const Image image = renderWith(renderer, scene, orbitCamera(g, 0.0, 0.0), settings);
+                const ShearWarpFactorization& f = renderer.lastFactorization();
+                SCOPED_TRACE(testing::Message() << "alpha " << alpha << " unit " << unitDistance << " four "
+                                                << fourPixels);
+                ASSERT_EQ(f.principalAxis, 1);
+                ASSERT_EQ(f.sliceCount, 2);
+                const double classified = std::round(alpha * 65535.0) / 65535.0;  // 16-bit classification
+                const double corrected = opacityCorrection(classified, f.sampleSpacingMm, unitDistance);
+                EXPECT_NEAR(image.at(16, 16).a, 1.0 - (1.0 - corrected) * (1.0 - corrected), 1e-6);
+            }
+        }
+}
+
 // --- Continuity across the principal-axis switch --------------------------------------------------------------
 
 TEST(ShearWarpRenderer, ImageIsContinuousAcrossThePrincipalAxisSwitch) {

@@ -28,9 +28,14 @@ typedef std::uint16_t V4u16 __attribute__((vector_size(8)));
 // Two floats: a grey pixel, (L, alpha).
 typedef float V2 __attribute__((vector_size(8)));
 
-// Entries of the opacity-correction table over alpha in [0, 1]; linear interpolation between them is within 1e-7
-// of the exact ratio for alpha < 0.99, and within 1e-4 in the last entry (where the ratio has a kink at alpha = 1).
+// Entries of the opacity-correction table over alpha in [0, 1], interpolated linearly. Let d be the sample spacing
+// over the unit distance. With d >= 1 (which the default unit distance, the smallest voxel spacing, gives every
+// parallel view), the table is within 2e-8 of the exact ratio (relative) below alpha = 0.9, and within 4e-6 above it
+// (d in (1, 1.5]; less beyond). Below d = 1 the ratio has a cusp at alpha = 1 that no table follows: off by 3.6e-2 at
+// d = 0.3 and by 4.6e-1 at d = 0.1. So there, samples from kExactCorrectionFrom up are corrected exactly, and the
+// table is within 3e-7 below it.
 constexpr int kAlphaEntries = 4096;
+constexpr float kExactCorrectionFrom = 0.9f;
 // Tasks per thread: the intermediate image is cut into this many bands of rows per thread, which threads take in
 // turn. A band runs through all slices with its rows inner, so it reads each slice's RLE scanlines for its rows as one
 // contiguous stretch; bands of a few rows would jump between slices and wait on memory at every row. One thread takes
@@ -154,6 +159,9 @@ struct FrameContext {
     const RleVolume* rle = nullptr;
     const void* shade = nullptr;  // ShadeEntry[NormalTable::kSize]
     const float* alphaCorrection = nullptr;
+    // Samples at or above this opacity are corrected exactly: kExactCorrectionFrom where d < 1, else above any opacity.
+    float exactCorrectionFrom = 2.0f;
+    double spacingRatio = 1.0;  // d: the sample spacing over the unit distance
     glm::dvec3 boxMin{0.0}, boxMax{0.0};  // in (i, j, k)
     float opaqueAlpha = 1.0f;
     double unitDistance = 1.0;
@@ -254,12 +262,29 @@ inline V4 shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table) {
 #endif
 }
 
+// Corrected / uncorrected opacity for a sample of opacity alpha > 0 at spacing ratio d, computed exactly. Out of line:
+// inlined into the compositing loops, its library calls cost them registers (10% more instructions a frame).
+__attribute__((noinline)) float exactCorrectionRatio(float alpha, double spacingRatio) {
+    return static_cast<float>(opacityCorrection(alpha, spacingRatio, 1.0) / alpha);
+}
+// The same for the lanes of `ratio` that `lanes` marks (bit n: lane n), from their opacities.
+__attribute__((noinline)) V4 exactCorrectionRatios(V4 ratio, V4 alpha, int lanes, double spacingRatio) {
+    for (int n = 0; n < 4; ++n)
+        if (lanes >> n & 1) ratio[n] = exactCorrectionRatio(alpha[n], spacingRatio);
+    return ratio;
+}
+
 // Corrected / uncorrected opacity for a sample of opacity alpha > 0 (parallel projections: one spacing a frame),
 // interpolated in the frame's table of (value, slope) pairs. RowCompositor::four computes it four wide, alike.
-inline float correctionRatio(const float* table, float alpha) {
+inline float tableCorrectionRatio(const float* table, float alpha) {
     const float x = alpha * kAlphaEntries;
     const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
     return table[2 * e] + (x - e) * table[2 * e + 1];
+}
+// The same, exact from `exactFrom` up (FrameContext::exactCorrectionFrom).
+inline float correctionRatio(const float* table, float exactFrom, double spacingRatio, float alpha) {
+    if (alpha >= exactFrom) [[unlikely]] return exactCorrectionRatio(alpha, spacingRatio);
+    return tableCorrectionRatio(table, alpha);
 }
 
 // Finds the first pixel at or after u that is not opaque, compressing the path of links on the way.
@@ -395,7 +420,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
         if (alpha > 0.0f) {
             float ratio;
             if constexpr (kParallel) {
-                ratio = correctionRatio(c.alphaCorrection, alpha);
+                ratio = correctionRatio(c.alphaCorrection, c.exactCorrectionFrom, c.spacingRatio, alpha);
             } else {
                 const double spacing = f.sampleSpacingMmAt(u, w) * s.thickness;
                 ratio = static_cast<float>(opacityCorrection(alpha, spacing, c.unitDistance) / alpha);
@@ -565,19 +590,29 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
 // Composites parallel-projection samples into one intermediate row of pixels P (front to back, opacity corrected for
 // the slice spacing) and marks pixels opaque when they become so. A local copy of what it reads, so that the compiler
 // keeps it in registers across the row's stores.
-template <class P>
+// kExactNearOpaque: the frame corrects samples from FrameContext::exactCorrectionFrom up exactly (d < 1); a template
+// argument, so that the other frames, nearly all, do not pay for the test (2% of a frame's instructions).
+template <class P, bool kExactNearOpaque>
 struct RowCompositor {
     P* row;
     std::int32_t* links;
     const float* alphaCorrection;
+    float exactFrom;
+    double spacingRatio;
     float opaqueAlpha;
 
     RowCompositor(const FrameContext& c, P* row, std::int32_t* links)
-        : row(row), links(links), alphaCorrection(c.alphaCorrection), opaqueAlpha(c.opaqueAlpha) {}
+        : row(row),
+          links(links),
+          alphaCorrection(c.alphaCorrection),
+          exactFrom(c.exactCorrectionFrom),
+          spacingRatio(c.spacingRatio),
+          opaqueAlpha(c.opaqueAlpha) {}
     void operator()(int u, const P& sample) const {
         const float alpha = alphaOf(sample);
         if (alpha > 0.0f) {
-            const float ratio = correctionRatio(alphaCorrection, alpha);
+            const float ratio = kExactNearOpaque ? correctionRatio(alphaCorrection, exactFrom, spacingRatio, alpha)
+                                                 : tableCorrectionRatio(alphaCorrection, alpha);
             P& pixel = row[u];
             pixel += splatTo<P>((1.0f - alphaOf(pixel)) * ratio) * sample;
             if (alphaOf(pixel) >= opaqueAlpha) links[u] = 1;
@@ -586,9 +621,10 @@ struct RowCompositor {
     // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
     // part (the correction, the transmittance, the opaque test) four pixels wide. A sample of zero opacity, which the
     // call above skips, is zero in every channel (premultiplied colour), and adding it leaves the pixel as it is.
-    // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.)
+    // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.) Always
+    // inlined: GCC 12 otherwise judges it big enough to call, which costs its callers 10% more instructions a frame.
     // Colour pixels: the four samples.
-    void four(int u, const V4 (&sample)[4]) const {
+    __attribute__((always_inline)) void four(int u, const V4 (&sample)[4]) const {
 #if defined(__SSE2__)
         V4* pixel = row + u;
         const V4 alpha{sample[0][3], sample[1][3], sample[2][3], sample[3][3]};
@@ -601,7 +637,7 @@ struct RowCompositor {
 #endif
     }
     // Grey pixels: the samples of pixels u, u + 1 and of u + 2, u + 3 as two pairs (L, alpha, L, alpha).
-    void four(int u, const V4& samples01, const V4& samples23) const {
+    __attribute__((always_inline)) void four(int u, const V4& samples01, const V4& samples23) const {
 #if defined(__SSE2__)
         V2* pixel = row + u;
         const V4 pixels01 = loadGreyPair(pixel), pixels23 = loadGreyPair(pixel + 2);
@@ -621,7 +657,7 @@ struct RowCompositor {
 
 #if defined(__SSE2__)
     // (1 - the pixels' opacity) times the correction ratio of the samples' opacity: what each sample is weighted by.
-    V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha) const {
+    __attribute__((always_inline)) V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha) const {
         const V4 x = alpha * splat(float(kAlphaEntries));
         // min(int(x), last) as int(min(x, last)): the same for x >= 0 (a NaN would take the last entry)
         const __m128i e = _mm_cvttps_epi32(_mm_min_ps(__m128(x), _mm_set1_ps(float(kAlphaEntries - 1))));
@@ -633,7 +669,10 @@ struct RowCompositor {
         };
         const __m128 p01 = _mm_unpacklo_ps(pair(0), pair(1)), p23 = _mm_unpacklo_ps(pair(2), pair(3));
         const V4 value = V4(_mm_movelh_ps(p01, p23)), slope = V4(_mm_movehl_ps(p23, p01));
-        const V4 ratio = value + (x - V4(_mm_cvtepi32_ps(e))) * slope;
+        V4 ratio = value + (x - V4(_mm_cvtepi32_ps(e))) * slope;
+        if constexpr (kExactNearOpaque)
+            if (const int exact = _mm_movemask_ps(__m128(alpha >= splat(exactFrom)))) [[unlikely]]
+                ratio = exactCorrectionRatios(ratio, alpha, exact, spacingRatio);
         return (splat(1.0f) - pixelAlpha) * ratio;
     }
     // Marks the pixels whose opacity the samples brought to the threshold.
@@ -664,13 +703,13 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // pixel as it is, bit for bit (its opacity too, so the opaque test cannot fire). That takes a span's last few pixels
 // four at a time instead of one at a time (the CT head on one thread: 1.02x the frame rate at azimuth 30, elevation 20,
 // azimuth 75, elevation 20 and azimuth 45, elevation 40).
-template <class P>
+template <bool kExactNearOpaque, class P>
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row, std::int32_t* links,
                            const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Counters& counters) {
     // The lambdas capture by value and return what they count: a local captured by reference has its address
     // taken, and the compiler then keeps it in memory and reloads it after every store to the row that might alias it
     // (the weights and the compositor's threshold are floats, as the row is).
-    const RowCompositor<P> compositeSample(c, row, links);
+    const RowCompositor<P, kExactNearOpaque> compositeSample(c, row, links);
     const bool fourPixels = c.fourPixels;
     // The samples taken in [begin, end): four pixels at a time where four in a row are not opaque, one at a time
     // elsewhere; a group of four may reach up to `limit` (>= end), the samples in [end, limit) being zero. sampleAt(u)
@@ -748,13 +787,13 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
 // one compositeSpans would take (w0 S[p0] + w1 S[p0 + 1], zero outside the runs), bit for bit. Where four pixels in a
 // row are not opaque and their voxels are inside the run, they are composited together (RowCompositor::four), and
 // grey voxels are shaded in pairs.
-template <class Shade, class P>
+template <bool kExactNearOpaque, class Shade, class P>
 void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, P* row,
                        std::int32_t* links, Counters& counters) {
     constexpr bool kGrey = std::is_same_v<P, V2>;
     const P w0 = splatTo<P>(1.0f - s.fi), w1 = splatTo<P>(s.fi);
     const V4 w0Pair = splat(1.0f - s.fi), w1Pair = splat(s.fi);
-    const RowCompositor<P> compositeSample(c, row, links);
+    const RowCompositor<P, kExactNearOpaque> compositeSample(c, row, links);
     const bool fourPixels = c.fourPixels;
     const int shift = s.c;
     std::uint64_t taken = 0;
@@ -828,7 +867,7 @@ inline int floorToInt(double x) {
 
 // Composites slice k into rows [w0, w1) of the intermediate image (parallel projections). `scratch` holds two
 // scanlines, reused from row to row: row w's lower scanline is row w + 1's upper one.
-template <class Shade, class P>
+template <class Shade, class P, bool kExactNearOpaque>
 void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1,
                            ShadedScanline<P> (&scratch)[2], Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
@@ -888,7 +927,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
             continue;
         }
         if (fj == 0.0f) {  // fj is the slice's: no row of it reads a second scanline
-            compositeScanline(c, s, upper, table, image.row<P>(w), links(w), counters);
+            compositeScanline<kExactNearOpaque>(c, s, upper, table, image.row<P>(w), links(w), counters);
             continue;
         }
         // Readers: the upper scanline is this row's last use of it (row w - 1 is done, or another band's); the lower
@@ -897,7 +936,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
         const ShadedScanline<P>& a = scanline(upper, -1, lower, upperReaders);
         const ShadedScanline<P>* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
-        compositeSpans(c, s, image.row<P>(w), links(w), a, b, fj, counters);
+        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, counters);
     }
 }
 
@@ -909,7 +948,10 @@ void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int
     scratch[1].reset(c.width);
     const ShearWarpFactorization& f = *c.f;
     for (int n = 0; n < f.sliceCount; ++n)
-        compositeBandParallel<Shade, P>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters);
+        c.exactCorrectionFrom <= 1.0f
+            ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters)
+            : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch,
+                                                     counters);
 }
 
 // The final image is written with streaming stores: 32 bytes a pixel, 8 MB at 512^2, written and not read again
@@ -1269,6 +1311,8 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     const bool grey = greyLights_ || !scene.material.shade;
     c.shade = grey ? static_cast<const void*>(greyShadeTable_.data()) : static_cast<const void*>(shadeTable_.data());
     c.alphaCorrection = alphaCorrection_.data();
+    c.spacingRatio = f.sampleSpacingMm / scene.unitDistance();
+    c.exactCorrectionFrom = c.spacingRatio < 1.0 ? kExactCorrectionFrom : 2.0f;
     auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
     c.boxMin = permute(boxMin);
     c.boxMax = permute(boxMax);
