@@ -81,9 +81,9 @@ struct ShearWarpOptions {
     // A parallel view sheared along both in-slice axes takes its scanlines along the slice's longer axis (the first
     // such view of an order of the axes encodes its own RLE copy, as above). The CT head (256 x 256 x 108 voxels) at
     // such views with principal axis y: scanlines along x (256) instead of z (108), 15% fewer runs for the same
-    // voxels, the frame 1.03-1.10x faster on one thread: the composite 1.03-1.04x, the warp 1.03-1.56x, its final
-    // rows then running along intermediate rows (docs/BENCHMARKS.md, `shearwarp_profile --compare`). false: the
-    // cyclic order there (for tests to compare).
+    // voxels, the frame 1.02-1.10x faster on one thread: the composite 1.01-1.05x, the warp 1.03-1.56x, its final
+    // rows then running along intermediate rows (two runs of `shearwarp_profile --compare`, docs/BENCHMARKS.md).
+    // false: the cyclic order there (for tests to compare).
     bool scanlinesAlongLongerAxis = true;
     // A grey scene (every colour of the TF grey, grey lights or no shading, a grey background) composites and warps
     // luminance and opacity only, two floats a pixel instead of four, where the scanlines are shaded once: each
