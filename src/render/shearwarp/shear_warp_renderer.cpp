@@ -50,6 +50,10 @@ int copyFor(const ShearWarpFactorization& f) {
     return 2 * f.principalAxis + (f.axes.x == (f.principalAxis + 1) % 3 ? 0 : 1);
 }
 
+ScanlineRule scanlineRule(const ShearWarpOptions& options) {
+    return {options.scanlinesAlongShear, options.scanlinesAlongLongerAxis};
+}
+
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
@@ -159,9 +163,8 @@ struct FrameContext {
     const RleVolume* rle = nullptr;
     const void* shade = nullptr;  // ShadeEntry[NormalTable::kSize]
     const float* alphaCorrection = nullptr;
-    // Samples at or above this opacity are corrected exactly: kExactCorrectionFrom where d < 1, else above any opacity.
-    float exactCorrectionFrom = 2.0f;
-    double spacingRatio = 1.0;  // d: the sample spacing over the unit distance
+    double spacingRatio = 1.0;     // d: the sample spacing over the unit distance
+    bool exactNearOpaque = false;  // d < 1: samples from kExactCorrectionFrom up are corrected exactly
     glm::dvec3 boxMin{0.0}, boxMax{0.0};  // in (i, j, k)
     float opaqueAlpha = 1.0f;
     double unitDistance = 1.0;
@@ -281,9 +284,9 @@ inline float tableCorrectionRatio(const float* table, float alpha) {
     const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
     return table[2 * e] + (x - e) * table[2 * e + 1];
 }
-// The same, exact from `exactFrom` up (FrameContext::exactCorrectionFrom).
-inline float correctionRatio(const float* table, float exactFrom, double spacingRatio, float alpha) {
-    if (alpha >= exactFrom) [[unlikely]] return exactCorrectionRatio(alpha, spacingRatio);
+// The same, exact from kExactCorrectionFrom up (FrameContext::exactNearOpaque frames).
+inline float nearOpaqueCorrectionRatio(const float* table, double spacingRatio, float alpha) {
+    if (alpha >= kExactCorrectionFrom) [[unlikely]] return exactCorrectionRatio(alpha, spacingRatio);
     return tableCorrectionRatio(table, alpha);
 }
 
@@ -420,7 +423,8 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
         if (alpha > 0.0f) {
             float ratio;
             if constexpr (kParallel) {
-                ratio = correctionRatio(c.alphaCorrection, c.exactCorrectionFrom, c.spacingRatio, alpha);
+                ratio = c.exactNearOpaque ? nearOpaqueCorrectionRatio(c.alphaCorrection, c.spacingRatio, alpha)
+                                          : tableCorrectionRatio(c.alphaCorrection, alpha);
             } else {
                 const double spacing = f.sampleSpacingMmAt(u, w) * s.thickness;
                 ratio = static_cast<float>(opacityCorrection(alpha, spacing, c.unitDistance) / alpha);
@@ -590,14 +594,13 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
 // Composites parallel-projection samples into one intermediate row of pixels P (front to back, opacity corrected for
 // the slice spacing) and marks pixels opaque when they become so. A local copy of what it reads, so that the compiler
 // keeps it in registers across the row's stores.
-// kExactNearOpaque: the frame corrects samples from FrameContext::exactCorrectionFrom up exactly (d < 1); a template
-// argument, so that the other frames, nearly all, do not pay for the test (2% of a frame's instructions).
+// kExactNearOpaque: FrameContext::exactNearOpaque, as a template argument, so that the other frames, nearly all, do not
+// pay for the test (2% of a frame's instructions).
 template <class P, bool kExactNearOpaque>
 struct RowCompositor {
     P* row;
     std::int32_t* links;
     const float* alphaCorrection;
-    float exactFrom;
     double spacingRatio;
     float opaqueAlpha;
 
@@ -605,13 +608,12 @@ struct RowCompositor {
         : row(row),
           links(links),
           alphaCorrection(c.alphaCorrection),
-          exactFrom(c.exactCorrectionFrom),
           spacingRatio(c.spacingRatio),
           opaqueAlpha(c.opaqueAlpha) {}
     void operator()(int u, const P& sample) const {
         const float alpha = alphaOf(sample);
         if (alpha > 0.0f) {
-            const float ratio = kExactNearOpaque ? correctionRatio(alphaCorrection, exactFrom, spacingRatio, alpha)
+            const float ratio = kExactNearOpaque ? nearOpaqueCorrectionRatio(alphaCorrection, spacingRatio, alpha)
                                                  : tableCorrectionRatio(alphaCorrection, alpha);
             P& pixel = row[u];
             pixel += splatTo<P>((1.0f - alphaOf(pixel)) * ratio) * sample;
@@ -671,7 +673,7 @@ struct RowCompositor {
         const V4 value = V4(_mm_movelh_ps(p01, p23)), slope = V4(_mm_movehl_ps(p23, p01));
         V4 ratio = value + (x - V4(_mm_cvtepi32_ps(e))) * slope;
         if constexpr (kExactNearOpaque)
-            if (const int exact = _mm_movemask_ps(__m128(alpha >= splat(exactFrom)))) [[unlikely]]
+            if (const int exact = _mm_movemask_ps(__m128(alpha >= splat(kExactCorrectionFrom)))) [[unlikely]]
                 ratio = exactCorrectionRatios(ratio, alpha, exact, spacingRatio);
         return (splat(1.0f) - pixelAlpha) * ratio;
     }
@@ -948,7 +950,7 @@ void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int
     scratch[1].reset(c.width);
     const ShearWarpFactorization& f = *c.f;
     for (int n = 0; n < f.sliceCount; ++n)
-        c.exactCorrectionFrom <= 1.0f
+        c.exactNearOpaque
             ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters)
             : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch,
                                                      counters);
@@ -1213,7 +1215,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   {options_.scanlinesAlongShear, options_.scanlinesAlongLongerAxis});
+                                   scanlineRule(options_));
     const ShearWarpFactorization& f = factorization_;
     RleVolume& rle = rle_[copyFor(f)];
     bool encoded = false;
@@ -1311,8 +1313,8 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     const bool grey = greyLights_ || !scene.material.shade;
     c.shade = grey ? static_cast<const void*>(greyShadeTable_.data()) : static_cast<const void*>(shadeTable_.data());
     c.alphaCorrection = alphaCorrection_.data();
-    c.spacingRatio = f.sampleSpacingMm / scene.unitDistance();
-    c.exactCorrectionFrom = c.spacingRatio < 1.0 ? kExactCorrectionFrom : 2.0f;
+    c.spacingRatio = ratio;
+    c.exactNearOpaque = ratio < 1.0;
     auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
     c.boxMin = permute(boxMin);
     c.boxMax = permute(boxMax);
@@ -1523,7 +1525,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   {options_.scanlinesAlongShear, options_.scanlinesAlongLongerAxis});
+                                   scanlineRule(options_));
     const ShearWarpFactorization& f = factorization_;
     auto start = std::chrono::steady_clock::now();
     ValueSlices& values = values_[copyFor(f)];
