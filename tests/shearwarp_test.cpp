@@ -835,6 +835,7 @@ void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other,
 // `options` with the cyclic order of the axes.
 ShearWarpOptions cyclicAxes(ShearWarpOptions options) {
     options.scanlinesAlongShear = false;
+    options.scanlinesAlongLongerAxis = false;
     return options;
 }
 

@@ -41,7 +41,7 @@
 // "reduce", "warp".
 // samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
-// skipped_occluded, rle_voxels, nontransparent_voxels, grey_intermediate, reclassified_bricks, kept_bricks,
+// skipped_occluded, rle_voxels, rle_runs, nontransparent_voxels, grey_intermediate, reclassified_bricks, kept_bricks,
 // transparent_bricks, classify_ms, encode_ms, encoded_slices, and tf_change_ms when this render followed a
 // transfer-function change).
 #pragma once
@@ -75,15 +75,15 @@ struct ShearWarpOptions {
     bool compositeFourPixels = true;
     // A parallel view sheared along one in-slice axis only (a view about the other one) takes its voxel scanlines
     // along the sheared axis, so that every intermediate row falls on one scanline and is shaded and composited in
-    // one pass (ShearWarpFactorization's scanlinesAlongShear; the first such view of an order of the axes encodes its
+    // one pass (factorizeView's ScanlineRule::alongOnlyShear; the first such view of an order of the axes encodes its
     // own RLE copy). false: scanlines along the axis after the principal one, cyclically (for tests to compare).
     bool scanlinesAlongShear = true;
-    // A parallel view sheared along both in-slice axes takes its scanlines along the slice's longer axis (the first
-    // such view of an order of the axes encodes its own RLE copy, as above). The CT head (256 x 256 x 108 voxels) at
-    // such views with principal axis y: scanlines along x (256) instead of z (108), 15% fewer runs for the same
-    // voxels, the frame 1.02-1.10x faster on one thread: the composite 1.01-1.05x, the warp 1.03-1.56x, its final
-    // rows then running along intermediate rows (two runs of `shearwarp_profile --compare`, docs/BENCHMARKS.md).
-    // false: the cyclic order there (for tests to compare).
+    // A parallel view sheared along both in-slice axes takes its scanlines along the slice's longer axis
+    // (ScanlineRule::alongLongerAxis; the first such view of an order of the axes encodes its own RLE copy, as above).
+    // The CT head (256 x 256 x 108 voxels) at such views with principal axis y: scanlines along x (256) instead of z
+    // (108), 15% fewer runs for the same voxels, the frame 1.02-1.10x faster on one thread: the composite
+    // 1.01-1.05x, the warp 1.03-1.56x, its final rows then running along intermediate rows (two runs of
+    // `shearwarp_profile --compare`, docs/BENCHMARKS.md). false: the cyclic order there (for tests to compare).
     bool scanlinesAlongLongerAxis = true;
     // A grey scene (every colour of the TF grey, grey lights or no shading, a grey background) composites and warps
     // luminance and opacity only, two floats a pixel instead of four, where the scanlines are shaded once: each
