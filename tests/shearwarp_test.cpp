@@ -814,6 +814,7 @@ void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const S
             EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
             EXPECT_EQ(defaultStats.samplesTaken, otherStats.samplesTaken);
             EXPECT_EQ(defaultStats.samplesSkipped, otherStats.samplesSkipped);
+            EXPECT_EQ(defaultStats.extra.at("skipped_occluded"), otherStats.extra.at("skipped_occluded"));
             EXPECT_GT(defaultStats.samplesTaken, 0u);
             Rgba8Image aBytes, bBytes;
             byDefault.renderInto(scene, camera, settings, defaultStats, aBytes);
@@ -1274,6 +1275,14 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
     EXPECT_GT(plainStats.samplesTaken, stats.samplesTaken);
     // 1 - opaqueAlpha of the brightest shaded colour (ambient + diffuse + specular = 1.2).
     EXPECT_LE(compareImages(image, reference).maxAbs, (1.0 - ShearWarpOptions{}.opaqueAlpha) * 1.2 + 1e-6);
+    // Rows that read two scanlines too (elevation 25: sheared along both axes), in colour and grey: with no pixel
+    // opaque, every pixel a voxel reaches is sampled, none counted as occluded.
+    camera.elevationDegrees = 25;
+    for (const Scene& s : {scene, greyed(scene)}) {
+        renderWith(plain, s, camera, settings, &plainStats);
+        EXPECT_EQ(plainStats.extra.at("skipped_occluded"), 0.0);
+        EXPECT_GT(plainStats.samplesTaken, 0u);
+    }
 }
 
 // --- Transfer-function changes and camera moves ---------------------------------------------------------------

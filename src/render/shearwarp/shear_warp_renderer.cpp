@@ -707,7 +707,8 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // azimuth 75, elevation 20 and azimuth 45, elevation 40).
 template <bool kExactNearOpaque, class P>
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row, std::int32_t* links,
-                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Counters& counters) {
+                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Spans& reachUnion,
+                           Counters& counters) {
     // The lambdas capture by value and return what they count: a local captured by reference has its address
     // taken, and the compiler then keeps it in memory and reloads it after every store to the row that might alias it
     // (the weights and the compositor's threshold are floats, as the row is).
@@ -745,6 +746,17 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     const P* const ha = a.h.data();
     std::uint64_t taken = 0;
     int reached = 0;
+    // The spans as a local pointer and count: read through a Spans, they are loaded again after every store to the
+    // row (grey pixels are stored by memcpy, which may alias them), 0.6% more instructions a frame.
+    auto compositeAll = [&](const std::pair<int, int>* spans, int count, auto sampleAt, auto pairAt)
+                            __attribute__((always_inline)) {
+        for (int n = 0; n < count; ++n) {
+            const auto [begin, end] = spans[n];
+            reached += end - begin;
+            const int nextBegin = n + 1 < count ? spans[n + 1].first : INT_MAX;
+            taken += composite(begin, end, limitAfter(end, nextBegin), sampleAt, pairAt);
+        }
+    };
     if (b) {
         const P* const hb = b->h.data();
         auto sampleAt = [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; };
@@ -752,32 +764,21 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u) + wbPair * loadGreyPair(hb + u);
             else return V4{};  // colour pixels composite four samples of sampleAt
         };
-        // Each span is composited once the next one's start is known.
-        int pendingBegin = 0, pendingEnd = 0;
-        auto compositePending = [&taken, &reached, &pendingBegin, &pendingEnd, composite, sampleAt, pairAt,
-                                 limitAfter](int nextBegin) {
-            if (pendingEnd == pendingBegin) return;  // none yet
-            reached += pendingEnd - pendingBegin;
-            taken += composite(pendingBegin, pendingEnd, limitAfter(pendingEnd, nextBegin), sampleAt, pairAt);
-        };
-        forEachUnionSpan(a.reach, &b->reach, [&](int begin, int end) {
-            compositePending(begin);
-            pendingBegin = begin;
-            pendingEnd = end;
-        });
-        compositePending(INT_MAX);
+        // The union first, then its spans, each knowing where the next one starts. (Compositing each union span as
+        // the merge passed the next one's start, through a lambda holding the row's state, took 1.02-1.04x the
+        // composite's time of the CT head at four views sheared along both axes, in-process pairs.)
+        std::pair<int, int>* const items = reachUnion.items.data();
+        int count = 0;  // forEachUnionSpan merges touching spans itself
+        forEachUnionSpan(a.reach, &b->reach, [&count, items](int begin, int end) { items[count++] = {begin, end}; });
+        reachUnion.count = count;
+        compositeAll(items, count, sampleAt, pairAt);
     } else {
         auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
         auto pairAt = [waPair, ha](int u) {
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u);
             else return V4{};
         };
-        for (int n = 0; n < a.reach.count; ++n) {
-            const auto [begin, end] = a.reach[n];
-            reached += end - begin;
-            const int nextBegin = n + 1 < a.reach.count ? a.reach[n + 1].first : INT_MAX;
-            taken += composite(begin, end, limitAfter(end, nextBegin), sampleAt, pairAt);
-        }
+        compositeAll(a.reach.items.data(), a.reach.count, sampleAt, pairAt);
     }
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
 }
@@ -867,11 +868,23 @@ inline int floorToInt(double x) {
     return i - (i > x);
 }
 
-// Composites slice k into rows [w0, w1) of the intermediate image (parallel projections). `scratch` holds two
-// scanlines, reused from row to row: row w's lower scanline is row w + 1's upper one.
+// What a band keeps from row to row and slice to slice (parallel projections): two shaded scanlines (row w's lower
+// scanline is row w + 1's upper one) and the union of a row's two reaches.
+template <class P>
+struct BandScratch {
+    ShadedScanline<P> scanlines[2];
+    Spans reachUnion;
+    explicit BandScratch(int width) {
+        scanlines[0].reset(width);
+        scanlines[1].reset(width);
+        reachUnion.reserve((width + 1) / 2 + 1);
+    }
+};
+
+// Composites slice k into rows [w0, w1) of the intermediate image (parallel projections).
 template <class Shade, class P, bool kExactNearOpaque>
-void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1,
-                           ShadedScanline<P> (&scratch)[2], Counters& counters) {
+void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1, BandScratch<P>& band,
+                           Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
     const SliceSetup setup = setupSlice(c, k);
     if (setup.uFirst > setup.uLast) return;
@@ -889,6 +902,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         const double j = w - setup.offset.y;
         return j >= c.boxMin.y && j <= c.boxMax.y;
     };
+    ShadedScanline<P> (&scratch)[2] = band.scanlines;
     scratch[0].scanline = scratch[1].scanline = -1;  // their spans are still to be cleared
     // The scanline `index`, shaded now unless a scratch buffer holds it; shading replaces the buffer that holds
     // neither `keep` nor `next` (the one that will be wanted next) where it can.
@@ -938,22 +952,19 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
         const ShadedScanline<P>& a = scanline(upper, -1, lower, upperReaders);
         const ShadedScanline<P>* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
-        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, counters);
+        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, band.reachUnion, counters);
     }
 }
 
 // Composites every slice into rows [w0, w1) (parallel projections), in pixels P.
 template <class Shade, class P>
 void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int w1, Counters& counters) {
-    ShadedScanline<P> scratch[2];
-    scratch[0].reset(c.width);
-    scratch[1].reset(c.width);
+    BandScratch<P> band(c.width);
     const ShearWarpFactorization& f = *c.f;
     for (int n = 0; n < f.sliceCount; ++n)
         c.exactNearOpaque
-            ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters)
-            : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch,
-                                                     counters);
+            ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, band, counters)
+            : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, band, counters);
 }
 
 // The final image is written with streaming stores: 32 bytes a pixel, 8 MB at 512^2, written and not read again
