@@ -548,6 +548,10 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     out.reach.clear();
     out.scanline = scanline;
     const P w0 = splatTo<P>(1.0f - s.fi), w1 = splatTo<P>(s.fi);
+    // Locals, not s's fields: those are loaded again after every store to h (grey pixels are stored by memcpy, which
+    // may alias them).
+    const int shift = s.c;
+    const bool onVoxels = s.fi == 0.0f;
     std::int32_t* const linksA = readers[0];
     std::int32_t* const linksB = readers[1];
     auto nextVisible = [&](int u) {
@@ -561,27 +565,27 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
         int u = nextVisible(ua);
         if (u >= ue) return;
         const int first = u;
-        if (s.fi == 0.0f) {  // h[u] = S[p0(u)], exactly what the interpolation gives
+        if (onVoxels) {  // h[u] = S[p0(u)], exactly what the interpolation gives
             if constexpr (std::is_same_v<P, V2>)
-                for (; u + 1 < ue; u += 2) storeGreyPair(h + u, shadeGreyPair(v + u + s.c, table));
-            for (; u < ue; ++u) h[u] = shaded<P>(v + u + s.c, table);
+                for (; u + 1 < ue; u += 2) storeGreyPair(h + u, shadeGreyPair(v + u + shift, table));
+            for (; u < ue; ++u) h[u] = shaded<P>(v + u + shift, table);
         } else {
             // The pixel right of the run's last voxel (p0 + 1 = end) takes w0 S[p0] + w1 0, when the box has it.
-            const int inside = std::min(ue, end - s.c - 1);
-            P left = u + s.c >= start ? shaded<P>(v + u + s.c, table) : splatTo<P>(0.0f);
+            const int inside = std::min(ue, end - shift - 1);
+            P left = u + shift >= start ? shaded<P>(v + u + shift, table) : splatTo<P>(0.0f);
             if constexpr (std::is_same_v<P, V2>) {
                 // Two pixels a step, from the voxels right of each, (S[p0 + 1], S[p0 + 2]), and the pair left of
                 // them, (S[p0], S[p0 + 1]).
                 const V4 w0Pair = splat(w0[0]), w1Pair = splat(w1[0]);
                 for (; u + 1 < inside; u += 2) {
-                    const V4 right = shadeGreyPair(v + u + s.c + 1, table);
+                    const V4 right = shadeGreyPair(v + u + shift + 1, table);
                     const V4 leftPair{left[0], left[1], right[0], right[1]};
                     storeGreyPair(h + u, w0Pair * leftPair + w1Pair * right);
                     left = V2{right[2], right[3]};
                 }
             }
             for (; u < inside; ++u) {
-                const P next = shaded<P>(v + u + s.c + 1, table);
+                const P next = shaded<P>(v + u + shift + 1, table);
                 h[u] = w0 * left + w1 * next;
                 left = next;
             }
