@@ -1057,10 +1057,6 @@ struct NoRowSpan {
         return false;
     }
 };
-// A prefetch hook for warpRows that fetches nothing.
-struct NoPrefetch {
-    void operator()(int, int) const {}
-};
 
 // A parallel projection's final row, stepped in 32.32 fixed point: (u + 1, w + 1) times 2^32, so that the positions
 // the footprint admits (-1 < u < width, -1 < w < height) are positive, and a pixel costs two integer adds where the
@@ -1116,20 +1112,17 @@ constexpr int kWarpPrefetchDistance = 8;
 // (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. Parallel
 // projections: span(worker, begin, end, h0, out) may write a row's whole visible run [begin, end) itself (pixel x at
-// h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true;
-// otherwise, before each pixel, prefetch(u0, w0) is told the pixel's footprint, and may ask for the one
-// kWarpPrefetchDistance pixels on.
-template <class Out, class Pixel, class Span = NoRowSpan, class Prefetch = NoPrefetch>
+// h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true.
+template <class Out, class Pixel, class Span = NoRowSpan>
 void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
-              const Out& missed, Pixel&& pixel, Span&& span = Span{}, Prefetch&& prefetch = Prefetch{}) {
+              const Out& missed, Pixel&& pixel, Span&& span = Span{}) {
     const int width = f.intermediateSize.x, height = f.intermediateSize.y;
     const glm::dmat3& fromImage = f.intermediateFromImage;
     const bool perspective = f.perspective;
     parallelFor(threads, settings.height, 8, [&](int y, int worker) {
-        // Copies in the row's own frame, which no store of the row can reach: the compiler keeps what they hold in
+        // A copy in the row's own frame, which no store of the row can reach: the compiler keeps what it holds in
         // registers (the originals are reached through references that the pixel stores might alias).
         auto pixelHere = pixel;
-        auto prefetchHere = prefetch;
         Out* out = pixels + std::size_t(y) * settings.width;
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
         if (!perspective) {
@@ -1140,7 +1133,6 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
                 FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, width, height);
                 for (int x = begin; x < end; ++x, r.u += r.du, r.w += r.dw) {
                     const int u0 = FixedPointRow::whole(r.u), w0 = FixedPointRow::whole(r.w);
-                    prefetchHere(u0, w0);
                     pixelHere(u0, w0, FixedPointRow::fraction(r.u), FixedPointRow::fraction(r.w), out + x);
                 }
             }
@@ -1166,13 +1158,13 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
     });
 }
 
-template <class Pixel, class Span = NoRowSpan, class Prefetch = NoPrefetch>
+template <class Pixel, class Span = NoRowSpan>
 void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
-                 const glm::dvec4& missed, Pixel&& pixel, Span&& span = Span{}, Prefetch&& prefetch = Prefetch{}) {
+                 const glm::dvec4& missed, Pixel&& pixel, Span&& span = Span{}) {
     if (image.width != settings.width || image.height != settings.height ||
         image.pixels.size() != std::size_t(settings.width) * settings.height)
         image = Image(settings.width, settings.height);
-    warpRows(f, threads, settings, image.pixels.data(), missed, pixel, span, prefetch);
+    warpRows(f, threads, settings, image.pixels.data(), missed, pixel, span);
 }
 
 }  // namespace
@@ -1445,9 +1437,23 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         using P = decltype(pixelType);
         // The bilinear footprint of intermediate pixel (u0, w0) at (fu, fw).
         const P* const origin = intermediate.row<P>(0);  // intermediate pixel (0, 0)
-        auto pixel = [origin, rowStride, write](int u0, int w0, float fu, float fw, auto* out) {
+        // Parallel projections: the footprint kWarpPrefetchDistance pixels on is asked for, as an offset from this
+        // one's: the rounded step along the row, in whole rows and pixels. It may miss the true footprint by a pixel or
+        // a row (the pair of rows still covers it in the latter case), which costs a hint, not a result; and it may
+        // fall outside the image, which a prefetch allows.
+        const glm::dvec3 step = f.intermediateFromImage[0] * double(kWarpPrefetchDistance);
+        const std::ptrdiff_t aheadBytes =
+            (std::ptrdiff_t(std::lround(step.y)) * rowStride + std::ptrdiff_t(std::lround(step.x))) *
+            std::ptrdiff_t(sizeof(P));
+        const bool prefetch = !f.perspective;
+        auto pixel = [origin, rowStride, write, aheadBytes, prefetch](int u0, int w0, float fu, float fw, auto* out) {
             const P* r0 = origin + w0 * rowStride + u0;
             const P* r1 = r0 + rowStride;
+            if (prefetch) {
+                const std::uintptr_t ahead = reinterpret_cast<std::uintptr_t>(r0) + aheadBytes;
+                prefetchLine(ahead);
+                prefetchLine(ahead + rowStride * sizeof(P));
+            }
 #if defined(__SSE2__)
             if constexpr (std::is_same_v<P, V2>) {
                 // Both rows' lerps along u in one register: (r0[0], r1[0]) to (r0[1], r1[1]) gives (top, bottom).
@@ -1492,23 +1498,10 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             }
             return true;
         };
-        // The footprint kWarpPrefetchDistance pixels on, as an offset from this one's: the rounded step along the row,
-        // in whole rows and pixels. It may miss the true footprint by a pixel or a row (the pair of rows still covers
-        // it in the latter case), which costs a hint, not a result; and it may fall outside the image, which a
-        // prefetch allows.
-        const glm::dvec3 step = f.intermediateFromImage[0] * double(kWarpPrefetchDistance);
-        const std::ptrdiff_t aheadBytes =
-            (std::ptrdiff_t(std::lround(step.y)) * rowStride + std::ptrdiff_t(std::lround(step.x))) *
-            std::ptrdiff_t(sizeof(P));
-        auto prefetch = [origin, rowStride, aheadBytes](int u0, int w0) {
-            const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(origin + w0 * rowStride + u0) + aheadBytes;
-            prefetchLine(p);
-            prefetchLine(p + rowStride * sizeof(P));
-        };
         if constexpr (std::is_same_v<Target, Image>)
-            warpToImage(f, threads, settings, image, backgroundPixel, pixel, span, prefetch);
+            warpToImage(f, threads, settings, image, backgroundPixel, pixel, span);
         else
-            warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span, prefetch);
+            warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span);
     };
     greyIntermediate ? warpFrom(V2{}) : warpFrom(V4{});
     stats.addStage("warp", millisecondsSince(start));
