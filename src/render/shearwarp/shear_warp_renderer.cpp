@@ -707,8 +707,9 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // no other bookkeeping, and the union's size is the row's reached count. A span's last group of four may run past its
 // end, up to the next span or the slice's last pixel: the samples there are zero, and adding a zero sample leaves a
 // pixel as it is, bit for bit (its opacity too, so the opaque test cannot fire). That takes a span's last few pixels
-// four at a time instead of one at a time (the CT head on one thread: 1.02x the frame rate at azimuth 30, elevation 20,
-// azimuth 75, elevation 20 and azimuth 45, elevation 40).
+// four at a time instead of one at a time. (Its gain is unproven: 1.02x the frame rate of the CT head on one thread at
+// three views in a build that held both versions behind a flag, 0.99x at azimuth 30, elevation 20 between two builds;
+// docs/BENCHMARKS.md.)
 template <bool kExactNearOpaque, class P>
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row, std::int32_t* links,
                            const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Spans& reachUnion,
@@ -769,8 +770,8 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
             else return V4{};  // colour pixels composite four samples of sampleAt
         };
         // The union first, then its spans, each knowing where the next one starts. (Compositing each union span as
-        // the merge passed the next one's start, through a lambda holding the row's state, took 1.02-1.04x the
-        // composite's time of the CT head at four views sheared along both axes, in-process pairs.)
+        // the merge passed the next one's start, through a lambda holding the row's state, took 4% more instructions
+        // a frame; in time, 0.997-1.007x between two builds.)
         std::pair<int, int>* const items = reachUnion.items.data();
         int count = 0;  // forEachUnionSpan merges touching spans itself
         forEachUnionSpan(a.reach, &b->reach, [&count, items](int begin, int end) { items[count++] = {begin, end}; });
@@ -1121,7 +1122,7 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
     const bool perspective = f.perspective;
     parallelFor(threads, settings.height, 8, [&](int y, int worker) {
         // A copy in the row's own frame, which no store of the row can reach: the compiler keeps what it holds in
-        // registers (the originals are reached through references that the pixel stores might alias).
+        // registers (the original is reached through a reference that the pixel stores might alias).
         auto pixelHere = pixel;
         Out* out = pixels + std::size_t(y) * settings.width;
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
