@@ -712,8 +712,8 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // docs/BENCHMARKS.md.)
 template <bool kExactNearOpaque, class P>
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row, std::int32_t* links,
-                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Spans& reachUnion,
-                           Counters& counters) {
+                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj,
+                           std::pair<int, int>* reachUnion, Counters& counters) {
     // The lambdas capture by value and return what they count: a local captured by reference has its address
     // taken, and the compiler then keeps it in memory and reloads it after every store to the row that might alias it
     // (the weights and the compositor's threshold are floats, as the row is).
@@ -772,11 +772,10 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
         // The union first, then its spans, each knowing where the next one starts. (Compositing each union span as
         // the merge passed the next one's start, through a lambda holding the row's state, took 4% more instructions
         // a frame; in time, 0.997-1.007x between two builds.)
-        std::pair<int, int>* const items = reachUnion.items.data();
         int count = 0;  // forEachUnionSpan merges touching spans itself
-        forEachUnionSpan(a.reach, &b->reach, [&count, items](int begin, int end) { items[count++] = {begin, end}; });
-        reachUnion.count = count;
-        compositeAll(items, count, sampleAt, pairAt);
+        forEachUnionSpan(a.reach, &b->reach,
+                         [&count, reachUnion](int begin, int end) { reachUnion[count++] = {begin, end}; });
+        compositeAll(reachUnion, count, sampleAt, pairAt);
     } else {
         auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
         auto pairAt = [waPair, ha](int u) {
@@ -874,15 +873,15 @@ inline int floorToInt(double x) {
 }
 
 // What a band keeps from row to row and slice to slice (parallel projections): two shaded scanlines (row w's lower
-// scanline is row w + 1's upper one) and the union of a row's two reaches.
+// scanline is row w + 1's upper one), and room for the union of a row's two reaches (disjoint spans that do not touch,
+// at most (width + 1) / 2 of them).
 template <class P>
 struct BandScratch {
     ShadedScanline<P> scanlines[2];
-    Spans reachUnion;
-    explicit BandScratch(int width) {
+    std::vector<std::pair<int, int>> reachUnion;
+    explicit BandScratch(int width) : reachUnion(std::size_t((width + 1) / 2 + 1)) {
         scanlines[0].reset(width);
         scanlines[1].reset(width);
-        reachUnion.reserve((width + 1) / 2 + 1);
     }
 };
 
@@ -957,7 +956,8 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
         const ShadedScanline<P>& a = scanline(upper, -1, lower, upperReaders);
         const ShadedScanline<P>* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
-        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, band.reachUnion, counters);
+        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, band.reachUnion.data(),
+                                         counters);
     }
 }
 
