@@ -704,36 +704,29 @@ inline bool noneOpaque4(const std::int32_t* links, int u) {
 // Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
 // its weight is 0) over the union of their reach. Every pixel there that is not opaque in this row was shaded by each
 // scanline that reaches it (this row reads both), and h is zero where a scanline does not reach; so the loop needs
-// no other bookkeeping, and the union's size is the row's reached count. A span's last group of four may run past its
-// end, up to the next span or the slice's last pixel: the samples there are zero, and adding a zero sample leaves a
-// pixel as it is, bit for bit (its opacity too, so the opaque test cannot fire). That takes a span's last few pixels
-// four at a time instead of one at a time. (Its gain is unproven: 1.02x the frame rate of the CT head on one thread at
-// three views in a build that held both versions behind a flag, 0.99x at azimuth 30, elevation 20 between two builds;
-// docs/BENCHMARKS.md.)
+// no other bookkeeping, and the union's size is the row's reached count.
 template <bool kExactNearOpaque, class P>
 inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row, std::int32_t* links,
-                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj,
-                           std::pair<int, int>* reachUnion, Counters& counters) {
+                           const ShadedScanline<P>& a, const ShadedScanline<P>* b, float fj, Counters& counters) {
     // The lambdas capture by value and return what they count: a local captured by reference has its address
     // taken, and the compiler then keeps it in memory and reloads it after every store to the row that might alias it
     // (the weights and the compositor's threshold are floats, as the row is).
     const RowCompositor<P, kExactNearOpaque> compositeSample(c, row, links);
     const bool fourPixels = c.fourPixels;
     // The samples taken in [begin, end): four pixels at a time where four in a row are not opaque, one at a time
-    // elsewhere; a group of four may reach up to `limit` (>= end), the samples in [end, limit) being zero. sampleAt(u)
-    // is pixel u's sample; pairAt(u), for grey pixels, those of u and u + 1 in one register.
-    auto composite = [compositeSample, links, fourPixels](int begin, int end, int limit, auto sampleAt, auto pairAt)
+    // elsewhere. sampleAt(u) is pixel u's sample; pairAt(u), for grey pixels, those of u and u + 1 in one register.
+    auto composite = [compositeSample, links, fourPixels](int begin, int end, auto sampleAt, auto pairAt)
                          __attribute__((always_inline)) {
         std::uint64_t taken = 0;
         for (int u = skipOpaque(links, begin); u < end;) {
-            if (fourPixels && u + 4 <= limit && noneOpaque4(links, u)) {
+            if (fourPixels && u + 4 <= end && noneOpaque4(links, u)) {
                 if constexpr (std::is_same_v<P, V4>) {
                     const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
                     compositeSample.four(u, samples);
                 } else {
                     compositeSample.four(u, pairAt(u), pairAt(u + 2));
                 }
-                taken += std::min(4, end - u);
+                taken += 4;
                 u = skipOpaque(links, u + 4);
             } else {
                 compositeSample(u, sampleAt(u));
@@ -743,25 +736,11 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
         }
         return taken;
     };
-    // How far the last group of a span ending at `end` may reach: to the next span's start, within the slice.
-    const int lastPixel = s.uEnd;
-    auto limitAfter = [lastPixel](int end, int nextBegin) { return std::max(end, std::min(nextBegin, lastPixel)); };
     const P wa = splatTo<P>(1.0f - fj), wb = splatTo<P>(fj);
     const V4 waPair = splat(1.0f - fj), wbPair = splat(fj);
     const P* const ha = a.h.data();
     std::uint64_t taken = 0;
     int reached = 0;
-    // The spans as a local pointer and count: read through a Spans, they are loaded again after every store to the
-    // row (grey pixels are stored by memcpy, which may alias them), 0.6% more instructions a frame.
-    auto compositeAll = [&](const std::pair<int, int>* spans, int count, auto sampleAt, auto pairAt)
-                            __attribute__((always_inline)) {
-        for (int n = 0; n < count; ++n) {
-            const auto [begin, end] = spans[n];
-            reached += end - begin;
-            const int nextBegin = n + 1 < count ? spans[n + 1].first : INT_MAX;
-            taken += composite(begin, end, limitAfter(end, nextBegin), sampleAt, pairAt);
-        }
-    };
     if (b) {
         const P* const hb = b->h.data();
         auto sampleAt = [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; };
@@ -769,20 +748,25 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u) + wbPair * loadGreyPair(hb + u);
             else return V4{};  // colour pixels composite four samples of sampleAt
         };
-        // The union first, then its spans, each knowing where the next one starts. (Compositing each union span as
-        // the merge passed the next one's start, through a lambda holding the row's state, took 4% more instructions
-        // a frame; in time, 0.997-1.007x between two builds.)
-        int count = 0;  // forEachUnionSpan merges touching spans itself
-        forEachUnionSpan(a.reach, &b->reach,
-                         [&count, reachUnion](int begin, int end) { reachUnion[count++] = {begin, end}; });
-        compositeAll(reachUnion, count, sampleAt, pairAt);
+        forEachUnionSpan(a.reach, &b->reach, [&taken, &reached, composite, sampleAt, pairAt](int begin, int end) {
+            reached += end - begin;
+            taken += composite(begin, end, sampleAt, pairAt);
+        });
     } else {
         auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
         auto pairAt = [waPair, ha](int u) {
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u);
             else return V4{};
         };
-        compositeAll(a.reach.items.data(), a.reach.count, sampleAt, pairAt);
+        // The spans as a local pointer and count: read through a Spans, they are loaded again after every store to
+        // the row (grey pixels are stored by memcpy, which may alias them).
+        const std::pair<int, int>* const spans = a.reach.items.data();
+        const int count = a.reach.count;
+        for (int n = 0; n < count; ++n) {
+            const auto [begin, end] = spans[n];
+            reached += end - begin;
+            taken += composite(begin, end, sampleAt, pairAt);
+        }
     }
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
 }
@@ -872,23 +856,11 @@ inline int floorToInt(double x) {
     return i - (i > x);
 }
 
-// What a band keeps from row to row and slice to slice (parallel projections): two shaded scanlines (row w's lower
-// scanline is row w + 1's upper one), and room for the union of a row's two reaches (disjoint spans that do not touch,
-// at most (width + 1) / 2 of them).
-template <class P>
-struct BandScratch {
-    ShadedScanline<P> scanlines[2];
-    std::vector<std::pair<int, int>> reachUnion;
-    explicit BandScratch(int width) : reachUnion(std::size_t((width + 1) / 2 + 1)) {
-        scanlines[0].reset(width);
-        scanlines[1].reset(width);
-    }
-};
-
-// Composites slice k into rows [w0, w1) of the intermediate image (parallel projections).
+// Composites slice k into rows [w0, w1) of the intermediate image (parallel projections). `scratch` holds two
+// scanlines, reused from row to row: row w's lower scanline is row w + 1's upper one.
 template <class Shade, class P, bool kExactNearOpaque>
-void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1, BandScratch<P>& band,
-                           Counters& counters) {
+void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1,
+                           ShadedScanline<P> (&scratch)[2], Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
     const SliceSetup setup = setupSlice(c, k);
     if (setup.uFirst > setup.uLast) return;
@@ -906,7 +878,6 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         const double j = w - setup.offset.y;
         return j >= c.boxMin.y && j <= c.boxMax.y;
     };
-    ShadedScanline<P> (&scratch)[2] = band.scanlines;
     scratch[0].scanline = scratch[1].scanline = -1;  // their spans are still to be cleared
     // The scanline `index`, shaded now unless a scratch buffer holds it; shading replaces the buffer that holds
     // neither `keep` nor `next` (the one that will be wanted next) where it can.
@@ -956,20 +927,22 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
         const ShadedScanline<P>& a = scanline(upper, -1, lower, upperReaders);
         const ShadedScanline<P>* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
-        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, band.reachUnion.data(),
-                                         counters);
+        compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, counters);
     }
 }
 
 // Composites every slice into rows [w0, w1) (parallel projections), in pixels P.
 template <class Shade, class P>
 void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int w1, Counters& counters) {
-    BandScratch<P> band(c.width);
+    ShadedScanline<P> scratch[2];
+    scratch[0].reset(c.width);
+    scratch[1].reset(c.width);
     const ShearWarpFactorization& f = *c.f;
     for (int n = 0; n < f.sliceCount; ++n)
         c.exactNearOpaque
-            ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, band, counters)
-            : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, band, counters);
+            ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters)
+            : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch,
+                                                     counters);
 }
 
 // The final image is written with streaming stores: 32 bytes a pixel, 8 MB at 512^2, written and not read again
