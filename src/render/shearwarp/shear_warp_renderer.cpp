@@ -758,12 +758,7 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u);
             else return V4{};
         };
-        // The spans as a local pointer and count: read through a Spans, they are loaded again after every store to
-        // the row (grey pixels are stored by memcpy, which may alias them).
-        const std::pair<int, int>* const spans = a.reach.items.data();
-        const int count = a.reach.count;
-        for (int n = 0; n < count; ++n) {
-            const auto [begin, end] = spans[n];
+        for (const auto& [begin, end] : a.reach) {
             reached += end - begin;
             taken += composite(begin, end, sampleAt, pairAt);
         }
