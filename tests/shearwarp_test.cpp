@@ -1278,8 +1278,9 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
     // Rows that read two scanlines too (elevation 25: sheared along both axes), in colour and grey: with no pixel
     // opaque, every pixel a voxel reaches is sampled, none counted as occluded.
     camera.elevationDegrees = 25;
-    for (const Scene& s : {scene, greyed(scene)}) {
-        renderWith(plain, s, camera, settings, &plainStats);
+    for (bool grey : {false, true}) {
+        renderWith(plain, grey ? greyed(scene) : scene, camera, settings, &plainStats);
+        EXPECT_EQ(plainStats.extra.at("grey_intermediate"), grey ? 1.0 : 0.0);
         EXPECT_EQ(plainStats.extra.at("skipped_occluded"), 0.0);
         EXPECT_GT(plainStats.samplesTaken, 0u);
     }
