@@ -14,8 +14,9 @@
 // One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N. It prints
 // the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
 // --compare OPTION times what a ShearWarpOptions switch is worth: one renderer with the defaults and one with OPTION
-// off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate)
-// render N pairs of frames, in alternating order, and it prints both medians and the median over pairs of off / on.
+// off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate,
+// warpFourPixels) render N pairs of frames, in alternating order, and it prints both medians and the median over
+// pairs of off / on.
 // Frame by frame, a shared machine's slow and quiet spells fall on both alike.
 #include <algorithm>
 #include <chrono>
@@ -133,6 +134,7 @@ int main(int argc, char** argv) {
     else if (compare == "scanlinesAlongShear") off.scanlinesAlongShear = false;
     else if (compare == "scanlinesAlongLongerAxis") off.scanlinesAlongLongerAxis = false;
     else if (compare == "greyIntermediate") off.greyIntermediate = false;
+    else if (compare == "warpFourPixels") off.warpFourPixels = false;
     else if (!compare.empty()) {
         std::fprintf(stderr, "--compare: no ShearWarpOptions switch %s\n", compare.c_str());
         return 2;

@@ -1074,6 +1074,88 @@ struct FixedPointRow {
 // elevation 40 0.85x; 4 and 16 pixels a little less.
 constexpr int kWarpPrefetchDistance = 8;
 
+#if defined(__SSE2__)
+// A run of n final pixels from grey intermediate pixels into an 8-bit target, four pixels at a time, stepped as
+// warpRows steps r: bit for bit what the per-pixel path of renderTarget gives, one pixel at a time (which also takes
+// the last n mod 4). The four footprints' luminances and opacities are transposed into one register each, so that the
+// filter and the blend over the (grey) background work on four pixels an instruction, where the per-pixel path
+// spends a register on one pixel's two channels, and a pixel's bytes are packed four at a time. A pixel whose
+// filtered opacity is 0 gets `background8`, as that path's early return gives it.
+template <class Pixel>
+void warpGreyRunToRgba8(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t rowStride,
+                        std::ptrdiff_t aheadBytes, float background, std::uint32_t background8, std::uint32_t* out,
+                        const Pixel& pixel) {
+    const V4 bg = splat(background), zero = splat(0.0f), one = splat(1.0f), scale255 = splat(255.0f);
+    const V4 toFraction = splat(static_cast<float>(1.0 / FixedPointRow::kOne));
+    // The positions' low 32 bits (their fractions times 2^32), four pixels a register: stepped in 32-bit lanes, which
+    // wrap as the 64-bit positions' low halves do.
+    auto lowBits = [](std::int64_t v, std::int64_t d) {
+        const auto lo = [](std::int64_t x) { return static_cast<int>(static_cast<std::uint32_t>(x)); };
+        return _mm_setr_epi32(lo(v), lo(v + d), lo(v + 2 * d), lo(v + 3 * d));
+    };
+    const __m128i stepU = _mm_set1_epi32(static_cast<int>(static_cast<std::uint32_t>(4 * r.du)));
+    const __m128i stepW = _mm_set1_epi32(static_cast<int>(static_cast<std::uint32_t>(4 * r.dw)));
+    __m128i loU = lowBits(r.u, r.du), loW = lowBits(r.w, r.dw);
+    // FixedPointRow::fraction of each lane: an unsigned 32-bit value to float, rounded once (its 16-bit halves are
+    // exact floats, and their sum rounds as the conversion does), then scaled by 2^-32 (exact).
+    auto fractions = [&](__m128i lo) {
+        const __m128 high = _mm_cvtepi32_ps(_mm_srli_epi32(lo, 16));
+        const __m128 low = _mm_cvtepi32_ps(_mm_and_si128(lo, _mm_set1_epi32(0xFFFF)));
+        return V4(_mm_add_ps(_mm_mul_ps(high, _mm_set1_ps(65536.0f)), low)) * toFraction;
+    };
+    // Four 4-float rows (one per pixel: a, b, c, d of its footprint row) into the four columns.
+    auto transpose = [](const __m128 (&x)[4], V4& a, V4& b, V4& c, V4& d) {
+        const __m128 t0 = _mm_unpacklo_ps(x[0], x[1]), t1 = _mm_unpacklo_ps(x[2], x[3]);
+        const __m128 t2 = _mm_unpackhi_ps(x[0], x[1]), t3 = _mm_unpackhi_ps(x[2], x[3]);
+        a = V4(_mm_movelh_ps(t0, t1));
+        b = V4(_mm_movehl_ps(t1, t0));
+        c = V4(_mm_movelh_ps(t2, t3));
+        d = V4(_mm_movehl_ps(t3, t2));
+    };
+    // Pixel (-1, -1), so that a footprint's upper left pixel is at the positions' whole parts (FixedPointRow::whole
+    // plus 1) without the subtractions.
+    const V2* const corner = origin - rowStride - 1;
+    int x = 0;
+    for (; x + 4 <= n; x += 4, out += 4) {
+        __m128 top[4], bottom[4];  // per pixel: (L, alpha) left and right, in its upper and lower row
+#pragma GCC unroll 4
+        for (int k = 0; k < 4; ++k, r.u += r.du, r.w += r.dw) {
+            const V2* r0 = corner + (r.w >> 32) * rowStride + (r.u >> 32);
+            const std::uintptr_t ahead = reinterpret_cast<std::uintptr_t>(r0) + aheadBytes;
+            prefetchLine(ahead);
+            prefetchLine(ahead + rowStride * sizeof(V2));
+            top[k] = __m128(loadGreyPair(r0));
+            bottom[k] = __m128(loadGreyPair(r0 + rowStride));
+        }
+        const V4 fu = fractions(loU), fw = fractions(loW);
+        loU = _mm_add_epi32(loU, stepU);
+        loW = _mm_add_epi32(loW, stepW);
+        V4 topL, topA, topRightL, topRightA, bottomL, bottomA, bottomRightL, bottomRightA;
+        transpose(top, topL, topA, topRightL, topRightA);
+        transpose(bottom, bottomL, bottomA, bottomRightL, bottomRightA);
+        // The per-pixel path's lerps along u, then w, per channel.
+        const V4 upperL = topL + fu * (topRightL - topL), upperA = topA + fu * (topRightA - topA);
+        const V4 lowerL = bottomL + fu * (bottomRightL - bottomL), lowerA = bottomA + fu * (bottomRightA - bottomA);
+        const V4 l = upperL + fw * (lowerL - upperL), alpha = upperA + fw * (lowerA - upperA);
+        // Over the background, clamped; alpha kept; times 255 and rounded (packRgba8), r = g = b.
+        const V4 grey = V4(_mm_min_ps(_mm_max_ps(__m128(l + (one - alpha) * bg), __m128(zero)), __m128(one)));
+        const __m128i g = _mm_cvtps_epi32(__m128(grey * scale255)), a = _mm_cvtps_epi32(__m128(alpha * scale255));
+        // Saturated to 16 and then 8 bits as packRgba8 does: the bytes r0..r3 g0..g3 b0..b3 a0..a3, interleaved into
+        // four pixels r g b a.
+        const __m128i planes = _mm_packus_epi16(_mm_packs_epi32(g, g), _mm_packs_epi32(g, a));
+        const __m128i rb = _mm_unpacklo_epi8(planes, _mm_srli_si128(planes, 8));  // r0 b0 r1 b1 .. g0 a0 g1 a1 ..
+        const __m128i pixels = _mm_unpacklo_epi8(rb, _mm_srli_si128(rb, 8));
+        const __m128i empty = _mm_castps_si128(_mm_cmpeq_ps(__m128(alpha), __m128(zero)));
+        const __m128i result = _mm_or_si128(_mm_and_si128(empty, _mm_set1_epi32(static_cast<int>(background8))),
+                                            _mm_andnot_si128(empty, pixels));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out), result);
+    }
+    for (; x < n; ++x, ++out, r.u += r.du, r.w += r.dw)
+        pixel(FixedPointRow::whole(r.u), FixedPointRow::whole(r.w), FixedPointRow::fraction(r.u),
+              FixedPointRow::fraction(r.w), out);
+}
+#endif
+
 // Warps the intermediate image (width x height pixels) to `image` through M_warp: each final pixel (x, y) maps to
 // intermediate (u, w) = intermediateFromImage (x, y, 1) (divided by its third coordinate in perspective); where
 // -1 < u < width and -1 < w < height, pixel(u0, w0, fu, fw, out) writes it from the bilinear footprint u0 = floor(u),
@@ -1441,7 +1523,19 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         };
         std::vector<std::vector<P>> lines(separable ? threads : 0);
         auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
-            if (!separable) return false;
+            if (!separable) {
+#if defined(__SSE2__)
+                using Out = std::remove_pointer_t<decltype(out)>;
+                if constexpr (std::is_same_v<P, V2> && std::is_same_v<Out, std::uint32_t>) {
+                    if (!options_.warpFourPixels) return false;
+                    const FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, c.width, c.height);
+                    warpGreyRunToRgba8(r, end - begin, origin, rowStride, aheadBytes, float(background.r),
+                                       background8, out + begin, pixel);
+                    return true;
+                }
+#endif
+                return false;
+            }
             if (begin >= end) return true;
             // n: the coordinate along the line (u along rows, w along columns); m: the constant one.
             const double n0 = alongRows ? h0.x : h0.y, dn = alongRows ? dx.x : dx.y, m = alongRows ? h0.y : h0.x;
