@@ -1006,26 +1006,34 @@ TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
 }
 
 TEST(ShearWarpRenderer, FourPixelWarpIsOnePixelAtATime) {
-    // A grey scene's warp into an 8-bit target filters and packs four final pixels at a time where final rows cross
-    // intermediate rows obliquely (ShearWarpOptions::warpFourPixels): the same float operations per pixel, so the bytes
-    // are one pixel at a time's, bit for bit (expectOptionsGive compares both targets). Rows of 64 pixels leave a
-    // remainder, and the grey background of 0.25 shows through the footprints' edges.
+    // A grey scene's warp filters and writes four final pixels at a time where final rows cross intermediate rows
+    // obliquely (ShearWarpOptions::warpFourPixels): the same float operations per pixel, so both targets are one pixel
+    // at a time's, bit for bit. Rows of 64 pixels leave a remainder, and the grey background of 0.25 shows through
+    // the footprints' edges.
     ShearWarpOptions oneAtATime;
     oneAtATime.warpFourPixels = false;
     for (const Scene& scene : greyScenes()) {
         expectDefaultOptionsGive(scene, oneAtATime, allViews());
         // Magnified: each intermediate pixel spreads over several final ones, at as many weights, which a filter
-        // that differs in the last bit of a weight turns into a different byte somewhere.
+        // that differs in the last bit of a weight turns into a different byte somewhere. A background of 0.3, which
+        // no float is, tells the double background pixel from its float.
+        Scene onGrey = scene;
+        onGrey.background = glm::dvec3(0.3);
         RenderSettings settings;
         settings.width = 509;
         settings.height = 431;
         const Camera camera = orbitCamera(scene.volume().geometry(), 25.0, -12.0);
         ShearWarpRenderer four, single(oneAtATime);
+        EXPECT_EQ(
+            compareImages(renderWith(four, onGrey, camera, settings), renderWith(single, onGrey, camera, settings))
+                .maxAbs,
+            0.0);
         RenderStats stats;
         Rgba8Image a, b;
-        four.renderInto(scene, camera, settings, stats, a);
-        single.renderInto(scene, camera, settings, stats, b);
+        four.renderInto(onGrey, camera, settings, stats, a);
+        single.renderInto(onGrey, camera, settings, stats, b);
         EXPECT_EQ(a.pixels, b.pixels);
+        EXPECT_EQ(stats.extra.at("grey_intermediate"), 1.0);
     }
 }
 

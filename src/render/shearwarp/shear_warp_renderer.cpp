@@ -1075,17 +1075,14 @@ struct FixedPointRow {
 constexpr int kWarpPrefetchDistance = 8;
 
 #if defined(__SSE2__)
-// A run of n final pixels from grey intermediate pixels into an 8-bit target, four pixels at a time, stepped as
-// warpRows steps r: bit for bit what the per-pixel path of renderTarget gives, one pixel at a time (which also takes
-// the last n mod 4). The four footprints' luminances and opacities are transposed into one register each, so that the
-// filter and the blend over the (grey) background work on four pixels an instruction, where the per-pixel path
-// spends a register on one pixel's two channels, and a pixel's bytes are packed four at a time. A pixel whose
-// filtered opacity is 0 gets `background8`, as that path's early return gives it.
-template <class Pixel>
-void warpGreyRunToRgba8(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t rowStride,
-                        std::ptrdiff_t aheadBytes, float background, std::uint32_t background8, std::uint32_t* out,
-                        const Pixel& pixel) {
-    const V4 bg = splat(background), zero = splat(0.0f), one = splat(1.0f), scale255 = splat(255.0f);
+// A run of n final pixels from grey intermediate pixels, four pixels at a time, stepped as warpRows steps r: bit for
+// bit what the per-pixel path of renderTarget gives, one pixel at a time (which also takes the last n mod 4). The four
+// footprints' luminances and opacities are transposed into one register each, so that the filter works on four pixels
+// an instruction, where the per-pixel path spends a register on one pixel's two channels. emit(out, l, alpha) writes
+// the four pixels from their filtered luminance and opacity.
+template <class Out, class Emit, class Pixel>
+void warpGreyRun(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t rowStride, std::ptrdiff_t aheadBytes,
+                 Out* out, const Emit& emit, const Pixel& pixel) {
     const V4 toFraction = splat(static_cast<float>(1.0 / FixedPointRow::kOne));
     // The positions' low 32 bits (their fractions times 2^32), four pixels a register: stepped in 32-bit lanes, which
     // wrap as the 64-bit positions' low halves do.
@@ -1136,19 +1133,7 @@ void warpGreyRunToRgba8(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t
         // The per-pixel path's lerps along u, then w, per channel.
         const V4 upperL = topL + fu * (topRightL - topL), upperA = topA + fu * (topRightA - topA);
         const V4 lowerL = bottomL + fu * (bottomRightL - bottomL), lowerA = bottomA + fu * (bottomRightA - bottomA);
-        const V4 l = upperL + fw * (lowerL - upperL), alpha = upperA + fw * (lowerA - upperA);
-        // Over the background, clamped; alpha kept; times 255 and rounded (packRgba8), r = g = b.
-        const V4 grey = V4(_mm_min_ps(_mm_max_ps(__m128(l + (one - alpha) * bg), __m128(zero)), __m128(one)));
-        const __m128i g = _mm_cvtps_epi32(__m128(grey * scale255)), a = _mm_cvtps_epi32(__m128(alpha * scale255));
-        // Saturated to 16 and then 8 bits as packRgba8 does: the bytes r0..r3 g0..g3 b0..b3 a0..a3, interleaved into
-        // four pixels r g b a.
-        const __m128i planes = _mm_packus_epi16(_mm_packs_epi32(g, g), _mm_packs_epi32(g, a));
-        const __m128i rb = _mm_unpacklo_epi8(planes, _mm_srli_si128(planes, 8));  // r0 b0 r1 b1 .. g0 a0 g1 a1 ..
-        const __m128i pixels = _mm_unpacklo_epi8(rb, _mm_srli_si128(rb, 8));
-        const __m128i empty = _mm_castps_si128(_mm_cmpeq_ps(__m128(alpha), __m128(zero)));
-        const __m128i result = _mm_or_si128(_mm_and_si128(empty, _mm_set1_epi32(static_cast<int>(background8))),
-                                            _mm_andnot_si128(empty, pixels));
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out), result);
+        emit(out, upperL + fw * (lowerL - upperL), upperA + fw * (lowerA - upperA));
     }
     for (; x < n; ++x, ++out, r.u += r.du, r.w += r.dw)
         pixel(FixedPointRow::whole(r.u), FixedPointRow::whole(r.w), FixedPointRow::fraction(r.u),
@@ -1473,6 +1458,43 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             *out = packRgba8(o);
         }
     };
+#if defined(__SSE2__)
+    // `write` for four grey pixels (grey lights and background, so r = g = b), from their luminance and opacity, lane
+    // by lane the same operations; a pixel of opacity 0 gets the background as `write`'s early return gives it.
+    auto writeFour = [backgroundPixel, background8, grey = float(background.r)](auto* out, const V4& l,
+                                                                               const V4& alpha) {
+        const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+        const __m128 g = _mm_min_ps(_mm_max_ps(__m128(l + (splat(1.0f) - alpha) * splat(grey)), zero), one);
+        const int empty = _mm_movemask_ps(_mm_cmpeq_ps(__m128(alpha), zero));
+        if constexpr (std::is_same_v<std::remove_pointer_t<decltype(out)>, glm::dvec4>) {
+            const __m128 ga01 = _mm_unpacklo_ps(g, __m128(alpha)), ga23 = _mm_unpackhi_ps(g, __m128(alpha));
+            auto store = [&](int k, __m128 ga) {  // ga: (grey, alpha) of pixel k in its low half
+                if (empty >> k & 1) return streamStore(out + k, backgroundPixel);
+                _mm_stream_pd(&out[k].x, _mm_cvtps_pd(_mm_shuffle_ps(ga, ga, _MM_SHUFFLE(0, 0, 0, 0))));
+                _mm_stream_pd(&out[k].z, _mm_cvtps_pd(ga));
+            };
+            store(0, ga01);
+            store(1, _mm_movehl_ps(ga01, ga01));
+            store(2, ga23);
+            store(3, _mm_movehl_ps(ga23, ga23));
+        } else {
+            // Times 255 and rounded, then saturated to 16 and 8 bits, as packRgba8: the bytes r0..r3 g0..g3 b0..b3
+            // a0..a3, interleaved into four pixels r g b a.
+            const __m128 scale = _mm_set1_ps(255.0f);
+            const __m128i gi = _mm_cvtps_epi32(_mm_mul_ps(g, scale));
+            const __m128i ai = _mm_cvtps_epi32(_mm_mul_ps(__m128(alpha), scale));
+            const __m128i planes = _mm_packus_epi16(_mm_packs_epi32(gi, gi), _mm_packs_epi32(gi, ai));
+            const __m128i rb = _mm_unpacklo_epi8(planes, _mm_srli_si128(planes, 8));  // r0 b0 r1 b1 .. g0 a0 ..
+            __m128i pixels = _mm_unpacklo_epi8(rb, _mm_srli_si128(rb, 8));
+            if (empty) {
+                const __m128i mask = _mm_castps_si128(_mm_cmpeq_ps(__m128(alpha), zero));
+                pixels = _mm_or_si128(_mm_and_si128(mask, _mm_set1_epi32(static_cast<int>(background8))),
+                                      _mm_andnot_si128(mask, pixels));
+            }
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(out), pixels);
+        }
+    };
+#endif
     // Separable warps. Where a row of the final image runs along an intermediate row (w constant along x: dx.y = 0)
     // or column (u constant: dx.x = 0, the head-on view of a volume stored head to foot), all its pixels read the same
     // pair of intermediate rows (or columns) at the same weight. The pair is lerped once per intermediate pixel the
@@ -1525,12 +1547,10 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
             if (!separable) {
 #if defined(__SSE2__)
-                using Out = std::remove_pointer_t<decltype(out)>;
-                if constexpr (std::is_same_v<P, V2> && std::is_same_v<Out, std::uint32_t>) {
+                if constexpr (std::is_same_v<P, V2>) {
                     if (!options_.warpFourPixels) return false;
                     const FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, c.width, c.height);
-                    warpGreyRunToRgba8(r, end - begin, origin, rowStride, aheadBytes, float(background.r),
-                                       background8, out + begin, pixel);
+                    warpGreyRun(r, end - begin, origin, rowStride, aheadBytes, out + begin, writeFour, pixel);
                     return true;
                 }
 #endif

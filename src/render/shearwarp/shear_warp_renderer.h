@@ -23,7 +23,7 @@
 //    depend on the thread count.
 // 4. Warp the intermediate image to the final one with bilinear filtering, over the scene's background (separably
 //    where final rows run along intermediate rows or columns: one lerp a pixel along a line lerped once; a grey
-//    scene into an 8-bit target elsewhere four final pixels at a time).
+//    scene's elsewhere four final pixels at a time).
 // A grey scene (every colour of the TF, the lights and the background grey) composites and warps luminance and opacity
 // only, as VolPack's grey pixels do (ShearWarpOptions::greyIntermediate): the colour path's image, bit for bit.
 //
@@ -92,9 +92,8 @@ struct ShearWarpOptions {
     // scanlines are shaded two voxels at a time, both voxels' luminance and opacity in one register, and composited
     // two pixels to a register. false: colour pixels (for tests to compare). Stats: extra "grey_intermediate".
     bool greyIntermediate = true;
-    // That grey scene's warp into an 8-bit target (renderInto(Rgba8Image&)), where final rows cross intermediate rows
-    // obliquely, filters and packs four final pixels at a time, bit for bit what one at a time gives. false: one at a
-    // time (for tests to compare).
+    // That grey scene's warp, where final rows cross intermediate rows obliquely, filters and writes four final pixels
+    // at a time, bit for bit what one at a time gives. false: one at a time (for tests to compare).
     bool warpFourPixels = true;
 };
 
