@@ -1461,11 +1461,12 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
 #if defined(__SSE2__)
     // `write` for four grey pixels (grey lights and background, so r = g = b), from their luminance and opacity, lane
     // by lane the same operations; a pixel of opacity 0 gets the background as `write`'s early return gives it.
-    auto writeFour = [backgroundPixel, background8, grey = float(background.r)](auto* out, const V4& l,
-                                                                               const V4& alpha) {
+    auto writeFour = [backgroundPixel, background8, backgroundGrey = float(background.r)](auto* out, const V4& l,
+                                                                                         const V4& alpha) {
         const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-        const __m128 g = _mm_min_ps(_mm_max_ps(__m128(l + (splat(1.0f) - alpha) * splat(grey)), zero), one);
-        const int empty = _mm_movemask_ps(_mm_cmpeq_ps(__m128(alpha), zero));
+        const __m128 g = _mm_min_ps(_mm_max_ps(__m128(l + (splat(1.0f) - alpha) * splat(backgroundGrey)), zero), one);
+        const __m128 emptyLanes = _mm_cmpeq_ps(__m128(alpha), zero);
+        const int empty = _mm_movemask_ps(emptyLanes);
         if constexpr (std::is_same_v<std::remove_pointer_t<decltype(out)>, glm::dvec4>) {
             const __m128 ga01 = _mm_unpacklo_ps(g, __m128(alpha)), ga23 = _mm_unpackhi_ps(g, __m128(alpha));
             auto store = [&](int k, __m128 ga) {  // ga: (grey, alpha) of pixel k in its low half
@@ -1487,7 +1488,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             const __m128i rb = _mm_unpacklo_epi8(planes, _mm_srli_si128(planes, 8));  // r0 b0 r1 b1 .. g0 a0 ..
             __m128i pixels = _mm_unpacklo_epi8(rb, _mm_srli_si128(rb, 8));
             if (empty) {
-                const __m128i mask = _mm_castps_si128(_mm_cmpeq_ps(__m128(alpha), zero));
+                const __m128i mask = _mm_castps_si128(emptyLanes);
                 pixels = _mm_or_si128(_mm_and_si128(mask, _mm_set1_epi32(static_cast<int>(background8))),
                                       _mm_andnot_si128(mask, pixels));
             }
