@@ -1074,6 +1074,15 @@ struct FixedPointRow {
 // elevation 40 0.85x; 4 and 16 pixels a little less.
 constexpr int kWarpPrefetchDistance = 8;
 
+// Asks for the footprint kWarpPrefetchDistance pixels on: its two rows, from this footprint's upper left pixel r0
+// (`aheadBytes` on from it, rows `rowBytes` apart).
+template <class P>
+inline void prefetchFootprintAhead(const P* r0, std::ptrdiff_t aheadBytes, std::ptrdiff_t rowBytes) {
+    const std::uintptr_t ahead = reinterpret_cast<std::uintptr_t>(r0) + aheadBytes;
+    prefetchLine(ahead);
+    prefetchLine(ahead + rowBytes);
+}
+
 #if defined(__SSE2__)
 // A run of n final pixels from grey intermediate pixels, four pixels at a time, stepped as warpRows steps r: bit for
 // bit what the per-pixel path of renderTarget gives, one pixel at a time (which also takes the last n mod 4). The four
@@ -1118,9 +1127,7 @@ void warpGreyRun(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t rowStr
 #pragma GCC unroll 4
         for (int k = 0; k < 4; ++k, r.u += r.du, r.w += r.dw) {
             const V2* r0 = corner + (r.w >> 32) * rowStride + (r.u >> 32);
-            const std::uintptr_t ahead = reinterpret_cast<std::uintptr_t>(r0) + aheadBytes;
-            prefetchLine(ahead);
-            prefetchLine(ahead + rowStride * sizeof(V2));
+            prefetchFootprintAhead(r0, aheadBytes, rowStride * std::ptrdiff_t(sizeof(V2)));
             top[k] = __m128(loadGreyPair(r0));
             bottom[k] = __m128(loadGreyPair(r0 + rowStride));
         }
@@ -1466,8 +1473,8 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
         const __m128 g = _mm_min_ps(_mm_max_ps(__m128(l + (splat(1.0f) - alpha) * splat(backgroundGrey)), zero), one);
         const __m128 emptyLanes = _mm_cmpeq_ps(__m128(alpha), zero);
-        const int empty = _mm_movemask_ps(emptyLanes);
         if constexpr (std::is_same_v<std::remove_pointer_t<decltype(out)>, glm::dvec4>) {
+            const int empty = _mm_movemask_ps(emptyLanes);
             const __m128 ga01 = _mm_unpacklo_ps(g, __m128(alpha)), ga23 = _mm_unpackhi_ps(g, __m128(alpha));
             auto store = [&](int k, __m128 ga) {  // ga: (grey, alpha) of pixel k in its low half
                 if (empty >> k & 1) return streamStore(out + k, backgroundPixel);
@@ -1486,13 +1493,11 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             const __m128i ai = _mm_cvtps_epi32(_mm_mul_ps(__m128(alpha), scale));
             const __m128i planes = _mm_packus_epi16(_mm_packs_epi32(gi, gi), _mm_packs_epi32(gi, ai));
             const __m128i rb = _mm_unpacklo_epi8(planes, _mm_srli_si128(planes, 8));  // r0 b0 r1 b1 .. g0 a0 ..
-            __m128i pixels = _mm_unpacklo_epi8(rb, _mm_srli_si128(rb, 8));
-            if (empty) {
-                const __m128i mask = _mm_castps_si128(emptyLanes);
-                pixels = _mm_or_si128(_mm_and_si128(mask, _mm_set1_epi32(static_cast<int>(background8))),
-                                      _mm_andnot_si128(mask, pixels));
-            }
-            _mm_storeu_si128(reinterpret_cast<__m128i*>(out), pixels);
+            const __m128i pixels = _mm_unpacklo_epi8(rb, _mm_srli_si128(rb, 8));
+            const __m128i empty = _mm_castps_si128(emptyLanes);
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(out),
+                             _mm_or_si128(_mm_and_si128(empty, _mm_set1_epi32(static_cast<int>(background8))),
+                                          _mm_andnot_si128(empty, pixels)));
         }
     };
 #endif
@@ -1523,11 +1528,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         auto pixel = [origin, rowStride, write, aheadBytes, prefetch](int u0, int w0, float fu, float fw, auto* out) {
             const P* r0 = origin + w0 * rowStride + u0;
             const P* r1 = r0 + rowStride;
-            if (prefetch) {
-                const std::uintptr_t ahead = reinterpret_cast<std::uintptr_t>(r0) + aheadBytes;
-                prefetchLine(ahead);
-                prefetchLine(ahead + rowStride * sizeof(P));
-            }
+            if (prefetch) prefetchFootprintAhead(r0, aheadBytes, rowStride * std::ptrdiff_t(sizeof(P)));
 #if defined(__SSE2__)
             if constexpr (std::is_same_v<P, V2>) {
                 // Both rows' lerps along u in one register: (r0[0], r1[0]) to (r0[1], r1[1]) gives (top, bottom).
@@ -1545,6 +1546,8 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             write(asColour(top + splatTo<P>(fw) * (bottom - top)), out);
         };
         std::vector<std::vector<P>> lines(separable ? threads : 0);
+        // A row's visible run written whole: separably, or, for grey pixels elsewhere, four pixels at a time
+        // (warpGreyRun); false leaves it to the per-pixel path.
         auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
             if (!separable) {
 #if defined(__SSE2__)
