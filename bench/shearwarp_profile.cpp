@@ -16,7 +16,8 @@
 // --compare OPTION times what a ShearWarpOptions switch is worth: one renderer with the defaults and one with OPTION
 // off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate,
 // warpFourPixels) render N pairs of frames, in alternating order, and it prints both medians and the median over
-// pairs of off / on.
+// pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the bone an opaque surface, behind which
+// most voxels are occluded.
 // Frame by frame, a shared machine's slow and quiet spells fall on both alike.
 #include <algorithm>
 #include <chrono>
@@ -42,7 +43,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr,
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
                      "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8] "
-                     "[--volpack grey|rgb] [--compare OPTION]\n",
+                     "[--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY]\n",
                      argv[0]);
         return 2;
     }
@@ -55,6 +56,7 @@ int main(int argc, char** argv) {
     bool rgba8 = false;
     std::string volpack;  // "grey" or "rgb": render with the peer
     std::string compare;  // a ShearWarpOptions switch to time off against on
+    TransferFunction tf = bench::boneRamp();
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
         if (a == "--rgba8") {
@@ -88,6 +90,16 @@ int main(int argc, char** argv) {
         }
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
         else if (a == "--compare") compare = argv[i + 1];
+        else if (a == "--ramp") {
+            double low, high, opacity;
+            if (std::sscanf(argv[i + 1], "%lf,%lf,%lf", &low, &high, &opacity) != 3 || !(low < high) ||
+                !(opacity > 0.0 && opacity <= 1.0)) {
+                std::fprintf(stderr, "--ramp needs LOW_HU,HIGH_HU,OPACITY, LOW < HIGH, 0 < OPACITY <= 1; not %s\n",
+                             argv[i + 1]);
+                return 2;
+            }
+            tf.opacityPoints = {{-3024.0, 0.0}, {low, 0.0}, {high, opacity}, {3071.0, opacity}};
+        }
         else {
             std::fprintf(stderr, "unknown option %s\n", a.c_str());
             return 2;
@@ -100,7 +112,7 @@ int main(int argc, char** argv) {
         return 3;
     }
     auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), mapping);
-    Scene scene(volume, bench::boneRamp(), Material{});
+    Scene scene(volume, tf, Material{});
     Camera camera = frameVolume(g);
     camera.azimuthDegrees = azimuth;
     camera.elevationDegrees = elevation;
