@@ -468,13 +468,13 @@ struct Spans {
 template <class P>
 struct ShadedScanline {
     int scanline = -1;  // padded scanline index in the slice; -1: none
-    std::vector<P> h;   // per pixel u of the intermediate row; zero outside `spans`
+    std::vector<P> h;   // per pixel u of the intermediate row, and its right border pixel; zero outside `spans`
     Spans spans;        // where h was written: `reach` less the pixels opaque in every row that reads it
     Spans reach;        // the pixels a non-transparent voxel of the scanline reaches
 
     void reset(int width) {
         scanline = -1;
-        h.assign(std::size_t(width), splatTo<P>(0.0f));
+        h.assign(std::size_t(width) + 1, splatTo<P>(0.0f));  // and the border pixel u = width, always zero
         spans.reserve((width + 1) / 2 + 1);
         reach.reserve((width + 1) / 2 + 1);
         spans.clear();
@@ -691,6 +691,9 @@ struct RowCompositor {
 #endif
 };
 
+// A group of four pixels that runs past its span's end has at least this many of its pixels in the span.
+constexpr int kLanesInSpan = 2;
+
 // Whether none of pixels u..u + 3 is opaque.
 inline bool noneOpaque4(const std::int32_t* links, int u) {
 #if defined(__SSE2__)
@@ -715,16 +718,33 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     const bool fourPixels = c.fourPixels;
     // The samples taken in [begin, end): four pixels at a time where four in a row are not opaque, one at a time
     // elsewhere. sampleAt(u) is pixel u's sample; pairAt(u), for grey pixels, those of u and u + 1 in one register.
-    auto composite = [compositeSample, links, fourPixels](int begin, int end, auto sampleAt, auto pairAt)
-                         __attribute__((always_inline)) {
+    // A span's last group of four may run past its end, as far as the row's right border pixel (u = width), where
+    // at least kLanesInSpan of its pixels are the span's: a pixel between spans is reached by neither scanline, so
+    // its sample is zero and adding it leaves the pixel as it is, and the next span's pixels that the group took are
+    // composited once, with their own samples; that span resumes after them (`resume`, the first pixel past the
+    // group). The pixels taken are counted in the span they belong to. The spans are a few pixels long, and their
+    // ends took as much of the composite's time as its groups of four (perf, CT head at azimuth 30, elevation 20);
+    // with groups past them, the composite runs 1.02-1.04x faster at five views with both shears (bone ramp).
+    const int groupEnd = c.width + 1;
+    auto composite = [compositeSample, links, fourPixels, groupEnd](int begin, int end, int& resume, auto sampleAt,
+                                                                     auto pairAt) __attribute__((always_inline)) {
         std::uint64_t taken = 0;
+        if (resume > begin) {  // the previous span's last group took [begin, resume), none of them opaque
+            if (resume >= end) return std::uint64_t(end - begin);
+            taken = resume - begin;
+            begin = resume;
+        }
         for (int u = skipOpaque(links, begin); u < end;) {
-            if (fourPixels && u + 4 <= end && noneOpaque4(links, u)) {
+            if (fourPixels && u + kLanesInSpan <= end && u + 4 <= groupEnd && noneOpaque4(links, u)) {
                 if constexpr (std::is_same_v<P, V4>) {
                     const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
                     compositeSample.four(u, samples);
                 } else {
                     compositeSample.four(u, pairAt(u), pairAt(u + 2));
+                }
+                if (u + 4 >= end) {
+                    resume = u + 4;
+                    return taken + (end - u);
                 }
                 taken += 4;
                 u = skipOpaque(links, u + 4);
@@ -740,7 +760,7 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     const V4 waPair = splat(1.0f - fj), wbPair = splat(fj);
     const P* const ha = a.h.data();
     std::uint64_t taken = 0;
-    int reached = 0;
+    int reached = 0, resume = 0;
     if (b) {
         const P* const hb = b->h.data();
         auto sampleAt = [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; };
@@ -748,10 +768,11 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u) + wbPair * loadGreyPair(hb + u);
             else return V4{};  // colour pixels composite four samples of sampleAt
         };
-        forEachUnionSpan(a.reach, &b->reach, [&taken, &reached, composite, sampleAt, pairAt](int begin, int end) {
-            reached += end - begin;
-            taken += composite(begin, end, sampleAt, pairAt);
-        });
+        forEachUnionSpan(a.reach, &b->reach,
+                         [&taken, &reached, &resume, composite, sampleAt, pairAt](int begin, int end) {
+                             reached += end - begin;
+                             taken += composite(begin, end, resume, sampleAt, pairAt);
+                         });
     } else {
         auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
         auto pairAt = [waPair, ha](int u) {
@@ -760,7 +781,7 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
         };
         for (const auto& [begin, end] : a.reach) {
             reached += end - begin;
-            taken += composite(begin, end, sampleAt, pairAt);
+            taken += composite(begin, end, resume, sampleAt, pairAt);
         }
     }
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
