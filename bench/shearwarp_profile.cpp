@@ -90,15 +90,17 @@ int main(int argc, char** argv) {
         }
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
         else if (a == "--compare") compare = argv[i + 1];
-        else if (a == "--ramp") {
+        else if (a == "--ramp") {  // within the bone ramp's first and last points
+            const double lowest = tf.opacityPoints.front().x, highest = tf.opacityPoints.back().x;
             double low, high, opacity;
-            if (std::sscanf(argv[i + 1], "%lf,%lf,%lf", &low, &high, &opacity) != 3 || !(low < high) ||
-                !(opacity > 0.0 && opacity <= 1.0)) {
-                std::fprintf(stderr, "--ramp needs LOW_HU,HIGH_HU,OPACITY, LOW < HIGH, 0 < OPACITY <= 1; not %s\n",
-                             argv[i + 1]);
+            if (std::sscanf(argv[i + 1], "%lf,%lf,%lf", &low, &high, &opacity) != 3 || !(lowest < low) ||
+                !(low < high) || !(high < highest) || !(opacity > 0.0 && opacity <= 1.0)) {
+                std::fprintf(stderr,
+                             "--ramp needs LOW_HU,HIGH_HU,OPACITY, %g < LOW < HIGH < %g, 0 < OPACITY <= 1; not %s\n",
+                             lowest, highest, argv[i + 1]);
                 return 2;
             }
-            tf.opacityPoints = {{-3024.0, 0.0}, {low, 0.0}, {high, opacity}, {3071.0, opacity}};
+            tf.opacityPoints = {{lowest, 0.0}, {low, 0.0}, {high, opacity}, {highest, opacity}};
         }
         else {
             std::fprintf(stderr, "unknown option %s\n", a.c_str());
