@@ -15,9 +15,9 @@
 // the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
 // --compare OPTION times what a ShearWarpOptions switch is worth: one renderer with the defaults and one with OPTION
 // off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate,
-// warpFourPixels) render N pairs of frames, in alternating order, and it prints both medians and the median over
-// pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the bone an opaque surface, behind which
-// most voxels are occluded.
+// warpFourPixels; maxFilledGap, to 0) render N pairs of frames, in alternating order, and it prints both medians and
+// the median over pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the bone an opaque
+// surface, behind which most voxels are occluded.
 // Frame by frame, a shared machine's slow and quiet spells fall on both alike.
 #include <algorithm>
 #include <chrono>
@@ -149,6 +149,7 @@ int main(int argc, char** argv) {
     else if (compare == "scanlinesAlongLongerAxis") off.scanlinesAlongLongerAxis = false;
     else if (compare == "greyIntermediate") off.greyIntermediate = false;
     else if (compare == "warpFourPixels") off.warpFourPixels = false;
+    else if (compare == "maxFilledGap") off.maxFilledGap = 0;
     else if (!compare.empty()) {
         std::fprintf(stderr, "--compare: no ShearWarpOptions switch %s\n", compare.c_str());
         return 2;

@@ -845,7 +845,10 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
     // its rows fall on voxel scanlines: the same samples in a transposed intermediate image, which the warp turns
     // back. The image is the cyclic order's but for float rounding: composited, in colour and grey, and as a MIP
     // (whose value copy follows the same order of the axes).
-    const ShearWarpOptions cyclic = cyclicAxes({});
+    // No gaps filled (maxFilledGap): filled gaps lie along one order's scanlines, and add to its count of samples.
+    ShearWarpOptions unfilled;
+    unfilled.maxFilledGap = 0;
+    const ShearWarpOptions cyclic = cyclicAxes(unfilled);
     RenderSettings settings;
     settings.width = 64;
     settings.height = 56;
@@ -859,7 +862,7 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
                 const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, 0.0);
                 SCOPED_TRACE(testing::Message() << "az " << azimuth << " mode " << int(mode));
                 RenderStats alongShearStats, cyclicStats;
-                ShearWarpRenderer alongShear, inCyclicOrder(cyclic);
+                ShearWarpRenderer alongShear(unfilled), inCyclicOrder(cyclic);
                 const Image a = renderWith(alongShear, scene, camera, settings, &alongShearStats);
                 const Image b = renderWith(inCyclicOrder, scene, camera, settings, &cyclicStats);
                 // The cyclic order shears along j only; the swapped one along i only, and its rows need one scanline.
@@ -924,7 +927,10 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
     // (ShearWarpOptions::scanlinesAlongLongerAxis): where that is j in the cyclic order, i and j swap, and the
     // samples are the same in a transposed intermediate image; elsewhere nothing changes, bit for bit. In colour and
     // in grey, composited and as a MIP.
-    ShearWarpOptions cyclic;
+    // No gaps filled, as in ScanlinesRunAlongTheOnlyShear.
+    ShearWarpOptions unfilled;
+    unfilled.maxFilledGap = 0;
+    ShearWarpOptions cyclic = unfilled;
     cyclic.scanlinesAlongLongerAxis = false;
     RenderSettings settings;
     settings.width = 64;
@@ -940,7 +946,7 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
                 SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " mode " << int(mode)
                                                 << " grey " << (scene == &grey));
                 RenderStats longerStats, cyclicStats;
-                ShearWarpRenderer alongLonger, inCyclicOrder(cyclic);
+                ShearWarpRenderer alongLonger(unfilled), inCyclicOrder(cyclic);
                 const Image a = renderWith(alongLonger, *scene, camera, settings, &longerStats);
                 const Image b = renderWith(inCyclicOrder, *scene, camera, settings, &cyclicStats);
                 ASSERT_NE(cyclicStats.extra.at("shear_i"), 0.0);
@@ -977,7 +983,7 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
         const Camera camera = orbitCamera(cropped.volume().geometry(), azimuth, elevation);
         SCOPED_TRACE(testing::Message() << "cropped, az " << azimuth << " el " << elevation);
         RenderStats longerStats, cyclicStats;
-        ShearWarpRenderer alongLonger, inCyclicOrder(cyclic);
+        ShearWarpRenderer alongLonger(unfilled), inCyclicOrder(cyclic);
         const Image a = renderWith(alongLonger, cropped, camera, settings, &longerStats);
         const Image b = renderWith(inCyclicOrder, cropped, camera, settings, &cyclicStats);
         const int principal = int(longerStats.extra.at("principal_axis"));
@@ -1316,6 +1322,82 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
         EXPECT_EQ(plainStats.extra.at("skipped_occluded"), 0.0);
         EXPECT_GT(plainStats.samplesTaken, 0u);
     }
+}
+
+TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
+    // Stripes along z, two voxels on and three off. With gaps of up to three voxels filled (ShearWarpOptions::
+    // maxFilledGap), a head-on view's copy (principal axis y, scanlines along z) has one non-transparent run per
+    // padded scanline: 3 runs a scanline (transparent, non-transparent, transparent) instead of one per stripe; with
+    // gaps of up to two, the runs of none. At every view, parallel and perspective, in colour and grey, with and
+    // without early termination, the image is the unfilled one's, bit for bit, and the filled render samples the zero
+    // voxels too.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(12, 14, 23);
+    auto volume = makeFloatVolume(g, [](int i, int j, int k) { return k % 5 < 2 ? 100.0 + 5.0 * i + 3.0 * j : 0.0; });
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.3}, {200.0, 0.8}};
+    tf.colorPoints = {{0.0, glm::dvec3(0.2, 0.5, 1.0)}, {200.0, glm::dvec3(1.0, 0.7, 0.3)}};
+    std::vector<Scene> scenes = signalAndBallScenes();
+    scenes.push_back(Scene(volume, tf));
+    scenes.push_back(greyed(scenes.back()));
+    ShearWarpOptions unfilled, shorter, upToThree;
+    unfilled.maxFilledGap = 0;
+    shorter.maxFilledGap = 2;
+    upToThree.maxFilledGap = 3;
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    {
+        const Camera headOn = orbitCamera(g, 0.0, 0.0);
+        RenderStats none, two, three;
+        ShearWarpRenderer a(unfilled), b(shorter), c(upToThree);
+        renderWith(a, scenes[2], headOn, settings, &none);
+        renderWith(b, scenes[2], headOn, settings, &two);
+        renderWith(c, scenes[2], headOn, settings, &three);
+        ASSERT_EQ(none.extra.at("principal_axis"), 1.0);
+        const double scanlines = (g.dims.x + 2) * g.dims.y;  // padded, along z: j = x, k = y
+        EXPECT_EQ(three.extra.at("rle_runs"), 3.0 * scanlines);
+        EXPECT_EQ(two.extra.at("rle_runs"), none.extra.at("rle_runs"));
+        EXPECT_GT(none.extra.at("rle_runs"), three.extra.at("rle_runs"));
+        // Each padded scanline holds the pad voxel before z = 0 and 5 stripes of 2 (z = 20, 21 the last, then z = 22
+        // and its pad, transparent): 11 voxels, and 4 gaps of 3 filled.
+        EXPECT_EQ(none.extra.at("rle_voxels"), 11.0 * scanlines);
+        EXPECT_EQ(three.extra.at("rle_voxels"), 23.0 * scanlines);
+    }
+    int filledViews = 0;
+    for (const Scene& scene : scenes) {
+        for (const auto& [azimuth, elevation] : allViews()) {
+            for (const Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+                for (bool terminate : {false, true}) {
+                    settings.earlyTermination = terminate;
+                    settings.terminationAlpha = 0.6;
+                    const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation, projection);
+                    SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " perspective "
+                                                    << (projection == Projection::Perspective) << " terminate "
+                                                    << terminate);
+                    RenderStats unfilledStats, filledStats;
+                    ShearWarpRenderer plain(unfilled), filled;
+                    const Image a = renderWith(plain, scene, camera, settings, &unfilledStats);
+                    const Image b = renderWith(filled, scene, camera, settings, &filledStats);
+                    EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
+                    EXPECT_GE(filledStats.extra.at("rle_voxels"), unfilledStats.extra.at("rle_voxels"));
+                    EXPECT_LE(filledStats.extra.at("rle_runs"), unfilledStats.extra.at("rle_runs"));
+                    EXPECT_GE(filledStats.samplesTaken, unfilledStats.samplesTaken);
+                    EXPECT_EQ(filledStats.samplesTaken + filledStats.samplesSkipped,
+                              unfilledStats.samplesTaken + unfilledStats.samplesSkipped);
+                    filledViews += filledStats.extra.at("rle_runs") < unfilledStats.extra.at("rle_runs");
+                    Rgba8Image aBytes, bBytes;
+                    plain.renderInto(scene, camera, settings, unfilledStats, aBytes);
+                    filled.renderInto(scene, camera, settings, filledStats, bBytes);
+                    EXPECT_EQ(aBytes.pixels, bBytes.pixels);
+                }
+            }
+        }
+    }
+    EXPECT_GT(filledViews, 20);
+    ShearWarpOptions bad;
+    bad.maxFilledGap = -1;
+    EXPECT_THROW(ShearWarpRenderer{bad}, UsageError);
 }
 
 // --- Transfer-function changes and camera moves ---------------------------------------------------------------

@@ -289,16 +289,27 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
 
 namespace {
 
+// Writes one scanline's runs, and the zero voxels that fill its short gaps (RleVolume::build).
 struct RunWriter {
     std::vector<std::uint32_t>& runs;
+    std::vector<ClassifiedVoxel>& voxels;
+    std::uint32_t maxFilledGap;
+    std::size_t first = runs.size();  // the scanline's first run
     bool inNonTransparent = false;
     std::uint32_t length = 0;
 
     void add(bool nonTransparent, std::uint32_t count) {
         if (count == 0) return;
         if (nonTransparent != inNonTransparent) {
-            runs.push_back(length);
-            length = 0;
+            // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
+            if (nonTransparent && length <= maxFilledGap && runs.size() >= first + 2) {
+                voxels.insert(voxels.end(), length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
+                length += runs.back();
+                runs.pop_back();
+            } else {
+                runs.push_back(length);
+                length = 0;
+            }
             inNonTransparent = nonTransparent;
         }
         length += count;
@@ -312,14 +323,14 @@ struct RunWriter {
 
 }  // namespace
 
-void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int threads) {
+void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads) {
     const auto start = std::chrono::steady_clock::now();
     const glm::ivec3 full = classified.dims();
     const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
     const int ni = dims.x, nj = dims.y, nk = dims.z;
     constexpr int kB = ClassifiedVolume::kBrick;
     // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
-    const bool incremental = built_ && axes_ == axes && dims_ == dims &&
+    const bool incremental = built_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
                              revision_ >= classified.layoutRevision() && int(slices_.size()) == nk;
     std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
     if (incremental) {
@@ -334,6 +345,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     }
     axes_ = axes;
     dims_ = dims;
+    maxFilledGap_ = maxFilledGap;
     // A voxel's neighbour along i inside a brick (x fastest, then y, then z).
     const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
     std::vector<char> encoded(nk, 0);
@@ -352,7 +364,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
             s.voxelStart[pj] = static_cast<std::uint32_t>(s.voxels.size());
             p[axes.y] = std::clamp(pj - 1, 0, nj - 1);
-            RunWriter writer{s.runs};
+            RunWriter writer{s.runs, s.voxels, static_cast<std::uint32_t>(maxFilledGap)};
             auto single = [&](int i) {
                 p[axes.x] = i;
                 const ClassifiedVoxel* v = classified.voxel(p);

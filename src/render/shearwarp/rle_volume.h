@@ -11,8 +11,11 @@
 // RleVolume: one run-length encoded copy per order of the axes (ShearWarpFactorization::axes: the cyclic one for each
 // principal axis, and the one with i and j swapped), slice by slice along k, scanlines along i, with runs alternating
 // transparent / non-transparent (starting with a transparent run, possibly empty). Only non-transparent voxels are
-// stored. Each slice is padded by one voxel on every side in i and j (copies of the edge voxels), so that bilinear
-// resampling clamps at the volume's edge as VoxelGrid::sample does.
+// stored, and the transparent ones of short gaps between them: a gap of at most maxFilledGap voxels inside a scanline
+// is stored as zero voxels (opacity and colour 0) within one longer non-transparent run. A zero voxel's sample is what
+// a transparent one gives, bit for bit, and a renderer pays less for a few of them than for the end of a run and the
+// start of the next (ShearWarpOptions::maxFilledGap). Each slice is padded by one voxel on every side in i and j
+// (copies of the edge voxels), so that bilinear resampling clamps at the volume's edge as VoxelGrid::sample does.
 #pragma once
 
 #include <cstdint>
@@ -127,16 +130,17 @@ struct RleSlice {
 
 class RleVolume {
 public:
-    // Encodes `classified` with i, j, k along index axes `axes` (ShearWarpFactorization::axes: scanlines along i). When
-    // this copy holds an earlier classification of the same volume for the same axes, only the slices through bricks
-    // that changed since are encoded again.
-    void build(const ClassifiedVolume& classified, const glm::ivec3& axes, int threads);
+    // Encodes `classified` with i, j, k along index axes `axes` (ShearWarpFactorization::axes: scanlines along i),
+    // gaps of at most maxFilledGap transparent voxels between non-transparent ones filled with zero voxels (0: none).
+    // When this copy holds an earlier classification of the same volume for the same axes and gap, only the slices
+    // through bricks that changed since are encoded again.
+    void build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads);
 
     bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
     const glm::ivec3& axes() const { return axes_; }
     const glm::ivec3& dims() const { return dims_; }  // ni, nj, nk (unpadded)
     const RleSlice& slice(int k) const { return slices_[k]; }
-    std::uint64_t storedVoxels() const { return stored_; }
+    std::uint64_t storedVoxels() const { return stored_; }  // zero voxels of filled gaps included
     std::uint64_t runCount() const { return runs_; }
     double buildMs() const { return buildMs_; }
     int encodedSlices() const { return encodedSlices_; }  // by the last build
@@ -146,6 +150,7 @@ private:
     std::uint64_t revision_ = 0;
     glm::ivec3 axes_{0, 1, 2};
     glm::ivec3 dims_{0};
+    int maxFilledGap_ = 0;
     std::vector<RleSlice> slices_;
     std::uint64_t stored_ = 0, runs_ = 0;
     double buildMs_ = 0.0;

@@ -152,6 +152,9 @@ ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options)
     if (!(options_.transparentAlpha >= 0.0 && options_.transparentAlpha < 1.0))
         throw UsageError("shearwarp: the opacity threshold must be in [0, 1), not " +
                          std::to_string(options_.transparentAlpha));
+    if (options_.maxFilledGap < 0)
+        throw UsageError("shearwarp: the longest gap to fill must be 0 or more voxels, not " +
+                         std::to_string(options_.maxFilledGap));
 }
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
@@ -1291,7 +1294,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     RleVolume& rle = rle_[copyFor(f)];
     bool encoded = false;
     if (!rle.valid(classified_.revision())) {
-        rle.build(classified_, f.axes, threads);
+        rle.build(classified_, f.axes, options_.maxFilledGap, threads);
         encoded = true;
     }
     if (!cs.unchanged || encoded) {

@@ -64,6 +64,13 @@ struct ShearWarpOptions {
     // only voxels that cannot contribute at all. In [0, 1) (the constructor throws UsageError otherwise); the CLI's
     // `render --opacity-threshold`.
     double transparentAlpha = 0.0;
+    // A gap of at most this many transparent voxels between two non-transparent runs of a voxel scanline is encoded as
+    // zero voxels inside one run (RleVolume): their samples are the transparent voxels', bit for bit, and a few of
+    // them cost less than a run's end and the next one's start. The CT head's bone ramp at five views with both
+    // shears: 13% more samples, 12% fewer runs, the frame 1.06-1.09x faster on one thread (8 and 32 paid less; views
+    // about a volume axis unchanged; docs/BENCHMARKS.md). 0: every transparent voxel is skipped (for tests to
+    // compare). Stats: the zero voxels are stored (rle_voxels) and sampled (samplesTaken) like the others.
+    int maxFilledGap = 16;
     // An intermediate pixel whose opacity reaches this is opaque and skipped from then on (unless the settings ask
     // for early termination at their own threshold). What is left unseen changes a pixel by at most 1 - this times
     // the brightest shaded colour: 1e-3, a quarter of an 8-bit level.
