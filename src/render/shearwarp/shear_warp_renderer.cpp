@@ -633,40 +633,43 @@ struct RowCompositor {
     // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.) Always
     // inlined: GCC 12 otherwise judges it big enough to call, which costs its callers 10% more instructions a frame.
     // Colour pixels: the four samples.
-    __attribute__((always_inline)) void four(int u, const V4 (&sample)[4]) const {
+    __attribute__((always_inline)) void four(int u, const V4 (&sample)[4], int visible = 0xF) const {
 #if defined(__SSE2__)
         V4* pixel = row + u;
         const V4 alpha{sample[0][3], sample[1][3], sample[2][3], sample[3][3]};
         const V4 pixelAlpha{pixel[0][3], pixel[1][3], pixel[2][3], pixel[3][3]};
-        const V4 t = transmittedRatio(alpha, pixelAlpha);
+        const V4 t = transmittedRatio(alpha, pixelAlpha, visible);
         for (int n = 0; n < 4; ++n) pixel[n] += splat(t[n]) * sample[n];
-        markOpaque(u, alpha, pixelAlpha, t);
+        markOpaque(u, alpha, pixelAlpha, t, visible);
 #else
-        for (int n = 0; n < 4; ++n) (*this)(u + n, sample[n]);
+        for (int n = 0; n < 4; ++n)
+            if (visible >> n & 1) (*this)(u + n, sample[n]);
 #endif
     }
     // Grey pixels: the samples of pixels u, u + 1 and of u + 2, u + 3 as two pairs (L, alpha, L, alpha).
-    __attribute__((always_inline)) void four(int u, const V4& samples01, const V4& samples23) const {
+    __attribute__((always_inline)) void four(int u, const V4& samples01, const V4& samples23,
+                                             int visible = 0xF) const {
 #if defined(__SSE2__)
         V2* pixel = row + u;
         const V4 pixels01 = loadGreyPair(pixel), pixels23 = loadGreyPair(pixel + 2);
         const V4 alpha(_mm_shuffle_ps(__m128(samples01), __m128(samples23), _MM_SHUFFLE(3, 1, 3, 1)));
         const V4 pixelAlpha(_mm_shuffle_ps(__m128(pixels01), __m128(pixels23), _MM_SHUFFLE(3, 1, 3, 1)));
-        const V4 t = transmittedRatio(alpha, pixelAlpha);
+        const V4 t = transmittedRatio(alpha, pixelAlpha, visible);
         storeGreyPair(pixel, pixels01 + V4(_mm_unpacklo_ps(__m128(t), __m128(t))) * samples01);
         storeGreyPair(pixel + 2, pixels23 + V4(_mm_unpackhi_ps(__m128(t), __m128(t))) * samples23);
-        markOpaque(u, alpha, pixelAlpha, t);
+        markOpaque(u, alpha, pixelAlpha, t, visible);
 #else
-        (*this)(u, V2{samples01[0], samples01[1]});
-        (*this)(u + 1, V2{samples01[2], samples01[3]});
-        (*this)(u + 2, V2{samples23[0], samples23[1]});
-        (*this)(u + 3, V2{samples23[2], samples23[3]});
+        const V2 samples[4] = {V2{samples01[0], samples01[1]}, V2{samples01[2], samples01[3]},
+                               V2{samples23[0], samples23[1]}, V2{samples23[2], samples23[3]}};
+        for (int n = 0; n < 4; ++n)
+            if (visible >> n & 1) (*this)(u + n, samples[n]);
 #endif
     }
 
 #if defined(__SSE2__)
     // (1 - the pixels' opacity) times the correction ratio of the samples' opacity: what each sample is weighted by.
-    __attribute__((always_inline)) V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha) const {
+    // Lanes not in `visible` (opaque pixels) take 0: adding 0 times their sample leaves them as they are.
+    __attribute__((always_inline)) V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha, int visible) const {
         const V4 x = alpha * splat(float(kAlphaEntries));
         // min(int(x), last) as int(min(x, last)): the same for x >= 0 (a NaN would take the last entry)
         const __m128i e = _mm_cvttps_epi32(_mm_min_ps(__m128(x), _mm_set1_ps(float(kAlphaEntries - 1))));
@@ -682,11 +685,17 @@ struct RowCompositor {
         if constexpr (kExactNearOpaque)
             if (const int exact = _mm_movemask_ps(__m128(alpha >= splat(kExactCorrectionFrom)))) [[unlikely]]
                 ratio = exactCorrectionRatios(ratio, alpha, exact, spacingRatio);
-        return (splat(1.0f) - pixelAlpha) * ratio;
+        const V4 t = (splat(1.0f) - pixelAlpha) * ratio;
+        return V4(_mm_and_ps(__m128(t), _mm_castsi128_ps(laneMask(visible))));
     }
-    // Marks the pixels whose opacity the samples brought to the threshold.
-    void markOpaque(int u, const V4& alpha, const V4& pixelAlpha, const V4& t) const {
-        const int opaque = _mm_movemask_ps(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha)));
+    // All ones in the lanes of `lanes` (bit n: lane n), zero in the others.
+    static __m128i laneMask(int lanes) {
+        const __m128i bit = _mm_set_epi32(8, 4, 2, 1);
+        return _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(lanes), bit), bit);
+    }
+    // Marks the pixels of `visible` whose opacity the samples brought to the threshold.
+    void markOpaque(int u, const V4& alpha, const V4& pixelAlpha, const V4& t, int visible) const {
+        const int opaque = _mm_movemask_ps(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha))) & visible;
         if (opaque)
             for (int n = 0; n < 4; ++n)
                 if (opaque >> n & 1) links[u + n] = 1;
@@ -694,18 +703,35 @@ struct RowCompositor {
 #endif
 };
 
-// A group of four pixels that runs past its span's end has at least this many of its pixels in the span.
-constexpr int kLanesInSpan = 2;
-
-// Whether none of pixels u..u + 3 is opaque.
-inline bool noneOpaque4(const std::int32_t* links, int u) {
+// Bit n set where pixel u + n is not opaque, n = 0..3.
+inline int visible4(const std::int32_t* links, int u) {
 #if defined(__SSE2__)
     const __m128i l = _mm_loadu_si128(reinterpret_cast<const __m128i*>(links + u));
-    return _mm_movemask_epi8(_mm_cmpeq_epi32(l, _mm_setzero_si128())) == 0xFFFF;
+    return _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(l, _mm_setzero_si128())));
 #else
-    return (links[u] | links[u + 1] | links[u + 2] | links[u + 3]) == 0;
+    return (links[u] == 0) | (links[u + 1] == 0) << 1 | (links[u + 2] == 0) << 2 | (links[u + 3] == 0) << 3;
 #endif
 }
+// Whether none of pixels u..u + 3 is opaque.
+inline bool noneOpaque4(const std::int32_t* links, int u) { return visible4(links, u) == 0xF; }
+
+// Set bits of a 4-bit mask (x86-64's baseline has no popcnt instruction).
+inline int lanesIn(int mask) {
+    static constexpr std::int8_t kCount[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+    return kCount[mask & 0xF];
+}
+
+// The pixels a span's last group of four took past the span's end: [base, base + 4), of which `visible` (bit n:
+// base + n) were not opaque.
+struct GroupCarry {
+    int base = INT_MIN / 2;
+    int visible = 0;
+    int end() const { return base + 4; }
+    // How many of [begin, end) (inside the group) the group composited.
+    int taken(int begin, int end) const {
+        return lanesIn(visible & ((1 << (end - base)) - 1) & ~((1 << (begin - base)) - 1));
+    }
+};
 
 // Composites one row from the scanlines above and below it (weights 1 - fj and fj; b null when it is transparent or
 // its weight is 0) over the union of their reach. Every pixel there that is not opaque in this row was shaded by each
@@ -719,37 +745,40 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     // (the weights and the compositor's threshold are floats, as the row is).
     const RowCompositor<P, kExactNearOpaque> compositeSample(c, row, links);
     const bool fourPixels = c.fourPixels;
-    // The samples taken in [begin, end): four pixels at a time where four in a row are not opaque, one at a time
-    // elsewhere. sampleAt(u) is pixel u's sample; pairAt(u), for grey pixels, those of u and u + 1 in one register.
-    // A span's last group of four may run past its end, as far as the row's right border pixel (u = width), where
-    // at least kLanesInSpan of its pixels are the span's: a pixel between spans is reached by neither scanline, so
-    // its sample is zero and adding it leaves the pixel as it is, and the next span's pixels that the group took are
-    // composited once, with their own samples; that span resumes after them (`resume`, the first pixel past the
-    // group). The pixels taken are counted in the span they belong to. The spans are a few pixels long, and their
-    // ends took as much of the composite's time as its groups of four (perf, CT head at azimuth 30, elevation 20);
-    // with groups past them, the composite runs 1.02-1.04x faster at five views with both shears (bone ramp).
+    // The samples taken in [begin, end): four pixels at a time from the first one not opaque, the opaque ones among
+    // them masked (their transmittance taken as 0, so that adding their samples leaves them as they are); one at a
+    // time only in the row's last three pixels. sampleAt(u) is pixel u's sample; pairAt(u), for grey pixels, those of
+    // u and u + 1 in one register. A span's last group may run past its end, as far as the row's right border pixel
+    // (u = width): a pixel between spans is reached by neither scanline, so its sample is zero and adding it leaves
+    // the pixel as it is, and the next span's pixels that the group took are composited once, with their own
+    // samples; that span resumes after them (`carry`). The pixels composited are counted in the span they belong to.
+    // Spans are a few pixels long, and hidden pixels break them up: masking those, instead of taking one pixel at a
+    // time wherever a group of four holds one, ran 1.00-1.03x as fast (the CT head at three views with both shears,
+    // docs/BENCHMARKS.md).
     const int groupEnd = c.width + 1;
-    auto composite = [compositeSample, links, fourPixels, groupEnd](int begin, int end, int& resume, auto sampleAt,
-                                                                     auto pairAt) __attribute__((always_inline)) {
+    auto composite = [compositeSample, links, fourPixels, groupEnd](int begin, int end, GroupCarry& carry,
+                                                                     auto sampleAt, auto pairAt)
+        __attribute__((always_inline)) {
         std::uint64_t taken = 0;
-        if (resume > begin) {  // the previous span's last group took [begin, resume), none of them opaque
-            if (resume >= end) return std::uint64_t(end - begin);
-            taken = resume - begin;
-            begin = resume;
+        if (carry.end() > begin) {  // the previous span's last group took [begin, carry.end())
+            if (carry.end() >= end) return std::uint64_t(carry.taken(begin, end));
+            taken = carry.taken(begin, carry.end());
+            begin = carry.end();
         }
         for (int u = skipOpaque(links, begin); u < end;) {
-            if (fourPixels && u + kLanesInSpan <= end && u + 4 <= groupEnd && noneOpaque4(links, u)) {
+            if (fourPixels && u + 4 <= groupEnd) {
+                const int visible = visible4(links, u);  // bit 0 set: u is not opaque
                 if constexpr (std::is_same_v<P, V4>) {
                     const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
-                    compositeSample.four(u, samples);
+                    compositeSample.four(u, samples, visible);
                 } else {
-                    compositeSample.four(u, pairAt(u), pairAt(u + 2));
+                    compositeSample.four(u, pairAt(u), pairAt(u + 2), visible);
                 }
                 if (u + 4 >= end) {
-                    resume = u + 4;
-                    return taken + (end - u);
+                    carry = {u, visible};
+                    return taken + carry.taken(u, end);
                 }
-                taken += 4;
+                taken += lanesIn(visible);
                 u = skipOpaque(links, u + 4);
             } else {
                 compositeSample(u, sampleAt(u));
@@ -763,7 +792,8 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     const V4 waPair = splat(1.0f - fj), wbPair = splat(fj);
     const P* const ha = a.h.data();
     std::uint64_t taken = 0;
-    int reached = 0, resume = 0;
+    int reached = 0;
+    GroupCarry carry;
     if (b) {
         const P* const hb = b->h.data();
         auto sampleAt = [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; };
@@ -772,9 +802,9 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
             else return V4{};  // colour pixels composite four samples of sampleAt
         };
         forEachUnionSpan(a.reach, &b->reach,
-                         [&taken, &reached, &resume, composite, sampleAt, pairAt](int begin, int end) {
+                         [&taken, &reached, &carry, composite, sampleAt, pairAt](int begin, int end) {
                              reached += end - begin;
-                             taken += composite(begin, end, resume, sampleAt, pairAt);
+                             taken += composite(begin, end, carry, sampleAt, pairAt);
                          });
     } else {
         auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
@@ -784,7 +814,7 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
         };
         for (const auto& [begin, end] : a.reach) {
             reached += end - begin;
-            taken += composite(begin, end, resume, sampleAt, pairAt);
+            taken += composite(begin, end, carry, sampleAt, pairAt);
         }
     }
     counters.addRow(taken, reached, s.uEnd - s.uBegin);
