@@ -8,11 +8,12 @@
 #   (the volume's arguments are what `shearwarp_bench --dump-levels FILE` prints)
 #
 # Runs the two in turn, ROUNDS times each, and prints, per stage (frame, composite, warp), the minimum and the 25th
-# percentile of each build's per-run medians and their ratios old / new (above 1: the new build is faster). A shared
-# VM can switch between two speeds for minutes at a time (the Intel one of the earlier sessions: a frame of the CT
-# head at azimuth 30, elevation 20 took about 10.5 ms in one and 17 ms in the other), so a median over runs mixes the
-# two; the minimum and the lower quartile compare runs of the fast speed. Use two builds, not one build with a switch: a
-# switch's branch and the code both sides keep skew small differences (docs/BENCHMARKS.md, "what two builds say").
+# percentile of each build's per-run medians and their ratios old / new (above 1: the new build is faster). A shared VM
+# can switch between two speeds for minutes at a time (a frame of the CT head at azimuth 30, elevation 20 took about
+# 10.5 ms in one and 17 ms in the other on the Intel VM of the earlier sessions, 4.0 and 5.8 ms on an AMD one), so a
+# median over runs mixes the two; the minimum and the lower quartile compare runs of the fast speed. Use two builds, not
+# one build with a switch: a switch's branch and the code both sides keep skew small differences (docs/BENCHMARKS.md,
+# "what two builds say").
 set -euo pipefail
 if [ $# -lt 4 ]; then
     sed -n '4,8p' "$0" >&2
