@@ -632,13 +632,15 @@ struct RowCompositor {
     // call above skips, is zero in every channel (premultiplied colour), and adding it leaves the pixel as it is.
     // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.) Always
     // inlined: GCC 12 otherwise judges it big enough to call, which costs its callers 10% more instructions a frame.
+    // kMasked: only the pixels of `visible` (bit n: u + n) are composited, the others left as they are (opaque ones).
     // Colour pixels: the four samples.
+    template <bool kMasked = false>
     __attribute__((always_inline)) void four(int u, const V4 (&sample)[4], int visible = 0xF) const {
 #if defined(__SSE2__)
         V4* pixel = row + u;
         const V4 alpha{sample[0][3], sample[1][3], sample[2][3], sample[3][3]};
         const V4 pixelAlpha{pixel[0][3], pixel[1][3], pixel[2][3], pixel[3][3]};
-        const V4 t = transmittedRatio(alpha, pixelAlpha, visible);
+        const V4 t = transmittedRatio<kMasked>(alpha, pixelAlpha, visible);
         for (int n = 0; n < 4; ++n) pixel[n] += splat(t[n]) * sample[n];
         markOpaque(u, alpha, pixelAlpha, t, visible);
 #else
@@ -647,6 +649,7 @@ struct RowCompositor {
 #endif
     }
     // Grey pixels: the samples of pixels u, u + 1 and of u + 2, u + 3 as two pairs (L, alpha, L, alpha).
+    template <bool kMasked = false>
     __attribute__((always_inline)) void four(int u, const V4& samples01, const V4& samples23,
                                              int visible = 0xF) const {
 #if defined(__SSE2__)
@@ -654,7 +657,7 @@ struct RowCompositor {
         const V4 pixels01 = loadGreyPair(pixel), pixels23 = loadGreyPair(pixel + 2);
         const V4 alpha(_mm_shuffle_ps(__m128(samples01), __m128(samples23), _MM_SHUFFLE(3, 1, 3, 1)));
         const V4 pixelAlpha(_mm_shuffle_ps(__m128(pixels01), __m128(pixels23), _MM_SHUFFLE(3, 1, 3, 1)));
-        const V4 t = transmittedRatio(alpha, pixelAlpha, visible);
+        const V4 t = transmittedRatio<kMasked>(alpha, pixelAlpha, visible);
         storeGreyPair(pixel, pixels01 + V4(_mm_unpacklo_ps(__m128(t), __m128(t))) * samples01);
         storeGreyPair(pixel + 2, pixels23 + V4(_mm_unpackhi_ps(__m128(t), __m128(t))) * samples23);
         markOpaque(u, alpha, pixelAlpha, t, visible);
@@ -668,7 +671,9 @@ struct RowCompositor {
 
 #if defined(__SSE2__)
     // (1 - the pixels' opacity) times the correction ratio of the samples' opacity: what each sample is weighted by.
-    // Lanes not in `visible` (opaque pixels) take 0: adding 0 times their sample leaves them as they are.
+    // kMasked: lanes not in `visible` (opaque pixels) take 0, so that adding 0 times their sample leaves them as they
+    // are (unmasked calls skip the masking: 1% of a frame about a volume axis).
+    template <bool kMasked>
     __attribute__((always_inline)) V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha, int visible) const {
         const V4 x = alpha * splat(float(kAlphaEntries));
         // min(int(x), last) as int(min(x, last)): the same for x >= 0 (a NaN would take the last entry)
@@ -686,7 +691,8 @@ struct RowCompositor {
             if (const int exact = _mm_movemask_ps(__m128(alpha >= splat(kExactCorrectionFrom)))) [[unlikely]]
                 ratio = exactCorrectionRatios(ratio, alpha, exact, spacingRatio);
         const V4 t = (splat(1.0f) - pixelAlpha) * ratio;
-        return V4(_mm_and_ps(__m128(t), _mm_castsi128_ps(laneMask(visible))));
+        if constexpr (!kMasked) return t;
+        else return V4(_mm_and_ps(__m128(t), _mm_castsi128_ps(laneMask(visible))));
     }
     // All ones in the lanes of `lanes` (bit n: lane n), zero in the others.
     static __m128i laneMask(int lanes) {
@@ -770,9 +776,9 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
                 const int visible = visible4(links, u);  // bit 0 set: u is not opaque
                 if constexpr (std::is_same_v<P, V4>) {
                     const V4 samples[4] = {sampleAt(u), sampleAt(u + 1), sampleAt(u + 2), sampleAt(u + 3)};
-                    compositeSample.four(u, samples, visible);
+                    compositeSample.template four<true>(u, samples, visible);
                 } else {
-                    compositeSample.four(u, pairAt(u), pairAt(u + 2), visible);
+                    compositeSample.template four<true>(u, pairAt(u), pairAt(u + 2), visible);
                 }
                 if (u + 4 >= end) {
                     carry = {u, visible};
