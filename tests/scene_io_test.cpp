@@ -170,6 +170,12 @@ TEST(Session, BadValuesAreRefused) {
     EXPECT_THROW(readSession(dir.path / "s.json"), UsageError);
     writeText(dir.path / "t.json", R"({"camera": {"projection": "fisheye"}})");
     EXPECT_THROW(readSession(dir.path / "t.json"), UsageError);
+    for (const char* alpha : {"0", "-0.5", "1.5"}) {
+        writeText(dir.path / "u.json", std::string(R"({"render": {"terminationAlpha": )") + alpha + "}}");
+        EXPECT_THROW(readSession(dir.path / "u.json"), UsageError) << alpha;
+    }
+    writeText(dir.path / "v.json", R"({"render": {"terminationAlpha": 0.95}})");
+    EXPECT_EQ(readSession(dir.path / "v.json").render.terminationAlpha, 0.95);
 }
 
 TEST(Images, PngAndExrRoundTrip) {

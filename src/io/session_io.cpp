@@ -111,6 +111,10 @@ Session readSession(const std::filesystem::path& path) {
             if (s.render.width < 1 || s.render.height < 1 || s.render.width > 16384 || s.render.height > 16384 ||
                 !(s.render.stepVoxels > 0))
                 throw UsageError(where + ": render size must be 1..16384 and step > 0");
+            // A threshold of 0 would call the empty background opaque (and the shear-warp's opaque-pixel links would
+            // then skip past the intermediate image's border).
+            if (!(s.render.terminationAlpha > 0.0 && s.render.terminationAlpha <= 1.0))
+                throw UsageError(where + ": render.terminationAlpha must be in (0, 1]");
         }
     } catch (const json::exception& e) {
         throw UsageError(where + ": " + e.what());

@@ -617,19 +617,18 @@ struct RowCompositor {
           alphaCorrection(c.alphaCorrection),
           spacingRatio(c.spacingRatio),
           opaqueAlpha(c.opaqueAlpha) {}
+    // A sample of zero opacity is zero in every channel (premultiplied colour): adding it leaves the pixel as it is,
+    // so it needs no branch of its own (a branch on the sample, which mispredicts late).
     void operator()(int u, const P& sample) const {
         const float alpha = alphaOf(sample);
-        if (alpha > 0.0f) {
-            const float ratio = kExactNearOpaque ? nearOpaqueCorrectionRatio(alphaCorrection, spacingRatio, alpha)
-                                                 : tableCorrectionRatio(alphaCorrection, alpha);
-            P& pixel = row[u];
-            pixel += splatTo<P>((1.0f - alphaOf(pixel)) * ratio) * sample;
-            if (alphaOf(pixel) >= opaqueAlpha) links[u] = 1;
-        }
+        const float ratio = kExactNearOpaque ? nearOpaqueCorrectionRatio(alphaCorrection, spacingRatio, alpha)
+                                             : tableCorrectionRatio(alphaCorrection, alpha);
+        P& pixel = row[u];
+        pixel += splatTo<P>((1.0f - alphaOf(pixel)) * ratio) * sample;
+        links[u] = alphaOf(pixel) >= opaqueAlpha;  // 0 until now: u is not opaque
     }
     // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
-    // part (the correction, the transmittance, the opaque test) four pixels wide. A sample of zero opacity, which the
-    // call above skips, is zero in every channel (premultiplied colour), and adding it leaves the pixel as it is.
+    // part (the correction, the transmittance, the opaque test) four pixels wide.
     // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.) Always
     // inlined: GCC 12 otherwise judges it big enough to call, which costs its callers 10% more instructions a frame.
     // kMasked: only the pixels of `visible` (bit n: u + n) are composited, the others left as they are (opaque ones).
@@ -699,12 +698,14 @@ struct RowCompositor {
         const __m128i bit = _mm_set_epi32(8, 4, 2, 1);
         return _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(lanes), bit), bit);
     }
-    // Marks the pixels of `visible` whose opacity the samples brought to the threshold.
+    // Marks the pixels of `visible` whose opacity the samples brought to the threshold: their links, 0 until now, or
+    // 1. One load and store of the four links, not a branch on whether any turned opaque, which mispredicts (that
+    // branch cost 1.09x the frame at azimuth 30, elevation 20).
     void markOpaque(int u, const V4& alpha, const V4& pixelAlpha, const V4& t, int visible) const {
-        const int opaque = _mm_movemask_ps(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha))) & visible;
-        if (opaque)
-            for (int n = 0; n < 4; ++n)
-                if (opaque >> n & 1) links[u + n] = 1;
+        const __m128i opaque = _mm_and_si128(_mm_castps_si128(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha))),
+                                             laneMask(visible));
+        __m128i* l = reinterpret_cast<__m128i*>(links + u);
+        _mm_storeu_si128(l, _mm_or_si128(_mm_loadu_si128(l), _mm_srli_epi32(opaque, 31)));
     }
 #endif
 };
@@ -934,14 +935,12 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         return j >= c.boxMin.y && j <= c.boxMax.y;
     };
     scratch[0].scanline = scratch[1].scanline = -1;  // their spans are still to be cleared
-    // The scanline `index`, shaded now unless a scratch buffer holds it; shading replaces the buffer that holds
-    // neither `keep` nor `next` (the one that will be wanted next) where it can.
-    auto scanline = [&](int index, int keep, int next, std::int32_t* const (&readers)[2]) -> const ShadedScanline<P>& {
-        for (ShadedScanline<P>& x : scratch)
-            if (x.scanline == index) return x;
-        const int held = scratch[0].scanline;
-        ShadedScanline<P>& x = held >= 0 && (held == keep || held == next) ? scratch[1] : scratch[0];
-        shadeScanline(s, index, table, readers, x);
+    // The scanline `index`, shaded now unless its scratch buffer holds it. A row reads two consecutive scanlines, so
+    // buffer index & 1 never holds the other one a row needs; searching both buffers instead, a branch that often
+    // mispredicts, cost 1.04x the frame (the CT head at azimuth 30, elevation 20, docs/BENCHMARKS.md).
+    auto scanline = [&](int index, std::int32_t* const (&readers)[2]) -> const ShadedScanline<P>& {
+        ShadedScanline<P>& x = scratch[index & 1];
+        if (x.scanline != index) shadeScanline(s, index, table, readers, x);
         return x;
     };
     auto transparent = [&](int index) { return slice.runStart[index + 1] - slice.runStart[index] == 1; };
@@ -980,8 +979,8 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         // one is read again by row w + 1 when that row is in this band.
         std::int32_t* const upperReaders[2] = {links(w), nullptr};
         std::int32_t* const lowerReaders[2] = {links(w), w + 1 < boxEnd ? links(w + 1) : nullptr};
-        const ShadedScanline<P>& a = scanline(upper, -1, lower, upperReaders);
-        const ShadedScanline<P>* b = needLower ? &scanline(lower, upper, -1, lowerReaders) : nullptr;
+        const ShadedScanline<P>& a = scanline(upper, upperReaders);
+        const ShadedScanline<P>* b = needLower ? &scanline(lower, lowerReaders) : nullptr;
         compositeSpans<kExactNearOpaque>(c, s, image.row<P>(w), links(w), a, b, fj, counters);
     }
 }
