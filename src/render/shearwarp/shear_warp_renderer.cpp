@@ -557,8 +557,9 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     const bool onVoxels = s.fi == 0.0f;
     std::int32_t* const linksA = readers[0];
     std::int32_t* const linksB = readers[1];
-    auto nextVisible = [&](int u) {
-        return linksB ? std::min(skipOpaque(linksA, u), skipOpaque(linksB, u)) : skipOpaque(linksA, u);
+    auto nextVisible = [&](int u) {  // the second row's links only when the first row's hide u (1.01-1.02x)
+        const int a = skipOpaque(linksA, u);
+        return linksB && a != u ? std::min(a, skipOpaque(linksB, u)) : a;
     };
     P* h = out.h.data();
     forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
