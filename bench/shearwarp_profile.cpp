@@ -4,7 +4,7 @@
 //
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
 //                     [--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]
-//                     [--volpack grey|rgb] [--compare OPTION]
+//                     [--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective]
 //
 // --direction: the volume's axes in world space (VolumeGeometry::direction's columns), as the dump prints them; the
 // default, the identity, mirrors a volume stored with another orientation, and so renders another view of it.
@@ -17,7 +17,8 @@
 // off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate,
 // warpFourPixels; maxFilledGap, to 0) render N pairs of frames, in alternating order, and it prints both medians and
 // the median over pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the bone an opaque
-// surface, behind which most voxels are occluded.
+// surface, behind which most voxels are occluded. --perspective frames the volume with frameVolume's perspective
+// camera (the per-sample path, colour pixels) instead of the parallel one.
 // Frame by frame, a shared machine's slow and quiet spells fall on both alike.
 #include <algorithm>
 #include <chrono>
@@ -43,7 +44,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr,
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
                      "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8] "
-                     "[--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY]\n",
+                     "[--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective]\n",
                      argv[0]);
         return 2;
     }
@@ -53,14 +54,14 @@ int main(int argc, char** argv) {
     const ValueMapping mapping{std::stod(argv[8]), std::stod(argv[9])};
     int frames = 10, size = 512, threads = 1;
     double azimuth = 0.0, elevation = 0.0;
-    bool rgba8 = false;
+    bool rgba8 = false, perspective = false;
     std::string volpack;  // "grey" or "rgb": render with the peer
     std::string compare;  // a ShearWarpOptions switch to time off against on
     TransferFunction tf = bench::boneRamp();
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
-        if (a == "--rgba8") {
-            rgba8 = true;
+        if (a == "--rgba8" || a == "--perspective") {
+            (a == "--rgba8" ? rgba8 : perspective) = true;
             --i;
             continue;
         }
@@ -115,7 +116,7 @@ int main(int argc, char** argv) {
     }
     auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), mapping);
     Scene scene(volume, tf, Material{});
-    Camera camera = frameVolume(g);
+    Camera camera = frameVolume(g, perspective ? Projection::Perspective : Projection::Orthographic);
     camera.azimuthDegrees = azimuth;
     camera.elevationDegrees = elevation;
     RenderSettings settings;

@@ -434,7 +434,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
             }
             V4& pixel = row[u];
             pixel += splat((1.0f - pixel[3]) * ratio) * sample;
-            if (pixel[3] >= c.opaqueAlpha) links[u] = 1;
+            links[u] = pixel[3] >= c.opaqueAlpha;  // 0 until now; no branch on the sample (see markOpaque)
         }
         ++u;
     }
