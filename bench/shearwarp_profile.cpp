@@ -15,10 +15,10 @@
 // the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
 // --compare OPTION times what a ShearWarpOptions switch is worth: one renderer with the defaults and one with OPTION
 // off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate,
-// warpFourPixels; maxFilledGap, to 0) render N pairs of frames, in alternating order, and it prints both medians and
-// the median over pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the bone an opaque
-// surface, behind which most voxels are occluded. --perspective frames the volume with frameVolume's perspective
-// camera (the per-sample path, colour pixels) instead of the parallel one.
+// warpFourPixels, warpOccupiedBox; maxFilledGap, to 0) render N pairs of frames, in alternating order, and it prints
+// both medians and the median over pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the
+// bone an opaque surface, behind which most voxels are occluded. --perspective frames the volume with frameVolume's
+// perspective camera (the per-sample path, colour pixels) instead of the parallel one.
 // Frame by frame, a shared machine's slow and quiet spells fall on both alike.
 #include <algorithm>
 #include <chrono>
@@ -150,6 +150,7 @@ int main(int argc, char** argv) {
     else if (compare == "scanlinesAlongLongerAxis") off.scanlinesAlongLongerAxis = false;
     else if (compare == "greyIntermediate") off.greyIntermediate = false;
     else if (compare == "warpFourPixels") off.warpFourPixels = false;
+    else if (compare == "warpOccupiedBox") off.warpOccupiedBox = false;
     else if (compare == "maxFilledGap") off.maxFilledGap = 0;
     else if (!compare.empty()) {
         std::fprintf(stderr, "--compare: no ShearWarpOptions switch %s\n", compare.c_str());
@@ -173,11 +174,13 @@ int main(int argc, char** argv) {
         frameWith(renderer);
         const RenderStats on = stats;
         frameWith(rendererOff);
-        std::printf("samples %llu / %llu, RLE copy's runs %.0f / %.0f, intermediate %.0fx%.0f / %.0fx%.0f (on / off)\n",
+        std::printf("samples %llu / %llu, RLE copy's runs %.0f / %.0f, intermediate %.0fx%.0f / %.0fx%.0f, "
+                    "final pixels warped %.0f / %.0f (on / off)\n",
                     (unsigned long long)on.samplesTaken, (unsigned long long)stats.samplesTaken,
                     on.extra.at("rle_runs"), stats.extra.at("rle_runs"), on.extra.at("intermediate_width"),
                     on.extra.at("intermediate_height"), stats.extra.at("intermediate_width"),
-                    stats.extra.at("intermediate_height"));
+                    stats.extra.at("intermediate_height"), on.extra.at("warped_pixels"),
+                    stats.extra.at("warped_pixels"));
         // [0]: defaults, [1]: the switch off; frame, composite, warp.
         std::vector<double> ms[2][3], ratio[3];
         for (int n = 0; n < frames; ++n) {

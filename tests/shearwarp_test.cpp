@@ -1043,6 +1043,40 @@ TEST(ShearWarpRenderer, FourPixelWarpIsOnePixelAtATime) {
     }
 }
 
+TEST(ShearWarpRenderer, WarpOfTheOccupiedBoxIsTheWholeWarp) {
+    // Parallel projections filter only the final pixels whose footprint meets the box of intermediate pixels that a
+    // non-transparent voxel reached (ShearWarpOptions::warpOccupiedBox); the others get the background, which is what
+    // the filter gives an empty footprint: both targets and the counts are the whole warp's, bit for bit, in colour
+    // and in grey (over a background of 0.25), about a volume axis and with both shears. The ball fills 0.8 of its
+    // box, so that fewer pixels are filtered at every view; a transparent one is all background, none filtered.
+    ShearWarpOptions whole;
+    whole.warpOccupiedBox = false;
+    for (const std::vector<Scene>& scenes : {signalAndBallScenes(), greyScenes()})
+        for (std::size_t n = 0; n < scenes.size(); ++n) {
+            const bool ball = n == 1;
+            auto fewerFiltered = [ball](const RenderStats& box, const RenderStats& all) {
+                if (ball) EXPECT_LT(box.extra.at("warped_pixels"), all.extra.at("warped_pixels"));
+                else EXPECT_LE(box.extra.at("warped_pixels"), all.extra.at("warped_pixels"));
+            };
+            expectDefaultOptionsGive(scenes[n], whole, allViews(), fewerFiltered);
+        }
+    Scene empty = greyScenes()[1];
+    TransferFunction transparent = empty.transferFunction();
+    for (auto& point : transparent.opacityPoints) point.y = 0.0;
+    empty.setTransferFunction(transparent);
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    for (const auto& [azimuth, elevation] : allViews()) {
+        ShearWarpRenderer renderer;
+        RenderStats stats;
+        const Image image =
+            renderWith(renderer, empty, orbitCamera(empty.volume().geometry(), azimuth, elevation), settings, &stats);
+        EXPECT_EQ(stats.extra.at("warped_pixels"), 0.0);
+        for (const glm::dvec4& p : image.pixels) ASSERT_EQ(p, glm::dvec4(0.25, 0.25, 0.25, 0.0));
+    }
+}
+
 Scene greyed(Scene scene) {
     TransferFunction grey = scene.transferFunction();
     for (auto& [value, rgb] : grey.colorPoints) rgb = glm::dvec3((rgb.r + rgb.g + rgb.b) / 3.0);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <limits>
 #include <type_traits>
@@ -394,11 +395,20 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
         s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
         s.voxelStart[nj + 2] = static_cast<std::uint32_t>(s.voxels.size());
         s.occupiedBegin = s.occupiedEnd = 0;
-        for (int pj = 0; pj < nj + 2; ++pj)
-            if (s.voxelStart[pj + 1] > s.voxelStart[pj]) {
-                if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
-                s.occupiedEnd = pj + 1;
-            }
+        s.occupiedIBegin = INT_MAX;
+        s.occupiedIEnd = INT_MIN;
+        for (int pj = 0; pj < nj + 2; ++pj) {
+            if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
+            if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
+            s.occupiedEnd = pj + 1;
+            std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
+            for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
+                if ((r - s.runStart[pj]) % 2 == 1) {
+                    s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
+                    s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
+                }
+        }
+        if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
     });
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {

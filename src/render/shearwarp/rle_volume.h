@@ -124,8 +124,10 @@ struct RleSlice {
     std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
     std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
     std::vector<ClassifiedVoxel> voxels;
-    // The padded scanlines [occupiedBegin, occupiedEnd) hold every non-transparent voxel (equal: the slice has none).
+    // The padded scanlines [occupiedBegin, occupiedEnd) hold every non-transparent voxel (equal: the slice has none),
+    // at padded positions along i in [occupiedIBegin, occupiedIEnd).
     int occupiedBegin = 0, occupiedEnd = 0;
+    int occupiedIBegin = 0, occupiedIEnd = 0;
 };
 
 class RleVolume {

@@ -127,8 +127,30 @@ struct RunCursor {
     }
 };
 
+// Pixels [u0, u1) x [w0, w1) of the intermediate image, outside which every pixel is empty (zero: transparent and
+// black, as it was cleared).
+struct PixelBox {
+    int u0 = INT_MAX, u1 = INT_MIN, w0 = INT_MAX, w1 = INT_MIN;
+    bool empty() const { return u0 >= u1 || w0 >= w1; }
+    // Grown to take pixels [begin, end) of rows [rowBegin, rowEnd), unless that is empty.
+    void add(int rowBegin, int rowEnd, int begin, int end) {
+        if (rowBegin >= rowEnd || begin >= end) return;
+        u0 = std::min(u0, begin);
+        u1 = std::max(u1, end);
+        w0 = std::min(w0, rowBegin);
+        w1 = std::max(w1, rowEnd);
+    }
+    void add(const PixelBox& b) {
+        u0 = std::min(u0, b.u0);
+        u1 = std::max(u1, b.u1);
+        w0 = std::min(w0, b.w0);
+        w1 = std::max(w1, b.w1);
+    }
+};
+
 struct alignas(64) Counters {  // one cache line per worker
     std::uint64_t taken = 0, transparent = 0, occluded = 0;
+    PixelBox occupied;  // holds every pixel a non-transparent voxel reached (those the composite may have changed)
     // A row of `pixels` in the box, of which `reached` are reached by a non-transparent voxel and `taken` sampled.
     void addRow(std::uint64_t rowTaken, int reached, int pixels) {
         taken += rowTaken;
@@ -962,6 +984,10 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     const int visitBegin = firstRow(boxBegin, boxEnd, [&](int w) { return j0Of(w) + 2 >= slice.occupiedBegin; });
     const int visitEnd = firstRow(visitBegin, boxEnd, [&](int w) { return j0Of(w) + 1 >= slice.occupiedEnd; });
     counters.transparent += std::uint64_t((visitBegin - boxBegin) + (boxEnd - visitEnd)) * (s.uEnd - s.uBegin);
+    // What the visited rows can reach: the pixels that see the slice's non-transparent voxels, p0 or p0 + 1 in
+    // [occupiedIBegin, occupiedIEnd) (forEachReachingRun's runs all lie there).
+    counters.occupied.add(visitBegin, visitEnd, std::max(slice.occupiedIBegin - s.c - 1, s.uBegin),
+                         std::min(slice.occupiedIEnd - s.c, s.uEnd));
     for (int w = visitBegin; w < visitEnd; ++w) {
         const double j = w - setup.offset.y;
         const int j0 = std::clamp(floorToInt(j), -1, nj - 1);
@@ -1050,29 +1076,30 @@ inline bool seesIntermediate(double u, double w, int width, int height) {
     return u > -1.0 && w > -1.0 && u < width && w < height;
 }
 
-// Parallel projections: the pixels x in [0, imageWidth) of a final row whose (u, w) = h0 + x dx see the intermediate
-// image. h0 + x dx is monotone in x in floating point too (a product and a sum, each rounded monotonically), so they
-// form one run [begin, end): found from the exact bounds, widened by a pixel each side, and its ends trimmed by the
-// per-pixel test itself, so that every pixel inside passes it and none outside does.
-inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx, int width, int height,
-                                      int imageWidth) {
+// Parallel projections: the pixels x in [0, imageWidth) of a final row whose (u, w) = h0 + x dx see the box's pixels
+// (box.u0 - 1 < u < box.u1, and w alike; with the whole intermediate image for a box, seesIntermediate). h0 + x dx is
+// monotone in x in floating point too (a product and a sum, each rounded monotonically), so they form one run
+// [begin, end): found from the exact bounds, widened by a pixel each side, and its ends trimmed by the per-pixel test
+// itself, so that every pixel inside passes it and none outside does.
+inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx, const PixelBox& box, int imageWidth) {
+    if (box.empty()) return {0, 0};
     double lo = -1e300, hi = 1e300;
-    auto inside = [&](double a, double b, double size) {  // -1 < a + b x < size
+    auto inside = [&](double a, double b, double low, double high) {  // low < a + b x < high
         if (b == 0.0) {
-            if (!(a > -1.0 && a < size)) hi = -1e300;
+            if (!(a > low && a < high)) hi = -1e300;
             return;
         }
-        const double x0 = (-1.0 - a) / b, x1 = (size - a) / b;
+        const double x0 = (low - a) / b, x1 = (high - a) / b;
         lo = std::max(lo, std::min(x0, x1));
         hi = std::min(hi, std::max(x0, x1));
     };
-    inside(h0.x, dx.x, width);
-    inside(h0.y, dx.y, height);
+    inside(h0.x, dx.x, box.u0 - 1.0, box.u1);
+    inside(h0.y, dx.y, box.w0 - 1.0, box.w1);
     int begin = static_cast<int>(std::clamp(std::floor(lo) - 1.0, 0.0, double(imageWidth)));
     int end = hi < lo ? begin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(begin), double(imageWidth)));
     auto sees = [&](int x) {
         const glm::dvec3 h = h0 + double(x) * dx;
-        return seesIntermediate(h.x, h.y, width, height);
+        return h.x > box.u0 - 1.0 && h.y > box.w0 - 1.0 && h.x < box.u1 && h.y < box.w1;
     };
     while (begin < end && !sees(begin)) ++begin;
     while (end > begin && !sees(end - 1)) --end;
@@ -1081,8 +1108,8 @@ inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx
 
 // A row hook for warpRows that handles no row.
 struct NoRowSpan {
-    template <class Out>
-    bool operator()(int, int, int, const glm::dvec3&, Out*) const {
+    template <class Row, class Out>
+    bool operator()(int, int, int, const glm::dvec3&, const Row&, Out*) const {
         return false;
     }
 };
@@ -1214,12 +1241,27 @@ void warpGreyRun(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t rowStr
 // fu = u - u0 (and w's), the intermediate image's border of one empty pixel covering u0 = -1 and u0 + 1 = width
 // (with streamStore: `image`'s pixels are 16-byte aligned, as std::vector<glm::dvec4>'s storage is);
 // elsewhere it gets `missed`. Every pixel of `image` is written, so a reused image needs no clearing. Parallel
-// projections: span(worker, begin, end, h0, out) may write a row's whole visible run [begin, end) itself (pixel x at
-// h0 + x intermediateFromImage[0]; `worker`, the thread running the row, for scratch of its own) and return true.
+// projections: span(worker, begin, end, h0, r, out) may write a row's whole visible run [begin, end) itself (pixel x
+// at h0 + x intermediateFromImage[0], or stepped from r, the FixedPointRow at `begin`; `worker`, the thread running
+// the row, for scratch of its own) and return true. `occupied` (parallel projections): intermediate pixels outside it
+// are empty, and a final pixel whose footprint lies outside it gets `missed` without being filtered, which must then
+// be what the filter gives an empty footprint. The box is widened by a pixel (within the image) first, as the rows
+// step in fixed point, a pixel's position a little off the double one that the run is found from; and a row is
+// stepped from the start of its run through the whole intermediate image, so that each pixel's position is the one
+// the whole warp gives it. Returns how many final pixels were filtered.
 template <class Out, class Pixel, class Span = NoRowSpan>
-void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
-              const Out& missed, Pixel&& pixel, Span&& span = Span{}) {
+std::uint64_t warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
+                       const Out& missed, const PixelBox& occupied, Pixel&& pixel, Span&& span = Span{}) {
     const int width = f.intermediateSize.x, height = f.intermediateSize.y;
+    const PixelBox whole{0, width, 0, height};
+    PixelBox box;
+    if (!occupied.empty()) {
+        box.u0 = std::max(0, occupied.u0 - 1);
+        box.u1 = std::min(width, occupied.u1 + 1);
+        box.w0 = std::max(0, occupied.w0 - 1);
+        box.w1 = std::min(height, occupied.w1 + 1);
+    }
+    std::vector<std::uint64_t> filtered(std::size_t(std::max(threads, 1)), 0);
     const glm::dmat3& fromImage = f.intermediateFromImage;
     const bool perspective = f.perspective;
     parallelFor(threads, settings.height, 8, [&](int y, int worker) {
@@ -1229,11 +1271,15 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
         Out* out = pixels + std::size_t(y) * settings.width;
         const glm::dvec3 h0 = fromImage * glm::dvec3(0.0, y, 1.0), dx = fromImage[0];
         if (!perspective) {
-            const auto [begin, end] = visibleRun(h0, dx, width, height, settings.width);
+            const auto [first, last] = visibleRun(h0, dx, whole, settings.width);
+            const auto [begin, end] = visibleRun(h0, dx, box, settings.width);  // within [first, last)
+            filtered[worker] += end - begin;
             streamFill(out, out + begin, missed);
             streamFill(out + end, out + settings.width, missed);
-            if (!span(worker, begin, end, h0, out)) {
-                FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, width, height);
+            FixedPointRow r(h0 + double(first) * dx, dx, last - first, width, height);
+            r.u += std::int64_t(begin - first) * r.du;  // exactly as many steps from `first`
+            r.w += std::int64_t(begin - first) * r.dw;
+            if (!span(worker, begin, end, h0, r, out)) {
                 for (int x = begin; x < end; ++x, r.u += r.du, r.w += r.dw) {
                     const int u0 = FixedPointRow::whole(r.u), w0 = FixedPointRow::whole(r.w);
                     pixelHere(u0, w0, FixedPointRow::fraction(r.u), FixedPointRow::fraction(r.w), out + x);
@@ -1253,21 +1299,30 @@ void warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings
                 }
                 const int u0 = floorToInt(u), w0 = floorToInt(w);
                 pixelHere(u0, w0, static_cast<float>(u - u0), static_cast<float>(w - w0), out + x);
+                ++filtered[worker];
             }
         }
 #if defined(__SSE2__)
         _mm_sfence();  // the row's streaming stores are done before the parallel loop's join publishes them
 #endif
     });
+    std::uint64_t total = 0;
+    for (std::uint64_t n : filtered) total += n;
+    return total;
 }
 
 template <class Pixel, class Span = NoRowSpan>
-void warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
-                 const glm::dvec4& missed, Pixel&& pixel, Span&& span = Span{}) {
+std::uint64_t warpToImage(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Image& image,
+                          const glm::dvec4& missed, const PixelBox& occupied, Pixel&& pixel, Span&& span = Span{}) {
     if (image.width != settings.width || image.height != settings.height ||
         image.pixels.size() != std::size_t(settings.width) * settings.height)
         image = Image(settings.width, settings.height);
-    warpRows(f, threads, settings, image.pixels.data(), missed, pixel, span);
+    return warpRows(f, threads, settings, image.pixels.data(), missed, occupied, pixel, span);
+}
+
+// The whole intermediate image of the factorization, as a PixelBox.
+PixelBox wholeIntermediate(const ShearWarpFactorization& f) {
+    return {0, f.intermediateSize.x, 0, f.intermediateSize.y};
 }
 
 }  // namespace
@@ -1485,7 +1540,10 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         total.taken += n.taken;
         total.transparent += n.transparent;
         total.occluded += n.occluded;
+        total.occupied.add(n.occupied);
     }
+    // The rows that shade scanlines once record what they reach; the per-sample path does not.
+    const PixelBox occupied = scanlines && options_.warpOccupiedBox ? total.occupied : wholeIntermediate(f);
     stats.addStage("composite", millisecondsSince(start));
 
     // --- Warp --------------------------------------------------------------------------------------------------
@@ -1608,12 +1666,11 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         std::vector<std::vector<P>> lines(separable ? threads : 0);
         // A row's visible run written whole: separably, or, for grey pixels elsewhere, four pixels at a time
         // (warpGreyRun); false leaves it to the per-pixel path.
-        auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, auto* out) {
+        auto span = [&](int worker, int begin, int end, const glm::dvec3& h0, const FixedPointRow& r, auto* out) {
             if (!separable) {
 #if defined(__SSE2__)
                 if constexpr (std::is_same_v<P, V2>) {
                     if (!options_.warpFourPixels) return false;
-                    const FixedPointRow r(h0 + double(begin) * dx, dx, end - begin, c.width, c.height);
                     warpGreyRun(r, end - begin, origin, rowStride, aheadBytes, out + begin, writeFour, pixel);
                     return true;
                 }
@@ -1646,12 +1703,13 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
             return true;
         };
         if constexpr (std::is_same_v<Target, Image>)
-            warpToImage(f, threads, settings, image, backgroundPixel, pixel, span);
+            return warpToImage(f, threads, settings, image, backgroundPixel, occupied, pixel, span);
         else
-            warpRows(f, threads, settings, image.pixels.data(), background8, pixel, span);
+            return warpRows(f, threads, settings, image.pixels.data(), background8, occupied, pixel, span);
     };
-    greyIntermediate ? warpFrom(V2{}) : warpFrom(V4{});
+    const std::uint64_t warped = greyIntermediate ? warpFrom(V2{}) : warpFrom(V4{});
     stats.addStage("warp", millisecondsSince(start));
+    stats.extra["warped_pixels"] = double(warped);
 
     stats.raysCast += std::uint64_t(c.width) * c.height;
     stats.samplesTaken += total.taken;
@@ -1701,7 +1759,8 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const glm::dvec4 missed(background, 0.0);
     const TfTable& table = scene.tfTable();
     const std::size_t stride = std::size_t(reduced.stride);
-    warpToImage(f, threads, settings, image, missed, [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
+    warpToImage(f, threads, settings, image, missed, wholeIntermediate(f),
+                [&](int u0, int w0, float fu, float fw, glm::dvec4* out) {
         const std::size_t e = std::size_t(w0 + 1) * stride + std::size_t(u0 + 1);
         const std::size_t corner[4] = {e, e + 1, e + stride, e + stride + 1};
         const double weight[4] = {(1.0 - fu) * (1.0 - fw), double(fu) * (1.0 - fw), (1.0 - fu) * double(fw),

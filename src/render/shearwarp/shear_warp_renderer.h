@@ -102,6 +102,13 @@ struct ShearWarpOptions {
     // That grey scene's warp, where final rows cross intermediate rows obliquely, filters and writes four final pixels
     // at a time, bit for bit what one at a time gives. false: one at a time (for tests to compare).
     bool warpFourPixels = true;
+    // Parallel projections filter only the final pixels whose footprint meets the bounding box of the intermediate
+    // pixels that a non-transparent voxel reached; the others see empty pixels only, and get the background, as the
+    // filter would give them. The CT head's bone ramp at four views with both shears: 56-69% of the pixels the whole
+    // intermediate image covers; at three of them the warp 1.22-1.42x and the frame 1.03-1.05x as fast (head-on: 91%,
+    // the frame unchanged; docs/BENCHMARKS.md). false: the whole intermediate image (for tests to compare). Stats:
+    // extra "warped_pixels", the final pixels filtered.
+    bool warpOccupiedBox = true;
 };
 
 // An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a
