@@ -1077,6 +1077,41 @@ TEST(ShearWarpRenderer, WarpOfTheOccupiedBoxIsTheWholeWarp) {
     }
 }
 
+TEST(ShearWarpRenderer, Avx2KernelsRenderTheBaselineImage) {
+    // Where the CPU has AVX2 (and GCC on x86-64 built them), the compositing kernels compiled for it
+    // (ShearWarpOptions::avx2Kernels) run the baseline's float operations, VEX-encoded: the same image in both
+    // targets and the same counts, bit for bit, in colour and in grey, with both shears and about a volume axis, and
+    // in perspective (the per-sample path).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    const double hasAvx2 = __builtin_cpu_supports("avx2") ? 1.0 : 0.0;
+#else
+    const double hasAvx2 = 0.0;
+#endif
+    ShearWarpOptions baselineKernels;
+    baselineKernels.avx2Kernels = false;
+    auto tookEach = [hasAvx2](const RenderStats& byDefault, const RenderStats& baseline) {
+        EXPECT_EQ(byDefault.extra.at("avx2_kernels"), hasAvx2);
+        EXPECT_EQ(baseline.extra.at("avx2_kernels"), 0.0);
+    };
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    for (const std::vector<Scene>& scenes : {signalAndBallScenes(), greyScenes()})
+        for (const Scene& scene : scenes) {
+            expectDefaultOptionsGive(scene, baselineKernels, allViews(), tookEach);
+            Camera camera = orbitCamera(scene.volume().geometry(), 25.0, -12.0);
+            camera.projection = Projection::Perspective;
+            ShearWarpRenderer byDefault, baseline(baselineKernels);
+            RenderStats a, b;
+            EXPECT_EQ(compareImages(renderWith(byDefault, scene, camera, settings, &a),
+                                    renderWith(baseline, scene, camera, settings, &b))
+                          .maxAbs,
+                      0.0);
+            EXPECT_EQ(a.samplesTaken, b.samplesTaken);
+            tookEach(a, b);
+        }
+}
+
 Scene greyed(Scene scene) {
     TransferFunction grey = scene.transferFunction();
     for (auto& [value, rgb] : grey.colorPoints) rgb = glm::dvec3((rgb.r + rgb.g + rgb.b) / 3.0);

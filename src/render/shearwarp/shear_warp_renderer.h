@@ -109,6 +109,11 @@ struct ShearWarpOptions {
     // the frame unchanged; docs/BENCHMARKS.md). false: the whole intermediate image (for tests to compare). Stats:
     // extra "warped_pixels", the final pixels filtered.
     bool warpOccupiedBox = true;
+    // Composite with the kernels compiled for AVX2 where the CPU has it (GCC on x86-64): the same float operations as
+    // the baseline's (SSE2), so the same image, bit for bit, in fewer instructions; the frame 1.01-1.02x as fast at
+    // four views of the CT head (docs/BENCHMARKS.md). false: the baseline kernels (for tests to compare). Stats:
+    // extra "avx2_kernels".
+    bool avx2Kernels = true;
 };
 
 // An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a
@@ -142,9 +147,9 @@ public:
     const ShearWarpFactorization& lastFactorization() const { return factorization_; }
 
     struct Intermediate;  // the intermediate image (public for the compositing code's use only)
+    struct ShadeEntry;    // a colour shading table's entry (likewise)
 
 private:
-    struct ShadeEntry;
     template <class Target>
     void renderTarget(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
                       Target& image);
