@@ -30,6 +30,7 @@
 #include "io/preset_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
+#include "render/shearwarp/rle_volume.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "test_scenes.h"
 
@@ -1390,6 +1391,40 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
         EXPECT_EQ(plainStats.extra.at("grey_intermediate"), grey ? 1.0 : 0.0);
         EXPECT_EQ(plainStats.extra.at("skipped_occluded"), 0.0);
         EXPECT_GT(plainStats.samplesTaken, 0u);
+    }
+}
+
+TEST(RleVolume, SlicesRecordTheExtentOfTheirVoxels) {
+    // A box of non-transparent voxels, x in [5, 9], y in [3, 11], z in [2, 7], in a transparent 20 x 16 x 12 volume,
+    // encoded with i, j, k = x, y, z: each slice through the box holds them in padded scanlines [4, 13) (pad voxels at
+    // j = -1 and j = ny repeat the edges, so padded scanline j + 1 holds j) at padded positions [6, 11) along i; the
+    // other slices hold none, and record empty extents. The warp of the occupied box relies on these.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(20, 16, 12);
+    auto volume = makeFloatVolume(g, [](int i, int j, int k) {
+        return i >= 5 && i <= 9 && j >= 3 && j <= 11 && k >= 2 && k <= 7 ? 200.0 : 0.0;
+    });
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {50.0, 0.0}, {100.0, 0.5}, {200.0, 0.5}};
+    const Scene scene(volume, tf);
+    ClassifiedVolume classified;
+    classified.classify(*volume, scene.tfTable(), 0.0, 1);
+    for (int gap : {0, 16}) {
+        RleVolume rle;
+        rle.build(classified, glm::ivec3(0, 1, 2), gap, 1);
+        for (int k = 0; k < g.dims.z; ++k) {
+            const RleSlice& s = rle.slice(k);
+            SCOPED_TRACE(testing::Message() << "slice " << k << " gap " << gap);
+            if (k >= 2 && k <= 7) {
+                EXPECT_EQ(s.occupiedBegin, 4);
+                EXPECT_EQ(s.occupiedEnd, 13);
+                EXPECT_EQ(s.occupiedIBegin, 6);
+                EXPECT_EQ(s.occupiedIEnd, 11);
+            } else {
+                EXPECT_EQ(s.occupiedBegin, s.occupiedEnd);
+                EXPECT_EQ(s.occupiedIBegin, s.occupiedIEnd);
+            }
+        }
     }
 }
 
