@@ -157,12 +157,7 @@ struct PixelBox {
         w0 = std::min(w0, rowBegin);
         w1 = std::max(w1, rowEnd);
     }
-    void add(const PixelBox& b) {
-        u0 = std::min(u0, b.u0);
-        u1 = std::max(u1, b.u1);
-        w0 = std::min(w0, b.w0);
-        w1 = std::max(w1, b.w1);
-    }
+    void add(const PixelBox& b) { add(b.w0, b.w1, b.u0, b.u1); }
 };
 
 struct alignas(64) Counters {  // one cache line per worker
@@ -307,6 +302,11 @@ inline void prefetchLine(std::uintptr_t p) {
 // Whether intermediate position (u, w) is inside the warp's footprint: -1 < u < width, -1 < w < height.
 inline bool seesIntermediate(double u, double w, int width, int height) {
     return u > -1.0 && w > -1.0 && u < width && w < height;
+}
+
+// The whole intermediate image of the factorization, as a PixelBox.
+PixelBox wholeIntermediate(const ShearWarpFactorization& f) {
+    return {0, f.intermediateSize.x, 0, f.intermediateSize.y};
 }
 
 // Parallel projections: the pixels x in [0, imageWidth) of a final row whose (u, w) = h0 + x dx see the box's pixels
@@ -486,7 +486,7 @@ template <class Out, class Pixel, class Span = NoRowSpan>
 std::uint64_t warpRows(const ShearWarpFactorization& f, int threads, const RenderSettings& settings, Out* pixels,
                        const Out& missed, const PixelBox& occupied, Pixel&& pixel, Span&& span = Span{}) {
     const int width = f.intermediateSize.x, height = f.intermediateSize.y;
-    const PixelBox whole{0, width, 0, height};
+    const PixelBox whole = wholeIntermediate(f);
     PixelBox box;
     if (!occupied.empty()) {
         box.u0 = std::max(0, occupied.u0 - 1);
@@ -551,11 +551,6 @@ std::uint64_t warpToImage(const ShearWarpFactorization& f, int threads, const Re
         image.pixels.size() != std::size_t(settings.width) * settings.height)
         image = Image(settings.width, settings.height);
     return warpRows(f, threads, settings, image.pixels.data(), missed, occupied, pixel, span);
-}
-
-// The whole intermediate image of the factorization, as a PixelBox.
-PixelBox wholeIntermediate(const ShearWarpFactorization& f) {
-    return {0, f.intermediateSize.x, 0, f.intermediateSize.y};
 }
 
 }  // namespace
