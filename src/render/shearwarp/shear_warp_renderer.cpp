@@ -149,6 +149,8 @@ struct RunCursor {
 struct PixelBox {
     int u0 = INT_MAX, u1 = INT_MIN, w0 = INT_MAX, w1 = INT_MIN;
     bool empty() const { return u0 >= u1 || w0 >= w1; }
+    // Whether the bilinear footprint of intermediate position (u, w) meets the box: u0 - 1 < u < u1, w alike.
+    bool seenFrom(double u, double w) const { return u > u0 - 1.0 && w > w0 - 1.0 && u < u1 && w < w1; }
     // Grown to take pixels [begin, end) of rows [rowBegin, rowEnd), unless that is empty.
     void add(int rowBegin, int rowEnd, int begin, int end) {
         if (rowBegin >= rowEnd || begin >= end) return;
@@ -299,21 +301,15 @@ inline void prefetchLine(std::uintptr_t p) {
 #endif
 }
 
-// Whether intermediate position (u, w) is inside the warp's footprint: -1 < u < width, -1 < w < height.
-inline bool seesIntermediate(double u, double w, int width, int height) {
-    return u > -1.0 && w > -1.0 && u < width && w < height;
-}
-
 // The whole intermediate image of the factorization, as a PixelBox.
 PixelBox wholeIntermediate(const ShearWarpFactorization& f) {
     return {0, f.intermediateSize.x, 0, f.intermediateSize.y};
 }
 
 // Parallel projections: the pixels x in [0, imageWidth) of a final row whose (u, w) = h0 + x dx see the box's pixels
-// (box.u0 - 1 < u < box.u1, and w alike; with the whole intermediate image for a box, seesIntermediate). h0 + x dx is
-// monotone in x in floating point too (a product and a sum, each rounded monotonically), so they form one run
-// [begin, end): found from the exact bounds, widened by a pixel each side, and its ends trimmed by the per-pixel test
-// itself, so that every pixel inside passes it and none outside does.
+// (PixelBox::seenFrom). h0 + x dx is monotone in x in floating point too (a product and a sum, each rounded
+// monotonically), so they form one run [begin, end): found from the exact bounds, widened by a pixel each side, and its
+// ends trimmed by the per-pixel test itself, so that every pixel inside passes it and none outside does.
 inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx, const PixelBox& box, int imageWidth) {
     if (box.empty()) return {0, 0};
     double lo = -1e300, hi = 1e300;
@@ -332,7 +328,7 @@ inline std::pair<int, int> visibleRun(const glm::dvec3& h0, const glm::dvec3& dx
     int end = hi < lo ? begin : static_cast<int>(std::clamp(std::ceil(hi) + 1.0, double(begin), double(imageWidth)));
     auto sees = [&](int x) {
         const glm::dvec3 h = h0 + double(x) * dx;
-        return h.x > box.u0 - 1.0 && h.y > box.w0 - 1.0 && h.x < box.u1 && h.y < box.w1;
+        return box.seenFrom(h.x, h.y);
     };
     while (begin < end && !sees(begin)) ++begin;
     while (end > begin && !sees(end - 1)) --end;
@@ -526,7 +522,7 @@ std::uint64_t warpRows(const ShearWarpFactorization& f, int threads, const Rende
                     continue;
                 }
                 const double u = h.x / h.z, w = h.y / h.z;
-                if (!seesIntermediate(u, w, width, height)) {
+                if (!whole.seenFrom(u, w)) {
                     streamStore(out + x, missed);
                     continue;
                 }
