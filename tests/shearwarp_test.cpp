@@ -1049,7 +1049,7 @@ TEST(ShearWarpRenderer, WarpOfTheOccupiedBoxIsTheWholeWarp) {
     // non-transparent voxel reached (ShearWarpOptions::warpOccupiedBox); the others get the background, which is what
     // the filter gives an empty footprint: both targets and the counts are the whole warp's, bit for bit, in colour
     // and in grey (over a background of 0.25), about a volume axis and with both shears. The ball fills 0.8 of its
-    // box, so that fewer pixels are filtered at every view; a transparent one is all background, none filtered.
+    // box, so that fewer pixels are filtered at every view (TransparentTfGivesExactlyTheBackground: none at all).
     ShearWarpOptions whole;
     whole.warpOccupiedBox = false;
     for (const std::vector<Scene>& scenes : {signalAndBallScenes(), greyScenes()})
@@ -1061,21 +1061,6 @@ TEST(ShearWarpRenderer, WarpOfTheOccupiedBoxIsTheWholeWarp) {
             };
             expectDefaultOptionsGive(scenes[n], whole, allViews(), fewerFiltered);
         }
-    Scene empty = greyScenes()[1];
-    TransferFunction transparent = empty.transferFunction();
-    for (auto& point : transparent.opacityPoints) point.y = 0.0;
-    empty.setTransferFunction(transparent);
-    RenderSettings settings;
-    settings.width = 64;
-    settings.height = 56;
-    for (const auto& [azimuth, elevation] : allViews()) {
-        ShearWarpRenderer renderer;
-        RenderStats stats;
-        const Image image =
-            renderWith(renderer, empty, orbitCamera(empty.volume().geometry(), azimuth, elevation), settings, &stats);
-        EXPECT_EQ(stats.extra.at("warped_pixels"), 0.0);
-        for (const glm::dvec4& p : image.pixels) ASSERT_EQ(p, glm::dvec4(0.25, 0.25, 0.25, 0.0));
-    }
 }
 
 TEST(ShearWarpRenderer, Avx2KernelsRenderTheBaselineImage) {
@@ -1188,6 +1173,10 @@ TEST(ShearWarpRenderer, TransparentTfGivesExactlyTheBackground) {
         for (const glm::dvec4& p : image.pixels) EXPECT_EQ(p, glm::dvec4(scene.background, 0.0));
         EXPECT_EQ(stats.samplesTaken, 0u);
         EXPECT_EQ(stats.extra.at("rle_voxels"), 0.0);
+        // Parallel: nothing reached, so the warp of the occupied box filters no pixel.
+        if (projection == Projection::Orthographic) {
+            EXPECT_EQ(stats.extra.at("warped_pixels"), 0.0);
+        }
     }
 }
 
