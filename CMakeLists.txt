@@ -46,10 +46,12 @@ find_package(ZLIB REQUIRED)
 find_package(LibArchive REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
 
-# Where the shaders and presets live, so the binary runs from the build tree without installing.
+# The source tree, for the tests and the developer tools only (its CT head, the peers' scripts); the product finds
+# what it needs at run time.
 set(VOLSCOPE_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
 
 add_subdirectory(src)
+include(cmake/install.cmake)
 
 if(VOLSCOPE_BUILD_TESTS)
   enable_testing()

@@ -17,8 +17,6 @@ add_library(volscope_core STATIC
 )
 target_include_directories(volscope_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
-target_compile_definitions(volscope_core PUBLIC
-  VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
 
 add_subdirectory(io)                 # volscope_io: readers, writers, presets, sessions, images
 add_subdirectory(render/reference)   # volscope_render_reference: the double-precision ground truth
@@ -27,16 +25,27 @@ add_subdirectory(render/splat)       # volscope_render_splat: Westover's splatti
 add_subdirectory(render/fourier)     # volscope_render_fourier: Malzbender's Fourier volume rendering (FFTW)
 add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects, the ray-marcher; volscope_gl_window
 
-# volscope_render: the renderer registry over every renderer library.
-add_library(volscope_render STATIC render/renderers.cpp)
+# volscope_render: the renderer registry over every renderer library, and the render options' one table.
+add_library(volscope_render STATIC render/renderers.cpp render/render_options.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl
-  volscope_render_splat volscope_render_fourier)
+  volscope_render_splat volscope_render_fourier nlohmann_json::nlohmann_json)
 
 add_subdirectory(bench)              # volscope_bench: the engine of `volscope bench`
 
 add_subdirectory(app)                # volscope_app: the interactive viewer (GLFW + Dear ImGui)
 
-# The command line: a thin shell over the libraries.
-add_executable(volscope cli/main.cpp cli/commands.cpp cli/slice_command.cpp cli/suggest_command.cpp cli/view_command.cpp
-  cli/bench_command.cpp)
-target_link_libraries(volscope PRIVATE volscope_render volscope_io volscope_app volscope_bench CLI11::CLI11)
+# The command line: a thin shell over the libraries. The subcommands are a library of their own so that the tests can
+# hold the parser against the render-option table.
+add_library(volscope_cli STATIC cli/commands.cpp cli/slice_command.cpp cli/suggest_command.cpp cli/view_command.cpp)
+target_link_libraries(volscope_cli PUBLIC volscope_render volscope_io volscope_app CLI11::CLI11)
+add_executable(volscope cli/main.cpp)
+target_link_libraries(volscope PRIVATE volscope_cli)
+
+# Developer tools find the source tree's data (the CT head, the peers' scripts) through VOLSCOPE_SOURCE_DIR; the
+# product does not: it finds its presets at run time (io/preset_io.h).
+foreach(tool volscope_bench volscope-bench preintegration_bench shearwarp_bench shearwarp_profile splat_fourier_bench
+        volscope_gl_bench)
+  if(TARGET ${tool})
+    target_compile_definitions(${tool} PRIVATE VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
+  endif()
+endforeach()

@@ -1,4 +1,6 @@
 include(GoogleTest)
+# The tests find the CT head and ../shared in the source tree.
+add_compile_definitions(VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
 # List each test binary's cases when ctest runs, not as a post-build step: on a loaded machine the post-build listing
 # can pass its timeout, and CMake then deletes the freshly linked binary.
 set(CMAKE_GTEST_DISCOVER_TESTS_DISCOVERY_MODE PRE_TEST)
@@ -22,6 +24,16 @@ gtest_discover_tests(core_test PROPERTIES LABELS cpu)
 add_executable(scene_io_test scene_io_test.cpp)
 target_link_libraries(scene_io_test PRIVATE volscope_io GTest::gtest_main)
 gtest_discover_tests(scene_io_test PROPERTIES LABELS cpu)
+
+# The render-option table against the command line, sessions and its own ranges.
+add_executable(render_options_test render_options_test.cpp)
+target_link_libraries(render_options_test PRIVATE volscope_cli GTest::gtest_main)
+gtest_discover_tests(render_options_test PROPERTIES LABELS cpu)
+
+# cmake --install, a consumer of the installed package, the installed program run from outside the tree.
+add_test(NAME install_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}
+  ${VOLSCOPE_SOURCE_DIR} $<IF:$<BOOL:${VOLSCOPE_SANITIZE}>,ON,OFF>)
+set_tests_properties(install_test PROPERTIES LABELS cpu)
 
 # The command line end to end, bad input of every kind included.
 add_test(NAME cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:volscope> ${VOLSCOPE_SOURCE_DIR})

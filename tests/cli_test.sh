@@ -131,8 +131,63 @@ expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer splat -
 expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer fourier --mode average --output fourier.png
 expect_error 2 "--mode average" out.png -- render ml.nrrd --renderer fourier --output out.png
 expect_error 2 "--fourier-filter" out.png -- render ml.nrrd --renderer fourier --mode average --fourier-filter cubic --output out.png
-expect_error 2 "splat kernel radius" out.png -- render ml.nrrd --renderer splat --splat-radius 0.1 --output out.png
+expect_error 2 "--splat-radius" out.png -- render ml.nrrd --renderer splat --splat-radius 0.1 --output out.png
 expect_error 2 "composites only" out.png -- render ml.nrrd --renderer splat --mode mip --output out.png
+# Every number is checked: finite and in its range (render/render_options.h), and a step too fine for the volume.
+expect_error 2 "--elevation" out.png -- render ml.nrrd --elevation nan --output out.png
+expect_error 2 "--zoom" out.png -- render ml.nrrd --zoom inf --output out.png
+expect_error 2 "--azimuth" out.png -- render ml.nrrd --azimuth -inf --output out.png
+expect_error 2 "2^24" out.png -- render ml.nrrd --step 1e-9 --output out.png
+expect_error 2 "--step" out.png -- render ml.nrrd --step nan --output out.png
+expect_error 2 "--termination-alpha" out.png -- render ml.nrrd --termination-alpha 0 --output out.png
+expect_error 2 "--threads" out.png -- render ml.nrrd --threads -2 --output out.png
+expect_error 2 "--opacity-threshold" out.png -- render ml.nrrd --opacity-threshold 1e999 --output out.png
+# Experiments live under --x- only.
+expect_error 2 "8-bit-target" out.png -- render ml.nrrd --renderer slice --8-bit-target --output out.png
+"$volscope" render --help >help.txt
+grep -q -- "--x-8-bit-target" help.txt && grep -q "Experimental (unstable)" help.txt && pass || fail "render --help lacks the experimental group"
+grep -q -- "--step NUMBER .*Default 0.125" help.txt && grep -q -- "--no-empty-space-skipping" help.txt \
+  && pass || fail "render --help lacks the table's defaults: $(grep -- --step help.txt)"
+printf '{"volume": "ml.nrrd", "render": {"step": -1}}' >bad-step.json
+expect_error 2 "render.step" out.png -- render --session bad-step.json --output out.png
+printf '{"volume": "ml.nrrd", "camera": {"zoom": 1e999}}' >bad-zoom.json
+expect_error 3 "bad-zoom.json" out.png -- render --session bad-zoom.json --output out.png
+
+# Sessions keep every render option: render, --save-session, render from it: the same image bit for bit, for each
+# renderer and its knobs (the GL ones where this machine has a context).
+roundtrip() {
+  local name=$1
+  shift
+  if ! "$volscope" render ball.nrrd --size 40x32 --azimuth 25 --elevation 10 "$@" --output "rt-$name-a.exr" \
+      --save-session "rt-$name.json" >/dev/null 2>"rt-$name.err"; then
+    if grep -q "OpenGL\|EGL\|OSMesa" "rt-$name.err"; then echo "SKIP: session round trip $name: no GL"; return; fi
+    fail "render $name: $(cat "rt-$name.err")"
+    return
+  fi
+  # (The EXR files' headers carry their time of writing: compare the pixels, and want no difference at all.)
+  if "$volscope" render --session "rt-$name.json" --output "rt-$name-b.exr" 2>"rt-$name.err" &&
+    "$volscope" compare "rt-$name-a.exr" "rt-$name-b.exr" --tolerance 0 | grep -q "^rmse 0  .* max 0  "; then pass
+  else fail "session round trip $name changed the image: $(cat "rt-$name.err") $("$volscope" compare "rt-$name-a.exr" "rt-$name-b.exr")"; fi
+}
+roundtrip reference --renderer reference --step 0.3 --early-termination --termination-alpha 0.9 --mode mip
+roundtrip shearwarp --renderer shearwarp --opacity-threshold 0.02 --threads 1 --background 0.1,0.2,0.3
+roundtrip splat --renderer splat --splat-radius 1.8 --splat-sigma 0.6 --splat-sheet 0.8
+roundtrip fourier --renderer fourier --mode average --fourier-filter keys --fourier-padding 2
+roundtrip raymarch --renderer raymarch --jitter --seed 9 --step 0.4 --no-empty-space-skipping
+roundtrip raymarch-preint --renderer raymarch --preintegration --step 0.7 --projection perspective
+roundtrip slice --renderer slice --back-to-front --preintegration --step 0.6
+roundtrip slice-x --renderer slice --x-8-bit-target --x-slice-proxy vertex --step 0.5
+# A knob the session carries is not silently lost: the splat session rendered with the default kernel differs.
+"$volscope" render ball.nrrd --size 40x32 --azimuth 25 --elevation 10 --renderer splat --output rt-splat-default.exr 2>/dev/null
+"$volscope" compare rt-splat-a.exr rt-splat-default.exr --tolerance 0 | grep -q "^rmse 0 " && fail "the splat knobs changed nothing, so the round trip proves nothing" || pass
+grep -q '"splatRadius": 1.8' rt-splat.json && pass || fail "the session lacks splatRadius: $(cat rt-splat.json)"
+
+# volscope bench is its own program (volscope-bench), and the product links neither of its peers.
+"$volscope" bench --help >bench-help.txt 2>&1 && grep -q -- "--quick" bench-help.txt && pass || fail "volscope bench --help: $(cat bench-help.txt)"
+if command -v ldd >/dev/null; then
+  ldd "$volscope" | grep -qiE "libvolpack|libbenchmark" && fail "volscope links a peer: $(ldd "$volscope" | grep -iE 'volpack|benchmark')" || pass
+fi
+
 echo '{"opacity": [[0,' >bad-tf.json
 expect_error 3 "bad-tf.json" out.png -- render ml.nrrd --tf bad-tf.json --output out.png
 expect_error 3 "nothing.json" out.png -- render --session nothing.json --output out.png

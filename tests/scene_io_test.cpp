@@ -144,10 +144,10 @@ TEST(Session, RoundTrip) {
     c.target = {1, 2, 3};
     s.camera = c;
     s.background = {0.1, 0.2, 0.3};
-    s.render.width = 320;
-    s.render.height = 200;
-    s.render.mode = CompositeMode::Mip;
-    s.render.stepVoxels = 0.25;
+    s.render.settings.width = 320;
+    s.render.settings.height = 200;
+    s.render.settings.mode = CompositeMode::Mip;
+    s.render.settings.stepVoxels = 0.25;
     writeSession(s, dir.path / "s.json");
     const Session r = readSession(dir.path / "s.json");
     EXPECT_EQ(r.volumePath, s.volumePath);
@@ -157,9 +157,9 @@ TEST(Session, RoundTrip) {
     EXPECT_EQ(r.camera->projection, Projection::Perspective);
     EXPECT_EQ(r.camera->target, glm::dvec3(1, 2, 3));
     EXPECT_EQ(r.background, glm::dvec3(0.1, 0.2, 0.3));
-    EXPECT_EQ(r.render.width, 320);
-    EXPECT_EQ(r.render.mode, CompositeMode::Mip);
-    EXPECT_EQ(r.render.stepVoxels, 0.25);
+    EXPECT_EQ(r.render.settings.width, 320);
+    EXPECT_EQ(r.render.settings.mode, CompositeMode::Mip);
+    EXPECT_EQ(r.render.settings.stepVoxels, 0.25);
     ASSERT_TRUE(r.preset);
     EXPECT_EQ(presetToJson(*r.preset), presetToJson(*s.preset));
 }
@@ -175,7 +175,7 @@ TEST(Session, BadValuesAreRefused) {
         EXPECT_THROW(readSession(dir.path / "u.json"), UsageError) << alpha;
     }
     writeText(dir.path / "v.json", R"({"render": {"terminationAlpha": 0.95}})");
-    EXPECT_EQ(readSession(dir.path / "v.json").render.terminationAlpha, 0.95);
+    EXPECT_EQ(readSession(dir.path / "v.json").render.settings.terminationAlpha, 0.95);
 }
 
 TEST(Images, PngAndExrRoundTrip) {

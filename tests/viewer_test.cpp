@@ -27,6 +27,7 @@
 #include "io/session_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
+#include "render/render_options.h"
 #include "test_support.h"
 
 namespace volscope {
@@ -78,7 +79,7 @@ app::ViewerConfig smallViewer(std::shared_ptr<const Volume> volume, TransferFunc
     config.session.volumePath = "phantom";
     config.session.preset = Preset{std::move(tf), Material{}, "test"};
     config.session.renderer = "auto";
-    config.session.render.stepVoxels = 0.5;  // small images and a coarse step keep the test fast
+    config.session.render.settings.stepVoxels = 0.5;  // small images and a coarse step keep the test fast
     config.windowWidth = 720;
     config.windowHeight = 480;
     config.visible = false;
@@ -435,6 +436,45 @@ TEST(Viewer, ErrorAgainstTheReferenceIsComputedOnAWorkerForEachView) {
     viewer.settle();
     EXPECT_FALSE(viewer.errorReadout().difference.has_value());
     EXPECT_FALSE(viewer.errorReadout().computing);
+}
+
+// The viewer's render options are the option table's (render/render_options.h): each is set by set-option, as the
+// controls and replays set it, validated as on the command line, and saved in the session.
+TEST(Viewer, EveryRenderOptionIsSetByItsCommandAndSaved) {
+    REQUIRE_DISPLAY();
+    app::ViewerConfig config = smallViewer(skullPhantom(16), skullTf());
+    config.session.renderer = "reference";
+    app::Viewer viewer(std::move(config));
+    viewer.settle();
+    RenderConfig expected = RenderConfig{};
+    expected.settings.stepVoxels = 0.5;  // smallViewer's
+    for (const RenderOption& o : renderOptions()) {
+        if (o.type == OptionType::Size) continue;  // the 3D panel's size
+        const OptionValue now = o.get(expected);
+        nlohmann::json value;
+        if (o.type == OptionType::Flag) value = !std::get<bool>(now);
+        else if (o.type == OptionType::Integer) value = std::get<std::int64_t>(now) + 3;
+        else if (o.type == OptionType::Real) value = 0.5 * (std::get<double>(now) + o.max) - (o.maxOpen ? 1e-3 : 0.0);
+        else value = o.choices.back() == std::get<std::string>(now) ? o.choices.front() : o.choices.back();
+        viewer.command("set-option", {{"name", o.name}, {"value", value}});
+        const std::string text = value.is_string()    ? value.get<std::string>()
+                                 : value.is_boolean() ? (value.get<bool>() ? "on" : "off")
+                                                      : value.dump();
+        setOption(expected, o, text);
+        EXPECT_THROW(viewer.command("set-option", {{"name", o.name}, {"value", "bogus"}}), UsageError) << o.name;
+    }
+    EXPECT_THROW(viewer.command("set-option", {{"name", "size"}, {"value", "9x9"}}), UsageError);
+    EXPECT_THROW(viewer.command("set-option", {{"name", "no-such"}, {"value", 1}}), UsageError);
+    EXPECT_THROW(viewer.command("set-option", {{"name", "step"}, {"value", 1e-12}}), UsageError) << "too fine a step";
+    const auto path = scratch("options-session.json");
+    viewer.command("save-session", {{"path", path.string()}});
+    const Session saved = readSession(path);
+    for (const RenderOption& o : renderOptions()) {
+        if (o.type == OptionType::Size) continue;
+        EXPECT_EQ(formatValue(o, o.get(saved.render)), formatValue(o, o.get(expected))) << o.name;
+    }
+    viewer.settle();
+    EXPECT_EQ(viewer.renderLog().back().settings.stepVoxels, expected.settings.stepVoxels) << "the view renders with it";
 }
 
 TEST(Viewer, BadReplayScriptsNameTheFileAndTheEvent) {

@@ -28,6 +28,7 @@
 #include "io/image_io.h"
 #include "io/preset_io.h"
 #include "render/gl/gl_objects.h"
+#include "render/render_options.h"
 #include "render/gl/glfw_context.h"
 #include "render/reference/reference_renderer.h"
 
@@ -135,6 +136,7 @@ struct Viewer::Impl {
     Camera camera;
     Camera initialCamera;
     RenderSettings settings;  // the refined view's; width and height follow the 3D panel
+    RendererOptions rendererOptions;  // what renderers are made with (the option table's knobs, the GL backend)
     std::string rendererName;
     std::string presetDescription;
 
@@ -212,7 +214,8 @@ struct Viewer::Impl {
         scene.emplace(config.volume, preset.transferFunction, preset.material);
         scene->lights = s.lights;
         scene->background = s.background;
-        settings = s.render;
+        settings = s.render.settings;
+        rendererOptions = s.render.options;
         selectRenderer(s.renderer.empty() ? "auto" : s.renderer);  // an unknown name is a UsageError, before any window
         camera = s.camera ? *s.camera : frameVolume(volume().geometry());
         if (!s.camera) fitToVolume(camera, volume().geometry(), 1.0);
@@ -279,7 +282,7 @@ struct Viewer::Impl {
         try {
             Renderer* raw = nullptr;
             renderThread.call([&] {
-                auto r = makeRenderer(name, config.rendererOptions);
+                auto r = makeRenderer(name, rendererOptions);
                 raw = r.get();
                 renderers[name] = std::move(r);
             });
@@ -287,7 +290,7 @@ struct Viewer::Impl {
             return raw;
         } catch (const Error& e) {
             rendererFailures[name] = e.what();
-            if (config.rendererOptions.verbose) std::fprintf(stderr, "volscope: renderer %s: %s\n", name.c_str(), e.what());
+            if (rendererOptions.verbose) std::fprintf(stderr, "volscope: renderer %s: %s\n", name.c_str(), e.what());
             message = e.what();
             window->makeCurrent();
             return nullptr;
@@ -427,9 +430,9 @@ struct Viewer::Impl {
         s.camera = camera;
         s.lights = scene->lights;
         s.background = scene->background;
-        s.render = settings;
-        s.render.width = std::max(viewSize.x, 1);
-        s.render.height = std::max(viewSize.y, 1);
+        s.render = {settings, rendererOptions};
+        s.render.settings.width = std::max(viewSize.x, 1);
+        s.render.settings.height = std::max(viewSize.y, 1);
         return s;
     }
 
@@ -444,12 +447,56 @@ struct Viewer::Impl {
         if (s.camera) camera = *s.camera;
         scene->lights = s.lights;
         scene->background = s.background;
-        const int w = settings.width, h = settings.height;
-        settings = s.render;
-        settings.width = w;
-        settings.height = h;
+        RenderConfig render = s.render;
+        render.settings.width = settings.width;
+        render.settings.height = settings.height;
+        setRenderConfig(render);
         if (!s.renderer.empty()) selectRenderer(s.renderer);
         viewDirty = true;
+    }
+
+    // New render options (a session, set-option, a control): renderers made with other knobs are made again; the
+    // GL backend and verbosity stay the command line's.
+    void setRenderConfig(RenderConfig render) {
+        render.options.gl = rendererOptions.gl;
+        render.options.verbose = rendererOptions.verbose;
+        render.settings.verbose = settings.verbose;
+        checkSampleCount(render.settings, volume().geometry());
+        bool remake = false;
+        for (const RenderOption& o : renderOptions())
+            if (o.remakesRenderer && o.get(render) != o.get({settings, rendererOptions})) remake = true;
+        settings = render.settings;
+        rendererOptions = render.options;
+        if (remake) {
+            renderThread.call([&] { renderers.clear(); });
+            rendererFailures.clear();
+            window->makeCurrent();
+        }
+        viewDirty = true;
+    }
+
+    // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
+    void setOptionCommand(const nlohmann::json& a) {
+        if (!a.contains("name") || !a["name"].is_string()) throw UsageError("set-option needs \"name\"");
+        const std::string name = a["name"].get<std::string>();
+        const RenderOption* o = findRenderOption(name);
+        if (!o || o->name != name || o->type == OptionType::Size) {
+            std::string known;
+            for (const RenderOption& k : renderOptions())
+                if (k.type != OptionType::Size) known += (known.empty() ? "" : ", ") + k.name;
+            throw UsageError("set-option: unknown option '" + name + "' (known: " + known + ")");
+        }
+        if (!a.contains("value")) throw UsageError("set-option needs \"value\"");
+        const nlohmann::json& v = a["value"];
+        OptionValue value;
+        if (v.is_boolean()) value = v.get<bool>();
+        else if (v.is_number_integer()) value = v.get<std::int64_t>();
+        else if (v.is_number()) value = v.get<double>();
+        else if (v.is_string()) value = v.get<std::string>();
+        else throw UsageError("set-option " + name + ": the value must be a number, true/false or a string");
+        RenderConfig render{settings, rendererOptions};
+        o->set(render, checkValue(*o, value, "set-option " + name));
+        setRenderConfig(render);
     }
 
     void writeScreenshot(const std::filesystem::path& path) {
@@ -517,6 +564,7 @@ struct Viewer::Impl {
         }
     }
     Image windowImage() const;
+    void renderOptionControls();
 
     // Kindlmann & Durkin's semi-automatic boundaries as the new (1D) TF; sigma is kept for the emphasis widths.
     void suggest(const nlohmann::json& a) {
@@ -867,20 +915,7 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
         if (name != rendererNames().front()) ImGui::SameLine();
         if (ImGui::RadioButton(label.c_str(), name == rendererName)) guarded("renderer", {{"name", name}});
     }
-    float step = float(settings.stepVoxels);
-    ImGui::SetNextItemWidth(120);
-    if (ImGui::SliderFloat("step (voxels)", &step, 0.05f, 2.0f, "%.3f", ImGuiSliderFlags_Logarithmic)) {
-        settings.stepVoxels = step;
-        viewDirty = true;
-    }
-    ImGui::SameLine();
-    int mode = int(settings.mode);
-    ImGui::SetNextItemWidth(110);
-    if (ImGui::Combo("mode", &mode, "composite\0mip\0minip\0average\0")) {
-        settings.mode = CompositeMode(mode);
-        viewDirty = true;
-    }
-    ImGui::SameLine();
+    renderOptionControls();
     if (ImGui::Checkbox("marker", &orientationMarker)) viewDirty = true;
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
@@ -923,6 +958,52 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     ImGui::SameLine();
     if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
     ImGui::End();
+}
+
+// One control per render option the shown renderer takes, made from the option table (render/render_options.h);
+// each edit goes through set-option, as a replay's would.
+void Viewer::Impl::renderOptionControls() {
+    constexpr float kOptionFieldWidth = 90.0f;  // pixels: a number like 0.125 or a name like lanczos3
+    std::string shown = rendererName;
+    if (auto it = renderers.find(rendererName); it != renderers.end()) shown = std::string(it->second->name());
+    const RenderConfig current{settings, rendererOptions};
+    bool first = true;
+    for (const RenderOption& o : renderOptions()) {
+        if (o.experimental || o.type == OptionType::Size || !o.appliesTo(shown)) continue;
+        // Flow the controls into rows: on the row of the last one when this one fits after it.
+        const ImGuiStyle& style = ImGui::GetStyle();
+        const float label = ImGui::CalcTextSize(o.name.c_str()).x + style.ItemInnerSpacing.x;
+        const float width = (o.type == OptionType::Flag ? ImGui::GetFrameHeight() : kOptionFieldWidth) + label;
+        const float rowEnd = ImGui::GetWindowPos().x + ImGui::GetWindowContentRegionMax().x;
+        if (!first && ImGui::GetItemRectMax().x + style.ItemSpacing.x + width <= rowEnd) ImGui::SameLine();
+        first = false;
+        const OptionValue value = o.get(current);
+        std::optional<nlohmann::json> edited;
+        if (o.type == OptionType::Flag) {
+            bool on = std::get<bool>(value);
+            if (ImGui::Checkbox(o.name.c_str(), &on)) edited = on;
+        } else if (o.type == OptionType::Choice) {
+            const std::string& now = std::get<std::string>(value);
+            ImGui::SetNextItemWidth(kOptionFieldWidth);
+            if (ImGui::BeginCombo(o.name.c_str(), now.c_str())) {
+                for (const std::string& c : o.choices)
+                    if (ImGui::Selectable(c.c_str(), c == now)) edited = c;
+                ImGui::EndCombo();
+            }
+        } else {
+            // A drag between the table's ends (an open end nudged inward), logarithmic where both are positive.
+            double v = o.type == OptionType::Real ? std::get<double>(value) : double(std::get<std::int64_t>(value));
+            double lo = o.minOpen ? std::max(o.min, 1e-4 * o.max) : o.min, hi = o.maxOpen ? o.max * (1 - 1e-6) : o.max;
+            hi = std::min(hi, 1e9);
+            const ImGuiSliderFlags flags = ImGuiSliderFlags_AlwaysClamp | (lo > 0 ? ImGuiSliderFlags_Logarithmic : 0);
+            ImGui::SetNextItemWidth(kOptionFieldWidth);
+            if (ImGui::DragScalar(o.name.c_str(), ImGuiDataType_Double, &v, float(std::max(std::fabs(v), 1.0) * 0.005),
+                                  &lo, &hi, o.type == OptionType::Real ? "%.4g" : "%.0f", flags))
+                edited = o.type == OptionType::Real ? nlohmann::json(v) : nlohmann::json(std::llround(v));
+        }
+        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s. %s", o.help.c_str(), describeOption(o).c_str());
+        if (edited) tryCommand("set-option", {{"name", o.name}, {"value", *edited}});
+    }
 }
 
 void Viewer::Impl::handleKeys() {
@@ -993,6 +1074,8 @@ void Viewer::Impl::dispatch(const std::string& name, const nlohmann::json& a) {
         turntable(int(num("frames", 36)), str("folder"));
     } else if (name == "renderer") {
         selectRenderer(str("name"));
+    } else if (name == "set-option") {
+        setOptionCommand(a);
     } else if (name == "add-widget") {
         const std::string shape = a.value("shape", std::string("triangle"));
         const TfWidget::Shape s = shape == "rectangle" ? TfWidget::Shape::Rectangle

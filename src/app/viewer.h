@@ -21,7 +21,8 @@
 //   shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} · delete-widgets ·
 //   window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth, elevation, roll,
 //   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · suggest {width, peak, offset} ·
-//   compute-error {track: true (default) or false} · quit
+//   compute-error {track: true (default) or false} · set-option {name, value} (any option of the render-option
+//   table but size, by its command-line name, render/render_options.h) · quit
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
 // Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off.
 #pragma once
@@ -47,9 +48,8 @@
 namespace volscope::app {
 
 struct ViewerConfig {
-    Session session;                       // volume path, renderer, preset, camera (optional), lights, settings
+    Session session;  // volume path, renderer, preset, camera (optional), lights, render options (and GL backend)
     std::shared_ptr<const Volume> volume;  // read from session.volumePath by the caller
-    RendererOptions rendererOptions;
     int windowWidth = 1280, windowHeight = 800;
     bool visible = true;  // hidden windows still draw (replays, tests)
 };

@@ -42,19 +42,24 @@ glm::dvec3 parseColor(const std::string& text) {
     return c;
 }
 
-void parseSize(const std::string& text, int& width, int& height) {
-    int w = 0, h = 0;
-    char x = 0;
-    std::istringstream in(text);
-    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || !in.eof() || w < 1 || h < 1 || w > 16384 || h > 16384)
-        throw UsageError("--size must be WxH with each 1..16384, got '" + text + "'");
-    width = w;
-    height = h;
-}
-
 double elapsedMs(std::chrono::steady_clock::time_point since) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
 }
+
+}  // namespace
+
+namespace {
+
+// CLI11 takes "nan" and "inf" as numbers: a camera value must be finite.
+const CLI::Validator kFinite(
+    [](std::string& text) {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v))
+            return "must be a finite number, got '" + text + "'";
+        return std::string();
+    },
+    "FINITE");
 
 }  // namespace
 
@@ -63,62 +68,44 @@ void addSceneOptions(CLI::App& command, RenderOptions& o, std::string& gl) {
     command.add_option("--tf", o.tfFile, "Transfer-function file: volscope JSON or a 3D Slicer presets.xml");
     command.add_option("--tf-name", o.tfName, "Which preset of a Slicer presets.xml (e.g. CT-Bone)");
     command.add_option("--renderer", o.renderer, "auto (the GL ray-marcher where GL works, else reference), raymarch, slice (view-aligned 3D-texture slicing), shearwarp, splat, fourier or reference");
-    command.add_option("--size", o.size, "Image size WxH (default 512x512)");
-    command.add_option("--azimuth", o.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)");
-    command.add_option("--elevation", o.elevation, "Degrees toward superior (default 0)");
-    command.add_option("--roll", o.roll, "Degrees about the view axis (default 0)");
-    command.add_option("--zoom", o.zoom, "Magnification (default 1: the whole volume fits)");
+    command.add_option("--azimuth", o.azimuth, "Degrees about the superior axis; 90 views from the patient's left (default 0: anterior)")->check(kFinite);
+    command.add_option("--elevation", o.elevation, "Degrees toward superior (default 0)")->check(kFinite);
+    command.add_option("--roll", o.roll, "Degrees about the view axis (default 0)")->check(kFinite);
+    command.add_option("--zoom", o.zoom, "Magnification (default 1: the whole volume fits)")->check(kFinite);
     command.add_option("--projection", o.projection, "ortho or perspective (default ortho)");
-    command.add_option("--step", o.step, "Sample spacing in voxels of the smallest spacing (default 0.125)");
-    command.add_option("--mode", o.mode, "composite, mip, minip or average (default composite)");
     command.add_option("--background", o.background, "Background colour r,g,b in [0,1] (default 0,0,0)");
-    command.add_flag("--early-termination,!--no-early-termination", o.earlyTermination,
-                        "Stop rays once they are opaque (off by default for the reference)");
-    command.add_option("--threads", o.threads, "Worker threads (default 0: all cores)");
-    command.add_flag("--empty-space-skipping,!--no-empty-space-skipping", o.rendererOptions.emptySpaceSkipping,
-                        "raymarch, slice: leap over (no polygons in) bricks the transfer function makes empty (default on)");
-    command.add_option("--opacity-threshold", o.rendererOptions.opacityThreshold,
-                       "shearwarp: voxels of opacity at or below this, in [0, 1), are skipped (default 0)");
-    command.add_flag("--jitter", o.rendererOptions.jitter, "raymarch: jitter ray starts against wood-grain (seeded by --seed)");
-    command.add_option("--seed", o.seed, "Seed of the jitter (default 1)");
-    command.add_flag("--preintegration", o.rendererOptions.preintegration,
-                     "raymarch, slice: pre-integrated classification of a 1D transfer function (default off)");
-    command.add_flag("--back-to-front", o.rendererOptions.backToFront,
-                     "slice: blend planes back to front (default front to back, which --early-termination needs)");
-    command.add_flag("--8-bit-target", o.rendererOptions.eightBitTarget,
-                     "slice: blend into RGBA8 instead of RGBA32F (to see what it costs; default off)");
-    command.add_option("--slice-proxy", o.sliceProxy,
-                       "slice: proxy polygons made on the cpu or in the vertex shader (Rezk-Salama & Kolb 2005); "
-                       "default cpu, the faster here");
-    command.add_option("--splat-radius", o.rendererOptions.splat.radius, "splat: Gaussian kernel radius, voxels")
-        ->capture_default_str();
-    command.add_option("--splat-sigma", o.rendererOptions.splat.sigma, "splat: Gaussian sigma, voxels")
-        ->capture_default_str();
-    command.add_option("--splat-sheet", o.rendererOptions.splat.sheetVoxels,
-                       "splat: sheet-buffer slab thickness, voxels of the smallest spacing")
-        ->capture_default_str();
-    command.add_option("--fourier-filter", o.fourierFilter,
-                       "fourier: spectrum resampling filter, linear, keys or lanczos3 (default lanczos3)");
-    command.add_option("--fourier-padding", o.rendererOptions.fourier.padding,
-                       "fourier: zero padding, times each dimension, in [1, 4]")
-        ->capture_default_str();
+    // The render options, from their one table (render/render_options.h).
+    for (const RenderOption& option : renderOptions()) {
+        const std::string help = option.help + ". " + describeOption(option);
+        const std::string group = option.experimental ? "Experimental (unstable)" : "Render options";
+        if (option.type == OptionType::Flag) {
+            const std::string names = option.flagName() + ",!--" + std::string(option.experimental ? "x-no-" : "no-") +
+                                      option.name;
+            // Called only when given, with the count CLI11 sums: +1 for each --NAME, -1 for each --no-NAME.
+            std::optional<bool>& given = o.renderFlags[option.name];
+            command.add_flag_function(names, [&given](std::int64_t count) { given = count > 0; }, help)->group(group);
+        } else {
+            const char* type = option.type == OptionType::Real      ? "NUMBER"
+                               : option.type == OptionType::Integer ? "INT"
+                               : option.type == OptionType::Size    ? "WxH"
+                                                                    : "NAME";
+            command.add_option(option.flagName(), o.renderValues[option.name], help)->group(group)->type_name(type);
+        }
+    }
     command.add_option("--session", o.session, "Read volume, TF, camera and settings from a session file; options given override it");
     command.add_option("--gl", gl, "OpenGL context: auto, egl or osmesa")->capture_default_str();
-    command.add_flag("--verbose,-v", o.rendererOptions.verbose, "Say which renderer and GL context were used");
+    command.add_flag("--verbose,-v", o.verbose, "Say which renderer and GL context were used");
 }
 
-void applySliceProxy(RenderOptions& o) {
-    if (!o.sliceProxy) return;
-    const auto proxy = parseSliceProxy(*o.sliceProxy);
-    if (!proxy) throw UsageError("--slice-proxy must be cpu or vertex, got '" + *o.sliceProxy + "'");
-    o.rendererOptions.sliceProxy = *proxy;
-}
-
-void applyFourierFilter(RenderOptions& o) {
-    if (!o.fourierFilter) return;
-    const auto filter = parseSpectrumFilter(*o.fourierFilter);
-    if (!filter) throw UsageError("--fourier-filter must be linear, keys or lanczos3, got '" + *o.fourierFilter + "'");
-    o.rendererOptions.fourier.filter = *filter;
+void applyRenderOptions(const RenderOptions& o, RenderConfig& config) {
+    for (const RenderOption& option : renderOptions()) {
+        if (option.type == OptionType::Flag) {
+            if (auto it = o.renderFlags.find(option.name); it != o.renderFlags.end() && it->second)
+                option.set(config, *it->second);
+        } else if (auto it = o.renderValues.find(option.name); it != o.renderValues.end() && it->second) {
+            setOption(config, option, *it->second);
+        }
+    }
 }
 
 void runInfo(const InfoOptions& o) {
@@ -211,27 +198,16 @@ PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
     else if (o.preset) session.preset = findPreset(*o.preset);
     else if (!session.preset) session.preset = findPreset("ct-bone");
 
-    RenderSettings& settings = session.render;
-    if (o.size) parseSize(*o.size, settings.width, settings.height);
-    if (o.step) {
-        if (!(*o.step > 0) || *o.step > 1000) throw UsageError("--step must be in (0, 1000] voxels");
-        settings.stepVoxels = *o.step;
-    }
-    if (o.mode) {
-        const auto mode = parseCompositeMode(*o.mode);
-        if (!mode) throw UsageError("--mode must be composite, mip, minip or average, got '" + *o.mode + "'");
-        settings.mode = *mode;
-    }
-    if (o.earlyTermination) settings.earlyTermination = *o.earlyTermination;
-    if (o.threads) settings.threads = *o.threads;
-    if (o.seed) settings.seed = *o.seed;
-    settings.verbose = o.rendererOptions.verbose;
+    applyRenderOptions(o, session.render);
+    session.render.settings.verbose = o.verbose;
+    const RenderSettings& settings = session.render.settings;
     if (o.background) session.background = parseColor(*o.background);
 
     if (!o.output.empty()) checkWritableDestination(o.output);
     const auto readStart = std::chrono::steady_clock::now();
     auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
     const double readMs = elapsedMs(readStart);
+    checkSampleCount(settings, volume->geometry());
 
     Camera camera = session.camera ? *session.camera : frameVolume(volume->geometry());
     if (o.projection) {
@@ -245,7 +221,7 @@ PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
     if (o.elevation) camera.elevationDegrees = *o.elevation;
     if (o.roll) camera.rollDegrees = *o.roll;
     if (o.zoom) {
-        if (!(*o.zoom > 0)) throw UsageError("--zoom must be > 0");
+        if (!(*o.zoom > 0)) throw UsageError("--zoom must be a finite number > 0, got " + std::to_string(*o.zoom));
         camera.zoom = *o.zoom;
     }
     // A session's camera is kept as saved; a new one is fitted to the volume as this view sees it.
@@ -258,7 +234,7 @@ void runRender(const RenderOptions& o) {
     const auto start = std::chrono::steady_clock::now();
     PreparedScene prepared = prepareScene(o);
     Session& session = prepared.session;
-    const RenderSettings& settings = session.render;
+    const RenderSettings& settings = session.render.settings;
     const std::shared_ptr<const Volume>& volume = prepared.volume;
     const Camera& camera = prepared.camera;
     const double readMs = prepared.readMs;
@@ -269,8 +245,11 @@ void runRender(const RenderOptions& o) {
     scene.background = session.background;
     const double classifyMs = elapsedMs(classifyStart);
 
-    std::unique_ptr<Renderer> renderer = makeRenderer(session.renderer, o.rendererOptions);
-    if (o.rendererOptions.verbose) std::cerr << "volscope: renderer " << renderer->describe() << "\n";
+    RendererOptions rendererOptions = session.render.options;
+    rendererOptions.gl = o.gl;
+    rendererOptions.verbose = o.verbose;
+    std::unique_ptr<Renderer> renderer = makeRenderer(session.renderer, rendererOptions);
+    if (o.verbose) std::cerr << "volscope: renderer " << renderer->describe() << "\n";
     RenderStats stats;
     stats.addStage("read", readMs);
     stats.addStage("classify", classifyMs);

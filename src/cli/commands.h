@@ -3,15 +3,16 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <cstdint>
 #include <optional>
 #include <string>
 
-#include "bench/bench.h"
 #include "core/camera.h"
 #include "io/session_io.h"
 #include "io/volume_reader.h"
+#include "render/render_options.h"
 #include "render/renderers.h"
 
 namespace CLI {
@@ -50,27 +51,22 @@ struct RenderOptions {
     std::optional<std::filesystem::path> tfFile;
     std::string tfName;
     std::optional<std::string> renderer;
-    std::optional<std::string> size;  // WxH
     std::optional<double> azimuth, elevation, roll, zoom;
     std::optional<std::string> projection;
-    std::optional<double> step;
-    std::optional<std::string> mode;
     std::optional<std::string> background;  // r,g,b
-    std::optional<bool> earlyTermination;
-    std::optional<int> threads;
-    std::optional<std::uint64_t> seed;
+    // The render options given, by name (render/render_options.h's table): flags and the others as text, applied
+    // over the session's (or the defaults) by applyRenderOptions.
+    std::map<std::string, std::optional<bool>> renderFlags;
+    std::map<std::string, std::optional<std::string>> renderValues;
     std::filesystem::path output;
     bool stats = false;
     bool orientationMarker = false;
-    RendererOptions rendererOptions;
-    std::optional<std::string> fourierFilter;  // into rendererOptions.fourier by applyFourierFilter()
-    std::optional<std::string> sliceProxy;     // into rendererOptions.sliceProxy by applySliceProxy()
+    GlBackend gl = GlBackend::Auto;
+    bool verbose = false;
 };
 
-// Parses RenderOptions::fourierFilter into its renderer option; UsageError for an unknown name.
-void applyFourierFilter(RenderOptions& options);
-// Parses RenderOptions::sliceProxy ("cpu" or "vertex") alike.
-void applySliceProxy(RenderOptions& options);
+// Sets the render options given on the command line in `config`, validated by the table (UsageError naming the flag).
+void applyRenderOptions(const RenderOptions& options, RenderConfig& config);
 
 // `volscope slice`: one axial, coronal or sagittal view through window/level to an image (slice_command.cpp).
 struct SliceOptions {
@@ -111,16 +107,6 @@ struct CompareOptions {
     double tolerance = 1.0 / 255.0;
 };
 
-// `volscope bench` (bench_command.cpp, over src/bench/): options and their registration with the parser.
-struct BenchOptions {
-    bench::BenchConfig config;
-    bool quick = false;
-    std::string scenes, renderers, views, gl = "auto";
-    std::optional<int> size, frames;
-    bool maxSecondsGiven = false;
-};
-CLI::App* addBenchCommand(CLI::App& app, BenchOptions& options);
-int runBenchCommand(BenchOptions& options, int argc, char** argv);
 // The options `render` and `view` share: transfer function, renderer, size, camera, sampling, session, GL context
 // (into `gl`, parsed by main).
 void addSceneOptions(CLI::App& command, RenderOptions& options, std::string& gl);

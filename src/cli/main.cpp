@@ -1,8 +1,13 @@
 // volscope: the command line. Parses options into the structs of commands.h and maps errors to exit codes;
 // every error reaches the user as one line, "volscope: error: <file>: <problem>".
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <new>
+
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 
@@ -75,10 +80,47 @@ struct VolumeInputOptions {
     }
 };
 
+// --help names a negatable flag "--jitter, --no-jitter" (CLI11's own writes "--jitter,--no-jitter{false}").
+class HelpFormatter : public CLI::Formatter {
+public:
+    std::string make_option_name(const CLI::Option* option, bool positional) const override {
+        if (positional) return option->get_name(true, false);
+        std::string names;
+        for (const std::string& s : option->get_snames()) names += (names.empty() ? "-" : ", -") + s;
+        for (const std::string& l : option->get_lnames()) names += (names.empty() ? "--" : ", --") + l;
+        return names;
+    }
+};
+
 }  // namespace
 
+// The benchmark is a program of its own (src/bench/bench_main.cpp), so that volscope links neither Google Benchmark
+// nor VolPack: found beside this executable (a build tree) or in PREFIX/libexec/volscope (an installed one).
+[[noreturn]] void runBench(char** argv) {
+    std::error_code ec;
+    const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+    const std::filesystem::path dir = ec ? std::filesystem::path(".") : self.parent_path();
+    for (const std::filesystem::path& program :
+         {dir / "volscope-bench", dir / ".." / "libexec" / "volscope" / "volscope-bench"}) {
+        if (access(program.c_str(), X_OK) != 0) continue;
+        argv[0] = const_cast<char*>(program.c_str());
+        execv(program.c_str(), argv);
+        std::fprintf(stderr, "volscope: error: %s: cannot run it: %s\n", program.c_str(), std::strerror(errno));
+        std::exit(static_cast<int>(ExitCode::Internal));
+    }
+    std::fprintf(stderr,
+                 "volscope: error: volscope bench runs volscope-bench, which is neither beside %s nor in "
+                 "%s/../libexec/volscope (it is built with the project's default targets)\n",
+                 dir.c_str(), dir.c_str());
+    std::exit(static_cast<int>(ExitCode::Usage));
+}
+
 int main(int argc, char** argv) {
+    if (argc > 1 && std::strcmp(argv[1], "bench") == 0) runBench(argv + 1);
     CLI::App app{"volscope: volume rendering for CT and MRI, with renderers that can be compared image against image"};
+    app.formatter(std::make_shared<HelpFormatter>());
+    // A parse error is one line, as every other error is.
+    app.failure_message([](const CLI::App*, const CLI::Error& e) { return "volscope: error: " + std::string(e.what()) + "\n"; });
     app.require_subcommand(1);
     app.set_version_flag("--version", "volscope 0.1.0");
 
@@ -159,8 +201,9 @@ int main(int argc, char** argv) {
     CLI::App* presetsCmd = app.add_subcommand("presets", "List the bundled transfer-function presets");
     presetsCmd->add_option("--slicer", slicerFile, "List the presets of a 3D Slicer presets.xml instead");
 
-    cli::BenchOptions bench;
-    CLI::App* benchCmd = cli::addBenchCommand(app, bench);
+    // `volscope bench ARGS` runs volscope-bench ARGS (runBench below, before parsing); listed here for --help.
+    app.add_subcommand("bench", "Benchmark every renderer: frame time against error vs the reference, knob sweeps, "
+                                "skips, latency, peers (runs volscope-bench; `volscope bench --help`)");
 
     try {
         app.parse(argc, argv);
@@ -168,14 +211,10 @@ int main(int argc, char** argv) {
         return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::Usage);
     }
 
-    try {
+    return reportErrors([&]() -> int {
         const auto backend = gl::parseGlBackend(gl);
         if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + gl + "'");
-        render.rendererOptions.gl = view.scene.rendererOptions.gl = *backend;
-        cli::applyFourierFilter(render);
-        cli::applyFourierFilter(view.scene);
-        cli::applySliceProxy(render);
-        cli::applySliceProxy(view.scene);
+        render.gl = view.scene.gl = *backend;
 
         const ReadOptions readOptions = inputOptions.toReadOptions();
         info.input.read = convert.input.read = render.input.read = slice.input.read = view.scene.input.read = readOptions;
@@ -189,16 +228,6 @@ int main(int argc, char** argv) {
         else if (*compareCmd) return cli::runCompare(compare) ? 0 : 1;
         else if (*presetsCmd) cli::runPresets(slicerFile);
         else if (*suggestCmd) cli::runSuggestTf(suggest);
-        else if (*benchCmd) return cli::runBenchCommand(bench, argc, argv);
         return 0;
-    } catch (const Error& e) {
-        std::fprintf(stderr, "volscope: error: %s\n", e.what());
-        return static_cast<int>(e.code());
-    } catch (const std::bad_alloc&) {
-        std::fprintf(stderr, "volscope: error: out of memory\n");
-        return static_cast<int>(ExitCode::Internal);
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "volscope: error: %s\n", e.what());
-        return static_cast<int>(ExitCode::Internal);
-    }
+    });
 }

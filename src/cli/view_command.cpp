@@ -42,7 +42,8 @@ void runView(const ViewOptions& o) {
     config.session = std::move(prepared.session);
     config.session.camera = prepared.camera;
     config.volume = std::move(prepared.volume);
-    config.rendererOptions = o.scene.rendererOptions;
+    config.session.render.options.gl = o.scene.gl;
+    config.session.render.options.verbose = o.scene.verbose;
     config.windowWidth = width;
     config.windowHeight = height;
     // A scripted or screenshot run needs no person: the window stays hidden.

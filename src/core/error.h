@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -65,6 +66,10 @@ class GlUnavailable : public Error {
 public:
     explicit GlUnavailable(const std::string& message) : Error(message, ExitCode::NoGl) {}
 };
+
+// Runs a program's body: an exception becomes one line on stderr, "volscope: error: <what>", and the exit code its
+// kind maps to (an Error's own, Internal for anything else). For main() of each program.
+int reportErrors(const std::function<int()>& body);
 
 namespace detail {
 [[noreturn]] void checkFailed(const char* expr, const char* file, int line, const std::string& values);

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -12,6 +13,22 @@
 #include "core/scene.h"
 
 namespace volscope {
+
+inline std::string compositeModeName(CompositeMode mode) {
+    switch (mode) {
+        case CompositeMode::Composite: return "composite";
+        case CompositeMode::Mip: return "mip";
+        case CompositeMode::MinIp: return "minip";
+        case CompositeMode::Average: return "average";
+    }
+    return "composite";
+}
+
+inline std::optional<CompositeMode> parseCompositeMode(const std::string& name) {
+    for (CompositeMode m : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average})
+        if (compositeModeName(m) == name) return m;
+    return std::nullopt;
+}
 
 struct RenderSettings {
     int width = 512;

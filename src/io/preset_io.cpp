@@ -246,7 +246,18 @@ void writePresetFile(const Preset& preset, const std::filesystem::path& path) {
 
 std::filesystem::path presetDirectory() {
     if (const char* env = std::getenv("VOLSCOPE_PRESETS"); env && *env) return env;
-    return std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "tf_presets";
+    // PREFIX/share/volscope/presets beside PREFIX/bin (installed), or BUILD/share/volscope/presets above BUILD/src,
+    // BUILD/tests or BUILD/src/render/X (a build tree, where CMake copies tf_presets/): the executable's folder or
+    // one of its three parents.
+    std::error_code ec;
+    std::filesystem::path dir = std::filesystem::read_symlink("/proc/self/exe", ec).parent_path();
+    for (int up = 0; !ec && up < 4 && !dir.empty(); ++up, dir = dir.parent_path()) {
+        const std::filesystem::path candidate = dir / "share" / "volscope" / "presets";
+        std::error_code missing;
+        if (std::filesystem::is_directory(candidate, missing)) return candidate;
+        if (dir == dir.parent_path()) break;
+    }
+    return "share/volscope/presets";  // not found: findPreset's error lists no presets
 }
 
 std::vector<std::string> presetNames() {
@@ -264,7 +275,10 @@ Preset findPreset(const std::string& name) {
     if (name.find('/') != std::string::npos || !std::filesystem::is_regular_file(file, ec)) {
         std::string known;
         for (const std::string& n : presetNames()) known += (known.empty() ? "" : ", ") + n;
-        throw UsageError("unknown preset '" + name + "' (known: " + (known.empty() ? "none found" : known) + ")");
+        if (known.empty())
+            throw UsageError("no bundled presets found for '" + name + "': volscope looks in share/volscope/presets "
+                             "of its prefix or build tree, or in $VOLSCOPE_PRESETS");
+        throw UsageError("unknown preset '" + name + "' (known: " + known + ")");
     }
     return readPresetFile(file);
 }

@@ -41,7 +41,8 @@ void writePresetFile(const Preset& preset, const std::filesystem::path& path);
 // scalarOpacity (value, alpha) pairs, colorTransfer (value, r, g, b), gradientOpacity (|gradient|, factor) pairs.
 std::vector<Preset> importSlicerPresets(const std::filesystem::path& path);
 
-// The folder holding the bundled presets: $VOLSCOPE_PRESETS, else <source>/tf_presets.
+// The folder holding the bundled presets: $VOLSCOPE_PRESETS, else share/volscope/presets in the executable's
+// prefix (installed) or build tree.
 std::filesystem::path presetDirectory();
 std::vector<std::string> presetNames();
 // A bundled preset by name ("ct-bone"); an unknown name is a UsageError listing the known ones.

@@ -1,5 +1,6 @@
 #include "io/session_io.h"
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -12,28 +13,14 @@ namespace volscope {
 
 using nlohmann::json;
 
-std::string compositeModeName(CompositeMode mode) {
-    switch (mode) {
-        case CompositeMode::Composite: return "composite";
-        case CompositeMode::Mip: return "mip";
-        case CompositeMode::MinIp: return "minip";
-        case CompositeMode::Average: return "average";
-    }
-    return "composite";
-}
-
-std::optional<CompositeMode> parseCompositeMode(const std::string& name) {
-    for (CompositeMode m : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average})
-        if (compositeModeName(m) == name) return m;
-    return std::nullopt;
-}
-
 namespace {
 
 glm::dvec3 vec3(const json& j, const std::string& where) {
     if (!j.is_array() || j.size() != 3 || !j[0].is_number() || !j[1].is_number() || !j[2].is_number())
         throw UsageError(where + ": expected [x, y, z], found " + j.dump());
-    return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+    const glm::dvec3 v{j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+    if (glm::any(glm::isnan(v)) || glm::any(glm::isinf(v))) throw UsageError(where + ": expected finite numbers, found " + j.dump());
+    return v;
 }
 
 json toJson(const glm::dvec3& v) {
@@ -51,7 +38,7 @@ Session readSession(const std::filesystem::path& path) {
     json j;
     try {
         j = json::parse(text.str());
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {  // parse_error, and out_of_range for a number like 1e999
         throw DamagedFile(path, std::string("not valid JSON: ") + e.what());
     }
     const std::string where = path.string();
@@ -82,6 +69,9 @@ Session readSession(const std::filesystem::path& path) {
             cam.projection = projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
             cam.fieldOfViewDegrees = c.value("fieldOfView", cam.fieldOfViewDegrees);
             cam.orthoHeight = c.value("orthoHeight", cam.orthoHeight);
+            for (double v : {cam.azimuthDegrees, cam.elevationDegrees, cam.rollDegrees, cam.distance, cam.zoom,
+                             cam.fieldOfViewDegrees, cam.orthoHeight})
+                if (!std::isfinite(v)) throw UsageError(where + ": camera values must be finite numbers");
             if (!(cam.zoom > 0) || !(cam.distance > 0) || !(cam.orthoHeight > 0) || !(cam.fieldOfViewDegrees > 0) ||
                 !(cam.fieldOfViewDegrees < 180))
                 throw UsageError(where + ": camera zoom, distance, orthoHeight and fieldOfView must be positive");
@@ -98,24 +88,7 @@ Session readSession(const std::filesystem::path& path) {
             }
         }
         if (j.contains("background")) s.background = vec3(j["background"], where + ": background");
-        if (j.contains("render")) {
-            const json& r = j["render"];
-            s.render.width = r.value("width", s.render.width);
-            s.render.height = r.value("height", s.render.height);
-            const auto mode = parseCompositeMode(r.value("mode", std::string("composite")));
-            if (!mode) throw UsageError(where + ": unknown render.mode");
-            s.render.mode = *mode;
-            s.render.stepVoxels = r.value("step", s.render.stepVoxels);
-            s.render.earlyTermination = r.value("earlyTermination", false);
-            s.render.terminationAlpha = r.value("terminationAlpha", s.render.terminationAlpha);
-            if (s.render.width < 1 || s.render.height < 1 || s.render.width > 16384 || s.render.height > 16384 ||
-                !(s.render.stepVoxels > 0))
-                throw UsageError(where + ": render size must be 1..16384 and step > 0");
-            // A threshold of 0 would call the empty background opaque (and the shear-warp's opaque-pixel links would
-            // then skip past the intermediate image's border).
-            if (!(s.render.terminationAlpha > 0.0 && s.render.terminationAlpha <= 1.0))
-                throw UsageError(where + ": render.terminationAlpha must be in (0, 1]");
-        }
+        if (j.contains("render")) renderConfigFromJson(j["render"], s.render, where + ": render");
     } catch (const json::exception& e) {
         throw UsageError(where + ": " + e.what());
     }
@@ -145,12 +118,7 @@ void writeSession(const Session& s, const std::filesystem::path& path) {
     for (const Light& l : s.lights)
         j["lights"].push_back({{"direction", toJson(l.direction)}, {"color", toJson(l.color)}, {"headlight", l.headlight}});
     j["background"] = toJson(s.background);
-    j["render"] = {{"width", s.render.width},
-                   {"height", s.render.height},
-                   {"mode", compositeModeName(s.render.mode)},
-                   {"step", s.render.stepVoxels},
-                   {"earlyTermination", s.render.earlyTermination},
-                   {"terminationAlpha", s.render.terminationAlpha}};
+    j["render"] = renderConfigToJson(s.render);
     const std::string text = j.dump(2) + "\n";
     writeAtomically(path, [&](const std::filesystem::path& part) {
         std::ofstream out(part, std::ios::binary);

@@ -6,8 +6,8 @@
 //                "distance": mm, "zoom": 1, "projection": "orthographic|perspective", "fieldOfView": 30,
 //                "orthoHeight": mm},
 //     "lights": [{"direction": [x,y,z], "color": [r,g,b], "headlight": true}], "background": [r,g,b],
-//     "render": {"width": 512, "height": 512, "mode": "composite", "step": 0.125, "earlyTermination": false,
-//                "terminationAlpha": 0.99} }
+//     "render": {"width": 512, "height": 512, "mode": "composite", "step": 0.125, ...every render option under its
+//                session key, render/render_options.h...} }
 #pragma once
 
 #include <filesystem>
@@ -18,6 +18,7 @@
 #include "core/camera.h"
 #include "core/render_settings.h"
 #include "io/preset_io.h"
+#include "render/render_options.h"
 
 namespace volscope {
 
@@ -28,13 +29,11 @@ struct Session {
     std::optional<Camera> camera;
     std::vector<Light> lights{Light{}};
     glm::dvec3 background{0.0};
-    RenderSettings render;
+    RenderConfig render;  // the settings and the renderer's knobs, as the option table reads and writes them
 };
 
 Session readSession(const std::filesystem::path& path);
 void writeSession(const Session& session, const std::filesystem::path& path);
 
-std::string compositeModeName(CompositeMode mode);
-std::optional<CompositeMode> parseCompositeMode(const std::string& name);
 
 }  // namespace volscope

@@ -1,17 +1,27 @@
-// `volscope bench`: the command line of the benchmark (src/bench/): run time against error for every renderer, its
-// knob sweep, the skips, TF-edit and camera-move latency, and the peers.
+// volscope-bench, which `volscope bench` runs: the benchmark's command line (src/bench/): run time against error for
+// every renderer, its knob sweep, the skips, TF-edit and camera-move latency, and the peers. A program of its own so
+// that the product links neither Google Benchmark nor VolPack.
 #include <cstdio>
+#include <new>
+#include <optional>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
 
 #include "bench/bench.h"
-#include "cli/commands.h"
 #include "core/error.h"
 
-namespace volscope::cli {
+using namespace volscope;
 
 namespace {
+
+struct BenchOptions {
+    bench::BenchConfig config;
+    bool quick = false;
+    std::string scenes, renderers, views, gl = "auto";
+    std::optional<int> size, frames;
+    bool maxSecondsGiven = false;
+};
 
 std::vector<std::string> splitList(const std::string& text, const char* option) {
     std::vector<std::string> out;
@@ -23,12 +33,7 @@ std::vector<std::string> splitList(const std::string& text, const char* option) 
     return out;
 }
 
-}  // namespace
-
-CLI::App* addBenchCommand(CLI::App& app, BenchOptions& o) {
-    CLI::App* cmd = app.add_subcommand(
-        "bench", "Benchmark every renderer: median frame time against error (RMSE, PSNR, SSIM) vs the reference, "
-                 "knob sweeps, skips, TF-edit and camera-move latency, peers; CSV, JSON, Markdown and a plot");
+void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
     std::string sceneList, viewList;
     for (const std::string& n : bench::sceneNames()) sceneList += (sceneList.empty() ? "" : ", ") + n;
     for (const bench::BenchView& v : bench::benchViews()) viewList += (viewList.empty() ? "" : ", ") + v.name;
@@ -56,7 +61,6 @@ CLI::App* addBenchCommand(CLI::App& app, BenchOptions& o) {
                                              "skipped with a message where missing");
     cmd->add_flag("--plot,!--no-plot", o.config.plot, "Make plot.png with scripts/bench_plot.py (default on)");
     cmd->add_option("--gl", o.gl, "OpenGL context for the GL renderers: auto, egl or osmesa")->capture_default_str();
-    return cmd;
 }
 
 int runBenchCommand(BenchOptions& o, int argc, char** argv) {
@@ -72,7 +76,7 @@ int runBenchCommand(BenchOptions& o, int argc, char** argv) {
     const auto backend = gl::parseGlBackend(o.gl);
     if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + o.gl + "'");
     c.gl = *backend;
-    for (int i = 0; i < argc; ++i) c.commandLine += (i ? " " : "") + std::string(i ? argv[i] : "volscope");
+    for (int i = 0; i < argc; ++i) c.commandLine += (i ? " " : "") + std::string(i ? argv[i] : "volscope bench");
     const bench::BenchResults results = bench::runBench(c);
     std::fputs(bench::summaryMarkdown(results, c).c_str(), stdout);
     std::printf("\nwrote %s/{results.csv,results.json,skips.csv,latency.csv,ratios.csv,summary.md%s}\n",
@@ -80,4 +84,18 @@ int runBenchCommand(BenchOptions& o, int argc, char** argv) {
     return 0;
 }
 
-}  // namespace volscope::cli
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"volscope bench: every renderer's median frame time against its error (RMSE, PSNR, SSIM) vs the "
+                 "reference, knob sweeps, skips, TF-edit and camera-move latency, peers; CSV, JSON, Markdown and a plot"};
+    app.name("volscope bench");
+    BenchOptions options;
+    addBenchOptions(&app, options);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e) == 0 ? 0 : static_cast<int>(ExitCode::Usage);
+    }
+    return reportErrors([&] { return runBenchCommand(options, argc, argv); });
+}

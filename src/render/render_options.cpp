@@ -1,0 +1,393 @@
+#include "render/render_options.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/volume.h"
+
+namespace volscope {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr int kMaxImageSide = 16384;
+
+// Builders for the table's entries: the field an option edits, as a function of the config.
+RenderOption entry(std::string name, std::string key, OptionType type, std::string help, std::string renderers) {
+    RenderOption o;
+    o.name = std::move(name);
+    o.sessionKey = std::move(key);
+    o.type = type;
+    o.help = std::move(help);
+    o.renderers = std::move(renderers);
+    return o;
+}
+
+template <class Field>
+RenderOption flag(std::string name, std::string key, std::string help, std::string renderers, Field field) {
+    RenderOption o = entry(std::move(name), std::move(key), OptionType::Flag, std::move(help), std::move(renderers));
+    o.get = [field](const RenderConfig& c) { return OptionValue(field(const_cast<RenderConfig&>(c))); };
+    o.set = [field](RenderConfig& c, const OptionValue& v) { field(c) = std::get<bool>(v); };
+    return o;
+}
+
+template <class Field>
+RenderOption real(std::string name, std::string key, std::string help, std::string renderers, double min, double max,
+                  Field field) {
+    RenderOption o = entry(std::move(name), std::move(key), OptionType::Real, std::move(help), std::move(renderers));
+    o.min = min;
+    o.max = max;
+    o.get = [field](const RenderConfig& c) { return OptionValue(double(field(const_cast<RenderConfig&>(c)))); };
+    o.set = [field](RenderConfig& c, const OptionValue& v) { field(c) = std::get<double>(v); };
+    return o;
+}
+
+template <class Field>
+RenderOption integer(std::string name, std::string key, std::string help, std::string renderers, double min,
+                     double max, Field field) {
+    RenderOption o = entry(std::move(name), std::move(key), OptionType::Integer, std::move(help), std::move(renderers));
+    o.min = min;
+    o.max = max;
+    o.get = [field](const RenderConfig& c) { return OptionValue(std::int64_t(field(const_cast<RenderConfig&>(c)))); };
+    o.set = [field](RenderConfig& c, const OptionValue& v) {
+        using T = std::remove_reference_t<decltype(field(c))>;
+        field(c) = T(std::get<std::int64_t>(v));
+    };
+    return o;
+}
+
+RenderOption choice(std::string name, std::string key, std::string help, std::string renderers,
+                    std::vector<std::string> choices, std::function<std::string(const RenderConfig&)> get,
+                    std::function<void(RenderConfig&, const std::string&)> set) {
+    RenderOption o = entry(std::move(name), std::move(key), OptionType::Choice, std::move(help), std::move(renderers));
+    o.choices = std::move(choices);
+    o.get = [get](const RenderConfig& c) { return OptionValue(get(c)); };
+    o.set = [set](RenderConfig& c, const OptionValue& v) { set(c, std::get<std::string>(v)); };
+    return o;
+}
+
+RenderOption experimental(RenderOption o) {
+    o.experimental = true;
+    return o;
+}
+
+RenderOption remakes(RenderOption o) {
+    o.remakesRenderer = true;
+    return o;
+}
+
+std::vector<RenderOption> makeTable() {
+    std::vector<RenderOption> t;
+    RenderOption size = entry("size", "size", OptionType::Size, "Image size WxH in pixels", "");
+    size.min = 1;
+    size.max = kMaxImageSide;
+    size.get = [](const RenderConfig& c) {
+        return OptionValue(std::to_string(c.settings.width) + "x" + std::to_string(c.settings.height));
+    };
+    size.set = [](RenderConfig& c, const OptionValue& v) {
+        const std::string& s = std::get<std::string>(v);
+        const auto x = s.find('x');
+        c.settings.width = std::stoi(s.substr(0, x));
+        c.settings.height = std::stoi(s.substr(x + 1));
+    };
+    t.push_back(size);
+
+    std::vector<std::string> modes;
+    for (CompositeMode m : {CompositeMode::Composite, CompositeMode::Mip, CompositeMode::MinIp, CompositeMode::Average})
+        modes.push_back(compositeModeName(m));
+    t.push_back(choice(
+        "mode", "mode", "How a ray's samples combine (slice: composite only; fourier: average only)", "", modes,
+        [](const RenderConfig& c) { return compositeModeName(c.settings.mode); },
+        [](RenderConfig& c, const std::string& v) { c.settings.mode = *parseCompositeMode(v); }));
+    // The upper end is a sample every 1000 voxels: coarser says nothing of the volume. The lower end is per volume
+    // (checkSampleCount), since what overflows is a ray's sample count.
+    RenderOption step = real("step", "step", "Sample spacing along a ray, in voxels of the smallest spacing",
+                             "raymarch, slice, reference", 0.0, 1000.0,
+                             [](RenderConfig& c) -> double& { return c.settings.stepVoxels; });
+    step.minOpen = true;
+    t.push_back(step);
+    t.push_back(flag("early-termination", "earlyTermination",
+                     "Stop a ray once its opacity reaches --termination-alpha (off by default for the reference)", "",
+                     [](RenderConfig& c) -> bool& { return c.settings.earlyTermination; }));
+    RenderOption terminationAlpha =
+        real("termination-alpha", "terminationAlpha", "The opacity at which early termination stops a ray", "", 0.0,
+             1.0, [](RenderConfig& c) -> double& { return c.settings.terminationAlpha; });
+    // 0 would call the empty background opaque (and shear-warp's opaque-pixel links would run past the image).
+    terminationAlpha.minOpen = true;
+    t.push_back(terminationAlpha);
+    t.push_back(integer("threads", "threads", "Worker threads (0: all cores); the image does not depend on it",
+                        "reference, shearwarp, splat, fourier", 0, 4096,
+                        [](RenderConfig& c) -> int& { return c.settings.threads; }));
+    t.push_back(integer("seed", "seed", "Seed of the jitter", "raymarch", 0, 9007199254740992.0 /* 2^53: exact in a session's JSON */,
+                        [](RenderConfig& c) -> std::uint64_t& { return c.settings.seed; }));
+    t.push_back(remakes(flag("empty-space-skipping", "emptySpaceSkipping",
+                             "Leap over (draw no polygons in) bricks the transfer function makes empty",
+                             "raymarch, slice", [](RenderConfig& c) -> bool& { return c.options.emptySpaceSkipping; })));
+    t.push_back(remakes(flag("jitter", "jitter", "Jitter ray starts against wood-grain artefacts (seeded by --seed)",
+                             "raymarch", [](RenderConfig& c) -> bool& { return c.options.jitter; })));
+    t.push_back(remakes(flag("preintegration", "preintegration",
+                             "Pre-integrated classification of a 1D transfer function (Engel, Kraus & Ertl 2001)",
+                             "raymarch, slice", [](RenderConfig& c) -> bool& { return c.options.preintegration; })));
+    t.push_back(remakes(flag("back-to-front", "backToFront",
+                             "Blend planes back to front (front to back, the default, allows early termination)",
+                             "slice", [](RenderConfig& c) -> bool& { return c.options.backToFront; })));
+    RenderOption threshold = real("opacity-threshold", "opacityThreshold",
+                                  "Voxels of opacity at or below this are skipped", "shearwarp", 0.0, 1.0,
+                                  [](RenderConfig& c) -> double& { return c.options.opacityThreshold; });
+    threshold.maxOpen = true;
+    t.push_back(remakes(threshold));
+    // The splat ranges are the renderer's own (splat_renderer.cpp): below 0.5 voxel a kernel leaves gaps.
+    t.push_back(remakes(real("splat-radius", "splatRadius", "Gaussian kernel radius, voxels", "splat", 0.5, 4.0,
+                             [](RenderConfig& c) -> double& { return c.options.splat.radius; })));
+    t.push_back(remakes(real("splat-sigma", "splatSigma", "Gaussian sigma, voxels (at most the radius)", "splat", 0.1,
+                             4.0, [](RenderConfig& c) -> double& { return c.options.splat.sigma; })));
+    t.push_back(remakes(real("splat-sheet", "splatSheet",
+                             "Sheet-buffer slab thickness, voxels of the smallest spacing", "splat", 0.05, 4.0,
+                             [](RenderConfig& c) -> double& { return c.options.splat.sheetVoxels; })));
+    std::vector<std::string> filters;
+    for (SpectrumFilter f : {SpectrumFilter::Linear, SpectrumFilter::Keys, SpectrumFilter::Lanczos3})
+        filters.emplace_back(spectrumFilterName(f));
+    t.push_back(remakes(choice(
+        "fourier-filter", "fourierFilter", "Spectrum resampling filter", "fourier", filters,
+        [](const RenderConfig& c) { return std::string(spectrumFilterName(c.options.fourier.filter)); },
+        [](RenderConfig& c, const std::string& v) { c.options.fourier.filter = *parseSpectrumFilter(v); })));
+    t.push_back(remakes(real("fourier-padding", "fourierPadding", "Zero padding, times each dimension", "fourier", 1.0,
+                             4.0, [](RenderConfig& c) -> double& { return c.options.fourier.padding; })));
+    // Measurements only (docs/BENCHMARKS.md, "Slicing"): both are slower or less exact than the defaults.
+    t.push_back(experimental(remakes(
+        flag("8-bit-target", "eightBitTarget", "Blend into RGBA8 instead of RGBA32F, to measure what it costs",
+             "slice", [](RenderConfig& c) -> bool& { return c.options.eightBitTarget; }))));
+    t.push_back(experimental(remakes(choice(
+        "slice-proxy", "sliceProxy", "Proxy polygons made on the cpu or in the vertex shader (Rezk-Salama & Kolb 2005)",
+        "slice", {"cpu", "vertex"},
+        [](const RenderConfig& c) { return std::string(sliceProxyName(c.options.sliceProxy.value_or(SliceProxy::Cpu))); },
+        [](RenderConfig& c, const std::string& v) { c.options.sliceProxy = *parseSliceProxy(v); }))));
+    return t;
+}
+
+std::string formatReal(double v) {
+    char buffer[64];
+    if (v == std::floor(v) && std::fabs(v) < 1e15) {
+        std::snprintf(buffer, sizeof buffer, "%.0f", v);
+        return buffer;
+    }
+    std::snprintf(buffer, sizeof buffer, "%.17g", v);
+    // The shortest text that reads back as the same double, so that --help shows 0.125, not 0.12500000000000000.
+    for (int precision = 1; precision <= 17; ++precision) {
+        char shorter[64];
+        std::snprintf(shorter, sizeof shorter, "%.*g", precision, v);
+        if (std::strtod(shorter, nullptr) == v) return shorter;
+    }
+    return buffer;
+}
+
+std::string rangeText(const RenderOption& o) {
+    return std::string(o.minOpen ? "(" : "[") + formatReal(o.min) + ", " + formatReal(o.max) + (o.maxOpen ? ")" : "]");
+}
+
+std::string choicesText(const RenderOption& o) {
+    std::string s;
+    for (const std::string& c : o.choices) s += (s.empty() ? "" : ", ") + c;
+    return s;
+}
+
+[[noreturn]] void refuse(const std::string& where, const std::string& expected, const std::string& got) {
+    throw UsageError(where + " must be " + expected + ", got '" + got + "'");
+}
+
+}  // namespace
+
+bool RenderOption::appliesTo(std::string_view renderer) const {
+    if (renderers.empty()) return true;
+    std::string_view rest = renderers;
+    while (!rest.empty()) {
+        const auto comma = rest.find(',');
+        std::string_view item = rest.substr(0, comma);
+        while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
+        if (item == renderer) return true;
+        if (comma == std::string_view::npos) break;
+        rest.remove_prefix(comma + 1);
+    }
+    return false;
+}
+
+std::span<const RenderOption> renderOptions() {
+    static const std::vector<RenderOption> table = makeTable();
+    return table;
+}
+
+const RenderOption* findRenderOption(std::string_view nameOrKey) {
+    for (const RenderOption& o : renderOptions())
+        if (o.name == nameOrKey || o.sessionKey == nameOrKey) return &o;
+    return nullptr;
+}
+
+OptionValue checkValue(const RenderOption& o, const OptionValue& value, const std::string& where) {
+    switch (o.type) {
+        case OptionType::Flag:
+            if (!std::holds_alternative<bool>(value)) refuse(where, "true or false", formatValue(o, value));
+            return value;
+        case OptionType::Integer: {
+            std::int64_t n = 0;
+            if (const auto* i = std::get_if<std::int64_t>(&value)) n = *i;
+            else if (const auto* d = std::get_if<double>(&value); d && std::isfinite(*d) && *d == std::floor(*d) &&
+                                                                 std::fabs(*d) < 9e18)
+                n = std::int64_t(*d);
+            else refuse(where, "a whole number in " + rangeText(o), formatValue(o, value));
+            if (double(n) < o.min || double(n) > o.max)
+                refuse(where, "a whole number in " + rangeText(o), std::to_string(n));
+            return n;
+        }
+        case OptionType::Real: {
+            double d = 0.0;
+            if (const auto* r = std::get_if<double>(&value)) d = *r;
+            else if (const auto* i = std::get_if<std::int64_t>(&value)) d = double(*i);
+            else refuse(where, "a number in " + rangeText(o), formatValue(o, value));
+            const bool inRange = (o.minOpen ? d > o.min : d >= o.min) && (o.maxOpen ? d < o.max : d <= o.max);
+            if (!std::isfinite(d) || !inRange) refuse(where, "a finite number in " + rangeText(o), formatReal(d));
+            return d;
+        }
+        case OptionType::Choice: {
+            const auto* s = std::get_if<std::string>(&value);
+            if (!s || std::find(o.choices.begin(), o.choices.end(), *s) == o.choices.end())
+                refuse(where, "one of " + choicesText(o), formatValue(o, value));
+            return value;
+        }
+        case OptionType::Size: {
+            const auto* s = std::get_if<std::string>(&value);
+            int w = 0, h = 0;
+            if (s) {
+                const auto x = s->find_first_of("xX");
+                const char* end = s->data() + s->size();
+                if (x != std::string::npos) {
+                    const auto a = std::from_chars(s->data(), s->data() + x, w);
+                    const auto b = std::from_chars(s->data() + x + 1, end, h);
+                    if (a.ptr != s->data() + x || b.ptr != end || a.ec != std::errc() || b.ec != std::errc()) w = h = 0;
+                }
+            }
+            if (w < 1 || h < 1 || w > o.max || h > o.max)
+                refuse(where, "WxH with each 1.." + std::to_string(int(o.max)), formatValue(o, value));
+            return std::to_string(w) + "x" + std::to_string(h);
+        }
+    }
+    return value;
+}
+
+std::string formatValue(const RenderOption& o, const OptionValue& value) {
+    if (const auto* b = std::get_if<bool>(&value)) return o.type == OptionType::Flag ? (*b ? "on" : "off") : (*b ? "true" : "false");
+    if (const auto* i = std::get_if<std::int64_t>(&value)) return std::to_string(*i);
+    if (const auto* d = std::get_if<double>(&value)) return formatReal(*d);
+    return std::get<std::string>(value);
+}
+
+OptionValue parseValue(const RenderOption& o, std::string_view text) {
+    const std::string where = o.flagName();
+    const std::string s(text);
+    switch (o.type) {
+        case OptionType::Flag:
+            if (s == "on" || s == "true" || s == "1") return true;
+            if (s == "off" || s == "false" || s == "0") return false;
+            refuse(where, "on or off", s);
+        case OptionType::Integer: {
+            std::int64_t n = 0;
+            const auto r = std::from_chars(s.data(), s.data() + s.size(), n);
+            if (s.empty() || r.ec != std::errc() || r.ptr != s.data() + s.size())
+                refuse(where, "a whole number in " + rangeText(o), s);
+            return checkValue(o, n, where);
+        }
+        case OptionType::Real: {
+            char* end = nullptr;
+            const double d = std::strtod(s.c_str(), &end);
+            if (s.empty() || end != s.c_str() + s.size()) refuse(where, "a number in " + rangeText(o), s);
+            return checkValue(o, d, where);
+        }
+        case OptionType::Choice:
+        case OptionType::Size: return checkValue(o, s, where);
+    }
+    return s;
+}
+
+std::string describeOption(const RenderOption& o) {
+    std::string d;
+    if (!o.renderers.empty()) d += "Renderers: " + o.renderers + ". ";
+    if (o.type == OptionType::Real || o.type == OptionType::Integer) d += "In " + rangeText(o) + ". ";
+    if (o.type == OptionType::Choice) d += "One of " + choicesText(o) + ". ";
+    if (o.experimental) d += "Experimental: for measurements, may change or go. ";
+    d += "Default " + formatValue(o, o.get(RenderConfig{})) + ".";
+    return d;
+}
+
+void setOption(RenderConfig& config, const RenderOption& option, std::string_view text) {
+    option.set(config, parseValue(option, text));
+}
+
+json renderConfigToJson(const RenderConfig& config) {
+    json j = json::object();
+    for (const RenderOption& o : renderOptions()) {
+        const OptionValue v = o.get(config);
+        if (o.type == OptionType::Size) {
+            j["width"] = config.settings.width;
+            j["height"] = config.settings.height;
+        } else if (const auto* b = std::get_if<bool>(&v)) j[o.sessionKey] = *b;
+        else if (const auto* i = std::get_if<std::int64_t>(&v)) j[o.sessionKey] = *i;
+        else if (const auto* d = std::get_if<double>(&v)) j[o.sessionKey] = *d;
+        else j[o.sessionKey] = std::get<std::string>(v);
+    }
+    return j;
+}
+
+void renderConfigFromJson(const json& object, RenderConfig& config, const std::string& where) {
+    if (!object.is_object()) throw UsageError(where + ": must be a JSON object");
+    for (const auto& [key, value] : object.items()) {
+        const std::string at = where + "." + key;
+        if (key == "width" || key == "height") {
+            if (!value.is_number_integer()) throw UsageError(at + " must be a whole number 1.." + std::to_string(kMaxImageSide));
+            const auto n = value.get<std::int64_t>();
+            const int other = key == "width" ? config.settings.height : config.settings.width;
+            const std::string size = key == "width" ? std::to_string(n) + "x" + std::to_string(other)
+                                                    : std::to_string(other) + "x" + std::to_string(n);
+            const RenderOption& o = *findRenderOption("size");
+            if (n < 1 || n > kMaxImageSide) throw UsageError(at + " must be a whole number 1.." + std::to_string(kMaxImageSide));
+            o.set(config, checkValue(o, size, at));
+            continue;
+        }
+        const RenderOption* o = findRenderOption(key);
+        if (!o || o->sessionKey != key || o->type == OptionType::Size) {
+            std::string known = "width, height";
+            for (const RenderOption& k : renderOptions())
+                if (k.type != OptionType::Size) known += ", " + k.sessionKey;
+            throw UsageError(at + ": unknown render option (known: " + known + ")");
+        }
+        OptionValue v;
+        if (value.is_boolean()) v = value.get<bool>();
+        else if (value.is_number_integer()) v = value.get<std::int64_t>();
+        else if (value.is_number()) v = value.get<double>();
+        else if (value.is_string()) v = value.get<std::string>();
+        else throw UsageError(at + ": expected a number, true/false or a string, found " + value.dump());
+        o->set(config, checkValue(*o, v, at));
+    }
+}
+
+void checkSampleCount(const RenderSettings& settings, const VolumeGeometry& geometry) {
+    // placeSamples (core/sampling.h, shaders/sampling.glsl) counts a ray's samples in an int, and the GLSL's
+    // float(fullSteps) * step is exact only up to 2^24.
+    constexpr double kMaxSamplesPerRay = 16777216.0;
+    const double chord = glm::length(glm::dvec3(geometry.dims) * geometry.spacing);
+    const double samples = chord / (settings.stepVoxels * geometry.smallestSpacing());
+    if (!(samples <= kMaxSamplesPerRay)) {
+        char text[256];
+        std::snprintf(text, sizeof text,
+                      "--step %g is too fine for this volume: a ray across it would take %.3g samples, more than 2^24 "
+                      "(the most a float counts exactly)",
+                      settings.stepVoxels, samples);
+        throw UsageError(text);
+    }
+}
+
+}  // namespace volscope
