@@ -8,7 +8,7 @@
 // the transfer function evaluated at each of the 256 levels. volscope renders a uint8 volume with those levels
 // (ValueMapping from level to HU), so its classification is VolPack's; the reference renders the same uint8 volume.
 // --opaque and --transparent set both renderers' thresholds alike: the opacity at which an intermediate pixel is opaque
-// (volscope's ShearWarpOptions::opaqueAlpha, VolPack's VP_MAX_RAY_OPACITY; 0.999 by default in both) and the voxel
+// (volscope's shearwarp::Tuning::opaqueAlpha, VolPack's VP_MAX_RAY_OPACITY; 0.999 by default in both) and the voxel
 // opacity at or below which a voxel is transparent (transparentAlpha, VP_MIN_VOXEL_OPACITY; 0). Together they trade
 // error for time, so that the two can be compared as run time against error.
 // Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
@@ -36,6 +36,7 @@
 #include "io/preset_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
+#include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "shearwarp_scene.h"
 #ifdef VOLSCOPE_HAVE_VOLPACK
@@ -93,6 +94,7 @@ int main(int argc, char** argv) {
     int frames = 30, size = 512, reps = 5;
     double refStep = 0.25, azimuth = 0.0, elevation = 0.0;
     ShearWarpOptions swOptions;
+    shearwarp::Tuning swTuning;  // opaqueAlpha only
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -121,7 +123,7 @@ int main(int argc, char** argv) {
         else if (a == "--reps") reps = std::max(1, std::stoi(next()));
         else if (a == "--azimuth") azimuth = std::stod(next());
         else if (a == "--elevation") elevation = std::stod(next());
-        else if (a == "--opaque") swOptions.opaqueAlpha = number();
+        else if (a == "--opaque") swTuning.opaqueAlpha = number();
         else if (a == "--transparent") swOptions.transparentAlpha = number();
         else if (a == "--dump-levels") dumpLevels = next();
         else {
@@ -132,7 +134,7 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    if (!(swOptions.opaqueAlpha > 0.0 && swOptions.opaqueAlpha <= 1.0) ||
+    if (!(swTuning.opaqueAlpha > 0.0 && swTuning.opaqueAlpha <= 1.0) ||
         !(swOptions.transparentAlpha >= 0.0 && swOptions.transparentAlpha < 1.0)) {
         std::fprintf(stderr, "--opaque takes an opacity in (0, 1] and --transparent one in [0, 1)\n");
         return 2;
@@ -212,18 +214,19 @@ int main(int argc, char** argv) {
     // volscope's shear-warp, one and two threads, into an Image and into an 8-bit target (as VolPack's frame writes
     // 8-bit pixels; the Image rows write 32 bytes a pixel): warm-up (classification) and accuracy; timed below.
     ShearWarpRenderer sw1(swOptions), sw2(swOptions), swFresh(swOptions), sw8(swOptions), sw8Two(swOptions);
+    for (ShearWarpRenderer* r : {&sw1, &sw2, &swFresh, &sw8, &sw8Two}) shearwarp::testing::setTuning(*r, swTuning);
     Image swImage1, swImage2, swImageFresh;
-    Rgba8Image swImage8, swImage8Two;
+    shearwarp::Rgba8Image swImage8, swImage8Two;
     {
         RenderStats first1, first2, fresh, stats, warmUp;
         settings.threads = 1;
         sw1.renderInto(scene, camera, settings, first1, swImage1);
         swFresh.render(scene, camera, settings, fresh);
-        sw8.renderInto(scene, camera, settings, warmUp, swImage8);
+        shearwarp::renderInto(sw8, scene, camera, settings, warmUp, swImage8);
         sw1.renderInto(scene, camera, settings, stats, swImage1);
         settings.threads = 2;
         sw2.renderInto(scene, camera, settings, first2, swImage2);
-        sw8Two.renderInto(scene, camera, settings, warmUp, swImage8Two);
+        shearwarp::renderInto(sw8Two, scene, camera, settings, warmUp, swImage8Two);
         const ImageDifference d = compareImages(swImage1, ref);
         std::printf("shearwarp: first frame (classify) %.1f ms with 1 thread, %.1f ms with 2; samples %llu, skipped "
                     "transparent %.0f, occluded %.0f; intermediate %.0fx%.0f, principal axis %.0f, shear %.3f %.3f\n",
@@ -241,6 +244,7 @@ int main(int argc, char** argv) {
     // run-length encoding once, no classification), each render timed whole.
     {
         ShearWarpRenderer renderer(swOptions);
+        shearwarp::testing::setTuning(renderer, swTuning);
         settings.threads = 2;
         RenderStats stats;
         renderer.render(scene, camera, settings, stats);
@@ -308,7 +312,7 @@ int main(int argc, char** argv) {
     bench::VolPackPeer peers[2];
     {
         bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
-        in.maxRayOpacity = swOptions.opaqueAlpha;
+        in.maxRayOpacity = swTuning.opaqueAlpha;
         in.minVoxelOpacity = swOptions.transparentAlpha;
         for (bool rgb : {false, true}) {
             in.rgb = rgb;
@@ -346,12 +350,12 @@ int main(int argc, char** argv) {
     entries.push_back({"shearwarp 1 thread, 8-bit", [&] {
                            settings.threads = 1;
                            lastStats = RenderStats{};
-                           sw8.renderInto(scene, camera, settings, lastStats, swImage8);
+                           shearwarp::renderInto(sw8, scene, camera, settings, lastStats, swImage8);
                        }, {}, {}, {}, {}});
     entries.push_back({"shearwarp 2 threads, 8-bit", [&] {
                            settings.threads = 2;
                            lastStats = RenderStats{};
-                           sw8Two.renderInto(scene, camera, settings, lastStats, swImage8Two);
+                           shearwarp::renderInto(sw8Two, scene, camera, settings, lastStats, swImage8Two);
                        }, {}, {}, {}, {}});
     for (int rep = 0; rep < reps; ++rep)
         for (Entry& e : entries) {

@@ -13,9 +13,10 @@
 // VolPackPeer::render is the peer's per frame.
 // One warm-up frame (classification), then N frames; callgrind's per-frame figure is (total - warm-up) / N. It prints
 // the median milliseconds of the N frames, whole and per stage (quick A/B timing without the bench's reference).
-// --compare OPTION times what a ShearWarpOptions switch is worth: one renderer with the defaults and one with OPTION
-// off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis, greyIntermediate,
-// warpFourPixels, warpOccupiedBox; maxFilledGap, to 0) render N pairs of frames, in alternating order, and it prints
+// --compare OPTION times what a shearwarp::Tuning switch is worth (internal/tuning.h): one renderer with the defaults
+// and one with OPTION off (shadeScanlinesOnce, compositeFourPixels, scanlinesAlongShear, scanlinesAlongLongerAxis,
+// greyIntermediate, warpFourPixels, warpOccupiedBox; maxFilledGap, to 0) render N pairs of frames, in alternating
+// order, and it prints
 // both medians and the median over pairs of off / on. --ramp replaces the bone ramp's opacity: 300,500,1 makes the
 // bone an opaque surface, behind which most voxels are occluded. --perspective frames the volume with frameVolume's
 // perspective camera (the per-sample path, colour pixels) instead of the parallel one.
@@ -31,6 +32,7 @@
 
 #include "core/camera.h"
 #include "core/scene.h"
+#include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "shearwarp_scene.h"
 #ifdef VOLSCOPE_HAVE_VOLPACK
@@ -56,7 +58,7 @@ int main(int argc, char** argv) {
     double azimuth = 0.0, elevation = 0.0;
     bool rgba8 = false, perspective = false;
     std::string volpack;  // "grey" or "rgb": render with the peer
-    std::string compare;  // a ShearWarpOptions switch to time off against on
+    std::string compare;  // a shearwarp::Tuning switch to time off against on
     TransferFunction tf = bench::boneRamp();
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
@@ -143,7 +145,7 @@ int main(int argc, char** argv) {
         return 2;
 #endif
     }
-    ShearWarpOptions off;
+    shearwarp::Tuning off;
     if (compare == "shadeScanlinesOnce") off.shadeScanlinesOnce = false;
     else if (compare == "compositeFourPixels") off.compositeFourPixels = false;
     else if (compare == "scanlinesAlongShear") off.scanlinesAlongShear = false;
@@ -153,16 +155,18 @@ int main(int argc, char** argv) {
     else if (compare == "warpOccupiedBox") off.warpOccupiedBox = false;
     else if (compare == "maxFilledGap") off.maxFilledGap = 0;
     else if (!compare.empty()) {
-        std::fprintf(stderr, "--compare: no ShearWarpOptions switch %s\n", compare.c_str());
+        std::fprintf(stderr, "--compare: no shearwarp::Tuning switch %s\n", compare.c_str());
         return 2;
     }
-    ShearWarpRenderer renderer, rendererOff(off);
+    ShearWarpRenderer renderer, rendererOff;
+    shearwarp::testing::setTuning(rendererOff, off);
     Image image;
-    Rgba8Image image8;
+    shearwarp::Rgba8Image image8;
     RenderStats stats;
     auto frameWith = [&](ShearWarpRenderer& r) {
         stats = RenderStats{};
-        rgba8 ? r.renderInto(scene, camera, settings, stats, image8) : r.renderInto(scene, camera, settings, stats, image);
+        rgba8 ? shearwarp::renderInto(r, scene, camera, settings, stats, image8)
+              : r.renderInto(scene, camera, settings, stats, image);
     };
     auto frame = [&] { frameWith(renderer); };
     if (!compare.empty()) {

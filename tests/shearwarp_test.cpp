@@ -30,6 +30,7 @@
 #include "io/preset_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
+#include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/rle_volume.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "test_scenes.h"
@@ -40,6 +41,16 @@ namespace {
 using namespace test;
 
 // --- Helpers --------------------------------------------------------------------------------------------------
+
+using shearwarp::Rgba8Image;
+using shearwarp::Tuning;
+
+// A shear-warp renderer with `tuning`, set through the test hook, to hold a fast path to the plain one.
+struct TunedShearWarp : ShearWarpRenderer {
+    explicit TunedShearWarp(const Tuning& tuning = {}) {
+        shearwarp::testing::setTuning(*this, tuning);
+    }
+};
 
 Image renderWith(Renderer& renderer, const Scene& scene, const Camera& camera, const RenderSettings& settings,
                  RenderStats* statsOut = nullptr) {
@@ -325,10 +336,10 @@ TEST(ShearWarpRenderer, OpacityCorrectionIsExactForNearlyOpaqueSamples) {
             RenderSettings settings;
             settings.width = settings.height = 33;
             for (const bool fourPixels : {true, false}) {
-                ShearWarpOptions options;
+                Tuning options;
                 options.compositeFourPixels = fourPixels;
                 options.opaqueAlpha = 1.0;  // both slices always
-                ShearWarpRenderer renderer(options);
+                TunedShearWarp renderer(options);
                 const Image image = renderWith(renderer, scene, orbitCamera(g, 0.0, 0.0), settings);
                 const ShearWarpFactorization& f = renderer.lastFactorization();
                 SCOPED_TRACE(testing::Message() << "alpha " << alpha << " unit " << unitDistance << " four "
@@ -712,7 +723,7 @@ TEST(ShearWarpRenderer, EightBitTargetIsTheImageQuantized) {
             renderer.renderInto(scene, camera, settings, stats, image);
             Rgba8Image bytes;
             bytes.pixels.assign(7, 0u);  // a wrong size: reallocated
-            renderer.renderInto(scene, camera, settings, stats, bytes);
+            shearwarp::renderInto(renderer, scene, camera, settings, stats, bytes);
             ASSERT_EQ(bytes.width, settings.width);
             ASSERT_EQ(bytes.height, settings.height);
             ASSERT_EQ(bytes.pixels.size(), image.pixels.size());
@@ -742,13 +753,13 @@ std::vector<Scene> signalAndBallScenes() {
 }
 
 TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
-    // Parallel projections shade each voxel scanline once per slice (ShearWarpOptions::shadeScanlinesOnce); the
+    // Parallel projections shade each voxel scanline once per slice (Tuning::shadeScanlinesOnce); the
     // per-sample path computes the same bilinear samples in another order of float operations.
     const std::vector<Scene> scenes = signalAndBallScenes();
     RenderSettings settings;
     settings.width = 48;
     settings.height = 40;
-    ShearWarpOptions perSample;
+    Tuning perSample;
     perSample.shadeScanlinesOnce = false;
     struct View {
         double azimuth, elevation, roll;
@@ -764,7 +775,7 @@ TEST(ShearWarpRenderer, ScanlineShadingMatchesPerSampleShading) {
             for (bool grey : {true, false}) {
                 scene.lights.front().color = grey ? glm::dvec3(1.0) : glm::dvec3(1.0, 0.8, 0.6);
                 RenderStats fastStats, slowStats;
-                ShearWarpRenderer fast, slow(perSample);
+                TunedShearWarp fast, slow(perSample);
                 const Image a = renderWith(fast, scene, camera, settings, &fastStats);
                 const Image b = renderWith(slow, scene, camera, settings, &slowStats);
                 SCOPED_TRACE(testing::Message() << "az " << v.azimuth << " el " << v.elevation << " grey " << grey);
@@ -781,7 +792,7 @@ using OrbitViews = std::vector<std::pair<double, double>>;
 const OrbitViews kBothShears = {{25.0, -12.0}, {-140.0, 35.0}, {60.0, 40.0}};
 // Views about a volume axis: head-on (fi = fj = 0); sheared along i only (el 30, az 120: fj = 0, rows fall on voxel
 // scanlines and are shaded and composited in one pass); az 30, sheared along j in the cyclic order of the axes, which
-// ShearWarpOptions::scanlinesAlongShear turns into a shear along i.
+// Tuning::scanlinesAlongShear turns into a shear along i.
 const OrbitViews kAxisViews = {{0.0, 0.0}, {30.0, 0.0}, {0.0, 30.0}, {120.0, 0.0}};
 // The one view of kAxisViews sheared along j only: with the cyclic order of the axes (scanlinesAlongShear off) its
 // rows read two scanlines with fi = 0.
@@ -795,7 +806,7 @@ OrbitViews allViews() {
 // Renders `scene` at `views`, with and without early termination (pixels made opaque mid-row, which break runs and
 // groups of pixels), with the options `base` and `other`; expects the same image in both targets and the same counts,
 // bit for bit. checkStats(base's, other's), when given, looks at each pair of renders' stats too.
-void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const ShearWarpOptions& other,
+void expectOptionsGive(const Scene& scene, const Tuning& base, const Tuning& other,
                        const OrbitViews& views = kBothShears,
                        const std::function<void(const RenderStats&, const RenderStats&)>& checkStats = {}) {
     for (const auto& [azimuth, elevation] : views) {
@@ -807,7 +818,7 @@ void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const S
             settings.terminationAlpha = 0.6;
             const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, elevation);
             RenderStats defaultStats, otherStats;
-            ShearWarpRenderer byDefault(base), withOther(other);
+            TunedShearWarp byDefault(base), withOther(other);
             const Image a = renderWith(byDefault, scene, camera, settings, &defaultStats);
             const Image b = renderWith(withOther, scene, camera, settings, &otherStats);
             SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " terminate " << terminate);
@@ -818,8 +829,8 @@ void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const S
             EXPECT_EQ(defaultStats.extra.at("skipped_occluded"), otherStats.extra.at("skipped_occluded"));
             EXPECT_GT(defaultStats.samplesTaken, 0u);
             Rgba8Image aBytes, bBytes;
-            byDefault.renderInto(scene, camera, settings, defaultStats, aBytes);
-            withOther.renderInto(scene, camera, settings, otherStats, bBytes);
+            shearwarp::renderInto(byDefault, scene, camera, settings, defaultStats, aBytes);
+            shearwarp::renderInto(withOther, scene, camera, settings, otherStats, bBytes);
             EXPECT_EQ(aBytes.pixels, bBytes.pixels);
         }
     }
@@ -829,13 +840,13 @@ void expectOptionsGive(const Scene& scene, const ShearWarpOptions& base, const S
 Scene greyed(Scene scene);
 std::vector<Scene> greyScenes();
 
-void expectDefaultOptionsGive(const Scene& scene, const ShearWarpOptions& other, const OrbitViews& views = kBothShears,
+void expectDefaultOptionsGive(const Scene& scene, const Tuning& other, const OrbitViews& views = kBothShears,
                               const std::function<void(const RenderStats&, const RenderStats&)>& checkStats = {}) {
-    expectOptionsGive(scene, ShearWarpOptions{}, other, views, checkStats);
+    expectOptionsGive(scene, Tuning{}, other, views, checkStats);
 }
 
 // `options` with the cyclic order of the axes.
-ShearWarpOptions cyclicAxes(ShearWarpOptions options) {
+Tuning cyclicAxes(Tuning options) {
     options.scanlinesAlongShear = false;
     options.scanlinesAlongLongerAxis = false;
     return options;
@@ -847,9 +858,9 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
     // back. The image is the cyclic order's but for float rounding: composited, in colour and grey, and as a MIP
     // (whose value copy follows the same order of the axes).
     // No gaps filled (maxFilledGap): filled gaps lie along one order's scanlines, and add to its count of samples.
-    ShearWarpOptions unfilled;
+    Tuning unfilled;
     unfilled.maxFilledGap = 0;
-    const ShearWarpOptions cyclic = cyclicAxes(unfilled);
+    const Tuning cyclic = cyclicAxes(unfilled);
     RenderSettings settings;
     settings.width = 64;
     settings.height = 56;
@@ -863,7 +874,7 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
                 const Camera camera = orbitCamera(scene.volume().geometry(), azimuth, 0.0);
                 SCOPED_TRACE(testing::Message() << "az " << azimuth << " mode " << int(mode));
                 RenderStats alongShearStats, cyclicStats;
-                ShearWarpRenderer alongShear(unfilled), inCyclicOrder(cyclic);
+                TunedShearWarp alongShear(unfilled), inCyclicOrder(cyclic);
                 const Image a = renderWith(alongShear, scene, camera, settings, &alongShearStats);
                 const Image b = renderWith(inCyclicOrder, scene, camera, settings, &cyclicStats);
                 // The cyclic order shears along j only; the swapped one along i only, and its rows need one scanline.
@@ -925,13 +936,13 @@ Scene thickSliceScene() {
 
 TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
     // A parallel view sheared along both in-slice axes takes its voxel scanlines along the slice's longer axis
-    // (ShearWarpOptions::scanlinesAlongLongerAxis): where that is j in the cyclic order, i and j swap, and the
+    // (Tuning::scanlinesAlongLongerAxis): where that is j in the cyclic order, i and j swap, and the
     // samples are the same in a transposed intermediate image; elsewhere nothing changes, bit for bit. In colour and
     // in grey, composited and as a MIP.
     // No gaps filled, as in ScanlinesRunAlongTheOnlyShear.
-    ShearWarpOptions unfilled;
+    Tuning unfilled;
     unfilled.maxFilledGap = 0;
-    ShearWarpOptions cyclic = unfilled;
+    Tuning cyclic = unfilled;
     cyclic.scanlinesAlongLongerAxis = false;
     RenderSettings settings;
     settings.width = 64;
@@ -947,7 +958,7 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
                 SCOPED_TRACE(testing::Message() << "az " << azimuth << " el " << elevation << " mode " << int(mode)
                                                 << " grey " << (scene == &grey));
                 RenderStats longerStats, cyclicStats;
-                ShearWarpRenderer alongLonger(unfilled), inCyclicOrder(cyclic);
+                TunedShearWarp alongLonger(unfilled), inCyclicOrder(cyclic);
                 const Image a = renderWith(alongLonger, *scene, camera, settings, &longerStats);
                 const Image b = renderWith(inCyclicOrder, *scene, camera, settings, &cyclicStats);
                 ASSERT_NE(cyclicStats.extra.at("shear_i"), 0.0);
@@ -984,7 +995,7 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
         const Camera camera = orbitCamera(cropped.volume().geometry(), azimuth, elevation);
         SCOPED_TRACE(testing::Message() << "cropped, az " << azimuth << " el " << elevation);
         RenderStats longerStats, cyclicStats;
-        ShearWarpRenderer alongLonger(unfilled), inCyclicOrder(cyclic);
+        TunedShearWarp alongLonger(unfilled), inCyclicOrder(cyclic);
         const Image a = renderWith(alongLonger, cropped, camera, settings, &longerStats);
         const Image b = renderWith(inCyclicOrder, cropped, camera, settings, &cyclicStats);
         const int principal = int(longerStats.extra.at("principal_axis"));
@@ -999,11 +1010,11 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
 }
 
 TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
-    // Rows composite four pixels at a time (ShearWarpOptions::compositeFourPixels), whether they read two shaded
+    // Rows composite four pixels at a time (Tuning::compositeFourPixels), whether they read two shaded
     // scanlines or one in a single pass, with the opacity correction, transmittance and opaque test four wide: the
     // same float operations per pixel, so the image and the counts are those of one pixel at a time, bit for bit. In
     // colour and in grey (whose voxels are shaded in pairs).
-    ShearWarpOptions oneAtATime;
+    Tuning oneAtATime;
     oneAtATime.compositeFourPixels = false;
     for (const std::vector<Scene>& scenes : {signalAndBallScenes(), greyScenes()})
         for (const Scene& scene : scenes) {
@@ -1014,10 +1025,10 @@ TEST(ShearWarpRenderer, FourPixelCompositingIsOnePixelAtATime) {
 
 TEST(ShearWarpRenderer, FourPixelWarpIsOnePixelAtATime) {
     // A grey scene's warp filters and writes four final pixels at a time where final rows cross intermediate rows
-    // obliquely (ShearWarpOptions::warpFourPixels): the same float operations per pixel, so both targets are one pixel
+    // obliquely (Tuning::warpFourPixels): the same float operations per pixel, so both targets are one pixel
     // at a time's, bit for bit. Rows of 64 pixels leave a remainder, and the grey background of 0.25 shows through
     // the footprints' edges.
-    ShearWarpOptions oneAtATime;
+    Tuning oneAtATime;
     oneAtATime.warpFourPixels = false;
     for (const Scene& scene : greyScenes()) {
         expectDefaultOptionsGive(scene, oneAtATime, allViews());
@@ -1030,15 +1041,15 @@ TEST(ShearWarpRenderer, FourPixelWarpIsOnePixelAtATime) {
         settings.width = 509;
         settings.height = 431;
         const Camera camera = orbitCamera(scene.volume().geometry(), 25.0, -12.0);
-        ShearWarpRenderer four, single(oneAtATime);
+        TunedShearWarp four, single(oneAtATime);
         EXPECT_EQ(
             compareImages(renderWith(four, onGrey, camera, settings), renderWith(single, onGrey, camera, settings))
                 .maxAbs,
             0.0);
         RenderStats stats;
         Rgba8Image a, b;
-        four.renderInto(onGrey, camera, settings, stats, a);
-        single.renderInto(onGrey, camera, settings, stats, b);
+        shearwarp::renderInto(four, onGrey, camera, settings, stats, a);
+        shearwarp::renderInto(single, onGrey, camera, settings, stats, b);
         EXPECT_EQ(a.pixels, b.pixels);
         EXPECT_EQ(stats.extra.at("grey_intermediate"), 1.0);
     }
@@ -1046,11 +1057,11 @@ TEST(ShearWarpRenderer, FourPixelWarpIsOnePixelAtATime) {
 
 TEST(ShearWarpRenderer, WarpOfTheOccupiedBoxIsTheWholeWarp) {
     // Parallel projections filter only the final pixels whose footprint meets the box of intermediate pixels that a
-    // non-transparent voxel reached (ShearWarpOptions::warpOccupiedBox); the others get the background, which is what
+    // non-transparent voxel reached (Tuning::warpOccupiedBox); the others get the background, which is what
     // the filter gives an empty footprint: both targets and the counts are the whole warp's, bit for bit, in colour
     // and in grey (over a background of 0.25), about a volume axis and with both shears. The ball fills 0.8 of its
     // box, so that fewer pixels are filtered at every view (TransparentTfGivesExactlyTheBackground: none at all).
-    ShearWarpOptions whole;
+    Tuning whole;
     whole.warpOccupiedBox = false;
     for (const std::vector<Scene>& scenes : {signalAndBallScenes(), greyScenes()})
         for (std::size_t n = 0; n < scenes.size(); ++n) {
@@ -1065,7 +1076,7 @@ TEST(ShearWarpRenderer, WarpOfTheOccupiedBoxIsTheWholeWarp) {
 
 TEST(ShearWarpRenderer, Avx2KernelsRenderTheBaselineImage) {
     // Where the CPU has AVX2 (and GCC on x86-64 built them), the compositing kernels compiled for it
-    // (ShearWarpOptions::avx2Kernels) run the baseline's float operations, VEX-encoded: the same image in both
+    // (Tuning::avx2Kernels) run the baseline's float operations, VEX-encoded: the same image in both
     // targets and the same counts, bit for bit, in colour and in grey, with both shears and about a volume axis, and
     // in perspective (the per-sample path).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
@@ -1073,7 +1084,7 @@ TEST(ShearWarpRenderer, Avx2KernelsRenderTheBaselineImage) {
 #else
     const double hasAvx2 = 0.0;
 #endif
-    ShearWarpOptions baselineKernels;
+    Tuning baselineKernels;
     baselineKernels.avx2Kernels = false;
     auto tookEach = [hasAvx2](const RenderStats& byDefault, const RenderStats& baseline) {
         EXPECT_EQ(byDefault.extra.at("avx2_kernels"), hasAvx2);
@@ -1087,7 +1098,7 @@ TEST(ShearWarpRenderer, Avx2KernelsRenderTheBaselineImage) {
             expectDefaultOptionsGive(scene, baselineKernels, allViews(), tookEach);
             Camera camera = orbitCamera(scene.volume().geometry(), 25.0, -12.0);
             camera.projection = Projection::Perspective;
-            ShearWarpRenderer byDefault, baseline(baselineKernels);
+            TunedShearWarp byDefault, baseline(baselineKernels);
             RenderStats a, b;
             EXPECT_EQ(compareImages(renderWith(byDefault, scene, camera, settings, &a),
                                     renderWith(baseline, scene, camera, settings, &b))
@@ -1114,11 +1125,11 @@ std::vector<Scene> greyScenes() {
 }
 
 TEST(ShearWarpRenderer, GreyIntermediateIsTheColourPath) {
-    // A grey scene composites and warps luminance and opacity only (ShearWarpOptions::greyIntermediate), through the
+    // A grey scene composites and warps luminance and opacity only (Tuning::greyIntermediate), through the
     // same float operations per channel as the colour pixels: the image (both targets) and the counts are the colour
     // path's, bit for bit. Views sheared along both axes (rows read two scanlines: paired shading and four-pixel
     // compositing) and about a volume axis (kAxisViews).
-    ShearWarpOptions colour;
+    Tuning colour;
     colour.greyIntermediate = false;
     auto tookGreyPath = [](const RenderStats& grey, const RenderStats& inColour) {
         EXPECT_EQ(grey.extra.at("grey_intermediate"), 1.0);
@@ -1363,15 +1374,15 @@ TEST(ShearWarpRenderer, SkipsTransparentAndOccludedWorkWithoutChangingTheImage) 
     EXPECT_EQ(stats.samplesSkipped,
               std::uint64_t(stats.extra.at("skipped_transparent") + stats.extra.at("skipped_occluded")));
     // With links disabled (never opaque), the image differs by at most what the opacity threshold allows.
-    ShearWarpOptions noLinks;
+    Tuning noLinks;
     noLinks.opaqueAlpha = 2.0;
-    ShearWarpRenderer plain(noLinks);
+    TunedShearWarp plain(noLinks);
     RenderStats plainStats;
     const Image reference = renderWith(plain, scene, camera, settings, &plainStats);
     EXPECT_EQ(plainStats.extra.at("skipped_occluded"), 0.0);
     EXPECT_GT(plainStats.samplesTaken, stats.samplesTaken);
     // 1 - opaqueAlpha of the brightest shaded colour (ambient + diffuse + specular = 1.2).
-    EXPECT_LE(compareImages(image, reference).maxAbs, (1.0 - ShearWarpOptions{}.opaqueAlpha) * 1.2 + 1e-6);
+    EXPECT_LE(compareImages(image, reference).maxAbs, (1.0 - Tuning{}.opaqueAlpha) * 1.2 + 1e-6);
     // Rows that read two scanlines too (elevation 25: sheared along both axes), in colour and grey: with no pixel
     // opaque, every pixel a voxel reaches is sampled, none counted as occluded.
     camera.elevationDegrees = 25;
@@ -1418,7 +1429,7 @@ TEST(RleVolume, SlicesRecordTheExtentOfTheirVoxels) {
 }
 
 TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
-    // Stripes along z, two voxels on and three off. With gaps of up to three voxels filled (ShearWarpOptions::
+    // Stripes along z, two voxels on and three off. With gaps of up to three voxels filled (Tuning::
     // maxFilledGap), a head-on view's copy (principal axis y, scanlines along z) has one non-transparent run per
     // padded scanline: 3 runs a scanline (transparent, non-transparent, transparent) instead of one per stripe; with
     // gaps of up to two, the runs of none. At every view, parallel and perspective, in colour and grey, with and
@@ -1433,7 +1444,7 @@ TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
     std::vector<Scene> scenes = signalAndBallScenes();
     scenes.push_back(Scene(volume, tf));
     scenes.push_back(greyed(scenes.back()));
-    ShearWarpOptions unfilled, shorter, upToThree;
+    Tuning unfilled, shorter, upToThree;
     unfilled.maxFilledGap = 0;
     shorter.maxFilledGap = 2;
     upToThree.maxFilledGap = 3;
@@ -1443,7 +1454,7 @@ TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
     {
         const Camera headOn = orbitCamera(g, 0.0, 0.0);
         RenderStats none, two, three;
-        ShearWarpRenderer a(unfilled), b(shorter), c(upToThree);
+        TunedShearWarp a(unfilled), b(shorter), c(upToThree);
         renderWith(a, scenes[2], headOn, settings, &none);
         renderWith(b, scenes[2], headOn, settings, &two);
         renderWith(c, scenes[2], headOn, settings, &three);
@@ -1469,7 +1480,7 @@ TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
                                                     << (projection == Projection::Perspective) << " terminate "
                                                     << terminate);
                     RenderStats unfilledStats, filledStats;
-                    ShearWarpRenderer plain(unfilled), filled;
+                    TunedShearWarp plain(unfilled), filled;
                     const Image a = renderWith(plain, scene, camera, settings, &unfilledStats);
                     const Image b = renderWith(filled, scene, camera, settings, &filledStats);
                     EXPECT_EQ(compareImages(a, b).maxAbs, 0.0);
@@ -1480,17 +1491,17 @@ TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
                               unfilledStats.samplesTaken + unfilledStats.samplesSkipped);
                     filledViews += filledStats.extra.at("rle_runs") < unfilledStats.extra.at("rle_runs");
                     Rgba8Image aBytes, bBytes;
-                    plain.renderInto(scene, camera, settings, unfilledStats, aBytes);
-                    filled.renderInto(scene, camera, settings, filledStats, bBytes);
+                    shearwarp::renderInto(plain, scene, camera, settings, unfilledStats, aBytes);
+                    shearwarp::renderInto(filled, scene, camera, settings, filledStats, bBytes);
                     EXPECT_EQ(aBytes.pixels, bBytes.pixels);
                 }
             }
         }
     }
     EXPECT_GT(filledViews, 20);
-    ShearWarpOptions bad;
+    Tuning bad;
     bad.maxFilledGap = -1;
-    EXPECT_THROW(ShearWarpRenderer{bad}, UsageError);
+    EXPECT_THROW(TunedShearWarp{bad}, UsageError);
 }
 
 // --- Transfer-function changes and camera moves ---------------------------------------------------------------

@@ -1,5 +1,7 @@
 # volscope_render_shearwarp: software shear-warp after Lacroute & Levoy (SIGGRAPH 1994). CPU only, no OpenGL.
 add_library(volscope_render_shearwarp STATIC
+  kernels/composite_avx2.cpp
+  kernels/composite_sse2.cpp
   rle_volume.cpp
   shear_warp_factorization.cpp
   shear_warp_renderer.cpp

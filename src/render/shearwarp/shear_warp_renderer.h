@@ -25,7 +25,8 @@
 //    where final rows run along intermediate rows or columns: one lerp a pixel along a line lerped once; a grey
 //    scene's elsewhere four final pixels at a time).
 // A grey scene (every colour of the TF, the lights and the background grey) composites and warps luminance and opacity
-// only, as VolPack's grey pixels do (ShearWarpOptions::greyIntermediate): the colour path's image, bit for bit.
+// only, as VolPack's grey pixels do (internal/tuning.h, Tuning::greyIntermediate): the colour path's image, bit for
+// bit.
 //
 // Differences from the reference ray caster, all inherent to the method: voxels are classified and shaded before
 // interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
@@ -47,7 +48,6 @@
 // transfer-function change).
 #pragma once
 
-#include <cstdint>
 #include <memory>
 #include <string_view>
 #include <vector>
@@ -59,71 +59,20 @@
 
 namespace volscope {
 
+namespace shearwarp {
+struct Tuning;        // internal/tuning.h: the speed-ups' switches, for tests and benchmarks
+struct Rgba8Image;    // internal/tuning.h: the 8-bit target of the VolPack comparison
+struct Intermediate;  // composite.h
+struct ShadeEntry;    // composite.h
+struct PixelBox;      // composite.h
+class RendererAccess;
+}  // namespace shearwarp
+
 struct ShearWarpOptions {
     // Voxels with opacity (per unitDistance) at or below this are transparent: not stored, never sampled. 0 skips
     // only voxels that cannot contribute at all. In [0, 1) (the constructor throws UsageError otherwise); the CLI's
     // `render --opacity-threshold`.
     double transparentAlpha = 0.0;
-    // A gap of at most this many transparent voxels between two non-transparent runs of a voxel scanline is encoded as
-    // zero voxels inside one run (RleVolume): their samples are the transparent voxels', bit for bit, and a few of
-    // them cost less than a run's end and the next one's start. The CT head's bone ramp at five views with both
-    // shears: 13% more samples, 12% fewer runs, the frame 1.06-1.09x faster on one thread (8 and 32 paid less; views
-    // about a volume axis unchanged; docs/BENCHMARKS.md). 0: every transparent voxel is skipped (for tests to
-    // compare). Stats: the zero voxels are stored (rle_voxels) and sampled (samplesTaken) like the others.
-    int maxFilledGap = 16;
-    // An intermediate pixel whose opacity reaches this is opaque and skipped from then on (unless the settings ask
-    // for early termination at their own threshold). What is left unseen changes a pixel by at most 1 - this times
-    // the brightest shaded colour: 1e-3, a quarter of an 8-bit level.
-    double opaqueAlpha = 0.999;
-    // Parallel projections: shade and i-interpolate each voxel scanline once per slice and reuse it for the two
-    // intermediate rows that read it. false: the per-sample path perspective views take (for tests to compare).
-    bool shadeScanlinesOnce = true;
-    // Those rows composite four pixels at a time where four in a row are not opaque, bit for bit what one at a time
-    // gives. false: one at a time (for tests to compare).
-    bool compositeFourPixels = true;
-    // A parallel view sheared along one in-slice axis only (a view about the other one) takes its voxel scanlines
-    // along the sheared axis, so that every intermediate row falls on one scanline and is shaded and composited in
-    // one pass (factorizeView's ScanlineRule::alongOnlyShear; the first such view of an order of the axes encodes its
-    // own RLE copy). false: scanlines along the axis after the principal one, cyclically (for tests to compare).
-    bool scanlinesAlongShear = true;
-    // A parallel view sheared along both in-slice axes takes its scanlines along the slice's longer axis
-    // (ScanlineRule::alongLongerAxis; the first such view of an order of the axes encodes its own RLE copy, as above).
-    // The CT head (256 x 256 x 108 voxels) at such views with principal axis y: scanlines along x (256) instead of z
-    // (108), 15% fewer runs for the same voxels, the frame 1.02-1.10x faster on one thread: the composite
-    // 1.01-1.05x, the warp 1.03-1.56x, its final rows then running along intermediate rows (two runs of
-    // `shearwarp_profile --compare`, docs/BENCHMARKS.md). false: the cyclic order there (for tests to compare).
-    bool scanlinesAlongLongerAxis = true;
-    // A grey scene (every colour of the TF grey, grey lights or no shading, a grey background) composites and warps
-    // luminance and opacity only, two floats a pixel instead of four, where the scanlines are shaded once: each
-    // channel through the same float operations as the colour path's, so the image is that path's, bit for bit. Its
-    // scanlines are shaded two voxels at a time, both voxels' luminance and opacity in one register, and composited
-    // two pixels to a register. false: colour pixels (for tests to compare). Stats: extra "grey_intermediate".
-    bool greyIntermediate = true;
-    // That grey scene's warp, where final rows cross intermediate rows obliquely, filters and writes four final pixels
-    // at a time, bit for bit what one at a time gives. false: one at a time (for tests to compare).
-    bool warpFourPixels = true;
-    // Parallel projections filter only the final pixels whose footprint meets the bounding box of the intermediate
-    // pixels that a non-transparent voxel reached; the others see empty pixels only, and get the background, as the
-    // filter would give them. The CT head's bone ramp at four views with both shears: 56-69% of the pixels the whole
-    // intermediate image covers; at three of them the warp 1.22-1.42x and the frame 1.03-1.05x as fast (head-on: 91%,
-    // the frame unchanged; docs/BENCHMARKS.md). false: the whole intermediate image (for tests to compare). Stats:
-    // extra "warped_pixels", the final pixels filtered.
-    bool warpOccupiedBox = true;
-    // Composite with the kernels compiled for AVX2 where the CPU has it (GCC on x86-64): the same float operations as
-    // the baseline's (SSE2), so the same image, bit for bit, in fewer instructions; the frame 1.01-1.02x as fast at
-    // four views of the CT head (docs/BENCHMARKS.md). false: the baseline kernels (for tests to compare). Stats:
-    // extra "avx2_kernels".
-    bool avx2Kernels = true;
-};
-
-// An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a
-// viewer uploads as a texture, and what VolPack writes (1 or 3 bytes a pixel). Each channel is 255 x of the Image
-// the same render gives, rounded to nearest (ties to even, in float: io's writers' lround can differ by a level at a
-// tie). 4 bytes a pixel against an Image's 32: the warp writes 1 MB, not 8, at 512^2.
-struct Rgba8Image {
-    int width = 0;
-    int height = 0;
-    std::vector<std::uint32_t> pixels;
 };
 
 class ShearWarpRenderer : public Renderer {
@@ -139,38 +88,45 @@ public:
     // which spares an interactive caller the allocation and clearing of 32 bytes a pixel every frame.
     void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
                     Image& image) override;
-    // The same image quantized to 8 bits, written directly by the warp (its storage reused likewise).
-    void renderInto(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
-                    Rgba8Image& image);
 
     // The factorization of the last render.
     const ShearWarpFactorization& lastFactorization() const { return factorization_; }
 
-    struct Intermediate;  // the intermediate image (public for the compositing code's use only)
-    struct ShadeEntry;    // a colour shading table's entry (likewise)
-
 private:
+    friend class shearwarp::RendererAccess;  // the test hook and the 8-bit target (internal/tuning.h)
+    struct CompositeResult;
+
     template <class Target>
     void renderTarget(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats,
                       Target& image);
+    // The steps of a composite frame, in order.
+    RleVolume& classifyAndEncode(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                 int threads, RenderStats& stats);
+    void updateShadeTable(const Scene& scene, const Camera& camera, int threads);
+    void updateOpacityCorrection(double sampleSpacingMm, double unitDistance);
+    CompositeResult composite(const Scene& scene, const RenderSettings& settings, const RleVolume& rle, int threads);
+    template <class Target>
+    std::uint64_t warp(const Scene& scene, const RenderSettings& settings, const CompositeResult& composited,
+                       int threads, Target& image);
     void renderReduction(const Scene& scene, const Camera& camera, const RenderSettings& settings, int threads,
                          RenderStats& stats, Image& image);
 
     ShearWarpOptions options_;
+    std::unique_ptr<shearwarp::Tuning> tuning_;
     std::weak_ptr<const Volume> volume_;
     ClassifiedVolume classified_;
     // One copy per order of the axes (copyFor: the principal axis, and whether i and j are swapped).
     RleVolume rle_[6];
     ShearWarpFactorization factorization_;
-    std::vector<ShadeEntry> shadeTable_;
-    // With grey lights (the usual white headlight) the table is two floats a normal (131 KB, in L2) instead of eight.
+    std::vector<shearwarp::ShadeEntry> shadeTable_;
+    // With grey lights (the usual white headlight) the table is two floats a normal instead of eight.
     std::vector<float> greyShadeTable_;
     bool greyLights_ = false;
     std::vector<double> shadeKey_;
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;
-    std::unique_ptr<Intermediate> intermediate_;  // kept from frame to frame for its storage
-    ValueSlices values_[6];                        // Mip, MinIp, Average: the values per order of the axes
+    std::unique_ptr<shearwarp::Intermediate> intermediate_;  // kept from frame to frame for its storage
+    ValueSlices values_[6];                                   // Mip, MinIp, Average: the values per order of the axes
     std::unique_ptr<ReducedImage> reduced_;
 };
 

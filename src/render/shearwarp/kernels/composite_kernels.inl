@@ -1,43 +1,12 @@
-// The compositing kernels of the shear-warp renderer (Lacroute & Levoy 1994, section 4): classified voxels shaded
-// and composited front to back into the intermediate image, skipping transparent runs and opaque pixels. Included
-// twice by shear_warp_renderer.cpp, into namespace `baseline` and, compiled for AVX2, into `avx2`: everything here
-// is internal to that file, and sees its types (V4, V2, FrameContext, Intermediate, Counters, PixelBox) and helpers.
-// The entry is compositeBand.
+// The fast compositing kernels of the shear-warp renderer (Lacroute & Levoy 1994, section 4), for parallel
+// projections: each voxel scanline shaded and interpolated along i once per slice and reused by the two intermediate
+// rows that read it, rows on voxel scanlines shaded and composited in one pass, four pixels at a time, and grey scenes
+// in luminance and opacity only. Each gives the image of the readable path's operations (compositeSample, and
+// ../composite_per_sample.inl), bit for bit where the tests say so.
 //
-// No include guard, on purpose.
-
-// The premultiplied colour and opacity of a classified voxel, in [0, 1].
-inline V4 premultipliedColor(const ClassifiedVoxel* v) {
-#if defined(__SSE2__)
-    // Widen to 32 bits and convert: three instructions, where the generic conversion goes through scalars.
-    const __m128i q = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v->premultiplied));
-    return V4(_mm_cvtepi32_ps(_mm_unpacklo_epi16(q, _mm_setzero_si128()))) * splat(kClassifiedScale);
-#else
-    V4u16 q;
-    std::memcpy(&q, v->premultiplied, sizeof q);
-    return __builtin_convertvector(q, V4) * splat(kClassifiedScale);
-#endif
-}
-
-template <class Shade>
-inline V4 shadeVoxel(const ClassifiedVoxel* v, const Shade* table) {
-    const V4 c = premultipliedColor(v);
-    const Shade& e = table[v->normal];
-    return c * e.a + splat(c[3]) * e.s;
-}
-
-// Grey lights: shaded rgb = premultiplied rgb * a + alpha * s, alpha unchanged.
-struct GreyShade {
-    float a, s;
-};
-template <>
-inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table) {
-    const V4 c = premultipliedColor(v);
-    const GreyShade e = table[v->normal];
-    V4 r = c * splat(e.a) + splat(c[3] * e.s);
-    r[3] = c[3];
-    return r;
-}
+// Included by each kernel set (composite_sse2.cpp, composite_avx2.cpp) inside its namespace, after
+// ../composite_per_sample.inl, whose shading and slice setup it uses. The entry is compositeBand. No include guard,
+// on purpose.
 
 // A grey voxel (r = g = b) shaded as a grey pixel: shadeVoxel<GreyShade>'s r and alpha, by the same operations.
 inline V2 shadeLuminance(const ClassifiedVoxel* v, const GreyShade* table) {
@@ -75,176 +44,11 @@ inline V4 shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table) {
 #endif
 }
 
-// Corrected / uncorrected opacity for a sample of opacity alpha > 0 at spacing ratio d, computed exactly. Out of line:
-// inlined into the compositing loops, its library calls cost them registers (10% more instructions a frame).
-__attribute__((noinline)) float exactCorrectionRatio(float alpha, double spacingRatio) {
-    return static_cast<float>(opacityCorrection(alpha, spacingRatio, 1.0) / alpha);
-}
-// The same for the lanes of `ratio` that `lanes` marks (bit n: lane n), from their opacities.
+// exactCorrectionRatio for the lanes of `ratio` that `lanes` marks (bit n: lane n), from their opacities.
 __attribute__((noinline)) V4 exactCorrectionRatios(V4 ratio, V4 alpha, int lanes, double spacingRatio) {
     for (int n = 0; n < 4; ++n)
         if (lanes >> n & 1) ratio[n] = exactCorrectionRatio(alpha[n], spacingRatio);
     return ratio;
-}
-
-// Corrected / uncorrected opacity for a sample of opacity alpha > 0 (parallel projections: one spacing a frame),
-// interpolated in the frame's table of (value, slope) pairs. RowCompositor::four computes it four wide, alike.
-inline float tableCorrectionRatio(const float* table, float alpha) {
-    const float x = alpha * kAlphaEntries;
-    const int e = std::min(static_cast<int>(x), kAlphaEntries - 1);
-    return table[2 * e] + (x - e) * table[2 * e + 1];
-}
-// The same, exact from kExactCorrectionFrom up (FrameContext::exactNearOpaque frames).
-inline float nearOpaqueCorrectionRatio(const float* table, double spacingRatio, float alpha) {
-    if (alpha >= kExactCorrectionFrom) [[unlikely]] return exactCorrectionRatio(alpha, spacingRatio);
-    return tableCorrectionRatio(table, alpha);
-}
-
-// Finds the first pixel at or after u that is not opaque, compressing the path of links on the way.
-inline int skipOpaque(std::int32_t* links, int u) {
-    if (links[u] == 0) return u;
-    int v = u + links[u];
-    if (links[v] == 0) return v;  // one link: the path is as short as it gets
-    while (links[v] != 0) v += links[v];
-    while (links[u] != 0) {
-        const int next = u + links[u];
-        links[u] = v - u;
-        u = next;
-    }
-    return v;
-}
-
-// What compositeRow needs of slice k, computed once per slice and band.
-struct SliceSetup {
-    const RleSlice* rle = nullptr;
-    double scale = 1.0;
-    glm::dvec2 offset{0.0};
-    int uFirst = 0, uLast = -1;
-    // Parallel projections: floor(i(u)) = u + iShift, frac(i(u)) = fi.
-    int iShift = 0;
-    float fi = 0.0f;
-    double thickness = 1.0;  // slices' worth of ray a sample stands for (ShearWarpFactorization::firstSliceThickness)
-};
-
-SliceSetup setupSlice(const FrameContext& c, int k) {
-    const ShearWarpFactorization& f = *c.f;
-    SliceSetup s;
-    s.rle = &c.rle->slice(k);
-    s.scale = f.sliceScale(k);
-    s.offset = f.sliceOffset(k);
-    s.uFirst = std::max(0, static_cast<int>(std::ceil(s.scale * c.boxMin.x + s.offset.x)));
-    s.uLast = std::min(c.width - 1, static_cast<int>(std::floor(s.scale * c.boxMax.x + s.offset.x)));
-    const double negOffset = -s.offset.x;
-    s.iShift = static_cast<int>(std::floor(negOffset));
-    s.fi = static_cast<float>(negOffset - s.iShift);
-    if (k == f.firstSlice) s.thickness = f.firstSliceThickness;
-    return s;
-}
-
-// Composites slice k into row w of the intermediate image. kParallel: slice scale 1, weights constant per slice.
-template <bool kParallel, class Shade>
-void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& image, int w, Counters& counters) {
-    const ShearWarpFactorization& f = *c.f;
-    if (s.uFirst > s.uLast) return;
-    const double scale = s.scale;
-    const glm::dvec2 offset = s.offset;
-    const double j = (w - offset.y) / scale;
-    if (!(j >= c.boxMin.y && j <= c.boxMax.y)) return;
-    const int nj = f.dims.y;
-    const int j0 = std::clamp(static_cast<int>(std::floor(j)), -1, nj - 1);
-    const RleSlice& slice = *s.rle;
-    // Two scanlines with one (transparent) run each: nothing to do on this row.
-    if (slice.runStart[j0 + 2] - slice.runStart[j0 + 1] == 1 && slice.runStart[j0 + 3] - slice.runStart[j0 + 2] == 1) {
-        counters.transparent += s.uLast - s.uFirst + 1;
-        return;
-    }
-    const float fj = static_cast<float>(j - j0);
-    const int uFirst = s.uFirst, uLast = s.uLast;
-
-    RunCursor a, b;
-    a.init(slice, j0 + 1);
-    b.init(slice, j0 + 2);
-    const Shade* table = static_cast<const Shade*>(c.shade);
-    V4* row = image.row<V4>(w);
-    std::int32_t* links = image.links.data() + std::size_t(w) * (c.width + 1);
-
-    const int iShift = s.iShift;
-    const float fiConst = s.fi;
-    const float w11c = fiConst * fj, w01c = fiConst - w11c, w10c = fj - w11c, w00c = 1.0f - fiConst - fj + w11c;
-
-    int u = uFirst;
-    while (u <= uLast) {
-        const int next = skipOpaque(links, u);
-        if (next != u) {
-            counters.occluded += std::min(next, uLast + 1) - u;
-            u = next;
-            if (u > uLast) break;
-        }
-        int p0;
-        float fi;
-        if constexpr (kParallel) {
-            p0 = u + iShift + 1;
-            fi = fiConst;
-        } else {
-            const double i = (u - offset.x) / scale;
-            const int i0 = static_cast<int>(std::floor(i));
-            p0 = std::clamp(i0, -1, f.dims.x - 1) + 1;
-            fi = static_cast<float>(i - (p0 - 1));
-        }
-        const ClassifiedVoxel *a0, *a1, *b0, *b1;
-        a.pair(p0, a0, a1);
-        b.pair(p0, b0, b1);
-        if (!(a0 || a1 || b0 || b1)) {
-            // Both scanlines are transparent from p0 to their runs' ends (p0's runs, or when p0 + 1 starts the next
-            // run, that one's): the next pixel that can see a voxel has p0 + 1 at the nearer end.
-            auto transparentEnd = [p0](const RunCursor& r) {
-                if (p0 + 1 < r.end) return r.end;
-                RunCursor next = r;
-                next.at(p0 + 1);
-                return next.end;
-            };
-            const int nextP = std::min(transparentEnd(a), transparentEnd(b));
-            int nextU;
-            if constexpr (kParallel) {
-                nextU = nextP - 2 - iShift;
-            } else {
-                const double target = scale * (nextP - 2) + offset.x;
-                nextU = target > double(INT_MAX / 2) ? INT_MAX / 2 : static_cast<int>(std::ceil(target));
-            }
-            nextU = std::max(nextU, u + 1);
-            counters.transparent += std::min(nextU, uLast + 1) - u;
-            u = nextU;
-            continue;
-        }
-        float w00 = w00c, w01 = w01c, w10 = w10c, w11 = w11c;
-        if constexpr (!kParallel) {
-            w11 = fi * fj;
-            w01 = fi - w11;
-            w10 = fj - w11;
-            w00 = 1.0f - fi - fj + w11;
-        }
-        V4 sample = splat(0.0f);
-        if (a0) sample += splat(w00) * shadeVoxel(a0, table);
-        if (a1) sample += splat(w01) * shadeVoxel(a1, table);
-        if (b0) sample += splat(w10) * shadeVoxel(b0, table);
-        if (b1) sample += splat(w11) * shadeVoxel(b1, table);
-        ++counters.taken;
-        const float alpha = sample[3];
-        if (alpha > 0.0f) {
-            float ratio;
-            if constexpr (kParallel) {
-                ratio = c.exactNearOpaque ? nearOpaqueCorrectionRatio(c.alphaCorrection, c.spacingRatio, alpha)
-                                          : tableCorrectionRatio(c.alphaCorrection, alpha);
-            } else {
-                const double spacing = f.sampleSpacingMmAt(u, w) * s.thickness;
-                ratio = static_cast<float>(opacityCorrection(alpha, spacing, c.unitDistance) / alpha);
-            }
-            V4& pixel = row[u];
-            pixel += splat((1.0f - pixel[3]) * ratio) * sample;
-            links[u] = pixel[3] >= c.opaqueAlpha;  // 0 until now; no branch on the sample (see markOpaque)
-        }
-        ++u;
-    }
 }
 
 // --- Parallel projections: each voxel scanline shaded once per slice ------------------------------------------
@@ -432,7 +236,7 @@ struct RowCompositor {
         const float ratio = kExactNearOpaque ? nearOpaqueCorrectionRatio(alphaCorrection, spacingRatio, alpha)
                                              : tableCorrectionRatio(alphaCorrection, alpha);
         P& pixel = row[u];
-        pixel += splatTo<P>((1.0f - alphaOf(pixel)) * ratio) * sample;
+        compositeSample(pixel, sample, ratio);
         links[u] = alphaOf(pixel) >= opaqueAlpha;  // 0 until now: u is not opaque
     }
     // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
@@ -806,26 +610,11 @@ void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int
 }
 
 // Composites every slice into rows [w0, w1) of the intermediate image: parallel projections that shade scanlines
-// once (`scanlines`), in grey pixels (`greyIntermediate`) or colour ones, the others per sample.
-void compositeBand(const FrameContext& c, Intermediate& image, int w0, int w1, bool scanlines, bool greyIntermediate,
-                   bool grey, Counters& counters) {
-    using ShadeEntry = ShearWarpRenderer::ShadeEntry;
-    const ShearWarpFactorization& f = *c.f;
-    if (scanlines) {
-        if (greyIntermediate) compositeBandSlices<GreyShade, V2>(c, image, w0, w1, counters);
-        else if (grey) compositeBandSlices<GreyShade, V4>(c, image, w0, w1, counters);
-        else compositeBandSlices<ShadeEntry, V4>(c, image, w0, w1, counters);
-        return;
-    }
-    for (int n = 0; n < f.sliceCount; ++n) {
-        const SliceSetup slice = setupSlice(c, f.firstSlice + n * f.sliceStep);
-        for (int w = w0; w < w1; ++w) {
-            if (f.perspective)
-                grey ? compositeRow<false, GreyShade>(c, slice, image, w, counters)
-                     : compositeRow<false, ShadeEntry>(c, slice, image, w, counters);
-            else
-                grey ? compositeRow<true, GreyShade>(c, slice, image, w, counters)
-                     : compositeRow<true, ShadeEntry>(c, slice, image, w, counters);
-        }
-    }
+// once, in grey pixels or colour ones; the others sample by sample (composite_per_sample.inl).
+void compositeBand(const FrameContext& c, Intermediate& image, int w0, int w1, const CompositePath& path,
+                   Counters& counters) {
+    if (!path.scanlines) return compositeBandPerSample(c, image, w0, w1, path.greyLights, counters);
+    if (path.greyIntermediate) compositeBandSlices<GreyShade, V2>(c, image, w0, w1, counters);
+    else if (path.greyLights) compositeBandSlices<GreyShade, V4>(c, image, w0, w1, counters);
+    else compositeBandSlices<ShadeEntry, V4>(c, image, w0, w1, counters);
 }
