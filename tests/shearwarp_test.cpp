@@ -30,6 +30,7 @@
 #include "io/preset_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
+#include "render/shearwarp/composite.h"
 #include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/rle_volume.h"
 #include "render/shearwarp/shear_warp_renderer.h"
@@ -315,6 +316,48 @@ TEST(ShearWarpRenderer, UniformBoxMatchesBeerLambertWithinOneSliceRotated) {
     g.origin = {-4.0, 6.0, 1.5};
     g.direction = rotationMatrix({1.0, 2.0, 3.0}, 40.0);
     expectUniformBox(g);
+}
+
+TEST(ShearWarpComposite, CompositeSampleIsFrontToBackUnderWithCorrectedOpacity) {
+    // compositeSample (composite.h) is the compositing rule the per-sample path calls and the kernels' four-wide forms
+    // are held to (FourPixelCompositingIsOnePixelAtATime): each sample's premultiplied colour scaled to its opacity
+    // corrected for the slice spacing (core/optics.h's opacityCorrection), composited under the pixel as FrontToBack
+    // does. In float, within a few ulps of the double accumulation; a grey pixel's channels are a colour pixel's, bit
+    // for bit; and a sample of zero opacity (zero in every channel) leaves the pixel exactly as it was, whatever the
+    // ratio, which the kernels rely on to composite without a branch.
+    using shearwarp::V2;
+    using shearwarp::V4;
+    const double spacing = 1.7, unitDistance = 1.2;
+    struct Sample {
+        glm::dvec3 rgb;
+        double alpha;
+    };
+    const Sample samples[] = {{{0.9, 0.2, 0.1}, 0.3}, {{0.1, 0.8, 0.4}, 0.55}, {{0.5, 0.5, 0.5}, 0.0},
+                              {{0.3, 0.6, 0.9}, 0.97}, {{1.0, 1.0, 1.0}, 0.02}};
+    V4 pixel = shearwarp::splat(0.0f);
+    V2 grey{0.0f, 0.0f};
+    FrontToBack expected;
+    for (const Sample& s : samples) {
+        const V4 premultiplied{float(s.rgb.r * s.alpha), float(s.rgb.g * s.alpha), float(s.rgb.b * s.alpha),
+                               float(s.alpha)};
+        const double corrected = opacityCorrection(float(s.alpha), spacing, unitDistance);
+        // The readable path's ratio (composite_per_sample.inl); for a transparent sample, the table's limit at 0.
+        const float ratio = s.alpha > 0.0 ? float(corrected / float(s.alpha)) : float(spacing / unitDistance);
+        const V4 before = pixel;
+        shearwarp::compositeSample(pixel, premultiplied, ratio);
+        shearwarp::compositeSample(grey, V2{premultiplied[0], premultiplied[3]}, ratio);
+        if (s.alpha > 0.0) {
+            const glm::dvec3 rgb = glm::dvec3(premultiplied[0], premultiplied[1], premultiplied[2]) / double(s.alpha);
+            expected.add(premultiply(rgb, corrected));
+        } else {
+            for (int ch = 0; ch < 4; ++ch) EXPECT_EQ(pixel[ch], before[ch]);
+        }
+        EXPECT_EQ(grey[0], pixel[0]);
+        EXPECT_EQ(grey[1], pixel[3]);
+        for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(pixel[ch], expected.color[ch], 1e-6) << "channel " << ch;
+        EXPECT_NEAR(pixel[3], expected.alpha, 1e-6);
+    }
+    EXPECT_GT(pixel[3], 0.9f);
 }
 
 TEST(ShearWarpRenderer, OpacityCorrectionIsExactForNearlyOpaqueSamples) {
