@@ -83,7 +83,7 @@ inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table
 
 // Corrected / uncorrected opacity for a sample of opacity alpha > 0 at spacing ratio d, computed exactly. Out of line:
 // inlined into the compositing loops, its library calls cost them registers (docs/BENCHMARKS.md, "Shear-warp tuning
-// decisions").
+// decisions": exactCorrectionRatio).
 __attribute__((noinline)) float exactCorrectionRatio(float alpha, double spacingRatio) {
     return static_cast<float>(opacityCorrection(alpha, spacingRatio, 1.0) / alpha);
 }

@@ -56,29 +56,59 @@ double ShearWarpFactorization::sampleSpacingMmAt(double u, double w) const {
     return glm::length(worldFromObject * perSlice);
 }
 
-ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
-                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax,
-                                     const ScanlineRule& scanlines) {
-    VS_CHECK_GT(width, 0);
-    VS_CHECK_GT(height, 0);
-    ShearWarpFactorization f;
-    f.perspective = camera.projection == Projection::Perspective;
-    const glm::dmat4 worldFromIndex = geometry.worldFromIndex();
-    const glm::dmat4 indexFromWorld = geometry.indexFromWorld();
-    const glm::dmat4 viewFromWorld = camera.viewFromWorld();
-    const double far = camera.distance + geometry.diagonalLength() + 1.0;
-    const double near = f.perspective ? 1e-3 * camera.distance : -far;
-    f.imageFromIndex = imageFromView(camera, width, height, near, far) * viewFromWorld * worldFromIndex;
+namespace {
 
-    // Viewing direction in index space: for perspective, from the eye toward the centre of the box.
-    const glm::dvec3 eyeIndex = transformPoint(indexFromWorld, camera.eye());
+glm::dvec3 permuted(const ShearWarpFactorization& f, const glm::dvec3& v) {
+    return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]);
+}
+
+// M_shear, and the warp from it: M_shear without its translation gives the warp that finds what of the intermediate
+// plane is seen.
+glm::dmat4 shearMatrix(const ShearWarpFactorization& f, const glm::dvec2& t) {
+    // (i, j, k, 1) -> (i + s_i (k - kr) + t_i W, j + s_j (k - kr) + t_j W, k, W), W = 1 + s_w (k - kr).
+    glm::dmat4 m(1.0);
+    const double kr = f.referenceSlice, s_w = f.perspectiveCoefficient;
+    const glm::dvec4 rowW(0.0, 0.0, s_w, 1.0 - s_w * kr);
+    const glm::dvec4 rowU = glm::dvec4(1.0, 0.0, f.shearCoefficients.x, -f.shearCoefficients.x * kr) + t.x * rowW;
+    const glm::dvec4 rowV = glm::dvec4(0.0, 1.0, f.shearCoefficients.y, -f.shearCoefficients.y * kr) + t.y * rowW;
+    for (int col = 0; col < 4; ++col) {
+        m[col][0] = rowU[col];
+        m[col][1] = rowV[col];
+        m[col][2] = col == 2 ? 1.0 : 0.0;
+        m[col][3] = rowW[col];
+    }
+    return m;
+}
+glm::dmat4 warpFor(const ShearWarpFactorization& f, const glm::dmat4& shear) {
+    return f.imageFromIndex * glm::inverse(f.permutation) * glm::inverse(shear);
+}
+glm::dmat3 warp2D(const glm::dmat4& warp) {
+    glm::dmat3 m;
+    const int rows[3] = {0, 1, 3}, cols[3] = {0, 1, 3};
+    for (int col = 0; col < 3; ++col)
+        for (int row = 0; row < 3; ++row) m[col][row] = warp[cols[col]][rows[row]];
+    return m;
+}
+// The untranslated intermediate plane's positions of the final image's pixels.
+glm::dmat3 untranslatedFromImage(const ShearWarpFactorization& f) {
+    return glm::inverse(warp2D(warpFor(f, shearMatrix(f, glm::dvec2(0.0)))));
+}
+
+// The viewing direction in index space: for perspective from outside the box, from the eye toward its centre. From
+// inside, the box is all around the eye and only the slices ahead are drawn: the axis comes from the viewing direction
+// (the centre may even be behind the eye).
+glm::dvec3 viewDirection(const Camera& camera, const glm::dmat4& indexFromWorld, const glm::dvec3& eyeIndex,
+                         const glm::dvec3& boxMin, const glm::dvec3& boxMax) {
     const glm::dvec3 centerIndex = 0.5 * (boxMin + boxMax);
-    const glm::dvec3 forwardWorld = glm::dvec3(glm::inverse(viewFromWorld) * glm::dvec4(0, 0, -1, 0));
-    glm::dvec3 direction = glm::dvec3(indexFromWorld * glm::dvec4(forwardWorld, 0.0));
-    // Perspective from outside the box: toward its centre. From inside, the box is all around the eye and only the
-    // slices ahead are drawn: the axis comes from the viewing direction (the centre may even be behind the eye).
+    const glm::dvec3 forwardWorld = glm::dvec3(glm::inverse(camera.viewFromWorld()) * glm::dvec4(0, 0, -1, 0));
+    const glm::dvec3 direction = glm::dvec3(indexFromWorld * glm::dvec4(forwardWorld, 0.0));
     const bool eyeInBox = glm::all(glm::greaterThan(eyeIndex, boxMin)) && glm::all(glm::lessThan(eyeIndex, boxMax));
-    if (f.perspective && !eyeInBox) direction = centerIndex - eyeIndex;
+    return camera.projection == Projection::Perspective && !eyeInBox ? centerIndex - eyeIndex : direction;
+}
+
+// Step 1: the principal axis (k) and the order of the other two (i along the scanlines, j), and the permutation.
+void chooseAxes(ShearWarpFactorization& f, const glm::dvec3& direction, const VolumeGeometry& geometry,
+                const glm::dvec3& boxMin, const glm::dvec3& boxMax, const ScanlineRule& scanlines) {
     // Principal axis: the largest component of the direction in index space. Ties go to the lower axis, so the
     // choice is deterministic; the image is continuous across the switch either way.
     int c = 0;
@@ -101,19 +131,22 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     f.permutation = glm::dmat4(0.0);
     for (int r = 0; r < 3; ++r) f.permutation[f.axes[r]][r] = 1.0;
     f.permutation[3][3] = 1.0;
+    const glm::dmat4 worldFromIndex = geometry.worldFromIndex();
     for (int r = 0; r < 3; ++r) f.worldFromObject[r] = glm::dvec3(worldFromIndex[f.axes[r]]);
+}
 
-    auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
-    const glm::dvec3 d = permute(direction);
+// Step 2: the slices whose centres lie inside the box along k (and, in perspective, ahead of the eye), front to back.
+void chooseSlices(ShearWarpFactorization& f, const glm::dvec3& d, const glm::dvec3& eyeIndex, const glm::dvec3& boxMin,
+                  const glm::dvec3& boxMax) {
+    const int c = f.principalAxis;
     VS_CHECK(d.z != 0.0);
     f.sliceStep = d.z > 0.0 ? 1 : -1;
-    // Slices whose centres lie inside the box along k, front to back.
     const int kLo = std::max(0, static_cast<int>(std::ceil(boxMin[c]))),
               kHi = std::min(f.dims.z - 1, static_cast<int>(std::floor(boxMax[c])));
     int kFront = f.sliceStep > 0 ? kLo : kHi;
     int kBack = f.sliceStep > 0 ? kHi : kLo;
     if (f.perspective) {
-        f.eyeObject = permute(eyeIndex);
+        f.eyeObject = permuted(f, eyeIndex);
         // Only slices ahead of the eye.
         const double eyeK = f.eyeObject.z + f.sliceStep * kMinSliceDistanceFromEye;
         if (f.sliceStep > 0)
@@ -125,67 +158,20 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     f.sliceCount = std::max(0, (kBack - kFront) * f.sliceStep + 1);
     if (f.perspective && f.eyeObject.z > boxMin[c] && f.eyeObject.z < boxMax[c])
         f.firstSliceThickness = (f.firstSlice + 0.5 * f.sliceStep - f.eyeObject.z) * f.sliceStep;
+}
 
-    // M_shear without its translation, then the warp without it, to find what of the intermediate plane is seen.
-    auto shearMatrix = [&](const glm::dvec2& t) {
-        // (i, j, k, 1) -> (i + s_i (k - kr) + t_i W, j + s_j (k - kr) + t_j W, k, W), W = 1 + s_w (k - kr).
-        glm::dmat4 m(1.0);
-        const double kr = f.referenceSlice, s_w = f.perspectiveCoefficient;
-        const glm::dvec4 rowW(0.0, 0.0, s_w, 1.0 - s_w * kr);
-        const glm::dvec4 rowU = glm::dvec4(1.0, 0.0, f.shearCoefficients.x, -f.shearCoefficients.x * kr) + t.x * rowW;
-        const glm::dvec4 rowV = glm::dvec4(0.0, 1.0, f.shearCoefficients.y, -f.shearCoefficients.y * kr) + t.y * rowW;
-        for (int col = 0; col < 4; ++col) {
-            m[col][0] = rowU[col];
-            m[col][1] = rowV[col];
-            m[col][2] = col == 2 ? 1.0 : 0.0;
-            m[col][3] = rowW[col];
-        }
-        return m;
-    };
-    auto warpFor = [&](const glm::dmat4& shear) {
-        return f.imageFromIndex * glm::inverse(f.permutation) * glm::inverse(shear);
-    };
-    auto warp2D = [](const glm::dmat4& warp) {
-        glm::dmat3 m;
-        const int rows[3] = {0, 1, 3}, cols[3] = {0, 1, 3};
-        for (int col = 0; col < 3; ++col)
-            for (int row = 0; row < 3; ++row) m[col][row] = warp[cols[col]][rows[row]];
-        return m;
-    };
+// Perspective: the reference slice kr, at distance (kr - e_k) along k from the eye; s_w = 1 / (kr - e_k), and the
+// eye's foot point is at (0, 0) of the untranslated intermediate plane.
+void setReferenceSlice(ShearWarpFactorization& f, double kr) {
+    f.referenceSlice = kr;
+    const double s_w = 1.0 / (kr - f.eyeObject.z);
+    f.perspectiveCoefficient = s_w;
+    f.shearCoefficients = glm::dvec2(f.eyeObject.x, f.eyeObject.y) * s_w;
+}
 
-    // Perspective: the reference slice kr, at distance (kr - e_k) along k from the eye; s_w = 1 / (kr - e_k), and the
-    // eye's foot point is at (0, 0) of the untranslated intermediate plane.
-    auto setReferenceSlice = [&](double kr) {
-        f.referenceSlice = kr;
-        const double s_w = 1.0 / (kr - f.eyeObject.z);
-        f.perspectiveCoefficient = s_w;
-        f.shearCoefficients = glm::dvec2(f.eyeObject.x, f.eyeObject.y) * s_w;
-    };
-    if (f.perspective) {
-        setReferenceSlice(f.firstSlice);
-        // Intermediate pixels per final pixel at the image centre: sqrt |det d(u, w) / d(x, y)| of the perspective map.
-        // The plane at kr scales with its distance from the eye, so this figure does too.
-        const glm::dmat3 fromImage = glm::inverse(warp2D(warpFor(shearMatrix(glm::dvec2(0.0)))));
-        bool allInFront = true;  // else the view's preimage is unbounded: keep Lacroute's front slice
-        for (const glm::dvec2 corner : {glm::dvec2(-0.5, -0.5), glm::dvec2(width - 0.5, -0.5),
-                                        glm::dvec2(-0.5, height - 0.5), glm::dvec2(width - 0.5, height - 0.5)})
-            allInFront = allInFront && (fromImage * glm::dvec3(corner, 1.0)).z > 0.0;
-        const glm::dvec3 h = fromImage * glm::dvec3(0.5 * (width - 1), 0.5 * (height - 1), 1.0);
-        if (allInFront && f.sliceCount > 0 && h.z > 0.0) {
-            // d(u/h.z)/dx = (dx.x - u dx.z) / h.z, for x and y.
-            const glm::dvec3 dx = fromImage[0], dy = fromImage[1];
-            const double u = h.x / h.z, w = h.y / h.z;
-            const double det = ((dx.x - u * dx.z) * (dy.y - w * dy.z) - (dx.y - w * dx.z) * (dy.x - u * dy.z)) /
-                               (h.z * h.z);
-            const double perPixel = std::sqrt(std::abs(det));
-            // Distances from the eye along k, in slices.
-            const double front = (f.firstSlice - f.eyeObject.z) * f.sliceStep, back = front + (f.sliceCount - 1);
-            if (perPixel > 0.0 && perPixel < kMinIntermediatePerImagePixel) {
-                const double fine = front * kMinIntermediatePerImagePixel / perPixel;
-                setReferenceSlice(f.eyeObject.z + std::min(fine, back) * f.sliceStep);
-            }
-        }
-    } else {
+// Step 3: the shear (and, in perspective, the scale) per slice.
+void chooseShear(ShearWarpFactorization& f, const glm::dvec3& d, int width, int height) {
+    if (!f.perspective) {
         f.referenceSlice = 0.0;
         f.perspectiveCoefficient = 0.0;
         f.shearCoefficients = glm::dvec2(-d.x / d.z, -d.y / d.z);
@@ -193,11 +179,39 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
         for (int a = 0; a < 2; ++a)
             if (std::abs(f.shearCoefficients[a]) <= kNoShear) f.shearCoefficients[a] = 0.0;
         f.sampleSpacingMm = glm::length(f.worldFromObject * glm::dvec3(-f.shearCoefficients, 1.0));
+        return;
     }
+    setReferenceSlice(f, f.firstSlice);
+    // Intermediate pixels per final pixel at the image centre: sqrt |det d(u, w) / d(x, y)| of the perspective map.
+    // The plane at kr scales with its distance from the eye, so this figure does too.
+    const glm::dmat3 fromImage = untranslatedFromImage(f);
+    bool allInFront = true;  // else the view's preimage is unbounded: keep Lacroute's front slice
+    for (const glm::dvec2 corner : {glm::dvec2(-0.5, -0.5), glm::dvec2(width - 0.5, -0.5),
+                                    glm::dvec2(-0.5, height - 0.5), glm::dvec2(width - 0.5, height - 0.5)})
+        allInFront = allInFront && (fromImage * glm::dvec3(corner, 1.0)).z > 0.0;
+    const glm::dvec3 h = fromImage * glm::dvec3(0.5 * (width - 1), 0.5 * (height - 1), 1.0);
+    if (!(allInFront && f.sliceCount > 0 && h.z > 0.0)) return;
+    // d(u/h.z)/dx = (dx.x - u dx.z) / h.z, for x and y.
+    const glm::dvec3 dx = fromImage[0], dy = fromImage[1];
+    const double u = h.x / h.z, w = h.y / h.z;
+    const double det =
+        ((dx.x - u * dx.z) * (dy.y - w * dy.z) - (dx.y - w * dx.z) * (dy.x - u * dy.z)) / (h.z * h.z);
+    const double perPixel = std::sqrt(std::abs(det));
+    // Distances from the eye along k, in slices.
+    const double front = (f.firstSlice - f.eyeObject.z) * f.sliceStep, back = front + (f.sliceCount - 1);
+    if (perPixel > 0.0 && perPixel < kMinIntermediatePerImagePixel) {
+        const double fine = front * kMinIntermediatePerImagePixel / perPixel;
+        setReferenceSlice(f, f.eyeObject.z + std::min(fine, back) * f.sliceStep);
+    }
+}
 
+// Step 4: the intermediate image, the slices' extent in the plane clipped to what the final image sees, and the
+// translation that puts its corner at (0, 0).
+void fitIntermediateImage(ShearWarpFactorization& f, const glm::dvec3& boxMin, const glm::dvec3& boxMax, int width,
+                          int height) {
     // Extent of the slices in the untranslated intermediate plane.
     double uLo = std::numeric_limits<double>::infinity(), uHi = -uLo, wLo = uLo, wHi = -uLo;
-    const glm::dvec3 lo = permute(boxMin), hi = permute(boxMax);
+    const glm::dvec3 lo = permuted(f, boxMin), hi = permuted(f, boxMax);
     for (int n = 0; n < f.sliceCount; n += std::max(1, f.sliceCount - 1)) {  // extremes: first and last slice
         const int k = f.firstSlice + n * f.sliceStep;
         const double scale = f.sliceScale(k);
@@ -209,7 +223,7 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
     }
     if (f.sliceCount > 0) {
         // Clip to the preimage of the final image (a convex quadrilateral while all its corners are in front).
-        const glm::dmat3 fromImage = glm::inverse(warp2D(warpFor(shearMatrix(glm::dvec2(0.0)))));
+        const glm::dmat3 fromImage = untranslatedFromImage(f);
         double cuLo = std::numeric_limits<double>::infinity(), cuHi = -cuLo, cwLo = cuLo, cwHi = -cuLo;
         bool allInFront = true;
         for (const glm::dvec2 corner : {glm::dvec2(-0.5, -0.5), glm::dvec2(width - 0.5, -0.5),
@@ -237,8 +251,31 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
         f.sliceCount = 0;
         f.intermediateSize = glm::ivec2(0);
     }
-    f.shear = shearMatrix(f.translation);
-    f.warp = warpFor(f.shear);
+}
+
+}  // namespace
+
+ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry& geometry, int width, int height,
+                                     const glm::dvec3& boxMin, const glm::dvec3& boxMax,
+                                     const ScanlineRule& scanlines) {
+    VS_CHECK_GT(width, 0);
+    VS_CHECK_GT(height, 0);
+    ShearWarpFactorization f;
+    f.perspective = camera.projection == Projection::Perspective;
+    const glm::dmat4 indexFromWorld = geometry.indexFromWorld();
+    const double far = camera.distance + geometry.diagonalLength() + 1.0;
+    const double near = f.perspective ? 1e-3 * camera.distance : -far;
+    f.imageFromIndex =
+        imageFromView(camera, width, height, near, far) * camera.viewFromWorld() * geometry.worldFromIndex();
+    const glm::dvec3 eyeIndex = transformPoint(indexFromWorld, camera.eye());
+    const glm::dvec3 direction = viewDirection(camera, indexFromWorld, eyeIndex, boxMin, boxMax);
+    chooseAxes(f, direction, geometry, boxMin, boxMax, scanlines);
+    const glm::dvec3 d = permuted(f, direction);
+    chooseSlices(f, d, eyeIndex, boxMin, boxMax);
+    chooseShear(f, d, width, height);
+    fitIntermediateImage(f, boxMin, boxMax, width, height);
+    f.shear = shearMatrix(f, f.translation);
+    f.warp = warpFor(f, f.shear);
     f.imageFromIntermediate = warp2D(f.warp);
     f.intermediateFromImage = glm::inverse(f.imageFromIntermediate);
     return f;

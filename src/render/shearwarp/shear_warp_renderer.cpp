@@ -28,7 +28,7 @@ namespace {
 // turn. A band runs through all slices with its rows inner, so it reads each slice's RLE scanlines for its rows as one
 // contiguous stretch; bands of a few rows would jump between slices and wait on memory at every row. One thread takes
 // the whole image as one band: it has no load to balance, and each band's edge costs a scanline shaded twice and a
-// setup of every slice (docs/BENCHMARKS.md, "Shear-warp tuning decisions": bands).
+// setup of every slice (docs/BENCHMARKS.md, "Shear-warp tuning decisions": kBandsPerThread).
 constexpr int kBandsPerThread = 4;
 
 // The RLE (and value) copy for the factorization's order of the axes: two per principal axis, i and j cyclic or

@@ -196,8 +196,8 @@ struct NoRowSpan {
 
 // A parallel projection's final row, stepped in 32.32 fixed point: (u + 1, w + 1) times 2^32, so that the positions
 // the footprint admits (-1 < u < width, -1 < w < height) are positive, and a pixel costs two integer adds where the
-// double position costs a multiply, two floors and four conversions (the warp of the CT head at azimuth 30, elevation
-// 20 took 0.67x (double target) to 0.76x (8-bit) the time).
+// double position costs a multiply, two floors and four conversions (docs/BENCHMARKS.md, "Shear-warp tuning
+// decisions": FixedPointRow).
 // The result differs from the double position's by float rounding (2e-7 at most in the CT head's views).
 struct FixedPointRow {
     static constexpr double kOne = 4294967296.0;  // 2^32
@@ -236,9 +236,8 @@ struct FixedPointRow {
 };
 // How many pixels ahead along a final row the warp asks for its footprint (parallel projections). A final row crosses
 // the intermediate image obliquely in general, a new cache line every pixel or two, in a pattern the hardware's
-// stride prefetchers do not follow. 8 pixels ahead hid most of that latency on the 2-core VM: the warp of the CT head
-// at azimuth 30, elevation 20 took 0.71x (double target) and 0.74x (8-bit) the time without it, at azimuth 10,
-// elevation 40 0.85x; 4 and 16 pixels a little less.
+// stride prefetchers do not follow; 8 pixels ahead hid most of that latency, 4 and 16 a little less
+// (docs/BENCHMARKS.md, "Shear-warp tuning decisions": kWarpPrefetchDistance).
 constexpr int kWarpPrefetchDistance = 8;
 
 // Asks for the footprint kWarpPrefetchDistance pixels on: its two rows, from this footprint's upper left pixel r0

@@ -1,6 +1,6 @@
 // The AVX2 kernel set, where GCC on x86-64 can target it: composite_kernels.inl again, the same float operations
 // VEX-encoded (three operands, fewer register copies); not FMA, which would fuse products into sums and round them
-// once instead of twice. What it is worth: docs/BENCHMARKS.md, "Shear-warp tuning decisions".
+// once instead of twice. What it is worth: docs/BENCHMARKS.md, "Shear-warp tuning decisions": avx2Kernels.
 #include <cmath>
 
 #if defined(__SSE2__)

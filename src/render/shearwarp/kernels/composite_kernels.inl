@@ -168,7 +168,7 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
     const bool onVoxels = s.fi == 0.0f;
     std::int32_t* const linksA = readers[0];
     std::int32_t* const linksB = readers[1];
-    auto nextVisible = [&](int u) {  // the second row's links only when the first row's hide u (1.01-1.02x)
+    auto nextVisible = [&](int u) {  // the second row's links only when the first row's hide u
         const int a = skipOpaque(linksA, u);
         return linksB && a != u ? std::min(a, skipOpaque(linksB, u)) : a;
     };
@@ -214,7 +214,7 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
 // the slice spacing) and marks pixels opaque when they become so. A local copy of what it reads, so that the compiler
 // keeps it in registers across the row's stores.
 // kExactNearOpaque: FrameContext::exactNearOpaque, as a template argument, so that the other frames, nearly all, do not
-// pay for the test (2% of a frame's instructions).
+// pay for the test (docs/BENCHMARKS.md, "Shear-warp tuning decisions": kExactNearOpaque).
 template <class P, bool kExactNearOpaque>
 struct RowCompositor {
     P* row;
@@ -240,9 +240,8 @@ struct RowCompositor {
         links[u] = alphaOf(pixel) >= opaqueAlpha;  // 0 until now: u is not opaque
     }
     // Pixels u..u + 3, none of them opaque: the same arithmetic as four calls above, bit for bit, with the opacity's
-    // part (the correction, the transmittance, the opaque test) four pixels wide.
-    // (The composite of the CT head at azimuth 30, elevation 20: 2.8% fewer instructions, 0.97x the time.) Always
-    // inlined: GCC 12 otherwise judges it big enough to call, which costs its callers 10% more instructions a frame.
+    // part (the correction, the transmittance, the opaque test) four pixels wide. Always inlined: GCC 12 otherwise
+    // judges it big enough to call (docs/BENCHMARKS.md, "Shear-warp tuning decisions": compositeFourPixels).
     // kMasked: only the pixels of `visible` (bit n: u + n) are composited, the others left as they are (opaque ones).
     // Colour pixels: the four samples.
     template <bool kMasked = false>
@@ -283,7 +282,7 @@ struct RowCompositor {
 #if defined(__SSE2__)
     // (1 - the pixels' opacity) times the correction ratio of the samples' opacity: what each sample is weighted by.
     // kMasked: lanes not in `visible` (opaque pixels) take 0, so that adding 0 times their sample leaves them as they
-    // are (unmasked calls skip the masking: 1% of a frame about a volume axis).
+    // are (unmasked calls, about a volume axis, skip the masking).
     template <bool kMasked>
     __attribute__((always_inline)) V4 transmittedRatio(const V4& alpha, const V4& pixelAlpha, int visible) const {
         const V4 x = alpha * splat(float(kAlphaEntries));
@@ -311,8 +310,8 @@ struct RowCompositor {
         return _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(lanes), bit), bit);
     }
     // Marks the pixels of `visible` whose opacity the samples brought to the threshold: their links, 0 until now, or
-    // 1. One load and store of the four links, not a branch on whether any turned opaque, which mispredicts (that
-    // branch cost 1.09x the frame at azimuth 30, elevation 20).
+    // 1. One load and store of the four links, not a branch on whether any turned opaque, which mispredicts
+    // (docs/BENCHMARKS.md, "Shear-warp tuning decisions": markOpaque).
     void markOpaque(int u, const V4& alpha, const V4& pixelAlpha, const V4& t, int visible) const {
         const __m128i opaque = _mm_and_si128(_mm_castps_si128(__m128(pixelAlpha + t * alpha >= splat(opaqueAlpha))),
                                              laneMask(visible));
@@ -371,9 +370,8 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     // (u = width): a pixel between spans is reached by neither scanline, so its sample is zero and adding it leaves
     // the pixel as it is, and the next span's pixels that the group took are composited once, with their own
     // samples; that span resumes after them (`carry`). The pixels composited are counted in the span they belong to.
-    // Spans are a few pixels long, and hidden pixels break them up: masking those, instead of taking one pixel at a
-    // time wherever a group of four holds one, ran 1.00-1.03x as fast (the CT head at three views with both shears,
-    // docs/BENCHMARKS.md).
+    // Spans are a few pixels long, and hidden pixels break them up, so those are masked instead of taking one pixel at
+    // a time wherever a group of four holds one (docs/BENCHMARKS.md, "Shear-warp tuning decisions": masked groups).
     const int groupEnd = c.width + 1;
     auto composite = [compositeSample, links, fourPixels, groupEnd](int begin, int end, GroupCarry& carry,
                                                                      auto sampleAt, auto pairAt)
@@ -542,8 +540,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     };
     scratch[0].scanline = scratch[1].scanline = -1;  // their spans are still to be cleared
     // The scanline `index`, shaded now unless its scratch buffer holds it. A row reads two consecutive scanlines, so
-    // buffer index & 1 never holds the other one a row needs; searching both buffers instead, a branch that often
-    // mispredicts, cost 1.04x the frame (the CT head at azimuth 30, elevation 20, docs/BENCHMARKS.md).
+    // buffer index & 1 never holds the other one a row needs, and no branch that often mispredicts searches both.
     auto scanline = [&](int index, std::int32_t* const (&readers)[2]) -> const ShadedScanline<P>& {
         ShadedScanline<P>& x = scratch[index & 1];
         if (x.scanline != index) shadeScanline(s, index, table, readers, x);
