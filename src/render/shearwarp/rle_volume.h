@@ -14,7 +14,7 @@
 // stored, and the transparent ones of short gaps between them: a gap of at most maxFilledGap voxels inside a scanline
 // is stored as zero voxels (opacity and colour 0) within one longer non-transparent run. A zero voxel's sample is what
 // a transparent one gives, bit for bit, and a renderer pays less for a few of them than for the end of a run and the
-// start of the next (ShearWarpOptions::maxFilledGap). Each slice is padded by one voxel on every side in i and j
+// start of the next (shearwarp::Tuning::maxFilledGap). Each slice is padded by one voxel on every side in i and j
 // (copies of the edge voxels), so that bilinear resampling clamps at the volume's edge as VoxelGrid::sample does.
 #pragma once
 

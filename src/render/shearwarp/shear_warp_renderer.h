@@ -28,6 +28,12 @@
 // only, as VolPack's grey pixels do (internal/tuning.h, Tuning::greyIntermediate): the colour path's image, bit for
 // bit.
 //
+// Where each step is, in the order renderTarget calls them: the readable path is shear_warp_factorization.cpp (1),
+// rle_volume.cpp (2), composite.h's compositeSample with composite_per_sample.inl (3, sample by sample) and warp.h
+// (4). The fast compositing kernels of parallel projections (kernels/composite_kernels.inl) are compiled once per
+// instruction set behind one interface (kernels/composite_kernels.h); each speed-up has a switch in
+// internal/tuning.h, through which the tests hold it to the plain path.
+//
 // Differences from the reference ray caster, all inherent to the method: voxels are classified and shaded before
 // interpolation (pre-classification); samples sit on slice planes, one per slice (so the number of samples along a
 // chord is quantized, see the tests); the final image is resampled from an intermediate image at about the

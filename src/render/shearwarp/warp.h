@@ -251,10 +251,10 @@ inline void prefetchFootprintAhead(const P* r0, std::ptrdiff_t aheadBytes, std::
 
 #if defined(__SSE2__)
 // A run of n final pixels from grey intermediate pixels, four pixels at a time, stepped as warpRows steps r: bit for
-// bit what the per-pixel path of renderTarget gives, one pixel at a time (which also takes the last n mod 4). The four
-// footprints' luminances and opacities are transposed into one register each, so that the filter works on four pixels
-// an instruction, where the per-pixel path spends a register on one pixel's two channels. emit(out, l, alpha) writes
-// the four pixels from their filtered luminance and opacity.
+// bit what the per-pixel path of warpIntermediate gives, one pixel at a time (which also takes the last n mod 4). The
+// four footprints' luminances and opacities are transposed into one register each, so that the filter works on four
+// pixels an instruction, where the per-pixel path spends a register on one pixel's two channels. emit(out, l, alpha)
+// writes the four pixels from their filtered luminance and opacity.
 template <class Out, class Emit, class Pixel>
 void warpGreyRun(FixedPointRow r, int n, const V2* origin, std::ptrdiff_t rowStride, std::ptrdiff_t aheadBytes,
                  Out* out, const Emit& emit, const Pixel& pixel) {
