@@ -151,7 +151,6 @@ namespace shearwarp {
 class RendererAccess {
 public:
     static Tuning& tuning(ShearWarpRenderer& r) { return *r.tuning_; }
-    static const Tuning& tuning(const ShearWarpRenderer& r) { return *r.tuning_; }
     static void forgetEncodings(ShearWarpRenderer& r) {
         for (RleVolume& rle : r.rle_) rle = RleVolume{};
     }
@@ -181,7 +180,6 @@ void setTuning(ShearWarpRenderer& renderer, const Tuning& tuning) {
     if (tuning.maxFilledGap != current.maxFilledGap) RendererAccess::forgetEncodings(renderer);
     current = tuning;
 }
-const Tuning& tuning(const ShearWarpRenderer& renderer) { return RendererAccess::tuning(renderer); }
 }  // namespace testing
 
 }  // namespace shearwarp

@@ -67,7 +67,6 @@ namespace testing {
 // The test hook: the renderer's tuning, to compare a fast path with the plain one. Throws UsageError for a negative
 // maxFilledGap. The renderer keeps what it cached; a changed maxFilledGap re-encodes at the next render.
 void setTuning(ShearWarpRenderer& renderer, const Tuning& tuning);
-const Tuning& tuning(const ShearWarpRenderer& renderer);
 }  // namespace testing
 
 }  // namespace volscope::shearwarp
