@@ -29,8 +29,12 @@
 #include "render/gl/gl_objects.h"
 #include "render/gl/gl_textures.h"
 #include "render/gl/filtering_probe.h"
+#include "render/gl/program_cache.h"
 #include "render/gl/raymarch_renderer.h"
+#include "render/gl/render_target.h"
 #include "render/gl/shader_library.h"
+#include "render/gl/slicing_renderer.h"
+#include "render/gl/volume_resources.h"
 #include "test_scenes.h"
 #ifdef VOLSCOPE_HAVE_REFERENCE
 #include "render/reference/reference_renderer.h"
@@ -620,24 +624,117 @@ TEST_P(GlTest, CtHeadMatchesTheReferenceAndSkippingChangesNothing) {
 
 // --- Re-uploads and state -----------------------------------------------------------------------------------------
 
+// Both GL renderers keep their textures in the shared layer (volume_resources.h), so both re-upload alike.
 TEST_P(GlTest, CameraMovesUploadNothingAndTfChangesUploadOnlyTheTable) {
+    std::unique_ptr<SlicingRenderer> slicer = makeSlicingRenderer(GetParam());
+    for (Renderer* glRenderer : {static_cast<Renderer*>(&renderer()), static_cast<Renderer*>(slicer.get())}) {
+        SCOPED_TRACE(std::string(glRenderer->name()));
+        auto volume = makeMarschnerLobbVolume(17);
+        Scene scene(volume, mlCompositeTf());
+        RenderSettings settings;
+        settings.width = settings.height = 16;
+        Camera camera = frameVolume(volume->geometry());
+        RenderStats first, moved, retf;
+        glRenderer->render(scene, camera, settings, first);
+        EXPECT_EQ(first.extra["uploaded_volume"], 1.0);
+        EXPECT_EQ(first.extra["uploaded_tf"], 1.0);
+        camera.azimuthDegrees = 50;
+        glRenderer->render(scene, camera, settings, moved);
+        EXPECT_EQ(moved.extra["uploaded_volume"], 0.0);
+        EXPECT_EQ(moved.extra["uploaded_tf"], 0.0);
+        scene.setTransferFunction(greyRampTf(0.2, 0.8));
+        glRenderer->render(scene, camera, settings, retf);
+        EXPECT_EQ(retf.extra["uploaded_volume"], 0.0);
+        EXPECT_EQ(retf.extra["uploaded_tf"], 1.0);
+    }
+}
+
+// The shared GL layer (volume_resources.h), on the renderer's context: each resource is made again only when what it
+// is made from changes, and what derives from the volume or the TF goes stale with it.
+TEST_P(GlTest, VolumeResourcesRefreshOnlyWhatChanged) {
     auto volume = makeMarschnerLobbVolume(17);
     Scene scene(volume, mlCompositeTf());
-    RenderSettings settings;
-    settings.width = settings.height = 16;
-    Camera camera = frameVolume(volume->geometry());
-    RenderStats first, moved, retf;
-    render(scene, camera, settings, &first);
-    EXPECT_EQ(first.extra["uploaded_volume"], 1.0);
-    EXPECT_EQ(first.extra["uploaded_tf"], 1.0);
-    camera.azimuthDegrees = 50;
-    render(scene, camera, settings, &moved);
-    EXPECT_EQ(moved.extra["uploaded_volume"], 0.0);
-    EXPECT_EQ(moved.extra["uploaded_tf"], 0.0);
+    gl::VolumeResources r;
+    EXPECT_TRUE(r.refreshVolume(scene));
+    EXPECT_FALSE(r.refreshVolume(scene));
+    EXPECT_TRUE(r.refreshTf(scene));
+    EXPECT_FALSE(r.refreshTf(scene));
+    EXPECT_TRUE(r.refreshOccupancy(*volume, scene.tfTable(), 4));
+    EXPECT_FALSE(r.refreshOccupancy(*volume, scene.tfTable(), 4));
+    EXPECT_EQ(r.bricks().count, glm::ivec3(5));  // ceil(17 / 4)
+    EXPECT_GT(r.emptyBricks(), 0u);  // values below 0.3 are invisible: ML's low corners are empty
+    EXPECT_LT(r.emptyBricks(), r.bricks().brickCount());
+    EXPECT_TRUE(r.refreshOccupancyTexture());
+    EXPECT_FALSE(r.refreshOccupancyTexture());
+    EXPECT_TRUE(r.refreshPreintegration(scene.tfTable(), 0.5, 64));
+    EXPECT_FALSE(r.refreshPreintegration(scene.tfTable(), 0.5, 64));
+    EXPECT_TRUE(r.refreshPreintegration(scene.tfTable(), 0.25, 64));
+    EXPECT_TRUE(r.refreshGradients(*volume));
+    EXPECT_FALSE(r.refreshGradients(*volume));
+    const std::uint64_t occupancyRevision = r.occupancyRevision();
+
+    // A new TF revision: the TF textures, the occupancy (and its texture) and the pre-integration table again, the
+    // volume and its gradients not.
     scene.setTransferFunction(greyRampTf(0.2, 0.8));
-    render(scene, camera, settings, &retf);
-    EXPECT_EQ(retf.extra["uploaded_volume"], 0.0);
-    EXPECT_EQ(retf.extra["uploaded_tf"], 1.0);
+    EXPECT_FALSE(r.refreshVolume(scene));
+    EXPECT_TRUE(r.refreshTf(scene));
+    EXPECT_TRUE(r.refreshOccupancy(*volume, scene.tfTable(), 4));
+    EXPECT_EQ(r.occupancyRevision(), occupancyRevision + 1);
+    EXPECT_TRUE(r.refreshOccupancyTexture());
+    EXPECT_TRUE(r.refreshPreintegration(scene.tfTable(), 0.25, 64));
+    EXPECT_FALSE(r.refreshGradients(*volume));
+    // Another brick size: the grid and its occupancy again.
+    EXPECT_TRUE(r.refreshOccupancy(*volume, scene.tfTable(), 8));
+    EXPECT_EQ(r.bricks().count, glm::ivec3(3));
+
+    // Another volume: its texture, and the gradients and the brick grid of the old one are dropped.
+    Scene other(makeMarschnerLobbVolume(17), mlCompositeTf());
+    EXPECT_TRUE(r.refreshVolume(other));
+    EXPECT_TRUE(r.refreshTf(other));  // another scene's table
+    EXPECT_TRUE(r.refreshGradients(other.volume()));
+    EXPECT_TRUE(r.refreshOccupancy(other.volume(), other.tfTable(), 8));
+    gl::checkGlError("the resources' uploads");
+}
+
+// A render target is made again only for another size or other formats, and reads back what was drawn into it.
+TEST_P(GlTest, RenderTargetIsRemadeOnlyWhenItsShapeChanges) {
+    gl::StateGuard guard;
+    gl::RenderTarget target;
+    EXPECT_FALSE(target);
+    EXPECT_TRUE(target.ensure(4, 3, {GL_RGBA32F, GL_RGBA32UI}, false, "test target"));
+    EXPECT_FALSE(target.ensure(4, 3, {GL_RGBA32F, GL_RGBA32UI}, false, "test target"));
+    EXPECT_TRUE(target.ensure(4, 3, {GL_RGBA32F}, true, "test target"));
+    EXPECT_TRUE(target.ensure(5, 2, {GL_RGBA32F}, true, "test target"));
+    EXPECT_EQ(target.width(), 5);
+    EXPECT_EQ(target.height(), 2);
+    target.clear(glm::vec4(0.25f, 0.5f, 0.75f, 1.0f));
+    const Image image = target.readImage(0);
+    ASSERT_EQ(image.pixels.size(), 10u);
+    for (const glm::dvec4& p : image.pixels) EXPECT_EQ(p, glm::dvec4(0.25, 0.5, 0.75, 1.0));
+    EXPECT_TRUE(target.ensure(2, 2, {GL_RGBA8}, false, "test target"));
+    target.clear(glm::vec4(1.0f, 0.0f, 0.0f, 1.0f));
+    const std::vector<std::uint8_t> bytes = target.readBytes(0);
+    ASSERT_EQ(bytes.size(), 16u);
+    for (std::size_t i = 0; i < bytes.size(); i += 4) {
+        EXPECT_EQ(bytes[i], 255);
+        EXPECT_EQ(bytes[i + 1], 0);
+    }
+    try {
+        target.ensure(1 << 30, 1, {GL_RGBA32F}, false, "test target");
+        ADD_FAILURE() << "made a render target wider than GL_MAX_RENDERBUFFER_SIZE";
+    } catch (const gl::GlResourceError& e) {
+        EXPECT_NE(std::string(e.what()).find("largest render target"), std::string::npos) << e.what();
+    }
+}
+
+// One program per (shaders, defines), compiled once.
+TEST_P(GlTest, ProgramCacheCompilesEachVariantOnce) {
+    gl::ProgramCache programs(gl::glslVersionFor(renderer().contextInfo()));
+    const GLuint a = programs.get("fullscreen.vert", "raymarch.frag", {"VS_MODE 1", "VS_MAX_LIGHTS 1"}).id();
+    EXPECT_EQ(programs.get("fullscreen.vert", "raymarch.frag", {"VS_MODE 1", "VS_MAX_LIGHTS 1"}).id(), a);
+    EXPECT_EQ(programs.size(), 1u);
+    EXPECT_NE(programs.get("fullscreen.vert", "raymarch.frag", {"VS_MODE 2", "VS_MAX_LIGHTS 1"}).id(), a);
+    EXPECT_EQ(programs.size(), 2u);
 }
 
 TEST_P(GlTest, PassRestoresGlState) {

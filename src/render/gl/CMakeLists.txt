@@ -1,4 +1,5 @@
-# volscope_render_gl: the OpenGL layer (contexts, RAII owners, textures, embedded shaders) and the GLSL ray-marcher.
+# volscope_render_gl: the OpenGL layer (contexts, RAII owners, textures and the resources the renderers share, render
+# targets, programs, embedded shaders), the GLSL ray-marcher and the slicer.
 # No libGL/libOpenGL/libEGL/libOSMesa at link time: libEGL.so.1 and libOSMesa.so.8 are opened at run time and every
 # GL entry point is loaded through glad (see gl_context.h), so a machine without Mesa still runs the CPU renderers.
 
@@ -28,8 +29,11 @@ add_library(volscope_render_gl STATIC
   gl_context.cpp
   gl_objects.cpp
   gl_textures.cpp
+  program_cache.cpp
   raymarch_renderer.cpp
+  render_target.cpp
   slicing_renderer.cpp
+  volume_resources.cpp
   volume_uniforms.cpp
   shader_library.cpp
   "${VOLSCOPE_EMBEDDED_SHADERS}"

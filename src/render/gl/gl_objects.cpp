@@ -108,6 +108,14 @@ StateGuard::StateGuard() {
     blend_ = glIsEnabled(GL_BLEND);
     cullFace_ = glIsEnabled(GL_CULL_FACE);
     scissorTest_ = glIsEnabled(GL_SCISSOR_TEST);
+    glGetIntegerv(GL_ARRAY_BUFFER_BINDING, &arrayBuffer_);
+    glGetIntegerv(GL_BLEND_SRC_RGB, &blendSrcRgb_);
+    glGetIntegerv(GL_BLEND_DST_RGB, &blendDstRgb_);
+    glGetIntegerv(GL_BLEND_SRC_ALPHA, &blendSrcAlpha_);
+    glGetIntegerv(GL_BLEND_DST_ALPHA, &blendDstAlpha_);
+    glGetIntegerv(GL_DEPTH_FUNC, &depthFunc_);
+    glGetBooleanv(GL_DEPTH_WRITEMASK, &depthMask_);
+    glGetBooleanv(GL_COLOR_WRITEMASK, colorMask_);
 }
 
 StateGuard::~StateGuard() {
@@ -116,6 +124,11 @@ StateGuard::~StateGuard() {
     setEnabled(GL_BLEND, blend_);
     setEnabled(GL_CULL_FACE, cullFace_);
     setEnabled(GL_SCISSOR_TEST, scissorTest_);
+    glBlendFuncSeparate(GLenum(blendSrcRgb_), GLenum(blendDstRgb_), GLenum(blendSrcAlpha_), GLenum(blendDstAlpha_));
+    glDepthFunc(GLenum(depthFunc_));
+    glDepthMask(depthMask_);
+    glColorMask(colorMask_[0], colorMask_[1], colorMask_[2], colorMask_[3]);
+    glBindBuffer(GL_ARRAY_BUFFER, GLuint(arrayBuffer_));
     glPixelStorei(GL_PACK_ALIGNMENT, packAlignment_);
     glPixelStorei(GL_UNPACK_ALIGNMENT, unpackAlignment_);
     for (int u = 0; u < kTextureUnits; ++u) {

@@ -82,8 +82,9 @@ Shader compileShader(GLenum stage, const std::string& source, const std::string&
 Program linkProgram(const Shader& vertex, const Shader& fragment, const std::string& name);
 
 // Saves the GL state a pass changes and puts it back on destruction (as Dear ImGui's GL backend does): bound
-// framebuffers, viewport, program, vertex array, the active texture unit and the 3D/2D textures on units 0..7,
-// pixel-store alignment, and the depth, blend, cull-face and scissor switches.
+// framebuffers, viewport, program, vertex array, array buffer, the active texture unit and the 3D/2D textures on
+// units 0..7, pixel-store alignment, the depth, blend, cull-face and scissor switches, the blend functions, the depth
+// function and write mask, and the colour write mask.
 class StateGuard {
 public:
     StateGuard();
@@ -98,6 +99,10 @@ private:
     GLint activeTexture_ = 0, texture3D_[kTextureUnits] = {}, texture2D_[kTextureUnits] = {};
     GLint packAlignment_ = 4, unpackAlignment_ = 4;
     GLboolean depthTest_ = GL_FALSE, blend_ = GL_FALSE, cullFace_ = GL_FALSE, scissorTest_ = GL_FALSE;
+    GLint arrayBuffer_ = 0;
+    GLint blendSrcRgb_ = GL_ONE, blendDstRgb_ = GL_ZERO, blendSrcAlpha_ = GL_ONE, blendDstAlpha_ = GL_ZERO;
+    GLint depthFunc_ = GL_LESS;
+    GLboolean depthMask_ = GL_TRUE, colorMask_[4] = {GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE};
 };
 
 }  // namespace volscope::gl

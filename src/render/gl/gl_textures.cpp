@@ -226,6 +226,23 @@ void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupanc
     checkGlError("uploading the brick occupancy (" + dimsText(dims) + " bricks)");
 }
 
+void uploadDisplayTexture(const Texture& texture, int width, int height, GLenum format, const void* data) {
+    VS_CHECK(format == GL_RGBA || format == GL_RED);
+    glBindTexture(GL_TEXTURE_2D, texture.id());
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    const GLint internal = format == GL_RED ? GL_R8 : GL_RGBA8;
+    glTexImage2D(GL_TEXTURE_2D, 0, internal, width, height, 0, format, GL_UNSIGNED_BYTE, data);
+    if (format == GL_RED) {  // grey: replicate red into green and blue
+        const GLint swizzle[4] = {GL_RED, GL_RED, GL_RED, GL_ONE};
+        glTexParameteriv(GL_TEXTURE_2D, GL_TEXTURE_SWIZZLE_RGBA, swizzle);
+    }
+    glBindTexture(GL_TEXTURE_2D, 0);
+}
+
 Image readImage(int width, int height, GLenum attachment) {
     std::vector<float> rgba(std::size_t(width) * height * 4);
     glReadBuffer(attachment);

@@ -75,6 +75,9 @@ VolumeTexture uploadVolume(const Volume& volume, bool linear);
 // interpolates under VS_GRADIENT_TEXTURE. 12 bytes per voxel; throws GlResourceError like uploadVolume.
 Texture uploadGridGradients(const Volume& volume, const VolumeTextureFormat& format, bool linear);
 std::size_t gridGradientBytes(const Volume& volume);
+// The largest gradient texture the GL renderers make (RaymarchOptions::gradientTextureMaxBytes by default, and the
+// slicer's): 512 MiB, six times a 256x256x108 CT's 85 MiB; larger volumes compute gradients from the volume texture.
+inline constexpr std::size_t kGradientTextureMaxBytes = std::size_t(512) << 20;
 
 // The TfTable as a valueCount x gradientCount RGBA32F texture, value fastest (row j = gradient entry j), and its
 // per-value maximum alpha over the gradient rows as a valueCount x 1 R32F texture.
@@ -91,6 +94,10 @@ Texture uploadSecondDerivatives(const Volume& volume, const VolumeTextureFormat&
 
 // (Re)fills `texture` (made when empty) as a 3D R8UI texture (NEAREST) of the given bytes, x fastest.
 void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupancy, const glm::ivec3& dims);
+
+// An 8-bit image for display (the viewer's frames, slices and histograms) into `texture`: `format` GL_RGBA (RGBA8)
+// or GL_RED (R8, shown grey: red is swizzled into green and blue), tightly packed rows; LINEAR, clamped to the edge.
+void uploadDisplayTexture(const Texture& texture, int width, int height, GLenum format, const void* data);
 
 // Reads the bound read framebuffer's colour attachment `attachment` (RGBA32F) into an Image, row 0 at the top.
 Image readImage(int width, int height, GLenum attachment);

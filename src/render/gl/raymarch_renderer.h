@@ -6,8 +6,8 @@
 //   equals the unskipped one;
 // - optional seeded jitter of the lattice against wood-grain (off by default: it moves the samples, so images no
 //   longer compare sample for sample with the reference).
-// The volume texture is uploaded once per volume and the TF texture once per TF revision; a camera move uploads
-// nothing.
+// The volume texture is uploaded once per volume and the TF texture once per TF revision (the GL resources both GL
+// renderers share, volume_resources.h); a camera move uploads nothing.
 //
 // Stats: stages "upload" (what had to be uploaded this frame), "raymarch" (draw to completion), "readback";
 // raysCast (rays with at least one sample), samplesTaken (volume samples, gradients not counted), samplesSkipped

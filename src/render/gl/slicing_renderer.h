@@ -1,8 +1,8 @@
 // View-aligned 3D-texture slicing (Ikits, Kniss, Lefohn, Hansen, "Volume Rendering Techniques", GPU Gems 2004,
 // ch. 39): planes perpendicular to the view axis, spaced by the ray-marcher's step, cut by the volume's box into
 // proxy polygons on the CPU (core/proxy_slices.h), textured from the 3D volume, classified, shaded and opacity
-// corrected per fragment with the ray-marcher's shader includes (shaders/slice.frag), and blended in plane order
-// with premultiplied colour into a float target:
+// corrected per fragment with the ray-marcher's shader includes and textures (shaders/slice.frag,
+// volume_resources.h), and blended in plane order with premultiplied colour into a float target:
 // - back to front: (ONE, ONE_MINUS_SRC_ALPHA), "over";
 // - front to back: (ONE_MINUS_DST_ALPHA, ONE), "under" (Porter & Duff 1984), which allows the opacity skip.
 // The polygons may instead be made by the vertex shader (SlicingOptions::proxy, Rezk-Salama & Kolb 2005).

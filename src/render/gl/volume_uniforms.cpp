@@ -8,6 +8,19 @@
 
 namespace volscope::gl {
 
+void Uniforms::setFloat(const char* name, double value) const { glUniform1f(location(name), float(value)); }
+void Uniforms::setInt(const char* name, int value) const { glUniform1i(location(name), value); }
+void Uniforms::setUint(const char* name, std::uint32_t value) const { glUniform1ui(location(name), value); }
+void Uniforms::setVec3(const char* name, const glm::dvec3& value) const {
+    glUniform3f(location(name), float(value.x), float(value.y), float(value.z));
+}
+void Uniforms::setIvec3(const char* name, const glm::ivec3& value) const {
+    glUniform3i(location(name), value.x, value.y, value.z);
+}
+void Uniforms::setMat4(const char* name, const glm::mat4& value) const {
+    glUniformMatrix4fv(location(name), 1, GL_FALSE, glm::value_ptr(value));
+}
+
 void setCameraRayUniforms(GLuint p, const Camera& camera, const VolumeGeometry& geometry, int width, int height) {
     const double aspect = double(width) / double(height);
     const glm::dmat4 worldFromView = camera.worldFromView();

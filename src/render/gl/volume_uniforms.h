@@ -4,6 +4,8 @@
 // The program must be in use.
 #pragma once
 
+#include <cstdint>
+
 #include <glad/gl.h>
 
 #include "core/camera.h"
@@ -12,6 +14,23 @@
 #include "render/gl/gl_textures.h"
 
 namespace volscope::gl {
+
+// A program's uniforms by name, for the values a pass sets beside the shared includes' (the program must be in use).
+// Doubles are rounded once to float, as every uniform here is.
+class Uniforms {
+public:
+    explicit Uniforms(GLuint program) : program_(program) {}
+    void setFloat(const char* name, double value) const;
+    void setInt(const char* name, int value) const;
+    void setUint(const char* name, std::uint32_t value) const;
+    void setVec3(const char* name, const glm::dvec3& value) const;
+    void setIvec3(const char* name, const glm::ivec3& value) const;
+    void setMat4(const char* name, const glm::mat4& value) const;
+
+private:
+    GLint location(const char* name) const { return glGetUniformLocation(program_, name); }
+    GLuint program_;
+};
 
 // camera_ray.glsl: indexFromView, worldFromViewAxes, halfExtent, viewportSize, perspective.
 void setCameraRayUniforms(GLuint program, const Camera& camera, const VolumeGeometry& geometry, int width, int height);

@@ -1,0 +1,104 @@
+// The GL resources the volume renderers sample, owned once (one set per renderer, on its context) and each remade
+// only when what it is made from changes:
+//   volume texture; brick grid, gradient and f'' textures   the scene's volume (object and shared pointer)
+//   TF table, its per-value maximum alpha, emphasis table     (scene, transferFunctionRevision, table storage)
+//   brick occupancy (bytes, and a 3D texture when asked)      the TF and the brick size
+//   pre-integration table                                     the TF, the segment length and the table size
+// The value mapping into shader units is gl_textures.h's (format()); the texture units below are the ones the shared
+// shader includes read from, set for a program by bindSamplers.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/preintegration.h"
+#include "core/scene.h"
+#include "render/gl/brick_grid.h"
+#include "render/gl/filtering_probe.h"
+#include "render/gl/gl_textures.h"
+
+namespace volscope::gl {
+
+enum TextureUnit : GLint {
+    kVolumeUnit = 0,
+    kTfUnit = 1,
+    kTfMaxAlphaUnit = 2,
+    kOccupancyUnit = 3,
+    kGradientUnit = 4,
+    kPreintegrationUnit = 5,
+    kTfEmphasisUnit = 6,       // the third axis: the emphasis table
+    kSecondDerivativeUnit = 7  // and the per-voxel f''
+};
+
+class VolumeResources {
+public:
+    // What a frame samples besides the volume and the TF table (the others are bound to 0).
+    struct Use {
+        bool occupancy = false, gradients = false, preintegration = false, secondDerivative = false;
+    };
+
+    // Each refresh returns whether it uploaded (or recomputed) this time.
+    // The volume texture of the scene's volume; a new volume drops the brick grid, gradients and f''.
+    bool refreshVolume(const Scene& scene);
+    // The TF textures of the scene's table; a new table makes the occupancy and the pre-integration table stale.
+    bool refreshTf(const Scene& scene);
+    // The brick grid of `brickSize` voxels (per volume) and its occupancy under the current table.
+    bool refreshOccupancy(const Volume& volume, const TfTable& table, int brickSize);
+    // The occupancy as an R8UI 3D texture, brick (x, y, z) at texel (x, y, z); after refreshOccupancy.
+    bool refreshOccupancyTexture();
+    // The pre-integration table (core/preintegration.h) of the current table for segments of `segmentLength` mm.
+    bool refreshPreintegration(const TfTable& table, double segmentLength, int size);
+    // The grid gradients (uploadGridGradients) and the per-voxel f'' of the current volume, made once per volume.
+    bool refreshGradients(const Volume& volume);
+    bool refreshSecondDerivatives(const Volume& volume);
+
+    // Whether the texture unit's filtering measures exact (filtering_probe.h) for the volume's format, the TF
+    // table's and, when a frame samples it, the gradient texture's.
+    bool hardwareFilteringIsExact(bool withGradients);
+    // LINEAR or NEAREST on the textures the shaders may filter by hardware (volume, TF table, gradients,
+    // pre-integration table): the mode may change between frames without a re-upload.
+    void setFiltering(bool hardware);
+    // Binds the textures to their units and points the program's samplers (volumeTexture, tfTexture, ...) there.
+    // The program must be in use.
+    void bindSamplers(GLuint program, const Use& use) const;
+
+    const VolumeTextureFormat& format() const { return volume_.format; }
+    const BrickGrid& bricks() const { return bricks_; }
+    const std::vector<std::uint8_t>& occupancy() const { return occupancy_; }  // per brick, x fastest
+    std::size_t emptyBricks() const { return emptyBricks_; }
+    std::uint64_t occupancyRevision() const { return occupancyRevision_; }  // counts the recomputations
+    const PreintegrationTable& preintegrationTable() const { return preintegrationTable_; }
+
+private:
+    std::weak_ptr<const Volume> volumeOwner_;
+    const Volume* volumeKey_ = nullptr;
+    VolumeTexture volume_;
+    Texture gradients_;          // empty until a frame needs gradients
+    Texture secondDerivatives_;  // empty until a frame's TF has boundary emphasis
+    BrickGrid bricks_;
+    bool haveBricks_ = false;
+
+    const Scene* tfScene_ = nullptr;
+    std::uint64_t tfRevision_ = 0;
+    const void* tfStorage_ = nullptr;
+    Texture tf_, tfMaxAlpha_;
+    Texture tfEmphasis_;  // empty unless the table has the third axis
+
+    std::vector<std::uint8_t> occupancy_;
+    bool occupancyCurrent_ = false;
+    std::size_t emptyBricks_ = 0;
+    std::uint64_t occupancyRevision_ = 0;
+    Texture occupancyTexture_;
+    std::uint64_t occupancyTextureRevision_ = 0;
+
+    bool preintegrationCurrent_ = false;
+    double preintegrationLength_ = 0.0;
+    int preintegrationSize_ = 0;
+    PreintegrationTable preintegrationTable_;
+    Texture preintegration_;
+
+    FilteringProbe filteringProbe_;
+};
+
+}  // namespace volscope::gl
