@@ -28,7 +28,9 @@
 #include "io/image_io.h"
 #include "io/preset_io.h"
 #include "render/gl/gl_objects.h"
+#include "render/gl/gl_textures.h"
 #include "render/gl/glfw_context.h"
+#include "render/gl/render_target.h"
 #include "render/reference/reference_renderer.h"
 
 namespace volscope::app {
@@ -53,22 +55,6 @@ std::vector<unsigned char> toRgba8(const Image& image) {
         for (int c = 0; c < 4; ++c)
             bytes[4 * i + c] = static_cast<unsigned char>(std::lround(std::clamp(image.pixels[i][c], 0.0, 1.0) * 255.0));
     return bytes;
-}
-
-void uploadTexture(GLuint texture, int width, int height, GLenum format, const void* data) {
-    glBindTexture(GL_TEXTURE_2D, texture);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    const GLint internal = format == GL_RED ? GL_R8 : GL_RGBA8;
-    glTexImage2D(GL_TEXTURE_2D, 0, internal, width, height, 0, format, GL_UNSIGNED_BYTE, data);
-    if (format == GL_RED) {  // grey: replicate red into green and blue
-        const GLint swizzle[4] = {GL_RED, GL_RED, GL_RED, GL_ONE};
-        glTexParameteriv(GL_TEXTURE_2D, GL_TEXTURE_SWIZZLE_RGBA, swizzle);
-    }
-    glBindTexture(GL_TEXTURE_2D, 0);
 }
 
 void* textureId(const gl::Texture& t) { return reinterpret_cast<void*>(static_cast<std::intptr_t>(t.id())); }
@@ -162,9 +148,7 @@ struct Viewer::Impl {
 
     // The window's frame, drawn into our own framebuffer so that screenshots read what was drawn even from a
     // hidden window (the default framebuffer of an unmapped window has no defined contents).
-    gl::Framebuffer frameFbo;
-    gl::Texture frameColor;
-    glm::ivec2 frameSize{0};
+    gl::RenderTarget frameTarget;  // the UI is drawn here, then shown (and read back by windowImage)
 
     TfEditorState editor;
     SliceViewState slice;
@@ -243,9 +227,9 @@ struct Viewer::Impl {
         jointHistogramTexture = gl::makeTexture();
         const VolumeStats& stats = volume().stats();
         const auto valueImage = logHistogramImage(stats.valueHistogram, VolumeStats::kValueBins, 1);
-        uploadTexture(valueHistogramTexture.id(), VolumeStats::kValueBins, 1, GL_RED, valueImage.data());
+        gl::uploadDisplayTexture(valueHistogramTexture, VolumeStats::kValueBins, 1, GL_RED, valueImage.data());
         const auto jointImage = logHistogramImage(stats.jointHistogram, VolumeStats::kValueBins, VolumeStats::kGradientBins);
-        uploadTexture(jointHistogramTexture.id(), VolumeStats::kValueBins, VolumeStats::kGradientBins, GL_RED,
+        gl::uploadDisplayTexture(jointHistogramTexture, VolumeStats::kValueBins, VolumeStats::kGradientBins, GL_RED,
                       jointImage.data());
         editor.valueHistogramTexture = textureId(valueHistogramTexture);
         editor.jointHistogramTexture = textureId(jointHistogramTexture);
@@ -260,8 +244,7 @@ struct Viewer::Impl {
         sliceTexture = {};
         valueHistogramTexture = {};
         jointHistogramTexture = {};
-        frameColor = {};
-        frameFbo = {};
+        frameTarget = {};
         if (imguiReady) {
             ImGui_ImplOpenGL3_Shutdown();
             ImGui_ImplGlfw_Shutdown();
@@ -348,7 +331,7 @@ struct Viewer::Impl {
         }
         if (orientationMarker) drawOrientationMarker(image, camera);
         const auto bytes = toRgba8(image);
-        uploadTexture(volumeTexture.id(), image.width, image.height, GL_RGBA, bytes.data());
+        gl::uploadDisplayTexture(volumeTexture, image.width, image.height, GL_RGBA, bytes.data());
         viewRefined = !preview;
         previewShown = preview;
         viewDirty = false;
@@ -595,7 +578,7 @@ struct Viewer::Impl {
         updateSliceImage(slice, volume());
         if (slice.revision != uploadedSliceRevision) {
             const auto bytes = toRgba8(slice.image);
-            uploadTexture(sliceTexture.id(), slice.image.width, slice.image.height, GL_RGBA, bytes.data());
+            gl::uploadDisplayTexture(sliceTexture, slice.image.width, slice.image.height, GL_RGBA, bytes.data());
             uploadedSliceRevision = slice.revision;
         }
 
@@ -604,26 +587,10 @@ struct Viewer::Impl {
         glfwGetFramebufferSize(window->window(), &fw, &fh);
         fw = std::max(fw, 1);
         fh = std::max(fh, 1);
-        if (!frameFbo || frameSize != glm::ivec2(fw, fh)) {
-            frameColor = gl::makeTexture();
-            glBindTexture(GL_TEXTURE_2D, frameColor.id());
-            glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, fw, fh, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
-            glBindTexture(GL_TEXTURE_2D, 0);
-            frameFbo = gl::makeFramebuffer();
-            glBindFramebuffer(GL_FRAMEBUFFER, frameFbo.id());
-            glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, frameColor.id(), 0);
-            VS_CHECK(glCheckFramebufferStatus(GL_FRAMEBUFFER) == GL_FRAMEBUFFER_COMPLETE);
-            frameSize = {fw, fh};
-        }
-        glBindFramebuffer(GL_FRAMEBUFFER, frameFbo.id());
-        glViewport(0, 0, fw, fh);
-        glClearColor(0.08f, 0.08f, 0.1f, 1.0f);
-        glClear(GL_COLOR_BUFFER_BIT);
+        frameTarget.ensure(fw, fh, {GL_RGBA8}, false, "RGBA8 window frame");
+        frameTarget.clear(glm::vec4(0.08f, 0.08f, 0.1f, 1.0f));
         ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-        glBindFramebuffer(GL_READ_FRAMEBUFFER, frameFbo.id());
-        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
-        glBlitFramebuffer(0, 0, fw, fh, 0, 0, fw, fh, GL_COLOR_BUFFER_BIT, GL_NEAREST);
-        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+        frameTarget.blitToWindow();
         glfwSwapBuffers(window->window());
     }
 
@@ -1094,16 +1061,13 @@ void Viewer::Impl::dispatch(const std::string& name, const nlohmann::json& a) {
 Image Viewer::Impl::windowImage() const {
     const Impl& m = *this;
     m.window->makeCurrent();
-    Image image(m.frameSize.x, m.frameSize.y);
-    if (!m.frameFbo) return image;
-    std::vector<unsigned char> bytes(std::size_t(m.frameSize.x) * m.frameSize.y * 4);
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, m.frameFbo.id());
-    glPixelStorei(GL_PACK_ALIGNMENT, 1);
-    glReadPixels(0, 0, m.frameSize.x, m.frameSize.y, GL_RGBA, GL_UNSIGNED_BYTE, bytes.data());
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
-    for (int y = 0; y < m.frameSize.y; ++y)  // GL's row 0 is the bottom
-        for (int x = 0; x < m.frameSize.x; ++x) {
-            const unsigned char* p = &bytes[(std::size_t(m.frameSize.y - 1 - y) * m.frameSize.x + x) * 4];
+    const int width = m.frameTarget.width(), height = m.frameTarget.height();
+    Image image(width, height);
+    if (!m.frameTarget) return image;
+    const std::vector<std::uint8_t> bytes = m.frameTarget.readBytes(0);
+    for (int y = 0; y < height; ++y)  // GL's row 0 is the bottom
+        for (int x = 0; x < width; ++x) {
+            const unsigned char* p = &bytes[(std::size_t(height - 1 - y) * width + x) * 4];
             image.at(x, y) = glm::dvec4(p[0], p[1], p[2], 255.0) / 255.0;
         }
     return image;
