@@ -22,6 +22,7 @@
 #include "classification.glsl"
 #include "shading.glsl"
 #include "compositing.glsl"
+#include "classify_and_shade.glsl"
 
 #define VS_MODE_COMPOSITE 0
 #define VS_MODE_MIP 1
@@ -31,12 +32,10 @@
 uniform vec3 boxMin;  // Scene::indexBox
 uniform vec3 boxMax;
 uniform float stepMm;        // RenderSettings::stepMillimetres
-uniform float unitDistance;  // Scene::unitDistance
 uniform vec3 background;
 
 uniform float terminationAlpha;
 uniform uint jitterSeed;
-uniform float preintegrationLength;  // PreintegrationTable::segmentLength (== stepMm)
 
 // Brick grid for empty-space skipping (src/render/gl/brick_grid.h): brick b covers the index-space box
 // [b * brickSize - 0.5, (b + 1) * brickSize - 0.5); occupancy 0 means no sample in it can have alpha > 0.
@@ -133,13 +132,12 @@ void main() {
             float backValue = sampleVolume(entry + (a + s.y) * d);
             ++taken;
             ++i;
-            vec4 segment = rescaleSegment(lookupPreintegrated(frontValue, backValue), preintegrationLength, s.y);
+            vec4 segment;
+            bool visible = classifySegmentAndShade(frontValue, backValue, s.y, entry + (a + 0.5 * s.y) * d, toEye,
+                                                   segment);
             frontValue = backValue;
             haveFront = true;
-            if (!(segment.a > 0.0)) continue;
-#ifdef VS_SHADE
-            segment = shadePremultiplied(segment, gradientAt(entry + (a + 0.5 * s.y) * d), toEye);
-#endif
+            if (!visible) continue;
             add(acc, segment);
 #ifdef VS_EARLY_TERMINATION
             if (acc.alpha >= terminationAlpha) {
@@ -154,30 +152,9 @@ void main() {
         float value = sampleVolume(p);
         ++taken;
         ++i;
-        vec4 classified;
-        vec3 gradient = vec3(0.0);
-        bool haveGradient = false;
-#ifdef VS_TF_USES_GRADIENT
-        if (!mayBeVisible(value)) continue;
-        gradient = gradientAt(p);
-        haveGradient = true;
-#ifdef VS_TF_USES_SECOND_DERIVATIVE
-        classified = lookupTfEmphasis(value, gradientMagnitude(gradient), secondDerivativeAt(p));
-#else
-        classified = lookupTf(value, gradientMagnitude(gradient));
-#endif
-#else
-        classified = lookupTf(value, 0.0);
-#endif
-        // A zero-alpha sample adds exactly 0 to colour and alpha: skip it (and its gradient), as the reference does.
-        if (!(classified.a > 0.0)) continue;
-        float alpha = opacityCorrection(classified.a, s.y, unitDistance);
-        vec3 rgb = classified.rgb;
-#ifdef VS_SHADE
-        if (!haveGradient) gradient = gradientAt(p);
-        rgb = shadeSample(rgb, gradient, toEye);
-#endif
-        add(acc, premultiply(rgb, alpha));
+        vec4 premultiplied;
+        if (!classifyAndShade(value, p, s.y, toEye, premultiplied)) continue;
+        add(acc, premultiplied);
 #ifdef VS_EARLY_TERMINATION
         if (acc.alpha >= terminationAlpha) {
             fragStats.z = uint(count - i);

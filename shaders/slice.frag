@@ -18,13 +18,12 @@
 #include "classification.glsl"
 #include "shading.glsl"
 #include "compositing.glsl"
+#include "classify_and_shade.glsl"
 
 uniform vec3 boxMin;  // Scene::indexBox
 uniform vec3 boxMax;
 uniform float sliceFront;    // SliceStack::front
 uniform float sliceSpacing;  // SliceStack::spacing, mm along the view axis
-uniform float unitDistance;
-uniform float preintegrationLength;  // PreintegrationTable::segmentLength (== sliceSpacing)
 
 flat in int planeIndex;
 layout(location = 0) out vec4 fragColor;  // premultiplied colour and opacity of this plane's slab
@@ -62,11 +61,9 @@ void main() {
     float end = min(tPlane + spacing, tExit);
     float sFront = sampleVolume(entry + (start - tEntry) * d);
     float sBack = sampleVolume(entry + (end - tEntry) * d);
-    vec4 segment = rescaleSegment(lookupPreintegrated(sFront, sBack), preintegrationLength, end - start);
-    if (!(segment.a > 0.0)) return;
-#ifdef VS_SHADE
-    segment = shadePremultiplied(segment, gradientAt(entry + (0.5 * (start + end) - tEntry) * d), toEye);
-#endif
+    vec4 segment;
+    if (!classifySegmentAndShade(sFront, sBack, end - start, entry + (0.5 * (start + end) - tEntry) * d, toEye, segment))
+        return;
     fragColor = segment;
 #else
     // The slab of one spacing around the plane, with the chord's ends added to the first and last plane.
@@ -74,28 +71,8 @@ void main() {
     float end = tPlane + spacing > tExit ? tExit : tPlane + 0.5 * spacing;
     vec3 p = entry + (tPlane - tEntry) * d;
     float value = sampleVolume(p);
-    vec4 classified;
-    vec3 gradient = vec3(0.0);
-    bool haveGradient = false;
-#ifdef VS_TF_USES_GRADIENT
-    if (!mayBeVisible(value)) return;
-    gradient = gradientAt(p);
-    haveGradient = true;
-#ifdef VS_TF_USES_SECOND_DERIVATIVE
-    classified = lookupTfEmphasis(value, gradientMagnitude(gradient), secondDerivativeAt(p));
-#else
-    classified = lookupTf(value, gradientMagnitude(gradient));
-#endif
-#else
-    classified = lookupTf(value, 0.0);
-#endif
-    if (!(classified.a > 0.0)) return;
-    float alpha = opacityCorrection(classified.a, end - start, unitDistance);
-    vec3 rgb = classified.rgb;
-#ifdef VS_SHADE
-    if (!haveGradient) gradient = gradientAt(p);
-    rgb = shadeSample(rgb, gradient, toEye);
-#endif
-    fragColor = premultiply(rgb, alpha);
+    vec4 premultiplied;
+    if (!classifyAndShade(value, p, end - start, toEye, premultiplied)) return;
+    fragColor = premultiplied;
 #endif
 }

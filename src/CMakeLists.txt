@@ -2,6 +2,7 @@
 add_library(volscope_core STATIC
   core/boundary_suggestion.cpp
   core/camera.cpp
+  core/classify_and_shade.cpp
   core/error.cpp
   core/generators.cpp
   core/metrics.cpp

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "core/camera.h"
+#include "core/classify_and_shade.h"
 #include "core/error.h"
 #include "core/generators.h"
 #include "core/image.h"
@@ -112,6 +113,54 @@ TEST(OpacityCorrection, ExactAtTinyStepsAndLimits) {
     EXPECT_EQ(opacityCorrection(0.0, 5.0, 1.0), 0.0);
     EXPECT_EQ(opacityCorrection(0.5, 0.0, 1.0), 0.0);
     EXPECT_DOUBLE_EQ(opacityCorrection(0.5, 1.0, 1.0), 0.5);  // one unit distance: the TF's own opacity
+}
+
+// A grid for classifyAndShade that counts the gradients asked of it.
+struct CountingGrid {
+    glm::dvec3 g{0.0, 0.0, 2.0};
+    mutable int gradients = 0;
+    glm::dvec3 gradient(const glm::dvec3&) const {
+        ++gradients;
+        return g;
+    }
+    double secondDerivative(const glm::dvec3&) const { return 0.0; }
+};
+
+// A sample the TF hides at every gradient costs no gradient; a visible one is the TF's colour premultiplied by the
+// opacity corrected for its segment, lit (with the gradient it was classified with) when shading.
+TEST(ClassifyAndShade, InvisibleSamplesNeedNoGradientVisibleOnesAreCorrectedAndLit) {
+    TransferFunction tf = rampTf();
+    tf.gradientOpacityPoints = {{0.0, 0.0}, {10.0, 1.0}};
+    const TfTable table = rasterize(tf, 0.0, 100.0, 10.0, 1.0, 101, 11);
+    ClassifyAndShadeContext c;
+    c.table = &table;
+    c.tfUsesGradient = true;
+    c.maxAlphaOverGradient = table.maxAlphaPerValue();
+    c.unitDistance = 2.0;
+    const glm::dvec3 toEye(0.0, 0.0, 1.0);
+    CountingGrid grid;
+    glm::dvec4 out(-1.0);
+    EXPECT_FALSE(classifyAndShade(c, grid, glm::dvec3(0.0), 10.0, 0.5, toEye, out));  // rampTf is 0 below 50
+    EXPECT_EQ(grid.gradients, 0);
+    EXPECT_EQ(out, glm::dvec4(-1.0));
+
+    ASSERT_TRUE(classifyAndShade(c, grid, glm::dvec3(0.0), 100.0, 0.5, toEye, out));
+    EXPECT_EQ(grid.gradients, 1);
+    const glm::dvec4 classified = table.lookup(100.0, 2.0);
+    const double alpha = opacityCorrection(classified.a, 0.5, 2.0);
+    ASSERT_GT(alpha, 0.0);
+    EXPECT_LT(alpha, classified.a);  // half a unit distance
+    EXPECT_DOUBLE_EQ(out.a, alpha);
+    EXPECT_DOUBLE_EQ(out.r, classified.r * alpha);
+
+    c.shade = true;
+    c.lights = {{glm::dvec3(0.0, 0.0, 1.0), glm::dvec3(1.0)}};
+    ASSERT_TRUE(classifyAndShade(c, grid, glm::dvec3(0.0), 100.0, 0.5, toEye, out));
+    EXPECT_EQ(grid.gradients, 2);  // one more, not a second for the shading
+    const glm::dvec3 lit =
+        shadeBlinnPhong(glm::dvec3(classified), grid.g, 0.0, toEye, toEye, glm::dvec3(1.0), c.material);
+    EXPECT_DOUBLE_EQ(out.g, lit.g * alpha);
+    EXPECT_DOUBLE_EQ(out.a, alpha);
 }
 
 TEST(Sampling, SamplesCoverTheChordExactly) {

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/classify_and_shade.h"
 #include "core/error.h"
 #include "core/sampling.h"
 #include "core/voxel_grid.h"
@@ -21,58 +22,23 @@ namespace {
 // is touched once per 256 rays.
 constexpr int kTileSize = 16;
 
-struct WorldLight {
-    glm::dvec3 toLight;
-    glm::dvec3 color;
-};
-
 // Everything a ray needs that does not depend on the ray, computed once per render.
 struct RayContext {
     glm::dmat4 indexFromWorld{1.0};
     glm::dvec3 boxMin{0.0}, boxMax{0.0};
     double step = 1.0;
-    double unitDistance = 1.0;
     double tMin = -std::numeric_limits<double>::infinity();
     CompositeMode mode = CompositeMode::Composite;
-    const TfTable* table = nullptr;
-    bool tfUsesGradient = false;  // the table has a gradient axis
-    bool tfUsesSecondDerivative = false;  // and a third axis, f'' (boundary emphasis)
-    // Per value entry of the table, its largest alpha over every gradient row (only when tfUsesGradient): a sample
-    // whose neighbouring entries are all 0 here is invisible whatever its gradient, so its gradient is not needed.
-    std::vector<float> maxAlphaOverGradient;
-    bool shade = false;
-    Material material;
-    std::vector<WorldLight> lights;
-    double minGradient = 0.0;
+    ClassifyAndShadeContext sample;  // classification and shading (core/classify_and_shade.h)
     glm::dvec3 background{0.0};
     bool earlyTermination = false;
     double terminationAlpha = 1.0;
-
-    // Conservative: false only when the opacity is 0 at this value for every gradient magnitude. The entries read
-    // are those TfTable::lookup interpolates between (as in TfTable::maxAlphaOver).
-    bool mayBeVisible(double value) const {
-        const TfTable& t = *table;
-        const double x = (value - t.valueMin) / t.valueStep();
-        if (!(x == x)) return true;  // NaN: let lookup decide
-        const int last = t.valueCount - 1;
-        const int i0 = static_cast<int>(std::clamp(std::floor(x), 0.0, double(last)));
-        const int i1 = static_cast<int>(std::clamp(std::ceil(x), 0.0, double(last)));
-        return maxAlphaOverGradient[i0] > 0.0f || maxAlphaOverGradient[i1] > 0.0f;
-    }
 };
 
 struct Counters {
     std::uint64_t rays = 0;
     std::uint64_t samples = 0;
 };
-
-glm::dvec3 shadeSample(const RayContext& c, const glm::dvec3& rgb, const glm::dvec3& gradient,
-                       const glm::dvec3& toEye) {
-    glm::dvec3 sum(0.0);
-    for (const WorldLight& light : c.lights)
-        sum += shadeBlinnPhong(rgb, gradient, c.minGradient, light.toLight, toEye, light.color, c.material);
-    return sum;
-}
 
 template <class T>
 glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& worldRay, Counters& counters) {
@@ -86,7 +52,7 @@ glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& wor
     const int count = placement.count();
     if (count == 0) return missed;
     ++counters.rays;
-    const TfTable& table = *c.table;
+    const TfTable& table = *c.sample.table;
 
     if (c.mode == CompositeMode::Composite) {
         const glm::dvec3 toEye = -worldRay.direction;
@@ -97,28 +63,9 @@ glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& wor
             const glm::dvec3 p = ray.at(t);
             const double value = grid.sample(p);
             ++taken;
-            glm::dvec4 classified;
-            glm::dvec3 gradient(0.0);
-            bool haveGradient = false;
-            if (c.tfUsesGradient) {
-                if (!c.mayBeVisible(value)) continue;
-                gradient = grid.gradient(p);
-                haveGradient = true;
-                classified = c.tfUsesSecondDerivative
-                                 ? table.lookup(value, gradientMagnitude(gradient), grid.secondDerivative(p))
-                                 : table.lookup(value, gradientMagnitude(gradient));
-            } else {
-                classified = table.lookup(value, 0.0);
-            }
-            // A zero-alpha sample would add exactly 0 to colour and alpha: skip it (and its gradient).
-            if (!(classified.a > 0.0)) continue;
-            const double alpha = opacityCorrection(classified.a, length, c.unitDistance);
-            glm::dvec3 rgb(classified);
-            if (c.shade) {
-                if (!haveGradient) gradient = grid.gradient(p);
-                rgb = shadeSample(c, rgb, gradient, toEye);
-            }
-            accumulated.add(premultiply(rgb, alpha));
+            glm::dvec4 premultiplied;
+            if (!classifyAndShade(c.sample, grid, p, value, length, toEye, premultiplied)) continue;
+            accumulated.add(premultiplied);
             if (c.earlyTermination && accumulated.alpha >= c.terminationAlpha) break;
         }
         counters.samples += taken;
@@ -156,25 +103,9 @@ RayContext makeContext(const Scene& scene, const Camera& camera, const RenderSet
     scene.indexBox(c.boxMin, c.boxMax);
     c.step = settings.stepMillimetres(scene);
     VS_CHECK_GT(c.step, 0.0);
-    c.unitDistance = scene.unitDistance();
     c.tMin = camera.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
     c.mode = settings.mode;
-    c.table = &scene.tfTable();
-    VS_CHECK_GT(c.table->valueCount, 1);
-    c.tfUsesGradient = c.table->gradientCount > 1;
-    c.tfUsesSecondDerivative = c.table->usesSecondDerivative();
-    if (c.tfUsesGradient) c.maxAlphaOverGradient = c.table->maxAlphaPerValue();  // covers the third axis too
-    c.material = scene.material;
-    c.shade = scene.material.shade;
-    if (c.shade && settings.mode == CompositeMode::Composite) {
-        const glm::dmat3 worldFromView(camera.worldFromView());
-        for (const Light& light : scene.lights) {
-            const glm::dvec3 d = light.headlight ? worldFromView * light.direction : light.direction;
-            c.lights.push_back({glm::normalize(d), light.color});
-        }
-        const double maxGradient = volume.stats().maxGradientMagnitude;
-        c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;
-    }
+    c.sample = makeClassifyAndShadeContext(scene, camera, settings.mode == CompositeMode::Composite);
     c.background = scene.background;
     c.earlyTermination = settings.earlyTermination;
     c.terminationAlpha = settings.terminationAlpha;

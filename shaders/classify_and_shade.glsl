@@ -1,0 +1,50 @@
+// Mirrors classifyAndShade (core/classify_and_shade.h), the one step from a sample's value to its composited colour
+// that the reference takes: the TF at the value (and gradient magnitude, and f'' under VS_TF_USES_SECOND_DERIVATIVE),
+// the opacity corrected for the `segmentLength` mm the sample stands for, Blinn-Phong under VS_SHADE, premultiplied.
+// A sample invisible at every gradient is dropped before its gradient is computed. Needs the classification,
+// gradient, shading (VS_MAX_LIGHTS) and compositing includes before it.
+
+uniform float unitDistance;          // Scene::unitDistance
+uniform float preintegrationLength;  // PreintegrationTable::segmentLength
+
+bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out vec4 premultiplied) {
+    vec4 classified;
+    vec3 gradient = vec3(0.0);
+    bool haveGradient = false;
+#ifdef VS_TF_USES_GRADIENT
+    if (!mayBeVisible(value)) return false;
+    gradient = gradientAt(p);
+    haveGradient = true;
+#ifdef VS_TF_USES_SECOND_DERIVATIVE
+    classified = lookupTfEmphasis(value, gradientMagnitude(gradient), secondDerivativeAt(p));
+#else
+    classified = lookupTf(value, gradientMagnitude(gradient));
+#endif
+#else
+    classified = lookupTf(value, 0.0);
+#endif
+    // A zero-alpha sample adds exactly 0 to colour and alpha: skip it (and its gradient).
+    if (!(classified.a > 0.0)) return false;
+    float alpha = opacityCorrection(classified.a, segmentLength, unitDistance);
+    vec3 rgb = classified.rgb;
+#ifdef VS_SHADE
+    if (!haveGradient) gradient = gradientAt(p);
+    rgb = shadeSample(rgb, gradient, toEye);
+#endif
+    premultiplied = premultiply(rgb, alpha);
+    return true;
+}
+
+// The pre-integrated counterpart (Engel, Kraus, Ertl 2001) for a segment `segmentLength` mm long whose value goes
+// from sFront to sBack: the table's entry (PreintegrationTable::lookup) rescaled to the segment (rescaleSegment,
+// core/preintegration.h), shaded at pMiddle under VS_SHADE; false when it adds nothing.
+bool classifySegmentAndShade(float sFront, float sBack, float segmentLength, vec3 pMiddle, vec3 toEye,
+                             out vec4 premultiplied) {
+    vec4 segment = rescaleSegment(lookupPreintegrated(sFront, sBack), preintegrationLength, segmentLength);
+    if (!(segment.a > 0.0)) return false;
+#ifdef VS_SHADE
+    segment = shadePremultiplied(segment, gradientAt(pMiddle), toEye);
+#endif
+    premultiplied = segment;
+    return true;
+}

@@ -1,0 +1,29 @@
+#include "core/classify_and_shade.h"
+
+#include "core/error.h"
+
+namespace volscope {
+
+ClassifyAndShadeContext makeClassifyAndShadeContext(const Scene& scene, const Camera& camera, bool compositeMode) {
+    ClassifyAndShadeContext c;
+    c.table = &scene.tfTable();
+    VS_CHECK_GT(c.table->valueCount, 1);
+    c.tfUsesGradient = c.table->gradientCount > 1;
+    c.tfUsesSecondDerivative = c.table->usesSecondDerivative();
+    if (c.tfUsesGradient) c.maxAlphaOverGradient = c.table->maxAlphaPerValue();  // covers the third axis too
+    c.unitDistance = scene.unitDistance();
+    c.material = scene.material;
+    c.shade = scene.material.shade;
+    if (c.shade && compositeMode) {
+        const glm::dmat3 worldFromView(camera.worldFromView());
+        for (const Light& light : scene.lights) {
+            const glm::dvec3 d = light.headlight ? worldFromView * light.direction : light.direction;
+            c.lights.push_back({glm::normalize(d), light.color});
+        }
+        const double maxGradient = scene.volume().stats().maxGradientMagnitude;
+        c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;
+    }
+    return c;
+}
+
+}  // namespace volscope
