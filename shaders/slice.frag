@@ -61,9 +61,9 @@ void main() {
     float end = min(tPlane + spacing, tExit);
     float sFront = sampleVolume(entry + (start - tEntry) * d);
     float sBack = sampleVolume(entry + (end - tEntry) * d);
+    vec3 middle = entry + (0.5 * (start + end) - tEntry) * d;
     vec4 segment;
-    if (!classifySegmentAndShade(sFront, sBack, end - start, entry + (0.5 * (start + end) - tEntry) * d, toEye, segment))
-        return;
+    if (!classifySegmentAndShade(sFront, sBack, end - start, middle, toEye, segment)) return;
     fragColor = segment;
 #else
     // The slab of one spacing around the plane, with the chord's ends added to the first and last plane.

@@ -55,6 +55,31 @@ VOLSCOPE_GL_MAKER(VertexArray, glGenVertexArrays)
 VOLSCOPE_GL_MAKER(Query, glGenQueries)
 #undef VOLSCOPE_GL_MAKER
 
+VertexArray makeVertexArray(const Buffer& buffer, int components) {
+    VertexArray vertexArray = makeVertexArray();
+    glBindVertexArray(vertexArray.id());
+    glBindBuffer(GL_ARRAY_BUFFER, buffer.id());
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, components, GL_FLOAT, GL_FALSE, GLsizei(components * sizeof(float)), nullptr);
+    glBindVertexArray(0);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    return vertexArray;
+}
+
+void fillBuffer(const Buffer& buffer, std::size_t bytes, const void* data, GLenum usage) {
+    glBindBuffer(GL_ARRAY_BUFFER, buffer.id());
+    glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(bytes), data, usage);
+}
+
+std::uint64_t samplesPassed(const Query& query, const std::function<void()>& draw) {
+    glBeginQuery(GL_SAMPLES_PASSED, query.id());
+    draw();
+    glEndQuery(GL_SAMPLES_PASSED);
+    GLuint64 passed = 0;
+    glGetQueryObjectui64v(query.id(), GL_QUERY_RESULT, &passed);
+    return passed;
+}
+
 namespace {
 std::string shaderLog(GLuint id, bool program) {
     GLint length = 0;

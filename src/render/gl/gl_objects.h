@@ -3,6 +3,8 @@
 // (renderers make their context current in their destructors, and the context outlives what it made).
 #pragma once
 
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 
@@ -76,6 +78,14 @@ Framebuffer makeFramebuffer();
 Renderbuffer makeRenderbuffer();
 VertexArray makeVertexArray();
 Query makeQuery();
+
+// A vertex array whose attribute 0 reads `components` floats a vertex, tightly packed, from `buffer`; leaves no
+// vertex array and no array buffer bound.
+VertexArray makeVertexArray(const Buffer& buffer, int components);
+// Replaces the contents of `buffer` (usage GL_STATIC_DRAW, GL_STREAM_DRAW, ...); leaves it bound to GL_ARRAY_BUFFER.
+void fillBuffer(const Buffer& buffer, std::size_t bytes, const void* data, GLenum usage);
+// The samples that pass the fragment tests while `draw` runs, counted by `query` (GL_SAMPLES_PASSED) and waited for.
+std::uint64_t samplesPassed(const Query& query, const std::function<void()>& draw);
 
 // Compiles one stage; throws Error with the info log (and `name`) when it does not compile.
 Shader compileShader(GLenum stage, const std::string& source, const std::string& name);

@@ -33,7 +33,8 @@ constexpr std::uint32_t kFlagTerminated = 1;
 // What a frame samples, decided once from the options, the mode and the scene, and what had to be uploaded for it.
 struct Frame {
     bool composite = true;
-    bool uploadedVolume = false, uploadedTf = false, uploadedGradients = false;
+    gl::VolumeResources::SceneUploads uploaded;
+    bool uploadedGradients = false;
     bool skipEmpty = false, preintegrated = false, useGradientTexture = false, useSecondDerivative = false;
     bool hardwareFiltering = false;
     double preintegrationMs = 0.0;  // when the table was rebuilt this frame
@@ -50,15 +51,16 @@ struct RaymarchRenderer::Impl {
 
     explicit Impl(std::unique_ptr<gl::GlContext> c)
         : context(std::move(c)), programs(gl::glslVersionFor(context->info())) {}
+    // The GL objects go first, with their context current; the context (the first member) last.
+    ~Impl() { context->makeCurrent(); }
 
     // Uploads only what changed.
     Frame refreshResources(const Scene& scene, const RenderSettings& settings, const RaymarchOptions& options) {
+        Frame f;
+        f.uploaded = resources.refreshScene(scene);
         const Volume& volume = scene.volume();
         const TfTable& table = scene.tfTable();
         gl::VolumeResources& r = resources;
-        Frame f;
-        f.uploadedVolume = r.refreshVolume(scene);
-        f.uploadedTf = r.refreshTf(scene);
         f.composite = settings.mode == CompositeMode::Composite;
         f.skipEmpty = f.composite && options.emptySpaceSkipping;
         if (f.skipEmpty) {
@@ -151,13 +153,7 @@ RaymarchRenderer::RaymarchRenderer(std::unique_ptr<gl::GlContext> context, Rayma
     impl_->emptyVertexArray = gl::makeVertexArray();
 }
 
-RaymarchRenderer::~RaymarchRenderer() {
-    if (!impl_) return;
-    // The GL objects go first, with their context current; the context last.
-    impl_->context->makeCurrent();
-    auto context = std::move(impl_->context);
-    impl_.reset();
-}
+RaymarchRenderer::~RaymarchRenderer() = default;
 
 const gl::GlContextInfo& RaymarchRenderer::contextInfo() const { return impl_->context->info(); }
 
@@ -212,8 +208,8 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["rays_terminated_early"] = double(terminated);
     stats.extra["bricks"] = frame.skipEmpty ? double(m.resources.bricks().brickCount()) : 0.0;
     stats.extra["bricks_empty"] = frame.skipEmpty ? double(m.resources.emptyBricks()) : 0.0;
-    stats.extra["uploaded_volume"] = frame.uploadedVolume ? 1.0 : 0.0;
-    stats.extra["uploaded_tf"] = frame.uploadedTf ? 1.0 : 0.0;
+    stats.extra["uploaded_volume"] = frame.uploaded.volume ? 1.0 : 0.0;
+    stats.extra["uploaded_tf"] = frame.uploaded.tf ? 1.0 : 0.0;
     stats.extra["uploaded_gradients"] = frame.uploadedGradients ? 1.0 : 0.0;
     stats.extra["gradient_texture"] = frame.useGradientTexture ? 1.0 : 0.0;
     stats.extra["second_derivative"] = frame.useSecondDerivative ? 1.0 : 0.0;

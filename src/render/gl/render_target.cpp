@@ -60,6 +60,10 @@ void RenderTarget::bindForDrawing() const {
 void RenderTarget::clear(const glm::vec4& color) const {
     bindForDrawing();
     for (std::size_t i = 0; i < colors_.size(); ++i) glClearBufferfv(GL_COLOR, GLint(i), &color.x);
+    if (hasDepth_) {
+        const GLfloat farthest = 1.0f;
+        glClearBufferfv(GL_DEPTH, 0, &farthest);
+    }
 }
 
 void RenderTarget::blitToWindow() const {

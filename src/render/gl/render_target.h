@@ -29,7 +29,8 @@ public:
 
     // Binds the framebuffer for drawing into every colour attachment, with a viewport over the whole target.
     void bindForDrawing() const;
-    // Every colour attachment set to `color` (bound for drawing first).
+    // Every colour attachment set to `color`, and the depth to 1 where there is one (bound for drawing first;
+    // through glClearBuffer, so the clear colour and depth of the context stay as they were).
     void clear(const glm::vec4& color) const;
     // Colour attachment 0 copied pixel for pixel into the default framebuffer (a window), which is left bound.
     void blitToWindow() const;

@@ -1,9 +1,11 @@
 #include "render/gl/slicing_renderer.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <tuple>
 #include <vector>
 
@@ -32,7 +34,7 @@ constexpr GLint kAccumulatedUnit = gl::kOccupancyUnit;
 
 // What a frame samples, decided once from the options and the scene, and what had to be uploaded for it.
 struct Frame {
-    bool uploadedVolume = false, uploadedTf = false;
+    gl::VolumeResources::SceneUploads uploaded;
     bool preintegrated = false, skipEmpty = false, useGradientTexture = false, useSecondDerivative = false;
     bool hardwareFiltering = false;
     double preintegrationMs = 0.0;  // when the table was rebuilt this frame
@@ -54,7 +56,9 @@ struct Planes {
     ProxyGeometry proxy;                   // CPU proxy: per-plane batches of triangles
     int vertexFirst = 0, vertexLast = -1;  // vertex proxy: the planes through its box
     // Batches are planes with polygons (CPU) or planes through the proxy box (vertex shader).
-    int batches() const { return vertexProxy ? std::max(0, vertexLast - vertexFirst + 1) : int(proxy.planeOfBatch.size()); }
+    int batches() const {
+        return vertexProxy ? std::max(0, vertexLast - vertexFirst + 1) : int(proxy.planeOfBatch.size());
+    }
 };
 
 }  // namespace
@@ -86,6 +90,8 @@ struct SlicingRenderer::Impl {
 
     explicit Impl(std::unique_ptr<gl::GlContext> c)
         : context(std::move(c)), programs(gl::glslVersionFor(context->info())) {}
+    // The GL objects go first, with their context current; the context (the first member) last.
+    ~Impl() { context->makeCurrent(); }
 
     void ensureTargets(int width, int height, bool floatTarget) {
         const GLenum format = floatTarget ? GL_RGBA32F : GL_RGBA8;
@@ -96,12 +102,11 @@ struct SlicingRenderer::Impl {
 
     // Uploads only what changed.
     Frame refreshResources(const Scene& scene, double spacing, const SlicingOptions& options) {
+        Frame f;
+        f.uploaded = resources.refreshScene(scene);
         const Volume& volume = scene.volume();
         const TfTable& table = scene.tfTable();
         gl::VolumeResources& r = resources;
-        Frame f;
-        f.uploadedVolume = r.refreshVolume(scene);
-        f.uploadedTf = r.refreshTf(scene);
         // Pre-integration for 1D TFs only; a TF with a gradient axis classifies point samples.
         f.preintegrated = options.preintegration && table.gradientCount == 1;
         if (f.preintegrated) {
@@ -281,22 +286,18 @@ struct SlicingRenderer::Impl {
     // The planes in order, blended; front to back in batches with the opacity skip between them. Ends with glFinish.
     DrawCounts drawPlanes(GLuint program, const Scene& scene, const Camera& camera, const RenderSettings& settings,
                           const Planes& planes, const SlicingOptions& options) {
-        target.bindForDrawing();
         glDisable(GL_CULL_FACE);
         glDisable(GL_SCISSOR_TEST);
         glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
         glDepthMask(GL_TRUE);
-        glClearColor(0.0f, 0.0f, 0.0f, 0.0f);
-        glClearDepth(1.0);
-        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        target.clear(glm::vec4(0.0f));
         const bool vertexProxy = planes.vertexProxy;
         const GLuint planeVertexArray = vertexProxy ? slotVertexArray.id() : vertexArray.id();
         glBindVertexArray(planeVertexArray);
         if (!vertexProxy) {
             const std::vector<glm::vec4>& vertices = planes.proxy.vertices;
-            glBindBuffer(GL_ARRAY_BUFFER, vertexBuffer.id());
-            glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(vertices.size() * sizeof(glm::vec4)),
-                         vertices.empty() ? nullptr : vertices.data(), GL_STREAM_DRAW);
+            gl::fillBuffer(vertexBuffer, vertices.size() * sizeof(glm::vec4), vertices.empty() ? nullptr : vertices.data(),
+                           GL_STREAM_DRAW);
         }
         glEnable(GL_BLEND);
         if (planes.frontToBack)
@@ -317,19 +318,16 @@ struct SlicingRenderer::Impl {
         const gl::Uniforms u(program);
         for (int first = 0; first < counts.batches;) {
             const int last = opacitySkip ? std::min(counts.batches, first + options.planesPerBatch) : counts.batches;
-            glBeginQuery(GL_SAMPLES_PASSED, fragmentQuery.id());
-            if (vertexProxy) {
-                u.setInt("firstPlane", planes.frontToBack ? planes.vertexFirst + first : planes.vertexLast - first);
-                glDrawArraysInstanced(GL_TRIANGLES, 0, 12, last - first);
-            } else {
-                const std::vector<int>& firstVertex = planes.proxy.firstVertex;
-                glDrawArrays(GL_TRIANGLES, firstVertex[std::size_t(first)],
-                             firstVertex[std::size_t(last)] - firstVertex[std::size_t(first)]);
-            }
-            glEndQuery(GL_SAMPLES_PASSED);
-            GLuint64 passed = 0;
-            glGetQueryObjectui64v(fragmentQuery.id(), GL_QUERY_RESULT, &passed);
-            counts.fragments += passed;
+            counts.fragments += gl::samplesPassed(fragmentQuery, [&] {
+                if (vertexProxy) {
+                    u.setInt("firstPlane", planes.frontToBack ? planes.vertexFirst + first : planes.vertexLast - first);
+                    glDrawArraysInstanced(GL_TRIANGLES, 0, 12, last - first);
+                } else {
+                    const std::vector<int>& firstVertex = planes.proxy.firstVertex;
+                    glDrawArrays(GL_TRIANGLES, firstVertex[std::size_t(first)],
+                                 firstVertex[std::size_t(last)] - firstVertex[std::size_t(first)]);
+                }
+            });
             counts.planesDrawn += last - first;
             first = last;
             if (!opacitySkip || first >= counts.batches) continue;
@@ -366,11 +364,7 @@ struct SlicingRenderer::Impl {
         glDepthMask(GL_TRUE);
         glDepthFunc(GL_ALWAYS);
         glBindVertexArray(emptyVertexArray.id());
-        glBeginQuery(GL_SAMPLES_PASSED, markQuery.id());
-        glDrawArrays(GL_TRIANGLES, 0, 3);
-        glEndQuery(GL_SAMPLES_PASSED);
-        GLuint64 marked = 0;
-        glGetQueryObjectui64v(markQuery.id(), GL_QUERY_RESULT, &marked);
+        const std::uint64_t marked = gl::samplesPassed(markQuery, [] { glDrawArrays(GL_TRIANGLES, 0, 3); });
         glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
         glDepthMask(GL_FALSE);
         glDepthFunc(GL_LESS);
@@ -383,33 +377,18 @@ SlicingRenderer::SlicingRenderer(std::unique_ptr<gl::GlContext> context, Slicing
     VS_CHECK(context != nullptr);
     context->makeCurrent();
     impl_ = std::make_unique<Impl>(std::move(context));
-    impl_->vertexArray = gl::makeVertexArray();
     impl_->emptyVertexArray = gl::makeVertexArray();
     impl_->vertexBuffer = gl::makeBuffer();
+    impl_->vertexArray = gl::makeVertexArray(impl_->vertexBuffer, 4);  // the CPU proxy's vertices (glm::vec4)
+    impl_->slotBuffer = gl::makeBuffer();
+    const float fan[12] = {0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5};
+    gl::fillBuffer(impl_->slotBuffer, sizeof fan, fan, GL_STATIC_DRAW);
+    impl_->slotVertexArray = gl::makeVertexArray(impl_->slotBuffer, 1);
     impl_->fragmentQuery = gl::makeQuery();
     impl_->markQuery = gl::makeQuery();
-    glBindVertexArray(impl_->vertexArray.id());
-    glBindBuffer(GL_ARRAY_BUFFER, impl_->vertexBuffer.id());
-    glEnableVertexAttribArray(0);
-    glVertexAttribPointer(0, 4, GL_FLOAT, GL_FALSE, sizeof(glm::vec4), nullptr);
-    impl_->slotVertexArray = gl::makeVertexArray();
-    impl_->slotBuffer = gl::makeBuffer();
-    glBindVertexArray(impl_->slotVertexArray.id());
-    glBindBuffer(GL_ARRAY_BUFFER, impl_->slotBuffer.id());
-    const float fan[12] = {0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5};
-    glBufferData(GL_ARRAY_BUFFER, sizeof fan, fan, GL_STATIC_DRAW);
-    glEnableVertexAttribArray(0);
-    glVertexAttribPointer(0, 1, GL_FLOAT, GL_FALSE, sizeof(float), nullptr);
-    glBindVertexArray(0);
-    glBindBuffer(GL_ARRAY_BUFFER, 0);
 }
 
-SlicingRenderer::~SlicingRenderer() {
-    if (!impl_) return;
-    impl_->context->makeCurrent();
-    auto context = std::move(impl_->context);
-    impl_.reset();
-}
+SlicingRenderer::~SlicingRenderer() = default;
 
 const gl::GlContextInfo& SlicingRenderer::contextInfo() const { return impl_->context->info(); }
 
@@ -468,8 +447,8 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     stats.extra["bricks_empty"] = double(planes.emptyBricks);
     stats.extra["preintegrated"] = frame.preintegrated ? 1.0 : 0.0;
     stats.extra["preintegration_ms"] = frame.preintegrationMs;
-    stats.extra["uploaded_volume"] = frame.uploadedVolume ? 1.0 : 0.0;
-    stats.extra["uploaded_tf"] = frame.uploadedTf ? 1.0 : 0.0;
+    stats.extra["uploaded_volume"] = frame.uploaded.volume ? 1.0 : 0.0;
+    stats.extra["uploaded_tf"] = frame.uploaded.tf ? 1.0 : 0.0;
     stats.extra["hardware_filtering"] = frame.hardwareFiltering ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(counts.fragments) / pixels;
     return image;

@@ -39,6 +39,14 @@ public:
     };
 
     // Each refresh returns whether it uploaded (or recomputed) this time.
+    // What every frame samples: the volume and the TF textures (refreshVolume, refreshTf).
+    struct SceneUploads {
+        bool volume = false, tf = false;
+    };
+    SceneUploads refreshScene(const Scene& scene) {
+        const bool volume = refreshVolume(scene);
+        return {volume, refreshTf(scene)};
+    }
     // The volume texture of the scene's volume; a new volume drops the brick grid, gradients and f''.
     bool refreshVolume(const Scene& scene);
     // The TF textures of the scene's table; a new table makes the occupancy and the pre-integration table stale.
