@@ -55,6 +55,31 @@ VOLSCOPE_GL_MAKER(VertexArray, glGenVertexArrays)
 VOLSCOPE_GL_MAKER(Query, glGenQueries)
 #undef VOLSCOPE_GL_MAKER
 
+VertexArray makeVertexArray(const Buffer& buffer, int components) {
+    VertexArray vertexArray = makeVertexArray();
+    glBindVertexArray(vertexArray.id());
+    glBindBuffer(GL_ARRAY_BUFFER, buffer.id());
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, components, GL_FLOAT, GL_FALSE, GLsizei(components * sizeof(float)), nullptr);
+    glBindVertexArray(0);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    return vertexArray;
+}
+
+void fillBuffer(const Buffer& buffer, std::size_t bytes, const void* data, GLenum usage) {
+    glBindBuffer(GL_ARRAY_BUFFER, buffer.id());
+    glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(bytes), data, usage);
+}
+
+std::uint64_t samplesPassed(const Query& query, const std::function<void()>& draw) {
+    glBeginQuery(GL_SAMPLES_PASSED, query.id());
+    draw();
+    glEndQuery(GL_SAMPLES_PASSED);
+    GLuint64 passed = 0;
+    glGetQueryObjectui64v(query.id(), GL_QUERY_RESULT, &passed);
+    return passed;
+}
+
 namespace {
 std::string shaderLog(GLuint id, bool program) {
     GLint length = 0;
@@ -108,6 +133,14 @@ StateGuard::StateGuard() {
     blend_ = glIsEnabled(GL_BLEND);
     cullFace_ = glIsEnabled(GL_CULL_FACE);
     scissorTest_ = glIsEnabled(GL_SCISSOR_TEST);
+    glGetIntegerv(GL_ARRAY_BUFFER_BINDING, &arrayBuffer_);
+    glGetIntegerv(GL_BLEND_SRC_RGB, &blendSrcRgb_);
+    glGetIntegerv(GL_BLEND_DST_RGB, &blendDstRgb_);
+    glGetIntegerv(GL_BLEND_SRC_ALPHA, &blendSrcAlpha_);
+    glGetIntegerv(GL_BLEND_DST_ALPHA, &blendDstAlpha_);
+    glGetIntegerv(GL_DEPTH_FUNC, &depthFunc_);
+    glGetBooleanv(GL_DEPTH_WRITEMASK, &depthMask_);
+    glGetBooleanv(GL_COLOR_WRITEMASK, colorMask_);
 }
 
 StateGuard::~StateGuard() {
@@ -116,6 +149,11 @@ StateGuard::~StateGuard() {
     setEnabled(GL_BLEND, blend_);
     setEnabled(GL_CULL_FACE, cullFace_);
     setEnabled(GL_SCISSOR_TEST, scissorTest_);
+    glBlendFuncSeparate(GLenum(blendSrcRgb_), GLenum(blendDstRgb_), GLenum(blendSrcAlpha_), GLenum(blendDstAlpha_));
+    glDepthFunc(GLenum(depthFunc_));
+    glDepthMask(depthMask_);
+    glColorMask(colorMask_[0], colorMask_[1], colorMask_[2], colorMask_[3]);
+    glBindBuffer(GL_ARRAY_BUFFER, GLuint(arrayBuffer_));
     glPixelStorei(GL_PACK_ALIGNMENT, packAlignment_);
     glPixelStorei(GL_UNPACK_ALIGNMENT, unpackAlignment_);
     for (int u = 0; u < kTextureUnits; ++u) {

@@ -3,6 +3,8 @@
 // (renderers make their context current in their destructors, and the context outlives what it made).
 #pragma once
 
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 
@@ -77,13 +79,22 @@ Renderbuffer makeRenderbuffer();
 VertexArray makeVertexArray();
 Query makeQuery();
 
+// A vertex array whose attribute 0 reads `components` floats a vertex, tightly packed, from `buffer`; leaves no
+// vertex array and no array buffer bound.
+VertexArray makeVertexArray(const Buffer& buffer, int components);
+// Replaces the contents of `buffer` (usage GL_STATIC_DRAW, GL_STREAM_DRAW, ...); leaves it bound to GL_ARRAY_BUFFER.
+void fillBuffer(const Buffer& buffer, std::size_t bytes, const void* data, GLenum usage);
+// The samples that pass the fragment tests while `draw` runs, counted by `query` (GL_SAMPLES_PASSED) and waited for.
+std::uint64_t samplesPassed(const Query& query, const std::function<void()>& draw);
+
 // Compiles one stage; throws Error with the info log (and `name`) when it does not compile.
 Shader compileShader(GLenum stage, const std::string& source, const std::string& name);
 Program linkProgram(const Shader& vertex, const Shader& fragment, const std::string& name);
 
 // Saves the GL state a pass changes and puts it back on destruction (as Dear ImGui's GL backend does): bound
-// framebuffers, viewport, program, vertex array, the active texture unit and the 3D/2D textures on units 0..7,
-// pixel-store alignment, and the depth, blend, cull-face and scissor switches.
+// framebuffers, viewport, program, vertex array, array buffer, the active texture unit and the 3D/2D textures on
+// units 0..7, pixel-store alignment, the depth, blend, cull-face and scissor switches, the blend functions, the depth
+// function and write mask, and the colour write mask.
 class StateGuard {
 public:
     StateGuard();
@@ -98,6 +109,10 @@ private:
     GLint activeTexture_ = 0, texture3D_[kTextureUnits] = {}, texture2D_[kTextureUnits] = {};
     GLint packAlignment_ = 4, unpackAlignment_ = 4;
     GLboolean depthTest_ = GL_FALSE, blend_ = GL_FALSE, cullFace_ = GL_FALSE, scissorTest_ = GL_FALSE;
+    GLint arrayBuffer_ = 0;
+    GLint blendSrcRgb_ = GL_ONE, blendDstRgb_ = GL_ZERO, blendSrcAlpha_ = GL_ONE, blendDstAlpha_ = GL_ZERO;
+    GLint depthFunc_ = GL_LESS;
+    GLboolean depthMask_ = GL_TRUE, colorMask_[4] = {GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE};
 };
 
 }  // namespace volscope::gl
