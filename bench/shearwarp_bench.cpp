@@ -9,7 +9,7 @@
 // (ValueMapping from level to HU), so its classification is VolPack's; the reference renders the same uint8 volume.
 // --opaque and --transparent set both renderers' thresholds alike: the opacity at which an intermediate pixel is opaque
 // (volscope's shearwarp::Tuning::opaqueAlpha, VolPack's VP_MAX_RAY_OPACITY; 0.999 by default in both) and the voxel
-// opacity at or below which a voxel is transparent (transparentAlpha, VP_MIN_VOXEL_OPACITY; 0). Together they trade
+// opacity at or below which a voxel is transparent (opacityThreshold, VP_MIN_VOXEL_OPACITY; 0). Together they trade
 // error for time, so that the two can be compared as run time against error.
 // Default TF: a grey bone ramp (opacity 0 at 300 HU to 0.8 at 1500 HU, white), volscope's default shading.
 // Times: the median over N frames of a fixed view after one warm-up frame (which classifies). The renderers take turns
@@ -124,7 +124,7 @@ int main(int argc, char** argv) {
         else if (a == "--azimuth") azimuth = std::stod(next());
         else if (a == "--elevation") elevation = std::stod(next());
         else if (a == "--opaque") swTuning.opaqueAlpha = number();
-        else if (a == "--transparent") swOptions.transparentAlpha = number();
+        else if (a == "--transparent") swOptions.opacityThreshold = number();
         else if (a == "--dump-levels") dumpLevels = next();
         else {
             std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] "
@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
         }
     }
     if (!(swTuning.opaqueAlpha > 0.0 && swTuning.opaqueAlpha <= 1.0) ||
-        !(swOptions.transparentAlpha >= 0.0 && swOptions.transparentAlpha < 1.0)) {
+        !(swOptions.opacityThreshold >= 0.0 && swOptions.opacityThreshold < 1.0)) {
         std::fprintf(stderr, "--opaque takes an opacity in (0, 1] and --transparent one in [0, 1)\n");
         return 2;
     }
@@ -313,7 +313,7 @@ int main(int argc, char** argv) {
     {
         bench::VolPackInput in = bench::volPackInputFor(scene, levels, camera, size);
         in.maxRayOpacity = swTuning.opaqueAlpha;
-        in.minVoxelOpacity = swOptions.transparentAlpha;
+        in.minVoxelOpacity = swOptions.opacityThreshold;
         for (bool rgb : {false, true}) {
             in.rgb = rgb;
             bench::VolPackPeer& peer = peers[rgb];

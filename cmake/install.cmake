@@ -17,14 +17,14 @@ install(TARGETS volscope RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 install(TARGETS volscope-bench RUNTIME DESTINATION "${CMAKE_INSTALL_LIBEXECDIR}/volscope")
 
 # The libraries: each target's include root is src/ in the build tree and include/volscope once installed.
-set(VOLSCOPE_PACKAGE_TARGETS volscope_core volscope_io volscope_render volscope_render_reference
+set(VOLSCOPE_PACKAGE_TARGETS volscope_core volscope_io volscope_render volscope_render_options volscope_render_reference
   volscope_render_shearwarp volscope_render_splat volscope_render_fourier volscope_render_gl volscope_glad)
 foreach(target ${VOLSCOPE_PACKAGE_TARGETS})
   string(REPLACE "volscope_" "" exported "${target}")
   set_target_properties(${target} PROPERTIES EXPORT_NAME "${exported}")
 endforeach()
-foreach(target volscope_core volscope_io volscope_render volscope_render_reference volscope_render_shearwarp
-        volscope_render_splat volscope_render_fourier volscope_render_gl)
+foreach(target volscope_core volscope_io volscope_render volscope_render_options volscope_render_reference
+        volscope_render_shearwarp volscope_render_splat volscope_render_fourier volscope_render_gl)
   set_property(TARGET ${target} PROPERTY INTERFACE_INCLUDE_DIRECTORIES
     "$<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>" "$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/volscope>")
 endforeach()

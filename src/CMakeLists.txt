@@ -26,10 +26,17 @@ add_subdirectory(render/splat)       # volscope_render_splat: Westover's splatti
 add_subdirectory(render/fourier)     # volscope_render_fourier: Malzbender's Fourier volume rendering (FFTW)
 add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects, the ray-marcher; volscope_gl_window
 
-# volscope_render: the renderer registry over every renderer library, and the render options' one table.
-add_library(volscope_render STATIC render/renderers.cpp render/render_options.cpp)
+# volscope_render_options: the render-option table (render/render_options.h), apart from the renderers so that the
+# sessions in volscope_io read and write it without linking them (it needs their option structs' headers only, and
+# the Fourier filter names).
+add_library(volscope_render_options STATIC render/render_options.cpp)
+target_link_libraries(volscope_render_options PUBLIC volscope_core volscope_render_fourier volscope_glad
+  nlohmann_json::nlohmann_json)
+
+# volscope_render: the renderer registry over every renderer library.
+add_library(volscope_render STATIC render/renderers.cpp)
 target_link_libraries(volscope_render PUBLIC volscope_render_reference volscope_render_shearwarp volscope_render_gl
-  volscope_render_splat volscope_render_fourier nlohmann_json::nlohmann_json)
+  volscope_render_splat volscope_render_fourier volscope_render_options)
 
 add_subdirectory(bench)              # volscope_bench: the engine of `volscope bench`
 

@@ -174,7 +174,7 @@ roundtrip shearwarp --renderer shearwarp --opacity-threshold 0.02 --threads 1 --
 roundtrip splat --renderer splat --splat-radius 1.8 --splat-sigma 0.6 --splat-sheet 0.8
 roundtrip fourier --renderer fourier --mode average --fourier-filter keys --fourier-padding 2
 roundtrip raymarch --renderer raymarch --jitter --seed 9 --step 0.4 --no-empty-space-skipping
-roundtrip raymarch-preint --renderer raymarch --preintegration --step 0.7 --projection perspective
+roundtrip raymarch-preint --renderer raymarch --preintegration --step 0.7 --projection perspective --filtering exact
 roundtrip slice --renderer slice --back-to-front --preintegration --step 0.6
 roundtrip slice-x --renderer slice --x-8-bit-target --x-slice-proxy vertex --step 0.5
 # A knob the session carries is not silently lost: the splat session rendered with the default kernel differs.

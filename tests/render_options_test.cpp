@@ -100,6 +100,8 @@ TEST(RenderOptions, DefaultsAreTheStructsDefaultsAndReadBack) {
     EXPECT_EQ(std::get<std::string>(findRenderOption("size")->get(defaults)), "512x512");
     EXPECT_EQ(std::get<bool>(findRenderOption("empty-space-skipping")->get(defaults)), true);
     EXPECT_EQ(std::get<double>(findRenderOption("splat-radius")->get(defaults)), SplatOptions{}.radius);
+    EXPECT_EQ(std::get<bool>(findRenderOption("back-to-front")->get(defaults)), false);
+    EXPECT_EQ(std::get<std::string>(findRenderOption("filtering")->get(defaults)), "auto");
     for (const RenderOption& o : renderOptions()) {
         RenderConfig c;
         o.set(c, otherValue(o));
@@ -226,12 +228,13 @@ TEST(RenderOptions, TheCommandLineRegistersEveryOptionWithItsHelpAndDefault) {
     RenderConfig config;
     cli::applyRenderOptions(options, config);
     EXPECT_EQ(config.settings.stepVoxels, 0.5);
-    EXPECT_FALSE(config.options.emptySpaceSkipping);
-    EXPECT_EQ(config.options.sliceProxy, SliceProxy::VertexShader);
+    EXPECT_FALSE(config.options.raymarch.emptySpaceSkipping);
+    EXPECT_FALSE(config.options.slicing.emptySpaceSkipping) << "one option for both renderers' skip";
+    EXPECT_EQ(config.options.slicing.proxy, SliceProxy::VertexShader);
     EXPECT_EQ(config.settings.width, 64);
     EXPECT_EQ(config.settings.height, 32);
     EXPECT_EQ(config.options.splat.sigma, 0.7);
-    EXPECT_TRUE(config.options.jitter);
+    EXPECT_TRUE(config.options.raymarch.jitter);
     EXPECT_EQ(config.settings.mode, CompositeMode::Composite) << "an option not given keeps its value";
 
     CLI::App bad;

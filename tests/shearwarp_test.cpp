@@ -1570,7 +1570,7 @@ TEST(ShearWarpRenderer, OpacityThresholdDropsExactlyTheVoxelsAtOrBelowIt) {
                         expected += a > threshold && std::lround(a * 65535.0) > 0;
                     }
         ShearWarpOptions options;
-        options.transparentAlpha = threshold;
+        options.opacityThreshold = threshold;
         ShearWarpRenderer renderer(options);
         RenderStats stats;
         images.push_back(renderWith(renderer, scene, camera, settings, &stats));
@@ -1584,7 +1584,7 @@ TEST(ShearWarpRenderer, OpacityThresholdDropsExactlyTheVoxelsAtOrBelowIt) {
     EXPECT_LT(compareImages(images[0], images[1]).maxAbs, 1.0 - std::pow(1.0 - 0.05, 2 * 21));
     for (double bad : {-0.1, 1.0, std::nan("")}) {
         ShearWarpOptions options;
-        options.transparentAlpha = bad;
+        options.opacityThreshold = bad;
         EXPECT_THROW(ShearWarpRenderer{options}, UsageError);
     }
 }

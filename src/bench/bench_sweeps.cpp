@@ -27,13 +27,13 @@ const std::vector<RendererSweep>& rendererSweeps() {
              {"step=0.5 ess=off et=0.99", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
-                  k.options.emptySpaceSkipping = false;
+                  k.options.raymarch.emptySpaceSkipping = false;
               }, true, false, SkipRole::SkipOff, "empty-space skipping"},
              {"step=0.5 ess=on et=off", [](Knobs& k) { k.settings.stepVoxels = 0.5; }, true, false, SkipRole::SkipOff,
               "early termination"},
              {"step=0.5 ess=off et=off", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
-                  k.options.emptySpaceSkipping = false;
+                  k.options.raymarch.emptySpaceSkipping = false;
               }},
              {"step=0.5 ess=on et=0.95", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
@@ -43,7 +43,7 @@ const std::vector<RendererSweep>& rendererSweeps() {
              {"step=0.5 ess=on et=0.99 jitter", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
-                  k.options.jitter = true;
+                  k.options.raymarch.jitter = true;
               }},
              {"step=0.125 ess=on et=0.99", [](Knobs& k) { k.settings.earlyTermination = true; }},
              {"step=0.25 ess=on et=0.99", [](Knobs& k) {
@@ -90,30 +90,30 @@ const std::vector<RendererSweep>& rendererSweeps() {
              {"spacing=0.5 bricks=off opaque=0.99", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
-                  k.options.emptySpaceSkipping = false;
+                  k.options.slicing.emptySpaceSkipping = false;
               }, true, false, SkipRole::SkipOff, "empty-brick polygons"},
              {"spacing=0.5 bricks=on opaque=off", [](Knobs& k) { k.settings.stepVoxels = 0.5; }, true, false,
               SkipRole::SkipOff, "opaque-image skip"},
              {"spacing=0.5 preint", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
-                  k.options.preintegration = true;
+                  k.options.slicing.preintegration = true;
               }},
              // The proxy polygons in the vertex shader (the non-empty bricks' bounding box) instead of the default
              // CPU polygons per non-empty brick (SlicingOptions::proxy: the faster on llvmpipe).
              {"spacing=0.5 proxy=vertex", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
-                  k.options.sliceProxy = SliceProxy::VertexShader;
+                  k.options.slicing.proxy = SliceProxy::VertexShader;
               }},
              {"spacing=0.5 back-to-front", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
-                  k.options.backToFront = true;
+                  k.options.slicing.blendOrder = SlicingOptions::BlendOrder::BackToFront;
               }},
              {"spacing=0.5 rgba8", [](Knobs& k) {
                   k.settings.stepVoxels = 0.5;
                   k.settings.earlyTermination = true;
-                  k.options.eightBitTarget = true;
+                  k.options.slicing.floatTarget = false;
               }},
              {"spacing=0.25 bricks=on opaque=0.99", [](Knobs& k) {
                   k.settings.stepVoxels = 0.25;
@@ -130,7 +130,7 @@ const std::vector<RendererSweep>& rendererSweeps() {
              {"spacing=2 preint", [](Knobs& k) {
                   k.settings.stepVoxels = 2.0;
                   k.settings.earlyTermination = true;
-                  k.options.preintegration = true;
+                  k.options.slicing.preintegration = true;
               }},
          },
          {}},

@@ -21,5 +21,5 @@ add_library(volscope_io STATIC
   volume_reader.cpp
 )
 target_link_libraries(volscope_io
-  PUBLIC volscope_core volscope_render nlohmann_json::nlohmann_json
+  PUBLIC volscope_core volscope_render_options nlohmann_json::nlohmann_json
   PRIVATE ZLIB::ZLIB LibArchive::LibArchive pugixml::pugixml OpenImageIO::OpenImageIO gdcmMSFF)

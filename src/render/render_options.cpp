@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -72,6 +73,16 @@ RenderOption choice(std::string name, std::string key, std::string help, std::st
     return o;
 }
 
+// A flag that sets a second renderer's field too (its getter reads the first's).
+template <class Field>
+RenderOption both(RenderOption o, Field second) {
+    o.set = [first = o.set, second](RenderConfig& c, const OptionValue& v) {
+        first(c, v);
+        second(c) = std::get<bool>(v);
+    };
+    return o;
+}
+
 RenderOption experimental(RenderOption o) {
     o.experimental = true;
     return o;
@@ -126,20 +137,52 @@ std::vector<RenderOption> makeTable() {
                         [](RenderConfig& c) -> int& { return c.settings.threads; }));
     t.push_back(integer("seed", "seed", "Seed of the jitter", "raymarch", 0, 9007199254740992.0 /* 2^53: exact in a session's JSON */,
                         [](RenderConfig& c) -> std::uint64_t& { return c.settings.seed; }));
-    t.push_back(remakes(flag("empty-space-skipping", "emptySpaceSkipping",
-                             "Leap over (draw no polygons in) bricks the transfer function makes empty",
-                             "raymarch, slice", [](RenderConfig& c) -> bool& { return c.options.emptySpaceSkipping; })));
+    // Two renderers' knobs under one option: the ray-marcher's field is read, both are set.
+    t.push_back(remakes(both(flag("empty-space-skipping", "emptySpaceSkipping",
+                                  "Leap over (draw no polygons in) bricks the transfer function makes empty",
+                                  "raymarch, slice",
+                                  [](RenderConfig& c) -> bool& { return c.options.raymarch.emptySpaceSkipping; }),
+                             [](RenderConfig& c) -> bool& { return c.options.slicing.emptySpaceSkipping; })));
     t.push_back(remakes(flag("jitter", "jitter", "Jitter ray starts against wood-grain artefacts (seeded by --seed)",
-                             "raymarch", [](RenderConfig& c) -> bool& { return c.options.jitter; })));
-    t.push_back(remakes(flag("preintegration", "preintegration",
-                             "Pre-integrated classification of a 1D transfer function (Engel, Kraus & Ertl 2001)",
-                             "raymarch, slice", [](RenderConfig& c) -> bool& { return c.options.preintegration; })));
-    t.push_back(remakes(flag("back-to-front", "backToFront",
-                             "Blend planes back to front (front to back, the default, allows early termination)",
-                             "slice", [](RenderConfig& c) -> bool& { return c.options.backToFront; })));
+                             "raymarch", [](RenderConfig& c) -> bool& { return c.options.raymarch.jitter; })));
+    t.push_back(remakes(both(flag("preintegration", "preintegration",
+                                  "Pre-integrated classification of a 1D transfer function (Engel, Kraus & Ertl 2001)",
+                                  "raymarch, slice",
+                                  [](RenderConfig& c) -> bool& { return c.options.raymarch.preintegration; }),
+                             [](RenderConfig& c) -> bool& { return c.options.slicing.preintegration; })));
+    // RaymarchOptions::filtering: the texture unit's weights are quantised on GPUs (NVIDIA: 8 fractional bits).
+    static constexpr std::pair<RaymarchOptions::Filtering, const char*> kFilterings[] = {
+        {RaymarchOptions::Filtering::Auto, "auto"},
+        {RaymarchOptions::Filtering::Exact, "exact"},
+        {RaymarchOptions::Filtering::Hardware, "hardware"}};
+    t.push_back(remakes(choice(
+        "filtering", "filtering",
+        "How samples are interpolated: exact (by hand, as the reference), hardware (the texture unit), or auto "
+        "(hardware where this context's filtering measures exact)",
+        "raymarch", {"auto", "exact", "hardware"},
+        [](const RenderConfig& c) {
+            for (const auto& [f, name] : kFilterings)
+                if (f == c.options.raymarch.filtering) return std::string(name);
+            return std::string("auto");
+        },
+        [](RenderConfig& c, const std::string& v) {
+            for (const auto& [f, name] : kFilterings)
+                if (v == name) c.options.raymarch.filtering = f;
+        })));
+    RenderOption backToFront = entry("back-to-front", "backToFront", OptionType::Flag,
+                                     "Blend planes back to front (front to back, the default, allows early termination)",
+                                     "slice");
+    backToFront.get = [](const RenderConfig& c) {
+        return OptionValue(c.options.slicing.blendOrder == SlicingOptions::BlendOrder::BackToFront);
+    };
+    backToFront.set = [](RenderConfig& c, const OptionValue& v) {
+        c.options.slicing.blendOrder =
+            std::get<bool>(v) ? SlicingOptions::BlendOrder::BackToFront : SlicingOptions::BlendOrder::FrontToBack;
+    };
+    t.push_back(remakes(backToFront));
     RenderOption threshold = real("opacity-threshold", "opacityThreshold",
                                   "Voxels of opacity at or below this are skipped", "shearwarp", 0.0, 1.0,
-                                  [](RenderConfig& c) -> double& { return c.options.opacityThreshold; });
+                                  [](RenderConfig& c) -> double& { return c.options.shearWarp.opacityThreshold; });
     threshold.maxOpen = true;
     t.push_back(remakes(threshold));
     // The splat ranges are the renderer's own (splat_renderer.cpp): below 0.5 voxel a kernel leaves gaps.
@@ -160,14 +203,16 @@ std::vector<RenderOption> makeTable() {
     t.push_back(remakes(real("fourier-padding", "fourierPadding", "Zero padding, times each dimension", "fourier", 1.0,
                              4.0, [](RenderConfig& c) -> double& { return c.options.fourier.padding; })));
     // Measurements only (docs/BENCHMARKS.md, "Slicing"): both are slower or less exact than the defaults.
-    t.push_back(experimental(remakes(
-        flag("8-bit-target", "eightBitTarget", "Blend into RGBA8 instead of RGBA32F, to measure what it costs",
-             "slice", [](RenderConfig& c) -> bool& { return c.options.eightBitTarget; }))));
+    RenderOption eightBit = entry("8-bit-target", "eightBitTarget", OptionType::Flag,
+                                  "Blend into RGBA8 instead of RGBA32F, to measure what it costs", "slice");
+    eightBit.get = [](const RenderConfig& c) { return OptionValue(!c.options.slicing.floatTarget); };
+    eightBit.set = [](RenderConfig& c, const OptionValue& v) { c.options.slicing.floatTarget = !std::get<bool>(v); };
+    t.push_back(experimental(remakes(eightBit)));
     t.push_back(experimental(remakes(choice(
         "slice-proxy", "sliceProxy", "Proxy polygons made on the cpu or in the vertex shader (Rezk-Salama & Kolb 2005)",
         "slice", {"cpu", "vertex"},
-        [](const RenderConfig& c) { return std::string(sliceProxyName(c.options.sliceProxy.value_or(SliceProxy::Cpu))); },
-        [](RenderConfig& c, const std::string& v) { c.options.sliceProxy = *parseSliceProxy(v); }))));
+        [](const RenderConfig& c) { return std::string(sliceProxyName(c.options.slicing.proxy)); },
+        [](RenderConfig& c, const std::string& v) { c.options.slicing.proxy = *parseSliceProxy(v); }))));
     return t;
 }
 

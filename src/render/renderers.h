@@ -6,30 +6,28 @@
 #include <string>
 #include <vector>
 
-#include "core/proxy_slices.h"
 #include "render/fourier/fourier_renderer.h"
 #include "render/gl/gl_context.h"
+#include "render/gl/raymarch_renderer.h"
+#include "render/gl/slicing_renderer.h"
 #include "render/renderer.h"
+#include "render/shearwarp/shear_warp_renderer.h"
 #include "render/splat/splat_renderer.h"
 
 namespace volscope {
 
 using gl::GlBackend;
 
+// What renderers are made with: the GL context's backend, and each renderer's own knobs as its constructor takes
+// them (render_options.h's table sets them from the command line, sessions and the viewer).
 struct RendererOptions {
     GlBackend gl = GlBackend::Auto;
     bool verbose = false;
-    bool emptySpaceSkipping = true;  // raymarch: leap over bricks the TF makes empty
-    bool jitter = false;             // raymarch: seeded jitter of ray starts (RenderSettings::seed)
-    double opacityThreshold = 0.0;   // shearwarp: voxels of opacity at or below this are transparent (ShearWarpOptions)
-    // slice (and raymarch: preintegration): see slicing_renderer.h. emptySpaceSkipping above also switches the
-    // slicer's empty-brick skip; RenderSettings::earlyTermination its opaque-image skip (front to back only).
-    bool preintegration = false;     // pre-integrated classification of 1D TFs (Engel, Kraus, Ertl 2001)
-    bool backToFront = false;        // slice: blend back to front ("over") instead of front to back ("under")
-    bool eightBitTarget = false;     // slice: RGBA8 instead of RGBA32F, only to measure what it costs
-    std::optional<SliceProxy> sliceProxy;  // slice: CPU or vertex-shader proxy polygons (unset: SlicingOptions')
-    SplatOptions splat;              // splat: kernel radius and sigma, sheet thickness
-    FourierOptions fourier;          // fourier: spectrum resampling filter, zero padding
+    RaymarchOptions raymarch;
+    SlicingOptions slicing;
+    ShearWarpOptions shearWarp;
+    SplatOptions splat;
+    FourierOptions fourier;
 };
 
 // The names makeRenderer() knows, with "auto" first: the fastest renderer this machine can run.

@@ -198,9 +198,9 @@ ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options)
       tuning_(std::make_unique<Tuning>()),
       intermediate_(std::make_unique<Intermediate>()),
       reduced_(std::make_unique<ReducedImage>()) {
-    if (!(options_.transparentAlpha >= 0.0 && options_.transparentAlpha < 1.0))
+    if (!(options_.opacityThreshold >= 0.0 && options_.opacityThreshold < 1.0))
         throw UsageError("shearwarp: the opacity threshold must be in [0, 1), not " +
-                         std::to_string(options_.transparentAlpha));
+                         std::to_string(options_.opacityThreshold));
 }
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
@@ -281,7 +281,7 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
     const auto start = std::chrono::steady_clock::now();
     const Volume& volume = scene.volume();
     const ClassifiedVolume::Stats cs =
-        classified_.classify(volume, scene.tfTable(), options_.transparentAlpha, threads);
+        classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads);
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,

@@ -78,7 +78,7 @@ struct ShearWarpOptions {
     // Voxels with opacity (per unitDistance) at or below this are transparent: not stored, never sampled. 0 skips
     // only voxels that cannot contribute at all. In [0, 1) (the constructor throws UsageError otherwise); the CLI's
     // `render --opacity-threshold`.
-    double transparentAlpha = 0.0;
+    double opacityThreshold = 0.0;
 };
 
 class ShearWarpRenderer : public Renderer {
