@@ -9,6 +9,8 @@
 #include "io/image_io.h"
 #include "io/preset_io.h"
 #include "io/session_io.h"
+#include "io/session_scene.h"
+#include "core/generators.h"
 
 namespace volscope {
 namespace {
@@ -162,6 +164,77 @@ TEST(Session, RoundTrip) {
     EXPECT_EQ(r.render.settings.stepVoxels, 0.25);
     ASSERT_TRUE(r.preset);
     EXPECT_EQ(presetToJson(*r.preset), presetToJson(*s.preset));
+}
+
+// Session -> Scene -> Session (through a file) -> Scene: the same transfer function, table, material, lights,
+// background, camera, renderer and settings every way round.
+TEST(SessionScene, RoundTrip) {
+    TempDir dir;
+    auto volume = std::make_shared<const Volume>(makeBall(16));
+    Session s;
+    s.volumePath = dir.path / "ball.nrrd";
+    s.renderer = "shear-warp";
+    s.preset = findPreset("ct-skin");
+    s.preset->description = "skin, for the test";
+    s.lights = {Light{{0.0, 0.0, 1.0}, {1.0, 0.9, 0.8}, true}, Light{{1.0, 0.0, 0.0}, {0.2, 0.3, 0.4}, false}};
+    s.background = {0.1, 0.2, 0.3};
+    s.render.settings.width = 96;
+    s.render.settings.height = 64;
+    s.render.settings.stepVoxels = 0.5;
+    Camera camera;
+    camera.azimuthDegrees = 40;
+    camera.zoom = 1.5;
+    s.camera = camera;
+
+    const Scene scene = sceneFromSession(s, volume);
+    EXPECT_EQ(&scene.volume(), volume.get());
+    EXPECT_EQ(presetToJson({scene.transferFunction(), scene.material, ""}), presetToJson({s.preset->transferFunction, s.preset->material, ""}));
+    ASSERT_EQ(scene.lights.size(), 2u);
+    EXPECT_EQ(scene.lights[1].direction, glm::dvec3(1, 0, 0));
+    EXPECT_EQ(scene.lights[1].color, glm::dvec3(0.2, 0.3, 0.4));
+    EXPECT_FALSE(scene.lights[1].headlight);
+    EXPECT_EQ(scene.background, s.background);
+
+    writeSession(sessionFromScene(scene, {s.volumePath, camera, s.renderer, s.render, s.preset->description}),
+                 dir.path / "s.json");
+    const Session r = readSession(dir.path / "s.json");
+    EXPECT_EQ(r.volumePath, fs::absolute(s.volumePath));
+    EXPECT_EQ(r.renderer, "shear-warp");
+    ASSERT_TRUE(r.camera);
+    EXPECT_EQ(r.camera->azimuthDegrees, 40);
+    EXPECT_EQ(r.camera->zoom, 1.5);
+    EXPECT_EQ(r.render.settings.width, 96);
+    EXPECT_EQ(r.render.settings.stepVoxels, 0.5);
+    ASSERT_TRUE(r.preset);
+    EXPECT_EQ(r.preset->description, "skin, for the test");
+
+    const Scene again = sceneFromSession(r, volume);
+    EXPECT_EQ(presetToJson({again.transferFunction(), again.material, ""}), presetToJson({scene.transferFunction(), scene.material, ""}));
+    EXPECT_EQ(again.tfTable().rgba, scene.tfTable().rgba);
+    ASSERT_EQ(again.lights.size(), 2u);
+    EXPECT_EQ(again.lights[1].color, scene.lights[1].color);
+    EXPECT_EQ(again.lights[1].headlight, scene.lights[1].headlight);
+    EXPECT_EQ(again.background, scene.background);
+}
+
+// A session without a preset: a new scene gets ct-bone, an existing one keeps its transfer function and takes the
+// session's lights and background.
+TEST(SessionScene, NoPresetMeansCtBoneOrTheScenesOwn) {
+    auto volume = std::make_shared<const Volume>(makeBall(16));
+    Session s;
+    s.background = {0.5, 0.5, 0.5};
+    const Preset bone = findPreset("ct-bone");
+    const Scene fresh = sceneFromSession(s, volume);
+    EXPECT_EQ(presetToJson({fresh.transferFunction(), fresh.material, ""}), presetToJson({bone.transferFunction, bone.material, ""}));
+
+    const Preset soft = findPreset("ct-skin");
+    Scene scene(volume, soft.transferFunction, soft.material);
+    applySessionToScene(s, scene);
+    EXPECT_EQ(presetToJson({scene.transferFunction(), scene.material, ""}), presetToJson({soft.transferFunction, soft.material, ""}));
+    EXPECT_EQ(scene.background, glm::dvec3(0.5));
+    s.preset = bone;
+    applySessionToScene(s, scene);
+    EXPECT_EQ(presetToJson({scene.transferFunction(), scene.material, ""}), presetToJson({bone.transferFunction, bone.material, ""}));
 }
 
 TEST(Session, BadValuesAreRefused) {

@@ -27,6 +27,7 @@
 #include "core/voxel_grid.h"
 #include "io/image_io.h"
 #include "io/preset_io.h"
+#include "io/session_scene.h"
 #include "render/gl/gl_objects.h"
 #include "render/gl/gl_textures.h"
 #include "render/gl/glfw_context.h"
@@ -193,11 +194,8 @@ struct Viewer::Impl {
     void open() {
         VS_CHECK(config.volume != nullptr);
         Session& s = config.session;
-        const Preset preset = s.preset ? *s.preset : findPreset("ct-bone");
-        presetDescription = preset.description;
-        scene.emplace(config.volume, preset.transferFunction, preset.material);
-        scene->lights = s.lights;
-        scene->background = s.background;
+        presetDescription = sessionPreset(s).description;
+        scene.emplace(sceneFromSession(s, config.volume));
         settings = s.render.settings;
         rendererOptions = s.render.options;
         selectRenderer(s.renderer.empty() ? "auto" : s.renderer);  // an unknown name is a UsageError, before any window
@@ -399,24 +397,23 @@ struct Viewer::Impl {
     void applyPreset(const Preset& p) {
         setTransferFunction(p.transferFunction);
         scene->material = p.material;
-        presetDescription = p.description;
+        presetApplied(p.description);
+    }
+
+    // The scene has a new preset: the editor's selection refers to the old one.
+    void presetApplied(const std::string& description) {
+        presetDescription = description;
+        viewDirty = true;
         editor.selectedWidgets.clear();
         editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
         editor.showSecondTab = false;
     }
 
     Session currentSession() const {
-        Session s;
-        s.volumePath = std::filesystem::absolute(config.session.volumePath);
-        s.renderer = rendererName;
-        s.preset = Preset{scene->transferFunction(), scene->material, presetDescription};
-        s.camera = camera;
-        s.lights = scene->lights;
-        s.background = scene->background;
-        s.render = {settings, rendererOptions};
-        s.render.settings.width = std::max(viewSize.x, 1);
-        s.render.settings.height = std::max(viewSize.y, 1);
-        return s;
+        RenderConfig render{settings, rendererOptions};
+        render.settings.width = std::max(viewSize.x, 1);
+        render.settings.height = std::max(viewSize.y, 1);
+        return sessionFromScene(*scene, {config.session.volumePath, camera, rendererName, render, presetDescription});
     }
 
     void loadSession(const std::filesystem::path& path) {
@@ -426,10 +423,9 @@ struct Viewer::Impl {
                 std::filesystem::weakly_canonical(std::filesystem::absolute(config.session.volumePath)))
             message = path.string() + ": names another volume (" + s.volumePath.string() +
                       "); its transfer function and camera are applied to this one";
-        if (s.preset) applyPreset(*s.preset);
+        applySessionToScene(s, *scene);
+        if (s.preset) presetApplied(s.preset->description);
         if (s.camera) camera = *s.camera;
-        scene->lights = s.lights;
-        scene->background = s.background;
         RenderConfig render = s.render;
         render.settings.width = settings.width;
         render.settings.height = settings.height;

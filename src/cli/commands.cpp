@@ -19,6 +19,7 @@
 #include "io/nrrd_writer.h"
 #include "io/preset_io.h"
 #include "io/session_io.h"
+#include "io/session_scene.h"
 
 namespace volscope::cli {
 
@@ -240,9 +241,7 @@ void runRender(const RenderOptions& o) {
     const double readMs = prepared.readMs;
 
     const auto classifyStart = std::chrono::steady_clock::now();
-    Scene scene(volume, session.preset->transferFunction, session.preset->material);
-    scene.lights = session.lights;
-    scene.background = session.background;
+    Scene scene = sceneFromSession(session, volume);
     const double classifyMs = elapsedMs(classifyStart);
 
     RendererOptions rendererOptions = session.render.options;
@@ -258,10 +257,10 @@ void runRender(const RenderOptions& o) {
     const auto writeStart = std::chrono::steady_clock::now();
     writeImage(image, o.output);
     stats.addStage("write", elapsedMs(writeStart));
-    if (o.saveSession) {
-        session.volumePath = std::filesystem::absolute(session.volumePath);
-        writeSession(session, *o.saveSession);
-    }
+    if (o.saveSession)
+        writeSession(sessionFromScene(scene, {session.volumePath, camera, session.renderer, session.render,
+                                              session.preset->description}),
+                     *o.saveSession);
     if (o.stats) {
         json stages = json::object();
         for (const auto& [name, ms] : stats.stageMilliseconds) stages[name] = ms;

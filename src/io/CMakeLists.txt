@@ -18,6 +18,7 @@ add_library(volscope_io STATIC
   preset_io.cpp
   raw.cpp
   session_io.cpp
+  session_scene.cpp
   volume_reader.cpp
 )
 target_link_libraries(volscope_io
