@@ -166,6 +166,10 @@ TEST(Session, RoundTrip) {
     EXPECT_EQ(presetToJson(*r.preset), presetToJson(*s.preset));
 }
 
+// The transfer function and material, as a preset file would hold them: what a scene looks like.
+std::string lookOf(const TransferFunction& tf, const Material& material) { return presetToJson({tf, material, ""}).dump(); }
+std::string lookOf(const Scene& scene) { return lookOf(scene.transferFunction(), scene.material); }
+
 // Session -> Scene -> Session (through a file) -> Scene: the same transfer function, table, material, lights,
 // background, camera, renderer and settings every way round.
 TEST(SessionScene, RoundTrip) {
@@ -176,7 +180,8 @@ TEST(SessionScene, RoundTrip) {
     s.renderer = "shear-warp";
     s.preset = findPreset("ct-skin");
     s.preset->description = "skin, for the test";
-    s.lights = {Light{{0.0, 0.0, 1.0}, {1.0, 0.9, 0.8}, true}, Light{{1.0, 0.0, 0.0}, {0.2, 0.3, 0.4}, false}};
+    s.lights = {Light{{0.0, 0.0, 1.0}, {1.0, 0.9, 0.8}, true},  //
+                Light{{1.0, 0.0, 0.0}, {0.2, 0.3, 0.4}, false}};
     s.background = {0.1, 0.2, 0.3};
     s.render.settings.width = 96;
     s.render.settings.height = 64;
@@ -188,7 +193,7 @@ TEST(SessionScene, RoundTrip) {
 
     const Scene scene = sceneFromSession(s, volume);
     EXPECT_EQ(&scene.volume(), volume.get());
-    EXPECT_EQ(presetToJson({scene.transferFunction(), scene.material, ""}), presetToJson({s.preset->transferFunction, s.preset->material, ""}));
+    EXPECT_EQ(lookOf(scene), lookOf(s.preset->transferFunction, s.preset->material));
     ASSERT_EQ(scene.lights.size(), 2u);
     EXPECT_EQ(scene.lights[1].direction, glm::dvec3(1, 0, 0));
     EXPECT_EQ(scene.lights[1].color, glm::dvec3(0.2, 0.3, 0.4));
@@ -209,12 +214,14 @@ TEST(SessionScene, RoundTrip) {
     EXPECT_EQ(r.preset->description, "skin, for the test");
 
     const Scene again = sceneFromSession(r, volume);
-    EXPECT_EQ(presetToJson({again.transferFunction(), again.material, ""}), presetToJson({scene.transferFunction(), scene.material, ""}));
+    EXPECT_EQ(lookOf(again), lookOf(scene));
     EXPECT_EQ(again.tfTable().rgba, scene.tfTable().rgba);
     ASSERT_EQ(again.lights.size(), 2u);
     EXPECT_EQ(again.lights[1].color, scene.lights[1].color);
     EXPECT_EQ(again.lights[1].headlight, scene.lights[1].headlight);
     EXPECT_EQ(again.background, scene.background);
+    EXPECT_NE(lookOf(scene), lookOf(findPreset("ct-bone").transferFunction, findPreset("ct-bone").material))
+        << "the test needs a preset other than the default";
 }
 
 // A session without a preset: a new scene gets ct-bone, an existing one keeps its transfer function and takes the
@@ -225,16 +232,16 @@ TEST(SessionScene, NoPresetMeansCtBoneOrTheScenesOwn) {
     s.background = {0.5, 0.5, 0.5};
     const Preset bone = findPreset("ct-bone");
     const Scene fresh = sceneFromSession(s, volume);
-    EXPECT_EQ(presetToJson({fresh.transferFunction(), fresh.material, ""}), presetToJson({bone.transferFunction, bone.material, ""}));
+    EXPECT_EQ(lookOf(fresh), lookOf(bone.transferFunction, bone.material));
 
     const Preset soft = findPreset("ct-skin");
     Scene scene(volume, soft.transferFunction, soft.material);
     applySessionToScene(s, scene);
-    EXPECT_EQ(presetToJson({scene.transferFunction(), scene.material, ""}), presetToJson({soft.transferFunction, soft.material, ""}));
+    EXPECT_EQ(lookOf(scene), lookOf(soft.transferFunction, soft.material));
     EXPECT_EQ(scene.background, glm::dvec3(0.5));
     s.preset = bone;
     applySessionToScene(s, scene);
-    EXPECT_EQ(presetToJson({scene.transferFunction(), scene.material, ""}), presetToJson({bone.transferFunction, bone.material, ""}));
+    EXPECT_EQ(lookOf(scene), lookOf(bone.transferFunction, bone.material));
 }
 
 TEST(Session, BadValuesAreRefused) {
