@@ -15,6 +15,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -475,6 +477,135 @@ TEST(Viewer, EveryRenderOptionIsSetByItsCommandAndSaved) {
     }
     viewer.settle();
     EXPECT_EQ(viewer.renderLog().back().settings.stepVoxels, expected.settings.stepVoxels) << "the view renders with it";
+}
+
+// viewer.h's list of commands, parsed: each entry "name {arguments}" between " · " separators.
+std::map<std::string, std::string> documentedCommands() {
+    std::ifstream in(std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "src/app/viewer.h");
+    std::string line, text;
+    bool inList = false;
+    while (std::getline(in, line)) {
+        if (line.rfind("// Commands", 0) == 0) {
+            inList = true;
+            continue;
+        }
+        if (inList && line.rfind("// Each is one entry", 0) == 0) break;
+        if (inList) text += " " + line.substr(2);
+    }
+    std::map<std::string, std::string> commands;
+    std::size_t at = 0;
+    while (at < text.size()) {
+        std::size_t end = text.find("\xc2\xb7", at);  // the middle dot between entries
+        if (end == std::string::npos) end = text.size();
+        const std::string entry = text.substr(at, end - at);
+        const std::size_t first = entry.find_first_not_of(' ');
+        if (first != std::string::npos) {
+            const std::size_t nameEnd = entry.find_first_of(" {", first);
+            const std::string name = entry.substr(first, nameEnd - first);
+            const std::size_t open = entry.find('{'), close = entry.rfind('}');
+            const bool braces = open != std::string::npos && close != std::string::npos;
+            commands[name] = braces ? entry.substr(open, close - open + 1) : "";
+        }
+        at = end + 2;
+    }
+    return commands;
+}
+
+// The command table and viewer.h's list name the same commands, and each argument the table reads is documented
+// (add-widget's by "set-widget's", which it passes on).
+TEST(ViewerCommands, EveryCommandInTheTableIsDocumentedInViewerH) {
+    const auto documented = documentedCommands();
+    ASSERT_GT(documented.size(), 20u) << "the list in viewer.h was not found";
+    std::set<std::string> inTable;
+    for (const app::CommandInfo& c : app::Viewer::commands()) {
+        inTable.insert(c.name);
+        auto it = documented.find(c.name);
+        if (it == documented.end()) {
+            ADD_FAILURE() << c.name << " is not in viewer.h's list";
+            continue;
+        }
+        for (const app::CommandArgument& a : c.arguments) {
+            const bool listed = it->second.find(a.name) != std::string::npos ||
+                                (it->second.find("set-widget's") != std::string::npos &&
+                                 documented.at("set-widget").find(a.name) != std::string::npos);
+            EXPECT_TRUE(listed) << c.name << "'s argument " << a.name << " is not in viewer.h's " << it->second;
+        }
+    }
+    for (const auto& [name, arguments] : documented)
+        EXPECT_TRUE(inTable.count(name)) << name << " is documented but not in the table";
+}
+
+// For every command: each required argument left out, and each argument of the wrong type, is a UsageError that
+// names the command and the argument, thrown before the command changes anything; an unknown command lists them all.
+TEST(Viewer, BadArgumentsAreUsageErrorsNamingTheCommand) {
+    REQUIRE_DISPLAY();
+    app::ViewerConfig config = smallViewer(skullPhantom(16), skullTf());
+    config.session.renderer = "reference";
+    app::Viewer viewer(std::move(config));
+    viewer.settle();
+    using T = app::CommandArgument::Type;
+    auto wellTyped = [](T t) -> nlohmann::json {
+        switch (t) {
+            case T::Text: return "x";
+            case T::Number: return 1;
+            case T::Flag: return true;
+            case T::Point2: return {0, 0};
+            case T::Point3: return {0, 0, 0};
+            case T::Any: return 1;
+        }
+        return nullptr;
+    };
+    auto wronglyTyped = [](T t) -> nlohmann::json {
+        switch (t) {
+            case T::Text: return 5;
+            case T::Number: return "five";
+            case T::Flag: return "yes";
+            case T::Point2: return {0};
+            case T::Point3: return {0, 0, "z"};
+            case T::Any: return nullptr;
+        }
+        return nullptr;
+    };
+    auto refused = [&](const std::string& command, const nlohmann::json& arguments, const std::string& argument) {
+        try {
+            viewer.command(command, arguments);
+            ADD_FAILURE() << command << " accepted " << arguments.dump();
+        } catch (const UsageError& e) {
+            EXPECT_EQ(std::string(e.what()).rfind(command, 0), 0u) << e.what();
+            EXPECT_CONTAINS(e.what(), "\"" + argument + "\"");
+        }
+    };
+    const std::size_t widgets = viewer.scene().transferFunction().widgets.size();
+    const Camera camera = viewer.camera();
+    int checked = 0;
+    for (const app::CommandInfo& c : app::Viewer::commands()) {
+        nlohmann::json required = nlohmann::json::object();
+        for (const app::CommandArgument& a : c.arguments)
+            if (a.required) required[a.name] = wellTyped(a.type);
+        for (const app::CommandArgument& a : c.arguments) {
+            if (a.required) {
+                nlohmann::json without = required;
+                without.erase(a.name);
+                refused(c.name, without, a.name);
+                ++checked;
+            }
+            if (a.type == T::Any) continue;
+            nlohmann::json bad = required;
+            bad[a.name] = wronglyTyped(a.type);
+            refused(c.name, bad, a.name);
+            ++checked;
+        }
+    }
+    EXPECT_GT(checked, 40);
+    EXPECT_EQ(viewer.scene().transferFunction().widgets.size(), widgets) << "a refused add-widget added one";
+    EXPECT_EQ(viewer.camera().azimuthDegrees, camera.azimuthDegrees) << "a refused camera moved it";
+    try {
+        viewer.command("no-such-command", nlohmann::json::object());
+        ADD_FAILURE() << "accepted an unknown command";
+    } catch (const UsageError& e) {
+        EXPECT_CONTAINS(e.what(), "unknown viewer command 'no-such-command'");
+        for (const app::CommandInfo& c : app::Viewer::commands()) EXPECT_CONTAINS(e.what(), c.name);
+    }
 }
 
 TEST(Viewer, BadReplayScriptsNameTheFileAndTheEvent) {

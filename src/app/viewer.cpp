@@ -111,6 +111,57 @@ private:
     std::thread thread_;
 };
 
+// A command's JSON arguments, checked against its table entry before it runs: a required one missing, or one of
+// the wrong type, is the command's UsageError; the getters then only read.
+class CommandArguments {
+public:
+    CommandArguments(const CommandInfo& command, const nlohmann::json& arguments) : json_(arguments) {
+        const std::string& name = command.name;
+        if (!json_.is_object() && !json_.is_null())
+            throw UsageError(name + ": the arguments must be an object, got " + json_.dump());
+        for (const CommandArgument& a : command.arguments) {
+            if (!has(a.name.c_str())) {
+                if (a.required) throw UsageError(name + " needs \"" + a.name + "\"");
+                continue;
+            }
+            if (const char* wanted = mismatch(a.type, json_[a.name]))
+                throw UsageError(name + ": an argument is missing or of the wrong type in " + json_.dump() + " (\"" +
+                                 a.name + "\" must be " + wanted + ")");
+        }
+    }
+    bool has(const char* key) const { return json_.is_object() && json_.contains(key); }
+    std::string text(const char* key, const std::string& fallback = {}) const {
+        return has(key) ? json_[key].get<std::string>() : fallback;
+    }
+    double number(const char* key, double fallback) const { return has(key) ? json_[key].get<double>() : fallback; }
+    int integer(const char* key, int fallback) const { return has(key) ? json_[key].get<int>() : fallback; }
+    bool flag(const char* key, bool fallback) const { return has(key) ? json_[key].get<bool>() : fallback; }
+    glm::dvec2 point2(const char* key) const { return {json_[key][0].get<double>(), json_[key][1].get<double>()}; }
+    glm::dvec3 point3(const char* key) const {
+        const auto& p = json_[key];
+        return {p[0].get<double>(), p[1].get<double>(), p[2].get<double>()};
+    }
+    const nlohmann::json& json() const { return json_; }
+
+private:
+    // What the value should have been, or null when it is of the type.
+    static const char* mismatch(CommandArgument::Type type, const nlohmann::json& v) {
+        auto numbers = [&](std::size_t n) {
+            return v.is_array() && v.size() == n && std::all_of(v.begin(), v.end(), [](const auto& x) { return x.is_number(); });
+        };
+        switch (type) {
+            case CommandArgument::Type::Text: return v.is_string() ? nullptr : "a string";
+            case CommandArgument::Type::Number: return v.is_number() ? nullptr : "a number";
+            case CommandArgument::Type::Flag: return v.is_boolean() ? nullptr : "true or false";
+            case CommandArgument::Type::Point2: return numbers(2) ? nullptr : "[x, y]";
+            case CommandArgument::Type::Point3: return numbers(3) ? nullptr : "[x, y, z]";
+            case CommandArgument::Type::Any: return nullptr;
+        }
+        return nullptr;
+    }
+    const nlohmann::json& json_;
+};
+
 }  // namespace
 
 struct Viewer::Impl {
@@ -455,9 +506,8 @@ struct Viewer::Impl {
     }
 
     // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
-    void setOptionCommand(const nlohmann::json& a) {
-        if (!a.contains("name") || !a["name"].is_string()) throw UsageError("set-option needs \"name\"");
-        const std::string name = a["name"].get<std::string>();
+    void setOptionCommand(const CommandArguments& a) {
+        const std::string name = a.text("name");
         const RenderOption* o = findRenderOption(name);
         if (!o || o->name != name || o->type == OptionType::Size) {
             std::string known;
@@ -465,8 +515,7 @@ struct Viewer::Impl {
                 if (k.type != OptionType::Size) known += (known.empty() ? "" : ", ") + k.name;
             throw UsageError("set-option: unknown option '" + name + "' (known: " + known + ")");
         }
-        if (!a.contains("value")) throw UsageError("set-option needs \"value\"");
-        const nlohmann::json& v = a["value"];
+        const nlohmann::json& v = a.json()["value"];
         OptionValue value;
         if (v.is_boolean()) value = v.get<bool>();
         else if (v.is_number_integer()) value = v.get<std::int64_t>();
@@ -532,8 +581,14 @@ struct Viewer::Impl {
         setTransferFunction(std::move(tf));
     }
 
+    // The command table: each command's name, the arguments it reads, and what it does (in the order of viewer.h's
+    // list). command() is the one way in for replayed actions, buttons and keys.
+    struct Command {
+        CommandInfo info;
+        void (*run)(Impl& m, const CommandArguments& a);
+    };
+    static const std::vector<Command>& commandTable();
     void command(const std::string& name, const nlohmann::json& a);
-    void dispatch(const std::string& name, const nlohmann::json& a);
     // For buttons and keys: a failure becomes the status-bar message.
     void tryCommand(const std::string& name, const nlohmann::json& a) {
         try {
@@ -546,11 +601,11 @@ struct Viewer::Impl {
     void renderOptionControls();
 
     // Kindlmann & Durkin's semi-automatic boundaries as the new (1D) TF; sigma is kept for the emphasis widths.
-    void suggest(const nlohmann::json& a) {
+    void suggest(const CommandArguments& a) {
         BoundarySuggestionOptions options;
-        options.width = a.value("width", options.width);
-        options.peak = a.value("peak", options.peak);
-        options.offset = a.value("offset", options.offset);
+        options.width = a.number("width", options.width);
+        options.peak = a.number("peak", options.peak);
+        options.offset = a.number("offset", options.offset);
         const BoundarySuggestion suggestion = suggestBoundaries(volume(), options);
         editor.sigmaMm = suggestion.sigma;
         Preset p{suggestion.transferFunction, scene->material, "Kindlmann & Durkin boundaries"};
@@ -992,148 +1047,185 @@ void Viewer::Impl::handleKeys() {
 
 // ---- commands -----------------------------------------------------------------------------------------------------
 
-// An argument of the wrong type (or a missing array) is the command's usage error, not the JSON library's exception.
-void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
-    try {
-        dispatch(name, a);
-    } catch (const nlohmann::json::exception& e) {
-        throw UsageError(name + ": an argument is missing or of the wrong type in " + a.dump() + " (" + e.what() + ")");
-    }
+const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
+    using T = CommandArgument::Type;
+    // set-widget's arguments, which add-widget passes on.
+    const std::vector<CommandArgument> widget = {
+        {"center", T::Number}, {"width", T::Number},          {"height", T::Number},
+        {"shear", T::Number},  {"gradientMin", T::Number},    {"gradientCenter", T::Number},
+        {"opacity", T::Number}, {"color", T::Point3}};
+    auto with = [](std::vector<CommandArgument> first, const std::vector<CommandArgument>& rest) {
+        first.insert(first.end(), rest.begin(), rest.end());
+        return first;
+    };
+    static const std::vector<Command> table = {
+        {{"preset", {{"name", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.applyPreset(findPreset(a.text("name"))); }},
+        {{"import-slicer", {{"file", T::Text, true}, {"name", T::Text}}},
+         [](Impl& m, const CommandArguments& a) {
+             m.slicerPresets = importSlicerPresets(a.text("file"));
+             if (a.has("name")) {
+                 const std::string wanted = a.text("name");
+                 auto it = std::find_if(m.slicerPresets.begin(), m.slicerPresets.end(),
+                                        [&](const Preset& p) { return p.transferFunction.name == wanted; });
+                 if (it == m.slicerPresets.end())
+                     throw UsageError(a.text("file") + ": no preset named '" + wanted + "'");
+                 m.applyPreset(*it);
+             }
+             m.message = "imported " + std::to_string(m.slicerPresets.size()) + " presets (Presets > 3D Slicer)";
+         }},
+        {{"load-tf", {{"path", T::Text, true}, {"name", T::Text}}},
+         [](Impl& m, const CommandArguments& a) { m.applyPreset(readPresetFile(a.text("path"), a.text("name"))); }},
+        {{"save-tf", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             const Preset preset{m.scene->transferFunction(), m.scene->material, m.presetDescription};
+             writePresetFile(preset, a.text("path"));
+             m.message = "wrote " + a.text("path");
+         }},
+        {{"load-session", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.loadSession(a.text("path")); }},
+        {{"save-session", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             writeSession(m.currentSession(), a.text("path"));
+             m.message = "wrote " + a.text("path");
+         }},
+        {{"screenshot", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.writeScreenshot(a.text("path")); }},
+        {{"save-window", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { writeImage(m.windowImage(), a.text("path")); }},
+        {{"turntable", {{"frames", T::Number}, {"folder", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.turntable(int(a.number("frames", 36)), a.text("folder")); }},
+        {{"renderer", {{"name", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.selectRenderer(a.text("name")); }},
+        {{"add-widget", with({{"shape", T::Text}, {"value", T::Number}, {"gradient", T::Number}}, widget)},
+         [](Impl& m, const CommandArguments& a) {
+             const std::string shape = a.text("shape", "triangle");
+             const TfWidget::Shape s =
+                 shape == "rectangle"  ? TfWidget::Shape::Rectangle
+                 : shape == "gaussian" ? TfWidget::Shape::Gaussian
+                 : shape == "triangle" ? TfWidget::Shape::Triangle
+                                       : throw UsageError("add-widget: shape must be triangle, rectangle or gaussian");
+             TransferFunction tf = m.scene->transferFunction();
+             const ValueRange range = m.volume().range();
+             const double gMax = m.volume().stats().maxGradientMagnitude;
+             tf.widgets.push_back(makeWidget(s, a.number("value", 0.5 * (range.min + range.max)),
+                                             a.number("gradient", 0.25 * gMax), range, gMax));
+             m.editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+             m.setTransferFunction(std::move(tf));
+             nlohmann::json rest = a.json();
+             rest["index"] = m.editor.selectedWidgets.empty() ? 0 : *m.editor.selectedWidgets.begin();
+             m.command("set-widget", rest);
+         }},
+        {{"set-widget", with({{"index", T::Number}}, widget)},
+         [](Impl& m, const CommandArguments& a) {
+             TransferFunction tf = m.scene->transferFunction();
+             const int i = a.integer("index", -1);
+             if (i < 0 || i >= int(tf.widgets.size()))
+                 throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " +
+                                  std::to_string(tf.widgets.size()) + ")");
+             TfWidget& w = tf.widgets[i];
+             w.center = a.number("center", w.center);
+             w.width = a.number("width", w.width);
+             w.height = a.number("height", w.height);
+             w.shear = a.number("shear", w.shear);
+             w.gradientMin = a.number("gradientMin", w.gradientMin);
+             w.gradientCenter = a.number("gradientCenter", w.gradientCenter);
+             w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
+             if (a.has("color")) w.rgb = a.point3("color");
+             tf.validate("set-widget");
+             m.setTransferFunction(std::move(tf));
+         }},
+        {{"select-widget", {{"index", T::Number}, {"add", T::Flag}}},
+         [](Impl& m, const CommandArguments& a) {
+             const int i = a.integer("index", -1);
+             if (!a.flag("add", false)) m.editor.selectedWidgets.clear();
+             if (i >= 0 && i < int(m.scene->transferFunction().widgets.size())) m.editor.selectedWidgets.insert(i);
+         }},
+        {{"delete-widgets", {}},
+         [](Impl& m, const CommandArguments&) {
+             TransferFunction tf = m.scene->transferFunction();
+             for (auto it = m.editor.selectedWidgets.rbegin(); it != m.editor.selectedWidgets.rend(); ++it)
+                 if (*it < int(tf.widgets.size())) tf.widgets.erase(tf.widgets.begin() + *it);
+             m.editor.selectedWidgets.clear();
+             m.setTransferFunction(std::move(tf));
+         }},
+        {{"window-preset", {{"name", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             const auto wl = windowPreset(a.text("name"));
+             if (!wl) throw UsageError("unknown window preset '" + a.text("name") + "'");
+             m.slice.windowLevel = *wl;
+             m.slice.dirty = true;
+         }},
+        {{"window-level", {{"window", T::Number}, {"level", T::Number}}},
+         [](Impl& m, const CommandArguments& a) {
+             m.slice.windowLevel = {std::max(a.number("window", m.slice.windowLevel.window), 1e-6),
+                                    a.number("level", m.slice.windowLevel.level)};
+             m.slice.dirty = true;
+         }},
+        {{"slice", {{"axis", T::Text}, {"index", T::Number}}},
+         [](Impl& m, const CommandArguments& a) {
+             if (a.has("axis")) {
+                 const auto axis = parseSliceAxis(a.text("axis"));
+                 if (!axis) throw UsageError("slice: axis must be axial, coronal or sagittal");
+                 if (*axis != m.slice.axis) m.slice.index = -1;
+                 m.slice.axis = *axis;
+             }
+             if (a.has("index"))
+                 m.slice.index = std::clamp(a.integer("index", 0), 0, std::max(m.slice.plane.sliceCount - 1, 0));
+             m.slice.dirty = true;
+         }},
+        {{"camera", {{"azimuth", T::Number}, {"elevation", T::Number}, {"roll", T::Number}, {"zoom", T::Number}}},
+         [](Impl& m, const CommandArguments& a) {
+             Camera& c = m.camera;
+             c.azimuthDegrees = a.number("azimuth", c.azimuthDegrees);
+             c.elevationDegrees = a.number("elevation", c.elevationDegrees);
+             c.rollDegrees = a.number("roll", c.rollDegrees);
+             c.zoom = std::max(a.number("zoom", c.zoom), 1e-3);
+             m.viewDirty = true;
+         }},
+        {{"reset-camera", {}},
+         [](Impl& m, const CommandArguments&) {
+             m.camera = m.initialCamera;
+             m.viewDirty = true;
+         }},
+        {{"probe", {{"world", T::Point3, true}}},
+         [](Impl& m, const CommandArguments& a) { m.setProbe(probePoint(*m.scene, a.point3("world"))); }},
+        {{"probe-pixel", {{"at", T::Point2, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             RenderSettings s = m.settings;
+             s.width = m.viewSize.x;
+             s.height = m.viewSize.y;
+             const glm::dvec2 at = a.point2("at");
+             const RayProbe ray = probeRay(*m.scene, m.camera, s, at.x, at.y);
+             if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
+             m.setProbe(*ray.surface());
+         }},
+        {{"place-widget", {}}, [](Impl& m, const CommandArguments&) { m.placeWidgetAtProbe(); }},
+        {{"suggest", {{"width", T::Number}, {"peak", T::Number}, {"offset", T::Number}}},
+         [](Impl& m, const CommandArguments& a) { m.suggest(a); }},
+        {{"compute-error", {{"track", T::Flag}}},
+         [](Impl& m, const CommandArguments& a) { m.trackError(a.flag("track", true)); }},
+        {{"set-option", {{"name", T::Text, true}, {"value", T::Any, true}}},
+         [](Impl& m, const CommandArguments& a) { m.setOptionCommand(a); }},
+        {{"quit", {}}, [](Impl& m, const CommandArguments&) { m.quit = true; }},
+    };
+    return table;
 }
 
-void Viewer::Impl::dispatch(const std::string& name, const nlohmann::json& a) {
-    auto str = [&](const char* key) {
-        if (!a.contains(key) || !a[key].is_string()) throw UsageError(name + " needs \"" + key + "\"");
-        return a[key].get<std::string>();
-    };
-    auto num = [&](const char* key, double fallback) { return a.contains(key) ? a[key].get<double>() : fallback; };
-    if (name == "preset") {
-        applyPreset(findPreset(str("name")));
-    } else if (name == "import-slicer") {
-        slicerPresets = importSlicerPresets(str("file"));
-        if (a.contains("name")) {
-            const std::string wanted = str("name");
-            auto it = std::find_if(slicerPresets.begin(), slicerPresets.end(),
-                                   [&](const Preset& p) { return p.transferFunction.name == wanted; });
-            if (it == slicerPresets.end()) throw UsageError(str("file") + ": no preset named '" + wanted + "'");
-            applyPreset(*it);
-        }
-        message = "imported " + std::to_string(slicerPresets.size()) + " presets (Presets > 3D Slicer)";
-    } else if (name == "load-tf") {
-        applyPreset(readPresetFile(str("path"), a.value("name", std::string())));
-    } else if (name == "save-tf") {
-        writePresetFile(Preset{scene->transferFunction(), scene->material, presetDescription}, str("path"));
-        message = "wrote " + str("path");
-    } else if (name == "load-session") {
-        loadSession(str("path"));
-    } else if (name == "save-session") {
-        writeSession(currentSession(), str("path"));
-        message = "wrote " + str("path");
-    } else if (name == "screenshot") {
-        writeScreenshot(str("path"));
-    } else if (name == "save-window") {
-        writeImage(windowImage(), str("path"));
-    } else if (name == "turntable") {
-        turntable(int(num("frames", 36)), str("folder"));
-    } else if (name == "renderer") {
-        selectRenderer(str("name"));
-    } else if (name == "set-option") {
-        setOptionCommand(a);
-    } else if (name == "add-widget") {
-        const std::string shape = a.value("shape", std::string("triangle"));
-        const TfWidget::Shape s = shape == "rectangle" ? TfWidget::Shape::Rectangle
-                                  : shape == "gaussian" ? TfWidget::Shape::Gaussian
-                                  : shape == "triangle" ? TfWidget::Shape::Triangle
-                                                        : throw UsageError("add-widget: shape must be triangle, rectangle or gaussian");
-        TransferFunction tf = scene->transferFunction();
-        const double gMax = volume().stats().maxGradientMagnitude;
-        tf.widgets.push_back(makeWidget(s, num("value", 0.5 * (volume().range().min + volume().range().max)),
-                                        num("gradient", 0.25 * gMax), volume().range(), gMax));
-        editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-        setTransferFunction(std::move(tf));
-        command("set-widget", [&] {
-            nlohmann::json rest = a;
-            rest["index"] = editor.selectedWidgets.empty() ? 0 : *editor.selectedWidgets.begin();
-            return rest;
-        }());
-    } else if (name == "set-widget") {
-        TransferFunction tf = scene->transferFunction();
-        const int i = a.value("index", -1);
-        if (i < 0 || i >= int(tf.widgets.size()))
-            throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " + std::to_string(tf.widgets.size()) + ")");
-        TfWidget& w = tf.widgets[i];
-        w.center = num("center", w.center);
-        w.width = num("width", w.width);
-        w.height = num("height", w.height);
-        w.shear = num("shear", w.shear);
-        w.gradientMin = num("gradientMin", w.gradientMin);
-        w.gradientCenter = num("gradientCenter", w.gradientCenter);
-        w.opacity = std::clamp(num("opacity", w.opacity), 0.0, 1.0);
-        if (a.contains("color")) {
-            const auto& c = a["color"];
-            if (!c.is_array() || c.size() != 3) throw UsageError("set-widget: color must be [r, g, b]");
-            w.rgb = {c[0].get<double>(), c[1].get<double>(), c[2].get<double>()};
-        }
-        tf.validate("set-widget");
-        setTransferFunction(std::move(tf));
-    } else if (name == "select-widget") {
-        const int i = a.value("index", -1);
-        if (!a.value("add", false)) editor.selectedWidgets.clear();
-        if (i >= 0 && i < int(scene->transferFunction().widgets.size())) editor.selectedWidgets.insert(i);
-    } else if (name == "delete-widgets") {
-        TransferFunction tf = scene->transferFunction();
-        for (auto it = editor.selectedWidgets.rbegin(); it != editor.selectedWidgets.rend(); ++it)
-            if (*it < int(tf.widgets.size())) tf.widgets.erase(tf.widgets.begin() + *it);
-        editor.selectedWidgets.clear();
-        setTransferFunction(std::move(tf));
-    } else if (name == "window-preset") {
-        const auto wl = windowPreset(str("name"));
-        if (!wl) throw UsageError("unknown window preset '" + str("name") + "'");
-        slice.windowLevel = *wl;
-        slice.dirty = true;
-    } else if (name == "window-level") {
-        slice.windowLevel = {std::max(num("window", slice.windowLevel.window), 1e-6), num("level", slice.windowLevel.level)};
-        slice.dirty = true;
-    } else if (name == "slice") {
-        if (a.contains("axis")) {
-            const auto axis = parseSliceAxis(str("axis"));
-            if (!axis) throw UsageError("slice: axis must be axial, coronal or sagittal");
-            if (*axis != slice.axis) slice.index = -1;
-            slice.axis = *axis;
-        }
-        if (a.contains("index")) slice.index = std::clamp(a["index"].get<int>(), 0, std::max(slice.plane.sliceCount - 1, 0));
-        slice.dirty = true;
-    } else if (name == "camera") {
-        camera.azimuthDegrees = num("azimuth", camera.azimuthDegrees);
-        camera.elevationDegrees = num("elevation", camera.elevationDegrees);
-        camera.rollDegrees = num("roll", camera.rollDegrees);
-        camera.zoom = std::max(num("zoom", camera.zoom), 1e-3);
-        viewDirty = true;
-    } else if (name == "reset-camera") {
-        camera = initialCamera;
-        viewDirty = true;
-    } else if (name == "probe") {
-        const auto& w = a.at("world");
-        if (!w.is_array() || w.size() != 3) throw UsageError("probe: world must be [x, y, z] (mm, LPS)");
-        setProbe(probePoint(*scene, {w[0].get<double>(), w[1].get<double>(), w[2].get<double>()}));
-    } else if (name == "probe-pixel") {
-        const auto& at = a.at("at");
-        RenderSettings s = settings;
-        s.width = viewSize.x;
-        s.height = viewSize.y;
-        const RayProbe ray = probeRay(*scene, camera, s, at[0].get<double>(), at[1].get<double>());
-        if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
-        setProbe(*ray.surface());
-    } else if (name == "suggest") {
-        suggest(a);
-    } else if (name == "place-widget") {
-        placeWidgetAtProbe();
-    } else if (name == "compute-error") {
-        trackError(a.value("track", true));
-    } else if (name == "quit") {
-        quit = true;
-    } else {
-        throw UsageError("unknown viewer command '" + name + "'");
+void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
+    const auto& table = commandTable();
+    auto it = std::find_if(table.begin(), table.end(), [&](const Command& c) { return c.info.name == name; });
+    if (it == table.end()) {
+        std::string known;
+        for (const Command& c : table) known += (known.empty() ? "" : ", ") + c.info.name;
+        throw UsageError("unknown viewer command '" + name + "' (known: " + known + ")");
+    }
+    const CommandArguments arguments(it->info, a);
+    try {
+        it->run(*this, arguments);
+    } catch (const nlohmann::json::exception& e) {
+        // The table checked the types; this is a value the JSON library still refuses (an integer out of range).
+        throw UsageError(name + ": an argument is missing or of the wrong type in " + a.dump() + " (" + e.what() + ")");
     }
 }
 
@@ -1220,5 +1312,10 @@ ErrorReadout Viewer::errorReadout() const {
     return r;
 }
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
+std::vector<CommandInfo> Viewer::commands() {
+    std::vector<CommandInfo> infos;
+    for (const Impl::Command& c : Impl::commandTable()) infos.push_back(c.info);
+    return infos;
+}
 
 }  // namespace volscope::app

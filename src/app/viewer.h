@@ -15,14 +15,17 @@
 // shown as such until the current one arrives (errorReadout()).
 //
 // Commands (buttons, keys, and replay "action" events alike):
-//   preset {name} · import-slicer {file, name} · load-tf {path} · save-tf {path} · load-session {path} ·
+//   preset {name} · import-slicer {file, name} · load-tf {path, name} · save-tf {path} · load-session {path} ·
 //   save-session {path} · screenshot {path} (the 3D image, .png or .exr) · save-window {path} · turntable {frames,
-//   folder} · renderer {name} · add-widget {shape, value, gradient} · set-widget {index, center, width, height,
-//   shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} · delete-widgets ·
-//   window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth, elevation, roll,
-//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · suggest {width, peak, offset} ·
-//   compute-error {track: true (default) or false} · set-option {name, value} (any option of the render-option
-//   table but size, by its command-line name, render/render_options.h) · quit
+//   folder} · renderer {name} · add-widget {shape, value, gradient, and set-widget's} · set-widget {index, center,
+//   width, height, shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} ·
+//   delete-widgets · window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth,
+//   elevation, roll, zoom} · reset-camera · probe {world: [x, y, z]} · probe-pixel {at: [x, y]} (a 3D view pixel,
+//   probed where its ray turns opaque) · place-widget · suggest {width, peak, offset} · compute-error {track: true
+//   (default) or false} · set-option {name, value} (any option of the render-option table but size, by its
+//   command-line name, render/render_options.h) · quit
+// Each is one entry of a table (viewer.cpp) that says how its arguments are read and checked: a missing or mistyped
+// argument is a UsageError that names the command, and an unknown command lists the known ones.
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
 // Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off.
 #pragma once
@@ -78,8 +81,25 @@ struct ErrorReadout {
     std::thread::id worker;                      // ...computed on this thread
 };
 
+// One argument of a viewer command, as its table entry reads and checks it.
+struct CommandArgument {
+    enum class Type { Text, Number, Flag, Point2, Point3, Any };
+    std::string name;
+    Type type = Type::Any;
+    bool required = false;
+};
+
+// A viewer command: its name and the arguments it reads (others are ignored, as before the table).
+struct CommandInfo {
+    std::string name;
+    std::vector<CommandArgument> arguments;
+};
+
 class Viewer {
 public:
+    // Every command of the table, in the order of the list above.
+    static std::vector<CommandInfo> commands();
+
     // Opens the window; throws GlUnavailable when there is no display.
     explicit Viewer(ViewerConfig config);
     ~Viewer();
