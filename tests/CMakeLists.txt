@@ -141,6 +141,11 @@ gtest_discover_tests(splat_test PROPERTIES LABELS cpu)
 # reference cache, usage errors. The GL ray-marcher takes part where a context can be made.
 add_test(NAME bench_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh $<TARGET_FILE:volscope> ${VOLSCOPE_SOURCE_DIR})
 set_tests_properties(bench_test PROPERTIES LABELS cpu)
+# The viewer's render scheduler without a window (label cpu): previews then a refined render on an explicit clock,
+# the fallback to the reference, the error against the reference on a worker thread.
+add_executable(render_scheduler_test render_scheduler_test.cpp)
+target_link_libraries(render_scheduler_test PRIVATE volscope_app GTest::gtest_main)
+gtest_discover_tests(render_scheduler_test PROPERTIES LABELS cpu)
 # The interactive viewer (label window): replayed input in a hidden window under xvfb-run (skipped with a message
 # when xvfb-run is missing): a widget dragged over the bone peak, probes on known fields, a session round trip; and
 # `volscope view --replay --screenshot` end to end.

@@ -11,6 +11,7 @@ target_include_directories(volscope_imgui SYSTEM INTERFACE "${IMGUI_INCLUDE_DIR}
 target_link_libraries(volscope_imgui INTERFACE "${IMGUI_LIBRARY}" "${STB_LIBRARY}" glfw ${CMAKE_DL_LIBS})
 
 add_library(volscope_app STATIC
+  render_scheduler.cpp
   replay.cpp
   slice_panel.cpp
   tf_editor.cpp

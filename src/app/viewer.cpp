@@ -4,11 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <condition_variable>
 #include <functional>
-#include <future>
 #include <map>
-#include <mutex>
 #include <thread>
 
 #include <glad/gl.h>
@@ -33,17 +30,11 @@
 #include "render/gl/glfw_context.h"
 #include "render/gl/render_target.h"
 #include "render/render_options.h"
-#include "render/reference/reference_renderer.h"
 
 namespace volscope::app {
 
 namespace {
 
-// How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
-// one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
-constexpr double kRefineDelaySeconds = 0.25;
-// Renders kept in the log: a long drag's previews, without growing for the whole session.
-constexpr std::size_t kRenderLogSize = 512;
 // A click is a press and release within this many pixels (ImGui's own drag threshold is 6).
 constexpr float kClickSlopPixels = 4.0f;
 
@@ -60,56 +51,6 @@ std::vector<unsigned char> toRgba8(const Image& image) {
 }
 
 void* textureId(const gl::Texture& t) { return reinterpret_cast<void*>(static_cast<std::intptr_t>(t.id())); }
-
-// The thread every renderer lives on. A thread has one current context per API vendor under glvnd: with the
-// window's GLX context current, eglMakeCurrent fails with EGL_BAD_ACCESS, and OSMesa's dispatch would replace
-// GLX's. So the renderers (and the EGL or OSMesa contexts they make) are created, used and destroyed here, and
-// the window's context never leaves the main thread. call() runs a task there and waits for it.
-class RenderThread {
-public:
-    RenderThread() : thread_([this] { loop(); }) {}
-    ~RenderThread() {
-        {
-            std::lock_guard lock(mutex_);
-            stop_ = true;
-        }
-        wake_.notify_all();
-        thread_.join();
-    }
-    void call(const std::function<void()>& task) {
-        std::exception_ptr failure;
-        {
-            std::unique_lock lock(mutex_);
-            task_ = [&] {
-                try {
-                    task();
-                } catch (...) {
-                    failure = std::current_exception();
-                }
-            };
-            wake_.notify_all();
-            done_.wait(lock, [&] { return !task_; });
-        }
-        if (failure) std::rethrow_exception(failure);
-    }
-
-private:
-    void loop() {
-        std::unique_lock lock(mutex_);
-        for (;;) {
-            wake_.wait(lock, [&] { return stop_ || bool(task_); });
-            if (stop_) return;
-            task_();
-            task_ = nullptr;
-            done_.notify_all();
-        }
-    }
-    std::mutex mutex_;
-    std::condition_variable wake_, done_;
-    std::function<void()> task_;
-    bool stop_ = false;
-    std::thread thread_;
-};
 
 // A command's JSON arguments, checked against its table entry before it runs: a required one missing, or one of
 // the wrong type, is the command's UsageError; the getters then only read.
@@ -178,26 +119,17 @@ struct Viewer::Impl {
     std::string rendererName;
     std::string presetDescription;
 
-    RenderThread renderThread;
-    std::map<std::string, std::unique_ptr<Renderer>> renderers;  // made, used and destroyed on renderThread
-    std::map<std::string, double> frameMs;  // last refined frame time per renderer
-    std::map<std::string, std::string> rendererFailures;
+    // The renderers, their thread, previews and refines, the error job. After the window: destroyed before it.
+    RenderScheduler scheduler{{[this] {
+                                   if (window) window->makeCurrent();  // glad's functions point at the renderer's
+                               },
+                               [] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = m; }}};
 
     // The 3D view.
     gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
-    Image refinedImage;  // the last full-quality render (no marker)
-    std::uint64_t refinedRevision = 0;  // counts refinedImage's
     glm::ivec2 viewSize{0};
     glm::dvec2 viewMin{0.0}, viewMax{0.0};
-    bool viewDirty = true;
-    bool viewRefined = false;
-    bool previewShown = false;
-    bool renderFailed = false;  // the last render threw: refinedImage is not of the current scene and camera
-    std::vector<ViewRender> renderLog;
-    std::uint64_t renderSerial = 0;
     bool settling = false;
-    double lastInteraction = -1e9;
-    double lastFrameMs = 0.0;
     bool orientationMarker = true;
 
     // The window's frame, drawn into our own framebuffer so that screenshots read what was drawn even from a
@@ -208,16 +140,6 @@ struct Viewer::Impl {
     SliceViewState slice;
     std::uint64_t uploadedSliceRevision = 0;
     std::optional<ProbeSample> probe;
-
-    // Error against the reference, on a worker thread.
-    struct ErrorResult {
-        ImageDifference difference;
-        std::thread::id worker;
-    };
-    std::future<ErrorResult> errorJob;
-    std::string errorJobRenderer;
-    std::uint64_t errorJobRevision = 0;
-    ErrorReadout errorReadout;
 
     // Replayed input for the next frame.
     struct Input {
@@ -288,8 +210,7 @@ struct Viewer::Impl {
     }
 
     void close() {
-        if (errorJob.valid()) errorJob.wait();
-        renderThread.call([&] { renderers.clear(); });  // GL renderers free their objects on their thread
+        scheduler.shutdown();
         if (!window) return;
         window->makeCurrent();
         volumeTexture = {};
@@ -307,28 +228,6 @@ struct Viewer::Impl {
 
     // ---- renderers -----------------------------------------------------------------------------------------------
 
-    Renderer* renderer(const std::string& name) {
-        auto it = renderers.find(name);
-        if (it != renderers.end()) return it->second.get();
-        if (rendererFailures.count(name)) return nullptr;
-        try {
-            Renderer* raw = nullptr;
-            renderThread.call([&] {
-                auto r = makeRenderer(name, rendererOptions);
-                raw = r.get();
-                renderers[name] = std::move(r);
-            });
-            window->makeCurrent();  // glad's functions now point at the renderer's context: back to the window's
-            return raw;
-        } catch (const Error& e) {
-            rendererFailures[name] = e.what();
-            if (rendererOptions.verbose) std::fprintf(stderr, "volscope: renderer %s: %s\n", name.c_str(), e.what());
-            message = e.what();
-            window->makeCurrent();
-            return nullptr;
-        }
-    }
-
     void selectRenderer(const std::string& name) {
         const auto names = rendererNames();
         if (std::find(names.begin(), names.end(), name) == names.end()) {
@@ -337,112 +236,45 @@ struct Viewer::Impl {
             throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
         }
         rendererName = name;
-        viewDirty = true;
+        scheduler.invalidate();
     }
 
-    // Renders the 3D view now, coarse (preview) or refined, and uploads it.
-    void render3D(bool preview) {
-        if (viewSize.x < 8 || viewSize.y < 8) return;
-        Renderer* r = renderer(rendererName);
-        if (!r) {
-            if (rendererName == "reference") return;
-            rendererName = "reference";  // always there
-            r = renderer(rendererName);
-        }
+    // The refined view's settings at the 3D panel's size.
+    RenderSettings viewSettings() const {
         RenderSettings s = settings;
         s.width = viewSize.x;
         s.height = viewSize.y;
-        if (preview) {
-            s.width = std::max(8, viewSize.x / kPreviewDownscale);
-            s.height = std::max(8, viewSize.y / kPreviewDownscale);
-            s.stepVoxels *= kPreviewStepFactor;
-        }
-        if (renderLog.size() >= kRenderLogSize) renderLog.erase(renderLog.begin(), renderLog.begin() + kRenderLogSize / 2);
-        renderLog.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, rendererName, s,
-                             ++renderSerial});
-        Camera c = camera;
-        RenderStats stats;
-        const auto start = std::chrono::steady_clock::now();
-        Image image;
-        try {
-            renderThread.call([&] { image = r->render(*scene, c, s, stats); });
-        } catch (const Error& e) {
-            message = rendererName + ": " + e.what();
-            window->makeCurrent();
-            viewDirty = false;
-            renderFailed = true;
-            return;
-        }
-        renderFailed = false;
-        lastFrameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-        window->makeCurrent();
-        if (!preview) {
-            refinedImage = image;
-            ++refinedRevision;
-            frameMs[rendererName] = lastFrameMs;
-        }
-        if (orientationMarker) drawOrientationMarker(image, camera);
-        const auto bytes = toRgba8(image);
-        gl::uploadDisplayTexture(volumeTexture, image.width, image.height, GL_RGBA, bytes.data());
-        viewRefined = !preview;
-        previewShown = preview;
-        viewDirty = false;
+        return s;
     }
 
-    // The 3D view shows a refined image of the scene and camera as they are now.
-    bool viewCurrent() const { return viewRefined && !viewDirty && !renderFailed && !refinedImage.empty(); }
-
-    // Starts the worker on the current refined view when tracking asks for it and the worker is free; a view that
-    // changes meanwhile gets its own job when this one ends (one at a time, so a drag does not queue renders).
-    void startErrorJob() {
-        if (!errorReadout.tracking || errorJob.valid() || !viewCurrent()) return;
-        if (errorReadout.difference && errorReadout.viewRevision == refinedRevision) return;
-        // Copies: the worker must not see later edits. The volume is shared and immutable. The settings are the
-        // refined render's own (the last log entry, as the render thread got them).
-        VS_CHECK(!renderLog.empty() && renderLog.back().quality == ViewRender::Quality::Refined);
-        Scene copy = *scene;
-        const RenderSettings s = renderLog.back().settings;
-        VS_CHECK_EQ(s.width, refinedImage.width);
-        VS_CHECK_EQ(s.height, refinedImage.height);
-        errorJobRenderer = rendererName;
-        errorJobRevision = refinedRevision;
-        errorJob = std::async(std::launch::async, [copy = std::move(copy), c = camera, s, shown = refinedImage] {
-            ReferenceRenderer reference;
-            RenderStats stats;
-            const Image ref = reference.render(copy, c, s, stats);
-            ErrorResult result{compareImages(shown, ref), std::this_thread::get_id()};
-            glfwPostEmptyEvent();  // wake the event loop to show the result
-            return result;
-        });
-    }
-
-    void pollErrorJob() {
-        if (!errorJob.valid() || errorJob.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
-        try {
-            const ErrorResult result = errorJob.get();
-            if (!errorReadout.tracking) return;  // turned off while the worker was busy
-            // Kept even when the view has changed since: it is shown as an earlier view's until the next arrives.
-            errorReadout.difference = result.difference;
-            errorReadout.worker = result.worker;
-            errorReadout.renderer = errorJobRenderer;
-            errorReadout.viewRevision = errorJobRevision;
-        } catch (const std::exception& e) {
-            message = std::string("error against the reference: ") + e.what();
-            errorReadout.tracking = false;  // the same failure would repeat for every view
+    // Renders the 3D view if it needs it (a preview while interacting, refined once rested) and uploads it.
+    void update3D(bool interacting) {
+        FrameInput input;
+        input.now = nowSeconds();
+        input.interacting = interacting;
+        input.mouseHeld = ImGui::IsAnyMouseDown();
+        input.replaying = replaying;
+        input.settling = settling;
+        std::optional<Image> image =
+            scheduler.update({*scene, camera, viewSettings(), rendererOptions}, rendererName, input);
+        if (image) {
+            if (orientationMarker) drawOrientationMarker(*image, camera);
+            const auto bytes = toRgba8(*image);
+            gl::uploadDisplayTexture(volumeTexture, image->width, image->height, GL_RGBA, bytes.data());
         }
+        scheduler.startErrorJob(*scene, camera, rendererName);
     }
 
     void trackError(bool on) {
-        errorReadout.tracking = on;
-        if (!on) errorReadout.difference.reset();
-        startErrorJob();
+        scheduler.trackError(on);
+        scheduler.startErrorJob(*scene, camera, rendererName);
     }
 
     // ---- model edits shared by buttons, keys and replayed actions -------------------------------------------------
 
     void setTransferFunction(TransferFunction tf) {
         scene->setTransferFunction(std::move(tf));
-        viewDirty = true;
+        scheduler.invalidate();
     }
 
     void applyPreset(const Preset& p) {
@@ -454,7 +286,7 @@ struct Viewer::Impl {
     // The scene has a new preset: the editor's selection refers to the old one.
     void presetApplied(const std::string& description) {
         presetDescription = description;
-        viewDirty = true;
+        scheduler.invalidate();
         editor.selectedWidgets.clear();
         editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
         editor.showSecondTab = false;
@@ -482,7 +314,7 @@ struct Viewer::Impl {
         render.settings.height = settings.height;
         setRenderConfig(render);
         if (!s.renderer.empty()) selectRenderer(s.renderer);
-        viewDirty = true;
+        scheduler.invalidate();
     }
 
     // New render options (a session, set-option, a control): renderers made with other knobs are made again; the
@@ -497,12 +329,8 @@ struct Viewer::Impl {
             if (o.remakesRenderer && o.get(render) != o.get({settings, rendererOptions})) remake = true;
         settings = render.settings;
         rendererOptions = render.options;
-        if (remake) {
-            renderThread.call([&] { renderers.clear(); });
-            rendererFailures.clear();
-            window->makeCurrent();
-        }
-        viewDirty = true;
+        if (remake) scheduler.forgetRenderers();
+        scheduler.invalidate();
     }
 
     // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
@@ -528,8 +356,8 @@ struct Viewer::Impl {
     }
 
     void writeScreenshot(const std::filesystem::path& path) {
-        if (refinedImage.empty()) throw UsageError("no 3D image yet");
-        Image image = refinedImage;
+        if (scheduler.refinedImage().empty()) throw UsageError("no 3D image yet");
+        Image image = scheduler.refinedImage();
         if (orientationMarker) drawOrientationMarker(image, camera);
         writeImage(image, path);
         message = "wrote " + path.string();
@@ -538,7 +366,7 @@ struct Viewer::Impl {
     void turntable(int frames, const std::filesystem::path& folder) {
         if (frames < 1 || frames > 3600) throw UsageError("turntable frames must be 1..3600");
         std::filesystem::create_directories(folder);
-        Renderer* r = renderer(rendererName);
+        Renderer* r = scheduler.renderer(rendererName, rendererOptions);
         if (!r) throw UsageError("renderer " + rendererName + " is not available");
         RenderSettings s = settings;
         s.width = std::max(viewSize.x, 8);
@@ -548,8 +376,7 @@ struct Viewer::Impl {
             c.azimuthDegrees = camera.azimuthDegrees + 360.0 * i / frames;
             RenderStats stats;
             Image image;
-            renderThread.call([&] { image = r->render(*scene, c, s, stats); });
-            window->makeCurrent();
+            scheduler.onRenderThread([&] { image = r->render(*scene, c, s, stats); });
             if (orientationMarker) drawOrientationMarker(image, c);
             char name[32];
             std::snprintf(name, sizeof name, "frame_%04d.png", i);
@@ -644,7 +471,7 @@ struct Viewer::Impl {
 
     void frame() {
         window->makeCurrent();
-        pollErrorJob();
+        scheduler.pollErrorJob();
         ImGui_ImplOpenGL3_NewFrame();
         if (replaying) feedReplayInput();
         else ImGui_ImplGlfw_NewFrame();
@@ -667,13 +494,7 @@ struct Viewer::Impl {
 
         // The 3D view: a preview while something is being dragged, refined once the mouse is up and has rested.
         // Replays do not wait for the clock: they refine on release, and settle() refines whatever the buttons.
-        const double now = nowSeconds();
-        if (interacting) lastInteraction = now;
-        const bool mouseHeld = ImGui::IsAnyMouseDown();
-        const bool rested = replaying ? !mouseHeld || settling : !mouseHeld && now - lastInteraction >= kRefineDelaySeconds;
-        if (viewDirty) render3D(interacting);
-        else if (!viewRefined && rested) render3D(false);
-        startErrorJob();
+        update3D(interacting);
         updateSliceImage(slice, volume());
         if (slice.revision != uploadedSliceRevision) {
             const auto bytes = toRgba8(slice.image);
@@ -695,8 +516,7 @@ struct Viewer::Impl {
 
     // Pending work that needs another frame without new input.
     bool busy() const {
-        return viewDirty || !viewRefined || slice.dirty || errorJob.valid() ||
-               (errorReadout.tracking && viewCurrent() && errorReadout.viewRevision != refinedRevision);
+        return scheduler.busy() || slice.dirty;
     }
 
     // ---- replay --------------------------------------------------------------------------------------------------
@@ -777,7 +597,7 @@ struct Viewer::Impl {
         // wait is the script's, not the window's: a person's window keeps drawing while the worker computes).
         settling = true;
         for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
-            if (errorJob.valid()) errorJob.wait();
+            scheduler.waitForErrorJob();
             frame();
         }
         settling = false;
@@ -822,8 +642,8 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     bool interacting = false;
     ImGui::Begin("3D view", nullptr, kPanel);
     // Status line: renderer, frame time, preview or refined.
-    const double shownMs = lastFrameMs;
-    if (previewShown)
+    const double shownMs = scheduler.lastFrameMs();
+    if (scheduler.previewShown())
         ImGui::Text("%s  %.1f ms  preview: 1/%d resolution, %gx step (refines when the mouse rests)", rendererName.c_str(),
                     shownMs, kPreviewDownscale, kPreviewStepFactor);
     else
@@ -832,7 +652,7 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     const glm::ivec2 wanted(std::max(int(avail.x), 8), std::max(int(avail.y), 8));
     if (wanted != viewSize) {
         viewSize = wanted;
-        viewDirty = true;
+        scheduler.invalidate();
     }
     const ImVec2 origin = ImGui::GetCursorScreenPos();
     ImGui::InvisibleButton("##view", ImVec2(float(viewSize.x), float(viewSize.y)),
@@ -853,29 +673,27 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
             // Orbit: the volume turns with the mouse, as if held (0.4 degrees per pixel).
             camera.azimuthDegrees -= 0.4 * delta.x;
             camera.elevationDegrees = std::clamp(camera.elevationDegrees + 0.4 * delta.y, -89.0, 89.0);
-            interacting = viewDirty = true;
+            interacting = true;
         } else if (ImGui::IsMouseDragging(ImGuiMouseButton_Middle, 0.0f) ||
                    (io.KeyShift && ImGui::IsMouseDragging(ImGuiMouseButton_Left, kClickSlopPixels))) {
             const glm::dmat4 worldFromView = camera.worldFromView();
             const glm::dvec3 right(worldFromView[0]), up(worldFromView[1]);
             camera.target -= (right * delta.x - up * delta.y) * mmPerPixel;
-            interacting = viewDirty = true;
+            interacting = true;
         } else if (ImGui::IsMouseDragging(ImGuiMouseButton_Right, 0.0f)) {
             camera.zoom = std::clamp(camera.zoom * std::exp(-0.01 * delta.y), 0.05, 50.0);
-            interacting = viewDirty = true;
+            interacting = true;
         }
     }
     if (ImGui::IsItemHovered() && io.MouseWheel != 0) {
         camera.zoom = std::clamp(camera.zoom * std::pow(1.1, io.MouseWheel), 0.05, 50.0);
-        interacting = viewDirty = true;
+        interacting = true;
     }
+    if (interacting) scheduler.invalidate();
     if (ImGui::IsItemDeactivated() && ImGui::IsMouseReleased(ImGuiMouseButton_Left) &&
         io.MouseDragMaxDistanceSqr[0] < kClickSlopPixels * kClickSlopPixels) {
         // Along the ray through the clicked pixel (centres at +0.5) to where it turns opaque, as the reference sees it.
-        RenderSettings s = settings;
-        s.width = viewSize.x;
-        s.height = viewSize.y;
-        const RayProbe ray = probeRay(*scene, camera, s, io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
+        const RayProbe ray = probeRay(*scene, camera, viewSettings(), io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
         if (const ProbeSample* p = ray.surface()) setProbe(*p);
         else message = ray.hitVolume ? "nothing visible along that ray" : "the ray misses the volume";
     }
@@ -924,34 +742,34 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     // The renderer switch, with each one's last refined frame time.
     for (const std::string& name : rendererNames()) {
         std::string label = name;
-        if (auto it = frameMs.find(name); it != frameMs.end()) {
+        if (auto it = scheduler.frameMs().find(name); it != scheduler.frameMs().end()) {
             char ms[32];
             std::snprintf(ms, sizeof ms, " %.0f ms", it->second);
             label += ms;
         }
-        if (rendererFailures.count(name)) label += " (unavailable)";
+        if (scheduler.unavailable(name)) label += " (unavailable)";
         if (name != rendererNames().front()) ImGui::SameLine();
         if (ImGui::RadioButton(label.c_str(), name == rendererName)) guarded("renderer", {{"name", name}});
     }
     renderOptionControls();
-    if (ImGui::Checkbox("marker", &orientationMarker)) viewDirty = true;
+    if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
 
-    bool track = errorReadout.tracking;
+    const ErrorReadout e = scheduler.errorReadout();
+    bool track = e.tracking;
     if (ImGui::Checkbox("error vs reference", &track)) guarded("compute-error", {{"track", track}});
     ImGui::SameLine();
-    const ErrorReadout& e = errorReadout;
     if (e.difference) {
-        const bool current = e.viewRevision == refinedRevision;
+        const bool current = e.viewRevision == scheduler.refinedRevision();
         const char* format = "%s vs reference: RMSE %.5f  PSNR %.1f dB  SSIM %.4f  max %.4f%s";
-        const char* note = current ? "" : errorJob.valid() ? "  (an earlier view; computing)" : "  (an earlier view)";
+        const char* note = current ? "" : e.computing ? "  (an earlier view; computing)" : "  (an earlier view)";
         if (current) ImGui::Text(format, e.renderer.c_str(), e.difference->rmse, e.difference->psnr, e.difference->ssim,
                                  e.difference->maxAbs, note);
         else ImGui::TextDisabled(format, e.renderer.c_str(), e.difference->rmse, e.difference->psnr, e.difference->ssim,
                                  e.difference->maxAbs, note);
     } else {
-        ImGui::TextDisabled(errorJob.valid() ? "(computing on a worker...)" : "(computed in the background on request)");
+        ImGui::TextDisabled(e.computing ? "(computing on a worker...)" : "(computed in the background on request)");
     }
 
     // A path field and the commands that take it.
@@ -983,7 +801,7 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
 void Viewer::Impl::renderOptionControls() {
     constexpr float kOptionFieldWidth = 90.0f;  // pixels: a number like 0.125 or a name like lanczos3
     std::string shown = rendererName;
-    if (auto it = renderers.find(rendererName); it != renderers.end()) shown = std::string(it->second->name());
+    if (const Renderer* r = scheduler.made(rendererName)) shown = std::string(r->name());
     const RenderConfig current{settings, rendererOptions};
     bool first = true;
     for (const RenderOption& o : renderOptions()) {
@@ -1036,7 +854,7 @@ void Viewer::Impl::handleKeys() {
     if (pressed(GLFW_KEY_UP) || pressed(GLFW_KEY_PAGE_UP)) guarded("slice", {{"index", slice.index + 1}});
     if (pressed(GLFW_KEY_DOWN) || pressed(GLFW_KEY_PAGE_DOWN)) guarded("slice", {{"index", slice.index - 1}});
     if (pressed(GLFW_KEY_P)) guarded("place-widget", nlohmann::json::object());
-    if (pressed(GLFW_KEY_E)) guarded("compute-error", {{"track", !errorReadout.tracking}});
+    if (pressed(GLFW_KEY_E)) guarded("compute-error", {{"track", !scheduler.errorReadout().tracking}});
     if (pressed(GLFW_KEY_TAB)) {
         const auto names = rendererNames();
         auto it = std::find(names.begin(), names.end(), rendererName);
@@ -1181,22 +999,19 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
              c.elevationDegrees = a.number("elevation", c.elevationDegrees);
              c.rollDegrees = a.number("roll", c.rollDegrees);
              c.zoom = std::max(a.number("zoom", c.zoom), 1e-3);
-             m.viewDirty = true;
+             m.scheduler.invalidate();
          }},
         {{"reset-camera", {}},
          [](Impl& m, const CommandArguments&) {
              m.camera = m.initialCamera;
-             m.viewDirty = true;
+             m.scheduler.invalidate();
          }},
         {{"probe", {{"world", T::Point3, true}}},
          [](Impl& m, const CommandArguments& a) { m.setProbe(probePoint(*m.scene, a.point3("world"))); }},
         {{"probe-pixel", {{"at", T::Point2, true}}},
          [](Impl& m, const CommandArguments& a) {
-             RenderSettings s = m.settings;
-             s.width = m.viewSize.x;
-             s.height = m.viewSize.y;
              const glm::dvec2 at = a.point2("at");
-             const RayProbe ray = probeRay(*m.scene, m.camera, s, at.x, at.y);
+             const RayProbe ray = probeRay(*m.scene, m.camera, m.viewSettings(), at.x, at.y);
              if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
              m.setProbe(*ray.surface());
          }},
@@ -1269,8 +1084,8 @@ void Viewer::run() {
             --extraFrames;
             continue;
         }
-        if (m.viewDirty || m.slice.dirty) continue;
-        if (!m.viewRefined) glfwWaitEventsTimeout(kRefineDelaySeconds);
+        if (m.scheduler.dirty() || m.slice.dirty) continue;
+        if (!m.scheduler.refined()) glfwWaitEventsTimeout(kRefineDelaySeconds);
         else glfwWaitEvents();
         extraFrames = 2;
     }
@@ -1297,20 +1112,16 @@ void Viewer::settle() {
 }
 
 Image Viewer::windowImage() const { return impl_->windowImage(); }
-const Image& Viewer::volumeImage() const { return impl_->refinedImage; }
+const Image& Viewer::volumeImage() const { return impl_->scheduler.refinedImage(); }
 const Scene& Viewer::scene() const { return *impl_->scene; }
 const Camera& Viewer::camera() const { return impl_->camera; }
 const std::optional<ProbeSample>& Viewer::probe() const { return impl_->probe; }
 const TfEditorState& Viewer::editorState() const { return impl_->editor; }
 const SliceViewState& Viewer::sliceView() const { return impl_->slice; }
 std::string Viewer::rendererName() const { return impl_->rendererName; }
-std::vector<ViewRender> Viewer::renderLog() const { return impl_->renderLog; }
-std::uint64_t Viewer::viewRevision() const { return impl_->refinedRevision; }
-ErrorReadout Viewer::errorReadout() const {
-    ErrorReadout r = impl_->errorReadout;
-    r.computing = impl_->errorJob.valid();
-    return r;
-}
+std::vector<ViewRender> Viewer::renderLog() const { return impl_->scheduler.renderLog(); }
+std::uint64_t Viewer::viewRevision() const { return impl_->scheduler.refinedRevision(); }
+ErrorReadout Viewer::errorReadout() const { return impl_->scheduler.errorReadout(); }
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
 std::vector<CommandInfo> Viewer::commands() {
     std::vector<CommandInfo> infos;

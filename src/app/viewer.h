@@ -4,15 +4,13 @@
 // window shows as a texture, so each one appears the same way, with its frame time.
 //
 // Interaction that stays fast: the window waits for events (glfwWaitEvents) and draws only when something
-// changed; while the mouse drags (orbit, pan, zoom, TF widget) the 3D view renders a preview at 1/kPreviewDownscale
-// the resolution and kPreviewStepFactor times the step, and refines (the session's settings at the panel's size)
-// once the button is up and the mouse has rested for kRefineDelaySeconds; replays refine on release, without the
-// clock. renderLog() lists what each render was asked for.
+// changed; while the mouse drags (orbit, pan, zoom, TF widget) the 3D view renders previews and refines once the
+// mouse rests (render_scheduler.h, which also runs the renderers on their own thread). renderLog() lists what each
+// render was asked for.
 //
 // The error against the reference: once requested (button, E, compute-error), every refined view's image is
-// compared with a ReferenceRenderer image of the same scene, camera and settings (core compareImages, what
-// `volscope compare` reports) on a worker thread, so the window keeps drawing; a result for an earlier view is
-// shown as such until the current one arrives (errorReadout()).
+// compared with a ReferenceRenderer image (what `volscope compare` reports) on a worker thread, so the window keeps
+// drawing; a result for an earlier view is shown as such until the current one arrives (errorReadout()).
 //
 // Commands (buttons, keys, and replay "action" events alike):
 //   preset {name} · import-slicer {file, name} · load-tf {path, name} · save-tf {path} · load-session {path} ·
@@ -40,6 +38,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "app/render_scheduler.h"
 #include "app/replay.h"
 #include "app/slice_panel.h"
 #include "app/tf_editor.h"
@@ -55,30 +54,6 @@ struct ViewerConfig {
     std::shared_ptr<const Volume> volume;  // read from session.volumePath by the caller
     int windowWidth = 1280, windowHeight = 800;
     bool visible = true;  // hidden windows still draw (replays, tests)
-};
-
-// The preview while dragging: half the resolution (a quarter of the rays) and four times the step. Renderers that
-// do not step along rays (shear-warp, splatting, Fourier) preview at the lower resolution only.
-inline constexpr int kPreviewDownscale = 2;
-inline constexpr double kPreviewStepFactor = 4.0;
-
-// One render of the 3D view, as the render thread was asked for it.
-struct ViewRender {
-    enum class Quality { Preview, Refined };
-    Quality quality = Quality::Refined;
-    std::string renderer;
-    RenderSettings settings;   // what the renderer got: the image size and step among them
-    std::uint64_t serial = 0;  // 1 for the viewer's first render, then one more for each
-};
-
-// The background error of the shown 3D image against the reference.
-struct ErrorReadout {
-    bool tracking = false;   // requested: recomputed for every refined view until turned off
-    bool computing = false;  // a job is on the worker
-    std::optional<ImageDifference> difference;  // the last result (none yet, or tracking off)...
-    std::string renderer;                        // ...for this renderer's image...
-    std::uint64_t viewRevision = 0;              // ...of this refined view (Viewer::viewRevision())
-    std::thread::id worker;                      // ...computed on this thread
 };
 
 // One argument of a viewer command, as its table entry reads and checks it.

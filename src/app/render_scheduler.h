@@ -1,0 +1,187 @@
+// The viewer's 3D renders, apart from its window: the thread every renderer lives on, the decision between a preview
+// and a refined render, and the background error of the shown image against the reference. It knows no GLFW and no
+// ImGui, so a test drives it with a CPU renderer and an explicit clock.
+//
+// Previews: while something is being dragged the view renders at 1/kPreviewDownscale the resolution and
+// kPreviewStepFactor times the step, and refines (the caller's settings) once the mouse is up and has rested for
+// kRefineDelaySeconds; replays refine on release, without the clock.
+//
+// The error against the reference: once tracked, every refined image is compared with a ReferenceRenderer image of
+// the same scene, camera and settings (core compareImages) on a worker thread; a result for an earlier view is kept
+// until the current one arrives.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <future>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "render/renderers.h"
+
+namespace volscope::app {
+
+// The preview while dragging: half the resolution (a quarter of the rays) and four times the step. Renderers that
+// do not step along rays (shear-warp, splatting, Fourier) preview at the lower resolution only.
+inline constexpr int kPreviewDownscale = 2;
+inline constexpr double kPreviewStepFactor = 4.0;
+// How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
+// one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
+inline constexpr double kRefineDelaySeconds = 0.25;
+
+// One render of the 3D view, as the render thread was asked for it.
+struct ViewRender {
+    enum class Quality { Preview, Refined };
+    Quality quality = Quality::Refined;
+    std::string renderer;
+    RenderSettings settings;   // what the renderer got: the image size and step among them
+    std::uint64_t serial = 0;  // 1 for the first render, then one more for each
+};
+
+// The background error of the shown 3D image against the reference.
+struct ErrorReadout {
+    bool tracking = false;   // requested: recomputed for every refined view until turned off
+    bool computing = false;  // a job is on the worker
+    std::optional<ImageDifference> difference;  // the last result (none yet, or tracking off)...
+    std::string renderer;                        // ...for this renderer's image...
+    std::uint64_t viewRevision = 0;              // ...of this refined view (RenderScheduler::refinedRevision())...
+    std::thread::id worker;                      // ...computed on this thread
+};
+
+// The thread every renderer lives on. A thread has one current context per API vendor under glvnd: with the
+// window's GLX context current, eglMakeCurrent fails with EGL_BAD_ACCESS, and OSMesa's dispatch would replace
+// GLX's. So the renderers (and the EGL or OSMesa contexts they make) are created, used and destroyed here, and
+// the window's context never leaves the main thread. call() runs a task there and waits for it.
+class RenderThread {
+public:
+    RenderThread();
+    ~RenderThread();
+    RenderThread(const RenderThread&) = delete;
+    RenderThread& operator=(const RenderThread&) = delete;
+    void call(const std::function<void()>& task);
+    std::thread::id id() const { return thread_.get_id(); }
+
+private:
+    void loop();
+    std::mutex mutex_;
+    std::condition_variable wake_, done_;
+    std::function<void()> task_;
+    bool stop_ = false;
+    std::thread thread_;
+};
+
+// What the scheduler tells its owner, or asks of it.
+struct RenderSchedulerHooks {
+    std::function<void()> afterRenderThread;  // after each task on the render thread (the window's context again)
+    std::function<void()> wake;               // from the worker, when an error result is ready (wake the event loop)
+    std::function<void(const std::string&)> report;  // a failure for the status line
+};
+
+// The view as the owner has it now.
+struct ViewRequest {
+    const Scene& scene;
+    const Camera& camera;
+    RenderSettings settings;  // the refined view's, at the panel's size
+    const RendererOptions& options;
+};
+
+// This frame's input, as far as the preview/refine decision needs it.
+struct FrameInput {
+    double now = 0.0;           // seconds, any steady origin
+    bool interacting = false;   // something was dragged this frame
+    bool mouseHeld = false;     // a button is down
+    bool replaying = false;     // refine on release, without the clock...
+    bool settling = false;      // ...and whatever the buttons while settling
+};
+
+class RenderScheduler {
+public:
+    explicit RenderScheduler(RenderSchedulerHooks hooks = {});
+    ~RenderScheduler();  // shutdown()
+    RenderScheduler(const RenderScheduler&) = delete;
+    RenderScheduler& operator=(const RenderScheduler&) = delete;
+    // Waits for the error job and destroys the renderers on their thread (before the owner's window goes).
+    void shutdown();
+
+    // ---- renderers ----
+    // The renderer of this name, made with these options on first use; null when it cannot be made (the failure is
+    // reported once and remembered until forgetRenderers()).
+    Renderer* renderer(const std::string& name, const RendererOptions& options);
+    const Renderer* made(const std::string& name) const;  // made already, or null
+    bool unavailable(const std::string& name) const { return failures_.count(name) > 0; }
+    // Renderers made with other options are made again on next use.
+    void forgetRenderers();
+    // Runs a task on the render thread and waits for it (a renderer may only be used there).
+    void onRenderThread(const std::function<void()>& task);
+    const std::map<std::string, double>& frameMs() const { return frameMs_; }  // last refined frame per renderer
+
+    // ---- the view ----
+    // The scene, camera or settings changed: the next update() renders.
+    void invalidate() { dirty_ = true; }
+    bool dirty() const { return dirty_; }
+    bool refined() const { return refined_; }  // the last image shown was refined
+    bool previewShown() const { return previewShown_; }
+    // Renders if the view needs it this frame: a preview while interacting, refined once rested. Returns the image
+    // to show when one was made. renderer falls back to "reference" (always there) when it cannot be made. Panels
+    // under 8 pixels are not rendered.
+    std::optional<Image> update(const ViewRequest& view, std::string& renderer, const FrameInput& frame);
+    // A refined image of the scene and camera as they are now is shown.
+    bool current() const { return refined_ && !dirty_ && !failed_ && !refinedImage_.empty(); }
+    const Image& refinedImage() const { return refinedImage_; }  // the last full-quality render
+    std::uint64_t refinedRevision() const { return refinedRevision_; }
+    double lastFrameMs() const { return lastFrameMs_; }
+    const std::vector<ViewRender>& renderLog() const { return renderLog_; }  // the last few hundred, oldest first
+
+    // ---- the error against the reference ----
+    void trackError(bool on);
+    // Starts the worker on the current refined view when tracking asks for it and the worker is free; a view that
+    // changes meanwhile gets its own job when this one ends (one at a time, so a drag does not queue renders).
+    void startErrorJob(const Scene& scene, const Camera& camera, const std::string& renderer);
+    void pollErrorJob();  // takes a finished job's result
+    void waitForErrorJob();
+    bool errorJobRunning() const { return errorJob_.valid(); }
+    ErrorReadout errorReadout() const;
+
+    // Work pending that needs another update without new input.
+    bool busy() const;
+
+private:
+    void render(const ViewRequest& view, std::string& renderer, bool preview, std::optional<Image>& shown);
+
+    RenderSchedulerHooks hooks_;
+    RenderThread thread_;
+    std::map<std::string, std::unique_ptr<Renderer>> renderers_;  // made, used and destroyed on thread_
+    std::map<std::string, std::string> failures_;
+    std::map<std::string, double> frameMs_;
+
+    Image refinedImage_;
+    std::uint64_t refinedRevision_ = 0;
+    bool dirty_ = true;
+    bool refined_ = false;
+    bool previewShown_ = false;
+    bool failed_ = false;  // the last render threw: refinedImage_ is not of the current scene and camera
+    std::vector<ViewRender> renderLog_;
+    std::uint64_t renderSerial_ = 0;
+    double lastInteraction_ = -1e9;
+    double lastFrameMs_ = 0.0;
+
+    struct ErrorResult {
+        ImageDifference difference;
+        std::thread::id worker;
+    };
+    std::future<ErrorResult> errorJob_;
+    std::string errorJobRenderer_;
+    std::uint64_t errorJobRevision_ = 0;
+    ErrorReadout errorReadout_;
+};
+
+}  // namespace volscope::app
