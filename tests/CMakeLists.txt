@@ -146,6 +146,11 @@ set_tests_properties(bench_test PROPERTIES LABELS cpu)
 add_executable(render_scheduler_test render_scheduler_test.cpp)
 target_link_libraries(render_scheduler_test PRIVATE volscope_app GTest::gtest_main)
 gtest_discover_tests(render_scheduler_test PROPERTIES LABELS cpu)
+# The viewer's model without a window (label cpu): a session's defaults, what each edit makes stale, a session saved
+# from one model and loaded into another.
+add_executable(view_model_test view_model_test.cpp)
+target_link_libraries(view_model_test PRIVATE volscope_app GTest::gtest_main)
+gtest_discover_tests(view_model_test PROPERTIES LABELS cpu)
 # The interactive viewer (label window): replayed input in a hidden window under xvfb-run (skipped with a message
 # when xvfb-run is missing): a widget dragged over the bone peak, probes on known fields, a session round trip; and
 # `volscope view --replay --screenshot` end to end.

@@ -12,6 +12,7 @@ target_link_libraries(volscope_imgui INTERFACE "${IMGUI_LIBRARY}" "${STB_LIBRARY
 
 add_library(volscope_app STATIC
   render_scheduler.cpp
+  view_model.cpp
   replay.cpp
   slice_panel.cpp
   tf_editor.cpp

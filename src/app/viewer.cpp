@@ -16,6 +16,7 @@
 #include <backends/imgui_impl_opengl3.h>
 #include <nlohmann/json.hpp>
 
+#include "app/view_model.h"
 #include "core/error.h"
 #include "core/optics.h"
 #include "core/boundary_suggestion.h"
@@ -24,7 +25,6 @@
 #include "core/voxel_grid.h"
 #include "io/image_io.h"
 #include "io/preset_io.h"
-#include "io/session_scene.h"
 #include "render/gl/gl_objects.h"
 #include "render/gl/gl_textures.h"
 #include "render/gl/glfw_context.h"
@@ -111,13 +111,7 @@ struct Viewer::Impl {
     bool imguiReady = false;
     bool replaying = false;
 
-    std::optional<Scene> scene;
-    Camera camera;
-    Camera initialCamera;
-    RenderSettings settings;  // the refined view's; width and height follow the 3D panel
-    RendererOptions rendererOptions;  // what renderers are made with (the option table's knobs, the GL backend)
-    std::string rendererName;
-    std::string presetDescription;
+    std::optional<ViewModel> model;  // made by open()
 
     // The renderers, their thread, previews and refines, the error job. After the window: destroyed before it.
     RenderScheduler scheduler{{[this] {
@@ -136,7 +130,6 @@ struct Viewer::Impl {
     // hidden window (the default framebuffer of an unmapped window has no defined contents).
     gl::RenderTarget frameTarget;  // the UI is drawn here, then shown (and read back by windowImage)
 
-    TfEditorState editor;
     SliceViewState slice;
     std::uint64_t uploadedSliceRevision = 0;
     std::optional<ProbeSample> probe;
@@ -160,21 +153,16 @@ struct Viewer::Impl {
 
     explicit Impl(ViewerConfig c) : config(std::move(c)) {}
 
-    const Volume& volume() const { return scene->volume(); }
+    const Volume& volume() const { return model->volume(); }
 
     // ---- setup ---------------------------------------------------------------------------------------------------
 
     void open() {
         VS_CHECK(config.volume != nullptr);
         Session& s = config.session;
-        presetDescription = sessionPreset(s).description;
-        scene.emplace(sceneFromSession(s, config.volume));
-        settings = s.render.settings;
-        rendererOptions = s.render.options;
-        selectRenderer(s.renderer.empty() ? "auto" : s.renderer);  // an unknown name is a UsageError, before any window
-        camera = s.camera ? *s.camera : frameVolume(volume().geometry());
-        if (!s.camera) fitToVolume(camera, volume().geometry(), 1.0);
-        initialCamera = camera;
+        // An unknown renderer is a UsageError, before any window.
+        model.emplace(s, config.volume,
+                      ViewModelHooks{[this] { scheduler.invalidate(); }, [this] { scheduler.forgetRenderers(); }});
         slice.windowLevel = defaultWindowLevel(volume());
 
         gl::WindowOptions w;
@@ -205,8 +193,8 @@ struct Viewer::Impl {
         const auto jointImage = logHistogramImage(stats.jointHistogram, VolumeStats::kValueBins, VolumeStats::kGradientBins);
         gl::uploadDisplayTexture(jointHistogramTexture, VolumeStats::kValueBins, VolumeStats::kGradientBins, GL_RED,
                       jointImage.data());
-        editor.valueHistogramTexture = textureId(valueHistogramTexture);
-        editor.jointHistogramTexture = textureId(jointHistogramTexture);
+        model->editor.valueHistogramTexture = textureId(valueHistogramTexture);
+        model->editor.jointHistogramTexture = textureId(jointHistogramTexture);
     }
 
     void close() {
@@ -228,20 +216,9 @@ struct Viewer::Impl {
 
     // ---- renderers -----------------------------------------------------------------------------------------------
 
-    void selectRenderer(const std::string& name) {
-        const auto names = rendererNames();
-        if (std::find(names.begin(), names.end(), name) == names.end()) {
-            std::string known;
-            for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
-            throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
-        }
-        rendererName = name;
-        scheduler.invalidate();
-    }
-
     // The refined view's settings at the 3D panel's size.
     RenderSettings viewSettings() const {
-        RenderSettings s = settings;
+        RenderSettings s = model->settings;
         s.width = viewSize.x;
         s.height = viewSize.y;
         return s;
@@ -256,81 +233,26 @@ struct Viewer::Impl {
         input.replaying = replaying;
         input.settling = settling;
         std::optional<Image> image =
-            scheduler.update({*scene, camera, viewSettings(), rendererOptions}, rendererName, input);
+            scheduler.update({model->scene, model->camera, viewSettings(), model->rendererOptions}, model->rendererName,
+                             input);
         if (image) {
-            if (orientationMarker) drawOrientationMarker(*image, camera);
+            if (orientationMarker) drawOrientationMarker(*image, model->camera);
             const auto bytes = toRgba8(*image);
             gl::uploadDisplayTexture(volumeTexture, image->width, image->height, GL_RGBA, bytes.data());
         }
-        scheduler.startErrorJob(*scene, camera, rendererName);
+        scheduler.startErrorJob(model->scene, model->camera, model->rendererName);
     }
 
     void trackError(bool on) {
         scheduler.trackError(on);
-        scheduler.startErrorJob(*scene, camera, rendererName);
+        scheduler.startErrorJob(model->scene, model->camera, model->rendererName);
     }
 
     // ---- model edits shared by buttons, keys and replayed actions -------------------------------------------------
 
-    void setTransferFunction(TransferFunction tf) {
-        scene->setTransferFunction(std::move(tf));
-        scheduler.invalidate();
-    }
-
-    void applyPreset(const Preset& p) {
-        setTransferFunction(p.transferFunction);
-        scene->material = p.material;
-        presetApplied(p.description);
-    }
-
-    // The scene has a new preset: the editor's selection refers to the old one.
-    void presetApplied(const std::string& description) {
-        presetDescription = description;
-        scheduler.invalidate();
-        editor.selectedWidgets.clear();
-        editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
-        editor.showSecondTab = false;
-    }
-
-    Session currentSession() const {
-        RenderConfig render{settings, rendererOptions};
-        render.settings.width = std::max(viewSize.x, 1);
-        render.settings.height = std::max(viewSize.y, 1);
-        return sessionFromScene(*scene, {config.session.volumePath, camera, rendererName, render, presetDescription});
-    }
-
     void loadSession(const std::filesystem::path& path) {
-        Session s = readSession(path);
-        if (!s.volumePath.empty() &&
-            std::filesystem::weakly_canonical(s.volumePath) !=
-                std::filesystem::weakly_canonical(std::filesystem::absolute(config.session.volumePath)))
-            message = path.string() + ": names another volume (" + s.volumePath.string() +
-                      "); its transfer function and camera are applied to this one";
-        applySessionToScene(s, *scene);
-        if (s.preset) presetApplied(s.preset->description);
-        if (s.camera) camera = *s.camera;
-        RenderConfig render = s.render;
-        render.settings.width = settings.width;
-        render.settings.height = settings.height;
-        setRenderConfig(render);
-        if (!s.renderer.empty()) selectRenderer(s.renderer);
-        scheduler.invalidate();
-    }
-
-    // New render options (a session, set-option, a control): renderers made with other knobs are made again; the
-    // GL backend and verbosity stay the command line's.
-    void setRenderConfig(RenderConfig render) {
-        render.options.gl = rendererOptions.gl;
-        render.options.verbose = rendererOptions.verbose;
-        render.settings.verbose = settings.verbose;
-        checkSampleCount(render.settings, volume().geometry());
-        bool remake = false;
-        for (const RenderOption& o : renderOptions())
-            if (o.remakesRenderer && o.get(render) != o.get({settings, rendererOptions})) remake = true;
-        settings = render.settings;
-        rendererOptions = render.options;
-        if (remake) scheduler.forgetRenderers();
-        scheduler.invalidate();
+        const std::string note = model->loadSession(readSession(path));
+        if (!note.empty()) message = path.string() + ": " + note;
     }
 
     // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
@@ -350,15 +272,15 @@ struct Viewer::Impl {
         else if (v.is_number()) value = v.get<double>();
         else if (v.is_string()) value = v.get<std::string>();
         else throw UsageError("set-option " + name + ": the value must be a number, true/false or a string");
-        RenderConfig render{settings, rendererOptions};
+        RenderConfig render = model->renderConfig();
         o->set(render, checkValue(*o, value, "set-option " + name));
-        setRenderConfig(render);
+        model->setRenderConfig(render);
     }
 
     void writeScreenshot(const std::filesystem::path& path) {
         if (scheduler.refinedImage().empty()) throw UsageError("no 3D image yet");
         Image image = scheduler.refinedImage();
-        if (orientationMarker) drawOrientationMarker(image, camera);
+        if (orientationMarker) drawOrientationMarker(image, model->camera);
         writeImage(image, path);
         message = "wrote " + path.string();
     }
@@ -366,17 +288,17 @@ struct Viewer::Impl {
     void turntable(int frames, const std::filesystem::path& folder) {
         if (frames < 1 || frames > 3600) throw UsageError("turntable frames must be 1..3600");
         std::filesystem::create_directories(folder);
-        Renderer* r = scheduler.renderer(rendererName, rendererOptions);
-        if (!r) throw UsageError("renderer " + rendererName + " is not available");
-        RenderSettings s = settings;
+        Renderer* r = scheduler.renderer(model->rendererName, model->rendererOptions);
+        if (!r) throw UsageError("renderer " + model->rendererName + " is not available");
+        RenderSettings s = model->settings;
         s.width = std::max(viewSize.x, 8);
         s.height = std::max(viewSize.y, 8);
         for (int i = 0; i < frames; ++i) {
-            Camera c = camera;
-            c.azimuthDegrees = camera.azimuthDegrees + 360.0 * i / frames;
+            Camera c = model->camera;
+            c.azimuthDegrees = model->camera.azimuthDegrees + 360.0 * i / frames;
             RenderStats stats;
             Image image;
-            scheduler.onRenderThread([&] { image = r->render(*scene, c, s, stats); });
+            scheduler.onRenderThread([&] { image = r->render(model->scene, c, s, stats); });
             if (orientationMarker) drawOrientationMarker(image, c);
             char name[32];
             std::snprintf(name, sizeof name, "frame_%04d.png", i);
@@ -387,7 +309,7 @@ struct Viewer::Impl {
 
     void setProbe(const ProbeSample& p) {
         probe = p;
-        editor.marker = DomainMarker{p.value, p.gradientMagnitude, p.secondDerivative};
+        model->editor.marker = DomainMarker{p.value, p.gradientMagnitude, p.secondDerivative};
         slice.marker = p.world;
         // Linked views: the slice view moves to the probed point.
         int index = 0;
@@ -401,11 +323,11 @@ struct Viewer::Impl {
 
     void placeWidgetAtProbe() {
         if (!probe) throw UsageError("nothing probed yet: click in the 3D view or the slice view first");
-        TransferFunction tf = scene->transferFunction();
+        TransferFunction tf = model->scene.transferFunction();
         tf.widgets.push_back(makeWidget(TfWidget::Shape::Triangle, probe->value, probe->gradientMagnitude,
                                         volume().range(), volume().stats().maxGradientMagnitude));
-        editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-        setTransferFunction(std::move(tf));
+        model->editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+        model->setTransferFunction(std::move(tf));
     }
 
     // The command table: each command's name, the arguments it reads, and what it does (in the order of viewer.h's
@@ -434,10 +356,10 @@ struct Viewer::Impl {
         options.peak = a.number("peak", options.peak);
         options.offset = a.number("offset", options.offset);
         const BoundarySuggestion suggestion = suggestBoundaries(volume(), options);
-        editor.sigmaMm = suggestion.sigma;
-        Preset p{suggestion.transferFunction, scene->material, "Kindlmann & Durkin boundaries"};
+        model->editor.sigmaMm = suggestion.sigma;
+        Preset p{suggestion.transferFunction, model->scene.material, "Kindlmann & Durkin boundaries"};
         if (p.transferFunction.name.empty()) p.transferFunction.name = "suggested (Kindlmann & Durkin)";
-        applyPreset(p);
+        model->applyPreset(p);
         message = "suggested " + std::to_string(suggestion.boundaries.size()) + " boundaries, sigma " +
                   std::to_string(suggestion.sigma) + " mm";
     }
@@ -524,7 +446,7 @@ struct Viewer::Impl {
     glm::dvec2 toWindow(const ReplayEvent& e, glm::dvec2 p) const {
         if (e.region == "window") return p;
         if (e.region == "tf2d" || e.region == "tf1d") {
-            const DomainCanvas& c = e.region == "tf2d" ? editor.canvas2D : editor.canvas1D;
+            const DomainCanvas& c = e.region == "tf2d" ? model->editor.canvas2D : model->editor.canvas1D;
             if (!c.valid())
                 throw UsageError("replay event " + std::to_string(e.number) + ": the " + e.region + " editor is not shown");
             return c.pixelAt(p.x, p.y);
@@ -622,14 +544,15 @@ void Viewer::Impl::drawMenuAndStatus() {
             if (ImGui::MenuItem(name.c_str())) tryCommand("preset", {{"name", name}});
         if (!slicerPresets.empty() && ImGui::BeginMenu("3D Slicer")) {
             for (const Preset& p : slicerPresets)
-                if (ImGui::MenuItem(p.transferFunction.name.c_str())) applyPreset(p);
+                if (ImGui::MenuItem(p.transferFunction.name.c_str())) model->applyPreset(p);
             ImGui::EndMenu();
         }
         ImGui::EndMenu();
     }
     if (ImGui::BeginMenu("Renderer")) {
         for (const std::string& name : rendererNames())
-            if (ImGui::MenuItem(name.c_str(), nullptr, name == rendererName)) tryCommand("renderer", {{"name", name}});
+            if (ImGui::MenuItem(name.c_str(), nullptr, name == model->rendererName))
+                tryCommand("renderer", {{"name", name}});
         ImGui::EndMenu();
     }
     ImGui::Separator();
@@ -640,6 +563,8 @@ void Viewer::Impl::drawMenuAndStatus() {
 bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     bool interacting = false;
+    Camera& camera = model->camera;
+    const std::string& rendererName = model->rendererName;
     ImGui::Begin("3D view", nullptr, kPanel);
     // Status line: renderer, frame time, preview or refined.
     const double shownMs = scheduler.lastFrameMs();
@@ -693,7 +618,8 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     if (ImGui::IsItemDeactivated() && ImGui::IsMouseReleased(ImGuiMouseButton_Left) &&
         io.MouseDragMaxDistanceSqr[0] < kClickSlopPixels * kClickSlopPixels) {
         // Along the ray through the clicked pixel (centres at +0.5) to where it turns opaque, as the reference sees it.
-        const RayProbe ray = probeRay(*scene, camera, viewSettings(), io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
+        const RayProbe ray =
+            probeRay(model->scene, camera, viewSettings(), io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
         if (const ProbeSample* p = ray.surface()) setProbe(*p);
         else message = ray.hitVolume ? "nothing visible along that ray" : "the ray misses the volume";
     }
@@ -705,7 +631,7 @@ bool Viewer::Impl::drawSliceView(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     ImGui::Begin("Slice", nullptr, kPanel);
     const SlicePanelResult r = drawSlicePanel(slice, volume(), textureId(sliceTexture));
-    if (r.probe) setProbe(probePoint(*scene, *r.probe));
+    if (r.probe) setProbe(probePoint(model->scene, *r.probe));
     ImGui::End();
     return r.interacting;
 }
@@ -714,12 +640,13 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     // Always a scrollbar: the canvases keep their width when the selection's properties make the panel overflow.
     ImGui::Begin("Transfer function", nullptr, kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
-    ImGui::TextWrapped("%s", scene->transferFunction().name.empty() ? "(unnamed)" : scene->transferFunction().name.c_str());
+    const std::string& tfName = model->scene.transferFunction().name;
+    ImGui::TextWrapped("%s", tfName.empty() ? "(unnamed)" : tfName.c_str());
     // The editor edits a copy of the scene's TF for this frame and hands it back only when it changed, so the
     // table is rasterised (and the renderers re-upload it) only then.
-    TransferFunction tf = scene->transferFunction();
-    const TfEditorResult r = drawTransferFunctionEditor(tf, editor, volume().range(), volume().stats());
-    if (r.changed) setTransferFunction(std::move(tf));
+    TransferFunction tf = model->scene.transferFunction();
+    const TfEditorResult r = drawTransferFunctionEditor(tf, model->editor, volume().range(), volume().stats());
+    if (r.changed) model->setTransferFunction(std::move(tf));
 
     ImGui::Separator();
     if (probe) {
@@ -749,7 +676,7 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
         }
         if (scheduler.unavailable(name)) label += " (unavailable)";
         if (name != rendererNames().front()) ImGui::SameLine();
-        if (ImGui::RadioButton(label.c_str(), name == rendererName)) guarded("renderer", {{"name", name}});
+        if (ImGui::RadioButton(label.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
     }
     renderOptionControls();
     if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
@@ -800,9 +727,9 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
 // each edit goes through set-option, as a replay's would.
 void Viewer::Impl::renderOptionControls() {
     constexpr float kOptionFieldWidth = 90.0f;  // pixels: a number like 0.125 or a name like lanczos3
-    std::string shown = rendererName;
-    if (const Renderer* r = scheduler.made(rendererName)) shown = std::string(r->name());
-    const RenderConfig current{settings, rendererOptions};
+    std::string shown = model->rendererName;
+    if (const Renderer* r = scheduler.made(model->rendererName)) shown = std::string(r->name());
+    const RenderConfig current{model->settings, model->rendererOptions};
     bool first = true;
     for (const RenderOption& o : renderOptions()) {
         if (o.experimental || o.type == OptionType::Size || !o.appliesTo(shown)) continue;
@@ -857,7 +784,7 @@ void Viewer::Impl::handleKeys() {
     if (pressed(GLFW_KEY_E)) guarded("compute-error", {{"track", !scheduler.errorReadout().tracking}});
     if (pressed(GLFW_KEY_TAB)) {
         const auto names = rendererNames();
-        auto it = std::find(names.begin(), names.end(), rendererName);
+        auto it = std::find(names.begin(), names.end(), model->rendererName);
         const std::size_t next = it == names.end() ? 0 : (std::size_t(it - names.begin()) + 1) % names.size();
         guarded("renderer", {{"name", names[next]}});
     }
@@ -878,7 +805,7 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
     };
     static const std::vector<Command> table = {
         {{"preset", {{"name", T::Text, true}}},
-         [](Impl& m, const CommandArguments& a) { m.applyPreset(findPreset(a.text("name"))); }},
+         [](Impl& m, const CommandArguments& a) { m.model->applyPreset(findPreset(a.text("name"))); }},
         {{"import-slicer", {{"file", T::Text, true}, {"name", T::Text}}},
          [](Impl& m, const CommandArguments& a) {
              m.slicerPresets = importSlicerPresets(a.text("file"));
@@ -888,15 +815,18 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
                                         [&](const Preset& p) { return p.transferFunction.name == wanted; });
                  if (it == m.slicerPresets.end())
                      throw UsageError(a.text("file") + ": no preset named '" + wanted + "'");
-                 m.applyPreset(*it);
+                 m.model->applyPreset(*it);
              }
              m.message = "imported " + std::to_string(m.slicerPresets.size()) + " presets (Presets > 3D Slicer)";
          }},
         {{"load-tf", {{"path", T::Text, true}, {"name", T::Text}}},
-         [](Impl& m, const CommandArguments& a) { m.applyPreset(readPresetFile(a.text("path"), a.text("name"))); }},
+         [](Impl& m, const CommandArguments& a) {
+             m.model->applyPreset(readPresetFile(a.text("path"), a.text("name")));
+         }},
         {{"save-tf", {{"path", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) {
-             const Preset preset{m.scene->transferFunction(), m.scene->material, m.presetDescription};
+             const ViewModel& v = *m.model;
+             const Preset preset{v.scene.transferFunction(), v.scene.material, v.presetDescription};
              writePresetFile(preset, a.text("path"));
              m.message = "wrote " + a.text("path");
          }},
@@ -904,7 +834,7 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
          [](Impl& m, const CommandArguments& a) { m.loadSession(a.text("path")); }},
         {{"save-session", {{"path", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) {
-             writeSession(m.currentSession(), a.text("path"));
+             writeSession(m.model->currentSession(m.viewSize), a.text("path"));
              m.message = "wrote " + a.text("path");
          }},
         {{"screenshot", {{"path", T::Text, true}}},
@@ -914,7 +844,7 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {{"turntable", {{"frames", T::Number}, {"folder", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) { m.turntable(int(a.number("frames", 36)), a.text("folder")); }},
         {{"renderer", {{"name", T::Text, true}}},
-         [](Impl& m, const CommandArguments& a) { m.selectRenderer(a.text("name")); }},
+         [](Impl& m, const CommandArguments& a) { m.model->selectRenderer(a.text("name")); }},
         {{"add-widget", with({{"shape", T::Text}, {"value", T::Number}, {"gradient", T::Number}}, widget)},
          [](Impl& m, const CommandArguments& a) {
              const std::string shape = a.text("shape", "triangle");
@@ -923,20 +853,20 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
                  : shape == "gaussian" ? TfWidget::Shape::Gaussian
                  : shape == "triangle" ? TfWidget::Shape::Triangle
                                        : throw UsageError("add-widget: shape must be triangle, rectangle or gaussian");
-             TransferFunction tf = m.scene->transferFunction();
+             TransferFunction tf = m.model->scene.transferFunction();
              const ValueRange range = m.volume().range();
              const double gMax = m.volume().stats().maxGradientMagnitude;
              tf.widgets.push_back(makeWidget(s, a.number("value", 0.5 * (range.min + range.max)),
                                              a.number("gradient", 0.25 * gMax), range, gMax));
-             m.editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-             m.setTransferFunction(std::move(tf));
+             m.model->editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+             m.model->setTransferFunction(std::move(tf));
              nlohmann::json rest = a.json();
-             rest["index"] = m.editor.selectedWidgets.empty() ? 0 : *m.editor.selectedWidgets.begin();
+             rest["index"] = m.model->editor.selectedWidgets.empty() ? 0 : *m.model->editor.selectedWidgets.begin();
              m.command("set-widget", rest);
          }},
         {{"set-widget", with({{"index", T::Number}}, widget)},
          [](Impl& m, const CommandArguments& a) {
-             TransferFunction tf = m.scene->transferFunction();
+             TransferFunction tf = m.model->scene.transferFunction();
              const int i = a.integer("index", -1);
              if (i < 0 || i >= int(tf.widgets.size()))
                  throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " +
@@ -951,21 +881,23 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
              w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
              if (a.has("color")) w.rgb = a.point3("color");
              tf.validate("set-widget");
-             m.setTransferFunction(std::move(tf));
+             m.model->setTransferFunction(std::move(tf));
          }},
         {{"select-widget", {{"index", T::Number}, {"add", T::Flag}}},
          [](Impl& m, const CommandArguments& a) {
              const int i = a.integer("index", -1);
-             if (!a.flag("add", false)) m.editor.selectedWidgets.clear();
-             if (i >= 0 && i < int(m.scene->transferFunction().widgets.size())) m.editor.selectedWidgets.insert(i);
+             std::set<int>& selected = m.model->editor.selectedWidgets;
+             if (!a.flag("add", false)) selected.clear();
+             if (i >= 0 && i < int(m.model->scene.transferFunction().widgets.size())) selected.insert(i);
          }},
         {{"delete-widgets", {}},
          [](Impl& m, const CommandArguments&) {
-             TransferFunction tf = m.scene->transferFunction();
-             for (auto it = m.editor.selectedWidgets.rbegin(); it != m.editor.selectedWidgets.rend(); ++it)
+             TransferFunction tf = m.model->scene.transferFunction();
+             std::set<int>& selected = m.model->editor.selectedWidgets;
+             for (auto it = selected.rbegin(); it != selected.rend(); ++it)
                  if (*it < int(tf.widgets.size())) tf.widgets.erase(tf.widgets.begin() + *it);
-             m.editor.selectedWidgets.clear();
-             m.setTransferFunction(std::move(tf));
+             selected.clear();
+             m.model->setTransferFunction(std::move(tf));
          }},
         {{"window-preset", {{"name", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) {
@@ -994,7 +926,7 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
          }},
         {{"camera", {{"azimuth", T::Number}, {"elevation", T::Number}, {"roll", T::Number}, {"zoom", T::Number}}},
          [](Impl& m, const CommandArguments& a) {
-             Camera& c = m.camera;
+             Camera& c = m.model->camera;
              c.azimuthDegrees = a.number("azimuth", c.azimuthDegrees);
              c.elevationDegrees = a.number("elevation", c.elevationDegrees);
              c.rollDegrees = a.number("roll", c.rollDegrees);
@@ -1003,15 +935,15 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
          }},
         {{"reset-camera", {}},
          [](Impl& m, const CommandArguments&) {
-             m.camera = m.initialCamera;
+             m.model->camera = m.model->initialCamera;
              m.scheduler.invalidate();
          }},
         {{"probe", {{"world", T::Point3, true}}},
-         [](Impl& m, const CommandArguments& a) { m.setProbe(probePoint(*m.scene, a.point3("world"))); }},
+         [](Impl& m, const CommandArguments& a) { m.setProbe(probePoint(m.model->scene, a.point3("world"))); }},
         {{"probe-pixel", {{"at", T::Point2, true}}},
          [](Impl& m, const CommandArguments& a) {
              const glm::dvec2 at = a.point2("at");
-             const RayProbe ray = probeRay(*m.scene, m.camera, m.viewSettings(), at.x, at.y);
+             const RayProbe ray = probeRay(m.model->scene, m.model->camera, m.viewSettings(), at.x, at.y);
              if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
              m.setProbe(*ray.surface());
          }},
@@ -1113,12 +1045,12 @@ void Viewer::settle() {
 
 Image Viewer::windowImage() const { return impl_->windowImage(); }
 const Image& Viewer::volumeImage() const { return impl_->scheduler.refinedImage(); }
-const Scene& Viewer::scene() const { return *impl_->scene; }
-const Camera& Viewer::camera() const { return impl_->camera; }
+const Scene& Viewer::scene() const { return impl_->model->scene; }
+const Camera& Viewer::camera() const { return impl_->model->camera; }
 const std::optional<ProbeSample>& Viewer::probe() const { return impl_->probe; }
-const TfEditorState& Viewer::editorState() const { return impl_->editor; }
+const TfEditorState& Viewer::editorState() const { return impl_->model->editor; }
 const SliceViewState& Viewer::sliceView() const { return impl_->slice; }
-std::string Viewer::rendererName() const { return impl_->rendererName; }
+std::string Viewer::rendererName() const { return impl_->model->rendererName; }
 std::vector<ViewRender> Viewer::renderLog() const { return impl_->scheduler.renderLog(); }
 std::uint64_t Viewer::viewRevision() const { return impl_->scheduler.refinedRevision(); }
 ErrorReadout Viewer::errorReadout() const { return impl_->scheduler.errorReadout(); }

@@ -2,6 +2,8 @@
 // transfer-function editor (tf_editor.h) and a linked 2D slice view (slice_panel.h), over the same Scene, Camera
 // and renderers (makeRenderer) that `volscope render` uses. Every renderer draws offscreen into an Image that the
 // window shows as a texture, so each one appears the same way, with its frame time.
+// In parts: the model it shows (scene, camera, settings, renderer choice: view_model.h), its renders
+// (render_scheduler.h), and the window here (GLFW, the ImGui panels, replays and the command table over the model).
 //
 // Interaction that stays fast: the window waits for events (glfwWaitEvents) and draws only when something
 // changed; while the mouse drags (orbit, pan, zoom, TF widget) the 3D view renders previews and refines once the

@@ -1,0 +1,97 @@
+#include "app/view_model.h"
+
+#include <algorithm>
+
+#include "core/error.h"
+#include "io/session_scene.h"
+
+namespace volscope::app {
+
+ViewModel::ViewModel(const Session& s, std::shared_ptr<const Volume> volume, ViewModelHooks hooks)
+    : scene(sceneFromSession(s, std::move(volume))),
+      settings(s.render.settings),
+      rendererOptions(s.render.options),
+      presetDescription(sessionPreset(s).description),
+      volumePath(s.volumePath),
+      hooks_(std::move(hooks)) {
+    selectRenderer(s.renderer.empty() ? "auto" : s.renderer);
+    camera = s.camera ? *s.camera : frameVolume(scene.volume().geometry());
+    if (!s.camera) fitToVolume(camera, scene.volume().geometry(), 1.0);
+    initialCamera = camera;
+}
+
+void ViewModel::changed() const {
+    if (hooks_.viewChanged) hooks_.viewChanged();
+}
+
+void ViewModel::setTransferFunction(TransferFunction tf) {
+    scene.setTransferFunction(std::move(tf));
+    changed();
+}
+
+void ViewModel::applyPreset(const Preset& p) {
+    setTransferFunction(p.transferFunction);
+    scene.material = p.material;
+    presetApplied(p.description);
+}
+
+void ViewModel::presetApplied(const std::string& description) {
+    presetDescription = description;
+    changed();
+    editor.selectedWidgets.clear();
+    editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
+    editor.showSecondTab = false;
+}
+
+void ViewModel::selectRenderer(const std::string& name) {
+    const auto names = rendererNames();
+    if (std::find(names.begin(), names.end(), name) == names.end()) {
+        std::string known;
+        for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+        throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
+    }
+    rendererName = name;
+    changed();
+}
+
+void ViewModel::setRenderConfig(RenderConfig render) {
+    render.options.gl = rendererOptions.gl;
+    render.options.verbose = rendererOptions.verbose;
+    render.settings.verbose = settings.verbose;
+    checkSampleCount(render.settings, volume().geometry());
+    bool remake = false;
+    for (const RenderOption& o : renderOptions())
+        if (o.remakesRenderer && o.get(render) != o.get(renderConfig())) remake = true;
+    settings = render.settings;
+    rendererOptions = render.options;
+    if (remake && hooks_.renderersStale) hooks_.renderersStale();
+    changed();
+}
+
+Session ViewModel::currentSession(glm::ivec2 viewSize) const {
+    RenderConfig render = renderConfig();
+    render.settings.width = std::max(viewSize.x, 1);
+    render.settings.height = std::max(viewSize.y, 1);
+    return sessionFromScene(scene, {volumePath, camera, rendererName, render, presetDescription});
+}
+
+std::string ViewModel::loadSession(const Session& s) {
+    std::string note;
+    if (!s.volumePath.empty() &&
+        std::filesystem::weakly_canonical(s.volumePath) !=
+            std::filesystem::weakly_canonical(std::filesystem::absolute(volumePath)))
+        note = "names another volume (" + s.volumePath.string() +
+               "); its transfer function and camera are applied to this one";
+    applySessionToScene(s, scene);
+    if (s.preset) presetApplied(s.preset->description);
+    if (s.camera) camera = *s.camera;
+    RenderConfig render = s.render;
+    render.settings.width = settings.width;
+    render.settings.height = settings.height;
+    setRenderConfig(render);
+    if (!s.renderer.empty()) selectRenderer(s.renderer);
+    changed();
+    return note;
+}
+
+}  // namespace volscope::app

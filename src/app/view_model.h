@@ -1,0 +1,68 @@
+// What the viewer shows, apart from its window: the scene (volume, transfer function, material, lights), the camera,
+// the render settings and options, the renderer choice, and the transfer-function editor's selection (it indexes
+// the scene's widgets). The edits that commands, buttons and keys make go through here; each that changes the 3D
+// image tells the owner (hooks.viewChanged: the render scheduler's invalidate), and a change of an option that
+// renderers are made with says so (hooks.renderersStale). No GLFW, ImGui or GL: a test drives it alone.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include <glm/glm.hpp>
+
+#include "app/tf_editor.h"
+#include "core/camera.h"
+#include "core/scene.h"
+#include "io/session_io.h"
+#include "render/render_options.h"
+
+namespace volscope::app {
+
+struct ViewModelHooks {
+    std::function<void()> viewChanged;     // the 3D image is out of date
+    std::function<void()> renderersStale;  // renderers made with the old options must be made again
+};
+
+class ViewModel {
+public:
+    // The session's scene for this volume, its camera (or one fitted to the volume), renderer ("auto" when it names
+    // none) and render config. An unknown renderer is a UsageError.
+    ViewModel(const Session& session, std::shared_ptr<const Volume> volume, ViewModelHooks hooks = {});
+
+    const Volume& volume() const { return scene.volume(); }
+
+    void setTransferFunction(TransferFunction tf);
+    // A new transfer function and material; the editor's selection (of the old one's widgets) is cleared.
+    void applyPreset(const Preset& preset);
+    // One of rendererNames(); an unknown name is a UsageError that lists them.
+    void selectRenderer(const std::string& name);
+    // New render settings and options (a session, set-option): checked as the command line checks them; the GL
+    // backend and verbosity stay the command line's.
+    void setRenderConfig(RenderConfig render);
+    RenderConfig renderConfig() const { return {settings, rendererOptions}; }
+    // The session that makes this view again, at the 3D panel's size.
+    Session currentSession(glm::ivec2 viewSize) const;
+    // Applies a session: its transfer function (if any), camera (if any), lights, background, render config (the
+    // panel's size kept) and renderer. Returns a note when it names another volume, else an empty string.
+    std::string loadSession(const Session& session);
+    // The 3D image is out of date (a camera or settings edit made in place).
+    void changed() const;
+
+    Scene scene;
+    Camera camera;
+    Camera initialCamera;     // reset-camera's
+    RenderSettings settings;  // the refined view's; width and height follow the 3D panel
+    RendererOptions rendererOptions;  // what renderers are made with (the option table's knobs, the GL backend)
+    std::string rendererName;
+    std::string presetDescription;
+    std::filesystem::path volumePath;
+    TfEditorState editor;
+
+private:
+    void presetApplied(const std::string& description);
+    ViewModelHooks hooks_;
+};
+
+}  // namespace volscope::app
