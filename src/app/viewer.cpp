@@ -4,11 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <condition_variable>
 #include <functional>
-#include <future>
 #include <map>
-#include <mutex>
 #include <thread>
 
 #include <glad/gl.h>
@@ -19,6 +16,7 @@
 #include <backends/imgui_impl_opengl3.h>
 #include <nlohmann/json.hpp>
 
+#include "app/view_model.h"
 #include "core/error.h"
 #include "core/optics.h"
 #include "core/boundary_suggestion.h"
@@ -32,17 +30,11 @@
 #include "render/gl/glfw_context.h"
 #include "render/gl/render_target.h"
 #include "render/render_options.h"
-#include "render/reference/reference_renderer.h"
 
 namespace volscope::app {
 
 namespace {
 
-// How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
-// one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
-constexpr double kRefineDelaySeconds = 0.25;
-// Renders kept in the log: a long drag's previews, without growing for the whole session.
-constexpr std::size_t kRenderLogSize = 512;
 // A click is a press and release within this many pixels (ImGui's own drag threshold is 6).
 constexpr float kClickSlopPixels = 4.0f;
 
@@ -60,54 +52,55 @@ std::vector<unsigned char> toRgba8(const Image& image) {
 
 void* textureId(const gl::Texture& t) { return reinterpret_cast<void*>(static_cast<std::intptr_t>(t.id())); }
 
-// The thread every renderer lives on. A thread has one current context per API vendor under glvnd: with the
-// window's GLX context current, eglMakeCurrent fails with EGL_BAD_ACCESS, and OSMesa's dispatch would replace
-// GLX's. So the renderers (and the EGL or OSMesa contexts they make) are created, used and destroyed here, and
-// the window's context never leaves the main thread. call() runs a task there and waits for it.
-class RenderThread {
+// A command's JSON arguments, checked against its table entry before it runs: a required one missing, or one of
+// the wrong type, is the command's UsageError; the getters then only read.
+class CommandArguments {
 public:
-    RenderThread() : thread_([this] { loop(); }) {}
-    ~RenderThread() {
-        {
-            std::lock_guard lock(mutex_);
-            stop_ = true;
+    CommandArguments(const CommandInfo& command, const nlohmann::json& arguments) : json_(arguments) {
+        const std::string& name = command.name;
+        if (!json_.is_object() && !json_.is_null())
+            throw UsageError(name + ": the arguments must be an object, got " + json_.dump());
+        for (const CommandArgument& a : command.arguments) {
+            if (!has(a.name.c_str())) {
+                if (a.required) throw UsageError(name + " needs \"" + a.name + "\"");
+                continue;
+            }
+            if (const char* wanted = mismatch(a.type, json_[a.name]))
+                throw UsageError(name + ": an argument is missing or of the wrong type in " + json_.dump() + " (\"" +
+                                 a.name + "\" must be " + wanted + ")");
         }
-        wake_.notify_all();
-        thread_.join();
     }
-    void call(const std::function<void()>& task) {
-        std::exception_ptr failure;
-        {
-            std::unique_lock lock(mutex_);
-            task_ = [&] {
-                try {
-                    task();
-                } catch (...) {
-                    failure = std::current_exception();
-                }
-            };
-            wake_.notify_all();
-            done_.wait(lock, [&] { return !task_; });
-        }
-        if (failure) std::rethrow_exception(failure);
+    bool has(const char* key) const { return json_.is_object() && json_.contains(key); }
+    std::string text(const char* key, const std::string& fallback = {}) const {
+        return has(key) ? json_[key].get<std::string>() : fallback;
     }
+    double number(const char* key, double fallback) const { return has(key) ? json_[key].get<double>() : fallback; }
+    int integer(const char* key, int fallback) const { return has(key) ? json_[key].get<int>() : fallback; }
+    bool flag(const char* key, bool fallback) const { return has(key) ? json_[key].get<bool>() : fallback; }
+    glm::dvec2 point2(const char* key) const { return {json_[key][0].get<double>(), json_[key][1].get<double>()}; }
+    glm::dvec3 point3(const char* key) const {
+        const auto& p = json_[key];
+        return {p[0].get<double>(), p[1].get<double>(), p[2].get<double>()};
+    }
+    const nlohmann::json& json() const { return json_; }
 
 private:
-    void loop() {
-        std::unique_lock lock(mutex_);
-        for (;;) {
-            wake_.wait(lock, [&] { return stop_ || bool(task_); });
-            if (stop_) return;
-            task_();
-            task_ = nullptr;
-            done_.notify_all();
+    // What the value should have been, or null when it is of the type.
+    static const char* mismatch(CommandArgument::Type type, const nlohmann::json& v) {
+        auto numbers = [&](std::size_t n) {
+            return v.is_array() && v.size() == n && std::all_of(v.begin(), v.end(), [](const auto& x) { return x.is_number(); });
+        };
+        switch (type) {
+            case CommandArgument::Type::Text: return v.is_string() ? nullptr : "a string";
+            case CommandArgument::Type::Number: return v.is_number() ? nullptr : "a number";
+            case CommandArgument::Type::Flag: return v.is_boolean() ? nullptr : "true or false";
+            case CommandArgument::Type::Point2: return numbers(2) ? nullptr : "[x, y]";
+            case CommandArgument::Type::Point3: return numbers(3) ? nullptr : "[x, y, z]";
+            case CommandArgument::Type::Any: return nullptr;
         }
+        return nullptr;
     }
-    std::mutex mutex_;
-    std::condition_variable wake_, done_;
-    std::function<void()> task_;
-    bool stop_ = false;
-    std::thread thread_;
+    const nlohmann::json& json_;
 };
 
 }  // namespace
@@ -118,54 +111,28 @@ struct Viewer::Impl {
     bool imguiReady = false;
     bool replaying = false;
 
-    std::optional<Scene> scene;
-    Camera camera;
-    Camera initialCamera;
-    RenderSettings settings;  // the refined view's; width and height follow the 3D panel
-    RendererOptions rendererOptions;  // what renderers are made with (the option table's knobs, the GL backend)
-    std::string rendererName;
-    std::string presetDescription;
+    std::optional<ViewModel> model;  // made by open()
 
-    RenderThread renderThread;
-    std::map<std::string, std::unique_ptr<Renderer>> renderers;  // made, used and destroyed on renderThread
-    std::map<std::string, double> frameMs;  // last refined frame time per renderer
-    std::map<std::string, std::string> rendererFailures;
+    // The renderers, their thread, previews and refines, the error job. After the window: destroyed before it.
+    RenderScheduler scheduler{{[this] {
+                                   if (window) window->makeCurrent();  // glad's functions point at the renderer's
+                               },
+                               [] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = m; }}};
 
     // The 3D view.
     gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
-    Image refinedImage;  // the last full-quality render (no marker)
-    std::uint64_t refinedRevision = 0;  // counts refinedImage's
     glm::ivec2 viewSize{0};
     glm::dvec2 viewMin{0.0}, viewMax{0.0};
-    bool viewDirty = true;
-    bool viewRefined = false;
-    bool previewShown = false;
-    bool renderFailed = false;  // the last render threw: refinedImage is not of the current scene and camera
-    std::vector<ViewRender> renderLog;
-    std::uint64_t renderSerial = 0;
     bool settling = false;
-    double lastInteraction = -1e9;
-    double lastFrameMs = 0.0;
     bool orientationMarker = true;
 
     // The window's frame, drawn into our own framebuffer so that screenshots read what was drawn even from a
     // hidden window (the default framebuffer of an unmapped window has no defined contents).
     gl::RenderTarget frameTarget;  // the UI is drawn here, then shown (and read back by windowImage)
 
-    TfEditorState editor;
     SliceViewState slice;
     std::uint64_t uploadedSliceRevision = 0;
     std::optional<ProbeSample> probe;
-
-    // Error against the reference, on a worker thread.
-    struct ErrorResult {
-        ImageDifference difference;
-        std::thread::id worker;
-    };
-    std::future<ErrorResult> errorJob;
-    std::string errorJobRenderer;
-    std::uint64_t errorJobRevision = 0;
-    ErrorReadout errorReadout;
 
     // Replayed input for the next frame.
     struct Input {
@@ -186,24 +153,16 @@ struct Viewer::Impl {
 
     explicit Impl(ViewerConfig c) : config(std::move(c)) {}
 
-    const Volume& volume() const { return scene->volume(); }
+    const Volume& volume() const { return model->volume(); }
 
     // ---- setup ---------------------------------------------------------------------------------------------------
 
     void open() {
         VS_CHECK(config.volume != nullptr);
         Session& s = config.session;
-        const Preset preset = s.preset ? *s.preset : findPreset("ct-bone");
-        presetDescription = preset.description;
-        scene.emplace(config.volume, preset.transferFunction, preset.material);
-        scene->lights = s.lights;
-        scene->background = s.background;
-        settings = s.render.settings;
-        rendererOptions = s.render.options;
-        selectRenderer(s.renderer.empty() ? "auto" : s.renderer);  // an unknown name is a UsageError, before any window
-        camera = s.camera ? *s.camera : frameVolume(volume().geometry());
-        if (!s.camera) fitToVolume(camera, volume().geometry(), 1.0);
-        initialCamera = camera;
+        // An unknown renderer is a UsageError, before any window.
+        model.emplace(s, config.volume,
+                      ViewModelHooks{[this] { scheduler.invalidate(); }, [this] { scheduler.forgetRenderers(); }});
         slice.windowLevel = defaultWindowLevel(volume());
 
         gl::WindowOptions w;
@@ -234,13 +193,12 @@ struct Viewer::Impl {
         const auto jointImage = logHistogramImage(stats.jointHistogram, VolumeStats::kValueBins, VolumeStats::kGradientBins);
         gl::uploadDisplayTexture(jointHistogramTexture, VolumeStats::kValueBins, VolumeStats::kGradientBins, GL_RED,
                       jointImage.data());
-        editor.valueHistogramTexture = textureId(valueHistogramTexture);
-        editor.jointHistogramTexture = textureId(jointHistogramTexture);
+        model->editor.valueHistogramTexture = textureId(valueHistogramTexture);
+        model->editor.jointHistogramTexture = textureId(jointHistogramTexture);
     }
 
     void close() {
-        if (errorJob.valid()) errorJob.wait();
-        renderThread.call([&] { renderers.clear(); });  // GL renderers free their objects on their thread
+        scheduler.shutdown();
         if (!window) return;
         window->makeCurrent();
         volumeTexture = {};
@@ -258,210 +216,48 @@ struct Viewer::Impl {
 
     // ---- renderers -----------------------------------------------------------------------------------------------
 
-    Renderer* renderer(const std::string& name) {
-        auto it = renderers.find(name);
-        if (it != renderers.end()) return it->second.get();
-        if (rendererFailures.count(name)) return nullptr;
-        try {
-            Renderer* raw = nullptr;
-            renderThread.call([&] {
-                auto r = makeRenderer(name, rendererOptions);
-                raw = r.get();
-                renderers[name] = std::move(r);
-            });
-            window->makeCurrent();  // glad's functions now point at the renderer's context: back to the window's
-            return raw;
-        } catch (const Error& e) {
-            rendererFailures[name] = e.what();
-            if (rendererOptions.verbose) std::fprintf(stderr, "volscope: renderer %s: %s\n", name.c_str(), e.what());
-            message = e.what();
-            window->makeCurrent();
-            return nullptr;
-        }
-    }
-
-    void selectRenderer(const std::string& name) {
-        const auto names = rendererNames();
-        if (std::find(names.begin(), names.end(), name) == names.end()) {
-            std::string known;
-            for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
-            throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
-        }
-        rendererName = name;
-        viewDirty = true;
-    }
-
-    // Renders the 3D view now, coarse (preview) or refined, and uploads it.
-    void render3D(bool preview) {
-        if (viewSize.x < 8 || viewSize.y < 8) return;
-        Renderer* r = renderer(rendererName);
-        if (!r) {
-            if (rendererName == "reference") return;
-            rendererName = "reference";  // always there
-            r = renderer(rendererName);
-        }
-        RenderSettings s = settings;
+    // The refined view's settings at the 3D panel's size.
+    RenderSettings viewSettings() const {
+        RenderSettings s = model->settings;
         s.width = viewSize.x;
         s.height = viewSize.y;
-        if (preview) {
-            s.width = std::max(8, viewSize.x / kPreviewDownscale);
-            s.height = std::max(8, viewSize.y / kPreviewDownscale);
-            s.stepVoxels *= kPreviewStepFactor;
-        }
-        if (renderLog.size() >= kRenderLogSize) renderLog.erase(renderLog.begin(), renderLog.begin() + kRenderLogSize / 2);
-        renderLog.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, rendererName, s,
-                             ++renderSerial});
-        Camera c = camera;
-        RenderStats stats;
-        const auto start = std::chrono::steady_clock::now();
-        Image image;
-        try {
-            renderThread.call([&] { image = r->render(*scene, c, s, stats); });
-        } catch (const Error& e) {
-            message = rendererName + ": " + e.what();
-            window->makeCurrent();
-            viewDirty = false;
-            renderFailed = true;
-            return;
-        }
-        renderFailed = false;
-        lastFrameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-        window->makeCurrent();
-        if (!preview) {
-            refinedImage = image;
-            ++refinedRevision;
-            frameMs[rendererName] = lastFrameMs;
-        }
-        if (orientationMarker) drawOrientationMarker(image, camera);
-        const auto bytes = toRgba8(image);
-        gl::uploadDisplayTexture(volumeTexture, image.width, image.height, GL_RGBA, bytes.data());
-        viewRefined = !preview;
-        previewShown = preview;
-        viewDirty = false;
+        return s;
     }
 
-    // The 3D view shows a refined image of the scene and camera as they are now.
-    bool viewCurrent() const { return viewRefined && !viewDirty && !renderFailed && !refinedImage.empty(); }
-
-    // Starts the worker on the current refined view when tracking asks for it and the worker is free; a view that
-    // changes meanwhile gets its own job when this one ends (one at a time, so a drag does not queue renders).
-    void startErrorJob() {
-        if (!errorReadout.tracking || errorJob.valid() || !viewCurrent()) return;
-        if (errorReadout.difference && errorReadout.viewRevision == refinedRevision) return;
-        // Copies: the worker must not see later edits. The volume is shared and immutable. The settings are the
-        // refined render's own (the last log entry, as the render thread got them).
-        VS_CHECK(!renderLog.empty() && renderLog.back().quality == ViewRender::Quality::Refined);
-        Scene copy = *scene;
-        const RenderSettings s = renderLog.back().settings;
-        VS_CHECK_EQ(s.width, refinedImage.width);
-        VS_CHECK_EQ(s.height, refinedImage.height);
-        errorJobRenderer = rendererName;
-        errorJobRevision = refinedRevision;
-        errorJob = std::async(std::launch::async, [copy = std::move(copy), c = camera, s, shown = refinedImage] {
-            ReferenceRenderer reference;
-            RenderStats stats;
-            const Image ref = reference.render(copy, c, s, stats);
-            ErrorResult result{compareImages(shown, ref), std::this_thread::get_id()};
-            glfwPostEmptyEvent();  // wake the event loop to show the result
-            return result;
-        });
-    }
-
-    void pollErrorJob() {
-        if (!errorJob.valid() || errorJob.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
-        try {
-            const ErrorResult result = errorJob.get();
-            if (!errorReadout.tracking) return;  // turned off while the worker was busy
-            // Kept even when the view has changed since: it is shown as an earlier view's until the next arrives.
-            errorReadout.difference = result.difference;
-            errorReadout.worker = result.worker;
-            errorReadout.renderer = errorJobRenderer;
-            errorReadout.viewRevision = errorJobRevision;
-        } catch (const std::exception& e) {
-            message = std::string("error against the reference: ") + e.what();
-            errorReadout.tracking = false;  // the same failure would repeat for every view
+    // Renders the 3D view if it needs it (a preview while interacting, refined once rested) and uploads it.
+    void update3D(bool interacting) {
+        FrameInput input;
+        input.now = nowSeconds();
+        input.interacting = interacting;
+        input.mouseHeld = ImGui::IsAnyMouseDown();
+        input.replaying = replaying;
+        input.settling = settling;
+        std::optional<Image> image =
+            scheduler.update({model->scene, model->camera, viewSettings(), model->rendererOptions}, model->rendererName,
+                             input);
+        if (image) {
+            if (orientationMarker) drawOrientationMarker(*image, model->camera);
+            const auto bytes = toRgba8(*image);
+            gl::uploadDisplayTexture(volumeTexture, image->width, image->height, GL_RGBA, bytes.data());
         }
+        scheduler.startErrorJob(model->scene, model->camera, model->rendererName);
     }
 
     void trackError(bool on) {
-        errorReadout.tracking = on;
-        if (!on) errorReadout.difference.reset();
-        startErrorJob();
+        scheduler.trackError(on);
+        scheduler.startErrorJob(model->scene, model->camera, model->rendererName);
     }
 
     // ---- model edits shared by buttons, keys and replayed actions -------------------------------------------------
 
-    void setTransferFunction(TransferFunction tf) {
-        scene->setTransferFunction(std::move(tf));
-        viewDirty = true;
-    }
-
-    void applyPreset(const Preset& p) {
-        setTransferFunction(p.transferFunction);
-        scene->material = p.material;
-        presetDescription = p.description;
-        editor.selectedWidgets.clear();
-        editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
-        editor.showSecondTab = false;
-    }
-
-    Session currentSession() const {
-        Session s;
-        s.volumePath = std::filesystem::absolute(config.session.volumePath);
-        s.renderer = rendererName;
-        s.preset = Preset{scene->transferFunction(), scene->material, presetDescription};
-        s.camera = camera;
-        s.lights = scene->lights;
-        s.background = scene->background;
-        s.render = {settings, rendererOptions};
-        s.render.settings.width = std::max(viewSize.x, 1);
-        s.render.settings.height = std::max(viewSize.y, 1);
-        return s;
-    }
-
     void loadSession(const std::filesystem::path& path) {
-        Session s = readSession(path);
-        if (!s.volumePath.empty() &&
-            std::filesystem::weakly_canonical(s.volumePath) !=
-                std::filesystem::weakly_canonical(std::filesystem::absolute(config.session.volumePath)))
-            message = path.string() + ": names another volume (" + s.volumePath.string() +
-                      "); its transfer function and camera are applied to this one";
-        if (s.preset) applyPreset(*s.preset);
-        if (s.camera) camera = *s.camera;
-        scene->lights = s.lights;
-        scene->background = s.background;
-        RenderConfig render = s.render;
-        render.settings.width = settings.width;
-        render.settings.height = settings.height;
-        setRenderConfig(render);
-        if (!s.renderer.empty()) selectRenderer(s.renderer);
-        viewDirty = true;
-    }
-
-    // New render options (a session, set-option, a control): renderers made with other knobs are made again; the
-    // GL backend and verbosity stay the command line's.
-    void setRenderConfig(RenderConfig render) {
-        render.options.gl = rendererOptions.gl;
-        render.options.verbose = rendererOptions.verbose;
-        render.settings.verbose = settings.verbose;
-        checkSampleCount(render.settings, volume().geometry());
-        bool remake = false;
-        for (const RenderOption& o : renderOptions())
-            if (o.remakesRenderer && o.get(render) != o.get({settings, rendererOptions})) remake = true;
-        settings = render.settings;
-        rendererOptions = render.options;
-        if (remake) {
-            renderThread.call([&] { renderers.clear(); });
-            rendererFailures.clear();
-            window->makeCurrent();
-        }
-        viewDirty = true;
+        const std::string note = model->loadSession(readSession(path));
+        if (!note.empty()) message = path.string() + ": " + note;
     }
 
     // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
-    void setOptionCommand(const nlohmann::json& a) {
-        if (!a.contains("name") || !a["name"].is_string()) throw UsageError("set-option needs \"name\"");
-        const std::string name = a["name"].get<std::string>();
+    void setOptionCommand(const CommandArguments& a) {
+        const std::string name = a.text("name");
         const RenderOption* o = findRenderOption(name);
         if (!o || o->name != name || o->type == OptionType::Size) {
             std::string known;
@@ -469,23 +265,22 @@ struct Viewer::Impl {
                 if (k.type != OptionType::Size) known += (known.empty() ? "" : ", ") + k.name;
             throw UsageError("set-option: unknown option '" + name + "' (known: " + known + ")");
         }
-        if (!a.contains("value")) throw UsageError("set-option needs \"value\"");
-        const nlohmann::json& v = a["value"];
+        const nlohmann::json& v = a.json()["value"];
         OptionValue value;
         if (v.is_boolean()) value = v.get<bool>();
         else if (v.is_number_integer()) value = v.get<std::int64_t>();
         else if (v.is_number()) value = v.get<double>();
         else if (v.is_string()) value = v.get<std::string>();
         else throw UsageError("set-option " + name + ": the value must be a number, true/false or a string");
-        RenderConfig render{settings, rendererOptions};
+        RenderConfig render = model->renderConfig();
         o->set(render, checkValue(*o, value, "set-option " + name));
-        setRenderConfig(render);
+        model->setRenderConfig(render);
     }
 
     void writeScreenshot(const std::filesystem::path& path) {
-        if (refinedImage.empty()) throw UsageError("no 3D image yet");
-        Image image = refinedImage;
-        if (orientationMarker) drawOrientationMarker(image, camera);
+        if (scheduler.refinedImage().empty()) throw UsageError("no 3D image yet");
+        Image image = scheduler.refinedImage();
+        if (orientationMarker) drawOrientationMarker(image, model->camera);
         writeImage(image, path);
         message = "wrote " + path.string();
     }
@@ -493,18 +288,17 @@ struct Viewer::Impl {
     void turntable(int frames, const std::filesystem::path& folder) {
         if (frames < 1 || frames > 3600) throw UsageError("turntable frames must be 1..3600");
         std::filesystem::create_directories(folder);
-        Renderer* r = renderer(rendererName);
-        if (!r) throw UsageError("renderer " + rendererName + " is not available");
-        RenderSettings s = settings;
+        Renderer* r = scheduler.renderer(model->rendererName, model->rendererOptions);
+        if (!r) throw UsageError("renderer " + model->rendererName + " is not available");
+        RenderSettings s = model->settings;
         s.width = std::max(viewSize.x, 8);
         s.height = std::max(viewSize.y, 8);
         for (int i = 0; i < frames; ++i) {
-            Camera c = camera;
-            c.azimuthDegrees = camera.azimuthDegrees + 360.0 * i / frames;
+            Camera c = model->camera;
+            c.azimuthDegrees = model->camera.azimuthDegrees + 360.0 * i / frames;
             RenderStats stats;
             Image image;
-            renderThread.call([&] { image = r->render(*scene, c, s, stats); });
-            window->makeCurrent();
+            scheduler.onRenderThread([&] { image = r->render(model->scene, c, s, stats); });
             if (orientationMarker) drawOrientationMarker(image, c);
             char name[32];
             std::snprintf(name, sizeof name, "frame_%04d.png", i);
@@ -515,7 +309,7 @@ struct Viewer::Impl {
 
     void setProbe(const ProbeSample& p) {
         probe = p;
-        editor.marker = DomainMarker{p.value, p.gradientMagnitude, p.secondDerivative};
+        model->editor.marker = DomainMarker{p.value, p.gradientMagnitude, p.secondDerivative};
         slice.marker = p.world;
         // Linked views: the slice view moves to the probed point.
         int index = 0;
@@ -529,15 +323,21 @@ struct Viewer::Impl {
 
     void placeWidgetAtProbe() {
         if (!probe) throw UsageError("nothing probed yet: click in the 3D view or the slice view first");
-        TransferFunction tf = scene->transferFunction();
+        TransferFunction tf = model->scene.transferFunction();
         tf.widgets.push_back(makeWidget(TfWidget::Shape::Triangle, probe->value, probe->gradientMagnitude,
                                         volume().range(), volume().stats().maxGradientMagnitude));
-        editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-        setTransferFunction(std::move(tf));
+        model->editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+        model->setTransferFunction(std::move(tf));
     }
 
+    // The command table: each command's name, the arguments it reads, and what it does (in the order of viewer.h's
+    // list). command() is the one way in for replayed actions, buttons and keys.
+    struct Command {
+        CommandInfo info;
+        void (*run)(Impl& m, const CommandArguments& a);
+    };
+    static const std::vector<Command>& commandTable();
     void command(const std::string& name, const nlohmann::json& a);
-    void dispatch(const std::string& name, const nlohmann::json& a);
     // For buttons and keys: a failure becomes the status-bar message.
     void tryCommand(const std::string& name, const nlohmann::json& a) {
         try {
@@ -550,16 +350,16 @@ struct Viewer::Impl {
     void renderOptionControls();
 
     // Kindlmann & Durkin's semi-automatic boundaries as the new (1D) TF; sigma is kept for the emphasis widths.
-    void suggest(const nlohmann::json& a) {
+    void suggest(const CommandArguments& a) {
         BoundarySuggestionOptions options;
-        options.width = a.value("width", options.width);
-        options.peak = a.value("peak", options.peak);
-        options.offset = a.value("offset", options.offset);
+        options.width = a.number("width", options.width);
+        options.peak = a.number("peak", options.peak);
+        options.offset = a.number("offset", options.offset);
         const BoundarySuggestion suggestion = suggestBoundaries(volume(), options);
-        editor.sigmaMm = suggestion.sigma;
-        Preset p{suggestion.transferFunction, scene->material, "Kindlmann & Durkin boundaries"};
+        model->editor.sigmaMm = suggestion.sigma;
+        Preset p{suggestion.transferFunction, model->scene.material, "Kindlmann & Durkin boundaries"};
         if (p.transferFunction.name.empty()) p.transferFunction.name = "suggested (Kindlmann & Durkin)";
-        applyPreset(p);
+        model->applyPreset(p);
         message = "suggested " + std::to_string(suggestion.boundaries.size()) + " boundaries, sigma " +
                   std::to_string(suggestion.sigma) + " mm";
     }
@@ -593,7 +393,7 @@ struct Viewer::Impl {
 
     void frame() {
         window->makeCurrent();
-        pollErrorJob();
+        scheduler.pollErrorJob();
         ImGui_ImplOpenGL3_NewFrame();
         if (replaying) feedReplayInput();
         else ImGui_ImplGlfw_NewFrame();
@@ -616,13 +416,7 @@ struct Viewer::Impl {
 
         // The 3D view: a preview while something is being dragged, refined once the mouse is up and has rested.
         // Replays do not wait for the clock: they refine on release, and settle() refines whatever the buttons.
-        const double now = nowSeconds();
-        if (interacting) lastInteraction = now;
-        const bool mouseHeld = ImGui::IsAnyMouseDown();
-        const bool rested = replaying ? !mouseHeld || settling : !mouseHeld && now - lastInteraction >= kRefineDelaySeconds;
-        if (viewDirty) render3D(interacting);
-        else if (!viewRefined && rested) render3D(false);
-        startErrorJob();
+        update3D(interacting);
         updateSliceImage(slice, volume());
         if (slice.revision != uploadedSliceRevision) {
             const auto bytes = toRgba8(slice.image);
@@ -644,8 +438,7 @@ struct Viewer::Impl {
 
     // Pending work that needs another frame without new input.
     bool busy() const {
-        return viewDirty || !viewRefined || slice.dirty || errorJob.valid() ||
-               (errorReadout.tracking && viewCurrent() && errorReadout.viewRevision != refinedRevision);
+        return scheduler.busy() || slice.dirty;
     }
 
     // ---- replay --------------------------------------------------------------------------------------------------
@@ -653,7 +446,7 @@ struct Viewer::Impl {
     glm::dvec2 toWindow(const ReplayEvent& e, glm::dvec2 p) const {
         if (e.region == "window") return p;
         if (e.region == "tf2d" || e.region == "tf1d") {
-            const DomainCanvas& c = e.region == "tf2d" ? editor.canvas2D : editor.canvas1D;
+            const DomainCanvas& c = e.region == "tf2d" ? model->editor.canvas2D : model->editor.canvas1D;
             if (!c.valid())
                 throw UsageError("replay event " + std::to_string(e.number) + ": the " + e.region + " editor is not shown");
             return c.pixelAt(p.x, p.y);
@@ -726,7 +519,7 @@ struct Viewer::Impl {
         // wait is the script's, not the window's: a person's window keeps drawing while the worker computes).
         settling = true;
         for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
-            if (errorJob.valid()) errorJob.wait();
+            scheduler.waitForErrorJob();
             frame();
         }
         settling = false;
@@ -751,14 +544,15 @@ void Viewer::Impl::drawMenuAndStatus() {
             if (ImGui::MenuItem(name.c_str())) tryCommand("preset", {{"name", name}});
         if (!slicerPresets.empty() && ImGui::BeginMenu("3D Slicer")) {
             for (const Preset& p : slicerPresets)
-                if (ImGui::MenuItem(p.transferFunction.name.c_str())) applyPreset(p);
+                if (ImGui::MenuItem(p.transferFunction.name.c_str())) model->applyPreset(p);
             ImGui::EndMenu();
         }
         ImGui::EndMenu();
     }
     if (ImGui::BeginMenu("Renderer")) {
         for (const std::string& name : rendererNames())
-            if (ImGui::MenuItem(name.c_str(), nullptr, name == rendererName)) tryCommand("renderer", {{"name", name}});
+            if (ImGui::MenuItem(name.c_str(), nullptr, name == model->rendererName))
+                tryCommand("renderer", {{"name", name}});
         ImGui::EndMenu();
     }
     ImGui::Separator();
@@ -769,10 +563,12 @@ void Viewer::Impl::drawMenuAndStatus() {
 bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     bool interacting = false;
+    Camera& camera = model->camera;
+    const std::string& rendererName = model->rendererName;
     ImGui::Begin("3D view", nullptr, kPanel);
     // Status line: renderer, frame time, preview or refined.
-    const double shownMs = lastFrameMs;
-    if (previewShown)
+    const double shownMs = scheduler.lastFrameMs();
+    if (scheduler.previewShown())
         ImGui::Text("%s  %.1f ms  preview: 1/%d resolution, %gx step (refines when the mouse rests)", rendererName.c_str(),
                     shownMs, kPreviewDownscale, kPreviewStepFactor);
     else
@@ -781,7 +577,7 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     const glm::ivec2 wanted(std::max(int(avail.x), 8), std::max(int(avail.y), 8));
     if (wanted != viewSize) {
         viewSize = wanted;
-        viewDirty = true;
+        scheduler.invalidate();
     }
     const ImVec2 origin = ImGui::GetCursorScreenPos();
     ImGui::InvisibleButton("##view", ImVec2(float(viewSize.x), float(viewSize.y)),
@@ -802,29 +598,28 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
             // Orbit: the volume turns with the mouse, as if held (0.4 degrees per pixel).
             camera.azimuthDegrees -= 0.4 * delta.x;
             camera.elevationDegrees = std::clamp(camera.elevationDegrees + 0.4 * delta.y, -89.0, 89.0);
-            interacting = viewDirty = true;
+            interacting = true;
         } else if (ImGui::IsMouseDragging(ImGuiMouseButton_Middle, 0.0f) ||
                    (io.KeyShift && ImGui::IsMouseDragging(ImGuiMouseButton_Left, kClickSlopPixels))) {
             const glm::dmat4 worldFromView = camera.worldFromView();
             const glm::dvec3 right(worldFromView[0]), up(worldFromView[1]);
             camera.target -= (right * delta.x - up * delta.y) * mmPerPixel;
-            interacting = viewDirty = true;
+            interacting = true;
         } else if (ImGui::IsMouseDragging(ImGuiMouseButton_Right, 0.0f)) {
             camera.zoom = std::clamp(camera.zoom * std::exp(-0.01 * delta.y), 0.05, 50.0);
-            interacting = viewDirty = true;
+            interacting = true;
         }
     }
     if (ImGui::IsItemHovered() && io.MouseWheel != 0) {
         camera.zoom = std::clamp(camera.zoom * std::pow(1.1, io.MouseWheel), 0.05, 50.0);
-        interacting = viewDirty = true;
+        interacting = true;
     }
+    if (interacting) scheduler.invalidate();
     if (ImGui::IsItemDeactivated() && ImGui::IsMouseReleased(ImGuiMouseButton_Left) &&
         io.MouseDragMaxDistanceSqr[0] < kClickSlopPixels * kClickSlopPixels) {
         // Along the ray through the clicked pixel (centres at +0.5) to where it turns opaque, as the reference sees it.
-        RenderSettings s = settings;
-        s.width = viewSize.x;
-        s.height = viewSize.y;
-        const RayProbe ray = probeRay(*scene, camera, s, io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
+        const RayProbe ray =
+            probeRay(model->scene, camera, viewSettings(), io.MousePos.x - origin.x - 0.5, io.MousePos.y - origin.y - 0.5);
         if (const ProbeSample* p = ray.surface()) setProbe(*p);
         else message = ray.hitVolume ? "nothing visible along that ray" : "the ray misses the volume";
     }
@@ -836,7 +631,7 @@ bool Viewer::Impl::drawSliceView(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     ImGui::Begin("Slice", nullptr, kPanel);
     const SlicePanelResult r = drawSlicePanel(slice, volume(), textureId(sliceTexture));
-    if (r.probe) setProbe(probePoint(*scene, *r.probe));
+    if (r.probe) setProbe(probePoint(model->scene, *r.probe));
     ImGui::End();
     return r.interacting;
 }
@@ -845,12 +640,13 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     // Always a scrollbar: the canvases keep their width when the selection's properties make the panel overflow.
     ImGui::Begin("Transfer function", nullptr, kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
-    ImGui::TextWrapped("%s", scene->transferFunction().name.empty() ? "(unnamed)" : scene->transferFunction().name.c_str());
+    const std::string& tfName = model->scene.transferFunction().name;
+    ImGui::TextWrapped("%s", tfName.empty() ? "(unnamed)" : tfName.c_str());
     // The editor edits a copy of the scene's TF for this frame and hands it back only when it changed, so the
     // table is rasterised (and the renderers re-upload it) only then.
-    TransferFunction tf = scene->transferFunction();
-    const TfEditorResult r = drawTransferFunctionEditor(tf, editor, volume().range(), volume().stats());
-    if (r.changed) setTransferFunction(std::move(tf));
+    TransferFunction tf = model->scene.transferFunction();
+    const TfEditorResult r = drawTransferFunctionEditor(tf, model->editor, volume().range(), volume().stats());
+    if (r.changed) model->setTransferFunction(std::move(tf));
 
     ImGui::Separator();
     if (probe) {
@@ -873,34 +669,34 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     // The renderer switch, with each one's last refined frame time.
     for (const std::string& name : rendererNames()) {
         std::string label = name;
-        if (auto it = frameMs.find(name); it != frameMs.end()) {
+        if (auto it = scheduler.frameMs().find(name); it != scheduler.frameMs().end()) {
             char ms[32];
             std::snprintf(ms, sizeof ms, " %.0f ms", it->second);
             label += ms;
         }
-        if (rendererFailures.count(name)) label += " (unavailable)";
+        if (scheduler.unavailable(name)) label += " (unavailable)";
         if (name != rendererNames().front()) ImGui::SameLine();
-        if (ImGui::RadioButton(label.c_str(), name == rendererName)) guarded("renderer", {{"name", name}});
+        if (ImGui::RadioButton(label.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
     }
     renderOptionControls();
-    if (ImGui::Checkbox("marker", &orientationMarker)) viewDirty = true;
+    if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
 
-    bool track = errorReadout.tracking;
+    const ErrorReadout e = scheduler.errorReadout();
+    bool track = e.tracking;
     if (ImGui::Checkbox("error vs reference", &track)) guarded("compute-error", {{"track", track}});
     ImGui::SameLine();
-    const ErrorReadout& e = errorReadout;
     if (e.difference) {
-        const bool current = e.viewRevision == refinedRevision;
+        const bool current = e.viewRevision == scheduler.refinedRevision();
         const char* format = "%s vs reference: RMSE %.5f  PSNR %.1f dB  SSIM %.4f  max %.4f%s";
-        const char* note = current ? "" : errorJob.valid() ? "  (an earlier view; computing)" : "  (an earlier view)";
+        const char* note = current ? "" : e.computing ? "  (an earlier view; computing)" : "  (an earlier view)";
         if (current) ImGui::Text(format, e.renderer.c_str(), e.difference->rmse, e.difference->psnr, e.difference->ssim,
                                  e.difference->maxAbs, note);
         else ImGui::TextDisabled(format, e.renderer.c_str(), e.difference->rmse, e.difference->psnr, e.difference->ssim,
                                  e.difference->maxAbs, note);
     } else {
-        ImGui::TextDisabled(errorJob.valid() ? "(computing on a worker...)" : "(computed in the background on request)");
+        ImGui::TextDisabled(e.computing ? "(computing on a worker...)" : "(computed in the background on request)");
     }
 
     // A path field and the commands that take it.
@@ -931,9 +727,9 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
 // each edit goes through set-option, as a replay's would.
 void Viewer::Impl::renderOptionControls() {
     constexpr float kOptionFieldWidth = 90.0f;  // pixels: a number like 0.125 or a name like lanczos3
-    std::string shown = rendererName;
-    if (auto it = renderers.find(rendererName); it != renderers.end()) shown = std::string(it->second->name());
-    const RenderConfig current{settings, rendererOptions};
+    std::string shown = model->rendererName;
+    if (const Renderer* r = scheduler.made(model->rendererName)) shown = std::string(r->name());
+    const RenderConfig current{model->settings, model->rendererOptions};
     bool first = true;
     for (const RenderOption& o : renderOptions()) {
         if (o.experimental || o.type == OptionType::Size || !o.appliesTo(shown)) continue;
@@ -985,10 +781,10 @@ void Viewer::Impl::handleKeys() {
     if (pressed(GLFW_KEY_UP) || pressed(GLFW_KEY_PAGE_UP)) guarded("slice", {{"index", slice.index + 1}});
     if (pressed(GLFW_KEY_DOWN) || pressed(GLFW_KEY_PAGE_DOWN)) guarded("slice", {{"index", slice.index - 1}});
     if (pressed(GLFW_KEY_P)) guarded("place-widget", nlohmann::json::object());
-    if (pressed(GLFW_KEY_E)) guarded("compute-error", {{"track", !errorReadout.tracking}});
+    if (pressed(GLFW_KEY_E)) guarded("compute-error", {{"track", !scheduler.errorReadout().tracking}});
     if (pressed(GLFW_KEY_TAB)) {
         const auto names = rendererNames();
-        auto it = std::find(names.begin(), names.end(), rendererName);
+        auto it = std::find(names.begin(), names.end(), model->rendererName);
         const std::size_t next = it == names.end() ? 0 : (std::size_t(it - names.begin()) + 1) % names.size();
         guarded("renderer", {{"name", names[next]}});
     }
@@ -996,148 +792,187 @@ void Viewer::Impl::handleKeys() {
 
 // ---- commands -----------------------------------------------------------------------------------------------------
 
-// An argument of the wrong type (or a missing array) is the command's usage error, not the JSON library's exception.
-void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
-    try {
-        dispatch(name, a);
-    } catch (const nlohmann::json::exception& e) {
-        throw UsageError(name + ": an argument is missing or of the wrong type in " + a.dump() + " (" + e.what() + ")");
-    }
+const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
+    using T = CommandArgument::Type;
+    // set-widget's arguments, which add-widget passes on.
+    const std::vector<CommandArgument> widget = {
+        {"center", T::Number}, {"width", T::Number},          {"height", T::Number},
+        {"shear", T::Number},  {"gradientMin", T::Number},    {"gradientCenter", T::Number},
+        {"opacity", T::Number}, {"color", T::Point3}};
+    auto with = [](std::vector<CommandArgument> first, const std::vector<CommandArgument>& rest) {
+        first.insert(first.end(), rest.begin(), rest.end());
+        return first;
+    };
+    static const std::vector<Command> table = {
+        {{"preset", {{"name", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.model->applyPreset(findPreset(a.text("name"))); }},
+        {{"import-slicer", {{"file", T::Text, true}, {"name", T::Text}}},
+         [](Impl& m, const CommandArguments& a) {
+             m.slicerPresets = importSlicerPresets(a.text("file"));
+             if (a.has("name")) {
+                 const std::string wanted = a.text("name");
+                 auto it = std::find_if(m.slicerPresets.begin(), m.slicerPresets.end(),
+                                        [&](const Preset& p) { return p.transferFunction.name == wanted; });
+                 if (it == m.slicerPresets.end())
+                     throw UsageError(a.text("file") + ": no preset named '" + wanted + "'");
+                 m.model->applyPreset(*it);
+             }
+             m.message = "imported " + std::to_string(m.slicerPresets.size()) + " presets (Presets > 3D Slicer)";
+         }},
+        {{"load-tf", {{"path", T::Text, true}, {"name", T::Text}}},
+         [](Impl& m, const CommandArguments& a) {
+             m.model->applyPreset(readPresetFile(a.text("path"), a.text("name")));
+         }},
+        {{"save-tf", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             const ViewModel& v = *m.model;
+             const Preset preset{v.scene.transferFunction(), v.scene.material, v.presetDescription};
+             writePresetFile(preset, a.text("path"));
+             m.message = "wrote " + a.text("path");
+         }},
+        {{"load-session", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.loadSession(a.text("path")); }},
+        {{"save-session", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             writeSession(m.model->currentSession(m.viewSize), a.text("path"));
+             m.message = "wrote " + a.text("path");
+         }},
+        {{"screenshot", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.writeScreenshot(a.text("path")); }},
+        {{"save-window", {{"path", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { writeImage(m.windowImage(), a.text("path")); }},
+        {{"turntable", {{"frames", T::Number}, {"folder", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.turntable(int(a.number("frames", 36)), a.text("folder")); }},
+        {{"renderer", {{"name", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) { m.model->selectRenderer(a.text("name")); }},
+        {{"add-widget", with({{"shape", T::Text}, {"value", T::Number}, {"gradient", T::Number}}, widget)},
+         [](Impl& m, const CommandArguments& a) {
+             const std::string shape = a.text("shape", "triangle");
+             const TfWidget::Shape s =
+                 shape == "rectangle"  ? TfWidget::Shape::Rectangle
+                 : shape == "gaussian" ? TfWidget::Shape::Gaussian
+                 : shape == "triangle" ? TfWidget::Shape::Triangle
+                                       : throw UsageError("add-widget: shape must be triangle, rectangle or gaussian");
+             TransferFunction tf = m.model->scene.transferFunction();
+             const ValueRange range = m.volume().range();
+             const double gMax = m.volume().stats().maxGradientMagnitude;
+             tf.widgets.push_back(makeWidget(s, a.number("value", 0.5 * (range.min + range.max)),
+                                             a.number("gradient", 0.25 * gMax), range, gMax));
+             m.model->editor.selectedWidgets = {int(tf.widgets.size()) - 1};
+             m.model->setTransferFunction(std::move(tf));
+             nlohmann::json rest = a.json();
+             rest["index"] = m.model->editor.selectedWidgets.empty() ? 0 : *m.model->editor.selectedWidgets.begin();
+             m.command("set-widget", rest);
+         }},
+        {{"set-widget", with({{"index", T::Number}}, widget)},
+         [](Impl& m, const CommandArguments& a) {
+             TransferFunction tf = m.model->scene.transferFunction();
+             const int i = a.integer("index", -1);
+             if (i < 0 || i >= int(tf.widgets.size()))
+                 throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " +
+                                  std::to_string(tf.widgets.size()) + ")");
+             TfWidget& w = tf.widgets[i];
+             w.center = a.number("center", w.center);
+             w.width = a.number("width", w.width);
+             w.height = a.number("height", w.height);
+             w.shear = a.number("shear", w.shear);
+             w.gradientMin = a.number("gradientMin", w.gradientMin);
+             w.gradientCenter = a.number("gradientCenter", w.gradientCenter);
+             w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
+             if (a.has("color")) w.rgb = a.point3("color");
+             tf.validate("set-widget");
+             m.model->setTransferFunction(std::move(tf));
+         }},
+        {{"select-widget", {{"index", T::Number}, {"add", T::Flag}}},
+         [](Impl& m, const CommandArguments& a) {
+             const int i = a.integer("index", -1);
+             std::set<int>& selected = m.model->editor.selectedWidgets;
+             if (!a.flag("add", false)) selected.clear();
+             if (i >= 0 && i < int(m.model->scene.transferFunction().widgets.size())) selected.insert(i);
+         }},
+        {{"delete-widgets", {}},
+         [](Impl& m, const CommandArguments&) {
+             TransferFunction tf = m.model->scene.transferFunction();
+             std::set<int>& selected = m.model->editor.selectedWidgets;
+             for (auto it = selected.rbegin(); it != selected.rend(); ++it)
+                 if (*it < int(tf.widgets.size())) tf.widgets.erase(tf.widgets.begin() + *it);
+             selected.clear();
+             m.model->setTransferFunction(std::move(tf));
+         }},
+        {{"window-preset", {{"name", T::Text, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             const auto wl = windowPreset(a.text("name"));
+             if (!wl) throw UsageError("unknown window preset '" + a.text("name") + "'");
+             m.slice.windowLevel = *wl;
+             m.slice.dirty = true;
+         }},
+        {{"window-level", {{"window", T::Number}, {"level", T::Number}}},
+         [](Impl& m, const CommandArguments& a) {
+             m.slice.windowLevel = {std::max(a.number("window", m.slice.windowLevel.window), 1e-6),
+                                    a.number("level", m.slice.windowLevel.level)};
+             m.slice.dirty = true;
+         }},
+        {{"slice", {{"axis", T::Text}, {"index", T::Number}}},
+         [](Impl& m, const CommandArguments& a) {
+             if (a.has("axis")) {
+                 const auto axis = parseSliceAxis(a.text("axis"));
+                 if (!axis) throw UsageError("slice: axis must be axial, coronal or sagittal");
+                 if (*axis != m.slice.axis) m.slice.index = -1;
+                 m.slice.axis = *axis;
+             }
+             if (a.has("index"))
+                 m.slice.index = std::clamp(a.integer("index", 0), 0, std::max(m.slice.plane.sliceCount - 1, 0));
+             m.slice.dirty = true;
+         }},
+        {{"camera", {{"azimuth", T::Number}, {"elevation", T::Number}, {"roll", T::Number}, {"zoom", T::Number}}},
+         [](Impl& m, const CommandArguments& a) {
+             Camera& c = m.model->camera;
+             c.azimuthDegrees = a.number("azimuth", c.azimuthDegrees);
+             c.elevationDegrees = a.number("elevation", c.elevationDegrees);
+             c.rollDegrees = a.number("roll", c.rollDegrees);
+             c.zoom = std::max(a.number("zoom", c.zoom), 1e-3);
+             m.scheduler.invalidate();
+         }},
+        {{"reset-camera", {}},
+         [](Impl& m, const CommandArguments&) {
+             m.model->camera = m.model->initialCamera;
+             m.scheduler.invalidate();
+         }},
+        {{"probe", {{"world", T::Point3, true}}},
+         [](Impl& m, const CommandArguments& a) { m.setProbe(probePoint(m.model->scene, a.point3("world"))); }},
+        {{"probe-pixel", {{"at", T::Point2, true}}},
+         [](Impl& m, const CommandArguments& a) {
+             const glm::dvec2 at = a.point2("at");
+             const RayProbe ray = probeRay(m.model->scene, m.model->camera, m.viewSettings(), at.x, at.y);
+             if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
+             m.setProbe(*ray.surface());
+         }},
+        {{"place-widget", {}}, [](Impl& m, const CommandArguments&) { m.placeWidgetAtProbe(); }},
+        {{"suggest", {{"width", T::Number}, {"peak", T::Number}, {"offset", T::Number}}},
+         [](Impl& m, const CommandArguments& a) { m.suggest(a); }},
+        {{"compute-error", {{"track", T::Flag}}},
+         [](Impl& m, const CommandArguments& a) { m.trackError(a.flag("track", true)); }},
+        {{"set-option", {{"name", T::Text, true}, {"value", T::Any, true}}},
+         [](Impl& m, const CommandArguments& a) { m.setOptionCommand(a); }},
+        {{"quit", {}}, [](Impl& m, const CommandArguments&) { m.quit = true; }},
+    };
+    return table;
 }
 
-void Viewer::Impl::dispatch(const std::string& name, const nlohmann::json& a) {
-    auto str = [&](const char* key) {
-        if (!a.contains(key) || !a[key].is_string()) throw UsageError(name + " needs \"" + key + "\"");
-        return a[key].get<std::string>();
-    };
-    auto num = [&](const char* key, double fallback) { return a.contains(key) ? a[key].get<double>() : fallback; };
-    if (name == "preset") {
-        applyPreset(findPreset(str("name")));
-    } else if (name == "import-slicer") {
-        slicerPresets = importSlicerPresets(str("file"));
-        if (a.contains("name")) {
-            const std::string wanted = str("name");
-            auto it = std::find_if(slicerPresets.begin(), slicerPresets.end(),
-                                   [&](const Preset& p) { return p.transferFunction.name == wanted; });
-            if (it == slicerPresets.end()) throw UsageError(str("file") + ": no preset named '" + wanted + "'");
-            applyPreset(*it);
-        }
-        message = "imported " + std::to_string(slicerPresets.size()) + " presets (Presets > 3D Slicer)";
-    } else if (name == "load-tf") {
-        applyPreset(readPresetFile(str("path"), a.value("name", std::string())));
-    } else if (name == "save-tf") {
-        writePresetFile(Preset{scene->transferFunction(), scene->material, presetDescription}, str("path"));
-        message = "wrote " + str("path");
-    } else if (name == "load-session") {
-        loadSession(str("path"));
-    } else if (name == "save-session") {
-        writeSession(currentSession(), str("path"));
-        message = "wrote " + str("path");
-    } else if (name == "screenshot") {
-        writeScreenshot(str("path"));
-    } else if (name == "save-window") {
-        writeImage(windowImage(), str("path"));
-    } else if (name == "turntable") {
-        turntable(int(num("frames", 36)), str("folder"));
-    } else if (name == "renderer") {
-        selectRenderer(str("name"));
-    } else if (name == "set-option") {
-        setOptionCommand(a);
-    } else if (name == "add-widget") {
-        const std::string shape = a.value("shape", std::string("triangle"));
-        const TfWidget::Shape s = shape == "rectangle" ? TfWidget::Shape::Rectangle
-                                  : shape == "gaussian" ? TfWidget::Shape::Gaussian
-                                  : shape == "triangle" ? TfWidget::Shape::Triangle
-                                                        : throw UsageError("add-widget: shape must be triangle, rectangle or gaussian");
-        TransferFunction tf = scene->transferFunction();
-        const double gMax = volume().stats().maxGradientMagnitude;
-        tf.widgets.push_back(makeWidget(s, num("value", 0.5 * (volume().range().min + volume().range().max)),
-                                        num("gradient", 0.25 * gMax), volume().range(), gMax));
-        editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-        setTransferFunction(std::move(tf));
-        command("set-widget", [&] {
-            nlohmann::json rest = a;
-            rest["index"] = editor.selectedWidgets.empty() ? 0 : *editor.selectedWidgets.begin();
-            return rest;
-        }());
-    } else if (name == "set-widget") {
-        TransferFunction tf = scene->transferFunction();
-        const int i = a.value("index", -1);
-        if (i < 0 || i >= int(tf.widgets.size()))
-            throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " + std::to_string(tf.widgets.size()) + ")");
-        TfWidget& w = tf.widgets[i];
-        w.center = num("center", w.center);
-        w.width = num("width", w.width);
-        w.height = num("height", w.height);
-        w.shear = num("shear", w.shear);
-        w.gradientMin = num("gradientMin", w.gradientMin);
-        w.gradientCenter = num("gradientCenter", w.gradientCenter);
-        w.opacity = std::clamp(num("opacity", w.opacity), 0.0, 1.0);
-        if (a.contains("color")) {
-            const auto& c = a["color"];
-            if (!c.is_array() || c.size() != 3) throw UsageError("set-widget: color must be [r, g, b]");
-            w.rgb = {c[0].get<double>(), c[1].get<double>(), c[2].get<double>()};
-        }
-        tf.validate("set-widget");
-        setTransferFunction(std::move(tf));
-    } else if (name == "select-widget") {
-        const int i = a.value("index", -1);
-        if (!a.value("add", false)) editor.selectedWidgets.clear();
-        if (i >= 0 && i < int(scene->transferFunction().widgets.size())) editor.selectedWidgets.insert(i);
-    } else if (name == "delete-widgets") {
-        TransferFunction tf = scene->transferFunction();
-        for (auto it = editor.selectedWidgets.rbegin(); it != editor.selectedWidgets.rend(); ++it)
-            if (*it < int(tf.widgets.size())) tf.widgets.erase(tf.widgets.begin() + *it);
-        editor.selectedWidgets.clear();
-        setTransferFunction(std::move(tf));
-    } else if (name == "window-preset") {
-        const auto wl = windowPreset(str("name"));
-        if (!wl) throw UsageError("unknown window preset '" + str("name") + "'");
-        slice.windowLevel = *wl;
-        slice.dirty = true;
-    } else if (name == "window-level") {
-        slice.windowLevel = {std::max(num("window", slice.windowLevel.window), 1e-6), num("level", slice.windowLevel.level)};
-        slice.dirty = true;
-    } else if (name == "slice") {
-        if (a.contains("axis")) {
-            const auto axis = parseSliceAxis(str("axis"));
-            if (!axis) throw UsageError("slice: axis must be axial, coronal or sagittal");
-            if (*axis != slice.axis) slice.index = -1;
-            slice.axis = *axis;
-        }
-        if (a.contains("index")) slice.index = std::clamp(a["index"].get<int>(), 0, std::max(slice.plane.sliceCount - 1, 0));
-        slice.dirty = true;
-    } else if (name == "camera") {
-        camera.azimuthDegrees = num("azimuth", camera.azimuthDegrees);
-        camera.elevationDegrees = num("elevation", camera.elevationDegrees);
-        camera.rollDegrees = num("roll", camera.rollDegrees);
-        camera.zoom = std::max(num("zoom", camera.zoom), 1e-3);
-        viewDirty = true;
-    } else if (name == "reset-camera") {
-        camera = initialCamera;
-        viewDirty = true;
-    } else if (name == "probe") {
-        const auto& w = a.at("world");
-        if (!w.is_array() || w.size() != 3) throw UsageError("probe: world must be [x, y, z] (mm, LPS)");
-        setProbe(probePoint(*scene, {w[0].get<double>(), w[1].get<double>(), w[2].get<double>()}));
-    } else if (name == "probe-pixel") {
-        const auto& at = a.at("at");
-        RenderSettings s = settings;
-        s.width = viewSize.x;
-        s.height = viewSize.y;
-        const RayProbe ray = probeRay(*scene, camera, s, at[0].get<double>(), at[1].get<double>());
-        if (!ray.surface()) throw UsageError("probe-pixel: nothing visible along that ray");
-        setProbe(*ray.surface());
-    } else if (name == "suggest") {
-        suggest(a);
-    } else if (name == "place-widget") {
-        placeWidgetAtProbe();
-    } else if (name == "compute-error") {
-        trackError(a.value("track", true));
-    } else if (name == "quit") {
-        quit = true;
-    } else {
-        throw UsageError("unknown viewer command '" + name + "'");
+void Viewer::Impl::command(const std::string& name, const nlohmann::json& a) {
+    const auto& table = commandTable();
+    auto it = std::find_if(table.begin(), table.end(), [&](const Command& c) { return c.info.name == name; });
+    if (it == table.end()) {
+        std::string known;
+        for (const Command& c : table) known += (known.empty() ? "" : ", ") + c.info.name;
+        throw UsageError("unknown viewer command '" + name + "' (known: " + known + ")");
+    }
+    const CommandArguments arguments(it->info, a);
+    try {
+        it->run(*this, arguments);
+    } catch (const nlohmann::json::exception& e) {
+        // The table checked the types; this is a value the JSON library still refuses (an integer out of range).
+        throw UsageError(name + ": an argument is missing or of the wrong type in " + a.dump() + " (" + e.what() + ")");
     }
 }
 
@@ -1181,8 +1016,8 @@ void Viewer::run() {
             --extraFrames;
             continue;
         }
-        if (m.viewDirty || m.slice.dirty) continue;
-        if (!m.viewRefined) glfwWaitEventsTimeout(kRefineDelaySeconds);
+        if (m.scheduler.dirty() || m.slice.dirty) continue;
+        if (!m.scheduler.refined()) glfwWaitEventsTimeout(kRefineDelaySeconds);
         else glfwWaitEvents();
         extraFrames = 2;
     }
@@ -1209,20 +1044,21 @@ void Viewer::settle() {
 }
 
 Image Viewer::windowImage() const { return impl_->windowImage(); }
-const Image& Viewer::volumeImage() const { return impl_->refinedImage; }
-const Scene& Viewer::scene() const { return *impl_->scene; }
-const Camera& Viewer::camera() const { return impl_->camera; }
+const Image& Viewer::volumeImage() const { return impl_->scheduler.refinedImage(); }
+const Scene& Viewer::scene() const { return impl_->model->scene; }
+const Camera& Viewer::camera() const { return impl_->model->camera; }
 const std::optional<ProbeSample>& Viewer::probe() const { return impl_->probe; }
-const TfEditorState& Viewer::editorState() const { return impl_->editor; }
+const TfEditorState& Viewer::editorState() const { return impl_->model->editor; }
 const SliceViewState& Viewer::sliceView() const { return impl_->slice; }
-std::string Viewer::rendererName() const { return impl_->rendererName; }
-std::vector<ViewRender> Viewer::renderLog() const { return impl_->renderLog; }
-std::uint64_t Viewer::viewRevision() const { return impl_->refinedRevision; }
-ErrorReadout Viewer::errorReadout() const {
-    ErrorReadout r = impl_->errorReadout;
-    r.computing = impl_->errorJob.valid();
-    return r;
-}
+std::string Viewer::rendererName() const { return impl_->model->rendererName; }
+std::vector<ViewRender> Viewer::renderLog() const { return impl_->scheduler.renderLog(); }
+std::uint64_t Viewer::viewRevision() const { return impl_->scheduler.refinedRevision(); }
+ErrorReadout Viewer::errorReadout() const { return impl_->scheduler.errorReadout(); }
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
+std::vector<CommandInfo> Viewer::commands() {
+    std::vector<CommandInfo> infos;
+    for (const Impl::Command& c : Impl::commandTable()) infos.push_back(c.info);
+    return infos;
+}
 
 }  // namespace volscope::app

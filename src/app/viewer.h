@@ -2,27 +2,30 @@
 // transfer-function editor (tf_editor.h) and a linked 2D slice view (slice_panel.h), over the same Scene, Camera
 // and renderers (makeRenderer) that `volscope render` uses. Every renderer draws offscreen into an Image that the
 // window shows as a texture, so each one appears the same way, with its frame time.
+// In parts: the model it shows (scene, camera, settings, renderer choice: view_model.h), its renders
+// (render_scheduler.h), and the window here (GLFW, the ImGui panels, replays and the command table over the model).
 //
 // Interaction that stays fast: the window waits for events (glfwWaitEvents) and draws only when something
-// changed; while the mouse drags (orbit, pan, zoom, TF widget) the 3D view renders a preview at 1/kPreviewDownscale
-// the resolution and kPreviewStepFactor times the step, and refines (the session's settings at the panel's size)
-// once the button is up and the mouse has rested for kRefineDelaySeconds; replays refine on release, without the
-// clock. renderLog() lists what each render was asked for.
+// changed; while the mouse drags (orbit, pan, zoom, TF widget) the 3D view renders previews and refines once the
+// mouse rests (render_scheduler.h, which also runs the renderers on their own thread). renderLog() lists what each
+// render was asked for.
 //
 // The error against the reference: once requested (button, E, compute-error), every refined view's image is
-// compared with a ReferenceRenderer image of the same scene, camera and settings (core compareImages, what
-// `volscope compare` reports) on a worker thread, so the window keeps drawing; a result for an earlier view is
-// shown as such until the current one arrives (errorReadout()).
+// compared with a ReferenceRenderer image (what `volscope compare` reports) on a worker thread, so the window keeps
+// drawing; a result for an earlier view is shown as such until the current one arrives (errorReadout()).
 //
 // Commands (buttons, keys, and replay "action" events alike):
-//   preset {name} · import-slicer {file, name} · load-tf {path} · save-tf {path} · load-session {path} ·
+//   preset {name} · import-slicer {file, name} · load-tf {path, name} · save-tf {path} · load-session {path} ·
 //   save-session {path} · screenshot {path} (the 3D image, .png or .exr) · save-window {path} · turntable {frames,
-//   folder} · renderer {name} · add-widget {shape, value, gradient} · set-widget {index, center, width, height,
-//   shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} · delete-widgets ·
-//   window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth, elevation, roll,
-//   zoom} · reset-camera · probe {world: [x, y, z]} · place-widget · suggest {width, peak, offset} ·
-//   compute-error {track: true (default) or false} · set-option {name, value} (any option of the render-option
-//   table but size, by its command-line name, render/render_options.h) · quit
+//   folder} · renderer {name} · add-widget {shape, value, gradient, and set-widget's} · set-widget {index, center,
+//   width, height, shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} ·
+//   delete-widgets · window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth,
+//   elevation, roll, zoom} · reset-camera · probe {world: [x, y, z]} · probe-pixel {at: [x, y]} (a 3D view pixel,
+//   probed where its ray turns opaque) · place-widget · suggest {width, peak, offset} · compute-error {track: true
+//   (default) or false} · set-option {name, value} (any option of the render-option table but size, by its
+//   command-line name, render/render_options.h) · quit
+// Each is one entry of a table (viewer.cpp) that says how its arguments are read and checked: a missing or mistyped
+// argument is a UsageError that names the command, and an unknown command lists the known ones.
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
 // Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off.
 #pragma once
@@ -37,6 +40,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "app/render_scheduler.h"
 #include "app/replay.h"
 #include "app/slice_panel.h"
 #include "app/tf_editor.h"
@@ -54,32 +58,25 @@ struct ViewerConfig {
     bool visible = true;  // hidden windows still draw (replays, tests)
 };
 
-// The preview while dragging: half the resolution (a quarter of the rays) and four times the step. Renderers that
-// do not step along rays (shear-warp, splatting, Fourier) preview at the lower resolution only.
-inline constexpr int kPreviewDownscale = 2;
-inline constexpr double kPreviewStepFactor = 4.0;
-
-// One render of the 3D view, as the render thread was asked for it.
-struct ViewRender {
-    enum class Quality { Preview, Refined };
-    Quality quality = Quality::Refined;
-    std::string renderer;
-    RenderSettings settings;   // what the renderer got: the image size and step among them
-    std::uint64_t serial = 0;  // 1 for the viewer's first render, then one more for each
+// One argument of a viewer command, as its table entry reads and checks it.
+struct CommandArgument {
+    enum class Type { Text, Number, Flag, Point2, Point3, Any };
+    std::string name;
+    Type type = Type::Any;
+    bool required = false;
 };
 
-// The background error of the shown 3D image against the reference.
-struct ErrorReadout {
-    bool tracking = false;   // requested: recomputed for every refined view until turned off
-    bool computing = false;  // a job is on the worker
-    std::optional<ImageDifference> difference;  // the last result (none yet, or tracking off)...
-    std::string renderer;                        // ...for this renderer's image...
-    std::uint64_t viewRevision = 0;              // ...of this refined view (Viewer::viewRevision())
-    std::thread::id worker;                      // ...computed on this thread
+// A viewer command: its name and the arguments it reads (others are ignored, as before the table).
+struct CommandInfo {
+    std::string name;
+    std::vector<CommandArgument> arguments;
 };
 
 class Viewer {
 public:
+    // Every command of the table, in the order of the list above.
+    static std::vector<CommandInfo> commands();
+
     // Opens the window; throws GlUnavailable when there is no display.
     explicit Viewer(ViewerConfig config);
     ~Viewer();
