@@ -145,7 +145,7 @@ struct Viewer::Impl {
 
     // Text fields and messages.
     std::string sessionPath = "session.json", tfPath = "tf.json", screenshotPath = "view.png",
-                slicerPath = "../shared/data/slicer-presets.xml", turntableFolder = "turntable";
+                slicerPath = "presets.xml" /* 3D Slicer's file name */, turntableFolder = "turntable";
     int turntableFrames = 36;
     std::vector<Preset> slicerPresets;
     std::string message;
