@@ -30,7 +30,7 @@ if cmake -S consumer -B consumer/build -DCMAKE_PREFIX_PATH="$prefix" "${flags[@]
    cmake --build consumer/build -j2 >build.log 2>&1; then pass
 else fail "the consumer did not build: $(tail -n 8 configure.log build.log)"; fi
 if [ -x consumer/build/render_box ] && consumer/build/render_box box.png >box.txt 2>&1; then
-  # Inside the box the ray crosses 16 voxels of opacity 0.5 per unit distance: all but opaque; outside, nothing.
+  # render_box checks its own image too (opaque in the centre, empty in the corner); here its figures are read back.
   read -r _ _ centre _ _ corner <box.txt
   python3 -c "import sys; sys.exit(0 if $centre > 0.99 and $corner == 0 else 1)" && pass || fail "render_box: $(cat box.txt)"
 else fail "render_box did not run: $(cat box.txt 2>/dev/null)"; fi

@@ -20,6 +20,11 @@ int main(int argc, char** argv) {
     RenderStats stats;
     const Image image = makeRenderer("reference")->render(scene, camera, settings, stats);
     writeImage(image, argc > 1 ? argv[1] : "box.png");
-    std::printf("centre alpha %.6f corner alpha %.6f\n", image.at(24, 24).a, image.at(0, 0).a);
-    return 0;
+    const double centre = image.at(24, 24).a, corner = image.at(0, 0).a;
+    std::printf("centre alpha %.6f corner alpha %.6f\n", centre, corner);
+    // A ray through the box crosses 16 voxels of opacity 0.39 (value 200) per unit distance: all but opaque. The
+    // corner sees none of it.
+    const bool expected = centre > 0.99 && corner == 0.0;
+    if (!expected) std::fprintf(stderr, "render_box: CHECK failed: the box should be opaque in the centre only\n");
+    return expected ? 0 : 1;
 }
