@@ -5,14 +5,8 @@
 set -u
 volscope=$(readlink -f "$1")
 source_dir=$(readlink -f "$2")
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-passed=0
-failed=0
-
-pass() { passed=$((passed + 1)); }
-fail() { echo "FAIL: $*"; failed=$((failed + 1)); }
+# shellcheck source=shell_harness.sh
+. "$(dirname "$(readlink -f "$0")")/shell_harness.sh"
 
 # expect_error CODE TEXT OUTPUT -- ARGS: runs volscope ARGS, wants exit CODE, one stderr line containing TEXT,
 # and no file at OUTPUT (or "-" for none to check).
@@ -231,5 +225,4 @@ else
   echo "SKIP: the CT head is absent (scripts/fetch-data.sh fetches it)"
 fi
 
-echo "$passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish

@@ -7,13 +7,8 @@ set -u
 build=$(readlink -f "$1")
 source_dir=$(readlink -f "$2")
 sanitize=${3:-OFF}
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-passed=0
-failed=0
-pass() { passed=$((passed + 1)); }
-fail() { echo "FAIL: $*"; failed=$((failed + 1)); }
+# shellcheck source=shell_harness.sh
+. "$(dirname "$(readlink -f "$0")")/shell_harness.sh"
 
 prefix=$work/prefix
 if cmake --install "$build" --prefix "$prefix" >install.log 2>&1; then pass; else fail "cmake --install: $(tail -n 5 install.log)"; fi
@@ -45,5 +40,4 @@ volscope=$prefix/bin/volscope
 ldd "$volscope" >ldd.txt
 grep -qiE "libvolpack|libbenchmark" ldd.txt && fail "volscope links a peer: $(grep -iE 'volpack|benchmark' ldd.txt)" || pass
 
-echo "$passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish

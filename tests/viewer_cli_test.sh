@@ -5,13 +5,8 @@
 # Usage: viewer_cli_test.sh VOLSCOPE_BINARY
 set -u
 volscope=$(readlink -f "$1")
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-passed=0
-failed=0
-pass() { passed=$((passed + 1)); }
-fail() { echo "FAIL: $*"; failed=$((failed + 1)); }
+# shellcheck source=shell_harness.sh
+. "$(dirname "$(readlink -f "$0")")/shell_harness.sh"
 
 # expect_error CODE TEXT -- ARGS
 expect_error() {
@@ -62,5 +57,4 @@ expect_error 4 "no-such-dir" -- "${view[@]}" --screenshot no-such-dir/shot.png
 expect_error 3 "missing.nrrd" -- view missing.nrrd --screenshot shot.png
 DISPLAY= expect_error 5 "window" -- "${view[@]}" --screenshot shot.png
 
-echo "viewer_cli_test: $passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish viewer_cli_test

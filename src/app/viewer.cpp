@@ -265,15 +265,8 @@ struct Viewer::Impl {
                 if (k.type != OptionType::Size) known += (known.empty() ? "" : ", ") + k.name;
             throw UsageError("set-option: unknown option '" + name + "' (known: " + known + ")");
         }
-        const nlohmann::json& v = a.json()["value"];
-        OptionValue value;
-        if (v.is_boolean()) value = v.get<bool>();
-        else if (v.is_number_integer()) value = v.get<std::int64_t>();
-        else if (v.is_number()) value = v.get<double>();
-        else if (v.is_string()) value = v.get<std::string>();
-        else throw UsageError("set-option " + name + ": the value must be a number, true/false or a string");
         RenderConfig render = model->renderConfig();
-        o->set(render, checkValue(*o, value, "set-option " + name));
+        setOption(render, *o, a.json()["value"], "set-option " + name);
         model->setRenderConfig(render);
     }
 

@@ -216,20 +216,11 @@ std::vector<RenderOption> makeTable() {
     return t;
 }
 
+// The shortest text that reads back as the same double (0.125, 1000), as io's formatNumber writes numbers.
 std::string formatReal(double v) {
     char buffer[64];
-    if (v == std::floor(v) && std::fabs(v) < 1e15) {
-        std::snprintf(buffer, sizeof buffer, "%.0f", v);
-        return buffer;
-    }
-    std::snprintf(buffer, sizeof buffer, "%.17g", v);
-    // The shortest text that reads back as the same double, so that --help shows 0.125, not 0.12500000000000000.
-    for (int precision = 1; precision <= 17; ++precision) {
-        char shorter[64];
-        std::snprintf(shorter, sizeof shorter, "%.*g", precision, v);
-        if (std::strtod(shorter, nullptr) == v) return shorter;
-    }
-    return buffer;
+    const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v);
+    return ec == std::errc() ? std::string(buffer, end) : std::to_string(v);
 }
 
 std::string rangeText(const RenderOption& o) {
@@ -372,6 +363,16 @@ void setOption(RenderConfig& config, const RenderOption& option, std::string_vie
     option.set(config, parseValue(option, text));
 }
 
+void setOption(RenderConfig& config, const RenderOption& option, const json& value, const std::string& where) {
+    OptionValue v;
+    if (value.is_boolean()) v = value.get<bool>();
+    else if (value.is_number_integer()) v = value.get<std::int64_t>();
+    else if (value.is_number()) v = value.get<double>();
+    else if (value.is_string()) v = value.get<std::string>();
+    else throw UsageError(where + ": expected a number, true/false or a string, found " + value.dump());
+    option.set(config, checkValue(option, v, where));
+}
+
 json renderConfigToJson(const RenderConfig& config) {
     json j = json::object();
     for (const RenderOption& o : renderOptions()) {
@@ -392,13 +393,12 @@ void renderConfigFromJson(const json& object, RenderConfig& config, const std::s
     for (const auto& [key, value] : object.items()) {
         const std::string at = where + "." + key;
         if (key == "width" || key == "height") {
-            if (!value.is_number_integer()) throw UsageError(at + " must be a whole number 1.." + std::to_string(kMaxImageSide));
-            const auto n = value.get<std::int64_t>();
+            const std::int64_t n = value.is_number_integer() ? value.get<std::int64_t>() : 0;
+            if (n < 1 || n > kMaxImageSide) throw UsageError(at + " must be a whole number 1.." + std::to_string(kMaxImageSide));
             const int other = key == "width" ? config.settings.height : config.settings.width;
             const std::string size = key == "width" ? std::to_string(n) + "x" + std::to_string(other)
                                                     : std::to_string(other) + "x" + std::to_string(n);
             const RenderOption& o = *findRenderOption("size");
-            if (n < 1 || n > kMaxImageSide) throw UsageError(at + " must be a whole number 1.." + std::to_string(kMaxImageSide));
             o.set(config, checkValue(o, size, at));
             continue;
         }
@@ -409,13 +409,7 @@ void renderConfigFromJson(const json& object, RenderConfig& config, const std::s
                 if (k.type != OptionType::Size) known += ", " + k.sessionKey;
             throw UsageError(at + ": unknown render option (known: " + known + ")");
         }
-        OptionValue v;
-        if (value.is_boolean()) v = value.get<bool>();
-        else if (value.is_number_integer()) v = value.get<std::int64_t>();
-        else if (value.is_number()) v = value.get<double>();
-        else if (value.is_string()) v = value.get<std::string>();
-        else throw UsageError(at + ": expected a number, true/false or a string, found " + value.dump());
-        o->set(config, checkValue(*o, v, at));
+        setOption(config, *o, value, at);
     }
 }
 

@@ -76,8 +76,10 @@ OptionValue checkValue(const RenderOption& option, const OptionValue& value, con
 // What --help prints after the option's help: the renderers, the range or choices, and the default.
 std::string describeOption(const RenderOption& option);
 
-// Sets one option from text (the command line, set-option), validated.
+// Sets one option from text (the command line) or from a JSON value (a session, set-option), validated; the error
+// names --NAME, or `where`.
 void setOption(RenderConfig& config, const RenderOption& option, std::string_view text);
+void setOption(RenderConfig& config, const RenderOption& option, const nlohmann::json& value, const std::string& where);
 
 // A session's "render" object: every option under its key. Reading validates each value and refuses unknown keys
 // (naming `where` and the key); a key not there keeps the value `config` had.
