@@ -2,8 +2,14 @@
 // explicit clock: previews while interacting at 1/kPreviewDownscale the size and kPreviewStepFactor times the step,
 // nothing until the mouse has rested kRefineDelaySeconds, then one refined render bit for bit what the renderer makes
 // offline; replays refine on release without the clock; an unknown renderer falls back to the reference and says
-// so; the error against the reference is computed on a worker thread, not the caller's.
+// so; the error against the reference is computed on a worker thread, not the caller's. With renderers of its own:
+// a render runs on the render thread while the caller goes on, and what changed meanwhile is drawn next; a slow
+// renderer's previews go to shear-warp.
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <map>
+#include <mutex>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -43,6 +49,15 @@ FrameInput at(double now, bool interacting, bool mouseHeld, bool replaying = fal
     return f;
 }
 
+// One pass of the viewer's loop that waits for the render it starts (the window would keep drawing meanwhile).
+std::optional<Image> updateAndWait(RenderScheduler& scheduler, const app::ViewRequest& request, std::string& renderer,
+                                   const FrameInput& frame) {
+    std::optional<Image> image = scheduler.update(request, renderer, frame);
+    if (image || !scheduler.rendering()) return image;
+    scheduler.waitForRender();
+    return scheduler.update(request, renderer, frame);
+}
+
 Image renderOffline(const SchedulerScene& s, const RenderSettings& settings) {
     RenderStats stats;
     return makeRenderer("reference", s.options)->render(s.scene, s.camera, settings, stats);
@@ -50,14 +65,13 @@ Image renderOffline(const SchedulerScene& s, const RenderSettings& settings) {
 
 TEST(RenderScheduler, PreviewsWhileInteractingThenARefinedRenderOnceRested) {
     const SchedulerScene s;
-    int afterRenderThread = 0;
-    RenderScheduler scheduler({[&] { ++afterRenderThread; }, {}, {}});
+    RenderScheduler scheduler;
     std::string renderer = "reference";
 
     // A drag: two frames that move the view, each a preview.
     for (double now : {0.0, 0.1}) {
         scheduler.invalidate();
-        const auto image = scheduler.update(s.request(), renderer, at(now, true, true));
+        const auto image = updateAndWait(scheduler, s.request(), renderer, at(now, true, true));
         ASSERT_TRUE(image) << "a preview at t = " << now;
         EXPECT_EQ(image->width, s.settings.width / app::kPreviewDownscale);
         EXPECT_EQ(image->height, s.settings.height / app::kPreviewDownscale);
@@ -69,7 +83,7 @@ TEST(RenderScheduler, PreviewsWhileInteractingThenARefinedRenderOnceRested) {
     EXPECT_TRUE(scheduler.busy());
     EXPECT_EQ(scheduler.refinedRevision(), 0u);
     // Rested: one refined render, the renderer's offline image bit for bit.
-    const auto refined = scheduler.update(s.request(), renderer, at(0.1 + 1.5 * app::kRefineDelaySeconds, false, false));
+    const auto refined = updateAndWait(scheduler, s.request(), renderer, at(0.1 + 1.5 * app::kRefineDelaySeconds, false, false));
     ASSERT_TRUE(refined);
     EXPECT_TRUE(scheduler.refined());
     EXPECT_TRUE(scheduler.current());
@@ -94,7 +108,7 @@ TEST(RenderScheduler, PreviewsWhileInteractingThenARefinedRenderOnceRested) {
     EXPECT_EQ(log[2].settings.width, s.settings.width);
     EXPECT_DOUBLE_EQ(log[2].settings.stepVoxels, s.settings.stepVoxels);
     EXPECT_EQ(scheduler.frameMs().count("reference"), 1u);
-    EXPECT_GE(afterRenderThread, 4) << "the owner hears after making the renderer and after each render";
+    EXPECT_EQ(scheduler.shownRenderer(), "reference");
 
     // A replay refines on release without waiting for the clock.
     scheduler.invalidate();
@@ -115,10 +129,14 @@ TEST(RenderScheduler, PreviewsWhileInteractingThenARefinedRenderOnceRested) {
 TEST(RenderScheduler, AnUnavailableRendererFallsBackToTheReference) {
     const SchedulerScene s;
     std::vector<std::string> reports;
-    RenderScheduler scheduler({{}, {}, [&](const std::string& m) { reports.push_back(m); }});
+    RenderScheduler scheduler({{}, [&](const std::string& m) { reports.push_back(m); }, {}});
     std::string renderer = "no-such-renderer";
-    const auto image = scheduler.update(s.request(), renderer, at(0.0, false, false));
+    const auto first = updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false));
+    ASSERT_TRUE(first);
+    EXPECT_TRUE(scheduler.previewShown()) << "the first image is a preview";
+    const auto image = updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false));
     ASSERT_TRUE(image);
+    EXPECT_TRUE(scheduler.current());
     EXPECT_EQ(renderer, "reference");
     EXPECT_TRUE(scheduler.unavailable("no-such-renderer"));
     EXPECT_EQ(scheduler.made("no-such-renderer"), nullptr);
@@ -134,9 +152,14 @@ TEST(RenderScheduler, AnUnavailableRendererFallsBackToTheReference) {
 TEST(RenderScheduler, TheErrorJobRunsOnAWorkerNotTheCallersThread) {
     const SchedulerScene s;
     std::atomic<std::thread::id> woken{};
-    RenderScheduler scheduler({{}, [&] { woken = std::this_thread::get_id(); }, {}});
+    RenderScheduler scheduler({[&] { woken = std::this_thread::get_id(); }, {}, {}});
     std::string renderer = "reference";
-    ASSERT_TRUE(scheduler.update(s.request(), renderer, at(0.0, false, false)));
+    ASSERT_TRUE(updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false)));  // the first preview
+    ASSERT_TRUE(updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false)));
+    ASSERT_TRUE(scheduler.current());
+    scheduler.onRenderThread([] {});  // after the render's task, which ends by waking the owner too
+    EXPECT_NE(woken.load(), std::thread::id{}) << "a finished render wakes the owner";
+    woken = std::thread::id{};
 
     scheduler.startErrorJob(s.scene, s.camera, renderer);
     EXPECT_FALSE(scheduler.errorJobRunning()) << "not tracked: no job";
@@ -162,6 +185,129 @@ TEST(RenderScheduler, TheErrorJobRunsOnAWorkerNotTheCallersThread) {
 
     scheduler.trackError(false);
     EXPECT_FALSE(scheduler.errorReadout().difference);
+}
+
+// A renderer the test holds: each render waits until the test lets it go, and paints the camera's azimuth.
+struct GatedRenderer : Renderer {
+    std::mutex mutex;
+    std::condition_variable changed;
+    int allowed = 0, started = 0;
+    std::thread::id thread;
+    std::string_view name() const override { return "gated"; }
+    Image render(const Scene&, const Camera& camera, const RenderSettings& settings, RenderStats&) override {
+        std::unique_lock lock(mutex);
+        ++started;
+        thread = std::this_thread::get_id();
+        changed.notify_all();
+        changed.wait(lock, [&] { return allowed > 0; });
+        --allowed;
+        return Image(settings.width, settings.height, glm::dvec4(camera.azimuthDegrees, 0.0, 0.0, 1.0));
+    }
+    void allowOne() {
+        std::lock_guard lock(mutex);
+        ++allowed;
+        changed.notify_all();
+    }
+    void waitUntilStarted(int n) {
+        std::unique_lock lock(mutex);
+        changed.wait(lock, [&] { return started >= n; });
+    }
+};
+
+TEST(RenderScheduler, RendersOnTheRenderThreadWhileTheCallerGoesOnAndDrawsWhatChangedNext) {
+    SchedulerScene s;
+    GatedRenderer* gated = nullptr;
+    RenderScheduler scheduler({{}, {}, [&](const std::string&, const RendererOptions&) {
+                                   auto r = std::make_unique<GatedRenderer>();
+                                   gated = r.get();
+                                   return std::unique_ptr<Renderer>(std::move(r));
+                               }});
+    std::string renderer = "gated";
+    s.camera.azimuthDegrees = 10.0;
+    // The first image (a preview) and its refinement, then a view to work on.
+    EXPECT_FALSE(scheduler.update(s.request(), renderer, at(0.0, false, false)));
+    ASSERT_NE(gated, nullptr);
+    gated->allowOne();
+    scheduler.waitForRender();
+    ASSERT_TRUE(scheduler.update(s.request(), renderer, at(0.0, false, false)));
+    EXPECT_TRUE(scheduler.previewShown());
+    EXPECT_TRUE(scheduler.rendering()) << "the refinement follows";
+    gated->allowOne();
+    scheduler.waitForRender();
+    ASSERT_TRUE(scheduler.update(s.request(), renderer, at(0.0, false, false)));
+    ASSERT_TRUE(scheduler.current());
+    {
+        std::lock_guard lock(gated->mutex);
+        gated->started = 0;
+    }
+    scheduler.invalidate();
+    EXPECT_FALSE(scheduler.update(s.request(), renderer, at(0.0, false, false))) << "returns before the render ends";
+    gated->waitUntilStarted(1);
+    EXPECT_TRUE(scheduler.rendering());
+    EXPECT_TRUE(scheduler.busy());
+    EXPECT_FALSE(scheduler.current());
+    EXPECT_NE(gated->thread, std::this_thread::get_id());
+
+    // The caller goes on: frames pass, the camera moves; nothing new starts while one render is in flight.
+    s.camera.azimuthDegrees = 20.0;
+    scheduler.invalidate();
+    for (double now : {0.05, 0.1}) EXPECT_FALSE(scheduler.update(s.request(), renderer, at(now, false, false)));
+    EXPECT_EQ(scheduler.renderLog().size(), 3u);
+
+    // The first render ends: it is shown, and the camera as it is now is drawn next, at once.
+    gated->allowOne();
+    scheduler.waitForRender();
+    auto image = scheduler.update(s.request(), renderer, at(1.0, false, false));
+    ASSERT_TRUE(image);
+    EXPECT_EQ(image->pixels[0].r, 10.0) << "the view that render was asked for";
+    EXPECT_TRUE(scheduler.rendering()) << "the view changed meanwhile: drawn again";
+    EXPECT_FALSE(scheduler.current());
+    gated->allowOne();
+    scheduler.waitForRender();
+    image = scheduler.update(s.request(), renderer, at(1.1, false, false));
+    ASSERT_TRUE(image);
+    EXPECT_EQ(image->pixels[0].r, 20.0);
+    EXPECT_TRUE(scheduler.current());
+    EXPECT_FALSE(scheduler.busy());
+    EXPECT_EQ(scheduler.refinedRevision(), 3u);
+}
+
+// Renders a flat image after sleeping: a renderer whose frame time the scheduler measures as at least `sleepMs`.
+struct TimedRenderer : Renderer {
+    std::string label;
+    double sleepMs = 0.0;
+    int renders = 0;
+    std::string_view name() const override { return label; }
+    Image render(const Scene&, const Camera&, const RenderSettings& settings, RenderStats&) override {
+        ++renders;
+        std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(sleepMs));
+        return Image(settings.width, settings.height, glm::dvec4(1.0));
+    }
+};
+
+TEST(RenderScheduler, PreviewsWithShearWarpWhenTheViewsRendererIsSlowerThanTheTarget) {
+    const SchedulerScene s;
+    std::map<std::string, TimedRenderer*> made;
+    RenderScheduler scheduler({{}, {}, [&](const std::string& name, const RendererOptions&) {
+                                   auto r = std::make_unique<TimedRenderer>();
+                                   r->label = name;
+                                   r->sleepMs = name == "slow" ? 2.0 * app::kPreviewTargetMs : 0.0;
+                                   made[name] = r.get();
+                                   return std::unique_ptr<Renderer>(std::move(r));
+                               }});
+    std::string renderer = "slow";
+    std::vector<std::string> previews;
+    for (double now : {0.0, 0.1, 0.2}) {
+        scheduler.invalidate();
+        ASSERT_TRUE(updateAndWait(scheduler, s.request(), renderer, at(now, true, true)));
+        previews.push_back(scheduler.shownRenderer());
+    }
+    EXPECT_EQ(previews, (std::vector<std::string>{"slow", app::kFastPreviewRenderer, app::kFastPreviewRenderer}))
+        << "the first preview measures the view's renderer; the faster one previews from then on";
+    ASSERT_TRUE(updateAndWait(scheduler, s.request(), renderer, at(5.0, false, false)));
+    EXPECT_EQ(scheduler.shownRenderer(), "slow") << "the refined image is the view's renderer's";
+    EXPECT_EQ(renderer, "slow");
+    EXPECT_TRUE(scheduler.current());
 }
 
 }  // namespace

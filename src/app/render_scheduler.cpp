@@ -27,54 +27,75 @@ RenderThread::~RenderThread() {
     thread_.join();
 }
 
-void RenderThread::call(const std::function<void()>& task) {
-    std::exception_ptr failure;
+void RenderThread::post(std::function<void()> task) {
     {
-        std::unique_lock lock(mutex_);
-        task_ = [&] {
-            try {
-                task();
-            } catch (...) {
-                failure = std::current_exception();
-            }
-        };
-        wake_.notify_all();
-        done_.wait(lock, [&] { return !task_; });
+        std::lock_guard lock(mutex_);
+        tasks_.push_back(std::move(task));
     }
-    if (failure) std::rethrow_exception(failure);
+    wake_.notify_all();
+}
+
+void RenderThread::call(const std::function<void()>& task) {
+    std::promise<void> done;
+    std::future<void> result = done.get_future();
+    post([&] {
+        try {
+            task();
+            done.set_value();
+        } catch (...) {
+            done.set_exception(std::current_exception());
+        }
+    });
+    result.get();
 }
 
 void RenderThread::loop() {
     std::unique_lock lock(mutex_);
     for (;;) {
-        wake_.wait(lock, [&] { return stop_ || bool(task_); });
-        if (stop_) return;
-        task_();
-        task_ = nullptr;
-        done_.notify_all();
+        wake_.wait(lock, [&] { return stop_ || !tasks_.empty(); });
+        if (tasks_.empty()) return;  // stopping, and nothing left to run
+        std::function<void()> task = std::move(tasks_.front());
+        tasks_.pop_front();
+        lock.unlock();
+        task();
+        lock.lock();
     }
 }
 
 // ---- RenderScheduler ------------------------------------------------------------------------------------------------
 
-RenderScheduler::RenderScheduler(RenderSchedulerHooks hooks) : hooks_(std::move(hooks)) {}
+// A render handed to the render thread: what it was asked, and what it gave (written there, read after `finished`).
+struct RenderScheduler::Job {
+    bool preview = false;
+    std::string renderer;
+    Renderer* r = nullptr;
+    Camera camera;
+    RenderSettings settings;
+    Image image;
+    RenderStats stats;
+    std::string error;
+    double ms = 0.0;
+    std::promise<void> done;
+    std::shared_future<void> finished = done.get_future().share();
+};
+
+RenderScheduler::RenderScheduler(RenderSchedulerHooks hooks) : hooks_(std::move(hooks)) {
+    if (!hooks_.makeRenderer)
+        hooks_.makeRenderer = [](const std::string& name, const RendererOptions& options) {
+            return makeRenderer(name, options);
+        };
+}
 
 RenderScheduler::~RenderScheduler() { shutdown(); }
 
 void RenderScheduler::shutdown() {
+    waitForRender();
+    job_.reset();
     waitForErrorJob();
     if (!renderers_.empty()) onRenderThread([&] { renderers_.clear(); });  // GL renderers free their objects there
 }
 
-void RenderScheduler::onRenderThread(const std::function<void()>& task) {
-    struct After {
-        const std::function<void()>& hook;
-        ~After() {
-            if (hook) hook();
-        }
-    } after{hooks_.afterRenderThread};
-    thread_.call(task);
-}
+void RenderScheduler::onRenderThread(const std::function<void()>& task) { thread_.call(task); }
 
 Renderer* RenderScheduler::renderer(const std::string& name, const RendererOptions& options) {
     auto it = renderers_.find(name);
@@ -83,7 +104,7 @@ Renderer* RenderScheduler::renderer(const std::string& name, const RendererOptio
     try {
         Renderer* raw = nullptr;
         onRenderThread([&] {
-            auto r = makeRenderer(name, options);
+            auto r = hooks_.makeRenderer(name, options);
             raw = r.get();
             renderers_[name] = std::move(r);
         });
@@ -102,63 +123,123 @@ const Renderer* RenderScheduler::made(const std::string& name) const {
 }
 
 void RenderScheduler::forgetRenderers() {
-    onRenderThread([&] { renderers_.clear(); });
+    onRenderThread([&] { renderers_.clear(); });  // after the render in flight, which uses one
     failures_.clear();
+    previewMs_.clear();
 }
 
 std::optional<Image> RenderScheduler::update(const ViewRequest& view, std::string& renderer, const FrameInput& frame) {
     if (frame.interacting) lastInteraction_ = frame.now;
+    std::optional<Image> shown;
+    if (job_ && frame.replaying) waitForRender();
+    collect(shown);
+    if (job_) return shown;  // still drawing: the window shows the last image meanwhile
     const bool rested = frame.replaying ? !frame.mouseHeld || frame.settling
                                         : !frame.mouseHeld && frame.now - lastInteraction_ >= kRefineDelaySeconds;
-    std::optional<Image> shown;
-    if (dirty_) render(view, renderer, frame.interacting, shown);
-    else if (!refined_ && rested) render(view, renderer, false, shown);
+    // The first image of a view is a preview, so that a large volume shows something soon; it refines next.
+    const bool nothingShown = refinedImage_.empty() && !previewShown_;
+    if (dirty_) submit(view, renderer, frame.interacting || nothingShown);
+    else if (!refined_ && rested) submit(view, renderer, false);
+    if (job_ && frame.replaying) {
+        waitForRender();
+        collect(shown);
+    }
     return shown;
 }
 
-void RenderScheduler::render(const ViewRequest& view, std::string& rendererName, bool preview,
-                             std::optional<Image>& shown) {
+void RenderScheduler::waitForRender() {
+    if (job_) job_->finished.wait();
+}
+
+std::string RenderScheduler::previewRenderer(const std::string& viewRenderer) {
+    auto measured = [&](const std::string& name) {
+        auto it = previewMs_.find(name);
+        return it == previewMs_.end() ? -1.0 : it->second;
+    };
+    const double own = measured(viewRenderer);
+    if (viewRenderer == kFastPreviewRenderer || own <= kPreviewTargetMs || failures_.count(kFastPreviewRenderer))
+        return viewRenderer;
+    const double fast = measured(kFastPreviewRenderer);
+    return fast < 0.0 || fast < own ? kFastPreviewRenderer : viewRenderer;
+}
+
+void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName, bool preview) {
     const int width = view.settings.width, height = view.settings.height;
     if (width < 8 || height < 8) return;
-    Renderer* r = renderer(rendererName, view.options);
+    std::string name = preview ? previewRenderer(rendererName) : rendererName;
+    Renderer* r = renderer(name, view.options);
+    if (!r && name != rendererName) r = renderer(name = rendererName, view.options);
     if (!r) {
         if (rendererName == "reference") return;
-        rendererName = "reference";  // always there
-        r = renderer(rendererName, view.options);
+        rendererName = name = "reference";  // always there
+        r = renderer(name, view.options);
     }
-    RenderSettings s = view.settings;
+    auto job = std::make_shared<Job>();
+    job->preview = preview;
+    job->renderer = name;
+    job->r = r;
+    job->camera = view.camera;
+    job->settings = view.settings;
     if (preview) {
-        s.width = std::max(8, width / kPreviewDownscale);
-        s.height = std::max(8, height / kPreviewDownscale);
-        s.stepVoxels *= kPreviewStepFactor;
+        job->settings.width = std::max(8, width / kPreviewDownscale);
+        job->settings.height = std::max(8, height / kPreviewDownscale);
+        job->settings.stepVoxels *= kPreviewStepFactor;
     }
     if (renderLog_.size() >= kRenderLogSize) renderLog_.erase(renderLog_.begin(), renderLog_.begin() + kRenderLogSize / 2);
-    renderLog_.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, rendererName, s,
+    renderLog_.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, name, job->settings,
                           ++renderSerial_});
+    // No render is in flight, so the render thread is not reading scene_. A new volume or table makes a new copy
+    // (renderers then upload or classify again); otherwise only what is cheap to copy is.
     const Scene& scene = view.scene;
-    Camera c = view.camera;
-    RenderStats stats;
-    const auto start = std::chrono::steady_clock::now();
-    Image image;
-    try {
-        onRenderThread([&] { image = r->render(scene, c, s, stats); });
-    } catch (const Error& e) {
-        if (hooks_.report) hooks_.report(rendererName + ": " + e.what());
-        dirty_ = false;
+    if (!scene_ || scene_->sharedVolume() != scene.sharedVolume() ||
+        scene_->transferFunctionRevision() != scene.transferFunctionRevision()) {
+        scene_.emplace(scene);
+    } else {
+        scene_->material = scene.material;
+        scene_->lights = scene.lights;
+        scene_->background = scene.background;
+        scene_->crop = scene.crop;
+    }
+    dirty_ = false;  // what changes from now on is drawn by the next render
+    job_ = job;
+    thread_.post([job, scene = &*scene_, wake = hooks_.wake] {
+        const auto start = std::chrono::steady_clock::now();
+        try {
+            job->image = job->r->render(*scene, job->camera, job->settings, job->stats);
+        } catch (const std::exception& e) {
+            job->error = e.what();
+        }
+        job->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+        job->done.set_value();
+        if (wake) wake();
+    });
+}
+
+void RenderScheduler::collect(std::optional<Image>& shown) {
+    if (!job_ || job_->finished.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+    const std::shared_ptr<Job> job = std::move(job_);
+    job_.reset();
+    if (!job->error.empty()) {
+        if (hooks_.report) hooks_.report(job->renderer + ": " + job->error);
         failed_ = true;
         return;
     }
     failed_ = false;
-    lastFrameMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    if (!preview) {
-        refinedImage_ = image;
+    lastFrameMs_ = job->ms;
+    if (job->preview) {
+        double preparation = 0.0;
+        for (const auto& [stage, ms] : job->stats.stageMilliseconds)
+            if (isPreparationStage(stage)) preparation += ms;
+        previewMs_[job->renderer] = std::max(0.0, job->ms - preparation);
+    } else {
+        refinedImage_ = job->image;
         ++refinedRevision_;
-        frameMs_[rendererName] = lastFrameMs_;
+        frameMs_[job->renderer] = lastFrameMs_;
     }
-    refined_ = !preview;
-    previewShown_ = preview;
-    dirty_ = false;
-    shown = std::move(image);
+    refined_ = !job->preview;
+    previewShown_ = job->preview;
+    shownRenderer_ = job->renderer;
+    shown = std::move(job->image);
 }
 
 void RenderScheduler::trackError(bool on) {
@@ -216,7 +297,7 @@ ErrorReadout RenderScheduler::errorReadout() const {
 }
 
 bool RenderScheduler::busy() const {
-    return dirty_ || !refined_ || errorJob_.valid() ||
+    return dirty_ || !refined_ || job_ || errorJob_.valid() ||
            (errorReadout_.tracking && current() && errorReadout_.viewRevision != refinedRevision_);
 }
 

@@ -2,9 +2,15 @@
 // and a refined render, and the background error of the shown image against the reference. It knows no GLFW and no
 // ImGui, so a test drives it with a CPU renderer and an explicit clock.
 //
+// Renders never block the caller: update() hands a render to the render thread and returns; a later update() shows
+// the finished image (the window keeps drawing, and input goes where the pointer is, meanwhile). One render is in
+// flight at a time; what changes during it is drawn next, at once. Replays wait for each render, so they are
+// deterministic.
+//
 // Previews: while something is being dragged the view renders at 1/kPreviewDownscale the resolution and
 // kPreviewStepFactor times the step, and refines (the caller's settings) once the mouse is up and has rested for
-// kRefineDelaySeconds; replays refine on release, without the clock.
+// kRefineDelaySeconds; replays refine on release, without the clock. The very first image is a preview too. When the view's renderer previews slower than
+// kPreviewTargetMs (a large volume on a CPU), the preview is drawn by shear-warp if it measures faster.
 //
 // The error against the reference: once tracked, every refined image is compared with a ReferenceRenderer image of
 // the same scene, camera and settings (core compareImages) on a worker thread; a result for an earlier view is kept
@@ -13,6 +19,7 @@
 
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <future>
 #include <map>
@@ -37,6 +44,13 @@ inline constexpr double kPreviewStepFactor = 4.0;
 // How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
 // one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
 inline constexpr double kRefineDelaySeconds = 0.25;
+// The preview's frame-time target: five frames a second while dragging is the least that reads as motion (issue 26
+// asks it of a 512x512x864 CT on llvmpipe). Measured without the frame's preparation (classification, upload),
+// which a camera move does not repeat.
+inline constexpr double kPreviewTargetMs = 200.0;
+// The renderer that previews when the view's own is slower than the target: its camera moves cost the intermediate
+// image, not the volume (Lacroute & Levoy 1994).
+inline constexpr const char* kFastPreviewRenderer = "shearwarp";
 
 // One render of the 3D view, as the render thread was asked for it.
 struct ViewRender {
@@ -60,30 +74,34 @@ struct ErrorReadout {
 // The thread every renderer lives on. A thread has one current context per API vendor under glvnd: with the
 // window's GLX context current, eglMakeCurrent fails with EGL_BAD_ACCESS, and OSMesa's dispatch would replace
 // GLX's. So the renderers (and the EGL or OSMesa contexts they make) are created, used and destroyed here, and
-// the window's context never leaves the main thread. call() runs a task there and waits for it.
+// the window's context never leaves the main thread (glad's GL table is per thread, third_party/README.md). Tasks
+// run in the order given: post() returns at once, call() waits for its task (and the ones before it).
 class RenderThread {
 public:
     RenderThread();
-    ~RenderThread();
+    ~RenderThread();  // after the tasks given so far
     RenderThread(const RenderThread&) = delete;
     RenderThread& operator=(const RenderThread&) = delete;
-    void call(const std::function<void()>& task);
+    void post(std::function<void()> task);  // must not throw
+    void call(const std::function<void()>& task);  // rethrows what the task threw
     std::thread::id id() const { return thread_.get_id(); }
 
 private:
     void loop();
     std::mutex mutex_;
-    std::condition_variable wake_, done_;
-    std::function<void()> task_;
+    std::condition_variable wake_;
+    std::deque<std::function<void()>> tasks_;
     bool stop_ = false;
     std::thread thread_;
 };
 
 // What the scheduler tells its owner, or asks of it.
 struct RenderSchedulerHooks {
-    std::function<void()> afterRenderThread;  // after each task on the render thread (the window's context again)
-    std::function<void()> wake;               // from the worker, when an error result is ready (wake the event loop)
+    // From the render thread or the error worker, when a render or an error result is ready (wake the event loop).
+    std::function<void()> wake;
     std::function<void(const std::string&)> report;  // a failure for the status line
+    // Makes a renderer by name (default: makeRenderer); a test gives its own.
+    std::function<std::unique_ptr<Renderer>(const std::string&, const RendererOptions&)> makeRenderer;
 };
 
 // The view as the owner has it now.
@@ -130,12 +148,15 @@ public:
     bool dirty() const { return dirty_; }
     bool refined() const { return refined_; }  // the last image shown was refined
     bool previewShown() const { return previewShown_; }
-    // Renders if the view needs it this frame: a preview while interacting, refined once rested. Returns the image
-    // to show when one was made. renderer falls back to "reference" (always there) when it cannot be made. Panels
-    // under 8 pixels are not rendered.
+    // Shows a finished render and starts the next if the view needs it: a preview while interacting, refined once
+    // rested. Returns the image to show when one finished (replaying: waits for it). renderer falls back to
+    // "reference" (always there) when it cannot be made. Panels under 8 pixels are not rendered.
     std::optional<Image> update(const ViewRequest& view, std::string& renderer, const FrameInput& frame);
+    bool rendering() const { return job_ != nullptr; }  // a render is in flight
+    void waitForRender();                                // until it has finished (update() then shows it)
     // A refined image of the scene and camera as they are now is shown.
-    bool current() const { return refined_ && !dirty_ && !failed_ && !refinedImage_.empty(); }
+    bool current() const { return refined_ && !dirty_ && !failed_ && !job_ && !refinedImage_.empty(); }
+    const std::string& shownRenderer() const { return shownRenderer_; }  // the renderer that drew the shown image
     const Image& refinedImage() const { return refinedImage_; }  // the last full-quality render
     std::uint64_t refinedRevision() const { return refinedRevision_; }
     double lastFrameMs() const { return lastFrameMs_; }
@@ -155,14 +176,21 @@ public:
     bool busy() const;
 
 private:
-    void render(const ViewRequest& view, std::string& renderer, bool preview, std::optional<Image>& shown);
+    struct Job;
+    void submit(const ViewRequest& view, std::string& renderer, bool preview);
+    void collect(std::optional<Image>& shown);
+    std::string previewRenderer(const std::string& viewRenderer);
 
     RenderSchedulerHooks hooks_;
     RenderThread thread_;
     std::map<std::string, std::unique_ptr<Renderer>> renderers_;  // made, used and destroyed on thread_
     std::map<std::string, std::string> failures_;
     std::map<std::string, double> frameMs_;
+    std::map<std::string, double> previewMs_;  // the last preview per renderer, without its preparation
 
+    std::shared_ptr<Job> job_;      // the render in flight
+    std::optional<Scene> scene_;    // the scene as renders see it: the owner's, copied when no render is in flight
+    std::string shownRenderer_;
     Image refinedImage_;
     std::uint64_t refinedRevision_ = 0;
     bool dirty_ = true;

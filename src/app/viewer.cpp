@@ -114,10 +114,7 @@ struct Viewer::Impl {
     std::optional<ViewModel> model;  // made by open()
 
     // The renderers, their thread, previews and refines, the error job. After the window: destroyed before it.
-    RenderScheduler scheduler{{[this] {
-                                   if (window) window->makeCurrent();  // glad's functions point at the renderer's
-                               },
-                               [] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = m; }}};
+    RenderScheduler scheduler{{[] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = m; }, {}}};
 
     // The 3D view.
     gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
@@ -559,13 +556,15 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     Camera& camera = model->camera;
     const std::string& rendererName = model->rendererName;
     ImGui::Begin("3D view", nullptr, kPanel);
-    // Status line: renderer, frame time, preview or refined.
+    // Status line: the renderer that drew what is shown, its frame time, preview or refined, and a render in flight.
     const double shownMs = scheduler.lastFrameMs();
+    const std::string& drawn = scheduler.shownRenderer().empty() ? rendererName : scheduler.shownRenderer();
+    const char* inFlight = scheduler.rendering() ? "  (rendering...)" : "";
     if (scheduler.previewShown())
-        ImGui::Text("%s  %.1f ms  preview: 1/%d resolution, %gx step (refines when the mouse rests)", rendererName.c_str(),
-                    shownMs, kPreviewDownscale, kPreviewStepFactor);
+        ImGui::Text("%s  %.1f ms  preview: 1/%d resolution, %gx step (refines when the mouse rests)%s", drawn.c_str(),
+                    shownMs, kPreviewDownscale, kPreviewStepFactor, inFlight);
     else
-        ImGui::Text("%s  %.1f ms  refined", rendererName.c_str(), shownMs);
+        ImGui::Text("%s  %.1f ms  refined%s", drawn.c_str(), shownMs, inFlight);
     ImVec2 avail = ImGui::GetContentRegionAvail();
     const glm::ivec2 wanted(std::max(int(avail.x), 8), std::max(int(avail.y), 8));
     if (wanted != viewSize) {
@@ -1009,8 +1008,10 @@ void Viewer::run() {
             --extraFrames;
             continue;
         }
-        if (m.scheduler.dirty() || m.slice.dirty) continue;
-        if (!m.scheduler.refined()) glfwWaitEventsTimeout(kRefineDelaySeconds);
+        // A render in flight wakes the loop when it finishes (the scheduler's wake hook); input wakes it sooner.
+        if (m.scheduler.rendering()) glfwWaitEventsTimeout(kRefineDelaySeconds);
+        else if (m.scheduler.dirty() || m.slice.dirty) continue;
+        else if (!m.scheduler.refined()) glfwWaitEventsTimeout(kRefineDelaySeconds);
         else glfwWaitEvents();
         extraFrames = 2;
     }

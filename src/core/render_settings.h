@@ -6,6 +6,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -62,5 +63,11 @@ struct RenderStats {
         return t;
     }
 };
+
+// Whether a stage prepares the scene (classification, upload, spectra, value ranges, splat lists) rather than draws the
+// view: paid again when the volume or the TF changes, not when the camera moves.
+inline bool isPreparationStage(std::string_view stage) {
+    return stage == "classify" || stage == "upload" || stage == "spectrum" || stage == "ranges" || stage == "list";
+}
 
 }  // namespace volscope

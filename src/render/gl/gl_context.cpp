@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 #include <link.h>
 
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -32,8 +33,8 @@ constexpr int kOsMesaFormat = 0x22, kOsMesaDepthBits = 0x30, kOsMesaStencilBits 
               kOsMesaContextMinorVersion = 0x37;
 constexpr int kOsMesaRgba = 0x1908;  // GL_RGBA
 
-// The context whose function pointers glad currently holds.
-const GlContext* gLoadedContext = nullptr;
+// The context whose function pointers glad holds on this thread (glad's table is thread-local: third_party/README.md).
+thread_local std::uint64_t gLoadedContext = 0;  // a GlContext's serial_; 0: none
 
 // A shared object opened once and kept for the life of the process: glad's EGL pointers are process-wide, Mesa does
 // not support being unloaded and reloaded, and a second context then reuses the first one's library.
@@ -305,13 +306,18 @@ std::string GlContextInfo::describe() const {
            (debugOutput ? ", debug output on" : "");
 }
 
+GlContext::GlContext() {
+    static std::atomic<std::uint64_t> next{1};
+    serial_ = next.fetch_add(1);
+}
+
 GlContext::~GlContext() {
-    if (gLoadedContext == this) gLoadedContext = nullptr;
+    if (gLoadedContext == serial_) gLoadedContext = 0;
 }
 
 void GlContext::makeCurrent() {
     makeCurrentPlatform();
-    if (gLoadedContext != this) loadFunctions();
+    if (gLoadedContext != serial_) loadFunctions();
 }
 
 void GlContext::loadFunctions() {
@@ -319,11 +325,11 @@ void GlContext::loadFunctions() {
         return reinterpret_cast<GLADapiproc>(static_cast<GlContext*>(self)->procAddress(name));
     };
     if (!gladLoadGLUserPtr(loader, this)) {
-        gLoadedContext = nullptr;
+        gLoadedContext = 0;
         throw GlUnavailable("cannot load the OpenGL entry points of the " +
                             std::string(glBackendName(info_.backend)) + " context");
     }
-    gLoadedContext = this;
+    gLoadedContext = serial_;
 }
 
 void GlContext::initialize(GlBackend backend, std::string platform, bool debug) {

@@ -15,6 +15,7 @@
 // glad's GL function pointers are process-wide: makeCurrent() reloads them when a different context was current.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
@@ -68,7 +69,7 @@ public:
     const GlContextInfo& info() const { return info_; }
 
 protected:
-    GlContext() = default;
+    GlContext();
     virtual void makeCurrentPlatform() = 0;              // eglMakeCurrent, OSMesaMakeCurrent, glfwMakeContextCurrent
     virtual void* procAddress(const char* name) const = 0;  // eglGetProcAddress, OSMesaGetProcAddress, ...
     // Loads GL through procAddress(), checks the version and fills info_; throws GlUnavailable when GL is too old.
@@ -77,6 +78,9 @@ protected:
 private:
     void loadFunctions();
     GlContextInfo info_;
+    // Unique in the process: which context a thread's glad table was loaded for, even after one is destroyed on
+    // another thread and a new one is made at its address.
+    std::uint64_t serial_;
 };
 
 // Each throws GlUnavailable (core/error.h) with a one-line reason when it cannot make a context.
