@@ -75,11 +75,13 @@ struct RenderScheduler::Job {
     RenderStats stats;
     std::string error;
     double ms = 0.0;
+    bool verbose = false;  // say on stderr what was drawn
     std::promise<void> done;
     std::shared_future<void> finished = done.get_future().share();
 };
 
-RenderScheduler::RenderScheduler(RenderSchedulerHooks hooks) : hooks_(std::move(hooks)) {
+RenderScheduler::RenderScheduler(RenderSchedulerHooks hooks)
+    : hooks_(std::move(hooks)), created_(std::chrono::steady_clock::now()) {
     if (!hooks_.makeRenderer)
         hooks_.makeRenderer = [](const std::string& name, const RendererOptions& options) {
             return makeRenderer(name, options);
@@ -157,7 +159,8 @@ std::string RenderScheduler::previewRenderer(const std::string& viewRenderer) {
         return it == previewMs_.end() ? -1.0 : it->second;
     };
     const double own = measured(viewRenderer);
-    if (viewRenderer == kFastPreviewRenderer || own <= kPreviewTargetMs || failures_.count(kFastPreviewRenderer))
+    const Renderer* r = made(viewRenderer);  // "auto" is one of the others
+    if (!r || r->name() == kFastPreviewRenderer || own <= kPreviewTargetMs || failures_.count(kFastPreviewRenderer))
         return viewRenderer;
     const double fast = measured(kFastPreviewRenderer);
     return fast < 0.0 || fast < own ? kFastPreviewRenderer : viewRenderer;
@@ -180,6 +183,7 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
     job->r = r;
     job->camera = view.camera;
     job->settings = view.settings;
+    job->verbose = view.options.verbose;
     if (preview) {
         job->settings.width = std::max(8, width / kPreviewDownscale);
         job->settings.height = std::max(8, height / kPreviewDownscale);
@@ -226,6 +230,11 @@ void RenderScheduler::collect(std::optional<Image>& shown) {
     }
     failed_ = false;
     lastFrameMs_ = job->ms;
+    if (job->verbose)
+        std::fprintf(stderr, "volscope: view: %s %s %dx%d, step %g: %.0f ms, shown %.1f s after the viewer started\n",
+                     job->preview ? "preview" : "refined", std::string(job->r->name()).c_str(), job->settings.width,
+                     job->settings.height, job->settings.stepVoxels, job->ms,
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - created_).count());
     if (job->preview) {
         double preparation = 0.0;
         for (const auto& [stage, ms] : job->stats.stageMilliseconds)
@@ -238,7 +247,7 @@ void RenderScheduler::collect(std::optional<Image>& shown) {
     }
     refined_ = !job->preview;
     previewShown_ = job->preview;
-    shownRenderer_ = job->renderer;
+    shownRenderer_ = job->r->name();
     shown = std::move(job->image);
 }
 

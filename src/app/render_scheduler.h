@@ -17,6 +17,7 @@
 // until the current one arrives.
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -156,7 +157,8 @@ public:
     void waitForRender();                                // until it has finished (update() then shows it)
     // A refined image of the scene and camera as they are now is shown.
     bool current() const { return refined_ && !dirty_ && !failed_ && !job_ && !refinedImage_.empty(); }
-    const std::string& shownRenderer() const { return shownRenderer_; }  // the renderer that drew the shown image
+    // The renderer that drew the shown image, by its own name (what "auto" chose).
+    const std::string& shownRenderer() const { return shownRenderer_; }
     const Image& refinedImage() const { return refinedImage_; }  // the last full-quality render
     std::uint64_t refinedRevision() const { return refinedRevision_; }
     double lastFrameMs() const { return lastFrameMs_; }
@@ -182,6 +184,7 @@ private:
     std::string previewRenderer(const std::string& viewRenderer);
 
     RenderSchedulerHooks hooks_;
+    std::chrono::steady_clock::time_point created_;
     RenderThread thread_;
     std::map<std::string, std::unique_ptr<Renderer>> renderers_;  // made, used and destroyed on thread_
     std::map<std::string, std::string> failures_;
