@@ -10,11 +10,14 @@
 //   core's compareImages gives for shear-warp (and the GL ray-marcher where there is one), anew after a camera or
 //   TF change;
 // - bad replay scripts are refused with the file and the event named.
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <set>
 #include <thread>
@@ -301,6 +304,70 @@ void expectPreviewsThenRefined(const app::Viewer& viewer, const std::vector<app:
     long long seen = 0;
     for (const glm::dvec4& p : offline.pixels) seen += p.a > 0.05;
     EXPECT_GT(double(seen) / double(offline.pixels.size()), 0.05) << "something was drawn";
+}
+
+TEST(Viewer, ReadsTheVolumeOnAWorkerWhileTheWindowShowsTheProgress) {
+    REQUIRE_DISPLAY();
+    const std::shared_ptr<const Volume> phantom = skullPhantom(16);
+    std::atomic<std::thread::id> loader{};
+    std::vector<double> reported;
+    app::ViewerConfig config = smallViewer(nullptr, skullTf());
+    Camera framed = frameVolume(phantom->geometry());
+    framed.azimuthDegrees = 37.0;
+    config.load = [&](const std::function<void(double)>& progress) {
+        loader = std::this_thread::get_id();
+        for (double f : {0.25, 0.5, 1.0}) {
+            progress(f);
+            reported.push_back(f);
+        }
+        return std::pair<std::shared_ptr<const Volume>, Camera>(phantom, framed);
+    };
+    app::Viewer viewer(std::move(config));
+    viewer.settle();
+    EXPECT_NE(loader.load(), std::thread::id{});
+    EXPECT_NE(loader.load(), std::this_thread::get_id()) << "read on the window's thread";
+    EXPECT_EQ(reported, (std::vector<double>{0.25, 0.5, 1.0}));
+    EXPECT_EQ(&viewer.scene().volume(), phantom.get());
+    EXPECT_EQ(viewer.camera().azimuthDegrees, 37.0) << "the camera the load framed";
+    EXPECT_GT(opaqueFraction(viewer.volumeImage()), 0.05) << "the volume is drawn once it is there";
+}
+
+TEST(Viewer, ALoadThatFailsIsTheViewersErrorAndClosingTheWindowCancelsOne) {
+    REQUIRE_DISPLAY();
+    {
+        app::ViewerConfig config = smallViewer(nullptr, skullTf());
+        config.load = [](const std::function<void(double)>&) -> std::pair<std::shared_ptr<const Volume>, Camera> {
+            throw FileError("scan.nrrd", "the data ends after 12 of 4096 bytes");
+        };
+        app::Viewer viewer(std::move(config));
+        try {
+            viewer.settle();
+            ADD_FAILURE() << "the load's error was not thrown";
+        } catch (const FileError& e) {
+            EXPECT_NE(std::string(e.what()).find("ends after 12"), std::string::npos) << e.what();
+        }
+    }
+    // A load that would never end: closing the window stops it through its progress report.
+    std::atomic<int> reports{0};
+    std::atomic<bool> stopped{false};
+    {
+        app::ViewerConfig config = smallViewer(nullptr, skullTf());
+        config.load = [&](const std::function<void(double)>& progress) -> std::pair<std::shared_ptr<const Volume>, Camera> {
+            try {
+                for (;;) {
+                    progress(0.1);
+                    ++reports;
+                    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+                }
+            } catch (...) {
+                stopped = true;
+                throw;
+            }
+        };
+        app::Viewer viewer(std::move(config));
+        while (reports < 2) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    EXPECT_TRUE(stopped) << "the viewer waited for its load without cancelling it";
 }
 
 TEST(Viewer, DraggingRendersPreviewsAndReleaseRefinesToTheOfflineImage) {

@@ -43,13 +43,17 @@ void ViewModel::presetApplied(const std::string& description) {
     editor.showSecondTab = false;
 }
 
-void ViewModel::selectRenderer(const std::string& name) {
+void ViewModel::checkRenderer(const std::string& name) {
     const auto names = rendererNames();
     if (std::find(names.begin(), names.end(), name) == names.end()) {
         std::string known;
         for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
         throw UsageError("unknown renderer '" + name + "' (known: " + known + ")");
     }
+}
+
+void ViewModel::selectRenderer(const std::string& name) {
+    checkRenderer(name);
     rendererName = name;
     changed();
 }

@@ -38,6 +38,7 @@ public:
     void applyPreset(const Preset& preset);
     // One of rendererNames(); an unknown name is a UsageError that lists them.
     void selectRenderer(const std::string& name);
+    static void checkRenderer(const std::string& name);  // that UsageError, for a name that is not one of them
     // New render settings and options (a session, set-option): checked as the command line checks them; the GL
     // backend and verbosity stay the command line's.
     void setRenderConfig(RenderConfig render);

@@ -1,10 +1,12 @@
 #include "app/viewer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <future>
 #include <map>
 #include <thread>
 
@@ -155,12 +157,11 @@ struct Viewer::Impl {
     // ---- setup ---------------------------------------------------------------------------------------------------
 
     void open() {
-        VS_CHECK(config.volume != nullptr);
+        VS_CHECK(config.volume != nullptr || config.load);
         Session& s = config.session;
         // An unknown renderer is a UsageError, before any window.
-        model.emplace(s, config.volume,
-                      ViewModelHooks{[this] { scheduler.invalidate(); }, [this] { scheduler.forgetRenderers(); }});
-        slice.windowLevel = defaultWindowLevel(volume());
+        if (config.volume) openScene(config.volume);
+        else ViewModel::checkRenderer(s.renderer);
 
         gl::WindowOptions w;
         w.width = config.windowWidth;
@@ -184,6 +185,67 @@ struct Viewer::Impl {
         sliceTexture = gl::makeTexture();
         valueHistogramTexture = gl::makeTexture();
         jointHistogramTexture = gl::makeTexture();
+        if (model) uploadHistograms();
+        else startLoad();
+    }
+
+    // The model of a volume that is there: the scene, its renderers' scheduler hooks, the slice view's window.
+    void openScene(std::shared_ptr<const Volume> volume) {
+        model.emplace(config.session, std::move(volume),
+                      ViewModelHooks{[this] { scheduler.invalidate(); }, [this] { scheduler.forgetRenderers(); }});
+        slice.windowLevel = defaultWindowLevel(this->volume());
+    }
+
+    // ---- the load, on a worker while the window shows its progress -------------------------------------------------
+
+    struct Load {
+        std::future<std::pair<std::shared_ptr<const Volume>, Camera>> result;
+        std::atomic<double> fraction{0.0};
+        std::atomic<bool> cancel{false};
+        std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+    };
+    std::unique_ptr<Load> load;
+
+    struct LoadCancelled {};
+
+    void startLoad() {
+        load = std::make_unique<Load>();
+        Load* l = load.get();
+        l->result = std::async(std::launch::async, [read = config.load, l] {
+            return read([l](double fraction) {
+                if (l->cancel) throw LoadCancelled{};
+                l->fraction = fraction;
+                glfwPostEmptyEvent();  // the window draws the new fraction
+            });
+        });
+    }
+
+    // When the load has ended: the scene (or the load's error, thrown here). Returns whether the scene is there.
+    bool finishLoad() {
+        if (model) return true;
+        if (!load || load->result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;
+        auto [volume, camera] = load->result.get();
+        load.reset();
+        config.session.camera = camera;
+        openScene(std::move(volume));
+        uploadHistograms();
+        return true;
+    }
+
+    void cancelLoad() {
+        if (!load) return;
+        load->cancel = true;
+        try {
+            load->result.wait();
+            if (load->result.valid()) load->result.get();
+        } catch (...) {
+        }
+        load.reset();
+    }
+
+    void drawLoading();  // the load's progress, in place of the panels
+
+    void uploadHistograms() {
         const VolumeStats& stats = volume().stats();
         const auto valueImage = logHistogramImage(stats.valueHistogram, VolumeStats::kValueBins, 1);
         gl::uploadDisplayTexture(valueHistogramTexture, VolumeStats::kValueBins, 1, GL_RED, valueImage.data());
@@ -195,6 +257,7 @@ struct Viewer::Impl {
     }
 
     void close() {
+        cancelLoad();
         scheduler.shutdown();
         if (!window) return;
         window->makeCurrent();
@@ -383,11 +446,18 @@ struct Viewer::Impl {
 
     void frame() {
         window->makeCurrent();
+        const bool loaded = finishLoad();
         scheduler.pollErrorJob();
         ImGui_ImplOpenGL3_NewFrame();
         if (replaying) feedReplayInput();
         else ImGui_ImplGlfw_NewFrame();
         ImGui::NewFrame();
+        if (!loaded) {
+            drawLoading();
+            ImGui::Render();
+            present();
+            return;
+        }
 
         const ImVec2 display = ImGui::GetIO().DisplaySize;
         // Layout: 3D view and slice view side by side on top, controls below them, the TF editor on the right.
@@ -414,7 +484,11 @@ struct Viewer::Impl {
             uploadedSliceRevision = slice.revision;
         }
 
-        // Draw the UI into our framebuffer, then show it.
+        present();
+    }
+
+    // Draws the UI into our framebuffer, then shows it.
+    void present() {
         int fw = 0, fh = 0;
         glfwGetFramebufferSize(window->window(), &fw, &fh);
         fw = std::max(fw, 1);
@@ -428,7 +502,7 @@ struct Viewer::Impl {
 
     // Pending work that needs another frame without new input.
     bool busy() const {
-        return scheduler.busy() || slice.dirty;
+        return load || scheduler.busy() || slice.dirty;
     }
 
     // ---- replay --------------------------------------------------------------------------------------------------
@@ -508,6 +582,7 @@ struct Viewer::Impl {
         // A bounded number of frames: ImGui settles in two, a refine takes one, an error job ends on its own (the
         // wait is the script's, not the window's: a person's window keeps drawing while the worker computes).
         settling = true;
+        if (load) load->result.wait();
         for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
             scheduler.waitForErrorJob();
             frame();
@@ -526,6 +601,17 @@ void placeNext(const ImVec2& pos, const ImVec2& size) {
     ImGui::SetNextWindowSize(size);
 }
 }  // namespace
+
+void Viewer::Impl::drawLoading() {
+    const ImVec2 display = ImGui::GetIO().DisplaySize;
+    placeNext(ImVec2(display.x * 0.25f, display.y * 0.4f), ImVec2(display.x * 0.5f, 0.0f));
+    ImGui::Begin("Loading", nullptr, kPanel | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoTitleBar);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - load->start).count();
+    ImGui::Text("Loading %s (%.1f s)", config.session.volumePath.string().c_str(), seconds);
+    ImGui::ProgressBar(float(load->fraction.load()), ImVec2(display.x * 0.5f - 20.0f, 0.0f));
+    ImGui::End();
+}
 
 void Viewer::Impl::drawMenuAndStatus() {
     if (!ImGui::BeginMainMenuBar()) return;
@@ -1008,8 +1094,8 @@ void Viewer::run() {
             --extraFrames;
             continue;
         }
-        // A render in flight wakes the loop when it finishes (the scheduler's wake hook); input wakes it sooner.
-        if (m.scheduler.rendering()) glfwWaitEventsTimeout(kRefineDelaySeconds);
+        // A load or a render in flight wakes the loop when it moves on (their wake hooks); input wakes it sooner.
+        if (m.load || m.scheduler.rendering()) glfwWaitEventsTimeout(kRefineDelaySeconds);
         else if (m.scheduler.dirty() || m.slice.dirty) continue;
         else if (!m.scheduler.refined()) glfwWaitEventsTimeout(kRefineDelaySeconds);
         else glfwWaitEvents();

@@ -32,6 +32,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -53,7 +54,11 @@ namespace volscope::app {
 
 struct ViewerConfig {
     Session session;  // volume path, renderer, preset, camera (optional), lights, render options (and GL backend)
-    std::shared_ptr<const Volume> volume;  // read from session.volumePath by the caller
+    std::shared_ptr<const Volume> volume;  // read from session.volumePath by the caller, or:
+    // How to read it, when `volume` is empty: the window opens at once and shows the load's progress, while this runs
+    // on a worker. It reports the fraction done (0 to 1; the call throws to cancel the load when the window closes)
+    // and returns the volume and the camera framed on it. What it throws, the viewer throws.
+    std::function<std::pair<std::shared_ptr<const Volume>, Camera>(const std::function<void(double)>& progress)> load;
     int windowWidth = 1280, windowHeight = 800;
     bool visible = true;  // hidden windows still draw (replays, tests)
 };

@@ -186,7 +186,7 @@ void runGenerate(const GenerateOptions& o) {
     writeNrrd(*v, o.output, true);
 }
 
-PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
+Session prepareSession(const RenderOptions& o, const std::string& command) {
     Session session;
     if (o.session) session = readSession(*o.session);
     if (!o.input.path.empty()) session.volumePath = o.input.path;
@@ -201,33 +201,40 @@ PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
 
     applyRenderOptions(o, session.render);
     session.render.settings.verbose = o.verbose;
-    const RenderSettings& settings = session.render.settings;
     if (o.background) session.background = parseColor(*o.background);
-
+    if (o.projection && *o.projection != "ortho" && *o.projection != "perspective")
+        throw UsageError("--projection must be ortho or perspective, got '" + *o.projection + "'");
+    if (o.zoom && !(*o.zoom > 0))
+        throw UsageError("--zoom must be a finite number > 0, got " + std::to_string(*o.zoom));
     if (!o.output.empty()) checkWritableDestination(o.output);
-    const auto readStart = std::chrono::steady_clock::now();
-    auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
-    const double readMs = elapsedMs(readStart);
-    checkSampleCount(settings, volume->geometry());
+    return session;
+}
 
-    Camera camera = session.camera ? *session.camera : frameVolume(volume->geometry());
+Camera frameCamera(const RenderOptions& o, Session& session, const VolumeGeometry& geometry) {
+    const RenderSettings& settings = session.render.settings;
+    checkSampleCount(settings, geometry);
+    Camera camera = session.camera ? *session.camera : frameVolume(geometry);
     if (o.projection) {
-        if (*o.projection != "ortho" && *o.projection != "perspective")
-            throw UsageError("--projection must be ortho or perspective, got '" + *o.projection + "'");
         const Projection p = *o.projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
-        if (!session.camera) camera = frameVolume(volume->geometry(), p);
+        if (!session.camera) camera = frameVolume(geometry, p);
         camera.projection = p;
     }
     if (o.azimuth) camera.azimuthDegrees = *o.azimuth;
     if (o.elevation) camera.elevationDegrees = *o.elevation;
     if (o.roll) camera.rollDegrees = *o.roll;
-    if (o.zoom) {
-        if (!(*o.zoom > 0)) throw UsageError("--zoom must be a finite number > 0, got " + std::to_string(*o.zoom));
-        camera.zoom = *o.zoom;
-    }
+    if (o.zoom) camera.zoom = *o.zoom;
     // A session's camera is kept as saved; a new one is fitted to the volume as this view sees it.
-    if (!session.camera) fitToVolume(camera, volume->geometry(), double(settings.width) / settings.height);
+    if (!session.camera) fitToVolume(camera, geometry, double(settings.width) / settings.height);
     session.camera = camera;
+    return camera;
+}
+
+PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
+    Session session = prepareSession(o, command);
+    const auto readStart = std::chrono::steady_clock::now();
+    auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
+    const double readMs = elapsedMs(readStart);
+    const Camera camera = frameCamera(o, session, volume->geometry());
     return {std::move(session), std::move(volume), camera, readMs};
 }
 

@@ -120,6 +120,10 @@ struct PreparedScene {
     double readMs = 0.0;
 };
 PreparedScene prepareScene(const RenderOptions& options, const std::string& command = "render");
+// prepareScene's two halves around the read: the session from the options (and the checks that need no volume),
+// and the camera framed on the volume (the session's, or a new one fitted to it; stored in the session too).
+Session prepareSession(const RenderOptions& options, const std::string& command);
+Camera frameCamera(const RenderOptions& options, Session& session, const VolumeGeometry& geometry);
 
 // Registers `view` (view_command.cpp); main adds the volume-input options and runs runView.
 CLI::App* addViewCommand(CLI::App& app, ViewOptions& options, std::string& gl);

@@ -1,5 +1,6 @@
 // `volscope view`: the interactive viewer (src/app/viewer.h) over the scene `render` would draw; with --replay it
 // plays recorded input in a hidden window and with --screenshot saves what the window shows.
+#include <filesystem>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -37,11 +38,18 @@ void runView(const ViewOptions& o) {
     if (o.replay) events = app::readReplay(*o.replay);
     if (o.screenshot) checkWritableDestination(*o.screenshot);
 
-    PreparedScene prepared = prepareScene(o.scene, "view");
+    // The window opens at once; the volume is read on the viewer's worker, which shows the progress.
     app::ViewerConfig config;
-    config.session = std::move(prepared.session);
-    config.session.camera = prepared.camera;
-    config.volume = std::move(prepared.volume);
+    config.session = prepareSession(o.scene, "view");
+    std::error_code ec;  // a missing file is said before any window (the rest of the read's checks come with it)
+    if (!std::filesystem::exists(config.session.volumePath, ec)) throw FileError(config.session.volumePath, "no such file");
+    config.load = [&o, session = config.session](const std::function<void(double)>& progress) mutable {
+        ReadOptions read = o.scene.input.read;
+        (void)progress;
+        auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, read));
+        const Camera camera = frameCamera(o.scene, session, volume->geometry());
+        return std::pair<std::shared_ptr<const Volume>, Camera>(std::move(volume), camera);
+    };
     config.session.render.options.gl = o.scene.gl;
     config.session.render.options.verbose = o.scene.verbose;
     config.windowWidth = width;
