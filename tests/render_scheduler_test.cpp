@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -193,6 +194,10 @@ struct GatedRenderer : Renderer {
     std::condition_variable changed;
     int allowed = 0, started = 0;
     std::thread::id thread;
+    std::function<void()> onDestroy;
+    ~GatedRenderer() override {
+        if (onDestroy) onDestroy();
+    }
     std::string_view name() const override { return "gated"; }
     Image render(const Scene&, const Camera& camera, const RenderSettings& settings, RenderStats&) override {
         std::unique_lock lock(mutex);
@@ -270,6 +275,21 @@ TEST(RenderScheduler, RendersOnTheRenderThreadWhileTheCallerGoesOnAndDrawsWhatCh
     EXPECT_TRUE(scheduler.current());
     EXPECT_FALSE(scheduler.busy());
     EXPECT_EQ(scheduler.refinedRevision(), 3u);
+
+    // New options while a render is in flight: the renderers are dropped without waiting for it (the window would
+    // freeze), and destroyed on their thread once it ends.
+    scheduler.invalidate();
+    EXPECT_FALSE(scheduler.update(s.request(), renderer, at(2.0, false, false)));
+    gated->waitUntilStarted(3);
+    std::atomic<bool> destroyed{false};
+    gated->onDestroy = [&] { destroyed = true; };
+    scheduler.forgetRenderers();  // (a hang here: it waited for the gated render)
+    EXPECT_EQ(scheduler.made("gated"), nullptr);
+    EXPECT_FALSE(destroyed) << "destroyed while its render was in flight";
+    gated->allowOne();
+    scheduler.waitForRender();
+    scheduler.onRenderThread([] {});
+    EXPECT_TRUE(destroyed);
 }
 
 // Renders a flat image after sleeping: a renderer whose frame time the scheduler measures as at least `sleepMs`.

@@ -125,7 +125,10 @@ const Renderer* RenderScheduler::made(const std::string& name) const {
 }
 
 void RenderScheduler::forgetRenderers() {
-    onRenderThread([&] { renderers_.clear(); });  // after the render in flight, which uses one
+    // Destroyed on their thread after the render in flight (which uses one), without waiting for it.
+    auto old = std::make_shared<decltype(renderers_)>(std::move(renderers_));
+    renderers_.clear();
+    thread_.post([old] { old->clear(); });
     failures_.clear();
     previewMs_.clear();
 }
