@@ -19,6 +19,10 @@ gtest_discover_tests(io_test PROPERTIES LABELS cpu)
 add_executable(core_test core_test.cpp)
 target_link_libraries(core_test PRIVATE volscope_core GTest::gtest_main)
 gtest_discover_tests(core_test PROPERTIES LABELS cpu)
+# The resampler of `convert --resample` and the scaling benchmark: analytic ramps, the box, copies, bad sizes.
+add_executable(resample_test resample_test.cpp)
+target_link_libraries(resample_test PRIVATE volscope_core GTest::gtest_main)
+gtest_discover_tests(resample_test PROPERTIES LABELS cpu)
 
 # Presets (volscope JSON, 3D Slicer presets.xml), sessions, images.
 add_executable(scene_io_test scene_io_test.cpp)

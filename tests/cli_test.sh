@@ -37,6 +37,23 @@ expect_ok convert ml.nrrd ml-raw.nrrd --raw-encoding
 "$volscope" info --json ml.nrrd | sed 's/"file":"[^"]*",//' >a.json
 "$volscope" info --json ml-raw.nrrd | sed 's/"file":"[^"]*",//' >b.json
 cmp -s a.json b.json && pass || fail "convert changed the volume: $(cat a.json) vs $(cat b.json)"
+# convert --resample: the same box at another sampling (spacing 24/12 = 2x), and bad sizes are usage errors.
+expect_ok convert ml.nrrd ml-12.nrrd --raw-encoding --resample 12x12x6
+"$volscope" info --json ml-12.nrrd >c.json
+python3 - a.json c.json <<'PY' && pass || fail "convert --resample: $(cat c.json) from $(cat a.json)"
+import json, sys
+a, c = (json.load(open(f)) for f in sys.argv[1:3])
+assert c["dims"] == [12, 12, 6], c["dims"]
+for axis, n in enumerate((12, 12, 6)):
+    s = a["spacing"][axis] * a["dims"][axis] / n
+    assert abs(c["spacing"][axis] - s) < 1e-9, (axis, c["spacing"], s)
+    # The box's lower corner (origin - spacing / 2 along an identity direction) stays.
+    assert abs((c["origin"][axis] - c["spacing"][axis] / 2) - (a["origin"][axis] - a["spacing"][axis] / 2)) < 1e-9
+assert a["range"][0] <= c["range"][0] <= c["range"][1] <= a["range"][1]  # trilinear: no new extremes
+PY
+for bad in 12x12 0x4x4 4x4x4x4 abc 4x-4x4 100000x4x4; do
+  expect_error 2 "--resample" bad.nrrd -- convert ml.nrrd bad.nrrd --resample "$bad"
+done
 
 # Every reader round-trips through convert: the same geometry, range and rendered image after NRRD and back.
 python3 - <<'PY'

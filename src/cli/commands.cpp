@@ -13,6 +13,7 @@
 #include "core/error.h"
 #include "core/generators.h"
 #include "core/orientation_marker.h"
+#include "core/resample.h"
 #include "io/atomic_write.h"
 #include "io/dicom.h"
 #include "io/image_io.h"
@@ -165,11 +166,34 @@ void runInfo(const InfoOptions& o) {
     for (const std::string& note : v.notes) std::cout << "note:        " << note << "\n";
 }
 
+glm::ivec3 parseVolumeSize(const std::string& text, const std::string& option) {
+    const std::string problem = option + " must be NXxNYxNZ, three whole numbers 1.." + std::to_string(kMaxDimension) +
+                                " (e.g. 512x512x216), got '" + text + "'";
+    glm::ivec3 dims{0};
+    std::size_t at = 0;
+    for (int a = 0; a < 3; ++a) {
+        std::size_t end = at;
+        while (end < text.size() && text[end] >= '0' && text[end] <= '9') ++end;
+        if (end == at || end - at > 6) throw UsageError(problem);
+        dims[a] = std::stoi(text.substr(at, end - at));
+        if (dims[a] < 1 || dims[a] > kMaxDimension) throw UsageError(problem);
+        if (a < 2 && (end >= text.size() || text[end] != 'x')) throw UsageError(problem);
+        at = end + 1;
+    }
+    if (at != text.size() + 1) throw UsageError(problem);
+    if (std::int64_t{dims.x} * dims.y * dims.z > kMaxVoxelCount)
+        throw UsageError(option + " " + text + " is over the " + std::to_string(kMaxVoxelCount) +
+                         " voxels volscope accepts");
+    return dims;
+}
+
 void runConvert(const ConvertOptions& o) {
-    const Volume v = readVolume(o.input.path, o.input.read);
+    const std::optional<glm::ivec3> size =
+        o.resample.empty() ? std::nullopt : std::optional(parseVolumeSize(o.resample, "--resample"));
     const std::string ext = o.output.extension().string();
     if (ext != ".nrrd") throw UsageError(o.output.string() + ": volscope writes NRRD only (use a .nrrd name)");
-    writeNrrd(v, o.output, !o.rawEncoding);
+    const Volume v = readVolume(o.input.path, o.input.read);
+    writeNrrd(size ? resampleTrilinear(v, *size) : v, o.output, !o.rawEncoding);
 }
 
 void runGenerate(const GenerateOptions& o) {

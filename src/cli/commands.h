@@ -35,7 +35,12 @@ struct ConvertOptions {
     VolumeInput input;
     std::filesystem::path output;
     bool rawEncoding = false;  // write raw instead of gzip
+    std::string resample;      // "NXxNYxNZ": resample trilinearly over the same box first (core/resample.h)
 };
+
+// "NXxNYxNZ" (e.g. 512x512x216) as voxel counts; UsageError naming `option` unless three whole numbers 1..kMaxDimension
+// whose product is at most kMaxVoxelCount.
+glm::ivec3 parseVolumeSize(const std::string& text, const std::string& option);
 
 struct GenerateOptions {
     std::string kind;  // marschner-lobb, shepp-logan, box, ball

@@ -137,6 +137,8 @@ int main(int argc, char** argv) {
     convertCmd->add_option("IN", convert.input.path, "Volume file")->required();
     convertCmd->add_option("OUT", convert.output, "Output .nrrd")->required();
     convertCmd->add_flag("--raw-encoding", convert.rawEncoding, "Write raw data instead of gzip");
+    convertCmd->add_option("--resample", convert.resample, "Resample trilinearly to NXxNYxNZ voxels over the same box "
+                                                           "(spacing scaled, orientation kept)")->type_name("NXxNYxNZ");
     inputOptions.add(*convertCmd);
 
     cli::GenerateOptions generate;
