@@ -6,6 +6,9 @@
 
 --mapper fixedpoint renders with vtkFixedPointVolumeRayCastMapper (VTK's multi-threaded CPU ray caster) instead;
 --json writes the timings for `volscope bench`, which measures the PNG against its reference itself.
+`volscope bench --scaling` reads the volume from its raw NRRD instead (--volume FILE --header-bytes N), has no
+reference image, and with --latency also times the read, the first frame, a TF edit (--tf-shift: every colour and
+opacity point moved by that many HU) and a camera move (--azimuth degrees).
 
 Renders the CT with the same transfer function (colour, scalar opacity, gradient opacity), the same scalar-opacity
 unit distance, sample distance, shading coefficients, headlight, orthographic camera and image size; times FRAMES
@@ -18,6 +21,7 @@ import argparse
 import array
 import json
 import math
+import os
 import time
 
 import vtk
@@ -32,6 +36,25 @@ def read_scene(path):
     return scene
 
 
+def compare(grab, path, width, height):
+    """RMSE and largest difference of the grabbed image against the float32 RGB reference (row 0 at the top)."""
+    pixels = grab.GetOutput().GetPointData().GetScalars()
+    reference = array.array("f")
+    with open(path, "rb") as f:
+        reference.frombytes(f.read())
+    squared, worst = 0.0, 0.0
+    for y in range(height):
+        row = height - 1 - y  # VTK's row 0 is the bottom
+        for x in range(width):
+            p = row * width + x
+            r = (y * width + x) * 3
+            for ch in range(3):
+                d = pixels.GetValue(p * 3 + ch) / 255.0 - reference[r + ch]
+                squared += d * d
+                worst = max(worst, abs(d))
+    return math.sqrt(squared / (width * height * 3)), worst
+
+
 def main():
     parser = argparse.ArgumentParser(description="VTK 9.1 on the scene volscope exported")
     parser.add_argument("directory")
@@ -39,6 +62,11 @@ def main():
     parser.add_argument("png", nargs="?")
     parser.add_argument("--mapper", choices=["gpu", "fixedpoint"], default="gpu")
     parser.add_argument("--json")
+    parser.add_argument("--volume", help="read the int16 voxels from this file instead of DIR/volume.raw")
+    parser.add_argument("--header-bytes", type=int, default=0, help="bytes before the voxels in --volume")
+    parser.add_argument("--latency", action="store_true", help="also time read, first frame, TF edit, camera move")
+    parser.add_argument("--tf-shift", type=float, default=20.0)
+    parser.add_argument("--azimuth", type=float, default=5.0)
     args = parser.parse_args()
     directory = args.directory
     frames = args.frames
@@ -48,7 +76,8 @@ def main():
     direction = s["direction"]  # columns: world directions of the i, j, k axes
 
     reader = vtk.vtkImageReader2()
-    reader.SetFileName(directory + "/volume.raw")
+    reader.SetFileName(args.volume or directory + "/volume.raw")
+    reader.SetHeaderSize(args.header_bytes)
     reader.SetDataScalarTypeToShort()
     reader.SetDataByteOrderToLittleEndian()
     reader.SetFileDimensionality(3)
@@ -56,7 +85,9 @@ def main():
     reader.SetDataExtent(0, dims[0] - 1, 0, dims[1] - 1, 0, dims[2] - 1)
     reader.SetDataSpacing(*s["spacing"])
     reader.SetDataOrigin(0, 0, 0)  # origin and direction go into the volume's matrix below
+    start = time.perf_counter()
     reader.Update()
+    read_ms = (time.perf_counter() - start) * 1000.0
     # A reflection in the prop's matrix renders mirrored in VTK 9.1's GPU mapper, so axes whose direction is -e_a
     # (DICOM's LPS stacks often have one) are flipped in the data instead: index j' = n - 1 - j, origin moved to
     # the far end, direction +e_a.
@@ -154,7 +185,9 @@ def main():
         grab.Modified()
         grab.Update()  # reads the pixels back: the frame is finished
 
+    start = time.perf_counter()
     frame()  # warm-up: upload, shader compilation
+    first_ms = (time.perf_counter() - start) * 1000.0
     times = []
     for _ in range(frames):
         start = time.perf_counter()
@@ -163,26 +196,31 @@ def main():
     times.sort()
     median = times[len(times) // 2]
 
+    latency = {}
+    if args.latency:
+        c, o = s["color"], s["opacity"]
+        color.RemoveAllPoints()
+        for i in range(0, len(c), 4):
+            color.AddRGBPoint(c[i] + args.tf_shift, c[i + 1], c[i + 2], c[i + 3])
+        opacity.RemoveAllPoints()
+        for i in range(0, len(o), 2):
+            opacity.AddPoint(o[i] + args.tf_shift, o[i + 1])
+        start = time.perf_counter()
+        frame()
+        latency["tf_edit_ms"] = (time.perf_counter() - start) * 1000.0
+        camera.Azimuth(args.azimuth)
+        start = time.perf_counter()
+        frame()
+        latency["camera_move_ms"] = (time.perf_counter() - start) * 1000.0
+
     if args.png:  # a PNG of the peer's image, for looking at
         writer = vtk.vtkPNGWriter()
         writer.SetFileName(args.png)
         writer.SetInputConnection(grab.GetOutputPort())
         writer.Write()
-    pixels = grab.GetOutput().GetPointData().GetScalars()
-    reference = array.array("f")
-    with open(directory + "/reference.raw", "rb") as f:
-        reference.frombytes(f.read())
-    squared, worst = 0.0, 0.0
-    for y in range(height):
-        row = height - 1 - y  # VTK's row 0 is the bottom
-        for x in range(width):
-            p = row * width + x
-            r = (y * width + x) * 3
-            for ch in range(3):
-                d = pixels.GetValue(p * 3 + ch) / 255.0 - reference[r + ch]
-                squared += d * d
-                worst = max(worst, abs(d))
-    rmse = math.sqrt(squared / (width * height * 3))
+    rmse, worst = -1.0, -1.0
+    if os.path.exists(directory + "/reference.raw"):
+        rmse, worst = compare(grab, directory + "/reference.raw", width, height)
     print("vtk peer: %s, %s %dx%d, step %.4g mm, shading on" %
           (vtk.vtkVersion.GetVTKVersion(), mapper.GetClassName(), width, height, s["stepMm"][0]))
     renderer_line = [l for l in window.ReportCapabilities().splitlines() if "renderer string" in l.lower()][:1]
@@ -195,7 +233,9 @@ def main():
         with open(args.json, "w") as f:
             json.dump({"vtk": vtk.vtkVersion.GetVTKVersion(), "mapper": mapper.GetClassName(),
                        "gl_renderer": gl_renderer, "frames": frames, "min_ms": times[0], "median_ms": median,
-                       "frame_ms": times, "rmse": rmse, "max_abs": worst}, f)
+                       "frame_ms": times, "rmse": rmse, "max_abs": worst, "read_ms": read_ms,
+                       "first_frame_ms": first_ms, "steady_ms": median, "steady_frames": frames,
+                       "preprocess_ms": max(first_ms - median, 0.0), **latency}, f)
 
 
 if __name__ == "__main__":

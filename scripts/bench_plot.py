@@ -3,6 +3,11 @@
 renderer's Pareto front (the variants no other variant of it beats in both time and error) as a line, peers as stars.
 
     /usr/bin/python3 scripts/bench_plot.py OUT/results.csv OUT/plot.png [--view az45]
+    /usr/bin/python3 scripts/bench_plot.py --scaling OUT/scaling.csv OUT/scaling.png
+
+--scaling: `volscope bench --scaling`'s costs on log-log axes, one panel per cost against the voxels (and the frame
+costs against the pixels), one line per renderer labelled with its fitted exponent p (cost ~ n^p, least squares on
+the logarithms, as the Markdown table gives it).
 
 Needs Debian's python3-matplotlib. Only the rows of one view are drawn (default: the view the knob sweeps ran on,
 else every row); an RMSE of 0 (an image identical to the reference) is drawn at the axis floor.
@@ -28,12 +33,71 @@ def pareto(points):
     return front
 
 
+def fitted_exponent(points):
+    """Least-squares slope of log(y) against log(x); None with fewer than two positive points."""
+    logs = [(math.log(x), math.log(y)) for x, y in points if x > 0 and y > 0]
+    if len(logs) < 2:
+        return None
+    mx = sum(x for x, _ in logs) / len(logs)
+    my = sum(y for _, y in logs) / len(logs)
+    sxx = sum((x - mx) ** 2 for x, _ in logs)
+    return sum((x - mx) * (y - my) for x, y in logs) / sxx if sxx > 0 else None
+
+
+SCALING_COSTS = [("read_ms", "read (ms)"), ("preprocess_ms", "preprocessing (ms)"),
+                 ("first_frame_ms", "first frame (ms)"), ("steady_ms", "steady frame (ms)"),
+                 ("tf_edit_ms", "TF edit +20 HU (ms)"), ("camera_move_ms", "camera move +5 deg (ms)"),
+                 ("peak_rss_mib", "peak RSS (MiB)")]
+
+
+def scaling_plot(csv_path, png):
+    with open(csv_path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    if not rows:
+        raise SystemExit("bench_plot.py: %s has no measured cells" % csv_path)
+    renderers = list(dict.fromkeys(r["renderer"] for r in rows))
+    colours = {name: plt.cm.tab10(i % 10) for i, name in enumerate(renderers)}
+    panels = [("voxels", c, t) for c, t in SCALING_COSTS] + [("pixels", "steady_ms", "steady frame (ms)"),
+                                                              ("pixels", "first_frame_ms", "first frame (ms)")]
+    panels = [p for p in panels if any(r["sweep"] == p[0] for r in rows)]
+    columns = 3
+    lines = math.ceil(len(panels) / columns)
+    fig, axes = plt.subplots(lines, columns, figsize=(5.2 * columns, 4.0 * lines), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax, (sweep, column, title) in zip(axes.flat, panels):
+        for name in renderers:
+            mine = [r for r in rows if r["sweep"] == sweep and r["renderer"] == name and float(r[column]) > 0]
+            points = sorted((float(r[sweep]), float(r[column])) for r in mine)
+            if not points:
+                continue
+            p = fitted_exponent(points)
+            label = name if p is None else "%s  p=%.2f" % (name, p)
+            ax.plot([x for x, _ in points], [y for _, y in points], marker="*" if name.startswith("vtk") else "o",
+                    color=colours[name], label=label, markersize=5, linewidth=1.2)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(title + (" vs voxels" if sweep == "voxels" else " vs pixels (fixed volume)"), fontsize=9)
+        ax.set_xlabel(sweep)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.suptitle("volscope bench --scaling: cost ~ n^p (p fitted per renderer)", fontsize=10)
+    fig.tight_layout()
+    part = png + ".part.png"
+    fig.savefig(part, dpi=100)
+    os.replace(part, png)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("csv")
     parser.add_argument("png")
     parser.add_argument("--view", default="az45")
+    parser.add_argument("--scaling", action="store_true", help="the scaling benchmark's scaling.csv")
     args = parser.parse_args()
+    if args.scaling:
+        scaling_plot(args.csv, args.png)
+        return
     with open(args.csv, newline="") as f:
         rows = [r for r in csv.DictReader(f)]
     if any(r["view"] == args.view for r in rows):

@@ -130,6 +130,71 @@ sys.exit(1 if errors else 0)
 PY
 fi
 
+# The scaling benchmark at two tiny sizes (and one image size more, the other taken from the volume sweep): the CSV
+# has one row per renderer and cell, every measured value is finite and positive, a skipped cell says why, the
+# Markdown has the exponent tables, and a rerun reuses the cached volumes.
+"$volscope" generate ball scaling-source.nrrd --size 16 >/dev/null 2>&1 || fail "generate ball failed"
+scaling=(bench --scaling --ct scaling-source.nrrd --sizes 12x12x8,20x20x10 --size 32 --pixel-volume 12x12x8
+         --no-peers --no-plot --budget 60 --cache scaling_cache --output scaling_out)
+if ! "$volscope" "${scaling[@]}" --pixel-sizes 24,32 >stdout 2>stderr; then
+  fail "volscope ${scaling[*]} failed: $(cat stderr)"
+else
+  /usr/bin/python3 - scaling_out <<'PY' || fail "scaling.csv is not what it should be (above)"
+import csv, math, sys
+out = sys.argv[1]
+errors = []
+with open(out + "/scaling.csv", newline="") as f:
+    rows = list(csv.DictReader(f))
+costs = ["read_ms", "preprocess_ms", "first_frame_ms", "steady_ms", "tf_edit_ms", "camera_move_ms", "peak_rss_mib"]
+need = ["sweep", "renderer", "volume", "voxels", "width", "height", "pixels", "status", "steady_frames", "note"] + costs
+if not rows or [c for c in need if c not in rows[0]]:
+    errors.append("scaling.csv lacks columns: %s" % [c for c in need if not rows or c not in rows[0]])
+renderers = ["raymarch", "slice", "shearwarp", "splat", "fourier", "reference"]
+cells = {(r["sweep"], r["renderer"], r["volume"], r["width"]) for r in rows}
+wanted = {("voxels", n, v, "32") for n in renderers for v in ("12x12x8", "20x20x10")} | \
+         {("pixels", n, "12x12x8", w) for n in renderers for w in ("24", "32")}
+if cells != wanted or len(rows) != len(wanted):
+    errors.append("cells %s, wanted %s" % (sorted(cells), sorted(wanted)))
+for r in rows:
+    if r["status"] == "ok":
+        for c in costs:
+            if not (math.isfinite(float(r[c])) and float(r[c]) > 0):
+                errors.append("%s: %s is %s" % (r["renderer"], c, r[c]))
+        if int(r["steady_frames"]) < 1:
+            errors.append("no steady frame: %s" % r)
+    elif r["status"] != "skipped" or not r["note"]:
+        errors.append("a cell neither measured nor skipped with a reason: %s" % r)
+    # The CPU renderers run anywhere; the GL ones may be skipped where no context can be made.
+    if r["renderer"] in ("shearwarp", "splat", "reference") and r["status"] != "ok":
+        errors.append("a CPU renderer's cell was skipped: %s" % r)
+    if int(r["voxels"]) != math.prod(int(d) for d in r["volume"].split("x")):
+        errors.append("voxels do not match the volume: %s" % r)
+# The image sweep's 32 px cell is the volume sweep's: the same figures.
+for n in renderers:
+    a = [r for r in rows if r["renderer"] == n and r["volume"] == "12x12x8" and r["width"] == "32"]
+    if len(a) == 2 and [a[0][c] for c in costs] != [a[1][c] for c in costs]:
+        errors.append("the shared cell differs between the sweeps: %s" % a)
+md = open(out + "/scaling.md").read()
+for text in ("Fitted exponent p of cost ~ voxels^p", "Fitted exponent p of cost ~ pixels^p", "| shearwarp |"):
+    if text not in md:
+        errors.append("scaling.md lacks '%s'" % text)
+print("\n".join(errors))
+sys.exit(1 if errors else 0)
+PY
+  grep -q "^volscope bench --scaling: \[24/24\]" stderr || fail "no progress line for the last cell: $(tail -3 stderr)"
+  before=$(stat -c %Y scaling_cache/*.nrrd)
+  "$volscope" "${scaling[@]}" --renderers shearwarp --pixel-sizes none >stdout2 2>stderr2 || fail "rerun failed: $(cat stderr2)"
+  [ "$(stat -c %Y scaling_cache/*.nrrd)" = "$before" ] || fail "the rerun resampled the volumes again"
+  grep -q "making" stderr2 && fail "the rerun made a volume: $(cat stderr2)"
+fi
+for bad in "--sizes 12x12" "--sizes 1x4x4" "--budget 0" "--renderers nope" "--pixel-sizes 8" "--gl vulkan"; do
+  # shellcheck disable=SC2086
+  "$volscope" bench --scaling --ct scaling-source.nrrd --cache scaling_cache --output bad_scaling $bad >stdout 2>stderr
+  rc=$?
+  [ $rc -eq 2 ] && [ "$(wc -l <stderr)" -eq 1 ] || fail "bench --scaling $bad: exit $rc, $(wc -l <stderr) lines: $(cat stderr)"
+done
+[ ! -e bad_scaling/scaling.csv ] || fail "a refused --scaling run left bad_scaling/scaling.csv"
+
 # Bad options: exit 2 with one line.
 # (CLI11's own parse errors add a "Run with --help" line, so only volscope's checks are held to one line.)
 expect_usage() {

@@ -192,6 +192,11 @@ Image referenceImage(const BenchScene& scene, const BenchView& view, const Bench
                      CompositeMode mode = CompositeMode::Composite);
 std::filesystem::path defaultCtPath();
 
+// bench/vtk_peer.py's scene.txt for `scene` on a volume of `geometry` (the TF, material and unit distance from the
+// scene, the geometry given: the scaling benchmark's stand-in scenes) seen by `camera` at size x size pixels.
+void writeVtkScene(const Scene& scene, const VolumeGeometry& geometry, const Camera& camera, int size,
+                   const std::filesystem::path& file);
+
 // Peers: each appends its measurements (and messages when it cannot run). VolPack renders in this process: its
 // runner returns one more frame of the peer (empty when it did not run), for the paired rounds.
 void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include "bench/bench.h"
+#include "bench/bench_scaling.h"
 #include "core/error.h"
 
 using namespace volscope;
@@ -61,6 +62,9 @@ void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
                                              "skipped with a message where missing");
     cmd->add_flag("--plot,!--no-plot", o.config.plot, "Make plot.png with scripts/bench_plot.py (default on)");
     cmd->add_option("--gl", o.gl, "OpenGL context for the GL renderers: auto, egl or osmesa")->capture_default_str();
+    bool scaling = false;  // handled before parsing (main): listed for --help
+    cmd->add_flag("--scaling", scaling, "The scaling benchmark instead: costs against volume and image size "
+                                        "(`volscope bench --scaling --help`)");
 }
 
 int runBenchCommand(BenchOptions& o, int argc, char** argv) {
@@ -87,6 +91,7 @@ int runBenchCommand(BenchOptions& o, int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    if (bench::isScalingCommand(argc, argv)) return bench::scalingMain(argc, argv);
     CLI::App app{"volscope bench: every renderer's median frame time against its error (RMSE, PSNR, SSIM) vs the "
                  "reference, knob sweeps, skips, TF-edit and camera-move latency, peers; CSV, JSON, Markdown and a plot"};
     app.name("volscope bench");

@@ -48,9 +48,15 @@ void exportForVtk(const Scene& scene, const Camera& camera, const Image& referen
     std::ofstream(dir / "reference.raw", std::ios::binary)
         .write(reinterpret_cast<const char*>(rgb.data()), std::streamsize(rgb.size() * sizeof(float)));
 
-    std::ofstream txt(dir / "scene.txt");
+    writeVtkScene(scene, volume.geometry(), camera, size, dir / "scene.txt");
+}
+
+}  // namespace
+
+void writeVtkScene(const Scene& scene, const VolumeGeometry& g, const Camera& camera, int size,
+                   const std::filesystem::path& file) {
+    std::ofstream txt(file);
     txt.precision(17);
-    const VolumeGeometry& g = volume.geometry();
     const glm::dmat4 worldFromView = camera.worldFromView();
     const glm::dvec3 eye(worldFromView[3]), up(worldFromView[1]);
     auto line = [&](const char* key, std::initializer_list<double> values) {
@@ -64,7 +70,7 @@ void exportForVtk(const Scene& scene, const Camera& camera, const Image& referen
     txt << "direction";
     for (int c = 0; c < 3; ++c) txt << " " << g.direction[c].x << " " << g.direction[c].y << " " << g.direction[c].z;
     txt << "\n";
-    line("mapping", {volume.valueMapping().slope, volume.valueMapping().intercept});
+    line("mapping", {scene.volume().valueMapping().slope, scene.volume().valueMapping().intercept});
     line("size", {double(size), double(size)});
     line("eye", {eye.x, eye.y, eye.z});
     line("target", {camera.target.x, camera.target.y, camera.target.z});
@@ -83,6 +89,8 @@ void exportForVtk(const Scene& scene, const Camera& camera, const Image& referen
     for (const ScalarPoint& p : tf.gradientOpacityPoints) txt << " " << p.x << " " << p.y;
     txt << "\n";
 }
+
+namespace {
 
 Measurement peerRow(const BenchScene& scene, const BenchView& view, const std::string& name,
                     const std::string& settings, const Image& image, const Image& reference) {
