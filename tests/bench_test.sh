@@ -169,10 +169,10 @@ for r in rows:
         errors.append("a CPU renderer's cell was skipped: %s" % r)
     if int(r["voxels"]) != math.prod(int(d) for d in r["volume"].split("x")):
         errors.append("voxels do not match the volume: %s" % r)
-# The image sweep's 32 px cell is the volume sweep's: the same figures.
+# The image sweep's 32 px cell is the volume sweep's, when measured there: the same figures.
 for n in renderers:
     a = [r for r in rows if r["renderer"] == n and r["volume"] == "12x12x8" and r["width"] == "32"]
-    if len(a) == 2 and [a[0][c] for c in costs] != [a[1][c] for c in costs]:
+    if len(a) == 2 and a[0]["status"] == "ok" and [a[0][c] for c in costs] != [a[1][c] for c in costs]:
         errors.append("the shared cell differs between the sweeps: %s" % a)
 md = open(out + "/scaling.md").read()
 for text in ("Fitted exponent p of cost ~ voxels^p", "Fitted exponent p of cost ~ pixels^p", "| shearwarp |"):

@@ -102,9 +102,13 @@ void runCell(const CellArgs& a, gl::GlBackend backend) {
     // What a renderer does once per volume (GL: the texture upload; shear-warp: classification and encoding;
     // splatting: its voxel list; Fourier: the 3D spectrum), after the scene's TF table.
     j["preprocess_ms"] = sceneMs + stageSum(cold, {"upload", "classify", "list", "spectrum"});
-    nlohmann::json stages = nlohmann::json::object();
-    for (const auto& [name, ms] : cold.stageMilliseconds) stages[name] = ms;
-    j["first_frame_stages"] = stages;
+    // Each timed frame's stages and figures, in the cell's JSON, to say why a latency is what it is.
+    auto describe = [](const RenderStats& stats) {
+        nlohmann::json d = {{"stages_ms", nlohmann::json::object()}, {"extra", stats.extra}};
+        for (const auto& [name, ms] : stats.stageMilliseconds) d["stages_ms"][name] = ms;
+        return d;
+    };
+    j["first_frame"] = describe(cold);
 
     std::vector<double> steady;
     const auto steadyStart = Clock::now();
@@ -126,12 +130,14 @@ void runCell(const CellArgs& a, gl::GlBackend backend) {
     scene.setTransferFunction(tf);
     renderer->renderInto(scene, camera, settings, edited, image);
     j["tf_edit_ms"] = msSince(start);
+    j["tf_edit"] = describe(edited);
 
     camera.azimuthDegrees += kCameraMoveDegrees;
     RenderStats moved;
     start = Clock::now();
     renderer->renderInto(scene, camera, settings, moved, image);
     j["camera_move_ms"] = msSince(start);
+    j["camera_move"] = describe(moved);
     j["renderer"] = renderer->describe();
     std::ofstream(a.result) << j.dump() << "\n";
 }
@@ -523,10 +529,11 @@ std::string runScaling(const ScalingConfig& config) {
         const std::filesystem::path result = c.output / "cells" / (id + ".json"), log = c.output / "cells" / (id + ".log");
         std::filesystem::remove(result);
 
-        // The same cell measured in the other sweep (the image sweep's volume at the volume sweep's image size).
+        // The same cell measured in the other sweep (the image sweep's volume at the volume sweep's image size); one
+        // skipped there is tried again here, where the smaller cells it is predicted from are others.
         const CellRow* same = nullptr;
         for (const CellRow& r : rows)
-            if (r.cell.renderer == cell.renderer && r.cell.dims == cell.dims && r.cell.width == cell.width &&
+            if (r.ok && r.cell.renderer == cell.renderer && r.cell.dims == cell.dims && r.cell.width == cell.width &&
                 r.cell.height == cell.height)
                 same = &r;
         // The last two smaller cells of this renderer in this sweep, to predict this one from: its wall time times
