@@ -62,9 +62,9 @@ void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
                                              "skipped with a message where missing");
     cmd->add_flag("--plot,!--no-plot", o.config.plot, "Make plot.png with scripts/bench_plot.py (default on)");
     cmd->add_option("--gl", o.gl, "OpenGL context for the GL renderers: auto, egl or osmesa")->capture_default_str();
-    bool scaling = false;  // handled before parsing (main): listed for --help
-    cmd->add_flag("--scaling", scaling, "The scaling benchmark instead: costs against volume and image size "
-                                        "(`volscope bench --scaling --help`)");
+    // Handled before parsing (main); listed here for --help.
+    cmd->add_flag_callback("--scaling", [] {}, "The scaling benchmark instead: costs against volume and image size "
+                                               "(`volscope bench --scaling --help`)");
 }
 
 int runBenchCommand(BenchOptions& o, int argc, char** argv) {
