@@ -45,6 +45,7 @@ find_package(pugixml CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(LibArchive REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)   # oneTBB (Debian libtbb-dev): the parallel loops of loading and statistics
 
 # The source tree, for the tests and the developer tools only (its CT head, the peers' scripts); the product finds
 # what it needs at run time.

@@ -17,6 +17,7 @@ packages=(
   python3-pydicom   # its data/test_files are real DICOM files dicom_test reads
   libimgui-dev      # the viewer's UI, with its GLFW and OpenGL 3 backends
   libfftw3-dev      # Fourier volume rendering
+  libtbb-dev        # oneTBB: parallel loops (loading, value range, histograms)
   clang libclang-rt-14-dev   # libFuzzer targets for the readers and the JSON formats
   python3-matplotlib         # volscope bench's plot of error against time
   python3-vtk9               # volscope bench --peers: VTK 9.1's GPU and fixed-point ray casters

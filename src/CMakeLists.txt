@@ -17,7 +17,7 @@ add_library(volscope_core STATIC
   core/volume.cpp
 )
 target_include_directories(volscope_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)
+target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads PRIVATE TBB::tbb)
 
 add_subdirectory(io)                 # volscope_io: readers, writers, presets, sessions, images
 add_subdirectory(render/reference)   # volscope_render_reference: the double-precision ground truth

@@ -1,5 +1,6 @@
 // The shared model: transfer functions and their table, opacity correction, sample placement, the camera,
 // image metrics, generators and volume statistics. Each test checks a number known independently of the code.
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -379,6 +380,70 @@ TEST(Volume, RejectsBadGeometry) {
     g.spacing = {1.0, 1.0, 1.0};
     EXPECT_TRUE(validateGeometry(g).empty());
     EXPECT_THROW(Volume(g, std::vector<std::uint8_t>(10)), Error);  // storage does not match the dimensions
+}
+
+// The range and the histograms are computed on all cores; they must equal the plain serial definition exactly, on a
+// volume large enough to be split into many tasks (80k voxels, odd sizes) and with values that fill every bin.
+TEST(Volume, RangeAndHistogramsOnAllCoresEqualTheirDefinition) {
+    VolumeGeometry g;
+    g.dims = {41, 29, 67};
+    g.spacing = {0.7, 1.1, 2.5};
+    std::vector<std::int16_t> voxels(std::size_t(g.voxelCount()));
+    std::uint32_t seed = 12345;
+    for (auto& v : voxels) {
+        seed = seed * 1664525u + 1013904223u;  // Numerical Recipes' LCG: deterministic, well spread
+        v = static_cast<std::int16_t>(int(seed >> 16) % 4096 - 1024);
+    }
+    voxels[777] = -1024;
+    voxels[4242] = 3071;
+    const Volume v(g, voxels, {0.5, -3.0});
+    EXPECT_EQ(v.range().min, 0.5 * -1024 - 3.0);
+    EXPECT_EQ(v.range().max, 0.5 * 3071 - 3.0);
+
+    auto bin = [](double x, double lo, double hi, int bins) {
+        if (!(hi > lo)) return 0;
+        const double b = (x - lo) / (hi - lo) * bins;
+        if (!(b > 0.0)) return 0;
+        return b >= bins - 1 ? bins - 1 : static_cast<int>(b);
+    };
+    double maxGradient = 0.0;
+    visitVoxelGrid(v, [&](const auto& grid) {
+        for (int k = 0; k < g.dims.z; ++k)
+            for (int j = 0; j < g.dims.y; ++j)
+                for (int i = 0; i < g.dims.x; ++i)
+                    maxGradient = std::max(maxGradient, glm::length(grid.gridGradient(i, j, k)));
+    });
+    std::vector<std::uint64_t> values(VolumeStats::kValueBins), joint(values.size() * VolumeStats::kGradientBins);
+    visitVoxelGrid(v, [&](const auto& grid) {
+        for (int k = 0; k < g.dims.z; ++k)
+            for (int j = 0; j < g.dims.y; ++j)
+                for (int i = 0; i < g.dims.x; ++i) {
+                    const int vb = bin(v.value(i, j, k), v.range().min, v.range().max, VolumeStats::kValueBins);
+                    const float m = static_cast<float>(glm::length(grid.gridGradient(i, j, k)));
+                    const int gb = bin(m, 0.0, maxGradient, VolumeStats::kGradientBins);
+                    ++values[std::size_t(vb)];
+                    ++joint[std::size_t(gb) * VolumeStats::kValueBins + std::size_t(vb)];
+                }
+    });
+    const VolumeStats& s = v.stats();
+    EXPECT_EQ(s.maxGradientMagnitude, maxGradient);
+    EXPECT_TRUE(s.valueHistogram == values);
+    EXPECT_TRUE(s.jointHistogram == joint);
+    EXPECT_GT(*std::min_element(values.begin(), values.end()), 0u);  // every value bin is used
+
+    // Float: non-finite voxels are left out of the range and counted, across tasks.
+    std::vector<float> f(200000, 1.0f);
+    f[3] = -7.0f;
+    f[150001] = 9.0f;
+    f[70000] = std::nanf("");
+    f[199999] = -INFINITY;
+    VoxelStorage storage = f;
+    EXPECT_EQ(countNonFinite(storage), 2u);
+    VolumeGeometry line;
+    line.dims = {500, 400, 1};
+    const Volume withNan(line, f);
+    EXPECT_EQ(withNan.range().min, -7.0);
+    EXPECT_EQ(withNan.range().max, 9.0);
 }
 
 TEST(Volume, NonFiniteVoxelsAreCountedAndReplaced) {

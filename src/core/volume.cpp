@@ -2,8 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <mutex>
+#include <type_traits>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include "core/error.h"
 #include "core/voxel_grid.h"
@@ -79,7 +86,7 @@ std::string validateGeometry(const VolumeGeometry& g) {
     }
     if (g.voxelCount() > kMaxVoxelCount)
         return "volume of " + std::to_string(g.dims.x) + "x" + std::to_string(g.dims.y) + "x" +
-               std::to_string(g.dims.z) + " voxels is larger than volscope's limit of 2048^3";
+               std::to_string(g.dims.z) + " voxels is larger than volscope's limit of 2^40 voxels";
     const glm::dmat3 gram = glm::transpose(g.direction) * g.direction;
     for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c)
@@ -89,17 +96,36 @@ std::string validateGeometry(const VolumeGeometry& g) {
 
 namespace {
 
+// Voxels per task of the parallel passes: large enough that scheduling costs nothing next to the loop.
+constexpr std::size_t kGrain = std::size_t{1} << 16;
+
 template <class T>
 ValueRange storedRange(const std::vector<T>& voxels) {
-    ValueRange r{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
-    for (T v : voxels) {
-        const double d = static_cast<double>(v);
-        if (!std::isfinite(d)) continue;
-        r.min = std::min(r.min, d);
-        r.max = std::max(r.max, d);
-    }
-    if (r.min > r.max) r = {0.0, 0.0};
-    return r;
+    struct MinMax {
+        T lo = std::numeric_limits<T>::max();
+        T hi = std::numeric_limits<T>::lowest();
+        bool any = false;
+    };
+    const MinMax m = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, voxels.size(), kGrain), MinMax{},
+        [&](const tbb::blocked_range<std::size_t>& r, MinMax m) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                const T v = voxels[i];
+                if constexpr (std::is_floating_point_v<T>)
+                    if (!std::isfinite(v)) continue;
+                m.lo = std::min(m.lo, v);
+                m.hi = std::max(m.hi, v);
+                m.any = true;
+            }
+            return m;
+        },
+        [](MinMax a, const MinMax& b) {
+            if (!b.any) return a;
+            if (!a.any) return b;
+            return MinMax{std::min(a.lo, b.lo), std::max(a.hi, b.hi), true};
+        });
+    if (!m.any) return {0.0, 0.0};
+    return {static_cast<double>(m.lo), static_cast<double>(m.hi)};
 }
 
 // Clamped in double before the conversion: a gradient magnitude beyond float's range is stored as inf, and a
@@ -144,50 +170,88 @@ const VolumeStats& Volume::stats() const {
         const ValueRange r = range_;
         const glm::ivec3 n = dims();
         visitVoxelGrid(*this, [&](const auto& grid) {
-            // First pass: the largest gradient magnitude sets the joint histogram's upper edge.
-            std::vector<float> magnitude(static_cast<std::size_t>(voxelCount()));
+            // Slices on all cores, twice: the largest gradient magnitude first (it sets the joint histogram's upper
+            // edge), then the histograms, recomputing each magnitude rather than keeping 4 bytes per voxel. Sums are
+            // per slice, added in slice order, so that nothing depends on the thread count.
+            auto magnitude = [&](int i, int j, int k) { return glm::length(grid.gridGradient(i, j, k)); };
+            std::vector<double> sliceSum(std::size_t(n.z)), sliceMax(std::size_t(n.z));
+            tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& slices) {
+                for (int k = slices.begin(); k != slices.end(); ++k) {
+                    double sum = 0.0, largest = 0.0;
+                    for (int j = 0; j < n.y; ++j)
+                        for (int i = 0; i < n.x; ++i) {
+                            largest = std::max(largest, magnitude(i, j, k));
+                            sum += grid.mapping.apply(grid.stored(i, j, k));
+                        }
+                    sliceSum[std::size_t(k)] = sum;
+                    sliceMax[std::size_t(k)] = largest;
+                }
+            });
             double sum = 0.0;
-            for (int k = 0; k < n.z; ++k)
-                for (int j = 0; j < n.y; ++j)
-                    for (int i = 0; i < n.x; ++i) {
-                        const double m = glm::length(grid.gridGradient(i, j, k));
-                        magnitude[index(i, j, k)] = static_cast<float>(m);
-                        s.maxGradientMagnitude = std::max(s.maxGradientMagnitude, m);
-                        sum += grid.mapping.apply(grid.stored(i, j, k));
-                    }
+            for (int k = 0; k < n.z; ++k) {
+                sum += sliceSum[std::size_t(k)];
+                s.maxGradientMagnitude = std::max(s.maxGradientMagnitude, sliceMax[std::size_t(k)]);
+            }
             s.meanValue = sum / static_cast<double>(voxelCount());
+
+            struct Counts {
+                std::vector<std::uint64_t> value = std::vector<std::uint64_t>(VolumeStats::kValueBins, 0);
+                std::vector<std::uint64_t> joint =
+                    std::vector<std::uint64_t>(std::size_t(VolumeStats::kValueBins) * VolumeStats::kGradientBins, 0);
+            };
+            tbb::enumerable_thread_specific<Counts> counts;
+            const double gMax = s.maxGradientMagnitude;
+            tbb::parallel_for(tbb::blocked_range<int>(0, n.z), [&](const tbb::blocked_range<int>& slices) {
+                Counts& c = counts.local();
+                for (int k = slices.begin(); k != slices.end(); ++k)
+                    for (int j = 0; j < n.y; ++j)
+                        for (int i = 0; i < n.x; ++i) {
+                            const double v = grid.mapping.apply(grid.stored(i, j, k));
+                            const int vb = binOf(v, r.min, r.max, VolumeStats::kValueBins);
+                            // Through float, as the magnitudes were once stored: the bins stay what they were.
+                            const float m = static_cast<float>(magnitude(i, j, k));
+                            const int gb = binOf(m, 0.0, gMax, VolumeStats::kGradientBins);
+                            ++c.value[std::size_t(vb)];
+                            ++c.joint[std::size_t(gb) * VolumeStats::kValueBins + std::size_t(vb)];
+                        }
+            });
             s.valueHistogram.assign(VolumeStats::kValueBins, 0);
             s.jointHistogram.assign(std::size_t(VolumeStats::kValueBins) * VolumeStats::kGradientBins, 0);
-            for (int k = 0; k < n.z; ++k)
-                for (int j = 0; j < n.y; ++j)
-                    for (int i = 0; i < n.x; ++i) {
-                        const double v = grid.mapping.apply(grid.stored(i, j, k));
-                        const int vb = binOf(v, r.min, r.max, VolumeStats::kValueBins);
-                        const int gb = binOf(magnitude[index(i, j, k)], 0.0, s.maxGradientMagnitude,
-                                             VolumeStats::kGradientBins);
-                        ++s.valueHistogram[vb];
-                        ++s.jointHistogram[std::size_t(gb) * VolumeStats::kValueBins + vb];
-                    }
+            for (const Counts& c : counts) {
+                for (std::size_t b = 0; b < c.value.size(); ++b) s.valueHistogram[b] += c.value[b];
+                for (std::size_t b = 0; b < c.joint.size(); ++b) s.jointHistogram[b] += c.joint[b];
+            }
         });
     });
     return stats_->stats;
 }
 
 std::size_t countNonFinite(const VoxelStorage& voxels) {
-    if (const auto* f = std::get_if<std::vector<float>>(&voxels))
-        return static_cast<std::size_t>(std::count_if(f->begin(), f->end(), [](float v) { return !std::isfinite(v); }));
-    return 0;
+    const auto* f = std::get_if<std::vector<float>>(&voxels);
+    if (!f) return 0;
+    return tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, f->size(), kGrain), std::size_t{0},
+        [&](const tbb::blocked_range<std::size_t>& r, std::size_t bad) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i) bad += !std::isfinite((*f)[i]);
+            return bad;
+        },
+        std::plus<>());
 }
 
 std::size_t replaceNonFinite(VoxelStorage& voxels, float value) {
-    std::size_t replaced = 0;
-    if (auto* f = std::get_if<std::vector<float>>(&voxels))
-        for (float& v : *f)
-            if (!std::isfinite(v)) {
-                v = value;
-                ++replaced;
-            }
-    return replaced;
+    auto* f = std::get_if<std::vector<float>>(&voxels);
+    if (!f) return 0;
+    return tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, f->size(), kGrain), std::size_t{0},
+        [&](const tbb::blocked_range<std::size_t>& r, std::size_t replaced) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i)
+                if (!std::isfinite((*f)[i])) {
+                    (*f)[i] = value;
+                    ++replaced;
+                }
+            return replaced;
+        },
+        std::plus<>());
 }
 
 }  // namespace volscope

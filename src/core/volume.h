@@ -34,9 +34,11 @@ using VoxelStorage =
 ScalarType scalarTypeOf(const VoxelStorage& voxels);
 std::size_t voxelCountOf(const VoxelStorage& voxels);
 
-// Largest volume volscope accepts: 2048^3 voxels (GL_MAX_3D_TEXTURE_SIZE on llvmpipe is 2048 per axis). A header
-// asking for more is treated as damaged rather than allocated.
-inline constexpr std::int64_t kMaxVoxelCount = std::int64_t{2048} * 2048 * 2048;
+// Largest voxel count a header may ask for: 2^40 (a 10240^3 micro-CT is 2^40.0; no workstation holds one in
+// memory). It only keeps byte counts (8 per stored float64 voxel) far from 64-bit overflow and tells an absurd
+// header from a large one; what a volume may really take is volumeMemoryLimit() (io/volume_reader.h), which the
+// readers check before allocating.
+inline constexpr std::int64_t kMaxVoxelCount = std::int64_t{1} << 40;
 inline constexpr int kMaxDimension = 65536;
 
 struct VolumeGeometry {
