@@ -45,6 +45,8 @@ find_package(pugixml CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(LibArchive REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)  # Debian libdeflate-dev: whole-buffer gzip inflate
 find_package(TBB CONFIG REQUIRED)   # oneTBB (Debian libtbb-dev): the parallel loops of loading and statistics
 
 # The source tree, for the tests and the developer tools only (its CT head, the peers' scripts); the product finds

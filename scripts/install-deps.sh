@@ -18,6 +18,7 @@ packages=(
   libimgui-dev      # the viewer's UI, with its GLFW and OpenGL 3 backends
   libfftw3-dev      # Fourier volume rendering
   libtbb-dev        # oneTBB: parallel loops (loading, value range, histograms)
+  libdeflate-dev    # gzip NRRD and .nii.gz inflated about twice as fast as by zlib
   clang libclang-rt-14-dev   # libFuzzer targets for the readers and the JSON formats
   python3-matplotlib         # volscope bench's plot of error against time
   python3-vtk9               # volscope bench --peers: VTK 9.1's GPU and fixed-point ray casters

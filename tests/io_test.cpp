@@ -6,8 +6,10 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -18,6 +20,7 @@
 
 #include "core/error.h"
 #include "io/nrrd_writer.h"
+#include "io/progress_bar.h"
 #include "io/volume_reader.h"
 #include "test_support.h"
 
@@ -109,6 +112,16 @@ void expectPattern(const Volume& volume, double scale = 1.0, double shift = 0.0,
 }
 
 const glm::ivec3 kDims{4, 3, 2};
+
+// Sets the readers' test hooks for one test and restores them after it.
+struct MemoryLimit {
+    explicit MemoryLimit(std::uint64_t bytes) { io::testing::setVolumeMemoryLimit(bytes); }
+    ~MemoryLimit() { io::testing::setVolumeMemoryLimit(std::nullopt); }
+};
+struct ReadTaskBytes {
+    explicit ReadTaskBytes(std::size_t bytes) { io::testing::setReadTaskBytes(bytes); }
+    ~ReadTaskBytes() { io::testing::setReadTaskBytes(0); }
+};
 
 // ---------------------------------------------------------------------------------------------------------------
 // NRRD writer round trips
@@ -576,6 +589,8 @@ TEST_F(IoTest, AbsurdDimensionsAreRefusedBeforeAllocating) {
 // are tests/fuzz/corpus/{nrrd,metaimage}/regression-*). The truncation is reported with the header's total, across
 // the reader's 16 MiB chunks.
 TEST_F(IoTest, CompressedDataClaimingGigabytesFailsAtItsEnd) {
+    // The claim is 4 GiB: within the memory limit of the machine is not what this test is about.
+    MemoryLimit limit(std::uint64_t{64} << 30);
     const std::string packed = compress(std::string(20u << 20, '\x07'), true);  // 20 MiB of data: two chunks
     writeFile(file("claims.nrrd"), nrrdHeader("type: float\ndimension: 3\nsizes: 1024 1024 1024\nendian: little\n"
                                               "encoding: gzip\n") +
@@ -687,6 +702,207 @@ TEST_F(IoTest, NotMyFormatVersusDamaged) {
     // A .inv3 that is not a gzipped tar.
     writeFile(file("x.inv3"), png);
     EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("x.inv3")); }), "x.inv3:");
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Fast loading: parallel reads in tasks, byte swapping in place, progress, the memory limit
+
+// Every kept type in both byte orders, through raw NRRD and headerless raw, with read tasks lowered to 100 bytes so
+// that a 37x23x11 volume is read in many tasks and several progress batches, whose edges fall mid-row: every voxel
+// must land where it belongs.
+TEST_F(IoTest, ParallelRawReadsKeepEveryVoxelInBothByteOrders) {
+    const ReadTaskBytes tasks(100);
+    const glm::ivec3 n{37, 23, 11};
+    struct Case {
+        ScalarType type;
+        const char* nrrdType;
+        std::function<std::string(bool)> data;
+        double scale, shift;
+    };
+    const std::vector<Case> cases = {
+        {ScalarType::UInt8, "uchar", [&](bool) { return bytesOf(patternVoxels<std::uint8_t>(n, 0.1, 100)); }, 0.1,
+         100},
+        {ScalarType::Int16, "short", [&](bool big) { return bytesOf(patternVoxels<std::int16_t>(n, 3.0), big); }, 3.0,
+         0},
+        {ScalarType::UInt16, "ushort",
+         [&](bool big) { return bytesOf(patternVoxels<std::uint16_t>(n, 20.0, 30000), big); }, 20.0, 30000},
+        {ScalarType::Float32, "float", [&](bool big) { return bytesOf(patternVoxels<float>(n, 0.25, 0.5), big); },
+         0.25, 0.5},
+    };
+    for (const Case& c : cases)
+        for (bool big : {false, true}) {
+            SCOPED_TRACE(std::string(c.nrrdType) + (big ? " big" : " little"));
+            const std::string data = c.data(big);
+            writeFile(file("v.nrrd"), nrrdHeader(std::string("type: ") + c.nrrdType +
+                                                 "\ndimension: 3\nsizes: 37 23 11\nendian: " +
+                                                 (big ? "big" : "little") + "\nencoding: raw\n") +
+                                          data);
+            std::vector<double> reported;
+            const Volume v = readVolume(file("v.nrrd"), {.progress = [&](double f) { reported.push_back(f); }});
+            EXPECT_EQ(v.scalarType(), c.type);
+            // uint8 voxels are rounded by the cast in patternVoxels: compare with what was written.
+            if (c.type == ScalarType::UInt8)
+                EXPECT_TRUE(std::get<std::vector<std::uint8_t>>(v.voxels()) == patternVoxels<std::uint8_t>(n, 0.1, 100));
+            else
+                expectPattern(v, c.scale, c.shift);
+            // Progress: more than one batch, never decreasing, ending at exactly 1.
+            ASSERT_GE(reported.size(), 3u);
+            EXPECT_TRUE(std::is_sorted(reported.begin(), reported.end()));
+            EXPECT_GT(reported.front(), 0.0);
+            EXPECT_EQ(reported.back(), 1.0);
+
+            writeFile(file("v.raw"), "HEAD" + data);
+            const RawLayout layout{n, c.type, {1, 1, 1}, big ? Endian::Big : Endian::Little, 4};
+            const Volume raw = readVolume(file("v.raw"), {.raw = layout});
+            EXPECT_TRUE(raw.voxels() == v.voxels());
+        }
+}
+
+TEST_F(IoTest, ProgressIsReportedForCompressedAndConvertedData) {
+    const ReadTaskBytes tasks(64);
+    for (bool gzip : {false, true}) {
+        SCOPED_TRACE(gzip ? "gzip float64" : "raw float64");
+        const std::string data = bytesOf(patternVoxels<double>(kDims, 0.5));
+        writeFile(file("d.nrrd"), nrrdHeader(std::string("type: double\ndimension: 3\nsizes: 4 3 2\nendian: little\n"
+                                                         "encoding: ") +
+                                             (gzip ? "gzip" : "raw") + "\n") +
+                                      (gzip ? compress(data, true) : data));
+        std::vector<double> reported;
+        const Volume v = readVolume(file("d.nrrd"), {.progress = [&](double f) { reported.push_back(f); }});
+        expectPattern(v, 0.5);
+        ASSERT_FALSE(reported.empty());
+        EXPECT_TRUE(std::is_sorted(reported.begin(), reported.end()));
+        EXPECT_EQ(reported.back(), 1.0);
+    }
+}
+
+// A callback that throws cancels the load: the exception comes out of readVolume() as it was thrown.
+TEST_F(IoTest, ProgressCallbackThatThrowsCancelsTheLoad) {
+    const ReadTaskBytes tasks(16);
+    writeFile(file("c.nrrd"), nrrdHeader("type: short\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: raw\n") +
+                                  bytesOf(patternVoxels<std::int16_t>(kDims)));
+    struct Cancelled {};
+    int calls = 0;
+    EXPECT_THROW(readVolume(file("c.nrrd"), {.progress = [&](double) {
+                                                 ++calls;
+                                                 throw Cancelled{};
+                                             }}),
+                 Cancelled);
+    EXPECT_EQ(calls, 1);
+}
+
+// The memory limit, lowered to 1000 bytes: a volume whose kept voxels need more is refused by every reader from its
+// header, before its data is read (the data here is missing or short: a reader that allocated and read first would
+// report a truncation instead).
+TEST_F(IoTest, VolumeLargerThanTheMemoryLimitIsRefusedBeforeReading) {
+    const MemoryLimit limit(1000);
+    // 480 int16 voxels (960 bytes) fit.
+    writeFile(file("fits.nrrd"), nrrdHeader("type: short\ndimension: 3\nsizes: 20 12 2\nendian: little\n"
+                                            "encoding: raw\n") +
+                                     std::string(960, '\0'));
+    EXPECT_EQ(readVolume(file("fits.nrrd")).voxelCount(), 480);
+
+    writeFile(file("big.nrrd"), nrrdHeader("type: short\ndimension: 3\nsizes: 40 30 2\nendian: little\n"
+                                           "encoding: raw\n") +
+                                    "ab");
+    const std::string m = thrown<DamagedFile>([&] { readVolume(file("big.nrrd")); });
+    EXPECT_CONTAINS(m, "big.nrrd: volume of 40x30x2 int16 voxels needs 4.7 KiB, more than volscope's limit of 1000 "
+                       "bytes (set for testing)");
+    try {
+        readVolume(file("big.nrrd"));
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::BadInput);
+    }
+    // The kept type counts: 600 int8 voxels are 600 bytes in the file but 1200 as the int16 volscope keeps.
+    writeFile(file("int8.nrrd"), nrrdHeader("type: signed char\ndimension: 3\nsizes: 30 20 1\nencoding: raw\n") +
+                                     std::string(600, '\0'));
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("int8.nrrd")); }),
+                    "int8.nrrd: volume of 30x20x1 int16 voxels needs 1.2 KiB");
+    // The other readers.
+    writeFile(file("big.mha"), "NDims = 3\nDimSize = 40 30 2\nElementType = MET_FLOAT\nElementDataFile = LOCAL\nab");
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("big.mha")); }),
+                    "big.mha: volume of 40x30x2 float32 voxels needs 9.4 KiB");
+    NiftiHeader h;
+    h.dims({40, 30, 2}, 512);
+    writeFile(file("big.nii"), h.bytes() + "ab");
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("big.nii")); }),
+                    "big.nii: volume of 40x30x2 uint16 voxels needs 4.7 KiB");
+    writeFile(file("big.raw"), std::string(4800, '\0'));
+    const RawLayout layout{{40, 30, 2}, ScalarType::Int16, {1, 1, 1}, Endian::Little, 0};
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("big.raw"), {.raw = layout}); }),
+                    "big.raw: volume of 40x30x2 int16 voxels needs 4.7 KiB");
+}
+
+TEST(VolumeMemoryLimit, IsAFractionOfThisMachinesMemory) {
+    const std::uint64_t limit = volumeMemoryLimit();
+    const std::uint64_t physical = std::uint64_t(sysconf(_SC_PHYS_PAGES)) * std::uint64_t(sysconf(_SC_PAGE_SIZE));
+    EXPECT_LE(limit, physical / 4 * 3);
+    EXPECT_GT(limit, std::uint64_t{64} << 20);  // any machine that runs the tests has more than 86 MiB
+    // The message of an absurd (but not beyond 2^40 voxels) size names the machine's memory.
+    VolumeGeometry g;
+    g.dims = {10000, 10000, 10000};
+    EXPECT_CONTAINS(validateMemory(g, ScalarType::Float32),
+                    "volume of 10000x10000x10000 float32 voxels needs 3.6 TiB, more than volscope's limit of ");
+    EXPECT_CONTAINS(validateMemory(g, ScalarType::Float32), "(3/4 of this machine's ");
+    g.dims = {512, 512, 100};
+    EXPECT_EQ(validateMemory(g, ScalarType::Int16), "");
+}
+
+// The terminal bar, written to a file that the test says is a terminal.
+std::string barOutput(const std::function<void(ProgressBar&)>& use, ProgressBar::Style style, int steps = 0) {
+    std::FILE* out = std::tmpfile();
+    style.out = out;
+    {
+        ProgressBar bar("reading x.nrrd", steps, style);
+        use(bar);
+    }
+    std::fflush(out);
+    std::rewind(out);
+    std::string text;
+    for (int c; (c = std::fgetc(out)) != EOF;) text.push_back(static_cast<char>(c));
+    std::fclose(out);
+    return text;
+}
+
+TEST(ProgressBar, DrawsOneLineOnATerminalAndErasesIt) {
+    const std::string erase = "\r\033[K";
+    const std::string drawn = barOutput([](ProgressBar& bar) { bar.set(0.5); }, {.delaySeconds = 0, .terminal = true});
+    EXPECT_EQ(drawn, erase + "reading x.nrrd [" + std::string(15, '#') + std::string(15, '.') + "]  50% " + erase);
+    // Redraws within 100 ms are skipped (the first is drawn, the second is not), and nothing ends a line.
+    const std::string twice = barOutput(
+        [](ProgressBar& bar) {
+            bar.set(0.1);
+            bar.set(0.2);
+        },
+        {.delaySeconds = 0, .terminal = true});
+    EXPECT_CONTAINS(twice, " 10% ");
+    EXPECT_EQ(twice.find(" 20% "), std::string::npos);
+    EXPECT_EQ(twice.find('\n'), std::string::npos);
+    // Not a terminal, or quicker than the delay: nothing at all.
+    EXPECT_EQ(barOutput([](ProgressBar& bar) { bar.set(0.5); }, {.delaySeconds = 0, .terminal = false}), "");
+    EXPECT_EQ(barOutput([](ProgressBar& bar) { bar.set(0.5); }, {.delaySeconds = 60, .terminal = true}), "");
+    // Steps counted on a terminal; a message goes on its own line above the bar.
+    const std::string steps = barOutput(
+        [](ProgressBar& bar) {
+            bar.step("one");
+            bar.message("hello");
+            bar.step("two");
+        },
+        {.delaySeconds = 0, .terminal = true}, 4);
+    EXPECT_CONTAINS(steps, "] 1/4 one" + erase + "reading x.nrrd: hello\n" + erase + "reading x.nrrd [");
+    EXPECT_CONTAINS(steps, "] 2/4 two" + erase);
+}
+
+TEST(ProgressBar, LogsTenthsWhereThereIsNoTerminal) {
+    const std::string log = barOutput(
+        [](ProgressBar& bar) {
+            for (int i = 1; i <= 20; ++i) bar.step("run " + std::to_string(i));
+        },
+        {.delaySeconds = 0, .logTenths = true, .terminal = false}, 20);
+    EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 10);
+    EXPECT_CONTAINS(log, "reading x.nrrd: 2/20 run 2\n");
+    EXPECT_CONTAINS(log, "reading x.nrrd: 20/20 run 20\n");
+    EXPECT_EQ(log.find('\r'), std::string::npos);
 }
 
 TEST_F(IoTest, ReadersAreListedInOrder) {

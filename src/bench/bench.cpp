@@ -14,6 +14,7 @@
 
 #include "bench/bench.h"
 #include "core/error.h"
+#include "io/progress_bar.h"
 
 namespace volscope::bench {
 
@@ -417,30 +418,6 @@ int framesFor(double warmMs, const BenchConfig& config) {
                       std::max(2, config.frames));
 }
 
-Progress::Progress(int total) : total_(std::max(total, 1)), tty_(isatty(STDERR_FILENO) != 0) {}
-
-Progress::~Progress() {
-    if (tty_) std::fprintf(stderr, "\r\033[K");
-}
-
-void Progress::step(const std::string& what) {
-    ++done_;
-    if (!tty_) {
-        if (10 * done_ / total_ != 10 * (done_ - 1) / total_)
-            std::fprintf(stderr, "volscope bench: %d/%d %s\n", done_, total_, what.c_str());
-        return;
-    }
-    constexpr int kWidth = 30;
-    const int filled = kWidth * std::min(done_, total_) / total_;
-    std::fprintf(stderr, "\r\033[K[%s%s] %d/%d %s", std::string(std::size_t(filled), '#').c_str(),
-                 std::string(std::size_t(kWidth - filled), '.').c_str(), done_, total_, what.substr(0, 60).c_str());
-    std::fflush(stderr);
-}
-
-void Progress::message(const std::string& line) {
-    std::fprintf(stderr, "%svolscope bench: %s\n", tty_ ? "\r\033[K" : "", line.c_str());
-}
-
 BenchResults runBench(const BenchConfig& config) {
     if (config.size < 16 || config.size > 4096) throw UsageError("--size must be 16..4096 pixels");
     if (config.frames < 1) throw UsageError("--frames must be at least 1");
@@ -484,7 +461,7 @@ BenchResults runBench(const BenchConfig& config) {
     BenchResults results;
     results.loadBefore = loadAverage();
     const auto start = std::chrono::steady_clock::now();
-    Progress progress(total);
+    ProgressBar progress("volscope bench", total, {.delaySeconds = 0.0, .logTenths = true});
     std::map<std::string, std::string> unavailable;  // renderer -> why it cannot run here
     for (const BenchScene& scene : scenes) {
         for (const BenchView& view : views) {

@@ -203,17 +203,4 @@ std::function<void()> runVolPackPeer(const BenchScene& scene, const BenchView& v
 void writeResults(const BenchResults& results, const BenchConfig& config);
 std::string summaryMarkdown(const BenchResults& results, const BenchConfig& config);
 
-// Progress on stderr: a bar redrawn in place on a terminal; elsewhere (a log, CI) a line each time another tenth of the steps is done.
-class Progress {
-public:
-    explicit Progress(int total);
-    ~Progress();
-    void step(const std::string& what);
-    void message(const std::string& line);  // a line that must not be overwritten by the bar
-
-private:
-    int total_, done_ = 0;
-    bool tty_;
-};
-
 }  // namespace volscope::bench

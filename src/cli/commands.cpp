@@ -17,6 +17,7 @@
 #include "io/dicom.h"
 #include "io/image_io.h"
 #include "io/nrrd_writer.h"
+#include "io/progress_bar.h"
 #include "io/preset_io.h"
 #include "io/session_io.h"
 #include "io/session_scene.h"
@@ -109,6 +110,12 @@ void applyRenderOptions(const RenderOptions& o, RenderConfig& config) {
     }
 }
 
+Volume readVolumeShowingProgress(const std::filesystem::path& path, ReadOptions options) {
+    ProgressBar bar("reading " + path.filename().string());
+    options.progress = bar.callback();
+    return readVolume(path, options);
+}
+
 void runInfo(const InfoOptions& o) {
     // A folder of DICOM files: its series first (the one read is the largest, or --series).
     std::vector<DicomSeriesInfo> series;
@@ -118,7 +125,7 @@ void runInfo(const InfoOptions& o) {
             std::cout << "series:      " << (s.uid.empty() ? "(no SeriesInstanceUID)" : s.uid) << "  "
                       << (s.modality.empty() ? "-" : s.modality) << "  " << s.sliceCount << " slices  " << s.columns
                       << " x " << s.rows << "  " << s.description << "\n";
-    const Volume v = readVolume(o.input.path, o.input.read);
+    const Volume v = readVolumeShowingProgress(o.input.path, o.input.read);
     const VolumeGeometry& g = v.geometry();
     const ValueRange r = v.range();
     if (o.json) {
@@ -166,7 +173,7 @@ void runInfo(const InfoOptions& o) {
 }
 
 void runConvert(const ConvertOptions& o) {
-    const Volume v = readVolume(o.input.path, o.input.read);
+    const Volume v = readVolumeShowingProgress(o.input.path, o.input.read);
     const std::string ext = o.output.extension().string();
     if (ext != ".nrrd") throw UsageError(o.output.string() + ": volscope writes NRRD only (use a .nrrd name)");
     writeNrrd(v, o.output, !o.rawEncoding);
@@ -206,7 +213,7 @@ PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
 
     if (!o.output.empty()) checkWritableDestination(o.output);
     const auto readStart = std::chrono::steady_clock::now();
-    auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
+    auto volume = std::make_shared<const Volume>(readVolumeShowingProgress(session.volumePath, o.input.read));
     const double readMs = elapsedMs(readStart);
     checkSampleCount(settings, volume->geometry());
 

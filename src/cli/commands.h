@@ -26,6 +26,9 @@ struct VolumeInput {
     ReadOptions read;
 };
 
+// readVolume() with a progress bar on the terminal (io/progress_bar.h) for a load that lasts over a second.
+Volume readVolumeShowingProgress(const std::filesystem::path& path, ReadOptions options);
+
 struct InfoOptions {
     VolumeInput input;
     bool json = false;

@@ -27,7 +27,7 @@ void runSlice(const SliceOptions& o) {
     if (o.window && !(*o.window > 0.0)) throw UsageError("--window must be > 0");
     checkWritableDestination(o.output);
 
-    const Volume volume = readVolume(o.input.path, o.input.read);
+    const Volume volume = readVolumeShowingProgress(o.input.path, o.input.read);
     // The window: --window/--level override the preset's; without either, the volume's whole range.
     WindowLevel wl = preset.value_or(WindowLevel{std::max(volume.range().width(), 1e-12),
                                                  0.5 * (volume.range().min + volume.range().max)});

@@ -22,7 +22,7 @@ void runSuggestTf(const SuggestTfOptions& o) {
     if (o.output.extension() != ".json") throw UsageError("--output must be a .json file, got '" + o.output.string() + "'");
     checkWritableDestination(o.output);
 
-    const Volume volume = readVolume(o.input.path, o.input.read);
+    const Volume volume = readVolumeShowingProgress(o.input.path, o.input.read);
     const BoundarySuggestion s = suggestBoundaries(volume, options);
     Preset preset;
     preset.transferFunction = s.transferFunction;

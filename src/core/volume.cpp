@@ -109,7 +109,18 @@ ValueRange storedRange(const std::vector<T>& voxels) {
     const MinMax m = tbb::parallel_reduce(
         tbb::blocked_range<std::size_t>(0, voxels.size(), kGrain), MinMax{},
         [&](const tbb::blocked_range<std::size_t>& r, MinMax m) {
-            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            std::size_t i = r.begin();
+            if constexpr (std::is_integral_v<T>) {
+                // Fixed-length blocks: loops that -O2's cheap vectoriser turns into SIMD min/max (no remainder).
+                constexpr std::size_t kBlock = 64;
+                for (; i + kBlock <= r.end(); i += kBlock)
+                    for (std::size_t b = 0; b < kBlock; ++b) {
+                        m.lo = std::min(m.lo, voxels[i + b]);
+                        m.hi = std::max(m.hi, voxels[i + b]);
+                    }
+                m.any = m.any || r.begin() + kBlock <= r.end();
+            }
+            for (; i != r.end(); ++i) {
                 const T v = voxels[i];
                 if constexpr (std::is_floating_point_v<T>)
                     if (!std::isfinite(v)) continue;

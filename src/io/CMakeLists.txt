@@ -16,6 +16,7 @@ add_library(volscope_io STATIC
   nrrd.cpp
   nrrd_writer.cpp
   preset_io.cpp
+  progress_bar.cpp
   raw.cpp
   session_io.cpp
   session_scene.cpp
@@ -23,4 +24,4 @@ add_library(volscope_io STATIC
 )
 target_link_libraries(volscope_io
   PUBLIC volscope_core volscope_render_options nlohmann_json::nlohmann_json
-  PRIVATE ZLIB::ZLIB LibArchive::LibArchive pugixml::pugixml OpenImageIO::OpenImageIO gdcmMSFF)
+  PRIVATE ZLIB::ZLIB PkgConfig::LIBDEFLATE TBB::tbb LibArchive::LibArchive pugixml::pugixml OpenImageIO::OpenImageIO gdcmMSFF)

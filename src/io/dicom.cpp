@@ -349,6 +349,16 @@ Target targetFor(const fs::path& path, const gdcm::PixelFormat& format) {
                               "greyscale data");
 }
 
+ScalarType scalarTypeOf(Target target) {
+    switch (target) {
+        case Target::UInt8: return ScalarType::UInt8;
+        case Target::Int16: return ScalarType::Int16;
+        case Target::UInt16: return ScalarType::UInt16;
+        case Target::Float32: return ScalarType::Float32;
+    }
+    return ScalarType::Float32;
+}
+
 VoxelStorage allocate(Target target, std::size_t count) {
     switch (target) {
         case Target::UInt8: return std::vector<std::uint8_t>(count);
@@ -610,7 +620,7 @@ Volume readFile(const fs::path& path, const ReadOptions& options) {
         // Otherwise GDCM's geometry: the first frame's origin and its spacing between frames (e.g. RT Dose's
         // GridFrameOffsetVector), frames in stored order.
     }
-    io::checkGeometry(path, geometry);
+    io::checkGeometry(path, geometry, scalarTypeOf(target));
 
     // Frames with rescales of their own become float32 in data units, as a series of differently rescaled slices does.
     ValueMapping mapping{h.slope, h.intercept};
@@ -671,13 +681,13 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
     geometry.dims = {static_cast<int>(first.columns), static_cast<int>(first.rows), static_cast<int>(headers.size())};
     geometry.spacing = {first.spacing.x, first.spacing.y, headers.size() > 1 ? stack.spacing : first.spacing.z};
     geometry.origin = planes[stack.order.front()].position;
-    io::checkGeometry(dir, geometry);
 
     // One rescale for the whole series keeps the stored type; slices with different rescales (some PET and
     // scanners that rescale per slice) are converted to float32 in data units, as ITK does.
     bool sameRescale = true;
     for (const Header& h : headers) sameRescale = sameRescale && h.slope == first.slope && h.intercept == first.intercept;
     const Target target = sameRescale ? sharedTarget : Target::Float32;
+    io::checkGeometry(dir, geometry, scalarTypeOf(target));
     const std::size_t sliceVoxels = std::size_t{first.columns} * first.rows;
     VoxelStorage voxels;
     try {
@@ -696,6 +706,7 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
         const ValueMapping rescale{h.slope, h.intercept};
         copyPixels(h.file, buffer.data(), sliceVoxels, image.GetPixelFormat().GetScalarType(), voxels,
                    k * sliceVoxels, sameRescale ? nullptr : &rescale);
+        if (options.progress) options.progress(double(k + 1) / double(stack.order.size()));
     }
     if (!stack.tiltShift.empty()) resampleTilt(geometry, voxels, stack);
     const ValueMapping mapping = sameRescale ? ValueMapping{first.slope, first.intercept} : ValueMapping{};

@@ -130,7 +130,7 @@ public:
         // toward the patient's left as in DICOM, j toward anterior (row 0 is posterior, where the head rest lies;
         // the face is at the last rows), k toward superior. In LPS that is diag(+1, -1, +1); the origin is voxel 0.
         g.direction = glm::dmat3(glm::dvec3(1, 0, 0), glm::dvec3(0, -1, 0), glm::dvec3(0, 0, 1));
-        checkGeometry(path, g);
+        checkGeometry(path, g, keptTypeOf(type));
 
         const std::string matrixName = plistDir + fileName;
         const std::uint64_t expected = static_cast<std::uint64_t>(g.voxelCount()) * storedSize(type);

@@ -4,7 +4,6 @@
 
 #include <cstdint>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <optional>
 #include <span>
@@ -35,17 +34,27 @@ public:
     virtual std::size_t read(std::span<std::byte> out) = 0;
 };
 
-// A file from a byte offset on. Throws FileError when it cannot be opened.
+// A file from a byte offset on, read with pread(2): sequential reads move the position; readAt() does not, and may be
+// called from several threads at once. Throws FileError when it cannot be opened.
 class FileSource final : public ByteSource {
 public:
     FileSource(const std::filesystem::path& path, std::uint64_t offset);
+    ~FileSource() override;
+    FileSource(const FileSource&) = delete;
+    FileSource& operator=(const FileSource&) = delete;
     std::size_t read(std::span<std::byte> out) override;
+    // Reads exactly out.size() bytes at `offset`; FileError when the file ends or the read fails.
+    void readAt(std::uint64_t offset, std::span<std::byte> out) const;
+    void skip(std::uint64_t n) { position_ = std::min(size_, position_ + n); }
+    const std::filesystem::path& path() const { return path_; }
+    int descriptor() const { return fd_; }
     std::uint64_t size() const { return size_; }  // of the whole file
+    std::uint64_t position() const { return position_; }
     std::uint64_t remaining() const { return size_ - position_; }
 
 private:
     std::filesystem::path path_;
-    std::ifstream in_;
+    int fd_ = -1;
     std::uint64_t size_ = 0;
     std::uint64_t position_ = 0;
 };
@@ -80,13 +89,26 @@ void checkDataSize(const std::filesystem::path& path, std::uint64_t available, s
 // unknown in advance).
 void checkNoMoreData(const std::filesystem::path& path, ByteSource& source, std::uint64_t expected);
 
-// Reads `count` voxels stored as `type` with byte order `endian` and converts them to volscope's types (see
-// volume_reader.h). Reads directly into the result for the types volscope keeps; converts in chunks otherwise.
-VoxelStorage decodeVoxels(const std::filesystem::path& path, ByteSource& source, StoredType type, Endian endian,
-                          std::int64_t count);
+// The type volscope keeps voxels stored as `type` in (see volume_reader.h).
+ScalarType keptTypeOf(StoredType type);
 
-// Throws DamagedFile with validateGeometry()'s message when the geometry is unusable. Call before allocating.
-void checkGeometry(const std::filesystem::path& path, const VolumeGeometry& geometry);
+// Reads `count` voxels stored as `type` with byte order `endian` and converts them to volscope's types (see
+// volume_reader.h). From a FileSource, the types volscope keeps are read on all cores straight into the result and
+// byte-swapped there; other sources and types go through chunks. Reports to `progress` as the voxels arrive.
+VoxelStorage decodeVoxels(const std::filesystem::path& path, ByteSource& source, StoredType type, Endian endian,
+                          std::int64_t count, const ProgressCallback& progress = nullptr);
+
+// The voxels of a whole gzip or zlib stream, from `offset` in the file to its end, inflated by libdeflate (about twice
+// as fast as zlib's streaming inflate) after `skip` bytes, when the stream holds exactly skip + the voxels' bytes.
+// nullopt otherwise (truncated, corrupt, longer, or a header that claims more than any deflate stream of this size can
+// hold): the caller then reads it through InflateSource, whose messages say what is wrong.
+std::optional<VoxelStorage> inflateVoxels(const std::filesystem::path& path, std::uint64_t offset, std::uint64_t skip,
+                                          StoredType type, Endian endian, std::int64_t count,
+                                          const ProgressCallback& progress = nullptr);
+
+// Throws DamagedFile with validateGeometry()'s message when the geometry is unusable, and with validateMemory()'s when
+// its voxels, kept as `type`, would not fit in volumeMemoryLimit(). Call before allocating.
+void checkGeometry(const std::filesystem::path& path, const VolumeGeometry& geometry, ScalarType type);
 
 // Spacing and direction from three axis vectors (columns, length = spacing). Refuses zero or non-finite vectors and
 // axes that are not orthogonal (a sheared grid). `what` names the field in messages.

@@ -165,7 +165,7 @@ public:
                 if (const double length = glm::length(axes[a]); length > 0.0) axes[a] *= g.spacing[a] / length;
             setAxes(path, g, axes, "TransformMatrix");
         }
-        checkGeometry(path, g);
+        checkGeometry(path, g, keptTypeOf(type));
 
         if (field(h, {"binarydata"}) && !parseBool(path, h, {"binarydata"}))
             throw DamagedFile(path, "BinaryData = False (ASCII voxels) is not supported");
@@ -203,12 +203,15 @@ public:
                 }
                 checkDataSize(dataPath, probe.size() - std::min(probe.size(), offset), expected);
                 FileSource source(dataPath, offset);
-                voxels = decodeVoxels(dataPath, source, type, endian, g.voxelCount());
+                voxels = decodeVoxels(dataPath, source, type, endian, g.voxelCount(), options.progress);
             } else {
                 if (headerSize == -1) throw DamagedFile(path, "HeaderSize -1 is only valid for uncompressed data");
+                if (auto fast = inflateVoxels(dataPath, offset + static_cast<std::uint64_t>(headerSize), 0, type,
+                                              endian, g.voxelCount(), options.progress))
+                    return std::move(*fast);
                 FileSource packed(dataPath, offset + static_cast<std::uint64_t>(headerSize));
                 InflateSource source(dataPath, packed);
-                voxels = decodeVoxels(dataPath, source, type, endian, g.voxelCount());
+                voxels = decodeVoxels(dataPath, source, type, endian, g.voxelCount(), options.progress);
                 checkNoMoreData(dataPath, source, expected);
             }
             return voxels;

@@ -198,7 +198,7 @@ public:
         for (int c = 0; c < 3; ++c) axes[c] *= lpsFromRas;
         g.origin = origin * lpsFromRas;
         setAxes(path, g, axes, method);
-        checkGeometry(path, g);
+        checkGeometry(path, g, keptTypeOf(*type));
 
         // Data: from vox_offset to the end.
         const double voxOffset = h.f32(offset::voxOffset);
@@ -212,10 +212,12 @@ public:
         if (!gzip) {
             checkDataSize(path, file.size() - std::min(file.size(), start), expected);
             FileSource data(path, start);
-            voxels = decodeVoxels(path, data, *type, endian, g.voxelCount());
+            voxels = decodeVoxels(path, data, *type, endian, g.voxelCount(), options.progress);
+        } else if (auto fast = inflateVoxels(path, 0, start, *type, endian, g.voxelCount(), options.progress)) {
+            voxels = std::move(*fast);
         } else {
             skipBytes(path, source, start - kHeaderSize, "header extension");
-            voxels = decodeVoxels(path, source, *type, endian, g.voxelCount());
+            voxels = decodeVoxels(path, source, *type, endian, g.voxelCount(), options.progress);
             checkNoMoreData(path, source, expected);
         }
 

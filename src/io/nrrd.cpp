@@ -278,7 +278,7 @@ public:
             if (!v) throw DamagedFile(path, "space origin '" + *origin + "' is not a 3-vector");
             g.origin = *v * toLps;
         }
-        checkGeometry(path, g);
+        checkGeometry(path, g, keptTypeOf(*type));
 
         // Encoding, byte order, where the data is.
         const std::string encoding = toLower(requiredField(path, h, "encoding"));
@@ -340,13 +340,16 @@ public:
                 }
                 checkDataSize(dataPath, probe.size() - std::min(probe.size(), offset), expected);
                 FileSource source(dataPath, offset);
-                voxels = decodeVoxels(dataPath, source, *type, endian, g.voxelCount());
+                voxels = decodeVoxels(dataPath, source, *type, endian, g.voxelCount(), options.progress);
             } else {
                 if (byteSkip == -1) throw DamagedFile(path, "byte skip -1 is only valid with raw encoding");
+                if (auto fast = inflateVoxels(dataPath, offset, static_cast<std::uint64_t>(byteSkip), *type, endian,
+                                              g.voxelCount(), options.progress))
+                    return std::move(*fast);
                 FileSource compressed(dataPath, offset);
                 InflateSource source(dataPath, compressed);
                 skipBytes(dataPath, source, static_cast<std::uint64_t>(byteSkip), "data");
-                voxels = decodeVoxels(dataPath, source, *type, endian, g.voxelCount());
+                voxels = decodeVoxels(dataPath, source, *type, endian, g.voxelCount(), options.progress);
                 checkNoMoreData(dataPath, source, expected);
             }
             return voxels;

@@ -8,7 +8,7 @@ Volume readRaw(const std::filesystem::path& path, const RawLayout& layout, const
     VolumeGeometry g;
     g.dims = layout.dims;
     g.spacing = layout.spacing;
-    checkGeometry(path, g);
+    checkGeometry(path, g, layout.type);
 
     FileSource file(path, 0);  // throws FileError for a missing file
     const std::size_t size = scalarSize(layout.type);
@@ -20,7 +20,8 @@ Volume readRaw(const std::filesystem::path& path, const RawLayout& layout, const
                                     std::to_string(g.dims.y) + "x" + std::to_string(g.dims.z) + " voxels of " +
                                     std::to_string(size) + " bytes)");
     FileSource data(path, layout.headerOffset);
-    VoxelStorage voxels = decodeVoxels(path, data, storedTypeOf(layout.type), layout.endian, g.voxelCount());
+    VoxelStorage voxels = decodeVoxels(path, data, storedTypeOf(layout.type), layout.endian, g.voxelCount(),
+                                        options.progress);
     return finishVolume(path, g, std::move(voxels), {}, options);
 }
 

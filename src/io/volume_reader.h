@@ -14,6 +14,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <span>
 #include <string>
@@ -38,6 +39,11 @@ struct RawLayout {
     std::uint64_t headerOffset = 0;  // bytes skipped at the start of the file
 };
 
+// Told the fraction of a load done, from 0 to 1 and never decreasing, on the thread that called readVolume(): as the
+// voxels arrive (every 64 MiB, or every DICOM slice) and once with 1 at the end; drawing it is the callee's to
+// throttle. To cancel the load it throws; the exception leaves readVolume() as it is.
+using ProgressCallback = std::function<void(double fraction)>;
+
 struct ReadOptions {
     // When set, the file is read as headerless raw with this layout and no other reader is tried.
     std::optional<RawLayout> raw = std::nullopt;
@@ -45,6 +51,8 @@ struct ReadOptions {
     std::optional<float> replaceNonFinite = std::nullopt;
     // A folder of DICOM files: the SeriesInstanceUID of the series to read; empty reads the largest (see dicom.h).
     std::string dicomSeries = std::string();
+    // Progress of the load (see ProgressCallback); none when empty.
+    ProgressCallback progress = nullptr;
 };
 
 class VolumeReader {
@@ -62,6 +70,22 @@ public:
 
 // The readers readVolume() tries, in order (raw is not among them: it is used only through ReadOptions::raw).
 std::span<const VolumeReader* const> volumeReaders();
+
+// Bytes of voxels volscope holds in memory at most: 3/4 of the physical memory (or of the cgroup's memory.max, when
+// lower), leaving the rest to the renderers' working sets and the system. The readers refuse a larger volume
+// (DamagedFile, exit 3) before allocating anything of its size.
+std::uint64_t volumeMemoryLimit();
+// Why a volume of this geometry and type cannot be held ("volume of 512x512x2000 int16 voxels needs 1000.0 MiB, more
+// than volscope's limit of ..."); empty when it fits.
+std::string validateMemory(const VolumeGeometry& geometry, ScalarType type);
+
+namespace io::testing {
+// Replaces volumeMemoryLimit() (nullopt restores it), so that tests exercise the refusal with small volumes.
+void setVolumeMemoryLimit(std::optional<std::uint64_t> bytes);
+// Bytes per parallel read task of an uncompressed file (4 MiB; a batch between progress reports is 16 tasks), so that
+// tests cross task and batch boundaries with small files; 0 restores the default.
+void setReadTaskBytes(std::size_t bytes);
+}  // namespace io::testing
 
 // Reads a volume, trying each reader in turn. Throws FileError for a missing or unreadable file, NotMyFormat when no
 // reader recognises it, DamagedFile when the reader that does finds a problem.
