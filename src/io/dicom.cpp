@@ -13,10 +13,13 @@
 #include <gdcmSequenceOfItems.h>
 #include <gdcmTrace.h>
 #include <gdcmUIDs.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -695,7 +698,12 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
     } catch (const std::bad_alloc&) {
         throw FileError(dir, "not enough memory for " + std::to_string(sliceVoxels * headers.size()) + " voxels");
     }
-    for (std::size_t k = 0; k < stack.order.size(); ++k) {
+    // Slices are read and decoded on all cores, a batch at a time; between batches the progress is told on this
+    // thread, and a failure is reported for the first broken slice in stack order, as a serial read would.
+    const std::size_t slices = stack.order.size();
+    constexpr std::size_t kBatch = 32;  // slices between progress reports: a few per second at 512x512
+    std::vector<std::exception_ptr> failures(slices);
+    const auto readSlice = [&](std::size_t k) {
         const Header& h = headers[stack.order[k]];
         gdcm::ImageReader reader;
         readImage(h.file, reader);
@@ -706,7 +714,22 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
         const ValueMapping rescale{h.slope, h.intercept};
         copyPixels(h.file, buffer.data(), sliceVoxels, image.GetPixelFormat().GetScalarType(), voxels,
                    k * sliceVoxels, sameRescale ? nullptr : &rescale);
-        if (options.progress) options.progress(double(k + 1) / double(stack.order.size()));
+    };
+    for (std::size_t batch = 0; batch < slices; batch += kBatch) {
+        const std::size_t end = std::min(slices, batch + kBatch);
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(batch, end, 1),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t k = r.begin(); k != r.end(); ++k) {
+                                  try {
+                                      readSlice(k);
+                                  } catch (...) {
+                                      failures[k] = std::current_exception();
+                                  }
+                              }
+                          });
+        for (std::size_t k = batch; k < end; ++k)
+            if (failures[k]) std::rethrow_exception(failures[k]);
+        if (options.progress) options.progress(double(end) / double(slices));
     }
     if (!stack.tiltShift.empty()) resampleTilt(geometry, voxels, stack);
     const ValueMapping mapping = sameRescale ? ValueMapping{first.slope, first.intercept} : ValueMapping{};
