@@ -776,6 +776,31 @@ TEST_F(IoTest, ProgressIsReportedForCompressedAndConvertedData) {
     }
 }
 
+// gzip data is inflated by libdeflate when it holds exactly the voxels, and read again by zlib, whose messages name the
+// problem, when it does not: both must agree on what a file holds.
+TEST_F(IoTest, GzipMembersAndExtraDataReadTheSameThroughBothInflaters) {
+    const std::string data = bytesOf(patternVoxels<std::int16_t>(kDims, 5.0), true);
+    const std::string header = nrrdHeader("type: short\ndimension: 3\nsizes: 4 3 2\nendian: big\nencoding: gzip\n");
+    // Two gzip members (what `cat a.gz b.gz` makes), split mid-voxel.
+    writeFile(file("two.nrrd"), header + compress(data.substr(0, 17), true) + compress(data.substr(17), true));
+    expectPattern(readVolume(file("two.nrrd")), 5.0);
+    // A third member after the voxels is data the header does not describe.
+    writeFile(file("three.nrrd"), header + compress(data, true) + compress("extra", true));
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("three.nrrd")); }),
+                    "three.nrrd: data is longer than the 48 bytes the header describes");
+    // One stream holding more than the voxels.
+    writeFile(file("long.nrrd"), header + compress(data + "xy", true));
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("long.nrrd")); }), "long.nrrd: data is longer than");
+    // A flipped byte in the middle of the stream.
+    std::string packed = compress(data, true);
+    packed[packed.size() / 2] = static_cast<char>(packed[packed.size() / 2] ^ 0x55);
+    writeFile(file("bad.nrrd"), header + packed);
+    EXPECT_CONTAINS(thrown<DamagedFile>([&] { readVolume(file("bad.nrrd")); }), "bad.nrrd: ");
+    // Junk that is not a gzip member after the stream is ignored, as zlib's reader always did.
+    writeFile(file("junk.nrrd"), header + compress(data, true) + "\n\n");
+    expectPattern(readVolume(file("junk.nrrd")), 5.0);
+}
+
 // A callback that throws cancels the load: the exception comes out of readVolume() as it was thrown.
 TEST_F(IoTest, ProgressCallbackThatThrowsCancelsTheLoad) {
     const ReadTaskBytes tasks(16);
