@@ -279,7 +279,7 @@ std::vector<T> readNativeFile(const std::filesystem::path& path, FileSource& fil
     const std::uint64_t start = file.position();
     const bool swap = needsSwap(endian);
     // 4 MiB per task (large reads; TBB splits a batch down to this), in batches of 64 MiB between progress reports:
-    // a report every 50 ms at 1.3 GB/s.
+    // a few dozen reports for a clinical CT, each a tiny fraction of a batch's time.
     const std::size_t taskVoxels = std::max<std::size_t>(readTaskBytes.load() / sizeof(T), 1);
     const std::size_t batchVoxels = 16 * taskVoxels;
     for (std::size_t batch = 0; batch < count; batch += batchVoxels) {
