@@ -18,6 +18,7 @@
 #include "io/dicom.h"
 #include "io/image_io.h"
 #include "io/nrrd_writer.h"
+#include "io/progress_bar.h"
 #include "io/preset_io.h"
 #include "io/session_io.h"
 #include "io/session_scene.h"
@@ -110,6 +111,12 @@ void applyRenderOptions(const RenderOptions& o, RenderConfig& config) {
     }
 }
 
+Volume readVolumeShowingProgress(const std::filesystem::path& path, ReadOptions options) {
+    ProgressBar bar("reading " + path.filename().string());
+    options.progress = bar.callback();
+    return readVolume(path, options);
+}
+
 void runInfo(const InfoOptions& o) {
     // A folder of DICOM files: its series first (the one read is the largest, or --series).
     std::vector<DicomSeriesInfo> series;
@@ -119,7 +126,7 @@ void runInfo(const InfoOptions& o) {
             std::cout << "series:      " << (s.uid.empty() ? "(no SeriesInstanceUID)" : s.uid) << "  "
                       << (s.modality.empty() ? "-" : s.modality) << "  " << s.sliceCount << " slices  " << s.columns
                       << " x " << s.rows << "  " << s.description << "\n";
-    const Volume v = readVolume(o.input.path, o.input.read);
+    const Volume v = readVolumeShowingProgress(o.input.path, o.input.read);
     const VolumeGeometry& g = v.geometry();
     const ValueRange r = v.range();
     if (o.json) {
@@ -192,7 +199,7 @@ void runConvert(const ConvertOptions& o) {
         o.resample.empty() ? std::nullopt : std::optional(parseVolumeSize(o.resample, "--resample"));
     const std::string ext = o.output.extension().string();
     if (ext != ".nrrd") throw UsageError(o.output.string() + ": volscope writes NRRD only (use a .nrrd name)");
-    const Volume v = readVolume(o.input.path, o.input.read);
+    const Volume v = readVolumeShowingProgress(o.input.path, o.input.read);
     writeNrrd(size ? resampleTrilinear(v, *size) : v, o.output, !o.rawEncoding);
 }
 
@@ -256,7 +263,7 @@ Camera frameCamera(const RenderOptions& o, Session& session, const VolumeGeometr
 PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
     Session session = prepareSession(o, command);
     const auto readStart = std::chrono::steady_clock::now();
-    auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, o.input.read));
+    auto volume = std::make_shared<const Volume>(readVolumeShowingProgress(session.volumePath, o.input.read));
     const double readMs = elapsedMs(readStart);
     const Camera camera = frameCamera(o, session, volume->geometry());
     return {std::move(session), std::move(volume), camera, readMs};

@@ -45,7 +45,7 @@ void runView(const ViewOptions& o) {
     if (!std::filesystem::exists(config.session.volumePath, ec)) throw FileError(config.session.volumePath, "no such file");
     config.load = [&o, session = config.session](const std::function<void(double)>& progress) mutable {
         ReadOptions read = o.scene.input.read;
-        (void)progress;
+        read.progress = progress;
         auto volume = std::make_shared<const Volume>(readVolume(session.volumePath, read));
         const Camera camera = frameCamera(o.scene, session, volume->geometry());
         return std::pair<std::shared_ptr<const Volume>, Camera>(std::move(volume), camera);

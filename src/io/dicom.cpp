@@ -13,10 +13,13 @@
 #include <gdcmSequenceOfItems.h>
 #include <gdcmTrace.h>
 #include <gdcmUIDs.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -349,6 +352,16 @@ Target targetFor(const fs::path& path, const gdcm::PixelFormat& format) {
                               "greyscale data");
 }
 
+ScalarType scalarTypeOf(Target target) {
+    switch (target) {
+        case Target::UInt8: return ScalarType::UInt8;
+        case Target::Int16: return ScalarType::Int16;
+        case Target::UInt16: return ScalarType::UInt16;
+        case Target::Float32: return ScalarType::Float32;
+    }
+    return ScalarType::Float32;
+}
+
 VoxelStorage allocate(Target target, std::size_t count) {
     switch (target) {
         case Target::UInt8: return std::vector<std::uint8_t>(count);
@@ -610,7 +623,7 @@ Volume readFile(const fs::path& path, const ReadOptions& options) {
         // Otherwise GDCM's geometry: the first frame's origin and its spacing between frames (e.g. RT Dose's
         // GridFrameOffsetVector), frames in stored order.
     }
-    io::checkGeometry(path, geometry);
+    io::checkGeometry(path, geometry, scalarTypeOf(target));
 
     // Frames with rescales of their own become float32 in data units, as a series of differently rescaled slices does.
     ValueMapping mapping{h.slope, h.intercept};
@@ -671,13 +684,13 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
     geometry.dims = {static_cast<int>(first.columns), static_cast<int>(first.rows), static_cast<int>(headers.size())};
     geometry.spacing = {first.spacing.x, first.spacing.y, headers.size() > 1 ? stack.spacing : first.spacing.z};
     geometry.origin = planes[stack.order.front()].position;
-    io::checkGeometry(dir, geometry);
 
     // One rescale for the whole series keeps the stored type; slices with different rescales (some PET and
     // scanners that rescale per slice) are converted to float32 in data units, as ITK does.
     bool sameRescale = true;
     for (const Header& h : headers) sameRescale = sameRescale && h.slope == first.slope && h.intercept == first.intercept;
     const Target target = sameRescale ? sharedTarget : Target::Float32;
+    io::checkGeometry(dir, geometry, scalarTypeOf(target));
     const std::size_t sliceVoxels = std::size_t{first.columns} * first.rows;
     VoxelStorage voxels;
     try {
@@ -685,7 +698,12 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
     } catch (const std::bad_alloc&) {
         throw FileError(dir, "not enough memory for " + std::to_string(sliceVoxels * headers.size()) + " voxels");
     }
-    for (std::size_t k = 0; k < stack.order.size(); ++k) {
+    // Slices are read and decoded on all cores, a batch at a time; between batches the progress is told on this
+    // thread, and a failure is reported for the first broken slice in stack order, as a serial read would.
+    const std::size_t slices = stack.order.size();
+    constexpr std::size_t kBatch = 32;  // slices between progress reports: a few per second at 512x512
+    std::vector<std::exception_ptr> failures(slices);
+    const auto readSlice = [&](std::size_t k) {
         const Header& h = headers[stack.order[k]];
         gdcm::ImageReader reader;
         readImage(h.file, reader);
@@ -696,6 +714,22 @@ Volume readSeries(const fs::path& dir, const std::vector<Header>& headers, const
         const ValueMapping rescale{h.slope, h.intercept};
         copyPixels(h.file, buffer.data(), sliceVoxels, image.GetPixelFormat().GetScalarType(), voxels,
                    k * sliceVoxels, sameRescale ? nullptr : &rescale);
+    };
+    for (std::size_t batch = 0; batch < slices; batch += kBatch) {
+        const std::size_t end = std::min(slices, batch + kBatch);
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(batch, end, 1),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t k = r.begin(); k != r.end(); ++k) {
+                                  try {
+                                      readSlice(k);
+                                  } catch (...) {
+                                      failures[k] = std::current_exception();
+                                  }
+                              }
+                          });
+        for (std::size_t k = batch; k < end; ++k)
+            if (failures[k]) std::rethrow_exception(failures[k]);
+        if (options.progress) options.progress(double(end) / double(slices));
     }
     if (!stack.tiltShift.empty()) resampleTilt(geometry, voxels, stack);
     const ValueMapping mapping = sameRescale ? ValueMapping{first.slope, first.intercept} : ValueMapping{};
