@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 #include <limits>
@@ -1637,9 +1638,9 @@ TEST(ClassifiedVolume, ClassificationByStoredValueMatchesALookupPerVoxel) {
     for (int k = 0; k < g.dims.z; ++k)
         for (int j = 0; j < g.dims.y; ++j)
             for (int i = 0; i < g.dims.x; ++i) {
-                const ClassifiedVoxel* va = a.voxel({i, j, k});
-                const ClassifiedVoxel* vb = b.voxel({i, j, k});
-                ASSERT_EQ(va == nullptr, vb == nullptr) << i << "," << j << "," << k;
+                const std::optional<ClassifiedVoxel> va = a.voxel({i, j, k});
+                const std::optional<ClassifiedVoxel> vb = b.voxel({i, j, k});
+                ASSERT_EQ(va.has_value(), vb.has_value()) << i << "," << j << "," << k;
                 if (!va) continue;
                 ++compared;
                 for (int c = 0; c < 4; ++c) EXPECT_EQ(va->premultiplied[c], vb->premultiplied[c]);
@@ -1683,6 +1684,116 @@ TEST(ShearWarpRenderer, TfChangeReclassifiesOnlyWhatChangesAndCameraMovesReclass
     EXPECT_GT(changed.extra.at("encoded_slices"), 0.0);
     // And the result is exactly what a fresh renderer draws with the new TF.
     EXPECT_TRUE(identical(incremental, shearWarp(scene, camera, settings)));
+}
+
+TEST(ClassifiedVolume, TfEditsReclassifyOnlyTheBricksWhoseRangeTheyMeet) {
+    // The min-max brick index (VolPack's vpCreateMinMaxOctree, one level): value = 100 bx + (i + j + k) % 8 in brick
+    // column bx = i / 8, so the 4 bricks of each column hold exactly the values [100 bx, 100 bx + 7]. Each edit
+    // moves opacity points between two others, which changes the table only between those two:
+    //   outside: between 150 and 190, where no brick has values: every brick kept, none reclassified;
+    //   inside:  the points at 202 and 204 (a dip to 0 in column 2's values: its voxels of value 203 transparent):
+    //            those 4 bricks reclassified, the 4 x 64 voxels of value 203 visible (their normals computed only
+    //            now), the others untouched;
+    //   clear:   columns 1's points to 0: its 4 bricks become transparent, the others untouched.
+    // After each edit the renderer that followed them draws what a fresh one draws, bit for bit, at two views (one
+    // of them encoded only after the edits), for int16 voxels (classified by stored value) and float ones.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(24, 16, 16);
+    auto value = [](int i, int j, int k) { return 100.0 * (i / 8) + double((i % 8 + j % 8 + k % 8) % 8); };
+    TransferFunction initial;
+    initial.opacityPoints = {{0.0, 0.1},  {10.0, 0.1},  {90.0, 0.0},  {100.0, 0.2}, {107.0, 0.2}, {117.0, 0.0},
+                        {150.0, 0.0}, {170.0, 0.0}, {190.0, 0.0}, {200.0, 0.3}, {202.0, 0.0}, {204.0, 0.0},
+                               {207.0, 0.3}};
+    initial.colorPoints = {{0.0, glm::dvec3(0.9, 0.5, 0.3)}, {207.0, glm::dvec3(0.4, 0.8, 1.0)}};
+    RenderSettings settings;
+    settings.width = settings.height = 40;
+    const Camera front = orbitCamera(g, 20.0, 10.0), side = orbitCamera(g, 100.0, 10.0);
+    for (const auto& volume : {makeVolume<std::int16_t>(g, value), makeFloatVolume(g, value)}) {
+        SCOPED_TRACE(volume->scalarType() == ScalarType::Float32 ? "float" : "int16");
+        TransferFunction tf = initial;
+        Scene scene(volume, tf);
+        ClassifiedVolume classified;
+        ShearWarpRenderer renderer;
+        ClassifiedVolume::Stats stats = classified.classify(*volume, scene.tfTable(), 0.0, 2);
+        ASSERT_EQ(stats.bricks, 12);
+        EXPECT_EQ(stats.reclassifiedBricks, 12);
+        renderWith(renderer, scene, front, settings);
+        auto revisions = [&] {
+            std::vector<std::uint64_t> r;
+            for (int b = 0; b < 12; ++b) r.push_back(classified.brickRevision(b));
+            return r;
+        };
+        auto column = [&](int b) { return b % 3; };  // brick dims 3 x 2 x 2, x fastest
+        struct Edit {
+            const char* name;
+            std::vector<std::pair<double, double>> points;  // (x, new y)
+            int changedColumn;                              // -1: none
+            int reclassified, transparent;
+        };
+        const std::vector<Edit> edits = {{"outside", {{170.0, 0.4}}, -1, 0, 0},
+                                         {"inside", {{202.0, 0.6}, {204.0, 0.6}}, 2, 4, 0},
+                                         {"clear", {{100.0, 0.0}, {107.0, 0.0}}, 1, 0, 4}};
+        for (const Edit& edit : edits) {
+            SCOPED_TRACE(edit.name);
+            for (const auto& [x, y] : edit.points)
+                for (ScalarPoint& p : tf.opacityPoints)
+                    if (p.x == x) p.y = y;
+            scene.setTransferFunction(tf);
+            const std::vector<std::uint64_t> old = revisions();
+            const std::uint64_t visibleBefore = classified.nonTransparentVoxels();
+            stats = classified.classify(*volume, scene.tfTable(), 0.0, 2);
+            if (edit.changedColumn == 2) {
+                EXPECT_EQ(classified.nonTransparentVoxels(), visibleBefore + 4 * 64);
+            }
+            EXPECT_FALSE(stats.unchanged);
+            EXPECT_EQ(stats.reclassifiedBricks, edit.reclassified);
+            EXPECT_EQ(stats.transparentBricks, edit.transparent);
+            const std::vector<std::uint64_t> now = revisions();
+            for (int b = 0; b < 12; ++b)
+                EXPECT_EQ(now[b] != old[b], column(b) == edit.changedColumn) << "brick " << b;
+            for (const Camera& camera : {front, side}) {
+                const Image incremental = renderWith(renderer, scene, camera, settings);
+                EXPECT_TRUE(identical(incremental, shearWarp(scene, camera, settings)));
+            }
+        }
+        // Columns 0 and 2 are visible throughout now (203 at opacity 0.6), column 1 not at all.
+        EXPECT_EQ(classified.nonTransparentVoxels(), 2u * 8 * 16 * 16);
+    }
+}
+
+TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
+    // Classification and every order of the axes' encoding, with 1 and with 3 threads, int16 and float voxels: the
+    // same runs and voxels, byte for byte.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(21, 18, 13);
+    auto value = [](int i, int j, int k) { return double((i * 7 + j * 3 + k * 11) % 40) - 5.0 * (i > 10); };
+    TransferFunction tf;
+    tf.opacityPoints = {{-5.0, 0.0}, {8.0, 0.0}, {20.0, 0.4}, {34.0, 0.0}};
+    tf.colorPoints = {{-5.0, glm::dvec3(0.2, 0.5, 1.0)}, {34.0, glm::dvec3(1.0, 0.7, 0.3)}};
+    const glm::ivec3 orders[] = {{0, 1, 2}, {1, 0, 2}, {1, 2, 0}, {2, 1, 0}, {2, 0, 1}, {0, 2, 1}};
+    for (const auto& volume : {makeVolume<std::int16_t>(g, value), makeFloatVolume(g, value)}) {
+        const Scene scene(volume, tf);
+        ClassifiedVolume one, three;
+        one.classify(*volume, scene.tfTable(), 0.0, 1);
+        three.classify(*volume, scene.tfTable(), 0.0, 3);
+        ASSERT_EQ(one.nonTransparentVoxels(), three.nonTransparentVoxels());
+        EXPECT_GT(one.nonTransparentVoxels(), 100u);
+        for (const glm::ivec3& axes : orders) {
+            RleVolume a, b;
+            a.build(one, axes, 4, 1);
+            b.build(three, axes, 4, 3);
+            ASSERT_EQ(a.storedVoxels(), b.storedVoxels());
+            for (int k = 0; k < a.dims().z; ++k) {
+                const RleSlice &sa = a.slice(k), &sb = b.slice(k);
+                EXPECT_EQ(sa.runs, sb.runs);
+                EXPECT_EQ(sa.runStart, sb.runStart);
+                EXPECT_EQ(sa.voxelStart, sb.voxelStart);
+                ASSERT_EQ(sa.voxels.size(), sb.voxels.size());
+                EXPECT_EQ(std::memcmp(sa.voxels.data(), sb.voxels.data(), sa.voxels.size() * sizeof(ClassifiedVoxel)),
+                          0);
+            }
+        }
+    }
 }
 
 }  // namespace

@@ -81,6 +81,50 @@ glm::dvec3 NormalTable::decode(int index) {
 
 // --- ClassifiedVolume --------------------------------------------------------------------------------------------
 
+namespace {
+
+// The gradient magnitude at or below which a voxel has no usable normal: kMinGradientFraction of the volume's largest
+// (as every renderer takes it). For integer voxels the largest is bounded by the stored range: |g| <= |slope| R
+// |(1 / 2 s_x, 1 / 2 s_y, 1 / 2 s_z)| for differences of at most R, while a non-zero difference of integers gives
+// |g| >= |slope| / (2 max s). Where that fraction of the bound is below the smallest non-zero magnitude, "above the
+// threshold" is "non-zero" whatever the largest gradient is, and the volume's statistics (a pass over every voxel's
+// gradient) are not needed. The margins cover rounding in both magnitudes.
+template <class Grid>
+double minGradientMagnitude(const Volume& volume, const Grid& grid, double storedMin, double storedMax) {
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
+    if constexpr (std::is_integral_v<T>) {
+        const glm::dvec3 s = grid.spacing;
+        const double slope = std::abs(grid.mapping.slope);
+        const double upper = slope * (storedMax - storedMin) * glm::length(0.5 / s);
+        const double lowest = slope / (2.0 * std::max({s.x, s.y, s.z}));
+        if (kMinGradientFraction * upper * (1.0 + 1e-6) < lowest * (1.0 - 1e-6)) return 0.0;
+    }
+    const double maxGradient = volume.stats().maxGradientMagnitude;
+    return maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;
+}
+
+// The quantized normal of voxel (i, j, k): VoxelGrid::gridGradient's central differences, read without clamping
+// where the voxel's neighbours are all inside (the same operations, so the same bits).
+template <class Grid>
+std::uint16_t normalAt(const Grid& grid, int i, int j, int k, double minGradient) {
+    const glm::ivec3 d = grid.dims;
+    glm::dvec3 g;
+    if (i > 0 && j > 0 && k > 0 && i + 1 < d.x && j + 1 < d.y && k + 1 < d.z) {
+        const std::size_t sx = 1, sy = std::size_t(d.x), sz = std::size_t(d.x) * d.y;
+        const auto* v = grid.data + (std::size_t(k) * d.y + j) * d.x + i;
+        const glm::dvec3 c{(double(v[sx]) - double(v[-std::ptrdiff_t(sx)])) / (2.0 * grid.spacing.x),
+                           (double(v[sy]) - double(v[-std::ptrdiff_t(sy)])) / (2.0 * grid.spacing.y),
+                           (double(v[sz]) - double(v[-std::ptrdiff_t(sz)])) / (2.0 * grid.spacing.z)};
+        g = grid.direction * (grid.mapping.slope * c);
+    } else {
+        g = grid.gridGradient(i, j, k);
+    }
+    const double length = gradientMagnitude(g);
+    return std::uint16_t(length > minGradient ? NormalTable::encode(g / length) : NormalTable::kZeroNormal);
+}
+
+}  // namespace
+
 void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude, int threads) {
     const bool sameVolume = volume_ == &volume && dims_ == volume.dims();
     if (sameVolume && (!needGradientMagnitude || !gradientMagnitude_.empty())) return;
@@ -94,57 +138,56 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         brickMax_.assign(bricks, 0.0);
         slot_.assign(bricks, -1);
         slotOf_.assign(bricks, -1);
+        slots_ = 0;
+        visible_.assign(bricks, 0);
         brickRevision_.assign(bricks, 0);
         layoutRevision_ = revision_ + 1;  // encodings of an earlier volume are void as a whole
-        pool_.clear();
+        normals_.clear();
+        colours_.clear();
+        byStored_.clear();
+        byStoredValue_ = false;
         table_ = TfTable{};
         greyColours_ = false;
         transparentAlpha_ = -1.0;
-        normals_.assign(std::size_t(volume.voxelCount()), std::uint16_t(NormalTable::kZeroNormal));
         gradientMagnitude_.clear();
         secondDerivative_.clear();
     }
-    const double maxGradient = volume.stats().maxGradientMagnitude;
-    const double minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;
-    if (needGradientMagnitude) gradientMagnitude_.assign(std::size_t(volume.voxelCount()), 0.0f);
     visitVoxelGrid(volume, [&](const auto& grid) {
-        // Normals and magnitudes by z-planes.
-        parallelFor(threads, dims.z, 1, [&](int k, int) {
-            for (int j = 0; j < dims.y; ++j)
-                for (int i = 0; i < dims.x; ++i) {
-                    const std::size_t n = volume.index(i, j, k);
-                    const glm::dvec3 g = grid.gridGradient(i, j, k);
-                    const double length = gradientMagnitude(g);
-                    if (!sameVolume) normals_[n] = std::uint16_t(length > minGradient ? NormalTable::encode(g / length)
-                                                                                      : NormalTable::kZeroNormal);
-                    if (needGradientMagnitude) gradientMagnitude_[n] = static_cast<float>(length);
-                }
-        });
-        if (sameVolume) return;
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-        for (std::int64_t n = 0; n < volume.voxelCount(); ++n) {
-            lo = std::min(lo, static_cast<double>(grid.data[n]));
-            hi = std::max(hi, static_cast<double>(grid.data[n]));
+        if (needGradientMagnitude) {
+            gradientMagnitude_.assign(std::size_t(volume.voxelCount()), 0.0f);
+            parallelFor(threads, dims.z, 1, [&](int k, int) {
+                for (int j = 0; j < dims.y; ++j)
+                    for (int i = 0; i < dims.x; ++i)
+                        gradientMagnitude_[volume.index(i, j, k)] =
+                            static_cast<float>(gradientMagnitude(grid.gridGradient(i, j, k)));
+            });
         }
-        storedMin_ = lo;
-        storedMax_ = hi;
+        if (sameVolume) return;
+        // The bricks' stored ranges, by rows of the volume (a brick's rows are kBrick voxels each).
         const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
+        std::vector<double> storedLo(bricks), storedHi(bricks);
         parallelFor(threads, bricks, 16, [&](int b, int) {
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
             const glm::ivec3 lo = bc * kBrick, hi = glm::min(lo + kBrick, dims);
-            double mn = std::numeric_limits<double>::infinity(), mx = -mn;
+            auto mn = grid.data[volume.index(lo.x, lo.y, lo.z)], mx = mn;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const auto* row = grid.data + volume.index(0, j, k);
                     for (int i = lo.x; i < hi.x; ++i) {
-                        const double v = grid.stored(i, j, k);
-                        mn = std::min(mn, v);
-                        mx = std::max(mx, v);
+                        mn = std::min(mn, row[i]);
+                        mx = std::max(mx, row[i]);
                     }
+                }
+            storedLo[b] = static_cast<double>(mn);
+            storedHi[b] = static_cast<double>(mx);
             // The mapping may have a negative slope: order after applying it.
-            const double a = grid.mapping.apply(mn), c = grid.mapping.apply(mx);
+            const double a = grid.mapping.apply(storedLo[b]), c = grid.mapping.apply(storedHi[b]);
             brickMin_[b] = std::min(a, c);
             brickMax_[b] = std::max(a, c);
         });
+        storedMin_ = *std::min_element(storedLo.begin(), storedLo.end());
+        storedMax_ = *std::max_element(storedHi.begin(), storedHi.end());
+        minGradient_ = minGradientMagnitude(volume, grid, storedMin_, storedMax_);
     });
 }
 
@@ -191,6 +234,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     const double step = table.valueStep();
     const std::uint64_t next = revision_ + 1;  // the revision this classification will have
     std::vector<int> todo;
+    std::vector<char> fresh(bricks, 0);  // the brick's slot is new: its normals are all unset
     for (int b = 0; b < bricks; ++b) {
         const int i0 = std::clamp(static_cast<int>(std::floor((brickMin_[b] - table.valueMin) / step)), 0, n - 1);
         const int i1 = std::clamp(static_cast<int>(std::ceil((brickMax_[b] - table.valueMin) / step)), 0, n - 1);
@@ -206,21 +250,22 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
             continue;
         }
         if (slotOf_[b] < 0) {
-            slotOf_[b] = static_cast<int>(pool_.size() / (kBrick * kBrick * kBrick));
-            pool_.resize(pool_.size() + kBrick * kBrick * kBrick);
+            slotOf_[b] = slots_++;
+            fresh[b] = 1;
         }
         slot_[b] = slotOf_[b];
         brickRevision_[b] = next;
         todo.push_back(b);
     }
     stats.reclassifiedBricks = static_cast<int>(todo.size());
+    normals_.reserve(slots_);
 
     // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
-    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, std::uint16_t (&out)[4]) {
+    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, Rgba16& out) {
         // TfTable::lookup classifies with f'' only when the table has the third axis (splatting calls it so too).
         const glm::dvec4 rgba = table.lookup(value, gradientMagnitude, secondDerivative);
         if (!(rgba.a > transparentAlpha)) {
-            out[0] = out[1] = out[2] = out[3] = 0;
+            out = Rgba16{0, 0, 0, 0};
             return;
         }
         const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
@@ -229,54 +274,55 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     visitVoxelGrid(volume, [&](const auto& grid) {
         using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
         // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a
-        // table indexed by it, and copy per voxel (the same numbers as a lookup per voxel, without the doubles).
-        std::vector<std::array<std::uint16_t, 4>> byStored;
-        int storedMin = 0;
-        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) {
-            if (!gradientTable && !todo.empty()) {
-                storedMin = static_cast<int>(storedMin_);
-                byStored.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
-                parallelFor(threads, static_cast<int>(byStored.size()), 1024, [&](int s, int) {
-                    std::uint16_t q[4];
-                    classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, q);
-                    std::copy(q, q + 4, byStored[s].begin());
-                });
-            }
+        // table indexed by it (the same numbers as a lookup per voxel, without the doubles), which the encodings read.
+        byStoredValue_ = false;
+        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) byStoredValue_ = !gradientTable;
+        const int storedMin = static_cast<int>(storedMin_);
+        if (byStoredValue_) {
+            colours_.clear();
+            byStored_.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
+            parallelFor(threads, static_cast<int>(byStored_.size()), 1024, [&](int s, int) {
+                classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, byStored_[s]);
+            });
+        } else {
+            byStored_.clear();
+            colours_.reserve(slots_);
         }
         parallelFor(threads, static_cast<int>(todo.size()), 4, [&](int t, int) {
             const int b = todo[t];
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
             const glm::ivec3 lo = bc * kBrick, hi = glm::min(lo + kBrick, dims_);
-            ClassifiedVoxel* out = pool_.data() + std::size_t(slot_[b]) * kBrick * kBrick * kBrick;
+            std::uint16_t* normals = normals_.brick(slot_[b]);
+            if (fresh[b]) std::fill(normals, normals + kBrickVoxels, kNormalUnset);
+            Rgba16* colours = byStoredValue_ ? nullptr : colours_.brick(slot_[b]);
+            int visible = 0;
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
                     const std::size_t row = volume.index(0, j, k);
-                    ClassifiedVoxel* c = out + ((k - lo.z) * kBrick + (j - lo.y)) * kBrick - lo.x;
-                    if (!byStored.empty()) {
-                        for (int i = lo.x; i < hi.x; ++i) {
-                            const auto& q = byStored[std::size_t(int(grid.data[row + i]) - storedMin)];
-                            std::copy(q.begin(), q.end(), c[i].premultiplied);
-                            c[i].normal = normals_[row + i];
-                        }
-                        continue;
-                    }
+                    const int local = ((k - lo.z) * kBrick + (j - lo.y)) * kBrick - lo.x;
                     for (int i = lo.x; i < hi.x; ++i) {
-                        const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
-                        classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0,
-                                      emphasis ? secondDerivative_[row + i] : 0.0, c[i].premultiplied);
-                        c[i].normal = normals_[row + i];
+                        const Rgba16* c;
+                        if (byStoredValue_) {
+                            c = &byStored_[std::size_t(int(grid.data[row + i]) - storedMin)];
+                        } else {
+                            const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
+                            classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0,
+                                          emphasis ? secondDerivative_[row + i] : 0.0, colours[local + i]);
+                            c = &colours[local + i];
+                        }
+                        if ((*c)[3] == 0) continue;
+                        ++visible;
+                        if (normals[local + i] == kNormalUnset)
+                            normals[local + i] = normalAt(grid, i, j, k, minGradient_);
                     }
                 }
+            visible_[b] = static_cast<std::uint16_t>(visible);
         });
     });
 
-    // Count what is visible (cheap next to the lookups).
     std::uint64_t count = 0;
-    for (int b = 0; b < bricks; ++b) {
-        if (slot_[b] < 0) continue;
-        const ClassifiedVoxel* v = brickVoxels(b);
-        for (int i = 0; i < kBrick * kBrick * kBrick; ++i) count += v[i].premultiplied[3] != 0;
-    }
+    for (int b = 0; b < bricks; ++b)
+        if (slot_[b] >= 0) count += visible_[b];
     nonTransparent_ = count;
     table_ = table;
     greyColours_ = table.greyColours();
@@ -286,40 +332,61 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     return stats;
 }
 
+std::optional<ClassifiedVoxel> ClassifiedVolume::voxel(const glm::ivec3& v) const {
+    const int b = brickIndex(v);
+    if (brickTransparent(b)) return std::nullopt;
+    const glm::ivec3 l = v % kBrick;
+    const int local = (l.z * kBrick + l.y) * kBrick + l.x;
+    const Rgba16 c =
+        byStoredValue_
+            ? byStored_[std::size_t(visitVoxelGrid(*volume_, [&](const auto& g) { return g.stored(v.x, v.y, v.z); }) -
+                                    storedMin_)]
+            : colours_.brick(slot_[b])[local];
+    if (c[3] == 0) return std::nullopt;
+    return ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals_.brick(slot_[b])[local]};
+}
+
 // --- RleVolume ---------------------------------------------------------------------------------------------------
 
 namespace {
 
-// Writes one scanline's runs, and the zero voxels that fill its short gaps (RleVolume::build).
+// Writes one scanline's runs, and its voxels with the zero voxels that fill its short gaps (RleVolume::build), into
+// `voxels`, which has room for the scanline's voxels and pads.
 struct RunWriter {
     std::vector<std::uint32_t>& runs;
-    std::vector<ClassifiedVoxel>& voxels;
+    ClassifiedVoxel* voxels;
     std::uint32_t maxFilledGap;
     std::size_t first = runs.size();  // the scanline's first run
+    std::size_t written = 0;          // voxels
     bool inNonTransparent = false;
     std::uint32_t length = 0;
 
-    void add(bool nonTransparent, std::uint32_t count) {
-        if (count == 0) return;
-        if (nonTransparent != inNonTransparent) {
+    void transparent(std::uint32_t count) {
+        if (inNonTransparent) {
+            runs.push_back(length);
+            length = 0;
+            inNonTransparent = false;
+        }
+        length += count;
+    }
+    void nonTransparent(const ClassifiedVoxel& v) {
+        if (!inNonTransparent) {
             // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
-            if (nonTransparent && length <= maxFilledGap && runs.size() >= first + 2) {
-                voxels.insert(voxels.end(), length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
+            if (length <= maxFilledGap && runs.size() >= first + 2) {
+                std::fill_n(voxels + written, length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
+                written += length;
                 length += runs.back();
                 runs.pop_back();
             } else {
                 runs.push_back(length);
                 length = 0;
             }
-            inNonTransparent = nonTransparent;
+            inNonTransparent = true;
         }
-        length += count;
+        voxels[written++] = v;
+        ++length;
     }
-    void finish() {
-        runs.push_back(length);
-        inNonTransparent = false;
-        length = 0;
-    }
+    void finish() { runs.push_back(length); }
 };
 
 }  // namespace
@@ -347,68 +414,89 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     axes_ = axes;
     dims_ = dims;
     maxFilledGap_ = maxFilledGap;
-    // A voxel's neighbour along i inside a brick (x fastest, then y, then z).
+    // A voxel's neighbour along i inside a brick (x fastest, then y, then z), and in the volume.
     const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
+    const std::ptrdiff_t volumeStrideI =
+        axes.x == 0 ? 1 : axes.x == 1 ? std::ptrdiff_t(full.x) : std::ptrdiff_t(full.x) * full.y;
     std::vector<char> encoded(nk, 0);
+    // Each worker writes a slice's voxels here first, then copies them to the slice at their exact size (a vector
+    // grown voxel by voxel would hold up to twice its voxels, slice after slice).
+    std::vector<std::vector<ClassifiedVoxel>> scratch(std::max(1, threads));
+    const Volume& volume = *classified.volume_;
 
-    parallelFor(threads, nk, 1, [&](int k, int) {
-        if (!layerChanged[k / kB]) return;
-        encoded[k] = 1;
-        RleSlice& s = slices_[k];
-        s.runs.clear();
-        s.voxels.clear();
-        s.runStart.assign(nj + 3, 0);
-        s.voxelStart.assign(nj + 3, 0);
-        glm::ivec3 p(0);
-        p[axes.z] = k;
-        for (int pj = 0; pj < nj + 2; ++pj) {
-            s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
-            s.voxelStart[pj] = static_cast<std::uint32_t>(s.voxels.size());
-            p[axes.y] = std::clamp(pj - 1, 0, nj - 1);
-            RunWriter writer{s.runs, s.voxels, static_cast<std::uint32_t>(maxFilledGap)};
-            auto single = [&](int i) {
-                p[axes.x] = i;
-                const ClassifiedVoxel* v = classified.voxel(p);
-                writer.add(v != nullptr, 1);
-                if (v) s.voxels.push_back(*v);
-            };
-            single(0);  // the pad before voxel 0 repeats it
-            for (int i0 = 0; i0 < ni; i0 += kB) {
-                const int i1 = std::min(ni, i0 + kB);
-                p[axes.x] = i0;
-                const int brick = classified.brickIndex(p);
-                if (classified.brickTransparent(brick)) {
-                    writer.add(false, static_cast<std::uint32_t>(i1 - i0));
-                    continue;
-                }
-                const glm::ivec3 local = p % kB;  // local[axes.x] = 0
-                const ClassifiedVoxel* v = classified.brickVoxels(brick) + (local.z * kB + local.y) * kB + local.x;
-                for (int i = i0; i < i1; ++i, v += strideI) {
-                    const bool visible = v->premultiplied[3] != 0;
-                    writer.add(visible, 1);
-                    if (visible) s.voxels.push_back(*v);
-                }
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        const int storedMin = static_cast<int>(classified.storedMin_);
+        // The classified colour of a voxel of a brick with a slot: by its stored value, or from the brick's copy.
+        auto colourOf = [&](int slot, int local, std::size_t voxelIndex) -> const ClassifiedVolume::Rgba16& {
+            if (classified.byStoredValue_) {
+                if constexpr (std::is_integral_v<std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>>)
+                    return classified.byStored_[std::size_t(int(grid.data[voxelIndex]) - storedMin)];
             }
-            single(ni - 1);  // the pad after the last voxel
-            writer.finish();
-        }
-        s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
-        s.voxelStart[nj + 2] = static_cast<std::uint32_t>(s.voxels.size());
-        s.occupiedBegin = s.occupiedEnd = 0;
-        s.occupiedIBegin = INT_MAX;
-        s.occupiedIEnd = INT_MIN;
-        for (int pj = 0; pj < nj + 2; ++pj) {
-            if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
-            if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
-            s.occupiedEnd = pj + 1;
-            std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
-            for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
-                if ((r - s.runStart[pj]) % 2 == 1) {
-                    s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
-                    s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
-                }
-        }
-        if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
+            return classified.colours_.brick(slot)[local];
+        };
+        parallelFor(threads, nk, 1, [&](int k, int worker) {
+            if (!layerChanged[k / kB]) return;
+            encoded[k] = 1;
+            RleSlice& s = slices_[k];
+            std::vector<ClassifiedVoxel>& voxels = scratch[worker];
+            std::size_t written = 0;
+            s.runs.clear();
+            s.runStart.assign(nj + 3, 0);
+            s.voxelStart.assign(nj + 3, 0);
+            glm::ivec3 p(0);
+            p[axes.z] = k;
+            for (int pj = 0; pj < nj + 2; ++pj) {
+                s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
+                s.voxelStart[pj] = static_cast<std::uint32_t>(written);
+                p[axes.y] = std::clamp(pj - 1, 0, nj - 1);
+                if (voxels.size() < written + ni + 2) voxels.resize(2 * (written + ni + 2));
+                RunWriter writer{s.runs, voxels.data() + written, static_cast<std::uint32_t>(maxFilledGap)};
+                // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
+                auto inBrick = [&](int i0, int i1) {
+                    p[axes.x] = i0;
+                    const int brick = classified.brickIndex(p);
+                    const int slot = classified.slot_[brick];
+                    if (slot < 0) {
+                        writer.transparent(static_cast<std::uint32_t>(i1 - i0));
+                        return;
+                    }
+                    const glm::ivec3 l = p % kB;
+                    int local = (l.z * kB + l.y) * kB + l.x;
+                    std::size_t voxelIndex = volume.index(p.x, p.y, p.z);
+                    const std::uint16_t* normals = classified.normals_.brick(slot);
+                    for (int i = i0; i < i1; ++i, local += strideI, voxelIndex += volumeStrideI) {
+                        const ClassifiedVolume::Rgba16& c = colourOf(slot, local, voxelIndex);
+                        if (c[3] != 0)
+                            writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
+                        else
+                            writer.transparent(1);
+                    }
+                };
+                inBrick(0, 1);  // the pad before voxel 0 repeats it
+                for (int i0 = 0; i0 < ni; i0 += kB) inBrick(i0, std::min(ni, i0 + kB));
+                inBrick(ni - 1, ni);  // the pad after the last voxel
+                writer.finish();
+                written += writer.written;
+            }
+            s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
+            s.voxelStart[nj + 2] = static_cast<std::uint32_t>(written);
+            s.voxels.assign(voxels.begin(), voxels.begin() + std::ptrdiff_t(written));
+            s.occupiedBegin = s.occupiedEnd = 0;
+            s.occupiedIBegin = INT_MAX;
+            s.occupiedIEnd = INT_MIN;
+            for (int pj = 0; pj < nj + 2; ++pj) {
+                if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
+                if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
+                s.occupiedEnd = pj + 1;
+                std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
+                for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
+                    if ((r - s.runStart[pj]) % 2 == 1) {
+                        s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
+                        s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
+                    }
+            }
+            if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
+        });
     });
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {

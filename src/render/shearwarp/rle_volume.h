@@ -1,12 +1,13 @@
 // The classified volume of the shear-warp renderer and its run-length encodings (Lacroute & Levoy 1994, sec. 4).
 //
-// ClassifiedVolume: the volume cut into 8^3 bricks, each with the min/max of its voxel values. A transfer-function
-// change reclassifies only bricks that can change: a brick whose value range maps to opacity <= the transparency
-// threshold everywhere is marked transparent without touching a voxel; a brick whose table entries are the same in
-// the old and the new table keeps its classified voxels; only the rest are looked up again. For integer voxels of
-// up to 16 bits and a 1D table the lookup is done once per stored value (at most 65536 of them) and the voxels copy
-// their entry. Normals (grid central differences, quantized to a hemisphere octahedral map) are computed once per
-// volume.
+// ClassifiedVolume: the volume cut into 8^3 bricks, each with the min/max of its voxel values (the min-max index of
+// VolPack's vpCreateMinMaxOctree, one level deep). A transfer-function change reclassifies only bricks that can
+// change: a brick whose value range maps to opacity <= the transparency threshold everywhere is marked transparent
+// without touching a voxel; a brick whose table entries are the same in the old and the new table keeps its
+// classified voxels; only the rest are looked up again. For integer voxels of up to 16 bits and a 1D table the lookup
+// is done once per stored value (at most 65536 of them) and no classified copy is kept: the encodings look each voxel
+// up by its stored value. Normals (grid central differences, quantized to a hemisphere octahedral map) are kept only
+// for bricks that have been non-transparent, computed for a voxel when it first is.
 //
 // RleVolume: one run-length encoded copy per order of the axes (ShearWarpFactorization::axes: the cyclic one for each
 // principal axis, and the one with i and j swapped), slice by slice along k, scanlines along i, with runs alternating
@@ -18,7 +19,10 @@
 // (copies of the edge voxels), so that bilinear resampling clamps at the volume's edge as VoxelGrid::sample does.
 #pragma once
 
+#include <array>
 #include <cstdint>
+#include <memory>
+#include <optional>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -49,13 +53,14 @@ struct NormalTable {
 class ClassifiedVolume {
 public:
     static constexpr int kBrick = 8;
+    static constexpr int kBrickVoxels = kBrick * kBrick * kBrick;
 
     struct Stats {
         int bricks = 0;
         int transparentBricks = 0;
         int reclassifiedBricks = 0;  // bricks whose voxels were looked up again
         int keptBricks = 0;          // non-transparent bricks whose classification did not change
-        double prepareMs = 0.0;      // normals and brick ranges (first classification of a volume only)
+        double prepareMs = 0.0;      // brick ranges (and gradient magnitudes), once per volume
         double classifyMs = 0.0;
         bool unchanged = false;      // the table was the one of the last classification: nothing was done
     };
@@ -73,18 +78,9 @@ public:
         return (b.z * brickDims_.y + b.y) * brickDims_.x + b.x;
     }
     bool brickTransparent(int brick) const { return slot_[brick] < 0; }
-    // The kBrick^3 voxels of a non-transparent brick, x fastest; voxels outside the volume are unused.
-    const ClassifiedVoxel* brickVoxels(int brick) const {
-        return pool_.data() + std::size_t(slot_[brick]) * kBrick * kBrick * kBrick;
-    }
-    // nullptr when transparent; `voxel` inside the volume.
-    const ClassifiedVoxel* voxel(const glm::ivec3& v) const {
-        const int b = brickIndex(v);
-        if (brickTransparent(b)) return nullptr;
-        const glm::ivec3 l = v % kBrick;
-        const ClassifiedVoxel* c = brickVoxels(b) + (l.z * kBrick + l.y) * kBrick + l.x;
-        return c->premultiplied[3] != 0 ? c : nullptr;
-    }
+    // The classified voxel at `v` (inside the volume), or nothing when it is transparent. For tests: RleVolume reads
+    // the bricks directly.
+    std::optional<ClassifiedVoxel> voxel(const glm::ivec3& v) const;
     std::uint64_t nonTransparentVoxels() const { return nonTransparent_; }
     // Whether every voxel's colour is grey (premultiplied r = g = b): the table's colours are.
     bool greyColours() const { return greyColours_; }
@@ -96,6 +92,30 @@ public:
     std::uint64_t layoutRevision() const { return layoutRevision_; }
 
 private:
+    friend class RleVolume;  // reads the bricks' colours and normals while encoding
+    using Rgba16 = std::array<std::uint16_t, 4>;
+    static constexpr std::uint16_t kNormalUnset = 0xffff;  // not a NormalTable index (kSize is 16385)
+
+    // Per-brick storage of kBrickVoxels values for the bricks that have a slot, in chunks: growing it never moves
+    // (or transiently doubles) what is there.
+    template <class T>
+    class BrickPool {
+    public:
+        static constexpr int kChunkBricks = 1024;
+        T* brick(int slot) { return chunks_[slot / kChunkBricks].get() + std::size_t(slot % kChunkBricks) * kBrickVoxels; }
+        const T* brick(int slot) const {
+            return chunks_[slot / kChunkBricks].get() + std::size_t(slot % kChunkBricks) * kBrickVoxels;
+        }
+        void reserve(int slots) {
+            while (int(chunks_.size()) * kChunkBricks < slots)
+                chunks_.emplace_back(new T[std::size_t(kChunkBricks) * kBrickVoxels]);
+        }
+        void clear() { chunks_.clear(); }
+
+    private:
+        std::vector<std::unique_ptr<T[]>> chunks_;
+    };
+
     void prepare(const Volume& volume, bool needGradientMagnitude, int threads);
 
     const Volume* volume_ = nullptr;
@@ -103,14 +123,24 @@ private:
     glm::ivec3 brickDims_{0};
     std::vector<double> brickMin_, brickMax_;
     double storedMin_ = 0.0, storedMax_ = 0.0;   // the stored (unmapped) voxel values' range
-    std::vector<std::uint16_t> normals_;          // per voxel, x fastest
+    double minGradient_ = 0.0;                    // no usable normal at or below this gradient magnitude
     std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
     std::vector<float> secondDerivative_;         // per voxel f'', only for tables with boundary emphasis
-    std::vector<int> slot_;                       // per brick: index in pool_, or -1 when transparent
+    std::vector<int> slot_;                       // per brick: its slot, or -1 when transparent
     std::vector<int> slotOf_;                     // per brick: its slot when it has ever had one, else -1
+    int slots_ = 0;                               // slots handed out
+    std::vector<std::uint16_t> visible_;          // per brick with a slot: its non-transparent voxels
     std::vector<std::uint64_t> brickRevision_;    // per brick: see brickRevision()
     std::uint64_t layoutRevision_ = 0;
-    std::vector<ClassifiedVoxel> pool_;
+    // The normals of the bricks with a slot (x fastest), computed for a voxel when it is first non-transparent
+    // (kNormalUnset until then): normals do not depend on the table, and most voxels never need one.
+    BrickPool<std::uint16_t> normals_;
+    // Integer voxels of at most 16 bits with a 1D table: each stored value s classifies as byStored_[s - storedMin_]
+    // (classified once per value that occurs), and the encodings look voxels up there: no classified copy of the
+    // bricks. Otherwise colours_ holds every voxel of the bricks with a slot.
+    bool byStoredValue_ = false;
+    std::vector<Rgba16> byStored_;
+    BrickPool<Rgba16> colours_;
     TfTable table_;                               // the table of the last classification
     double transparentAlpha_ = -1.0;
     std::uint64_t nonTransparent_ = 0;
