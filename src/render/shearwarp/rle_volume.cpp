@@ -1,11 +1,14 @@
 #include "render/shearwarp/rle_volume.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <climits>
 #include <cmath>
 #include <limits>
+#include <new>
 #include <type_traits>
 
 #include "core/error.h"
@@ -351,7 +354,7 @@ std::optional<ClassifiedVoxel> ClassifiedVolume::voxel(const glm::ivec3& v) cons
 namespace {
 
 // Writes one scanline's runs, and its voxels with the zero voxels that fill its short gaps (RleVolume::build), into
-// `voxels`, which has room for the scanline's voxels and pads.
+// `voxels`, which has room for them; with voxels null it only counts them.
 struct RunWriter {
     std::vector<std::uint32_t>& runs;
     ClassifiedVoxel* voxels;
@@ -373,7 +376,8 @@ struct RunWriter {
         if (!inNonTransparent) {
             // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
             if (length <= maxFilledGap && runs.size() >= first + 2) {
-                std::fill_n(voxels + written, length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
+                if (voxels)
+                    std::fill_n(voxels + written, length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
                 written += length;
                 length += runs.back();
                 runs.pop_back();
@@ -383,13 +387,34 @@ struct RunWriter {
             }
             inNonTransparent = true;
         }
-        voxels[written++] = v;
+        if (voxels) voxels[written] = v;
+        ++written;
         ++length;
     }
     void finish() { runs.push_back(length); }
 };
 
 }  // namespace
+
+VoxelStorageArena::VoxelStorageArena(std::size_t voxels) {
+    if (voxels == 0) return;
+    constexpr std::size_t kHugePage = std::size_t(2) << 20;
+    // Room to start at a huge page's boundary, where the kernel can back it with huge pages.
+    bytes_ = voxels * sizeof(ClassifiedVoxel) + kHugePage;
+    mapping_ = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (mapping_ == MAP_FAILED) {
+        mapping_ = nullptr;
+        throw std::bad_alloc();
+    }
+    const std::uintptr_t start = (reinterpret_cast<std::uintptr_t>(mapping_) + kHugePage - 1) & ~(kHugePage - 1);
+    madvise(reinterpret_cast<void*>(start), bytes_ - (start - reinterpret_cast<std::uintptr_t>(mapping_)),
+            MADV_HUGEPAGE);  // a hint: without it (or without THP) the pages are ordinary ones
+    data_ = reinterpret_cast<ClassifiedVoxel*>(start);
+}
+
+VoxelStorageArena::~VoxelStorageArena() {
+    if (mapping_) munmap(mapping_, bytes_);
+}
 
 void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads) {
     const auto start = std::chrono::steady_clock::now();
@@ -409,7 +434,8 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                 layerChanged[bc[axes.z]] = 1;
             }
     } else {
-        slices_.resize(nk);  // every slice is cleared below; their storage is kept (no reallocation while growing)
+        slices_.assign(nk, RleSlice{});
+        room_.assign(nk, 0);
     }
     axes_ = axes;
     dims_ = dims;
@@ -419,9 +445,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     const std::ptrdiff_t volumeStrideI =
         axes.x == 0 ? 1 : axes.x == 1 ? std::ptrdiff_t(full.x) : std::ptrdiff_t(full.x) * full.y;
     std::vector<char> encoded(nk, 0);
-    // Each worker writes a slice's voxels here first, then copies them to the slice at their exact size (a vector
-    // grown voxel by voxel would hold up to twice its voxels, slice after slice).
-    std::vector<std::vector<ClassifiedVoxel>> scratch(std::max(1, threads));
+    for (int k = 0; k < nk; ++k) encoded[k] = layerChanged[k / kB];
     const Volume& volume = *classified.volume_;
 
     visitVoxelGrid(volume, [&](const auto& grid) {
@@ -434,11 +458,10 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             }
             return classified.colours_.brick(slot)[local];
         };
-        parallelFor(threads, nk, 1, [&](int k, int worker) {
-            if (!layerChanged[k / kB]) return;
-            encoded[k] = 1;
+        // Slice k's runs, and its voxels into `out` (null: only counted, so that the storage is allocated at its
+        // exact size once). Returns the slice's voxel count.
+        auto encodeSlice = [&](int k, ClassifiedVoxel* out) {
             RleSlice& s = slices_[k];
-            std::vector<ClassifiedVoxel>& voxels = scratch[worker];
             std::size_t written = 0;
             s.runs.clear();
             s.runStart.assign(nj + 3, 0);
@@ -449,8 +472,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                 s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
                 s.voxelStart[pj] = static_cast<std::uint32_t>(written);
                 p[axes.y] = std::clamp(pj - 1, 0, nj - 1);
-                if (voxels.size() < written + ni + 2) voxels.resize(2 * (written + ni + 2));
-                RunWriter writer{s.runs, voxels.data() + written, static_cast<std::uint32_t>(maxFilledGap)};
+                RunWriter writer{s.runs, out ? out + written : nullptr, static_cast<std::uint32_t>(maxFilledGap)};
                 // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
                 auto inBrick = [&](int i0, int i1) {
                     p[axes.x] = i0;
@@ -480,7 +502,38 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             }
             s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
             s.voxelStart[nj + 2] = static_cast<std::uint32_t>(written);
-            s.voxels.assign(voxels.begin(), voxels.begin() + std::ptrdiff_t(written));
+            return written;
+        };
+
+        // Count the voxels of the slices to encode; place every slice in the storage, a new one when a slice no
+        // longer fits its place (unchanged slices are copied there); then write the voxels.
+        std::vector<std::size_t> count(nk);
+        parallelFor(threads, nk, 1, [&](int k, int) {
+            count[k] = encoded[k] ? encodeSlice(k, nullptr) : slices_[k].voxels.size();
+        });
+        bool fits = incremental;
+        for (int k = 0; k < nk && fits; ++k) fits = count[k] <= room_[k];
+        if (!fits) {
+            std::size_t total = 0;
+            for (int k = 0; k < nk; ++k) total += count[k];
+            VoxelStorageArena storage(total);
+            std::vector<std::size_t> offset(nk, 0);
+            for (int k = 1; k < nk; ++k) offset[k] = offset[k - 1] + count[k - 1];
+            parallelFor(threads, nk, 4, [&](int k, int) {
+                RleSlice& s = slices_[k];
+                if (!encoded[k] && !s.voxels.empty())
+                    std::copy(s.voxels.begin(), s.voxels.end(), storage.data() + offset[k]);
+                s.voxels = std::span<const ClassifiedVoxel>(storage.data() + offset[k], count[k]);
+                room_[k] = count[k];
+            });
+            storage_ = std::move(storage);
+        }
+        parallelFor(threads, nk, 1, [&](int k, int) {
+            if (!encoded[k]) return;
+            RleSlice& s = slices_[k];
+            ClassifiedVoxel* out = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
+            s.voxels = std::span<const ClassifiedVoxel>(out, count[k]);
+            encodeSlice(k, out);
             s.occupiedBegin = s.occupiedEnd = 0;
             s.occupiedIBegin = INT_MAX;
             s.occupiedIEnd = INT_MIN;

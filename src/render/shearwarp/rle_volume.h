@@ -23,6 +23,8 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <span>
+#include <utility>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -153,11 +155,37 @@ struct RleSlice {
     std::vector<std::uint32_t> runs;        // run lengths, per scanline alternating transparent / non-transparent
     std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
     std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
-    std::vector<ClassifiedVoxel> voxels;
+    std::span<const ClassifiedVoxel> voxels;  // in the RleVolume's storage
     // The padded scanlines [occupiedBegin, occupiedEnd) hold every non-transparent voxel (equal: the slice has none),
     // at padded positions along i in [occupiedIBegin, occupiedIEnd).
     int occupiedBegin = 0, occupiedEnd = 0;
     int occupiedIBegin = 0, occupiedIEnd = 0;
+};
+
+// Storage for one encoding's voxels: one anonymous mapping that asks for transparent huge pages (2 MiB), so that the
+// hundreds of MiB of a clinical volume's encoding cost hundreds of page faults, not a hundred thousand.
+class VoxelStorageArena {
+public:
+    VoxelStorageArena() = default;
+    explicit VoxelStorageArena(std::size_t voxels);
+    VoxelStorageArena(VoxelStorageArena&& other) noexcept { swap(other); }
+    VoxelStorageArena& operator=(VoxelStorageArena&& other) noexcept {
+        VoxelStorageArena moved(std::move(other));
+        swap(moved);
+        return *this;
+    }
+    ~VoxelStorageArena();
+    ClassifiedVoxel* data() const { return data_; }
+
+private:
+    void swap(VoxelStorageArena& other) noexcept {
+        std::swap(mapping_, other.mapping_);
+        std::swap(bytes_, other.bytes_);
+        std::swap(data_, other.data_);
+    }
+    void* mapping_ = nullptr;
+    std::size_t bytes_ = 0;
+    ClassifiedVoxel* data_ = nullptr;
 };
 
 class RleVolume {
@@ -184,6 +212,8 @@ private:
     glm::ivec3 dims_{0};
     int maxFilledGap_ = 0;
     std::vector<RleSlice> slices_;
+    VoxelStorageArena storage_;        // every slice's voxels
+    std::vector<std::size_t> room_;    // per slice: the voxels its place in storage_ holds
     std::uint64_t stored_ = 0, runs_ = 0;
     double buildMs_ = 0.0;
     int encodedSlices_ = 0;
