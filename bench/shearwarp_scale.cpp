@@ -44,6 +44,12 @@ double cpuMs() {
     return (u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e3 + (u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-3;
 }
 
+double peakRssMb() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return u.ru_maxrss / 1024.0;  // KiB on Linux
+}
+
 double extra(const RenderStats& s, const char* key) {
     const auto it = s.extra.find(key);
     return it == s.extra.end() ? -1.0 : it->second;
@@ -98,7 +104,8 @@ int main(int argc, char** argv) {
     auto t = std::chrono::steady_clock::now();
     const double readCpu = cpuMs();
     auto volume = std::make_shared<const Volume>(readVolume(argv[1]));
-    std::printf("read      %8.1f ms (cpu %7.1f ms)  %dx%dx%d\n", msSince(t), cpuMs() - readCpu, volume->dims().x, volume->dims().y, volume->dims().z);
+    std::printf("read      %8.1f ms (cpu %7.1f ms)  %dx%dx%d, peak RSS %.0f MB\n", msSince(t), cpuMs() - readCpu,
+                volume->dims().x, volume->dims().y, volume->dims().z, peakRssMb());
 
     const Preset preset = findPreset("ct-bone");
     Scene scene(volume, preset.transferFunction, preset.material);
@@ -116,6 +123,7 @@ int main(int argc, char** argv) {
         return std::pair{ms, std::move(image)};
     };
     frame("first");
+    std::printf("first     peak RSS %.0f MB\n", peakRssMb());
 
     TransferFunction edited = preset.transferFunction;
     for (ScalarPoint& p : edited.opacityPoints) p.x += 20.0;
@@ -155,9 +163,7 @@ int main(int argc, char** argv) {
     }
     std::printf("new-axis  then median %.1f ms over %d frames\n", median(moves), frames);
 
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
-    std::printf("peak RSS  %.0f MB (volume %.0f MB)\n", usage.ru_maxrss / 1024.0,
+    std::printf("peak RSS  %.0f MB (volume %.0f MB)\n", peakRssMb(),
                 double(volume->voxelCount()) * 2.0 / (1024.0 * 1024.0));
     return 0;
 }

@@ -442,27 +442,46 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     maxFilledGap_ = maxFilledGap;
     // A voxel's neighbour along i inside a brick (x fastest, then y, then z), and in the volume.
     const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
-    const std::ptrdiff_t volumeStrideI =
-        axes.x == 0 ? 1 : axes.x == 1 ? std::ptrdiff_t(full.x) : std::ptrdiff_t(full.x) * full.y;
     std::vector<char> encoded(nk, 0);
     for (int k = 0; k < nk; ++k) encoded[k] = layerChanged[k / kB];
     const Volume& volume = *classified.volume_;
 
     visitVoxelGrid(volume, [&](const auto& grid) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
         const int storedMin = static_cast<int>(classified.storedMin_);
-        // The classified colour of a voxel of a brick with a slot: by its stored value, or from the brick's copy.
-        auto colourOf = [&](int slot, int local, std::size_t voxelIndex) -> const ClassifiedVolume::Rgba16& {
-            if (classified.byStoredValue_) {
-                if constexpr (std::is_integral_v<std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>>)
-                    return classified.byStored_[std::size_t(int(grid.data[voxelIndex]) - storedMin)];
+        const bool byStoredValue = classified.byStoredValue_;
+        // Classified by stored value: each worker first copies the stored values of a layer of kB slices (a layer of
+        // bricks) into `values`, i fastest, reading the volume along its smallest stride: scanlines along y or z, or
+        // slices across x, would otherwise read a cache line (or a page) per voxel.
+        std::vector<std::vector<T>> values(std::max(1, threads));
+        const std::ptrdiff_t volumeStride[3] = {1, std::ptrdiff_t(full.x), std::ptrdiff_t(full.x) * full.y};
+        auto gather = [&](int layer, std::vector<T>& v) {
+            const int k0 = layer * kB, layerSlices = std::min(kB, nk - k0);
+            v.resize(std::size_t(kB) * ni * nj);
+            const std::ptrdiff_t si = volumeStride[axes.x], sj = volumeStride[axes.y], sk = volumeStride[axes.z];
+            const T* base = grid.data + std::ptrdiff_t(k0) * sk;
+            auto at = [&](int kk, int j, int i) -> T& { return v[(std::size_t(kk) * nj + j) * ni + i]; };
+            if (sk < si && sk < sj) {
+                for (int j = 0; j < nj; ++j)
+                    for (int i = 0; i < ni; ++i)
+                        for (int kk = 0; kk < layerSlices; ++kk) at(kk, j, i) = base[kk * sk + i * si + j * sj];
+            } else if (si <= sj) {
+                for (int kk = 0; kk < layerSlices; ++kk)
+                    for (int j = 0; j < nj; ++j)
+                        for (int i = 0; i < ni; ++i) at(kk, j, i) = base[kk * sk + i * si + j * sj];
+            } else {
+                for (int kk = 0; kk < layerSlices; ++kk)
+                    for (int i = 0; i < ni; ++i)
+                        for (int j = 0; j < nj; ++j) at(kk, j, i) = base[kk * sk + i * si + j * sj];
             }
-            return classified.colours_.brick(slot)[local];
         };
         // Slice k's runs, and its voxels into `out` (null: only counted, so that the storage is allocated at its
         // exact size once). Returns the slice's voxel count.
-        auto encodeSlice = [&](int k, ClassifiedVoxel* out) {
+        auto encodeSlice = [&](int k, ClassifiedVoxel* out, int worker) {
             RleSlice& s = slices_[k];
             std::size_t written = 0;
+            const T* sliceValues =  // gathered by layer
+                byStoredValue ? values[worker].data() + std::size_t(k % kB) * ni * nj : nullptr;
             s.runs.clear();
             s.runStart.assign(nj + 3, 0);
             s.voxelStart.assign(nj + 3, 0);
@@ -471,7 +490,8 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             for (int pj = 0; pj < nj + 2; ++pj) {
                 s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
                 s.voxelStart[pj] = static_cast<std::uint32_t>(written);
-                p[axes.y] = std::clamp(pj - 1, 0, nj - 1);
+                const int j = std::clamp(pj - 1, 0, nj - 1);
+                p[axes.y] = j;
                 RunWriter writer{s.runs, out ? out + written : nullptr, static_cast<std::uint32_t>(maxFilledGap)};
                 // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
                 auto inBrick = [&](int i0, int i1) {
@@ -484,10 +504,13 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                     }
                     const glm::ivec3 l = p % kB;
                     int local = (l.z * kB + l.y) * kB + l.x;
-                    std::size_t voxelIndex = volume.index(p.x, p.y, p.z);
                     const std::uint16_t* normals = classified.normals_.brick(slot);
-                    for (int i = i0; i < i1; ++i, local += strideI, voxelIndex += volumeStrideI) {
-                        const ClassifiedVolume::Rgba16& c = colourOf(slot, local, voxelIndex);
+                    const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
+                    std::size_t v = std::size_t(j) * ni + i0;  // in sliceValues
+                    for (int i = i0; i < i1; ++i, local += strideI, ++v) {
+                        const ClassifiedVolume::Rgba16& c =
+                            byStoredValue ? classified.byStored_[std::size_t(int(sliceValues[v]) - storedMin)]
+                                          : colours[local];
                         if (c[3] != 0)
                             writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
                         else
@@ -508,8 +531,11 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
         // Count the voxels of the slices to encode; place every slice in the storage, a new one when a slice no
         // longer fits its place (unchanged slices are copied there); then write the voxels.
         std::vector<std::size_t> count(nk);
-        parallelFor(threads, nk, 1, [&](int k, int) {
-            count[k] = encoded[k] ? encodeSlice(k, nullptr) : slices_[k].voxels.size();
+        const int layers = int(layerChanged.size());
+        parallelFor(threads, layers, 1, [&](int layer, int worker) {
+            if (layerChanged[layer] && byStoredValue) gather(layer, values[worker]);
+            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k)
+                count[k] = encoded[k] ? encodeSlice(k, nullptr, worker) : slices_[k].voxels.size();
         });
         bool fits = incremental;
         for (int k = 0; k < nk && fits; ++k) fits = count[k] <= room_[k];
@@ -528,27 +554,30 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             });
             storage_ = std::move(storage);
         }
-        parallelFor(threads, nk, 1, [&](int k, int) {
-            if (!encoded[k]) return;
-            RleSlice& s = slices_[k];
-            ClassifiedVoxel* out = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
-            s.voxels = std::span<const ClassifiedVoxel>(out, count[k]);
-            encodeSlice(k, out);
-            s.occupiedBegin = s.occupiedEnd = 0;
-            s.occupiedIBegin = INT_MAX;
-            s.occupiedIEnd = INT_MIN;
-            for (int pj = 0; pj < nj + 2; ++pj) {
-                if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
-                if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
-                s.occupiedEnd = pj + 1;
-                std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
-                for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
-                    if ((r - s.runStart[pj]) % 2 == 1) {
-                        s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
-                        s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
-                    }
+        parallelFor(threads, layers, 1, [&](int layer, int worker) {
+            if (!layerChanged[layer]) return;
+            if (byStoredValue) gather(layer, values[worker]);
+            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k) {
+                RleSlice& s = slices_[k];
+                ClassifiedVoxel* out = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
+                s.voxels = std::span<const ClassifiedVoxel>(out, count[k]);
+                encodeSlice(k, out, worker);
+                s.occupiedBegin = s.occupiedEnd = 0;
+                s.occupiedIBegin = INT_MAX;
+                s.occupiedIEnd = INT_MIN;
+                for (int pj = 0; pj < nj + 2; ++pj) {
+                    if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
+                    if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
+                    s.occupiedEnd = pj + 1;
+                    std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
+                    for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
+                        if ((r - s.runStart[pj]) % 2 == 1) {
+                            s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
+                            s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
+                        }
+                }
+                if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
             }
-            if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
         });
     });
     stored_ = runs_ = 0;
