@@ -354,10 +354,11 @@ std::optional<ClassifiedVoxel> ClassifiedVolume::voxel(const glm::ivec3& v) cons
 namespace {
 
 // Writes one scanline's runs, and its voxels with the zero voxels that fill its short gaps (RleVolume::build), into
-// `voxels`, which has room for them; with voxels null it only counts them.
+// `voxels`, which has room for `room` of them; with voxels null, or once they would not fit, it only counts them.
 struct RunWriter {
     std::vector<std::uint32_t>& runs;
     ClassifiedVoxel* voxels;
+    std::size_t room;
     std::uint32_t maxFilledGap;
     std::size_t first = runs.size();  // the scanline's first run
     std::size_t written = 0;          // voxels
@@ -376,6 +377,7 @@ struct RunWriter {
         if (!inNonTransparent) {
             // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
             if (length <= maxFilledGap && runs.size() >= first + 2) {
+                if (voxels && written + length > room) voxels = nullptr;
                 if (voxels)
                     std::fill_n(voxels + written, length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
                 written += length;
@@ -387,6 +389,7 @@ struct RunWriter {
             }
             inNonTransparent = true;
         }
+        if (voxels && written == room) voxels = nullptr;
         if (voxels) voxels[written] = v;
         ++written;
         ++length;
@@ -475,9 +478,10 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                         for (int j = 0; j < nj; ++j) at(kk, j, i) = base[kk * sk + i * si + j * sj];
             }
         };
-        // Slice k's runs, and its voxels into `out` (null: only counted, so that the storage is allocated at its
-        // exact size once). Returns the slice's voxel count.
-        auto encodeSlice = [&](int k, ClassifiedVoxel* out, int worker) {
+        // Slice k's runs, and its voxels into `out` while they fit in `room` (out null: only counted, so that the
+        // storage is allocated at its exact size once). Returns the slice's voxel count: all were written when it is
+        // at most `room`.
+        auto encodeSlice = [&](int k, ClassifiedVoxel* out, std::size_t room, int worker) {
             RleSlice& s = slices_[k];
             std::size_t written = 0;
             const T* sliceValues =  // gathered by layer
@@ -492,7 +496,9 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                 s.voxelStart[pj] = static_cast<std::uint32_t>(written);
                 const int j = std::clamp(pj - 1, 0, nj - 1);
                 p[axes.y] = j;
-                RunWriter writer{s.runs, out ? out + written : nullptr, static_cast<std::uint32_t>(maxFilledGap)};
+                const bool writing = out && written <= room;
+                RunWriter writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
+                                 static_cast<std::uint32_t>(maxFilledGap)};
                 // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
                 auto inBrick = [&](int i0, int i1) {
                     p[axes.x] = i0;
@@ -528,18 +534,46 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             return written;
         };
 
-        // Count the voxels of the slices to encode; place every slice in the storage, a new one when a slice no
-        // longer fits its place (unchanged slices are copied there); then write the voxels.
+        // The extent of slice k's non-transparent voxels.
+        auto findExtents = [&](RleSlice& s) {
+            s.occupiedBegin = s.occupiedEnd = 0;
+            s.occupiedIBegin = INT_MAX;
+            s.occupiedIEnd = INT_MIN;
+            for (int pj = 0; pj < nj + 2; ++pj) {
+                if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
+                if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
+                s.occupiedEnd = pj + 1;
+                std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
+                for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
+                    if ((r - s.runStart[pj]) % 2 == 1) {
+                        s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
+                        s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
+                    }
+            }
+            if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
+        };
+        // First pass: a slice to encode is written in its place in the storage where it still fits (a TF edit of an
+        // existing copy), and otherwise counted. Then, if some did not fit (always, for a new copy), the storage is
+        // mapped again at the exact total, the slices that are complete are copied there, and the rest are written.
         std::vector<std::size_t> count(nk);
+        std::vector<char> pending(nk, 0);  // to be written in the second pass
         const int layers = int(layerChanged.size());
         parallelFor(threads, layers, 1, [&](int layer, int worker) {
-            if (layerChanged[layer] && byStoredValue) gather(layer, values[worker]);
-            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k)
-                count[k] = encoded[k] ? encodeSlice(k, nullptr, worker) : slices_[k].voxels.size();
+            if (!layerChanged[layer]) return;
+            if (byStoredValue) gather(layer, values[worker]);
+            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k) {
+                RleSlice& s = slices_[k];
+                ClassifiedVoxel* place = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
+                count[k] = encodeSlice(k, place, room_[k], worker);
+                pending[k] = count[k] > room_[k];  // room_ is 0 where there is no place yet
+                if (pending[k]) continue;
+                s.voxels = std::span<const ClassifiedVoxel>(place, count[k]);
+                findExtents(s);
+            }
         });
-        bool fits = incremental;
-        for (int k = 0; k < nk && fits; ++k) fits = count[k] <= room_[k];
-        if (!fits) {
+        for (int k = 0; k < nk; ++k)
+            if (!encoded[k]) count[k] = slices_[k].voxels.size();
+        if (std::find(pending.begin(), pending.end(), 1) != pending.end()) {
             std::size_t total = 0;
             for (int k = 0; k < nk; ++k) total += count[k];
             VoxelStorageArena storage(total);
@@ -547,38 +581,24 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             for (int k = 1; k < nk; ++k) offset[k] = offset[k - 1] + count[k - 1];
             parallelFor(threads, nk, 4, [&](int k, int) {
                 RleSlice& s = slices_[k];
-                if (!encoded[k] && !s.voxels.empty())
+                if (!pending[k] && !s.voxels.empty())
                     std::copy(s.voxels.begin(), s.voxels.end(), storage.data() + offset[k]);
                 s.voxels = std::span<const ClassifiedVoxel>(storage.data() + offset[k], count[k]);
                 room_[k] = count[k];
             });
             storage_ = std::move(storage);
-        }
-        parallelFor(threads, layers, 1, [&](int layer, int worker) {
-            if (!layerChanged[layer]) return;
-            if (byStoredValue) gather(layer, values[worker]);
-            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k) {
-                RleSlice& s = slices_[k];
-                ClassifiedVoxel* out = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
-                s.voxels = std::span<const ClassifiedVoxel>(out, count[k]);
-                encodeSlice(k, out, worker);
-                s.occupiedBegin = s.occupiedEnd = 0;
-                s.occupiedIBegin = INT_MAX;
-                s.occupiedIEnd = INT_MIN;
-                for (int pj = 0; pj < nj + 2; ++pj) {
-                    if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
-                    if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
-                    s.occupiedEnd = pj + 1;
-                    std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
-                    for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
-                        if ((r - s.runStart[pj]) % 2 == 1) {
-                            s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
-                            s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
-                        }
+            parallelFor(threads, layers, 1, [&](int layer, int worker) {
+                const int k0 = layer * kB, k1 = std::min(nk, (layer + 1) * kB);
+                if (std::find(pending.begin() + k0, pending.begin() + k1, 1) == pending.begin() + k1) return;
+                if (byStoredValue) gather(layer, values[worker]);
+                for (int k = k0; k < k1; ++k) {
+                    if (!pending[k]) continue;
+                    RleSlice& s = slices_[k];
+                    encodeSlice(k, const_cast<ClassifiedVoxel*>(s.voxels.data()), count[k], worker);
+                    findExtents(s);
                 }
-                if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
-            }
-        });
+            });
+        }
     });
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {
