@@ -41,9 +41,11 @@ vec3 gradientAt(vec3 p) {
     shell = mix(shell, n - p, greaterThan(p, n - 1.0));
     return worldFromIndexAxes * (g * shell);
 #else
-    vec3 g = vec3(sampleVolume(p + vec3(1.0, 0.0, 0.0)) - sampleVolume(p - vec3(1.0, 0.0, 0.0)),
-                  sampleVolume(p + vec3(0.0, 1.0, 0.0)) - sampleVolume(p - vec3(0.0, 1.0, 0.0)),
-                  sampleVolume(p + vec3(0.0, 0.0, 1.0)) - sampleVolume(p - vec3(0.0, 0.0, 1.0))) /
+    // The six neighbours from the block of p: a brick's apron holds them (src/render/gl/brick_pool.h).
+    VoxelBlock b = blockAt(p);
+    vec3 g = vec3(sampleVolumeIn(b, p + vec3(1.0, 0.0, 0.0)) - sampleVolumeIn(b, p - vec3(1.0, 0.0, 0.0)),
+                  sampleVolumeIn(b, p + vec3(0.0, 1.0, 0.0)) - sampleVolumeIn(b, p - vec3(0.0, 1.0, 0.0)),
+                  sampleVolumeIn(b, p + vec3(0.0, 0.0, 1.0)) - sampleVolumeIn(b, p - vec3(0.0, 0.0, 1.0))) /
              (2.0 * volumeSpacing);
     return worldFromIndexAxes * g;
 #endif
@@ -51,19 +53,21 @@ vec3 gradientAt(vec3 p) {
 
 // Mirrors VoxelGrid::secondDerivative (core/voxel_grid.h): f'' = g^T H g / |g|^2 per voxel (gridSecondDerivative,
 // precomputed into secondDerivativeTexture by uploadSecondDerivatives in gl_textures.cpp), interpolated trilinearly
-// with the clamping of sampleVolume. Always from texelFetch: the R32F values need no filtering probe.
+// with the clamping of sampleVolume. Always from texelFetch: the R32F values need no filtering probe. Bricked, the
+// texture is a pool of the volume pool's layout.
 uniform sampler3D secondDerivativeTexture;
 
-float secondDerivativeFetch(ivec3 i) { return texelFetch(secondDerivativeTexture, i, 0).r; }
+float secondDerivativeFetch(VoxelBlock b, ivec3 i) { return texelFetch(secondDerivativeTexture, i + b.offset, 0).r; }
 
 float secondDerivativeAt(vec3 p) {
+    VoxelBlock b = blockAt(p);
     vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
     ivec3 base = min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
     vec3 f = q - vec3(base);
     ivec3 b1 = min(base + 1, volumeDims - 1);
-    float c00 = mix(secondDerivativeFetch(base), secondDerivativeFetch(ivec3(b1.x, base.y, base.z)), f.x);
-    float c01 = mix(secondDerivativeFetch(ivec3(base.x, b1.y, base.z)), secondDerivativeFetch(ivec3(b1.x, b1.y, base.z)), f.x);
-    float c10 = mix(secondDerivativeFetch(ivec3(base.x, base.y, b1.z)), secondDerivativeFetch(ivec3(b1.x, base.y, b1.z)), f.x);
-    float c11 = mix(secondDerivativeFetch(ivec3(base.x, b1.y, b1.z)), secondDerivativeFetch(b1), f.x);
+    float c00 = mix(secondDerivativeFetch(b, base), secondDerivativeFetch(b, ivec3(b1.x, base.y, base.z)), f.x);
+    float c01 = mix(secondDerivativeFetch(b, ivec3(base.x, b1.y, base.z)), secondDerivativeFetch(b, ivec3(b1.x, b1.y, base.z)), f.x);
+    float c10 = mix(secondDerivativeFetch(b, ivec3(base.x, base.y, b1.z)), secondDerivativeFetch(b, ivec3(b1.x, base.y, b1.z)), f.x);
+    float c11 = mix(secondDerivativeFetch(b, ivec3(base.x, b1.y, b1.z)), secondDerivativeFetch(b, b1), f.x);
     return mix(mix(c00, c01, f.y), mix(c10, c11, f.y), f.z);
 }

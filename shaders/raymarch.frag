@@ -9,6 +9,7 @@
 //   VS_EARLY_TERMINATION   stop once the accumulated alpha reaches terminationAlpha (composite only)
 //   VS_JITTER              seeded per-pixel offset of the sample lattice, against wood-grain
 //   VS_HARDWARE_FILTERING  the texture unit's trilinear/linear filtering instead of exact interpolation
+//   VS_BRICKED             the volume in a brick pool behind a page table (sampling.glsl, src/render/gl/brick_pool.h)
 //   VS_MAX_LIGHTS          size of the light arrays
 //   VS_PREINTEGRATED       pre-integrated classification (Engel, Kraus, Ertl 2001) of each sample's interval, from
 //                          the values at its two ends (shared with the neighbours), for 1D TFs (composite only)
@@ -149,7 +150,13 @@ void main() {
             continue;
         }
 #endif
-        float value = sampleVolume(p);
+        VoxelBlock block = blockAt(p);
+        if (!block.resident) {  // a brick left out of the pool: the TF makes this sample transparent
+            ++skippedEmpty;
+            ++i;
+            continue;
+        }
+        float value = sampleVolumeIn(block, p);
         ++taken;
         ++i;
         vec4 premultiplied;

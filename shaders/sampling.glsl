@@ -10,35 +10,76 @@ uniform sampler3D volumeTexture;
 uniform ivec3 volumeDims;
 uniform float valueSign;  // VolumeTextureFormat::valueSign: +-1, so that a larger value is a larger data value
 
-float texelAt(ivec3 i) { return texelFetch(volumeTexture, i, 0).r; }
+// Where a sample's voxels lie in the volume texture: voxel v at texel v + offset. One texture: offset 0, always
+// resident. VS_BRICKED (src/render/gl/brick_pool.h): the slot of the brick of the sample's base voxel, through the
+// page table; not resident when the brick was left out of the pool (the TF makes every sample in it transparent).
+struct VoxelBlock {
+    ivec3 offset;
+    bool resident;
+};
+
+#ifdef VS_BRICKED
+uniform isampler3D pageTable;  // slot per brick, -1 when not resident
+uniform int poolBrickSize;     // BrickLayout::brickSize
+uniform int slotSize;          // brickSize + the aprons (1 below, 2 above)
+uniform ivec3 slotGrid;        // slots per pool axis, x fastest
+uniform vec3 poolDims;         // texels
+#endif
+
+// The trilinear footprint's first voxel, as sampleVolume takes it: the base of the interpolation.
+ivec3 baseVoxel(vec3 p) {
+    vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
+    return min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
+}
+
+VoxelBlock blockAt(vec3 p) {
+#ifdef VS_BRICKED
+    ivec3 brick = baseVoxel(p) / poolBrickSize;
+    int slot = texelFetch(pageTable, brick, 0).r;
+    ivec3 slotCoord = ivec3(slot % slotGrid.x, (slot / slotGrid.x) % slotGrid.y, slot / (slotGrid.x * slotGrid.y));
+    return VoxelBlock(slotCoord * slotSize - (brick * poolBrickSize - 1), slot >= 0);
+#else
+    return VoxelBlock(ivec3(0), true);
+#endif
+}
+
+float texelAt(VoxelBlock b, ivec3 i) { return texelFetch(volumeTexture, i + b.offset, 0).r; }
 
 // Mirrors VoxelGrid::sample: trilinear interpolation at an index-space position, clamped to the edge, in shader
-// units.
+// units, from the block of p or, for a gradient's neighbours, of the sample they belong to (the apron holds them).
 // Done by hand from texelFetch by default, because fixed-function filtering may quantise its weights (llvmpipe
 // uses 8-bit fractions: an error of up to 1/512 of the difference between neighbouring voxels, ~2 HU at a
 // 1000 HU bone edge). VS_HARDWARE_FILTERING uses the texture unit instead (faster on a GPU, for measuring).
-float sampleVolume(vec3 p) {
+float sampleVolumeIn(VoxelBlock b, vec3 p) {
 #ifdef VS_HARDWARE_FILTERING
+#ifdef VS_BRICKED
+    // The pool has no edge where the volume has one: clamp here, the apron replicates the border voxels.
+    vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
+    return valueSign * texture(volumeTexture, (q + vec3(b.offset) + 0.5) / poolDims).r;
+#else
     // CLAMP_TO_EDGE at texcoord (index + 0.5) / n clamps exactly as VoxelGrid::sample does (core/volume.h).
     return valueSign * texture(volumeTexture, (p + 0.5) / vec3(volumeDims)).r;
+#endif
 #else
     vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
     ivec3 base = min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
     vec3 f = q - vec3(base);
     ivec3 b1 = min(base + 1, volumeDims - 1);
-    float c000 = texelAt(base);
-    float c100 = texelAt(ivec3(b1.x, base.y, base.z));
-    float c010 = texelAt(ivec3(base.x, b1.y, base.z));
-    float c110 = texelAt(ivec3(b1.x, b1.y, base.z));
-    float c001 = texelAt(ivec3(base.x, base.y, b1.z));
-    float c101 = texelAt(ivec3(b1.x, base.y, b1.z));
-    float c011 = texelAt(ivec3(base.x, b1.y, b1.z));
-    float c111 = texelAt(b1);
+    float c000 = texelAt(b, base);
+    float c100 = texelAt(b, ivec3(b1.x, base.y, base.z));
+    float c010 = texelAt(b, ivec3(base.x, b1.y, base.z));
+    float c110 = texelAt(b, ivec3(b1.x, b1.y, base.z));
+    float c001 = texelAt(b, ivec3(base.x, base.y, b1.z));
+    float c101 = texelAt(b, ivec3(b1.x, base.y, b1.z));
+    float c011 = texelAt(b, ivec3(base.x, b1.y, b1.z));
+    float c111 = texelAt(b, b1);
     float c00 = mix(c000, c100, f.x), c01 = mix(c010, c110, f.x);
     float c10 = mix(c001, c101, f.x), c11 = mix(c011, c111, f.x);
     return valueSign * mix(mix(c00, c01, f.y), mix(c10, c11, f.y), f.z);
 #endif
 }
+
+float sampleVolume(vec3 p) { return sampleVolumeIn(blockAt(p), p); }
 
 // Mirrors intersectBox (Kay & Kajiya 1986): the segment of o + t d inside [boxMin, boxMax], clipped to t >= tMin.
 // Returns false when the ray misses.

@@ -1,7 +1,8 @@
 // View-aligned 3D-texture slicing (Ikits, Kniss, Lefohn, Hansen, GPU Gems 2004, ch. 39): one fragment per pixel
 // and proxy plane, classified and shaded with the ray-marcher's includes, blended in plane order by the fixed
 // function (src/render/gl/slicing_renderer.cpp sets the blend equation). Defines:
-//   VS_SHADE, VS_TF_USES_GRADIENT, VS_HARDWARE_FILTERING, VS_GRADIENT_TEXTURE, VS_MAX_LIGHTS as in raymarch.frag;
+//   VS_SHADE, VS_TF_USES_GRADIENT, VS_HARDWARE_FILTERING, VS_GRADIENT_TEXTURE, VS_BRICKED, VS_MAX_LIGHTS as in
+//   raymarch.frag;
 //   VS_PREINTEGRATED   classify the segment to the next plane from the pre-integration table
 //
 // The sample sits where the pixel's ray (Camera::rayThroughPixel) meets the plane, so the polygons decide only
@@ -70,7 +71,9 @@ void main() {
     float start = tPlane - spacing < tEntry ? tEntry : tPlane - 0.5 * spacing;
     float end = tPlane + spacing > tExit ? tExit : tPlane + 0.5 * spacing;
     vec3 p = entry + (tPlane - tEntry) * d;
-    float value = sampleVolume(p);
+    VoxelBlock block = blockAt(p);
+    if (!block.resident) return;  // a brick left out of the pool: the TF makes this sample transparent
+    float value = sampleVolumeIn(block, p);
     vec4 premultiplied;
     if (!classifyAndShade(value, p, end - start, toEye, premultiplied)) return;
     fragColor = premultiplied;

@@ -169,3 +169,24 @@ gtest_discover_tests(stress_test TEST_FILTER "Cpu/*:StressLoad.*:StressScene.*:F
                      PROPERTIES LABELS cpu)
 gtest_discover_tests(stress_test TEST_FILTER "Gl/*" TEST_LIST stress_test_gl PROPERTIES LABELS gl)
 add_subdirectory(fuzz)  # the fuzz targets' corpora, replayed (tests/fuzz/CMakeLists.txt)
+
+# Bricked GPU volumes: the layout, the pool's ranges and --gpu-memory's range (label cpu); both GL renderers with small
+# forced bricks against one texture in every mode, the lowered texture limit, residency under TF edits and the
+# budget's errors, once per backend (labels gl;egl and gl;osmesa).
+add_executable(bricking_test bricking_test.cpp)
+target_link_libraries(bricking_test PRIVATE volscope_render_gl volscope_render_options GTest::gtest_main)
+gtest_discover_tests(bricking_test TEST_FILTER "BrickLayout.*:BrickGrid.*:GpuMemoryOption.*" TEST_LIST bricking_test_cpu)
+gtest_discover_tests(bricking_test TEST_FILTER "Egl/*" TEST_LIST bricking_test_egl)
+gtest_discover_tests(bricking_test TEST_FILTER "OsMesa/*" TEST_LIST bricking_test_osmesa)
+file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/bricking_test_labels.cmake" [=[
+if(bricking_test_cpu)
+  set_tests_properties(${bricking_test_cpu} PROPERTIES LABELS "cpu")
+endif()
+if(bricking_test_egl)
+  set_tests_properties(${bricking_test_egl} PROPERTIES LABELS "gl;egl")
+endif()
+if(bricking_test_osmesa)
+  set_tests_properties(${bricking_test_osmesa} PROPERTIES LABELS "gl;osmesa")
+endif()
+]=])
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/bricking_test_labels.cmake")

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <tuple>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -150,6 +151,21 @@ std::vector<RenderOption> makeTable() {
                                   "raymarch, slice",
                                   [](RenderConfig& c) -> bool& { return c.options.raymarch.preintegration; }),
                              [](RenderConfig& c) -> bool& { return c.options.slicing.preintegration; })));
+    // Bricked GPU volumes (gl/brick_pool.h), both GL renderers: the budget, and the hooks that force bricks.
+    for (auto [name, key, help, min, max, field] :
+         {std::tuple{"gpu-memory", "gpuMemory", "GPU memory for the volume's bricks, MiB (0: from the GL, or half the RAM)",
+                     0.0, double(gl::kMaxGpuMemoryMib), &gl::BrickingOptions::gpuMemoryMib},
+          std::tuple{"brick-size", "brickSize", "Cut the volume into bricks of this edge (0: only when it needs)", 0.0,
+                     4096.0, &gl::BrickingOptions::brickSize},
+          std::tuple{"texture-limit", "textureLimit", "Use a 3D-texture limit below the GL's (0: the GL's)", 0.0,
+                     65536.0, &gl::BrickingOptions::textureLimit}}) {
+        RenderOption o = integer(name, key, help, "raymarch, slice", min, max,
+                                 [field](RenderConfig& c) -> int& { return c.options.raymarch.bricking.*field; });
+        o.set = [field](RenderConfig& c, const OptionValue& v) {
+            c.options.raymarch.bricking.*field = c.options.slicing.bricking.*field = int(std::get<std::int64_t>(v));
+        };
+        t.push_back(std::string(name) == "gpu-memory" ? remakes(o) : experimental(remakes(o)));
+    }
     // RaymarchOptions::filtering: the texture unit's weights are quantised on GPUs (NVIDIA: 8 fractional bits).
     static constexpr std::pair<RaymarchOptions::Filtering, const char*> kFilterings[] = {
         {RaymarchOptions::Filtering::Auto, "auto"},

@@ -25,6 +25,7 @@ add_custom_command(
 
 add_library(volscope_render_gl STATIC
   brick_grid.cpp
+  brick_pool.cpp
   filtering_probe.cpp
   gl_context.cpp
   gl_objects.cpp

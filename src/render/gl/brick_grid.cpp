@@ -65,6 +65,24 @@ BrickGrid computeBrickGrid(const Volume& volume, int brickSize) {
     return grid;
 }
 
+BrickGrid coarsenBrickGrid(const BrickGrid& fine, int factor) {
+    VS_CHECK_GT(factor, 0);
+    BrickGrid grid;
+    grid.brickSize = fine.brickSize * factor;
+    grid.count = (fine.count + factor - 1) / factor;
+    const std::size_t n = std::size_t(grid.count.x) * grid.count.y * grid.count.z;
+    grid.minValue.assign(n, std::numeric_limits<double>::infinity());
+    grid.maxValue.assign(n, -std::numeric_limits<double>::infinity());
+    for (int z = 0; z < fine.count.z; ++z)
+        for (int y = 0; y < fine.count.y; ++y)
+            for (int x = 0; x < fine.count.x; ++x) {
+                const std::size_t f = fine.index(x, y, z), c = grid.index(x / factor, y / factor, z / factor);
+                grid.minValue[c] = std::min(grid.minValue[c], fine.minValue[f]);
+                grid.maxValue[c] = std::max(grid.maxValue[c], fine.maxValue[f]);
+            }
+    return grid;
+}
+
 std::vector<std::uint8_t> brickOccupancy(const BrickGrid& grid, const TfTable& table) {
     std::vector<std::uint8_t> occupancy(grid.brickCount());
     for (std::size_t b = 0; b < occupancy.size(); ++b)

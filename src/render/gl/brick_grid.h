@@ -29,6 +29,10 @@ struct BrickGrid {
 
 BrickGrid computeBrickGrid(const Volume& volume, int brickSize = 8);
 
+// The grid of bricks `factor` times larger (brickSize * factor) from this one: each range the union of the ranges of
+// the bricks it covers, whose aprons cover its apron (b * s - 1 .. (b + 1) * s), with no pass over the voxels.
+BrickGrid coarsenBrickGrid(const BrickGrid& grid, int factor);
+
 // 1 where some sample in the brick can have alpha > 0 under `table` (TfTable::maxAlphaOver its value range),
 // 0 where none can.
 std::vector<std::uint8_t> brickOccupancy(const BrickGrid& grid, const TfTable& table);

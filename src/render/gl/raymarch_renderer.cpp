@@ -38,6 +38,7 @@ struct Frame {
     bool skipEmpty = false, preintegrated = false, useGradientTexture = false, useSecondDerivative = false;
     bool hardwareFiltering = false;
     double preintegrationMs = 0.0;  // when the table was rebuilt this frame
+    std::size_t uploadedBricks = 0;
 };
 
 }  // namespace
@@ -57,7 +58,7 @@ struct RaymarchRenderer::Impl {
     // Uploads only what changed.
     Frame refreshResources(const Scene& scene, const RenderSettings& settings, const RaymarchOptions& options) {
         Frame f;
-        f.uploaded = resources.refreshScene(scene);
+        f.uploaded = resources.refreshScene(scene, options.bricking);
         const Volume& volume = scene.volume();
         const TfTable& table = scene.tfTable();
         gl::VolumeResources& r = resources;
@@ -68,13 +69,17 @@ struct RaymarchRenderer::Impl {
             r.refreshOccupancyTexture();
         }
         f.preintegrated = f.composite && options.preintegration && table.gradientCount == 1;
+        if (r.bricked())
+            f.uploadedBricks = r.refreshBricks(volume, table, !f.composite || f.preintegrated, options.brickSize);
         if (f.preintegrated) {
             const auto start = Clock::now();
             if (r.refreshPreintegration(table, settings.stepMillimetres(scene), options.preintegrationSize))
                 f.preintegrationMs = millisecondsSince(start);
         }
         const bool needGradients = f.composite && (scene.material.shade || table.gradientCount > 1);
-        f.useGradientTexture = needGradients && gl::gridGradientBytes(volume) <= options.gradientTextureMaxBytes;
+        // Bricked, gradients come from the pool (a gradient pool would be 6x the volume's bytes in RGB32F).
+        f.useGradientTexture = needGradients && !r.bricked() &&
+                               gl::gridGradientBytes(volume) <= options.gradientTextureMaxBytes;
         f.uploadedGradients = f.useGradientTexture && r.refreshGradients(volume);
         // The third axis: classify with f'' only in composite mode (the other modes classify at zero gradient).
         f.useSecondDerivative = f.composite && table.usesSecondDerivative();
@@ -110,6 +115,7 @@ struct RaymarchRenderer::Impl {
         if (frame.hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
         if (frame.useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
         if (frame.preintegrated) defines.push_back("VS_PREINTEGRATED");
+        if (r.bricked()) defines.push_back("VS_BRICKED");
         const GLuint p = programs.get("fullscreen.vert", "raymarch.frag", defines).id();
         glUseProgram(p);
 
@@ -133,6 +139,7 @@ struct RaymarchRenderer::Impl {
             u.setIvec3("brickCount", r.bricks().count);
             u.setFloat("brickSize", r.bricks().brickSize);
         }
+        if (r.bricked()) r.setBrickUniforms(p);
         if (frame.preintegrated) {
             gl::setPreintegrationUniforms(p, r.preintegrationTable(), r.format());
             u.setFloat("preintegrationLength", r.preintegrationTable().segmentLength);
@@ -217,6 +224,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["samples_per_pixel"] = double(taken) / (double(settings.width) * settings.height);
     stats.extra["preintegrated"] = frame.preintegrated ? 1.0 : 0.0;
     stats.extra["preintegration_ms"] = frame.preintegrationMs;
+    gl::addBrickStats(m.resources, frame.uploadedBricks, stats.extra);
     return image;
 }
 

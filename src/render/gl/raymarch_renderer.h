@@ -21,6 +21,7 @@
 #include <string>
 #include <string_view>
 
+#include "render/gl/brick_pool.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
 
@@ -48,6 +49,8 @@ struct RaymarchOptions {
     // revision, the step or the size changes.
     bool preintegration = false;
     int preintegrationSize = 256;
+    // A volume past the 3D-texture limit or the GPU-memory budget goes into a brick pool (gl/brick_pool.h).
+    gl::BrickingOptions bricking;
 };
 
 class RaymarchRenderer final : public Renderer {

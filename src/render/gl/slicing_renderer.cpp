@@ -38,6 +38,7 @@ struct Frame {
     bool preintegrated = false, skipEmpty = false, useGradientTexture = false, useSecondDerivative = false;
     bool hardwareFiltering = false;
     double preintegrationMs = 0.0;  // when the table was rebuilt this frame
+    std::size_t uploadedBricks = 0;
 };
 
 // A frame's planes: the stack along the view axis, the clip range around the box, and the proxy that covers what
@@ -103,7 +104,7 @@ struct SlicingRenderer::Impl {
     // Uploads only what changed.
     Frame refreshResources(const Scene& scene, double spacing, const SlicingOptions& options) {
         Frame f;
-        f.uploaded = resources.refreshScene(scene);
+        f.uploaded = resources.refreshScene(scene, options.bricking);
         const Volume& volume = scene.volume();
         const TfTable& table = scene.tfTable();
         gl::VolumeResources& r = resources;
@@ -119,8 +120,11 @@ struct SlicingRenderer::Impl {
         f.skipEmpty = options.emptySpaceSkipping &&
                       (!f.preintegrated || spacing <= options.brickSize * volume.geometry().smallestSpacing());
         if (f.skipEmpty) r.refreshOccupancy(volume, table, options.brickSize);
+        // Bricked, the slices stay the global planes and sample through the page table (brick_pool.h says why).
+        if (r.bricked()) f.uploadedBricks = r.refreshBricks(volume, table, f.preintegrated, options.brickSize);
         const bool needGradients = scene.material.shade || table.gradientCount > 1;
-        f.useGradientTexture = needGradients && gl::gridGradientBytes(volume) <= gl::kGradientTextureMaxBytes;
+        f.useGradientTexture = needGradients && !r.bricked() &&
+                               gl::gridGradientBytes(volume) <= gl::kGradientTextureMaxBytes;
         if (f.useGradientTexture) r.refreshGradients(volume);
         // Boundary emphasis (the TF's f'' axis), as the ray-marcher classifies it.
         f.useSecondDerivative = table.usesSecondDerivative();
@@ -238,6 +242,7 @@ struct SlicingRenderer::Impl {
         if (frame.useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
         if (frame.preintegrated) defines.push_back("VS_PREINTEGRATED");
         if (frame.useSecondDerivative) defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
+        if (r.bricked()) defines.push_back("VS_BRICKED");
         const GLuint p =
             programs.get(planes.vertexProxy ? "slice_proxy.vert" : "slice.vert", "slice.frag", defines).id();
         glUseProgram(p);
@@ -249,6 +254,7 @@ struct SlicingRenderer::Impl {
         gl::setVolumeUniforms(p, scene.volume(), r.format());
         gl::setTfUniforms(p, table, r.format());
         if (shade) gl::setShadingUniforms(p, scene, r.format(), camera.worldFromView());
+        if (r.bricked()) r.setBrickUniforms(p);
         if (frame.preintegrated) {
             gl::setPreintegrationUniforms(p, r.preintegrationTable(), r.format());
             u.setFloat("preintegrationLength", r.preintegrationTable().segmentLength);
@@ -451,6 +457,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     stats.extra["uploaded_tf"] = frame.uploaded.tf ? 1.0 : 0.0;
     stats.extra["hardware_filtering"] = frame.hardwareFiltering ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(counts.fragments) / pixels;
+    gl::addBrickStats(m.resources, frame.uploadedBricks, stats.extra);
     return image;
 }
 

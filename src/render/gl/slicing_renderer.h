@@ -31,6 +31,7 @@
 #include <string_view>
 
 #include "core/proxy_slices.h"
+#include "render/gl/brick_pool.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
 
@@ -59,6 +60,7 @@ struct SlicingOptions {
     int planesPerBatch = 16;       // planes between two opacity checks (early termination)
     // As RaymarchOptions::filtering: the texture unit's filtering where it measures exact, else texelFetch.
     bool hardwareFilteringWhereExact = true;
+    gl::BrickingOptions bricking;  // as RaymarchOptions::bricking
 };
 
 class SlicingRenderer final : public Renderer {

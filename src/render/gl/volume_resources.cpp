@@ -6,13 +6,36 @@
 
 namespace volscope::gl {
 
-bool VolumeResources::refreshVolume(const Scene& scene) {
+bool VolumeResources::refreshVolume(const Scene& scene, const BrickingOptions& bricking) {
     const Volume& volume = scene.volume();
-    if (volumeKey_ == &volume && !volumeOwner_.expired() && volumeOwner_.lock() == scene.sharedVolume()) return false;
+    const bool sameBricking = bricking.gpuMemoryMib == bricking_.gpuMemoryMib &&
+                              bricking.brickSize == bricking_.brickSize && bricking.textureLimit == bricking_.textureLimit;
+    if (volumeKey_ == &volume && !volumeOwner_.expired() && volumeOwner_.lock() == scene.sharedVolume() && sameBricking)
+        return false;
     volume_ = {};
+    pool_ = {};
     volumeKey_ = nullptr;  // a failed upload must not leave the old key pointing at an empty texture
     volumeOwner_.reset();
-    volume_ = uploadVolume(volume, false);
+    bricking_ = bricking;
+    GLint glLimit = 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &glLimit);
+    const int limit = bricking.textureLimit > 0 ? std::min(bricking.textureLimit, int(glLimit)) : int(glLimit);
+    if (bricking.gpuMemoryMib == 0 && !gpuMemoryMib_) gpuMemoryMib_ = defaultGpuMemoryMib();
+    const std::size_t budget = std::size_t(bricking.gpuMemoryMib > 0 ? bricking.gpuMemoryMib : *gpuMemoryMib_) << 20;
+    const VolumeTextureFormat format = volumeTextureFormat(volume);
+    bricked_ = needsBricks(volume.dims(), format.bytesPerVoxel(), limit, budget, bricking.brickSize);
+    if (bricked_) {
+        // A multiple of 16 (the slicer's occupancy grid, and so the ray-marcher's 8) where it can be.
+        const BrickLayout layout =
+            planBrickLayout(volume.dims(), format.bytesPerVoxel(),
+                            bricking.brickSize > 0 ? bricking.brickSize : kDefaultBrickSize, limit, budget, 16);
+        pool_.create(volume, format, layout);
+        volume_.format = format;
+    } else {
+        volume_ = uploadVolume(volume, false);
+    }
+    havePoolGrid_ = false;
+    poolCurrent_ = false;
     volumeOwner_ = scene.sharedVolume();
     volumeKey_ = &volume;
     haveBricks_ = false;
@@ -34,7 +57,42 @@ bool VolumeResources::refreshTf(const Scene& scene) {
     tfStorage_ = table.rgba.data();
     occupancyCurrent_ = false;
     preintegrationCurrent_ = false;
+    poolCurrent_ = false;
     return true;
+}
+
+std::size_t VolumeResources::refreshBricks(const Volume& volume, const TfTable& table, bool allBricks,
+                                           int occupancyBrickSize) {
+    VS_CHECK(bricked_);  // was refreshVolume called, and did the volume need bricks?
+    if (poolCurrent_ && poolAllBricks_ == allBricks) return 0;
+    const BrickLayout& layout = pool_.layout();
+    std::vector<std::uint8_t> needed(layout.bricks(), std::uint8_t{1});
+    if (!allBricks) {
+        if (!havePoolGrid_) {
+            if (layout.brickSize % occupancyBrickSize == 0) {
+                refreshOccupancy(volume, table, occupancyBrickSize);
+                poolGrid_ = coarsenBrickGrid(bricks_, layout.brickSize / occupancyBrickSize);
+            } else {
+                poolGrid_ = computeBrickGrid(volume, layout.brickSize);
+            }
+            havePoolGrid_ = true;
+        }
+        needed = brickOccupancy(poolGrid_, table);
+    }
+    const std::size_t uploaded = pool_.makeResident(needed);
+    poolCurrent_ = true;
+    poolAllBricks_ = allBricks;
+    return uploaded;
+}
+
+void VolumeResources::setBrickUniforms(GLuint program) const {
+    VS_CHECK(bricked_);
+    const BrickLayout& l = pool_.layout();
+    const Uniforms u(program);
+    u.setInt("poolBrickSize", l.brickSize);
+    u.setInt("slotSize", l.slotSize);
+    u.setIvec3("slotGrid", l.slotGrid);
+    u.setVec3("poolDims", glm::dvec3(l.poolDims()));
 }
 
 bool VolumeResources::refreshOccupancy(const Volume& volume, const TfTable& table, int brickSize) {
@@ -76,6 +134,11 @@ bool VolumeResources::refreshGradients(const Volume& volume) {
 }
 
 bool VolumeResources::refreshSecondDerivatives(const Volume& volume) {
+    if (bricked_) {
+        const bool made = !pool_.secondDerivatives();
+        pool_.enableSecondDerivatives();
+        return made;
+    }
     if (secondDerivatives_) return false;
     secondDerivatives_ = uploadSecondDerivatives(volume, volume_.format);
     return true;
@@ -88,7 +151,8 @@ bool VolumeResources::hardwareFilteringIsExact(bool withGradients) {
 
 void VolumeResources::setFiltering(bool hardware) {
     const GLint filter = hardware ? GL_LINEAR : GL_NEAREST;
-    for (auto [target, texture] : {std::pair{GL_TEXTURE_3D, &volume_.texture}, std::pair{GL_TEXTURE_2D, &tf_},
+    Texture& volumeTexture = bricked_ ? pool_.volumeTexture() : volume_.texture;
+    for (auto [target, texture] : {std::pair{GL_TEXTURE_3D, &volumeTexture}, std::pair{GL_TEXTURE_2D, &tf_},
                                    std::pair{GL_TEXTURE_3D, &gradients_}, std::pair{GL_TEXTURE_2D, &preintegration_}}) {
         if (!*texture) continue;
         glBindTexture(target, texture->id());
@@ -105,7 +169,7 @@ void VolumeResources::bindSamplers(GLuint program, const Use& use) const {
         GLuint texture;
     };
     const Binding bindings[] = {
-        {"volumeTexture", kVolumeUnit, GL_TEXTURE_3D, volume_.texture.id()},
+        {"volumeTexture", kVolumeUnit, GL_TEXTURE_3D, bricked_ ? pool_.volumeTexture().id() : volume_.texture.id()},
         {"tfTexture", kTfUnit, GL_TEXTURE_2D, tf_.id()},
         {"tfMaxAlphaTexture", kTfMaxAlphaUnit, GL_TEXTURE_2D, tfMaxAlpha_.id()},
         {"occupancyTexture", kOccupancyUnit, GL_TEXTURE_3D, use.occupancy ? occupancyTexture_.id() : 0},
@@ -113,12 +177,23 @@ void VolumeResources::bindSamplers(GLuint program, const Use& use) const {
         {"preintegrationTexture", kPreintegrationUnit, GL_TEXTURE_2D, use.preintegration ? preintegration_.id() : 0},
         {"tfEmphasisTexture", kTfEmphasisUnit, GL_TEXTURE_2D, use.secondDerivative ? tfEmphasis_.id() : 0},
         {"secondDerivativeTexture", kSecondDerivativeUnit, GL_TEXTURE_3D,
-         use.secondDerivative ? secondDerivatives_.id() : 0}};
+         use.secondDerivative ? (bricked_ ? pool_.secondDerivatives().id() : secondDerivatives_.id()) : 0},
+        {"pageTable", kPageTableUnit, GL_TEXTURE_3D, bricked_ ? pool_.pageTable().id() : 0}};
     for (const Binding& b : bindings) {
         glUniform1i(glGetUniformLocation(program, b.sampler), b.unit);
         glActiveTexture(GLenum(GL_TEXTURE0 + b.unit));
         glBindTexture(b.target, b.texture);
     }
+}
+
+void addBrickStats(const VolumeResources& r, std::size_t uploadedBricks, std::map<std::string, double>& extra) {
+    const bool bricked = r.bricked();
+    const BrickLayout& l = r.brickPool().layout();
+    extra["bricked"] = bricked ? 1.0 : 0.0;
+    extra["brick_size"] = bricked ? double(l.brickSize) : 0.0;
+    extra["bricks_resident"] = bricked ? double(r.brickPool().residentBricks()) : 0.0;
+    extra["bricks_uploaded"] = double(uploadedBricks);
+    extra["brick_pool_mib"] = bricked ? double(l.slotBytes()) * l.capacity() / (1024.0 * 1024.0) : 0.0;
 }
 
 }  // namespace volscope::gl

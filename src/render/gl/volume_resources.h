@@ -1,6 +1,8 @@
 // The GL resources the volume renderers sample, owned once (one set per renderer, on its context) and each remade
 // only when what it is made from changes:
-//   volume texture; brick grid, gradient and f'' textures   the scene's volume (object and shared pointer)
+//   volume texture or brick pool; brick grid, gradient, f''  the scene's volume (object and shared pointer), and
+//                                                             the bricking options (brick_pool.h)
+//   the pool's resident bricks                                the TF and the mode (every brick, or the visible)
 //   TF table, its per-value maximum alpha, emphasis table     (scene, transferFunctionRevision, table storage)
 //   brick occupancy (bytes, and a 3D texture when asked)      the TF and the brick size
 //   pre-integration table                                     the TF, the segment length and the table size
@@ -9,12 +11,16 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
+#include <string>
+#include <optional>
 #include <vector>
 
 #include "core/preintegration.h"
 #include "core/scene.h"
 #include "render/gl/brick_grid.h"
+#include "render/gl/brick_pool.h"
 #include "render/gl/filtering_probe.h"
 #include "render/gl/gl_textures.h"
 
@@ -28,7 +34,8 @@ enum TextureUnit : GLint {
     kGradientUnit = 4,
     kPreintegrationUnit = 5,
     kTfEmphasisUnit = 6,       // the third axis: the emphasis table
-    kSecondDerivativeUnit = 7  // and the per-voxel f''
+    kSecondDerivativeUnit = 7,  // and the per-voxel f''
+    kPageTableUnit = 8          // the brick pool's page table (brick_pool.h)
 };
 
 class VolumeResources {
@@ -43,12 +50,23 @@ public:
     struct SceneUploads {
         bool volume = false, tf = false;
     };
-    SceneUploads refreshScene(const Scene& scene) {
-        const bool volume = refreshVolume(scene);
+    SceneUploads refreshScene(const Scene& scene, const BrickingOptions& bricking = {}) {
+        const bool volume = refreshVolume(scene, bricking);
         return {volume, refreshTf(scene)};
     }
-    // The volume texture of the scene's volume; a new volume drops the brick grid, gradients and f''.
-    bool refreshVolume(const Scene& scene);
+    // The volume texture of the scene's volume, or, where it needs bricks (needsBricks), the brick pool with no brick
+    // resident yet; a new volume drops the brick grid, gradients and f''. Throws UsageError when the budget cannot
+    // hold one brick.
+    bool refreshVolume(const Scene& scene, const BrickingOptions& bricking = {});
+    // Bricked only: makes resident the bricks a frame samples, every brick (`allBricks`: MIP, MinIP, average,
+    // pre-integration) or those some sample of which the TF makes visible; a TF edit uploads only the bricks it makes
+    // newly visible. `occupancyBrickSize` is the renderer's occupancy grid, whose ranges the pool's are made from.
+    // Returns the bricks uploaded; throws Error (exit 3) when the visible bricks do not fit the budget.
+    std::size_t refreshBricks(const Volume& volume, const TfTable& table, bool allBricks, int occupancyBrickSize);
+    bool bricked() const { return bricked_; }
+    const BrickPool& brickPool() const { return pool_; }
+    // Bricked only: VS_BRICKED's uniforms (shaders/sampling.glsl). The program must be in use.
+    void setBrickUniforms(GLuint program) const;
     // The TF textures of the scene's table; a new table makes the occupancy and the pre-integration table stale.
     bool refreshTf(const Scene& scene);
     // The brick grid of `brickSize` voxels (per volume) and its occupancy under the current table.
@@ -81,7 +99,15 @@ public:
 private:
     std::weak_ptr<const Volume> volumeOwner_;
     const Volume* volumeKey_ = nullptr;
-    VolumeTexture volume_;
+    VolumeTexture volume_;  // its texture is empty when bricked
+    BrickingOptions bricking_;
+    bool bricked_ = false;
+    BrickPool pool_;
+    BrickGrid poolGrid_;  // the pool's bricks' ranges
+    bool havePoolGrid_ = false;
+    bool poolAllBricks_ = false;
+    bool poolCurrent_ = false;
+    std::optional<int> gpuMemoryMib_;  // the context's default, asked once
     Texture gradients_;          // empty until a frame needs gradients
     Texture secondDerivatives_;  // empty until a frame's TF has boundary emphasis
     BrickGrid bricks_;
@@ -108,5 +134,9 @@ private:
 
     FilteringProbe filteringProbe_;
 };
+
+// The bricking's stats extras, the same for both GL renderers: bricked (1 when the volume is in a brick pool),
+// brick_size, bricks_resident, bricks_uploaded (this frame), brick_pool_mib (the pool's allocation).
+void addBrickStats(const VolumeResources& resources, std::size_t uploadedBricks, std::map<std::string, double>& extra);
 
 }  // namespace volscope::gl

@@ -1,0 +1,125 @@
+// Bricked volume textures (issue 26): a volume with an axis past the 3D-texture limit, or larger than the GPU-memory
+// budget, is cut into bricks of brickSize^3 voxels; each brick is copied with an apron into a slot of one pool
+// texture, and a page table (an R32I 3D texture, one texel per brick) gives each brick's slot, or -1 for a brick left
+// out of the pool (Kraus & Ertl, "Adaptive Texture Maps", Graphics Hardware 2002; Beyer, Hadwiger & Pfister,
+// "State-of-the-Art in GPU-Based Large-Scale Volume Visualization", CGF 2015, section 5).
+//
+// A page table rather than one pass per brick blended front to back: the shaders keep their one ray loop and one
+// sampleVolume, so every sample sits at its global position (the same entry, step and jitter as unbricked), MIP,
+// MinIP and average need no blending rule of their own, and the slicer's planes stay the global ones. The price is
+// one page-table fetch per sample and per gradient (shaders/sampling.glsl, blockAt).
+//
+// The apron: a sample at p reads the trilinear footprint base .. base + 1 of its base voxel
+// base = min(floor(clamp(p)), n - 2), and takes the brick of that voxel; the central-difference gradient at p
+// (shaders/gradient.glsl) reads p +- 1 on each axis from the same brick, so base - 1 .. base + 2. A slot therefore
+// holds voxels start - 1 .. start + brickSize + 1 (kBrickApronLow, kBrickApronHigh), clamped to the volume as the
+// one-texture path's CLAMP_TO_EDGE clamps: every texel a sample reads is the one the unbricked texture gives it.
+//
+// A brick whose value range (brick_grid.h, with its apron) the TF makes transparent need not be resident in
+// composite mode: every sample whose base voxel lies in it has alpha 0, and the shaders skip it. MIP, MinIP, average
+// and pre-integrated segments (whose ends may lie in two bricks) need every brick.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/volume.h"
+#include "render/gl/brick_grid.h"
+#include "render/gl/gl_objects.h"
+#include "render/gl/gl_textures.h"
+
+namespace volscope::gl {
+
+// What both GL renderers take (RaymarchOptions::bricking, SlicingOptions::bricking).
+struct BrickingOptions {
+    // GPU memory the volume's bricks may take, in MiB (--gpu-memory); 0: defaultGpuMemoryMib() of the context.
+    int gpuMemoryMib = 0;
+    // Measurement and test hooks (--x-brick-size, --x-texture-limit), never needed for a correct image: a brick edge
+    // that forces the bricked path (0: kDefaultBrickSize, and one texture where the volume fits), and a 3D-texture
+    // limit below GL's (0: GL_MAX_3D_TEXTURE_SIZE).
+    int brickSize = 0;
+    int textureLimit = 0;
+};
+
+// 128: a 512x512x864 CT is 4x4x7 bricks, a slot of 131^3 texels (4.3 MiB in R16) costs 7% apron, and the page table
+// and the per-brick upload calls stay negligible. A multiple of the occupancy grid's 8 and 16 (brick_grid.h), so the
+// pool's brick ranges are unions of the occupancy's (coarsenBrickGrid), with no pass over the voxels.
+constexpr int kDefaultBrickSize = 128;
+constexpr int kBrickApronLow = 1, kBrickApronHigh = 2;
+// --gpu-memory's range, MiB: 1 MiB holds a slot of 64^3 int16 voxels; 2^24 MiB is 16 TiB.
+constexpr int kMinGpuMemoryMib = 1, kMaxGpuMemoryMib = 1 << 24;
+
+// The GPU memory a context offers the volume, MiB: 3/4 of GL_NVX_gpu_memory_info's dedicated memory or of
+// GL_ATI_meminfo's free texture memory (the rest for render targets, tables and other programs); where neither
+// extension is present (llvmpipe, whose textures live in this process's RAM), 1/2 of the physical memory: the CPU
+// copy of the volume (1x) and the pool (1x plus 7% apron) then both fit, with room for the OS and the reader.
+int defaultGpuMemoryMib();
+
+struct BrickLayout {
+    glm::ivec3 volumeDims{0};
+    int brickSize = 0;        // voxels per brick edge, every axis
+    glm::ivec3 brickCount{0};
+    int slotSize = 0;         // brickSize + the aprons, texels per slot edge
+    glm::ivec3 slotGrid{0};   // slots per pool axis
+    std::size_t bytesPerVoxel = 0;
+
+    glm::ivec3 poolDims() const { return slotGrid * slotSize; }
+    int capacity() const { return slotGrid.x * slotGrid.y * slotGrid.z; }
+    std::size_t bricks() const { return std::size_t(brickCount.x) * brickCount.y * brickCount.z; }
+    std::size_t slotBytes() const { return std::size_t(slotSize) * slotSize * slotSize * bytesPerVoxel; }
+    glm::ivec3 slotOrigin(int slot) const {
+        return glm::ivec3(slot % slotGrid.x, (slot / slotGrid.x) % slotGrid.y, slot / (slotGrid.x * slotGrid.y)) *
+               slotSize;
+    }
+};
+
+// Whether the volume goes to the bricked path: an axis past `textureLimit`, more bytes than the budget, or a forced
+// brick size.
+bool needsBricks(const glm::ivec3& dims, std::size_t bytesPerVoxel, int textureLimit, std::size_t budgetBytes,
+                 int forcedBrickSize);
+
+// The layout for a volume: brick edge min(requested, textureLimit - aprons) (rounded down to a multiple of
+// `multipleOf` when that leaves at least one), and as many slots as there are bricks, the budget and the texture
+// limit allow. Throws UsageError when the budget cannot hold one slot.
+BrickLayout planBrickLayout(const glm::ivec3& dims, std::size_t bytesPerVoxel, int requestedBrickSize, int textureLimit,
+                            std::size_t budgetBytes, int multipleOf);
+
+// The pool: the volume's resident bricks in one texture (and, for boundary emphasis, their f'' in another of the
+// same layout), and the page table.
+class BrickPool {
+public:
+    // Allocates the pool (uninitialised) and an all-absent page table.
+    void create(const Volume& volume, const VolumeTextureFormat& format, const BrickLayout& layout);
+    // Makes the bricks with `needed[b]` resident, uploading only those not resident yet; bricks no longer needed stay
+    // until their slot is wanted. Throws Error (exit 3) naming the bricks' size and the budget, before uploading
+    // anything, when the needed bricks outnumber the slots. Returns the bricks uploaded.
+    std::size_t makeResident(const std::vector<std::uint8_t>& needed);
+    // The per-voxel f'' pool (core/second_derivative.h), for the resident bricks and those made resident later.
+    void enableSecondDerivatives();
+
+    const BrickLayout& layout() const { return layout_; }
+    Texture& volumeTexture() { return pool_; }
+    const Texture& volumeTexture() const { return pool_; }
+    const Texture& pageTable() const { return pageTable_; }
+    const Texture& secondDerivatives() const { return secondDerivatives_; }
+    std::size_t residentBricks() const { return resident_; }
+    std::size_t uploadedBricks() const { return uploaded_; }  // since create
+
+private:
+    void uploadBrick(std::size_t brick, int slot);
+    void uploadSecondDerivativeBrick(std::size_t brick, int slot);
+    void uploadPageTable();
+
+    const Volume* volume_ = nullptr;
+    VolumeTextureFormat format_;
+    BrickLayout layout_;
+    Texture pool_, pageTable_, secondDerivatives_;
+    std::vector<int> slotOfBrick_;  // -1: not resident
+    std::vector<int> brickOfSlot_;  // -1: free
+    std::size_t resident_ = 0, uploaded_ = 0;
+};
+
+}  // namespace volscope::gl

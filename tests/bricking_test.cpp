@@ -1,0 +1,330 @@
+// Bricked GPU volumes (src/render/gl/brick_pool.h): the layout and the pool's ranges on the CPU (label cpu); per GL
+// backend (labels gl;egl and gl;osmesa; a backend this machine lacks skips with a message), both GL renderers with
+// bricks forced small against the same renderer on one texture, every mode, parallel and perspective; the lowered
+// texture limit; empty bricks never uploaded and a TF edit uploading only the newly visible; the budget's errors.
+// Volumes of 41^3 (3x3x3 bricks of 16) and images of 48^2: seconds on llvmpipe.
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "render/gl/brick_grid.h"
+#include "render/gl/brick_pool.h"
+#include "render/gl/raymarch_renderer.h"
+#include "render/gl/slicing_renderer.h"
+#include "render/render_options.h"
+#include "test_scenes.h"
+
+namespace volscope {
+namespace gl {
+void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backend); }
+}  // namespace gl
+namespace {
+
+using gl::GlBackend;
+using namespace test;
+
+// --- CPU: layout and ranges ----------------------------------------------------------------------------------------
+
+TEST(BrickLayout, BrickEdgeIsTheTextureLimitLessTheApronsInMultiplesOfSixteen) {
+    const std::size_t lots = std::size_t(1) << 40;
+    gl::BrickLayout l = gl::planBrickLayout({256, 256, 2408}, 2, gl::kDefaultBrickSize, 2048, lots, 16);
+    EXPECT_EQ(l.brickSize, 128);
+    EXPECT_EQ(l.brickCount, glm::ivec3(2, 2, 19));
+    EXPECT_EQ(l.slotSize, 131);
+    EXPECT_EQ(l.capacity(), 77);  // 76 bricks; the fewest slots in a grid of at most 15 (2048 / 131) per axis: 7x11
+    for (int a = 0; a < 3; ++a) EXPECT_LE(l.poolDims()[a], 2048);
+    // 64 - 3 = 61, down to 48 and 32, whose one slot per axis holds too few of the bricks; 16 fits 27 slots.
+    l = gl::planBrickLayout({24, 24, 72}, 4, gl::kDefaultBrickSize, 64, lots, 16);
+    EXPECT_EQ(l.brickSize, 16);
+    EXPECT_EQ(l.brickCount, glm::ivec3(2, 2, 5));
+    EXPECT_EQ(l.capacity(), 27);
+    for (int a = 0; a < 3; ++a) EXPECT_LE(l.poolDims()[a], 64);
+    // 41^3 voxels and their aprons cannot fit one 32^3 texture at any brick size.
+    try {
+        gl::planBrickLayout({41, 41, 41}, 4, gl::kDefaultBrickSize, 32, lots, 16);
+        ADD_FAILURE() << "a pool past the texture limit";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::BadInput);
+    }
+    l = gl::planBrickLayout({41, 41, 41}, 4, 8, 2048, lots, 16);  // below 16 stays as asked
+    EXPECT_EQ(l.brickSize, 8);
+    EXPECT_EQ(l.capacity(), 216);
+}
+
+TEST(BrickLayout, BudgetBoundsThePoolAndOneSlotIsTheLeast) {
+    const gl::BrickLayout l = gl::planBrickLayout({100, 100, 100}, 2, 16, 2048, 10 * 19 * 19 * 19 * 2 + 5, 16);
+    EXPECT_EQ(l.capacity(), 10);
+    EXPECT_LE(l.slotBytes() * std::size_t(l.capacity()), std::size_t(10 * 19 * 19 * 19 * 2 + 5));
+    EXPECT_THROW(gl::planBrickLayout({100, 100, 100}, 2, 16, 2048, 19 * 19 * 19 * 2 - 1, 16), UsageError);
+    EXPECT_TRUE(gl::needsBricks({100, 100, 100}, 2, 64, std::size_t(1) << 30, 0));  // past the limit
+    EXPECT_TRUE(gl::needsBricks({100, 100, 100}, 2, 2048, 1999999, 0));            // past the budget
+    EXPECT_TRUE(gl::needsBricks({100, 100, 100}, 2, 2048, std::size_t(1) << 30, 16));  // forced
+    EXPECT_FALSE(gl::needsBricks({100, 100, 100}, 2, 2048, 2000000, 0));
+}
+
+// The pool's ranges come from the occupancy grid's: each must hold the range the voxels give directly.
+TEST(BrickGrid, CoarsenedRangesHoldTheDirectOnes) {
+    auto volume = makeMarschnerLobbVolume(41);
+    const gl::BrickGrid fine = gl::computeBrickGrid(*volume, 8);
+    const gl::BrickGrid coarse = gl::coarsenBrickGrid(fine, 2), direct = gl::computeBrickGrid(*volume, 16);
+    ASSERT_EQ(coarse.count, direct.count);
+    for (std::size_t b = 0; b < direct.brickCount(); ++b) {
+        EXPECT_LE(coarse.minValue[b], direct.minValue[b]) << b;
+        EXPECT_GE(coarse.maxValue[b], direct.maxValue[b]) << b;
+        // ... and not much more: the fine bricks' aprons reach no further than the coarse one's.
+        EXPECT_NEAR(coarse.minValue[b], direct.minValue[b], 1e-4) << b;
+        EXPECT_NEAR(coarse.maxValue[b], direct.maxValue[b], 1e-4) << b;
+    }
+}
+
+TEST(GpuMemoryOption, OutOfRangeIsAUsageError) {
+    const RenderOption* o = findRenderOption("gpu-memory");
+    ASSERT_NE(o, nullptr);
+    RenderConfig config;
+    EXPECT_THROW(setOption(config, *o, "-1"), UsageError);
+    EXPECT_THROW(setOption(config, *o, "1e9"), UsageError);
+    EXPECT_THROW(setOption(config, *o, "lots"), UsageError);
+    setOption(config, *o, "300");
+    EXPECT_EQ(config.options.raymarch.bricking.gpuMemoryMib, 300);
+    EXPECT_EQ(config.options.slicing.bricking.gpuMemoryMib, 300);
+}
+
+// --- GL: bricked against one texture -------------------------------------------------------------------------------
+
+struct Case {
+    const char* name;
+    CompositeMode mode = CompositeMode::Composite;
+    bool shade = false, emphasis = false, preintegration = false, exactFiltering = false, gradientTf = false;
+};
+
+class BrickingTest : public testing::TestWithParam<GlBackend> {
+protected:
+    void SetUp() override {
+        try {
+            (void)makeRaymarchRenderer(GetParam());
+        } catch (const GlUnavailable& e) {
+            GTEST_SKIP() << "no " << gl::glBackendName(GetParam()) << " context on this machine: " << e.what();
+        }
+    }
+    static gl::BrickingOptions forced(int brickSize = 16, int textureLimit = 0) {
+        gl::BrickingOptions b;
+        b.brickSize = brickSize;
+        b.textureLimit = textureLimit;
+        return b;
+    }
+};
+
+std::string backendName(const testing::TestParamInfo<GlBackend>& info) {
+    return info.param == GlBackend::Egl ? "Egl" : "OsMesa";
+}
+
+Scene sceneFor(const Case& c, std::shared_ptr<const Volume> volume) {
+    TransferFunction tf = c.emphasis ? mlBoundaryTf(1.0) : c.gradientTf ? mlBoundaryTf() : mlCompositeTf();
+    Scene scene(std::move(volume), tf);
+    scene.material.shade = c.shade;
+    return scene;
+}
+
+// Samples read the texels the one texture gives them (brick_pool.h), so the images agree to float rounding (the
+// compiled shaders differ: measured at most 3e-7 RMSE, 7e-6 max here, exact filtering or not); held to the stress
+// suite's ray-marcher tolerance (tests/stress_test.cpp, RMSE 5e-5, max 5e-4).
+constexpr double kRmse = 5e-5, kMaxAbs = 5e-4;
+
+TEST_P(BrickingTest, RaymarcherBrickedEqualsOneTextureInEveryMode) {
+    auto volume = makeMarschnerLobbVolume(41);
+    const Case cases[] = {{"composite"},
+                          {"mip", CompositeMode::Mip},
+                          {"minip", CompositeMode::MinIp},
+                          {"average", CompositeMode::Average},
+                          {"shaded", CompositeMode::Composite, true},
+                          {"shaded exact", CompositeMode::Composite, true, false, false, true},
+                          {"gradient tf", CompositeMode::Composite, false, false, false, false, true},
+                          {"boundary emphasis", CompositeMode::Composite, false, true},
+                          {"preintegrated", CompositeMode::Composite, false, false, true}};
+    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+        for (const Case& c : cases) {
+            RaymarchOptions options;
+            options.preintegration = c.preintegration;
+            if (c.exactFiltering) options.filtering = RaymarchOptions::Filtering::Exact;
+            auto one = makeRaymarchRenderer(GetParam(), options);
+            options.bricking = forced();
+            auto bricked = makeRaymarchRenderer(GetParam(), options);
+            const Scene scene = sceneFor(c, volume);
+            const Camera camera = orbitCamera(volume->geometry(), 35, 25, projection);
+            RenderSettings settings;
+            settings.width = settings.height = 48;
+            settings.mode = c.mode;
+            RenderStats s1, s2;
+            const Image a = one->render(scene, camera, settings, s1);
+            const Image b = bricked->render(scene, camera, settings, s2);
+            const std::string label = std::string(c.name) + (projection == Projection::Perspective ? ", perspective" : "");
+            EXPECT_EQ(s1.extra["bricked"], 0.0) << label;
+            EXPECT_EQ(s2.extra["bricked"], 1.0) << label;
+            EXPECT_EQ(s2.extra["brick_size"], 16.0) << label;
+            const ImageDifference d = compareImages(a, b);
+            std::printf("[ bricked  ] raymarch %-28s RMSE %.3g max %.3g (%g of 27 bricks resident)\n", label.c_str(),
+                        d.rmse, d.maxAbs, s2.extra["bricks_resident"]);
+            EXPECT_LE(d.rmse, kRmse) << label;
+            EXPECT_LE(d.maxAbs, kMaxAbs) << label;
+            EXPECT_GT(compareImages(a, Image(48, 48)).rmse, 0.01) << label << ": the picture is empty";
+        }
+    }
+}
+
+TEST_P(BrickingTest, SlicerBrickedEqualsOneTexture) {
+    auto volume = makeMarschnerLobbVolume(41);
+    const Case cases[] = {{"composite"},
+                          {"shaded", CompositeMode::Composite, true},
+                          {"boundary emphasis", CompositeMode::Composite, false, true},
+                          {"preintegrated", CompositeMode::Composite, false, false, true}};
+    for (Projection projection : {Projection::Orthographic, Projection::Perspective}) {
+        for (const Case& c : cases) {
+            SlicingOptions options;
+            options.preintegration = c.preintegration;
+            auto one = makeSlicingRenderer(GetParam(), options);
+            options.bricking = forced();
+            auto bricked = makeSlicingRenderer(GetParam(), options);
+            const Scene scene = sceneFor(c, volume);
+            const Camera camera = orbitCamera(volume->geometry(), 35, 25, projection);
+            RenderSettings settings;
+            settings.width = settings.height = 48;
+            RenderStats s1, s2;
+            const Image a = one->render(scene, camera, settings, s1);
+            const Image b = bricked->render(scene, camera, settings, s2);
+            const std::string label = std::string(c.name) + (projection == Projection::Perspective ? ", perspective" : "");
+            EXPECT_EQ(s2.extra["bricked"], 1.0) << label;
+            const ImageDifference d = compareImages(a, b);
+            std::printf("[ bricked  ] slice %-31s RMSE %.3g max %.3g\n", label.c_str(), d.rmse, d.maxAbs);
+            EXPECT_LE(d.rmse, kRmse) << label;
+            EXPECT_LE(d.maxAbs, kMaxAbs) << label;
+            EXPECT_GT(compareImages(a, Image(48, 48)).rmse, 0.01) << label << ": the picture is empty";
+        }
+    }
+}
+
+// An axis past the texture limit bricks by itself, with the limit as the brick-size parameter.
+TEST_P(BrickingTest, LoweredTextureLimitBricksTheVolume) {
+    VolumeGeometry g;
+    g.dims = {24, 24, 72};  // the long axis past a limit of 64, as 2408 slices are past 2048
+    auto volume = makeFloatVolume(g, [](int i, int j, int k) {
+        return 0.5 + 0.5 * std::cos(i / 4.0) * std::sin(j / 5.0 + 0.3) * std::cos(k / 6.0);
+    });
+    const Scene scene(volume, mlCompositeTf());
+    const Camera camera = orbitCamera(volume->geometry(), 20, 40);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    RaymarchOptions options;
+    auto one = makeRaymarchRenderer(GetParam(), options);
+    options.bricking = forced(0, 64);
+    auto limited = makeRaymarchRenderer(GetParam(), options);
+    SlicingOptions slicingOptions;
+    slicingOptions.bricking = options.bricking;
+    auto slicer = makeSlicingRenderer(GetParam(), slicingOptions);
+    auto slicerOne = makeSlicingRenderer(GetParam());
+    RenderStats s1, s2, s3, s4;
+    const Image a = one->render(scene, camera, settings, s1), b = limited->render(scene, camera, settings, s2);
+    EXPECT_EQ(s2.extra["bricked"], 1.0);
+    EXPECT_EQ(s1.extra["bricked"], 0.0);
+    EXPECT_EQ(s2.extra["brick_size"], 16.0);  // as planBrickLayout's test says
+    const ImageDifference d = compareImages(a, b);
+    EXPECT_LE(d.rmse, kRmse);
+    EXPECT_LE(d.maxAbs, kMaxAbs);
+    const Image c = slicerOne->render(scene, camera, settings, s3), e = slicer->render(scene, camera, settings, s4);
+    EXPECT_EQ(s4.extra["bricked"], 1.0);
+    EXPECT_GT(compareImages(a, Image(48, 48)).rmse, 0.01) << "the picture is empty";
+    const ImageDifference ds = compareImages(c, e);
+    EXPECT_LE(ds.rmse, kRmse);
+    EXPECT_LE(ds.maxAbs, kMaxAbs);
+}
+
+// A ball in one corner: the bricks the TF makes empty are never uploaded, a TF edit uploads only those it makes
+// visible, and an unchanged TF uploads nothing.
+TEST_P(BrickingTest, EmptyBricksStayOffTheGpuAndATfEditUploadsOnlyTheNewlyVisible) {
+    VolumeGeometry g;
+    g.dims = {48, 48, 48};
+    auto volume = makeFloatVolume(g, [](int i, int j, int k) {
+        const double r = std::sqrt(double((i - 8) * (i - 8) + (j - 8) * (j - 8) + (k - 8) * (k - 8)));
+        return r < 6.0 ? 1.0 : (i + j + k) / 300.0;  // 0 .. 0.47 outside the ball
+    });
+    TransferFunction ball;
+    ball.opacityPoints = {{0.0, 0.0}, {0.8, 0.0}, {1.0, 0.5}};
+    ball.colorPoints = {{0.0, {1.0, 1.0, 1.0}}, {1.0, {1.0, 1.0, 1.0}}};
+    Scene scene(volume, ball);
+    const Camera camera = orbitCamera(g, 30, 30);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    RaymarchOptions options;
+    auto one = makeRaymarchRenderer(GetParam(), options);
+    options.bricking = forced();
+    auto bricked = makeRaymarchRenderer(GetParam(), options);
+    RenderStats s, s1;
+    Image b = bricked->render(scene, camera, settings, s);
+    Image a = one->render(scene, camera, settings, s1);
+    EXPECT_EQ(s.extra["bricks_resident"], 1.0);  // the ball's brick; the 26 others hold no value above 0.47
+    EXPECT_EQ(s.extra["bricks_uploaded"], 1.0);
+    EXPECT_LE(compareImages(a, b).rmse, kRmse);
+    b = bricked->render(scene, camera, settings, s);
+    EXPECT_EQ(s.extra["bricks_uploaded"], 0.0);
+    // Values above 0.3 become visible: the ramp's far bricks (i + j + k > 90) join, the ball's stays.
+    TransferFunction more = ball;
+    more.opacityPoints = {{0.0, 0.0}, {0.3, 0.0}, {0.47, 0.05}, {1.0, 0.5}};
+    scene.setTransferFunction(more);
+    b = bricked->render(scene, camera, settings, s);
+    a = one->render(scene, camera, settings, s1);
+    const double resident = s.extra["bricks_resident"];
+    EXPECT_GT(resident, 1.0);
+    EXPECT_LT(resident, 27.0);
+    EXPECT_EQ(s.extra["bricks_uploaded"], resident - 1.0);
+    EXPECT_LE(compareImages(a, b).rmse, kRmse);
+    // MIP needs every brick: the rest come now.
+    settings.mode = CompositeMode::Mip;
+    b = bricked->render(scene, camera, settings, s);
+    a = one->render(scene, camera, settings, s1);
+    EXPECT_EQ(s.extra["bricks_resident"], 27.0);
+    EXPECT_EQ(s.extra["bricks_uploaded"], 27.0 - resident);
+    EXPECT_LE(compareImages(a, b).rmse, kRmse);
+}
+
+TEST_P(BrickingTest, BudgetTooSmallIsRefusedBeforeUploading) {
+    auto volume = makeMarschnerLobbVolume(41);
+    const Scene scene(volume, mlCompositeTf());
+    const Camera camera = orbitCamera(volume->geometry(), 20, 40);
+    RenderSettings settings;
+    settings.width = settings.height = 16;
+    RaymarchOptions options;
+    options.bricking = forced(gl::kDefaultBrickSize);
+    options.bricking.gpuMemoryMib = 1;  // less than one 131^3 R32F slot (8.6 MiB): a usage error
+    auto renderer = makeRaymarchRenderer(GetParam(), options);
+    RenderStats stats;
+    try {
+        renderer->render(scene, camera, settings, stats);
+        ADD_FAILURE() << "rendered with a budget below one brick";
+    } catch (const UsageError& e) {
+        EXPECT_NE(std::string(e.what()).find("--gpu-memory"), std::string::npos) << e.what();
+    }
+    // 216 bricks of 8^3 (11^3 R32F slots, 5.2 KiB) in 1 MiB's 197 slots: MIP needs all of them, exit 3.
+    options.bricking = forced(8);
+    options.bricking.gpuMemoryMib = 1;
+    renderer = makeRaymarchRenderer(GetParam(), options);
+    settings.mode = CompositeMode::Mip;
+    try {
+        renderer->render(scene, camera, settings, stats);
+        ADD_FAILURE() << "rendered more bricks than the budget holds";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::BadInput) << e.what();
+        EXPECT_NE(std::string(e.what()).find("216 visible bricks"), std::string::npos) << e.what();
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Egl, BrickingTest, testing::Values(GlBackend::Egl), backendName);
+INSTANTIATE_TEST_SUITE_P(OsMesa, BrickingTest, testing::Values(GlBackend::OsMesa), backendName);
+
+}  // namespace
+}  // namespace volscope
