@@ -15,6 +15,7 @@ add_library(volscope_core STATIC
   core/slice_view.cpp
   core/transfer_function.cpp
   core/volume.cpp
+  core/volume_pyramid.cpp
 )
 target_include_directories(volscope_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(volscope_core PUBLIC glm::glm Threads::Threads)

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -15,6 +16,7 @@
 #include "core/image.h"
 #include "core/scene.h"
 #include "render/gl/brick_grid.h"
+#include "core/volume_pyramid.h"
 #include "render/gl/brick_pool.h"
 #include "render/gl/raymarch_renderer.h"
 #include "render/gl/slicing_renderer.h"
@@ -292,7 +294,7 @@ TEST_P(BrickingTest, EmptyBricksStayOffTheGpuAndATfEditUploadsOnlyTheNewlyVisibl
     EXPECT_LE(compareImages(a, b).rmse, kRmse);
 }
 
-TEST_P(BrickingTest, BudgetTooSmallIsRefusedBeforeUploading) {
+TEST_P(BrickingTest, BudgetBelowOneBrickIsAUsageErrorAndThePoolRefusesOverflow) {
     auto volume = makeMarschnerLobbVolume(41);
     const Scene scene(volume, mlCompositeTf());
     const Camera camera = orbitCamera(volume->geometry(), 20, 40);
@@ -309,18 +311,68 @@ TEST_P(BrickingTest, BudgetTooSmallIsRefusedBeforeUploading) {
     } catch (const UsageError& e) {
         EXPECT_NE(std::string(e.what()).find("--gpu-memory"), std::string::npos) << e.what();
     }
-    // 216 bricks of 8^3 (11^3 R32F slots, 5.2 KiB) in 1 MiB's 197 slots: MIP needs all of them, exit 3.
-    options.bricking = forced(8);
-    options.bricking.gpuMemoryMib = 1;
-    renderer = makeRaymarchRenderer(GetParam(), options);
-    settings.mode = CompositeMode::Mip;
+    // The pool itself refuses more bricks than its slots, naming both, before uploading any (exit 3).
+    renderer.reset();
+    auto current = makeRaymarchRenderer(GetParam());  // its context is current
+    const gl::BrickLayout layout = gl::planBrickLayout(volume->dims(), 4, 16, 2048, 19 * 19 * 19 * 4, 16);
+    ASSERT_EQ(layout.capacity(), 1);
+    gl::BrickPool pool;
+    pool.create(*volume, gl::volumeTextureFormat(*volume), layout);
+    std::vector<std::uint8_t> needed(layout.bricks(), std::uint8_t{0});
+    needed[0] = needed[5] = 1;
     try {
-        renderer->render(scene, camera, settings, stats);
-        ADD_FAILURE() << "rendered more bricks than the budget holds";
+        pool.makeResident(needed);
+        ADD_FAILURE() << "made more bricks resident than the pool has slots";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ExitCode::BadInput) << e.what();
-        EXPECT_NE(std::string(e.what()).find("216 visible bricks"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("2 visible bricks"), std::string::npos) << e.what();
     }
+    EXPECT_EQ(pool.uploadedBricks(), 0u);
+}
+
+// A budget below the visible bricks: the frame is drawn from the first pyramid level that fits, says so in its stats,
+// equals a render of that level itself, and stays close to the full-resolution picture.
+TEST_P(BrickingTest, TinyBudgetFallsBackToACoarserLevelAndSaysSo) {
+    auto volume = makeMarschnerLobbVolume(41);
+    Scene scene(volume, mlCompositeTf());
+    const Camera camera = orbitCamera(volume->geometry(), 35, 25);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.mode = CompositeMode::Mip;  // every brick needed
+    RaymarchOptions options;
+    auto full = makeRaymarchRenderer(GetParam(), options);
+    // Bricks of 8 (11^3 R32F slots, 5.2 KiB): 1 MiB holds 197 of the 216 at full resolution; level 1 (21^3 voxels,
+    // 27 bricks) fits.
+    options.bricking = forced(8);
+    options.bricking.gpuMemoryMib = 1;
+    auto tiny = makeRaymarchRenderer(GetParam(), options);
+    RenderStats sFull, sTiny, sLevel;
+    const Image a = full->render(scene, camera, settings, sFull);
+    const Image b = tiny->render(scene, camera, settings, sTiny);
+    EXPECT_EQ(sFull.extra["reduced_resolution"], 0.0);
+    EXPECT_EQ(sTiny.extra["reduced_resolution"], 1.0);
+    // The stand-in is the level itself: the same scene with the halved volume, on one texture.
+    auto half = std::make_shared<const Volume>(halveVolume(*volume));
+    ASSERT_EQ(half->dims(), glm::ivec3(21));
+    const Scene levelScene = scene.withVolume(half, half->geometry().indexFromWorld() * volume->geometry().worldFromIndex());
+    const Image c = full->render(levelScene, camera, settings, sLevel);
+    const ImageDifference toLevel = compareImages(b, c), toFull = compareImages(a, b);
+    std::printf("[ reduced  ] level 1 against its own render: %.3g RMSE; against full resolution: %.3g RMSE\n",
+                toLevel.rmse, toFull.rmse);
+    EXPECT_LE(toLevel.rmse, kRmse);
+    EXPECT_LE(toLevel.maxAbs, kMaxAbs);
+    // Half the resolution of a signal near its Nyquist rate: close, not equal.
+    EXPECT_LT(toFull.rmse, 0.06);
+    EXPECT_GT(toFull.rmse, kRmse) << "was the full-resolution image drawn after all?";
+    // The slicer falls back the same way (pre-integrated: every brick needed).
+    SlicingOptions slicingOptions;
+    slicingOptions.bricking = options.bricking;
+    slicingOptions.preintegration = true;
+    auto slicer = makeSlicingRenderer(GetParam(), slicingOptions);
+    RenderStats sSlice;
+    settings.mode = CompositeMode::Composite;
+    (void)slicer->render(scene, camera, settings, sSlice);
+    EXPECT_GE(sSlice.extra["reduced_resolution"], 1.0);
 }
 
 INSTANTIATE_TEST_SUITE_P(Egl, BrickingTest, testing::Values(GlBackend::Egl), backendName);

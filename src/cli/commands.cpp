@@ -253,6 +253,12 @@ void runRender(const RenderOptions& o) {
     stats.addStage("read", readMs);
     stats.addStage("classify", classifyMs);
     Image image = renderer->render(scene, camera, settings, stats);
+    // Never a silently coarser image: the GL renderers' fallback when the bricks do not fit --gpu-memory.
+    if (const auto reduced = stats.extra.find("reduced_resolution"); reduced != stats.extra.end() && reduced->second > 0)
+        std::fprintf(stderr,
+                     "volscope: note: reduced resolution: the volume's bricks do not fit the GPU memory budget, drawn "
+                     "at 1/%d of its resolution per axis (--gpu-memory)\n",
+                     1 << int(reduced->second));
     if (o.orientationMarker) drawOrientationMarker(image, camera);
     const auto writeStart = std::chrono::steady_clock::now();
     writeImage(image, o.output);

@@ -12,6 +12,18 @@ Scene::Scene(std::shared_ptr<const Volume> volume, TransferFunction transferFunc
     setTransferFunction(std::move(transferFunction));
 }
 
+Scene Scene::withVolume(std::shared_ptr<const Volume> volume, const glm::dmat4& indexFromOriginal) const {
+    VS_CHECK(volume != nullptr);
+    Scene s = *this;
+    s.volume_ = std::move(volume);
+    if (crop) {
+        const glm::dvec3 a(indexFromOriginal * glm::dvec4(crop->minIndex, 1.0));
+        const glm::dvec3 b(indexFromOriginal * glm::dvec4(crop->maxIndex, 1.0));
+        s.crop = CropBox{glm::min(a, b), glm::max(a, b)};
+    }
+    return s;
+}
+
 void Scene::setTransferFunction(TransferFunction transferFunction) {
     transferFunction_ = std::move(transferFunction);
     const ValueRange range = volume_->range();

@@ -24,6 +24,11 @@ public:
     Scene(std::shared_ptr<const Volume> volume, TransferFunction transferFunction, Material material = {});
 
     const Volume& volume() const { return *volume_; }
+    // This scene with another grid of the same data in place of the volume (a reduced-resolution level,
+    // core/volume_pyramid.h), keeping the TF table and its revision: the table spans the original's value range and
+    // unit distance, which hold for a level whose values are means of the original's. The crop is carried over in
+    // `indexFromOriginal`'s index space.
+    Scene withVolume(std::shared_ptr<const Volume> volume, const glm::dmat4& indexFromOriginal) const;
     const std::shared_ptr<const Volume>& sharedVolume() const { return volume_; }
 
     const TransferFunction& transferFunction() const { return transferFunction_; }

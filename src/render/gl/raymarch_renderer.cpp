@@ -48,6 +48,7 @@ struct RaymarchRenderer::Impl {
     gl::VertexArray emptyVertexArray;
     gl::ProgramCache programs;
     gl::VolumeResources resources;
+    gl::ResolutionLevels levels;
     gl::RenderTarget target;  // colour (RGBA32F) and per-ray counts (RGBA32UI)
 
     explicit Impl(std::unique_ptr<gl::GlContext> c)
@@ -164,7 +165,7 @@ RaymarchRenderer::~RaymarchRenderer() = default;
 
 const gl::GlContextInfo& RaymarchRenderer::contextInfo() const { return impl_->context->info(); }
 
-Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+Image RaymarchRenderer::render(const Scene& original, const Camera& camera, const RenderSettings& settings,
                                RenderStats& stats) {
     VS_CHECK_GT(settings.width, 0);
     VS_CHECK_GT(settings.height, 0);
@@ -174,6 +175,10 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     gl::StateGuard guard;
 
     const auto uploadStart = Clock::now();
+    // The original, or its reduced-resolution stand-in where the bricks the frame needs do not fit the budget.
+    const bool allBricks = settings.mode != CompositeMode::Composite ||
+                           (options_.preintegration && original.tfTable().gradientCount == 1);
+    const Scene& scene = m.levels.sceneToDraw(original, allBricks, options_.bricking, options_.brickSize, m.resources);
     const Frame frame = m.refreshResources(scene, settings, options_);
     m.target.ensure(settings.width, settings.height, {GL_RGBA32F, GL_RGBA32UI}, false,
                     "RGBA32F + RGBA32UI render target");
@@ -225,6 +230,7 @@ Image RaymarchRenderer::render(const Scene& scene, const Camera& camera, const R
     stats.extra["preintegrated"] = frame.preintegrated ? 1.0 : 0.0;
     stats.extra["preintegration_ms"] = frame.preintegrationMs;
     gl::addBrickStats(m.resources, frame.uploadedBricks, stats.extra);
+    stats.extra["reduced_resolution"] = m.levels.level();
     return image;
 }
 

@@ -14,7 +14,11 @@
 // (skipped in empty bricks + left after early termination); extra: samples_skipped_empty,
 // samples_skipped_termination, rays_terminated_early, bricks, bricks_empty, uploaded_volume, uploaded_tf,
 // uploaded_gradients, gradient_texture (1 when gradients came from the gradient texture), hardware_filtering (1 when
-// the texture unit interpolated), samples_per_pixel, preintegrated, preintegration_ms (table rebuilt this frame).
+// the texture unit interpolated), samples_per_pixel, preintegrated, preintegration_ms (table rebuilt this frame);
+// the bricking's (volume_resources.h, addBrickStats) and reduced_resolution (the pyramid level drawn, 0: full).
+//
+// Volumes past the 3D-texture limit or the GPU-memory budget are bricked (gl/brick_pool.h) and, where their
+// visible bricks do not fit the budget, drawn from a coarser level (gl/volume_resources.h, ResolutionLevels).
 #pragma once
 
 #include <memory>

@@ -68,6 +68,7 @@ struct SlicingRenderer::Impl {
     std::unique_ptr<gl::GlContext> context;
     gl::ProgramCache programs;
     gl::VolumeResources resources;
+    gl::ResolutionLevels levels;
     gl::VertexArray vertexArray, emptyVertexArray;
     gl::Buffer vertexBuffer;
     // The vertex-shader proxy's only geometry: the slot numbers of a 6-slot polygon's fan, 4 triangles.
@@ -398,7 +399,7 @@ SlicingRenderer::~SlicingRenderer() = default;
 
 const gl::GlContextInfo& SlicingRenderer::contextInfo() const { return impl_->context->info(); }
 
-Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+Image SlicingRenderer::render(const Scene& original, const Camera& camera, const RenderSettings& settings,
                               RenderStats& stats) {
     VS_CHECK_GT(settings.width, 0);
     VS_CHECK_GT(settings.height, 0);
@@ -410,6 +411,9 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     Impl& m = *impl_;
     m.context->makeCurrent();
     gl::StateGuard guard;
+    // The original, or its reduced-resolution stand-in where the bricks the frame needs do not fit the budget.
+    const Scene& scene = m.levels.sceneToDraw(original, options_.preintegration && original.tfTable().gradientCount == 1,
+                                              options_.bricking, options_.brickSize, m.resources);
     const double spacing = settings.stepMillimetres(scene);
     VS_CHECK_GT(spacing, 0.0);
 
@@ -458,6 +462,7 @@ Image SlicingRenderer::render(const Scene& scene, const Camera& camera, const Re
     stats.extra["hardware_filtering"] = frame.hardwareFiltering ? 1.0 : 0.0;
     stats.extra["samples_per_pixel"] = double(counts.fragments) / pixels;
     gl::addBrickStats(m.resources, frame.uploadedBricks, stats.extra);
+    stats.extra["reduced_resolution"] = m.levels.level();
     return image;
 }
 

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "core/volume_pyramid.h"
+
 #include "render/gl/volume_uniforms.h"
 
 namespace volscope::gl {
@@ -17,11 +19,7 @@ bool VolumeResources::refreshVolume(const Scene& scene, const BrickingOptions& b
     volumeKey_ = nullptr;  // a failed upload must not leave the old key pointing at an empty texture
     volumeOwner_.reset();
     bricking_ = bricking;
-    GLint glLimit = 0;
-    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &glLimit);
-    const int limit = bricking.textureLimit > 0 ? std::min(bricking.textureLimit, int(glLimit)) : int(glLimit);
-    if (bricking.gpuMemoryMib == 0 && !gpuMemoryMib_) gpuMemoryMib_ = defaultGpuMemoryMib();
-    const std::size_t budget = std::size_t(bricking.gpuMemoryMib > 0 ? bricking.gpuMemoryMib : *gpuMemoryMib_) << 20;
+    const auto [limit, budget] = brickBudget(bricking);
     const VolumeTextureFormat format = volumeTextureFormat(volume);
     bricked_ = needsBricks(volume.dims(), format.bytesPerVoxel(), limit, budget, bricking.brickSize);
     if (bricked_) {
@@ -59,6 +57,14 @@ bool VolumeResources::refreshTf(const Scene& scene) {
     preintegrationCurrent_ = false;
     poolCurrent_ = false;
     return true;
+}
+
+VolumeResources::BrickBudget VolumeResources::brickBudget(const BrickingOptions& bricking) {
+    GLint glLimit = 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &glLimit);
+    const int limit = bricking.textureLimit > 0 ? std::min(bricking.textureLimit, int(glLimit)) : int(glLimit);
+    if (bricking.gpuMemoryMib == 0 && !gpuMemoryMib_) gpuMemoryMib_ = defaultGpuMemoryMib();
+    return {limit, std::size_t(bricking.gpuMemoryMib > 0 ? bricking.gpuMemoryMib : *gpuMemoryMib_) << 20};
 }
 
 std::size_t VolumeResources::refreshBricks(const Volume& volume, const TfTable& table, bool allBricks,
@@ -184,6 +190,87 @@ void VolumeResources::bindSamplers(GLuint program, const Use& use) const {
         glActiveTexture(GLenum(GL_TEXTURE0 + b.unit));
         glBindTexture(b.target, b.texture);
     }
+}
+
+bool ResolutionLevels::fits(std::size_t level, const TfTable& table, bool allBricks, const BrickingOptions& bricking,
+                            int occupancyBrickSize, const VolumeResources::BrickBudget& budget, std::size_t& needed,
+                            std::size_t& capacity) {
+    const Volume& volume = level == 0 ? *volumeKey_ : *levels_[level];
+    const std::size_t bytesPerVoxel = volumeTextureFormat(volume).bytesPerVoxel();
+    if (!needsBricks(volume.dims(), bytesPerVoxel, budget.textureLimit, budget.bytes, bricking.brickSize)) return true;
+    BrickLayout layout;
+    try {
+        layout = planBrickLayout(volume.dims(), bytesPerVoxel,
+                                 bricking.brickSize > 0 ? bricking.brickSize : kDefaultBrickSize, budget.textureLimit,
+                                 budget.bytes, 16);
+    } catch (const UsageError&) {
+        throw;  // the budget holds no brick at all: no level helps
+    } catch (const Error& e) {
+        if (e.code() != ExitCode::BadInput) throw;
+        return false;  // the texture limit cannot hold this level's pool
+    }
+    capacity = std::size_t(layout.capacity());
+    if (allBricks) {
+        needed = layout.bricks();
+    } else {
+        // As refreshBricks picks the pool's ranges: from the occupancy grid, coarsened, where the sizes allow.
+        std::optional<BrickGrid>& grid = grids_[level];
+        if (!grid || gridBrickSize_ != occupancyBrickSize) grid = computeBrickGrid(volume, occupancyBrickSize);
+        const BrickGrid pool = layout.brickSize % occupancyBrickSize == 0
+                                   ? coarsenBrickGrid(*grid, layout.brickSize / occupancyBrickSize)
+                                   : computeBrickGrid(volume, layout.brickSize);
+        const std::vector<std::uint8_t> occupancy = brickOccupancy(pool, table);
+        needed = std::size_t(std::count(occupancy.begin(), occupancy.end(), std::uint8_t{1}));
+    }
+    return needed <= capacity;
+}
+
+const Scene& ResolutionLevels::sceneToDraw(const Scene& scene, bool allBricks, const BrickingOptions& bricking,
+                                           int occupancyBrickSize, VolumeResources& resources) {
+    const Volume& volume = scene.volume();
+    if (volumeKey_ != &volume || volumeOwner_.expired() || volumeOwner_.lock() != scene.sharedVolume()) {
+        levels_ = {nullptr};  // level 0 is the scene's: no reference kept, the scene owns it
+        grids_.assign(1, std::nullopt);
+        volumeKey_ = &volume;
+        volumeOwner_ = scene.sharedVolume();
+        sceneKey_ = nullptr;
+    }
+    const bool sameBricking = bricking.gpuMemoryMib == bricking_.gpuMemoryMib &&
+                              bricking.brickSize == bricking_.brickSize && bricking.textureLimit == bricking_.textureLimit;
+    if (sceneKey_ != &scene || tfRevision_ != scene.transferFunctionRevision() || allBricks_ != allBricks ||
+        !sameBricking || gridBrickSize_ != occupancyBrickSize) {
+        const VolumeResources::BrickBudget budget = resources.brickBudget(bricking);
+        std::size_t level = 0, needed = 0, capacity = 0, firstNeeded = 0, firstCapacity = 0;
+        for (;; ++level) {
+            if (level == levels_.size()) {
+                const Volume& finest = levels_.size() == 1 ? volume : *levels_.back();
+                if (finest.dims() == glm::ivec3(1))
+                    throw Error("the volume's bricks do not fit the GPU-memory budget even at its coarsest level: " +
+                                    std::to_string(firstNeeded) + " bricks needed at full resolution, " +
+                                    std::to_string(firstCapacity) + " fit (" + std::to_string(budget.bytes >> 20) +
+                                    " MiB, --gpu-memory)",
+                                ExitCode::BadInput);
+                levels_.push_back(std::make_shared<const Volume>(halveVolume(finest)));
+                grids_.emplace_back(std::nullopt);
+            }
+            const bool ok = fits(level, scene.tfTable(), allBricks, bricking, occupancyBrickSize, budget, needed, capacity);
+            gridBrickSize_ = occupancyBrickSize;
+            if (level == 0) firstNeeded = needed, firstCapacity = capacity;
+            if (ok) break;
+        }
+        level_ = int(level);
+        standIn_.reset();
+        if (level > 0) {
+            const glm::dmat4 indexFromOriginal =
+                levels_[level]->geometry().indexFromWorld() * volume.geometry().worldFromIndex();
+            standIn_.emplace(scene.withVolume(levels_[level], indexFromOriginal));
+        }
+        sceneKey_ = &scene;
+        tfRevision_ = scene.transferFunctionRevision();
+        allBricks_ = allBricks;
+        bricking_ = bricking;
+    }
+    return standIn_ ? *standIn_ : scene;
 }
 
 void addBrickStats(const VolumeResources& r, std::size_t uploadedBricks, std::map<std::string, double>& extra) {

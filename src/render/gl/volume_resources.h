@@ -64,6 +64,12 @@ public:
     // Returns the bricks uploaded; throws Error (exit 3) when the visible bricks do not fit the budget.
     std::size_t refreshBricks(const Volume& volume, const TfTable& table, bool allBricks, int occupancyBrickSize);
     bool bricked() const { return bricked_; }
+    // The texture limit and the budget in bytes the bricking options give on this context.
+    struct BrickBudget {
+        int textureLimit = 0;
+        std::size_t bytes = 0;
+    };
+    BrickBudget brickBudget(const BrickingOptions& bricking);
     const BrickPool& brickPool() const { return pool_; }
     // Bricked only: VS_BRICKED's uniforms (shaders/sampling.glsl). The program must be in use.
     void setBrickUniforms(GLuint program) const;
@@ -133,6 +139,36 @@ private:
     Texture preintegration_;
 
     FilteringProbe filteringProbe_;
+};
+
+// The reduced-resolution fallback (issue 26): when the bricks a frame needs do not fit the budget, the frame draws a
+// stand-in scene whose volume is the first level of the pyramid (core/volume_pyramid.h, each level halved) whose
+// bricks do. The whole volume comes from that one level: mixing levels per brick, finer where the view needs it, is
+// not done yet. The levels are made once per volume and the choice once per TF revision, mode class and budget.
+class ResolutionLevels {
+public:
+    // `scene` itself when it fits (or needs no bricks), else the stand-in. Throws UsageError when the budget cannot
+    // hold one brick, Error (exit 3) naming the bricks' size and the budget when not even a one-voxel level fits.
+    const Scene& sceneToDraw(const Scene& scene, bool allBricks, const BrickingOptions& bricking, int occupancyBrickSize,
+                             VolumeResources& resources);
+    int level() const { return level_; }  // 0: full resolution
+
+private:
+    bool fits(std::size_t level, const TfTable& table, bool allBricks, const BrickingOptions& bricking,
+              int occupancyBrickSize, const VolumeResources::BrickBudget& budget, std::size_t& needed,
+              std::size_t& capacity);
+
+    const Volume* volumeKey_ = nullptr;
+    std::weak_ptr<const Volume> volumeOwner_;
+    std::vector<std::shared_ptr<const Volume>> levels_;  // [0] empty: the scene's own volume
+    std::vector<std::optional<BrickGrid>> grids_;        // per level, at the occupancy grid's brick size
+    int gridBrickSize_ = 0;
+    const Scene* sceneKey_ = nullptr;
+    std::uint64_t tfRevision_ = 0;
+    bool allBricks_ = false;
+    BrickingOptions bricking_;
+    int level_ = 0;
+    std::optional<Scene> standIn_;
 };
 
 // The bricking's stats extras, the same for both GL renderers: bricked (1 when the volume is in a brick pool),
