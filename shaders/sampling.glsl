@@ -19,10 +19,9 @@ struct VoxelBlock {
 };
 
 #ifdef VS_BRICKED
-uniform isampler3D pageTable;  // slot per brick, -1 when not resident
+uniform isampler3D pageTable;  // per brick: the offset of its voxels in the pool (xyz) and whether resident (w)
 uniform int poolBrickSize;     // BrickLayout::brickSize
-uniform int slotSize;          // brickSize + the aprons (1 below, 2 above)
-uniform ivec3 slotGrid;        // slots per pool axis, x fastest
+uniform float inverseBrickSize;
 uniform vec3 poolDims;         // texels
 #endif
 
@@ -34,10 +33,14 @@ ivec3 baseVoxel(vec3 p) {
 
 VoxelBlock blockAt(vec3 p) {
 #ifdef VS_BRICKED
-    ivec3 brick = baseVoxel(p) / poolBrickSize;
-    int slot = texelFetch(pageTable, brick, 0).r;
-    ivec3 slotCoord = ivec3(slot % slotGrid.x, (slot / slotGrid.x) % slotGrid.y, slot / (slotGrid.x * slotGrid.y));
-    return VoxelBlock(slotCoord * slotSize - (brick * poolBrickSize - 1), slot >= 0);
+    // The brick of the base voxel by a float multiply (an integer division costs llvmpipe a scalar loop per lane),
+    // put right where the product's rounding lands a brick's first voxel in the brick before.
+    ivec3 base = baseVoxel(p);
+    ivec3 brick = ivec3(vec3(base) * inverseBrickSize);
+    brick -= ivec3(lessThan(base, brick * poolBrickSize));
+    brick += ivec3(greaterThanEqual(base, (brick + 1) * poolBrickSize));
+    ivec4 entry = texelFetch(pageTable, brick, 0);
+    return VoxelBlock(entry.xyz, entry.w != 0);
 #else
     return VoxelBlock(ivec3(0), true);
 #endif

@@ -121,6 +121,8 @@ expect_error 4 "out.bmp" out.bmp -- render ml.nrrd --size 8x8 --output out.bmp
 expect_error 2 "--size" out.png -- render ml.nrrd --size 0x0 --output out.png
 expect_error 2 "--mode" out.png -- render ml.nrrd --mode bogus --output out.png
 expect_error 2 "unknown renderer" out.png -- render ml.nrrd --renderer bogus --output out.png
+expect_error 2 "--gpu-memory" out.png -- render ml.nrrd --renderer raymarch --gpu-memory -1 --output out.png
+expect_error 2 "--gpu-memory" out.png -- render ml.nrrd --renderer slice --gpu-memory 99999999 --output out.png
 expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer splat --splat-radius 1.6 --output splat.png
 expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer fourier --mode average --output fourier.png
 expect_error 2 "--mode average" out.png -- render ml.nrrd --renderer fourier --output out.png

@@ -252,11 +252,20 @@ void BrickPool::uploadSecondDerivativeBrick(std::size_t brick, int slot) {
 }
 
 void BrickPool::uploadPageTable() {
+    // Per brick the offset from its voxels' indices to their texels in the pool (slot origin - first voxel with the
+    // apron), and 1 when resident: one fetch and an add per sample in the shader.
     const glm::ivec3 n = layout_.brickCount;
+    std::vector<glm::ivec4> entries(layout_.bricks(), glm::ivec4(0));
+    for (std::size_t b = 0; b < entries.size(); ++b) {
+        if (slotOfBrick_[b] < 0) continue;
+        const glm::ivec3 brick(int(b % std::size_t(n.x)), int(b / std::size_t(n.x) % std::size_t(n.y)),
+                               int(b / (std::size_t(n.x) * n.y)));
+        entries[b] = glm::ivec4(layout_.slotOrigin(slotOfBrick_[b]) - (brick * layout_.brickSize - kBrickApronLow), 1);
+    }
     glBindTexture(GL_TEXTURE_3D, pageTable_.id());
     setTextureSampling(GL_TEXTURE_3D, false);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32I, n.x, n.y, n.z, 0, GL_RED_INTEGER, GL_INT, slotOfBrick_.data());
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32I, n.x, n.y, n.z, 0, GL_RGBA_INTEGER, GL_INT, entries.data());
     checkGlError("uploading the brick page table (" + dimsText(n) + " bricks)");
 }
 

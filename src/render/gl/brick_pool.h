@@ -1,7 +1,7 @@
 // Bricked volume textures (issue 26): a volume with an axis past the 3D-texture limit, or larger than the GPU-memory
 // budget, is cut into bricks of brickSize^3 voxels; each brick is copied with an apron into a slot of one pool
-// texture, and a page table (an R32I 3D texture, one texel per brick) gives each brick's slot, or -1 for a brick left
-// out of the pool (Kraus & Ertl, "Adaptive Texture Maps", Graphics Hardware 2002; Beyer, Hadwiger & Pfister,
+// texture, and a page table (an RGBA32I 3D texture, one texel per brick) gives where each brick's voxels lie in the
+// pool, or that the brick was left out (Kraus & Ertl, "Adaptive Texture Maps", Graphics Hardware 2002; Beyer, Hadwiger & Pfister,
 // "State-of-the-Art in GPU-Based Large-Scale Volume Visualization", CGF 2015, section 5).
 //
 // A page table rather than one pass per brick blended front to back: the shaders keep their one ray loop and one

@@ -96,8 +96,7 @@ void VolumeResources::setBrickUniforms(GLuint program) const {
     const BrickLayout& l = pool_.layout();
     const Uniforms u(program);
     u.setInt("poolBrickSize", l.brickSize);
-    u.setInt("slotSize", l.slotSize);
-    u.setIvec3("slotGrid", l.slotGrid);
+    u.setFloat("inverseBrickSize", 1.0 / l.brickSize);
     u.setVec3("poolDims", glm::dvec3(l.poolDims()));
 }
 
