@@ -65,6 +65,8 @@ TEST(BrickLayout, BudgetBoundsThePoolAndOneSlotIsTheLeast) {
     EXPECT_EQ(l.capacity(), 10);
     EXPECT_LE(l.slotBytes() * std::size_t(l.capacity()), std::size_t(10 * 19 * 19 * 19 * 2 + 5));
     EXPECT_THROW(gl::planBrickLayout({100, 100, 100}, 2, 16, 2048, 19 * 19 * 19 * 2 - 1, 16), UsageError);
+    // The same when the edge asked for is first rounded down to a multiple of 16 (40 -> 32, a 35^3 slot).
+    EXPECT_THROW(gl::planBrickLayout({100, 100, 100}, 2, 40, 2048, 35 * 35 * 35 * 2 - 1, 16), UsageError);
     EXPECT_TRUE(gl::needsBricks({100, 100, 100}, 2, 64, std::size_t(1) << 30, 0));  // past the limit
     EXPECT_TRUE(gl::needsBricks({100, 100, 100}, 2, 2048, 1999999, 0));            // past the budget
     EXPECT_TRUE(gl::needsBricks({100, 100, 100}, 2, 2048, std::size_t(1) << 30, 16));  // forced

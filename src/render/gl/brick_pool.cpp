@@ -76,18 +76,18 @@ BrickLayout planBrickLayout(const glm::ivec3& dims, std::size_t bytesPerVoxel, i
     int size = std::min(requestedBrickSize, textureLimit - kAprons);
     std::size_t wanted = 0;
     int perAxis = 0;
-    for (;; size -= (multipleOf > 0 && size > multipleOf) ? multipleOf : 1) {
+    for (bool first = true;; size -= (multipleOf > 0 && size > multipleOf) ? multipleOf : 1, first = false) {
         if (multipleOf > 0 && size > multipleOf) size -= size % multipleOf;
         l.brickSize = std::max(size, 1);
         l.brickCount = (dims + l.brickSize - 1) / l.brickSize;
         l.slotSize = l.brickSize + kAprons;
         const std::size_t budgetSlots = budgetBytes / l.slotBytes();
-        if (budgetSlots == 0 && size == std::min(requestedBrickSize, textureLimit - kAprons))
+        if (budgetSlots == 0 && first)
             throw UsageError("--gpu-memory of " + mibText(double(budgetBytes)) + " cannot hold one brick of " +
                              std::to_string(l.slotSize) + "^3 voxels (" + mibText(double(l.slotBytes())) + ")");
         perAxis = textureLimit / l.slotSize;
         wanted = std::min(l.bricks(), budgetSlots);
-        if (std::size_t(perAxis) * perAxis * perAxis >= wanted) break;
+        if (wanted > 0 && std::size_t(perAxis) * perAxis * perAxis >= wanted) break;
         if (size <= 1)
             throw Error("the " + dimsText(dims) + " volume's bricks do not fit one 3D texture of " +
                             std::to_string(textureLimit) + "^3 texels (the 3D-texture limit), at any brick size",
