@@ -296,20 +296,34 @@ TEST_P(GlTest, VolumeTextureKeepsEveryStoredValue) {
     }
 }
 
-TEST_P(GlTest, VolumeLargerThanMax3DTextureIsAClearError) {
+// An axis past GL_MAX_3D_TEXTURE_SIZE is no longer refused: the volume goes into bricks (brick_pool.h, issue 26) and
+// draws what the reference draws.
+TEST_P(GlTest, VolumeLargerThanMax3DTextureRendersInBricks) {
     const int maxSize = renderer().contextInfo().max3DTextureSize;
     VolumeGeometry g;
-    g.dims = {maxSize + 1, 1, 1};
-    auto volume = makeVolume<std::uint8_t>(g, [](int, int, int) { return 1; });
-    Scene scene(volume, constantTf(0.5, glm::dvec3(1.0)));
+    g.dims = {maxSize + 1, 4, 4};
+    auto volume = makeVolume<std::uint8_t>(g, [](int i, int j, int k) { return (i + j + k) % 7; });
+    TransferFunction tf = greyRampTf(0.0, 6.0);
+    tf.opacityPoints = {{0.0, 0.02}, {6.0, 0.05}};
+    Scene scene(volume, tf);
     RenderSettings settings;
     settings.width = settings.height = 8;
-    try {
-        render(scene, frameVolume(g), settings);
-        ADD_FAILURE() << "rendered a volume wider than GL_MAX_3D_TEXTURE_SIZE";
-    } catch (const gl::GlResourceError& e) {
-        EXPECT_NE(std::string(e.what()).find(std::to_string(maxSize)), std::string::npos) << e.what();
-    }
+    RenderStats stats;
+    // Along the long axis (azimuth 90: from the left), zoomed onto its 4x4 voxel cross-section: every ray crosses
+    // every brick.
+    Camera camera = orbitCamera(g, 90, 0);
+    camera.zoom = double(maxSize) / 3.0;
+    const Image image = render(scene, camera, settings, &stats);
+    EXPECT_EQ(stats.extra["bricked"], 1.0);
+    expectFinite(image);
+    EXPECT_GT(compareImages(image, Image(8, 8)).rmse, 0.01) << "no ray met the volume";
+#ifdef VOLSCOPE_HAVE_REFERENCE
+    ReferenceRenderer reference;
+    RenderStats referenceStats;
+    const ImageDifference d = compareImages(image, reference.render(scene, camera, settings, referenceStats));
+    EXPECT_LT(d.rmse, 5e-5) << describe(d);  // the stress suite's ray-marcher tolerance
+    EXPECT_LT(d.maxAbs, 5e-4) << describe(d);
+#endif
 }
 
 // --- Linear filtering: measured, and used only where it is exact -----------------------------------------------
