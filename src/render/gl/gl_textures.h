@@ -66,7 +66,8 @@ struct VolumeTexture {
     VolumeTextureFormat format;
 };
 
-// Uploads the volume into a 3D texture (NEAREST filtering unless `linear`, CLAMP_TO_EDGE). Throws GlResourceError
+// Uploads the volume into one 3D texture (NEAREST filtering unless `linear`, CLAMP_TO_EDGE); VolumeResources bricks
+// the volumes this cannot hold (brick_pool.h). Throws GlResourceError
 // when a dimension exceeds GL_MAX_3D_TEXTURE_SIZE or the allocation fails (GL_OUT_OF_MEMORY), naming the sizes.
 VolumeTexture uploadVolume(const Volume& volume, bool linear);
 

@@ -64,7 +64,8 @@ public:
     ~RaymarchRenderer() override;
 
     std::string_view name() const override { return "raymarch"; }
-    // Throws gl::GlResourceError (exit code NoGl) when the volume does not fit a 3D texture or GL runs out of memory.
+    // Throws gl::GlResourceError (exit code NoGl) when GL runs out of memory, UsageError when --gpu-memory holds no
+    // brick (a volume past the texture limit or the budget is bricked, gl/brick_pool.h, not refused).
     Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats) override;
 
     const gl::GlContextInfo& contextInfo() const;
