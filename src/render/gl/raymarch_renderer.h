@@ -14,13 +14,18 @@
 // (skipped in empty bricks + left after early termination); extra: samples_skipped_empty,
 // samples_skipped_termination, rays_terminated_early, bricks, bricks_empty, uploaded_volume, uploaded_tf,
 // uploaded_gradients, gradient_texture (1 when gradients came from the gradient texture), hardware_filtering (1 when
-// the texture unit interpolated), samples_per_pixel, preintegrated, preintegration_ms (table rebuilt this frame).
+// the texture unit interpolated), samples_per_pixel, preintegrated, preintegration_ms (table rebuilt this frame);
+// the bricking's (volume_resources.h, addBrickStats) and reduced_resolution (the pyramid level drawn, 0: full).
+//
+// Volumes past the 3D-texture limit or the GPU-memory budget are bricked (gl/brick_pool.h) and, where their
+// visible bricks do not fit the budget, drawn from a coarser level (gl/volume_resources.h, ResolutionLevels).
 #pragma once
 
 #include <memory>
 #include <string>
 #include <string_view>
 
+#include "render/gl/brick_pool.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
 
@@ -48,6 +53,8 @@ struct RaymarchOptions {
     // revision, the step or the size changes.
     bool preintegration = false;
     int preintegrationSize = 256;
+    // A volume past the 3D-texture limit or the GPU-memory budget goes into a brick pool (gl/brick_pool.h).
+    gl::BrickingOptions bricking;
 };
 
 class RaymarchRenderer final : public Renderer {
@@ -57,7 +64,8 @@ public:
     ~RaymarchRenderer() override;
 
     std::string_view name() const override { return "raymarch"; }
-    // Throws gl::GlResourceError (exit code NoGl) when the volume does not fit a 3D texture or GL runs out of memory.
+    // Throws gl::GlResourceError (exit code NoGl) when GL runs out of memory, UsageError when --gpu-memory holds no
+    // brick (a volume past the texture limit or the budget is bricked, gl/brick_pool.h, not refused).
     Image render(const Scene& scene, const Camera& camera, const RenderSettings& settings, RenderStats& stats) override;
 
     const gl::GlContextInfo& contextInfo() const;

@@ -1,6 +1,8 @@
 // The GL resources the volume renderers sample, owned once (one set per renderer, on its context) and each remade
 // only when what it is made from changes:
-//   volume texture; brick grid, gradient and f'' textures   the scene's volume (object and shared pointer)
+//   volume texture or brick pool; brick grid, gradient, f''  the scene's volume (object and shared pointer), and
+//                                                             the bricking options (brick_pool.h)
+//   the pool's resident bricks                                the TF and the mode (every brick, or the visible)
 //   TF table, its per-value maximum alpha, emphasis table     (scene, transferFunctionRevision, table storage)
 //   brick occupancy (bytes, and a 3D texture when asked)      the TF and the brick size
 //   pre-integration table                                     the TF, the segment length and the table size
@@ -9,12 +11,16 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
+#include <string>
+#include <optional>
 #include <vector>
 
 #include "core/preintegration.h"
 #include "core/scene.h"
 #include "render/gl/brick_grid.h"
+#include "render/gl/brick_pool.h"
 #include "render/gl/filtering_probe.h"
 #include "render/gl/gl_textures.h"
 
@@ -28,7 +34,8 @@ enum TextureUnit : GLint {
     kGradientUnit = 4,
     kPreintegrationUnit = 5,
     kTfEmphasisUnit = 6,       // the third axis: the emphasis table
-    kSecondDerivativeUnit = 7  // and the per-voxel f''
+    kSecondDerivativeUnit = 7,  // and the per-voxel f''
+    kPageTableUnit = 8          // the brick pool's page table (brick_pool.h)
 };
 
 class VolumeResources {
@@ -43,12 +50,29 @@ public:
     struct SceneUploads {
         bool volume = false, tf = false;
     };
-    SceneUploads refreshScene(const Scene& scene) {
-        const bool volume = refreshVolume(scene);
+    SceneUploads refreshScene(const Scene& scene, const BrickingOptions& bricking = {}) {
+        const bool volume = refreshVolume(scene, bricking);
         return {volume, refreshTf(scene)};
     }
-    // The volume texture of the scene's volume; a new volume drops the brick grid, gradients and f''.
-    bool refreshVolume(const Scene& scene);
+    // The volume texture of the scene's volume, or, where it needs bricks (needsBricks), the brick pool with no brick
+    // resident yet; a new volume drops the brick grid, gradients and f''. Throws UsageError when the budget cannot
+    // hold one brick.
+    bool refreshVolume(const Scene& scene, const BrickingOptions& bricking = {});
+    // Bricked only: makes resident the bricks a frame samples, every brick (`allBricks`: MIP, MinIP, average,
+    // pre-integration) or those some sample of which the TF makes visible; a TF edit uploads only the bricks it makes
+    // newly visible. `occupancyBrickSize` is the renderer's occupancy grid, whose ranges the pool's are made from.
+    // Returns the bricks uploaded; throws Error (exit 3) when the visible bricks do not fit the budget.
+    std::size_t refreshBricks(const Volume& volume, const TfTable& table, bool allBricks, int occupancyBrickSize);
+    bool bricked() const { return bricked_; }
+    // The texture limit and the budget in bytes the bricking options give on this context.
+    struct BrickBudget {
+        int textureLimit = 0;
+        std::size_t bytes = 0;
+    };
+    BrickBudget brickBudget(const BrickingOptions& bricking);
+    const BrickPool& brickPool() const { return pool_; }
+    // Bricked only: VS_BRICKED's uniforms (shaders/sampling.glsl). The program must be in use.
+    void setBrickUniforms(GLuint program) const;
     // The TF textures of the scene's table; a new table makes the occupancy and the pre-integration table stale.
     bool refreshTf(const Scene& scene);
     // The brick grid of `brickSize` voxels (per volume) and its occupancy under the current table.
@@ -81,7 +105,15 @@ public:
 private:
     std::weak_ptr<const Volume> volumeOwner_;
     const Volume* volumeKey_ = nullptr;
-    VolumeTexture volume_;
+    VolumeTexture volume_;  // its texture is empty when bricked
+    BrickingOptions bricking_;
+    bool bricked_ = false;
+    BrickPool pool_;
+    BrickGrid poolGrid_;  // the pool's bricks' ranges
+    bool havePoolGrid_ = false;
+    bool poolAllBricks_ = false;
+    bool poolCurrent_ = false;
+    std::optional<int> gpuMemoryMib_;  // the context's default, asked once
     Texture gradients_;          // empty until a frame needs gradients
     Texture secondDerivatives_;  // empty until a frame's TF has boundary emphasis
     BrickGrid bricks_;
@@ -108,5 +140,39 @@ private:
 
     FilteringProbe filteringProbe_;
 };
+
+// The reduced-resolution fallback (issue 26): when the bricks a frame needs do not fit the budget, the frame draws a
+// stand-in scene whose volume is the first level of the pyramid (core/volume_pyramid.h, each level halved) whose
+// bricks do. The whole volume comes from that one level: mixing levels per brick, finer where the view needs it, is
+// not done yet. The levels are made once per volume and the choice once per TF revision, mode class and budget.
+class ResolutionLevels {
+public:
+    // `scene` itself when it fits (or needs no bricks), else the stand-in. Throws UsageError when the budget cannot
+    // hold one brick, Error (exit 3) naming the bricks' size and the budget when not even a one-voxel level fits.
+    const Scene& sceneToDraw(const Scene& scene, bool allBricks, const BrickingOptions& bricking, int occupancyBrickSize,
+                             VolumeResources& resources);
+    int level() const { return level_; }  // 0: full resolution
+
+private:
+    bool fits(std::size_t level, const TfTable& table, bool allBricks, const BrickingOptions& bricking,
+              int occupancyBrickSize, const VolumeResources::BrickBudget& budget, std::size_t& needed,
+              std::size_t& capacity);
+
+    const Volume* volumeKey_ = nullptr;
+    std::weak_ptr<const Volume> volumeOwner_;
+    std::vector<std::shared_ptr<const Volume>> levels_;  // [0] empty: the scene's own volume
+    std::vector<std::optional<BrickGrid>> grids_;        // per level, at the occupancy grid's brick size
+    int gridBrickSize_ = 0;
+    const Scene* sceneKey_ = nullptr;
+    std::uint64_t tfRevision_ = 0;
+    bool allBricks_ = false;
+    BrickingOptions bricking_;
+    int level_ = 0;
+    std::optional<Scene> standIn_;
+};
+
+// The bricking's stats extras, the same for both GL renderers: bricked (1 when the volume is in a brick pool),
+// brick_size, bricks_resident, bricks_uploaded (this frame), brick_pool_mib (the pool's allocation).
+void addBrickStats(const VolumeResources& resources, std::size_t uploadedBricks, std::map<std::string, double>& extra);
 
 }  // namespace volscope::gl
