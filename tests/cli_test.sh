@@ -54,6 +54,8 @@ PY
 for bad in 12x12 0x4x4 4x4x4x4 abc 4x-4x4 100000x4x4; do
   expect_error 2 "--resample" bad.nrrd -- convert ml.nrrd bad.nrrd --resample "$bad"
 done
+# A size the machine cannot hold (2^39 float voxels: 2 TiB) is refused before anything is allocated or written.
+expect_error 3 "more than volscope's limit" bad.nrrd -- convert ml.nrrd bad.nrrd --resample 8192x8192x8192
 
 # Every reader round-trips through convert: the same geometry, range and rendered image after NRRD and back.
 python3 - <<'PY'

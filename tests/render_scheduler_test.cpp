@@ -330,5 +330,29 @@ TEST(RenderScheduler, PreviewsWithShearWarpWhenTheViewsRendererIsSlowerThanTheTa
     EXPECT_TRUE(scheduler.current());
 }
 
+TEST(RenderScheduler, SaysWhenTheShownImageIsOfACoarserLevel) {
+    const SchedulerScene s;
+    struct Reduced : Renderer {
+        std::string_view name() const override { return "reduced"; }
+        Image render(const Scene&, const Camera&, const RenderSettings& settings, RenderStats& stats) override {
+            stats.extra["reduced_resolution"] = 2;  // as the GL renderers report a level of the pyramid
+            return Image(settings.width, settings.height, glm::dvec4(1.0));
+        }
+    };
+    RenderScheduler scheduler({{}, {}, [](const std::string& name, const RendererOptions& options) {
+                                   return name == "reduced" ? std::unique_ptr<Renderer>(std::make_unique<Reduced>())
+                                                            : makeRenderer(name, options);
+                               }});
+    std::string renderer = "reference";
+    ASSERT_TRUE(updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false)));
+    EXPECT_EQ(scheduler.shownReducedResolution(), 0);
+    renderer = "reduced";
+    scheduler.invalidate();
+    for (int i = 0; i < 4 && !(scheduler.current() && scheduler.shownRenderer() == "reduced"); ++i)
+        updateAndWait(scheduler, s.request(), renderer, at(1.0, false, false));
+    ASSERT_EQ(scheduler.shownRenderer(), "reduced");
+    EXPECT_EQ(scheduler.shownReducedResolution(), 2);
+}
+
 }  // namespace
 }  // namespace volscope

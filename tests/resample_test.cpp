@@ -120,7 +120,7 @@ TEST(Resample, RefusesSizesOutOfRange) {
     EXPECT_THROW(resampleTrilinear(from, {0, 4, 4}), UsageError);
     EXPECT_THROW(resampleTrilinear(from, {4, -1, 4}), UsageError);
     EXPECT_THROW(resampledGeometry(from.geometry(), {kMaxDimension + 1, 1, 1}), UsageError);
-    EXPECT_THROW(resampledGeometry(from.geometry(), {4096, 4096, 4096}), UsageError);  // over kMaxVoxelCount
+    EXPECT_THROW(resampledGeometry(from.geometry(), {65536, 65536, 257}), UsageError);  // over kMaxVoxelCount
 }
 
 }  // namespace

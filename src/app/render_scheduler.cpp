@@ -251,7 +251,13 @@ void RenderScheduler::collect(std::optional<Image>& shown) {
     refined_ = !job->preview;
     previewShown_ = job->preview;
     shownRenderer_ = job->r->name();
+    shownStats_ = std::move(job->stats);
     shown = std::move(job->image);
+}
+
+int RenderScheduler::shownReducedResolution() const {
+    const auto it = shownStats_.extra.find("reduced_resolution");
+    return it == shownStats_.extra.end() ? 0 : int(it->second);
 }
 
 void RenderScheduler::trackError(bool on) {

@@ -157,8 +157,11 @@ public:
     void waitForRender();                                // until it has finished (update() then shows it)
     // A refined image of the scene and camera as they are now is shown.
     bool current() const { return refined_ && !dirty_ && !failed_ && !job_ && !refinedImage_.empty(); }
-    // The renderer that drew the shown image, by its own name (what "auto" chose).
+    // The renderer that drew the shown image, by its own name (what "auto" chose), and its figures.
     const std::string& shownRenderer() const { return shownRenderer_; }
+    const RenderStats& shownStats() const { return shownStats_; }
+    // The pyramid level the shown image was drawn from, when the GL renderers' bricks did not fit (0: full).
+    int shownReducedResolution() const;
     const Image& refinedImage() const { return refinedImage_; }  // the last full-quality render
     std::uint64_t refinedRevision() const { return refinedRevision_; }
     double lastFrameMs() const { return lastFrameMs_; }
@@ -194,6 +197,7 @@ private:
     std::shared_ptr<Job> job_;      // the render in flight
     std::optional<Scene> scene_;    // the scene as renders see it: the owner's, copied when no render is in flight
     std::string shownRenderer_;
+    RenderStats shownStats_;
     Image refinedImage_;
     std::uint64_t refinedRevision_ = 0;
     bool dirty_ = true;

@@ -645,12 +645,14 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     // Status line: the renderer that drew what is shown, its frame time, preview or refined, and a render in flight.
     const double shownMs = scheduler.lastFrameMs();
     const std::string& drawn = scheduler.shownRenderer().empty() ? rendererName : scheduler.shownRenderer();
-    const char* inFlight = scheduler.rendering() ? "  (rendering...)" : "";
+    std::string notes = scheduler.rendering() ? "  (rendering...)" : "";
+    if (const int level = scheduler.shownReducedResolution(); level > 0)  // the bricks did not fit --gpu-memory
+        notes += "  reduced resolution (1/" + std::to_string(1 << level) + " per axis)";
     if (scheduler.previewShown())
         ImGui::Text("%s  %.1f ms  preview: 1/%d resolution, %gx step (refines when the mouse rests)%s", drawn.c_str(),
-                    shownMs, kPreviewDownscale, kPreviewStepFactor, inFlight);
+                    shownMs, kPreviewDownscale, kPreviewStepFactor, notes.c_str());
     else
-        ImGui::Text("%s  %.1f ms  refined%s", drawn.c_str(), shownMs, inFlight);
+        ImGui::Text("%s  %.1f ms  refined%s", drawn.c_str(), shownMs, notes.c_str());
     ImVec2 avail = ImGui::GetContentRegionAvail();
     const glm::ivec2 wanted(std::max(int(avail.x), 8), std::max(int(avail.y), 8));
     if (wanted != viewSize) {

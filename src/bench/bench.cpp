@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <unistd.h>
 
 #include <benchmark/benchmark.h>
@@ -532,6 +533,16 @@ BenchResults runBench(const BenchConfig& config) {
     addRatios(results);
     writeResults(results, config);
     return results;
+}
+
+std::vector<std::string> splitList(const std::string& text, const char* option) {
+    std::vector<std::string> out;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ','))
+        if (!item.empty()) out.push_back(item);
+    if (!text.empty() && out.empty()) throw UsageError(std::string(option) + " needs a comma-separated list");
+    return out;
 }
 
 }  // namespace volscope::bench

@@ -208,4 +208,7 @@ std::function<void()> runVolPackPeer(const BenchScene& scene, const BenchView& v
 void writeResults(const BenchResults& results, const BenchConfig& config);
 std::string summaryMarkdown(const BenchResults& results, const BenchConfig& config);
 
+// The items of a comma-separated option value (empty items dropped); a value with none is a UsageError naming it.
+std::vector<std::string> splitList(const std::string& text, const char* option);
+
 }  // namespace volscope::bench

@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <new>
 #include <optional>
-#include <sstream>
 
 #include <CLI/CLI.hpp>
 
@@ -23,16 +22,6 @@ struct BenchOptions {
     std::optional<int> size, frames;
     bool maxSecondsGiven = false;
 };
-
-std::vector<std::string> splitList(const std::string& text, const char* option) {
-    std::vector<std::string> out;
-    std::stringstream in(text);
-    std::string item;
-    while (std::getline(in, item, ','))
-        if (!item.empty()) out.push_back(item);
-    if (!text.empty() && out.empty()) throw UsageError(std::string(option) + " needs comma-separated names");
-    return out;
-}
 
 void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
     std::string sceneList, viewList;
@@ -70,9 +59,9 @@ void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
 int runBenchCommand(BenchOptions& o, int argc, char** argv) {
     bench::BenchConfig c = o.config;
     c.quick = o.quick;
-    c.scenes = splitList(o.scenes, "--scenes");
-    c.renderers = splitList(o.renderers, "--renderers");
-    c.views = splitList(o.views, "--views");
+    c.scenes = bench::splitList(o.scenes, "--scenes");
+    c.renderers = bench::splitList(o.renderers, "--renderers");
+    c.views = bench::splitList(o.views, "--views");
     c.size = o.size.value_or(o.quick ? 256 : 512);
     c.frames = o.frames.value_or(o.quick ? 3 : 7);
     if (o.quick && !o.maxSecondsGiven) c.maxSeconds = 3.0;

@@ -430,16 +430,6 @@ std::string markdown(const std::vector<CellRow>& rows, const ScalingConfig& c, d
     return md;
 }
 
-std::vector<std::string> splitList(const std::string& text, const char* option) {
-    std::vector<std::string> out;
-    std::stringstream in(text);
-    std::string item;
-    while (std::getline(in, item, ','))
-        if (!item.empty()) out.push_back(item);
-    if (!text.empty() && out.empty()) throw UsageError(std::string(option) + " needs a comma-separated list");
-    return out;
-}
-
 glm::ivec3 parseDims(const std::string& text, const char* option) {
     glm::ivec3 d{0};
     char x1 = 0, x2 = 0;

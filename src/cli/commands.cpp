@@ -200,6 +200,10 @@ void runConvert(const ConvertOptions& o) {
     const std::string ext = o.output.extension().string();
     if (ext != ".nrrd") throw UsageError(o.output.string() + ": volscope writes NRRD only (use a .nrrd name)");
     const Volume v = readVolumeShowingProgress(o.input.path, o.input.read);
+    if (size) {  // the resampled copy must fit beside the volume, as a read one must
+        const std::string problem = validateMemory(resampledGeometry(v.geometry(), *size), v.scalarType());
+        if (!problem.empty()) throw FileError(o.output, "--resample " + o.resample + ": " + problem);
+    }
     writeNrrd(size ? resampleTrilinear(v, *size) : v, o.output, !o.rawEncoding);
 }
 
