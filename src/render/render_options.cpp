@@ -152,13 +152,14 @@ std::vector<RenderOption> makeTable() {
                                   [](RenderConfig& c) -> bool& { return c.options.raymarch.preintegration; }),
                              [](RenderConfig& c) -> bool& { return c.options.slicing.preintegration; })));
     // Bricked GPU volumes (gl/brick_pool.h), both GL renderers: the budget, and the hooks that force bricks.
-    for (auto [name, key, help, min, max, field] :
+    for (auto [name, key, help, min, max, member] :
          {std::tuple{"gpu-memory", "gpuMemory", "GPU memory for the volume's bricks, MiB (0: from the GL, or half the RAM)",
                      0.0, double(gl::kMaxGpuMemoryMib), &gl::BrickingOptions::gpuMemoryMib},
           std::tuple{"brick-size", "brickSize", "Cut the volume into bricks of this edge (0: only when it needs)", 0.0,
                      4096.0, &gl::BrickingOptions::brickSize},
           std::tuple{"texture-limit", "textureLimit", "Use a 3D-texture limit below the GL's (0: the GL's)", 0.0,
                      65536.0, &gl::BrickingOptions::textureLimit}}) {
+        const auto field = member;  // a structured binding cannot be captured before C++20's clang 16
         RenderOption o = integer(name, key, help, "raymarch, slice", min, max,
                                  [field](RenderConfig& c) -> int& { return c.options.raymarch.bricking.*field; });
         o.set = [field](RenderConfig& c, const OptionValue& v) {
