@@ -1,4 +1,26 @@
 include(GoogleTest)
+# A GL test binary's tests, once per backend: the instances "Egl/*" labelled gl;egl, "OsMesa/*" gl;osmesa, and those
+# of OTHER_FILTER (tests that need no GL backend) OTHER_LABELS. gtest_discover_tests (CMake 3.25) splits a "gl;egl"
+# property value into separate arguments, so the labels are set by a script that ctest runs after the discovered-test
+# files, from their test lists.
+function(volscope_discover_gl_tests target other_filter other_labels)
+  gtest_discover_tests(${target} TEST_FILTER "Egl/*" TEST_LIST ${target}_egl)
+  gtest_discover_tests(${target} TEST_FILTER "OsMesa/*" TEST_LIST ${target}_osmesa)
+  gtest_discover_tests(${target} TEST_FILTER "${other_filter}" TEST_LIST ${target}_other)
+  file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/${target}_labels.cmake" "
+if(${target}_egl)
+  set_tests_properties(\${${target}_egl} PROPERTIES LABELS \"gl;egl\")
+endif()
+if(${target}_osmesa)
+  set_tests_properties(\${${target}_osmesa} PROPERTIES LABELS \"gl;osmesa\")
+endif()
+if(${target}_other)
+  set_tests_properties(\${${target}_other} PROPERTIES LABELS \"${other_labels}\")
+endif()
+")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/${target}_labels.cmake")
+endfunction()
+
 # The tests find the CT head and ../shared in the source tree.
 add_compile_definitions(VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
 # List each test binary's cases when ctest runs, not as a post-build step: on a loaded machine the post-build listing
@@ -56,23 +78,7 @@ if(TARGET volscope_io)
   target_link_libraries(gl_test PRIVATE volscope_io)
   target_compile_definitions(gl_test PRIVATE VOLSCOPE_HAVE_IO)
 endif()
-# Two labels per test: gtest_discover_tests (CMake 3.25) splits a "gl;egl" property value into separate arguments,
-# so the labels are set by a script that ctest runs after the discovered-test files, from their test lists.
-gtest_discover_tests(gl_test TEST_FILTER "Egl/*" TEST_LIST gl_test_egl)
-gtest_discover_tests(gl_test TEST_FILTER "OsMesa/*" TEST_LIST gl_test_osmesa)
-gtest_discover_tests(gl_test TEST_FILTER "GlContext.*" TEST_LIST gl_test_context)
-file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/gl_test_labels.cmake" [=[
-if(gl_test_egl)
-  set_tests_properties(${gl_test_egl} PROPERTIES LABELS "gl;egl")
-endif()
-if(gl_test_osmesa)
-  set_tests_properties(${gl_test_osmesa} PROPERTIES LABELS "gl;osmesa")
-endif()
-if(gl_test_context)
-  set_tests_properties(${gl_test_context} PROPERTIES LABELS "gl")
-endif()
-]=])
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/gl_test_labels.cmake")
+volscope_discover_gl_tests(gl_test "GlContext.*" gl)
 
 # The shear-warp renderer: its factorization, Beer-Lambert within the slice-sampling bound, continuity across the
 # principal-axis switch, the reference on Marschner-Lobb and the CT head, determinism, skipping, TF changes.
@@ -108,21 +114,7 @@ set_tests_properties(window_test window_test_no_display PROPERTIES LABELS "gl;wi
 # blend orders, pre-integration (also the ray-marcher's), perspective and the 8-bit target.
 add_executable(slicing_test slicing_test.cpp)
 target_link_libraries(slicing_test PRIVATE volscope_render_gl volscope_render_reference volscope_io GTest::gtest_main)
-gtest_discover_tests(slicing_test TEST_FILTER "Proxy*:Preintegration.*" TEST_LIST slicing_test_cpu)
-gtest_discover_tests(slicing_test TEST_FILTER "Egl/*" TEST_LIST slicing_test_egl)
-gtest_discover_tests(slicing_test TEST_FILTER "OsMesa/*" TEST_LIST slicing_test_osmesa)
-file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/slicing_test_labels.cmake" [=[
-if(slicing_test_cpu)
-  set_tests_properties(${slicing_test_cpu} PROPERTIES LABELS "cpu")
-endif()
-if(slicing_test_egl)
-  set_tests_properties(${slicing_test_egl} PROPERTIES LABELS "gl;egl")
-endif()
-if(slicing_test_osmesa)
-  set_tests_properties(${slicing_test_osmesa} PROPERTIES LABELS "gl;osmesa")
-endif()
-]=])
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/slicing_test_labels.cmake")
+volscope_discover_gl_tests(slicing_test "Proxy*:Preintegration.*" cpu)
 # Transfer-function science: f'' against analytic fields, boundary emphasis (table, JSON, the reference on a blurred
 # step), dual-domain probes, Kindlmann & Durkin's boundary suggestion (a blurred ball; the CT head when present).
 add_executable(tf_science_test tf_science_test.cpp)
@@ -179,18 +171,4 @@ add_subdirectory(fuzz)  # the fuzz targets' corpora, replayed (tests/fuzz/CMakeL
 # budget's errors, once per backend (labels gl;egl and gl;osmesa).
 add_executable(bricking_test bricking_test.cpp)
 target_link_libraries(bricking_test PRIVATE volscope_render_gl volscope_render_options GTest::gtest_main)
-gtest_discover_tests(bricking_test TEST_FILTER "BrickLayout.*:BrickGrid.*:GpuMemoryOption.*" TEST_LIST bricking_test_cpu)
-gtest_discover_tests(bricking_test TEST_FILTER "Egl/*" TEST_LIST bricking_test_egl)
-gtest_discover_tests(bricking_test TEST_FILTER "OsMesa/*" TEST_LIST bricking_test_osmesa)
-file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/bricking_test_labels.cmake" [=[
-if(bricking_test_cpu)
-  set_tests_properties(${bricking_test_cpu} PROPERTIES LABELS "cpu")
-endif()
-if(bricking_test_egl)
-  set_tests_properties(${bricking_test_egl} PROPERTIES LABELS "gl;egl")
-endif()
-if(bricking_test_osmesa)
-  set_tests_properties(${bricking_test_osmesa} PROPERTIES LABELS "gl;osmesa")
-endif()
-]=])
-set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${CMAKE_CURRENT_BINARY_DIR}/bricking_test_labels.cmake")
+volscope_discover_gl_tests(bricking_test "BrickLayout.*:BrickGrid.*:GpuMemoryOption.*" cpu)
