@@ -105,11 +105,15 @@ Renderer* RenderScheduler::renderer(const std::string& name, const RendererOptio
     if (failures_.count(name)) return nullptr;
     try {
         Renderer* raw = nullptr;
+        const auto start = std::chrono::steady_clock::now();
         onRenderThread([&] {
             auto r = hooks_.makeRenderer(name, options);
             raw = r.get();
             renderers_[name] = std::move(r);
         });
+        if (options.verbose)
+            std::fprintf(stderr, "volscope: view: renderer %s made in %.0f ms\n", name.c_str(),
+                         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
         return raw;
     } catch (const Error& e) {
         failures_[name] = e.what();

@@ -212,11 +212,17 @@ struct Viewer::Impl {
         load = std::make_unique<Load>();
         Load* l = load.get();
         l->result = std::async(std::launch::async, [read = config.load, l] {
-            return read([l](double fraction) {
+            auto loaded = read([l](double fraction) {
                 if (l->cancel) throw LoadCancelled{};
                 l->fraction = fraction;
                 glfwPostEmptyEvent();  // the window draws the new fraction
             });
+            // The histograms (a gradient pass over every voxel: seconds at clinical sizes) here too, not on the
+            // window's thread; the editor and the first render need them.
+            l->fraction = 1.0;
+            glfwPostEmptyEvent();
+            if (loaded.first) loaded.first->stats();
+            return loaded;
         });
     }
 
@@ -225,10 +231,19 @@ struct Viewer::Impl {
         if (model) return true;
         if (!load || load->result.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;
         auto [volume, camera] = load->result.get();
+        const auto read = std::chrono::steady_clock::now();
+        const bool verbose = config.session.render.options.verbose;
+        if (verbose)
+            std::fprintf(stderr, "volscope: view: %s read, with its histograms, in %.2f s\n",
+                         config.session.volumePath.string().c_str(),
+                         std::chrono::duration<double>(read - load->start).count());
         load.reset();
         config.session.camera = camera;
         openScene(std::move(volume));
         uploadHistograms();
+        if (verbose)
+            std::fprintf(stderr, "volscope: view: scene and histogram textures in %.2f s\n",
+                         std::chrono::duration<double>(std::chrono::steady_clock::now() - read).count());
         return true;
     }
 
@@ -608,7 +623,8 @@ void Viewer::Impl::drawLoading() {
     ImGui::Begin("Loading", nullptr, kPanel | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoTitleBar);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - load->start).count();
-    ImGui::Text("Loading %s (%.1f s)", config.session.volumePath.string().c_str(), seconds);
+    ImGui::Text("Loading %s (%.1f s)%s", config.session.volumePath.string().c_str(), seconds,
+                load->fraction.load() >= 1.0 ? ": histograms" : "");
     ImGui::ProgressBar(float(load->fraction.load()), ImVec2(display.x * 0.5f - 20.0f, 0.0f));
     ImGui::End();
 }
