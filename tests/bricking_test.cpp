@@ -24,9 +24,6 @@
 #include "test_scenes.h"
 
 namespace volscope {
-namespace gl {
-void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backend); }
-}  // namespace gl
 namespace {
 
 using gl::GlBackend;
@@ -141,6 +138,16 @@ Scene sceneFor(const Case& c, std::shared_ptr<const Volume> volume) {
 // suite's ray-marcher tolerance (tests/stress_test.cpp, RMSE 5e-5, max 5e-4).
 constexpr double kRmse = 5e-5, kMaxAbs = 5e-4;
 
+// The one-texture image against the bricked one, within the stress suite's tolerance; and not an empty picture, which
+// would match any other empty one.
+void expectBrickedMatches(const Image& one, const Image& bricked, const std::string& label) {
+    const ImageDifference d = compareImages(one, bricked);
+    std::printf("[ bricked  ] %-40s RMSE %.3g max %.3g\n", label.c_str(), d.rmse, d.maxAbs);
+    EXPECT_LE(d.rmse, kRmse) << label;
+    EXPECT_LE(d.maxAbs, kMaxAbs) << label;
+    EXPECT_GT(compareImages(one, Image(one.width, one.height)).rmse, 0.01) << label << ": the picture is empty";
+}
+
 TEST_P(BrickingTest, RaymarcherBrickedEqualsOneTextureInEveryMode) {
     auto volume = makeMarschnerLobbVolume(41);
     const Case cases[] = {{"composite"},
@@ -172,12 +179,8 @@ TEST_P(BrickingTest, RaymarcherBrickedEqualsOneTextureInEveryMode) {
             EXPECT_EQ(s1.extra["bricked"], 0.0) << label;
             EXPECT_EQ(s2.extra["bricked"], 1.0) << label;
             EXPECT_EQ(s2.extra["brick_size"], 16.0) << label;
-            const ImageDifference d = compareImages(a, b);
-            std::printf("[ bricked  ] raymarch %-28s RMSE %.3g max %.3g (%g of 27 bricks resident)\n", label.c_str(),
-                        d.rmse, d.maxAbs, s2.extra["bricks_resident"]);
-            EXPECT_LE(d.rmse, kRmse) << label;
-            EXPECT_LE(d.maxAbs, kMaxAbs) << label;
-            EXPECT_GT(compareImages(a, Image(48, 48)).rmse, 0.01) << label << ": the picture is empty";
+            expectBrickedMatches(a, b, "raymarch " + label + " (" + std::to_string(int(s2.extra["bricks_resident"])) +
+                                           " of 27 bricks resident)");
         }
     }
 }
@@ -204,11 +207,7 @@ TEST_P(BrickingTest, SlicerBrickedEqualsOneTexture) {
             const Image b = bricked->render(scene, camera, settings, s2);
             const std::string label = std::string(c.name) + (projection == Projection::Perspective ? ", perspective" : "");
             EXPECT_EQ(s2.extra["bricked"], 1.0) << label;
-            const ImageDifference d = compareImages(a, b);
-            std::printf("[ bricked  ] slice %-31s RMSE %.3g max %.3g\n", label.c_str(), d.rmse, d.maxAbs);
-            EXPECT_LE(d.rmse, kRmse) << label;
-            EXPECT_LE(d.maxAbs, kMaxAbs) << label;
-            EXPECT_GT(compareImages(a, Image(48, 48)).rmse, 0.01) << label << ": the picture is empty";
+            expectBrickedMatches(a, b, "slice " + label);
         }
     }
 }

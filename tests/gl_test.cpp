@@ -45,10 +45,6 @@
 #endif
 
 namespace volscope {
-namespace gl {
-// For test names and failure messages: "egl", "osmesa".
-void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backend); }
-}  // namespace gl
 namespace {
 
 using gl::GlBackend;

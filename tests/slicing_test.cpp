@@ -39,9 +39,6 @@
 #include "test_support.h"
 
 namespace volscope {
-namespace gl {
-void PrintTo(GlBackend backend, std::ostream* out) { *out << glBackendName(backend); }
-}  // namespace gl
 namespace {
 
 using gl::GlBackend;

@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <ostream>
 #include <string>
 #include <string_view>
 
@@ -28,6 +29,7 @@ enum class GlBackend { Auto, Egl, OsMesa, Window };
 
 std::string_view glBackendName(GlBackend backend);                // "auto", "egl", "osmesa"
 std::optional<GlBackend> parseGlBackend(std::string_view name);  // inverse of glBackendName
+inline std::ostream& operator<<(std::ostream& out, GlBackend backend) { return out << glBackendName(backend); }
 
 struct GlContextOptions {
     // Asked for first; when refused, 3.3 core is asked for (everything volscope's shaders need is in 3.3).
