@@ -4,6 +4,7 @@
 // the CT head against the reference within measured RMSEs; thread-count independence; the contributing-voxel list
 // is rebuilt only on a TF change; occlusion skipping leaves the image within its bound; bad input is refused.
 #include <algorithm>
+#include <random>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -350,6 +351,52 @@ TEST(SplatRenderer, ContributingVoxelsAreRebuiltOnlyWhenTheTfChanges) {
     // The list of a cached renderer draws what a fresh one draws.
     SplatRenderer fresh;
     EXPECT_TRUE(identical(render(renderer, scene, camera, settings), render(fresh, scene, camera, settings)));
+}
+
+// The list holds exactly the voxels whose value range over the cube of half-width ceil(2 radius) around them (clipped
+// to the grid) can be visible: counted by brute force on a noisy grid whose odd size puts bricks across its edges and
+// list words across its slices, for the default kernel and a wide one (a cube that reaches past the next brick).
+TEST(SplatRenderer, ContributingVoxelsAreThoseWithAVisibleNeighbourhood) {
+    VolumeGeometry g;
+    g.dims = {19, 23, 17};
+    std::mt19937 random(3);
+    std::vector<float> values(std::size_t(g.voxelCount()));
+    for (float& v : values) v = float(random() % 500);
+    for (int hot = 0; hot < 4; ++hot) values[random() % values.size()] = 992.0f;
+    const auto volume = makeFloatVolume(g, [&](int i, int j, int k) {
+        return values[(std::size_t(k) * 23 + std::size_t(j)) * 19 + std::size_t(i)];
+    });
+    TransferFunction tf;  // visible only over [990, 995]: the four hot voxels' neighbourhoods
+    tf.opacityPoints = {{989.0, 0.0}, {990.0, 0.5}, {995.0, 0.5}, {996.0, 0.0}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {1000.0, glm::dvec3(1.0)}};
+    const Scene scene(volume, tf);
+    for (const double radius : {1.3, 4.0}) {
+        const int reach = int(std::ceil(2.0 * radius));
+        std::int64_t expected = 0;
+        for (int k = 0; k < g.dims.z; ++k)
+            for (int j = 0; j < g.dims.y; ++j)
+                for (int i = 0; i < g.dims.x; ++i) {
+                    double lo = 1e9, hi = -1e9;
+                    for (int c = std::max(0, k - reach); c <= std::min(g.dims.z - 1, k + reach); ++c)
+                        for (int b = std::max(0, j - reach); b <= std::min(g.dims.y - 1, j + reach); ++b)
+                            for (int a = std::max(0, i - reach); a <= std::min(g.dims.x - 1, i + reach); ++a) {
+                                lo = std::min(lo, volume->value(a, b, c));
+                                hi = std::max(hi, volume->value(a, b, c));
+                            }
+                    if (scene.tfTable().maxAlphaOver(lo, hi) > 0.0) ++expected;
+                }
+        SplatOptions options;
+        options.radius = radius;
+        options.sigma = 0.5;
+        SplatRenderer renderer(options);
+        RenderSettings settings;
+        settings.width = settings.height = 16;
+        RenderStats stats;
+        render(renderer, scene, frameVolume(g), settings, &stats);
+        EXPECT_GT(expected, 0) << radius;
+        EXPECT_LT(expected, g.voxelCount()) << radius;
+        EXPECT_EQ(stats.extra.at("contributing_voxels"), double(expected)) << "radius " << radius;
+    }
 }
 
 TEST(SplatRenderer, TransparentTfGivesExactlyTheBackground) {

@@ -1,8 +1,11 @@
 #include "render/splat/splat_renderer.h"
 
 #include <algorithm>
+#include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "core/error.h"
@@ -92,17 +95,21 @@ float SplatFootprint::at(int level, float x, float y) const {
 
 // --- The renderer -----------------------------------------------------------------------------------------------
 
-// A voxel whose kernel can reach a visible sample.
-struct SplatRenderer::Contributor {
-    glm::vec3 world;
-    float value;      // data units
-    glm::vec3 gradient;  // world units (grid central differences)
-    float secondDerivative;  // f'' (core/second_derivative.h), 0 unless the TF has boundary emphasis
-};
-
 namespace {
 
-using Contributor = SplatRenderer::Contributor;
+constexpr int kRangeBrick = 8;  // voxels per axis of the bricks whose value ranges the list's coarse test reads
+// A band's list entry: the first slab in the high bits, the voxel index in the low ones.
+constexpr int kVoxelBits = 40, kSheetBits = 24;
+static_assert(kMaxVoxelCount <= std::int64_t{1} << kVoxelBits);
+
+// What a contributing voxel splats: its position, value, gradient and f'', read from the volume when a band's slabs
+// first reach it.
+struct Contributor {
+    glm::vec3 world;
+    float value;             // data units
+    glm::vec3 gradient;      // world units (grid central differences)
+    float secondDerivative;  // f'' (core/second_derivative.h), 0 unless the TF has boundary emphasis
+};
 
 // A contributor as this view sees it.
 struct Projected {
@@ -253,53 +260,6 @@ SplatRenderer::~SplatRenderer() = default;
 
 namespace {
 
-// Per voxel, the min and max value over the cube of half-width `reach` voxels around it (separable: one pass per
-// axis). A voxel's kernel reaches samples within `radius` of it, and each of those is a weighted mean of voxels
-// within `radius` of the sample, so reach = ceil(2 * radius) bounds every value the voxel takes part in.
-void dilatedRanges(const Volume& volume, int reach, int threads, std::vector<float>& lo, std::vector<float>& hi) {
-    const glm::ivec3 n = volume.dims();
-    const std::size_t count = std::size_t(volume.voxelCount());
-    lo.resize(count);
-    hi.resize(count);
-    visitVoxelGrid(volume, [&](const auto& grid) {
-        parallelFor(threads, n.z, 1, [&](int k, int) {
-            for (int j = 0; j < n.y; ++j)
-                for (int i = 0; i < n.x; ++i) {
-                    const std::size_t v = volume.index(i, j, k);
-                    lo[v] = hi[v] = static_cast<float>(grid.mapping.apply(grid.stored(i, j, k)));
-                }
-        });
-    });
-    const std::size_t strides[3] = {1, std::size_t(n.x), std::size_t(n.x) * n.y};
-    for (int axis = 0; axis < 3; ++axis) {
-        const int length = n[axis];
-        const std::size_t stride = strides[axis];
-        // Lines along `axis`: every voxel whose coordinate on that axis is 0.
-        const int other0 = axis == 0 ? 1 : 0, other1 = axis == 2 ? 1 : 2;
-        const int lines = n[other0] * n[other1];
-        parallelFor(threads, lines, 64, [&](int line, int) {
-            glm::ivec3 start(0);
-            start[other0] = line % n[other0];
-            start[other1] = line / n[other0];
-            const std::size_t base = volume.index(start.x, start.y, start.z);
-            std::vector<float> l(length), h(length);
-            for (int t = 0; t < length; ++t) {
-                float a = std::numeric_limits<float>::infinity(), b = -a;
-                for (int u = std::max(0, t - reach); u <= std::min(length - 1, t + reach); ++u) {
-                    a = std::min(a, lo[base + u * stride]);
-                    b = std::max(b, hi[base + u * stride]);
-                }
-                l[t] = a;
-                h[t] = b;
-            }
-            for (int t = 0; t < length; ++t) {
-                lo[base + t * stride] = l[t];
-                hi[base + t * stride] = h[t];
-            }
-        });
-    }
-}
-
 // The largest alpha over value ranges, in O(1) a query: a sparse table of maxima over the TF table's value entries
 // (each the largest over every gradient row and f'' row, TfTable::maxAlphaPerValue). The entries asked about are
 // those TfTable::maxAlphaOver reads.
@@ -329,6 +289,105 @@ private:
     std::vector<std::vector<float>> levels_;
 };
 
+// Per brick of kRangeBrick^3 voxels, the min and max value over it.
+void brickRanges(const Volume& volume, int threads, glm::ivec3& bricks, std::vector<float>& lo,
+                 std::vector<float>& hi) {
+    const glm::ivec3 n = volume.dims();
+    bricks = (n + kRangeBrick - 1) / kRangeBrick;
+    const std::size_t count = std::size_t(bricks.x) * std::size_t(bricks.y) * std::size_t(bricks.z);
+    lo.assign(count, std::numeric_limits<float>::infinity());
+    hi.assign(count, -std::numeric_limits<float>::infinity());
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        // A brick row (bricks of one z and y) per task: no two tasks write the same brick.
+        parallelFor(threads, bricks.y * bricks.z, 1, [&](int row, int) {
+            const int by = row % bricks.y, bz = row / bricks.y;
+            const std::size_t first = (std::size_t(bz) * bricks.y + std::size_t(by)) * bricks.x;
+            for (int k = bz * kRangeBrick; k < std::min(n.z, (bz + 1) * kRangeBrick); ++k)
+                for (int j = by * kRangeBrick; j < std::min(n.y, (by + 1) * kRangeBrick); ++j)
+                    for (int i = 0; i < n.x; ++i) {
+                        const float v = static_cast<float>(grid.mapping.apply(grid.stored(i, j, k)));
+                        const std::size_t b = first + std::size_t(i / kRangeBrick);
+                        lo[b] = std::min(lo[b], v);
+                        hi[b] = std::max(hi[b], v);
+                    }
+        });
+    });
+}
+
+// Marks in `bits` (one a voxel, voxel index order) the voxels of brick `brick`, within [first, last], whose kernel
+// can reach a visible sample: those whose value range over the cube of half-width `reach` voxels around them can
+// be visible under the TF. A voxel's kernel reaches samples within `radius` of it, and each of those is a weighted
+// mean of voxels within `radius` of the sample, so reach = ceil(2 * radius) bounds every value the voxel takes part
+// in. The range is min and max over the cube (clipped to the volume), separable: x, then y, then z, over the brick
+// and the `reach` voxels around it. Returns the number marked; bits shared with other bricks are set atomically.
+template <class Grid>
+std::uint64_t markContributing(const Grid& grid, const glm::ivec3& n, const glm::ivec3& brick, int reach,
+                               const glm::ivec3& first, const glm::ivec3& last, const RangeMaxAlpha& visible,
+                               std::vector<float> (&scratch)[4], std::vector<std::uint64_t>& bits) {
+    const glm::ivec3 b0 = glm::max(brick * kRangeBrick, first);
+    const glm::ivec3 b1 = glm::min(brick * kRangeBrick + kRangeBrick - 1, last);
+    if (glm::any(glm::greaterThan(b0, b1))) return 0;
+    const glm::ivec3 r0 = glm::max(b0 - reach, glm::ivec3(0)), r1 = glm::min(b1 + reach, n - 1);
+    const glm::ivec3 size = r1 - r0 + 1;
+    auto at = [&](int x, int y, int z) {  // region-local index
+        return (std::size_t(z - r0.z) * std::size_t(size.y) + std::size_t(y - r0.y)) * std::size_t(size.x) +
+               std::size_t(x - r0.x);
+    };
+    const std::size_t cells = std::size_t(size.x) * std::size_t(size.y) * std::size_t(size.z);
+    std::vector<float>&lo = scratch[0], &hi = scratch[1], &lo2 = scratch[2], &hi2 = scratch[3];
+    for (std::vector<float>* v : {&lo, &hi, &lo2, &hi2}) v->resize(cells);
+    for (int z = r0.z; z <= r1.z; ++z)
+        for (int y = r0.y; y <= r1.y; ++y)
+            for (int x = r0.x; x <= r1.x; ++x)
+                lo[at(x, y, z)] = hi[at(x, y, z)] = static_cast<float>(grid.mapping.apply(grid.stored(x, y, z)));
+    // One axis: out(p) = min/max of in over p +- reach along `axis`, clipped to the region (which holds the
+    // volume's clip where it matters), for p in [from, to].
+    auto pass = [&](int axis, const glm::ivec3& from, const glm::ivec3& to, const std::vector<float>& inLo,
+                    const std::vector<float>& inHi, std::vector<float>& outLo, std::vector<float>& outHi) {
+        for (int z = from.z; z <= to.z; ++z)
+            for (int y = from.y; y <= to.y; ++y)
+                for (int x = from.x; x <= to.x; ++x) {
+                    glm::ivec3 p(x, y, z);
+                    const int t = p[axis];
+                    float a = std::numeric_limits<float>::infinity(), c = -a;
+                    for (int u = std::max(r0[axis], t - reach); u <= std::min(r1[axis], t + reach); ++u) {
+                        p[axis] = u;
+                        a = std::min(a, inLo[at(p.x, p.y, p.z)]);
+                        c = std::max(c, inHi[at(p.x, p.y, p.z)]);
+                    }
+                    outLo[at(x, y, z)] = a;
+                    outHi[at(x, y, z)] = c;
+                }
+    };
+    pass(0, {b0.x, r0.y, r0.z}, {b1.x, r1.y, r1.z}, lo, hi, lo2, hi2);
+    pass(1, {b0.x, b0.y, r0.z}, {b1.x, b1.y, r1.z}, lo2, hi2, lo, hi);
+    pass(2, b0, b1, lo, hi, lo2, hi2);
+    std::uint64_t marked = 0;
+    for (int z = b0.z; z <= b1.z; ++z)
+        for (int y = b0.y; y <= b1.y; ++y) {
+            std::uint64_t word = 0;
+            std::size_t wordIndex = ~std::size_t(0);
+            auto flush = [&] {
+                if (word != 0)
+                    std::atomic_ref<std::uint64_t>(bits[wordIndex]).fetch_or(word, std::memory_order_relaxed);
+                word = 0;
+            };
+            for (int x = b0.x; x <= b1.x; ++x) {
+                if (!(visible.over(lo2[at(x, y, z)], hi2[at(x, y, z)]) > 0.0f)) continue;
+                const std::size_t v =
+                    (std::size_t(z) * std::size_t(n.y) + std::size_t(y)) * std::size_t(n.x) + std::size_t(x);
+                if (v / 64 != wordIndex) {
+                    flush();
+                    wordIndex = v / 64;
+                }
+                word |= std::uint64_t(1) << (v % 64);
+                ++marked;
+            }
+            flush();
+        }
+    return marked;
+}
+
 // The emphasis table counts: switching boundary emphasis on leaves rgba as it was, but the contributors then need
 // their f''.
 bool sameTable(const TfTable& a, const TfTable& b) {
@@ -357,13 +416,14 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     const bool sameVolume = volume_.lock() == scene.sharedVolume() && volumeAddress_ == &volume;
     if (!sameVolume) {
         const auto start = std::chrono::steady_clock::now();
-        dilatedRanges(volume, static_cast<int>(std::ceil(2.0 * options_.radius)), threads, rangeMin_, rangeMax_);
+        brickRanges(volume, threads, rangeBricks_, brickMin_, brickMax_);
         volume_ = scene.sharedVolume();
         volumeAddress_ = &volume;
         secondDerivative_.clear();
         haveList_ = false;
         stats.addStage("ranges", millisecondsSince(start));
     }
+    const glm::ivec3 n = volume.dims();
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
     if (!haveList_ || !sameTable(table_, table) || boxMin != listBoxMin_ || boxMax != listBoxMax_) {
@@ -371,73 +431,115 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
         // Boundary emphasis (the TF's f'' axis): each kernel carries its voxel's f'', the per-voxel values that
         // shear-warp classifies with and the GL renderers sample, computed once per volume.
         if (emphasis && secondDerivative_.empty()) secondDerivative_ = secondDerivativeVolume(volume);
-        const glm::dmat4 worldFromIndex = g.worldFromIndex();
         const RangeMaxAlpha visible(table);
-        const glm::ivec3 n = volume.dims();
+        const int reach = static_cast<int>(std::ceil(2.0 * options_.radius));
+        const int halo = (reach + kRangeBrick - 1) / kRangeBrick;  // bricks the cube of half-width reach touches
         // With a crop box, voxels farther than the kernel radius outside it cannot reach a sample rays see.
-        glm::dvec3 cropMin, cropMax;
-        scene.indexBox(cropMin, cropMax);
-        const glm::ivec3 first = glm::max(glm::ivec3(glm::ceil(cropMin - options_.radius)), glm::ivec3(0));
-        const glm::ivec3 last = glm::min(glm::ivec3(glm::floor(cropMax + options_.radius)), n - 1);
-        std::vector<std::vector<Contributor>> perSlice(n.z);
+        const glm::ivec3 first = glm::max(glm::ivec3(glm::ceil(boxMin - options_.radius)), glm::ivec3(0));
+        const glm::ivec3 last = glm::min(glm::ivec3(glm::floor(boxMax + options_.radius)), n - 1);
+        contributing_.assign((std::size_t(volume.voxelCount()) + 63) / 64, 0);
+        const glm::ivec3 bricks = rangeBricks_;
+        std::vector<std::uint64_t> marked(std::size_t(bricks.y) * bricks.z, 0);
         visitVoxelGrid(volume, [&](const auto& grid) {
-            parallelFor(threads, n.z, 1, [&](int k, int) {
-                std::vector<Contributor>& out = perSlice[k];
-                if (k < first.z || k > last.z) return;
-                for (int j = first.y; j <= last.y; ++j)
-                    for (int i = first.x; i <= last.x; ++i) {
-                        const std::size_t v = volume.index(i, j, k);
-                        if (!(visible.over(rangeMin_[v], rangeMax_[v]) > 0.0f)) continue;
-                        Contributor c;
-                        c.world = glm::vec3(worldFromIndex * glm::dvec4(i, j, k, 1.0));
-                        c.value = float(grid.mapping.apply(grid.stored(i, j, k)));
-                        c.gradient = glm::vec3(grid.gridGradient(i, j, k));
-                        c.secondDerivative = emphasis ? secondDerivative_[v] : 0.0f;
-                        out.push_back(c);
-                    }
+            parallelFor(threads, bricks.y * bricks.z, 1, [&](int row, int) {
+                std::vector<float> scratch[4];
+                const glm::ivec3 b(0, row % bricks.y, row / bricks.y);
+                for (glm::ivec3 brick = b; brick.x < bricks.x; ++brick.x) {
+                    // The coarse test: the value range over the bricks the cube can reach holds every voxel's.
+                    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+                    const glm::ivec3 h0 = glm::max(brick - halo, glm::ivec3(0));
+                    const glm::ivec3 h1 = glm::min(brick + halo, bricks - 1);
+                    for (int z = h0.z; z <= h1.z; ++z)
+                        for (int y = h0.y; y <= h1.y; ++y)
+                            for (int x = h0.x; x <= h1.x; ++x) {
+                                const std::size_t i =
+                                    (std::size_t(z) * bricks.y + std::size_t(y)) * bricks.x + std::size_t(x);
+                                lo = std::min(lo, brickMin_[i]);
+                                hi = std::max(hi, brickMax_[i]);
+                            }
+                    if (!(visible.over(lo, hi) > 0.0f)) continue;
+                    marked[std::size_t(row)] +=
+                        markContributing(grid, n, brick, reach, first, last, visible, scratch, contributing_);
+                }
             });
         });
-        contributors_.clear();
-        for (const std::vector<Contributor>& slice : perSlice)
-            contributors_.insert(contributors_.end(), slice.begin(), slice.end());
+        contributingCount_ = 0;
+        for (const std::uint64_t m : marked) contributingCount_ += m;
         table_ = table;
         listBoxMin_ = boxMin;
         listBoxMax_ = boxMax;
         haveList_ = true;
         stats.addStage("list", millisecondsSince(start));
     }
-    stats.extra["contributing_voxels"] = double(contributors_.size());
+    stats.extra["contributing_voxels"] = double(contributingCount_);
 
     // The view: footprint table, slabs, each pixel's ray.
     const auto projectStart = std::chrono::steady_clock::now();
     const double sheetMm = options_.sheetVoxels * g.smallestSpacing();
     const View view = makeView(scene, camera, settings.width, settings.height, sheetMm);
+    if (view.sheets >= (1 << kSheetBits))
+        throw UsageError("the splat renderer cannot cut this view into " + std::to_string(view.sheets) +
+                         " slabs (at most " + std::to_string(1 << kSheetBits) + ")");
     const glm::dmat3 worldFromIndexLinear =
         g.direction * glm::dmat3(glm::dvec3(g.spacing.x, 0, 0), glm::dvec3(0, g.spacing.y, 0),
                                  glm::dvec3(0, 0, g.spacing.z));
     SplatFootprint footprint;
     footprint.build(glm::dmat3(view.viewFromWorld) * worldFromIndexLinear, options_.radius, options_.sigma, sheetMm);
     const std::vector<PixelRay> rays = pixelRays(scene, camera, view);
+    const glm::dmat4 worldFromIndex = g.worldFromIndex();
+    const std::size_t sliceVoxels = std::size_t(n.x) * std::size_t(n.y);
+    auto voxelOf = [&](std::uint64_t v) {
+        return glm::ivec3(int(v % std::uint64_t(n.x)), int(v / std::uint64_t(n.x) % std::uint64_t(n.y)),
+                          int(v / sliceVoxels));
+    };
+    auto worldOf = [&](const glm::ivec3& voxel) {
+        return glm::vec3(worldFromIndex * glm::dvec4(glm::dvec3(voxel), 1.0));
+    };
+    // Calls f(voxel index) for each contributing voxel of slice k, in index order.
+    auto forEachContributing = [&](int k, auto&& f) {
+        const std::uint64_t begin = std::uint64_t(k) * sliceVoxels, end = begin + sliceVoxels;
+        for (std::uint64_t w = begin / 64; w * 64 < end; ++w) {
+            std::uint64_t bits = contributing_[std::size_t(w)];
+            while (bits != 0) {
+                const std::uint64_t v = w * 64 + std::uint64_t(std::countr_zero(bits));
+                bits &= bits - 1;
+                if (v >= begin && v < end) f(v);
+            }
+        }
+    };
 
-    // Project the contributors and bin them by band, each band's list in order of first slab (stable, so the order
-    // of sums in a sheet pixel is fixed whatever the thread count).
-    std::vector<Projected> projected(contributors_.size());
-    std::vector<char> visible(contributors_.size(), 0);
-    parallelFor(threads, static_cast<int>(contributors_.size()), 4096, [&](int i, int) {
-        visible[i] = project(view, footprint, contributors_[i].world, projected[i]);
-        projected[i].contributor = i;
-    });
+    // Bin the contributors by band: each band's list holds (first slab, voxel index) keys, sorted, so that the
+    // order of sums in a sheet pixel is fixed whatever the thread count. Counted first, then written in place.
     const int bands = (settings.height + kBandRows - 1) / kBandRows;
-    std::vector<std::vector<int>> bandLists(bands);
-    for (std::size_t i = 0; i < projected.size(); ++i) {
-        if (!visible[i]) continue;
-        for (int b = projected[i].y0 / kBandRows; b <= projected[i].y1 / kBandRows; ++b)
-            bandLists[b].push_back(static_cast<int>(i));
-    }
-    parallelFor(threads, bands, 1, [&](int b, int) {
-        std::stable_sort(bandLists[b].begin(), bandLists[b].end(),
-                         [&](int a, int c) { return projected[a].firstSheet < projected[c].firstSheet; });
+    std::vector<std::uint32_t> perSliceBand(std::size_t(n.z) * bands, 0);
+    auto binSlice = [&](int k, auto&& emit) {
+        forEachContributing(k, [&](std::uint64_t v) {
+            Projected p;
+            if (!project(view, footprint, worldOf(voxelOf(v)), p)) return;
+            for (int band = p.y0 / kBandRows; band <= p.y1 / kBandRows; ++band) emit(band, p.firstSheet, v);
+        });
+    };
+    parallelFor(threads, n.z, 1, [&](int k, int) {
+        binSlice(k, [&](int band, int, std::uint64_t) { ++perSliceBand[std::size_t(k) * bands + band]; });
     });
+    std::vector<std::vector<std::uint64_t>> bandLists(bands);
+    for (int band = 0; band < bands; ++band) {
+        std::size_t total = 0;
+        for (int k = 0; k < n.z; ++k) {
+            std::uint32_t& c = perSliceBand[std::size_t(k) * bands + band];
+            const std::uint32_t count = c;
+            c = std::uint32_t(total);  // now the slice's first entry in the band's list
+            total += count;
+        }
+        bandLists[band].resize(total);
+    }
+    parallelFor(threads, n.z, 1, [&](int k, int) {
+        std::uint32_t* next = perSliceBand.data() + std::size_t(k) * bands;
+        binSlice(k, [&](int band, int firstSheet, std::uint64_t v) {
+            bandLists[band][next[band]++] = std::uint64_t(firstSheet) << kVoxelBits | v;
+        });
+    });
+    parallelFor(threads, bands, 1, [&](int b, int) { std::sort(bandLists[b].begin(), bandLists[b].end()); });
     stats.addStage("project", millisecondsSince(projectStart));
 
     // Lights and shading, as the reference sets them up.
@@ -463,102 +565,146 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     const int tiles = (width + kTile - 1) / kTile;
     const int channels = emphasis ? 6 : 5;
     std::vector<Counters> counters(threads);
-    parallelFor(threads, bands, 1, [&](int band, int worker) {
-        Counters& count = counters[worker];
-        const int rowBegin = band * kBandRows, rowEnd = std::min(settings.height, rowBegin + kBandRows);
-        const int rows = rowEnd - rowBegin;
-        // Sheet buffer: weight, weighted value, weighted gradient (and weighted f'' with emphasis), per pixel.
-        std::vector<float> sheet(std::size_t(channels) * width * rows, 0.0f);
-        std::vector<FrontToBack> pixels(std::size_t(width) * rows);
-        std::vector<char> tileOpaque(tiles, 0);
-        const std::vector<int>& list = bandLists[band];
-        std::vector<int> active;
-        std::size_t next = 0;
-        int opaqueTiles = 0;
-        for (int s = 0; s < view.sheets && opaqueTiles < tiles; ++s) {
-            while (next < list.size() && projected[list[next]].firstSheet <= s) active.push_back(list[next++]);
-            std::size_t kept = 0;
-            int dirtyBegin = width, dirtyEnd = -1;
-            for (const int index : active) {
-                const Projected& p = projected[index];
-                if (p.lastSheet < s) continue;
-                active[kept++] = index;
-                bool hidden = true;
-                for (int t = p.x0 / kTile; t <= p.x1 / kTile && hidden; ++t) hidden = tileOpaque[t];
-                if (hidden) {
-                    ++count.occluded;
-                    continue;
-                }
-                ++count.splats;
-                const Contributor& c = contributors_[p.contributor];
-                dirtyBegin = std::min(dirtyBegin, p.x0);
-                dirtyEnd = std::max(dirtyEnd, p.x1);
-                rasterize(footprint, view, p, s, rowBegin, rowEnd, [&](int x, int y, float w) {
-                    float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * channels;
-                    e[0] += w;
-                    e[1] += w * c.value;
-                    e[2] += w * c.gradient.x;
-                    e[3] += w * c.gradient.y;
-                    e[4] += w * c.gradient.z;
-                    if (emphasis) e[5] += w * c.secondDerivative;
-                    ++count.footprintPixels;
-                });
-            }
-            active.resize(kept);
-            if (dirtyEnd < dirtyBegin) continue;
-
-            // Classify, shade and composite the sheet; clear what was written.
-            const double front = view.sheetFront + s * sheetMm, back = front + sheetMm;
-            for (int y = rowBegin; y < rowEnd; ++y)
-                for (int x = dirtyBegin; x <= dirtyEnd; ++x) {
-                    float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * channels;
-                    const float w = e[0];
-                    if (!(w > 0.0f)) continue;
-                    const glm::dvec3 weighted(e[2], e[3], e[4]);
-                    const double value = double(e[1]) / w;
-                    // f'' normalized as the value is: the kernels' reconstruction of the per-voxel f'', as the
-                    // reference interpolates the same per-voxel values trilinearly (VoxelGrid::secondDerivative).
-                    const double secondDerivative = emphasis ? double(e[5]) / w : 0.0;
-                    std::fill(e, e + channels, 0.0f);
-                    FrontToBack& pixel = pixels[std::size_t(y - rowBegin) * width + x];
-                    if (pixel.alpha >= opaque) continue;
-                    const PixelRay& ray = rays[std::size_t(y) * width + x];
-                    const double overlap = std::min<double>(back, ray.depthOut) - std::max<double>(front, ray.depthIn);
-                    if (!(overlap > 0.0)) continue;
-                    ++count.classified;
-                    const glm::dvec3 gradient = weighted / double(w);
-                    const glm::dvec4 classified =
-                        table.lookup(value, tfUsesGradient ? gradientMagnitude(gradient) : 0.0, secondDerivative);
-                    if (!(classified.a > 0.0)) continue;
-                    const double alpha = opacityCorrection(classified.a, overlap * ray.lengthPerDepth, unitDistance);
-                    glm::dvec3 rgb(classified);
-                    if (material.shade) {
-                        glm::dvec3 shaded(0.0);
-                        for (const WorldLight& light : lights)
-                            shaded += shadeBlinnPhong(rgb, gradient, minGradient, light.toLight,
-                                                      glm::dvec3(ray.toEye), light.color, material);
-                        rgb = shaded;
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        parallelFor(threads, bands, 1, [&](int band, int worker) {
+            Counters& count = counters[worker];
+            const int rowBegin = band * kBandRows, rowEnd = std::min(settings.height, rowBegin + kBandRows);
+            const int rows = rowEnd - rowBegin;
+            // Sheet buffer: weight, weighted value, weighted gradient (and weighted f'' with emphasis), per pixel.
+            std::vector<float> sheet(std::size_t(channels) * width * rows, 0.0f);
+            std::vector<FrontToBack> pixels(std::size_t(width) * rows);
+            std::vector<char> tileOpaque(tiles, 0);
+            const std::vector<std::uint64_t>& list = bandLists[band];
+            // The contributors whose slabs span the current one; their value and gradient are read from the volume
+            // when they are first splatted (many stay hidden behind opaque tiles).
+            struct Active {
+                Projected p;
+                Contributor c;
+                std::uint64_t voxel;
+                bool read;
+            };
+            // Entered in list order; `live` indexes those still spanning the slab, in that order (the order of the
+            // sums in a sheet pixel). Packed again when most of the pool has left.
+            std::vector<Active> pool;
+            std::vector<std::uint32_t> live;
+            std::size_t next = 0;
+            int opaqueTiles = 0;
+            for (int s = 0; s < view.sheets && opaqueTiles < tiles; ++s) {
+                if (pool.size() > 4096 && pool.size() > 4 * live.size()) {
+                    for (std::size_t i = 0; i < live.size(); ++i) {
+                        pool[i] = pool[live[i]];
+                        live[i] = std::uint32_t(i);
                     }
-                    pixel.add(premultiply(rgb, alpha));
+                    pool.resize(live.size());
                 }
-            // Tiles that became opaque.
-            for (int t = dirtyBegin / kTile; t <= dirtyEnd / kTile; ++t) {
-                if (tileOpaque[t]) continue;
-                bool all = true;
-                const int xEnd = std::min(width, (t + 1) * kTile);
-                for (int y = 0; y < rows && all; ++y)
-                    for (int x = t * kTile; x < xEnd && all; ++x) all = pixels[std::size_t(y) * width + x].alpha >= opaque;
-                if (all) {
-                    tileOpaque[t] = 1;
-                    ++opaqueTiles;
+                for (; next < list.size() && int(list[next] >> kVoxelBits) <= s; ++next) {
+                    Active a;
+                    a.voxel = list[next] & ((std::uint64_t(1) << kVoxelBits) - 1);
+                    a.read = false;
+                    a.c.world = worldOf(voxelOf(a.voxel));
+                    project(view, footprint, a.c.world, a.p);
+                    // The gradient's neighbours lie a row and a slice away: fetch them while the slab is splatted.
+                    const auto* centre = grid.data + a.voxel;
+                    for (const std::ptrdiff_t offset : {std::ptrdiff_t(0), std::ptrdiff_t(n.x), -std::ptrdiff_t(n.x),
+                                                        std::ptrdiff_t(sliceVoxels), -std::ptrdiff_t(sliceVoxels)})
+                        __builtin_prefetch(centre + offset);
+                    live.push_back(std::uint32_t(pool.size()));
+                    pool.push_back(a);
+                }
+                std::size_t kept = 0;
+                int dirtyBegin = width, dirtyEnd = -1;
+                for (const std::uint32_t index : live) {
+                    Active& a = pool[index];
+                    const Projected& p = a.p;
+                    if (p.lastSheet < s) continue;
+                    live[kept++] = index;
+                    bool hidden = true;
+                    for (int t = p.x0 / kTile; t <= p.x1 / kTile && hidden; ++t) hidden = tileOpaque[t];
+                    if (hidden) {
+                        ++count.occluded;
+                        continue;
+                    }
+                    ++count.splats;
+                    if (!a.read) {
+                        const glm::ivec3 voxel = voxelOf(a.voxel);
+                        a.c.value = float(grid.mapping.apply(grid.stored(voxel.x, voxel.y, voxel.z)));
+                        a.c.gradient = glm::vec3(grid.gridGradient(voxel.x, voxel.y, voxel.z));
+                        a.c.secondDerivative = emphasis ? secondDerivative_[std::size_t(a.voxel)] : 0.0f;
+                        a.read = true;
+                    }
+                    const Contributor& c = a.c;
+                    dirtyBegin = std::min(dirtyBegin, p.x0);
+                    dirtyEnd = std::max(dirtyEnd, p.x1);
+                    rasterize(footprint, view, p, s, rowBegin, rowEnd, [&](int x, int y, float w) {
+                        float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * channels;
+                        e[0] += w;
+                        e[1] += w * c.value;
+                        e[2] += w * c.gradient.x;
+                        e[3] += w * c.gradient.y;
+                        e[4] += w * c.gradient.z;
+                        if (emphasis) e[5] += w * c.secondDerivative;
+                        ++count.footprintPixels;
+                    });
+                }
+                live.resize(kept);
+                if (dirtyEnd < dirtyBegin) continue;
+
+                // Classify, shade and composite the sheet; clear what was written.
+                const double front = view.sheetFront + s * sheetMm, back = front + sheetMm;
+                for (int y = rowBegin; y < rowEnd; ++y)
+                    for (int x = dirtyBegin; x <= dirtyEnd; ++x) {
+                        float* e = sheet.data() + (std::size_t(y - rowBegin) * width + x) * channels;
+                        const float w = e[0];
+                        if (!(w > 0.0f)) continue;
+                        const glm::dvec3 weighted(e[2], e[3], e[4]);
+                        const double value = double(e[1]) / w;
+                        // f'' normalized as the value is: the kernels' reconstruction of the per-voxel f'', as the
+                        // reference interpolates the same per-voxel values trilinearly (VoxelGrid::secondDerivative).
+                        const double secondDerivative = emphasis ? double(e[5]) / w : 0.0;
+                        std::fill(e, e + channels, 0.0f);
+                        FrontToBack& pixel = pixels[std::size_t(y - rowBegin) * width + x];
+                        if (pixel.alpha >= opaque) continue;
+                        const PixelRay& ray = rays[std::size_t(y) * width + x];
+                        const double overlap =
+                            std::min<double>(back, ray.depthOut) - std::max<double>(front, ray.depthIn);
+                        if (!(overlap > 0.0)) continue;
+                        ++count.classified;
+                        const glm::dvec3 gradient = weighted / double(w);
+                        const glm::dvec4 classified =
+                            table.lookup(value, tfUsesGradient ? gradientMagnitude(gradient) : 0.0, secondDerivative);
+                        if (!(classified.a > 0.0)) continue;
+                        const double alpha =
+                            opacityCorrection(classified.a, overlap * ray.lengthPerDepth, unitDistance);
+                        glm::dvec3 rgb(classified);
+                        if (material.shade) {
+                            glm::dvec3 shaded(0.0);
+                            for (const WorldLight& light : lights)
+                                shaded += shadeBlinnPhong(rgb, gradient, minGradient, light.toLight,
+                                                          glm::dvec3(ray.toEye), light.color, material);
+                            rgb = shaded;
+                        }
+                        pixel.add(premultiply(rgb, alpha));
+                    }
+                // Tiles that became opaque.
+                for (int t = dirtyBegin / kTile; t <= dirtyEnd / kTile; ++t) {
+                    if (tileOpaque[t]) continue;
+                    bool all = true;
+                    const int xEnd = std::min(width, (t + 1) * kTile);
+                    for (int y = 0; y < rows && all; ++y)
+                        for (int x = t * kTile; x < xEnd && all; ++x)
+                            all = pixels[std::size_t(y) * width + x].alpha >= opaque;
+                    if (all) {
+                        tileOpaque[t] = 1;
+                        ++opaqueTiles;
+                    }
                 }
             }
-        }
-        for (int y = rowBegin; y < rowEnd; ++y)
-            for (int x = 0; x < width; ++x) {
-                const FrontToBack& pixel = pixels[std::size_t(y - rowBegin) * width + x];
-                image.at(x, y) = glm::dvec4(pixel.over(scene.background), pixel.alpha);
-            }
+            for (int y = rowBegin; y < rowEnd; ++y)
+                for (int x = 0; x < width; ++x) {
+                    const FrontToBack& pixel = pixels[std::size_t(y - rowBegin) * width + x];
+                    image.at(x, y) = glm::dvec4(pixel.over(scene.background), pixel.alpha);
+                }
+        });
     });
     Counters total;
     for (const Counters& c : counters) {

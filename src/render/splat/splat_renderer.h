@@ -18,10 +18,13 @@
 // the splatted gradient (core's shadeBlinnPhong, lights as the reference sets them), and composited front to back
 // into the image (core's FrontToBack).
 //
-// Work skipped: a list of contributing voxels, those whose value range over the cube of half-width ceil(2 radius)
-// around them (every voxel that shares a sample with them; computed once per volume) can be visible under the TF;
-// it is rebuilt only when the TF's table (or the crop box) changes. A voxel is not splatted where every 16x16 image tile its footprint covers is opaque
-// (alpha >= opaqueAlpha, unless early termination sets its own threshold), and opaque pixels are not classified.
+// Work skipped: a list of contributing voxels (one bit each), those whose value range over the cube of half-width
+// ceil(2 radius) around them (every voxel that shares a sample with them) can be visible under the TF, found brick
+// by brick after a coarse test on 8^3 bricks' ranges (computed once per volume); it is rebuilt only when the TF's
+// table (or the crop box) changes. A voxel's value and gradient are read from the volume when a band first splats
+// it, so the renderer keeps no per-voxel record. A voxel is not splatted where every 16x16 image tile its footprint
+// covers is opaque (alpha >= opaqueAlpha, unless early termination sets its own threshold), and opaque pixels are
+// not classified.
 //
 // The image is cut into bands of 16 rows; threads take bands, each running through all slabs with its own sheet
 // buffer, so the image does not depend on the thread count. Perspective: slabs stay planes of constant view depth,
@@ -32,7 +35,8 @@
 // classification per slab and pixel instead of one per step; gradients are the splatted grid differences.
 // Composite mode only (other modes are a UsageError).
 //
-// Stats: stages "ranges" (once per volume), "list" (when the contributing voxels were rebuilt), "project", "splat" (sheets and compositing);
+// Stats: stages "ranges" (once per volume), "list" (when the contributing voxels were rebuilt), "project", "splat"
+// (sheets and compositing);
 // samplesTaken (sheet pixels classified), samplesSkipped (voxels not splatted because occluded), extra figures
 // contributing_voxels, sheets, footprint_splats, occluded_splats, footprint_pixels.
 #pragma once
@@ -114,18 +118,21 @@ public:
     double splattedIntegral(const Scene& scene, const Camera& camera, int width, int height,
                             const glm::ivec3& voxel);
 
-    struct Contributor;
-
 private:
     SplatOptions options_;
     std::weak_ptr<const Volume> volume_;
     const Volume* volumeAddress_ = nullptr;
-    std::vector<float> rangeMin_, rangeMax_;  // per voxel, over the cube its kernel's samples reach
-    std::vector<float> secondDerivative_;     // per voxel f'', only once a TF with boundary emphasis needs it
+    // Per brick of kRangeBrick^3 voxels, its min and max value (once per volume): the list's coarse test.
+    glm::ivec3 rangeBricks_{0};
+    std::vector<float> brickMin_, brickMax_;
+    std::vector<float> secondDerivative_;  // per voxel f'', only once a TF with boundary emphasis needs it
     TfTable table_;  // the table and the region rays see that the list was built for
     glm::dvec3 listBoxMin_{0.0}, listBoxMax_{0.0};
     bool haveList_ = false;
-    std::vector<Contributor> contributors_;
+    // The contributing voxels, one bit each in voxel index order: what every frame projects. A bit rather than a
+    // record a voxel keeps the list at 1/128 of an int16 volume (docs/BENCHMARKS.md, "Splatting at clinical size").
+    std::vector<std::uint64_t> contributing_;
+    std::uint64_t contributingCount_ = 0;
 };
 
 }  // namespace volscope
