@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The peer of issue 4: VTK 9.1's vtkGPUVolumeRayCastMapper on the scene bench/gl_bench.cpp --export wrote.
+"""The VTK 9.1 peer of `volscope bench --peers`: vtkGPUVolumeRayCastMapper on the scene src/bench/bench_peers.cpp wrote.
 
     xvfb-run -a -s "-screen 0 1280x1024x24" /usr/bin/python3 bench/vtk_peer.py DIR [FRAMES [PNG]]
         [--mapper gpu|fixedpoint] [--json OUT.json]

@@ -53,8 +53,7 @@ target_link_libraries(volscope PRIVATE volscope_cli)
 
 # Developer tools find the source tree's data (the CT head, the peers' scripts) through VOLSCOPE_SOURCE_DIR; the
 # product does not: it finds its presets at run time (io/preset_io.h).
-foreach(tool volscope_bench volscope-bench preintegration_bench shearwarp_bench shearwarp_profile splat_fourier_bench
-        volscope_gl_bench)
+foreach(tool volscope_bench_harness volscope_bench volscope-bench shearwarp_bench shearwarp_profile)
   if(TARGET ${tool})
     target_compile_definitions(${tool} PRIVATE VOLSCOPE_SOURCE_DIR="${VOLSCOPE_SOURCE_DIR}")
   endif()

@@ -77,6 +77,14 @@ for l in latency:
 print("\n".join(errors))
 sys.exit(1 if errors else 0)
 PY
+  # The harness's records: one a measurement (and the skips, latency, ratios), each one the generator accepts.
+  sweeps=$(grep -c '"section": *"sweep"' out/records.jsonl)
+  rows=$(($(wc -l <out/results.csv) - 1))
+  [ "$sweeps" -eq "$rows" ] || fail "records.jsonl has $sweeps sweep records, results.csv $rows rows"
+  /usr/bin/python3 "$source_dir/scripts/bench-report.py" out/records.jsonl >page.md 2>page.err ||
+    fail "bench-report.py refused records.jsonl: $(cat page.err)"
+  grep -q "^### marschner-lobb: time and error per renderer (view az45, 40x40)" page.md ||
+    fail "the generated page lacks the scene's table: $(head -20 page.md)"
   # Not a terminal: the progress comes as ten lines, the last at the last step.
   progress=$(grep -c "^volscope bench: [0-9]*/[0-9]* " stderr)
   [ "$progress" -eq 10 ] || fail "expected 10 progress lines on a non-terminal stderr, found $progress: $(cat stderr)"
@@ -181,6 +189,10 @@ for text in ("Fitted exponent p of cost ~ voxels^p", "Fitted exponent p of cost 
 print("\n".join(errors))
 sys.exit(1 if errors else 0)
 PY
+  [ "$(wc -l <scaling_out/scaling.jsonl)" -eq 24 ] || fail "scaling.jsonl has not one record a cell"
+  /usr/bin/python3 "$source_dir/scripts/bench-report.py" scaling_out/scaling.jsonl >scaling_page.md 2>page.err ||
+    fail "bench-report.py refused scaling.jsonl: $(cat page.err)"
+  grep -q "Fitted exponent p of cost ~ voxels^p" scaling_page.md || fail "the generated page lacks the exponents"
   grep -q "^volscope bench --scaling: \[24/24\]" stderr || fail "no progress line for the last cell: $(tail -3 stderr)"
   before=$(stat -c %Y scaling_cache/*.nrrd)
   "$volscope" "${scaling[@]}" --renderers shearwarp --pixel-sizes none >stdout2 2>stderr2 || fail "rerun failed: $(cat stderr2)"
@@ -194,6 +206,19 @@ for bad in "--sizes 12x12" "--sizes 1x4x4" "--budget 0" "--renderers nope" "--pi
   [ $rc -eq 2 ] && [ "$(wc -l <stderr)" -eq 1 ] || fail "bench --scaling $bad: exit $rc, $(wc -l <stderr) lines: $(cat stderr)"
 done
 [ ! -e bad_scaling/scaling.csv ] || fail "a refused --scaling run left bad_scaling/scaling.csv"
+
+# The pre-integration section: one record per table size and build, finite and positive.
+if ! "$volscope" bench --section preintegration --frames 2 --entries 16,32,48 --output pre_out >stdout 2>stderr; then
+  fail "bench --section preintegration failed: $(cat stderr)"
+else
+  n=$(grep -c '"section": *"preintegration"' pre_out/preintegration.jsonl)
+  [ "$n" -eq 9 ] || fail "preintegration.jsonl has $n records, not 9 (3 sizes x 3 builds)"
+  /usr/bin/python3 "$source_dir/scripts/bench-report.py" pre_out/preintegration.jsonl >/dev/null 2>page.err ||
+    fail "bench-report.py refused preintegration.jsonl: $(cat page.err)"
+fi
+"$volscope" bench --section nonsense >stdout 2>stderr
+rc=$?
+[ $rc -eq 2 ] && [ "$(wc -l <stderr)" -eq 1 ] || fail "bench --section nonsense: exit $rc, $(cat stderr)"
 
 # Bad options: exit 2 with one line.
 # (CLI11's own parse errors add a "Run with --help" line, so only volscope's checks are held to one line.)

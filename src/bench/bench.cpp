@@ -42,47 +42,12 @@ double extra(const RenderStats& stats, const std::string& key, double otherwise 
     return it == stats.extra.end() ? otherwise : it->second;
 }
 
-double median(std::vector<double> v) {
-    if (v.empty()) return 0.0;
-    std::sort(v.begin(), v.end());
-    const std::size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 double loadAverage() {
     std::ifstream in("/proc/loadavg");
     double load = -1.0;
     in >> load;
     return load;
 }
-
-// Collects the per-repetition wall times (ms) and Google Benchmark's median aggregate of one benchmark.
-class CollectingReporter : public benchmark::BenchmarkReporter {
-public:
-    FrameTimes times;
-    std::string error;
-
-    bool ReportContext(const Context&) override { return true; }
-    void ReportRuns(const std::vector<Run>& runs) override {
-        for (const Run& run : runs) {
-            if (run.error_occurred) error = run.error_message;
-            const double ms = run.GetAdjustedRealTime() * toMilliseconds(run.time_unit);
-            if (run.run_type == Run::RT_Iteration) times.frameMs.push_back(ms);
-            else if (run.aggregate_name == "median") times.medianMs = ms;
-        }
-    }
-
-private:
-    static double toMilliseconds(benchmark::TimeUnit unit) {
-        switch (unit) {
-            case benchmark::kNanosecond: return 1e-6;
-            case benchmark::kMicrosecond: return 1e-3;
-            case benchmark::kMillisecond: return 1.0;
-            case benchmark::kSecond: return 1e3;
-        }
-        return 1.0;
-    }
-};
 
 struct Measured {
     Measurement m;
@@ -396,24 +361,6 @@ std::vector<std::string> checkedNames(const std::vector<std::string>& given, con
 
 }  // namespace
 
-FrameTimes timeFrames(const std::string& id, int repetitions, const std::function<void()>& frame) {
-    benchmark::RegisterBenchmark(id.c_str(), [&](benchmark::State& state) {
-        for (auto _ : state) frame();
-    })
-        ->Iterations(1)
-        ->Repetitions(repetitions)
-        ->UseRealTime()
-        ->Unit(benchmark::kMillisecond);
-    CollectingReporter reporter;
-    benchmark::RunSpecifiedBenchmarks(&reporter);
-    benchmark::ClearRegisteredBenchmarks();
-    if (!reporter.error.empty()) throw Error("benchmark " + id + ": " + reporter.error);
-    FrameTimes& t = reporter.times;
-    if (t.medianMs < 0.0) t.medianMs = median(t.frameMs);  // one repetition: no aggregates
-    t.minMs = t.frameMs.empty() ? 0.0 : *std::min_element(t.frameMs.begin(), t.frameMs.end());
-    return t;
-}
-
 int framesFor(double warmMs, const BenchConfig& config) {
     return std::clamp(static_cast<int>(config.maxSeconds * 1000.0 / std::max(warmMs, 1e-3)), 2,
                       std::max(2, config.frames));
@@ -460,6 +407,7 @@ BenchResults runBench(const BenchConfig& config) {
         }
 
     BenchResults results;
+    results.run = currentRun(config.commandLine);
     results.loadBefore = loadAverage();
     const auto start = std::chrono::steady_clock::now();
     ProgressBar progress("volscope bench", total, {.delaySeconds = 0.0, .logTenths = true});

@@ -20,6 +20,7 @@
 #include "core/image.h"
 #include "core/render_settings.h"
 #include "core/scene.h"
+#include "bench/harness.h"
 #include "render/renderers.h"
 
 namespace volscope::bench {
@@ -77,14 +78,8 @@ struct BenchScene {
     std::vector<std::uint8_t> volpackLevels{};  // volpackPeerScene: the 8-bit levels, x fastest
 };
 
-struct BenchView {
-    std::string name;  // "front", "left", "az45", "az45-el45"
-    double azimuthDegrees = 0.0, elevationDegrees = 0.0;
-};
-
-// Names of every scene and view the bench knows, in order.
+// Names of every scene the bench knows, in order (the views: benchViews(), harness.h).
 std::vector<std::string> sceneNames();
-std::vector<BenchView> benchViews();
 // The view every knob sweep runs on (the others run each renderer's allViews variants).
 inline constexpr const char* kSweepView = "az45";
 
@@ -170,6 +165,7 @@ struct BenchResults {
     std::string glDescription;
     double seconds = 0;
     double loadBefore = -1, loadAfter = -1;  // 1-minute load average
+    RunInfo run;  // commit, machine, date and command, in every record
 };
 
 // Runs everything BenchConfig asks for and writes the outputs. Throws UsageError for bad options.
@@ -177,12 +173,6 @@ BenchResults runBench(const BenchConfig& config);
 
 // ---- Pieces the engine and the peers share ----
 
-// Times `frame` through Google Benchmark: `repetitions` repetitions of one iteration each, wall-clock.
-struct FrameTimes {
-    std::vector<double> frameMs;
-    double medianMs = -1.0, minMs = 0.0;
-};
-FrameTimes timeFrames(const std::string& id, int repetitions, const std::function<void()>& frame);
 // How many timed frames a measurement gets after a warm-up frame of warmMs: as many as fit in maxSeconds, at
 // least 2 (a median needs more than one), at most config.frames.
 int framesFor(double warmMs, const BenchConfig& config);
@@ -206,6 +196,8 @@ std::function<void()> runVolPackPeer(const BenchScene& scene, const BenchView& v
 
 // Outputs (bench_report.cpp).
 void writeResults(const BenchResults& results, const BenchConfig& config);
+// The run as records (harness.h), one JSON line each: what OUTPUT/records.jsonl holds.
+std::string recordsJsonl(const BenchResults& results, const BenchConfig& config);
 std::string summaryMarkdown(const BenchResults& results, const BenchConfig& config);
 
 // The items of a comma-separated option value (empty items dropped); a value with none is a UsageError naming it.

@@ -9,6 +9,7 @@
 
 #include "bench/bench.h"
 #include "bench/bench_scaling.h"
+#include "bench/bench_sections.h"
 #include "core/error.h"
 
 using namespace volscope;
@@ -21,6 +22,7 @@ struct BenchOptions {
     std::string scenes, renderers, views, gl = "auto";
     std::optional<int> size, frames;
     bool maxSecondsGiven = false;
+    std::string section = "sweeps";
 };
 
 void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
@@ -52,8 +54,11 @@ void addBenchOptions(CLI::App* cmd, BenchOptions& o) {
     cmd->add_flag("--plot,!--no-plot", o.config.plot, "Make plot.png with scripts/bench_plot.py (default on)");
     cmd->add_option("--gl", o.gl, "OpenGL context for the GL renderers: auto, egl or osmesa")->capture_default_str();
     // Handled before parsing (main); listed here for --help.
-    cmd->add_flag_callback("--scaling", [] {}, "The scaling benchmark instead: costs against volume and image size "
-                                               "(`volscope bench --scaling --help`)");
+    cmd->add_option("--section", o.section, "What to run: sweeps (this, the default), scaling (costs against volume "
+                                            "and image size) or preintegration (the table's build); each has its own "
+                                            "--help")
+        ->capture_default_str();
+    cmd->add_flag_callback("--scaling", [] {}, "The same as --section scaling");
 }
 
 int runBenchCommand(BenchOptions& o, int argc, char** argv) {
@@ -69,10 +74,10 @@ int runBenchCommand(BenchOptions& o, int argc, char** argv) {
     const auto backend = gl::parseGlBackend(o.gl);
     if (!backend) throw UsageError("--gl must be auto, egl or osmesa, got '" + o.gl + "'");
     c.gl = *backend;
-    for (int i = 0; i < argc; ++i) c.commandLine += (i ? " " : "") + std::string(i ? argv[i] : "volscope bench");
+    c.commandLine = bench::commandLine("volscope bench", argc, argv);
     const bench::BenchResults results = bench::runBench(c);
     std::fputs(bench::summaryMarkdown(results, c).c_str(), stdout);
-    std::printf("\nwrote %s/{results.csv,results.json,skips.csv,latency.csv,ratios.csv,summary.md%s}\n",
+    std::printf("\nwrote %s/{records.jsonl,results.csv,results.json,skips.csv,latency.csv,ratios.csv,summary.md%s}\n",
                 c.output.string().c_str(), c.plot ? ",plot.png" : "");
     return 0;
 }
@@ -80,7 +85,14 @@ int runBenchCommand(BenchOptions& o, int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (bench::isScalingCommand(argc, argv)) return bench::scalingMain(argc, argv);
+    const std::string section = bench::sectionOf(argc, argv);
+    if (section == "scaling") return bench::scalingMain(argc, argv);
+    if (section == "preintegration") return bench::preintegrationMain(argc, argv);
+    if (section != "sweeps") {
+        std::fprintf(stderr, "volscope bench: --section must be sweeps, scaling or preintegration, got '%s'\n",
+                     section.c_str());
+        return static_cast<int>(ExitCode::Usage);
+    }
     CLI::App app{"volscope bench: every renderer's median frame time against its error (RMSE, PSNR, SSIM) vs the "
                  "reference, knob sweeps, skips, TF-edit and camera-move latency, peers; CSV, JSON, Markdown and a plot"};
     app.name("volscope bench");

@@ -1,5 +1,5 @@
-// The outputs of `volscope bench`, all in the output folder and each written atomically: results.csv (one row per
-// measurement), skips.csv, latency.csv, ratios.csv, results.json (all of it, with the machine and the command),
+// The outputs of `volscope bench`, all in the output folder and each written atomically: records.jsonl (the harness's
+// records, harness.h: what scripts/bench-report.py reads), results.csv (one row per measurement), skips.csv, latency.csv, ratios.csv, results.json (all of it, with the machine and the command),
 // summary.md (the tables for docs/BENCHMARKS.md) and plot.png (scripts/bench_plot.py, when python3-matplotlib is
 // there).
 #include <cmath>
@@ -8,10 +8,12 @@
 #include <fstream>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
 #include "bench/bench.h"
+#include "bench/harness.h"
 #include "io/atomic_write.h"
 #include "io/session_io.h"
 
@@ -152,7 +154,95 @@ std::string sci(double v) {
     return buf;
 }
 
+std::string sizeText(int size) { return std::to_string(size) + "x" + std::to_string(size); }
+
+// "raymarch step=0.5 ess=on et=0.99" (a latency row's renderer) -> renderer, variant.
+std::pair<std::string, std::string> splitRendererVariant(const std::string& text) {
+    const std::size_t space = text.find(' ');
+    if (space == std::string::npos) return {text, ""};
+    return {text.substr(0, space), text.substr(space + 1)};
+}
+
 }  // namespace
+
+std::string recordsJsonl(const BenchResults& r, const BenchConfig& c) {
+    std::string out;
+    auto add = [&](const Record& record) { out += recordJson(record, r.run) + "\n"; };
+    auto base = [&](const char* section) {
+        Record record;
+        record.program = "volscope-bench";
+        record.section = section;
+        record.size = sizeText(c.size);
+        return record;
+    };
+    for (const Measurement& m : r.measurements) {
+        Record x = base(m.peer ? "peer" : "sweep");
+        x.scene = m.scene;
+        x.view = m.view;
+        x.renderer = m.renderer;
+        x.variant = m.settings;
+        x.mode = compositeModeName(m.mode);
+        x.frames = m.frames;
+        x.medianMs = m.medianMs;
+        x.minMs = m.minMs;
+        x.hasError = true;
+        x.rmse = m.rmse;
+        x.psnr = m.psnr;
+        x.ssim = m.ssim;
+        x.maxAbs = m.maxAbs;
+        x.figures = {{"first_frame_ms", m.firstFrameMs}, {"upload_ms", m.uploadMs}, {"classify_ms", m.classifyMs},
+                     {"samples_taken", m.samplesTaken}, {"samples_skipped", m.samplesSkipped}};
+        for (const auto& [stage, ms] : m.medianStageMs) x.figures["stage_" + stage + "_ms"] = ms;
+        if (!m.note.empty()) x.notes["note"] = m.note;
+        add(x);
+    }
+    for (const SkipRow& s : r.skips) {
+        Record x = base("skip");
+        x.scene = s.scene;
+        x.view = kSweepView;
+        x.renderer = s.renderer;
+        x.variant = s.skip;
+        x.medianMs = s.onMs;
+        if (s.note != "not switchable")
+            x.figures = {{"on_ms", s.onMs}, {"off_ms", s.offMs}, {"speed_up", s.speedUp}, {"rmse_on", s.rmseOn},
+                         {"rmse_off", s.rmseOff}, {"rmse_added", s.rmseAdded}, {"max_added", s.maxAdded}};
+        x.notes["note"] = s.note;
+        add(x);
+    }
+    for (const LatencyRow& l : r.latency) {
+        Record x = base("latency");
+        x.scene = l.scene;
+        x.view = kSweepView;
+        std::tie(x.renderer, x.variant) = splitRendererVariant(l.renderer);
+        x.frames = 1;
+        x.medianMs = l.ms;
+        x.notes = {{"event", l.event}, {"stages", l.stages}, {"recomputed", l.recomputed}, {"verdict", l.verdict}};
+        add(x);
+    }
+    for (const PeerRatio& p : r.ratios) {
+        Record x = base("ratio");
+        x.scene = p.scene;
+        x.view = p.view;
+        x.renderer = p.renderer;
+        x.variant = p.settings;
+        x.medianMs = p.volscopeMs;
+        x.figures = {{"peer_ms", p.peerMs}, {"peer_rmse", p.peerRmse}, {"volscope_ms", p.volscopeMs},
+                     {"volscope_rmse", p.volscopeRmse}, {"ratio", p.ratio}};
+        if (p.pairedRounds > 0) {
+            x.figures["paired_ratio"] = p.pairedRatio;
+            x.figures["paired_rounds"] = p.pairedRounds;
+            x.figures["paired_frames_per_round"] = p.pairedFramesPerRound;
+        }
+        x.notes["peer"] = p.peer;
+        add(x);
+    }
+    for (const std::string& m : r.messages) {
+        Record x = base("message");
+        x.notes["text"] = m;
+        add(x);
+    }
+    return out;
+}
 
 std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
     std::ostringstream o;
@@ -215,6 +305,7 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
 
 void writeResults(const BenchResults& r, const BenchConfig& c) {
     const std::filesystem::path& out = c.output;
+    writeText(out / "records.jsonl", recordsJsonl(r, c));
     writeText(out / "results.csv", resultsCsv(r));
     writeText(out / "skips.csv", skipsCsv(r));
     writeText(out / "latency.csv", latencyCsv(r));

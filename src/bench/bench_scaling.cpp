@@ -26,6 +26,8 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/bench.h"
+#include "bench/bench_sections.h"
+#include "bench/harness.h"
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/resample.h"
@@ -363,6 +365,31 @@ void writeCsv(const std::vector<CellRow>& rows, const std::filesystem::path& pat
     }
 }
 
+// The cells as the harness's records (harness.h), section "scaling": the steady frame is the median; the other
+// costs are figures. Rewritten whole after every cell, as scaling.csv is.
+void writeRecords(const std::vector<CellRow>& rows, const RunInfo& run, const std::filesystem::path& path) {
+    std::ofstream out(path);
+    for (const CellRow& r : rows) {
+        Record x;
+        x.program = "volscope-bench";
+        x.section = "scaling";
+        x.scene = "ct-bone " + dimsText(r.cell.dims);
+        x.view = "front";
+        x.renderer = r.cell.renderer;
+        x.variant = r.cell.sweep;
+        x.size = std::to_string(r.cell.width) + "x" + std::to_string(r.cell.height);
+        if (r.cell.renderer == "fourier") x.mode = "average";
+        x.frames = r.steadyFrames;
+        x.medianMs = r.steadyMs;
+        x.figures["voxels"] = double(voxelsOf(r.cell.dims));
+        x.figures["wall_s"] = r.wallSeconds;
+        if (r.ok)
+            for (const Metric& m : metrics()) x.figures[m.column] = r.*m.value;
+        x.notes = {{"status", r.ok ? "ok" : "skipped"}, {"note", r.note}};
+        out << recordJson(x, run) << "\n";
+    }
+}
+
 std::string exponentTable(const std::vector<CellRow>& rows, const std::vector<std::string>& renderers,
                           const std::string& sweep) {
     std::string md = "| renderer |";
@@ -507,6 +534,7 @@ std::string runScaling(const ScalingConfig& config) {
     const std::filesystem::path self = selfExecutable();
     const std::filesystem::path vtkScript = std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "bench/vtk_peer.py";
     std::vector<CellRow> rows;
+    const RunInfo run = currentRun(c.commandLine);
     std::string glRenderer;
     const auto runStart = Clock::now();
     for (std::size_t n = 0; n < cells.size(); ++n) {
@@ -613,6 +641,7 @@ std::string runScaling(const ScalingConfig& config) {
                                   .c_str()
                             : ("skipped: " + row.note).c_str());
         writeCsv(rows, c.output / "scaling.csv");  // so far: an interrupted run keeps its cells
+        writeRecords(rows, run, c.output / "scaling.jsonl");
     }
     const double seconds = msSince(runStart) / 1000.0;
 
@@ -639,10 +668,15 @@ std::string runScaling(const ScalingConfig& config) {
     return md;
 }
 
-bool isScalingCommand(int argc, char** argv) {
-    for (int i = 1; i < argc; ++i)
-        if (std::strcmp(argv[i], "--scaling") == 0) return true;
-    return false;
+std::string sectionOf(int argc, char** argv) {
+    std::string section = "sweeps";
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--scaling") section = "scaling";
+        else if (a == "--section" && i + 1 < argc) section = argv[i + 1];
+        else if (a.rfind("--section=", 0) == 0) section = a.substr(10);
+    }
+    return section;
 }
 
 int scalingMain(int argc, char** argv) {
@@ -657,7 +691,9 @@ int scalingMain(int argc, char** argv) {
     std::string cellImage;
     std::string sizeList;
     for (const glm::ivec3& d : defaultScalingSizes()) sizeList += (sizeList.empty() ? "" : ",") + dimsText(d);
-    app.add_flag("--scaling", scaling, "The scaling benchmark (this)");
+    std::string section;
+    app.add_flag("--scaling", scaling, "The scaling benchmark (this; the same as --section scaling)");
+    app.add_option("--section", section, "scaling (this)");
     app.add_option("--sizes", sizes, "Comma-separated volume sizes NXxNYxNZ, smallest first (default " + sizeList + ")");
     app.add_option("--renderers", renderers, "Comma-separated renderers (default raymarch,slice,shearwarp,splat,fourier,"
                                              "reference)");
@@ -715,10 +751,10 @@ int scalingMain(int argc, char** argv) {
             }
         }
         if (!pixelVolume.empty()) c.pixelVolume = parseDims(pixelVolume, "--pixel-volume");
-        for (int i = 0; i < argc; ++i) c.commandLine += (i ? " " : "") + std::string(i ? argv[i] : "volscope bench");
+        c.commandLine = commandLine("volscope bench", argc, argv);
         const std::string md = runScaling(c);
         std::fputs(md.c_str(), stdout);
-        std::printf("\nwrote %s/{scaling.csv,scaling.md%s,cells/}\n", c.output.string().c_str(),
+        std::printf("\nwrote %s/{scaling.csv,scaling.jsonl,scaling.md%s,cells/}\n", c.output.string().c_str(),
                     c.plot ? ",scaling.png" : "");
         return 0;
     });

@@ -48,8 +48,7 @@ std::vector<int> defaultPixelSizes();
 // and returns the Markdown. Throws UsageError for bad options.
 std::string runScaling(const ScalingConfig& config);
 
-// `volscope bench --scaling ...`: parses the options (and the internal --x-cell ones of a child) and runs.
-bool isScalingCommand(int argc, char** argv);
+// `volscope bench --section scaling ...`: parses the options (and the internal --x-cell ones of a child) and runs.
 int scalingMain(int argc, char** argv);
 
 }  // namespace volscope::bench

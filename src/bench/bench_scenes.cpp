@@ -18,16 +18,6 @@ namespace volscope::bench {
 
 namespace {
 
-// The 8-bit scene VolPack can render as well (it takes 8-bit scalars and an opacity per level, grey): the CT's HU range
-// in 256 levels, and a white bone ramp, opacity 0 at 300 HU to 0.8 at 1500 HU (shearwarp_bench's scene).
-TransferFunction boneRamp() {
-    TransferFunction tf;
-    tf.name = "bone-ramp";
-    tf.opacityPoints = {{-3024.0, 0.0}, {300.0, 0.0}, {1500.0, 0.8}, {3071.0, 0.8}};
-    tf.colorPoints = {{-3024.0, glm::dvec3(1.0)}, {3071.0, glm::dvec3(1.0)}};
-    return tf;
-}
-
 // FNV-1a, 64 bits: names a cache file after everything the reference image depends on.
 std::uint64_t fnv1a(const std::string& text) {
     std::uint64_t h = 14695981039346656037ull;
@@ -68,10 +58,6 @@ constexpr double kCtAverageLo = -1000.0, kCtAverageHi = 200.0;
 
 std::vector<std::string> sceneNames() {
     return {"ct-bone", "ct-skin", "marschner-lobb", "shepp-logan", "ct-u8-ramp"};
-}
-
-std::vector<BenchView> benchViews() {
-    return {{"front", 0.0, 0.0}, {"left", 90.0, 0.0}, {"az45", 45.0, 0.0}, {"az45-el45", 45.0, 45.0}};
 }
 
 std::filesystem::path defaultCtPath() {
@@ -131,21 +117,15 @@ std::vector<BenchScene> makeScenes(const std::vector<std::string>& names, const 
                                     "shepp-logan:" + std::to_string(n), "shepp-logan", 0.0, 400.0));
     }
     if (ct && wanted("ct-u8-ramp")) {
-        // level = round((HU - min) / (max - min) * 255); the volume keeps the levels with a mapping back to HU.
-        const VolumeGeometry& g = ct->geometry();
-        const double lo = ct->range().min, levelHu = (ct->range().max - lo) / 255.0;
-        std::vector<std::uint8_t> levels(std::size_t(ct->voxelCount()));
-        for (int k = 0; k < g.dims.z; ++k)
-            for (int j = 0; j < g.dims.y; ++j)
-                for (int i = 0; i < g.dims.x; ++i)
-                    levels[ct->index(i, j, k)] = static_cast<std::uint8_t>(std::lround((ct->value(i, j, k) - lo) / levelHu));
-        auto v = std::make_shared<const Volume>(g, VoxelStorage(levels), ValueMapping{levelHu, lo});
+        // VolPack takes 8-bit scalars: the CT's HU range in 256 levels (harness.h), mapped back to HU.
+        Levels levels = quantiseToLevels(*ct);
+        auto v = std::make_shared<const Volume>(ct->geometry(), VoxelStorage(levels.levels), levels.mapping);
         auto scene = std::make_shared<Scene>(v, boneRamp(), Material{});
         BenchScene b{"ct-u8-ramp", "CT head in 8 bits, grey bone ramp 300..1500 HU (VolPack's scene)", scene,
                      describeScene(ctId + ":u8", *scene)};
         addAverageScene(b, v, ctId + ":u8", kCtAverageLo, kCtAverageHi);
         b.volpackPeerScene = true;
-        b.volpackLevels = std::move(levels);
+        b.volpackLevels = std::move(levels.levels);
         scenes.push_back(std::move(b));
     }
     return scenes;

@@ -45,6 +45,12 @@ const std::vector<RendererSweep>& rendererSweeps() {
                   k.settings.earlyTermination = true;
                   k.options.raymarch.jitter = true;
               }},
+             // Exact trilinear filtering in the shader (texelFetch) where the hardware's would be used.
+             {"step=0.5 ess=on et=0.99 filter=exact", [](Knobs& k) {
+                  k.settings.stepVoxels = 0.5;
+                  k.settings.earlyTermination = true;
+                  k.options.raymarch.filtering = RaymarchOptions::Filtering::Exact;
+              }},
              {"step=0.125 ess=on et=0.99", [](Knobs& k) { k.settings.earlyTermination = true; }},
              {"step=0.25 ess=on et=0.99", [](Knobs& k) {
                   k.settings.stepVoxels = 0.25;

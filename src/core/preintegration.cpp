@@ -176,8 +176,8 @@ PreintegrationTable preintegrate(const TfTable& table, double segmentLength, int
             }
         }
     };
-    // Gaps are independent and write disjoint entries: the result does not depend on the thread count. A worker
-    // per 32 gaps at most: a 64-entry table took longer with two threads than with one (preintegration_bench).
+    // Gaps are independent and write disjoint entries: the result does not depend on the thread count. A worker per 32
+    // gaps at most: a 64-entry table took longer on two threads than on one (docs/BENCHMARKS.md, "Pre-integration").
     const int hardware = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
     const int workers = std::clamp(threads > 0 ? threads : hardware, 1, std::max(1, (size - 1) / 32));
     std::atomic<int> next{1};

@@ -6,10 +6,3 @@ add_library(volscope_render_fourier STATIC
 )
 target_include_directories(volscope_render_fourier PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 target_link_libraries(volscope_render_fourier PUBLIC volscope_core Threads::Threads PRIVATE PkgConfig::FFTW3F)
-
-# Run time against error of splatting and Fourier volume rendering, knob by knob, against the reference (bench/).
-if(TARGET volscope_io AND TARGET volscope_render_splat)
-  add_executable(splat_fourier_bench ${VOLSCOPE_SOURCE_DIR}/bench/splat_fourier_bench.cpp)
-  target_link_libraries(splat_fourier_bench PRIVATE volscope_render_splat volscope_render_fourier
-    volscope_render_reference volscope_io)
-endif()

@@ -42,11 +42,6 @@ add_library(volscope_render_gl STATIC
 target_include_directories(volscope_render_gl PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 target_link_libraries(volscope_render_gl PUBLIC volscope_core volscope_glad PRIVATE ${CMAKE_DL_LIBS})
 
-# The ray-marcher's benchmark against the reference on the CT head (bench/gl_bench.cpp); not a test.
-if(TARGET volscope_render_reference AND TARGET volscope_io)
-  add_executable(volscope_gl_bench "${PROJECT_SOURCE_DIR}/bench/gl_bench.cpp")
-  target_link_libraries(volscope_gl_bench PRIVATE volscope_render_gl volscope_render_reference volscope_io)
-endif()
 
 # volscope_gl_window: a GLFW window as a GlContext, for the viewer; kept apart so headless tools need no X libraries.
 find_package(glfw3 CONFIG REQUIRED)

@@ -1,5 +1,5 @@
 // The shear-warp renderer's internal tuning and its 8-bit target: what tests and benchmarks (tests/shearwarp_test.cpp,
-// bench/shearwarp_bench.cpp, bench/shearwarp_profile.cpp, bench/volpack) reach, and no user sets. Each speed-up has
+// src/bench/shearwarp_{bench,profile}.cpp, bench/volpack) reach, and no user sets. Each speed-up has
 // a switch here so that a test can hold the fast path to the plain one; what each is worth is in
 // docs/BENCHMARKS.md, "Shear-warp tuning decisions", under the switch's name.
 #pragma once

@@ -1,8 +1,15 @@
 // shearwarp_bench: volscope's shear-warp against the reference ray caster and, when it is built, VolPack 1.0b3 (the
 // peer, bench/volpack), on the CT head with the same classification and view, in one run.
 //
-//   shearwarp_bench [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] [--preset NAME] [--ref-step VOXELS]
-//                   [--azimuth DEG] [--elevation DEG] [--opaque A] [--transparent A] [--dump-levels FILE]
+//   shearwarp_bench [--ct PATH] [--frames N] [--reps N] [--size PX] [--output DIR] [--preset NAME]
+//                   [--reference-step VOXELS] [--view NAME | --azimuth DEG --elevation DEG] [--opaque A]
+//                   [--transparent A] [--dump-levels FILE]
+//
+// The scene is `volscope bench`'s ct-u8-ramp (harness.h: the same levels and bone ramp), its views are the bench's
+// (--view az45; or any --azimuth/--elevation), its options are named as volscope-bench's, and every round's median
+// and ratio goes to OUTPUT/records.jsonl as the harness's records (section "shearwarp-rounds"). What it measures that
+// `volscope bench --scenes ct-u8-ramp --renderers shearwarp --peers` does not: VolPack's RGB mode, one and two
+// threads side by side, render() against renderInto, the 8-bit target, and the calling thread's CPU time.
 //
 // The classification both renderers see is the 8-bit quantization VolPack needs: the CT's HU range mapped to 0..255,
 // the transfer function evaluated at each of the 256 levels. volscope renders a uint8 volume with those levels
@@ -30,6 +37,7 @@
 #include <vector>
 
 #include "core/camera.h"
+#include "core/error.h"
 #include "core/image.h"
 #include "core/scene.h"
 #include "io/image_io.h"
@@ -38,7 +46,8 @@
 #include "render/reference/reference_renderer.h"
 #include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/shear_warp_renderer.h"
-#include "shearwarp_scene.h"
+#include "bench/bench.h"
+#include "bench/harness.h"
 #ifdef VOLSCOPE_HAVE_VOLPACK
 #include "volpack/volpack_peer.h"
 #endif
@@ -76,21 +85,14 @@ std::vector<double> timeFrames(int frames, F&& frame, std::vector<double>& cpuMs
     return ms;
 }
 
-std::filesystem::path findCt(const std::string& given) {
-    if (!given.empty()) return given;
-    for (std::filesystem::path p : {std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "data/Cranium.inv3",
-                                    std::filesystem::path("/usr/share/doc/invesalius-examples/examples/Cranium.inv3")})
-        if (std::filesystem::exists(p)) return p;
-    return {};
-}
-
+std::filesystem::path findCt(const std::string& given) { return given.empty() ? bench::defaultCtPath() : std::filesystem::path(given); }
 
 }  // namespace
 
 using bench::median;
 
 int main(int argc, char** argv) {
-    std::string ctArg, presetName, dumpLevels, outDir = "shearwarp_bench_out";
+    std::string ctArg, presetName, dumpLevels, viewName, outDir = "shearwarp_bench_out";
     int frames = 30, size = 512, reps = 5;
     double refStep = 0.25, azimuth = 0.0, elevation = 0.0;
     ShearWarpOptions swOptions;
@@ -117,9 +119,10 @@ int main(int argc, char** argv) {
         if (a == "--ct") ctArg = next();
         else if (a == "--frames") frames = std::stoi(next());
         else if (a == "--size") size = std::stoi(next());
-        else if (a == "--out") outDir = next();
+        else if (a == "--output" || a == "-o" || a == "--out") outDir = next();
         else if (a == "--preset") presetName = next();
-        else if (a == "--ref-step") refStep = std::stod(next());
+        else if (a == "--reference-step" || a == "--ref-step") refStep = std::stod(next());
+        else if (a == "--view") viewName = next();
         else if (a == "--reps") reps = std::max(1, std::stoi(next()));
         else if (a == "--azimuth") azimuth = std::stod(next());
         else if (a == "--elevation") elevation = std::stod(next());
@@ -127,9 +130,9 @@ int main(int argc, char** argv) {
         else if (a == "--transparent") swOptions.opacityThreshold = number();
         else if (a == "--dump-levels") dumpLevels = next();
         else {
-            std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--out DIR] "
-                                 "[--preset NAME] [--ref-step VOXELS] [--azimuth DEG] [--elevation DEG] [--opaque A] "
-                                 "[--transparent A] [--dump-levels FILE]\n",
+            std::fprintf(stderr, "usage: %s [--ct PATH] [--frames N] [--reps N] [--size PX] [--output DIR] "
+                                 "[--preset NAME] [--reference-step VOXELS] [--view NAME | --azimuth DEG --elevation "
+                                 "DEG] [--opaque A] [--transparent A] [--dump-levels FILE]\n",
                          argv[0]);
             return 2;
         }
@@ -138,6 +141,16 @@ int main(int argc, char** argv) {
         !(swOptions.opacityThreshold >= 0.0 && swOptions.opacityThreshold < 1.0)) {
         std::fprintf(stderr, "--opaque takes an opacity in (0, 1] and --transparent one in [0, 1)\n");
         return 2;
+    }
+    if (!viewName.empty()) {
+        try {
+            const bench::BenchView v = bench::findView(viewName);
+            azimuth = v.azimuthDegrees;
+            elevation = v.elevationDegrees;
+        } catch (const UsageError& e) {
+            std::fprintf(stderr, "%s\n", e.what());
+            return 2;
+        }
     }
     const std::filesystem::path ctPath = findCt(ctArg);
     if (ctPath.empty()) {
@@ -150,15 +163,11 @@ int main(int argc, char** argv) {
     std::printf("CT %s: %dx%dx%d, spacing %.3f %.3f %.3f mm, %.0f..%.0f HU\n", ctPath.c_str(), g.dims.x, g.dims.y,
                 g.dims.z, g.spacing.x, g.spacing.y, g.spacing.z, ct.range().min, ct.range().max);
 
-    // 8-bit quantization: level = round((HU - min) / (max - min) * 255).
-    const double lo = ct.range().min, hi = ct.range().max, levelHu = (hi - lo) / 255.0;
-    std::vector<std::uint8_t> levels(std::size_t(ct.voxelCount()));
-    for (int k = 0; k < g.dims.z; ++k)
-        for (int j = 0; j < g.dims.y; ++j)
-            for (int i = 0; i < g.dims.x; ++i)
-                levels[ct.index(i, j, k)] =
-                    static_cast<std::uint8_t>(std::lround((ct.value(i, j, k) - lo) / levelHu));
-    auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), ValueMapping{levelHu, lo});
+    // The 8-bit levels of the bench's ct-u8-ramp scene (harness.h).
+    const bench::Levels quantised = bench::quantiseToLevels(ct);
+    const std::vector<std::uint8_t>& levels = quantised.levels;
+    const double levelHu = quantised.mapping.slope, lo = quantised.mapping.intercept;
+    auto volume = std::make_shared<const Volume>(g, VoxelStorage(levels), quantised.mapping);
     if (!dumpLevels.empty()) {  // for shearwarp_profile (callgrind)
         std::FILE* out = std::fopen(dumpLevels.c_str(), "wb");
         if (!out || std::fwrite(levels.data(), 1, levels.size(), out) != levels.size() || std::fclose(out) != 0) {
@@ -216,6 +225,7 @@ int main(int argc, char** argv) {
     ShearWarpRenderer sw1(swOptions), sw2(swOptions), swFresh(swOptions), sw8(swOptions), sw8Two(swOptions);
     for (ShearWarpRenderer* r : {&sw1, &sw2, &swFresh, &sw8, &sw8Two}) shearwarp::testing::setTuning(*r, swTuning);
     Image swImage1, swImage2, swImageFresh;
+    ImageDifference swError, volpackError[2];  // against the reference, for the records
     shearwarp::Rgba8Image swImage8, swImage8Two;
     {
         RenderStats first1, first2, fresh, stats, warmUp;
@@ -228,6 +238,7 @@ int main(int argc, char** argv) {
         sw2.renderInto(scene, camera, settings, first2, swImage2);
         shearwarp::renderInto(sw8Two, scene, camera, settings, warmUp, swImage8Two);
         const ImageDifference d = compareImages(swImage1, ref);
+        swError = d;
         std::printf("shearwarp: first frame (classify) %.1f ms with 1 thread, %.1f ms with 2; samples %llu, skipped "
                     "transparent %.0f, occluded %.0f; intermediate %.0fx%.0f, principal axis %.0f, shear %.3f %.3f\n",
                     first1.totalMilliseconds(), first2.totalMilliseconds(), (unsigned long long)stats.samplesTaken,
@@ -324,6 +335,7 @@ int main(int argc, char** argv) {
             peer.render();
             const Image image = peer.image();
             const ImageDifference d = compareImages(image, ref);
+            volpackError[rgb] = d;
             std::printf("volpack %s: normals+classify %.0f ms; vs reference RMSE %.5f, PSNR %.2f dB, SSIM %.4f\n",
                         rgb ? "RGB " : "grey", setupMs, d.rmse, d.psnr, d.ssim);
             if (!rgb) writeImage(image, std::filesystem::path(outDir) / "volpack.png");
@@ -376,7 +388,42 @@ int main(int argc, char** argv) {
             lastStats = RenderStats{};
         }
     std::printf("\n%d rounds of %d frames each, %dx%d:\n", reps, frames, size, size);
+    std::filesystem::remove(std::filesystem::path(outDir) / "records.jsonl");
+    bench::RecordFile records(std::filesystem::path(outDir) / "records.jsonl",
+                              bench::currentRun(bench::commandLine("shearwarp_bench", argc, argv)));
+    auto record = [&](const std::string& renderer, const std::string& variant, double ms) {
+        bench::Record r;
+        r.program = "shearwarp_bench";
+        r.section = "shearwarp-rounds";
+        r.scene = "ct-u8-ramp";
+        char view[64];
+        std::snprintf(view, sizeof view, "az%g-el%g", azimuth, elevation);
+        r.view = viewName.empty() ? view : viewName;
+        r.renderer = renderer;
+        r.variant = variant;
+        r.size = std::to_string(size) + "x" + std::to_string(size);
+        r.frames = frames * reps;
+        r.medianMs = ms;
+        r.figures = {{"rounds", reps}, {"opaque_alpha", swTuning.opaqueAlpha},
+                     {"transparent_alpha", swOptions.opacityThreshold}};
+        return r;
+    };
     for (const Entry& e : entries) {
+        const bool volpack = std::string(e.name).rfind("volpack", 0) == 0;
+        bench::Record r = record(volpack ? "volpack" : "shearwarp", e.name, median(e.medians));
+        const ImageDifference& d = volpack ? volpackError[std::string(e.name) == "volpack RGB"] : swError;
+        // The error measured: VolPack's images and the Image target's (one and two threads render the same pixels).
+        r.hasError = volpack || std::string(e.name) == "shearwarp 1 thread" || std::string(e.name) == "shearwarp 2 threads";
+        r.rmse = d.rmse;
+        r.psnr = d.psnr;
+        r.ssim = d.ssim;
+        r.maxAbs = d.maxAbs;
+        r.figures["thread_cpu_ms"] = median(e.cpuMedians);
+        if (!e.stageComposite.empty()) {
+            r.figures["stage_composite_ms"] = median(e.stageComposite);
+            r.figures["stage_warp_ms"] = median(e.stageWarp);
+        }
+        records.write(r);
         std::printf("  %-30s median %6.2f ms (round medians", e.name, median(e.medians));
         for (double m : e.medians) std::printf(" %.2f", m);
         std::printf(")");
@@ -391,6 +438,12 @@ int main(int argc, char** argv) {
                 for (int rep = 0; rep < reps; ++rep) ratios.push_back(entries[peer].medians[rep] / entries[n].medians[rep]);
                 std::printf("  ratio %s / %s (within rounds): median %.2fx", entries[peer].name, entries[n].name,
                             median(ratios));
+                bench::Record r = record("shearwarp", entries[n].name, median(entries[n].medians));
+                r.section = "ratio";
+                r.figures["paired_ratio"] = 1.0 / median(ratios);  // volscope / peer, as volscope-bench's ratios
+                r.figures["peer_ms"] = median(entries[peer].medians);
+                r.notes["peer"] = entries[peer].name;
+                records.write(r);
                 if (n != 3 && n != 6) {  // one thread each: the ratio of the calling thread's CPU time too
                     std::vector<double> cpuRatios;
                     for (int rep = 0; rep < reps; ++rep)
@@ -403,5 +456,6 @@ int main(int argc, char** argv) {
     }
     if (!identical(swImage1, swImage2) || swImage8.pixels != swImage8Two.pixels)
         std::printf("WARNING: the 1- and 2-thread images differ\n");
+    std::printf("wrote %s\n", records.path().c_str());
     return 0;
 }

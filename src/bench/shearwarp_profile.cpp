@@ -5,6 +5,11 @@
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
 //                     [--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]
 //                     [--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective]
+//                     [--view NAME] [--records FILE]
+//
+// The scene is `volscope bench`'s ct-u8-ramp (harness.h), --view one of the bench's views (or --azimuth and
+// --elevation); --records FILE appends the medians as the harness's records (section "profile"; the A/B script
+// reads them).
 //
 // --direction: the volume's axes in world space (VolumeGeometry::direction's columns), as the dump prints them; the
 // default, the identity, mirrors a volume stored with another orientation, and so renders another view of it.
@@ -34,7 +39,8 @@
 #include "core/scene.h"
 #include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/shear_warp_renderer.h"
-#include "shearwarp_scene.h"
+#include "bench/harness.h"
+#include "core/error.h"
 #ifdef VOLSCOPE_HAVE_VOLPACK
 #include "volpack/volpack_peer.h"
 #endif
@@ -46,7 +52,8 @@ int main(int argc, char** argv) {
         std::fprintf(stderr,
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
                      "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8] "
-                     "[--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective]\n",
+                     "[--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective] "
+                     "[--view NAME] [--records FILE]\n",
                      argv[0]);
         return 2;
     }
@@ -59,6 +66,7 @@ int main(int argc, char** argv) {
     bool rgba8 = false, perspective = false;
     std::string volpack;  // "grey" or "rgb": render with the peer
     std::string compare;  // a shearwarp::Tuning switch to time off against on
+    std::string viewName, recordsPath;
     TransferFunction tf = bench::boneRamp();
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
@@ -92,6 +100,8 @@ int main(int argc, char** argv) {
             }
         }
         else if (a == "--threads") threads = std::stoi(argv[i + 1]);
+        else if (a == "--view") viewName = argv[i + 1];
+        else if (a == "--records") recordsPath = argv[i + 1];
         else if (a == "--compare") compare = argv[i + 1];
         else if (a == "--ramp") {  // within the bone ramp's first and last points
             const double lowest = tf.opacityPoints.front().x, highest = tf.opacityPoints.back().x;
@@ -110,6 +120,40 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
+    if (!viewName.empty()) {
+        try {
+            const bench::BenchView v = bench::findView(viewName);
+            azimuth = v.azimuthDegrees;
+            elevation = v.elevationDegrees;
+        } catch (const UsageError& e) {
+            std::fprintf(stderr, "%s\n", e.what());
+            return 2;
+        }
+    }
+    // The medians as records (--records), one per stage: "frame", "composite", "warp", ...
+    std::unique_ptr<bench::RecordFile> records;
+    if (!recordsPath.empty())
+        records = std::make_unique<bench::RecordFile>(recordsPath,
+                                                      bench::currentRun(bench::commandLine("shearwarp_profile", argc, argv)));
+    auto record = [&](const std::string& renderer, const std::string& variant, const std::string& stage, double ms,
+                      int n) {
+        if (!records) return;
+        bench::Record r;
+        r.program = "shearwarp_profile";
+        r.section = "profile";
+        r.scene = "ct-u8-ramp";
+        char view[64];
+        std::snprintf(view, sizeof view, "az%g-el%g", azimuth, elevation);
+        r.view = viewName.empty() ? view : viewName;
+        r.renderer = renderer;
+        r.variant = variant;
+        r.size = std::to_string(size) + "x" + std::to_string(size);
+        r.frames = n;
+        r.medianMs = ms;
+        r.notes["stage"] = stage;
+        r.figures["threads"] = threads;
+        records->write(r);
+    };
     std::vector<std::uint8_t> levels(std::size_t(g.voxelCount()));
     std::ifstream in(argv[1], std::ios::binary);
     if (!in.read(reinterpret_cast<char*>(levels.data()), std::streamsize(levels.size()))) {
@@ -138,6 +182,7 @@ int main(int argc, char** argv) {
             if (n > 0) ms.push_back(took.count());
         }
         std::printf("volpack %s, %d frames\nmedian ms: frame %.3f\n", volpack.c_str(), frames, bench::median(ms));
+        record("volpack", volpack, "frame", bench::median(ms), frames);
         return 0;
 #else
         std::fprintf(stderr, "--volpack: VolPack was not found when this was built "
@@ -199,9 +244,12 @@ int main(int argc, char** argv) {
         }
         const char* names[3] = {"frame", "composite", "warp"};
         std::printf("%d pairs; median ms with %s on / off, and of off / on over pairs:\n", frames, compare.c_str());
-        for (int s = 0; s < 3; ++s)
+        for (int s = 0; s < 3; ++s) {
             std::printf("  %-9s %8.3f %8.3f  %.3fx\n", names[s], bench::median(ms[0][s]), bench::median(ms[1][s]),
                         bench::median(ratio[s]));
+            record("shearwarp", "defaults", names[s], bench::median(ms[0][s]), frames);
+            record("shearwarp", compare + " off", names[s], bench::median(ms[1][s]), frames);
+        }
         return 0;
     }
     // Medians over the frames after the first (which classifies and encodes), whole frame and per stage.
@@ -216,7 +264,10 @@ int main(int argc, char** argv) {
                 "(compare with shearwarp_bench's first lines)\nmedian ms:", frames,
                 (unsigned long long)stats.samplesTaken, stats.extra["principal_axis"],
                 stats.extra["intermediate_width"], stats.extra["intermediate_height"], stats.extra["rle_runs"]);
-    for (const auto& [stage, v] : times) std::printf(" %s %.3f", stage.c_str(), bench::median(v));
+    for (const auto& [stage, v] : times) {
+        std::printf(" %s %.3f", stage.c_str(), bench::median(v));
+        record("shearwarp", rgba8 ? "rgba8" : "image", stage, bench::median(v), frames);
+    }
     std::printf("\n");
     return 0;
 }

@@ -1,0 +1,13 @@
+// The sections of volscope-bench beyond the renderer sweeps, each with its own options: `--section scaling`
+// (bench_scaling.h; `--scaling` says the same) and `--section preintegration` (bench_preintegration.cpp).
+#pragma once
+
+#include <string>
+
+namespace volscope::bench {
+
+// The section argv names (`--section NAME`, or `--scaling`); "sweeps" when it names none.
+std::string sectionOf(int argc, char** argv);
+int preintegrationMain(int argc, char** argv);
+
+}  // namespace volscope::bench
