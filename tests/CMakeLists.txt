@@ -137,6 +137,10 @@ gtest_discover_tests(splat_test PROPERTIES LABELS cpu)
 # reference cache, usage errors. The GL ray-marcher takes part where a context can be made.
 add_test(NAME bench_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.sh $<TARGET_FILE:volscope> ${VOLSCOPE_SOURCE_DIR})
 set_tests_properties(bench_test PROPERTIES LABELS cpu)
+# docs/BENCHMARKS.md's generator on a fixture of records (the expected Markdown, --update, malformed records refused)
+# and the code's references to its sections.
+add_test(NAME bench_report_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_report_test.sh ${VOLSCOPE_SOURCE_DIR})
+set_tests_properties(bench_report_test PROPERTIES LABELS cpu)
 # The viewer's render scheduler without a window (label cpu): previews then a refined render on an explicit clock,
 # the fallback to the reference, the error against the reference on a worker thread.
 add_executable(render_scheduler_test render_scheduler_test.cpp)

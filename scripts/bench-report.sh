@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# docs/BENCHMARKS.md's "Current figures" in one command: runs the whole bench (the renderer sweeps with the peers, the
+# scaling section, the pre-integration section) into one folder and regenerates the section from the records
+# (scripts/bench-report.py). The decision log below it is not touched.
+#
+# Usage: scripts/bench-report.sh [--reduced] [--from DIR] [--output DIR] [--build DIR] [--ct VOLUME]
+#   (no option)   the full run: `volscope bench --peers` (every scene and view at 512x512), `--section scaling`
+#                 (the default sizes), `--section preintegration`; hours on a 2-core machine: run it on a quiet one
+#   --reduced     a complete but small run (every section, fewer variants, views and sizes): minutes
+#   --from DIR    no run: regenerate from DIR's records (a run made by this script)
+#   --output DIR  where the run goes (default bench_out/report)
+#   --build DIR   the build folder holding src/volscope-bench (default build)
+#   --ct VOLUME   the CT head (default: the bench's, data/Cranium.inv3 or Debian's; else /work/data/head.nrrd)
+#   --check       regenerate into a temporary copy and fail if docs/BENCHMARKS.md differs (the figures are current)
+set -euo pipefail
+top=$(cd "$(dirname "$0")/.." && pwd)
+reduced=0 from="" out="$top/bench_out/report" build="$top/build" ct="" check=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --reduced) reduced=1; shift ;;
+    --from) from=$2; shift 2 ;;
+    --output) out=$2; shift 2 ;;
+    --build) build=$2; shift 2 ;;
+    --ct) ct=$2; shift 2 ;;
+    --check) check=1; shift ;;
+    *) echo "bench-report: unknown option '$1' (see the header of $0)" >&2; exit 2 ;;
+  esac
+done
+if [ -z "$from" ]; then
+  bench="$build/src/volscope-bench"
+  [ -x "$bench" ] || { echo "bench-report: $bench is not built (cmake --build $build --target volscope-bench)" >&2; exit 2; }
+  if [ -z "$ct" ]; then
+    for f in "$top/data/Cranium.inv3" /usr/share/doc/invesalius-examples/examples/Cranium.inv3 /work/data/head.nrrd; do
+      [ -f "$f" ] && ct=$f && break
+    done
+  fi
+  ctArgs=()
+  [ -n "$ct" ] && ctArgs=(--ct "$ct")
+  rm -rf "$out/sweeps" "$out/scaling" "$out/preintegration"
+  mkdir -p "$out"
+  if [ "$reduced" = 1 ]; then
+    sweeps=(--quick --peers)
+    scaling=(--sizes 64x64x27,128x128x54 --size 128 --pixel-sizes 128,256 --pixel-volume 128x128x54)
+    preintegration=(--frames 3)
+  else
+    sweeps=(--peers)
+    scaling=()
+    preintegration=()
+  fi
+  "$bench" "${sweeps[@]}" "${ctArgs[@]}" --no-plot --output "$out/sweeps" >"$out/sweeps.log" 2>&1 ||
+    { echo "bench-report: the sweeps failed: $(tail -1 "$out/sweeps.log")" >&2; exit 1; }
+  "$bench" --section scaling "${scaling[@]}" "${ctArgs[@]}" --no-plot --output "$out/scaling" >"$out/scaling.log" 2>&1 ||
+    { echo "bench-report: the scaling section failed: $(tail -1 "$out/scaling.log")" >&2; exit 1; }
+  "$bench" --section preintegration "${preintegration[@]}" --output "$out/preintegration" >"$out/preintegration.log" 2>&1 ||
+    { echo "bench-report: the pre-integration section failed: $(tail -1 "$out/preintegration.log")" >&2; exit 1; }
+  from=$out
+fi
+records=()
+for f in sweeps/records.jsonl scaling/scaling.jsonl preintegration/preintegration.jsonl; do
+  [ -f "$from/$f" ] && records+=("$from/$f")
+done
+[ ${#records[@]} -gt 0 ] || { echo "bench-report: no records in $from (sweeps/records.jsonl, ...)" >&2; exit 3; }
+page="$top/docs/BENCHMARKS.md"
+if [ "$check" = 1 ]; then
+  copy=$(mktemp)
+  trap 'rm -f "$copy"' EXIT
+  cp "$page" "$copy"
+  /usr/bin/python3 "$top/scripts/bench-report.py" "${records[@]}" --update "$copy"
+  cmp -s "$page" "$copy" || { echo "bench-report: docs/BENCHMARKS.md is not what $from's records make" >&2; exit 1; }
+  exit 0
+fi
+/usr/bin/python3 "$top/scripts/bench-report.py" "${records[@]}" --update "$page"
+echo "bench-report: docs/BENCHMARKS.md's current figures regenerated from ${records[*]}" >&2
