@@ -1,17 +1,18 @@
 #!/usr/bin/env bash
 # docs/BENCHMARKS.md's "Current figures" in one command: runs the whole bench (the renderer sweeps with the peers, the
 # scaling section, the pre-integration section) into one folder and regenerates the section from the records
-# (scripts/bench-report.py). The decision log below it is not touched.
+# (scripts/bench_report.py). The decision log below it is not touched.
 #
 # Usage: scripts/bench-report.sh [--reduced] [--from DIR] [--output DIR] [--build DIR] [--ct VOLUME]
-#   (no option)   the full run: `volscope bench --peers` (every scene and view at 512x512), `--section scaling`
-#                 (the default sizes), `--section preintegration`; hours on a 2-core machine: run it on a quiet one
+#   (no option)   the full run: `volscope bench --peers --max-seconds 5` (every scene and view, 512x512),
+#                 `--section scaling` (the default sizes), `--section preintegration`; over an hour on a 2-core
+#                 machine: run it on a quiet one
 #   --reduced     a complete but small run (every section, fewer variants, views and sizes): minutes
 #   --from DIR    no run: regenerate from DIR's records (a run made by this script)
 #   --output DIR  where the run goes (default bench_out/report)
 #   --build DIR   the build folder holding src/volscope-bench (default build)
 #   --ct VOLUME   the CT head (default: the bench's, data/Cranium.inv3 or Debian's; else /work/data/head.nrrd)
-#   --check       regenerate into a temporary copy and fail if docs/BENCHMARKS.md differs (the figures are current)
+#   --check       with --from: fail if docs/BENCHMARKS.md is not what DIR's records make (the page is current)
 set -euo pipefail
 top=$(cd "$(dirname "$0")/.." && pwd)
 reduced=0 from="" out="$top/bench_out/report" build="$top/build" ct="" check=0
@@ -39,11 +40,11 @@ if [ -z "$from" ]; then
   rm -rf "$out/sweeps" "$out/scaling" "$out/preintegration"
   mkdir -p "$out"
   if [ "$reduced" = 1 ]; then
-    sweeps=(--quick --peers)
+    sweeps=(--quick --peers --scenes marschner-lobb,ct-bone,ct-u8-ramp)
     scaling=(--sizes 64x64x27,128x128x54 --size 128 --pixel-sizes 128,256 --pixel-volume 128x128x54)
     preintegration=(--frames 3)
   else
-    sweeps=(--peers)
+    sweeps=(--peers --max-seconds 5)
     scaling=()
     preintegration=()
   fi
@@ -65,9 +66,9 @@ if [ "$check" = 1 ]; then
   copy=$(mktemp)
   trap 'rm -f "$copy"' EXIT
   cp "$page" "$copy"
-  /usr/bin/python3 "$top/scripts/bench-report.py" "${records[@]}" --update "$copy"
+  /usr/bin/python3 "$top/scripts/bench_report.py" "${records[@]}" --update "$copy"
   cmp -s "$page" "$copy" || { echo "bench-report: docs/BENCHMARKS.md is not what $from's records make" >&2; exit 1; }
   exit 0
 fi
-/usr/bin/python3 "$top/scripts/bench-report.py" "${records[@]}" --update "$page"
+/usr/bin/python3 "$top/scripts/bench_report.py" "${records[@]}" --update "$page"
 echo "bench-report: docs/BENCHMARKS.md's current figures regenerated from ${records[*]}" >&2

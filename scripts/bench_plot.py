@@ -22,6 +22,8 @@ import matplotlib
 matplotlib.use("Agg")  # no display: write the file only
 import matplotlib.pyplot as plt  # noqa: E402
 
+from bench_report import fitted_exponent  # noqa: E402  (scripts/bench_report.py: the page's tables fit the same)
+
 
 def pareto(points):
     """The points no other point beats in both coordinates (time, error), fastest first."""
@@ -31,17 +33,6 @@ def pareto(points):
             front.append((t, e, label))
             best = e
     return front
-
-
-def fitted_exponent(points):
-    """Least-squares slope of log(y) against log(x); None with fewer than two positive points."""
-    logs = [(math.log(x), math.log(y)) for x, y in points if x > 0 and y > 0]
-    if len(logs) < 2:
-        return None
-    mx = sum(x for x, _ in logs) / len(logs)
-    my = sum(y for _, y in logs) / len(logs)
-    sxx = sum((x - mx) ** 2 for x, _ in logs)
-    return sum((x - mx) * (y - my) for x, y in logs) / sxx if sxx > 0 else None
 
 
 SCALING_COSTS = [("read_ms", "read (ms)"), ("preprocess_ms", "preprocessing (ms)"),

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# docs/BENCHMARKS.md's generator and its references (scripts/bench-report.py, scripts/check-benchmarks-refs.py):
+# docs/BENCHMARKS.md's generator and its references (scripts/bench_report.py, scripts/check-benchmarks-refs.py):
 # a tiny fixture of the bench harness's records becomes the expected Markdown, the same twice; --update replaces the
 # "Current figures" section only; each kind of malformed record is refused with one line naming the file and line
 # (exit 3); the source tree's references to BENCHMARKS.md sections hold, and a missing section is caught.
@@ -12,7 +12,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 failed=0
 fail() { echo "FAIL: $*"; failed=$((failed + 1)); }
-report=("/usr/bin/python3" "$src/scripts/bench-report.py")
+report=("/usr/bin/python3" "$src/scripts/bench_report.py")
 
 # The fixture gives the expected page, byte for byte, and the same on a second run.
 "${report[@]}" "$fixtures/records.jsonl" >"$work/out.md" 2>"$work/err" || fail "the fixture was refused: $(cat "$work/err")"

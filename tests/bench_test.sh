@@ -81,8 +81,8 @@ PY
   sweeps=$(grep -c '"section": *"sweep"' out/records.jsonl)
   rows=$(($(wc -l <out/results.csv) - 1))
   [ "$sweeps" -eq "$rows" ] || fail "records.jsonl has $sweeps sweep records, results.csv $rows rows"
-  /usr/bin/python3 "$source_dir/scripts/bench-report.py" out/records.jsonl >page.md 2>page.err ||
-    fail "bench-report.py refused records.jsonl: $(cat page.err)"
+  /usr/bin/python3 "$source_dir/scripts/bench_report.py" out/records.jsonl >page.md 2>page.err ||
+    fail "bench_report.py refused records.jsonl: $(cat page.err)"
   grep -q "^### marschner-lobb: time and error per renderer (view az45, 40x40)" page.md ||
     fail "the generated page lacks the scene's table: $(head -20 page.md)"
   # Not a terminal: the progress comes as ten lines, the last at the last step.
@@ -190,8 +190,8 @@ print("\n".join(errors))
 sys.exit(1 if errors else 0)
 PY
   [ "$(wc -l <scaling_out/scaling.jsonl)" -eq 24 ] || fail "scaling.jsonl has not one record a cell"
-  /usr/bin/python3 "$source_dir/scripts/bench-report.py" scaling_out/scaling.jsonl >scaling_page.md 2>page.err ||
-    fail "bench-report.py refused scaling.jsonl: $(cat page.err)"
+  /usr/bin/python3 "$source_dir/scripts/bench_report.py" scaling_out/scaling.jsonl >scaling_page.md 2>page.err ||
+    fail "bench_report.py refused scaling.jsonl: $(cat page.err)"
   grep -q "Fitted exponent p of cost ~ voxels^p" scaling_page.md || fail "the generated page lacks the exponents"
   grep -q "^volscope bench --scaling: \[24/24\]" stderr || fail "no progress line for the last cell: $(tail -3 stderr)"
   before=$(stat -c %Y scaling_cache/*.nrrd)
@@ -213,8 +213,8 @@ if ! "$volscope" bench --section preintegration --frames 2 --entries 16,32,48 --
 else
   n=$(grep -c '"section": *"preintegration"' pre_out/preintegration.jsonl)
   [ "$n" -eq 9 ] || fail "preintegration.jsonl has $n records, not 9 (3 sizes x 3 builds)"
-  /usr/bin/python3 "$source_dir/scripts/bench-report.py" pre_out/preintegration.jsonl >/dev/null 2>page.err ||
-    fail "bench-report.py refused preintegration.jsonl: $(cat page.err)"
+  /usr/bin/python3 "$source_dir/scripts/bench_report.py" pre_out/preintegration.jsonl >/dev/null 2>page.err ||
+    fail "bench_report.py refused preintegration.jsonl: $(cat page.err)"
 fi
 "$volscope" bench --section nonsense >stdout 2>stderr
 rc=$?

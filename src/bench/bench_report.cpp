@@ -1,5 +1,5 @@
 // The outputs of `volscope bench`, all in the output folder and each written atomically: records.jsonl (the harness's
-// records, harness.h: what scripts/bench-report.py reads), results.csv (one row per measurement), skips.csv, latency.csv, ratios.csv, results.json (all of it, with the machine and the command),
+// records, harness.h: what scripts/bench_report.py reads), results.csv (one row per measurement), skips.csv, latency.csv, ratios.csv, results.json (all of it, with the machine and the command),
 // summary.md (the tables for docs/BENCHMARKS.md) and plot.png (scripts/bench_plot.py, when python3-matplotlib is
 // there).
 #include <cmath>

@@ -164,6 +164,26 @@ BenchView findView(const std::string& name) {
     throw UsageError("--view: unknown view '" + name + "' (known: " + known + ")");
 }
 
+bool applyView(const std::string& name, double& azimuthDegrees, double& elevationDegrees) {
+    if (name.empty()) return true;
+    try {
+        const BenchView v = findView(name);
+        azimuthDegrees = v.azimuthDegrees;
+        elevationDegrees = v.elevationDegrees;
+        return true;
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "%s\n", e.what());
+        return false;
+    }
+}
+
+std::string viewLabel(const std::string& name, double azimuthDegrees, double elevationDegrees) {
+    if (!name.empty()) return name;
+    char label[64];
+    std::snprintf(label, sizeof label, "az%g-el%g", azimuthDegrees, elevationDegrees);
+    return label;
+}
+
 TransferFunction boneRamp() {
     TransferFunction tf;
     tf.name = "bone-ramp";

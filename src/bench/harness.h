@@ -4,7 +4,7 @@
 // - Timing: one cold frame, one warm-up frame, then N timed frames through Google Benchmark (one iteration a
 //   repetition, wall-clock: the renderers are multi-threaded or draw on a GL device); the figure is the median.
 // - Record: one JSON object a line (records.jsonl), the same keys from every program (kRecordSchema);
-//   scripts/bench-report.py turns a run's records into docs/BENCHMARKS.md's "Current figures".
+//   scripts/bench_report.py turns a run's records into docs/BENCHMARKS.md's "Current figures".
 // - Scenes: the full set is built by makeScenes() (bench.h); its 8-bit CT with the grey bone ramp (VolPack's scene)
 //   is defined here so that shearwarp_profile, which cannot load OpenImageIO under callgrind, renders the same one.
 #pragma once
@@ -35,7 +35,7 @@ double median(std::vector<double> v);
 
 // ---- The result record ----
 
-// The version of the record's keys; scripts/bench-report.py refuses another.
+// The version of the record's keys; scripts/bench_report.py refuses another.
 inline constexpr const char* kRecordSchema = "volscope-bench/1";
 
 // One measurement. `section` says what kind: "sweep" (a renderer variant on a scene and view), "peer" (VTK, VolPack
@@ -88,6 +88,11 @@ struct BenchView {
 std::vector<BenchView> benchViews();
 // The named view; a UsageError naming the known ones for another name.
 BenchView findView(const std::string& name);
+// --view NAME in a program that also takes --azimuth and --elevation: sets them from the named view (an empty name
+// leaves them), or says why not in one line on stderr and returns false (a usage error).
+bool applyView(const std::string& name, double& azimuthDegrees, double& elevationDegrees);
+// A record's view: the name given, else "azA-elE".
+std::string viewLabel(const std::string& name, double azimuthDegrees, double elevationDegrees);
 
 // The grey bone ramp of the 8-bit CT scene (ct-u8-ramp): opacity 0 at 300 HU to 0.8 at 1500 HU, white.
 TransferFunction boneRamp();

@@ -37,7 +37,6 @@
 #include <vector>
 
 #include "core/camera.h"
-#include "core/error.h"
 #include "core/image.h"
 #include "core/scene.h"
 #include "io/image_io.h"
@@ -142,16 +141,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "--opaque takes an opacity in (0, 1] and --transparent one in [0, 1)\n");
         return 2;
     }
-    if (!viewName.empty()) {
-        try {
-            const bench::BenchView v = bench::findView(viewName);
-            azimuth = v.azimuthDegrees;
-            elevation = v.elevationDegrees;
-        } catch (const UsageError& e) {
-            std::fprintf(stderr, "%s\n", e.what());
-            return 2;
-        }
-    }
+    if (!bench::applyView(viewName, azimuth, elevation)) return 2;
     const std::filesystem::path ctPath = findCt(ctArg);
     if (ctPath.empty()) {
         std::fprintf(stderr, "no CT head: run scripts/fetch-data.sh or pass --ct\n");
@@ -396,9 +386,7 @@ int main(int argc, char** argv) {
         r.program = "shearwarp_bench";
         r.section = "shearwarp-rounds";
         r.scene = "ct-u8-ramp";
-        char view[64];
-        std::snprintf(view, sizeof view, "az%g-el%g", azimuth, elevation);
-        r.view = viewName.empty() ? view : viewName;
+        r.view = bench::viewLabel(viewName, azimuth, elevation);
         r.renderer = renderer;
         r.variant = variant;
         r.size = std::to_string(size) + "x" + std::to_string(size);

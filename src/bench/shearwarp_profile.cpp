@@ -40,7 +40,6 @@
 #include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "bench/harness.h"
-#include "core/error.h"
 #ifdef VOLSCOPE_HAVE_VOLPACK
 #include "volpack/volpack_peer.h"
 #endif
@@ -120,16 +119,7 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    if (!viewName.empty()) {
-        try {
-            const bench::BenchView v = bench::findView(viewName);
-            azimuth = v.azimuthDegrees;
-            elevation = v.elevationDegrees;
-        } catch (const UsageError& e) {
-            std::fprintf(stderr, "%s\n", e.what());
-            return 2;
-        }
-    }
+    if (!bench::applyView(viewName, azimuth, elevation)) return 2;
     // The medians as records (--records), one per stage: "frame", "composite", "warp", ...
     std::unique_ptr<bench::RecordFile> records;
     if (!recordsPath.empty())
@@ -142,9 +132,7 @@ int main(int argc, char** argv) {
         r.program = "shearwarp_profile";
         r.section = "profile";
         r.scene = "ct-u8-ramp";
-        char view[64];
-        std::snprintf(view, sizeof view, "az%g-el%g", azimuth, elevation);
-        r.view = viewName.empty() ? view : viewName;
+        r.view = bench::viewLabel(viewName, azimuth, elevation);
         r.renderer = renderer;
         r.variant = variant;
         r.size = std::to_string(size) + "x" + std::to_string(size);
