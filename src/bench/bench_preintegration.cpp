@@ -77,13 +77,8 @@ int preintegrationMain(int argc, char** argv) {
                 b.build(table, n);  // warm-up
                 const FrameTimes t = timeFrames(std::string("preintegration/") + b.variant + "/" + std::to_string(n),
                                                 frames, [&] { b.build(table, n); });
-                Record r;
-                r.program = "volscope-bench";
-                r.section = "preintegration";
-                r.scene = "12 spikes";
-                r.renderer = "preintegrate";
-                r.variant = b.variant;
-                r.size = std::to_string(n) + "x" + std::to_string(n);
+                Record r{.program = "volscope-bench", .section = "preintegration", .scene = "12 spikes",
+                         .renderer = "preintegrate", .variant = b.variant, .size = squareSize(n)};
                 r.frames = int(t.frameMs.size());
                 r.medianMs = t.medianMs;
                 r.minMs = t.minMs;

@@ -154,8 +154,6 @@ std::string sci(double v) {
     return buf;
 }
 
-std::string sizeText(int size) { return std::to_string(size) + "x" + std::to_string(size); }
-
 // "raymarch step=0.5 ess=on et=0.99" (a latency row's renderer) -> renderer, variant.
 std::pair<std::string, std::string> splitRendererVariant(const std::string& text) {
     const std::size_t space = text.find(' ');
@@ -169,11 +167,7 @@ std::string recordsJsonl(const BenchResults& r, const BenchConfig& c) {
     std::string out;
     auto add = [&](const Record& record) { out += recordJson(record, r.run) + "\n"; };
     auto base = [&](const char* section) {
-        Record record;
-        record.program = "volscope-bench";
-        record.section = section;
-        record.size = sizeText(c.size);
-        return record;
+        return Record{.program = "volscope-bench", .section = section, .size = squareSize(c.size)};
     };
     for (const Measurement& m : r.measurements) {
         Record x = base(m.peer ? "peer" : "sweep");

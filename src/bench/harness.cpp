@@ -177,6 +177,8 @@ bool applyView(const std::string& name, double& azimuthDegrees, double& elevatio
     }
 }
 
+std::string squareSize(int pixels) { return std::to_string(pixels) + "x" + std::to_string(pixels); }
+
 std::string viewLabel(const std::string& name, double azimuthDegrees, double elevationDegrees) {
     if (!name.empty()) return name;
     char label[64];

@@ -43,15 +43,16 @@ inline constexpr const char* kRecordSchema = "volscope-bench/1";
 // "shearwarp-rounds" (shearwarp_bench), "profile" (shearwarp_profile). Figures a section has beyond the common ones
 // go to `figures` (e.g. a skip's speed-up, a scaling cell's read and TF-edit times).
 struct Record {
-    std::string program, section, scene, view, renderer, variant;
-    std::string size;    // image "WxH"
+    // Each member has an initializer, so that a designated initializer may name only some.
+    std::string program{}, section{}, scene{}, view{}, renderer{}, variant{};
+    std::string size{};  // image "WxH"
     std::string mode = "composite";
     int frames = 0;
     double medianMs = 0, minMs = 0;
     bool hasError = false;  // the error figures against the reference were measured
     double rmse = 0, psnr = 0, ssim = 0, maxAbs = 0;
-    std::map<std::string, double> figures;
-    std::map<std::string, std::string> notes;
+    std::map<std::string, double> figures{};
+    std::map<std::string, std::string> notes{};
 };
 
 // What a run says about itself, written into every record: commit, machine, date (UTC), command.
@@ -91,6 +92,8 @@ BenchView findView(const std::string& name);
 // --view NAME in a program that also takes --azimuth and --elevation: sets them from the named view (an empty name
 // leaves them), or says why not in one line on stderr and returns false (a usage error).
 bool applyView(const std::string& name, double& azimuthDegrees, double& elevationDegrees);
+// A record's size of a square image: "NxN".
+std::string squareSize(int pixels);
 // A record's view: the name given, else "azA-elE".
 std::string viewLabel(const std::string& name, double azimuthDegrees, double elevationDegrees);
 

@@ -382,14 +382,9 @@ int main(int argc, char** argv) {
     bench::RecordFile records(std::filesystem::path(outDir) / "records.jsonl",
                               bench::currentRun(bench::commandLine("shearwarp_bench", argc, argv)));
     auto record = [&](const std::string& renderer, const std::string& variant, double ms) {
-        bench::Record r;
-        r.program = "shearwarp_bench";
-        r.section = "shearwarp-rounds";
-        r.scene = "ct-u8-ramp";
-        r.view = bench::viewLabel(viewName, azimuth, elevation);
-        r.renderer = renderer;
-        r.variant = variant;
-        r.size = std::to_string(size) + "x" + std::to_string(size);
+        bench::Record r{.program = "shearwarp_bench", .section = "shearwarp-rounds", .scene = "ct-u8-ramp",
+                        .view = bench::viewLabel(viewName, azimuth, elevation), .renderer = renderer,
+                        .variant = variant, .size = bench::squareSize(size)};
         r.frames = frames * reps;
         r.medianMs = ms;
         r.figures = {{"rounds", reps}, {"opaque_alpha", swTuning.opaqueAlpha},

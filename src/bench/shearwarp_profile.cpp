@@ -128,14 +128,9 @@ int main(int argc, char** argv) {
     auto record = [&](const std::string& renderer, const std::string& variant, const std::string& stage, double ms,
                       int n) {
         if (!records) return;
-        bench::Record r;
-        r.program = "shearwarp_profile";
-        r.section = "profile";
-        r.scene = "ct-u8-ramp";
-        r.view = bench::viewLabel(viewName, azimuth, elevation);
-        r.renderer = renderer;
-        r.variant = variant;
-        r.size = std::to_string(size) + "x" + std::to_string(size);
+        bench::Record r{.program = "shearwarp_profile", .section = "profile", .scene = "ct-u8-ramp",
+                        .view = bench::viewLabel(viewName, azimuth, elevation), .renderer = renderer,
+                        .variant = variant, .size = bench::squareSize(size)};
         r.frames = n;
         r.medianMs = ms;
         r.notes["stage"] = stage;
