@@ -80,6 +80,36 @@ TEST(TransferFunction, KnissTriangleWidget) {
     EXPECT_NEAR(table.lookup(100.0, 5.0).a, 0.6, 1e-7);
 }
 
+// 1D points and 2D widgets together: the points are one more layer, added as widgets add (opacities sum, clamped to
+// 1; colour the opacity-weighted mean); without 1D points a 2D TF is what its widgets alone give.
+TEST(TransferFunction, OneDimensionalPointsAddToTheWidgets) {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {100.0, 0.4}};
+    tf.colorPoints = {{0.0, {1.0, 0.0, 0.0}}};
+    TfWidget w;
+    w.shape = TfWidget::Shape::Rectangle;
+    w.center = 50.0;
+    w.width = 20.0;
+    w.gradientMin = 0.0;
+    w.height = 10.0;
+    w.opacity = 0.3;
+    w.rgb = {0.0, 0.0, 1.0};
+    tf.widgets = {w};
+    const glm::dvec4 inside = tf.evaluate(50.0, 1.0);  // 1D: 0.2 red; widget: 0.3 blue
+    EXPECT_NEAR(inside.a, 0.5, 1e-12);
+    EXPECT_NEAR(inside.r, 0.2 / 0.5, 1e-12);
+    EXPECT_NEAR(inside.b, 0.3 / 0.5, 1e-12);
+    const glm::dvec4 outside = tf.evaluate(100.0, 1.0);  // the 1D points alone
+    EXPECT_NEAR(outside.a, 0.4, 1e-12);
+    EXPECT_NEAR(outside.r, 1.0, 1e-12);
+    tf.opacityPoints = {{0.0, 1.0}};
+    EXPECT_DOUBLE_EQ(tf.evaluate(50.0, 1.0).a, 1.0) << "clamped to 1";
+    tf.opacityPoints.clear();
+    tf.colorPoints.clear();
+    EXPECT_EQ(tf.evaluate(50.0, 1.0), glm::dvec4(0.0, 0.0, 1.0, 0.3)) << "the widget alone";
+    EXPECT_EQ(tf.evaluate(100.0, 1.0), glm::dvec4(0.0));
+}
+
 TEST(TransferFunction, ValidateRejectsBadPoints) {
     TransferFunction tf = rampTf();
     tf.opacityPoints.push_back({10.0, 0.5});  // out of order

@@ -43,7 +43,7 @@ bool edit1D(TransferFunction& tf, TfEditorState& s, const ValueRange& range, boo
     bool changed = false;
     ImGuiIO& io = ImGui::GetIO();
     ImDrawList* draw = ImGui::GetWindowDrawList();
-    if (tf.is2D()) ImGui::TextDisabled("This transfer function has 2D widgets: the 1D points below are ignored.");
+    if (tf.is2D()) ImGui::TextDisabled("With the 2D widgets: these points add to them (opacities add).");
 
     s.canvas1D = placeCanvas("##opacity", kCanvas1DHeight, range.min, range.max, 0.0, 1.0);
     const DomainCanvas& c = s.canvas1D;

@@ -97,11 +97,13 @@ bool TransferFunction::usesSecondDerivative() const {
 
 namespace {
 
-// Widgets add their opacities (clamped to 1); the colour is their opacity-weighted mean.
+// Widgets add their opacities (clamped to 1); the colour is their opacity-weighted mean. The 1D points, where there
+// are any, are one more layer added the same way (layer1D: their opacity, times the gradient opacity, and colour), so
+// a widget placed over a 1D preset adds to it rather than replacing it; without 1D points the layer is zero.
 template <class OpacityOf>
-glm::dvec4 combineWidgets(const std::vector<TfWidget>& widgets, OpacityOf opacityOf) {
-    double alphaSum = 0.0;
-    glm::dvec3 colorSum(0.0);
+glm::dvec4 combineWidgets(const std::vector<TfWidget>& widgets, const glm::dvec4& layer1D, OpacityOf opacityOf) {
+    double alphaSum = layer1D.a;
+    glm::dvec3 colorSum = layer1D.a > 0.0 ? layer1D.a * glm::dvec3(layer1D) : glm::dvec3(0.0);
     for (const TfWidget& w : widgets) {
         const double a = opacityOf(w);
         alphaSum += a;
@@ -113,16 +115,21 @@ glm::dvec4 combineWidgets(const std::vector<TfWidget>& widgets, OpacityOf opacit
 
 }  // namespace
 
-glm::dvec4 TransferFunction::evaluate(double value, double g, double secondDerivative) const {
-    if (!is2D()) return evaluate(value, g);
-    return combineWidgets(widgets, [&](const TfWidget& w) { return w.opacityAt(value, g, secondDerivative); });
-}
-
-glm::dvec4 TransferFunction::evaluate(double value, double g) const {
-    if (is2D()) return combineWidgets(widgets, [&](const TfWidget& w) { return w.opacityAt(value, g); });
+glm::dvec4 TransferFunction::evaluate1D(double value, double g) const {
     double alpha = interpolatePoints(opacityPoints, value);
     if (!gradientOpacityPoints.empty()) alpha *= interpolatePoints(gradientOpacityPoints, g);
     return glm::dvec4(interpolateColor(colorPoints, value), std::clamp(alpha, 0.0, 1.0));
+}
+
+glm::dvec4 TransferFunction::evaluate(double value, double g, double secondDerivative) const {
+    if (!is2D()) return evaluate(value, g);
+    return combineWidgets(widgets, evaluate1D(value, g),
+                          [&](const TfWidget& w) { return w.opacityAt(value, g, secondDerivative); });
+}
+
+glm::dvec4 TransferFunction::evaluate(double value, double g) const {
+    if (is2D()) return combineWidgets(widgets, evaluate1D(value, g), [&](const TfWidget& w) { return w.opacityAt(value, g); });
+    return evaluate1D(value, g);
 }
 
 void TransferFunction::validate(const std::string& where) const {
@@ -286,9 +293,10 @@ TfTable rasterize(const TransferFunction& tf, double valueMin, double valueMax, 
             for (int i = 0; i < table.valueCount; ++i) {
                 const double v = valueMin + i * table.valueStep();
                 for (std::size_t w = 0; w < widgetCount; ++w) opacity[w] = tf.widgets[w].opacityAt(v, g);
+                const glm::dvec4 layer1D = tf.evaluate1D(v, g);  // the 1D points have no f'' weight
                 for (int k = 0; k < e.secondDerivativeCount; ++k) {
-                    double alphaSum = 0.0;
-                    glm::dvec3 colorSum(0.0);
+                    double alphaSum = layer1D.a;
+                    glm::dvec3 colorSum = layer1D.a > 0.0 ? layer1D.a * glm::dvec3(layer1D) : glm::dvec3(0.0);
                     for (std::size_t w = 0; w < widgetCount; ++w) {
                         const double a = opacity[w] > 0.0 ? opacity[w] * weight[w * e.secondDerivativeCount + k] : 0.0;
                         alphaSum += a;

@@ -78,7 +78,9 @@ struct TransferFunction {
     std::vector<ColorPoint> colorPoints;          // sorted by value
     std::vector<ScalarPoint> opacityPoints;       // (value, alpha), sorted
     std::vector<ScalarPoint> gradientOpacityPoints;  // (|gradient|, factor); empty: no gradient opacity
-    std::vector<TfWidget> widgets;                // non-empty: a 2D transfer function (the 1D points are ignored)
+    // Non-empty: a 2D transfer function. The 1D points (with their gradient opacity) then add to the widgets as one
+    // more layer: opacities add (clamped to 1), colours are the opacity-weighted mean (combineWidgets).
+    std::vector<TfWidget> widgets;
     // Thickness in mm of the slab whose opacity the TF states; 0 means the volume's smallest spacing.
     double unitDistance = 0.0;
 
@@ -91,6 +93,8 @@ struct TransferFunction {
     // boundary emphasis, which equals the three-argument form at f'' = 0 and bounds it from above everywhere.
     glm::dvec4 evaluate(double value, double gradientMagnitude) const;
     glm::dvec4 evaluate(double value, double gradientMagnitude, double secondDerivative) const;
+    // The 1D points alone (opacity times gradient opacity); zero when there are no opacity points.
+    glm::dvec4 evaluate1D(double value, double gradientMagnitude) const;
 
     // Sorts points, clamps opacities and colours to [0,1]; throws UsageError naming `where` on NaN or empty colour.
     void validate(const std::string& where) const;
