@@ -2,7 +2,9 @@
 // the session file and the command line.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <exception>
 #include <map>
 #include <optional>
 #include <string>
@@ -42,11 +44,27 @@ struct RenderSettings {
     int threads = 0;                 // 0: all hardware threads
     std::uint64_t seed = 1;          // for jittered ray starts, where a renderer offers them
     bool verbose = false;
+    // Set by an interactive caller (the viewer's render thread), never saved: once it reads true, a CPU renderer
+    // stops between tiles, bands or slices and throws RenderCancelled, so a new camera or TF need not wait for the
+    // old frame. Null: the render runs to its end.
+    const std::atomic<bool>* cancel = nullptr;
+
+    bool cancelled() const { return cancel && cancel->load(std::memory_order_relaxed); }
+    void throwIfCancelled() const;
 
     double stepMillimetres(const Scene& scene) const {
         return stepVoxels * scene.volume().geometry().smallestSpacing();
     }
 };
+
+// A render stopped because its caller asked (RenderSettings::cancel): not an error, the image is discarded.
+struct RenderCancelled : std::exception {
+    const char* what() const noexcept override { return "render cancelled"; }
+};
+
+inline void RenderSettings::throwIfCancelled() const {
+    if (cancelled()) throw RenderCancelled{};
+}
 
 // What a render did, for `render --stats` and the benchmark.
 struct RenderStats {

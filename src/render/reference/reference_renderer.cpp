@@ -133,7 +133,8 @@ Image ReferenceRenderer::render(const Scene& scene, const Camera& camera, const 
         std::atomic<int> nextTile{0};
         auto work = [&](int worker) {
             Counters& mine = counters[worker];
-            for (int tile = nextTile.fetch_add(1); tile < tileCount; tile = nextTile.fetch_add(1)) {
+            for (int tile = nextTile.fetch_add(1); tile < tileCount && !settings.cancelled();
+                 tile = nextTile.fetch_add(1)) {
                 const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
                 const int x1 = std::min(x0 + kTileSize, settings.width), y1 = std::min(y0 + kTileSize, settings.height);
                 for (int y = y0; y < y1; ++y)
@@ -147,6 +148,7 @@ Image ReferenceRenderer::render(const Scene& scene, const Camera& camera, const 
         work(0);
         for (std::thread& t : threads) t.join();
     });
+    settings.throwIfCancelled();  // after the workers have stopped: the tiles left undrawn
 
     Counters total;
     for (const Counters& c : counters) {

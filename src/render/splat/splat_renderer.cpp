@@ -464,6 +464,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     const int channels = emphasis ? 6 : 5;
     std::vector<Counters> counters(threads);
     parallelFor(threads, bands, 1, [&](int band, int worker) {
+        if (settings.cancelled()) return;  // the bands left undrawn; thrown below
         Counters& count = counters[worker];
         const int rowBegin = band * kBandRows, rowEnd = std::min(settings.height, rowBegin + kBandRows);
         const int rows = rowEnd - rowBegin;
@@ -560,6 +561,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
                 image.at(x, y) = glm::dvec4(pixel.over(scene.background), pixel.alpha);
             }
     });
+    settings.throwIfCancelled();
     Counters total;
     for (const Counters& c : counters) {
         total.classified += c.classified;
