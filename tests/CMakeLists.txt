@@ -156,6 +156,13 @@ add_test(NAME viewer_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh $<T
 add_test(NAME viewer_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh
   ${CMAKE_CURRENT_SOURCE_DIR}/viewer_cli_test.sh $<TARGET_FILE:volscope>)
 set_tests_properties(viewer_test viewer_cli_test PROPERTIES LABELS "gl;window" SKIP_RETURN_CODE 77)
+# The viewer's event loop in a mapped window under Xvfb: pointer motions made by the X server while the reference
+# refines are drawn within 100 ms (the median; every one within 1 s). A timing test, with its margin stated there.
+find_package(X11 REQUIRED)
+add_executable(viewer_latency_test viewer_latency_test.cpp)
+target_link_libraries(viewer_latency_test PRIVATE volscope_app X11::X11 GTest::gtest_main)
+add_test(NAME viewer_latency_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/viewer_xvfb.sh $<TARGET_FILE:viewer_latency_test>)
+set_tests_properties(viewer_latency_test PROPERTIES LABELS "gl;window;timing" SKIP_RETURN_CODE 77)
 # The numerical stress suite: every renderer on extreme steps, opacities, grids, spacings, views and values, against
 # the reference; determinism and thread counts; non-finite voxels at load. Cpu/* runs everywhere (label cpu), Gl/*
 # needs a GL context (label gl) and skips without one.

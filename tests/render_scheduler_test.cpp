@@ -292,6 +292,43 @@ TEST(RenderScheduler, RendersOnTheRenderThreadWhileTheCallerGoesOnAndDrawsWhatCh
     EXPECT_TRUE(destroyed);
 }
 
+// A new view while a refined render is in flight stops it: the reference renderer checks RenderSettings::cancel
+// between tiles and throws RenderCancelled; the scheduler drops it (not shown, not an error) and draws the new view.
+TEST(RenderScheduler, ANewViewCancelsTheRefinedRenderInFlight) {
+    SchedulerScene s;
+    {
+        std::atomic<bool> cancel{true};
+        RenderSettings settings = s.settings;
+        settings.cancel = &cancel;
+        RenderStats stats;
+        EXPECT_THROW(makeRenderer("reference")->render(s.scene, s.camera, settings, stats), RenderCancelled);
+    }
+    RenderScheduler scheduler;
+    std::string renderer = "reference";
+    updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false));  // the first image, a preview
+    updateAndWait(scheduler, s.request(), renderer, at(0.0, false, false));  // refined
+    ASSERT_TRUE(scheduler.current());
+
+    scheduler.holdRenders(true);  // the next render stays in flight until released
+    s.camera.azimuthDegrees += 40.0;
+    scheduler.invalidate();
+    EXPECT_FALSE(scheduler.update(s.request(), renderer, at(1.0, false, false)));
+    EXPECT_TRUE(scheduler.renderingRefined());
+    s.camera.azimuthDegrees += 40.0;
+    scheduler.invalidate();
+    EXPECT_FALSE(scheduler.update(s.request(), renderer, at(1.1, false, false)));
+    scheduler.holdRenders(false);
+    scheduler.waitForRender();
+    EXPECT_FALSE(scheduler.update(s.request(), renderer, at(1.2, false, false))) << "a cancelled render is not shown";
+    EXPECT_EQ(scheduler.cancelledRenders(), 1u);
+    EXPECT_TRUE(scheduler.renderingRefined()) << "the new view is drawn at once";
+    scheduler.waitForRender();
+    const auto image = scheduler.update(s.request(), renderer, at(1.3, false, false));
+    ASSERT_TRUE(image);
+    EXPECT_TRUE(scheduler.current());
+    EXPECT_EQ(compareImages(*image, renderOffline(s, s.settings)).maxAbs, 0.0) << "the camera as it is now";
+}
+
 // Renders a flat image after sleeping: a renderer whose frame time the scheduler measures as at least `sleepMs`.
 struct TimedRenderer : Renderer {
     std::string label;

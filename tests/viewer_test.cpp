@@ -29,6 +29,7 @@
 #include "app/viewer.h"
 #include "core/error.h"
 #include "io/nrrd_writer.h"
+#include "io/preset_io.h"
 #include "io/session_io.h"
 #include "io/volume_reader.h"
 #include "render/reference/reference_renderer.h"
@@ -688,6 +689,7 @@ TEST(Viewer, BadReplayScriptsNameTheFileAndTheEvent) {
         }
     };
     refused("{\"events\": [", "not valid JSON");
+    refused("{\"events\": [{\"renders\": \"later\"}]}", "hold or release");
     refused("{\"nothing\": 1}", "\"events\"");
     refused("{\"events\": [{\"click\": [1, 2]}, {\"key\": \"NOSUCHKEY\"}]}", "event 1");
     refused("{\"events\": [{\"drag\": [[0, 0]]}]}", "event 0");
@@ -695,6 +697,132 @@ TEST(Viewer, BadReplayScriptsNameTheFileAndTheEvent) {
     EXPECT_THROW(app::readReplay(scratch("missing.json")), FileError);
     EXPECT_EQ(app::parseReplay(nlohmann::json::parse(R"({"events": [{"settle": true}, {"key": "DELETE"}]})"), "x").size(),
               2u);
+}
+
+
+// ---- input while a refined render is in flight (issue 31) -----------------------------------------------------------
+// {"renders": "hold"} keeps the render handed to the render thread from starting until "release", so the events
+// between are made while a refined frame is in flight, deterministically (a person's would be made during its
+// seconds of rendering).
+
+app::Viewer referenceViewer(std::shared_ptr<const Volume> volume, TransferFunction tf) {
+    app::ViewerConfig config = smallViewer(std::move(volume), std::move(tf));
+    config.session.renderer = "reference";  // a CPU renderer, which stops between tiles when cancelled
+    return app::Viewer(std::move(config));
+}
+
+std::vector<app::ReplayEvent> script(const std::string& events) {
+    return app::parseReplay(nlohmann::json::parse("{\"events\": [" + events + "]}"), "test");
+}
+
+TEST(Viewer, AClickDuringARefinedRenderTogglesTheControlUnderItAndDoesNotProbe) {
+    REQUIRE_DISPLAY();
+    app::Viewer viewer = referenceViewer(skullPhantom(24), skullTf());
+    viewer.settle();
+    ASSERT_TRUE(viewer.orientationMarker());
+    const std::uint64_t before = lastSerial(viewer);
+    // A camera change starts a refined render (held in flight); the click on "marker" comes while it is.
+    viewer.replay(script(R"({"renders": "hold"}, {"action": "camera", "azimuth": 30}, {"click": "marker"},
+                            {"renders": "release"})"));
+    EXPECT_FALSE(viewer.orientationMarker()) << "the click should have toggled the checkbox under the pointer";
+    EXPECT_FALSE(viewer.probe().has_value()) << "a click on a checkbox is not a probe";
+    const auto renders = rendersAfter(viewer, before);
+    ASSERT_GE(renders.size(), 2u);
+    EXPECT_EQ(renders.front().quality, app::ViewRender::Quality::Refined) << "the render held in flight";
+    // The checkbox redraws the view, which stops the render in flight: it is cancelled, not shown.
+    EXPECT_EQ(viewer.cancelledRenders(), 1u);
+    EXPECT_EQ(viewer.renderLog().back().quality, app::ViewRender::Quality::Refined);
+    const Image offline = renderOffline("reference", viewer.scene(), viewer.camera(), viewer.renderLog().back().settings);
+    EXPECT_EQ(compareImages(viewer.volumeImage(), offline).maxAbs, 0.0) << "the settled view is of the new camera";
+}
+
+TEST(Viewer, ADragDuringARefinedRenderTurnsTheCameraByTheDragsAmount) {
+    REQUIRE_DISPLAY();
+    app::Viewer viewer = referenceViewer(skullPhantom(24), skullTf());
+    viewer.settle();
+    const double azimuth = viewer.camera().azimuthDegrees, elevation = viewer.camera().elevationDegrees;
+    // 60 pixels to the right in 8 steps while a refined render is in flight: 0.4 degrees a pixel (viewer.cpp's orbit)
+    // is 24 degrees, every pixel counted (the first step passes the click slop and moves by all of its way).
+    viewer.replay(script(R"({"renders": "hold"}, {"action": "camera", "elevation": 10},
+                            {"drag": [[30, 40], [90, 40]], "in": "3d", "steps": 8}, {"renders": "release"})"));
+    EXPECT_NEAR(viewer.camera().azimuthDegrees, azimuth - 24.0, 1e-9);
+    EXPECT_NEAR(viewer.camera().elevationDegrees, 10.0, 1e-9) << "a horizontal drag keeps the elevation";
+    EXPECT_NE(elevation, 10.0);
+    EXPECT_EQ(viewer.cancelledRenders(), 1u) << "the drag should have cancelled the refined render in flight";
+    EXPECT_FALSE(viewer.probe().has_value()) << "a drag is not a click";
+    const Image offline = renderOffline("reference", viewer.scene(), viewer.camera(), viewer.renderLog().back().settings);
+    EXPECT_EQ(compareImages(viewer.volumeImage(), offline).maxAbs, 0.0) << "the settled view is of the dragged camera";
+}
+
+// Tab is "next renderer" and 1 "axial"; ImGui's own Tab focus used to put the step field into text entry, so that
+// the "1" set the step to 1.
+TEST(Viewer, TabThenOneSwitchesTheRendererThenTheSliceToAxial) {
+    REQUIRE_DISPLAY();
+    app::ViewerConfig config = smallViewer(skullPhantom(24), skullTf());
+    config.session.renderer = "reference";
+    app::Viewer viewer(std::move(config));
+    // Focus the controls' panel (where the step field is) as a person's click there would: the marker, twice.
+    viewer.replay(script(R"({"action": "slice", "axis": "coronal"}, {"click": "marker"}, {"click": "marker"})"));
+    ASSERT_EQ(viewer.sliceView().axis, SliceAxis::Coronal);
+    const double step = viewer.scene().volume().geometry().smallestSpacing();
+    ASSERT_GT(step, 0.0);
+    viewer.replay(script(R"({"key": "TAB"}, {"key": "1"})"));
+    EXPECT_NE(viewer.rendererName(), "reference") << "Tab selects the next renderer";
+    EXPECT_EQ(viewer.sliceView().axis, SliceAxis::Axial) << "\"1\" should switch the slice view to axial";
+    const auto path = scratch("tab_session.json");
+    viewer.command("save-session", {{"path", path.string()}});
+    EXPECT_DOUBLE_EQ(readSession(path).render.settings.stepVoxels, 0.5) << "the \"1\" went into the step field";
+}
+
+// The 1D points of a preset and the widgets of the 2D editor combine (opacities add, colours are the
+// opacity-weighted mean: TransferFunction::widgets): a widget added to ct-bone over soft tissue keeps the bone.
+TEST(Viewer, A2DWidgetAddedToCtBoneKeepsTheBoneVisible) {
+    REQUIRE_DISPLAY();
+    TransferFunction none;
+    none.opacityPoints = {{-1000, 0}, {1000, 0}};
+    app::Viewer viewer = referenceViewer(skullPhantom(32), none);
+    viewer.replay(script(R"({"action": "preset", "name": "ct-bone"})"));
+    const double bone = opaqueFraction(viewer.volumeImage());
+    ASSERT_GT(bone, 0.15) << "ct-bone should show the phantom's bone shell";
+    // A faint Gaussian over the soft tissue (40 HU, low gradient), as a person adds one from the 2D editor.
+    viewer.replay(script(R"({"action": "add-widget", "shape": "gaussian", "value": 40, "gradient": 0, "width": 60,
+                             "height": 20, "opacity": 0.02, "color": [0.9, 0.3, 0.2]})"));
+    const TransferFunction& tf = viewer.scene().transferFunction();
+    ASSERT_EQ(tf.widgets.size(), 1u);
+    EXPECT_FALSE(tf.opacityPoints.empty()) << "the 1D points are kept";
+    EXPECT_NEAR(tf.evaluate(1000.0, 0.0).a, findPreset("ct-bone").transferFunction.evaluate(1000.0, 0.0).a, 1e-12)
+        << "bone's opacity comes from the 1D points, unchanged by a widget far from it";
+    EXPECT_GT(opaqueFraction(viewer.volumeImage()), 0.95 * bone) << "the bone should stay visible";
+}
+
+// A turntable writes one frame at a time on the render thread, shows its progress, and stops when cancelled.
+TEST(Viewer, ATurntableRunsFrameByFrameAndCanBeCancelled) {
+    REQUIRE_DISPLAY();
+    app::Viewer viewer = referenceViewer(skullPhantom(16), skullTf());
+    viewer.settle();
+    const auto folder = scratch("turntable");
+    std::filesystem::remove_all(folder);
+    viewer.replay(script(R"({"action": "turntable", "frames": 3, "folder": ")" + folder.string() + R"("})"));
+    EXPECT_FALSE(viewer.turntableRunning());
+    for (int i = 0; i < 3; ++i) EXPECT_TRUE(std::filesystem::exists(folder / ("frame_000" + std::to_string(i) + ".png")));
+
+    try {  // a click on a control that is not there names the ones that are
+        viewer.replay(script(R"({"click": "no such button"})"));
+        ADD_FAILURE() << "a click on an unknown control was accepted";
+    } catch (const UsageError& e) {
+        EXPECT_NE(std::string(e.what()).find("replay event 0: no control \"no such button\""), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("reset camera"), std::string::npos) << e.what();
+    }
+
+    const auto cancelled = scratch("turntable_cancelled");
+    std::filesystem::remove_all(cancelled);
+    viewer.command("turntable", {{"frames", 200}, {"folder", cancelled.string()}});
+    EXPECT_TRUE(viewer.turntableRunning()) << "the command returns while the frames are written";
+    EXPECT_THROW(viewer.command("turntable", {{"frames", 2}, {"folder", cancelled.string()}}), UsageError);
+    viewer.command("cancel-turntable", nlohmann::json::object());
+    EXPECT_FALSE(viewer.turntableRunning());
+    const auto written = std::distance(std::filesystem::directory_iterator(cancelled), std::filesystem::directory_iterator{});
+    EXPECT_LE(written, 1) << "at most the frame in flight when cancelled is written";
 }
 
 }  // namespace

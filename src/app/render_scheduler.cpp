@@ -1,6 +1,7 @@
 #include "app/render_scheduler.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 
@@ -75,6 +76,8 @@ struct RenderScheduler::Job {
     RenderStats stats;
     std::string error;
     double ms = 0.0;
+    bool cancelled = false;     // stopped by cancelRefinement() (written on the render thread, read after `finished`)
+    std::atomic<bool> cancel{false};  // settings.cancel points here
     bool verbose = false;  // say on stderr what was drawn
     std::promise<void> done;
     std::shared_future<void> finished = done.get_future().share();
@@ -91,6 +94,8 @@ RenderScheduler::RenderScheduler(RenderSchedulerHooks hooks)
 RenderScheduler::~RenderScheduler() { shutdown(); }
 
 void RenderScheduler::shutdown() {
+    if (job_) job_->cancel = true;  // the window is going: its last frame is not wanted
+    holdRenders(false);
     waitForRender();
     job_.reset();
     waitForErrorJob();
@@ -128,6 +133,22 @@ const Renderer* RenderScheduler::made(const std::string& name) const {
     return it == renderers_.end() ? nullptr : it->second.get();
 }
 
+void RenderScheduler::releaseRenderersBut(const std::set<std::string>& keep) {
+    auto old = std::make_shared<decltype(renderers_)>();
+    for (auto it = renderers_.begin(); it != renderers_.end();)
+        if (keep.count(it->first)) ++it;
+        else {
+            old->insert(renderers_.extract(it++));
+        }
+    if (old->empty()) return;
+    if (verbose_) {
+        std::string names;
+        for (const auto& [n, r] : *old) names += " " + n;
+        std::fprintf(stderr, "volscope: view: released the renderers not in use:%s\n", names.c_str());
+    }
+    thread_.post([old] { old->clear(); });  // after the render in flight, on the thread that made them
+}
+
 void RenderScheduler::forgetRenderers() {
     // Destroyed on their thread after the render in flight (which uses one), without waiting for it.
     auto old = std::make_shared<decltype(renderers_)>(std::move(renderers_));
@@ -140,7 +161,10 @@ void RenderScheduler::forgetRenderers() {
 std::optional<Image> RenderScheduler::update(const ViewRequest& view, std::string& renderer, const FrameInput& frame) {
     if (frame.interacting) lastInteraction_ = frame.now;
     std::optional<Image> shown;
-    if (job_ && frame.replaying) waitForRender();
+    // A new camera or TF makes the refined frame in flight worthless: stop it (CPU renderers stop between tiles) and
+    // draw the new view as soon as it has. Previews are short and are not stopped.
+    if (job_ && dirty_ && !job_->preview) job_->cancel = true;
+    if (job_ && frame.replaying && !held()) waitForRender();
     collect(shown);
     if (job_) return shown;  // still drawing: the window shows the last image meanwhile
     const bool rested = frame.replaying ? !frame.mouseHeld || frame.settling
@@ -149,7 +173,7 @@ std::optional<Image> RenderScheduler::update(const ViewRequest& view, std::strin
     const bool nothingShown = refinedImage_.empty() && !previewShown_;
     if (dirty_) submit(view, renderer, frame.interacting || nothingShown);
     else if (!refined_ && rested) submit(view, renderer, false);
-    if (job_ && frame.replaying) {
+    if (job_ && frame.replaying && !held()) {
         waitForRender();
         collect(shown);
     }
@@ -177,6 +201,7 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
     const int width = view.settings.width, height = view.settings.height;
     if (width < 8 || height < 8) return;
     std::string name = preview ? previewRenderer(rendererName) : rendererName;
+    releaseRenderersBut({rendererName, name, previewRenderer(rendererName)});
     Renderer* r = renderer(name, view.options);
     if (!r && name != rendererName) r = renderer(name = rendererName, view.options);
     if (!r) {
@@ -191,6 +216,8 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
     job->camera = view.camera;
     job->settings = view.settings;
     job->verbose = view.options.verbose;
+    verbose_ = view.options.verbose;
+    job->settings.cancel = &job->cancel;
     if (preview) {
         job->settings.width = std::max(8, width / kPreviewDownscale);
         job->settings.height = std::max(8, height / kPreviewDownscale);
@@ -213,10 +240,17 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
     }
     dirty_ = false;  // what changes from now on is drawn by the next render
     job_ = job;
-    thread_.post([job, scene = &*scene_, wake = hooks_.wake] {
+    thread_.post([job, scene = &*scene_, wake = hooks_.wake, hold = hold_] {
+        {  // a replay's holdRenders(true): the render stays in flight until released
+            std::unique_lock lock(hold->mutex);
+            hold->released.wait(lock, [&] { return !hold->held; });
+        }
         const auto start = std::chrono::steady_clock::now();
         try {
+            job->settings.throwIfCancelled();
             job->image = job->r->render(*scene, job->camera, job->settings, job->stats);
+        } catch (const RenderCancelled&) {
+            job->cancelled = true;
         } catch (const std::exception& e) {
             job->error = e.what();
         }
@@ -230,6 +264,14 @@ void RenderScheduler::collect(std::optional<Image>& shown) {
     if (!job_ || job_->finished.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
     const std::shared_ptr<Job> job = std::move(job_);
     job_.reset();
+    if (job->cancelled) {
+        ++cancelledRenders_;
+        if (job->verbose)
+            std::fprintf(stderr, "volscope: view: refined %s cancelled after %.0f ms (the view changed)\n",
+                         std::string(job->r->name()).c_str(), job->ms);
+        // Whatever made it stale set dirty_ (or the window is closing): the next update() draws the view anew.
+        return;
+    }
     if (!job->error.empty()) {
         if (hooks_.report) hooks_.report(job->renderer + ": " + job->error);
         failed_ = true;
@@ -257,6 +299,19 @@ void RenderScheduler::collect(std::optional<Image>& shown) {
     shownRenderer_ = job->r->name();
     shownStats_ = std::move(job->stats);
     shown = std::move(job->image);
+}
+
+void RenderScheduler::holdRenders(bool on) {
+    {
+        std::lock_guard lock(hold_->mutex);
+        hold_->held = on;
+    }
+    hold_->released.notify_all();
+}
+
+bool RenderScheduler::held() const {
+    std::lock_guard lock(hold_->mutex);
+    return hold_->held;
 }
 
 int RenderScheduler::shownReducedResolution() const {
@@ -317,6 +372,8 @@ ErrorReadout RenderScheduler::errorReadout() const {
     r.computing = errorJob_.valid();
     return r;
 }
+
+bool RenderScheduler::renderingRefined() const { return job_ && !job_->preview; }
 
 bool RenderScheduler::busy() const {
     return dirty_ || !refined_ || job_ || errorJob_.valid() ||

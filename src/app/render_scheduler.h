@@ -27,6 +27,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -139,8 +140,13 @@ public:
     bool unavailable(const std::string& name) const { return failures_.count(name) > 0; }
     // Renderers made with other options are made again on next use.
     void forgetRenderers();
+    // Memory: each render keeps only the view's renderer and its preview's; the others (a GL context and its
+    // textures, shear-warp's run-length volumes, splat lists) are destroyed once the render in flight has ended.
+    void releaseRenderersBut(const std::set<std::string>& keep);
     // Runs a task on the render thread and waits for it (a renderer may only be used there).
     void onRenderThread(const std::function<void()>& task);
+    // The same without waiting (a turntable's frames): after the render in flight, before the next.
+    void postToRenderThread(std::function<void()> task) { thread_.post(std::move(task)); }
     const std::map<std::string, double>& frameMs() const { return frameMs_; }  // last refined frame per renderer
 
     // ---- the view ----
@@ -154,6 +160,13 @@ public:
     // "reference" (always there) when it cannot be made. Panels under 8 pixels are not rendered.
     std::optional<Image> update(const ViewRequest& view, std::string& renderer, const FrameInput& frame);
     bool rendering() const { return job_ != nullptr; }  // a render is in flight
+    bool renderingRefined() const;                      // ...and it is a refined one
+    // Refined renders stopped because the view changed while they were in flight (update() cancels them).
+    std::uint64_t cancelledRenders() const { return cancelledRenders_; }
+    // For replays and tests: while held, a render handed to the render thread waits there before it starts (and
+    // update() does not wait for it), so that input can be made while a render is in flight, deterministically.
+    void holdRenders(bool on);
+    bool held() const;
     void waitForRender();                                // until it has finished (update() then shows it)
     // A refined image of the scene and camera as they are now is shown.
     bool current() const { return refined_ && !dirty_ && !failed_ && !job_ && !refinedImage_.empty(); }
@@ -194,6 +207,14 @@ private:
     std::map<std::string, double> frameMs_;
     std::map<std::string, double> previewMs_;  // the last preview per renderer, without its preparation
 
+    struct Hold {
+        mutable std::mutex mutex;
+        std::condition_variable released;
+        bool held = false;
+    };
+    std::shared_ptr<Hold> hold_ = std::make_shared<Hold>();
+    std::uint64_t cancelledRenders_ = 0;
+    bool verbose_ = false;
     std::shared_ptr<Job> job_;      // the render in flight
     std::optional<Scene> scene_;    // the scene as renders see it: the owner's, copied when no render is in flight
     std::string shownRenderer_;

@@ -64,7 +64,8 @@ std::vector<ReplayEvent> parseReplay(const nlohmann::json& script, const std::st
                 e.at = point(j.at("at"), what + " \"at\"");
             } else if (j.contains("click")) {
                 e.kind = ReplayEvent::Kind::Click;
-                e.at = point(j["click"], what + " \"click\"");
+                if (j["click"].is_string()) e.control = j["click"].get<std::string>();
+                else e.at = point(j["click"], what + " \"click\"");
             } else if (j.contains("drag")) {
                 e.kind = ReplayEvent::Kind::Drag;
                 const nlohmann::json& d = j["drag"];
@@ -89,8 +90,13 @@ std::vector<ReplayEvent> parseReplay(const nlohmann::json& script, const std::st
                 e.arguments = j;
             } else if (j.contains("settle")) {
                 e.kind = ReplayEvent::Kind::Settle;
+            } else if (j.contains("renders")) {
+                const std::string r = j["renders"].get<std::string>();
+                e.kind = r == "hold"      ? ReplayEvent::Kind::HoldRenders
+                         : r == "release" ? ReplayEvent::Kind::ReleaseRenders
+                                          : throw UsageError(what + ": \"renders\" must be hold or release");
             } else {
-                throw UsageError(what + " is none of mouse, click, drag, scroll, key, action, settle");
+                throw UsageError(what + " is none of mouse, click, drag, scroll, key, action, settle, renders");
             }
         } catch (const nlohmann::json::exception& x) {
             throw DamagedFile(where, what + ": " + x.what());

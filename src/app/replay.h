@@ -2,11 +2,14 @@
 // without a person. A script is a JSON object {"events": [...]}, each event one of:
 //   {"mouse": "move"|"down"|"up", "at": [x, y], "in": REGION, "button": 0}        raw mouse input
 //   {"click": [x, y], "in": REGION, "button": 0}                                   down and up without moving
+//   {"click": "marker"}                                   the same at the centre of a named control (last frame's)
 //   {"drag": [[x0, y0], [x1, y1]], "in": REGION, "button": 0, "steps": 8}          down, moves, up
 //   {"scroll": dy, "at": [x, y], "in": REGION}                                     mouse wheel
 //   {"key": "DELETE", "shift": false, "ctrl": false}                               a key pressed and released
 //   {"action": NAME, ...}                                                          a command (see viewer.h)
-//   {"settle": true}                                                               run until the view is refined
+//   {"settle": true}                                       run until the view is refined (releases held renders)
+//   {"renders": "hold"|"release"}      from "hold" on, renders stay in flight (not started) until "release", so that
+//                                      the events between are made while a render is in flight, as a person's are
 // REGION says what the coordinates mean: "window" (window pixels, the default), "3d" (pixels of the 3D image),
 // "slice" (pixels of the slice image), "tf1d" ([value, opacity]), "tf2d" ([value, |gradient|]). Region points are
 // mapped to window pixels through the layout of the frame before, so the events go through the same UI code a
@@ -23,7 +26,7 @@
 namespace volscope::app {
 
 struct ReplayEvent {
-    enum class Kind { MouseMove, MouseDown, MouseUp, Click, Drag, Scroll, Key, Action, Settle };
+    enum class Kind { MouseMove, MouseDown, MouseUp, Click, Drag, Scroll, Key, Action, Settle, HoldRenders, ReleaseRenders };
     Kind kind = Kind::Settle;
     std::string region = "window";
     glm::dvec2 at{0.0}, to{0.0};
@@ -32,6 +35,7 @@ struct ReplayEvent {
     double scroll = 0.0;
     int key = 0;  // GLFW key code
     bool shift = false, ctrl = false;
+    std::string control;  // a click's named control (Viewer's controls()), instead of `at`
     std::string action;
     nlohmann::json arguments;  // the whole event object, for actions
     int number = 0;            // position in the script, for messages

@@ -124,6 +124,8 @@ struct Viewer::Impl {
     glm::dvec2 viewMin{0.0}, viewMax{0.0};
     bool settling = false;
     bool orientationMarker = true;
+    bool viewDragging = false;  // the 3D view's drag has passed the click slop
+    glm::dvec2 lastMotion{-1.0};
 
     // The window's frame, drawn into our own framebuffer so that screenshots read what was drawn even from a
     // hidden window (the default framebuffer of an unmapped window has no defined contents).
@@ -150,6 +152,13 @@ struct Viewer::Impl {
     std::string message;
     bool quit = false;
 
+    // Where the named controls were drawn in the last frame (window pixels), for replays' {"click": "name"}.
+    std::map<std::string, std::pair<glm::dvec2, glm::dvec2>> controls, controlsDrawn;
+    void noteControl(const std::string& name) {
+        const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
+        controlsDrawn[name] = {{lo.x, lo.y}, {hi.x, hi.y}};
+    }
+
     explicit Impl(ViewerConfig c) : config(std::move(c)) {}
 
     const Volume& volume() const { return model->volume(); }
@@ -171,6 +180,12 @@ struct Viewer::Impl {
         window = gl::createWindow(w);
         window->makeCurrent();
         glfwSwapInterval(1);
+        // The last pointer motion the event loop has taken in, for run()'s frame reports (ImGui 1.86's GLFW backend
+        // polls the cursor and installs no callback of its own here).
+        glfwSetWindowUserPointer(window->window(), this);
+        glfwSetCursorPosCallback(window->window(), [](GLFWwindow* w, double x, double y) {
+            static_cast<Impl*>(glfwGetWindowUserPointer(w))->lastMotion = {x, y};
+        });
 
         IMGUI_CHECKVERSION();
         ImGui::CreateContext();
@@ -273,6 +288,7 @@ struct Viewer::Impl {
 
     void close() {
         cancelLoad();
+        cancelTurntable();
         scheduler.shutdown();
         if (!window) return;
         window->makeCurrent();
@@ -353,26 +369,97 @@ struct Viewer::Impl {
         message = "wrote " + path.string();
     }
 
-    void turntable(int frames, const std::filesystem::path& folder) {
+    // ---- the turntable: one frame at a time on the render thread, with progress and a cancel ----------------------
+
+    struct Turntable {
+        explicit Turntable(const Scene& s) : scene(s) {}
+        int frames = 0, written = 0;
+        std::filesystem::path folder;
+        std::string renderer;
+        Scene scene;  // as it was when the turntable started: later edits are the next turntable's
+        Camera camera;
+        RenderSettings settings;
+        bool marker = true;
+        std::atomic<bool> cancel{false};
+        std::future<void> frame;  // the frame in flight
+    };
+    std::unique_ptr<Turntable> turntable;
+
+    void startTurntable(int frames, const std::filesystem::path& folder) {
         if (frames < 1 || frames > 3600) throw UsageError("turntable frames must be 1..3600");
+        if (turntable) throw UsageError("a turntable is being written: cancel it first");
         std::filesystem::create_directories(folder);
-        Renderer* r = scheduler.renderer(model->rendererName, model->rendererOptions);
-        if (!r) throw UsageError("renderer " + model->rendererName + " is not available");
-        RenderSettings s = model->settings;
-        s.width = std::max(viewSize.x, 8);
-        s.height = std::max(viewSize.y, 8);
-        for (int i = 0; i < frames; ++i) {
-            Camera c = model->camera;
-            c.azimuthDegrees = model->camera.azimuthDegrees + 360.0 * i / frames;
-            RenderStats stats;
-            Image image;
-            scheduler.onRenderThread([&] { image = r->render(model->scene, c, s, stats); });
-            if (orientationMarker) drawOrientationMarker(image, c);
-            char name[32];
-            std::snprintf(name, sizeof name, "frame_%04d.png", i);
-            writeImage(image, folder / name);
+        if (!scheduler.renderer(model->rendererName, model->rendererOptions))
+            throw UsageError("renderer " + model->rendererName + " is not available");
+        turntable = std::make_unique<Turntable>(model->scene);
+        turntable->frames = frames;
+        turntable->folder = folder;
+        turntable->renderer = model->rendererName;
+        turntable->camera = model->camera;
+        turntable->settings = model->settings;
+        turntable->marker = orientationMarker;
+        turntable->settings.width = std::max(viewSize.x, 8);
+        turntable->settings.height = std::max(viewSize.y, 8);
+        turntable->settings.cancel = &turntable->cancel;
+        nextTurntableFrame();
+    }
+
+    // The next frame to the render thread. The renderer is looked up each time: an option edit may have made it anew.
+    void nextTurntableFrame() {
+        Turntable& t = *turntable;
+        Renderer* r = scheduler.renderer(t.renderer, model->rendererOptions);
+        if (!r) throw UsageError("renderer " + t.renderer + " is not available");
+        auto done = std::make_shared<std::promise<void>>();
+        t.frame = done->get_future();
+        const int i = t.written;
+        scheduler.postToRenderThread([&t, r, i, done] {
+            try {
+                Camera c = t.camera;
+                c.azimuthDegrees = t.camera.azimuthDegrees + 360.0 * i / t.frames;
+                RenderStats stats;
+                Image image = r->render(t.scene, c, t.settings, stats);
+                if (t.marker) drawOrientationMarker(image, c);
+                char name[32];
+                std::snprintf(name, sizeof name, "frame_%04d.png", i);
+                writeImage(image, t.folder / name);
+                done->set_value();
+            } catch (...) {
+                done->set_exception(std::current_exception());
+            }
+            glfwPostEmptyEvent();
+        });
+    }
+
+    // A finished frame: the next, or the end (replays wait for each frame, so they stay deterministic).
+    void pollTurntable() {
+        if (!turntable) return;
+        Turntable& t = *turntable;
+        if (replaying) t.frame.wait();
+        if (t.frame.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+        try {
+            t.frame.get();
+            ++t.written;
+            if (t.written < t.frames && !t.cancel) {
+                nextTurntableFrame();
+                return;
+            }
+            message = (t.cancel ? "turntable cancelled: wrote " + std::to_string(t.written) + " of "
+                                : "wrote ") +
+                      std::to_string(t.frames) + " frames to " + t.folder.string();
+        } catch (const RenderCancelled&) {
+            message = "turntable cancelled: wrote " + std::to_string(t.written) + " of " + std::to_string(t.frames) +
+                      " frames to " + t.folder.string();
+        } catch (const std::exception& e) {
+            message = std::string("turntable: ") + e.what();
         }
-        message = "wrote " + std::to_string(frames) + " frames to " + folder.string();
+        turntable.reset();
+    }
+
+    void cancelTurntable() {
+        if (!turntable) return;
+        turntable->cancel = true;
+        turntable->frame.wait();
+        pollTurntable();
     }
 
     void setProbe(const ProbeSample& p) {
@@ -463,6 +550,7 @@ struct Viewer::Impl {
         window->makeCurrent();
         const bool loaded = finishLoad();
         scheduler.pollErrorJob();
+        pollTurntable();
         ImGui_ImplOpenGL3_NewFrame();
         if (replaying) feedReplayInput();
         else ImGui_ImplGlfw_NewFrame();
@@ -488,6 +576,8 @@ struct Viewer::Impl {
         interacting |= drawEditor(ImVec2(left, menu), ImVec2(editorWidth, display.y - menu));
         handleKeys();
         ImGui::Render();
+        controls = std::move(controlsDrawn);
+        controlsDrawn.clear();
 
         // The 3D view: a preview while something is being dragged, refined once the mouse is up and has rested.
         // Replays do not wait for the clock: they refine on release, and settle() refines whatever the buttons.
@@ -517,12 +607,21 @@ struct Viewer::Impl {
 
     // Pending work that needs another frame without new input.
     bool busy() const {
-        return load || scheduler.busy() || slice.dirty;
+        return load || turntable || scheduler.busy() || slice.dirty;
     }
 
     // ---- replay --------------------------------------------------------------------------------------------------
 
     glm::dvec2 toWindow(const ReplayEvent& e, glm::dvec2 p) const {
+        if (!e.control.empty()) {
+            auto it = controls.find(e.control);
+            if (it == controls.end()) {
+                std::string known;
+                for (const auto& [name, rect] : controls) known += (known.empty() ? "" : ", ") + name;
+                throw UsageError("no control \"" + e.control + "\" in the last frame (there: " + known + ")");
+            }
+            return 0.5 * (it->second.first + it->second.second);
+        }
         if (e.region == "window") return p;
         if (e.region == "tf2d" || e.region == "tf1d") {
             const DomainCanvas& c = e.region == "tf2d" ? model->editor.canvas2D : model->editor.canvas1D;
@@ -590,6 +689,11 @@ struct Viewer::Impl {
                 step();
                 break;
             case ReplayEvent::Kind::Settle: settle(); break;
+            case ReplayEvent::Kind::HoldRenders: scheduler.holdRenders(true); break;
+            case ReplayEvent::Kind::ReleaseRenders:
+                scheduler.holdRenders(false);
+                step();
+                break;
         }
     }
 
@@ -597,6 +701,7 @@ struct Viewer::Impl {
         // A bounded number of frames: ImGui settles in two, a refine takes one, an error job ends on its own (the
         // wait is the script's, not the window's: a person's window keeps drawing while the worker computes).
         settling = true;
+        scheduler.holdRenders(false);
         if (load) load->result.wait();
         for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
             scheduler.waitForErrorJob();
@@ -614,6 +719,16 @@ constexpr ImGuiWindowFlags kPanel = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_N
 void placeNext(const ImVec2& pos, const ImVec2& size) {
     ImGui::SetNextWindowPos(pos);
     ImGui::SetNextWindowSize(size);
+}
+// A panel without Tab stops: ImGui's Tab would otherwise also focus the next field and put a slider into text entry,
+// so that the next key ("1": axial) typed a number into it. Tab is the viewer's own key (next renderer).
+void beginPanel(const char* name, ImGuiWindowFlags flags) {
+    ImGui::Begin(name, nullptr, flags);
+    ImGui::PushAllowKeyboardFocus(false);
+}
+void endPanel() {
+    ImGui::PopAllowKeyboardFocus();
+    ImGui::End();
 }
 }  // namespace
 
@@ -657,7 +772,7 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     bool interacting = false;
     Camera& camera = model->camera;
     const std::string& rendererName = model->rendererName;
-    ImGui::Begin("3D view", nullptr, kPanel);
+    beginPanel("3D view", kPanel);
     // Status line: the renderer that drew what is shown, its frame time, preview or refined, and a render in flight.
     const double shownMs = scheduler.lastFrameMs();
     const std::string& drawn = scheduler.shownRenderer().empty() ? rendererName : scheduler.shownRenderer();
@@ -684,7 +799,17 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     ImGui::GetWindowDrawList()->AddImage(textureId(volumeTexture), origin,
                                          ImVec2(origin.x + viewSize.x, origin.y + viewSize.y));
     ImGuiIO& io = ImGui::GetIO();
-    const glm::dvec2 delta(io.MouseDelta.x, io.MouseDelta.y);
+    glm::dvec2 delta(io.MouseDelta.x, io.MouseDelta.y);
+    // The frame a drag passes the click slop, it moves by all of its way so far: the camera turns by the drag's
+    // whole length, not by what is left after the slop.
+    const bool dragging = ImGui::IsItemActive() && (ImGui::IsMouseDragging(ImGuiMouseButton_Left, kClickSlopPixels) ||
+                                                    ImGui::IsMouseDragging(ImGuiMouseButton_Middle, 0.0f) ||
+                                                    ImGui::IsMouseDragging(ImGuiMouseButton_Right, 0.0f));
+    if (dragging && !viewDragging) {
+        const int b = ImGui::IsMouseDown(ImGuiMouseButton_Left) ? 0 : ImGui::IsMouseDown(ImGuiMouseButton_Middle) ? 2 : 1;
+        delta = {io.MousePos.x - io.MouseClickedPos[b].x, io.MousePos.y - io.MouseClickedPos[b].y};
+    }
+    viewDragging = dragging;
     if (ImGui::IsItemActive() && (delta.x != 0 || delta.y != 0)) {
         const double mmPerPixel = camera.projection == Projection::Orthographic
                                       ? camera.orthoHeight / camera.zoom / viewSize.y
@@ -719,23 +844,23 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
         if (const ProbeSample* p = ray.surface()) setProbe(*p);
         else message = ray.hitVolume ? "nothing visible along that ray" : "the ray misses the volume";
     }
-    ImGui::End();
+    endPanel();
     return interacting;
 }
 
 bool Viewer::Impl::drawSliceView(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
-    ImGui::Begin("Slice", nullptr, kPanel);
+    beginPanel("Slice", kPanel);
     const SlicePanelResult r = drawSlicePanel(slice, volume(), textureId(sliceTexture));
     if (r.probe) setProbe(probePoint(model->scene, *r.probe));
-    ImGui::End();
+    endPanel();
     return r.interacting;
 }
 
 bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     // Always a scrollbar: the canvases keep their width when the selection's properties make the panel overflow.
-    ImGui::Begin("Transfer function", nullptr, kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
+    beginPanel("Transfer function", kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
     const std::string& tfName = model->scene.transferFunction().name;
     ImGui::TextWrapped("%s", tfName.empty() ? "(unnamed)" : tfName.c_str());
     // The editor edits a copy of the scene's TF for this frame and hands it back only when it changed, so the
@@ -754,13 +879,13 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
         ImGui::TextDisabled("click in the 3D or slice view to probe");
     }
     if (ImGui::Button("suggest (Kindlmann & Durkin)")) tryCommand("suggest", nlohmann::json::object());
-    ImGui::End();
+    endPanel();
     return r.interacting;
 }
 
 void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
-    ImGui::Begin("Scene", nullptr, kPanel);
+    beginPanel("Scene", kPanel);
     auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
     // The renderer switch, with each one's last refined frame time.
     for (const std::string& name : rendererNames()) {
@@ -773,11 +898,14 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
         if (scheduler.unavailable(name)) label += " (unavailable)";
         if (name != rendererNames().front()) ImGui::SameLine();
         if (ImGui::RadioButton(label.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
+        noteControl("renderer " + name);
     }
     renderOptionControls();
     if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
+    noteControl("marker");
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
+    noteControl("reset camera");
 
     const ErrorReadout e = scheduler.errorReadout();
     bool track = e.tracking;
@@ -803,6 +931,7 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
         for (const auto& [label, commandName] : buttons) {
             ImGui::SameLine();
             if (ImGui::Button(label)) guarded(commandName, {{key, path}});
+            noteControl(label);
         }
     };
     pathRow("##tfpath", tfPath, "path", {{"load TF", "load-tf"}, {"save TF", "save-tf"}});
@@ -815,8 +944,19 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     ImGui::SetNextItemWidth(80);
     ImGui::InputInt("frames", &turntableFrames);
     ImGui::SameLine();
-    if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
-    ImGui::End();
+    if (turntable) {
+        const Turntable& t = *turntable;
+        char progress[64];
+        std::snprintf(progress, sizeof progress, "frame %d of %d", t.written + 1, t.frames);
+        ImGui::ProgressBar(float(t.written) / float(t.frames), ImVec2(160.0f, 0.0f), progress);
+        ImGui::SameLine();
+        if (ImGui::Button("cancel")) guarded("cancel-turntable", nlohmann::json::object());
+        noteControl("cancel turntable");
+    } else {
+        if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
+        noteControl("turntable");
+    }
+    endPanel();
 }
 
 // One control per render option the shown renderer takes, made from the option table (render/render_options.h);
@@ -938,7 +1078,8 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {{"save-window", {{"path", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) { writeImage(m.windowImage(), a.text("path")); }},
         {{"turntable", {{"frames", T::Number}, {"folder", T::Text, true}}},
-         [](Impl& m, const CommandArguments& a) { m.turntable(int(a.number("frames", 36)), a.text("folder")); }},
+         [](Impl& m, const CommandArguments& a) { m.startTurntable(int(a.number("frames", 36)), a.text("folder")); }},
+        {{"cancel-turntable", {}}, [](Impl& m, const CommandArguments&) { m.cancelTurntable(); }},
         {{"renderer", {{"name", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) { m.model->selectRenderer(a.text("name")); }},
         {{"add-widget", with({{"shape", T::Text}, {"value", T::Number}, {"gradient", T::Number}}, widget)},
@@ -1106,6 +1247,15 @@ void Viewer::run() {
     int extraFrames = 2;
     while (!glfwWindowShouldClose(m.window->window()) && !m.quit) {
         m.frame();
+        if (m.config.onFrame) {
+            FrameReport report;
+            report.seconds = nowSeconds();
+            report.mouse = m.lastMotion;
+            glfwGetWindowPos(m.window->window(), &report.windowPos.x, &report.windowPos.y);
+            report.renderingRefined = m.scheduler.renderingRefined();
+            report.renderer = m.model ? m.model->rendererName : m.config.session.renderer;
+            if (!m.config.onFrame(report)) break;
+        }
         // ImGui settles hover and focus in the frame after an event; after that the loop sleeps until the next
         // event, or until a coarse view is due to be refined.
         if (extraFrames > 0) {
@@ -1152,6 +1302,9 @@ std::string Viewer::rendererName() const { return impl_->model->rendererName; }
 std::vector<ViewRender> Viewer::renderLog() const { return impl_->scheduler.renderLog(); }
 std::uint64_t Viewer::viewRevision() const { return impl_->scheduler.refinedRevision(); }
 ErrorReadout Viewer::errorReadout() const { return impl_->scheduler.errorReadout(); }
+bool Viewer::orientationMarker() const { return impl_->orientationMarker; }
+std::uint64_t Viewer::cancelledRenders() const { return impl_->scheduler.cancelledRenders(); }
+bool Viewer::turntableRunning() const { return impl_->turntable != nullptr; }
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
 std::vector<CommandInfo> Viewer::commands() {
     std::vector<CommandInfo> infos;

@@ -17,7 +17,7 @@
 // Commands (buttons, keys, and replay "action" events alike):
 //   preset {name} · import-slicer {file, name} · load-tf {path, name} · save-tf {path} · load-session {path} ·
 //   save-session {path} · screenshot {path} (the 3D image, .png or .exr) · save-window {path} · turntable {frames,
-//   folder} · renderer {name} · add-widget {shape, value, gradient, and set-widget's} · set-widget {index, center,
+//   folder} (one frame at a time on the render thread, with its progress shown) · cancel-turntable · renderer {name} · add-widget {shape, value, gradient, and set-widget's} · set-widget {index, center,
 //   width, height, shear, gradientMin, gradientCenter, opacity, color} · select-widget {index, add} ·
 //   delete-widgets · window-preset {name} · window-level {window, level} · slice {axis, index} · camera {azimuth,
 //   elevation, roll, zoom} · reset-camera · probe {world: [x, y, z]} · probe-pixel {at: [x, y]} (a 3D view pixel,
@@ -26,6 +26,8 @@
 //   command-line name, render/render_options.h) · quit
 // Each is one entry of a table (viewer.cpp) that says how its arguments are read and checked: a missing or mistyped
 // argument is a UsageError that names the command, and an unknown command lists the known ones.
+// Replays name controls for clicks ({"click": "marker"}): "marker", "reset camera", "renderer NAME", "turntable",
+// "cancel turntable", and the buttons beside the path fields by their labels ("save session", ...).
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
 // Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off.
 #pragma once
@@ -39,6 +41,7 @@
 #include <thread>
 #include <vector>
 
+#include <glm/glm.hpp>
 #include <nlohmann/json_fwd.hpp>
 
 #include "app/render_scheduler.h"
@@ -61,6 +64,17 @@ struct ViewerConfig {
     std::function<std::pair<std::shared_ptr<const Volume>, Camera>(const std::function<void(double)>& progress)> load;
     int windowWidth = 1280, windowHeight = 800;
     bool visible = true;  // hidden windows still draw (replays, tests)
+    // Called by run() after each frame it shows; returning false ends run(). Tests time the event loop with it.
+    std::function<bool(const struct FrameReport&)> onFrame;
+};
+
+// What run() tells onFrame about the frame it has just shown.
+struct FrameReport {
+    double seconds = 0.0;        // steady clock, when the frame was shown
+    glm::dvec2 mouse{-1.0};      // the last pointer motion event taken in before the frame (window pixels)
+    glm::ivec2 windowPos{0};     // the window's position on the screen
+    bool renderingRefined = false;  // a refined 3D render was in flight
+    std::string renderer;        // the view's renderer
 };
 
 // One argument of a viewer command, as its table entry reads and checks it.
@@ -110,6 +124,9 @@ public:
     // Counts the refined views: one more each time the 3D view shows a new full-quality image.
     std::uint64_t viewRevision() const;
     ErrorReadout errorReadout() const;
+    bool orientationMarker() const;       // the "marker" checkbox
+    std::uint64_t cancelledRenders() const;  // refined renders stopped because the view changed meanwhile
+    bool turntableRunning() const;
 
     // One command by name with its arguments (the replay's "action" events and the UI's buttons).
     void command(const std::string& name, const nlohmann::json& arguments);
