@@ -392,7 +392,7 @@ TEST_P(GlTest, UniformBoxMatchesBeerLambert) {
             for (int x = 0; x < settings.width; ++x) {
                 const std::optional<Chord> chord =
                     chordThrough(box, camera.rayThroughPixel(x, y, settings.width, settings.height), tMin);
-                const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, chord->length() / g.smallestSpacing()) : 0.0;
+                const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, chord->length() / scene.unitDistance()) : 0.0;
                 const glm::dvec3 expected = a * kColor + (1.0 - a) * kBackground;
                 const glm::dvec4 p = image.at(x, y);
                 hits += chord ? 1 : 0;

@@ -51,9 +51,10 @@ void expectUniformBox(const VolumeGeometry& g) {
     constexpr double kAlpha = 0.25;                  // exact in float, as the TF table stores it
     const glm::dvec3 kColor(0.5, 0.25, 0.75);        // exact in float
     const glm::dvec3 kBackground(0.2, 0.4, 0.1);     // not black, so that a wrong (1 - A) shows
-    const double unitDistance = g.smallestSpacing();  // what a TF with unitDistance 0 means
     auto volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
     Scene scene(volume, constantTf(kAlpha, kColor));
+    const double unitDistance = 1.0;  // mm: what a TF with unitDistance 0 means, whatever the spacing
+    ASSERT_EQ(scene.unitDistance(), unitDistance);
     scene.material.shade = false;
     scene.background = kBackground;
     const OrientedBox box = volumeBox(g);
@@ -120,6 +121,52 @@ TEST(ReferenceRenderer, UniformBoxMatchesBeerLambertRotated) {
 }
 
 // --- Opacity correction ---------------------------------------------------------------------------------------
+
+// Physical units for opacity (issue 31): one smooth phantom sampled at 1 mm and at 0.5 mm looks the same within the
+// discretisation error, since a TF's opacity is per millimetre (its unit distance, 1 mm unless it says otherwise),
+// not per voxel. Tied to the voxel spacing (volscope before issue 31, Slicer issue 3716), the finer copy is about
+// twice as dense per mm and far off.
+TEST(ReferenceRenderer, OnePhantomAtTwoResolutionsLooksTheSame) {
+    constexpr double kSize = 32.0, kSigma = 6.0;  // mm: a Gaussian blob in a 32 mm box
+    auto phantom = [&](double spacing) {
+        VolumeGeometry g;
+        const int n = int(std::lround(kSize / spacing));
+        g.dims = {n, n, n};
+        g.spacing = glm::dvec3(spacing);
+        g.origin = glm::dvec3(0.5 * spacing);  // the box is [0, 32] mm at either spacing
+        return makeFloatVolume(g, [=](int i, int j, int k) {
+            const glm::dvec3 p = (glm::dvec3(i, j, k) + 0.5) * spacing - 0.5 * kSize;
+            return 100.0 * std::exp(-glm::dot(p, p) / (2.0 * kSigma * kSigma));
+        });
+    };
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {100.0, 0.3}};
+    tf.colorPoints = {{0.0, {1.0, 1.0, 1.0}}};
+    auto render = [&](const std::shared_ptr<const Volume>& volume, double unitDistance) {
+        TransferFunction t = tf;
+        t.unitDistance = unitDistance;
+        Scene scene(volume, t);
+        scene.material.shade = false;
+        RenderSettings settings;
+        settings.width = settings.height = 48;
+        settings.stepVoxels = 0.25 / volume->geometry().smallestSpacing();  // 0.25 mm at either spacing
+        settings.threads = 2;
+        return renderWith(scene, frameVolume(volume->geometry()), settings);
+    };
+    const auto coarse = phantom(1.0), fine = phantom(0.5);
+    const Image a = render(coarse, 0.0), b = render(fine, 0.0);
+    const ImageDifference same = compareImages(a, b);
+    const ImageDifference denser = compareImages(a, render(fine, 0.5));  // the unit tied to the fine spacing
+    std::printf("1 mm vs 0.5 mm voxels: %s; with the unit distance at the spacing: %s\n",
+                differenceSummary(same).c_str(), differenceSummary(denser).c_str());
+    double peak = 0.0;
+    for (const glm::dvec4& p : a.pixels) peak = std::max(peak, p.a);
+    ASSERT_GT(peak, 0.5) << "the blob should be well visible";
+    // Trilinear interpolation of the Gaussian at 1 mm is off by up to ~1% of its peak (h^2 f'' / 8); through the
+    // blob that is well under 0.01 in a pixel. The denser copy is off by tens of percent.
+    EXPECT_LT(same.maxAbs, 0.01);
+    EXPECT_GT(denser.maxAbs, 0.1);
+}
 
 TEST(ReferenceOpacityCorrection, TwoHalfStepsGiveOneFullStepsTransmittance) {
     double worstOpacity = 0.0, worstTransmittance = 0.0;

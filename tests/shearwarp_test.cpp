@@ -198,9 +198,9 @@ TEST(ShearWarpFactorization, MultipliesBackToTheViewMatrixForRandomViews) {
 void expectUniformBox(const VolumeGeometry& g) {
     constexpr double kAlpha = 0.25;
     const glm::dvec3 kColor(0.5, 0.25, 0.75), kBackground(0.2, 0.4, 0.1);
-    const double unitDistance = g.smallestSpacing();
     auto volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
     Scene scene(volume, constantTf(kAlpha, kColor));
+    const double unitDistance = scene.unitDistance();  // 1 mm: the TF states none
     scene.material.shade = false;
     scene.background = kBackground;
     const CameraCase cases[] = {

@@ -532,7 +532,7 @@ TEST_P(SlicingTest, UniformBoxMatchesBeerLambertAtAnySpacing) {
                 for (int x = 0; x < settings.width; ++x) {
                     const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
                     const std::optional<Chord> chord = chordThrough(box, ray, tMinFor(camera));
-                    const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, chord->length() / g.smallestSpacing()) : 0.0;
+                    const double a = chord ? 1.0 - std::pow(1.0 - kAlpha, chord->length() / scene.unitDistance()) : 0.0;
                     const double e = std::abs(image.at(x, y).a - a);
                     // A chord shorter than a slab may meet no plane at all and is lost: slicing's own limit at the
                     // silhouette. A chord of a slab or more (slabs are spacing / cos(theta) long, < 1.1 spacing in

@@ -410,9 +410,9 @@ TEST_P(StressTest, AnisotropyOneToFifty) {
     }
 }
 
-// 1e-3 mm and 1e3 mm voxels: the TF's unit distance follows the spacing and the camera frames the volume, so the
-// picture is the one of 1 mm voxels; every renderer must stay within its tolerance of the reference, and the
-// reference of itself at 1 mm.
+// 1e-3 mm and 1e3 mm voxels: the TF states a unit distance scaled with the spacing (1e-3 mm, 1e3 mm: the 1 mm default
+// of the unit grid, scaled) and the camera frames the volume, so the picture is the one of the unit grid; every
+// renderer must stay within its tolerance of the reference, and the reference of itself on the unit grid.
 TEST_P(StressTest, TinyAndHugeAbsoluteSpacing) {
     SKIP_IF_KNOWN_BUG("absolute spacing");
     const VolumeGeometry unit = grid({9, 8, 7}, {1.0, 1.2, 0.9});
@@ -421,7 +421,10 @@ TEST_P(StressTest, TinyAndHugeAbsoluteSpacing) {
         const Image unitReference = reference(unitScene, orbit(unit, 30, 20, projection), tinySettings());
         for (double mm : {1e-3, 1e3}) {
             const VolumeGeometry g = grid(unit.dims, unit.spacing * mm);
-            const Scene scene = smoothScene(smoothVolume(g));
+            Scene scene = smoothScene(smoothVolume(g));
+            TransferFunction tf = scene.transferFunction();
+            tf.unitDistance = 1.0 * mm;
+            scene.setTransferFunction(tf);
             const Camera camera = orbit(g, 30, 20, projection);
             const std::string name = std::string(mm < 1 ? "1e-3" : "1e3") + " mm" +
                                      (projection == Projection::Perspective ? ", perspective" : "");

@@ -27,8 +27,11 @@ Scene Scene::withVolume(std::shared_ptr<const Volume> volume, const glm::dmat4& 
 void Scene::setTransferFunction(TransferFunction transferFunction) {
     transferFunction_ = std::move(transferFunction);
     const ValueRange range = volume_->range();
-    const double unit = transferFunction_.unitDistance > 0.0 ? transferFunction_.unitDistance
-                                                             : volume_->geometry().smallestSpacing();
+    // Unstated, 1 mm (VTK's ScalarOpacityUnitDistance default): opacity per millimetre of tissue, so that one scan
+    // looks the same at any resolution. The smallest voxel spacing, as before, made a finer copy of a CT denser
+    // (3D Slicer issue 3716; volscope issue 31).
+    constexpr double kDefaultUnitDistanceMm = 1.0;
+    const double unit = transferFunction_.unitDistance > 0.0 ? transferFunction_.unitDistance : kDefaultUnitDistanceMm;
     // The gradient axis spans the volume's largest grid gradient; only TFs that use gradients pay for the stats.
     const double gradientMax = transferFunction_.usesGradient() ? volume_->stats().maxGradientMagnitude : 0.0;
     table_ = rasterize(transferFunction_, range.min, range.max, gradientMax, unit);

@@ -81,7 +81,8 @@ struct TransferFunction {
     // Non-empty: a 2D transfer function. The 1D points (with their gradient opacity) then add to the widgets as one
     // more layer: opacities add (clamped to 1), colours are the opacity-weighted mean (combineWidgets).
     std::vector<TfWidget> widgets;
-    // Thickness in mm of the slab whose opacity the TF states; 0 means the volume's smallest spacing.
+    // Thickness in mm of the slab whose opacity the TF states; 0 means 1 mm (VTK's ScalarOpacityUnitDistance
+    // default), whatever the volume's spacing (Scene::setTransferFunction).
     double unitDistance = 0.0;
 
     bool is2D() const { return !widgets.empty(); }
@@ -131,7 +132,7 @@ struct TfTable {
     double valueMin = 0.0;
     double valueMax = 1.0;
     double gradientMax = 0.0;
-    double unitDistance = 1.0;  // mm, resolved from the volume when the TF said 0
+    double unitDistance = 1.0;  // mm, resolved by the scene when the TF said 0 (1 mm)
     std::vector<glm::vec4> rgba;
 
     double valueStep() const { return (valueMax - valueMin) / (valueCount - 1); }

@@ -7,7 +7,7 @@
 //     "widgets": [{"shape": "triangle|rectangle|gaussian", "center": v, "width": w, "height": g,
 //                  "shear": s, "gradientMin": g0, "gradientCenter": gc, "color": [r,g,b], "opacity": a,
 //                  "boundaryEmphasis": 0..1, "secondDerivativeWidth": HU/mm^2}],   (optional; emphasis: both optional)
-//     "unitDistance": mm,                                                                (optional; 0 = smallest spacing)
+//     "unitDistance": mm,                                                                (optional; 0 = 1 mm)
 //     "shading": {"enabled": true, "ambient": 0.1, "diffuse": 0.9, "specular": 0.2, "specularPower": 10} }
 #pragma once
 

@@ -59,8 +59,8 @@ inline void compositeSample(P& pixel, const P& sample, float correctionRatio) {
 }
 
 // Entries of the opacity-correction table over alpha in [0, 1], interpolated linearly. Let d be the sample spacing
-// over the unit distance. With d >= 1 (which the default unit distance, the smallest voxel spacing, gives every
-// parallel view), the table is within 2e-8 of the exact ratio (relative) below alpha = 0.9, and within 4e-6 above it
+// over the unit distance. With d >= 1 (parallel views of a volume whose smallest spacing is at least the unit
+// distance, 1 mm unless the TF says otherwise), the table is within 2e-8 of the exact ratio (relative) below alpha = 0.9, and within 4e-6 above it
 // (d in (1, 1.5]; less beyond). Below d = 1 the ratio has a cusp at alpha = 1 that no table follows: off by 3.6e-2 at
 // d = 0.3 and by 4.6e-1 at d = 0.1. So there, samples from kExactCorrectionFrom up are corrected exactly, and the
 // table is within 3e-7 below it.
