@@ -95,6 +95,48 @@ TEST(ViewModel, EditsSayWhatTheyMakeStale) {
     EXPECT_THROW(model.setRenderConfig(tooFine), UsageError);
 }
 
+// Undo and redo of transfer-function edits: a preset, a widget dragged over several frames (one step), a point
+// edit; undo walks back through them to the session's TF, redo forward again, and a new edit drops the redo steps.
+TEST(ViewModel, UndoAndRedoWalkTheTransferFunctionEditsADragBeingOneStep) {
+    ViewModel model(ballSession(), test::makeMarschnerLobbVolume(16));
+    EXPECT_FALSE(model.undo()) << "nothing to undo in a new model";
+    const std::string start = lookOf(model.scene);
+    model.applyPreset(findPreset("ct-skin"));
+    const std::string skin = lookOf(model.scene);
+    TransferFunction tf = model.scene.transferFunction();
+    tf.widgets.push_back(TfWidget{});
+    for (int frame = 0; frame < 5; ++frame) {  // a drag: the first edit adds, the others move it
+        tf.widgets.back().center = 0.1 * frame;
+        model.setTransferFunction(tf, true);
+    }
+    const std::string dragged = lookOf(model.scene);
+    tf.opacityPoints.front().y = 0.5;
+    model.setTransferFunction(tf);
+    const std::string edited = lookOf(model.scene);
+    EXPECT_EQ(model.undoSteps(), 3u) << "preset, drag, point";
+
+    ASSERT_TRUE(model.undo());
+    EXPECT_EQ(lookOf(model.scene), dragged);
+    ASSERT_TRUE(model.undo());
+    EXPECT_EQ(lookOf(model.scene), skin) << "the whole drag is one step";
+    ASSERT_TRUE(model.undo());
+    EXPECT_EQ(lookOf(model.scene), start);
+    EXPECT_EQ(model.scene.material.specular, findPreset("ct-bone").material.specular) << "the material comes back too";
+    EXPECT_FALSE(model.undo());
+    ASSERT_TRUE(model.redo());
+    ASSERT_TRUE(model.redo());
+    EXPECT_EQ(lookOf(model.scene), dragged);
+    ASSERT_TRUE(model.redo());
+    EXPECT_EQ(lookOf(model.scene), edited);
+    EXPECT_FALSE(model.redo());
+
+    ASSERT_TRUE(model.undo());
+    model.applyPreset(findPreset("ct-bone"));
+    EXPECT_EQ(model.redoSteps(), 0u) << "a new edit drops the redo steps";
+    ASSERT_TRUE(model.undo());
+    EXPECT_EQ(lookOf(model.scene), dragged);
+}
+
 TEST(ViewModel, ASavedSessionLoadsIntoAnotherModel) {
     auto volume = test::makeMarschnerLobbVolume(16);
     Session first = ballSession();

@@ -793,6 +793,15 @@ TEST(Viewer, A2DWidgetAddedToCtBoneKeepsTheBoneVisible) {
     EXPECT_NEAR(tf.evaluate(1000.0, 0.0).a, findPreset("ct-bone").transferFunction.evaluate(1000.0, 0.0).a, 1e-12)
         << "bone's opacity comes from the 1D points, unchanged by a widget far from it";
     EXPECT_GT(opaqueFraction(viewer.volumeImage()), 0.95 * bone) << "the bone should stay visible";
+
+    // Ctrl+Z takes the widget back out, Ctrl+Y puts it in again; the "undo" button does what Ctrl+Z does.
+    viewer.replay(script(R"({"key": "Z", "ctrl": true})"));
+    EXPECT_TRUE(viewer.scene().transferFunction().widgets.empty());
+    viewer.replay(script(R"({"key": "Y", "ctrl": true})"));
+    EXPECT_EQ(viewer.scene().transferFunction().widgets.size(), 1u);
+    viewer.replay(script(R"({"click": "undo"})"));
+    EXPECT_TRUE(viewer.scene().transferFunction().widgets.empty());
+    EXPECT_EQ(viewer.scene().transferFunction().name, "ct-bone");
 }
 
 // A turntable writes one frame at a time on the render thread, shows its progress, and stops when cancelled.
@@ -823,6 +832,44 @@ TEST(Viewer, ATurntableRunsFrameByFrameAndCanBeCancelled) {
     EXPECT_FALSE(viewer.turntableRunning());
     const auto written = std::distance(std::filesystem::directory_iterator(cancelled), std::filesystem::directory_iterator{});
     EXPECT_LE(written, 1) << "at most the frame in flight when cancelled is written";
+}
+
+// The renderer buttons stay where they are as frame times appear beside them (a click aimed at one hit another).
+TEST(Viewer, RendererButtonsDoNotMoveWhenTheirFrameTimesAppear) {
+    REQUIRE_DISPLAY();
+    app::Viewer viewer = referenceViewer(skullPhantom(16), skullTf());
+    viewer.settle();
+    const auto before = viewer.controlRect("renderer splat");
+    ASSERT_TRUE(before.has_value());
+    viewer.replay(script(R"({"click": "renderer shearwarp"})"));
+    EXPECT_EQ(viewer.rendererName(), "shearwarp");
+    viewer.replay(script(R"({"click": "renderer reference"})"));
+    EXPECT_EQ(viewer.rendererName(), "reference");
+    const auto after = viewer.controlRect("renderer splat");
+    ASSERT_TRUE(after.has_value());
+    EXPECT_EQ(before->first, after->first) << "shear-warp's and the reference's times appeared before splat";
+    EXPECT_EQ(before->second, after->second);
+}
+
+// Loading a session or a transfer function says so; a replay's error names its event once.
+TEST(Viewer, LoadsAreConfirmedAndReplayErrorsNameTheirEventOnce) {
+    REQUIRE_DISPLAY();
+    app::Viewer viewer = referenceViewer(skullPhantom(16), skullTf());
+    const auto session = scratch("confirm_session.json"), tf = scratch("confirm_tf.json");
+    viewer.replay(script(R"({"action": "save-session", "path": ")" + session.string() + R"("},
+                            {"action": "save-tf", "path": ")" + tf.string() + R"("},
+                            {"action": "load-session", "path": ")" + session.string() + R"("})"));
+    EXPECT_EQ(viewer.message(), "loaded session " + session.string());
+    viewer.replay(script(R"({"action": "load-tf", "path": ")" + tf.string() + R"("})"));
+    EXPECT_NE(viewer.message().find("loaded transfer function"), std::string::npos) << viewer.message();
+    try {
+        viewer.replay(script(R"({"settle": true}, {"click": [1, 1], "in": "tf2d"})"));
+        ADD_FAILURE() << "a click in the 2D editor, not shown for a 1D TF, was accepted";
+    } catch (const UsageError& e) {
+        const std::string what = e.what();
+        EXPECT_EQ(what.find("replay event 1: "), 0u) << what;
+        EXPECT_EQ(what.find("replay event", 1), std::string::npos) << what;
+    }
 }
 
 }  // namespace

@@ -24,7 +24,48 @@ void ViewModel::changed() const {
     if (hooks_.viewChanged) hooks_.viewChanged();
 }
 
-void ViewModel::setTransferFunction(TransferFunction tf) {
+// Enough for an afternoon's edits; each step is a TF (points and widgets: kilobytes).
+constexpr std::size_t kUndoSteps = 200;
+
+void ViewModel::remember() {
+    undo_.push_back(tfState());
+    if (undo_.size() > kUndoSteps) undo_.erase(undo_.begin());
+    redo_.clear();
+}
+
+void ViewModel::restore(TfState state) {
+    scene.setTransferFunction(std::move(state.transferFunction));
+    scene.material = state.material;
+    presetDescription = std::move(state.description);
+    const int widgets = int(scene.transferFunction().widgets.size());
+    for (auto it = editor.selectedWidgets.begin(); it != editor.selectedWidgets.end();)
+        it = *it < widgets ? std::next(it) : editor.selectedWidgets.erase(it);
+    editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
+    dragging_ = false;
+    changed();
+}
+
+bool ViewModel::undo() {
+    if (undo_.empty()) return false;
+    redo_.push_back(tfState());
+    TfState state = std::move(undo_.back());
+    undo_.pop_back();
+    restore(std::move(state));
+    return true;
+}
+
+bool ViewModel::redo() {
+    if (redo_.empty()) return false;
+    undo_.push_back(tfState());
+    TfState state = std::move(redo_.back());
+    redo_.pop_back();
+    restore(std::move(state));
+    return true;
+}
+
+void ViewModel::setTransferFunction(TransferFunction tf, bool dragging) {
+    if (!(dragging && dragging_)) remember();
+    dragging_ = dragging;
     scene.setTransferFunction(std::move(tf));
     changed();
 }
@@ -86,6 +127,8 @@ std::string ViewModel::loadSession(const Session& s) {
             std::filesystem::weakly_canonical(std::filesystem::absolute(volumePath)))
         note = "names another volume (" + s.volumePath.string() +
                "); its transfer function and camera are applied to this one";
+    if (s.preset) remember();  // a session's TF is an edit too: undo goes back to the one before
+    dragging_ = false;
     applySessionToScene(s, scene);
     if (s.preset) presetApplied(s.preset->description);
     if (s.camera) camera = *s.camera;

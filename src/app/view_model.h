@@ -33,7 +33,9 @@ public:
 
     const Volume& volume() const { return scene.volume(); }
 
-    void setTransferFunction(TransferFunction tf);
+    // dragging: this edit continues a drag (the editor's widget or point under the mouse), so it joins the undo
+    // step the drag's first edit made.
+    void setTransferFunction(TransferFunction tf, bool dragging = false);
     // A new transfer function and material; the editor's selection (of the old one's widgets) is cleared.
     void applyPreset(const Preset& preset);
     // One of rendererNames(); an unknown name is a UsageError that lists them.
@@ -51,6 +53,13 @@ public:
     // The 3D image is out of date (a camera or settings edit made in place).
     void changed() const;
 
+    // Undo and redo of transfer-function edits (TF and material: presets, loaded TFs, widgets, points, suggestions);
+    // a drag is one step. False when there is nothing to undo or redo.
+    bool undo();
+    bool redo();
+    std::size_t undoSteps() const { return undo_.size(); }
+    std::size_t redoSteps() const { return redo_.size(); }
+
     Scene scene;
     Camera camera;
     Camera initialCamera;     // reset-camera's
@@ -63,7 +72,17 @@ public:
 
 private:
     void presetApplied(const std::string& description);
+    struct TfState {
+        TransferFunction transferFunction;
+        Material material;
+        std::string description;
+    };
+    TfState tfState() const { return {scene.transferFunction(), scene.material, presetDescription}; }
+    void restore(TfState state);
+    void remember();  // the state before an edit, as an undo step (redo steps are then dropped)
     ViewModelHooks hooks_;
+    std::vector<TfState> undo_, redo_;
+    bool dragging_ = false;  // the last TF edit was part of a drag
 };
 
 }  // namespace volscope::app

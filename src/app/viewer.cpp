@@ -39,6 +39,8 @@ namespace {
 
 // A click is a press and release within this many pixels (ImGui's own drag threshold is 6).
 constexpr float kClickSlopPixels = 4.0f;
+// Long enough to read a line twice, short enough that an old message is not taken for news.
+constexpr double kMessageSeconds = 8.0;
 
 double nowSeconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
@@ -150,11 +152,14 @@ struct Viewer::Impl {
     int turntableFrames = 36;
     std::vector<Preset> slicerPresets;
     std::string message;
+    std::string shownMessage;  // the message as the menu bar last showed it, since messageSince
+    double messageSince = 0.0;
     bool quit = false;
 
     // Where the named controls were drawn in the last frame (window pixels), for replays' {"click": "name"}.
     std::map<std::string, std::pair<glm::dvec2, glm::dvec2>> controls, controlsDrawn;
     void noteControl(const std::string& name) {
+        if (!ImGui::IsItemVisible()) return;  // scrolled out of its panel: a click there would hit something else
         const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
         controlsDrawn[name] = {{lo.x, lo.y}, {hi.x, hi.y}};
     }
@@ -343,7 +348,7 @@ struct Viewer::Impl {
 
     void loadSession(const std::filesystem::path& path) {
         const std::string note = model->loadSession(readSession(path));
-        if (!note.empty()) message = path.string() + ": " + note;
+        message = note.empty() ? "loaded session " + path.string() : path.string() + ": " + note;
     }
 
     // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
@@ -626,7 +631,7 @@ struct Viewer::Impl {
         if (e.region == "tf2d" || e.region == "tf1d") {
             const DomainCanvas& c = e.region == "tf2d" ? model->editor.canvas2D : model->editor.canvas1D;
             if (!c.valid())
-                throw UsageError("replay event " + std::to_string(e.number) + ": the " + e.region + " editor is not shown");
+                throw UsageError("the " + e.region + " editor is not shown");  // replay() names the event
             return c.pixelAt(p.x, p.y);
         }
         if (e.region == "3d") {
@@ -763,6 +768,15 @@ void Viewer::Impl::drawMenuAndStatus() {
         ImGui::EndMenu();
     }
     ImGui::Separator();
+    // A message stays kMessageSeconds after it last changed, then goes (replays keep it: they read it back).
+    const double now = nowSeconds();
+    if (message != shownMessage) {
+        shownMessage = message;
+        messageSince = now;
+    } else if (!replaying && !message.empty() && now - messageSince > kMessageSeconds) {
+        message.clear();
+        shownMessage.clear();
+    }
     ImGui::TextUnformatted(message.c_str());
     ImGui::EndMainMenuBar();
 }
@@ -867,7 +881,18 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     // table is rasterised (and the renderers re-upload it) only then.
     TransferFunction tf = model->scene.transferFunction();
     const TfEditorResult r = drawTransferFunctionEditor(tf, model->editor, volume().range(), volume().stats());
-    if (r.changed) model->setTransferFunction(std::move(tf));
+    if (r.changed) model->setTransferFunction(std::move(tf), r.interacting);
+    ImGui::BeginDisabled(model->undoSteps() == 0);
+    if (ImGui::Button("undo")) tryCommand("undo", nlohmann::json::object());
+    ImGui::EndDisabled();
+    noteControl("undo");
+    ImGui::SameLine();
+    ImGui::BeginDisabled(model->redoSteps() == 0);
+    if (ImGui::Button("redo")) tryCommand("redo", nlohmann::json::object());
+    ImGui::EndDisabled();
+    noteControl("redo");
+    ImGui::SameLine();
+    ImGui::TextDisabled("Ctrl+Z, Ctrl+Y");
 
     ImGui::Separator();
     if (probe) {
@@ -887,18 +912,31 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     beginPanel("Scene", kPanel);
     auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
-    // The renderer switch, with each one's last refined frame time.
-    for (const std::string& name : rendererNames()) {
-        std::string label = name;
-        if (auto it = scheduler.frameMs().find(name); it != scheduler.frameMs().end()) {
-            char ms[32];
-            std::snprintf(ms, sizeof ms, " %.0f ms", it->second);
-            label += ms;
+    // The renderer switch: buttons labelled by name only, in columns of one width (a label that grew with its frame
+    // time moved the buttons after it under the pointer), wrapped into rows; each one's last refined frame time is
+    // its tooltip (the shown one's is in the 3D view's status line).
+    {
+        const auto names = rendererNames();
+        float column = 0.0f;
+        for (const std::string& name : names)
+            column = std::max(column, ImGui::GetFrameHeight() + ImGui::GetStyle().ItemInnerSpacing.x +
+                                          ImGui::CalcTextSize(name.c_str()).x);
+        column += ImGui::GetStyle().ItemSpacing.x;
+        const float left = ImGui::GetCursorPosX();
+        const int perRow = std::max(1, int(ImGui::GetContentRegionAvail().x / column));
+        for (std::size_t i = 0; i < names.size(); ++i) {
+            const std::string& name = names[i];
+            if (i % perRow != 0) ImGui::SameLine(left + float(i % perRow) * column);
+            ImGui::BeginDisabled(scheduler.unavailable(name));
+            if (ImGui::RadioButton(name.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
+            ImGui::EndDisabled();
+            noteControl("renderer " + name);
+            if (ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled)) {
+                if (scheduler.unavailable(name)) ImGui::SetTooltip("%s: could not be made here", name.c_str());
+                else if (auto it = scheduler.frameMs().find(name); it != scheduler.frameMs().end())
+                    ImGui::SetTooltip("%s: last refined frame %.0f ms", name.c_str(), it->second);
+            }
         }
-        if (scheduler.unavailable(name)) label += " (unavailable)";
-        if (name != rendererNames().front()) ImGui::SameLine();
-        if (ImGui::RadioButton(label.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
-        noteControl("renderer " + name);
     }
     renderOptionControls();
     if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
@@ -1010,6 +1048,11 @@ void Viewer::Impl::handleKeys() {
     if (io.WantTextInput) return;
     auto pressed = [](int key) { return ImGui::IsKeyPressed(key, false); };
     auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
+    if (io.KeyCtrl) {  // Ctrl+Z undo, Ctrl+Y or Ctrl+Shift+Z redo; no other key with Ctrl
+        if (pressed(GLFW_KEY_Z)) guarded(io.KeyShift ? "redo" : "undo", nlohmann::json::object());
+        if (pressed(GLFW_KEY_Y)) guarded("redo", nlohmann::json::object());
+        return;
+    }
     if (pressed(GLFW_KEY_R)) guarded("reset-camera", nlohmann::json::object());
     if (pressed(GLFW_KEY_1)) guarded("slice", {{"axis", "axial"}});
     if (pressed(GLFW_KEY_2)) guarded("slice", {{"axis", "coronal"}});
@@ -1035,6 +1078,17 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {"center", T::Number}, {"width", T::Number},          {"height", T::Number},
         {"shear", T::Number},  {"gradientMin", T::Number},    {"gradientCenter", T::Number},
         {"opacity", T::Number}, {"color", T::Point3}};
+    // set-widget's arguments that are given, onto w.
+    static constexpr auto setWidget = [](TfWidget& w, const CommandArguments& a) {
+        w.center = a.number("center", w.center);
+        w.width = a.number("width", w.width);
+        w.height = a.number("height", w.height);
+        w.shear = a.number("shear", w.shear);
+        w.gradientMin = a.number("gradientMin", w.gradientMin);
+        w.gradientCenter = a.number("gradientCenter", w.gradientCenter);
+        w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
+        if (a.has("color")) w.rgb = a.point3("color");
+    };
     auto with = [](std::vector<CommandArgument> first, const std::vector<CommandArgument>& rest) {
         first.insert(first.end(), rest.begin(), rest.end());
         return first;
@@ -1058,6 +1112,8 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {{"load-tf", {{"path", T::Text, true}, {"name", T::Text}}},
          [](Impl& m, const CommandArguments& a) {
              m.model->applyPreset(readPresetFile(a.text("path"), a.text("name")));
+             const std::string& name = m.model->scene.transferFunction().name;
+             m.message = "loaded transfer function " + (name.empty() ? a.text("path") : name + " from " + a.text("path"));
          }},
         {{"save-tf", {{"path", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) {
@@ -1095,11 +1151,10 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
              const double gMax = m.volume().stats().maxGradientMagnitude;
              tf.widgets.push_back(makeWidget(s, a.number("value", 0.5 * (range.min + range.max)),
                                              a.number("gradient", 0.25 * gMax), range, gMax));
+             setWidget(tf.widgets.back(), a);
+             tf.validate("add-widget");
              m.model->editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-             m.model->setTransferFunction(std::move(tf));
-             nlohmann::json rest = a.json();
-             rest["index"] = m.model->editor.selectedWidgets.empty() ? 0 : *m.model->editor.selectedWidgets.begin();
-             m.command("set-widget", rest);
+             m.model->setTransferFunction(std::move(tf));  // one edit, one undo step
          }},
         {{"set-widget", with({{"index", T::Number}}, widget)},
          [](Impl& m, const CommandArguments& a) {
@@ -1108,15 +1163,7 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
              if (i < 0 || i >= int(tf.widgets.size()))
                  throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " +
                                   std::to_string(tf.widgets.size()) + ")");
-             TfWidget& w = tf.widgets[i];
-             w.center = a.number("center", w.center);
-             w.width = a.number("width", w.width);
-             w.height = a.number("height", w.height);
-             w.shear = a.number("shear", w.shear);
-             w.gradientMin = a.number("gradientMin", w.gradientMin);
-             w.gradientCenter = a.number("gradientCenter", w.gradientCenter);
-             w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
-             if (a.has("color")) w.rgb = a.point3("color");
+             setWidget(tf.widgets[i], a);
              tf.validate("set-widget");
              m.model->setTransferFunction(std::move(tf));
          }},
@@ -1191,6 +1238,14 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
          [](Impl& m, const CommandArguments& a) { m.trackError(a.flag("track", true)); }},
         {{"set-option", {{"name", T::Text, true}, {"value", T::Any, true}}},
          [](Impl& m, const CommandArguments& a) { m.setOptionCommand(a); }},
+        {{"undo", {}},
+         [](Impl& m, const CommandArguments&) {
+             if (!m.model->undo()) m.message = "nothing to undo";
+         }},
+        {{"redo", {}},
+         [](Impl& m, const CommandArguments&) {
+             if (!m.model->redo()) m.message = "nothing to redo";
+         }},
         {{"quit", {}}, [](Impl& m, const CommandArguments&) { m.quit = true; }},
     };
     return table;
@@ -1305,6 +1360,12 @@ ErrorReadout Viewer::errorReadout() const { return impl_->scheduler.errorReadout
 bool Viewer::orientationMarker() const { return impl_->orientationMarker; }
 std::uint64_t Viewer::cancelledRenders() const { return impl_->scheduler.cancelledRenders(); }
 bool Viewer::turntableRunning() const { return impl_->turntable != nullptr; }
+const std::string& Viewer::message() const { return impl_->message; }
+std::optional<std::pair<glm::dvec2, glm::dvec2>> Viewer::controlRect(const std::string& name) const {
+    auto it = impl_->controls.find(name);
+    if (it == impl_->controls.end()) return std::nullopt;
+    return it->second;
+}
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
 std::vector<CommandInfo> Viewer::commands() {
     std::vector<CommandInfo> infos;

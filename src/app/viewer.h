@@ -23,13 +23,14 @@
 //   elevation, roll, zoom} · reset-camera · probe {world: [x, y, z]} · probe-pixel {at: [x, y]} (a 3D view pixel,
 //   probed where its ray turns opaque) · place-widget · suggest {width, peak, offset} · compute-error {track: true
 //   (default) or false} · set-option {name, value} (any option of the render-option table but size, by its
-//   command-line name, render/render_options.h) · quit
+//   command-line name, render/render_options.h) · undo · redo (transfer-function edits, a drag one step) · quit
 // Each is one entry of a table (viewer.cpp) that says how its arguments are read and checked: a missing or mistyped
 // argument is a UsageError that names the command, and an unknown command lists the known ones.
 // Replays name controls for clicks ({"click": "marker"}): "marker", "reset camera", "renderer NAME", "turntable",
 // "cancel turntable", and the buttons beside the path fields by their labels ("save session", ...).
 // Keys: R reset camera, 1/2/3 axial/coronal/sagittal, Up/Down (or Page Up/Down) slice, Tab next renderer,
-// Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off.
+// Delete delete the selected widgets, P place a widget at the probe, E error against the reference on/off,
+// Ctrl+Z undo and Ctrl+Y (or Ctrl+Shift+Z) redo a transfer-function edit.
 #pragma once
 
 #include <cstdint>
@@ -127,6 +128,9 @@ public:
     bool orientationMarker() const;       // the "marker" checkbox
     std::uint64_t cancelledRenders() const;  // refined renders stopped because the view changed meanwhile
     bool turntableRunning() const;
+    const std::string& message() const;  // the menu bar's message
+    // Where a named control (the list above Keys) was drawn in the last frame: its corners in window pixels.
+    std::optional<std::pair<glm::dvec2, glm::dvec2>> controlRect(const std::string& name) const;
 
     // One command by name with its arguments (the replay's "action" events and the UI's buttons).
     void command(const std::string& name, const nlohmann::json& arguments);
