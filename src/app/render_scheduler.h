@@ -7,6 +7,12 @@
 // flight at a time; what changes during it is drawn next, at once. Replays wait for each render, so they are
 // deterministic.
 //
+// Cancelling: a new camera, TF or setting while a refined render is in flight sets its RenderSettings::cancel. The
+// reference stops between tiles and splatting between bands (RenderCancelled: not shown, not an error); shear-warp
+// and Fourier finish their frame (under a second at clinical sizes here), and the GL renderers too (one draw per
+// frame, or one pass over the bricks, that a context cannot interrupt): their image is shown and the new view is
+// drawn next, at once. Previews are not cancelled.
+//
 // Previews: while something is being dragged the view renders at 1/kPreviewDownscale the resolution and
 // kPreviewStepFactor times the step, and refines (the caller's settings) once the mouse is up and has rested for
 // kRefineDelaySeconds; replays refine on release, without the clock. The very first image is a preview too. When the view's renderer previews slower than

@@ -45,23 +45,18 @@ void ViewModel::restore(TfState state) {
     changed();
 }
 
-bool ViewModel::undo() {
-    if (undo_.empty()) return false;
-    redo_.push_back(tfState());
-    TfState state = std::move(undo_.back());
-    undo_.pop_back();
+// Undo takes a step from the undo list and leaves the state it replaces on the redo list; redo the other way round.
+bool ViewModel::step(std::vector<TfState>& from, std::vector<TfState>& to) {
+    if (from.empty()) return false;
+    to.push_back(tfState());
+    TfState state = std::move(from.back());
+    from.pop_back();
     restore(std::move(state));
     return true;
 }
 
-bool ViewModel::redo() {
-    if (redo_.empty()) return false;
-    undo_.push_back(tfState());
-    TfState state = std::move(redo_.back());
-    redo_.pop_back();
-    restore(std::move(state));
-    return true;
-}
+bool ViewModel::undo() { return step(undo_, redo_); }
+bool ViewModel::redo() { return step(redo_, undo_); }
 
 void ViewModel::setTransferFunction(TransferFunction tf, bool dragging) {
     if (!(dragging && dragging_)) remember();

@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <glm/glm.hpp>
 
@@ -80,6 +81,7 @@ private:
     TfState tfState() const { return {scene.transferFunction(), scene.material, presetDescription}; }
     void restore(TfState state);
     void remember();  // the state before an edit, as an undo step (redo steps are then dropped)
+    bool step(std::vector<TfState>& from, std::vector<TfState>& to);
     ViewModelHooks hooks_;
     std::vector<TfState> undo_, redo_;
     bool dragging_ = false;  // the last TF edit was part of a drag
