@@ -872,5 +872,15 @@ TEST(Viewer, LoadsAreConfirmedAndReplayErrorsNameTheirEventOnce) {
     }
 }
 
+// A renderer's refusal is worded for the window: Fourier in composite mode names the Scene panel's control, not
+// the command line's flag.
+TEST(Viewer, ARenderersRefusalNamesTheWindowsControlNotACommandLineFlag) {
+    REQUIRE_DISPLAY();
+    app::Viewer viewer = referenceViewer(skullPhantom(16), skullTf());
+    viewer.replay(script(R"({"action": "renderer", "name": "fourier"})"));
+    EXPECT_NE(viewer.message().find("set mode to average in the Scene panel"), std::string::npos) << viewer.message();
+    EXPECT_EQ(viewer.message().find("--"), std::string::npos) << viewer.message();
+}
+
 }  // namespace
 }  // namespace volscope

@@ -8,6 +8,7 @@
 #include <functional>
 #include <future>
 #include <map>
+#include <regex>
 #include <thread>
 
 #include <glad/gl.h>
@@ -41,6 +42,13 @@ namespace {
 constexpr float kClickSlopPixels = 4.0f;
 // Long enough to read a line twice, short enough that an old message is not taken for news.
 constexpr double kMessageSeconds = 8.0;
+
+// A renderer's error says what to do in the command line's words ("use --mode average"); the window has the same
+// option as a control of the Scene panel, by the same name (the options table feeds both).
+std::string inWindowWords(const std::string& message) {
+    static const std::regex flag("use --([a-z][a-z-]*) ([A-Za-z0-9.,]+)");
+    return std::regex_replace(message, flag, "set $1 to $2 in the Scene panel");
+}
 
 double nowSeconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
@@ -118,7 +126,7 @@ struct Viewer::Impl {
     std::optional<ViewModel> model;  // made by open()
 
     // The renderers, their thread, previews and refines, the error job. After the window: destroyed before it.
-    RenderScheduler scheduler{{[] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = m; }, {}}};
+    RenderScheduler scheduler{{[] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = inWindowWords(m); }, {}}};
 
     // The 3D view.
     gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
