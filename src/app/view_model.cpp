@@ -24,7 +24,43 @@ void ViewModel::changed() const {
     if (hooks_.viewChanged) hooks_.viewChanged();
 }
 
-void ViewModel::setTransferFunction(TransferFunction tf) {
+// Enough for an afternoon's edits; each step is a TF (points and widgets: kilobytes).
+constexpr std::size_t kUndoSteps = 200;
+
+void ViewModel::remember() {
+    undo_.push_back(tfState());
+    if (undo_.size() > kUndoSteps) undo_.erase(undo_.begin());
+    redo_.clear();
+}
+
+void ViewModel::restore(TfState state) {
+    scene.setTransferFunction(std::move(state.transferFunction));
+    scene.material = state.material;
+    presetDescription = std::move(state.description);
+    const int widgets = int(scene.transferFunction().widgets.size());
+    for (auto it = editor.selectedWidgets.begin(); it != editor.selectedWidgets.end();)
+        it = *it < widgets ? std::next(it) : editor.selectedWidgets.erase(it);
+    editor.selectedOpacityPoint = editor.selectedColorPoint = -1;
+    dragging_ = false;
+    changed();
+}
+
+// Undo takes a step from the undo list and leaves the state it replaces on the redo list; redo the other way round.
+bool ViewModel::step(std::vector<TfState>& from, std::vector<TfState>& to) {
+    if (from.empty()) return false;
+    to.push_back(tfState());
+    TfState state = std::move(from.back());
+    from.pop_back();
+    restore(std::move(state));
+    return true;
+}
+
+bool ViewModel::undo() { return step(undo_, redo_); }
+bool ViewModel::redo() { return step(redo_, undo_); }
+
+void ViewModel::setTransferFunction(TransferFunction tf, bool dragging) {
+    if (!(dragging && dragging_)) remember();
+    dragging_ = dragging;
     scene.setTransferFunction(std::move(tf));
     changed();
 }
@@ -86,6 +122,8 @@ std::string ViewModel::loadSession(const Session& s) {
             std::filesystem::weakly_canonical(std::filesystem::absolute(volumePath)))
         note = "names another volume (" + s.volumePath.string() +
                "); its transfer function and camera are applied to this one";
+    if (s.preset) remember();  // a session's TF is an edit too: undo goes back to the one before
+    dragging_ = false;
     applySessionToScene(s, scene);
     if (s.preset) presetApplied(s.preset->description);
     if (s.camera) camera = *s.camera;

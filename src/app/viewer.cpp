@@ -8,6 +8,7 @@
 #include <functional>
 #include <future>
 #include <map>
+#include <regex>
 #include <thread>
 
 #include <glad/gl.h>
@@ -39,6 +40,15 @@ namespace {
 
 // A click is a press and release within this many pixels (ImGui's own drag threshold is 6).
 constexpr float kClickSlopPixels = 4.0f;
+// Long enough to read a line twice, short enough that an old message is not taken for news.
+constexpr double kMessageSeconds = 8.0;
+
+// A renderer's error says what to do in the command line's words ("use --mode average"); the window has the same
+// option as a control of the Scene panel, by the same name (the options table feeds both).
+std::string inWindowWords(const std::string& message) {
+    static const std::regex flag("use --([a-z][a-z-]*) ([A-Za-z0-9.,]+)");
+    return std::regex_replace(message, flag, "set $1 to $2 in the Scene panel");
+}
 
 double nowSeconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
@@ -116,7 +126,7 @@ struct Viewer::Impl {
     std::optional<ViewModel> model;  // made by open()
 
     // The renderers, their thread, previews and refines, the error job. After the window: destroyed before it.
-    RenderScheduler scheduler{{[] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = m; }, {}}};
+    RenderScheduler scheduler{{[] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = inWindowWords(m); }, {}}};
 
     // The 3D view.
     gl::Texture volumeTexture, sliceTexture, valueHistogramTexture, jointHistogramTexture;
@@ -124,6 +134,8 @@ struct Viewer::Impl {
     glm::dvec2 viewMin{0.0}, viewMax{0.0};
     bool settling = false;
     bool orientationMarker = true;
+    bool viewDragging = false;  // the 3D view's drag has passed the click slop
+    glm::dvec2 lastMotion{-1.0};
 
     // The window's frame, drawn into our own framebuffer so that screenshots read what was drawn even from a
     // hidden window (the default framebuffer of an unmapped window has no defined contents).
@@ -148,7 +160,17 @@ struct Viewer::Impl {
     int turntableFrames = 36;
     std::vector<Preset> slicerPresets;
     std::string message;
+    std::string shownMessage;  // the message as the menu bar last showed it, since messageSince
+    double messageSince = 0.0;
     bool quit = false;
+
+    // Where the named controls were drawn in the last frame (window pixels), for replays' {"click": "name"}.
+    std::map<std::string, std::pair<glm::dvec2, glm::dvec2>> controls, controlsDrawn;
+    void noteControl(const std::string& name) {
+        if (!ImGui::IsItemVisible()) return;  // scrolled out of its panel: a click there would hit something else
+        const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
+        controlsDrawn[name] = {{lo.x, lo.y}, {hi.x, hi.y}};
+    }
 
     explicit Impl(ViewerConfig c) : config(std::move(c)) {}
 
@@ -171,6 +193,12 @@ struct Viewer::Impl {
         window = gl::createWindow(w);
         window->makeCurrent();
         glfwSwapInterval(1);
+        // The last pointer motion the event loop has taken in, for run()'s frame reports (ImGui 1.86's GLFW backend
+        // polls the cursor and installs no callback of its own here).
+        glfwSetWindowUserPointer(window->window(), this);
+        glfwSetCursorPosCallback(window->window(), [](GLFWwindow* w, double x, double y) {
+            static_cast<Impl*>(glfwGetWindowUserPointer(w))->lastMotion = {x, y};
+        });
 
         IMGUI_CHECKVERSION();
         ImGui::CreateContext();
@@ -273,6 +301,7 @@ struct Viewer::Impl {
 
     void close() {
         cancelLoad();
+        cancelTurntable();
         scheduler.shutdown();
         if (!window) return;
         window->makeCurrent();
@@ -327,7 +356,7 @@ struct Viewer::Impl {
 
     void loadSession(const std::filesystem::path& path) {
         const std::string note = model->loadSession(readSession(path));
-        if (!note.empty()) message = path.string() + ": " + note;
+        message = note.empty() ? "loaded session " + path.string() : path.string() + ": " + note;
     }
 
     // set-option {name, value}: one option of the table, by its command-line name, validated as the command line's.
@@ -353,26 +382,97 @@ struct Viewer::Impl {
         message = "wrote " + path.string();
     }
 
-    void turntable(int frames, const std::filesystem::path& folder) {
+    // ---- the turntable: one frame at a time on the render thread, with progress and a cancel ----------------------
+
+    struct Turntable {
+        explicit Turntable(const Scene& s) : scene(s) {}
+        int frames = 0, written = 0;
+        std::filesystem::path folder;
+        std::string renderer;
+        Scene scene;  // as it was when the turntable started: later edits are the next turntable's
+        Camera camera;
+        RenderSettings settings;
+        bool marker = true;
+        std::atomic<bool> cancel{false};
+        std::future<void> frame;  // the frame in flight
+    };
+    std::unique_ptr<Turntable> turntable;
+
+    void startTurntable(int frames, const std::filesystem::path& folder) {
         if (frames < 1 || frames > 3600) throw UsageError("turntable frames must be 1..3600");
+        if (turntable) throw UsageError("a turntable is being written: cancel it first");
         std::filesystem::create_directories(folder);
-        Renderer* r = scheduler.renderer(model->rendererName, model->rendererOptions);
-        if (!r) throw UsageError("renderer " + model->rendererName + " is not available");
-        RenderSettings s = model->settings;
-        s.width = std::max(viewSize.x, 8);
-        s.height = std::max(viewSize.y, 8);
-        for (int i = 0; i < frames; ++i) {
-            Camera c = model->camera;
-            c.azimuthDegrees = model->camera.azimuthDegrees + 360.0 * i / frames;
-            RenderStats stats;
-            Image image;
-            scheduler.onRenderThread([&] { image = r->render(model->scene, c, s, stats); });
-            if (orientationMarker) drawOrientationMarker(image, c);
-            char name[32];
-            std::snprintf(name, sizeof name, "frame_%04d.png", i);
-            writeImage(image, folder / name);
+        if (!scheduler.renderer(model->rendererName, model->rendererOptions))
+            throw UsageError("renderer " + model->rendererName + " is not available");
+        turntable = std::make_unique<Turntable>(model->scene);
+        turntable->frames = frames;
+        turntable->folder = folder;
+        turntable->renderer = model->rendererName;
+        turntable->camera = model->camera;
+        turntable->settings = model->settings;
+        turntable->marker = orientationMarker;
+        turntable->settings.width = std::max(viewSize.x, 8);
+        turntable->settings.height = std::max(viewSize.y, 8);
+        turntable->settings.cancel = &turntable->cancel;
+        nextTurntableFrame();
+    }
+
+    // The next frame to the render thread. The renderer is looked up each time: an option edit may have made it anew.
+    void nextTurntableFrame() {
+        Turntable& t = *turntable;
+        Renderer* r = scheduler.renderer(t.renderer, model->rendererOptions);
+        if (!r) throw UsageError("renderer " + t.renderer + " is not available");
+        auto done = std::make_shared<std::promise<void>>();
+        t.frame = done->get_future();
+        const int i = t.written;
+        scheduler.postToRenderThread([&t, r, i, done] {
+            try {
+                Camera c = t.camera;
+                c.azimuthDegrees = t.camera.azimuthDegrees + 360.0 * i / t.frames;
+                RenderStats stats;
+                Image image = r->render(t.scene, c, t.settings, stats);
+                if (t.marker) drawOrientationMarker(image, c);
+                char name[32];
+                std::snprintf(name, sizeof name, "frame_%04d.png", i);
+                writeImage(image, t.folder / name);
+                done->set_value();
+            } catch (...) {
+                done->set_exception(std::current_exception());
+            }
+            glfwPostEmptyEvent();
+        });
+    }
+
+    // A finished frame: the next, or the end (replays wait for each frame, so they stay deterministic).
+    void pollTurntable() {
+        if (!turntable) return;
+        Turntable& t = *turntable;
+        if (replaying) t.frame.wait();
+        if (t.frame.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return;
+        try {
+            t.frame.get();
+            ++t.written;
+            if (t.written < t.frames && !t.cancel) {
+                nextTurntableFrame();
+                return;
+            }
+            message = (t.cancel ? "turntable cancelled: wrote " + std::to_string(t.written) + " of "
+                                : "wrote ") +
+                      std::to_string(t.frames) + " frames to " + t.folder.string();
+        } catch (const RenderCancelled&) {
+            message = "turntable cancelled: wrote " + std::to_string(t.written) + " of " + std::to_string(t.frames) +
+                      " frames to " + t.folder.string();
+        } catch (const std::exception& e) {
+            message = std::string("turntable: ") + e.what();
         }
-        message = "wrote " + std::to_string(frames) + " frames to " + folder.string();
+        turntable.reset();
+    }
+
+    void cancelTurntable() {
+        if (!turntable) return;
+        turntable->cancel = true;
+        turntable->frame.wait();
+        pollTurntable();
     }
 
     void setProbe(const ProbeSample& p) {
@@ -463,6 +563,7 @@ struct Viewer::Impl {
         window->makeCurrent();
         const bool loaded = finishLoad();
         scheduler.pollErrorJob();
+        pollTurntable();
         ImGui_ImplOpenGL3_NewFrame();
         if (replaying) feedReplayInput();
         else ImGui_ImplGlfw_NewFrame();
@@ -488,6 +589,8 @@ struct Viewer::Impl {
         interacting |= drawEditor(ImVec2(left, menu), ImVec2(editorWidth, display.y - menu));
         handleKeys();
         ImGui::Render();
+        controls = std::move(controlsDrawn);
+        controlsDrawn.clear();
 
         // The 3D view: a preview while something is being dragged, refined once the mouse is up and has rested.
         // Replays do not wait for the clock: they refine on release, and settle() refines whatever the buttons.
@@ -517,17 +620,26 @@ struct Viewer::Impl {
 
     // Pending work that needs another frame without new input.
     bool busy() const {
-        return load || scheduler.busy() || slice.dirty;
+        return load || turntable || scheduler.busy() || slice.dirty;
     }
 
     // ---- replay --------------------------------------------------------------------------------------------------
 
     glm::dvec2 toWindow(const ReplayEvent& e, glm::dvec2 p) const {
+        if (!e.control.empty()) {
+            auto it = controls.find(e.control);
+            if (it == controls.end()) {
+                std::string known;
+                for (const auto& [name, rect] : controls) known += (known.empty() ? "" : ", ") + name;
+                throw UsageError("no control \"" + e.control + "\" in the last frame (there: " + known + ")");
+            }
+            return 0.5 * (it->second.first + it->second.second);
+        }
         if (e.region == "window") return p;
         if (e.region == "tf2d" || e.region == "tf1d") {
             const DomainCanvas& c = e.region == "tf2d" ? model->editor.canvas2D : model->editor.canvas1D;
             if (!c.valid())
-                throw UsageError("replay event " + std::to_string(e.number) + ": the " + e.region + " editor is not shown");
+                throw UsageError("the " + e.region + " editor is not shown");  // replay() names the event
             return c.pixelAt(p.x, p.y);
         }
         if (e.region == "3d") {
@@ -590,6 +702,11 @@ struct Viewer::Impl {
                 step();
                 break;
             case ReplayEvent::Kind::Settle: settle(); break;
+            case ReplayEvent::Kind::HoldRenders: scheduler.holdRenders(true); break;
+            case ReplayEvent::Kind::ReleaseRenders:
+                scheduler.holdRenders(false);
+                step();
+                break;
         }
     }
 
@@ -597,6 +714,7 @@ struct Viewer::Impl {
         // A bounded number of frames: ImGui settles in two, a refine takes one, an error job ends on its own (the
         // wait is the script's, not the window's: a person's window keeps drawing while the worker computes).
         settling = true;
+        scheduler.holdRenders(false);
         if (load) load->result.wait();
         for (int i = 0; i < 1000 && (busy() || i < 2); ++i) {
             scheduler.waitForErrorJob();
@@ -614,6 +732,16 @@ constexpr ImGuiWindowFlags kPanel = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_N
 void placeNext(const ImVec2& pos, const ImVec2& size) {
     ImGui::SetNextWindowPos(pos);
     ImGui::SetNextWindowSize(size);
+}
+// A panel without Tab stops: ImGui's Tab would otherwise also focus the next field and put a slider into text entry,
+// so that the next key ("1": axial) typed a number into it. Tab is the viewer's own key (next renderer).
+void beginPanel(const char* name, ImGuiWindowFlags flags) {
+    ImGui::Begin(name, nullptr, flags);
+    ImGui::PushAllowKeyboardFocus(false);
+}
+void endPanel() {
+    ImGui::PopAllowKeyboardFocus();
+    ImGui::End();
 }
 }  // namespace
 
@@ -648,6 +776,15 @@ void Viewer::Impl::drawMenuAndStatus() {
         ImGui::EndMenu();
     }
     ImGui::Separator();
+    // A message stays kMessageSeconds after it last changed, then goes (replays keep it: they read it back).
+    const double now = nowSeconds();
+    if (message != shownMessage) {
+        shownMessage = message;
+        messageSince = now;
+    } else if (!replaying && !message.empty() && now - messageSince > kMessageSeconds) {
+        message.clear();
+        shownMessage.clear();
+    }
     ImGui::TextUnformatted(message.c_str());
     ImGui::EndMainMenuBar();
 }
@@ -657,7 +794,7 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     bool interacting = false;
     Camera& camera = model->camera;
     const std::string& rendererName = model->rendererName;
-    ImGui::Begin("3D view", nullptr, kPanel);
+    beginPanel("3D view", kPanel);
     // Status line: the renderer that drew what is shown, its frame time, preview or refined, and a render in flight.
     const double shownMs = scheduler.lastFrameMs();
     const std::string& drawn = scheduler.shownRenderer().empty() ? rendererName : scheduler.shownRenderer();
@@ -684,7 +821,17 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
     ImGui::GetWindowDrawList()->AddImage(textureId(volumeTexture), origin,
                                          ImVec2(origin.x + viewSize.x, origin.y + viewSize.y));
     ImGuiIO& io = ImGui::GetIO();
-    const glm::dvec2 delta(io.MouseDelta.x, io.MouseDelta.y);
+    glm::dvec2 delta(io.MouseDelta.x, io.MouseDelta.y);
+    // The frame a drag passes the click slop, it moves by all of its way so far: the camera turns by the drag's
+    // whole length, not by what is left after the slop.
+    const bool dragging = ImGui::IsItemActive() && (ImGui::IsMouseDragging(ImGuiMouseButton_Left, kClickSlopPixels) ||
+                                                    ImGui::IsMouseDragging(ImGuiMouseButton_Middle, 0.0f) ||
+                                                    ImGui::IsMouseDragging(ImGuiMouseButton_Right, 0.0f));
+    if (dragging && !viewDragging) {
+        const int b = ImGui::IsMouseDown(ImGuiMouseButton_Left) ? 0 : ImGui::IsMouseDown(ImGuiMouseButton_Middle) ? 2 : 1;
+        delta = {io.MousePos.x - io.MouseClickedPos[b].x, io.MousePos.y - io.MouseClickedPos[b].y};
+    }
+    viewDragging = dragging;
     if (ImGui::IsItemActive() && (delta.x != 0 || delta.y != 0)) {
         const double mmPerPixel = camera.projection == Projection::Orthographic
                                       ? camera.orthoHeight / camera.zoom / viewSize.y
@@ -719,30 +866,41 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size) {
         if (const ProbeSample* p = ray.surface()) setProbe(*p);
         else message = ray.hitVolume ? "nothing visible along that ray" : "the ray misses the volume";
     }
-    ImGui::End();
+    endPanel();
     return interacting;
 }
 
 bool Viewer::Impl::drawSliceView(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
-    ImGui::Begin("Slice", nullptr, kPanel);
+    beginPanel("Slice", kPanel);
     const SlicePanelResult r = drawSlicePanel(slice, volume(), textureId(sliceTexture));
     if (r.probe) setProbe(probePoint(model->scene, *r.probe));
-    ImGui::End();
+    endPanel();
     return r.interacting;
 }
 
 bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
     // Always a scrollbar: the canvases keep their width when the selection's properties make the panel overflow.
-    ImGui::Begin("Transfer function", nullptr, kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
+    beginPanel("Transfer function", kPanel | ImGuiWindowFlags_AlwaysVerticalScrollbar);
     const std::string& tfName = model->scene.transferFunction().name;
     ImGui::TextWrapped("%s", tfName.empty() ? "(unnamed)" : tfName.c_str());
     // The editor edits a copy of the scene's TF for this frame and hands it back only when it changed, so the
     // table is rasterised (and the renderers re-upload it) only then.
     TransferFunction tf = model->scene.transferFunction();
     const TfEditorResult r = drawTransferFunctionEditor(tf, model->editor, volume().range(), volume().stats());
-    if (r.changed) model->setTransferFunction(std::move(tf));
+    if (r.changed) model->setTransferFunction(std::move(tf), r.interacting);
+    ImGui::BeginDisabled(model->undoSteps() == 0);
+    if (ImGui::Button("undo")) tryCommand("undo", nlohmann::json::object());
+    ImGui::EndDisabled();
+    noteControl("undo");
+    ImGui::SameLine();
+    ImGui::BeginDisabled(model->redoSteps() == 0);
+    if (ImGui::Button("redo")) tryCommand("redo", nlohmann::json::object());
+    ImGui::EndDisabled();
+    noteControl("redo");
+    ImGui::SameLine();
+    ImGui::TextDisabled("Ctrl+Z, Ctrl+Y");
 
     ImGui::Separator();
     if (probe) {
@@ -754,30 +912,46 @@ bool Viewer::Impl::drawEditor(const ImVec2& pos, const ImVec2& size) {
         ImGui::TextDisabled("click in the 3D or slice view to probe");
     }
     if (ImGui::Button("suggest (Kindlmann & Durkin)")) tryCommand("suggest", nlohmann::json::object());
-    ImGui::End();
+    endPanel();
     return r.interacting;
 }
 
 void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     placeNext(pos, size);
-    ImGui::Begin("Scene", nullptr, kPanel);
+    beginPanel("Scene", kPanel);
     auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
-    // The renderer switch, with each one's last refined frame time.
-    for (const std::string& name : rendererNames()) {
-        std::string label = name;
-        if (auto it = scheduler.frameMs().find(name); it != scheduler.frameMs().end()) {
-            char ms[32];
-            std::snprintf(ms, sizeof ms, " %.0f ms", it->second);
-            label += ms;
+    // The renderer switch: buttons labelled by name only, in columns of one width (a label that grew with its frame
+    // time moved the buttons after it under the pointer), wrapped into rows; each one's last refined frame time is
+    // its tooltip (the shown one's is in the 3D view's status line).
+    {
+        const auto names = rendererNames();
+        float column = 0.0f;
+        for (const std::string& name : names)
+            column = std::max(column, ImGui::GetFrameHeight() + ImGui::GetStyle().ItemInnerSpacing.x +
+                                          ImGui::CalcTextSize(name.c_str()).x);
+        column += ImGui::GetStyle().ItemSpacing.x;
+        const float left = ImGui::GetCursorPosX();
+        const int perRow = std::max(1, int(ImGui::GetContentRegionAvail().x / column));
+        for (std::size_t i = 0; i < names.size(); ++i) {
+            const std::string& name = names[i];
+            if (i % perRow != 0) ImGui::SameLine(left + float(i % perRow) * column);
+            ImGui::BeginDisabled(scheduler.unavailable(name));
+            if (ImGui::RadioButton(name.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
+            ImGui::EndDisabled();
+            noteControl("renderer " + name);
+            if (ImGui::IsItemHovered(ImGuiHoveredFlags_AllowWhenDisabled)) {
+                if (scheduler.unavailable(name)) ImGui::SetTooltip("%s: could not be made here", name.c_str());
+                else if (auto it = scheduler.frameMs().find(name); it != scheduler.frameMs().end())
+                    ImGui::SetTooltip("%s: last refined frame %.0f ms", name.c_str(), it->second);
+            }
         }
-        if (scheduler.unavailable(name)) label += " (unavailable)";
-        if (name != rendererNames().front()) ImGui::SameLine();
-        if (ImGui::RadioButton(label.c_str(), name == model->rendererName)) guarded("renderer", {{"name", name}});
     }
     renderOptionControls();
     if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
+    noteControl("marker");
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
+    noteControl("reset camera");
 
     const ErrorReadout e = scheduler.errorReadout();
     bool track = e.tracking;
@@ -803,6 +977,7 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
         for (const auto& [label, commandName] : buttons) {
             ImGui::SameLine();
             if (ImGui::Button(label)) guarded(commandName, {{key, path}});
+            noteControl(label);
         }
     };
     pathRow("##tfpath", tfPath, "path", {{"load TF", "load-tf"}, {"save TF", "save-tf"}});
@@ -815,8 +990,19 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
     ImGui::SetNextItemWidth(80);
     ImGui::InputInt("frames", &turntableFrames);
     ImGui::SameLine();
-    if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
-    ImGui::End();
+    if (turntable) {
+        const Turntable& t = *turntable;
+        char progress[64];
+        std::snprintf(progress, sizeof progress, "frame %d of %d", t.written + 1, t.frames);
+        ImGui::ProgressBar(float(t.written) / float(t.frames), ImVec2(160.0f, 0.0f), progress);
+        ImGui::SameLine();
+        if (ImGui::Button("cancel")) guarded("cancel-turntable", nlohmann::json::object());
+        noteControl("cancel turntable");
+    } else {
+        if (ImGui::Button("turntable")) guarded("turntable", {{"frames", turntableFrames}, {"folder", turntableFolder}});
+        noteControl("turntable");
+    }
+    endPanel();
 }
 
 // One control per render option the shown renderer takes, made from the option table (render/render_options.h);
@@ -870,6 +1056,11 @@ void Viewer::Impl::handleKeys() {
     if (io.WantTextInput) return;
     auto pressed = [](int key) { return ImGui::IsKeyPressed(key, false); };
     auto guarded = [&](const std::string& name, const nlohmann::json& args) { tryCommand(name, args); };
+    if (io.KeyCtrl) {  // Ctrl+Z undo, Ctrl+Y or Ctrl+Shift+Z redo; no other key with Ctrl
+        if (pressed(GLFW_KEY_Z)) guarded(io.KeyShift ? "redo" : "undo", nlohmann::json::object());
+        if (pressed(GLFW_KEY_Y)) guarded("redo", nlohmann::json::object());
+        return;
+    }
     if (pressed(GLFW_KEY_R)) guarded("reset-camera", nlohmann::json::object());
     if (pressed(GLFW_KEY_1)) guarded("slice", {{"axis", "axial"}});
     if (pressed(GLFW_KEY_2)) guarded("slice", {{"axis", "coronal"}});
@@ -895,6 +1086,17 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {"center", T::Number}, {"width", T::Number},          {"height", T::Number},
         {"shear", T::Number},  {"gradientMin", T::Number},    {"gradientCenter", T::Number},
         {"opacity", T::Number}, {"color", T::Point3}};
+    // set-widget's arguments that are given, onto w.
+    static constexpr auto setWidget = [](TfWidget& w, const CommandArguments& a) {
+        w.center = a.number("center", w.center);
+        w.width = a.number("width", w.width);
+        w.height = a.number("height", w.height);
+        w.shear = a.number("shear", w.shear);
+        w.gradientMin = a.number("gradientMin", w.gradientMin);
+        w.gradientCenter = a.number("gradientCenter", w.gradientCenter);
+        w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
+        if (a.has("color")) w.rgb = a.point3("color");
+    };
     auto with = [](std::vector<CommandArgument> first, const std::vector<CommandArgument>& rest) {
         first.insert(first.end(), rest.begin(), rest.end());
         return first;
@@ -918,6 +1120,8 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {{"load-tf", {{"path", T::Text, true}, {"name", T::Text}}},
          [](Impl& m, const CommandArguments& a) {
              m.model->applyPreset(readPresetFile(a.text("path"), a.text("name")));
+             const std::string& name = m.model->scene.transferFunction().name;
+             m.message = "loaded transfer function " + (name.empty() ? a.text("path") : name + " from " + a.text("path"));
          }},
         {{"save-tf", {{"path", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) {
@@ -938,7 +1142,8 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
         {{"save-window", {{"path", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) { writeImage(m.windowImage(), a.text("path")); }},
         {{"turntable", {{"frames", T::Number}, {"folder", T::Text, true}}},
-         [](Impl& m, const CommandArguments& a) { m.turntable(int(a.number("frames", 36)), a.text("folder")); }},
+         [](Impl& m, const CommandArguments& a) { m.startTurntable(int(a.number("frames", 36)), a.text("folder")); }},
+        {{"cancel-turntable", {}}, [](Impl& m, const CommandArguments&) { m.cancelTurntable(); }},
         {{"renderer", {{"name", T::Text, true}}},
          [](Impl& m, const CommandArguments& a) { m.model->selectRenderer(a.text("name")); }},
         {{"add-widget", with({{"shape", T::Text}, {"value", T::Number}, {"gradient", T::Number}}, widget)},
@@ -954,11 +1159,10 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
              const double gMax = m.volume().stats().maxGradientMagnitude;
              tf.widgets.push_back(makeWidget(s, a.number("value", 0.5 * (range.min + range.max)),
                                              a.number("gradient", 0.25 * gMax), range, gMax));
+             setWidget(tf.widgets.back(), a);
+             tf.validate("add-widget");
              m.model->editor.selectedWidgets = {int(tf.widgets.size()) - 1};
-             m.model->setTransferFunction(std::move(tf));
-             nlohmann::json rest = a.json();
-             rest["index"] = m.model->editor.selectedWidgets.empty() ? 0 : *m.model->editor.selectedWidgets.begin();
-             m.command("set-widget", rest);
+             m.model->setTransferFunction(std::move(tf));  // one edit, one undo step
          }},
         {{"set-widget", with({{"index", T::Number}}, widget)},
          [](Impl& m, const CommandArguments& a) {
@@ -967,15 +1171,7 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
              if (i < 0 || i >= int(tf.widgets.size()))
                  throw UsageError("set-widget: no widget " + std::to_string(i) + " (there are " +
                                   std::to_string(tf.widgets.size()) + ")");
-             TfWidget& w = tf.widgets[i];
-             w.center = a.number("center", w.center);
-             w.width = a.number("width", w.width);
-             w.height = a.number("height", w.height);
-             w.shear = a.number("shear", w.shear);
-             w.gradientMin = a.number("gradientMin", w.gradientMin);
-             w.gradientCenter = a.number("gradientCenter", w.gradientCenter);
-             w.opacity = std::clamp(a.number("opacity", w.opacity), 0.0, 1.0);
-             if (a.has("color")) w.rgb = a.point3("color");
+             setWidget(tf.widgets[i], a);
              tf.validate("set-widget");
              m.model->setTransferFunction(std::move(tf));
          }},
@@ -1050,6 +1246,14 @@ const std::vector<Viewer::Impl::Command>& Viewer::Impl::commandTable() {
          [](Impl& m, const CommandArguments& a) { m.trackError(a.flag("track", true)); }},
         {{"set-option", {{"name", T::Text, true}, {"value", T::Any, true}}},
          [](Impl& m, const CommandArguments& a) { m.setOptionCommand(a); }},
+        {{"undo", {}},
+         [](Impl& m, const CommandArguments&) {
+             if (!m.model->undo()) m.message = "nothing to undo";
+         }},
+        {{"redo", {}},
+         [](Impl& m, const CommandArguments&) {
+             if (!m.model->redo()) m.message = "nothing to redo";
+         }},
         {{"quit", {}}, [](Impl& m, const CommandArguments&) { m.quit = true; }},
     };
     return table;
@@ -1106,6 +1310,15 @@ void Viewer::run() {
     int extraFrames = 2;
     while (!glfwWindowShouldClose(m.window->window()) && !m.quit) {
         m.frame();
+        if (m.config.onFrame) {
+            FrameReport report;
+            report.seconds = nowSeconds();
+            report.mouse = m.lastMotion;
+            glfwGetWindowPos(m.window->window(), &report.windowPos.x, &report.windowPos.y);
+            report.renderingRefined = m.scheduler.renderingRefined();
+            report.renderer = m.model ? m.model->rendererName : m.config.session.renderer;
+            if (!m.config.onFrame(report)) break;
+        }
         // ImGui settles hover and focus in the frame after an event; after that the loop sleeps until the next
         // event, or until a coarse view is due to be refined.
         if (extraFrames > 0) {
@@ -1152,6 +1365,15 @@ std::string Viewer::rendererName() const { return impl_->model->rendererName; }
 std::vector<ViewRender> Viewer::renderLog() const { return impl_->scheduler.renderLog(); }
 std::uint64_t Viewer::viewRevision() const { return impl_->scheduler.refinedRevision(); }
 ErrorReadout Viewer::errorReadout() const { return impl_->scheduler.errorReadout(); }
+bool Viewer::orientationMarker() const { return impl_->orientationMarker; }
+std::uint64_t Viewer::cancelledRenders() const { return impl_->scheduler.cancelledRenders(); }
+bool Viewer::turntableRunning() const { return impl_->turntable != nullptr; }
+const std::string& Viewer::message() const { return impl_->message; }
+std::optional<std::pair<glm::dvec2, glm::dvec2>> Viewer::controlRect(const std::string& name) const {
+    auto it = impl_->controls.find(name);
+    if (it == impl_->controls.end()) return std::nullopt;
+    return it->second;
+}
 void Viewer::command(const std::string& name, const nlohmann::json& arguments) { impl_->command(name, arguments); }
 std::vector<CommandInfo> Viewer::commands() {
     std::vector<CommandInfo> infos;

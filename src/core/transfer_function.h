@@ -78,8 +78,11 @@ struct TransferFunction {
     std::vector<ColorPoint> colorPoints;          // sorted by value
     std::vector<ScalarPoint> opacityPoints;       // (value, alpha), sorted
     std::vector<ScalarPoint> gradientOpacityPoints;  // (|gradient|, factor); empty: no gradient opacity
-    std::vector<TfWidget> widgets;                // non-empty: a 2D transfer function (the 1D points are ignored)
-    // Thickness in mm of the slab whose opacity the TF states; 0 means the volume's smallest spacing.
+    // Non-empty: a 2D transfer function. The 1D points (with their gradient opacity) then add to the widgets as one
+    // more layer: opacities add (clamped to 1), colours are the opacity-weighted mean (combineWidgets).
+    std::vector<TfWidget> widgets;
+    // Thickness in mm of the slab whose opacity the TF states; 0 means 1 mm (VTK's ScalarOpacityUnitDistance
+    // default), whatever the volume's spacing (Scene::setTransferFunction).
     double unitDistance = 0.0;
 
     bool is2D() const { return !widgets.empty(); }
@@ -91,6 +94,8 @@ struct TransferFunction {
     // boundary emphasis, which equals the three-argument form at f'' = 0 and bounds it from above everywhere.
     glm::dvec4 evaluate(double value, double gradientMagnitude) const;
     glm::dvec4 evaluate(double value, double gradientMagnitude, double secondDerivative) const;
+    // The 1D points alone (opacity times gradient opacity); zero when there are no opacity points.
+    glm::dvec4 evaluate1D(double value, double gradientMagnitude) const;
 
     // Sorts points, clamps opacities and colours to [0,1]; throws UsageError naming `where` on NaN or empty colour.
     void validate(const std::string& where) const;
@@ -127,7 +132,7 @@ struct TfTable {
     double valueMin = 0.0;
     double valueMax = 1.0;
     double gradientMax = 0.0;
-    double unitDistance = 1.0;  // mm, resolved from the volume when the TF said 0
+    double unitDistance = 1.0;  // mm, resolved by the scene when the TF said 0 (1 mm)
     std::vector<glm::vec4> rgba;
 
     double valueStep() const { return (valueMax - valueMin) / (valueCount - 1); }

@@ -567,6 +567,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
     std::vector<Counters> counters(threads);
     visitVoxelGrid(volume, [&](const auto& grid) {
         parallelFor(threads, bands, 1, [&](int band, int worker) {
+            if (settings.cancelled()) return;  // the bands left undrawn; thrown below
             Counters& count = counters[worker];
             const int rowBegin = band * kBandRows, rowEnd = std::min(settings.height, rowBegin + kBandRows);
             const int rows = rowEnd - rowBegin;
@@ -706,6 +707,7 @@ Image SplatRenderer::render(const Scene& scene, const Camera& camera, const Rend
                 }
         });
     });
+    settings.throwIfCancelled();
     Counters total;
     for (const Counters& c : counters) {
         total.classified += c.classified;
