@@ -7,10 +7,10 @@
 uniform float unitDistance;          // Scene::unitDistance
 uniform float preintegrationLength;  // PreintegrationTable::segmentLength
 
-bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out vec4 premultiplied) {
-    vec4 classified;
-    vec3 gradient = vec3(0.0);
-    bool haveGradient = false;
+// Mirrors classifySample (core/classify_and_shade.h): the TF at a sample, before opacity correction; false when it is
+// invisible. The gradient, when it had to be computed, is left in `gradient`.
+bool classifySample(float value, vec3 p, out vec4 classified, inout vec3 gradient, out bool haveGradient) {
+    haveGradient = false;
 #ifdef VS_TF_USES_GRADIENT
     if (!mayBeVisible(value)) return false;
     gradient = gradientAt(p);
@@ -24,7 +24,14 @@ bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out 
     classified = lookupTf(value, 0.0);
 #endif
     // A zero-alpha sample adds exactly 0 to colour and alpha: skip it (and its gradient).
-    if (!(classified.a > 0.0)) return false;
+    return classified.a > 0.0;
+}
+
+bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out vec4 premultiplied) {
+    vec4 classified;
+    vec3 gradient = vec3(0.0);
+    bool haveGradient;
+    if (!classifySample(value, p, classified, gradient, haveGradient)) return false;
     float alpha = opacityCorrection(classified.a, segmentLength, unitDistance);
     vec3 rgb = classified.rgb;
 #ifdef VS_SHADE

@@ -7,10 +7,12 @@ struct Material {
     float ambient, diffuse, specular, specularPower;
 };
 
+// lightTransmittance: the fraction of the light that reaches the sample (1 without shadows, which the compiler folds
+// away exactly), scaling the diffuse and specular terms as core's does.
 vec3 shadeBlinnPhong(vec3 rgb, vec3 gradient, float minGradient, vec3 toLight, vec3 toEye, vec3 lightColor,
-                     Material m) {
+                     Material m, float lightTransmittance) {
     float g = gradientMagnitude(gradient);  // gradient.glsl
-    if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse) * lightColor;
+    if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse * lightTransmittance) * lightColor;
     vec3 scaled = gradient / max(max(abs(gradient.x), abs(gradient.y)), abs(gradient.z));
     vec3 n = scaled / length(scaled);
     float nDotL = abs(dot(n, toLight));
@@ -18,7 +20,8 @@ vec3 shadeBlinnPhong(vec3 rgb, vec3 gradient, float minGradient, vec3 toLight, v
     float nDotH = abs(dot(n, h));
     // pow(0, y) is undefined in GLSL; std::pow gives 0 for y > 0 and 1 for y == 0.
     float highlight = nDotH > 0.0 ? pow(nDotH, m.specularPower) : (m.specularPower == 0.0 ? 1.0 : 0.0);
-    return (rgb * (m.ambient + m.diffuse * nDotL) + m.specular * highlight) * lightColor;
+    return (rgb * (m.ambient + m.diffuse * nDotL * lightTransmittance) + m.specular * highlight * lightTransmittance) *
+           lightColor;
 }
 
 // The scene's material and lights (Scene::material, Scene::lights), summed over the lights as the reference does.
@@ -32,7 +35,16 @@ uniform float minGradient;  // kMinGradientFraction * the volume's largest grid 
 vec3 shadeSample(vec3 rgb, vec3 gradient, vec3 toEye) {
     vec3 sum = vec3(0.0);
     for (int l = 0; l < lightCount; ++l)
-        sum += shadeBlinnPhong(rgb, gradient, minGradient, lightToLight[l], toEye, lightColor[l], material);
+        sum += shadeBlinnPhong(rgb, gradient, minGradient, lightToLight[l], toEye, lightColor[l], material, 1.0);
+    return sum;
+}
+
+// The same with the light attenuated to `lightTransmittance` on its way to the sample (shadows: one light).
+vec3 shadeSampleLit(vec3 rgb, vec3 gradient, vec3 toEye, float lightTransmittance) {
+    vec3 sum = vec3(0.0);
+    for (int l = 0; l < lightCount; ++l)
+        sum += shadeBlinnPhong(rgb, gradient, minGradient, lightToLight[l], toEye, lightColor[l], material,
+                               lightTransmittance);
     return sum;
 }
 #endif

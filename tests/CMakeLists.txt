@@ -32,6 +32,11 @@ add_executable(reference_test reference_test.cpp)
 target_link_libraries(reference_test PRIVATE volscope_render_reference GTest::gtest_main)
 gtest_discover_tests(reference_test PROPERTIES LABELS cpu)
 
+# Volumetric shadows in the reference: Beer-Lambert through a lit slab, a ball's shadow on a wall, convergence.
+add_executable(shadow_test shadow_test.cpp)
+target_link_libraries(shadow_test PRIVATE volscope_render_reference GTest::gtest_main)
+gtest_discover_tests(shadow_test PROPERTIES LABELS cpu)
+
 # The volume readers and the NRRD writer: hand-written files of every format, round trips, damaged input.
 add_executable(io_test io_test.cpp)
 target_link_libraries(io_test PRIVATE volscope_io ZLIB::ZLIB GTest::gtest_main)

@@ -192,6 +192,22 @@ roundtrip raymarch --renderer raymarch --jitter --seed 9 --step 0.4 --no-empty-s
 roundtrip raymarch-preint --renderer raymarch --preintegration --step 0.7 --projection perspective --filtering exact
 roundtrip slice --renderer slice --back-to-front --preintegration --step 0.6
 roundtrip slice-x --renderer slice --x-8-bit-target --x-slice-proxy vertex --step 0.5
+# Shadows and a directional light (issue 28): kept by sessions, and a light that changes the image.
+roundtrip shadows --renderer reference --step 0.5 --shadows --light-direction 1,-1,1
+roundtrip slice-shadows --renderer slice --shadows --light-direction -1,-0.5,1 --x-light-buffer 64
+grep -q '"headlight": false' rt-shadows.json && grep -q '"shadows": true' rt-shadows.json && pass ||
+  fail "the session lacks the light or shadows: $(cat rt-shadows.json)"
+"$volscope" render ball.nrrd --size 40x32 --azimuth 25 --elevation 10 --renderer reference --step 0.5 \
+  --light-direction 1,-1,1 --output rt-unshadowed.exr 2>/dev/null
+"$volscope" compare rt-shadows-a.exr rt-unshadowed.exr --tolerance 0 | grep -q "^rmse 0 " &&
+  fail "--shadows changed nothing" || pass
+for bad in 0,0,0 1,2 nan,0,1 inf,1,1 1,1,1,1 a,b,c; do
+  expect_error 2 "--light-direction" out.png -- render ball.nrrd --size 8x8 --light-direction "$bad" --output out.png
+done
+expect_error 2 "--shadows is drawn by the reference, slice renderers, not by shearwarp" out.png -- \
+  render ball.nrrd --size 8x8 --renderer shearwarp --shadows --output out.png
+printf '{"volume": "ball.nrrd", "lights": [{"direction": [0, 0, 0]}]}' >bad-light.json
+expect_error 2 "light direction" out.png -- render --session bad-light.json --output out.png
 # A knob the session carries is not silently lost: the splat session rendered with the default kernel differs.
 "$volscope" render ball.nrrd --size 40x32 --azimuth 25 --elevation 10 --renderer splat --output rt-splat-default.exr 2>/dev/null
 "$volscope" compare rt-splat-a.exr rt-splat-default.exr --tolerance 0 | grep -q "^rmse 0 " && fail "the splat knobs changed nothing, so the round trip proves nothing" || pass

@@ -45,6 +45,19 @@ glm::dvec3 parseColor(const std::string& text) {
     return c;
 }
 
+// --light-direction: three finite numbers, not all zero (a direction to normalise).
+glm::dvec3 parseLightDirection(const std::string& text) {
+    glm::dvec3 d;
+    char comma1 = 0, comma2 = 0;
+    std::istringstream in(text);
+    if (!(in >> d.x >> comma1 >> d.y >> comma2 >> d.z) || comma1 != ',' || comma2 != ',' || !in.eof() ||
+        !std::isfinite(d.x) || !std::isfinite(d.y) || !std::isfinite(d.z) || !(glm::length(d) > 0.0) ||
+        !std::isfinite(glm::length(d)))
+        throw UsageError("--light-direction must be x,y,z: three finite numbers, not all 0 (patient LPS, toward the "
+                         "light), got '" + text + "'");
+    return glm::normalize(d);
+}
+
 double elapsedMs(std::chrono::steady_clock::time_point since) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
 }
@@ -77,6 +90,9 @@ void addSceneOptions(CLI::App& command, RenderOptions& o, std::string& gl) {
     command.add_option("--zoom", o.zoom, "Magnification (default 1: the whole volume fits)")->check(kFinite);
     command.add_option("--projection", o.projection, "ortho or perspective (default ortho)");
     command.add_option("--background", o.background, "Background colour r,g,b in [0,1] (default 0,0,0)");
+    command.add_option("--light-direction", o.lightDirection,
+                       "A white directional light in place of the headlight: x,y,z toward the light in patient LPS "
+                       "(e.g. 1,-1,1 from the patient's upper left front; default: a headlight)");
     // The render options, from their one table (render/render_options.h).
     for (const RenderOption& option : renderOptions()) {
         const std::string help = option.help + ". " + describeOption(option);
@@ -237,6 +253,7 @@ Session prepareSession(const RenderOptions& o, const std::string& command) {
     applyRenderOptions(o, session.render);
     session.render.settings.verbose = o.verbose;
     if (o.background) session.background = parseColor(*o.background);
+    if (o.lightDirection) session.lights = {Light{parseLightDirection(*o.lightDirection), glm::dvec3(1.0), false}};
     if (o.projection && *o.projection != "ortho" && *o.projection != "perspective")
         throw UsageError("--projection must be ortho or perspective, got '" + *o.projection + "'");
     if (o.zoom && !(*o.zoom > 0))
@@ -273,6 +290,24 @@ PreparedScene prepareScene(const RenderOptions& o, const std::string& command) {
     return {std::move(session), std::move(volume), camera, readMs};
 }
 
+namespace {
+
+// --shadows needs a renderer that draws them; other modes and unshaded TFs have no light to shadow.
+void checkShadows(const RenderSettings& settings, const Scene& scene, std::string_view renderer) {
+    if (!settings.shadows) return;
+    const RenderOption& shadows = *findRenderOption("shadows");
+    if (!shadows.appliesTo(renderer))
+        throw UsageError("--shadows is drawn by the " + shadows.renderers + " renderers, not by " +
+                         std::string(renderer));
+    if (settings.mode != CompositeMode::Composite)
+        std::fprintf(stderr, "volscope: note: --shadows is ignored in %s mode (composite mode only)\n",
+                     compositeModeName(settings.mode).c_str());
+    else if (!scene.material.shade)
+        std::fprintf(stderr, "volscope: note: --shadows is ignored: the transfer function is not shaded\n");
+}
+
+}  // namespace
+
 void runRender(const RenderOptions& o) {
     const auto start = std::chrono::steady_clock::now();
     PreparedScene prepared = prepareScene(o);
@@ -291,6 +326,7 @@ void runRender(const RenderOptions& o) {
     rendererOptions.verbose = o.verbose;
     std::unique_ptr<Renderer> renderer = makeRenderer(session.renderer, rendererOptions);
     if (o.verbose) std::cerr << "volscope: renderer " << renderer->describe() << "\n";
+    checkShadows(settings, scene, renderer->name());
     RenderStats stats;
     stats.addStage("read", readMs);
     stats.addStage("classify", classifyMs);

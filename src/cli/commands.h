@@ -62,6 +62,7 @@ struct RenderOptions {
     std::optional<double> azimuth, elevation, roll, zoom;
     std::optional<std::string> projection;
     std::optional<std::string> background;  // r,g,b
+    std::optional<std::string> lightDirection;  // x,y,z in patient LPS, toward the light
     // The render options given, by name (render/render_options.h's table): flags and the others as text, applied
     // over the session's (or the defaults) by applyRenderOptions.
     std::map<std::string, std::optional<bool>> renderFlags;

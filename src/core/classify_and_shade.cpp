@@ -4,7 +4,8 @@
 
 namespace volscope {
 
-ClassifyAndShadeContext makeClassifyAndShadeContext(const Scene& scene, const Camera& camera, bool compositeMode) {
+ClassifyAndShadeContext makeClassifyAndShadeContext(const Scene& scene, const Camera& camera, bool compositeMode,
+                                                    double shadowStep) {
     ClassifyAndShadeContext c;
     c.table = &scene.tfTable();
     VS_CHECK_GT(c.table->valueCount, 1);
@@ -19,6 +20,13 @@ ClassifyAndShadeContext makeClassifyAndShadeContext(const Scene& scene, const Ca
         for (const Light& light : scene.lights) {
             const glm::dvec3 d = light.headlight ? worldFromView * light.direction : light.direction;
             c.lights.push_back({glm::normalize(d), light.color});
+        }
+        c.shadows = shadowStep > 0.0;
+        if (c.shadows) {
+            c.shadowStep = shadowStep;
+            scene.indexBox(c.boxMin, c.boxMax);
+            const glm::dmat3 indexFromWorld(scene.volume().geometry().indexFromWorld());
+            for (WorldLight& light : c.lights) light.toLightIndex = indexFromWorld * light.toLight;
         }
         const double maxGradient = scene.volume().stats().maxGradientMagnitude;
         c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;

@@ -2,17 +2,21 @@
 // magnitude, and f'' under boundary emphasis: Kindlmann & Durkin 1998), the opacity corrected for the segment the
 // sample stands for, Blinn-Phong under the scene's lights, premultiplied (optics.h; Levoy 1988, Max 1995). A sample
 // the TF makes invisible whatever its gradient is dropped before its gradient is computed.
+// With shadows, each light is attenuated by the transmittance of the ray from the sample to the light, through the
+// same classification and opacity correction (lightTransmittance).
 // The reference calls this; shaders/classify_and_shade.glsl mirrors it under the same name for the GL renderers.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <vector>
 
 #include <glm/glm.hpp>
 
 #include "core/camera.h"
 #include "core/optics.h"
+#include "core/sampling.h"
 #include "core/scene.h"
 #include "core/transfer_function.h"
 
@@ -21,7 +25,12 @@ namespace volscope {
 struct WorldLight {
     glm::dvec3 toLight;  // unit, world space
     glm::dvec3 color;
+    glm::dvec3 toLightIndex{0.0};  // toLight carried into index space (t stays in world mm), for shadow rays
 };
+
+// A shadow ray stops once its transmittance is below this: what is left of the light is then under a millionth,
+// far below what an image shows (1/255 of its range), and dense bone would otherwise be marched to its far side.
+inline constexpr double kShadowTransmittanceCutoff = 1e-6;
 
 // What classifyAndShade needs that does not depend on the sample, made once per frame.
 struct ClassifyAndShadeContext {
@@ -36,6 +45,11 @@ struct ClassifyAndShadeContext {
     Material material;
     std::vector<WorldLight> lights;  // headlights turned into world space (only when shading)
     double minGradient = 0.0;        // kMinGradientFraction of the volume's largest gradient (only when shading)
+    // Shadows (RenderSettings::shadows, shading only): each light is attenuated by the transmittance of the ray from
+    // the sample to it, sampled every shadowStep mm and clipped exactly to the box [boxMin, boxMax] (index space).
+    bool shadows = false;
+    double shadowStep = 0.0;
+    glm::dvec3 boxMin{0.0}, boxMax{0.0};
 
     // Conservative: false only when the opacity is 0 at this value for every gradient magnitude. The entries read
     // are those TfTable::lookup interpolates between (as in TfTable::maxAlphaOver).
@@ -49,29 +63,30 @@ struct ClassifyAndShadeContext {
         return maxAlphaOverGradient[i0] > 0.0f || maxAlphaOverGradient[i1] > 0.0f;
     }
 
-    // Blinn-Phong summed over the lights.
-    glm::dvec3 shadeSample(const glm::dvec3& rgb, const glm::dvec3& gradient, const glm::dvec3& toEye) const {
+    // Blinn-Phong summed over the lights, light l attenuated by transmittance[l] (all 1 without shadows).
+    glm::dvec3 shadeSample(const glm::dvec3& rgb, const glm::dvec3& gradient, const glm::dvec3& toEye,
+                           const double* transmittance = nullptr) const {
         glm::dvec3 sum(0.0);
-        for (const WorldLight& light : lights)
-            sum += shadeBlinnPhong(rgb, gradient, minGradient, light.toLight, toEye, light.color, material);
+        for (std::size_t l = 0; l < lights.size(); ++l)
+            sum += shadeBlinnPhong(rgb, gradient, minGradient, lights[l].toLight, toEye, lights[l].color, material,
+                                   transmittance ? transmittance[l] : 1.0);
         return sum;
     }
 };
 
 // The context of a frame of `scene` seen by `camera`; lights and minGradient only in composite mode with
-// Material::shade (the other modes classify once per ray, unshaded).
-ClassifyAndShadeContext makeClassifyAndShadeContext(const Scene& scene, const Camera& camera, bool compositeMode);
+// Material::shade (the other modes classify once per ray, unshaded). shadowStep > 0 turns shadows on, with shadow
+// rays sampled every shadowStep mm (only in composite mode with shading, where there is light to shadow).
+ClassifyAndShadeContext makeClassifyAndShadeContext(const Scene& scene, const Camera& camera, bool compositeMode,
+                                                    double shadowStep = 0.0);
 
-// The sample at index-space point p with value `value`, standing for `length` mm of its ray: false when it adds
-// nothing (zero alpha), else its premultiplied colour and corrected opacity in `premultiplied`. `grid` gives
-// gradient(p) and secondDerivative(p) (VoxelGrid); toEye is the unit direction to the eye in world space.
+// The TF at a sample (value, and |gradient| and f'' when the table has those axes), before opacity correction:
+// false when it is invisible. The gradient, when it had to be computed, is left in `gradient` (haveGradient).
 template <class Grid>
-bool classifyAndShade(const ClassifyAndShadeContext& c, const Grid& grid, const glm::dvec3& p, double value,
-                      double length, const glm::dvec3& toEye, glm::dvec4& premultiplied) {
+bool classifySample(const ClassifyAndShadeContext& c, const Grid& grid, const glm::dvec3& p, double value,
+                    glm::dvec4& classified, glm::dvec3& gradient, bool& haveGradient) {
     const TfTable& table = *c.table;
-    glm::dvec4 classified;
-    glm::dvec3 gradient(0.0);
-    bool haveGradient = false;
+    haveGradient = false;
     if (c.tfUsesGradient) {
         if (!c.mayBeVisible(value)) return false;
         gradient = grid.gradient(p);
@@ -83,12 +98,57 @@ bool classifyAndShade(const ClassifyAndShadeContext& c, const Grid& grid, const 
         classified = table.lookup(value, 0.0);
     }
     // A zero-alpha sample would add exactly 0 to colour and alpha: skip it (and its gradient).
-    if (!(classified.a > 0.0)) return false;
+    return classified.a > 0.0;
+}
+
+// The fraction of `light` that reaches index-space point p: the product of (1 - alpha') over the samples of the ray
+// from p toward the light, placed as a view ray's are (core/sampling.h) over its exact chord to the box's face,
+// each classified and opacity corrected as the view ray's samples are: exp(-integral of the extinction) in the
+// limit (Max 1995, "Optical Models for Direct Volume Rendering", the attenuation of the light in single
+// scattering). Stops below kShadowTransmittanceCutoff.
+template <class Grid>
+double lightTransmittance(const ClassifyAndShadeContext& c, const Grid& grid, const glm::dvec3& p,
+                          const WorldLight& light) {
+    const Ray ray{p, light.toLightIndex};
+    const std::optional<RaySegment> segment = intersectBox(ray, c.boxMin, c.boxMax, 0.0);
+    if (!segment) return 1.0;
+    const SamplePlacement placement = placeSamples(*segment, c.shadowStep);
+    double transmittance = 1.0;
+    for (int i = 0, count = placement.count(); i < count; ++i) {
+        const auto [t, length] = sampleAt(*segment, placement, c.shadowStep, i);
+        const glm::dvec3 q = ray.at(t);
+        glm::dvec4 classified;
+        glm::dvec3 gradient;
+        bool haveGradient;
+        if (!classifySample(c, grid, q, grid.sample(q), classified, gradient, haveGradient)) continue;
+        transmittance *= 1.0 - opacityCorrection(classified.a, length, c.unitDistance);
+        if (transmittance < kShadowTransmittanceCutoff) break;
+    }
+    return transmittance;
+}
+
+// The sample at index-space point p with value `value`, standing for `length` mm of its ray: false when it adds
+// nothing (zero alpha), else its premultiplied colour and corrected opacity in `premultiplied`. `grid` gives
+// gradient(p) and secondDerivative(p) (VoxelGrid); toEye is the unit direction to the eye in world space.
+template <class Grid>
+bool classifyAndShade(const ClassifyAndShadeContext& c, const Grid& grid, const glm::dvec3& p, double value,
+                      double length, const glm::dvec3& toEye, glm::dvec4& premultiplied) {
+    glm::dvec4 classified;
+    glm::dvec3 gradient(0.0);
+    bool haveGradient = false;
+    if (!classifySample(c, grid, p, value, classified, gradient, haveGradient)) return false;
     const double alpha = opacityCorrection(classified.a, length, c.unitDistance);
     glm::dvec3 rgb(classified);
     if (c.shade) {
         if (!haveGradient) gradient = grid.gradient(p);
-        rgb = c.shadeSample(rgb, gradient, toEye);
+        if (c.shadows) {
+            std::vector<double> transmittance(c.lights.size());
+            for (std::size_t l = 0; l < c.lights.size(); ++l)
+                transmittance[l] = lightTransmittance(c, grid, p, c.lights[l]);
+            rgb = c.shadeSample(rgb, gradient, toEye, transmittance.data());
+        } else {
+            rgb = c.shadeSample(rgb, gradient, toEye);
+        }
     }
     premultiplied = premultiply(rgb, alpha);
     return true;

@@ -58,18 +58,23 @@ inline double gradientMagnitude(const glm::dvec3& gradient) {
     return largest > 0.0 ? largest * glm::length(gradient / largest) : 0.0;
 }
 
+// lightTransmittance is the fraction of the light that reaches the sample through the volume (1 without shadows;
+// core/classify_and_shade.h's lightTransmittance): it scales the diffuse and specular terms, not the ambient one,
+// which stands for the light scattered in from everywhere: the shadowed direct term of Kniss, Premoze, Hansen,
+// Shirley & McPherson, "A Model for Volume Lighting and Modeling" (IEEE TVCG 2003), without its indirect term.
+// Multiplying by 1 is exact, so unshadowed images do not change.
 inline glm::dvec3 shadeBlinnPhong(const glm::dvec3& rgb, const glm::dvec3& gradient, double minGradient,
                                   const glm::dvec3& toLight, const glm::dvec3& toEye, const glm::dvec3& lightColor,
-                                  const Material& m) {
+                                  const Material& m, double lightTransmittance = 1.0) {
     const double g = gradientMagnitude(gradient);
-    if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse) * lightColor;
+    if (!(g > minGradient)) return rgb * (m.ambient + m.diffuse * lightTransmittance) * lightColor;
     const glm::dvec3 scaled = gradient / std::max({std::abs(gradient.x), std::abs(gradient.y), std::abs(gradient.z)});
     const glm::dvec3 n = scaled / glm::length(scaled);
     const double nDotL = std::abs(glm::dot(n, toLight));
     const glm::dvec3 h = glm::normalize(toLight + toEye);
     const double nDotH = std::abs(glm::dot(n, h));
-    const double spec = m.specular * std::pow(nDotH, m.specularPower);
-    return (rgb * (m.ambient + m.diffuse * nDotL) + spec) * lightColor;
+    const double spec = m.specular * std::pow(nDotH, m.specularPower) * lightTransmittance;
+    return (rgb * (m.ambient + m.diffuse * nDotL * lightTransmittance) + spec) * lightColor;
 }
 
 // Front-to-back "under" compositing of premultiplied samples (Porter & Duff 1984): C += (1 - A) c, A += (1 - A) a.

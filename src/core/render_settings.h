@@ -41,6 +41,9 @@ struct RenderSettings {
     double terminationAlpha = 0.99;  // stop a ray once its accumulated opacity reaches this
     int threads = 0;                 // 0: all hardware threads
     std::uint64_t seed = 1;          // for jittered ray starts, where a renderer offers them
+    // Volumetric shadows (composite mode with shading): each sample's light is attenuated by the material between it
+    // and the light (core/classify_and_shade.h, lightTransmittance).
+    bool shadows = false;
     bool verbose = false;
 
     double stepMillimetres(const Scene& scene) const {

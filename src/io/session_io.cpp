@@ -81,7 +81,10 @@ Session readSession(const std::filesystem::path& path) {
             s.lights.clear();
             for (const json& l : j["lights"]) {
                 Light light;
-                light.direction = glm::normalize(vec3(l.at("direction"), where + ": light direction"));
+                const glm::dvec3 direction = vec3(l.at("direction"), where + ": light direction");
+                if (!(glm::length(direction) > 0.0) || !std::isfinite(glm::length(direction)))
+                    throw UsageError(where + ": a light direction must be finite and not 0");
+                light.direction = glm::normalize(direction);
                 if (l.contains("color")) light.color = vec3(l["color"], where + ": light color");
                 light.headlight = l.value("headlight", true);
                 s.lights.push_back(light);

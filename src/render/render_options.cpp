@@ -219,6 +219,13 @@ std::vector<RenderOption> makeTable() {
         [](RenderConfig& c, const std::string& v) { c.options.fourier.filter = *parseSpectrumFilter(v); })));
     t.push_back(remakes(real("fourier-padding", "fourierPadding", "Zero padding, times each dimension", "fourier", 1.0,
                              4.0, [](RenderConfig& c) -> double& { return c.options.fourier.padding; })));
+    // Volumetric shadows (issue 28): the renderers listed draw them; the command line refuses the others.
+    t.push_back(flag("shadows", "shadows",
+                     "Shadow each sample by the material between it and the light (composite mode, shaded TFs)",
+                     "reference, slice", [](RenderConfig& c) -> bool& { return c.settings.shadows; }));
+    t.push_back(experimental(remakes(integer(
+        "light-buffer", "lightBuffer", "Half-angle slicing's light buffer, texels on its longer side", "slice", 16,
+        8192, [](RenderConfig& c) -> int& { return c.options.slicing.lightBufferSize; }))));
     // Measurements only (docs/BENCHMARKS.md, "Slicing"): both are slower or less exact than the defaults.
     RenderOption eightBit = entry("8-bit-target", "eightBitTarget", OptionType::Flag,
                                   "Blend into RGBA8 instead of RGBA32F, to measure what it costs", "slice");

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <tuple>
 #include <vector>
 
@@ -31,6 +32,77 @@ double millisecondsSince(Clock::time_point start) {
 
 // The mark pass reads the accumulated image from the occupancy unit, which the slices do not sample.
 constexpr GLint kAccumulatedUnit = gl::kOccupancyUnit;
+// Half-angle slicing's eye pass reads the light buffer from the unit after the volume resources' last.
+constexpr GLint kLightBufferUnit = gl::kPageTableUnit + 1;
+
+// Half-angle slicing (Kniss, Premoze, Hansen & Ebert, Vis 2002; GPU Gems 2004 ch. 39.5.1): the axis the planes are
+// perpendicular to, halfway between the light's direction of travel and the view's (the light on the eye's side:
+// both front to back) or the view's reversed (the light facing the eye: back to front for the eye), so that the planes
+// run away from the light for the light buffer and in one order for the eye. The spacing along that axis is the step
+// times the cosine of the half angle, so that the view rays (and the light's) are sampled at the step.
+struct HalfAngle {
+    DepthFunction depth;     // mm along the axis, increasing away from the light
+    double spacing = 0.0;    // between planes along the axis
+    double lightSpacing = 0.0;  // a plane's slab along a light ray
+    bool eyeFrontToBack = true;
+    double halfAngleDegrees = 0.0;
+    glm::dvec3 lightTravelIndex{0.0};  // -toLight in index space, per world mm
+    glm::dmat4 lightTexFromIndex{1.0};  // the light buffer's texture coordinates (xy) of an index-space point
+    glm::dmat4 lightClipFromIndex{1.0};
+    int lightWidth = 1, lightHeight = 1;
+};
+
+HalfAngle halfAngleFor(const Scene& scene, const Camera& camera, const glm::dvec3& toLight, double step,
+                       int lightBufferSize) {
+    HalfAngle h;
+    const glm::dmat4 worldFromIndex = scene.volume().geometry().worldFromIndex();
+    const glm::dvec3 view = glm::normalize(glm::dmat3(camera.worldFromView()) * glm::dvec3(0.0, 0.0, -1.0));
+    const glm::dvec3 travel = -glm::normalize(toLight);
+    h.eyeFrontToBack = glm::dot(view, travel) >= 0.0;
+    const glm::dvec3 axis = glm::normalize(h.eyeFrontToBack ? view + travel : travel - view);
+    h.halfAngleDegrees = glm::degrees(std::acos(std::clamp(glm::dot(axis, travel), -1.0, 1.0)));
+    // depth(p) = dot(axis, worldFromIndex p): its index-space gradient is the transpose of the linear part times axis.
+    const glm::dmat3 linear(worldFromIndex);
+    h.depth.gradient = glm::transpose(linear) * axis;
+    h.depth.offset = glm::dot(axis, glm::dvec3(worldFromIndex[3]));
+    const double cosHalf = std::abs(glm::dot(axis, travel));
+    h.spacing = step * cosHalf;
+    h.lightSpacing = step;
+    h.lightTravelIndex = glm::inverse(linear) * travel;
+    // The light buffer looks along the light at the box's shadow: two axes across the light, over the box's extent.
+    const glm::dvec3 helper = std::abs(travel.x) < 0.9 ? glm::dvec3(1.0, 0.0, 0.0) : glm::dvec3(0.0, 1.0, 0.0);
+    const glm::dvec3 e1 = glm::normalize(glm::cross(travel, helper)), e2 = glm::cross(travel, e1);
+    glm::dvec3 boxMin, boxMax;
+    scene.indexBox(boxMin, boxMax);
+    glm::dvec2 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+    for (int corner = 0; corner < 8; ++corner) {
+        const glm::dvec3 p((corner & 1) ? boxMax.x : boxMin.x, (corner & 2) ? boxMax.y : boxMin.y,
+                           (corner & 4) ? boxMax.z : boxMin.z);
+        const glm::dvec3 w(worldFromIndex * glm::dvec4(p, 1.0));
+        const glm::dvec2 uv(glm::dot(e1, w), glm::dot(e2, w));
+        lo = glm::min(lo, uv);
+        hi = glm::max(hi, uv);
+    }
+    const glm::dvec2 extent = glm::max(hi - lo, glm::dvec2(1e-9));
+    const double texelMm = std::max(extent.x, extent.y) / lightBufferSize;
+    h.lightWidth = std::max(1, int(std::ceil(extent.x / texelMm)));
+    h.lightHeight = std::max(1, int(std::ceil(extent.y / texelMm)));
+    // Texture coordinates over the texels' whole extent (which the box's shadow may not fill on its short side).
+    const glm::dvec2 size(h.lightWidth * texelMm, h.lightHeight * texelMm);
+    glm::dmat4 texFromWorld(0.0);
+    for (int c = 0; c < 3; ++c) {
+        texFromWorld[c][0] = e1[c] / size.x;
+        texFromWorld[c][1] = e2[c] / size.y;
+    }
+    texFromWorld[3] = glm::dvec4(-lo.x / size.x, -lo.y / size.y, 0.0, 1.0);
+    h.lightTexFromIndex = texFromWorld * worldFromIndex;
+    glm::dmat4 clipFromTex(1.0);
+    clipFromTex[0][0] = clipFromTex[1][1] = 2.0;
+    clipFromTex[2][2] = 0.0;  // every plane at depth 0: the light's pass has no depth test
+    clipFromTex[3] = glm::dvec4(-1.0, -1.0, 0.0, 1.0);
+    h.lightClipFromIndex = clipFromTex * h.lightTexFromIndex;
+    return h;
+}
 
 // What a frame samples, decided once from the options and the scene, and what had to be uploaded for it.
 struct Frame {
@@ -88,6 +160,7 @@ struct SlicingRenderer::Impl {
 
     // The planes blend into `target` (colour and the opacity skip's depth); the mark pass reads a copy of it.
     gl::RenderTarget target, copyTarget;
+    gl::RenderTarget lightTarget;  // half-angle slicing's light buffer: RGBA32F, alpha the light's opacity so far
     gl::Query fragmentQuery, markQuery;  // fragments the planes shade, pixels the mark pass marks
 
     explicit Impl(std::unique_ptr<gl::GlContext> c)
@@ -103,14 +176,15 @@ struct SlicingRenderer::Impl {
     }
 
     // Uploads only what changed.
-    Frame refreshResources(const Scene& scene, double spacing, const SlicingOptions& options) {
+    Frame refreshResources(const Scene& scene, double spacing, const SlicingOptions& options, bool halfAngle) {
         Frame f;
         f.uploaded = resources.refreshScene(scene, options.bricking);
         const Volume& volume = scene.volume();
         const TfTable& table = scene.tfTable();
         gl::VolumeResources& r = resources;
         // Pre-integration for 1D TFs only; a TF with a gradient axis classifies point samples.
-        f.preintegrated = options.preintegration && table.gradientCount == 1;
+        // Not under half-angle slicing, whose light pass classifies point samples.
+        f.preintegrated = options.preintegration && table.gradientCount == 1 && !halfAngle;
         if (f.preintegrated) {
             const auto start = Clock::now();
             if (r.refreshPreintegration(table, spacing, options.preintegrationSize))
@@ -135,8 +209,9 @@ struct SlicingRenderer::Impl {
         return f;
     }
 
+    // View-aligned planes, or with `halfAngle` its planes (from its light's side; the CPU proxy).
     Planes placePlanes(const Scene& scene, const Camera& camera, double spacing, const Frame& frame,
-                       const SlicingOptions& options) {
+                       const SlicingOptions& options, const HalfAngle* halfAngle) {
         Planes planes;
         planes.viewFromIndex = camera.viewFromWorld() * scene.volume().geometry().worldFromIndex();
         planes.depth = depthFromIndex(planes.viewFromIndex);
@@ -165,12 +240,20 @@ struct SlicingRenderer::Impl {
         planes.stack = sliceStack(depth, boxMin, boxMax, spacing, minDepth);
         planes.vertexProxy = options.proxy == SliceProxy::VertexShader;
         planes.frontToBack = options.blendOrder == SlicingOptions::BlendOrder::FrontToBack;
+        if (halfAngle) {
+            // Planes behind a perspective eye are left to each fragment's own ray test (tPlane >= tEntry).
+            planes.depth = halfAngle->depth;
+            planes.stack = sliceStack(planes.depth, boxMin, boxMax, halfAngle->spacing,
+                                      -std::numeric_limits<double>::infinity());
+            planes.vertexProxy = false;
+            planes.frontToBack = true;  // away from the light
+        }
         if (frame.skipEmpty)
             collectBrickBoxes(planes, frame.preintegrated);
         else
             planes.boxes.push_back({boxMin, boxMax});
         if (!planes.vertexProxy)
-            planes.proxy = proxySlices(depth, planes.stack, planes.boxes, planes.frontToBack);
+            planes.proxy = proxySlices(planes.depth, planes.stack, planes.boxes, planes.frontToBack);
         else if (!planes.boxes.empty())
             std::tie(planes.vertexFirst, planes.vertexLast) =
                 planesCrossing(depth, planes.stack, planes.boxes[0][0], planes.boxes[0][1]);
@@ -230,8 +313,9 @@ struct SlicingRenderer::Impl {
     }
 
     // The slices' program for this frame, in use, with its uniforms and samplers set.
+    // With `halfAngle`, its eye pass (shaders/slice_half_angle.frag).
     GLuint useSliceProgram(const Scene& scene, const Camera& camera, const RenderSettings& settings, const Frame& frame,
-                           const Planes& planes) {
+                           const Planes& planes, const HalfAngle* halfAngle) {
         const TfTable& table = scene.tfTable();
         const gl::VolumeResources& r = resources;
         std::vector<std::string> defines = {"VS_MAX_LIGHTS " +
@@ -244,13 +328,20 @@ struct SlicingRenderer::Impl {
         if (frame.preintegrated) defines.push_back("VS_PREINTEGRATED");
         if (frame.useSecondDerivative) defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
         if (r.bricked()) defines.push_back("VS_BRICKED");
-        const GLuint p =
-            programs.get(planes.vertexProxy ? "slice_proxy.vert" : "slice.vert", "slice.frag", defines).id();
+        const GLuint p = halfAngle ? programs.get("slice_half_angle.vert", "slice_half_angle.frag", defines).id()
+                                   : programs.get(planes.vertexProxy ? "slice_proxy.vert" : "slice.vert", "slice.frag",
+                                                  defines)
+                                         .id();
         glUseProgram(p);
         const gl::Uniforms u(p);
         const double aspect = double(settings.width) / double(settings.height);
         u.setMat4("clipFromIndex",
                   glm::mat4(camera.clipFromView(aspect, planes.nearClip, planes.farClip) * planes.viewFromIndex));
+        if (halfAngle) {
+            setHalfAngleUniforms(p, scene, planes, *halfAngle, frame);
+            u.setMat4("lightTexFromIndex", glm::mat4(halfAngle->lightTexFromIndex));
+            u.setInt("lightBuffer", kLightBufferUnit);
+        }
         gl::setCameraRayUniforms(p, camera, scene.volume().geometry(), settings.width, settings.height);
         gl::setVolumeUniforms(p, scene.volume(), r.format());
         gl::setTfUniforms(p, table, r.format());
@@ -281,6 +372,45 @@ struct SlicingRenderer::Impl {
                            .gradients = frame.useGradientTexture,
                            .preintegration = frame.preintegrated,
                            .secondDerivative = frame.useSecondDerivative});
+        return p;
+    }
+
+    // What both half-angle passes read: the planes' axis, the light's travel, the volume, TF and box.
+    void setHalfAngleUniforms(GLuint p, const Scene& scene, const Planes& planes, const HalfAngle& h,
+                              const Frame& frame) {
+        const gl::Uniforms u(p);
+        const gl::VolumeResources& r = resources;
+        gl::setVolumeUniforms(p, scene.volume(), r.format());
+        gl::setTfUniforms(p, scene.tfTable(), r.format());
+        if (r.bricked()) r.setBrickUniforms(p);
+        u.setVec3("boxMin", planes.boxMin);
+        u.setVec3("boxMax", planes.boxMax);
+        u.setFloat("sliceFront", planes.stack.front);
+        u.setFloat("sliceSpacing", planes.stack.spacing);
+        u.setVec3("depthGradient", h.depth.gradient);
+        u.setFloat("depthOffset", h.depth.offset);
+        u.setVec3("lightTravel", h.lightTravelIndex);
+        u.setFloat("lightSpacing", h.lightSpacing);
+        u.setFloat("unitDistance", scene.unitDistance());
+        r.bindSamplers(p, {.occupancy = false,
+                           .gradients = frame.useGradientTexture,
+                           .preintegration = false,
+                           .secondDerivative = frame.useSecondDerivative});
+    }
+
+    // Half-angle slicing's light pass (shaders/slice_light.frag), with the eye pass's defines.
+    GLuint useLightProgram(const Scene& scene, const Frame& frame, const Planes& planes, const HalfAngle& h) {
+        std::vector<std::string> defines = {"VS_MAX_LIGHTS 1"};
+        const TfTable& table = scene.tfTable();
+        if (table.gradientCount > 1) defines.push_back("VS_TF_USES_GRADIENT");
+        if (frame.hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
+        if (frame.useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
+        if (frame.useSecondDerivative) defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
+        if (resources.bricked()) defines.push_back("VS_BRICKED");
+        const GLuint p = programs.get("slice_half_angle.vert", "slice_light.frag", defines).id();
+        glUseProgram(p);
+        gl::Uniforms(p).setMat4("clipFromIndex", glm::mat4(h.lightClipFromIndex));
+        setHalfAngleUniforms(p, scene, planes, h, frame);
         return p;
     }
 
@@ -344,6 +474,57 @@ struct SlicingRenderer::Impl {
             glUseProgram(program);
             if (marked >= pixels) break;
         }
+        glFinish();
+        return counts;
+    }
+
+    // Half-angle slicing: each plane into the eye's image, lit through the light buffer, then into the light buffer.
+    // Ends with glFinish.
+    DrawCounts drawHalfAngle(GLuint eyeProgram, GLuint lightProgram, const Planes& planes, const HalfAngle& h) {
+        glDisable(GL_CULL_FACE);
+        glDisable(GL_SCISSOR_TEST);
+        glDisable(GL_DEPTH_TEST);
+        glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+        glDepthMask(GL_FALSE);
+        target.clear(glm::vec4(0.0f));
+        lightTarget.clear(glm::vec4(0.0f));
+        glBindTexture(GL_TEXTURE_2D, lightTarget.colorTexture(0));
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+        glBindVertexArray(vertexArray.id());
+        const std::vector<glm::vec4>& vertices = planes.proxy.vertices;
+        gl::fillBuffer(vertexBuffer, vertices.size() * sizeof(glm::vec4), vertices.empty() ? nullptr : vertices.data(),
+                       GL_STREAM_DRAW);
+        glEnable(GL_BLEND);
+        DrawCounts counts;
+        counts.batches = planes.batches();
+        const std::vector<int>& firstVertex = planes.proxy.firstVertex;
+        counts.fragments = gl::samplesPassed(fragmentQuery, [&] {
+            for (int n = 0; n < counts.batches; ++n) {
+                const GLint first = firstVertex[std::size_t(n)];
+                const GLsizei count = firstVertex[std::size_t(n) + 1] - first;
+                target.bindForDrawing();
+                glUseProgram(eyeProgram);
+                if (h.eyeFrontToBack)
+                    glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
+                else
+                    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+                glActiveTexture(GL_TEXTURE0 + kLightBufferUnit);
+                glBindTexture(GL_TEXTURE_2D, lightTarget.colorTexture(0));
+                glDrawArrays(GL_TRIANGLES, first, count);
+                // The light's opacity accumulates "under", front to back from the light.
+                lightTarget.bindForDrawing();
+                glUseProgram(lightProgram);
+                glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
+                glDrawArrays(GL_TRIANGLES, first, count);
+            }
+        });
+        counts.planesDrawn = counts.batches;
+        glActiveTexture(GL_TEXTURE0 + kLightBufferUnit);
+        glBindTexture(GL_TEXTURE_2D, 0);
+        target.bindForDrawing();
         glFinish();
         return counts;
     }
@@ -412,23 +593,39 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
     m.context->makeCurrent();
     gl::StateGuard guard;
     // The original, or its reduced-resolution stand-in where the bricks the frame needs do not fit the budget.
-    const Scene& scene = m.levels.sceneToDraw(original, options_.preintegration && original.tfTable().gradientCount == 1,
-                                              options_.bricking, options_.brickSize, m.resources);
+    // Shadows: half-angle slicing, of the one light of a shaded scene.
+    const bool halfAngle = settings.shadows && original.material.shade && settings.mode == CompositeMode::Composite;
+    if (halfAngle && original.lights.size() != 1)
+        throw UsageError("the slicing renderer shadows one light; this scene has " +
+                         std::to_string(original.lights.size()));
+    const Scene& scene = m.levels.sceneToDraw(
+        original, options_.preintegration && original.tfTable().gradientCount == 1 && !halfAngle, options_.bricking,
+        options_.brickSize, m.resources);
     const double spacing = settings.stepMillimetres(scene);
     VS_CHECK_GT(spacing, 0.0);
+    std::optional<HalfAngle> half;
+    if (halfAngle) {
+        const Light& light = scene.lights[0];
+        const glm::dvec3 toLight =
+            light.headlight ? glm::dmat3(camera.worldFromView()) * light.direction : light.direction;
+        half = halfAngleFor(scene, camera, toLight, spacing, options_.lightBufferSize);
+    }
 
     const auto uploadStart = Clock::now();
-    const Frame frame = m.refreshResources(scene, spacing, options_);
+    const Frame frame = m.refreshResources(scene, spacing, options_, halfAngle);
     m.ensureTargets(settings.width, settings.height, options_.floatTarget);
+    if (half) m.lightTarget.ensure(half->lightWidth, half->lightHeight, {GL_RGBA32F}, false, "RGBA32F light buffer");
     stats.addStage("upload", millisecondsSince(uploadStart));
 
     const auto proxyStart = Clock::now();
-    const Planes planes = m.placePlanes(scene, camera, spacing, frame, options_);
+    const Planes planes = m.placePlanes(scene, camera, spacing, frame, options_, half ? &*half : nullptr);
     stats.addStage("proxy", millisecondsSince(proxyStart));
 
-    const GLuint program = m.useSliceProgram(scene, camera, settings, frame, planes);
+    const GLuint program = m.useSliceProgram(scene, camera, settings, frame, planes, half ? &*half : nullptr);
     const auto drawStart = Clock::now();
-    const Impl::DrawCounts counts = m.drawPlanes(program, scene, camera, settings, planes, options_);
+    const Impl::DrawCounts counts =
+        half ? m.drawHalfAngle(program, m.useLightProgram(scene, frame, planes, *half), planes, *half)
+             : m.drawPlanes(program, scene, camera, settings, planes, options_);
     gl::checkGlError("slicing a " + std::to_string(settings.width) + "x" + std::to_string(settings.height) + " image");
     stats.addStage("slice", millisecondsSince(drawStart));
 
@@ -463,6 +660,13 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
     stats.extra["samples_per_pixel"] = double(counts.fragments) / pixels;
     gl::addBrickStats(m.resources, frame.uploadedBricks, stats.extra);
     stats.extra["reduced_resolution"] = m.levels.level();
+    stats.extra["half_angle"] = half ? 1.0 : 0.0;
+    if (half) {
+        stats.extra["half_angle_degrees"] = half->halfAngleDegrees;
+        stats.extra["light_buffer_width"] = half->lightWidth;
+        stats.extra["light_buffer_height"] = half->lightHeight;
+        stats.extra["eye_front_to_back"] = half->eyeFrontToBack ? 1.0 : 0.0;
+    }
     return image;
 }
 

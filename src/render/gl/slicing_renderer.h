@@ -17,6 +17,13 @@
 //   a pass marks the pixels whose accumulated opacity has reached terminationAlpha (or that the box does not
 //   cover) in the depth buffer, so that later fragments there are rejected by the depth test, and an occlusion
 //   query counts them: once every pixel is marked, the remaining planes are not drawn.
+// Shadows (RenderSettings::shadows, one light, shaded TFs): half-angle slicing (Kniss, Premoze, Hansen & Ebert,
+// "Interactive Translucent Volume Rendering and Procedural Modeling", Vis 2002; GPU Gems 2004 ch. 39.5.1): the planes
+// are perpendicular to the axis halfway between the view and the light's travel (or the reversed view, when the light
+// faces the eye: the eye's planes then blend back to front), spaced so that the view and light rays are sampled at the
+// step; each plane is drawn into the eye's image, lit by what the light buffer (an RGBA32F target seen from the
+// light, SlicingOptions::lightBufferSize) leaves of the light, then into the light buffer. Under shadows the planes
+// are the CPU's, classification is per point (no pre-integration) and the opacity skip is off.
 // Composite mode only.
 //
 // Stats: stages "upload", "proxy" (the polygons), "slice" (drawing to glFinish), "readback"; samplesTaken
@@ -61,6 +68,8 @@ struct SlicingOptions {
     // As RaymarchOptions::filtering: the texture unit's filtering where it measures exact, else texelFetch.
     bool hardwareFilteringWhereExact = true;
     gl::BrickingOptions bricking;  // as RaymarchOptions::bricking
+    // Half-angle slicing's light buffer (RenderSettings::shadows): texels on the longer side of the box's shadow.
+    int lightBufferSize = 512;
 };
 
 class SlicingRenderer final : public Renderer {

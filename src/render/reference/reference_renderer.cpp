@@ -67,6 +67,9 @@ glm::dvec4 castRay(const VoxelGrid<T>& grid, const RayContext& c, const Ray& wor
             if (!classifyAndShade(c.sample, grid, p, value, length, toEye, premultiplied)) continue;
             accumulated.add(premultiplied);
             if (c.earlyTermination && accumulated.alpha >= c.terminationAlpha) break;
+            // With shadows, a sample costs a shadow ray: once less than kShadowTransmittanceCutoff of the view ray is
+            // left, what remains changes the pixel by less than that and is not marched.
+            if (c.sample.shadows && 1.0 - accumulated.alpha < kShadowTransmittanceCutoff) break;
         }
         counters.samples += taken;
         return glm::dvec4(accumulated.over(c.background), accumulated.alpha);
@@ -105,7 +108,9 @@ RayContext makeContext(const Scene& scene, const Camera& camera, const RenderSet
     VS_CHECK_GT(c.step, 0.0);
     c.tMin = camera.projection == Projection::Perspective ? 0.0 : -std::numeric_limits<double>::infinity();
     c.mode = settings.mode;
-    c.sample = makeClassifyAndShadeContext(scene, camera, settings.mode == CompositeMode::Composite);
+    // Shadow rays at the view ray's step.
+    c.sample = makeClassifyAndShadeContext(scene, camera, settings.mode == CompositeMode::Composite,
+                                           settings.shadows ? c.step : 0.0);
     c.background = scene.background;
     c.earlyTermination = settings.earlyTermination;
     c.terminationAlpha = settings.terminationAlpha;

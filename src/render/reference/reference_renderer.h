@@ -17,6 +17,10 @@
 //   boundary emphasis (tfTable().usesSecondDerivative()), the lookup is tfTable().lookup(value, |gradient|, f'')
 //   with f'' = VoxelGrid::secondDerivative (trilinear interpolation of per-voxel g^T H g / |g|^2), in double. Samples are
 //   composited front to back; pixel rgb = accumulated colour over scene.background, pixel alpha = accumulated alpha.
+//   With settings.shadows (and shading), each light's diffuse and specular terms are scaled by the transmittance of a
+//   shadow ray from the sample to the light (core/classify_and_shade.h, lightTransmittance): the same step, exact
+//   clipping to the box, the same classification and opacity correction; it stops below kShadowTransmittanceCutoff,
+//   and so does the view ray once less than that of it is left.
 //   The gradient is computed only for samples whose opacity can be non-zero (a zero-alpha sample adds exactly
 //   nothing, so this changes no result). The ray stops early only when settings.earlyTermination is set, once its
 //   alpha reaches settings.terminationAlpha.

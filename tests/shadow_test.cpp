@@ -1,0 +1,263 @@
+// Volumetric shadows in the reference (core/classify_and_shade.h, lightTransmittance) against answers computed here:
+// a constant-extinction slab lit along its normal darkens as exp(-sigma d) with depth d; a ball in front of a wall
+// shadows the wall where the light direction puts the shadow, and nowhere with shadows off or with the light along
+// the view; the shadowed image converges as the step shrinks.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/camera.h"
+#include "core/classify_and_shade.h"
+#include "core/image.h"
+#include "core/scene.h"
+#include "core/voxel_grid.h"
+#include "render/reference/reference_renderer.h"
+#include "test_scenes.h"
+
+namespace volscope {
+namespace {
+
+using namespace test;
+
+Image renderReference(const Scene& scene, const Camera& camera, RenderSettings settings) {
+    ReferenceRenderer renderer;
+    RenderStats stats;
+    return renderer.render(scene, camera, settings, stats);
+}
+
+// Lit only by the diffuse term, so that a pixel's colour is its light's transmittance times its opacity.
+Material diffuseOnly() {
+    Material m;
+    m.ambient = 0.0;
+    m.diffuse = 1.0;
+    m.specular = 0.0;
+    return m;
+}
+
+Light directional(const glm::dvec3& toLight) { return Light{glm::normalize(toLight), glm::dvec3(1.0), false}; }
+
+// --- A constant-extinction slab -------------------------------------------------------------------------------
+
+constexpr double kSlabAlpha = 0.25;  // per unit distance (1 mm), exact in float
+
+struct Slab {
+    VolumeGeometry g;
+    std::shared_ptr<const Volume> volume;
+    Slab() {
+        g.dims = {33, 9, 9};  // index box x in [-0.5, 32.5]
+        volume = makeFloatVolume(g, [](int, int, int) { return 7.0; });
+    }
+    double sigma() const { return -std::log1p(-kSlabAlpha); }  // per mm: alpha = 1 - exp(-sigma * 1 mm)
+    double depth(double x) const { return g.boxMaxIndex().x - x; }  // from the face the light comes through
+};
+
+TEST(Shadows, SlabLitAlongItsNormalDarkensAsBeerLambert) {
+    const Slab slab;
+    Scene scene(slab.volume, constantTf(kSlabAlpha, glm::dvec3(1.0)), diffuseOnly());
+    scene.lights = {directional({1.0, 0.0, 0.0})};
+    const double step = 0.3;  // not a divisor of the depths: the last partial sample must count its own length
+    const ClassifyAndShadeContext c = makeClassifyAndShadeContext(scene, frameVolume(slab.g), true, step);
+    ASSERT_TRUE(c.shadows);
+    visitVoxelGrid(*slab.volume, [&](const auto& grid) {
+        for (double x : {32.4, 30.0, 21.7, 11.05, 0.0, -0.4}) {
+            const glm::dvec3 p(x, 4.0, 4.0);
+            const double expected = std::exp(-slab.sigma() * slab.depth(x));
+            EXPECT_NEAR(lightTransmittance(c, grid, p, c.lights[0]), expected, 1e-12 + 1e-9 * expected) << "x " << x;
+        }
+        // The other way the light leaves through the -x face.
+        ClassifyAndShadeContext fromLeft = c;
+        fromLeft.lights[0].toLightIndex = -fromLeft.lights[0].toLightIndex;
+        EXPECT_NEAR(lightTransmittance(fromLeft, grid, glm::dvec3(10.0, 4.0, 4.0), fromLeft.lights[0]),
+                    std::exp(-slab.sigma() * 10.5), 1e-12);
+    });
+}
+
+// Seen from the front, each pixel's ray runs at one depth: its colour over its opacity is that depth's transmittance.
+TEST(Shadows, SlabImageDarkensWithDepthAndNotWithoutShadows) {
+    const Slab slab;
+    Scene scene(slab.volume, constantTf(kSlabAlpha, glm::dvec3(1.0)), diffuseOnly());
+    scene.lights = {directional({1.0, 0.0, 0.0})};
+    Camera camera = frameVolume(slab.g);
+    fitToVolume(camera, slab.g, 2.0);
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 32;
+    settings.threads = 2;
+    settings.stepVoxels = 0.25;
+    settings.shadows = true;
+    const Image shadowed = renderReference(scene, camera, settings);
+    settings.shadows = false;
+    const Image unshadowed = renderReference(scene, camera, settings);
+    int checked = 0;
+    for (int y = 0; y < settings.height; ++y)
+        for (int x = 0; x < settings.width; ++x) {
+            const glm::dvec4 p = shadowed.at(x, y), q = unshadowed.at(x, y);
+            if (!(p.a > 0.1)) continue;
+            const Ray ray = camera.rayThroughPixel(x, y, settings.width, settings.height);
+            const double expected = std::exp(-slab.sigma() * slab.depth(ray.origin.x));
+            EXPECT_NEAR(p.r / p.a, expected, 1e-6) << "pixel " << x << "," << y;
+            EXPECT_NEAR(q.r / q.a, 1.0, 1e-12) << "pixel " << x << "," << y;  // no shadow: the light reaches all
+            ++checked;
+        }
+    EXPECT_GT(checked, settings.width * settings.height / 4);
+}
+
+// --- A ball in front of a wall --------------------------------------------------------------------------------
+
+constexpr int kSize = 40;
+const glm::dvec3 kBallCenter(12.0, 10.0, 20.0);
+constexpr double kBallRadius = 5.0;
+constexpr int kWallFront = 28, kWallBack = 33;  // voxel rows j of the wall
+constexpr double kWallFace = kWallFront - 0.5;  // where the value crosses the TF's middle
+
+std::shared_ptr<const Volume> ballAndWall() {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(kSize);
+    return makeFloatVolume(g, [](int i, int j, int k) {
+        const bool ball = glm::length(glm::dvec3(i, j, k) - kBallCenter) <= kBallRadius;
+        return (ball || (j >= kWallFront && j <= kWallBack)) ? 100.0 : 0.0;
+    });
+}
+
+TransferFunction ballAndWallTf() {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {30.0, 0.0}, {70.0, 0.8}, {100.0, 0.8}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {100.0, glm::dvec3(1.0)}};
+    return tf;
+}
+
+// Distance from the ball's centre to the half line from p along d (unit).
+double distanceToBallCenter(const glm::dvec3& p, const glm::dvec3& d) {
+    const double s = std::max(0.0, glm::dot(kBallCenter - p, d));
+    return glm::length(p + s * d - kBallCenter);
+}
+
+struct WallPixels {
+    std::vector<double> shadow, lit;  // red of the wall's pixels in the ball's shadow and clear of it
+};
+
+// The wall's pixels (seen from the front, rays along +y) sorted by where the ball's shadow falls for a light
+// toward `toLight`, each at least 2 voxels from the shadow's edge and the ball's silhouette (the ball's trilinear
+// edge reaches up to sqrt(3) voxels past its radius) and from the wall's sides.
+WallPixels wallPixels(const Image& image, const Camera& camera, const glm::dvec3& toLight) {
+    WallPixels w;
+    const glm::dvec3 l = glm::normalize(toLight);
+    for (int y = 0; y < image.height; ++y)
+        for (int x = 0; x < image.width; ++x) {
+            const Ray ray = camera.rayThroughPixel(x, y, image.width, image.height);
+            const glm::dvec3 onWall = ray.origin + (kWallFace - ray.origin.y) / ray.direction.y * ray.direction;
+            if (onWall.x < 2.0 || onWall.x > kSize - 3.0 || onWall.z < 2.0 || onWall.z > kSize - 3.0) continue;
+            if (distanceToBallCenter(ray.origin, ray.direction) < kBallRadius + 2.0) continue;  // the ball hides it
+            const double d = distanceToBallCenter(onWall, l);
+            if (d < kBallRadius - 2.0) w.shadow.push_back(image.at(x, y).r);
+            else if (d > kBallRadius + 2.0) w.lit.push_back(image.at(x, y).r);
+        }
+    return w;
+}
+
+double mean(const std::vector<double>& v) {
+    double s = 0.0;
+    for (double x : v) s += x;
+    return v.empty() ? 0.0 : s / double(v.size());
+}
+double spread(const std::vector<double>& v) {
+    const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+    return v.empty() ? 0.0 : *hi - *lo;
+}
+
+struct BallAndWall {
+    std::shared_ptr<const Volume> volume = ballAndWall();
+    Scene scene{volume, ballAndWallTf()};
+    Camera camera;
+    RenderSettings settings;
+    BallAndWall() {
+        scene.material.specular = 0.0;  // a highlight would vary across the wall with the ray, not the shadow
+        camera = frameVolume(volume->geometry());
+        fitToVolume(camera, volume->geometry(), 1.0);
+        settings.width = settings.height = 64;
+        settings.threads = 2;
+        settings.stepVoxels = 0.25;
+    }
+    Image render(const glm::dvec3& toLight, bool shadows) {
+        scene.lights = {directional(toLight)};
+        settings.shadows = shadows;
+        return renderReference(scene, camera, settings);
+    }
+};
+
+// From the front (-y) and the patient's right (-x): the shadow falls on the wall to the +x of the ball.
+const glm::dvec3 kSideLight(-0.8, -1.0, 0.0);
+
+TEST(Shadows, BallShadowsTheWallWhereTheLightPutsIt) {
+    BallAndWall s;
+    const WallPixels w = wallPixels(s.render(kSideLight, true), s.camera, kSideLight);
+    ASSERT_GT(w.shadow.size(), 20u);
+    ASSERT_GT(w.lit.size(), 200u);
+    std::printf("shadow %.4f (%zu px), lit %.4f (%zu px)\n", mean(w.shadow), w.shadow.size(), mean(w.lit),
+                w.lit.size());
+    // In the shadow only the ambient term (0.1) is left; the lit wall is as bright everywhere (to the 1e-6 at which
+    // shadow and view rays stop, kShadowTransmittanceCutoff, over the samples of a pixel).
+    EXPECT_LT(mean(w.shadow), 0.5 * mean(w.lit));
+    EXPECT_LT(spread(w.lit), 1e-4);
+    for (double r : w.shadow) EXPECT_LT(r, mean(w.lit));
+}
+
+TEST(Shadows, NoShadowWithShadowsOff) {
+    BallAndWall s;
+    const WallPixels w = wallPixels(s.render(kSideLight, false), s.camera, kSideLight);
+    ASSERT_GT(w.shadow.size(), 20u);
+    std::vector<double> all = w.shadow;
+    all.insert(all.end(), w.lit.begin(), w.lit.end());
+    EXPECT_LT(spread(all), 1e-9);
+}
+
+TEST(Shadows, NoVisibleShadowWithTheLightAlongTheView) {
+    BallAndWall s;
+    const glm::dvec3 towardEye = -s.camera.rayThroughPixel(32, 32, 64, 64).direction;
+    const Image shadowed = s.render(towardEye, true);
+    const Image unshadowed = s.render(towardEye, false);
+    // Every visible bit of wall is lit as it would be without the ball: the same shade everywhere, the shadow hidden
+    // behind the ball.
+    const WallPixels w = wallPixels(shadowed, s.camera, kSideLight);
+    std::vector<double> all = w.shadow;
+    all.insert(all.end(), w.lit.begin(), w.lit.end());
+    EXPECT_LT(spread(all), 1e-4);
+    // The ball's front, lit along the view, is darkened by its own surface layer only: light and view cross the same
+    // optical depth tau, so a pixel holds the integral of e^-2tau where it held e^-tau, 1/2 of it as the surface
+    // becomes opaque, (1 - e^-2tau) / (2 (1 - e^-tau)) before.
+    int checked = 0;
+    for (int y = 0; y < 64; ++y)
+        for (int x = 0; x < 64; ++x) {
+            const Ray ray = s.camera.rayThroughPixel(x, y, 64, 64);
+            if (distanceToBallCenter(ray.origin, ray.direction) > 0.5 * kBallRadius) continue;
+            const double ratio = shadowed.at(x, y).r / unshadowed.at(x, y).r;
+            EXPECT_GT(ratio, 0.45) << x << "," << y;
+            EXPECT_LT(ratio, 0.65) << x << "," << y;
+            ++checked;
+        }
+    EXPECT_GT(checked, 10);
+}
+
+// Shadowed images at halving steps approach the one at the finest step, each closer than the last.
+TEST(Shadows, ShadowedImageConvergesAsTheStepShrinks) {
+    BallAndWall s;
+    s.settings.width = s.settings.height = 40;
+    s.settings.stepVoxels = 1.0 / 16.0;
+    const Image fine = s.render(kSideLight, true);
+    double previous = 1.0;
+    for (double step : {1.0, 0.5, 0.25}) {
+        s.settings.stepVoxels = step;
+        const double rmse = compareImages(s.render(kSideLight, true), fine).rmse;
+        std::printf("step %.3f: RMSE %.5f against step 1/16\n", step, rmse);
+        EXPECT_LT(rmse, 0.75 * previous) << "step " << step;
+        previous = rmse;
+    }
+    EXPECT_LT(previous, 0.01);
+}
+
+}  // namespace
+}  // namespace volscope
