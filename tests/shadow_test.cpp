@@ -108,28 +108,6 @@ TEST(Shadows, SlabImageDarkensWithDepthAndNotWithoutShadows) {
 
 // --- A ball in front of a wall --------------------------------------------------------------------------------
 
-constexpr int kSize = 40;
-const glm::dvec3 kBallCenter(12.0, 10.0, 20.0);
-constexpr double kBallRadius = 5.0;
-constexpr int kWallFront = 28, kWallBack = 33;  // voxel rows j of the wall
-constexpr double kWallFace = kWallFront - 0.5;  // where the value crosses the TF's middle
-
-std::shared_ptr<const Volume> ballAndWall() {
-    VolumeGeometry g;
-    g.dims = glm::ivec3(kSize);
-    return makeFloatVolume(g, [](int i, int j, int k) {
-        const bool ball = glm::length(glm::dvec3(i, j, k) - kBallCenter) <= kBallRadius;
-        return (ball || (j >= kWallFront && j <= kWallBack)) ? 100.0 : 0.0;
-    });
-}
-
-TransferFunction ballAndWallTf() {
-    TransferFunction tf;
-    tf.opacityPoints = {{0.0, 0.0}, {30.0, 0.0}, {70.0, 0.8}, {100.0, 0.8}};
-    tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {100.0, glm::dvec3(1.0)}};
-    return tf;
-}
-
 // Distance from the ball's centre to the half line from p along d (unit).
 double distanceToBallCenter(const glm::dvec3& p, const glm::dvec3& d) {
     const double s = std::max(0.0, glm::dot(kBallCenter - p, d));
@@ -150,7 +128,7 @@ WallPixels wallPixels(const Image& image, const Camera& camera, const glm::dvec3
         for (int x = 0; x < image.width; ++x) {
             const Ray ray = camera.rayThroughPixel(x, y, image.width, image.height);
             const glm::dvec3 onWall = ray.origin + (kWallFace - ray.origin.y) / ray.direction.y * ray.direction;
-            if (onWall.x < 2.0 || onWall.x > kSize - 3.0 || onWall.z < 2.0 || onWall.z > kSize - 3.0) continue;
+            if (onWall.x < 2.0 || onWall.x > kBallWallSize - 3.0 || onWall.z < 2.0 || onWall.z > kBallWallSize - 3.0) continue;
             if (distanceToBallCenter(ray.origin, ray.direction) < kBallRadius + 2.0) continue;  // the ball hides it
             const double d = distanceToBallCenter(onWall, l);
             if (d < kBallRadius - 2.0) w.shadow.push_back(image.at(x, y).r);

@@ -499,6 +499,58 @@ TEST_P(SlicingTest, ShadersCompileAsGlsl330InEveryVariant) {
     }
     gl::linkProgram(fullscreen, gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader("slice_mark.frag", {}, 330), "mark"),
                     "mark");
+    // Half-angle slicing's two passes (no pre-integration there).
+    const gl::Shader halfAngleVs = gl::compileShader(
+        GL_VERTEX_SHADER, gl::composeShader("slice_half_angle.vert", {}, 330), "slice_half_angle.vert");
+    for (const auto& defines : variants) {
+        if (std::find(defines.begin(), defines.end(), "VS_PREINTEGRATED") != defines.end()) continue;
+        try {
+            for (const char* pass : {"slice_half_angle.frag", "slice_light.frag"})
+                gl::linkProgram(halfAngleVs,
+                                gl::compileShader(GL_FRAGMENT_SHADER, gl::composeShader(pass, defines, 330), pass),
+                                pass);
+        } catch (const Error& e) {
+            ADD_FAILURE() << e.what();
+        }
+    }
+}
+
+// Half-angle slicing (Kniss et al. 2002) against the reference's shadow rays on the ball in front of a wall, with the
+// light on the eye's side (planes front to back for the eye) and facing the eye (back to front), at two steps: the
+// shadow is where the reference puts it, and the error falls as the planes get denser.
+TEST_P(SlicingTest, HalfAngleShadowsMatchTheShadowedReference) {
+    auto volume = ballAndWall();
+    Scene scene(volume, ballAndWallTf());
+    scene.material.specular = 0.0;
+    Camera camera = orbitCamera(volume->geometry(), 20, 10);
+    fitToVolume(camera, volume->geometry(), 1.0);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.shadows = true;
+    for (const glm::dvec3& toLight : {glm::dvec3(-0.8, -1.0, 0.3), glm::dvec3(0.5, 1.0, 0.7)}) {
+        scene.lights = {Light{glm::normalize(toLight), glm::dvec3(1.0), false}};
+        settings.stepVoxels = 0.25;
+        const Image truth = referenceImage(scene, camera, settings);
+        RenderSettings unshadowed = settings;
+        unshadowed.shadows = false;
+        const double shadowEffect = compareImages(referenceImage(scene, camera, unshadowed), truth).rmse;
+        double previous = 1.0;
+        for (double step : {1.0, 0.25}) {
+            settings.stepVoxels = step;
+            RenderStats stats;
+            const ImageDifference d = compareImages(render(scene, camera, settings, &stats), truth);
+            std::printf("[ shadows  ] light %+.1f,%+.1f,%+.1f (%s) step %.2f: %s; unshadowed differs by RMSE %.3g\n",
+                        toLight.x, toLight.y, toLight.z, stats.extra["eye_front_to_back"] ? "front to back" : "back to front",
+                        step, describe(d).c_str(), shadowEffect);
+            EXPECT_EQ(stats.extra["half_angle"], 1.0);
+            EXPECT_EQ(stats.extra["eye_front_to_back"], toLight.y < 0 ? 1.0 : 0.0);
+            EXPECT_LT(d.rmse, previous);
+            previous = d.rmse;
+        }
+        // Against the shadow's own size: the slicer's error is a small part of what shadows change.
+        EXPECT_LT(previous, 0.1 * shadowEffect);
+        EXPECT_LT(previous, 0.01);
+    }
 }
 
 // A uniform box: every pixel is Beer-Lambert for its chord, whatever the spacing, since a ray's first and last

@@ -76,6 +76,30 @@ inline TransferFunction mlBoundaryTf(double boundaryEmphasis = 0.0) {
     return tf;
 }
 
+// A ball in front of a wall (index = world, 1 mm voxels; the wall across x and z), for the shadow tests: the ball
+// shadows the wall where the light puts the shadow (shadow_test.cpp, slicing_test.cpp).
+constexpr int kBallWallSize = 40;
+inline const glm::dvec3 kBallCenter(12.0, 10.0, 20.0);
+constexpr double kBallRadius = 5.0;
+constexpr int kWallFront = 28, kWallBack = 33;  // voxel rows j of the wall
+constexpr double kWallFace = kWallFront - 0.5;  // where the value crosses the TF's middle
+
+inline std::shared_ptr<const Volume> ballAndWall() {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(kBallWallSize);
+    return makeFloatVolume(g, [](int i, int j, int k) {
+        const bool ball = glm::length(glm::dvec3(i, j, k) - kBallCenter) <= kBallRadius;
+        return (ball || (j >= kWallFront && j <= kWallBack)) ? 100.0 : 0.0;
+    });
+}
+
+inline TransferFunction ballAndWallTf() {
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {30.0, 0.0}, {70.0, 0.8}, {100.0, 0.8}};
+    tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {100.0, glm::dvec3(1.0)}};
+    return tf;
+}
+
 // A semi-transparent TF for the ML signal (values in [0, 1]): values below 0.3 are invisible, colour and opacity
 // vary with the value.
 inline TransferFunction mlCompositeTf() {
