@@ -2,7 +2,8 @@
 // that the reference takes: the TF at the value (and gradient magnitude, and f'' under VS_TF_USES_SECOND_DERIVATIVE),
 // the opacity corrected for the `segmentLength` mm the sample stands for, Blinn-Phong under VS_SHADE, premultiplied.
 // A sample invisible at every gradient is dropped before its gradient is computed. Needs the classification,
-// gradient, shading (VS_MAX_LIGHTS) and compositing includes before it.
+// gradient, shading (VS_MAX_LIGHTS) and compositing includes before it; under VS_SHADOWS, a
+// float lightTransmittanceAt(vec3 p) of the includer's (the light's transmittance at p).
 
 uniform float unitDistance;          // Scene::unitDistance
 uniform float preintegrationLength;  // PreintegrationTable::segmentLength
@@ -36,7 +37,11 @@ bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out 
     vec3 rgb = classified.rgb;
 #ifdef VS_SHADE
     if (!haveGradient) gradient = gradientAt(p);
+#ifdef VS_SHADOWS
+    rgb = shadeSampleLit(rgb, gradient, toEye, lightTransmittanceAt(p));  // the includer's light volume
+#else
     rgb = shadeSample(rgb, gradient, toEye);
+#endif
 #endif
     premultiplied = premultiply(rgb, alpha);
     return true;

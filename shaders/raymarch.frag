@@ -11,6 +11,7 @@
 //   VS_HARDWARE_FILTERING  the texture unit's trilinear/linear filtering instead of exact interpolation
 //   VS_BRICKED             the volume in a brick pool behind a page table (sampling.glsl, src/render/gl/brick_pool.h)
 //   VS_MAX_LIGHTS          size of the light arrays
+//   VS_SHADOWS             each sample's light attenuated by the light volume (core/light_volume.h), composite only
 //   VS_PREINTEGRATED       pre-integrated classification (Engel, Kraus, Ertl 2001) of each sample's interval, from
 //                          the values at its two ends (shared with the neighbours), for 1D TFs (composite only)
 //
@@ -23,6 +24,9 @@
 #include "classification.glsl"
 #include "shading.glsl"
 #include "compositing.glsl"
+#ifdef VS_SHADOWS
+float lightTransmittanceAt(vec3 p);  // below: classifyAndShade calls it
+#endif
 #include "classify_and_shade.glsl"
 
 #define VS_MODE_COMPOSITE 0
@@ -40,6 +44,34 @@ uniform uint jitterSeed;
 
 // Brick grid for empty-space skipping (src/render/gl/brick_grid.h): brick b covers the index-space box
 // [b * brickSize - 0.5, (b + 1) * brickSize - 0.5); occupancy 0 means no sample in it can have alpha > 0.
+#ifdef VS_SHADOWS
+// The light's transmittance at a sample: a short shadow ray over the first lightNearSteps steps of lightNearStepMm
+// toward the light, where a sample's own surface shadows it more sharply than voxel centres resolve, then the light
+// volume (core/light_volume.h, trilinear between the voxel centres) from where it ends. The short ray classifies and
+// corrects as core's lightTransmittance does; beyond the box there is nothing left to shadow.
+uniform sampler3D lightVolume;
+uniform vec3 lightNearStep;  // index space, toward the light
+uniform float lightNearStepMm;
+uniform int lightNearSteps;
+
+bool insideBox(vec3 q) { return all(greaterThanEqual(q, boxMin)) && all(lessThanEqual(q, boxMax)); }
+
+float lightTransmittanceAt(vec3 p) {
+    float t = 1.0;
+    for (int i = 0; i < lightNearSteps; ++i) {
+        vec3 q = p + (float(i) + 0.5) * lightNearStep;
+        if (!insideBox(q)) return t;
+        vec4 classified;
+        vec3 gradient = vec3(0.0);
+        bool haveGradient;
+        if (classifySample(sampleVolume(q), q, classified, gradient, haveGradient))
+            t *= 1.0 - opacityCorrection(classified.a, lightNearStepMm, unitDistance);
+    }
+    vec3 far = p + float(lightNearSteps) * lightNearStep;
+    return insideBox(far) ? t * texture(lightVolume, (far + 0.5) / vec3(volumeDims)).r : t;
+}
+#endif
+
 uniform usampler3D occupancyTexture;
 uniform ivec3 brickCount;
 uniform float brickSize;

@@ -204,7 +204,7 @@ grep -q '"headlight": false' rt-shadows.json && grep -q '"shadows": true' rt-sha
 for bad in 0,0,0 1,2 nan,0,1 inf,1,1 1,1,1,1 a,b,c; do
   expect_error 2 "--light-direction" out.png -- render ball.nrrd --size 8x8 --light-direction "$bad" --output out.png
 done
-expect_error 2 "--shadows is drawn by the reference, slice renderers, not by shearwarp" out.png -- \
+expect_error 2 "--shadows is drawn by the reference, slice, raymarch renderers, not by shearwarp" out.png -- \
   render ball.nrrd --size 8x8 --renderer shearwarp --shadows --output out.png
 printf '{"volume": "ball.nrrd", "lights": [{"direction": [0, 0, 0]}]}' >bad-light.json
 expect_error 2 "light direction" out.png -- render --session bad-light.json --output out.png

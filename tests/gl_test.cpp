@@ -175,6 +175,8 @@ TEST_P(GlTest, ShadersCompileAsGlsl330InEveryVariant) {
         {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE", "VS_TF_USES_GRADIENT", "VS_GRADIENT_TEXTURE"},
         {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_TF_USES_GRADIENT", "VS_TF_USES_SECOND_DERIVATIVE", "VS_HARDWARE_FILTERING"},
         {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE"},
+        {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE", "VS_SHADOWS", "VS_TF_USES_GRADIENT", "VS_EMPTY_SPACE_SKIP"},
+        {"VS_MODE 0", "VS_MAX_LIGHTS 1", "VS_SHADE", "VS_SHADOWS", "VS_HARDWARE_FILTERING", "VS_GRADIENT_TEXTURE"},
         {"VS_MODE 1", "VS_MAX_LIGHTS 1"},
         {"VS_MODE 2", "VS_MAX_LIGHTS 1", "VS_JITTER"},
         {"VS_MODE 3", "VS_MAX_LIGHTS 1", "VS_HARDWARE_FILTERING"},
@@ -657,6 +659,61 @@ TEST_P(GlTest, CameraMovesUploadNothingAndTfChangesUploadOnlyTheTable) {
         EXPECT_EQ(retf.extra["uploaded_volume"], 0.0);
         EXPECT_EQ(retf.extra["uploaded_tf"], 1.0);
     }
+}
+
+// Shadows through the light volume (core/light_volume.h) against the reference's shadow rays on the ball in front of a
+// wall, for a light on the eye's side and one facing the eye; the light volume is computed once for a light and
+// kept over camera moves, and computed again when the light or the TF changes.
+TEST_P(GlTest, ShadowsMatchTheShadowedReferenceAndTheLightVolumeIsKeptOverCameraMoves) {
+    auto volume = ballAndWall();
+    Scene scene(volume, ballAndWallTf());
+    scene.material.specular = 0.0;
+    Camera camera = orbitCamera(volume->geometry(), 20, 10);
+    fitToVolume(camera, volume->geometry(), 1.0);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.stepVoxels = 0.25;
+    settings.shadows = true;
+    for (const glm::dvec3& toLight : {glm::dvec3(-0.8, -1.0, 0.3), glm::dvec3(0.5, 1.0, 0.7)}) {
+        scene.lights = {Light{glm::normalize(toLight), glm::dvec3(1.0), false}};
+        const Image truth = referenceImage(scene, camera, settings);
+        RenderSettings unshadowed = settings;
+        unshadowed.shadows = false;
+        const double shadowEffect = compareImages(referenceImage(scene, camera, unshadowed), truth).rmse;
+        double previous = 1.0;
+        for (int nearShadow : {0, 1}) {
+            renderer().options().nearShadowVoxels = nearShadow;
+            RenderStats stats;
+            const ImageDifference d = compareImages(render(scene, camera, settings, &stats), truth);
+            std::printf("[ shadows  ] light %+.1f,%+.1f,%+.1f, short shadow ray %d voxel: %s; unshadowed differs by "
+                        "RMSE %.3g\n",
+                        toLight.x, toLight.y, toLight.z, nearShadow, differenceSummary(d).c_str(), shadowEffect);
+            EXPECT_EQ(stats.extra["shadows"], 1.0);
+            // Computed for the new light, then kept: the short ray is drawn per frame.
+            EXPECT_EQ(stats.extra["light_volume_recomputed"], nearShadow == 0 ? 1.0 : 0.0);
+            EXPECT_LT(d.rmse, previous);
+            previous = d.rmse;
+            // The light volume alone (bilinear per slice, 4 samples a voxel), then after a one-voxel shadow ray,
+            // against shadow rays at 1/4 voxel. This phantom's surfaces step from 0 to 100 in one voxel under an
+            // almost opaque TF: a surface's self-shadow is sharper than anything between voxel centres, the light
+            // volume's worst case (on the CT head it is 0.007-0.011 alone, docs/BENCHMARKS.md "Shadows").
+            EXPECT_LT(d.rmse, (nearShadow == 0 ? 0.2 : 0.1) * shadowEffect);
+            if (nearShadow == 1) {
+                EXPECT_LT(d.rmse, 0.03);
+            }
+        }
+        renderer().options().nearShadowVoxels = RaymarchOptions{}.nearShadowVoxels;
+    }
+    RenderStats moved, lightMoved, tfChanged;
+    camera.azimuthDegrees += 30;
+    render(scene, camera, settings, &moved);
+    EXPECT_EQ(moved.extra["light_volume_recomputed"], 0.0);
+    scene.lights[0].direction = glm::normalize(glm::dvec3(1.0, -1.0, 1.0));
+    render(scene, camera, settings, &lightMoved);
+    EXPECT_EQ(lightMoved.extra["light_volume_recomputed"], 1.0);
+    scene.setTransferFunction(constantTf(0.1, glm::dvec3(1.0)));
+    render(scene, camera, settings, &tfChanged);
+    EXPECT_EQ(tfChanged.extra["light_volume_recomputed"], 1.0);
 }
 
 // The shared GL layer (volume_resources.h), on the renderer's context: each resource is made again only when what it

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -13,6 +14,7 @@
 #include "core/camera.h"
 #include "core/classify_and_shade.h"
 #include "core/image.h"
+#include "core/light_volume.h"
 #include "core/scene.h"
 #include "core/voxel_grid.h"
 #include "render/reference/reference_renderer.h"
@@ -74,6 +76,32 @@ TEST(Shadows, SlabLitAlongItsNormalDarkensAsBeerLambert) {
         EXPECT_NEAR(lightTransmittance(fromLeft, grid, glm::dvec3(10.0, 4.0, 4.0), fromLeft.lights[0]),
                     std::exp(-slab.sigma() * 10.5), 1e-12);
     });
+}
+
+// The light volume (core/light_volume.h) of the slab under an oblique light: at each voxel, exp(-sigma d) for the
+// chord d from the voxel to where the light enters the box, for voxels lit through the face the sweep starts at.
+TEST(Shadows, LightVolumeOfTheSlabIsBeerLambertAlongTheLight) {
+    const Slab slab;
+    Scene scene(slab.volume, constantTf(kSlabAlpha, glm::dvec3(1.0)), diffuseOnly());
+    const glm::dvec3 toLight = glm::normalize(glm::dvec3(1.0, 0.3, -0.2));
+    const LightVolume light = computeLightVolume(scene, toLight);
+    ASSERT_EQ(light.dims, slab.g.dims);
+    int checked = 0;
+    for (int k = 0; k < slab.g.dims.z; ++k)
+        for (int j = 0; j < slab.g.dims.y; ++j)
+            for (int i = 0; i < slab.g.dims.x; ++i) {
+                const glm::dvec3 p(i, j, k);
+                const std::optional<RaySegment> chord =
+                    intersectBox(Ray{p, toLight}, slab.g.boxMinIndex(), slab.g.boxMaxIndex(), 0.0);
+                ASSERT_TRUE(chord);
+                const glm::dvec3 exit = p + chord->tExit * toLight;
+                if (std::abs(exit.x - slab.g.boxMaxIndex().x) > 1e-9) continue;  // lit through a side
+                const double expected = std::exp(-slab.sigma() * chord->tExit);
+                const float got = light.transmittance[(std::size_t(k) * slab.g.dims.y + j) * slab.g.dims.x + i];
+                EXPECT_NEAR(got, expected, 1e-6) << i << "," << j << "," << k;
+                ++checked;
+            }
+    EXPECT_GT(checked, 100);
 }
 
 // Seen from the front, each pixel's ray runs at one depth: its colour over its opacity is that depth's transmittance.

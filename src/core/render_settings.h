@@ -67,10 +67,12 @@ struct RenderStats {
     }
 };
 
-// Whether a stage prepares the scene (classification, upload, spectra, value ranges, splat lists) rather than draws the
-// view: paid again when the volume or the TF changes, not when the camera moves.
+// Whether a stage prepares the scene (classification, upload, spectra, value ranges, splat lists, the light volume of
+// shadows) rather than draws the view: paid again when the volume or the TF (or the light) changes, not when the
+// camera moves.
 inline bool isPreparationStage(std::string_view stage) {
-    return stage == "classify" || stage == "upload" || stage == "spectrum" || stage == "ranges" || stage == "list";
+    return stage == "classify" || stage == "upload" || stage == "spectrum" || stage == "ranges" || stage == "list" ||
+           stage == "light";
 }
 
 }  // namespace volscope

@@ -222,10 +222,13 @@ std::vector<RenderOption> makeTable() {
     // Volumetric shadows (issue 28): the renderers listed draw them; the command line refuses the others.
     t.push_back(flag("shadows", "shadows",
                      "Shadow each sample by the material between it and the light (composite mode, shaded TFs)",
-                     "reference, slice", [](RenderConfig& c) -> bool& { return c.settings.shadows; }));
+                     "reference, slice, raymarch", [](RenderConfig& c) -> bool& { return c.settings.shadows; }));
     t.push_back(experimental(remakes(integer(
         "light-buffer", "lightBuffer", "Half-angle slicing's light buffer, texels on its longer side", "slice", 16,
         8192, [](RenderConfig& c) -> int& { return c.options.slicing.lightBufferSize; }))));
+    t.push_back(experimental(remakes(integer(
+        "near-shadow", "nearShadow", "The ray-marcher's short shadow ray before the light volume, voxels", "raymarch",
+        0, 16, [](RenderConfig& c) -> int& { return c.options.raymarch.nearShadowVoxels; }))));
     // Measurements only (docs/BENCHMARKS.md, "Slicing"): both are slower or less exact than the defaults.
     RenderOption eightBit = entry("8-bit-target", "eightBitTarget", OptionType::Flag,
                                   "Blend into RGBA8 instead of RGBA32F, to measure what it costs", "slice");

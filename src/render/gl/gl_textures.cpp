@@ -215,6 +215,19 @@ Texture uploadSecondDerivatives(const Volume& volume, const VolumeTextureFormat&
     return texture;
 }
 
+Texture uploadLightVolume(const LightVolume& light) {
+    const glm::ivec3 n = light.dims;
+    while (glGetError() != GL_NO_ERROR) {
+    }
+    Texture texture = makeTexture();
+    glBindTexture(GL_TEXTURE_3D, texture.id());
+    setTextureSampling(GL_TEXTURE_3D, true);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, n.x, n.y, n.z, 0, GL_RED, GL_FLOAT, light.transmittance.data());
+    checkGlError("uploading the " + dimsText(n) + " light volume (R32F)");
+    return texture;
+}
+
 void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupancy, const glm::ivec3& dims) {
     VS_CHECK_EQ(occupancy.size(), std::size_t(dims.x) * dims.y * dims.z);
     if (!texture) texture = makeTexture();

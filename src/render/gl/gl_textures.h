@@ -30,6 +30,7 @@
 
 #include <glad/gl.h>
 
+#include "core/light_volume.h"
 #include "core/image.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
@@ -94,6 +95,8 @@ Texture uploadEmphasisTable(const TfTable& table);
 Texture uploadSecondDerivatives(const Volume& volume, const VolumeTextureFormat& format);
 
 // (Re)fills `texture` (made when empty) as a 3D R8UI texture (NEAREST) of the given bytes, x fastest.
+// The light volume of shadows (core/light_volume.h) as R32F, filtered linearly (transmittance is smooth).
+Texture uploadLightVolume(const LightVolume& light);
 void uploadOccupancy(Texture& texture, const std::vector<std::uint8_t>& occupancy, const glm::ivec3& dims);
 
 // An 8-bit image for display (the viewer's frames, slices and histograms) into `texture`: `format` GL_RGBA (RGBA8)

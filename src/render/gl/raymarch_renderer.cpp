@@ -3,11 +3,13 @@
 #include <chrono>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include <glad/gl.h>
 
 #include "core/error.h"
+#include "core/light_volume.h"
 #include "core/preintegration.h"
 #include "render/gl/gl_objects.h"
 #include "render/gl/program_cache.h"
@@ -27,6 +29,9 @@ double millisecondsSince(Clock::time_point start) {
 static_assert(RaymarchOptions{}.gradientTextureMaxBytes == gl::kGradientTextureMaxBytes,
               "the ray-marcher's default is the layer's, which the slicer uses");
 
+// The light volume (shadows) is read from the unit after the volume resources' last.
+constexpr GLint kLightVolumeUnit = gl::kPageTableUnit + 1;
+
 // Per-fragment stats (the uvec4 at location 1 of raymarch.frag).
 constexpr std::uint32_t kFlagTerminated = 1;
 
@@ -39,6 +44,8 @@ struct Frame {
     bool hardwareFiltering = false;
     double preintegrationMs = 0.0;  // when the table was rebuilt this frame
     std::size_t uploadedBricks = 0;
+    bool shadows = false;
+    double lightVolumeMs = -1.0;  // when the light volume was recomputed this frame
 };
 
 }  // namespace
@@ -50,6 +57,28 @@ struct RaymarchRenderer::Impl {
     gl::VolumeResources resources;
     gl::ResolutionLevels levels;
     gl::RenderTarget target;  // colour (RGBA32F) and per-ray counts (RGBA32UI)
+    // Shadows' light volume and what it was computed for: recomputed when the volume, the TF, the light or the crop
+    // changes, never when only the camera does.
+    gl::Texture lightVolume;
+    struct LightKey {
+        std::weak_ptr<const Volume> volume;
+        std::uint64_t tfRevision = 0;
+        glm::dvec3 toLight{0.0}, boxMin{0.0}, boxMax{0.0};
+    } lightKey;
+
+    // The light volume for this frame's light, recomputed only when what it depends on changed; its ms when it was.
+    double refreshLightVolume(const Scene& scene, const glm::dvec3& toLight) {
+        glm::dvec3 boxMin, boxMax;
+        scene.indexBox(boxMin, boxMax);
+        const LightKey& k = lightKey;
+        if (lightVolume && k.volume.lock() == scene.sharedVolume() && k.tfRevision == scene.transferFunctionRevision() &&
+            k.toLight == toLight && k.boxMin == boxMin && k.boxMax == boxMax)
+            return -1.0;
+        const auto start = Clock::now();
+        lightVolume = gl::uploadLightVolume(computeLightVolume(scene, toLight));
+        lightKey = {scene.sharedVolume(), scene.transferFunctionRevision(), toLight, boxMin, boxMax};
+        return millisecondsSince(start);
+    }
 
     explicit Impl(std::unique_ptr<gl::GlContext> c)
         : context(std::move(c)), programs(gl::glslVersionFor(context->info())) {}
@@ -57,7 +86,8 @@ struct RaymarchRenderer::Impl {
     ~Impl() { context->makeCurrent(); }
 
     // Uploads only what changed.
-    Frame refreshResources(const Scene& scene, const RenderSettings& settings, const RaymarchOptions& options) {
+    Frame refreshResources(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                           const RaymarchOptions& options) {
         Frame f;
         f.uploaded = resources.refreshScene(scene, options.bricking);
         const Volume& volume = scene.volume();
@@ -90,7 +120,23 @@ struct RaymarchRenderer::Impl {
         if (options.filtering == RaymarchOptions::Filtering::Auto)
             f.hardwareFiltering = r.hardwareFilteringIsExact(f.useGradientTexture);
         r.setFiltering(f.hardwareFiltering);
+        // Shadows: one light, shaded composite frames, the volume in one texture.
+        f.shadows = settings.shadows && f.composite && scene.material.shade;
+        if (f.shadows) {
+            if (scene.lights.size() != 1)
+                throw UsageError("the ray-marcher shadows one light; this scene has " +
+                                 std::to_string(scene.lights.size()));
+            if (r.bricked())
+                throw UsageError("the ray-marcher's shadows need the volume in one texture; this one is bricked "
+                                 "(use --renderer slice or reference)");
+            f.lightVolumeMs = refreshLightVolume(scene, toLight(scene, camera));
+        }
         return f;
+    }
+
+    static glm::dvec3 toLight(const Scene& scene, const Camera& camera) {
+        const Light& light = scene.lights[0];
+        return glm::normalize(light.headlight ? glm::dmat3(camera.worldFromView()) * light.direction : light.direction);
     }
 
     // The program for this mode, in use, with the uniforms of the shared includes (volume_uniforms.h), then the
@@ -117,6 +163,7 @@ struct RaymarchRenderer::Impl {
         if (frame.useGradientTexture) defines.push_back("VS_GRADIENT_TEXTURE");
         if (frame.preintegrated) defines.push_back("VS_PREINTEGRATED");
         if (r.bricked()) defines.push_back("VS_BRICKED");
+        if (frame.shadows) defines.push_back("VS_SHADOWS");
         const GLuint p = programs.get("fullscreen.vert", "raymarch.frag", defines).id();
         glUseProgram(p);
 
@@ -149,6 +196,19 @@ struct RaymarchRenderer::Impl {
                            .gradients = frame.useGradientTexture,
                            .preintegration = frame.preintegrated,
                            .secondDerivative = frame.useSecondDerivative});
+        if (frame.shadows) {
+            // The short shadow ray: kNearShadowVoxels of the smallest spacing in steps of a quarter voxel.
+            const double nearStepMm = 0.25 * volume.geometry().smallestSpacing();
+            const glm::dvec3 toLightIndex =
+                glm::dmat3(volume.geometry().indexFromWorld()) * toLight(scene, camera);
+            u.setVec3("lightNearStep", toLightIndex * nearStepMm);
+            u.setFloat("lightNearStepMm", nearStepMm);
+            u.setInt("lightNearSteps", int(4 * options.nearShadowVoxels));
+            u.setInt("lightVolume", kLightVolumeUnit);
+            glActiveTexture(GL_TEXTURE0 + kLightVolumeUnit);
+            glBindTexture(GL_TEXTURE_3D, lightVolume.id());
+            glActiveTexture(GL_TEXTURE0);
+        }
         return p;
     }
 };
@@ -179,10 +239,11 @@ Image RaymarchRenderer::render(const Scene& original, const Camera& camera, cons
     const bool allBricks = settings.mode != CompositeMode::Composite ||
                            (options_.preintegration && original.tfTable().gradientCount == 1);
     const Scene& scene = m.levels.sceneToDraw(original, allBricks, options_.bricking, options_.brickSize, m.resources);
-    const Frame frame = m.refreshResources(scene, settings, options_);
+    const Frame frame = m.refreshResources(scene, camera, settings, options_);
     m.target.ensure(settings.width, settings.height, {GL_RGBA32F, GL_RGBA32UI}, false,
                     "RGBA32F + RGBA32UI render target");
-    stats.addStage("upload", millisecondsSince(uploadStart));
+    stats.addStage("upload", millisecondsSince(uploadStart) - std::max(0.0, frame.lightVolumeMs));
+    if (frame.lightVolumeMs >= 0.0) stats.addStage("light", frame.lightVolumeMs);
     m.useProgram(scene, camera, settings, frame, options_);
 
     // --- The pass: one triangle over the viewport into the float target and the stats target.
@@ -231,6 +292,8 @@ Image RaymarchRenderer::render(const Scene& original, const Camera& camera, cons
     stats.extra["preintegration_ms"] = frame.preintegrationMs;
     gl::addBrickStats(m.resources, frame.uploadedBricks, stats.extra);
     stats.extra["reduced_resolution"] = m.levels.level();
+    stats.extra["shadows"] = frame.shadows ? 1.0 : 0.0;
+    stats.extra["light_volume_recomputed"] = frame.lightVolumeMs >= 0.0 ? 1.0 : 0.0;
     return image;
 }
 

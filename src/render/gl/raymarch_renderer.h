@@ -6,6 +6,11 @@
 //   equals the unskipped one;
 // - optional seeded jitter of the lattice against wood-grain (off by default: it moves the samples, so images no
 //   longer compare sample for sample with the reference).
+// Shadows (RenderSettings::shadows, one light, shaded composite frames, an unbricked volume): each sample's light is
+// attenuated by a short shadow ray (RaymarchOptions::nearShadowVoxels) and then by a light volume, the light's
+// transmittance at every voxel (core/light_volume.h, Behrens & Ratering 1998, swept on the CPU and uploaded as
+// R32F), computed again only when the volume, the TF, the light or the crop changes, never on a camera move (stage
+// "light", extra light_volume_recomputed).
 // The volume texture is uploaded once per volume and the TF texture once per TF revision (the GL resources both GL
 // renderers share, volume_resources.h); a camera move uploads nothing.
 //
@@ -35,6 +40,11 @@ namespace volscope {
 // and its threshold, seed).
 struct RaymarchOptions {
     bool emptySpaceSkipping = true;
+    // Shadows (RenderSettings::shadows): voxels of the short shadow ray each sample casts before the light volume
+    // (core/light_volume.h) takes over (raymarch.frag, lightTransmittanceAt). 0, the light volume alone, meets the
+    // error target on the CT head at 1.7x the unshadowed frame; 1 voxel lowers the error (most on hard-edged
+    // surfaces) at 2.6x (docs/BENCHMARKS.md, "Shadows").
+    int nearShadowVoxels = 0;
     int brickSize = 8;  // voxels per brick edge
     bool jitter = false;  // seeded by RenderSettings::seed
     // How samples are interpolated (volume: trilinear, TF: bilinear):

@@ -1,0 +1,32 @@
+// The light's transmittance at every voxel, for renderers that look shadows up instead of casting a shadow ray per
+// sample (the GL ray-marcher): Behrens & Ratering, "Adding Shadows to a Texture-Based Volume Renderer", IEEE VolVis
+// 1998. The grid is swept slice by slice along the light's principal axis (the index axis its direction of travel
+// follows most), away from the light: a voxel's transmittance is that of the point one slice nearer the light
+// (bilinear on the previous slice; 1 where that point is outside the box: the light came in through a side), times
+// the transmittance over the segment between them, sampled kLightVolumeSubsteps times and classified and opacity
+// corrected as core/classify_and_shade.h's lightTransmittance does for a shadow ray. Only the crop box
+// (Scene::indexBox) casts shadows, as for the reference's shadow rays.
+#pragma once
+
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/scene.h"
+
+namespace volscope {
+
+// Samples per slice-to-slice segment: a segment is 1 to sqrt(3) voxels long, and at 4 samples a voxel the light
+// volume's error against the reference's shadow rays on the CT head is below the ray-marcher's own
+// (docs/BENCHMARKS.md, "Shadows").
+inline constexpr int kLightVolumeSubsteps = 4;
+
+struct LightVolume {
+    glm::ivec3 dims{0};
+    std::vector<float> transmittance;  // at the volume's voxel centres, x fastest
+};
+
+// toLight: unit, world space, toward the light.
+LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight);
+
+}  // namespace volscope
