@@ -665,17 +665,12 @@ TEST_P(GlTest, CameraMovesUploadNothingAndTfChangesUploadOnlyTheTable) {
 // wall, for a light on the eye's side and one facing the eye; the light volume is computed once for a light and
 // kept over camera moves, and computed again when the light or the TF changes.
 TEST_P(GlTest, ShadowsMatchTheShadowedReferenceAndTheLightVolumeIsKeptOverCameraMoves) {
-    auto volume = ballAndWall();
-    Scene scene(volume, ballAndWallTf());
-    scene.material.specular = 0.0;
-    Camera camera = orbitCamera(volume->geometry(), 20, 10);
-    fitToVolume(camera, volume->geometry(), 1.0);
-    RenderSettings settings;
-    settings.width = settings.height = 48;
-    settings.stepVoxels = 0.25;
-    settings.shadows = true;
-    for (const glm::dvec3& toLight : {glm::dvec3(-0.8, -1.0, 0.3), glm::dvec3(0.5, 1.0, 0.7)}) {
-        scene.lights = {Light{glm::normalize(toLight), glm::dvec3(1.0), false}};
+    ShadowCase c;
+    Scene& scene = c.scene;
+    Camera& camera = c.camera;
+    const RenderSettings& settings = c.settings;
+    for (const glm::dvec3& toLight : kShadowLights) {
+        c.light(toLight);
         const Image truth = referenceImage(scene, camera, settings);
         RenderSettings unshadowed = settings;
         unshadowed.shadows = false;

@@ -519,16 +519,12 @@ TEST_P(SlicingTest, ShadersCompileAsGlsl330InEveryVariant) {
 // light on the eye's side (planes front to back for the eye) and facing the eye (back to front), at two steps: the
 // shadow is where the reference puts it, and the error falls as the planes get denser.
 TEST_P(SlicingTest, HalfAngleShadowsMatchTheShadowedReference) {
-    auto volume = ballAndWall();
-    Scene scene(volume, ballAndWallTf());
-    scene.material.specular = 0.0;
-    Camera camera = orbitCamera(volume->geometry(), 20, 10);
-    fitToVolume(camera, volume->geometry(), 1.0);
-    RenderSettings settings;
-    settings.width = settings.height = 48;
-    settings.shadows = true;
-    for (const glm::dvec3& toLight : {glm::dvec3(-0.8, -1.0, 0.3), glm::dvec3(0.5, 1.0, 0.7)}) {
-        scene.lights = {Light{glm::normalize(toLight), glm::dvec3(1.0), false}};
+    ShadowCase c;
+    const Scene& scene = c.scene;
+    const Camera& camera = c.camera;
+    RenderSettings& settings = c.settings;
+    for (const glm::dvec3& toLight : kShadowLights) {
+        c.light(toLight);
         settings.stepVoxels = 0.25;
         const Image truth = referenceImage(scene, camera, settings);
         RenderSettings unshadowed = settings;

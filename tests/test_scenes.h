@@ -16,7 +16,9 @@
 #include "core/camera.h"
 #include "core/generators.h"
 #include "core/image.h"
+#include "core/render_settings.h"
 #include "core/sampling.h"
+#include "core/scene.h"
 #include "core/transfer_function.h"
 #include "core/volume.h"
 
@@ -99,6 +101,27 @@ inline TransferFunction ballAndWallTf() {
     tf.colorPoints = {{0.0, glm::dvec3(1.0)}, {100.0, glm::dvec3(1.0)}};
     return tf;
 }
+
+// The GL renderers' shadow case: the ball and wall seen from the front left at 48x48 with shadows, specular off (a
+// highlight would vary across the wall with the ray), lit in turn by each of kShadowLights: one on the eye's side,
+// one facing the eye.
+inline const glm::dvec3 kShadowLights[] = {glm::dvec3(-0.8, -1.0, 0.3), glm::dvec3(0.5, 1.0, 0.7)};
+struct ShadowCase {
+    std::shared_ptr<const Volume> volume = ballAndWall();
+    Scene scene{volume, ballAndWallTf()};
+    Camera camera = frameVolume(volume->geometry());
+    RenderSettings settings;
+    ShadowCase() {
+        scene.material.specular = 0.0;
+        camera.azimuthDegrees = 20;
+        camera.elevationDegrees = 10;
+        fitToVolume(camera, volume->geometry(), 1.0);
+        settings.width = settings.height = 48;
+        settings.stepVoxels = 0.25;
+        settings.shadows = true;
+    }
+    void light(const glm::dvec3& toLight) { scene.lights = {Light{glm::normalize(toLight), glm::dvec3(1.0), false}}; }
+};
 
 // A semi-transparent TF for the ML signal (values in [0, 1]): values below 0.3 are invisible, colour and opacity
 // vary with the value.
