@@ -125,6 +125,7 @@ struct CountingGrid {
         return g;
     }
     double secondDerivative(const glm::dvec3&) const { return 0.0; }
+    double sample(const glm::dvec3&) const { return 0.0; }  // what a shadow ray samples (not here: no shadows)
 };
 
 // A sample the TF hides at every gradient costs no gradient; a visible one is the TF's colour premultiplied by the
