@@ -2,15 +2,16 @@
 // that the reference takes: the TF at the value (and gradient magnitude, and f'' under VS_TF_USES_SECOND_DERIVATIVE),
 // the opacity corrected for the `segmentLength` mm the sample stands for, Blinn-Phong under VS_SHADE, premultiplied.
 // A sample invisible at every gradient is dropped before its gradient is computed. Needs the classification,
-// gradient, shading (VS_MAX_LIGHTS) and compositing includes before it.
+// gradient, shading (VS_MAX_LIGHTS) and compositing includes before it; under VS_SHADOWS, a
+// float lightTransmittanceAt(vec3 p) of the includer's (the light's transmittance at p).
 
 uniform float unitDistance;          // Scene::unitDistance
 uniform float preintegrationLength;  // PreintegrationTable::segmentLength
 
-bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out vec4 premultiplied) {
-    vec4 classified;
-    vec3 gradient = vec3(0.0);
-    bool haveGradient = false;
+// Mirrors classifySample (core/classify_and_shade.h): the TF at a sample, before opacity correction; false when it is
+// invisible. The gradient, when it had to be computed, is left in `gradient`.
+bool classifySample(float value, vec3 p, out vec4 classified, inout vec3 gradient, out bool haveGradient) {
+    haveGradient = false;
 #ifdef VS_TF_USES_GRADIENT
     if (!mayBeVisible(value)) return false;
     gradient = gradientAt(p);
@@ -24,12 +25,23 @@ bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out 
     classified = lookupTf(value, 0.0);
 #endif
     // A zero-alpha sample adds exactly 0 to colour and alpha: skip it (and its gradient).
-    if (!(classified.a > 0.0)) return false;
+    return classified.a > 0.0;
+}
+
+bool classifyAndShade(float value, vec3 p, float segmentLength, vec3 toEye, out vec4 premultiplied) {
+    vec4 classified;
+    vec3 gradient = vec3(0.0);
+    bool haveGradient;
+    if (!classifySample(value, p, classified, gradient, haveGradient)) return false;
     float alpha = opacityCorrection(classified.a, segmentLength, unitDistance);
     vec3 rgb = classified.rgb;
 #ifdef VS_SHADE
     if (!haveGradient) gradient = gradientAt(p);
+#ifdef VS_SHADOWS
+    rgb = shadeSampleLit(rgb, gradient, toEye, lightTransmittanceAt(p));  // the includer's light volume
+#else
     rgb = shadeSample(rgb, gradient, toEye);
+#endif
 #endif
     premultiplied = premultiply(rgb, alpha);
     return true;

@@ -43,6 +43,9 @@ struct RenderSettings {
     double terminationAlpha = 0.99;  // stop a ray once its accumulated opacity reaches this
     int threads = 0;                 // 0: all hardware threads
     std::uint64_t seed = 1;          // for jittered ray starts, where a renderer offers them
+    // Volumetric shadows (composite mode with shading): each sample's light is attenuated by the material between it
+    // and the light (core/classify_and_shade.h, lightTransmittance).
+    bool shadows = false;
     bool verbose = false;
     // Set by an interactive caller (the viewer's render thread), never saved: once it reads true, a CPU renderer
     // stops between tiles, bands or slices and throws RenderCancelled, so a new camera or TF need not wait for the
@@ -82,10 +85,12 @@ struct RenderStats {
     }
 };
 
-// Whether a stage prepares the scene (classification, upload, spectra, value ranges, splat lists) rather than draws the
-// view: paid again when the volume or the TF changes, not when the camera moves.
+// Whether a stage prepares the scene (classification, upload, spectra, value ranges, splat lists, the light volume of
+// shadows) rather than draws the view: paid again when the volume or the TF (or the light) changes, not when the
+// camera moves.
 inline bool isPreparationStage(std::string_view stage) {
-    return stage == "classify" || stage == "upload" || stage == "spectrum" || stage == "ranges" || stage == "list";
+    return stage == "classify" || stage == "upload" || stage == "spectrum" || stage == "ranges" || stage == "list" ||
+           stage == "light";
 }
 
 }  // namespace volscope
