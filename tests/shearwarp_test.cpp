@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -27,6 +28,7 @@
 #include "core/optics.h"
 #include "core/sampling.h"
 #include "core/scene.h"
+#include "core/voxel_grid.h"
 #include "io/image_io.h"
 #include "io/preset_io.h"
 #include "io/volume_reader.h"
@@ -1794,6 +1796,134 @@ TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
             }
         }
     }
+}
+
+// --- Shear-warp deluxe (post_classified.h) ---------------------------------------------------------------------
+
+ShearWarpOptions deluxe(int samplesPerSlice, double matchedSampling = 0.0) {
+    ShearWarpOptions o;
+    o.postClassified = true;
+    o.intermediateSlices = samplesPerSlice;
+    o.matchedSampling = matchedSampling;
+    return o;
+}
+
+Image shearWarpWith(const ShearWarpOptions& options, const Scene& scene, const Camera& camera,
+                    const RenderSettings& settings, RenderStats* stats = nullptr) {
+    ShearWarpRenderer renderer(options);
+    return renderWith(renderer, scene, camera, settings, stats);
+}
+
+// Intermediate slices: the error against the reference does not grow as k goes 1, 2, 4 at an oblique view (samples
+// 1.3 voxels apart at k = 1), and k = 4 is well below the pre-classified path. With matched sampling, so that the
+// warp's magnification (the images are larger than the volumes) does not hide what the slices change.
+void expectConvergenceOverSamplesPerSlice(const char* what, const Scene& scene, const Camera& camera,
+                                          const RenderSettings& settings) {
+    const Image ref = reference(scene, camera, settings);
+    const double pre = compareImages(shearWarp(scene, camera, settings), ref).rmse;
+    double previous = 1.0;
+    for (int k : {1, 2, 4}) {
+        RenderStats stats;
+        const Image image = shearWarpWith(deluxe(k, 1.0), scene, camera, settings, &stats);
+        EXPECT_EQ(stats.extra.at("post_classified"), 1.0);
+        const ImageDifference d = compareImages(image, ref);
+        std::printf("%s: post-classified, matched, %d samples a slice: %s (pre-classified: RMSE %.5f)\n", what, k,
+                    describe(d).c_str(), pre);
+        EXPECT_TRUE(allFiniteInUnitRange(image));
+        EXPECT_LE(d.rmse, previous) << k << " samples a slice";
+        previous = d.rmse;
+    }
+    EXPECT_LT(previous, 0.8 * pre);
+}
+
+TEST(ShearWarpDeluxe, IntermediateSlicesConvergeOnMarschnerLobb) {
+    auto volume = makeMarschnerLobbVolume(25);
+    Scene scene(volume, mlCompositeTf());
+    scene.background = glm::dvec3(0.1);
+    scene.material.shade = false;  // the quantized normals' error would hide the slices' past k = 2
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    settings.stepVoxels = 0.125;
+    expectConvergenceOverSamplesPerSlice("ML 25^3 unshaded az 40 el 30", scene,
+                                         orbitCamera(volume->geometry(), 40, 30, Projection::Orthographic), settings);
+}
+
+// A 40^3 crop of the CT head (when it is here: scripts/fetch-data.sh, or VOLSCOPE_TEST_CT naming a volume), ct-bone.
+TEST(ShearWarpDeluxe, IntermediateSlicesConvergeOnACtCrop) {
+    std::filesystem::path path = ctHeadPath();
+    if (const char* named = std::getenv("VOLSCOPE_TEST_CT"); path.empty() && named) path = named;
+    if (path.empty()) GTEST_SKIP() << "no CT head (scripts/fetch-data.sh, or VOLSCOPE_TEST_CT=volume)";
+    const Volume head = readVolume(path);
+    VolumeGeometry g;
+    g.dims = glm::ivec3(40);
+    g.spacing = head.geometry().spacing;
+    const glm::ivec3 corner = head.dims() / 2 - glm::ivec3(20);
+    auto crop = visitVoxelGrid(head, [&](const auto& grid) {
+        return makeVolume<float>(g, [&](int i, int j, int k) {
+            return float(grid.mapping.apply(grid.stored(corner.x + i, corner.y + j, corner.z + k)));
+        });
+    });
+    const Preset bone = findPreset("ct-bone");
+    Scene scene(crop, bone.transferFunction, bone.material);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    settings.threads = 2;
+    settings.stepVoxels = 0.125;
+    expectConvergenceOverSamplesPerSlice("CT crop 40^3 az 35 el 25", scene,
+                                         orbitCamera(g, 35, 25, Projection::Orthographic), settings);
+}
+
+// Matched sampling: zoomed in 3x on a 17^3 volume, the warp no longer magnifies a 17-pixel intermediate image; the
+// error against the reference falls, and the intermediate image is about the final one's size.
+TEST(ShearWarpDeluxe, MatchedSamplingFollowsTheZoom) {
+    auto volume = makeMarschnerLobbVolume(17);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 64;
+    settings.threads = 2;
+    const Camera camera = orbitCamera(volume->geometry(), 20, 10, Projection::Orthographic);
+    const Image ref = reference(scene, camera, settings);
+    RenderStats plain, matched;
+    const double without = compareImages(shearWarpWith(deluxe(2), scene, camera, settings, &plain), ref).rmse;
+    const double with = compareImages(shearWarpWith(deluxe(2, 1.0), scene, camera, settings, &matched), ref).rmse;
+    std::printf("ML 17^3 in 64^2: post-classified k=2 RMSE %.5f, with matched sampling %.5f (scale %.2f, %gx%g "
+                "intermediate pixels against %gx%g)\n",
+                without, with, matched.extra.at("sampling_scale"), matched.extra.at("intermediate_width"),
+                matched.extra.at("intermediate_height"), plain.extra.at("intermediate_width"),
+                plain.extra.at("intermediate_height"));
+    EXPECT_EQ(plain.extra.at("sampling_scale"), 1.0);
+    EXPECT_GT(matched.extra.at("sampling_scale"), 2.0);
+    EXPECT_GE(matched.extra.at("intermediate_width"), 1.9 * plain.extra.at("intermediate_width"));
+    EXPECT_LT(with, 0.8 * without);
+}
+
+TEST(ShearWarpDeluxe, RefusesKnobsWithoutPostClassification) {
+    ShearWarpOptions o;
+    o.intermediateSlices = 2;
+    EXPECT_THROW(ShearWarpRenderer{o}, UsageError);
+    o = deluxe(0);
+    EXPECT_THROW(ShearWarpRenderer{o}, UsageError);
+    o = deluxe(17);
+    EXPECT_THROW(ShearWarpRenderer{o}, UsageError);
+    o = ShearWarpOptions{};
+    o.matchedSampling = 1.0;
+    EXPECT_THROW(ShearWarpRenderer{o}, UsageError);
+    o = deluxe(1, 4.5);
+    EXPECT_THROW(ShearWarpRenderer{o}, UsageError);
+}
+
+// A perspective frame takes the pre-classified path (post_classified.h covers parallel projections only).
+TEST(ShearWarpDeluxe, PerspectiveKeepsThePreClassifiedPath) {
+    auto volume = makeMarschnerLobbVolume(17);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 24;
+    const Camera camera = orbitCamera(volume->geometry(), 20, 10, Projection::Perspective);
+    RenderStats stats;
+    const Image image = shearWarpWith(deluxe(2), scene, camera, settings, &stats);
+    EXPECT_EQ(stats.extra.count("post_classified"), 0u);
+    EXPECT_TRUE(identical(image, shearWarp(scene, camera, settings)));
 }
 
 }  // namespace

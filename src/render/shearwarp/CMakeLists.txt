@@ -2,6 +2,7 @@
 add_library(volscope_render_shearwarp STATIC
   kernels/composite_avx2.cpp
   kernels/composite_sse2.cpp
+  post_classified.cpp
   rle_volume.cpp
   shear_warp_factorization.cpp
   shear_warp_renderer.cpp

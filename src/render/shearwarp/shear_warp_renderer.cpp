@@ -11,11 +11,13 @@
 #endif
 
 #include "core/error.h"
+#include "core/classify_and_shade.h"
 #include "core/optics.h"
 #include "render/shearwarp/composite.h"
 #include "render/shearwarp/internal/tuning.h"
 #include "render/shearwarp/kernels/composite_kernels.h"
 #include "render/shearwarp/parallel.h"
+#include "render/shearwarp/post_classified.h"
 #include "render/shearwarp/warp.h"
 
 namespace volscope {
@@ -30,6 +32,29 @@ namespace {
 // the whole image as one band: it has no load to balance, and each band's edge costs a scanline shaded twice and a
 // setup of every slice (docs/BENCHMARKS.md, "Shear-warp tuning decisions": kBandsPerThread).
 constexpr int kBandsPerThread = 4;
+
+// Matched sampling's largest intermediate pixels per voxel: beyond 4x zoom the image's detail is the trilinear
+// field's, which 4 samples a voxel already follow closely, and the intermediate image grows with its square.
+constexpr double kMaxSamplingScale = 4.0;
+
+// The largest magnification of the warp: the longer axis of the final-pixel ellipse one intermediate pixel becomes
+// (the largest singular value of imageFromIntermediate's linear part; parallel projections).
+double warpMagnification(const ShearWarpFactorization& f) {
+    const glm::dmat3& m = f.imageFromIntermediate;
+    const double a = m[0][0] / m[2][2], b = m[1][0] / m[2][2], c = m[0][1] / m[2][2], d = m[1][1] / m[2][2];
+    const double t = a * a + b * b + c * c + d * d, det = a * d - b * c;
+    return std::sqrt(0.5 * (t + std::sqrt(std::max(0.0, t * t - 4.0 * det * det))));
+}
+
+// The factorization with its intermediate image `scale` times finer: (u, w) scaled about pixel (0, 0).
+ShearWarpFactorization scaledIntermediate(const ShearWarpFactorization& f, double scale) {
+    ShearWarpFactorization g = f;
+    const glm::dmat3 toFine(glm::dvec3(scale, 0, 0), glm::dvec3(0, scale, 0), glm::dvec3(0, 0, 1));
+    g.intermediateFromImage = toFine * f.intermediateFromImage;
+    g.imageFromIntermediate = f.imageFromIntermediate * glm::inverse(toFine);
+    g.intermediateSize = glm::ivec2(glm::floor(glm::dvec2(f.intermediateSize - 1) * scale)) + 1;
+    return g;
+}
 
 // The RLE (and value) copy for the factorization's order of the axes: two per principal axis, i and j cyclic or
 // swapped.
@@ -201,6 +226,17 @@ ShearWarpRenderer::ShearWarpRenderer(ShearWarpOptions options)
     if (!(options_.opacityThreshold >= 0.0 && options_.opacityThreshold < 1.0))
         throw UsageError("shearwarp: the opacity threshold must be in [0, 1), not " +
                          std::to_string(options_.opacityThreshold));
+    if (options_.intermediateSlices < 1 || options_.intermediateSlices > 16)
+        throw UsageError("shearwarp: the samples per voxel slice must be 1..16, not " +
+                         std::to_string(options_.intermediateSlices));
+    if (!(options_.matchedSampling >= 0.0 && options_.matchedSampling <= 4.0))
+        throw UsageError("shearwarp: matched sampling must be 0 (off) to 4 intermediate pixels a final pixel, not " +
+                         std::to_string(options_.matchedSampling));
+    if (options_.matchedSampling > 0.0 && !options_.postClassified)
+        throw UsageError("shearwarp: matched sampling needs --post-classified");
+    if (options_.intermediateSlices > 1 && !options_.postClassified)
+        throw UsageError("shearwarp: intermediate slices (" + std::to_string(options_.intermediateSlices) +
+                         " samples per slice) need --post-classified");
 }
 ShearWarpRenderer::~ShearWarpRenderer() = default;
 
@@ -225,6 +261,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     if (volume_.expired() || volume_.lock() != scene.sharedVolume()) {
         classified_.reset();
         for (ValueSlices& v : values_) v.reset();
+        postClassified_.reset();
         volume_ = scene.sharedVolume();
     }
     if (settings.mode != CompositeMode::Composite) {
@@ -238,6 +275,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
         return;
     }
 
+    if (options_.postClassified && renderPostClassified(scene, camera, settings, threads, stats, image)) return;
     const RleVolume& rle = classifyAndEncode(scene, camera, settings, threads, stats);
     const ShearWarpFactorization& f = factorization_;
 
@@ -461,6 +499,94 @@ std::uint64_t ShearWarpRenderer::warp(const Scene& scene, const RenderSettings& 
                                       fourPixels, threads, settings, image)
                : warpIntermediate<V4>(factorization_, intermediate, composited.occupied, scene.background,
                                       fourPixels, threads, settings, image);
+}
+
+// Shear-warp deluxe (post_classified.h): the values and gradients for this order of the axes (once per volume and
+// order), the runs the TF can see (once per TF), the shading and opacity tables, then the composite and the same warp.
+template <class Target>
+bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                             int threads, RenderStats& stats, Target& image) {
+    const Volume& volume = scene.volume();
+    glm::dvec3 boxMin, boxMax;
+    scene.indexBox(boxMin, boxMax);
+    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
+                                   scanlineRule(*tuning_));
+    if (factorization_.perspective) return false;
+    const ShearWarpFactorization f = factorization_;  // the slices' own: one intermediate pixel a voxel
+    const double samplingScale =
+        std::clamp(options_.matchedSampling * warpMagnification(f), 1.0, kMaxSamplingScale);
+    if (samplingScale > 1.0) factorization_ = scaledIntermediate(f, samplingScale);  // what the warp reads
+    auto start = std::chrono::steady_clock::now();
+    if (!postClassified_) postClassified_ = std::make_unique<PostClassifiedSlices[]>(6);
+    PostClassifiedSlices& slices = postClassified_[copyFor(f)];
+    if (!slices.valid(&volume)) slices.build(volume, f.axes, threads);
+    slices.updateRuns(scene.tfTable(), threads);
+    stats.addStage("classify", millisecondsSince(start));
+
+    start = std::chrono::steady_clock::now();
+    updateShadeTable(scene, camera, threads);
+    const int k = options_.intermediateSlices;
+    const double unitDistance = scene.unitDistance();
+    updateOpacityCorrection(f.sampleSpacingMm / k, unitDistance);
+    stats.addStage("shade", millisecondsSince(start));
+
+    start = std::chrono::steady_clock::now();
+    PostClassifiedFrame c;
+    c.f = &f;
+    c.slices = &slices;
+    c.table = &scene.tfTable();
+    c.shade = scene.material.shade ? shadeTable_.data() : nullptr;
+    const double maxGradient = scene.material.shade ? volume.stats().maxGradientMagnitude : 0.0;
+    c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;  // as the reference
+    c.alphaCorrection = alphaCorrection_.data();
+    c.spacingRatio = f.sampleSpacingMm / k / unitDistance;
+    c.unitDistance = unitDistance;
+    c.intermediateSlices = k;
+    c.samplingScale = samplingScale;
+    c.width = factorization_.intermediateSize.x;
+    auto permute = [&](const glm::dvec3& v) { return glm::dvec3(v[f.axes.x], v[f.axes.y], v[f.axes.z]); };
+    c.boxMin = permute(boxMin);
+    c.boxMax = permute(boxMax);
+    c.opaqueAlpha = static_cast<float>(settings.earlyTermination ? settings.terminationAlpha : tuning_->opaqueAlpha);
+    Intermediate& intermediate = *intermediate_;
+    const glm::ivec2 size = factorization_.intermediateSize;
+    const int height = size.y;
+    intermediate.stride = size.x + 2;
+    intermediate.storage.resize(std::size_t(intermediate.stride) * (height + 2));
+    intermediate.clearRows<V4>(-1, 0);
+    intermediate.clearRows<V4>(height, height + 1);
+    const int bands = std::clamp(threads == 1 ? 1 : kBandsPerThread * threads, 1, std::max(1, height));
+    const int bandRows = (height + bands - 1) / bands;
+    std::vector<Counters> counters(threads);
+    parallelFor(threads, bands, 1, [&](int band, int worker) {
+        const int w0 = std::min(height, band * bandRows), w1 = std::min(height, w0 + bandRows);
+        intermediate.clearRows<V4>(w0, w1);
+        compositePostClassified(c, intermediate, w0, w1, counters[worker]);
+    });
+    CompositeResult composited;
+    for (const Counters& n : counters) {
+        composited.total.taken += n.taken;
+        composited.total.transparent += n.transparent;
+        composited.total.occluded += n.occluded;
+        composited.total.occupied.add(n.occupied);
+    }
+    composited.occupied = tuning_->warpOccupiedBox ? composited.total.occupied : wholeIntermediate(factorization_);
+    stats.addStage("composite", millisecondsSince(start));
+
+    start = std::chrono::steady_clock::now();
+    stats.extra["warped_pixels"] = double(warp(scene, settings, composited, threads, image));
+    stats.addStage("warp", millisecondsSince(start));
+    stats.raysCast += std::uint64_t(size.x) * height;
+    stats.samplesTaken += composited.total.taken;
+    stats.samplesSkipped += composited.total.transparent + composited.total.occluded;
+    stats.extra["post_classified"] = 1.0;
+    stats.extra["intermediate_slices"] = k;
+    stats.extra["principal_axis"] = f.principalAxis;
+    stats.extra["sampling_scale"] = samplingScale;
+    stats.extra["intermediate_width"] = size.x;
+    stats.extra["intermediate_height"] = height;
+    stats.extra["threads"] = threads;
+    return true;
 }
 
 // Mip, MinIp and Average (value_projection.h): the slices' values reduced per intermediate pixel, warped, and the

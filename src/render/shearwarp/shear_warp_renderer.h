@@ -40,6 +40,11 @@
 // volume's resolution; normals are quantized (about 0.7 degrees); in perspective, specular highlights use the
 // direction to the volume's centre.
 //
+// ShearWarpOptions::postClassified (post_classified.h, Sweeney & Mueller 2002's shear-warp deluxe) takes away the
+// first three for parallel projections: samples interpolated from values and gradients, classified and shaded
+// after, k of them per voxel slice, and on zoom (matchedSampling) an intermediate image at the final one's
+// resolution. It is slower by the samples it takes (docs/BENCHMARKS.md, "Shear-warp deluxe").
+//
 // Mip, MinIp and Average (value_projection.h) reduce the slices' bilinearly resampled values instead of compositing
 // classified voxels, and classify the warped reduced value per final pixel, as the reference does. They need no
 // classification: a TF change costs them nothing but the warp's lookups.
@@ -71,6 +76,7 @@ struct Rgba8Image;    // internal/tuning.h: the 8-bit target of the VolPack comp
 struct Intermediate;  // composite.h
 struct ShadeEntry;    // composite.h
 struct PixelBox;      // composite.h
+class PostClassifiedSlices;  // post_classified.h
 class RendererAccess;
 }  // namespace shearwarp
 
@@ -79,6 +85,17 @@ struct ShearWarpOptions {
     // only voxels that cannot contribute at all. In [0, 1) (the constructor throws UsageError otherwise); the CLI's
     // `render --opacity-threshold`.
     double opacityThreshold = 0.0;
+    // Shear-warp deluxe (post_classified.h, Sweeney & Mueller 2002): samples interpolated from values and gradients,
+    // then classified and shaded, instead of interpolated from classified voxels; parallel projections (a perspective
+    // frame keeps the pre-classified path). The CLI's `render --post-classified`.
+    bool postClassified = false;
+    // Samples per voxel slice on the post-classified path (k - 1 intermediate slices between each pair), in [1, 16];
+    // more than 1 needs postClassified (the constructor throws UsageError otherwise). `render --intermediate-slices`.
+    int intermediateSlices = 1;
+    // Matched sampling on zoom (post-classified only): where the warp would magnify the intermediate image, make it
+    // at this many intermediate pixels per final pixel instead (1: the final image's resolution; 2: twice it, which
+    // the warp then minifies), at most 4 intermediate pixels a voxel. 0: off. In [0, 4]; `render --matched-sampling`.
+    double matchedSampling = 0.0;
 };
 
 class ShearWarpRenderer : public Renderer {
@@ -114,6 +131,10 @@ private:
     template <class Target>
     std::uint64_t warp(const Scene& scene, const RenderSettings& settings, const CompositeResult& composited,
                        int threads, Target& image);
+    // The post-classified frame (post_classified.h); false when this view takes the pre-classified path.
+    template <class Target>
+    bool renderPostClassified(const Scene& scene, const Camera& camera, const RenderSettings& settings, int threads,
+                              RenderStats& stats, Target& image);
     void renderReduction(const Scene& scene, const Camera& camera, const RenderSettings& settings, int threads,
                          RenderStats& stats, Image& image);
 
@@ -134,6 +155,7 @@ private:
     std::unique_ptr<shearwarp::Intermediate> intermediate_;  // kept from frame to frame for its storage
     ValueSlices values_[6];                                   // Mip, MinIp, Average: the values per order of the axes
     std::unique_ptr<ReducedImage> reduced_;
+    std::unique_ptr<shearwarp::PostClassifiedSlices[]> postClassified_;  // per order of the axes, made when first used
 };
 
 }  // namespace volscope

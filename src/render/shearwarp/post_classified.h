@@ -1,0 +1,88 @@
+// Shear-warp deluxe's compositing (Sweeney & Mueller, "Shear-Warp Deluxe: The Shear-Warp Algorithm Revisited",
+// VisSym 2002): samples are interpolated from the voxels' *values* and gradients, then classified and shaded
+// (post-classification, post-shading), instead of interpolating classified voxels; and between two voxel slices
+// k - 1 intermediate slices are sampled, each value interpolated trilinearly in the sheared slice pair, with the
+// opacity corrected for the shorter spacing (sampleSpacingMm / k, core/optics.h's opacityCorrection). This is what the
+// reference does along its rays (the gradient: trilinear interpolation of the grid's central differences, which
+// VoxelGrid::gradient equals away from the edges), so the remaining differences are the sample positions (on the
+// sheared slices) and the warp's resampling.
+//
+// Skipping keeps the idea of the RLE: per slice pair and pair of scanlines, the runs of cells (2x2x2 voxels) whose
+// value range [min, max] the transfer function can make visible (TfTable's entries over that range, as
+// TfTable::maxAlphaOver reads them); a sample in a cell outside the runs is transparent whatever its position, and is
+// never taken. The ranges are found once per volume and order of the axes, the runs once per transfer function.
+// Opaque intermediate pixels are skipped one by one. Matched sampling: when the warp would magnify the intermediate
+// image (the final image has more pixels across the volume than it has voxels), the intermediate image is made at
+// the final one's resolution instead (samplingScale pixels a voxel), as Sweeney & Mueller do on zoom.
+//
+// Parallel projections only: a perspective frame takes the pre-classified path (the renderer says so in its stats).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "core/transfer_function.h"
+#include "core/volume.h"
+#include "render/shearwarp/composite.h"
+#include "render/shearwarp/shear_warp_factorization.h"
+#include "render/shearwarp/value_projection.h"
+
+namespace volscope::shearwarp {
+
+// The voxels of one order of the axes for post-classification: values (ValueSlices), world-space gradients (the grid's
+// central differences, padded alike), each cell's value range, and the runs of cells the current TF can see.
+class PostClassifiedSlices {
+public:
+    void build(const Volume& volume, const glm::ivec3& axes, int threads);
+    bool valid(const Volume* volume) const { return values_.valid(volume); }
+    void reset();
+    // The runs for `table`; rebuilt only when its entries changed since the last call.
+    void updateRuns(const TfTable& table, int threads);
+
+    const ValueSlices& values() const { return values_; }
+    // Padded voxel (p, q) of slice k at [q * stride + p], as ValueSlices.
+    const glm::vec3* gradients(int k) const { return gradients_.data() + std::size_t(k) * sliceSize_; }
+    // Runs of visible cells in cell row q (cells p, p + 1 of padded scanlines q, q + 1) of slice pair (k, k + 1):
+    // [begin, end) pairs.
+    const std::int32_t* runsBegin(int k, int q) const { return runs_.data() + runStart_[rowIndex(k, q)]; }
+    const std::int32_t* runsEnd(int k, int q) const { return runs_.data() + runStart_[rowIndex(k, q) + 1]; }
+    int pairs() const { return pairs_; }
+
+private:
+    std::size_t rowIndex(int k, int q) const { return std::size_t(k) * cellRows_ + q; }
+    ValueSlices values_;
+    std::vector<glm::vec3> gradients_;
+    std::vector<glm::vec2> cellRange_;  // (min, max) per cell: pairs_ x cellRows_ x cellsPerRow_
+    int cellsPerRow_ = 0, cellRows_ = 0, pairs_ = 0;
+    std::size_t sliceSize_ = 0;
+    std::vector<glm::vec4> runsTable_;  // the TF entries the runs were made for
+    std::vector<std::size_t> runStart_;
+    std::vector<std::int32_t> runs_;
+};
+
+// What the post-classified composite reads, fixed for one frame.
+struct PostClassifiedFrame {
+    const ShearWarpFactorization* f = nullptr;
+    const PostClassifiedSlices* slices = nullptr;
+    const TfTable* table = nullptr;
+    const ShadeEntry* shade = nullptr;  // per quantized normal, nullptr when unshaded
+    double minGradient = 0.0;           // at or below: kZeroNormal (as the pre-classified voxels' normals)
+    const float* alphaCorrection = nullptr;  // the table for one sub-slice's spacing (composite.h)
+    double spacingRatio = 1.0;               // sub-slice spacing over the unit distance
+    double unitDistance = 1.0;
+    int intermediateSlices = 1;  // k
+    // Matched sampling (Sweeney & Mueller 2002): intermediate pixels per voxel along i and j, > 1 when the final
+    // image is zoomed in, so that the warp does not magnify.
+    double samplingScale = 1.0;
+    int width = 0;  // of the intermediate image (at samplingScale)
+    glm::dvec3 boxMin{0.0}, boxMax{0.0};  // in (i, j, k)
+    float opaqueAlpha = 1.0f;
+};
+
+// Composites rows [w0, w1) of the intermediate image (V4 pixels, cleared) through every slice and intermediate slice.
+void compositePostClassified(const PostClassifiedFrame& frame, Intermediate& intermediate, int w0, int w1,
+                             Counters& counters);
+
+}  // namespace volscope::shearwarp
