@@ -31,7 +31,7 @@ add_subdirectory(render/gl)          # volscope_render_gl: contexts, GL objects,
 # volscope_render_options: the render-option table (render/render_options.h), apart from the renderers so that the
 # sessions in volscope_io read and write it without linking them (it needs their option structs' headers only, and
 # the Fourier filter names).
-add_library(volscope_render_options STATIC render/render_options.cpp)
+add_library(volscope_render_options STATIC render/render_options.cpp render/quality_levels.cpp)
 target_link_libraries(volscope_render_options PUBLIC volscope_core volscope_render_fourier volscope_glad
   nlohmann_json::nlohmann_json)
 

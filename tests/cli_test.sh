@@ -140,6 +140,8 @@ expect_error 4 "out.bmp" out.bmp -- render ml.nrrd --size 8x8 --output out.bmp
 expect_error 2 "--size" out.png -- render ml.nrrd --size 0x0 --output out.png
 expect_error 2 "--mode" out.png -- render ml.nrrd --mode bogus --output out.png
 expect_error 2 "unknown renderer" out.png -- render ml.nrrd --renderer bogus --output out.png
+expect_error 2 "one of draft, normal, high" out.png -- render ml.nrrd --quality ultra --output out.png
+expect_error 2 "needs --post-classified" out.png -- render ml.nrrd --renderer shearwarp --intermediate-slices 2 --output out.png
 expect_error 2 "--gpu-memory" out.png -- render ml.nrrd --renderer raymarch --gpu-memory -1 --output out.png
 expect_error 2 "--gpu-memory" out.png -- render ml.nrrd --renderer slice --gpu-memory 99999999 --output out.png
 expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer splat --splat-radius 1.6 --output splat.png
@@ -186,6 +188,8 @@ roundtrip() {
 }
 roundtrip reference --renderer reference --step 0.3 --early-termination --termination-alpha 0.9 --mode mip
 roundtrip shearwarp --renderer shearwarp --opacity-threshold 0.02 --threads 1 --background 0.1,0.2,0.3
+roundtrip shearwarp-high --renderer shearwarp --quality high --intermediate-slices 3
+roundtrip raymarch-draft --renderer raymarch --quality draft --step 0.4
 roundtrip splat --renderer splat --splat-radius 1.8 --splat-sigma 0.6 --splat-sheet 0.8
 roundtrip fourier --renderer fourier --mode average --fourier-filter keys --fourier-padding 2
 roundtrip raymarch --renderer raymarch --jitter --seed 9 --step 0.4 --no-empty-space-skipping

@@ -8,6 +8,7 @@
 #include <cctype>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include <CLI/CLI.hpp>
 #include <gtest/gtest.h>
@@ -243,6 +244,87 @@ TEST(RenderOptions, TheCommandLineRegistersEveryOptionWithItsHelpAndDefault) {
     bad.parse("--step nan", false);
     RenderConfig untouched;
     EXPECT_THROW(cli::applyRenderOptions(badOptions, untouched), UsageError);
+}
+
+
+// --- Quality levels (render/quality_levels.h) ---------------------------------------------------------------------
+
+TEST(QualityLevels, NormalIsTheDefaultsAndEveryKnobIsAnOptionOfItsRenderer) {
+    RenderConfig c;
+    applyQualityLevel(c, QualityLevel::Draft);
+    applyQualityLevel(c, QualityLevel::Normal);
+    expectSameOptions(c, RenderConfig{}, "normal after draft");
+    for (const QualityEntry& e : qualityTable()) {
+        if (e.level == QualityLevel::Normal) {
+            EXPECT_TRUE(e.knobs.empty()) << e.renderer << ": normal is the defaults";
+        }
+        for (const QualityKnob& k : e.knobs) {
+            const RenderOption* o = findRenderOption(k.option);
+            ASSERT_NE(o, nullptr) << k.option;
+            EXPECT_TRUE(o->appliesTo(e.renderer)) << e.renderer << " does not take --" << k.option;
+            EXPECT_NO_THROW(parseValue(*o, k.value)) << k.option << " " << k.value;
+        }
+        // Each promise is stated, or why not.
+        EXPECT_TRUE(e.level == QualityLevel::Normal || e.maxRmse > 0.0 || e.minSpeedup > 0.0 || !e.unmet.empty())
+            << e.renderer << " " << qualityLevelName(e.level);
+    }
+}
+
+// Knobs renderers share (step, early termination) must agree within a level: the level sets them once for all.
+TEST(QualityLevels, SharedKnobsTakeOneValuePerLevel) {
+    for (QualityLevel level : kQualityLevels) {
+        std::map<std::string, std::string> seen;
+        for (const QualityEntry& e : qualityTable()) {
+            if (e.level != level) continue;
+            for (const QualityKnob& k : e.knobs) {
+                const auto [it, fresh] = seen.emplace(k.option, k.value);
+                EXPECT_TRUE(fresh || it->second == k.value)
+                    << qualityLevelName(level) << ": --" << k.option << " is " << it->second << " and " << k.value;
+            }
+        }
+    }
+}
+
+TEST(QualityLevels, ExplicitOptionsOverrideTheLevelOnTheCommandLineAndInSessions) {
+    RenderConfig c;
+    setOption(c, *findRenderOption("quality"), "draft");
+    EXPECT_EQ(c.settings.stepVoxels, 0.5);
+    EXPECT_TRUE(c.settings.earlyTermination);
+    // The command line applies the table in order, quality first.
+    EXPECT_EQ(renderOptions().begin()->name, "size");
+    std::ptrdiff_t qualityAt = -1, stepAt = -1, n = 0;
+    for (const RenderOption& o : renderOptions()) {
+        if (o.name == "quality") qualityAt = n;
+        for (const QualityEntry& e : qualityTable())
+            for (const QualityKnob& k : e.knobs)
+                if (k.option == o.name) {
+                    EXPECT_GT(n, qualityAt) << "--" << o.name << " comes before --quality";
+                }
+        if (o.name == "step") stepAt = n;
+        ++n;
+    }
+    EXPECT_LT(qualityAt, stepAt);
+    // A session's keys are read in any order: the level first, its knobs after.
+    RenderConfig fromJson;
+    renderConfigFromJson(nlohmann::json::parse(R"({"step": 0.25, "quality": "draft"})"), fromJson, "test");
+    EXPECT_EQ(fromJson.settings.stepVoxels, 0.25);
+    EXPECT_TRUE(fromJson.settings.earlyTermination);
+    EXPECT_EQ(fromJson.quality, QualityLevel::Draft);
+    RenderConfig high;
+    setOption(high, *findRenderOption("quality"), "high");
+    EXPECT_TRUE(high.options.shearWarp.postClassified);
+}
+
+TEST(QualityLevels, AnUnknownLevelIsRefusedNamingTheLevels) {
+    RenderConfig c;
+    try {
+        setOption(c, *findRenderOption("quality"), "ultra");
+        ADD_FAILURE() << "ultra was taken";
+    } catch (const UsageError& e) {
+        EXPECT_NE(std::string(e.what()).find("--quality must be one of draft, normal, high"), std::string::npos)
+            << e.what();
+    }
+    EXPECT_THROW(renderConfigFromJson(nlohmann::json::parse(R"({"quality": 3})"), c, "s"), UsageError);
 }
 
 }  // namespace

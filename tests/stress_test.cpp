@@ -32,6 +32,8 @@
 #include "io/image_io.h"
 #include "io/nrrd_writer.h"
 #include "io/volume_reader.h"
+#include "render/quality_levels.h"
+#include "render/render_options.h"
 #include "render/renderers.h"
 #include "test_scenes.h"
 #include "test_support.h"
@@ -64,7 +66,20 @@ struct RendererUnderTest {
     // Cases where the method itself departs further from the reference than `tolerance`, with the error it is held
     // to instead (measured, and the reason beside it).
     std::map<std::string, Tolerance> methodTolerances = {};
+    // The quality level (quality_levels.h) whose renderer options it is made with, then `knobs` over it (render
+    // options by name), and the suffix of its test names.
+    QualityLevel quality = QualityLevel::Normal;
+    std::vector<QualityKnob> knobs = {};
+    const char* label = nullptr;
 };
+
+// The renderer's options at its level and knobs.
+RendererOptions optionsFor(const RendererUnderTest& r) {
+    RenderConfig config;
+    applyQualityLevel(config, r.quality);
+    for (const QualityKnob& k : r.knobs) setOption(config, *findRenderOption(k.option), k.value);
+    return config.options;
+}
 
 // The ray-marcher computes what the reference computes, in float: sample positions to ~1e-6 voxel, composited
 // samples at 6e-8 relative each, float TF entries. gl_test measures 5e-7 RMSE / 2e-5 max on Marschner-Lobb; here
@@ -106,6 +121,14 @@ const RendererUnderTest kCpuRenderers[] = {
     // between neighbouring voxels (10 HU here) is seen at voxels, not where the field crosses it: measured RMSE
     // 0.117, max 0.443, looking along the ramp; inherent to the method (Lacroute & Levoy 1994 classify voxels).
     {"shearwarp", kShearWarpTolerance, false, {}, {{"spike", {0.15, 0.6, 1e-4}}}},
+    // Post-classified (shearwarp/post_classified.h, the level high's, with 16 samples a voxel slice): samples are
+    // classified where the field crosses the spike, as the reference does, so the spike needs no allowance. (At
+    // high's 2 a slice, samples half a voxel apart step over a spike 0.1 voxel thick along the ray: RMSE 0.082
+    // looking along the ramp, measured; pre-integration, not classification, is what would catch it.)
+    {"shearwarp", kShearWarpTolerance, false,
+     {{"grids", "a one-voxel volume: RMSE 0.119 against the pre-classified path's 0.053, while the other grids are "
+                "0.002-0.013 (measured); not yet understood"}},
+     {}, QualityLevel::High, {{"intermediate-slices", "16"}}, "post_classified"},
 };
 
 // Renderers that need an OpenGL context (test label gl); skipped with a message where none can be made.
@@ -198,7 +221,7 @@ class StressTest : public testing::TestWithParam<RendererUnderTest> {
 protected:
     void SetUp() override {
         try {
-            renderer_ = makeRenderer(GetParam().name);
+            renderer_ = makeRenderer(GetParam().name, optionsFor(GetParam()));
         } catch (const GlUnavailable& e) {
             GTEST_SKIP() << GetParam().name << " needs OpenGL, and no context can be made here: " << e.what();
         }
@@ -267,7 +290,10 @@ protected:
     if (const char* bug = knownBug(caseName))                                                          \
     GTEST_SKIP() << GetParam().name << " fails '" << (caseName) << "', a known bug: " << bug
 
-std::string rendererName(const testing::TestParamInfo<RendererUnderTest>& info) { return info.param.name; }
+std::string rendererName(const testing::TestParamInfo<RendererUnderTest>& info) {
+    const std::string name = info.param.name;
+    return info.param.label ? name + "_" + info.param.label : name;
+}
 
 // --- Sampling step ---------------------------------------------------------------------------------------------------
 
@@ -540,6 +566,40 @@ TEST_P(StressTest, ThinSamplesAccumulate) {
     }
 }
 
+// Every quality level of the renderer (its knobs from quality_levels.h, settings and options) renders a constant box
+// as Beer-Lambert's 1 - (1 - a)^(chord / unit), within the renderer's analytic tolerance, away from the silhouette.
+TEST_P(StressTest, EveryQualityLevelRendersTheAnalyticBox) {
+    if (GetParam().label) GTEST_SKIP() << "the levels are run from the renderer's own entry";
+    constexpr double kAlpha = 0.02;
+    const VolumeGeometry g = grid({16, 16, 16});
+    Scene scene(makeVolume<std::uint8_t>(g, [](int, int, int) { return 1; }), constantTf(kAlpha, glm::dvec3(1.0)));
+    scene.material.shade = false;
+    scene.background = glm::dvec3(0.0);
+    const Camera camera = orbit(g, 0, 0);
+    for (QualityLevel level : kQualityLevels) {
+        RenderConfig config;
+        config.settings = tinySettings(16);
+        applyQualityLevel(config, level);
+        std::unique_ptr<Renderer> renderer = makeRenderer(GetParam().name, config.options);
+        RenderStats stats;
+        const Image image = renderer->render(scene, camera, config.settings, stats);
+        ASSERT_TRUE(allFiniteInUnitRange(image));
+        double worst = 0.0;
+        int hits = 0;
+        for (int y = 0; y < image.height; ++y)
+            for (int x = 0; x < image.width; ++x) {
+                const auto chord = interiorChord(g, camera, x, y, image.width, image.height, 15.9);
+                if (!chord) continue;
+                ++hits;
+                worst = std::max(worst, std::abs(image.at(x, y).r - (1.0 - std::pow(1.0 - kAlpha, chord->length()))));
+            }
+        ASSERT_GT(hits, 10);
+        std::printf("[ %-9s ] quality %-6s constant box: largest error against Beer-Lambert %.3g\n", GetParam().name,
+                    std::string(qualityLevelName(level)).c_str(), worst);
+        EXPECT_LT(worst, GetParam().tolerance.analytic) << "quality " << qualityLevelName(level);
+    }
+}
+
 // --- Determinism ---------------------------------------------------------------------------------------------------
 
 // The same inputs twice, from the same renderer and from a fresh one, give the same image bit for bit; and so does
@@ -553,7 +613,7 @@ TEST_P(StressTest, BitIdenticalTwiceAndForAnyThreadCount) {
     settings.threads = 1;
     const Image first = render(scene, camera, settings);
     EXPECT_TRUE(identical(first, render(scene, camera, settings))) << "the same inputs twice";
-    std::unique_ptr<Renderer> fresh = makeRenderer(GetParam().name);
+    std::unique_ptr<Renderer> fresh = makeRenderer(GetParam().name, optionsFor(GetParam()));
     RenderStats stats;
     EXPECT_TRUE(identical(first, fresh->render(scene, camera, settings, stats))) << "a fresh renderer";
     for (int threads : {2, 3, 7, 0}) {

@@ -1,7 +1,7 @@
 # volscope_bench: the engine of `volscope bench` (volscope-bench; scenes, renderer sweeps, timing through Google Benchmark, error
 # against cached references, the VTK and VolPack peers, CSV/JSON/Markdown outputs).
 find_package(benchmark CONFIG REQUIRED)
-add_library(volscope_bench STATIC bench.cpp bench_peers.cpp bench_report.cpp bench_scaling.cpp bench_scenes.cpp
+add_library(volscope_bench STATIC bench.cpp bench_levels.cpp bench_peers.cpp bench_report.cpp bench_scaling.cpp bench_scenes.cpp
   bench_sweeps.cpp)
 target_link_libraries(volscope_bench PUBLIC volscope_render volscope_io PRIVATE benchmark::benchmark CLI11::CLI11)
 # The VolPack peer is built beside shearwarp_bench when libvolpack1-dev is there (render/shearwarp/CMakeLists.txt).

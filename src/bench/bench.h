@@ -58,6 +58,14 @@ struct RendererSweep {
 
 const std::vector<RendererSweep>& rendererSweeps();
 
+// Quality levels (render/quality_levels.h, bench_levels.cpp): the variants "quality=draft|normal|high" of every
+// renderer the table has; and the check of a run against the table's promises, on each (scene, view) where a
+// renderer's normal level ran. Returns what broke (empty: every promise kept) and writes a Markdown table of each
+// level's error and time into `table`.
+void addQualityVariants(std::vector<RendererSweep>& sweeps);
+struct BenchResults;
+std::vector<std::string> checkQualityLevels(const BenchResults& results, std::string& table);
+
 // ---- Scenes and views ----
 
 struct BenchScene {

@@ -74,7 +74,12 @@ int runBenchCommand(BenchOptions& o, int argc, char** argv) {
     std::fputs(bench::summaryMarkdown(results, c).c_str(), stdout);
     std::printf("\nwrote %s/{results.csv,results.json,skips.csv,latency.csv,ratios.csv,summary.md%s}\n",
                 c.output.string().c_str(), c.plot ? ",plot.png" : "");
-    return 0;
+    // The quality table's promises (render/quality_levels.h): a run that measured a broken one fails.
+    std::string levels;
+    const std::vector<std::string> broken = bench::checkQualityLevels(results, levels);
+    std::printf("\n## Quality levels\n\n%s", levels.c_str());
+    for (const std::string& b : broken) std::fprintf(stderr, "volscope bench: %s\n", b.c_str());
+    return broken.empty() ? 0 : 1;
 }
 
 }  // namespace

@@ -16,7 +16,8 @@ constexpr double kNeverOpaque = 2.0;
 }  // namespace
 
 const std::vector<RendererSweep>& rendererSweeps() {
-    static const std::vector<RendererSweep> sweeps = {
+    static const std::vector<RendererSweep> sweeps = [] {
+    std::vector<RendererSweep> sweeps = {
         {"raymarch",
          {
              // The usual configuration: half-voxel steps (the VTK peer's sample distance), every skip on.
@@ -78,6 +79,38 @@ const std::vector<RendererSweep>& rendererSweeps() {
                   k.settings.earlyTermination = true;
                   k.settings.terminationAlpha = 0.95;
               }},
+             // Shear-warp deluxe (shearwarp/post_classified.h), each part on its own: post-classified samples, then
+             // k samples per voxel slice.
+             {"post-classified k=1", [](Knobs& k) { k.options.shearWarp.postClassified = true; }, true},
+             {"post-classified k=2", [](Knobs& k) {
+                  k.options.shearWarp.postClassified = true;
+                  k.options.shearWarp.intermediateSlices = 2;
+              }, true},
+             {"post-classified k=4", [](Knobs& k) {
+                  k.options.shearWarp.postClassified = true;
+                  k.options.shearWarp.intermediateSlices = 4;
+              }},
+             // And matched sampling on zoom (an intermediate image at the final one's resolution, or twice it), on
+             // every view.
+             {"post-classified k=2 matched=1", [](Knobs& k) {
+                  k.options.shearWarp.postClassified = true;
+                  k.options.shearWarp.intermediateSlices = 2;
+                  k.options.shearWarp.matchedSampling = 1.0;
+              }, true, true},
+             {"post-classified k=2 matched=1.5", [](Knobs& k) {
+                  k.options.shearWarp.postClassified = true;
+                  k.options.shearWarp.intermediateSlices = 2;
+                  k.options.shearWarp.matchedSampling = 1.5;
+              }, false, true},
+             {"post-classified k=2 matched=2", [](Knobs& k) {
+                  k.options.shearWarp.postClassified = true;
+                  k.options.shearWarp.intermediateSlices = 2;
+                  k.options.shearWarp.matchedSampling = 2.0;
+              }, false, true},
+             {"post-classified k=1 matched=2", [](Knobs& k) {
+                  k.options.shearWarp.postClassified = true;
+                  k.options.shearWarp.matchedSampling = 2.0;
+              }, false, true},
          },
          {"run-length encoding of transparent voxels (the method's data structure, always on)"}},
         {"slice",
@@ -178,6 +211,9 @@ const std::vector<RendererSweep>& rendererSweeps() {
          },
          {}},
     };
+    addQualityVariants(sweeps);
+    return sweeps;
+    }();
     return sweeps;
 }
 

@@ -117,6 +117,26 @@ std::vector<RenderOption> makeTable() {
         "mode", "mode", "How a ray's samples combine (slice: composite only; fourier: average only)", "", modes,
         [](const RenderConfig& c) { return compositeModeName(c.settings.mode); },
         [](RenderConfig& c, const std::string& v) { c.settings.mode = *parseCompositeMode(v); }));
+    // Quality levels (quality_levels.h), before every knob a level sets: applied in the table's order, the options
+    // given with it then override the level's (the command line, and sessions: renderConfigFromJson reads it first).
+    std::vector<std::string> levels;
+    for (QualityLevel level : kQualityLevels) levels.emplace_back(qualityLevelName(level));
+    t.push_back(remakes(choice(
+        "quality", "quality", "Trade time for error: each renderer's knobs for the level (draft while dragging)", "",
+        levels, [](const RenderConfig& c) { return std::string(qualityLevelName(c.quality)); },
+        [](RenderConfig& c, const std::string& v) { applyQualityLevel(c, *parseQualityLevel(v)); })));
+    // Shear-warp deluxe (shearwarp/post_classified.h, Sweeney & Mueller 2002).
+    t.push_back(remakes(flag("post-classified", "postClassified",
+                             "Classify and shade samples interpolated from values (shear-warp deluxe; parallel views)",
+                             "shearwarp", [](RenderConfig& c) -> bool& { return c.options.shearWarp.postClassified; })));
+    t.push_back(remakes(integer("intermediate-slices", "intermediateSlices",
+                                "Samples per voxel slice, interpolated between slices (needs --post-classified)",
+                                "shearwarp", 1, 16,
+                                [](RenderConfig& c) -> int& { return c.options.shearWarp.intermediateSlices; })));
+    t.push_back(remakes(real("matched-sampling", "matchedSampling",
+                             "On zoom, intermediate pixels per final pixel (0: off, 1: matched; needs --post-classified)",
+                             "shearwarp", 0.0, 4.0,
+                             [](RenderConfig& c) -> double& { return c.options.shearWarp.matchedSampling; })));
     // The upper end is a sample every 1000 voxels: coarser says nothing of the volume. The lower end is per volume
     // (checkSampleCount), since what overflows is a ray's sample count.
     RenderOption step = real("step", "step", "Sample spacing along a ray, in voxels of the smallest spacing",
@@ -407,7 +427,11 @@ json renderConfigToJson(const RenderConfig& config) {
 
 void renderConfigFromJson(const json& object, RenderConfig& config, const std::string& where) {
     if (!object.is_object()) throw UsageError(where + ": must be a JSON object");
+    // The quality level first: the knobs written beside it override it, as on the command line.
+    if (const auto q = object.find("quality"); q != object.end())
+        setOption(config, *findRenderOption("quality"), *q, where + ".quality");
     for (const auto& [key, value] : object.items()) {
+        if (key == "quality") continue;
         const std::string at = where + "." + key;
         if (key == "width" || key == "height") {
             const std::int64_t n = value.is_number_integer() ? value.get<std::int64_t>() : 0;

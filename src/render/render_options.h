@@ -19,6 +19,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "core/render_settings.h"
+#include "render/quality_levels.h"
 #include "render/renderers.h"
 
 namespace volscope {
@@ -27,6 +28,9 @@ namespace volscope {
 struct RenderConfig {
     RenderSettings settings;
     RendererOptions options;
+    // The level last applied (quality_levels.h); its knobs are already in settings and options, which options given
+    // after it may have changed.
+    QualityLevel quality = QualityLevel::Normal;
 };
 
 enum class OptionType {

@@ -136,10 +136,10 @@ void compositePostClassified(const PostClassifiedFrame& c, Intermediate& interme
         for (int m = 0; m < subs; ++m) {
             const double kk = k + f.sliceStep * (double(m) / subSlices);
             // Each sample stands for the 1 / k slice around it; the first and last slices' also for the half slice
-            // between them and the box's face (the reference's ray runs face to face): 1/2 + 1/2k slices. With k = 1
-            // every sample stands for one slice.
+            // between them and the box's face (the reference's ray runs face to face): 1/2 + 1/2k slices, and one
+            // slice alone for the whole slice. With k = 1 every sample stands for one slice.
             const bool end = subSlices > 1 && (m == 0 && (n == 0 || n + 1 == f.sliceCount));
-            const double endRatio = c.spacingRatio * (0.5 * subSlices + 0.5);
+            const double endRatio = c.spacingRatio * (f.sliceCount == 1 ? subSlices : 0.5 * subSlices + 0.5);
             const int kLow = std::clamp(static_cast<int>(std::floor(kk)), 0, std::max(0, nk - 2));
             const float fz = static_cast<float>(std::clamp(kk - kLow, 0.0, 1.0));
             const int kHigh = std::min(kLow + 1, nk - 1);

@@ -1,0 +1,96 @@
+#include "render/quality_levels.h"
+
+#include <set>
+
+#include "core/error.h"
+#include "render/render_options.h"
+
+namespace volscope {
+
+std::string_view qualityLevelName(QualityLevel level) {
+    switch (level) {
+        case QualityLevel::Draft: return "draft";
+        case QualityLevel::Normal: return "normal";
+        case QualityLevel::High: return "high";
+    }
+    return "normal";
+}
+
+std::optional<QualityLevel> parseQualityLevel(std::string_view name) {
+    for (QualityLevel level : kQualityLevels)
+        if (qualityLevelName(level) == name) return level;
+    return std::nullopt;
+}
+
+namespace {
+
+using enum QualityLevel;
+
+// The table. Each value is from the bench's front (docs/BENCHMARKS.md, "Quality levels": the commands and figures);
+// the bench fails when a measured level breaks its promise.
+std::vector<QualityEntry> makeQualityTable() {
+    // Draft for the ray-sampling renderers: half-voxel steps (4x fewer samples than normal's 1/8) and early
+    // termination at 0.95, shared by every renderer that reads them.
+    const std::vector<QualityKnob> draftRays = {{"step", "0.5"}, {"early-termination", "on"},
+                                                {"termination-alpha", "0.95"}};
+    return {
+        {"raymarch", Draft, draftRays, 0.0, kDraftSpeedup},
+        {"raymarch", Normal, {}},
+        // Normal's 1/8-voxel step is already on the front within kHighRmse (the reference's own sampling but in
+        // float): high keeps it.
+        {"raymarch", High, {}, kHighRmse},
+        {"slice", Draft, draftRays, 0.0, kDraftSpeedup},
+        {"slice", Normal, {}},
+        {"slice", High, {}, kHighRmse},
+        {"reference", Draft, draftRays, 0.0, kDraftSpeedup},
+        {"reference", Normal, {}},
+        {"reference", High, {}, kHighRmse},
+        {"shearwarp", Draft, {{"early-termination", "on"}, {"termination-alpha", "0.95"}}, 0.0, 0.0,
+         "one sample per voxel slice is the method's least work; early termination at 0.95 saves little"},
+        {"shearwarp", Normal, {}},
+        // Shear-warp deluxe: post-classified, 2 samples a voxel slice, on zoom an intermediate image at 1.5 times
+        // the final one's resolution (on the CT head at 512^2: 0.0048-0.0061 against 0.015-0.025 for normal).
+        {"shearwarp", High, {{"post-classified", "on"}, {"intermediate-slices", "2"}, {"matched-sampling", "1.5"}},
+         0.01, 0.0, "samples on slice planes and the warp's second resampling: within 0.01 on the bench's CT scenes"},
+        {"splat", Draft, {{"splat-radius", "1"}, {"splat-sheet", "1"}}, 0.0, 0.0,
+         "the footprints' cost is per voxel: a smaller kernel and thicker sheets save less than 4x"},
+        {"splat", Normal, {}},
+        {"splat", High, {{"splat-sheet", "0.25"}}, 0.0, 0.0,
+         "a Gaussian reconstruction blurs the trilinear reference: no kernel measured came within 0.005"},
+        {"fourier", Draft, {{"fourier-filter", "linear"}}, 0.0, 0.0,
+         "the spectrum's slice costs the same per pixel whatever its filter"},
+        {"fourier", Normal, {}},
+        {"fourier", High, {{"fourier-padding", "2"}}, kHighRmse},
+    };
+}
+
+}  // namespace
+
+std::span<const QualityEntry> qualityTable() {
+    static const std::vector<QualityEntry> table = makeQualityTable();
+    return table;
+}
+
+const QualityEntry* findQualityEntry(std::string_view renderer, QualityLevel level) {
+    for (const QualityEntry& e : qualityTable())
+        if (e.renderer == renderer && e.level == level) return &e;
+    return nullptr;
+}
+
+void applyQualityLevel(RenderConfig& config, QualityLevel level) {
+    static const RenderConfig defaults;
+    std::set<std::string> named;
+    for (const QualityEntry& e : qualityTable())
+        for (const QualityKnob& k : e.knobs) named.insert(k.option);
+    for (const std::string& name : named) {
+        const RenderOption* o = findRenderOption(name);
+        VS_CHECK(o != nullptr && "a quality level names an option the table does not have");
+        o->set(config, o->get(defaults));
+    }
+    for (const QualityEntry& e : qualityTable())
+        if (e.level == level)
+            for (const QualityKnob& k : e.knobs) setOption(config, *findRenderOption(k.option), k.value);
+    config.quality = level;
+}
+
+}  // namespace volscope
