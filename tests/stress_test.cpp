@@ -215,6 +215,27 @@ std::optional<Chord> interiorChord(const VolumeGeometry& g, const Camera& camera
     return centre;
 }
 
+// A constant box of opacity `alpha` per unit distance, white, unshaded, over black: each pixel at least 15.9 voxels
+// inside it against Beer-Lambert's 1 - (1 - alpha)^chord. The worst pixel; `hits` counts the pixels held.
+struct BeerLambertError {
+    double error = 0.0, expected = 0.0, got = 0.0;
+};
+BeerLambertError worstBeerLambertError(const Image& image, const VolumeGeometry& g, const Camera& camera, double alpha,
+                                       int& hits) {
+    BeerLambertError worst;
+    hits = 0;
+    for (int y = 0; y < image.height; ++y)
+        for (int x = 0; x < image.width; ++x) {
+            const auto chord = interiorChord(g, camera, x, y, image.width, image.height, 15.9);
+            if (!chord) continue;
+            ++hits;
+            const double expected = 1.0 - std::pow(1.0 - alpha, chord->length());
+            if (std::abs(image.at(x, y).r - expected) > worst.error)
+                worst = {std::abs(image.at(x, y).r - expected), expected, image.at(x, y).r};
+        }
+    return worst;
+}
+
 // --- The fixture -----------------------------------------------------------------------------------------------------
 
 class StressTest : public testing::TestWithParam<RendererUnderTest> {
@@ -541,20 +562,9 @@ TEST_P(StressTest, ThinSamplesAccumulate) {
     const Camera camera = orbit(g, 0, 0);
     const Image image = render(scene, camera, settings);
     EXPECT_TRUE(allFiniteInUnitRange(image));
-    double worst = 0.0, worstExpected = 0.0, worstGot = 0.0;
     int hits = 0;
-    for (int y = 0; y < image.height; ++y)
-        for (int x = 0; x < image.width; ++x) {
-            const auto chord = interiorChord(g, camera, x, y, image.width, image.height, 15.9);
-            if (!chord) continue;
-            ++hits;
-            const double expected = 1.0 - std::pow(1.0 - kAlpha, chord->length());
-            if (std::abs(image.at(x, y).r - expected) > worst) {
-                worst = std::abs(image.at(x, y).r - expected);
-                worstExpected = expected;
-                worstGot = image.at(x, y).r;
-            }
-        }
+    const BeerLambertError e = worstBeerLambertError(image, g, camera, kAlpha, hits);
+    const double worst = e.error, worstExpected = e.expected, worstGot = e.got;
     ASSERT_GT(hits, 10);
     std::printf("[ %-9s ] %d thin samples a ray: largest error against Beer-Lambert %.3g (%.6f for %.6f)\n",
                 GetParam().name, int(16 / settings.stepVoxels), worst, worstGot, worstExpected);
@@ -584,15 +594,8 @@ TEST_P(StressTest, EveryQualityLevelRendersTheAnalyticBox) {
         RenderStats stats;
         const Image image = renderer->render(scene, camera, config.settings, stats);
         ASSERT_TRUE(allFiniteInUnitRange(image));
-        double worst = 0.0;
         int hits = 0;
-        for (int y = 0; y < image.height; ++y)
-            for (int x = 0; x < image.width; ++x) {
-                const auto chord = interiorChord(g, camera, x, y, image.width, image.height, 15.9);
-                if (!chord) continue;
-                ++hits;
-                worst = std::max(worst, std::abs(image.at(x, y).r - (1.0 - std::pow(1.0 - kAlpha, chord->length()))));
-            }
+        const double worst = worstBeerLambertError(image, g, camera, kAlpha, hits).error;
         ASSERT_GT(hits, 10);
         std::printf("[ %-9s ] quality %-6s constant box: largest error against Beer-Lambert %.3g\n", GetParam().name,
                     std::string(qualityLevelName(level)).c_str(), worst);

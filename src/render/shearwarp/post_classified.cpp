@@ -22,19 +22,8 @@ void PostClassifiedSlices::build(const Volume& volume, const glm::ivec3& axes, i
     const int stride = values_.stride();
     sliceSize_ = std::size_t(stride) * (nj + 2);
     gradients_.resize(sliceSize_ * nk);
-    visitVoxelGrid(volume, [&](const auto& grid) {
-        parallelFor(threads, nk, 1, [&](int k, int) {
-            glm::vec3* out = gradients_.data() + sliceSize_ * k;
-            glm::ivec3 p(0);
-            p[axes.z] = k;
-            for (int q = 0; q < nj + 2; ++q) {
-                p[axes.y] = std::clamp(q - 1, 0, nj - 1);
-                for (int pi = 0; pi < ni + 2; ++pi) {
-                    p[axes.x] = std::clamp(pi - 1, 0, ni - 1);
-                    out[std::size_t(q) * stride + pi] = glm::vec3(grid.gridGradient(p.x, p.y, p.z));
-                }
-            }
-        });
+    forEachPaddedVoxel(volume, axes, threads, [&](const auto& grid, int k, int q, int p, const glm::ivec3& v) {
+        gradients_[sliceSize_ * k + std::size_t(q) * stride + p] = glm::vec3(grid.gridGradient(v.x, v.y, v.z));
     });
     // Cell (p, q) of pair k spans padded voxels p, p + 1 of scanlines q, q + 1 of slices k and k + 1 (one slice: k
     // twice).

@@ -66,6 +66,15 @@ ScanlineRule scanlineRule(const Tuning& tuning) {
     return {tuning.scanlinesAlongShear, tuning.scanlinesAlongLongerAxis};
 }
 
+// The factorization of the scene's box (its crop, if any) in this view.
+ShearWarpFactorization factorizeScene(const Scene& scene, const Camera& camera, const RenderSettings& settings,
+                                      const Tuning& tuning) {
+    glm::dvec3 boxMin, boxMax;
+    scene.indexBox(boxMin, boxMax);
+    return factorizeView(camera, scene.volume().geometry(), settings.width, settings.height, boxMin, boxMax,
+                         scanlineRule(tuning));
+}
+
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
@@ -320,10 +329,7 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
     const Volume& volume = scene.volume();
     const ClassifiedVolume::Stats cs =
         classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads);
-    glm::dvec3 boxMin, boxMax;
-    scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   scanlineRule(*tuning_));
+    factorization_ = factorizeScene(scene, camera, settings, *tuning_);
     RleVolume& rle = rle_[copyFor(factorization_)];
     bool encoded = false;
     if (!rle.valid(classified_.revision())) {
@@ -509,8 +515,7 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
     const Volume& volume = scene.volume();
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   scanlineRule(*tuning_));
+    factorization_ = factorizeScene(scene, camera, settings, *tuning_);
     if (factorization_.perspective) return false;
     const ShearWarpFactorization f = factorization_;  // the slices' own: one intermediate pixel a voxel
     const double samplingScale =
@@ -598,8 +603,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const Volume& volume = scene.volume();
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax,
-                                   scanlineRule(*tuning_));
+    factorization_ = factorizeScene(scene, camera, settings, *tuning_);
     const ShearWarpFactorization& f = factorization_;
     auto start = std::chrono::steady_clock::now();
     ValueSlices& values = values_[copyFor(f)];

@@ -19,20 +19,9 @@ void ValueSlices::build(const Volume& volume, const glm::ivec3& axes, int thread
     stride_ = ni + 2;
     sliceSize_ = std::size_t(stride_) * (nj + 2);
     values_.resize(sliceSize_ * nk);
-    visitVoxelGrid(volume, [&](const auto& grid) {
-        parallelFor(threads, nk, 1, [&](int k, int) {
-            float* out = values_.data() + sliceSize_ * k;
-            glm::ivec3 p(0);
-            p[axes.z] = k;
-            for (int q = 0; q < nj + 2; ++q) {
-                p[axes.y] = std::clamp(q - 1, 0, nj - 1);
-                for (int pi = 0; pi < ni + 2; ++pi) {
-                    p[axes.x] = std::clamp(pi - 1, 0, ni - 1);
-                    out[std::size_t(q) * stride_ + pi] =
-                        static_cast<float>(grid.mapping.apply(grid.stored(p.x, p.y, p.z)));
-                }
-            }
-        });
+    forEachPaddedVoxel(volume, axes, threads, [&](const auto& grid, int k, int q, int p, const glm::ivec3& v) {
+        values_[sliceSize_ * k + std::size_t(q) * stride_ + p] =
+            static_cast<float>(grid.mapping.apply(grid.stored(v.x, v.y, v.z)));
     });
     volume_ = &volume;
 }

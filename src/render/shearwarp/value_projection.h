@@ -17,14 +17,38 @@
 // VoxelGrid::sample does.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
 #include "core/optics.h"
 #include "core/volume.h"
+#include "core/voxel_grid.h"
+#include "render/shearwarp/parallel.h"
 #include "render/shearwarp/shear_warp_factorization.h"
 
 namespace volscope {
+
+// f(grid, k, q, p, voxel) for each padded entry (p, q) of each slice k in the order `axes` (i, j, k): `voxel` is the
+// index-space voxel it copies (edge voxels repeated in the padding), `grid` the VoxelGrid; in parallel over slices.
+template <class F>
+void forEachPaddedVoxel(const Volume& volume, const glm::ivec3& axes, int threads, F&& f) {
+    const glm::ivec3 full = volume.dims();
+    const int ni = full[axes.x], nj = full[axes.y], nk = full[axes.z];
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        shearwarp::parallelFor(threads, nk, 1, [&](int k, int) {
+            glm::ivec3 voxel(0);
+            voxel[axes.z] = k;
+            for (int q = 0; q < nj + 2; ++q) {
+                voxel[axes.y] = std::clamp(q - 1, 0, nj - 1);
+                for (int p = 0; p < ni + 2; ++p) {
+                    voxel[axes.x] = std::clamp(p - 1, 0, ni - 1);
+                    f(grid, k, q, p, voxel);
+                }
+            }
+        });
+    });
+}
 
 class ValueSlices {
 public:
