@@ -141,7 +141,7 @@ expect_error 2 "--size" out.png -- render ml.nrrd --size 0x0 --output out.png
 expect_error 2 "--mode" out.png -- render ml.nrrd --mode bogus --output out.png
 expect_error 2 "unknown renderer" out.png -- render ml.nrrd --renderer bogus --output out.png
 expect_error 2 "one of draft, normal, high" out.png -- render ml.nrrd --quality ultra --output out.png
-expect_error 2 "needs --post-classified" out.png -- render ml.nrrd --renderer shearwarp --intermediate-slices 2 --output out.png
+expect_error 2 "need --post-classified" out.png -- render ml.nrrd --renderer shearwarp --intermediate-slices 2 --output out.png
 expect_error 2 "--gpu-memory" out.png -- render ml.nrrd --renderer raymarch --gpu-memory -1 --output out.png
 expect_error 2 "--gpu-memory" out.png -- render ml.nrrd --renderer slice --gpu-memory 99999999 --output out.png
 expect_ok render ml.nrrd --preset marschner-lobb --size 32x32 --renderer splat --splat-radius 1.6 --output splat.png

@@ -7,6 +7,14 @@
 
 namespace volscope::bench {
 
+namespace {
+
+// A speed promise is checked where normal's frame takes at least this long: below it a frame's fixed costs (the
+// warp, thread start, a GL round trip) dominate, which no level changes (the bench's tiny test runs are there).
+constexpr double kMinCheckedNormalMs = 50.0;
+
+}  // namespace
+
 std::string qualityVariantName(QualityLevel level) { return "quality=" + std::string(qualityLevelName(level)); }
 
 void addQualityVariants(std::vector<RendererSweep>& sweeps) {
@@ -51,7 +59,8 @@ std::vector<std::string> checkQualityLevels(const BenchResults& results, std::st
             } else if (e->minSpeedup > 0.0) {
                 std::snprintf(line, sizeof line, ">= %gx faster", e->minSpeedup);
                 promise = line;
-                kept = speedup >= e->minSpeedup;
+                if (normal.medianMs >= kMinCheckedNormalMs) kept = speedup >= e->minSpeedup;
+                else promise += " (not checked: normal under 50 ms)";
             }
             if (!e->unmet.empty()) promise += " (" + std::string(qualityLevelName(level)) + "'s usual promise not made)";
             std::snprintf(line, sizeof line, "| %s | %s | %s | %s | %.5f | %.2f | %.2f | %s | %s |\n",

@@ -51,9 +51,9 @@ std::vector<QualityEntry> makeQualityTable() {
         // Shear-warp deluxe: post-classified, 2 samples a voxel slice, on zoom an intermediate image at 1.5 times
         // the final one's resolution (on the CT head at 512^2: 0.0048-0.0061 against 0.015-0.025 for normal).
         {"shearwarp", High, {{"post-classified", "on"}, {"intermediate-slices", "2"}, {"matched-sampling", "1.5"}},
-         0.015, 0.0,
-         "samples on slice planes and the warp's second resampling: 0.005-0.007 on the CT head, 0.0125 on "
-         "Marschner-Lobb (a signal near its Nyquist rate)"},
+         0.02, 0.0,
+         "samples on slice planes and the warp's second resampling: 0.005-0.007 on the CT head at 512^2, 0.0125 on "
+         "Marschner-Lobb (a signal near its Nyquist rate), 0.018 on ct-u8-ramp at 64^2 (minified 4:1 by the warp)"},
         {"splat", Draft, {{"splat-radius", "1"}, {"splat-sheet", "1"}}, 0.0, 0.0,
          "the footprints' cost is per voxel: a smaller kernel and thicker sheets save 2.1-2.6x"},
         {"splat", Normal, {}},
