@@ -122,8 +122,9 @@ std::vector<RenderOption> makeTable() {
     std::vector<std::string> levels;
     for (QualityLevel level : kQualityLevels) levels.emplace_back(qualityLevelName(level));
     t.push_back(remakes(choice(
-        "quality", "quality", "Trade time for error: each renderer's knobs for the level (draft while dragging)", "",
-        levels, [](const RenderConfig& c) { return std::string(qualityLevelName(c.quality)); },
+        "quality", "quality",
+        "Trade time for error: each renderer's knobs for the level (draft: a preview, high: nearest the reference)",
+        "", levels, [](const RenderConfig& c) { return std::string(qualityLevelName(c.quality)); },
         [](RenderConfig& c, const std::string& v) { applyQualityLevel(c, *parseQualityLevel(v)); })));
     // Shear-warp deluxe (shearwarp/post_classified.h, Sweeney & Mueller 2002).
     t.push_back(remakes(flag("post-classified", "postClassified",
