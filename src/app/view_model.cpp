@@ -104,6 +104,7 @@ void ViewModel::setRenderConfig(RenderConfig render) {
         if (o.remakesRenderer && o.get(render) != o.get(renderConfig())) remake = true;
     settings = render.settings;
     rendererOptions = render.options;
+    quality = render.quality;
     if (remake && hooks_.renderersStale) hooks_.renderersStale();
     changed();
 }

@@ -45,7 +45,7 @@ public:
     // New render settings and options (a session, set-option): checked as the command line checks them; the GL
     // backend and verbosity stay the command line's.
     void setRenderConfig(RenderConfig render);
-    RenderConfig renderConfig() const { return {settings, rendererOptions}; }
+    RenderConfig renderConfig() const { return {settings, rendererOptions, quality}; }
     // The session that makes this view again, at the 3D panel's size.
     Session currentSession(glm::ivec2 viewSize) const;
     // Applies a session: its transfer function (if any), camera (if any), lights, background, render config (the
@@ -66,6 +66,7 @@ public:
     Camera initialCamera;     // reset-camera's
     RenderSettings settings;  // the refined view's; width and height follow the 3D panel
     RendererOptions rendererOptions;  // what renderers are made with (the option table's knobs, the GL backend)
+    QualityLevel quality = QualityLevel::Normal;  // the level last set (its knobs are in settings and options)
     std::string rendererName;
     std::string presetDescription;
     std::filesystem::path volumePath;

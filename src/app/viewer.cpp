@@ -946,12 +946,13 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
             }
         }
     }
-    renderOptionControls();
+    // The view's own controls before the renderer's knobs, which grow with the options table and may scroll.
     if (ImGui::Checkbox("marker", &orientationMarker)) scheduler.invalidate();
     noteControl("marker");
     ImGui::SameLine();
     if (ImGui::Button("reset camera")) guarded("reset-camera", nlohmann::json::object());
     noteControl("reset camera");
+    renderOptionControls();
 
     const ErrorReadout e = scheduler.errorReadout();
     bool track = e.tracking;
@@ -1011,7 +1012,7 @@ void Viewer::Impl::renderOptionControls() {
     constexpr float kOptionFieldWidth = 90.0f;  // pixels: a number like 0.125 or a name like lanczos3
     std::string shown = model->rendererName;
     if (const Renderer* r = scheduler.made(model->rendererName)) shown = std::string(r->name());
-    const RenderConfig current{model->settings, model->rendererOptions};
+    const RenderConfig current = model->renderConfig();
     bool first = true;
     for (const RenderOption& o : renderOptions()) {
         if (o.experimental || o.type == OptionType::Size || !o.appliesTo(shown)) continue;
