@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libbenchmark-dev
   libegl-dev libegl1-mesa-dev libgl-dev libosmesa6-dev libgl1-mesa-dri
   libglfw3-dev xvfb xauth   # the viewer's window; its tests run under xvfb-run
+  libx11-dev        # viewer_latency_test moves the pointer through the X server (XWarpPointer)
   libvolpack1-dev   # Lacroute's VolPack: the shear-warp peer in bench/volpack
   # GDCM for DICOM series; libgdcm-tools because GDCM's CMake config names its tools (gdcmdump ...) as targets
   libgdcm-dev libgdcm-tools
