@@ -932,6 +932,76 @@ TEST_P(SlicingTest, OpaqueImageStopsDrawingPlanes) {
               (1.0 - settings.terminationAlpha) * (mat.ambient + mat.diffuse + mat.specular) + 1e-6);
 }
 
+// The CPU proxy's planes cut and drawn in many ranges (forced small through the test hook) make the image of one
+// range bit for bit, in both blend orders, with the opacity skip's groups crossing the ranges, and half-angle slicing.
+TEST_P(SlicingTest, ProxyRangesDrawTheImageOfOneRange) {
+    auto volume = makeMarschnerLobbVolume(24);
+    // Dense enough that early termination finishes pixels group by group, shaded by the signal's gradients.
+    Scene scene(volume, constantTf(0.15, {0.9, 0.8, 0.7}));
+    const Camera camera = orbitCamera(volume->geometry(), 30, 20, Projection::Orthographic);
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    settings.stepVoxels = 0.5;
+    slicer_->options().planesPerBatch = 3;
+    struct Restore {
+        ~Restore() { slicing::testing::setProxyRangeVertices(0); }
+    } restore;
+    for (const bool frontToBack : {true, false}) {
+        for (const bool early : {false, true}) {
+            slicer_->options().blendOrder =
+                frontToBack ? SlicingOptions::BlendOrder::FrontToBack : SlicingOptions::BlendOrder::BackToFront;
+            settings.earlyTermination = early;
+            slicing::testing::setProxyRangeVertices(0);
+            RenderStats one, many;
+            const Image whole = render(scene, camera, settings, &one);
+            slicing::testing::setProxyRangeVertices(500);
+            const Image ranged = render(scene, camera, settings, &many);
+            const std::string name = std::string(frontToBack ? "front to back" : "back to front") +
+                                     (early ? ", early termination" : "");
+            EXPECT_TRUE(identical(whole, ranged)) << name << ": " << describe(compareImages(whole, ranged));
+            EXPECT_EQ(one.extra["planes_drawn"], many.extra["planes_drawn"]) << name;
+            EXPECT_EQ(one.extra["polygons"], many.extra["polygons"]) << name;
+            EXPECT_EQ(one.samplesTaken, many.samplesTaken) << name;
+            EXPECT_EQ(one.extra["proxy_ranges"], 1.0) << name;
+            if (early && frontToBack) {
+                EXPECT_GT(one.extra["pixels_marked_done"], 0.0) << "the skip is exercised";
+            }
+            EXPECT_GT(many.extra["proxy_ranges"], 4.0) << name << ": the ranges did not split";
+        }
+    }
+    // A dense box filling the view: every pixel is done after a few planes, so the groups' count across ranges
+    // decides where drawing stops.
+    {
+        VolumeGeometry g;
+        g.dims = glm::ivec3(16);
+        Scene dense(makeFloatVolume(g, [](int, int, int) { return 1.0; }), constantTf(0.8, {0.8, 0.7, 0.6}));
+        Camera close = frameVolume(g);
+        close.zoom = 4.0;
+        RenderSettings s = settings;
+        s.width = s.height = 24;
+        s.earlyTermination = true;
+        slicer_->options().blendOrder = SlicingOptions::BlendOrder::FrontToBack;
+        slicer_->options().planesPerBatch = 4;
+        slicing::testing::setProxyRangeVertices(0);
+        RenderStats one, many;
+        const Image whole = render(dense, close, s, &one);
+        slicing::testing::setProxyRangeVertices(40);
+        EXPECT_TRUE(identical(whole, render(dense, close, s, &many))) << "dense box";
+        EXPECT_LT(one.extra["planes_drawn"], 0.5 * one.extra["planes"]);
+        EXPECT_EQ(one.extra["planes_drawn"], many.extra["planes_drawn"]) << "dense box";
+        EXPECT_GT(many.extra["proxy_ranges"], 2.0) << "dense box: the ranges did not split";
+    }
+    slicer_->options().blendOrder = SlicingOptions::BlendOrder::FrontToBack;
+    settings.earlyTermination = false;
+    ShadowCase c;
+    c.light(kShadowLights[0]);
+    c.settings.stepVoxels = 1.0;
+    slicing::testing::setProxyRangeVertices(0);
+    const Image whole = render(c.scene, c.camera, c.settings);
+    slicing::testing::setProxyRangeVertices(500);
+    EXPECT_TRUE(identical(whole, render(c.scene, c.camera, c.settings))) << "half-angle slicing";
+}
+
 // The 8-bit target rounds each blended slab to 1/255: thin opacities at a fine step vanish.
 TEST_P(SlicingTest, EightBitTargetCostsAccuracy) {
     auto volume = makeMarschnerLobbVolume(41);

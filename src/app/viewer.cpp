@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <functional>
 #include <future>
 #include <map>
-#include <regex>
 #include <thread>
 
 #include <glad/gl.h>
@@ -45,9 +45,29 @@ constexpr double kMessageSeconds = 8.0;
 
 // A renderer's error says what to do in the command line's words ("use --mode average"); the window has the same
 // option as a control of the Scene panel, by the same name (the options table feeds both).
+// Scanned by hand: GCC 12's <regex> trips -Wmaybe-uninitialized in the sanitizer build.
 std::string inWindowWords(const std::string& message) {
-    static const std::regex flag("use --([a-z][a-z-]*) ([A-Za-z0-9.,]+)");
-    return std::regex_replace(message, flag, "set $1 to $2 in the Scene panel");
+    const auto isName = [](char c) { return (c >= 'a' && c <= 'z') || c == '-'; };
+    const auto isValue = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == ','; };
+    std::string out;
+    std::size_t at = 0;
+    for (std::size_t use; (use = message.find("use --", at)) != std::string::npos;) {
+        std::size_t name = use + 6, nameEnd = name;
+        while (nameEnd < message.size() && isName(message[nameEnd])) ++nameEnd;
+        std::size_t valueEnd = nameEnd + 1;
+        while (valueEnd < message.size() && isValue(message[valueEnd])) ++valueEnd;
+        const bool flag = nameEnd > name && message[name] != '-' && nameEnd < message.size() &&
+                          message[nameEnd] == ' ' && valueEnd > nameEnd + 1;
+        if (!flag) {
+            out += message.substr(at, name - at);
+            at = name;
+            continue;
+        }
+        out += message.substr(at, use - at) + "set " + message.substr(name, nameEnd - name) + " to " +
+               message.substr(nameEnd + 1, valueEnd - nameEnd - 1) + " in the Scene panel";
+        at = valueEnd;
+    }
+    return out + message.substr(at);
 }
 
 double nowSeconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }

@@ -140,30 +140,54 @@ std::pair<int, int> planesCrossing(const DepthFunction& depth, const SliceStack&
 }
 
 ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
-                          const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack) {
+                          const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack, int from, int to) {
     ProxyGeometry geometry;
-    std::vector<std::vector<glm::vec4>> perPlane(std::size_t(std::max(stack.count, 0)));
+    from = std::max(from, 0);
+    to = std::min(to, stack.count);
+    if (from >= to) {
+        geometry.firstVertex.push_back(0);
+        return geometry;
+    }
+    // The planes k of draw positions [from, to).
+    const int kLo = frontToBack ? from : stack.count - to, kHi = frontToBack ? to - 1 : stack.count - 1 - from;
+    std::vector<std::vector<glm::vec4>> perPlane(std::size_t(kHi - kLo + 1));
     for (const auto& [lo, hi] : boxes) {
         const auto [k0, k1] = planesCrossing(depth, stack, lo, hi);
-        for (int k = k0; k <= k1; ++k) {
+        for (int k = std::max(k0, kLo); k <= std::min(k1, kHi); ++k) {
             const SlicePolygon polygon = intersectPlaneBox(depth, stack.depth(k), lo, hi);
             if (polygon.count < 3) continue;
             ++geometry.polygons;
-            std::vector<glm::vec4>& out = perPlane[std::size_t(k)];
+            std::vector<glm::vec4>& out = perPlane[std::size_t(k - kLo)];
             const auto vertex = [&](int i) { return glm::vec4(glm::vec3(polygon.vertices[std::size_t(i)]), float(k)); };
             for (int i = 1; i + 1 < polygon.count; ++i) out.insert(out.end(), {vertex(0), vertex(i), vertex(i + 1)});
         }
     }
-    for (int n = 0; n < stack.count; ++n) {
+    for (int n = from; n < to; ++n) {
         const int k = frontToBack ? n : stack.count - 1 - n;
-        const std::vector<glm::vec4>& plane = perPlane[std::size_t(k)];
+        std::vector<glm::vec4>& plane = perPlane[std::size_t(k - kLo)];
         if (plane.empty()) continue;
         geometry.firstVertex.push_back(int(geometry.vertices.size()));
         geometry.planeOfBatch.push_back(k);
         geometry.vertices.insert(geometry.vertices.end(), plane.begin(), plane.end());
+        std::vector<glm::vec4>().swap(plane);
     }
     geometry.firstVertex.push_back(int(geometry.vertices.size()));
     return geometry;
+}
+
+ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
+                          const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack) {
+    return proxySlices(depth, stack, boxes, frontToBack, 0, stack.count);
+}
+
+std::size_t proxyVertexBound(const DepthFunction& depth, const SliceStack& stack,
+                             const std::vector<std::array<glm::dvec3, 2>>& boxes) {
+    std::size_t crossings = 0;
+    for (const auto& [lo, hi] : boxes) {
+        const auto [k0, k1] = planesCrossing(depth, stack, lo, hi);
+        if (k1 >= k0) crossings += std::size_t(k1 - k0 + 1);
+    }
+    return 12 * crossings;  // a hexagon's fan, the most a plane cuts from a box: 4 triangles
 }
 
 std::optional<SliceProxy> parseSliceProxy(std::string_view name) {

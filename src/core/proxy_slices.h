@@ -75,6 +75,15 @@ struct ProxyGeometry {
 // order among themselves.
 ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
                           const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack);
+// The same for the planes drawn at positions [from, to) of that order (position 0 the first drawn): the whole
+// stack's triangles, in the same order, are the concatenation of its ranges'. A renderer then holds one range's
+// triangles at a time: the whole stack's were 46 M vertices at 512x512x864 (docs/BENCHMARKS.md, "Slicing at clinical
+// size").
+ProxyGeometry proxySlices(const DepthFunction& depth, const SliceStack& stack,
+                          const std::vector<std::array<glm::dvec3, 2>>& boxes, bool frontToBack, int from, int to);
+// An upper bound on the vertices proxySlices makes for the whole stack (12 a plane and box that it crosses).
+std::size_t proxyVertexBound(const DepthFunction& depth, const SliceStack& stack,
+                             const std::vector<std::array<glm::dvec3, 2>>& boxes);
 
 // --- The vertex-shader proxy (Rezk-Salama & Kolb, "A Vertex Program for Efficient Box-Plane Intersection", VMV
 // 2005; GPU Gems 2004 ch. 39, listing 39-1): no polygons on the CPU, one fan of 6 vertex slots per plane whose

@@ -1,6 +1,7 @@
 #include "render/gl/slicing_renderer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -126,13 +127,15 @@ struct Planes {
     // The scene's box, the non-empty bricks clipped to it (CPU proxy), or their bounding box (vertex proxy).
     std::vector<std::array<glm::dvec3, 2>> boxes;
     std::size_t emptyBricks = 0;
-    ProxyGeometry proxy;                   // CPU proxy: per-plane batches of triangles
+    // CPU proxy: the planes cut and drawn a range at a time (proxySlices' ranges), this many planes a range, so that
+    // one range's triangles are held and uploaded at a time.
+    int planesPerRange = 1;
     int vertexFirst = 0, vertexLast = -1;  // vertex proxy: the planes through its box
-    // Batches are planes with polygons (CPU) or planes through the proxy box (vertex shader).
-    int batches() const {
-        return vertexProxy ? std::max(0, vertexLast - vertexFirst + 1) : int(proxy.planeOfBatch.size());
-    }
 };
+
+// CPU proxy: each range's triangles at most this many vertices (16 MiB), by proxyVertexBound.
+constexpr std::size_t kRangeVertices = std::size_t(1) << 20;
+std::atomic<std::size_t> rangeVertices{kRangeVertices};  // slicing::testing::setProxyRangeVertices
 
 }  // namespace
 
@@ -252,9 +255,11 @@ struct SlicingRenderer::Impl {
             collectBrickBoxes(planes, frame.preintegrated);
         else
             planes.boxes.push_back({boxMin, boxMax});
-        if (!planes.vertexProxy)
-            planes.proxy = proxySlices(planes.depth, planes.stack, planes.boxes, planes.frontToBack);
-        else if (!planes.boxes.empty())
+        if (!planes.vertexProxy) {
+            const std::size_t bound = proxyVertexBound(planes.depth, planes.stack, planes.boxes);
+            const double rangeShare = double(rangeVertices.load()) / double(std::max<std::size_t>(bound, 1));
+            planes.planesPerRange = std::max(1, int(std::min(1.0, rangeShare) * planes.stack.count));
+        } else if (!planes.boxes.empty())
             std::tie(planes.vertexFirst, planes.vertexLast) =
                 planesCrossing(depth, planes.stack, planes.boxes[0][0], planes.boxes[0][1]);
         return planes;
@@ -418,9 +423,32 @@ struct SlicingRenderer::Impl {
         std::uint64_t fragments = 0;  // shaded, from occlusion queries
         int batches = 0, planesDrawn = 0;
         int marked = 0;  // pixels the last mark pass found done
+        std::size_t polygons = 0, vertices = 0;  // the CPU proxy's, over the ranges cut
+        int ranges = 0;                          // of planes cut and drawn (CPU proxy)
+        double proxyMs = 0.0;                    // cutting them
     };
 
-    // The planes in order, blended; front to back in batches with the opacity skip between them. Ends with glFinish.
+    // The CPU proxy's triangles, a range of planes at a time in draw order, each range uploaded into vertexBuffer
+    // before f(range) draws it; f returns false to stop. The time spent cutting goes to counts.proxyMs.
+    template <class F>
+    void forEachProxyRange(const Planes& planes, DrawCounts& counts, F&& f) {
+        for (int from = 0; from < planes.stack.count; from += planes.planesPerRange) {
+            const auto start = Clock::now();
+            const ProxyGeometry range = proxySlices(planes.depth, planes.stack, planes.boxes, planes.frontToBack, from,
+                                                    from + planes.planesPerRange);
+            counts.proxyMs += millisecondsSince(start);
+            ++counts.ranges;
+            counts.polygons += range.polygons;
+            counts.vertices += range.vertices.size();
+            if (range.vertices.empty()) continue;
+            gl::fillBuffer(vertexBuffer, range.vertices.size() * sizeof(glm::vec4), range.vertices.data(),
+                           GL_STREAM_DRAW);
+            if (!f(range, from + planes.planesPerRange >= planes.stack.count)) return;
+        }
+    }
+
+    // The planes in order, blended; front to back in groups of planesPerBatch planes with polygons, the opacity skip
+    // between them. Ends with glFinish.
     DrawCounts drawPlanes(GLuint program, const Scene& scene, const Camera& camera, const RenderSettings& settings,
                           const Planes& planes, const SlicingOptions& options) {
         glDisable(GL_CULL_FACE);
@@ -431,11 +459,6 @@ struct SlicingRenderer::Impl {
         const bool vertexProxy = planes.vertexProxy;
         const GLuint planeVertexArray = vertexProxy ? slotVertexArray.id() : vertexArray.id();
         glBindVertexArray(planeVertexArray);
-        if (!vertexProxy) {
-            const std::vector<glm::vec4>& vertices = planes.proxy.vertices;
-            gl::fillBuffer(vertexBuffer, vertices.size() * sizeof(glm::vec4), vertices.empty() ? nullptr : vertices.data(),
-                           GL_STREAM_DRAW);
-        }
         glEnable(GL_BLEND);
         if (planes.frontToBack)
             glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
@@ -443,7 +466,6 @@ struct SlicingRenderer::Impl {
             glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
         const bool opacitySkip = planes.frontToBack && settings.earlyTermination;
         DrawCounts counts;
-        counts.batches = planes.batches();
         const std::int64_t pixels = std::int64_t(settings.width) * settings.height;
         if (opacitySkip) {
             glEnable(GL_DEPTH_TEST);
@@ -453,26 +475,49 @@ struct SlicingRenderer::Impl {
         }
         glDepthMask(GL_FALSE);
         const gl::Uniforms u(program);
-        for (int first = 0; first < counts.batches;) {
-            const int last = opacitySkip ? std::min(counts.batches, first + options.planesPerBatch) : counts.batches;
-            counts.fragments += gl::samplesPassed(fragmentQuery, [&] {
-                if (vertexProxy) {
-                    u.setInt("firstPlane", planes.frontToBack ? planes.vertexFirst + first : planes.vertexLast - first);
-                    glDrawArraysInstanced(GL_TRIANGLES, 0, 12, last - first);
-                } else {
-                    const std::vector<int>& firstVertex = planes.proxy.firstVertex;
-                    glDrawArrays(GL_TRIANGLES, firstVertex[std::size_t(first)],
-                                 firstVertex[std::size_t(last)] - firstVertex[std::size_t(first)]);
-                }
-            });
-            counts.planesDrawn += last - first;
-            first = last;
-            if (!opacitySkip || first >= counts.batches) continue;
+        // After each full group of planes but the last: mark the finished pixels; false when every one is.
+        auto markAfterGroup = [&] {
             const std::int64_t marked = markFinishedPixels(scene, camera, settings, planes);
             counts.marked = int(marked);
             glBindVertexArray(planeVertexArray);
             glUseProgram(program);
-            if (marked >= pixels) break;
+            return marked < pixels;
+        };
+        if (vertexProxy) {
+            const int batches = std::max(0, planes.vertexLast - planes.vertexFirst + 1);
+            counts.batches = batches;
+            for (int first = 0; first < batches;) {
+                const int last = opacitySkip ? std::min(batches, first + options.planesPerBatch) : batches;
+                counts.fragments += gl::samplesPassed(fragmentQuery, [&] {
+                    u.setInt("firstPlane", planes.frontToBack ? planes.vertexFirst + first : planes.vertexLast - first);
+                    glDrawArraysInstanced(GL_TRIANGLES, 0, 12, last - first);
+                });
+                counts.planesDrawn += last - first;
+                first = last;
+                if (opacitySkip && first < batches && !markAfterGroup()) break;
+            }
+        } else {
+            int inGroup = 0;  // planes drawn since the last mark
+            forEachProxyRange(planes, counts, [&](const ProxyGeometry& range, bool lastRange) {
+                const int batches = int(range.planeOfBatch.size());
+                counts.batches += batches;
+                for (int first = 0; first < batches;) {
+                    const int last =
+                        opacitySkip ? std::min(batches, first + options.planesPerBatch - inGroup) : batches;
+                    counts.fragments += gl::samplesPassed(fragmentQuery, [&] {
+                        glDrawArrays(GL_TRIANGLES, range.firstVertex[std::size_t(first)],
+                                     range.firstVertex[std::size_t(last)] - range.firstVertex[std::size_t(first)]);
+                    });
+                    counts.planesDrawn += last - first;
+                    inGroup += last - first;
+                    first = last;
+                    if (!opacitySkip || inGroup < options.planesPerBatch) continue;
+                    inGroup = 0;
+                    if (lastRange && first >= batches) break;  // nothing left to skip
+                    if (!markAfterGroup()) return false;
+                }
+                return true;
+            });
         }
         glFinish();
         return counts;
@@ -494,32 +539,32 @@ struct SlicingRenderer::Impl {
         glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
         glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
         glBindVertexArray(vertexArray.id());
-        const std::vector<glm::vec4>& vertices = planes.proxy.vertices;
-        gl::fillBuffer(vertexBuffer, vertices.size() * sizeof(glm::vec4), vertices.empty() ? nullptr : vertices.data(),
-                       GL_STREAM_DRAW);
         glEnable(GL_BLEND);
         DrawCounts counts;
-        counts.batches = planes.batches();
-        const std::vector<int>& firstVertex = planes.proxy.firstVertex;
-        counts.fragments = gl::samplesPassed(fragmentQuery, [&] {
-            for (int n = 0; n < counts.batches; ++n) {
-                const GLint first = firstVertex[std::size_t(n)];
-                const GLsizei count = firstVertex[std::size_t(n) + 1] - first;
-                target.bindForDrawing();
-                glUseProgram(eyeProgram);
-                if (h.eyeFrontToBack)
+        forEachProxyRange(planes, counts, [&](const ProxyGeometry& range, bool) {
+            const int batches = int(range.planeOfBatch.size());
+            counts.batches += batches;
+            counts.fragments += gl::samplesPassed(fragmentQuery, [&] {
+                for (int n = 0; n < batches; ++n) {
+                    const GLint first = range.firstVertex[std::size_t(n)];
+                    const GLsizei count = range.firstVertex[std::size_t(n) + 1] - first;
+                    target.bindForDrawing();
+                    glUseProgram(eyeProgram);
+                    if (h.eyeFrontToBack)
+                        glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
+                    else
+                        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+                    glActiveTexture(GL_TEXTURE0 + kLightBufferUnit);
+                    glBindTexture(GL_TEXTURE_2D, lightTarget.colorTexture(0));
+                    glDrawArrays(GL_TRIANGLES, first, count);
+                    // The light's opacity accumulates "under", front to back from the light.
+                    lightTarget.bindForDrawing();
+                    glUseProgram(lightProgram);
                     glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
-                else
-                    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-                glActiveTexture(GL_TEXTURE0 + kLightBufferUnit);
-                glBindTexture(GL_TEXTURE_2D, lightTarget.colorTexture(0));
-                glDrawArrays(GL_TRIANGLES, first, count);
-                // The light's opacity accumulates "under", front to back from the light.
-                lightTarget.bindForDrawing();
-                glUseProgram(lightProgram);
-                glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
-                glDrawArrays(GL_TRIANGLES, first, count);
-            }
+                    glDrawArrays(GL_TRIANGLES, first, count);
+                }
+            });
+            return true;
         });
         counts.planesDrawn = counts.batches;
         glActiveTexture(GL_TEXTURE0 + kLightBufferUnit);
@@ -619,7 +664,7 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
 
     const auto proxyStart = Clock::now();
     const Planes planes = m.placePlanes(scene, camera, spacing, frame, options_, half ? &*half : nullptr);
-    stats.addStage("proxy", millisecondsSince(proxyStart));
+    const double placeMs = millisecondsSince(proxyStart);
 
     const GLuint program = m.useSliceProgram(scene, camera, settings, frame, planes, half ? &*half : nullptr);
     const auto drawStart = Clock::now();
@@ -627,7 +672,9 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
         half ? m.drawHalfAngle(program, m.useLightProgram(scene, frame, planes, *half), planes, *half)
              : m.drawPlanes(program, scene, camera, settings, planes, options_);
     gl::checkGlError("slicing a " + std::to_string(settings.width) + "x" + std::to_string(settings.height) + " image");
-    stats.addStage("slice", millisecondsSince(drawStart));
+    // "proxy": placing the planes and cutting the polygons (done range by range while drawing), "slice" the rest.
+    stats.addStage("proxy", placeMs + counts.proxyMs);
+    stats.addStage("slice", millisecondsSince(drawStart) - counts.proxyMs);
 
     // --- Readback, composited over the background once, as FrontToBack::over does.
     const auto readStart = Clock::now();
@@ -647,9 +694,10 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
     stats.extra["planes_drawn"] = double(counts.planesDrawn);
     stats.extra["planes_with_polygons"] = double(counts.batches);
     stats.extra["pixels_marked_done"] = double(counts.marked);
-    stats.extra["polygons"] = planes.vertexProxy ? double(counts.batches) : double(planes.proxy.polygons);
+    stats.extra["polygons"] = planes.vertexProxy ? double(counts.batches) : double(counts.polygons);
     stats.extra["vertex_proxy"] = planes.vertexProxy ? 1.0 : 0.0;
-    stats.extra["vertices"] = double(planes.proxy.vertices.size());
+    stats.extra["vertices"] = double(counts.vertices);
+    stats.extra["proxy_ranges"] = double(counts.ranges);
     stats.extra["bricks"] = frame.skipEmpty ? double(m.resources.bricks().brickCount()) : 0.0;
     stats.extra["bricks_empty"] = double(planes.emptyBricks);
     stats.extra["preintegrated"] = frame.preintegrated ? 1.0 : 0.0;
@@ -673,6 +721,10 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
 std::unique_ptr<SlicingRenderer> makeSlicingRenderer(gl::GlBackend backend, SlicingOptions options,
                                                      const gl::GlContextOptions& contextOptions) {
     return std::make_unique<SlicingRenderer>(gl::createContext(backend, contextOptions), options);
+}
+
+void slicing::testing::setProxyRangeVertices(std::size_t vertices) {
+    rangeVertices = vertices > 0 ? vertices : kRangeVertices;
 }
 
 }  // namespace volscope

@@ -33,6 +33,7 @@
 // uploaded_tf, hardware_filtering.
 #pragma once
 
+#include <cstddef>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -95,5 +96,11 @@ private:
 std::unique_ptr<SlicingRenderer> makeSlicingRenderer(gl::GlBackend backend = gl::GlBackend::Auto,
                                                      SlicingOptions options = {},
                                                      const gl::GlContextOptions& contextOptions = {});
+
+// Internal, for tests: the vertices one range of the CPU proxy's planes may hold (default 1 Mi), so that a small
+// volume is drawn in many ranges; 0 restores the default.
+namespace slicing::testing {
+void setProxyRangeVertices(std::size_t vertices);
+}  // namespace slicing::testing
 
 }  // namespace volscope
