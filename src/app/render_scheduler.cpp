@@ -224,7 +224,11 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
         job->settings.stepVoxels *= kPreviewStepFactor;
     }
     if (renderLog_.size() >= kRenderLogSize) renderLog_.erase(renderLog_.begin(), renderLog_.begin() + kRenderLogSize / 2);
-    renderLog_.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, name, job->settings,
+    // The log outlives the job: its settings must not point at the job's cancel flag (the error job and tests render
+    // with them after the job is gone).
+    RenderSettings logged = job->settings;
+    logged.cancel = nullptr;
+    renderLog_.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, name, logged,
                           ++renderSerial_});
     // No render is in flight, so the render thread is not reading scene_. A new volume or table makes a new copy
     // (renderers then upload or classify again); otherwise only what is cheap to copy is.
