@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "app/viewer.h"
+#include "test_scenes.h"
 
 // Last: Xlib's macros (None, Bool, Status, ...) would clash with the headers above.
 #include <X11/Xlib.h>
@@ -32,14 +33,9 @@ double nowSeconds() { return std::chrono::duration<double>(std::chrono::steady_c
 std::shared_ptr<const Volume> ball(int n) {
     VolumeGeometry g;
     g.dims = {n, n, n};
-    std::vector<std::int16_t> v(std::size_t(n) * n * n);
     const double c = 0.5 * (n - 1);
-    for (int k = 0; k < n; ++k)
-        for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i)
-                v[(std::size_t(k) * n + j) * n + i] =
-                    std::int16_t(glm::length(glm::dvec3(i, j, k) - c) < 0.45 * n ? 40 : -1000);
-    return std::make_shared<Volume>(g, std::move(v));
+    return test::makeVolume<std::int16_t>(
+        g, [&](int i, int j, int k) { return glm::length(glm::dvec3(i, j, k) - c) < 0.45 * n ? 40 : -1000; });
 }
 
 TEST(ViewerLatency, RedrawsWithin100MsOfPointerMotionWhileTheReferenceRefines) {
