@@ -5,9 +5,9 @@ uniform vec3 boxMin;
 uniform vec3 boxMax;
 
 // intersectBox (sampling.glsl) without its loop and branches: the same slab test (Kay & Kajiya 1986) on whole
-// vectors. On llvmpipe the ray set-up and box test of a fragment took 1.6x less time so (CT head, 256^2, step 0.5;
-// a loop over vector components is indexed dynamically there). A zero direction component gives +-inf here, as 1 / d does, and the test then keeps exactly the
-// rays inside that slab; only a ray exactly on a box face along it (0 * inf) differs, and that one has no chord.
+// vectors, because llvmpipe indexes a loop over vector components dynamically (docs/BENCHMARKS.md, "Slicing").
+// A zero direction component gives +-inf here, as 1 / d does, and the test then keeps exactly the rays inside that
+// slab; only a ray exactly on a box face along it (0 * inf) differs, and that one has no chord.
 bool intersectBoxBranchless(vec3 o, vec3 d, float tMin, out float tEntry, out float tExit) {
     vec3 invD = 1.0 / d;
     vec3 tA = (boxMin - o) * invD, tB = (boxMax - o) * invD;

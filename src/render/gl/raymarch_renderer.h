@@ -42,8 +42,8 @@ struct RaymarchOptions {
     bool emptySpaceSkipping = true;
     // Shadows (RenderSettings::shadows): voxels of the short shadow ray each sample casts before the light volume
     // (core/light_volume.h) takes over (raymarch.frag, lightTransmittanceAt). 0, the light volume alone, meets the
-    // error target on the CT head at 1.7x the unshadowed frame; 1 voxel lowers the error (most on hard-edged
-    // surfaces) at 2.6x (docs/BENCHMARKS.md, "Shadows").
+    // error target on the CT head at the least cost; more voxels lower the error most on hard-edged surfaces, at a
+    // cost per frame (docs/BENCHMARKS.md, "Shadows").
     int nearShadowVoxels = 0;
     int brickSize = 8;  // voxels per brick edge
     bool jitter = false;  // seeded by RenderSettings::seed
