@@ -400,6 +400,50 @@ TEST(RenderScheduler, PreviewsWithShearWarpWhenTheViewsRendererIsSlowerThanTheTa
     EXPECT_EQ(scheduler.previewTimes().at("slow").count(app::kPreviewDownscale), 1u);
 }
 
+// Warming (RenderSchedulerHooks::warmFastPreview): once a slow renderer's view has refined and rests, the fast
+// renderer draws one unseen preview, so that the first drag does not pay its preparation; the shown image stays.
+TEST(RenderScheduler, WarmsTheFastPreviewRendererOnceASlowViewHasRefined) {
+    const SchedulerScene s;
+    constexpr double kTargetMs = 100.0;
+    for (bool warm : {false, true}) {
+        SCOPED_TRACE(warm ? "warming" : "not warming");
+        std::vector<std::string> made;
+        RenderScheduler scheduler({{}, {}, [&](const std::string& name, const RendererOptions&) {
+                                       auto r = std::make_unique<TimedRenderer>();
+                                       r->label = name;
+                                       r->sleepMs = name == "slow" ? 2.0 * kTargetMs : 0.0;
+                                       made.push_back(name);
+                                       return std::unique_ptr<Renderer>(std::move(r));
+                                   },
+                                   warm});
+        std::string renderer = "slow";
+        app::ViewRequest request = s.request();
+        request.targetFrameMs = kTargetMs;
+        ASSERT_TRUE(updateAndWait(scheduler, request, renderer, at(0.0, false, false)));  // the first preview
+        ASSERT_TRUE(updateAndWait(scheduler, request, renderer, at(1.0, false, false)));  // refined
+        const Image shown = scheduler.refinedImage();
+        EXPECT_EQ(scheduler.rendering(), warm) << "the warm-up starts as the refined image is shown";
+        scheduler.waitForRender();
+        EXPECT_FALSE(scheduler.update(request, renderer, at(2.0, false, false))) << "a warm-up is not shown";
+        EXPECT_FALSE(scheduler.update(request, renderer, at(3.0, false, false)));
+        EXPECT_FALSE(scheduler.rendering()) << "warmed once";
+        EXPECT_TRUE(scheduler.current());
+        EXPECT_EQ(scheduler.refinedRevision(), 1u);
+        EXPECT_EQ(scheduler.shownRenderer(), "slow");
+        EXPECT_TRUE(test::identical(scheduler.refinedImage(), shown));
+        const std::string fast = app::kFastPreviewRenderer;
+        EXPECT_EQ(scheduler.previewTimes().count(fast), warm ? 1u : 0u);
+        const std::vector<std::string> expected = warm ? std::vector<std::string>{"slow", fast}
+                                                       : std::vector<std::string>{"slow"};
+        EXPECT_EQ(made, expected);
+        EXPECT_EQ(scheduler.renderLog().back().quality,
+                  warm ? ViewRender::Quality::Warmup : ViewRender::Quality::Refined);
+        // Replays draw only what they ask for.
+        EXPECT_FALSE(scheduler.update(request, renderer, at(4.0, false, false, true)));
+        EXPECT_FALSE(scheduler.rendering());
+    }
+}
+
 // choosePreview from injected times (ms per renderer and divisor): the target and the measurements decide.
 TEST(RenderScheduler, ThePreviewIsChosenFromTheMeasuredTimesAndTheTarget) {
     using app::choosePreview;

@@ -75,7 +75,8 @@ void RenderThread::loop() {
 
 // A render handed to the render thread: what it was asked, and what it gave (written there, read after `finished`).
 struct RenderScheduler::Job {
-    bool preview = false;
+    bool preview = false;  // a preview or a warm-up (drawn with the draft knobs at 1/downscale)
+    bool warmup = false;   // not shown: only its renderer and its time are kept
     int downscale = 1;
     std::string renderer;
     Renderer* r = nullptr;
@@ -180,6 +181,7 @@ void RenderScheduler::forgetRenderers() {
     });
     failures_.clear();
     previewTimes_.clear();
+    warmed_.clear();
     ++rendererGeneration_;
 }
 
@@ -196,8 +198,9 @@ std::optional<Image> RenderScheduler::update(const ViewRequest& view, std::strin
                                         : !frame.mouseHeld && frame.now - lastInteraction_ >= kRefineDelaySeconds;
     // The first image of a view is a preview, so that a large volume shows something soon; it refines next.
     const bool nothingShown = refinedImage_.empty() && !previewShown_;
-    if (dirty_) submit(view, renderer, frame.interacting || nothingShown);
-    else if (!refined_ && rested) submit(view, renderer, false);
+    if (dirty_) submit(view, renderer, frame.interacting || nothingShown ? JobKind::Preview : JobKind::Refined);
+    else if (!refined_ && rested) submit(view, renderer, JobKind::Refined);
+    else if (!frame.replaying && rested && wantsWarmup(view, renderer)) submit(view, renderer, JobKind::Warmup);
     if (job_ && frame.replaying && !held()) {
         waitForRender();
         collect(shown);
@@ -270,11 +273,20 @@ PreviewPlan RenderScheduler::previewPlan(const std::string& viewRenderer, double
     return choosePreview(viewRenderer, previewTimes_, targetMs, !unavailable(kFastPreviewRenderer));
 }
 
-void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName, bool preview) {
+bool RenderScheduler::wantsWarmup(const ViewRequest& view, const std::string& renderer) const {
+    if (!hooks_.warmFastPreview || !current() || !previewTimes_.count(renderer)) return false;
+    const PreviewPlan plan = previewPlan(renderer, view.targetFrameMs);
+    return plan.renderer == kFastPreviewRenderer && plan.renderer != renderer && !previewTimes_.count(plan.renderer) &&
+           !warmed_.count(plan.renderer) && !unavailable(plan.renderer);
+}
+
+void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName, JobKind kind) {
     const int width = view.settings.width, height = view.settings.height;
     if (width < 8 || height < 8) return;
+    const bool preview = kind != JobKind::Refined;
     const PreviewPlan plan = previewPlan(rendererName, view.targetFrameMs);
     std::string name = preview ? plan.renderer : rendererName;
+    if (kind == JobKind::Warmup) warmed_.insert(name);
     if (unavailable(name)) name = rendererName;
     if (unavailable(name)) {
         if (rendererName == "reference") return;
@@ -283,6 +295,7 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
     releaseRenderersBut({rendererName, name, plan.renderer});
     auto job = std::make_shared<Job>();
     job->preview = preview;
+    job->warmup = kind == JobKind::Warmup;
     job->downscale = preview ? plan.downscale : 1;
     job->renderer = name;
     if (auto it = renderers_.find(name); it != renderers_.end()) job->r = it->second.get();
@@ -299,8 +312,10 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
     // with them after the job is gone).
     RenderSettings logged = job->settings;
     logged.cancel = nullptr;
-    renderLog_.push_back({preview ? ViewRender::Quality::Preview : ViewRender::Quality::Refined, name, logged,
-                          ++renderSerial_, job->downscale});
+    const ViewRender::Quality quality = kind == JobKind::Warmup    ? ViewRender::Quality::Warmup
+                                        : kind == JobKind::Preview ? ViewRender::Quality::Preview
+                                                                   : ViewRender::Quality::Refined;
+    renderLog_.push_back({quality, name, logged, ++renderSerial_, job->downscale});
     job->serial = renderSerial_;
     // No render is in flight, so the render thread is not reading scene_. A new volume or table makes a new copy
     // (renderers then upload or classify again); otherwise only what is cheap to copy is.
@@ -315,7 +330,7 @@ void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName,
         scene_->crop = scene.crop;
         scene_->clipPlanes = scene.clipPlanes;
     }
-    dirty_ = false;  // what changes from now on is drawn by the next render
+    if (!job->warmup) dirty_ = false;  // what changes from now on is drawn by the next render
     job_ = job;
     jobSubmitted_ = std::chrono::steady_clock::now();
     thread_.post([job, scene = &*scene_, wake = hooks_.wake, hold = hold_] {
@@ -391,21 +406,24 @@ void RenderScheduler::collect(std::optional<Image>& shown) {
     }
     if (!job->error.empty()) {
         if (hooks_.report) hooks_.report(job->renderer + ": " + job->error);
-        failed_ = true;
+        if (!job->warmup) failed_ = true;  // a warm-up's failure leaves the shown image as it is
         return;
     }
-    failed_ = false;
-    lastFrameMs_ = job->ms;
+    if (!job->warmup) {
+        failed_ = false;
+        lastFrameMs_ = job->ms;
+    }
     if (job->verbose)
-        std::fprintf(stderr, "volscope: view: %s %s %dx%d, step %g: %.0f ms, shown %.1f s after the viewer started\n",
-                     job->preview ? "preview" : "refined", std::string(job->r->name()).c_str(), job->settings.width,
-                     job->settings.height, job->settings.stepVoxels, job->ms,
+        std::fprintf(stderr, "volscope: view: %s %s %dx%d, step %g: %.0f ms, %s %.1f s after the viewer started\n",
+                     job->warmup ? "warm-up" : job->preview ? "preview" : "refined", std::string(job->r->name()).c_str(), job->settings.width,
+                     job->settings.height, job->settings.stepVoxels, job->ms, job->warmup ? "done" : "shown",
                      std::chrono::duration<double>(std::chrono::steady_clock::now() - created_).count());
     if (job->preview) {
         double preparation = 0.0;
         for (const auto& [stage, ms] : job->stats.stageMilliseconds)
             if (isPreparationStage(stage)) preparation += ms;
         previewTimes_[job->renderer][job->downscale] = std::max(0.0, job->ms - preparation);
+        if (job->warmup) return;  // not shown
     } else {
         refinedImage_ = job->image;
         ++refinedRevision_;

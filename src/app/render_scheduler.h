@@ -22,6 +22,12 @@
 // caller's settings, at the session's quality) once the mouse is up and has rested for kRefineDelaySeconds; replays
 // refine on release, without the clock. The very first image is a preview too.
 //
+// Warming (RenderSchedulerHooks::warmFastPreview): the first preview by shear-warp would pay its classification
+// (about a second at clinical sizes) in the middle of the drag. So once a view has refined, is at rest and its own
+// renderer's measured preview misses the target, an unseen preview by the fast renderer is drawn in the background:
+// the classification is done before the mouse moves, and choosePreview() has that renderer's time. Not while
+// replaying, so that replays draw only what they ask for.
+//
 // Renderers are made on the render thread as part of the first render that needs them (a GL context, an upload, a
 // classification: seconds at clinical sizes), so that the window draws meanwhile; a renderer that cannot be made is
 // reported and the view falls back to the reference at the next update.
@@ -90,7 +96,7 @@ RenderSettings previewSettings(std::string_view renderer, const RenderSettings& 
 
 // One render of the 3D view, as the render thread was asked for it.
 struct ViewRender {
-    enum class Quality { Preview, Refined };
+    enum class Quality { Preview, Refined, Warmup };  // Warmup: a preview not shown (RenderSchedulerHooks)
     Quality quality = Quality::Refined;
     std::string renderer;
     RenderSettings settings;   // what the renderer got: the image size and step among them
@@ -139,6 +145,9 @@ struct RenderSchedulerHooks {
     std::function<void(const std::string&)> report;  // a failure for the status line
     // Makes a renderer by name (default: makeRenderer); a test gives its own.
     std::function<std::unique_ptr<Renderer>(const std::string&, const RendererOptions&)> makeRenderer;
+    // Warm the fast preview renderer once a view has refined and its own renderer misses the preview target (see
+    // RenderScheduler::update); the viewer asks for it, tests that count renders leave it off.
+    bool warmFastPreview = false;
 };
 
 // The view as the owner has it now.
@@ -235,7 +244,9 @@ public:
 
 private:
     struct Job;
-    void submit(const ViewRequest& view, std::string& renderer, bool preview);
+    enum class JobKind { Refined, Preview, Warmup };
+    void submit(const ViewRequest& view, std::string& renderer, JobKind kind);
+    bool wantsWarmup(const ViewRequest& view, const std::string& renderer) const;
     void collect(std::optional<Image>& shown);
     PreviewPlan previewPlan(const std::string& viewRenderer, double targetMs) const;
     void adopt(Job& job);
@@ -248,6 +259,7 @@ private:
     std::map<std::string, double> frameMs_;
     PreviewTimes previewTimes_;  // keyed by the name the view asked for ("auto" among them)
     std::uint64_t rendererGeneration_ = 0;  // one more at each forgetRenderers(): a renderer made before is stale
+    std::set<std::string> warmed_;          // renderers warmed in this generation (at most once each)
 
     struct Hold {
         mutable std::mutex mutex;

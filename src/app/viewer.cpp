@@ -95,7 +95,7 @@ void* textureId(const gl::Texture& t) { return reinterpret_cast<void*>(static_ca
 Viewer::Impl::Impl(ViewerConfig c)
     : config(std::move(c)),
       scheduler({[] { glfwPostEmptyEvent(); }, [this](const std::string& m) { message = inWindowWords(m); },
-                 config.makeRenderer}) {}
+                 config.makeRenderer, /*warmFastPreview=*/true}) {}
 
 void Viewer::Impl::noteControl(const std::string& name) {
     if (!ImGui::IsItemVisible()) return;  // scrolled out of its panel: a click there would hit something else
