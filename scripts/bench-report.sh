@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # docs/BENCHMARKS.md's "Current figures" in one command: runs the whole bench (the renderer sweeps with the peers, the
-# scaling section, the pre-integration section) into one folder and regenerates the section from the records
-# (scripts/bench_report.py). The decision log below it is not touched.
+# scaling, pre-integration, lighting and distributed sections) into one folder and regenerates the section from the
+# records (scripts/bench_report.py). The decision log below it is not touched.
 #
 # Usage: scripts/bench-report.sh [--reduced] [--from DIR] [--output DIR] [--build DIR] [--ct VOLUME]
 #   (no option)   the full run: `volscope bench --peers --max-seconds 5` (every scene and view, 512x512),
-#                 `--section scaling` (the default sizes), `--section preintegration`; over an hour on a 2-core
-#                 machine: run it on a quiet one
+#                 `--section scaling` (the default sizes), `--section preintegration`, `--section lighting` and
+#                 `--section distributed` (when mpirun is there); over an hour on a 2-core machine: run it on a quiet
+#                 one
 #   --reduced     a complete but small run (every section, fewer variants, views and sizes): minutes
 #   --from DIR    no run: regenerate from DIR's records (a run made by this script)
 #   --output DIR  where the run goes (default bench_out/report)
@@ -37,16 +38,20 @@ if [ -z "$from" ]; then
   fi
   ctArgs=()
   [ -n "$ct" ] && ctArgs=(--ct "$ct")
-  rm -rf "$out/sweeps" "$out/scaling" "$out/preintegration"
+  rm -rf "$out/sweeps" "$out/scaling" "$out/preintegration" "$out/lighting" "$out/distributed"
   mkdir -p "$out"
   if [ "$reduced" = 1 ]; then
     sweeps=(--quick --peers --scenes marschner-lobb,ct-bone,ct-u8-ramp)
     scaling=(--sizes 64x64x27,128x128x54 --size 128 --pixel-sizes 128,256 --pixel-volume 128x128x54)
     preintegration=(--frames 3)
+    lighting=(--presets ct-bone --parts error --size 64 --frames 1 --light-buffers 64 --steps 1 --near-shadows 0)
+    distributed=(--sizes 64 --ranks 1,2 --rounds 1)
   else
     sweeps=(--peers --max-seconds 5)
     scaling=()
     preintegration=()
+    lighting=()
+    distributed=()
   fi
   # A quality level that breaks its promise makes the sweeps exit 1 after writing every record: the page is still
   # regenerated (its table says which), and this script exits 1 at the end.
@@ -59,10 +64,18 @@ if [ -z "$from" ]; then
     { echo "bench-report: the scaling section failed: $(tail -1 "$out/scaling.log")" >&2; exit 1; }
   "$bench" --section preintegration "${preintegration[@]}" --output "$out/preintegration" >"$out/preintegration.log" 2>&1 ||
     { echo "bench-report: the pre-integration section failed: $(tail -1 "$out/preintegration.log")" >&2; exit 1; }
+  "$bench" --section lighting "${lighting[@]}" "${ctArgs[@]}" --output "$out/lighting" >"$out/lighting.log" 2>&1 ||
+    { echo "bench-report: the lighting section failed: $(tail -1 "$out/lighting.log")" >&2; exit 1; }
+  if command -v mpirun >/dev/null; then
+    "$bench" --section distributed "${distributed[@]}" "${ctArgs[@]}" --output "$out/distributed" \
+      >"$out/distributed.log" 2>&1 ||
+      { echo "bench-report: the distributed section failed: $(tail -1 "$out/distributed.log")" >&2; exit 1; }
+  fi
   from=$out
 fi
 records=()
-for f in sweeps/records.jsonl scaling/scaling.jsonl preintegration/preintegration.jsonl; do
+for f in sweeps/records.jsonl scaling/scaling.jsonl preintegration/preintegration.jsonl lighting/lighting.jsonl \
+  distributed/distributed.jsonl; do
   [ -f "$from/$f" ] && records+=("$from/$f")
 done
 [ ${#records[@]} -gt 0 ] || { echo "bench-report: no records in $from (sweeps/records.jsonl, ...)" >&2; exit 3; }
