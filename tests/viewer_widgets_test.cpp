@@ -164,5 +164,25 @@ TEST(ClipPlaneWidget, ReplacesOnlyItsOwnPlane) {
     EXPECT_FALSE(own.has_value());
 }
 
+// The widget follows the scene's list: a list replaced without its plane (a replay's set-option clip-plane, a
+// session) unticks it; a list that still holds it leaves it as it is.
+TEST(ClipPlaneWidget, IsUntickedWhenTheScenesPlanesNoLongerHoldItsOwn) {
+    using namespace app;
+    const ClipPlane given{{0.0, 0.0, 0.0}, {1.0, 0.0, 0.0}}, mine{{1.0, 2.0, 3.0}, {0.0, 1.0, 0.0}};
+    ClipPlaneWidget widget;
+    widget.enabled = true;
+    std::vector<ClipPlane> planes{given};
+    ASSERT_TRUE(replaceWidgetPlane(planes, widget.own, mine));
+    followScenePlanes(widget, planes);
+    EXPECT_TRUE(widget.enabled);
+    EXPECT_EQ(widget.own, mine);
+    planes = {given};  // replaced from outside
+    followScenePlanes(widget, planes);
+    EXPECT_FALSE(widget.enabled);
+    EXPECT_FALSE(widget.own.has_value());
+    ASSERT_TRUE(replaceWidgetPlane(planes, widget.own, std::nullopt));
+    EXPECT_EQ(planes, std::vector<ClipPlane>{given}) << "unticking then removes nothing of the scene's";
+}
+
 }  // namespace
 }  // namespace volscope

@@ -91,6 +91,13 @@ bool replaceWidgetPlane(std::vector<ClipPlane>& planes, std::optional<ClipPlane>
     return true;
 }
 
+void followScenePlanes(ClipPlaneWidget& state, const std::vector<ClipPlane>& planes) {
+    if (state.own && std::find(planes.begin(), planes.end(), *state.own) == planes.end()) {
+        state.own.reset();
+        state.enabled = false;
+    }
+}
+
 void drawClipPlaneOutlines(ImDrawList* drawList, glm::dvec2 origin, const Camera& camera, glm::ivec2 size,
                            const Scene& scene) {
     const ImU32 colour = IM_COL32(64, 200, 255, 220);  // apart from the slice plane's yellow

@@ -49,6 +49,10 @@ struct ClipPlaneEdit {
 bool replaceWidgetPlane(std::vector<ClipPlane>& planes, std::optional<ClipPlane>& own,
                         const std::optional<ClipPlane>& next);
 
+// The widget follows the scene: when its own plane is no longer among the scene's (a replay's `set-option
+// clip-plane`, a session or a new volume replaced the list), it is unticked and owns nothing.
+void followScenePlanes(ClipPlaneWidget& state, const std::vector<ClipPlane>& planes);
+
 // Draws the controls at the cursor. `extentMm` bounds the offset slider (+-extentMm). `noteControl` is called after
 // each item with its name ("clip plane", "clip normal", "clip anchor", "clip flip", "clip offset").
 ClipPlaneEdit drawClipPlaneWidget(ClipPlaneWidget& state, const glm::dvec3& volumeCentre,

@@ -990,6 +990,7 @@ void Viewer::Impl::drawControls(const ImVec2& pos, const ImVec2& size) {
         const VolumeGeometry& g = volume().geometry();
         const glm::dvec3 centre(g.worldFromIndex() * glm::dvec4(0.5 * glm::dvec3(g.dims - 1), 1.0));
         const glm::dvec3 view = glm::dmat3(model->camera.worldFromView()) * glm::dvec3(0.0, 0.0, -1.0);
+        followScenePlanes(clipWidget, model->scene.clipPlanes);
         const ClipPlaneEdit clip = drawClipPlaneWidget(clipWidget, centre, slice.marker, view,
                                                        0.5 * glm::length(glm::dvec3(g.dims) * g.spacing),
                                                        [this](const std::string& n) { noteControl(n); });
