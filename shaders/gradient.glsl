@@ -56,7 +56,9 @@ vec3 gradientAt(vec3 p) {
     shell = mix(shell, n - p, greaterThan(p, n - 1.0));
     return worldFromIndexAxes * (g * shell);
 #else
-    // The six neighbours from the block of p: a brick's apron holds them (src/render/gl/brick_pool.h).
+    // The six neighbours from the block of p: a brick's apron holds them (src/render/gl/brick_pool.h). In a block of
+    // a coarser level the step stays one level-0 voxel: the same operator on both sides of a level seam, and within
+    // the coarse brick's apron (a step of one level-L voxel would need a wider one).
     VoxelBlock b = blockAt(p);
     vec3 g = vec3(sampleVolumeIn(b, p + vec3(1.0, 0.0, 0.0)) - sampleVolumeIn(b, p - vec3(1.0, 0.0, 0.0)),
                   sampleVolumeIn(b, p + vec3(0.0, 1.0, 0.0)) - sampleVolumeIn(b, p - vec3(0.0, 1.0, 0.0)),
@@ -76,10 +78,11 @@ float secondDerivativeFetch(VoxelBlock b, ivec3 i) { return texelFetch(secondDer
 
 float secondDerivativeAt(vec3 p) {
     VoxelBlock b = blockAt(p);
-    vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
-    ivec3 base = min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
+    ivec3 dims;  // a coarser level's block holds that level's f'' (brick_pool.h)
+    vec3 q = clamp(levelPosition(b, p, dims), vec3(0.0), vec3(dims - 1));
+    ivec3 base = min(ivec3(floor(q)), max(dims - 2, ivec3(0)));
     vec3 f = q - vec3(base);
-    ivec3 b1 = min(base + 1, volumeDims - 1);
+    ivec3 b1 = min(base + 1, dims - 1);
     float c00 = mix(secondDerivativeFetch(b, base), secondDerivativeFetch(b, ivec3(b1.x, base.y, base.z)), f.x);
     float c01 = mix(secondDerivativeFetch(b, ivec3(base.x, b1.y, base.z)), secondDerivativeFetch(b, ivec3(b1.x, b1.y, base.z)), f.x);
     float c10 = mix(secondDerivativeFetch(b, ivec3(base.x, base.y, b1.z)), secondDerivativeFetch(b, ivec3(b1.x, base.y, b1.z)), f.x);

@@ -12,14 +12,16 @@ uniform float valueSign;  // VolumeTextureFormat::valueSign: +-1, so that a larg
 
 // Where a sample's voxels lie in the volume texture: voxel v at texel v + offset. One texture: offset 0, always
 // resident. VS_BRICKED (src/render/gl/brick_pool.h): the slot of the brick of the sample's base voxel, through the
-// page table; not resident when the brick was left out of the pool (the TF makes every sample in it transparent).
+// page table; not resident when the brick was left out of the pool (the TF makes every sample in it transparent);
+// `level` > 0 when the slot holds the region at that pyramid level (brick_pool.h, mixed levels).
 struct VoxelBlock {
     ivec3 offset;
     bool resident;
+    int level;
 };
 
 #ifdef VS_BRICKED
-uniform isampler3D pageTable;  // per brick: the offset of its voxels in the pool (xyz) and whether resident (w)
+uniform isampler3D pageTable;  // per brick: the offset of its level's voxels in the pool (xyz), 0 or level + 1 (w)
 uniform int poolBrickSize;     // BrickLayout::brickSize
 uniform float inverseBrickSize;
 uniform vec3 poolDims;         // texels
@@ -40,10 +42,24 @@ VoxelBlock blockAt(vec3 p) {
     brick -= ivec3(lessThan(base, brick * poolBrickSize));
     brick += ivec3(greaterThanEqual(base, (brick + 1) * poolBrickSize));
     ivec4 entry = texelFetch(pageTable, brick, 0);
-    return VoxelBlock(entry.xyz, entry.w != 0);
+    return VoxelBlock(entry.xyz, entry.w != 0, max(entry.w - 1, 0));
 #else
-    return VoxelBlock(ivec3(0), true);
+    return VoxelBlock(ivec3(0), true, 0);
 #endif
+}
+
+// The position p (level-0 index space) in the index space of its block's level, and that level's voxel counts:
+// core/volume_pyramid.h's halving puts level L's voxel c at level-0 index 2^L c + (2^L - 1) / 2, each level
+// (n + 1) / 2 voxels of the one before.
+vec3 levelPosition(VoxelBlock b, vec3 p, out ivec3 dims) {
+#ifdef VS_BRICKED
+    if (b.level > 0) {
+        dims = (volumeDims + ((1 << b.level) - 1)) >> b.level;
+        return (p + 0.5) * (1.0 / float(1 << b.level)) - 0.5;
+    }
+#endif
+    dims = volumeDims;
+    return p;
 }
 
 float texelAt(VoxelBlock b, ivec3 i) { return texelFetch(volumeTexture, i + b.offset, 0).r; }
@@ -53,21 +69,24 @@ float texelAt(VoxelBlock b, ivec3 i) { return texelFetch(volumeTexture, i + b.of
 // Done by hand from texelFetch by default, because fixed-function filtering may quantise its weights (llvmpipe
 // uses 8-bit fractions: an error of up to 1/512 of the difference between neighbouring voxels, ~2 HU at a
 // 1000 HU bone edge). VS_HARDWARE_FILTERING uses the texture unit instead (faster on a GPU, for measuring).
+// A block of a coarser level is read at p's place in that level (levelPosition).
 float sampleVolumeIn(VoxelBlock b, vec3 p) {
 #ifdef VS_HARDWARE_FILTERING
 #ifdef VS_BRICKED
     // The pool has no edge where the volume has one: clamp here, the apron replicates the border voxels.
-    vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
+    ivec3 dims;
+    vec3 q = clamp(levelPosition(b, p, dims), vec3(0.0), vec3(dims - 1));
     return valueSign * texture(volumeTexture, (q + vec3(b.offset) + 0.5) / poolDims).r;
 #else
     // CLAMP_TO_EDGE at texcoord (index + 0.5) / n clamps exactly as VoxelGrid::sample does (core/volume.h).
     return valueSign * texture(volumeTexture, (p + 0.5) / vec3(volumeDims)).r;
 #endif
 #else
-    vec3 q = clamp(p, vec3(0.0), vec3(volumeDims - 1));
-    ivec3 base = min(ivec3(floor(q)), max(volumeDims - 2, ivec3(0)));
+    ivec3 dims;
+    vec3 q = clamp(levelPosition(b, p, dims), vec3(0.0), vec3(dims - 1));
+    ivec3 base = min(ivec3(floor(q)), max(dims - 2, ivec3(0)));
     vec3 f = q - vec3(base);
-    ivec3 b1 = min(base + 1, volumeDims - 1);
+    ivec3 b1 = min(base + 1, dims - 1);
     float c000 = texelAt(b, base);
     float c100 = texelAt(b, ivec3(b1.x, base.y, base.z));
     float c010 = texelAt(b, ivec3(base.x, b1.y, base.z));

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <queue>
 #include <string>
 
 #include <unistd.h>
@@ -108,10 +109,13 @@ BrickLayout planBrickLayout(const glm::ivec3& dims, std::size_t bytesPerVoxel, i
 
 void BrickPool::create(const Volume& volume, const VolumeTextureFormat& format, const BrickLayout& layout) {
     volume_ = &volume;
+    levels_ = {&volume};
+    levelBase_ = {0, layout.bricks()};
     format_ = format;
     layout_ = layout;
     slotOfBrick_.assign(layout.bricks(), -1);
     brickOfSlot_.assign(std::size_t(layout.capacity()), -1);
+    levelOfBrick_.assign(layout.bricks(), -1);
     resident_ = uploaded_ = 0;
     secondDerivatives_.reset();
     const glm::ivec3 dims = layout.poolDims();
@@ -133,8 +137,61 @@ void BrickPool::create(const Volume& volume, const VolumeTextureFormat& format, 
     uploadPageTable();
 }
 
+glm::ivec3 BrickPool::levelBrickCount(int level) const {
+    // ceil(ceil(n / 2^L) / s) = ceil(n / (2^L s)): level L's bricks tile level 0's in 2^L-cubes.
+    return (layout_.brickCount + (1 << level) - 1) >> level;
+}
+
+int BrickPool::levelOfKey(std::size_t key) const {
+    int level = 0;
+    while (key >= levelBase_[std::size_t(level) + 1]) ++level;
+    return level;
+}
+
+void BrickPool::setLevels(std::vector<const Volume*> coarserLevels) {
+    VS_CHECK(volume_ != nullptr);  // was create called?
+    std::vector<const Volume*> levels = {volume_};
+    levels.insert(levels.end(), coarserLevels.begin(), coarserLevels.end());
+    if (levels == levels_) return;
+    // The level-0 keys stay; every coarser brick is dropped, its slot freed.
+    for (int& key : brickOfSlot_)
+        if (key >= 0 && std::size_t(key) >= layout_.bricks()) {
+            key = -1;
+            --resident_;
+        }
+    levels_ = std::move(levels);
+    levelBase_.assign(1, 0);
+    for (std::size_t l = 0; l < levels_.size(); ++l) {
+        const glm::ivec3 c = levelBrickCount(int(l));
+        VS_CHECK(levels_[l]->dims() == (layout_.volumeDims + (1 << l) - 1) >> int(l));  // each the halving of the last?
+        levelBase_.push_back(levelBase_.back() + std::size_t(c.x) * c.y * c.z);
+    }
+    slotOfBrick_.resize(layout_.bricks());
+    slotOfBrick_.resize(levelBase_.back(), -1);
+    for (int& level : levelOfBrick_)
+        if (level > 0) level = -1;
+}
+
 std::size_t BrickPool::makeResident(const std::vector<std::uint8_t>& needed) {
     VS_CHECK_EQ(needed.size(), layout_.bricks());
+    std::vector<int> levelOfBrick(needed.size());
+    for (std::size_t b = 0; b < needed.size(); ++b) levelOfBrick[b] = needed[b] ? 0 : -1;
+    return makeResident(levelOfBrick);
+}
+
+std::size_t BrickPool::makeResident(const std::vector<int>& levelOfBrick) {
+    VS_CHECK_EQ(levelOfBrick.size(), layout_.bricks());
+    const glm::ivec3 n = layout_.brickCount;
+    std::vector<std::uint8_t> needed(slotOfBrick_.size(), std::uint8_t{0});
+    for (std::size_t b = 0; b < levelOfBrick.size(); ++b) {
+        const int level = levelOfBrick[b];
+        if (level < 0) continue;
+        VS_CHECK_LT(std::size_t(level), levels_.size());  // were the levels given (setLevels)?
+        const glm::ivec3 brick = glm::ivec3(int(b % std::size_t(n.x)), int(b / std::size_t(n.x) % std::size_t(n.y)),
+                                            int(b / (std::size_t(n.x) * n.y))) >> level;
+        const glm::ivec3 c = levelBrickCount(level);
+        needed[levelBase_[std::size_t(level)] + (std::size_t(brick.z) * c.y + brick.y) * c.x + brick.x] = 1;
+    }
     const std::size_t count = std::size_t(std::count(needed.begin(), needed.end(), std::uint8_t{1}));
     if (count > std::size_t(layout_.capacity()))
         throw Error("the volume's " + std::to_string(count) + " visible bricks of " + std::to_string(layout_.brickSize) +
@@ -156,19 +213,32 @@ std::size_t BrickPool::makeResident(const std::vector<std::uint8_t>& needed) {
         VS_CHECK(false);  // the count above said there is a slot
         return -1;
     };
-    for (std::size_t b = 0; b < needed.size(); ++b) {
-        if (!needed[b] || slotOfBrick_[b] >= 0) continue;
+    for (std::size_t key = 0; key < needed.size(); ++key) {
+        if (!needed[key] || slotOfBrick_[key] >= 0) continue;
         const int slot = takeSlot();
-        brickOfSlot_[std::size_t(slot)] = int(b);
-        slotOfBrick_[b] = slot;
+        brickOfSlot_[std::size_t(slot)] = int(key);
+        slotOfBrick_[key] = slot;
         ++resident_;
-        uploadBrick(b, slot);
-        if (secondDerivatives_) uploadSecondDerivativeBrick(b, slot);
+        uploadBrick(key, slot);
+        if (secondDerivatives_) uploadSecondDerivativeBrick(key, slot);
         ++uploaded;
     }
-    if (uploaded > 0) uploadPageTable();
+    const bool levelsChanged = levelOfBrick != levelOfBrick_;
+    levelOfBrick_ = levelOfBrick;
+    if (uploaded > 0 || levelsChanged) uploadPageTable();
     uploaded_ += uploaded;
     return uploaded;
+}
+
+std::vector<std::size_t> BrickPool::slotsPerLevel() const {
+    std::vector<std::size_t> slots(levels_.size(), 0);
+    for (std::size_t key = 0; key < slotOfBrick_.size(); ++key) {
+        if (slotOfBrick_[key] < 0) continue;
+        const int level = levelOfKey(key);
+        // A level-0 brick no longer needed still counts while the page table points at it (uploadPageTable).
+        if (level > 0 || levelOfBrick_[key] <= 0) ++slots[std::size_t(level)];
+    }
+    return slots;
 }
 
 void BrickPool::enableSecondDerivatives() {
@@ -181,21 +251,27 @@ void BrickPool::enableSecondDerivatives() {
     setTextureSampling(GL_TEXTURE_3D, false);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, dims.x, dims.y, dims.z, 0, GL_RED, GL_FLOAT, nullptr);
     checkGlError("allocating the " + dimsText(dims) + " second-derivative brick pool (R32F)");
-    for (std::size_t b = 0; b < slotOfBrick_.size(); ++b)
-        if (slotOfBrick_[b] >= 0) uploadSecondDerivativeBrick(b, slotOfBrick_[b]);
+    for (std::size_t key = 0; key < slotOfBrick_.size(); ++key)
+        if (slotOfBrick_[key] >= 0) uploadSecondDerivativeBrick(key, slotOfBrick_[key]);
 }
 
 namespace {
 
+// Where a slot's voxels come from: level `level`'s brick `brick` (x fastest) of its `count` bricks, `dims` voxels.
+struct SlotSource {
+    glm::ivec3 dims, count;
+    std::size_t brick;
+};
+
 // Calls f(texel, i, j, k) for the slot's texels in order (x fastest), with the voxel each holds: the brick's voxels
-// and the apron, clamped to the volume.
+// and the apron, clamped to the level's volume.
 template <class F>
-void forSlotVoxels(const BrickLayout& l, std::size_t brick, F&& f) {
-    const glm::ivec3 b(int(brick % std::size_t(l.brickCount.x)),
-                       int(brick / std::size_t(l.brickCount.x) % std::size_t(l.brickCount.y)),
-                       int(brick / (std::size_t(l.brickCount.x) * l.brickCount.y)));
+void forSlotVoxels(const BrickLayout& l, const SlotSource& source, F&& f) {
+    const glm::ivec3 b(int(source.brick % std::size_t(source.count.x)),
+                       int(source.brick / std::size_t(source.count.x) % std::size_t(source.count.y)),
+                       int(source.brick / (std::size_t(source.count.x) * source.count.y)));
     const glm::ivec3 first = b * l.brickSize - kBrickApronLow;
-    const glm::ivec3 last = l.volumeDims - 1;
+    const glm::ivec3 last = source.dims - 1;
     std::size_t o = 0;
     for (int z = 0; z < l.slotSize; ++z) {
         const int k = std::clamp(first.z + z, 0, last.z);
@@ -216,57 +292,160 @@ void subImage(const Texture& texture, const BrickLayout& l, int slot, GLenum for
 
 }  // namespace
 
-void BrickPool::uploadBrick(std::size_t brick, int slot) {
+void BrickPool::uploadBrick(std::size_t key, int slot) {
+    const int level = levelOfKey(key);
+    const Volume& volume = *levels_[std::size_t(level)];
+    const SlotSource source{volume.dims(), levelBrickCount(level), key - levelBase_[std::size_t(level)]};
     const std::size_t texels = std::size_t(layout_.slotSize) * layout_.slotSize * layout_.slotSize;
     // One slot of staging at a time, never a whole-volume copy.
-    visitVoxelGrid(*volume_, [&](const auto& grid) {
+    visitVoxelGrid(volume, [&](const auto& grid) {
         using T = std::remove_cvref_t<decltype(*grid.data)>;
         if (format_.convertToFloat) {
             std::vector<float> staging(texels);
-            forSlotVoxels(layout_, brick, [&](std::size_t o, int i, int j, int k) {
-                staging[o] = float(double(grid.data[volume_->index(i, j, k)]) / format_.normaliser);
+            forSlotVoxels(layout_, source, [&](std::size_t o, int i, int j, int k) {
+                staging[o] = float(double(grid.data[volume.index(i, j, k)]) / format_.normaliser);
             });
             subImage(pool_, layout_, slot, format_.format, format_.type, staging.data());
         } else {
             std::vector<T> staging(texels);
-            forSlotVoxels(layout_, brick, [&](std::size_t o, int i, int j, int k) {
-                staging[o] = grid.data[volume_->index(i, j, k)];
+            forSlotVoxels(layout_, source, [&](std::size_t o, int i, int j, int k) {
+                staging[o] = grid.data[volume.index(i, j, k)];
             });
             subImage(pool_, layout_, slot, format_.format, format_.type, staging.data());
         }
     });
-    checkGlError("uploading brick " + std::to_string(brick) + " of the " + dimsText(layout_.volumeDims) + " volume");
+    checkGlError("uploading brick " + std::to_string(source.brick) + " of level " + std::to_string(level) + " of the " +
+                 dimsText(layout_.volumeDims) + " volume");
 }
 
-void BrickPool::uploadSecondDerivativeBrick(std::size_t brick, int slot) {
+void BrickPool::uploadSecondDerivativeBrick(std::size_t key, int slot) {
+    const int level = levelOfKey(key);
+    const Volume& volume = *levels_[std::size_t(level)];
+    const SlotSource source{volume.dims(), levelBrickCount(level), key - levelBase_[std::size_t(level)]};
     const std::size_t texels = std::size_t(layout_.slotSize) * layout_.slotSize * layout_.slotSize;
     std::vector<float> staging(texels);
-    visitVoxelGrid(*volume_, [&](const auto& grid) {
+    visitVoxelGrid(volume, [&](const auto& grid) {
         // As uploadSecondDerivatives: secondDerivativeVolume's float, then into shader units.
-        forSlotVoxels(layout_, brick, [&](std::size_t o, int i, int j, int k) {
+        forSlotVoxels(layout_, source, [&](std::size_t o, int i, int j, int k) {
             staging[o] = float(format_.toShaderDerivative(float(grid.gridSecondDerivative(i, j, k))));
         });
     });
     subImage(secondDerivatives_, layout_, slot, GL_RED, GL_FLOAT, staging.data());
-    checkGlError("uploading the second derivatives of brick " + std::to_string(brick));
+    checkGlError("uploading the second derivatives of brick " + std::to_string(source.brick) + " of level " +
+                 std::to_string(level));
 }
 
 void BrickPool::uploadPageTable() {
-    // Per brick the offset from its voxels' indices to their texels in the pool (slot origin - first voxel with the
-    // apron), and 1 when resident: one fetch and an add per sample in the shader.
+    // Per level-0 brick the offset from its level's voxel indices to their texels in the pool (slot origin - first
+    // voxel with the apron, of the level-L brick covering it), and its level + 1 when resident: one fetch and an add
+    // per sample in the shader. A level-0 brick no longer needed stays pointed at while resident.
     const glm::ivec3 n = layout_.brickCount;
     std::vector<glm::ivec4> entries(layout_.bricks(), glm::ivec4(0));
     for (std::size_t b = 0; b < entries.size(); ++b) {
-        if (slotOfBrick_[b] < 0) continue;
-        const glm::ivec3 brick(int(b % std::size_t(n.x)), int(b / std::size_t(n.x) % std::size_t(n.y)),
-                               int(b / (std::size_t(n.x) * n.y)));
-        entries[b] = glm::ivec4(layout_.slotOrigin(slotOfBrick_[b]) - (brick * layout_.brickSize - kBrickApronLow), 1);
+        const int level = std::max(levelOfBrick_[b], 0);
+        const glm::ivec3 brick = glm::ivec3(int(b % std::size_t(n.x)), int(b / std::size_t(n.x) % std::size_t(n.y)),
+                                            int(b / (std::size_t(n.x) * n.y))) >> level;
+        const glm::ivec3 c = levelBrickCount(level);
+        const int slot = slotOfBrick_[levelBase_[std::size_t(level)] + (std::size_t(brick.z) * c.y + brick.y) * c.x +
+                                      std::size_t(brick.x)];
+        if (slot < 0) continue;
+        entries[b] = glm::ivec4(layout_.slotOrigin(slot) - (brick * layout_.brickSize - kBrickApronLow), level + 1);
     }
     glBindTexture(GL_TEXTURE_3D, pageTable_.id());
     setTextureSampling(GL_TEXTURE_3D, false);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
     glTexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32I, n.x, n.y, n.z, 0, GL_RGBA_INTEGER, GL_INT, entries.data());
     checkGlError("uploading the brick page table (" + dimsText(n) + " bricks)");
+}
+
+std::vector<int> chooseBrickLevels(const glm::ivec3& brickCount, const std::vector<std::uint8_t>& needed,
+                                   const std::vector<double>& priority, std::size_t capacity, int maxLevel) {
+    const std::size_t n0 = std::size_t(brickCount.x) * brickCount.y * brickCount.z;
+    VS_CHECK_EQ(needed.size(), n0);
+    VS_CHECK_EQ(priority.size(), n0);
+    VS_CHECK(maxLevel >= 0);
+    auto countAt = [&](int level) { return (brickCount + (1 << level) - 1) >> level; };
+    auto coords = [&](std::size_t b) {
+        return glm::ivec3(int(b % std::size_t(brickCount.x)), int(b / std::size_t(brickCount.x) % std::size_t(brickCount.y)),
+                          int(b / (std::size_t(brickCount.x) * brickCount.y)));
+    };
+    auto indexAt = [&](int level, const glm::ivec3& u) {
+        const glm::ivec3 c = countAt(level);
+        return (std::size_t(u.z) * c.y + u.y) * c.x + std::size_t(u.x);
+    };
+    // Per level, per brick: whether it covers a needed level-0 brick, and the least priority of those.
+    std::vector<std::vector<double>> least(std::size_t(maxLevel) + 1);
+    std::vector<std::size_t> neededAt(std::size_t(maxLevel) + 1, 0);
+    for (int level = 0; level <= maxLevel; ++level) {
+        const glm::ivec3 c = countAt(level);
+        std::vector<double>& l = least[std::size_t(level)];
+        l.assign(std::size_t(c.x) * c.y * c.z, std::numeric_limits<double>::infinity());
+        for (std::size_t b = 0; b < n0; ++b)
+            if (needed[b]) l[indexAt(level, coords(b) >> level)] = std::min(l[indexAt(level, coords(b) >> level)], priority[b]);
+        neededAt[std::size_t(level)] = std::size_t(std::count_if(l.begin(), l.end(), [](double p) { return p < std::numeric_limits<double>::infinity(); }));
+    }
+    int start = 0;
+    while (neededAt[std::size_t(start)] > capacity) {
+        if (start == maxLevel)
+            throw Error("the volume's bricks do not fit the GPU-memory budget even at its coarsest level: " +
+                            std::to_string(neededAt[0]) + " bricks needed at full resolution, " +
+                            std::to_string(neededAt[std::size_t(maxLevel)]) + " at level " + std::to_string(maxLevel) +
+                            ", the budget holds " + std::to_string(capacity) + " (--gpu-memory)",
+                        ExitCode::BadInput);
+        ++start;
+    }
+    // Greedy fill, nearest first: a brick is split when its needed children fit in the slots left.
+    struct Unit {
+        double priority;
+        int level;
+        glm::ivec3 brick;
+        bool operator<(const Unit& o) const { return priority > o.priority; }  // std::priority_queue: least on top
+    };
+    std::priority_queue<Unit> queue;
+    std::vector<Unit> chosen;
+    const glm::ivec3 startCount = countAt(start);
+    for (int z = 0; z < startCount.z; ++z)
+        for (int y = 0; y < startCount.y; ++y)
+            for (int x = 0; x < startCount.x; ++x) {
+                const double p = least[std::size_t(start)][indexAt(start, {x, y, z})];
+                if (p < std::numeric_limits<double>::infinity()) queue.push({p, start, {x, y, z}});
+            }
+    std::size_t used = neededAt[std::size_t(start)];
+    while (!queue.empty()) {
+        const Unit u = queue.top();
+        queue.pop();
+        std::vector<Unit> children;
+        if (u.level > 0) {
+            const int level = u.level - 1;
+            const glm::ivec3 c = countAt(level);
+            for (int z = 0; z < 2; ++z)
+                for (int y = 0; y < 2; ++y)
+                    for (int x = 0; x < 2; ++x) {
+                        const glm::ivec3 child = u.brick * 2 + glm::ivec3(x, y, z);
+                        if (glm::any(glm::greaterThanEqual(child, c))) continue;
+                        const double p = least[std::size_t(level)][indexAt(level, child)];
+                        if (p < std::numeric_limits<double>::infinity()) children.push_back({p, level, child});
+                    }
+        }
+        if (u.level == 0 || used + children.size() - 1 > capacity) {
+            chosen.push_back(u);
+            continue;
+        }
+        used += children.size() - 1;
+        for (const Unit& child : children) queue.push(child);
+    }
+    std::vector<int> levelOfBrick(n0, -1);
+    for (const Unit& u : chosen) {
+        // Every level-0 brick the unit covers, needed or not, reads its level: no hole beside a coarse neighbour.
+        const glm::ivec3 first = u.brick << u.level, last = glm::min((u.brick + 1) << u.level, brickCount);
+        for (int z = first.z; z < last.z; ++z)
+            for (int y = first.y; y < last.y; ++y)
+                for (int x = first.x; x < last.x; ++x) {
+                    const std::size_t b = indexAt(0, {x, y, z});
+                    if (u.level > 0 || needed[b]) levelOfBrick[b] = u.level;
+                }
+    }
+    return levelOfBrick;
 }
 
 }  // namespace volscope::gl

@@ -18,6 +18,15 @@
 // A brick whose value range (brick_grid.h, with its apron) the TF makes transparent need not be resident in
 // composite mode: every sample whose base voxel lies in it has alpha 0, and the shaders skip it. MIP, MinIP, average
 // and pre-integrated segments (whose ends may lie in two bricks) need every brick.
+//
+// Mixed levels (issue 26, LOD as in Weiler et al., "Level-of-Detail Volume Rendering via 3D Textures", VolVis 2000,
+// and Boada, Navazo & Scopigno, "Multiresolution Volume Visualization with a Texture-Based Octree", TVC 2001): when
+// the needed bricks outnumber the slots, a slot may hold a brick of pyramid level L (core/volume_pyramid.h), of the
+// same brickSize^3 voxels of that level, so 2^L x 2^L x 2^L bricks of level 0. The page table stays at level 0's
+// grid: every level-0 brick it covers points at it with its level, and the shader maps the sample into that level's
+// index space (shaders/sampling.glsl, levelPosition). The aprons suffice: a sample at level-0 p in the covered
+// region maps to q = (p + 0.5) / 2^L - 0.5, whose footprint, and that of q +- 2^-L (the gradient's level-0 step),
+// stays within start - 1 .. start + brickSize + 1 of the level-L brick.
 #pragma once
 
 #include <cstddef>
@@ -37,11 +46,15 @@ namespace volscope::gl {
 struct BrickingOptions {
     // GPU memory the volume's bricks may take, in MiB (--gpu-memory); 0: defaultGpuMemoryMib() of the context.
     int gpuMemoryMib = 0;
-    // Measurement and test hooks (--x-brick-size, --x-texture-limit), never needed for a correct image: a brick edge
-    // that forces the bricked path (0: kDefaultBrickSize, and one texture where the volume fits), and a 3D-texture
-    // limit below GL's (0: GL_MAX_3D_TEXTURE_SIZE).
+    // Measurement and test hooks (--x-brick-size, --x-texture-limit, --x-whole-volume-level), never needed for a
+    // correct image: a brick edge that forces the bricked path (0: kDefaultBrickSize, and one texture where the
+    // volume fits), a 3D-texture limit below GL's (0: GL_MAX_3D_TEXTURE_SIZE), and 1 to draw the whole volume from
+    // one pyramid level when its bricks do not fit instead of mixing levels per brick (the fallback mixed levels
+    // replaced, to compare against).
     int brickSize = 0;
     int textureLimit = 0;
+    int wholeVolumeLevel = 0;
+    bool operator==(const BrickingOptions&) const = default;
 };
 
 // 128: a 512x512x864 CT is 4x4x7 bricks, a slot of 131^3 texels (4.3 MiB in R16) costs 7% apron, and the page table
@@ -93,10 +106,18 @@ class BrickPool {
 public:
     // Allocates the pool (uninitialised) and an all-absent page table.
     void create(const Volume& volume, const VolumeTextureFormat& format, const BrickLayout& layout);
+    // The coarser levels a slot may hold, [L - 1] level L (each halveVolume of the one before); they must outlive
+    // their use. Resident bricks of levels no longer given are dropped.
+    void setLevels(std::vector<const Volume*> coarserLevels);
     // Makes the bricks with `needed[b]` resident, uploading only those not resident yet; bricks no longer needed stay
     // until their slot is wanted. Throws Error (exit 3) naming the bricks' size and the budget, before uploading
     // anything, when the needed bricks outnumber the slots. Returns the bricks uploaded.
     std::size_t makeResident(const std::vector<std::uint8_t>& needed);
+    // The same per level-0 brick b with the level it is drawn from, levelOfBrick[b] (-1: not needed); all the level-0
+    // bricks one level-L brick covers must name L alike (chooseBrickLevels does).
+    std::size_t makeResident(const std::vector<int>& levelOfBrick);
+    // Per level, the slots holding a brick the page table points at.
+    std::vector<std::size_t> slotsPerLevel() const;
     // The per-voxel f'' pool (core/second_derivative.h), for the resident bricks and those made resident later.
     void enableSecondDerivatives();
 
@@ -109,17 +130,32 @@ public:
     std::size_t uploadedBricks() const { return uploaded_; }  // since create
 
 private:
-    void uploadBrick(std::size_t brick, int slot);
-    void uploadSecondDerivativeBrick(std::size_t brick, int slot);
+    // Brick keys: level L's bricks (x fastest) follow those of the levels before, from levelBase_[L].
+    int levelOfKey(std::size_t key) const;
+    glm::ivec3 levelBrickCount(int level) const;
+    void uploadBrick(std::size_t key, int slot);
+    void uploadSecondDerivativeBrick(std::size_t key, int slot);
     void uploadPageTable();
 
     const Volume* volume_ = nullptr;
+    std::vector<const Volume*> levels_;  // [0] volume_
+    std::vector<std::size_t> levelBase_;
     VolumeTextureFormat format_;
     BrickLayout layout_;
     Texture pool_, pageTable_, secondDerivatives_;
-    std::vector<int> slotOfBrick_;  // -1: not resident
-    std::vector<int> brickOfSlot_;  // -1: free
+    std::vector<int> slotOfBrick_;  // per key, -1: not resident
+    std::vector<int> brickOfSlot_;  // the key, -1: free
+    std::vector<int> levelOfBrick_;  // per level-0 brick, as last made resident
     std::size_t resident_ = 0, uploaded_ = 0;
 };
+
+// The level each level-0 brick is drawn from when the `needed` ones (per level-0 brick of a grid of `brickCount`)
+// outnumber the `capacity` slots: all start at the finest level whose bricks covering a needed one fit, then, in the
+// order of `priority` (per level-0 brick, smaller first; a coarse brick takes its covered needed bricks' least), a
+// coarse brick is split into its needed children wherever the slots left allow (greedy fill). Bricks covered by a
+// coarse one take its level, the others not needed -1. Levels go no further than `maxLevel`; throws Error (exit 3)
+// when even that level's bricks do not fit.
+std::vector<int> chooseBrickLevels(const glm::ivec3& brickCount, const std::vector<std::uint8_t>& needed,
+                                   const std::vector<double>& priority, std::size_t capacity, int maxLevel);
 
 }  // namespace volscope::gl
