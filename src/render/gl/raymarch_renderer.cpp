@@ -279,7 +279,7 @@ Image RaymarchRenderer::render(const Scene& original, const Camera& camera, cons
     // The original, or its reduced-resolution stand-in where the bricks the frame needs do not fit the budget.
     const bool allBricks = settings.mode != CompositeMode::Composite ||
                            (options_.preintegration && original.tfTable().gradientCount == 1);
-    const Scene& scene = m.levels.sceneToDraw(original, allBricks, options_.bricking, options_.brickSize, m.resources);
+    const Scene& scene = m.levels.sceneToDraw(original, camera, allBricks, options_.bricking, options_.brickSize, m.resources);
     const Frame frame = m.refreshResources(scene, camera, settings, options_);
     m.target.ensure(settings.width, settings.height, {GL_RGBA32F, GL_RGBA32UI}, false,
                     "RGBA32F + RGBA32UI render target");

@@ -697,7 +697,7 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
         throw UsageError("the slicing renderer shadows one light; this scene has " +
                          std::to_string(original.lights.size()));
     const Scene& scene = m.levels.sceneToDraw(
-        original, options_.preintegration && original.tfTable().gradientCount == 1 && !halfAngle, options_.bricking,
+        original, camera, options_.preintegration && original.tfTable().gradientCount == 1 && !halfAngle, options_.bricking,
         options_.brickSize, m.resources);
     const double spacing = settings.stepMillimetres(scene);
     VS_CHECK_GT(spacing, 0.0);

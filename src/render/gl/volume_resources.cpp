@@ -1,6 +1,7 @@
 #include "render/gl/volume_resources.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/volume_pyramid.h"
 
@@ -10,9 +11,8 @@ namespace volscope::gl {
 
 bool VolumeResources::refreshVolume(const Scene& scene, const BrickingOptions& bricking) {
     const Volume& volume = scene.volume();
-    const bool sameBricking = bricking.gpuMemoryMib == bricking_.gpuMemoryMib &&
-                              bricking.brickSize == bricking_.brickSize && bricking.textureLimit == bricking_.textureLimit;
-    if (volumeKey_ == &volume && !volumeOwner_.expired() && volumeOwner_.lock() == scene.sharedVolume() && sameBricking)
+    if (volumeKey_ == &volume && !volumeOwner_.expired() && volumeOwner_.lock() == scene.sharedVolume() &&
+        bricking == bricking_)
         return false;
     volume_ = {};
     pool_ = {};
@@ -71,6 +71,16 @@ std::size_t VolumeResources::refreshBricks(const Volume& volume, const TfTable& 
                                            int occupancyBrickSize) {
     VS_CHECK(bricked_);  // was refreshVolume called, and did the volume need bricks?
     if (poolCurrent_ && poolAllBricks_ == allBricks) return 0;
+    if (levelsVolume_ == &volume && !levelOfBrick_.empty()) {
+        std::vector<const Volume*> levels;
+        for (const auto& level : coarserLevels_) levels.push_back(level.get());
+        pool_.setLevels(std::move(levels));
+        const std::size_t uploaded = pool_.makeResident(levelOfBrick_);
+        poolCurrent_ = true;
+        poolAllBricks_ = allBricks;
+        return uploaded;
+    }
+    pool_.setLevels({});
     const BrickLayout& layout = pool_.layout();
     std::vector<std::uint8_t> needed(layout.bricks(), std::uint8_t{1});
     if (!allBricks) {
@@ -89,6 +99,14 @@ std::size_t VolumeResources::refreshBricks(const Volume& volume, const TfTable& 
     poolCurrent_ = true;
     poolAllBricks_ = allBricks;
     return uploaded;
+}
+
+void VolumeResources::setBrickLevels(const Volume* volume, std::vector<std::shared_ptr<const Volume>> coarserLevels,
+                                     std::vector<int> levelOfBrick) {
+    levelsVolume_ = volume;
+    coarserLevels_ = std::move(coarserLevels);
+    levelOfBrick_ = std::move(levelOfBrick);
+    poolCurrent_ = false;
 }
 
 void VolumeResources::setBrickUniforms(GLuint program) const {
@@ -194,7 +212,7 @@ void VolumeResources::bindSamplers(GLuint program, const Use& use) const {
 bool ResolutionLevels::fits(std::size_t level, const TfTable& table, bool allBricks, const BrickingOptions& bricking,
                             int occupancyBrickSize, const VolumeResources::BrickBudget& budget, std::size_t& needed,
                             std::size_t& capacity) {
-    const Volume& volume = level == 0 ? *volumeKey_ : *levels_[level];
+    const Volume& volume = levelVolume(level);
     const std::size_t bytesPerVoxel = volumeTextureFormat(volume).bytesPerVoxel();
     if (!needsBricks(volume.dims(), bytesPerVoxel, budget.textureLimit, budget.bytes, bricking.brickSize)) return true;
     BrickLayout layout;
@@ -214,7 +232,7 @@ bool ResolutionLevels::fits(std::size_t level, const TfTable& table, bool allBri
     } else {
         // As refreshBricks picks the pool's ranges: from the occupancy grid, coarsened, where the sizes allow.
         std::optional<BrickGrid>& grid = grids_[level];
-        if (!grid || gridBrickSize_ != occupancyBrickSize) grid = computeBrickGrid(volume, occupancyBrickSize);
+        if (!grid || grid->brickSize != occupancyBrickSize) grid = computeBrickGrid(volume, occupancyBrickSize);
         const BrickGrid pool = layout.brickSize % occupancyBrickSize == 0
                                    ? coarsenBrickGrid(*grid, layout.brickSize / occupancyBrickSize)
                                    : computeBrickGrid(volume, layout.brickSize);
@@ -224,8 +242,29 @@ bool ResolutionLevels::fits(std::size_t level, const TfTable& table, bool allBri
     return needed <= capacity;
 }
 
-const Scene& ResolutionLevels::sceneToDraw(const Scene& scene, bool allBricks, const BrickingOptions& bricking,
-                                           int occupancyBrickSize, VolumeResources& resources) {
+const Volume& ResolutionLevels::levelVolume(std::size_t level) {
+    while (levels_.size() <= level) {
+        levels_.push_back(std::make_shared<const Volume>(halveVolume(levels_.size() == 1 ? *volumeKey_ : *levels_.back())));
+        grids_.emplace_back(std::nullopt);
+    }
+    return level == 0 ? *volumeKey_ : *levels_[level];
+}
+
+std::vector<std::uint8_t> ResolutionLevels::neededBricks(const BrickLayout& layout, const TfTable& table,
+                                                         bool allBricks, int occupancyBrickSize) {
+    if (allBricks) return std::vector<std::uint8_t>(layout.bricks(), std::uint8_t{1});
+    // As refreshBricks finds the pool's ranges (the grid fits made at level 0).
+    std::optional<BrickGrid>& grid = grids_[0];
+    if (!grid || grid->brickSize != occupancyBrickSize) grid = computeBrickGrid(*volumeKey_, occupancyBrickSize);
+    return brickOccupancy(layout.brickSize % occupancyBrickSize == 0
+                              ? coarsenBrickGrid(*grid, layout.brickSize / occupancyBrickSize)
+                              : computeBrickGrid(*volumeKey_, layout.brickSize),
+                          table);
+}
+
+const Scene& ResolutionLevels::sceneToDraw(const Scene& scene, const Camera& camera, bool allBricks,
+                                           const BrickingOptions& bricking, int occupancyBrickSize,
+                                           VolumeResources& resources) {
     const Volume& volume = scene.volume();
     if (volumeKey_ != &volume || volumeOwner_.expired() || volumeOwner_.lock() != scene.sharedVolume()) {
         levels_ = {nullptr};  // level 0 is the scene's: no reference kept, the scene owns it
@@ -234,42 +273,82 @@ const Scene& ResolutionLevels::sceneToDraw(const Scene& scene, bool allBricks, c
         volumeOwner_ = scene.sharedVolume();
         sceneKey_ = nullptr;
     }
-    const bool sameBricking = bricking.gpuMemoryMib == bricking_.gpuMemoryMib &&
-                              bricking.brickSize == bricking_.brickSize && bricking.textureLimit == bricking_.textureLimit;
-    if (sceneKey_ != &scene || tfRevision_ != scene.transferFunctionRevision() || allBricks_ != allBricks ||
-        !sameBricking || gridBrickSize_ != occupancyBrickSize) {
-        const VolumeResources::BrickBudget budget = resources.brickBudget(bricking);
-        std::size_t level = 0, needed = 0, capacity = 0, firstNeeded = 0, firstCapacity = 0;
-        for (;; ++level) {
-            if (level == levels_.size()) {
-                const Volume& finest = levels_.size() == 1 ? volume : *levels_.back();
-                if (finest.dims() == glm::ivec3(1))
-                    throw Error("the volume's bricks do not fit the GPU-memory budget even at its coarsest level: " +
-                                    std::to_string(firstNeeded) + " bricks needed at full resolution, " +
-                                    std::to_string(firstCapacity) + " fit (" + std::to_string(budget.bytes >> 20) +
-                                    " MiB, --gpu-memory)",
-                                ExitCode::BadInput);
-                levels_.push_back(std::make_shared<const Volume>(halveVolume(finest)));
-                grids_.emplace_back(std::nullopt);
-            }
-            const bool ok = fits(level, scene.tfTable(), allBricks, bricking, occupancyBrickSize, budget, needed, capacity);
-            gridBrickSize_ = occupancyBrickSize;
-            if (level == 0) firstNeeded = needed, firstCapacity = capacity;
-            if (ok) break;
-        }
-        level_ = int(level);
-        standIn_.reset();
-        if (level > 0) {
-            const glm::dmat4 indexFromOriginal =
-                levels_[level]->geometry().indexFromWorld() * volume.geometry().worldFromIndex();
-            standIn_.emplace(scene.withVolume(levels_[level], indexFromOriginal));
-        }
-        sceneKey_ = &scene;
-        tfRevision_ = scene.transferFunctionRevision();
-        allBricks_ = allBricks;
-        bricking_ = bricking;
+    const glm::dmat4 worldFromView = camera.worldFromView();
+    const glm::dvec3 eye(worldFromView[3]), forward = glm::normalize(-glm::dvec3(worldFromView[2]));
+    bool cameraMoved = false;
+    if (mixed_) {
+        cameraMoved = glm::dot(forward, choiceForward_) < std::cos(glm::radians(kLevelChoiceTurnDegrees)) ||
+                      glm::length(eye - choiceEye_) > kLevelChoiceMove * volume.geometry().diagonalLength();
     }
-    return standIn_ ? *standIn_ : scene;
+    if (sceneKey_ == &scene && tfRevision_ == scene.transferFunctionRevision() && allBricks_ == allBricks &&
+        bricking == bricking_ && gridBrickSize_ == occupancyBrickSize && !cameraMoved)
+        return standIn_ ? *standIn_ : scene;
+    sceneKey_ = &scene;
+    tfRevision_ = scene.transferFunctionRevision();
+    allBricks_ = allBricks;
+    bricking_ = bricking;
+    mixed_ = false;
+    level_ = 0;
+    standIn_.reset();
+    const VolumeResources::BrickBudget budget = resources.brickBudget(bricking);
+    std::size_t needed = 0, capacity = 0;
+    const bool fitsWhole = fits(0, scene.tfTable(), allBricks, bricking, occupancyBrickSize, budget, needed, capacity);
+    gridBrickSize_ = occupancyBrickSize;
+    const std::size_t firstNeeded = needed, firstCapacity = capacity;
+    if (fitsWhole) {
+        resources.setBrickLevels(nullptr, {}, {});
+        return scene;
+    }
+    const std::size_t bytesPerVoxel = volumeTextureFormat(volume).bytesPerVoxel();
+    std::optional<BrickLayout> layout;
+    if (!bricking.wholeVolumeLevel && capacity > 0)
+        layout = planBrickLayout(volume.dims(), bytesPerVoxel,
+                                 bricking.brickSize > 0 ? bricking.brickSize : kDefaultBrickSize, budget.textureLimit,
+                                 budget.bytes, 16);
+    if (layout) {
+        // Mixed levels: priority is the view depth of each level-0 brick's centre, nearest first.
+        const glm::dmat4 viewFromIndex = camera.viewFromWorld() * volume.geometry().worldFromIndex();
+        const glm::ivec3 n = layout->brickCount;
+        std::vector<double> depth(layout->bricks());
+        for (std::size_t b = 0; b < depth.size(); ++b) {
+            const glm::dvec3 brick(double(b % std::size_t(n.x)), double(b / std::size_t(n.x) % std::size_t(n.y)),
+                                   double(b / (std::size_t(n.x) * n.y)));
+            const glm::dvec3 centre = (brick + 0.5) * double(layout->brickSize) - 0.5;
+            depth[b] = -(viewFromIndex * glm::dvec4(centre, 1.0)).z;
+        }
+        int maxLevel = 0;
+        while (glm::any(glm::greaterThan((n + (1 << maxLevel) - 1) >> maxLevel, glm::ivec3(1)))) ++maxLevel;
+        std::vector<int> levelOfBrick =
+            chooseBrickLevels(n, neededBricks(*layout, scene.tfTable(), allBricks, occupancyBrickSize), depth,
+                              capacity, maxLevel);
+        level_ = *std::max_element(levelOfBrick.begin(), levelOfBrick.end());
+        std::vector<std::shared_ptr<const Volume>> coarser;
+        for (int l = 1; l <= level_; ++l) {
+            levelVolume(std::size_t(l));
+            coarser.push_back(levels_[std::size_t(l)]);
+        }
+        resources.setBrickLevels(&volume, std::move(coarser), std::move(levelOfBrick));
+        mixed_ = true;
+        choiceEye_ = eye;
+        choiceForward_ = forward;
+        return scene;
+    }
+    // The whole volume from the first level whose bricks fit.
+    resources.setBrickLevels(nullptr, {}, {});
+    std::size_t level = 1;
+    for (;; ++level) {
+        if (levelVolume(level - 1).dims() == glm::ivec3(1))
+            throw Error("the volume's bricks do not fit the GPU-memory budget even at its coarsest level: " +
+                            std::to_string(firstNeeded) + " bricks needed at full resolution, " +
+                            std::to_string(firstCapacity) + " fit (" + std::to_string(budget.bytes >> 20) +
+                            " MiB, --gpu-memory)",
+                        ExitCode::BadInput);
+        if (fits(level, scene.tfTable(), allBricks, bricking, occupancyBrickSize, budget, needed, capacity)) break;
+    }
+    level_ = int(level);
+    const glm::dmat4 indexFromOriginal = levels_[level]->geometry().indexFromWorld() * volume.geometry().worldFromIndex();
+    standIn_.emplace(scene.withVolume(levels_[level], indexFromOriginal));
+    return *standIn_;
 }
 
 void addBrickStats(const VolumeResources& r, std::size_t uploadedBricks, std::map<std::string, double>& extra) {
@@ -280,6 +359,11 @@ void addBrickStats(const VolumeResources& r, std::size_t uploadedBricks, std::ma
     extra["bricks_resident"] = bricked ? double(r.brickPool().residentBricks()) : 0.0;
     extra["bricks_uploaded"] = double(uploadedBricks);
     extra["brick_pool_mib"] = bricked ? double(l.slotBytes()) * l.capacity() / (1024.0 * 1024.0) : 0.0;
+    if (!bricked) return;
+    const std::vector<std::size_t> slots = r.brickPool().slotsPerLevel();
+    if (slots.size() < 2) return;
+    for (std::size_t level = 0; level < slots.size(); ++level)
+        extra["bricks_level_" + std::to_string(level)] = double(slots[level]);
 }
 
 }  // namespace volscope::gl

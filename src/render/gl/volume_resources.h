@@ -17,6 +17,7 @@
 #include <optional>
 #include <vector>
 
+#include "core/camera.h"
 #include "core/preintegration.h"
 #include "core/scene.h"
 #include "render/gl/brick_grid.h"
@@ -62,7 +63,12 @@ public:
     // pre-integration) or those some sample of which the TF makes visible; a TF edit uploads only the bricks it makes
     // newly visible. `occupancyBrickSize` is the renderer's occupancy grid, whose ranges the pool's are made from.
     // Returns the bricks uploaded; throws Error (exit 3) when the visible bricks do not fit the budget.
+    // With mixed levels set (setBrickLevels, for this volume), the bricks and levels that says instead.
     std::size_t refreshBricks(const Volume& volume, const TfTable& table, bool allBricks, int occupancyBrickSize);
+    // Mixed levels (brick_pool.h): per level-0 brick of `volume`'s pool the level it is drawn from (-1: absent), from
+    // `coarserLevels` ([L - 1] level L, kept here until the next call); an empty `levelOfBrick` ends it.
+    void setBrickLevels(const Volume* volume, std::vector<std::shared_ptr<const Volume>> coarserLevels,
+                        std::vector<int> levelOfBrick);
     bool bricked() const { return bricked_; }
     // The texture limit and the budget in bytes the bricking options give on this context.
     struct BrickBudget {
@@ -113,6 +119,9 @@ private:
     bool havePoolGrid_ = false;
     bool poolAllBricks_ = false;
     bool poolCurrent_ = false;
+    const Volume* levelsVolume_ = nullptr;  // setBrickLevels'
+    std::vector<std::shared_ptr<const Volume>> coarserLevels_;
+    std::vector<int> levelOfBrick_;
     std::optional<int> gpuMemoryMib_;  // the context's default, asked once
     Texture gradients_;          // empty until a frame needs gradients
     Texture secondDerivatives_;  // empty until a frame's TF has boundary emphasis
@@ -141,22 +150,31 @@ private:
     FilteringProbe filteringProbe_;
 };
 
-// The reduced-resolution fallback (issue 26): when the bricks a frame needs do not fit the budget, the frame draws a
-// stand-in scene whose volume is the first level of the pyramid (core/volume_pyramid.h, each level halved) whose
-// bricks do. The whole volume comes from that one level: mixing levels per brick, finer where the view needs it, is
-// not done yet. The levels are made once per volume and the choice once per TF revision, mode class and budget.
+// The reduced-resolution fallback (issue 26): when the bricks a frame needs do not fit the budget, the pool holds
+// some of them at coarser levels of the pyramid (core/volume_pyramid.h, each level halved; brick_pool.h, mixed
+// levels): chooseBrickLevels keeps the bricks nearest the camera (least view depth of a brick's centre) at full
+// resolution and fills the budget greedily, counting only the bricks the TF leaves visible. The choice is remade per
+// TF revision, mode class and budget, and when the camera has turned by more than kLevelChoiceTurnDegrees or moved its
+// eye by more than kLevelChoiceMove of the volume's diagonal since it was made: an orbit re-uploads bricks in steps, not
+// every frame. The levels are made once per volume, as far down as a choice needs. Where the level-0 pool cannot be
+// planned at all (the texture limit), or the BrickingOptions hook asks for it, the whole volume is drawn from the
+// first level whose bricks fit (a stand-in scene).
 class ResolutionLevels {
 public:
-    // `scene` itself when it fits (or needs no bricks), else the stand-in. Throws UsageError when the budget cannot
-    // hold one brick, Error (exit 3) naming the bricks' size and the budget when not even a one-voxel level fits.
-    const Scene& sceneToDraw(const Scene& scene, bool allBricks, const BrickingOptions& bricking, int occupancyBrickSize,
-                             VolumeResources& resources);
-    int level() const { return level_; }  // 0: full resolution
+    // `scene` itself (its bricks possibly at mixed levels) or the whole-volume stand-in. Throws UsageError when the
+    // budget cannot hold one brick, Error (exit 3) naming the bricks' size and the budget when nothing fits.
+    const Scene& sceneToDraw(const Scene& scene, const Camera& camera, bool allBricks, const BrickingOptions& bricking,
+                             int occupancyBrickSize, VolumeResources& resources);
+    int level() const { return level_; }  // the coarsest level drawn, 0: full resolution
 
 private:
     bool fits(std::size_t level, const TfTable& table, bool allBricks, const BrickingOptions& bricking,
               int occupancyBrickSize, const VolumeResources::BrickBudget& budget, std::size_t& needed,
               std::size_t& capacity);
+    // The needed bricks of level 0's pool, as refreshBricks finds them.
+    std::vector<std::uint8_t> neededBricks(const BrickLayout& layout, const TfTable& table, bool allBricks,
+                                           int occupancyBrickSize);
+    const Volume& levelVolume(std::size_t level);  // made on first use
 
     const Volume* volumeKey_ = nullptr;
     std::weak_ptr<const Volume> volumeOwner_;
@@ -167,12 +185,20 @@ private:
     std::uint64_t tfRevision_ = 0;
     bool allBricks_ = false;
     BrickingOptions bricking_;
+    bool mixed_ = false;  // the last choice was of mixed levels, made for this camera:
+    glm::dvec3 choiceEye_{0.0}, choiceForward_{0.0};
     int level_ = 0;
     std::optional<Scene> standIn_;
 };
 
+// The camera moves that remake a mixed-level choice (ResolutionLevels): 30 degrees of turn, a quarter of the
+// volume's diagonal of eye travel. Small enough that the fine bricks stay the near ones during an orbit, large enough
+// that a drag re-uploads a few times per half turn.
+constexpr double kLevelChoiceTurnDegrees = 30.0, kLevelChoiceMove = 0.25;
+
 // The bricking's stats extras, the same for both GL renderers: bricked (1 when the volume is in a brick pool),
-// brick_size, bricks_resident, bricks_uploaded (this frame), brick_pool_mib (the pool's allocation).
+// brick_size, bricks_resident, bricks_uploaded (this frame), brick_pool_mib (the pool's allocation), and with mixed
+// levels bricks_level_L (the slots holding level L, for each level the pool has).
 void addBrickStats(const VolumeResources& resources, std::size_t uploadedBricks, std::map<std::string, double>& extra);
 
 }  // namespace volscope::gl
