@@ -776,7 +776,7 @@ bool Viewer::Impl::draw3DPanel(const ImVec2& pos, const ImVec2& size, bool resiz
         notes = "  (rendering...)";
     }
     if (const int level = scheduler.shownReducedResolution(); level > 0)  // the bricks did not fit --gpu-memory
-        notes += "  reduced resolution (1/" + std::to_string(1 << level) + " per axis)";
+        notes += "  reduced resolution (bricks down to 1/" + std::to_string(1 << level) + " per axis)";
     const QualityLevel shownLevel = scheduler.previewShown() ? QualityLevel::Draft : model->quality;
     std::string level(qualityLevelName(shownLevel));
     if (scheduler.previewShown() && scheduler.shownDownscale() > 1)

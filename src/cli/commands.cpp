@@ -409,8 +409,8 @@ void runRender(const RenderOptions& o) {
     // Never a silently coarser image: the GL renderers' fallback when the bricks do not fit --gpu-memory.
     if (const auto reduced = stats.extra.find("reduced_resolution"); reduced != stats.extra.end() && reduced->second > 0)
         std::fprintf(stderr,
-                     "volscope: note: reduced resolution: the volume's bricks do not fit the GPU memory budget, drawn "
-                     "at 1/%d of its resolution per axis (--gpu-memory)\n",
+                     "volscope: note: reduced resolution: the volume's bricks do not fit the GPU memory budget, the "
+                     "farther ones drawn at down to 1/%d of its resolution per axis (--gpu-memory)\n",
                      1 << int(reduced->second));
     if (o.orientationMarker) drawOrientationMarker(image, camera);
     if (settings.legend) drawLegend(image, scene, camera);
