@@ -3,6 +3,7 @@
 // bricks forced small against the same renderer on one texture, every mode, parallel and perspective; the lowered
 // texture limit; empty bricks never uploaded and a TF edit uploading only the newly visible; the budget's errors.
 // Volumes of 41^3 (3x3x3 bricks of 16) and images of 48^2: seconds on llvmpipe.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -95,6 +96,35 @@ TEST(GpuMemoryOption, OutOfRangeIsAUsageError) {
     setOption(config, *o, "300");
     EXPECT_EQ(config.options.raymarch.bricking.gpuMemoryMib, 300);
     EXPECT_EQ(config.options.slicing.bricking.gpuMemoryMib, 300);
+}
+
+// A row of 8 bricks seen from +x (priority -x): 5 slots hold level 1's 4 bricks and then one split, the nearest.
+TEST(BrickLevels, NearestBricksStayFineAndTheRestComeFromCoarserLevels) {
+    const glm::ivec3 row(8, 1, 1);
+    std::vector<std::uint8_t> needed(8, std::uint8_t{1});
+    std::vector<double> priority(8);
+    for (int x = 0; x < 8; ++x) priority[std::size_t(x)] = -x;
+    EXPECT_EQ(gl::chooseBrickLevels(row, needed, priority, 5, 3), (std::vector<int>{1, 1, 1, 1, 1, 1, 0, 0}));
+    // Everything fits: all fine, as without levels.
+    EXPECT_EQ(gl::chooseBrickLevels(row, needed, priority, 8, 3), std::vector<int>(8, 0));
+    // Only visible bricks count: 0 and 1 transparent, so level 1 needs 3 slots and 2 more split the two nearest.
+    needed[0] = needed[1] = 0;
+    EXPECT_EQ(gl::chooseBrickLevels(row, needed, priority, 5, 3), (std::vector<int>{-1, -1, 1, 1, 0, 0, 0, 0}));
+    // A split that costs no slot (one needed child) is taken whatever its priority: 6 and 7 would need one more.
+    needed[2] = 0;
+    EXPECT_EQ(gl::chooseBrickLevels(row, needed, priority, 3, 3), (std::vector<int>{-1, -1, -1, 0, 1, 1, 1, 1}));
+    // A transparent brick under a coarse one reads the coarse level, never a hole beside its neighbours.
+    needed = {1, 0, 1, 1, 1, 1, 1, 1};
+    EXPECT_EQ(gl::chooseBrickLevels(row, needed, priority, 2, 3), std::vector<int>(8, 2));
+    // One slot: the whole row from level 3's one brick; none at all is refused (exit 3).
+    EXPECT_EQ(gl::chooseBrickLevels(row, needed, priority, 1, 3), std::vector<int>(8, 3));
+    try {
+        gl::chooseBrickLevels(row, needed, priority, 0, 3);
+        ADD_FAILURE() << "a choice with no slot";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::BadInput);
+        EXPECT_NE(std::string(e.what()).find("coarsest level"), std::string::npos) << e.what();
+    }
 }
 
 // --- GL: bricked against one texture -------------------------------------------------------------------------------
@@ -331,9 +361,10 @@ TEST_P(BrickingTest, BudgetBelowOneBrickIsAUsageErrorAndThePoolRefusesOverflow) 
     EXPECT_EQ(pool.uploadedBricks(), 0u);
 }
 
-// A budget below the visible bricks: the frame is drawn from the first pyramid level that fits, says so in its stats,
-// equals a render of that level itself, and stays close to the full-resolution picture.
-TEST_P(BrickingTest, TinyBudgetFallsBackToACoarserLevelAndSaysSo) {
+// The whole-volume fallback (the test hook mixed levels replaced): a budget below the visible bricks draws the frame
+// from the first pyramid level that fits, says so in its stats, equals a render of that level itself, and stays
+// close to the full-resolution picture.
+TEST_P(BrickingTest, TinyBudgetWholeVolumeLevelFallsBackToACoarserLevelAndSaysSo) {
     auto volume = makeMarschnerLobbVolume(41);
     Scene scene(volume, mlCompositeTf());
     const Camera camera = orbitCamera(volume->geometry(), 35, 25);
@@ -346,6 +377,7 @@ TEST_P(BrickingTest, TinyBudgetFallsBackToACoarserLevelAndSaysSo) {
     // 27 bricks) fits.
     options.bricking = forced(8);
     options.bricking.gpuMemoryMib = 1;
+    options.bricking.wholeVolumeLevel = 1;
     auto tiny = makeRaymarchRenderer(GetParam(), options);
     RenderStats sFull, sTiny, sLevel;
     const Image a = full->render(scene, camera, settings, sFull);
@@ -374,6 +406,138 @@ TEST_P(BrickingTest, TinyBudgetFallsBackToACoarserLevelAndSaysSo) {
     settings.mode = CompositeMode::Composite;
     (void)slicer->render(scene, camera, settings, sSlice);
     EXPECT_GE(sSlice.extra["reduced_resolution"], 1.0);
+}
+
+// Mixed levels (brick_pool.h): a 64^3 Marschner-Lobb in bricks of 16 (64 of 19^3 R32F slots, 27 KiB) under 1 MiB
+// (38 slots): the near bricks full resolution, the rest at level 1. Against the full-resolution image the error
+// must be within kMixedRmse, which the whole-volume fallback at the same budget exceeds, and not zero (some bricks
+// are coarse); every renderer and mode, and the stats say how many bricks each level has.
+constexpr double kMixedRmse = 0.018;
+TEST_P(BrickingTest, MixedLevelsAreCloserThanTheWholeVolumeLevelAndSaySo) {
+    auto volume = makeMarschnerLobbVolume(64);
+    Scene scene(volume, mlCompositeTf());
+    const Camera camera = orbitCamera(volume->geometry(), 30, 20, Projection::Perspective);
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    gl::BrickingOptions tiny = forced(16);
+    tiny.gpuMemoryMib = 1;
+    gl::BrickingOptions whole = tiny;
+    whole.wholeVolumeLevel = 1;
+    // The slicer draws composite only; pre-integrated, it needs every brick as MIP does.
+    struct Mode {
+        bool slicer;
+        CompositeMode mode;
+        bool preintegration;
+    };
+    for (const Mode m : {Mode{false, CompositeMode::Composite, false}, Mode{false, CompositeMode::Mip, false},
+                         Mode{true, CompositeMode::Composite, false}, Mode{true, CompositeMode::Composite, true}}) {
+        settings.mode = m.mode;
+        {
+            auto make = [&](const gl::BrickingOptions& bricking) -> std::unique_ptr<Renderer> {
+                if (m.slicer) {
+                    SlicingOptions o;
+                    o.bricking = bricking;
+                    o.preintegration = m.preintegration;
+                    return makeSlicingRenderer(GetParam(), o);
+                }
+                RaymarchOptions o;
+                o.bricking = bricking;
+                return makeRaymarchRenderer(GetParam(), o);
+            };
+            RenderStats sFull, sMixed, sWhole;
+            const Image full = make({})->render(scene, camera, settings, sFull);
+            const Image mixed = make(tiny)->render(scene, camera, settings, sMixed);
+            const Image coarse = make(whole)->render(scene, camera, settings, sWhole);
+            const ImageDifference dMixed = compareImages(full, mixed), dWhole = compareImages(full, coarse);
+            const std::string label = std::string(m.slicer ? "slice " : "raymarch ") +
+                                      (m.mode == CompositeMode::Mip ? "MIP" : m.preintegration ? "preintegrated" : "composite");
+            std::printf("[ mixed    ] %-18s mixed RMSE %.3g max %.3g (levels 0/1/2: %g/%g/%g); whole level %g: RMSE %.3g\n",
+                        label.c_str(), dMixed.rmse, dMixed.maxAbs, sMixed.extra["bricks_level_0"],
+                        sMixed.extra["bricks_level_1"], sMixed.extra["bricks_level_2"],
+                        sWhole.extra["reduced_resolution"], dWhole.rmse);
+            EXPECT_EQ(sFull.extra["reduced_resolution"], 0.0) << label;
+            EXPECT_EQ(sMixed.extra["reduced_resolution"], 1.0) << label;
+            EXPECT_EQ(sWhole.extra["reduced_resolution"], 1.0) << label;
+            EXPECT_GT(sMixed.extra["bricks_level_0"], 0.0) << label;
+            EXPECT_GT(sMixed.extra["bricks_level_1"], 0.0) << label;
+            EXPECT_LE(sMixed.extra["bricks_level_0"] + sMixed.extra["bricks_level_1"], 38.0) << label;
+            EXPECT_GT(dMixed.rmse, kRmse) << label << ": were all bricks drawn at full resolution after all?";
+            // Measured (llvmpipe): mixed 0.0135 composite, 0.0145 MIP; the whole volume at level 1 0.020-0.028.
+            EXPECT_LT(dMixed.rmse, kMixedRmse) << label;
+            EXPECT_GT(dWhole.rmse, kMixedRmse) << label << ": the tolerance must be tighter than the fallback's error";
+        }
+    }
+}
+
+// A field constant on planes (linear in x and z, constant along y) seen along y, its level-0 bricks nearest the
+// camera and level 1 behind: the box filter and the trilinear reconstruction reproduce a linear field exactly, and
+// the gradient's level-0 step sees the same slope on both levels, so the mixed image equals the full-resolution one
+// to float rounding where the rays stay off the volume's outer voxel (which the coarse level clamps half a fine voxel
+// further in). A gap or an offset at a level seam would show as a dark or shifted band.
+TEST_P(BrickingTest, LinearFieldShowsNoSeamWhereLevelsMeet) {
+    VolumeGeometry g;
+    g.dims = {64, 64, 64};
+    auto volume = makeFloatVolume(g, [](int i, int, int k) { return (i + 0.5 * k) / 96.0; });
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {1.0, 0.05}};
+    tf.colorPoints = {{0.0, {0.1, 0.2, 0.9}}, {1.0, {1.0, 0.8, 0.3}}};
+    Scene scene(volume, tf);
+    scene.material.shade = true;
+    const Camera camera = orbitCamera(g, 0, 0);  // the eye on -y, rays along +y
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    for (const bool slicer : {false, true}) {
+        auto make = [&](int gpuMemoryMib) -> std::unique_ptr<Renderer> {
+            gl::BrickingOptions b = forced(16);
+            b.gpuMemoryMib = gpuMemoryMib;
+            if (slicer) {
+                SlicingOptions o;
+                o.bricking = b;
+                return makeSlicingRenderer(GetParam(), o);
+            }
+            RaymarchOptions o;
+            o.bricking = b;
+            return makeRaymarchRenderer(GetParam(), o);
+        };
+        RenderStats sFull, sMixed;
+        const Image full = make(0)->render(scene, camera, settings, sFull);
+        const Image mixed = make(1)->render(scene, camera, settings, sMixed);
+        ASSERT_EQ(sMixed.extra["reduced_resolution"], 1.0);
+        ASSERT_GT(sMixed.extra["bricks_level_0"], 0.0);
+        // The middle half of the image: the volume's projection spans more than it, off the outer voxels.
+        double worst = 0.0, signal = 0.0;
+        for (int y = 12; y < 36; ++y)
+            for (int x = 12; x < 36; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    worst = std::max(worst, std::abs(double(full.at(x, y)[c]) - double(mixed.at(x, y)[c])));
+                    signal = std::max(signal, double(full.at(x, y)[c]));
+                }
+        std::printf("[ seam     ] %-8s largest difference %.3g of a largest value %.3g\n", slicer ? "slice" : "raymarch",
+                    worst, signal);
+        EXPECT_GT(signal, 0.05);
+        EXPECT_LT(worst, 1e-4) << (slicer ? "slicer" : "ray-marcher");
+    }
+}
+
+// The choice follows the camera: seen from -y the bricks of least y are fine, from +y those of greatest y, and a turn
+// below kLevelChoiceTurnDegrees keeps the choice (nothing uploaded).
+TEST_P(BrickingTest, FineBricksFollowTheCameraInSteps) {
+    auto volume = makeMarschnerLobbVolume(64);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 16;
+    settings.mode = CompositeMode::Mip;
+    RaymarchOptions o;
+    o.bricking = forced(16);
+    o.bricking.gpuMemoryMib = 1;
+    auto renderer = makeRaymarchRenderer(GetParam(), o);
+    RenderStats s;
+    (void)renderer->render(scene, orbitCamera(volume->geometry(), 0, 0), settings, s);
+    EXPECT_GT(s.extra["bricks_uploaded"], 0.0);
+    (void)renderer->render(scene, orbitCamera(volume->geometry(), 10, 0), settings, s);
+    EXPECT_EQ(s.extra["bricks_uploaded"], 0.0) << "a 10 degree turn remade the choice";
+    (void)renderer->render(scene, orbitCamera(volume->geometry(), 180, 0), settings, s);
+    EXPECT_GT(s.extra["bricks_uploaded"], 0.0) << "a half turn kept the choice";
 }
 
 INSTANTIATE_TEST_SUITE_P(Egl, BrickingTest, testing::Values(GlBackend::Egl), backendName);
