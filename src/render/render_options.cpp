@@ -232,10 +232,7 @@ std::vector<RenderOption> makeTable() {
           std::tuple{"brick-size", "brickSize", "Cut the volume into bricks of this edge (0: only when it needs)", 0.0,
                      4096.0, &gl::BrickingOptions::brickSize},
           std::tuple{"texture-limit", "textureLimit", "Use a 3D-texture limit below the GL's (0: the GL's)", 0.0,
-                     65536.0, &gl::BrickingOptions::textureLimit},
-          std::tuple{"whole-volume-level", "wholeVolumeLevel",
-                     "1: past the budget, draw the whole volume from one pyramid level, not mixed levels per brick",
-                     0.0, 1.0, &gl::BrickingOptions::wholeVolumeLevel}}) {
+                     65536.0, &gl::BrickingOptions::textureLimit}}) {
         const auto field = member;  // a structured binding cannot be captured before C++20's clang 16
         RenderOption o = integer(name, key, help, "raymarch, slice", min, max,
                                  [field](RenderConfig& c) -> int& { return c.options.raymarch.bricking.*field; });
@@ -244,6 +241,11 @@ std::vector<RenderOption> makeTable() {
         };
         t.push_back(std::string(name) == "gpu-memory" ? remakes(o) : experimental(remakes(o)));
     }
+    t.push_back(experimental(remakes(both(
+        flag("whole-volume-level", "wholeVolumeLevel",
+             "Past the budget, draw the whole volume from one pyramid level, not mixed levels per brick", "raymarch, slice",
+             [](RenderConfig& c) -> bool& { return c.options.raymarch.bricking.wholeVolumeLevel; }),
+        [](RenderConfig& c) -> bool& { return c.options.slicing.bricking.wholeVolumeLevel; }))));
     // RaymarchOptions::filtering: the texture unit's weights are quantised on GPUs (NVIDIA: 8 fractional bits).
     static constexpr std::pair<RaymarchOptions::Filtering, const char*> kFilterings[] = {
         {RaymarchOptions::Filtering::Auto, "auto"},

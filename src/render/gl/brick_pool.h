@@ -48,12 +48,12 @@ struct BrickingOptions {
     int gpuMemoryMib = 0;
     // Measurement and test hooks (--x-brick-size, --x-texture-limit, --x-whole-volume-level), never needed for a
     // correct image: a brick edge that forces the bricked path (0: kDefaultBrickSize, and one texture where the
-    // volume fits), a 3D-texture limit below GL's (0: GL_MAX_3D_TEXTURE_SIZE), and 1 to draw the whole volume from
-    // one pyramid level when its bricks do not fit instead of mixing levels per brick (the fallback mixed levels
+    // volume fits), a 3D-texture limit below GL's (0: GL_MAX_3D_TEXTURE_SIZE), and the whole volume drawn from one
+    // pyramid level when its bricks do not fit instead of mixing levels per brick (the fallback mixed levels
     // replaced, to compare against).
     int brickSize = 0;
     int textureLimit = 0;
-    int wholeVolumeLevel = 0;
+    bool wholeVolumeLevel = false;
     bool operator==(const BrickingOptions&) const = default;
 };
 
