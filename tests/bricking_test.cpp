@@ -377,7 +377,7 @@ TEST_P(BrickingTest, TinyBudgetWholeVolumeLevelFallsBackToACoarserLevelAndSaysSo
     // 27 bricks) fits.
     options.bricking = forced(8);
     options.bricking.gpuMemoryMib = 1;
-    options.bricking.wholeVolumeLevel = 1;
+    options.bricking.wholeVolumeLevel = true;
     auto tiny = makeRaymarchRenderer(GetParam(), options);
     RenderStats sFull, sTiny, sLevel;
     const Image a = full->render(scene, camera, settings, sFull);
@@ -408,6 +408,21 @@ TEST_P(BrickingTest, TinyBudgetWholeVolumeLevelFallsBackToACoarserLevelAndSaysSo
     EXPECT_GE(sSlice.extra["reduced_resolution"], 1.0);
 }
 
+// The slicer or the ray-marcher with these bricking options.
+std::unique_ptr<Renderer> makeGlRenderer(GlBackend backend, bool slicer, const gl::BrickingOptions& bricking,
+                                         bool preintegration) {
+    if (slicer) {
+        SlicingOptions o;
+        o.bricking = bricking;
+        o.preintegration = preintegration;
+        return makeSlicingRenderer(backend, o);
+    }
+    RaymarchOptions o;
+    o.bricking = bricking;
+    o.preintegration = preintegration;
+    return makeRaymarchRenderer(backend, o);
+}
+
 // Mixed levels (brick_pool.h): a 64^3 Marschner-Lobb in bricks of 16 (64 of 19^3 R32F slots, 27 KiB) under 1 MiB
 // (38 slots): the near bricks full resolution, the rest at level 1. Against the full-resolution image the error
 // must be within kMixedRmse, which the whole-volume fallback at the same budget exceeds, and not zero (some bricks
@@ -422,7 +437,7 @@ TEST_P(BrickingTest, MixedLevelsAreCloserThanTheWholeVolumeLevelAndSaySo) {
     gl::BrickingOptions tiny = forced(16);
     tiny.gpuMemoryMib = 1;
     gl::BrickingOptions whole = tiny;
-    whole.wholeVolumeLevel = 1;
+    whole.wholeVolumeLevel = true;
     // The slicer draws composite only; pre-integrated, it needs every brick as MIP does.
     struct Mode {
         bool slicer;
@@ -433,16 +448,8 @@ TEST_P(BrickingTest, MixedLevelsAreCloserThanTheWholeVolumeLevelAndSaySo) {
                          Mode{true, CompositeMode::Composite, false}, Mode{true, CompositeMode::Composite, true}}) {
         settings.mode = m.mode;
         {
-            auto make = [&](const gl::BrickingOptions& bricking) -> std::unique_ptr<Renderer> {
-                if (m.slicer) {
-                    SlicingOptions o;
-                    o.bricking = bricking;
-                    o.preintegration = m.preintegration;
-                    return makeSlicingRenderer(GetParam(), o);
-                }
-                RaymarchOptions o;
-                o.bricking = bricking;
-                return makeRaymarchRenderer(GetParam(), o);
+            auto make = [&](const gl::BrickingOptions& bricking) {
+                return makeGlRenderer(GetParam(), m.slicer, bricking, m.preintegration);
             };
             RenderStats sFull, sMixed, sWhole;
             const Image full = make({})->render(scene, camera, settings, sFull);
@@ -487,17 +494,10 @@ TEST_P(BrickingTest, LinearFieldShowsNoSeamWhereLevelsMeet) {
     RenderSettings settings;
     settings.width = settings.height = 48;
     for (const bool slicer : {false, true}) {
-        auto make = [&](int gpuMemoryMib) -> std::unique_ptr<Renderer> {
+        auto make = [&](int gpuMemoryMib) {
             gl::BrickingOptions b = forced(16);
             b.gpuMemoryMib = gpuMemoryMib;
-            if (slicer) {
-                SlicingOptions o;
-                o.bricking = b;
-                return makeSlicingRenderer(GetParam(), o);
-            }
-            RaymarchOptions o;
-            o.bricking = b;
-            return makeRaymarchRenderer(GetParam(), o);
+            return makeGlRenderer(GetParam(), slicer, b, false);
         };
         RenderStats sFull, sMixed;
         const Image full = make(0)->render(scene, camera, settings, sFull);
