@@ -519,8 +519,8 @@ TEST_P(BrickingTest, LinearFieldShowsNoSeamWhereLevelsMeet) {
     }
 }
 
-// The choice follows the camera: seen from -y the bricks of least y are fine, from +y those of greatest y, and a turn
-// below kLevelChoiceTurnDegrees keeps the choice (nothing uploaded).
+// The choice follows the camera in steps (which bricks it keeps fine is BrickLevels' test): a turn below
+// kLevelChoiceTurnDegrees keeps it (nothing uploaded), a half turn remakes it (the far side's bricks come fine).
 TEST_P(BrickingTest, FineBricksFollowTheCameraInSteps) {
     auto volume = makeMarschnerLobbVolume(64);
     Scene scene(volume, mlCompositeTf());
