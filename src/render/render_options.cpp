@@ -241,6 +241,11 @@ std::vector<RenderOption> makeTable() {
         };
         t.push_back(std::string(name) == "gpu-memory" ? remakes(o) : experimental(remakes(o)));
     }
+    t.push_back(experimental(remakes(both(
+        flag("whole-volume-level", "wholeVolumeLevel",
+             "Past the budget, draw the whole volume from one pyramid level, not mixed levels per brick", "raymarch, slice",
+             [](RenderConfig& c) -> bool& { return c.options.raymarch.bricking.wholeVolumeLevel; }),
+        [](RenderConfig& c) -> bool& { return c.options.slicing.bricking.wholeVolumeLevel; }))));
     // RaymarchOptions::filtering: the texture unit's weights are quantised on GPUs (NVIDIA: 8 fractional bits).
     static constexpr std::pair<RaymarchOptions::Filtering, const char*> kFilterings[] = {
         {RaymarchOptions::Filtering::Auto, "auto"},
