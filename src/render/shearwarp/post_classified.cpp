@@ -1,11 +1,8 @@
 #include "render/shearwarp/post_classified.h"
 
 #include <algorithm>
-#include <climits>
 #include <cmath>
-#include <cstring>
 
-#include "core/optics.h"
 #include "core/voxel_grid.h"
 #include "render/shearwarp/parallel.h"
 #include "render/shearwarp/rle_volume.h"
@@ -103,160 +100,39 @@ void PostClassifiedSlices::updateRuns(const TfTable& table, int threads) {
     }
     runStart_.back() = at;
     runsTable_ = table.rgba;
+    factor(table);
 }
 
-namespace {
-
-// Entries e[0] and e[1] of the TF table interpolated with weight t of e[1].
-inline V4 entryLerp(const glm::vec4* e, const V4& t) {
-    V4 a, b;
-    std::memcpy(&a, e, sizeof a);
-    std::memcpy(&b, e + 1, sizeof b);
-    return a + t * (b - a);
-}
-
-}  // namespace
-
-void compositePostClassified(const PostClassifiedFrame& c, Intermediate& intermediate, int w0, int w1,
-                             Counters& counters) {
-    const ShearWarpFactorization& f = *c.f;
-    const PostClassifiedSlices& slices = *c.slices;
-    const TfTable& table = *c.table;
-    const int nk = f.dims.z, stride = slices.stride();
-    const int width = c.width;
-    const int subSlices = std::max(1, c.intermediateSlices);
-    const bool tfUsesGradient = table.gradientCount > 1;
-    // In double: a table over denormal values has a step whose inverse float cannot hold.
-    const double toEntry = 1.0 / table.valueStep(), lastEntry = table.valueCount - 1;
-    const bool exactNearOpaque = c.spacingRatio < 1.0;
-    const double toGradientEntry = table.gradientStep() > 0.0 ? 1.0 / table.gradientStep() : 0.0;
-    const double lastGradientEntry = table.gradientCount - 1;
-    // Compared squared, in double: |g|^2 of values near 1e30 passes what a float holds.
-    const double minGradient2 = c.minGradient * c.minGradient;
-    const double scaleU = c.samplingScale.x, scaleW = c.samplingScale.y;
-    const double toSliceU = 1.0 / scaleU, toSliceW = 1.0 / scaleW;
-    for (int n = 0; n < f.sliceCount; ++n) {
-        const int k = f.firstSlice + n * f.sliceStep;
-        // The last slice has no pair beyond it: its own sample only.
-        const int subs = n + 1 < f.sliceCount ? subSlices : 1;
-        for (int m = 0; m < subs; ++m) {
-            const double kk = k + f.sliceStep * (double(m) / subSlices);
-            // Each sample stands for the 1 / k slice around it; the first and last slices' also for the half slice
-            // between them and the box's face (the reference's ray runs face to face): 1/2 + 1/2k slices, and one
-            // slice alone for the whole slice. With k = 1 every sample stands for one slice.
-            const bool end = subSlices > 1 && (m == 0 && (n == 0 || n + 1 == f.sliceCount));
-            const double endRatio = c.spacingRatio * (f.sliceCount == 1 ? subSlices : 0.5 * subSlices + 0.5);
-            const int kLow = std::clamp(static_cast<int>(std::floor(kk)), 0, std::max(0, nk - 2));
-            const float fz = static_cast<float>(std::clamp(kk - kLow, 0.0, 1.0));
-            const int kHigh = std::min(kLow + 1, nk - 1);
-            const glm::dvec2 offset = f.shearCoefficients * (kk - f.referenceSlice) + f.translation;
-            // Intermediate pixel (u, w) is at (u / scaleU, w / scaleW) in the slices' own frame: i = u / scaleU -
-            // offset.x.
-            const int uBoxFirst = std::max(0, static_cast<int>(std::ceil(scaleU * (c.boxMin.x + offset.x))));
-            const int uBoxLast = std::min(width - 1, static_cast<int>(std::floor(scaleU * (c.boxMax.x + offset.x))));
-            if (uBoxFirst > uBoxLast) continue;
-            const V4* low = slices.voxels(kLow);
-            const V4* high = slices.voxels(kHigh);
-            const V4 zWeight = splat(fz);
-            for (int w = w0; w < w1; ++w) {
-                const double j = w * toSliceW - offset.y;
-                if (!(j >= c.boxMin.y && j <= c.boxMax.y)) continue;
-                int uRowFirst = uBoxFirst, uRowLast = uBoxLast;
-                clipRowToHalfSpaces(c.halfSpaces, j, kk, scaleU, scaleU * offset.x, uRowFirst, uRowLast);
-                if (uRowFirst > uRowLast) continue;
-                const int j0 = std::clamp(static_cast<int>(std::floor(j)), -1, f.dims.y - 1);
-                const V4 jWeight = splat(static_cast<float>(j - j0));
-                const int q = j0 + 1;  // the padded scanline, and the cell row
-                const std::size_t rowStart = std::size_t(q) * stride;
-                // Padded voxel column p of this sample's slice pair and scanline pair, interpolated in j and k:
-                // gradient and value at once. A row's samples move along i, so each column is made once and read by
-                // the samples between it and the next (one or two; more under matched sampling).
-                auto column = [&](int p) {
-                    const std::size_t e = rowStart + std::size_t(p);
-                    const V4 a = low[e] + jWeight * (low[e + stride] - low[e]);
-                    const V4 b = high[e] + jWeight * (high[e + stride] - high[e]);
-                    return a + zWeight * (b - a);
-                };
-                V4* pixels = intermediate.row<V4>(w);
-                std::int32_t* links = intermediate.links.data() + std::size_t(w) * (width + 1);
-                const std::int32_t* runEnd = slices.runsEnd(kLow, q);
-                for (const std::int32_t* run = slices.runsBegin(kLow, q); run != runEnd; run += 2) {
-                    // Cell p holds i in [p - 1, p].
-                    const int uBegin =
-                        std::max(uRowFirst, static_cast<int>(std::ceil(scaleU * (run[0] - 1 + offset.x))));
-                    const int uEnd = std::min(uRowLast, static_cast<int>(std::floor(scaleU * (run[1] - 1 + offset.x))));
-                    if (uBegin > uEnd) continue;
-                    counters.occupied.add(w, w + 1, uBegin, uEnd + 1);
-                    int visited = 0, taken = 0, transparent = 0;
-                    int made = INT_MIN;  // the padded column `left` holds; `right` holds the next
-                    V4 left = splat(0.0f), right = splat(0.0f);
-                    // Opaque pixels are jumped over by their links (Lacroute & Levoy 1994, section 4.2).
-                    for (int u = skipOpaque(links, uBegin); u <= uEnd; u = skipOpaque(links, u + 1)) {
-                        ++visited;
-                        const double i = u * toSliceU - offset.x;
-                        const int i0 = std::clamp(floorToInt(i), -1, f.dims.x - 1);
-                        const int p = i0 + 1;
-                        if (p != made) {
-                            left = p == made + 1 ? right : column(p);
-                            right = column(p + 1);
-                            made = p;
-                        }
-                        const V4 voxel = left + splat(static_cast<float>(i - i0)) * (right - left);
-                        const float value = voxel[3];
-                        // The TF at the value (and gradient magnitude), interpolated between entries as
-                        // TfTable::lookup does, four channels at once.
-                        double x = (value - table.valueMin) * toEntry;
-                        x = x > 0.0 ? std::min(x, lastEntry) : 0.0;  // NaN: entry 0
-                        const int e0 = std::min(static_cast<int>(x), table.valueCount - 2);
-                        const V4 vf = splat(static_cast<float>(x - e0));
-                        const glm::vec4* entry = table.rgba.data() + e0;
-                        V4 classified;
-                        if (tfUsesGradient) {
-                            const double length = std::sqrt(double(voxel[0]) * voxel[0] +
-                                                            double(voxel[1]) * voxel[1] + double(voxel[2]) * voxel[2]);
-                            double y = length * toGradientEntry;
-                            y = y > 0.0 ? std::min(y, lastGradientEntry) : 0.0;
-                            const int g0 = std::min(static_cast<int>(y), table.gradientCount - 2);
-                            entry += std::size_t(g0) * table.valueCount;
-                            classified = entryLerp(entry, vf);
-                            classified += splat(static_cast<float>(y - g0)) *
-                                          (entryLerp(entry + table.valueCount, vf) - classified);
-                        } else {
-                            classified = entryLerp(entry, vf);
-                        }
-                        if (!(classified[3] > 0.0f)) {
-                            ++transparent;
-                            continue;
-                        }
-                        ++taken;
-                        const float alpha = std::min(classified[3], 1.0f);
-                        const float corrected =
-                            end ? static_cast<float>(opacityCorrection(alpha, endRatio, 1.0))
-                            : exactNearOpaque && alpha >= kExactCorrectionFrom
-                                ? static_cast<float>(opacityCorrection(alpha, c.spacingRatio, 1.0))
-                                : alpha * tableCorrectionRatio(c.alphaCorrection, alpha);
-                        V4 sample = classified;
-                        sample[3] = 1.0f;
-                        if (c.shade) {
-                            const glm::vec3 gradient(voxel[0], voxel[1], voxel[2]);
-                            const double length2 = double(gradient.x) * gradient.x + double(gradient.y) * gradient.y +
-                                                   double(gradient.z) * gradient.z;
-                            // encode reads the direction only: no normalization.
-                            const int normal =
-                                length2 > minGradient2 ? NormalTable::encode(gradient) : NormalTable::kZeroNormal;
-                            sample = sample * c.shade[normal].a + c.shade[normal].s;
-                        }
-                        V4& pixel = pixels[u];
-                        compositeSample(pixel, sample, corrected);
-                        links[u] = pixel[3] >= c.opaqueAlpha;  // 0 until now: u was not opaque
-                    }
-                    counters.occluded += std::uint64_t(uEnd - uBegin + 1 - visited);
-                    counters.taken += std::uint64_t(taken);
-                    counters.transparent += std::uint64_t(transparent);
-                }
+// The row of the largest opacity gives opacity(v), the column of its largest entry the gradient's factor; the table
+// is a product when every entry is their product within kFactoredTolerance and every row has the same colours (which
+// the interpolated colour reads even where the opacity is 0).
+void PostClassifiedSlices::factor(const TfTable& table) {
+    factoredValues_.clear();
+    gradientFactors_.clear();
+    const int nv = table.valueCount, ng = table.gradientCount;
+    if (ng < 2 || table.usesSecondDerivative()) return;
+    const glm::vec4* rgba = table.rgba.data();
+    int bestRow = 0, bestValue = 0;
+    for (int g = 0; g < ng; ++g)
+        for (int v = 0; v < nv; ++v)
+            if (rgba[std::size_t(g) * nv + v].a > rgba[std::size_t(bestRow) * nv + bestValue].a) {
+                bestRow = g;
+                bestValue = v;
             }
+    const float peak = rgba[std::size_t(bestRow) * nv + bestValue].a;
+    if (!(peak > 0.0f)) return;
+    std::vector<glm::vec4> values(rgba + std::size_t(bestRow) * nv, rgba + std::size_t(bestRow + 1) * nv);
+    std::vector<float> factors(ng);
+    for (int g = 0; g < ng; ++g) {
+        factors[g] = rgba[std::size_t(g) * nv + bestValue].a / peak;
+        for (int v = 0; v < nv; ++v) {
+            const glm::vec4& e = rgba[std::size_t(g) * nv + v];
+            const bool product = std::abs(values[v].a * factors[g] - e.a) <= kFactoredTolerance;
+            if (glm::vec3(e) != glm::vec3(values[v]) || !product) return;
         }
     }
+    factoredValues_ = std::move(values);
+    gradientFactors_ = std::move(factors);
 }
 
 }  // namespace volscope::shearwarp

@@ -20,7 +20,9 @@
 // voxels), the intermediate image is made at the final one's resolution along that axis instead (samplingScale
 // pixels a voxel, each axis on its own for anisotropic voxels), as Sweeney & Mueller do on zoom.
 //
-// Parallel projections only: a perspective frame takes the pre-classified path (the renderer says so in its stats).
+// The composite is kernels/post_classified_kernels.inl, four intermediate pixels at a time, compiled per kernel set
+// (CompositeKernels::compositePostClassified). Parallel projections only: a perspective frame takes the
+// pre-classified path (the renderer says so in its stats).
 #pragma once
 
 #include <cstdint>
@@ -55,6 +57,14 @@ public:
     const std::int32_t* runsBegin(int k, int q) const { return runs_.data() + runStart_[rowIndex(k, q)]; }
     const std::int32_t* runsEnd(int k, int q) const { return runs_.data() + runStart_[rowIndex(k, q) + 1]; }
     int pairs() const { return pairs_; }
+    // A 2D table (value x gradient magnitude) that is a product, colour(v) and opacity(v) times a factor of the
+    // gradient (1D points with gradient opacity, as VTK's), factored at updateRuns: per value entry (colour, opacity)
+    // and per gradient entry the factor, which interpolated bilinearly give the table's bilinear interpolation but for
+    // float rounding (each entry within kFactoredTolerance). Both fit in L2, where the 2D table (8 MiB at 4096 x 128)
+    // does not. nullptr when the table is 1D or not a product.
+    const glm::vec4* factoredValues() const { return factoredValues_.empty() ? nullptr : factoredValues_.data(); }
+    const float* gradientFactors() const { return gradientFactors_.data(); }
+    static constexpr float kFactoredTolerance = 0x1p-20f;
 
 private:
     std::size_t rowIndex(int k, int q) const { return std::size_t(k) * cellRows_ + q; }
@@ -66,6 +76,9 @@ private:
     std::vector<glm::vec4> runsTable_;  // the TF entries the runs were made for
     std::vector<std::size_t> runStart_;
     std::vector<std::int32_t> runs_;
+    std::vector<glm::vec4> factoredValues_;
+    std::vector<float> gradientFactors_;
+    void factor(const TfTable& table);
 };
 
 // What the post-classified composite reads, fixed for one frame.
@@ -74,9 +87,14 @@ struct PostClassifiedFrame {
     const PostClassifiedSlices* slices = nullptr;
     const TfTable* table = nullptr;
     const ShadeEntry* shade = nullptr;  // per quantized normal, nullptr when unshaded
+    const GreyShade* greyShade = nullptr;  // instead of `shade` under grey lights: a quarter of the bytes
     double minGradient = 0.0;           // at or below: kZeroNormal (as the pre-classified voxels' normals)
     const float* alphaCorrection = nullptr;  // the table for one sub-slice's spacing (composite.h)
     double spacingRatio = 1.0;               // sub-slice spacing over the unit distance
+    // The first and last slices' samples (k > 1), which also stand for the half slice to the box's face: their
+    // spacing ratio, 1/2 + 1/2k slices (k slices when there is one slice), and its table.
+    const float* endCorrection = nullptr;
+    double endSpacingRatio = 1.0;
     double unitDistance = 1.0;
     int intermediateSlices = 1;  // k
     // Matched sampling (Sweeney & Mueller 2002): intermediate pixels per voxel along i and along j, > 1 where the
@@ -86,10 +104,7 @@ struct PostClassifiedFrame {
     glm::dvec3 boxMin{0.0}, boxMax{0.0};  // in (i, j, k)
     std::vector<glm::dvec4> halfSpaces;  // the clip planes in (i, j, k) (permutedHalfSpaces)
     float opaqueAlpha = 1.0f;
+    bool fourPixels = true;  // Tuning::compositeFourPixels
 };
-
-// Composites rows [w0, w1) of the intermediate image (V4 pixels, cleared) through every slice and intermediate slice.
-void compositePostClassified(const PostClassifiedFrame& frame, Intermediate& intermediate, int w0, int w1,
-                             Counters& counters);
 
 }  // namespace volscope::shearwarp

@@ -566,11 +566,20 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
     c.f = &f;
     c.slices = &slices;
     c.table = &scene.tfTable();
-    c.shade = scene.material.shade ? shadeTable_.data() : nullptr;
+    c.shade = scene.material.shade && !greyLights_ ? shadeTable_.data() : nullptr;
+    c.greyShade = scene.material.shade && greyLights_ ? reinterpret_cast<const GreyShade*>(greyShadeTable_.data())
+                                                      : nullptr;
     const double maxGradient = scene.material.shade ? scene.maxGradientMagnitude() : 0.0;
     c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;  // as the reference
     c.alphaCorrection = alphaCorrection_.data();
     c.spacingRatio = f.sampleSpacingMm / k / unitDistance;
+    c.endSpacingRatio = c.spacingRatio * (f.sliceCount == 1 ? k : 0.5 * k + 0.5);
+    if (c.endSpacingRatio != endCorrectionRatio_) {
+        endCorrection_ = opacityCorrectionTable(c.endSpacingRatio);
+        endCorrectionRatio_ = c.endSpacingRatio;
+    }
+    c.endCorrection = endCorrection_.data();
+    c.fourPixels = tuning_->compositeFourPixels;
     c.unitDistance = unitDistance;
     c.intermediateSlices = k;
     c.samplingScale = samplingScale;
@@ -591,12 +600,13 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
     const int bands = std::clamp(threads == 1 ? 1 : kBandsPerThread * threads, 1, std::max(1, height));
     const int bandRows = (height + bands - 1) / bands;
     std::vector<Counters> counters(threads);
+    const CompositeKernels& kernels = compositeKernels(tuning_->avx2Kernels);
     parallelFor(threads, bands, 1, [&](int band, int worker) {
         const int w0 = std::min(height, band * bandRows), w1 = std::min(height, w0 + bandRows);
         intermediate.clearRows<V4>(w0, w1);
         std::fill(intermediate.links.begin() + std::ptrdiff_t(w0) * (size.x + 1),
                   intermediate.links.begin() + std::ptrdiff_t(w1) * (size.x + 1), 0);
-        compositePostClassified(c, intermediate, w0, w1, counters[worker]);
+        kernels.compositePostClassified(c, intermediate, w0, w1, counters[worker]);
     });
     CompositeResult composited;
     for (const Counters& n : counters) {

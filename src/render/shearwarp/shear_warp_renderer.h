@@ -152,6 +152,8 @@ private:
     std::vector<double> shadeKey_;
     std::vector<float> alphaCorrection_;  // corrected / uncorrected opacity, with slopes, over [0, 1]
     double alphaCorrectionRatio_ = -1.0;
+    std::vector<float> endCorrection_;  // the same for the deluxe's first and last slices (PostClassifiedFrame)
+    double endCorrectionRatio_ = -1.0;
     std::unique_ptr<shearwarp::Intermediate> intermediate_;  // kept from frame to frame for its storage
     ValueSlices values_[6];                                   // Mip, MinIp, Average: the values per order of the axes
     std::unique_ptr<ReducedImage> reduced_;

@@ -9,6 +9,7 @@
 
 #include "core/optics.h"
 #include "render/shearwarp/kernels/composite_kernels.h"
+#include "render/shearwarp/shear_warp_factorization.h"
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define VOLSCOPE_SHEARWARP_AVX2 1
@@ -25,6 +26,7 @@ namespace avx2 {
 namespace {
 #include "render/shearwarp/composite_per_sample.inl"
 #include "render/shearwarp/kernels/composite_kernels.inl"
+#include "render/shearwarp/kernels/post_classified_kernels.inl"
 }  // namespace
 }  // namespace avx2
 #pragma GCC pop_options
@@ -32,7 +34,7 @@ namespace {
 
 const CompositeKernels& compositeKernels(bool allowAvx2) {
 #if VOLSCOPE_SHEARWARP_AVX2
-    static const CompositeKernels kernels{"avx2", avx2::compositeBand};
+    static const CompositeKernels kernels{"avx2", avx2::compositeBand, avx2::compositePostClassified};
     static const bool cpuHasAvx2 = __builtin_cpu_supports("avx2");
     if (allowAvx2 && cpuHasAvx2) return kernels;
 #else

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "render/shearwarp/composite.h"
+#include "render/shearwarp/post_classified.h"
 
 namespace volscope::shearwarp {
 
@@ -13,6 +14,10 @@ struct CompositeKernels {
     // Composites every slice into rows [w0, w1) of the intermediate image, which the caller cleared.
     void (*compositeBand)(const FrameContext& c, Intermediate& image, int w0, int w1, const CompositePath& path,
                           Counters& counters);
+    // Shear-warp deluxe (post_classified.h): composites rows [w0, w1) of the intermediate image (V4 pixels, cleared)
+    // through every slice and sub-slice.
+    void (*compositePostClassified)(const PostClassifiedFrame& c, Intermediate& image, int w0, int w1,
+                                    Counters& counters);
 };
 
 // The baseline kernels, which every CPU of the target runs.

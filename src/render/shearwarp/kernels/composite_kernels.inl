@@ -230,6 +230,12 @@ struct RowCompositor {
           alphaCorrection(c.alphaCorrection),
           spacingRatio(c.spacingRatio),
           opaqueAlpha(c.opaqueAlpha) {}
+    RowCompositor(P* row, std::int32_t* links, const float* alphaCorrection, double spacingRatio, float opaqueAlpha)
+        : row(row),
+          links(links),
+          alphaCorrection(alphaCorrection),
+          spacingRatio(spacingRatio),
+          opaqueAlpha(opaqueAlpha) {}
     // A sample of zero opacity is zero in every channel (premultiplied colour): adding it leaves the pixel as it is,
     // so it needs no branch of its own (a branch on the sample, which mispredicts late).
     void operator()(int u, const P& sample) const {

@@ -7,17 +7,19 @@
 
 #include "core/optics.h"
 #include "render/shearwarp/kernels/composite_kernels.h"
+#include "render/shearwarp/shear_warp_factorization.h"
 
 namespace volscope::shearwarp {
 namespace sse2 {
 namespace {
 #include "render/shearwarp/composite_per_sample.inl"
 #include "render/shearwarp/kernels/composite_kernels.inl"
+#include "render/shearwarp/kernels/post_classified_kernels.inl"
 }  // namespace
 }  // namespace sse2
 
 const CompositeKernels& baselineKernels() {
-    static const CompositeKernels kernels{"sse2", sse2::compositeBand};
+    static const CompositeKernels kernels{"sse2", sse2::compositeBand, sse2::compositePostClassified};
     return kernels;
 }
 
