@@ -35,6 +35,7 @@
 #include "render/reference/reference_renderer.h"
 #include "render/shearwarp/composite.h"
 #include "render/shearwarp/internal/tuning.h"
+#include "render/shearwarp/post_classified.h"
 #include "render/shearwarp/rle_volume.h"
 #include "render/shearwarp/shear_warp_renderer.h"
 #include "test_scenes.h"
@@ -1954,6 +1955,82 @@ TEST(ShearWarpDeluxe, OpaquePixelLinksLeaveOutAtMostTheThresholdAndThreadsChange
     RenderSettings one = settings;
     one.threads = 1;
     EXPECT_TRUE(identical(image, shearWarpWith(deluxe(2, 1.0), scene, camera, one)));
+}
+
+// The deluxe loop composites four intermediate pixels at a time (kernels/post_classified_kernels.inl): the image is
+// the one a pixel at a time gives, bit for bit, in both kernel sets, with a gradient-opacity TF (its 2D table's
+// bilinear lookup), shading, sub-slices (their own correction at the first and last slice), matched sampling and
+// opaque pixels; and it stays near the reference (the convergence tests above hold the error).
+TEST(ShearWarpDeluxe, FourPixelsAtATimeAreOnePixelAtATime) {
+    auto volume = makeMarschnerLobbVolume(21);
+    TransferFunction tf = mlCompositeTf();
+    for (ScalarPoint& p : tf.opacityPoints) p.y = std::min(1.0, 8.0 * p.y);  // some pixels turn opaque
+    tf.gradientOpacityPoints = {{0.0, 0.8}, {0.2, 1.0}};
+    Scene scene(volume, tf);
+    scene.background = glm::dvec3(0.1);
+    RenderSettings settings;
+    settings.width = settings.height = 56;
+    settings.threads = 2;
+    for (const Camera& camera : {orbitCamera(volume->geometry(), 30, 20, Projection::Orthographic),
+                                 orbitCamera(volume->geometry(), -50, 35, Projection::Orthographic)}) {
+        Image first;
+        for (int variant = 0; variant < 4; ++variant) {
+            ShearWarpRenderer renderer(deluxe(2, 1.0));
+            Tuning tuning;
+            tuning.compositeFourPixels = variant % 2 == 0;
+            tuning.avx2Kernels = variant < 2;
+            shearwarp::testing::setTuning(renderer, tuning);
+            RenderStats stats;
+            const Image image = renderWith(renderer, scene, camera, settings, &stats);
+            EXPECT_EQ(stats.extra.at("post_classified"), 1.0);
+            EXPECT_GT(stats.extra.at("skipped_occluded"), 0.0);
+            if (variant == 0) {
+                first = image;
+                const Image ref = reference(scene, camera, settings);
+                const ImageDifference d = compareImages(image, ref);
+                const double pre = compareImages(shearWarp(scene, camera, settings), ref).rmse;
+                std::printf("deluxe, four pixels at a time: %s against the reference (pre-classified: RMSE %.5f)\n",
+                            describe(d).c_str(), pre);
+                EXPECT_LT(d.rmse, pre);
+            } else {
+                EXPECT_TRUE(identical(first, image)) << "variant " << variant;
+            }
+        }
+    }
+}
+
+// A 2D table that is 1D points times gradient opacity is factored (PostClassifiedSlices::factoredValues): opacity(v)
+// and the gradient's factor, each interpolated, multiply to the 2D table's bilinear lookup within float rounding. A
+// Kniss widget's table is not a product, and stays whole.
+TEST(ShearWarpDeluxe, GradientOpacityTableIsFactored) {
+    auto volume = makeMarschnerLobbVolume(9);
+    TransferFunction tf = mlCompositeTf();
+    tf.gradientOpacityPoints = {{0.0, 0.1}, {1.5, 0.7}, {3.0, 1.0}};
+    const TfTable table = rasterize(tf, 0.0, 1.0, 4.0, 1.0, 256, 32);
+    shearwarp::PostClassifiedSlices slices;
+    slices.build(*volume, glm::ivec3(0, 1, 2), 1);
+    slices.updateRuns(table, 1);
+    const glm::vec4* values = slices.factoredValues();
+    ASSERT_NE(values, nullptr);
+    const float* factors = slices.gradientFactors();
+    double worst = 0.0;
+    for (double v = 0.0; v <= 1.0; v += 0.0137)
+        for (double g = 0.0; g <= 4.0; g += 0.031) {
+            const double x = v / table.valueStep(), y = g / table.gradientStep();
+            const int e = std::min(int(x), table.valueCount - 2), r = std::min(int(y), table.gradientCount - 2);
+            const glm::dvec4 row = glm::mix(glm::dvec4(values[e]), glm::dvec4(values[e + 1]), x - e);
+            const double alpha = row.a * glm::mix(double(factors[r]), double(factors[r + 1]), y - r);
+            const glm::dvec4 whole = table.lookup(v, g);
+            worst = std::max({worst, std::abs(alpha - whole.a), glm::length(glm::dvec3(row) - glm::dvec3(whole))});
+        }
+    EXPECT_LT(worst, 4e-6);
+    TfWidget widget;
+    widget.center = 0.6;
+    widget.width = 0.3;
+    widget.height = 3.0;
+    tf.widgets = {widget};
+    slices.updateRuns(rasterize(tf, 0.0, 1.0, 4.0, 1.0, 256, 32), 1);
+    EXPECT_EQ(slices.factoredValues(), nullptr);
 }
 
 TEST(ShearWarpDeluxe, MatchedSamplingScalesEachAxisByItsOwnMagnification) {
