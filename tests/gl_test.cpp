@@ -23,6 +23,7 @@
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/image.h"
+#include "core/light_volume.h"
 #include "core/scene.h"
 #include "core/volume.h"
 #include "render/gl/gl_context.h"
@@ -768,6 +769,96 @@ TEST_P(GlTest, LightInTheGradientTextureIsTheLightVolumesImage) {
     std::printf("[ shadows  ] light in the gradient texture against its own texture: %s\n",
                 differenceSummary(d).c_str());
     EXPECT_LT(d.maxAbs, 1e-4);
+}
+
+// The light volume swept on the GPU (gl/light_sweep.h, shaders/light_sweep.comp) read back against computeLightVolume
+// on the CPU, its definition: a light along an index axis and an oblique one, with and without translucency, in one
+// texture (the light in the gradient texture's alpha, and in a texture of its own) and bricked (8-voxel bricks), then
+// cropped and clipped. The two differ by float against double rounding, compounded over the 40 slices.
+TEST_P(GlTest, GpuLightVolumeEqualsTheCpuSweep) {
+    ShadowCase c;
+    c.scene.setTransferFunction(ballAndWallTf(glm::dvec3(1.0, 0.7, 0.4)));
+    c.settings.width = c.settings.height = 8;  // the frame only triggers the sweep
+    struct Case {
+        const char* name;
+        int brickSize;
+        std::size_t gradientTextureMaxBytes;
+        bool cropAndClip;
+    };
+    const Case cases[] = {{"light in the gradient texture", 0, RaymarchOptions{}.gradientTextureMaxBytes, false},
+                          {"a texture of its own", 0, 0, false},
+                          {"bricked", 8, RaymarchOptions{}.gradientTextureMaxBytes, false},
+                          {"cropped and clipped, bricked", 8, 0, true}};
+    for (const Case& k : cases) {
+        renderer().options().bricking.brickSize = k.brickSize;
+        renderer().options().gradientTextureMaxBytes = k.gradientTextureMaxBytes;
+        c.scene.crop.reset();
+        c.scene.clipPlanes.clear();
+        if (k.cropAndClip) {
+            c.scene.crop = CropBox{glm::dvec3(2.5, -0.5, 4.5), glm::dvec3(36.5, 39.5, 30.5)};
+            c.scene.clipPlanes = {ClipPlane{glm::dvec3(20.0, 20.0, 20.0), glm::normalize(glm::dvec3(1.0, 0.3, 0.2))}};
+        }
+        for (const glm::dvec3& toLight : {glm::dvec3(0.0, -1.0, 0.0), kShadowLights[1]}) {
+            for (double translucency : {0.0, 0.8}) {
+                SCOPED_TRACE(std::string(k.name) + ", translucency " + std::to_string(translucency) + ", light " +
+                             std::to_string(toLight.x) + "," + std::to_string(toLight.y) + "," +
+                             std::to_string(toLight.z));
+                c.light(toLight);
+                c.settings.lighting.translucency = translucency;
+                RenderStats stats;
+                render(c.scene, c.camera, c.settings, &stats);
+                ASSERT_EQ(stats.extra["light_volume_gpu"], 1.0) << "this context has no compute shaders";
+                EXPECT_EQ(stats.extra["bricked"], k.brickSize > 0 ? 1.0 : 0.0);
+                EXPECT_EQ(stats.extra["light_in_gradient"], k.brickSize == 0 && k.gradientTextureMaxBytes > 0 ? 1.0 : 0.0);
+                const LightVolume gpu = raymarch::testing::lightVolumeOf(renderer());
+                const LightVolume cpu = computeLightVolume(c.scene, glm::normalize(toLight), translucency > 0.0);
+                ASSERT_EQ(gpu.dims, cpu.dims);
+                ASSERT_EQ(gpu.transmittance.size(), cpu.transmittance.size());
+                ASSERT_EQ(gpu.indirect.size(), cpu.indirect.size());
+                double maxDirect = 0.0, maxIndirect = 0.0, shadowed = 0.0;
+                for (std::size_t i = 0; i < cpu.transmittance.size(); ++i) {
+                    maxDirect = std::max(maxDirect, double(std::abs(gpu.transmittance[i] - cpu.transmittance[i])));
+                    shadowed += cpu.transmittance[i] < 0.5 ? 1.0 : 0.0;
+                }
+                for (std::size_t i = 0; i < cpu.indirect.size(); ++i)
+                    for (int ch = 0; ch < 3; ++ch)
+                        maxIndirect = std::max(maxIndirect, double(std::abs(gpu.indirect[i][ch] - cpu.indirect[i][ch])));
+                std::printf("[ light sweep ] %s, translucency %.1f: GPU against CPU max |dT| %.2g, |dI| %.2g (%.0f of "
+                            "%zu voxels in shadow)\n",
+                            k.name, translucency, maxDirect, maxIndirect, shadowed, cpu.transmittance.size());
+                EXPECT_GT(shadowed, 1000.0);  // the ball and the wall shadow much of the box: a test that can fail
+                // Float's 6e-8 relative rounding per operation, over some 40 slices x 4 substeps of products and the
+                // bilinear reads between them (measured: at most 4e-6 here).
+                EXPECT_LT(maxDirect, 2e-5);
+                EXPECT_LT(maxIndirect, 2e-5);
+            }
+        }
+    }
+    renderer().options() = RaymarchOptions{};
+}
+
+// The light grid capped (RaymarchOptions::lightVolumeMaxVoxels, gl/light_sweep.h): 40^3 voxels under a cap of 20^3
+// give a 20^3 grid, whose shadows stay near the full grid's against the reference's shadow rays.
+TEST_P(GlTest, CappedLightVolumeIsCoarserAndStaysNearTheFullOnesShadows) {
+    ShadowCase c;
+    c.light(kShadowLights[0]);
+    const Image truth = referenceImage(c.scene, c.camera, c.settings);
+    RenderSettings unshadowed = c.settings;
+    unshadowed.shadows = false;
+    const double shadowEffect = compareImages(referenceImage(c.scene, c.camera, unshadowed), truth).rmse;
+    RenderStats full, capped;
+    const double fullError = compareImages(render(c.scene, c.camera, c.settings, &full), truth).rmse;
+    renderer().options().lightVolumeMaxVoxels = 20 * 20 * 20;
+    const double cappedError = compareImages(render(c.scene, c.camera, c.settings, &capped), truth).rmse;
+    renderer().options() = RaymarchOptions{};
+    std::printf("[ light sweep ] 40^3 light grid RMSE %.3g, capped to 20^3 %.3g; unshadowed %.3g\n", fullError,
+                cappedError, shadowEffect);
+    EXPECT_EQ(full.extra["light_volume_voxels"], 40.0 * 40 * 40);
+    EXPECT_EQ(capped.extra["light_volume_voxels"], 20.0 * 20 * 20);
+    EXPECT_EQ(capped.extra["light_in_gradient"], 0.0);  // the gradient texture is the volume's grid
+    EXPECT_EQ(capped.extra["light_volume_recomputed"], 1.0);
+    EXPECT_GT(cappedError, fullError);  // coarser light, a blurrier shadow
+    EXPECT_LT(cappedError, 0.5 * shadowEffect);
 }
 
 // The shared GL layer (volume_resources.h), on the renderer's context: each resource is made again only when what it

@@ -11,6 +11,8 @@
 // light buffer's does, shaders/slice_light.frag's coneBlur, so that the light's spread is d tan(theta) after d mm),
 // times the segment's indirectSegment per substep. The cone's section is taken in the slice's plane, not across the
 // light (their difference is the cosine of the light's angle to the principal axis, at least 1/sqrt(3)).
+// The GL ray-marcher sweeps the same light volume on the GPU: shaders/light_sweep.comp mirrors computeLightVolume and
+// blurAxis (src/render/gl/light_sweep.h), and gl_test holds the two against each other; this is the definition.
 #pragma once
 
 #include <vector>

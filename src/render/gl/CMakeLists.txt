@@ -13,7 +13,8 @@ target_link_libraries(volscope_glad PUBLIC ${CMAKE_DL_LIBS})
 
 # The shaders are embedded at build time, so that the binaries work anywhere (no path to the source tree).
 file(GLOB VOLSCOPE_SHADER_FILES CONFIGURE_DEPENDS
-  "${PROJECT_SOURCE_DIR}/shaders/*.glsl" "${PROJECT_SOURCE_DIR}/shaders/*.vert" "${PROJECT_SOURCE_DIR}/shaders/*.frag")
+  "${PROJECT_SOURCE_DIR}/shaders/*.glsl" "${PROJECT_SOURCE_DIR}/shaders/*.vert" "${PROJECT_SOURCE_DIR}/shaders/*.frag"
+  "${PROJECT_SOURCE_DIR}/shaders/*.comp")
 set(VOLSCOPE_EMBEDDED_SHADERS "${CMAKE_CURRENT_BINARY_DIR}/embedded_shaders.cpp")
 add_custom_command(
   OUTPUT "${VOLSCOPE_EMBEDDED_SHADERS}"
@@ -30,6 +31,7 @@ add_library(volscope_render_gl STATIC
   gl_context.cpp
   gl_objects.cpp
   gl_textures.cpp
+  light_sweep.cpp
   program_cache.cpp
   raymarch_renderer.cpp
   render_target.cpp

@@ -1,6 +1,7 @@
 # Writes the shaders in SHADER_DIR into OUTPUT as a C++ table (name -> source), so that the binaries carry their
 # shaders and run from anywhere. Run by add_custom_command with: -DSHADER_DIR=... -DOUTPUT=... -P embed_shaders.cmake
-file(GLOB shaders RELATIVE "${SHADER_DIR}" "${SHADER_DIR}/*.glsl" "${SHADER_DIR}/*.vert" "${SHADER_DIR}/*.frag")
+file(GLOB shaders RELATIVE "${SHADER_DIR}" "${SHADER_DIR}/*.glsl" "${SHADER_DIR}/*.vert" "${SHADER_DIR}/*.frag"
+     "${SHADER_DIR}/*.comp")
 list(SORT shaders)
 set(body "// Generated from shaders/ by src/render/gl/embed_shaders.cmake; do not edit.\n")
 string(APPEND body "#include \"render/gl/shader_library.h\"\n\nnamespace volscope::gl::detail {\n\n")

@@ -114,6 +114,17 @@ Program linkProgram(const Shader& vertex, const Shader& fragment, const std::str
     return program;
 }
 
+Program linkProgram(const Shader& compute, const std::string& name) {
+    Program program(glCreateProgram());
+    glAttachShader(program.id(), compute.id());
+    glLinkProgram(program.id());
+    GLint ok = GL_FALSE;
+    glGetProgramiv(program.id(), GL_LINK_STATUS, &ok);
+    glDetachShader(program.id(), compute.id());
+    if (!ok) throw Error("program " + name + " does not link:\n" + shaderLog(program.id(), true));
+    return program;
+}
+
 StateGuard::StateGuard() {
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &drawFramebuffer_);
     glGetIntegerv(GL_READ_FRAMEBUFFER_BINDING, &readFramebuffer_);

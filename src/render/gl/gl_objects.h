@@ -90,6 +90,8 @@ std::uint64_t samplesPassed(const Query& query, const std::function<void()>& dra
 // Compiles one stage; throws Error with the info log (and `name`) when it does not compile.
 Shader compileShader(GLenum stage, const std::string& source, const std::string& name);
 Program linkProgram(const Shader& vertex, const Shader& fragment, const std::string& name);
+// A compute program (GL 4.3) of one shader.
+Program linkProgram(const Shader& compute, const std::string& name);
 
 // Saves the GL state a pass changes and puts it back on destruction (as Dear ImGui's GL backend does): bound
 // framebuffers, viewport, program, vertex array, array buffer, the active texture unit and the 3D/2D textures on

@@ -26,4 +26,14 @@ const Program& ProgramCache::get(const std::string& vertexName, const std::strin
     return programs_.emplace(key, linkProgram(vertex->second, fragment, key)).first->second;
 }
 
+const Program& ProgramCache::getCompute(const std::string& computeName, const std::vector<std::string>& defines) {
+    std::string definesKey;
+    for (const std::string& d : defines) definesKey += d + ";";
+    const std::string key = computeName + "|" + definesKey;
+    if (auto it = programs_.find(key); it != programs_.end()) return it->second;
+    const Shader compute = compileShader(GL_COMPUTE_SHADER, composeShader(computeName, defines, glslVersion_),
+                                         computeName + " [" + definesKey + "]");
+    return programs_.emplace(key, linkProgram(compute, key)).first->second;
+}
+
 }  // namespace volscope::gl

@@ -22,6 +22,9 @@ public:
     // (shader_library.h); compiled and linked on first use. Throws Error with the info log when it does not build.
     const Program& get(const std::string& vertexName, const std::string& fragmentName,
                        const std::vector<std::string>& defines);
+    // The compute program of shaders/<computeName> (GL 4.3; the context's GLSL version must be 450), likewise.
+    const Program& getCompute(const std::string& computeName, const std::vector<std::string>& defines);
+    int glslVersion() const { return glslVersion_; }
     std::size_t size() const { return programs_.size(); }
 
 private:

@@ -12,6 +12,7 @@
 #include "core/light_volume.h"
 #include "core/preintegration.h"
 #include "render/gl/gl_objects.h"
+#include "render/gl/light_sweep.h"
 #include "render/gl/program_cache.h"
 #include "render/gl/render_target.h"
 #include "render/gl/volume_resources.h"
@@ -28,6 +29,8 @@ double millisecondsSince(Clock::time_point start) {
 
 static_assert(RaymarchOptions{}.gradientTextureMaxBytes == gl::kGradientTextureMaxBytes,
               "the ray-marcher's default is the layer's, which the slicer uses");
+static_assert(RaymarchOptions{}.lightVolumeMaxVoxels == gl::kLightVolumeMaxVoxels,
+              "the ray-marcher's default light grid cap is the sweep's");
 
 // The light volume (shadows) is read from the unit after the volume resources' last.
 constexpr GLint kLightVolumeUnit = gl::kPageTableUnit + 1;
@@ -62,34 +65,54 @@ struct RaymarchRenderer::Impl {
     gl::VolumeResources resources;
     gl::ResolutionLevels levels;
     gl::RenderTarget target;  // colour (RGBA32F) and per-ray counts (RGBA32UI)
-    // Shadows' light volume and what it was computed for: recomputed when the volume, the TF, the light or the crop
-    // changes, never when only the camera does.
-    gl::Texture lightVolume;  // R32F, or RGBA32F with the grid gradients (Frame::lightInGradient)
-    gl::Texture lightIndirect;  // RGB32F, the forward-scattered light (Frame::translucent)
+    // Shadows' light volume and what it was computed for: recomputed when the volume, the TF, the light, the crop,
+    // the clip planes or translucency change, never when only the camera does.
+    // transmittance: R32F, or RGBA32F with the grid gradients (Frame::lightInGradient); indirect: the
+    // forward-scattered light (Frame::translucent).
+    gl::LightVolumeTextures light;
     struct LightKey {
         std::weak_ptr<const Volume> volume;
         std::uint64_t tfRevision = 0;
         glm::dvec3 toLight{0.0}, boxMin{0.0}, boxMax{0.0};
         std::vector<ClipPlane> clipPlanes;
+        glm::ivec3 dims{0};
         bool inGradient = false, translucent = false;
     } lightKey;
 
     // The light volume for this frame's light, recomputed only when what it depends on changed; its ms when it was.
-    double refreshLightVolume(const Scene& scene, const glm::dvec3& toLight, bool inGradient, bool translucent) {
+    // Swept on the GPU (light_sweep.h) where the context runs compute shaders, else by computeLightVolume on the CPU
+    // at the volume's resolution and uploaded.
+    double refreshLightVolume(const Scene& scene, const glm::dvec3& toLight, const glm::ivec3& dims, bool inGradient,
+                              bool translucent, bool secondDerivative) {
         glm::dvec3 boxMin, boxMax;
         scene.indexBox(boxMin, boxMax);
         const LightKey& k = lightKey;
-        if (lightVolume && k.volume.lock() == scene.sharedVolume() && k.tfRevision == scene.transferFunctionRevision() &&
-            k.toLight == toLight && k.boxMin == boxMin && k.boxMax == boxMax && k.clipPlanes == scene.clipPlanes &&
-            k.inGradient == inGradient && k.translucent == translucent)
+        if (light.transmittance && k.volume.lock() == scene.sharedVolume() &&
+            k.tfRevision == scene.transferFunctionRevision() && k.toLight == toLight && k.boxMin == boxMin &&
+            k.boxMax == boxMax && k.clipPlanes == scene.clipPlanes && k.dims == dims && k.inGradient == inGradient &&
+            k.translucent == translucent)
             return -1.0;
         const auto start = Clock::now();
-        const LightVolume light = computeLightVolume(scene, toLight, translucent);
-        lightVolume = inGradient ? gl::uploadGridGradientsWithLight(scene.volume(), resources.format(), light, true)
-                                 : gl::uploadLightVolume(light);
-        lightIndirect = translucent ? gl::uploadLightIndirect(light) : gl::Texture{};
+        if (gl::canSweepLightVolume(programs)) {
+            // In the gradient texture, the texture stays while the volume does: a sweep rewrites only its alpha.
+            if (!inGradient || !k.inGradient || k.volume.lock() != scene.sharedVolume() || !light.transmittance) {
+                light = {};  // its memory back before the new one is made
+                if (inGradient) light.transmittance = gl::makeGradientsWithLight(scene.volume(), resources.format());
+            }
+            gl::sweepLightVolume(programs, resources, scene, toLight, dims, inGradient, translucent, secondDerivative,
+                                 light);
+            glFinish();  // the sweep's time is the light stage's, not the draw's
+        } else {
+            light = {};
+            const LightVolume cpu = computeLightVolume(scene, toLight, translucent);
+            light.dims = cpu.dims;
+            light.transmittance = inGradient
+                                      ? gl::uploadGridGradientsWithLight(scene.volume(), resources.format(), cpu, true)
+                                      : gl::uploadLightVolume(cpu);
+            if (translucent) light.indirect = gl::uploadLightIndirect(cpu);
+        }
         lightKey = {scene.sharedVolume(), scene.transferFunctionRevision(), toLight, boxMin, boxMax, scene.clipPlanes,
-                    inGradient, translucent};
+                    dims, inGradient, translucent};
         return millisecondsSince(start);
     }
 
@@ -128,7 +151,12 @@ struct RaymarchRenderer::Impl {
         f.useGradientTexture = needGradients && !r.bricked() &&
                                gl::gridGradientBytes(volume) <= options.gradientTextureMaxBytes;
         f.shadows = settings.shadows && f.composite && scene.material.shade;
-        f.lightInGradient = f.shadows && f.useGradientTexture && options.nearShadowVoxels == 0;
+        // The light grid: the volume's, or coarser for huge volumes (the CPU sweep's is always the volume's).
+        const glm::ivec3 lightDims = gl::canSweepLightVolume(programs)
+                                         ? gl::lightVolumeDims(volume.dims(), options.lightVolumeMaxVoxels)
+                                         : volume.dims();
+        f.lightInGradient = f.shadows && f.useGradientTexture && options.nearShadowVoxels == 0 &&
+                            lightDims == volume.dims();
         f.translucent = f.shadows && settings.lighting.translucency > 0.0;
         // With the light in it, the gradient texture is the light volume's (refreshLightVolume).
         f.uploadedGradients = f.useGradientTexture && !f.lightInGradient && r.refreshGradients(volume);
@@ -140,17 +168,15 @@ struct RaymarchRenderer::Impl {
         if (options.filtering == RaymarchOptions::Filtering::Auto)
             f.hardwareFiltering = r.hardwareFilteringIsExact(f.useGradientTexture);
         r.setFiltering(f.hardwareFiltering);
-        // Shadows: one light, shaded composite frames, the volume in one texture.
+        // Shadows: one light, shaded composite frames.
         if (f.shadows) {
             if (scene.lights.size() != 1)
                 throw UsageError("the ray-marcher shadows one light; this scene has " +
                                  std::to_string(scene.lights.size()));
-            if (r.bricked())
-                throw UsageError("the ray-marcher's shadows need the volume in one texture; this one is bricked "
-                                 "(use --renderer slice or reference)");
-            f.lightVolumeMs = refreshLightVolume(scene, toLight(scene, camera), f.lightInGradient, f.translucent);
+            f.lightVolumeMs = refreshLightVolume(scene, toLight(scene, camera), lightDims, f.lightInGradient,
+                                                 f.translucent, f.useSecondDerivative);
             if (f.lightInGradient) {
-                glBindTexture(GL_TEXTURE_3D, lightVolume.id());
+                glBindTexture(GL_TEXTURE_3D, light.transmittance.id());
                 const GLint filter = f.hardwareFiltering ? GL_LINEAR : GL_NEAREST;  // as setFiltering's
                 glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, filter);
                 glTexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, filter);
@@ -242,11 +268,11 @@ struct RaymarchRenderer::Impl {
             u.setInt("lightNearSteps", int(4 * options.nearShadowVoxels));
             u.setInt("lightVolume", kLightVolumeUnit);
             glActiveTexture(GL_TEXTURE0 + (frame.lightInGradient ? gl::kGradientUnit : kLightVolumeUnit));
-            glBindTexture(GL_TEXTURE_3D, lightVolume.id());
+            glBindTexture(GL_TEXTURE_3D, light.transmittance.id());
             if (frame.translucent) {
                 u.setInt("lightIndirect", kLightIndirectUnit);
                 glActiveTexture(GL_TEXTURE0 + kLightIndirectUnit);
-                glBindTexture(GL_TEXTURE_3D, lightIndirect.id());
+                glBindTexture(GL_TEXTURE_3D, light.indirect.id());
             }
             glActiveTexture(GL_TEXTURE0);
         }
@@ -336,7 +362,17 @@ Image RaymarchRenderer::render(const Scene& original, const Camera& camera, cons
     stats.extra["reduced_resolution"] = m.levels.level();
     stats.extra["shadows"] = frame.shadows ? 1.0 : 0.0;
     stats.extra["light_volume_recomputed"] = frame.lightVolumeMs >= 0.0 ? 1.0 : 0.0;
+    stats.extra["light_volume_gpu"] = frame.shadows && gl::canSweepLightVolume(m.programs) ? 1.0 : 0.0;
+    stats.extra["light_volume_voxels"] = frame.shadows ? double(m.light.dims.x) * m.light.dims.y * m.light.dims.z : 0.0;
     return image;
+}
+
+LightVolume raymarch::testing::lightVolumeOf(RaymarchRenderer& renderer) {
+    RaymarchRenderer::Impl& m = *renderer.impl_;
+    VS_CHECK(m.light.transmittance);  // was a shadowed frame drawn?
+    m.context->makeCurrent();
+    gl::StateGuard guard;
+    return gl::readLightVolume(m.light, m.lightKey.inGradient);
 }
 
 std::unique_ptr<RaymarchRenderer> makeRaymarchRenderer(gl::GlBackend backend, RaymarchOptions options,

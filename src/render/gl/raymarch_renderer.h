@@ -6,15 +6,17 @@
 //   equals the unskipped one;
 // - optional seeded jitter of the lattice against wood-grain (off by default: it moves the samples, so images no
 //   longer compare sample for sample with the reference).
-// Shadows (RenderSettings::shadows, one light, shaded composite frames, an unbricked volume): each sample's light is
+// Shadows (RenderSettings::shadows, one light, shaded composite frames, one texture or bricked): each sample's light is
 // attenuated by a short shadow ray (RaymarchOptions::nearShadowVoxels) and then by a light volume, the light's
-// transmittance at every voxel (core/light_volume.h, Behrens & Ratering 1998, swept on the CPU and uploaded as
-// R32F), computed again only when the volume, the TF, the light or the crop changes, never on a camera move (stage
-// "light", extra light_volume_recomputed). With gradients from a texture and no near shadow ray (the defaults), the
-// light volume is that texture's fourth channel (RGBA32F, made with the light), so that a shadowed sample reads its
-// light in the gradient's fetch (extra light_in_gradient; docs/BENCHMARKS.md, "Lighting"). With translucency
-// (Lighting::translucency > 0) the same sweep carries the forward-scattered light, blurred over Kniss et al.'s cone
-// slice by slice (core/light_volume.h), uploaded as RGB32F beside it and recomputed with it.
+// transmittance at every voxel (core/light_volume.h, Behrens & Ratering 1998), swept on the GPU slice by slice into an
+// R32F texture (gl/light_sweep.h; on the CPU by computeLightVolume where the context has no compute shaders), its grid
+// capped for huge volumes (RaymarchOptions::lightVolumeMaxVoxels), computed again only when the volume, the TF, the
+// light, the crop, the clip planes or translucency change, never on a camera move (stage "light", extra
+// light_volume_recomputed). With gradients from a texture and no near shadow ray (the defaults), the light volume is
+// that texture's fourth channel (RGBA32F), so that a shadowed sample reads its light in the gradient's fetch (extra
+// light_in_gradient; docs/BENCHMARKS.md, "Lighting"). With translucency (Lighting::translucency > 0) the same sweep
+// carries the forward-scattered light, blurred over Kniss et al.'s cone slice by slice, into an RGBA32F texture beside
+// it.
 // The volume texture is uploaded once per volume and the TF texture once per TF revision (the GL resources both GL
 // renderers share, volume_resources.h); a camera move uploads nothing.
 //
@@ -34,6 +36,7 @@
 #include <string>
 #include <string_view>
 
+#include "core/light_volume.h"
 #include "render/gl/brick_pool.h"
 #include "render/gl/gl_context.h"
 #include "render/renderer.h"
@@ -49,6 +52,9 @@ struct RaymarchOptions {
     // error target on the CT head at the least cost; more voxels lower the error most on hard-edged surfaces, at a
     // cost per frame (docs/BENCHMARKS.md, "Shadows").
     int nearShadowVoxels = 0;
+    // The light volume's grid: the volume's, or for volumes of more voxels than this, coarser by the same factor
+    // along each axis (gl/light_sweep.h; the CPU sweep, for contexts without compute shaders, is never capped).
+    std::size_t lightVolumeMaxVoxels = std::size_t(1) << 24;
     int brickSize = 8;  // voxels per brick edge
     bool jitter = false;  // seeded by RenderSettings::seed
     // How samples are interpolated (volume: trilinear, TF: bilinear):
@@ -71,6 +77,13 @@ struct RaymarchOptions {
     gl::BrickingOptions bricking;
 };
 
+class RaymarchRenderer;
+// Internal, for tests: the light volume the last shadowed frame read, back from its textures (the GPU sweep's or the
+// CPU one's upload), at the light grid's dims.
+namespace raymarch::testing {
+LightVolume lightVolumeOf(RaymarchRenderer& renderer);
+}  // namespace raymarch::testing
+
 class RaymarchRenderer final : public Renderer {
 public:
     // Takes the context it draws with; every GL object it makes dies before the context does.
@@ -89,6 +102,7 @@ public:
     const RaymarchOptions& options() const { return options_; }
 
 private:
+    friend LightVolume raymarch::testing::lightVolumeOf(RaymarchRenderer& renderer);
     struct Impl;
     std::unique_ptr<Impl> impl_;
     RaymarchOptions options_;
