@@ -37,6 +37,19 @@ void blurAxis(const std::vector<glm::vec3>& in, std::vector<glm::vec3>& out, int
 
 }  // namespace
 
+LightSweepAxes lightSweepAxes(const glm::dvec3& travel) {
+    LightSweepAxes s;
+    for (int i = 1; i < 3; ++i)
+        if (std::abs(travel[i]) > std::abs(travel[s.a])) s.a = i;
+    VS_CHECK_GT(std::abs(travel[s.a]), 0.0);
+    s.u = (s.a + 1) % 3;
+    s.v = (s.a + 2) % 3;
+    s.back = -travel / std::abs(travel[s.a]);
+    s.segmentMm = 1.0 / std::abs(travel[s.a]);
+    s.increasing = travel[s.a] > 0.0;
+    return s;
+}
+
 LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight, bool forwardScattered) {
     const Volume& volume = scene.volume();
     const VolumeGeometry& g = volume.geometry();
@@ -47,17 +60,12 @@ LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight, bo
     const ClassifyAndShadeContext c = makeClassifyAndShadeContext(scene, Camera{}, false);
     const RayRegion region = scene.rayRegion();
     const glm::dvec3 boxMin = region.boxMin, boxMax = region.boxMax;
-    const glm::dvec3 travel = glm::dmat3(g.indexFromWorld()) * -glm::normalize(toLight);  // index units per mm
-    int a = 0;
-    for (int i = 1; i < 3; ++i)
-        if (std::abs(travel[i]) > std::abs(travel[a])) a = i;
-    VS_CHECK_GT(std::abs(travel[a]), 0.0);
-    const int u = (a + 1) % 3, v = (a + 2) % 3;
-    // One slice along a, toward the light: `back` in index units, `segmentMm` long.
-    const glm::dvec3 back = -travel / std::abs(travel[a]);
-    const double segmentMm = 1.0 / std::abs(travel[a]);
+    const LightSweepAxes axes = lightSweepAxes(glm::dmat3(g.indexFromWorld()) * -glm::normalize(toLight));
+    const int a = axes.a, u = axes.u, v = axes.v;
+    const glm::dvec3 back = axes.back;
+    const double segmentMm = axes.segmentMm;
     const int n = g.dims[a];
-    const bool increasing = travel[a] > 0.0;
+    const bool increasing = axes.increasing;
     const glm::ivec3 dims = g.dims;
     auto at = [&](glm::ivec3 q) -> float& {
         return light.transmittance[(std::size_t(q.z) * dims.y + q.y) * dims.x + q.x];

@@ -34,6 +34,17 @@ struct LightVolume {
     std::vector<glm::vec3> indirect;   // the forward-scattered light's, likewise (only when asked for)
 };
 
+// The sweep's slicing for light travelling `travel` grid index units per mm: the principal axis a (the index axis the
+// travel follows most) and the slice's axes u, v after it; one slice toward the light, `back` (grid units, +-1
+// along a), segmentMm long; whether the sweep goes up a. Shared by the CPU sweep and the GPU one (gl/light_sweep.h).
+struct LightSweepAxes {
+    int a = 0, u = 1, v = 2;
+    glm::dvec3 back{0.0};
+    double segmentMm = 0.0;
+    bool increasing = true;
+};
+LightSweepAxes lightSweepAxes(const glm::dvec3& travel);
+
 // toLight: unit, world space, toward the light. forwardScattered: fill `indirect` too; transmittance is the same
 // either way, bit for bit.
 LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight, bool forwardScattered = false);

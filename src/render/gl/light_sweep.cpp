@@ -83,15 +83,12 @@ void sweepLightVolume(ProgramCache& programs, const VolumeResources& resources, 
 
     // computeLightVolume's geometry, in the light grid's index units (lightScale volume voxels per light voxel).
     const glm::dvec3 lightScale = glm::dvec3(g.dims) / glm::dvec3(dims);
-    const glm::dvec3 travel = (glm::dmat3(g.indexFromWorld()) * -glm::normalize(toLight)) / lightScale;
-    int a = 0;
-    for (int i = 1; i < 3; ++i)
-        if (std::abs(travel[i]) > std::abs(travel[a])) a = i;
-    VS_CHECK_GT(std::abs(travel[a]), 0.0);
-    const int u = (a + 1) % 3, v = (a + 2) % 3;
-    const glm::dvec3 back = -travel / std::abs(travel[a]);
-    const double segmentMm = 1.0 / std::abs(travel[a]);
-    const bool increasing = travel[a] > 0.0;
+    const LightSweepAxes axes =
+        lightSweepAxes((glm::dmat3(g.indexFromWorld()) * -glm::normalize(toLight)) / lightScale);
+    const int a = axes.a, u = axes.u, v = axes.v;
+    const glm::dvec3 back = axes.back;
+    const double segmentMm = axes.segmentMm;
+    const bool increasing = axes.increasing;
     const glm::ivec2 sliceDims(dims[u], dims[v]);
     auto unit = [](int axis) {
         glm::ivec3 e(0);
