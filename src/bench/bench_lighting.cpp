@@ -50,6 +50,7 @@ struct LightingConfig {
     // "translucency"; the reference is rendered only for "error" and "translucency".
     std::vector<std::string> parts = {"error", "cost", "translucency"};
     bool wants(const std::string& part) const { return std::find(parts.begin(), parts.end(), part) != parts.end(); }
+    std::vector<std::string> renderers = {"slice", "raymarch"};  // the GL renderers that cost and translucency time
     gl::GlBackend gl = gl::GlBackend::Auto;
 };
 
@@ -189,7 +190,7 @@ void measureError(const LitScene& lit, const LightingConfig& config, RecordFile&
         translucent.lighting.translucency = config.translucency;
         const Image translucentTruth = reference->render(scene, camera, translucent, ignored);
         const double effect = compareImages(translucentTruth, truth).rmse;
-        for (const char* name : {"slice", "raymarch"}) {
+        for (const std::string& name : config.renderers) {
             std::unique_ptr<Renderer> r = makeRenderer(name, lit.options);
             const Timed t = timeRenderer(*r, scene, camera, translucent, config.frames,
                                          std::string("lighting/translucency/") + name);
@@ -203,7 +204,7 @@ void measureError(const LitScene& lit, const LightingConfig& config, RecordFile&
             records.write(rec);
             std::printf("\ntranslucency %s, %s: %.0f ms, RMSE %.4f against the translucent reference (which differs "
                         "from the shadowed one by RMSE %.4f)\n",
-                        formatStep(config.translucency).c_str(), name, t.medianMs, d.rmse, effect);
+                        formatStep(config.translucency).c_str(), name.c_str(), t.medianMs, d.rmse, effect);
         }
     }
 }
@@ -217,7 +218,7 @@ void measureCost(const LitScene& lit, const LightingConfig& config, RecordFile& 
     unshadowed.shadows = false;
     std::printf("\n| renderer | unshadowed ms | shadowed ms | ratio (median of rounds; range) | camera move | "
                 "light move |\n|---|---|---|---|---|---|\n");
-    for (const char* name : {"slice", "raymarch"}) {
+    for (const std::string& name : config.renderers) {
         std::unique_ptr<Renderer> r = makeRenderer(name, lit.options);
         std::vector<double> plain, shadowed, ratios;
         for (int round = 0; round < config.rounds; ++round) {
@@ -256,7 +257,7 @@ void measureCost(const LitScene& lit, const LightingConfig& config, RecordFile& 
             l.notes["stages"] = stagesText(*stats);
             records.write(l);
         }
-        std::printf("| %s | %.0f | %.0f | %.2fx (%.2f-%.2f) | %.0f ms: %s | %.0f ms: %s |\n", name, median(plain),
+        std::printf("| %s | %.0f | %.0f | %.2fx (%.2f-%.2f) | %.0f ms: %s | %.0f ms: %s |\n", name.c_str(), median(plain),
                     median(shadowed), ratio, *lo, *hi, cameraMs, stagesText(cameraStats).c_str(), lightMs,
                     stagesText(lightStats).c_str());
     }
@@ -306,6 +307,9 @@ int lightingMain(int argc, char** argv) {
     app.add_option("--parts", config.parts, "What to measure: error, cost, translucency")
         ->delimiter(',')
         ->capture_default_str();
+    app.add_option("--renderers", config.renderers, "The GL renderers timed by cost and translucency: slice, raymarch")
+        ->delimiter(',')
+        ->capture_default_str();
     app.add_option("--gl", gl, "auto, egl or osmesa")->capture_default_str();
     app.add_option("--output,-o", config.output, "Output folder (writes lighting.jsonl)")->capture_default_str();
     try {
@@ -324,6 +328,9 @@ int lightingMain(int argc, char** argv) {
             if (b < 16 || b > 8192) throw UsageError("--light-buffers must be 16..8192 each");
         for (int n : config.nearShadows)
             if (n < 0 || n > 16) throw UsageError("--near-shadows must be 0..16 each");
+        for (const std::string& name : config.renderers)
+            if (name != "slice" && name != "raymarch")
+                throw UsageError("--renderers must be slice or raymarch each, got '" + name + "'");
         for (const std::string& part : config.parts)
             if (part != "error" && part != "cost" && part != "translucency")
                 throw UsageError("--parts must be error, cost or translucency each, got '" + part + "'");
