@@ -10,7 +10,8 @@
 //   VS_LIGHT_SWEEP_BLUR   instead, one axis of the cone's blur over a slice (core/light_volume.cpp's blurAxis)
 //   VS_LIGHT_IN_GRADIENT  the transmittance is the alpha of the RGBA32F gradient texture (gradient.glsl), its rgb kept
 //   VS_TRANSLUCENCY       the forward-scattered light too (Kniss et al. 2003, core/optics.h), RGBA32F beside it
-// and the classification's (VS_TF_USES_GRADIENT, VS_TF_USES_SECOND_DERIVATIVE, VS_BRICKED) as raymarch.frag's.
+// and the classification's and sampling's (VS_TF_USES_GRADIENT, VS_TF_USES_SECOND_DERIVATIVE, VS_BRICKED,
+// VS_HARDWARE_FILTERING) as raymarch.frag's.
 
 layout(local_size_x = 8, local_size_y = 8) in;
 

@@ -71,7 +71,7 @@ Texture makeGradientsWithLight(const Volume& volume, const VolumeTextureFormat& 
 
 void sweepLightVolume(ProgramCache& programs, const VolumeResources& resources, const Scene& scene,
                       const glm::dvec3& toLight, const glm::ivec3& dims, bool inGradient, bool translucent,
-                      bool secondDerivative, LightVolumeTextures& light) {
+                      bool secondDerivative, bool hardwareFiltering, LightVolumeTextures& light) {
     VS_CHECK(canSweepLightVolume(programs));
     const Volume& volume = scene.volume();
     const VolumeGeometry& g = volume.geometry();
@@ -101,6 +101,7 @@ void sweepLightVolume(ProgramCache& programs, const VolumeResources& resources, 
     if (table.gradientCount > 1) defines.push_back("VS_TF_USES_GRADIENT");
     if (secondDerivative) defines.push_back("VS_TF_USES_SECOND_DERIVATIVE");
     if (resources.bricked()) defines.push_back("VS_BRICKED");
+    if (hardwareFiltering) defines.push_back("VS_HARDWARE_FILTERING");
     if (inGradient) defines.push_back("VS_LIGHT_IN_GRADIENT");
     if (translucent) defines.push_back("VS_TRANSLUCENCY");
     const GLuint sweep = programs.getCompute("light_sweep.comp", defines).id();

@@ -45,10 +45,11 @@ Texture makeGradientsWithLight(const Volume& volume, const VolumeTextureFormat& 
 // Sweeps the light volume of `scene` for unit world-space `toLight` into `light`: its transmittance is made here at
 // `dims` (R32F), or with inGradient is makeGradientsWithLight's texture already (dims the volume's, unbricked); its
 // indirect is made here when translucent, else dropped. The resources must hold the scene's volume and TF (and its
-// f'' when the TF uses it). Leaves image units unbound; the program and texture bindings are the caller's StateGuard's.
+// f'' when the TF uses it). hardwareFiltering: sample the volume and the TF through the texture unit, as the frame
+// does where that measures exact (VolumeResources::hardwareFilteringIsExact). Leaves image units unbound; the program and texture bindings are the caller's StateGuard's.
 void sweepLightVolume(ProgramCache& programs, const VolumeResources& resources, const Scene& scene,
                       const glm::dvec3& toLight, const glm::ivec3& dims, bool inGradient, bool translucent,
-                      bool secondDerivative, LightVolumeTextures& light);
+                      bool secondDerivative, bool hardwareFiltering, LightVolumeTextures& light);
 
 // The textures read back (tests): transmittance from the red channel, or the alpha with inGradient; indirect when
 // there is one.

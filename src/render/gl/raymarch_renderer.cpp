@@ -83,7 +83,7 @@ struct RaymarchRenderer::Impl {
     // Swept on the GPU (light_sweep.h) where the context runs compute shaders, else by computeLightVolume on the CPU
     // at the volume's resolution and uploaded.
     double refreshLightVolume(const Scene& scene, const glm::dvec3& toLight, const glm::ivec3& dims, bool inGradient,
-                              bool translucent, bool secondDerivative) {
+                              bool translucent, bool secondDerivative, bool hardwareFiltering) {
         glm::dvec3 boxMin, boxMax;
         scene.indexBox(boxMin, boxMax);
         const LightKey& k = lightKey;
@@ -100,7 +100,7 @@ struct RaymarchRenderer::Impl {
                 if (inGradient) light.transmittance = gl::makeGradientsWithLight(scene.volume(), resources.format());
             }
             gl::sweepLightVolume(programs, resources, scene, toLight, dims, inGradient, translucent, secondDerivative,
-                                 light);
+                                 hardwareFiltering, light);
             glFinish();  // the sweep's time is the light stage's, not the draw's
         } else {
             light = {};
@@ -174,7 +174,7 @@ struct RaymarchRenderer::Impl {
                 throw UsageError("the ray-marcher shadows one light; this scene has " +
                                  std::to_string(scene.lights.size()));
             f.lightVolumeMs = refreshLightVolume(scene, toLight(scene, camera), lightDims, f.lightInGradient,
-                                                 f.translucent, f.useSecondDerivative);
+                                                 f.translucent, f.useSecondDerivative, f.hardwareFiltering);
             if (f.lightInGradient) {
                 glBindTexture(GL_TEXTURE_3D, light.transmittance.id());
                 const GLint filter = f.hardwareFiltering ? GL_LINEAR : GL_NEAREST;  // as setFiltering's
