@@ -11,6 +11,8 @@
 // light buffer's does, shaders/slice_light.frag's coneBlur, so that the light's spread is d tan(theta) after d mm),
 // times the segment's indirectSegment per substep. The cone's section is taken in the slice's plane, not across the
 // light (their difference is the cosine of the light's angle to the principal axis, at least 1/sqrt(3)).
+// The GL ray-marcher sweeps the same light volume on the GPU: shaders/light_sweep.comp mirrors computeLightVolume and
+// blurAxis (src/render/gl/light_sweep.h), and gl_test holds the two against each other; this is the definition.
 #pragma once
 
 #include <vector>
@@ -31,6 +33,17 @@ struct LightVolume {
     std::vector<float> transmittance;  // at the volume's voxel centres, x fastest
     std::vector<glm::vec3> indirect;   // the forward-scattered light's, likewise (only when asked for)
 };
+
+// The sweep's slicing for light travelling `travel` grid index units per mm: the principal axis a (the index axis the
+// travel follows most) and the slice's axes u, v after it; one slice toward the light, `back` (grid units, +-1
+// along a), segmentMm long; whether the sweep goes up a. Shared by the CPU sweep and the GPU one (gl/light_sweep.h).
+struct LightSweepAxes {
+    int a = 0, u = 1, v = 2;
+    glm::dvec3 back{0.0};
+    double segmentMm = 0.0;
+    bool increasing = true;
+};
+LightSweepAxes lightSweepAxes(const glm::dvec3& travel);
 
 // toLight: unit, world space, toward the light. forwardScattered: fill `indirect` too; transmittance is the same
 // either way, bit for bit.
