@@ -996,6 +996,33 @@ TEST(ShearWarpRenderer, ScanlinesRunAlongTheOnlyShear) {
     EXPECT_EQ(f.axes, glm::ivec3((f.principalAxis + 1) % 3, (f.principalAxis + 2) % 3, f.principalAxis));
 }
 
+// A preview (RenderSettings::preview, the viewer's frames while the view moves) takes the copy of the other scanline
+// order of its principal axis when only that one is encoded: a drag from a view sheared along j only (swapped) to
+// one sheared along both (cyclic) encodes nothing, and draws the exact frame's image but for float rounding; a
+// refined frame encodes its own order.
+TEST(ShearWarpRenderer, APreviewDrawsFromTheOtherScanlineOrdersCopy) {
+    const Scene scene = signalAndBallScenes().front();
+    const VolumeGeometry& g = scene.volume().geometry();
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    const Camera rested = orbitCamera(g, 30.0, 0.0), dragged = orbitCamera(g, 30.0, 10.0);
+    ShearWarpRenderer going;
+    RenderStats stats;
+    renderWith(going, scene, rested, settings, &stats);
+    ASSERT_EQ(stats.extra.at("shear_j"), 0.0) << "the rested view is sheared along one axis: swapped";
+    RenderSettings preview = settings;
+    preview.preview = true;
+    const Image drawn = renderWith(going, scene, dragged, preview, &stats);
+    EXPECT_EQ(stats.extra.count("encode_ms"), 0u) << "the preview encoded a copy";
+    EXPECT_NE(stats.extra.at("shear_i"), 0.0);
+    ShearWarpRenderer fresh;
+    const Image exact = renderWith(fresh, scene, dragged, settings);
+    EXPECT_LT(compareImages(drawn, exact).maxAbs, 1e-5);
+    renderWith(going, scene, dragged, settings, &stats);
+    EXPECT_GT(stats.extra.at("encode_ms"), 0.0) << "the refined frame encodes its own order";
+}
+
 // The ML signal on 40 x 40 x 20 voxels of 1 x 1 x 2 mm, a stack of thick slices as CT acquires them: a slice with
 // principal axis y has 20 voxels along i in the cyclic order (z) and 40 along j (x).
 Scene thickSliceScene() {

@@ -260,6 +260,7 @@ RenderSettings previewSettings(std::string_view renderer, const RenderSettings& 
     RenderSettings s = config.settings;
     s.stepVoxels = std::max(s.stepVoxels, refined.stepVoxels);
     if (refined.earlyTermination) s.terminationAlpha = std::min(s.terminationAlpha, refined.terminationAlpha);
+    s.preview = true;
     s.width = std::max(8, refined.width / downscale);
     s.height = std::max(8, refined.height / downscale);
     return s;

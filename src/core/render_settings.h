@@ -54,6 +54,10 @@ struct RenderSettings {
     // stops between tiles, bands or slices and throws RenderCancelled, so a new camera or TF need not wait for the
     // old frame. Null: the render runs to its end.
     const std::atomic<bool>* cancel = nullptr;
+    // Set by an interactive caller for a frame shown while the view moves (the viewer's previews), never saved: a
+    // renderer may draw it from what it prepared for an earlier view rather than prepare the exact one (shear-warp:
+    // the run-length copy of the same principal axis in the other scanline order, ScanlineRule).
+    bool preview = false;
 
     bool cancelled() const { return cancel && cancel->load(std::memory_order_relaxed); }
     void throwIfCancelled() const;

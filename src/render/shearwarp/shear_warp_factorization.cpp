@@ -124,7 +124,7 @@ void chooseAxes(ShearWarpFactorization& f, const glm::dvec3& direction, const Vo
     const bool shearI = sheared(f.axes.x), shearJ = sheared(f.axes.y);
     const glm::dvec3 extent = boxMax - boxMin;
     const bool longerJ = extent[f.axes.y] > extent[f.axes.x];
-    if (!f.perspective && ((scanlines.alongOnlyShear && !shearI && shearJ) ||
+    if (!f.perspective && (scanlines.swapped || (scanlines.alongOnlyShear && !shearI && shearJ) ||
                            (scanlines.alongLongerAxis && shearI && shearJ && longerJ)))
         std::swap(f.axes.x, f.axes.y);
     f.dims = glm::ivec3(geometry.dims[f.axes.x], geometry.dims[f.axes.y], geometry.dims[f.axes.z]);

@@ -93,6 +93,8 @@ struct ScanlineRule {
     // Sheared along both: swap when the box is longer along j than along i (in voxels), so that the scanlines run
     // along the longer axis.
     bool alongLongerAxis = true;
+    // Swap whatever the view (a preview drawn from the copy already encoded for the other order).
+    bool swapped = false;
 };
 
 // Factorizes the view of the index-space box [boxMin, boxMax] (Scene::indexBox) of a volume with this geometry, seen

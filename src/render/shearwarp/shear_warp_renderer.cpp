@@ -330,6 +330,17 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
     const ClassifiedVolume::Stats cs =
         classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads);
     factorization_ = factorizeScene(scene, camera, settings, *tuning_);
+    if (settings.preview && !rle_[copyFor(factorization_)].valid(classified_.revision())) {
+        // A preview takes the other scanline order's copy of this principal axis when that one is encoded: the
+        // order is a speed choice (ScanlineRule), either gives the image, and a drag then encodes nothing.
+        glm::dvec3 boxMin, boxMax;
+        scene.indexBox(boxMin, boxMax);
+        const ScanlineRule other{false, false, copyFor(factorization_) % 2 == 0};
+        const ShearWarpFactorization g =
+            factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax, other);
+        if (copyFor(g) != copyFor(factorization_) && rle_[copyFor(g)].valid(classified_.revision()))
+            factorization_ = g;
+    }
     RleVolume& rle = rle_[copyFor(factorization_)];
     bool encoded = false;
     if (!rle.valid(classified_.revision())) {
