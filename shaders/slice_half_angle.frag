@@ -18,6 +18,10 @@
 
 uniform mat4 lightTexFromIndex;  // the light buffer's texture coordinates (xy) of an index-space point
 uniform sampler2D lightBuffer;
+// The first plane the light buffer does not hold yet: the planes are drawn into the eye's image a batch at a time
+// before the light buffer takes them in (slicing_renderer.cpp says why); the planes of the batch between this one and
+// the buffer attenuate the light here through one sample of the volume between them.
+uniform int lightBufferPlane;
 
 flat in int planeIndex;
 in vec3 indexPosition;
@@ -47,13 +51,32 @@ void main() {
     if (!classifySample(value, p, classified, gradient, haveGradient)) return;
     float alpha = opacityCorrection(classified.a, end - start, unitDistance);
     vec4 light = texture(lightBuffer, (lightTexFromIndex * vec4(p, 1.0)).xy);
-    float slabAlpha = opacityCorrection(classified.a, lightSlabBefore(p), unitDistance);
+    // This plane's slab toward the light, with this sample's material; then the batch's planes between it and the
+    // light buffer, with the material one sample at their middle (the midpoint rule over that stretch of the light ray).
+    LightSlab slab = lightSlab(p, lightSpacing, float(planeIndex - lightBufferPlane));
+    float own = slab.before;
+    float between = max(slab.ahead - own, 0.0);
+    float slabAlpha = opacityCorrection(classified.a, own, unitDistance);
     float transmittance = (1.0 - light.a) * (1.0 - slabAlpha);
     vec3 rgb = classified.rgb;
+    vec3 scattered = light.rgb * indirectSegment(rgb, slabAlpha);
+    if (between > 0.0) {
+        vec3 q = p - (own + 0.5 * between) * lightTravel;
+        VoxelBlock blockBetween = blockAt(q);
+        vec4 classifiedBetween;
+        vec3 gradientBetween = vec3(0.0);
+        bool haveGradientBetween;
+        if (blockBetween.resident && classifySample(sampleVolumeIn(blockBetween, q), q, classifiedBetween,
+                                                    gradientBetween, haveGradientBetween)) {
+            float alphaBetween = opacityCorrection(classifiedBetween.a, between, unitDistance);
+            transmittance *= 1.0 - alphaBetween;
+            scattered *= indirectSegment(classifiedBetween.rgb, alphaBetween);
+        }
+    }
 #ifdef VS_SHADE
     if (!haveGradient) gradient = gradientAt(p);
 #ifdef VS_TRANSLUCENCY
-    rgb = shadeSampleTranslucent(rgb, gradient, toEye, transmittance, light.rgb * indirectSegment(rgb, slabAlpha));
+    rgb = shadeSampleTranslucent(rgb, gradient, toEye, transmittance, scattered);
 #else
     rgb = shadeSampleLit(rgb, gradient, toEye, transmittance);
 #endif

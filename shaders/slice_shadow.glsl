@@ -12,18 +12,23 @@ uniform float depthOffset;
 uniform vec3 lightTravel;    // -toLight in index space
 uniform float lightSpacing;  // sliceSpacing / |cos| of the half angle: the slab along a light ray
 
-// The part of a plane's slab that a light ray through p (on the plane) crosses on the light's side of p: half a
-// spacing, or to where the ray enters the box when this is the first plane it meets (the first plane then stands
-// for the chord from the box's face, as the view rays' first plane does), in mm.
-float lightSlabBefore(vec3 p) {
-    float uEntry, uExit;
-    if (!intersectBoxBranchless(p, lightTravel, -3.0e38, uEntry, uExit)) return 0.0;
-    return -lightSpacing < uEntry ? max(-uEntry, 0.0) : 0.5 * lightSpacing;
-}
+// The parts of a plane's slab that a light ray through p (on the plane) crosses on the light's side of p (before)
+// and beyond it (after), in mm: half a spacing each, or to where the ray enters the box when this is the first plane
+// it meets (the first plane then stands for the chord from the box's face, as the view rays' first plane does), and
+// to where it leaves when this is the last. With planesAhead > 0 (the eye pass of a batch of planes,
+// slicing_renderer.cpp) `ahead` also spans that many planes between p's and the last one the light buffer holds, up
+// to the box's face. One box test for all three.
+struct LightSlab {
+    float before, after, ahead;
+};
 
-// The same behind p (toward where the light leaves the box).
-float lightSlabAfter(vec3 p) {
+// `spacing` the slab's length along the light ray (lightSpacing, or a group of planes' in the light pass).
+LightSlab lightSlab(vec3 p, float spacing, float planesAhead) {
+    LightSlab s = LightSlab(0.0, 0.0, 0.0);
     float uEntry, uExit;
-    if (!intersectBoxBranchless(p, lightTravel, -3.0e38, uEntry, uExit)) return 0.0;
-    return lightSpacing > uExit ? max(uExit, 0.0) : 0.5 * lightSpacing;
+    if (!intersectBoxBranchless(p, lightTravel, -3.0e38, uEntry, uExit)) return s;
+    s.before = -spacing < uEntry ? max(-uEntry, 0.0) : 0.5 * spacing;
+    s.after = spacing > uExit ? max(uExit, 0.0) : 0.5 * spacing;
+    s.ahead = -(planesAhead + 1.0) * spacing < uEntry ? max(-uEntry, 0.0) : (planesAhead + 0.5) * spacing;
+    return s;
 }

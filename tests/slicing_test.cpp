@@ -550,6 +550,36 @@ TEST_P(SlicingTest, HalfAngleShadowsMatchTheShadowedReference) {
     }
 }
 
+// The light buffer taken in a batch of planes at a time (SlicingOptions::shadowBatchVoxels; the batch's planes before a
+// sample lit through one sample between them, slice_half_angle.frag) against every plane at a time, both against the
+// reference's shadow rays, for both lights, at the default step: 4 planes a batch (half a voxel), the light pass
+// drawing every second plane, keep the error the exact method makes.
+TEST_P(SlicingTest, HalfAngleBatchesOfPlanesKeepTheShadowedError) {
+    ShadowCase c;
+    c.settings.stepVoxels = 0.125;
+    for (const glm::dvec3& toLight : kShadowLights) {
+        c.light(toLight);
+        const Image truth = referenceImage(c.scene, c.camera, c.settings);
+        slicer_->options().shadowBatchVoxels = 0.0;
+        RenderStats stats;
+        const Image everyPlane = render(c.scene, c.camera, c.settings, &stats);
+        EXPECT_EQ(stats.extra["light_batch_planes"], 1.0);
+        EXPECT_EQ(stats.extra["light_group_planes"], 1.0);
+        slicer_->options().shadowBatchVoxels = SlicingOptions().shadowBatchVoxels;
+        const Image batched = render(c.scene, c.camera, c.settings, &stats);
+        EXPECT_EQ(stats.extra["light_batch_planes"], 4.0);
+        EXPECT_EQ(stats.extra["light_group_planes"], 2.0);
+        EXPECT_FALSE(identical(everyPlane, batched));
+        const double exact = compareImages(everyPlane, truth).rmse, approximate = compareImages(batched, truth).rmse;
+        std::printf("[ batches ] light %+.1f,%+.1f,%+.1f: RMSE %.5f a plane at a time, %.5f 4 planes a batch\n",
+                    toLight.x, toLight.y, toLight.z, exact, approximate);
+        // Within a quarter of the exact method's error (0.0035 and 0.0036 a plane at a time, 0.0034 and 0.0037 in
+        // batches here; 8 planes a batch made 0.0095 for the light on the eye's side, whose lit ball face the batch's
+        // one sample between a sample and the buffer resolves poorly).
+        EXPECT_LT(approximate, 1.25 * exact);
+    }
+}
+
 // Translucency (Kniss et al. 2003's forward-scattered light, carried in the light buffer's rgb) against the reference's
 // shadow rays, on the ball and wall in an orange TF (so that the scattered light is tinted), for both lights.
 TEST_P(SlicingTest, HalfAngleTranslucencyMatchesTheTranslucentReference) {

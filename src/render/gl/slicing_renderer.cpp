@@ -56,8 +56,15 @@ struct HalfAngle {
     double texelMm = 1.0;  // the light buffer's texels are square
     // Translucency (Lighting::translucency > 0): the light buffer's rgb carries the forward-scattered light's
     // chromatic transmittance (core/optics.h, indirectSegment), blurred over Kniss et al.'s cone and multiplied in
-    // plane by plane, from one light buffer into the other (shaders/slice_light.frag).
+    // plane by plane, blurred a batch at a time from one light buffer into the other (shaders/slice_light.frag).
     bool translucent = false;
+    // Planes drawn into the eye's image before the light buffer takes them in (SlicingOptions::shadowBatchVoxels).
+    int batchPlanes = 1;
+    // The light pass draws every lightGroupPlanes-th plane of a batch, for itself and the next, sampled at their
+    // middle over their slabs (shaders/slice_light.frag): two where that samples the light rays at a quarter voxel or
+    // finer (a thin occluder's shadow edge frays at coarser steps; docs/BENCHMARKS.md, "The slicer's shadow cost:
+    // batches of planes", measures the error), else one.
+    int lightGroupPlanes = 1;
 };
 
 HalfAngle halfAngleFor(const Scene& scene, const Camera& camera, const glm::dvec3& toLight, double step,
@@ -172,7 +179,7 @@ struct SlicingRenderer::Impl {
     // The planes blend into `target` (colour and the opacity skip's depth); the mark pass reads a copy of it.
     gl::RenderTarget target, copyTarget;
     gl::RenderTarget lightTarget;  // half-angle slicing's light buffer: RGBA32F, alpha the light's opacity so far
-    gl::RenderTarget lightTargetNext;  // with translucency, the buffer the next plane draws into (ping-pong)
+    gl::RenderTarget lightTargetNext;  // with translucency, the buffer the next batch blurs into (ping-pong)
     gl::Query fragmentQuery, markQuery;  // fragments the planes shade, pixels the mark pass marks
 
     explicit Impl(std::unique_ptr<gl::GlContext> c)
@@ -442,11 +449,15 @@ struct SlicingRenderer::Impl {
         glUseProgram(p);
         gl::Uniforms(p).setMat4("clipFromIndex", glm::mat4(h.lightClipFromIndex));
         setHalfAngleUniforms(p, scene, planes, h, frame);
-        if (h.translucent) {
-            const double spread = std::tan(glm::radians(kForwardScatterConeDegrees)) * h.lightSpacing / h.texelMm;
-            gl::Uniforms(p).setFloat("coneVariance", float(spread * spread));
-            gl::Uniforms(p).setInt("previousLight", kLightBufferUnit);
-        }
+        return p;
+    }
+
+    // Translucency's cone blur of the light buffer (shaders/slice_light_blur.frag), or 0 without translucency.
+    GLuint useLightBlurProgram(const HalfAngle& h) {
+        if (!h.translucent) return 0;
+        const GLuint p = programs.get("fullscreen.vert", "slice_light_blur.frag", {}).id();
+        glUseProgram(p);
+        gl::Uniforms(p).setInt("previousLight", kLightBufferUnit);
         return p;
     }
 
@@ -554,9 +565,14 @@ struct SlicingRenderer::Impl {
         return counts;
     }
 
-    // Half-angle slicing: each plane into the eye's image, lit through the light buffer, then into the light buffer.
-    // Ends with glFinish.
-    DrawCounts drawHalfAngle(GLuint eyeProgram, GLuint lightProgram, const Planes& planes, const HalfAngle& h) {
+    // Half-angle slicing: the planes into the eye's image, lit through the light buffer, then into the light buffer, a
+    // batch of h.batchPlanes at a time: the eye's image and the light buffer are two framebuffers, and llvmpipe
+    // rasterises and waits for what was drawn into one at each switch to the other (docs/BENCHMARKS.md, "The slicer's
+    // shadow cost: batches of planes"), so a frame switches twice a batch instead of twice a plane. The eye pass
+    // lights a batch's planes through the buffer as it was before the batch, and the batch's planes between a sample
+    // and the buffer with the sample's own material (slice_half_angle.frag). Ends with glFinish.
+    DrawCounts drawHalfAngle(GLuint eyeProgram, GLuint lightProgram, GLuint blurProgram, const Planes& planes,
+                             const HalfAngle& h) {
         glDisable(GL_CULL_FACE);
         glDisable(GL_SCISSOR_TEST);
         glDisable(GL_DEPTH_TEST);
@@ -564,35 +580,42 @@ struct SlicingRenderer::Impl {
         glDepthMask(GL_FALSE);
         target.clear(glm::vec4(0.0f));
         // The light's opacity starts at 0, and the forward-scattered light's transmittance (translucency) at 1.
-        lightTarget.clear(h.translucent ? glm::vec4(1.0f, 1.0f, 1.0f, 0.0f) : glm::vec4(0.0f));
-        glBindTexture(GL_TEXTURE_2D, lightTarget.colorTexture(0));
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-        // With translucency the planes draw from one buffer into the other; both start as the light came in.
+        const glm::vec4 unlit = h.translucent ? glm::vec4(1.0f, 1.0f, 1.0f, 0.0f) : glm::vec4(0.0f);
+        // With translucency each batch is blurred from one buffer into the other; both start as the light came in.
         const gl::RenderTarget* lightRead = &lightTarget;
         const gl::RenderTarget* lightWrite = &lightTargetNext;
-        if (h.translucent) {
-            lightTargetNext.clear(glm::vec4(1.0f, 1.0f, 1.0f, 0.0f));
-            glBindTexture(GL_TEXTURE_2D, lightTargetNext.colorTexture(0));
+        for (const gl::RenderTarget* t : {lightRead, lightWrite}) {
+            if (!h.translucent && t == lightWrite) break;
+            t->clear(unlit);
+            glBindTexture(GL_TEXTURE_2D, t->colorTexture(0));
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
         }
-        glBindVertexArray(vertexArray.id());
         glEnable(GL_BLEND);
+        const GLint bufferPlaneLocation = glGetUniformLocation(eyeProgram, "lightBufferPlane");
+        const double coneVariance = std::pow(
+            std::tan(glm::radians(kForwardScatterConeDegrees)) * h.lightSpacing / h.texelMm, 2.0);
+        const GLint blurVarianceLocation = blurProgram ? glGetUniformLocation(blurProgram, "blurVariance") : -1;
+        const GLint groupLocation = glGetUniformLocation(lightProgram, "lightGroupPlanes");
+        std::vector<GLint> groupFirst;
+        std::vector<GLsizei> groupCount;
+        const std::uint64_t lightTexels = std::uint64_t(h.lightWidth) * std::uint64_t(h.lightHeight);
         DrawCounts counts;
         forEachProxyRange(planes, counts, [&](const ProxyGeometry& range, bool) {
             const int batches = int(range.planeOfBatch.size());
             counts.batches += batches;
+            std::uint64_t blurred = 0;  // the blur's fragments, which the query counts and are no samples
             counts.fragments += gl::samplesPassed(fragmentQuery, [&] {
-                for (int n = 0; n < batches; ++n) {
+                for (int n = 0; n < batches; n += h.batchPlanes) {
+                    const int end = std::min(batches, n + h.batchPlanes);
                     const GLint first = range.firstVertex[std::size_t(n)];
-                    const GLsizei count = range.firstVertex[std::size_t(n) + 1] - first;
+                    const GLsizei count = range.firstVertex[std::size_t(end)] - first;
                     target.bindForDrawing();
+                    glBindVertexArray(vertexArray.id());
                     glUseProgram(eyeProgram);
+                    glUniform1i(bufferPlaneLocation, range.planeOfBatch[std::size_t(n)]);
                     if (h.eyeFrontToBack)
                         glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
                     else
@@ -600,22 +623,49 @@ struct SlicingRenderer::Impl {
                     glActiveTexture(GL_TEXTURE0 + kLightBufferUnit);
                     glBindTexture(GL_TEXTURE_2D, lightRead->colorTexture(0));
                     glDrawArrays(GL_TRIANGLES, first, count);
-                    glUseProgram(lightProgram);
                     if (h.translucent) {
-                        // The shader blurs and composites itself, from the buffer the eye pass read into the other.
+                        // Plane k spreads the scattered light by 2 k coneVariance texels^2 (slice_light_blur.frag).
+                        double variance = 0.0;
+                        for (int b = n; b < end; ++b) variance += 2.0 * range.planeOfBatch[std::size_t(b)] * coneVariance;
                         lightWrite->bindForDrawing();
                         glDisable(GL_BLEND);
-                        glDrawArrays(GL_TRIANGLES, first, count);
+                        glUseProgram(blurProgram);
+                        glUniform1f(blurVarianceLocation, float(variance));
+                        glBindVertexArray(emptyVertexArray.id());
+                        glDrawArrays(GL_TRIANGLES, 0, 3);
+                        blurred += lightTexels;
                         glEnable(GL_BLEND);
+                        // The batch's planes multiply their transmittance in, their opacity "under".
+                        glBlendFuncSeparate(GL_ZERO, GL_SRC_COLOR, GL_ONE_MINUS_DST_ALPHA, GL_ONE);
                         std::swap(lightRead, lightWrite);
                     } else {
                         // The light's opacity accumulates "under", front to back from the light.
                         lightTarget.bindForDrawing();
                         glBlendFunc(GL_ONE_MINUS_DST_ALPHA, GL_ONE);
-                        glDrawArrays(GL_TRIANGLES, first, count);
+                    }
+                    glBindVertexArray(vertexArray.id());
+                    glUseProgram(lightProgram);
+                    // Whole groups in one draw, the batch's odd plane (if any) on its own.
+                    const int groups = (end - n) / h.lightGroupPlanes;
+                    groupFirst.clear();
+                    groupCount.clear();
+                    for (int g = 0; g < groups; ++g) {
+                        const std::size_t k = std::size_t(n + g * h.lightGroupPlanes);
+                        groupFirst.push_back(range.firstVertex[k]);
+                        groupCount.push_back(range.firstVertex[k + 1] - range.firstVertex[k]);
+                    }
+                    if (groups > 0) {
+                        glUniform1f(groupLocation, float(h.lightGroupPlanes));
+                        glMultiDrawArrays(GL_TRIANGLES, groupFirst.data(), groupCount.data(), groups);
+                    }
+                    if (const int rest = n + groups * h.lightGroupPlanes; rest < end) {
+                        glUniform1f(groupLocation, 1.0f);
+                        const GLint restFirst = range.firstVertex[std::size_t(rest)];
+                        glDrawArrays(GL_TRIANGLES, restFirst, range.firstVertex[std::size_t(end)] - restFirst);
                     }
                 }
             });
+            counts.fragments -= blurred;
             return true;
         });
         counts.planesDrawn = counts.batches;
@@ -708,6 +758,9 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
             light.headlight ? glm::dmat3(camera.worldFromView()) * light.direction : light.direction;
         half = halfAngleFor(scene, camera, toLight, spacing, options_.lightBufferSize);
         half->translucent = settings.lighting.translucency > 0.0;
+        // At least one plane a batch; the batch's extent along the light in voxels, as the step is given.
+        half->batchPlanes = std::max(1, int(std::floor(options_.shadowBatchVoxels / settings.stepVoxels + 1e-6)));
+        half->lightGroupPlanes = half->batchPlanes > 1 && 2.0 * settings.stepVoxels <= 0.25 + 1e-9 ? 2 : 1;
     }
 
     const auto uploadStart = Clock::now();
@@ -725,7 +778,8 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
     const GLuint program = m.useSliceProgram(scene, camera, settings, frame, planes, half ? &*half : nullptr);
     const auto drawStart = Clock::now();
     const Impl::DrawCounts counts =
-        half ? m.drawHalfAngle(program, m.useLightProgram(scene, frame, planes, *half), planes, *half)
+        half ? m.drawHalfAngle(program, m.useLightProgram(scene, frame, planes, *half), m.useLightBlurProgram(*half),
+                               planes, *half)
              : m.drawPlanes(program, scene, camera, settings, planes, options_);
     gl::checkGlError("slicing a " + std::to_string(settings.width) + "x" + std::to_string(settings.height) + " image");
     // "proxy": placing the planes and cutting the polygons (done range by range while drawing), "slice" the rest.
@@ -772,6 +826,8 @@ Image SlicingRenderer::render(const Scene& original, const Camera& camera, const
         stats.extra["light_buffer_width"] = half->lightWidth;
         stats.extra["light_buffer_height"] = half->lightHeight;
         stats.extra["eye_front_to_back"] = half->eyeFrontToBack ? 1.0 : 0.0;
+        stats.extra["light_batch_planes"] = half->batchPlanes;
+        stats.extra["light_group_planes"] = half->lightGroupPlanes;
     }
     return image;
 }
