@@ -75,7 +75,9 @@ struct SlicingOptions {
     bool hardwareFilteringWhereExact = true;
     gl::BrickingOptions bricking;  // as RaymarchOptions::bricking
     // Half-angle slicing's light buffer (RenderSettings::shadows): texels on the longer side of the box's shadow.
-    int lightBufferSize = 512;
+    // 384, not 512: the light pass shades a texel per plane, and the error 384 adds is a small part of the method's
+    // (docs/BENCHMARKS.md, "The slicer's shadow cost: batches of planes", sweeps it).
+    int lightBufferSize = 384;
     // Half-angle slicing's planes are drawn into the eye's image in batches this long along the light (voxels, at
     // least one plane) before the light buffer takes them in; each sample attenuates the light over the batch's planes
     // before it with its own material. 0: every plane, the exact method (docs/BENCHMARKS.md, "The slicer's shadow
