@@ -219,7 +219,7 @@ expect_error 2 "fourier renderer does not clip" out.png -- render ball.nrrd --re
   --clip-plane 0,0,0,1,0,0 --output out.png
 # Shadows and a directional light (issue 28): kept by sessions, and a light that changes the image.
 roundtrip shadows --renderer reference --step 0.5 --shadows --light-direction 1,-1,1
-roundtrip slice-shadows --renderer slice --shadows --light-direction -1,-0.5,1 --x-light-buffer 64
+roundtrip slice-shadows --renderer slice --shadows --light-direction -1,-0.5,1 --x-light-buffer 64 --x-shadow-batch 2
 grep -q '"headlight": false' rt-shadows.json && grep -q '"shadows": true' rt-shadows.json && pass ||
   fail "the session lacks the light or shadows: $(cat rt-shadows.json)"
 "$volscope" render ball.nrrd --size 40x32 --azimuth 25 --elevation 10 --renderer reference --step 0.5 \

@@ -321,6 +321,10 @@ std::vector<RenderOption> makeTable() {
     t.push_back(experimental(remakes(integer(
         "light-buffer", "lightBuffer", "Half-angle slicing's light buffer, texels on its longer side", "slice", 16,
         8192, [](RenderConfig& c) -> int& { return c.options.slicing.lightBufferSize; }))));
+    t.push_back(experimental(remakes(real(
+        "shadow-batch", "shadowBatch",
+        "Half-angle slicing's voxels along the light between two light-buffer updates (0: every plane)", "slice", 0.0,
+        16.0, [](RenderConfig& c) -> double& { return c.options.slicing.shadowBatchVoxels; }))));
     t.push_back(experimental(remakes(integer(
         "near-shadow", "nearShadow", "The ray-marcher's short shadow ray before the light volume, voxels", "raymarch",
         0, 16, [](RenderConfig& c) -> int& { return c.options.raymarch.nearShadowVoxels; }))));
