@@ -52,7 +52,7 @@ void main() {
     float alpha = opacityCorrection(classified.a, end - start, unitDistance);
     vec4 light = texture(lightBuffer, (lightTexFromIndex * vec4(p, 1.0)).xy);
     // This plane's slab toward the light, with this sample's material; then the batch's planes between it and the
-    // light buffer, with the material one sample at their middle (the midpoint rule over that stretch of the light ray).
+    // light buffer, with the material of one sample at their middle (the midpoint rule over that stretch of the ray).
     LightSlab slab = lightSlab(p, lightSpacing, float(planeIndex - lightBufferPlane));
     float own = slab.before;
     float between = max(slab.ahead - own, 0.0);

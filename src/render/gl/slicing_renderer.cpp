@@ -626,7 +626,8 @@ struct SlicingRenderer::Impl {
                     if (h.translucent) {
                         // Plane k spreads the scattered light by 2 k coneVariance texels^2 (slice_light_blur.frag).
                         double variance = 0.0;
-                        for (int b = n; b < end; ++b) variance += 2.0 * range.planeOfBatch[std::size_t(b)] * coneVariance;
+                        for (int b = n; b < end; ++b)
+                            variance += 2.0 * range.planeOfBatch[std::size_t(b)] * coneVariance;
                         lightWrite->bindForDrawing();
                         glDisable(GL_BLEND);
                         glUseProgram(blurProgram);
