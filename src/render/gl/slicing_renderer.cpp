@@ -55,8 +55,9 @@ struct HalfAngle {
     int lightWidth = 1, lightHeight = 1;
     double texelMm = 1.0;  // the light buffer's texels are square
     // Translucency (Lighting::translucency > 0): the light buffer's rgb carries the forward-scattered light's
-    // chromatic transmittance (core/optics.h, indirectSegment), blurred over Kniss et al.'s cone and multiplied in
-    // plane by plane, blurred a batch at a time from one light buffer into the other (shaders/slice_light.frag).
+    // chromatic transmittance (core/optics.h, indirectSegment), blurred over Kniss et al.'s cone a batch at a time
+    // from one light buffer into the other (shaders/slice_light_blur.frag) and multiplied in plane by plane
+    // (shaders/slice_light.frag).
     bool translucent = false;
     // Planes drawn into the eye's image before the light buffer takes them in (SlicingOptions::shadowBatchVoxels).
     int batchPlanes = 1;
@@ -570,7 +571,7 @@ struct SlicingRenderer::Impl {
     // rasterises and waits for what was drawn into one at each switch to the other (docs/BENCHMARKS.md, "The slicer's
     // shadow cost: batches of planes"), so a frame switches twice a batch instead of twice a plane. The eye pass
     // lights a batch's planes through the buffer as it was before the batch, and the batch's planes between a sample
-    // and the buffer with the sample's own material (slice_half_angle.frag). Ends with glFinish.
+    // and the buffer through one sample at their middle (slice_half_angle.frag). Ends with glFinish.
     DrawCounts drawHalfAngle(GLuint eyeProgram, GLuint lightProgram, GLuint blurProgram, const Planes& planes,
                              const HalfAngle& h) {
         glDisable(GL_CULL_FACE);

@@ -23,12 +23,12 @@
 // faces the eye: the eye's planes then blend back to front), spaced so that the view and light rays are sampled at the
 // step; each plane is drawn into the eye's image, lit by what the light buffer (an RGBA32F target seen from the
 // light, SlicingOptions::lightBufferSize) leaves of the light, then into the light buffer, a batch of planes at a time
-// (SlicingOptions::shadowBatchVoxels): the batch's planes between a sample and the buffer attenuate its light with the
-// sample's own material. Under shadows the planes are the CPU's, classification is per point (no pre-integration) and
-// the opacity skip is off. With translucency (Lighting::translucency > 0) the light buffer's rgb carries the
-// forward-scattered light's chromatic transmittance (core/optics.h, Kniss et al. 2003), blurred over the
-// forward-scattered light's cone once a batch from one light buffer into a second (shaders/slice_light_blur.frag), then
-// multiplied in plane by plane (shaders/slice_light.frag).
+// (SlicingOptions::shadowBatchVoxels): the batch's planes between a sample and the buffer attenuate its light through
+// one sample at their middle. Under shadows the planes are the CPU's, classification is per point (no
+// pre-integration) and the opacity skip is off. With translucency (Lighting::translucency > 0) the light buffer's rgb
+// carries the forward-scattered light's chromatic transmittance (core/optics.h, Kniss et al. 2003), blurred over the
+// forward-scattered light's cone once a batch from one light buffer into a second (shaders/slice_light_blur.frag),
+// then multiplied in plane by plane (shaders/slice_light.frag).
 // Composite mode only.
 //
 // Stats: stages "upload", "proxy" (the polygons), "slice" (drawing to glFinish), "readback"; samplesTaken
@@ -80,8 +80,8 @@ struct SlicingOptions {
     int lightBufferSize = 384;
     // Half-angle slicing's planes are drawn into the eye's image in batches this long along the light (voxels, at
     // least one plane) before the light buffer takes them in; each sample attenuates the light over the batch's planes
-    // before it with its own material. 0: every plane, the exact method (docs/BENCHMARKS.md, "The slicer's shadow
-    // cost: batches of planes", measures the error and the time).
+    // before it through one sample at their middle. 0: every plane, the exact method (docs/BENCHMARKS.md, "The
+    // slicer's shadow cost: batches of planes", measures the error and the time).
     double shadowBatchVoxels = 0.5;
 };
 
