@@ -42,7 +42,7 @@ struct LightingConfig {
     int frames = 3;
     int rounds = 3;
     std::vector<double> toLight = {1.0, -1.0, 1.0};  // patient LPS: the patient's upper left front
-    std::vector<int> lightBuffers = {128, 256, 512, 1024};
+    std::vector<int> lightBuffers = {128, 256, 384, 512, 1024};  // 384: the slicer's default (SlicingOptions)
     std::vector<double> steps = {0.5, 0.25, 0.125};
     std::vector<int> nearShadows = {0, 2};
     double translucency = 0.5;
