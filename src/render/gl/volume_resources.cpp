@@ -227,18 +227,8 @@ bool ResolutionLevels::fits(std::size_t level, const TfTable& table, bool allBri
         return false;  // the texture limit cannot hold this level's pool
     }
     capacity = std::size_t(layout.capacity());
-    if (allBricks) {
-        needed = layout.bricks();
-    } else {
-        // As refreshBricks picks the pool's ranges: from the occupancy grid, coarsened, where the sizes allow.
-        std::optional<BrickGrid>& grid = grids_[level];
-        if (!grid || grid->brickSize != occupancyBrickSize) grid = computeBrickGrid(volume, occupancyBrickSize);
-        const BrickGrid pool = layout.brickSize % occupancyBrickSize == 0
-                                   ? coarsenBrickGrid(*grid, layout.brickSize / occupancyBrickSize)
-                                   : computeBrickGrid(volume, layout.brickSize);
-        const std::vector<std::uint8_t> occupancy = brickOccupancy(pool, table);
-        needed = std::size_t(std::count(occupancy.begin(), occupancy.end(), std::uint8_t{1}));
-    }
+    const std::vector<std::uint8_t> occupancy = neededBricks(level, layout, table, allBricks, occupancyBrickSize);
+    needed = std::size_t(std::count(occupancy.begin(), occupancy.end(), std::uint8_t{1}));
     return needed <= capacity;
 }
 
@@ -250,15 +240,16 @@ const Volume& ResolutionLevels::levelVolume(std::size_t level) {
     return level == 0 ? *volumeKey_ : *levels_[level];
 }
 
-std::vector<std::uint8_t> ResolutionLevels::neededBricks(const BrickLayout& layout, const TfTable& table,
-                                                         bool allBricks, int occupancyBrickSize) {
+std::vector<std::uint8_t> ResolutionLevels::neededBricks(std::size_t level, const BrickLayout& layout,
+                                                         const TfTable& table, bool allBricks, int occupancyBrickSize) {
     if (allBricks) return std::vector<std::uint8_t>(layout.bricks(), std::uint8_t{1});
-    // As refreshBricks finds the pool's ranges (the grid fits made at level 0).
-    std::optional<BrickGrid>& grid = grids_[0];
-    if (!grid || grid->brickSize != occupancyBrickSize) grid = computeBrickGrid(*volumeKey_, occupancyBrickSize);
+    // As refreshBricks picks the pool's ranges: from the occupancy grid, coarsened, where the sizes allow.
+    const Volume& volume = levelVolume(level);
+    std::optional<BrickGrid>& grid = grids_[level];
+    if (!grid || grid->brickSize != occupancyBrickSize) grid = computeBrickGrid(volume, occupancyBrickSize);
     return brickOccupancy(layout.brickSize % occupancyBrickSize == 0
                               ? coarsenBrickGrid(*grid, layout.brickSize / occupancyBrickSize)
-                              : computeBrickGrid(*volumeKey_, layout.brickSize),
+                              : computeBrickGrid(volume, layout.brickSize),
                           table);
 }
 
@@ -319,7 +310,7 @@ const Scene& ResolutionLevels::sceneToDraw(const Scene& scene, const Camera& cam
         int maxLevel = 0;
         while (glm::any(glm::greaterThan((n + (1 << maxLevel) - 1) >> maxLevel, glm::ivec3(1)))) ++maxLevel;
         std::vector<int> levelOfBrick =
-            chooseBrickLevels(n, neededBricks(*layout, scene.tfTable(), allBricks, occupancyBrickSize), depth,
+            chooseBrickLevels(n, neededBricks(0, *layout, scene.tfTable(), allBricks, occupancyBrickSize), depth,
                               capacity, maxLevel);
         level_ = *std::max_element(levelOfBrick.begin(), levelOfBrick.end());
         std::vector<std::shared_ptr<const Volume>> coarser;

@@ -171,9 +171,9 @@ private:
     bool fits(std::size_t level, const TfTable& table, bool allBricks, const BrickingOptions& bricking,
               int occupancyBrickSize, const VolumeResources::BrickBudget& budget, std::size_t& needed,
               std::size_t& capacity);
-    // The needed bricks of level 0's pool, as refreshBricks finds them.
-    std::vector<std::uint8_t> neededBricks(const BrickLayout& layout, const TfTable& table, bool allBricks,
-                                           int occupancyBrickSize);
+    // The bricks of `level`'s pool in `layout` that a frame needs, as refreshBricks finds them at level 0.
+    std::vector<std::uint8_t> neededBricks(std::size_t level, const BrickLayout& layout, const TfTable& table,
+                                           bool allBricks, int occupancyBrickSize);
     const Volume& levelVolume(std::size_t level);  // made on first use
 
     const Volume* volumeKey_ = nullptr;
