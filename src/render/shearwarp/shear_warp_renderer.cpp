@@ -66,13 +66,12 @@ ScanlineRule scanlineRule(const Tuning& tuning) {
     return {tuning.scanlinesAlongShear, tuning.scanlinesAlongLongerAxis};
 }
 
-// The factorization of the scene's box (its crop, if any) in this view.
+// The factorization of the scene's box (its crop, if any) in this view, its scanlines by `rule`.
 ShearWarpFactorization factorizeScene(const Scene& scene, const Camera& camera, const RenderSettings& settings,
-                                      const Tuning& tuning) {
+                                      const ScanlineRule& rule) {
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    return factorizeView(camera, scene.volume().geometry(), settings.width, settings.height, boxMin, boxMax,
-                         scanlineRule(tuning));
+    return factorizeView(camera, scene.volume().geometry(), settings.width, settings.height, boxMin, boxMax, rule);
 }
 
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
@@ -329,15 +328,12 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
     const Volume& volume = scene.volume();
     const ClassifiedVolume::Stats cs =
         classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads);
-    factorization_ = factorizeScene(scene, camera, settings, *tuning_);
+    factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
     if (settings.preview && !rle_[copyFor(factorization_)].valid(classified_.revision())) {
         // A preview takes the other scanline order's copy of this principal axis when that one is encoded: the
         // order is a speed choice (ScanlineRule), either gives the image, and a drag then encodes nothing.
-        glm::dvec3 boxMin, boxMax;
-        scene.indexBox(boxMin, boxMax);
         const ScanlineRule other{false, false, copyFor(factorization_) % 2 == 0};
-        const ShearWarpFactorization g =
-            factorizeView(camera, volume.geometry(), settings.width, settings.height, boxMin, boxMax, other);
+        const ShearWarpFactorization g = factorizeScene(scene, camera, settings, other);
         if (copyFor(g) != copyFor(factorization_) && rle_[copyFor(g)].valid(classified_.revision()))
             factorization_ = g;
     }
@@ -552,7 +548,7 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
     const Volume& volume = scene.volume();
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeScene(scene, camera, settings, *tuning_);
+    factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
     if (factorization_.perspective) return false;
     const ShearWarpFactorization f = factorization_;  // the slices' own: one intermediate pixel a voxel
     const glm::dvec2 samplingScale =
@@ -656,7 +652,7 @@ void ShearWarpRenderer::renderReduction(const Scene& scene, const Camera& camera
     const Volume& volume = scene.volume();
     glm::dvec3 boxMin, boxMax;
     scene.indexBox(boxMin, boxMax);
-    factorization_ = factorizeScene(scene, camera, settings, *tuning_);
+    factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
     const ShearWarpFactorization& f = factorization_;
     auto start = std::chrono::steady_clock::now();
     ValueSlices& values = values_[copyFor(f)];
