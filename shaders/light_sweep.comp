@@ -18,7 +18,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #ifdef VS_LIGHT_SWEEP_BLUR
 // blurAxis for one slice, from `source` into `destination` (both dims[u] x dims[v]): the 3-tap kernel
 // [w/2, 1 - w, w/2] at offsets +-h, h = h0 + f read linearly between texels; beyond the slice's sides the light is
-// whole (1). h0, f and w are computed once in double (light_sweep.cpp), as blurAxis computes them.
+// whole (1). h0, f and w are coneBlurKernel's (core/light_volume.h), computed once in double, as the CPU sweep's.
 layout(binding = 3, rgba32f) uniform readonly image2D source;
 layout(binding = 4, rgba32f) uniform writeonly image2D destination;
 uniform ivec2 sliceDims;

@@ -15,14 +15,13 @@ namespace volscope {
 
 namespace {
 
-// One axis of the cone's blur over a slice (n values along it, `stride` apart, from `in` into `out`): the 3-tap
-// kernel [w/2, 1 - w, w/2] at offsets +-h voxels, h = max(1, sqrt(variance)) and w = variance / h^2, whose variance is
-// `variance` voxels^2; a fractional h reads linearly between voxels; beyond the slice's sides the light is whole (1).
+// One axis of the cone's blur over a slice (n values along it, `stride` apart, from `in` into `out`), by
+// coneBlurKernel(variance); beyond the slice's sides the light is whole (1).
 void blurAxis(const std::vector<glm::vec3>& in, std::vector<glm::vec3>& out, int n, std::size_t stride,
               std::size_t lines, std::size_t lineStride, double variance) {
-    const double h = std::max(1.0, std::sqrt(variance)), w = variance / (h * h);
-    const int h0 = int(std::floor(h));
-    const double f = h - h0;
+    const ConeBlurKernel kernel = coneBlurKernel(variance);
+    const int h0 = kernel.h0;
+    const double f = kernel.f, w = kernel.w;
     tbb::parallel_for(std::size_t(0), lines, [&](std::size_t line) {
         const std::size_t base = line * lineStride;
         auto at = [&](int i) {
@@ -36,6 +35,20 @@ void blurAxis(const std::vector<glm::vec3>& in, std::vector<glm::vec3>& out, int
 }
 
 }  // namespace
+
+ConeBlurKernel coneBlurKernel(double varianceVoxels) {
+    const double h = std::max(1.0, std::sqrt(varianceVoxels));
+    ConeBlurKernel k;
+    k.h0 = int(std::floor(h));
+    k.f = h - k.h0;
+    k.w = varianceVoxels / (h * h);
+    return k;
+}
+
+double coneBlurVarianceMm2(int step, double segmentMm) {
+    const double tanCone = std::tan(glm::radians(kForwardScatterConeDegrees));
+    return tanCone * tanCone * (step + 1) * segmentMm * segmentMm;
+}
 
 LightSweepAxes lightSweepAxes(const glm::dvec3& travel) {
     LightSweepAxes s;
@@ -108,7 +121,6 @@ LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight, bo
             auto t = [&](int i, int j) { return glm::dvec3(blurred[std::size_t(j) * dims[u] + i]); };
             return (1 - fy) * ((1 - fx) * t(x0, y0) + fx * t(x1, y0)) + fy * ((1 - fx) * t(x0, y1) + fx * t(x1, y1));
         };
-        const double tanCone = std::tan(glm::radians(kForwardScatterConeDegrees));
         for (int s = 0; s < n; ++s) {
             const int slice = increasing ? s : n - 1 - s;
             // The first slice's segment reaches back to the box's face, half a voxel along a.
@@ -147,9 +159,7 @@ LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight, bo
                 }
             });
             if (forwardScattered) {
-                // The cone's variance at the next slice, d = (s + 3/2) segments from the box's face, less this one's:
-                // tan^2(theta) 2 (s + 1) segment^2 mm^2 over the disc, half of it along each of the slice's axes.
-                const double variance = tanCone * tanCone * (s + 1) * segmentMm * segmentMm;
+                const double variance = coneBlurVarianceMm2(s, segmentMm);
                 blurAxis(current, scratch, dims[u], 1, std::size_t(dims[v]), std::size_t(dims[u]),
                          variance / (g.spacing[u] * g.spacing[u]));
                 blurAxis(scratch, blurred, dims[v], std::size_t(dims[u]), std::size_t(dims[u]), 1,

@@ -45,6 +45,19 @@ struct LightSweepAxes {
 };
 LightSweepAxes lightSweepAxes(const glm::dvec3& travel);
 
+// The cone's blur of one slice's forward-scattered light along one of its axes (Kniss et al. 2003): the 3-tap kernel
+// [w/2, 1 - w, w/2] at offsets +-h voxels, h = max(1, sqrt(variance)) = h0 + f and w = variance / h^2, whose
+// variance is `varianceVoxels` voxels^2; a fractional h reads linearly between voxels. Shared by both sweeps.
+struct ConeBlurKernel {
+    int h0 = 1;
+    double f = 0.0, w = 0.0;
+};
+ConeBlurKernel coneBlurKernel(double varianceVoxels);
+// The variance the cone adds, mm^2 along each of a slice's axes, from sweep step `step` to the next: the cone's at
+// d = (step + 3/2) segments from the box's face less this one's, tan^2(theta) 2 (step + 1) segment^2 over the disc,
+// half of it along each axis.
+double coneBlurVarianceMm2(int step, double segmentMm);
+
 // toLight: unit, world space, toward the light. forwardScattered: fill `indirect` too; transmittance is the same
 // either way, bit for bit.
 LightVolume computeLightVolume(const Scene& scene, const glm::dvec3& toLight, bool forwardScattered = false);

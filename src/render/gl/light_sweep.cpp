@@ -8,7 +8,6 @@
 #include <glad/gl.h>
 
 #include "core/error.h"
-#include "core/optics.h"
 #include "render/gl/gl_textures.h"
 #include "render/gl/volume_uniforms.h"
 
@@ -143,7 +142,6 @@ void sweepLightVolume(ProgramCache& programs, const VolumeResources& resources, 
         blurWAt = glGetUniformLocation(blur, "blurW");
     }
     const GLenum transmittanceFormat = inGradient ? GL_RGBA32F : GL_R32F;
-    const double tanCone = std::tan(glm::radians(kForwardScatterConeDegrees));
     const glm::dvec3 lightSpacing = g.spacing * lightScale;
     const int n = dims[a];
     for (int step = 0; step < n; ++step) {
@@ -160,18 +158,16 @@ void sweepLightVolume(ProgramCache& programs, const VolumeResources& resources, 
         }
         dispatchSlice(sliceDims);
         if (!translucent) continue;
-        // blurAxis's kernel for the cone's variance at the next slice (core/light_volume.cpp), along u then v.
-        const double variance = tanCone * tanCone * (step + 1) * segmentMm * segmentMm;
+        // The CPU sweep's blur for the cone's variance at the next slice (core/light_volume.h), along u then v.
+        const double variance = coneBlurVarianceMm2(step, segmentMm);
         glUseProgram(blur);
         for (int pass = 0; pass < 2; ++pass) {
             const double spacing = lightSpacing[pass == 0 ? u : v];
-            const double axisVariance = variance / (spacing * spacing);
-            const double h = std::max(1.0, std::sqrt(axisVariance)), w = axisVariance / (h * h);
-            const int h0 = int(std::floor(h));
+            const ConeBlurKernel kernel = coneBlurKernel(variance / (spacing * spacing));
             glUniform2i(blurStepAt, pass == 0 ? 1 : 0, pass == 0 ? 0 : 1);
-            glUniform1i(blurH0At, h0);
-            glUniform1f(blurFAt, float(h - h0));
-            glUniform1f(blurWAt, float(w));
+            glUniform1i(blurH0At, kernel.h0);
+            glUniform1f(blurFAt, float(kernel.f));
+            glUniform1f(blurWAt, float(kernel.w));
             bindImage(3, pass == 0 ? current : scratch, GL_RGBA32F);
             bindImage(4, pass == 0 ? scratch : blurred, GL_RGBA32F);
             dispatchSlice(sliceDims);
