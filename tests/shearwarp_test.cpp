@@ -1036,6 +1036,41 @@ Scene thickSliceScene() {
     return Scene(volume, mlCompositeTf());
 }
 
+TEST(ShearWarpRenderer, AnUnshearedViewTakesItsScanlinesAlongTheImageRows) {
+    // Head-on (principal axis y, no shear), the cyclic order would run the scanlines along z, the image's columns; the
+    // rule runs them along x, the image's rows, which a turn about the up axis shears along: the refined frames of
+    // that turn's first steps encode nothing more. The image is the cyclic order's but for float rounding. Rolled a
+    // quarter turn, the rows run along z, and the cyclic order stays.
+    const Scene scene = thickSliceScene();  // 40 voxels along x, 20 along z
+    const VolumeGeometry& g = scene.volume().geometry();
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    for (const double roll : {0.0, 90.0}) {
+        SCOPED_TRACE(testing::Message() << "roll " << roll);
+        Camera headOn = orbitCamera(g, 0.0, 0.0), turned = orbitCamera(g, 5.0, 0.0);
+        headOn.rollDegrees = turned.rollDegrees = roll;
+        ShearWarpRenderer going;
+        RenderStats stats;
+        const Image drawn = renderWith(going, scene, headOn, settings, &stats);
+        ASSERT_EQ(stats.extra.at("principal_axis"), 1.0);
+        ASSERT_EQ(stats.extra.at("shear_i"), 0.0);
+        ASSERT_EQ(stats.extra.at("shear_j"), 0.0);
+        TunedShearWarp inCyclicOrder(cyclicAxes(Tuning{}));
+        RenderStats cyclicStats;
+        const Image cyclic = renderWith(inCyclicOrder, scene, headOn, settings, &cyclicStats);
+        EXPECT_LT(compareImages(drawn, cyclic).maxAbs, 1e-5);
+        // The intermediate image is the cyclic one's transposed exactly when the rows run along x.
+        EXPECT_EQ(stats.extra.at("intermediate_width"),
+                  roll == 0.0 ? cyclicStats.extra.at("intermediate_height") : cyclicStats.extra.at("intermediate_width"));
+        renderWith(going, scene, turned, settings, &stats);
+        if (roll == 0.0)
+            EXPECT_EQ(stats.extra.count("encode_ms"), 0u) << "the turn encoded another copy";
+        else
+            EXPECT_GT(stats.extra.at("encode_ms"), 0.0) << "a turn across the scanlines takes the other order";
+    }
+}
+
 TEST(ShearWarpRenderer, ScanlinesRunAlongTheLongerAxis) {
     // A parallel view sheared along both in-slice axes takes its voxel scanlines along the slice's longer axis
     // (Tuning::scanlinesAlongLongerAxis): where that is j in the cyclic order, i and j swap, and the
@@ -1554,9 +1589,13 @@ TEST(ShearWarpRenderer, FilledGapsChangeNoPixel) {
     settings.width = 64;
     settings.height = 56;
     {
+        // The cyclic order of the axes: scanlinesAlongShear would take this unsheared view's scanlines along the
+        // image's rows (x), across the stripes.
         const Camera headOn = orbitCamera(g, 0.0, 0.0);
         RenderStats none, two, three;
-        TunedShearWarp a(unfilled), b(shorter), c(upToThree);
+        Tuning cyclicUnfilled = unfilled, cyclicShorter = shorter, cyclicUpToThree = upToThree;
+        for (Tuning* t : {&cyclicUnfilled, &cyclicShorter, &cyclicUpToThree}) t->scanlinesAlongShear = false;
+        TunedShearWarp a(cyclicUnfilled), b(cyclicShorter), c(cyclicUpToThree);
         renderWith(a, scenes[2], headOn, settings, &none);
         renderWith(b, scenes[2], headOn, settings, &two);
         renderWith(c, scenes[2], headOn, settings, &three);

@@ -107,8 +107,9 @@ glm::dvec3 viewDirection(const Camera& camera, const glm::dmat4& indexFromWorld,
 }
 
 // Step 1: the principal axis (k) and the order of the other two (i along the scanlines, j), and the permutation.
-void chooseAxes(ShearWarpFactorization& f, const glm::dvec3& direction, const VolumeGeometry& geometry,
-                const glm::dvec3& boxMin, const glm::dvec3& boxMax, const ScanlineRule& scanlines) {
+void chooseAxes(ShearWarpFactorization& f, const glm::dvec3& direction, const glm::dvec3& imageRight,
+                const VolumeGeometry& geometry, const glm::dvec3& boxMin, const glm::dvec3& boxMax,
+                const ScanlineRule& scanlines) {
     // Principal axis: the largest component of the direction in index space. Ties go to the lower axis, so the
     // choice is deterministic; the image is continuous across the switch either way.
     int c = 0;
@@ -119,12 +120,15 @@ void chooseAxes(ShearWarpFactorization& f, const glm::dvec3& direction, const Vo
     // A parallel view sheared along j only (about the i axis) takes its scanlines along j instead: i and j swapped, so
     // that the only shear is along the scanlines and every intermediate row falls on one voxel scanline. One sheared
     // along both takes them along the slice's longer axis, in voxels of the box: fewer scanlines, and fewer runs for
-    // the same voxels.
+    // the same voxels. One not sheared at all takes them along the image's rows: a turn about the camera's up axis,
+    // the usual orbit, then shears along them, and its first step keeps this order's run-length copy.
     auto sheared = [&](int a) { return std::abs(direction[a]) > kNoShear * std::abs(direction[c]); };
     const bool shearI = sheared(f.axes.x), shearJ = sheared(f.axes.y);
     const glm::dvec3 extent = boxMax - boxMin;
     const bool longerJ = extent[f.axes.y] > extent[f.axes.x];
-    if (!f.perspective && (scanlines.swapped || (scanlines.alongOnlyShear && !shearI && shearJ) ||
+    const bool rowsAlongJ = std::abs(imageRight[f.axes.y]) > std::abs(imageRight[f.axes.x]);
+    const bool alongShear = (!shearI && shearJ) || (!shearI && !shearJ && rowsAlongJ);
+    if (!f.perspective && (scanlines.swapped || (scanlines.alongOnlyShear && alongShear) ||
                            (scanlines.alongLongerAxis && shearI && shearJ && longerJ)))
         std::swap(f.axes.x, f.axes.y);
     f.dims = glm::ivec3(geometry.dims[f.axes.x], geometry.dims[f.axes.y], geometry.dims[f.axes.z]);
@@ -269,7 +273,9 @@ ShearWarpFactorization factorizeView(const Camera& camera, const VolumeGeometry&
         imageFromView(camera, width, height, near, far) * camera.viewFromWorld() * geometry.worldFromIndex();
     const glm::dvec3 eyeIndex = transformPoint(indexFromWorld, camera.eye());
     const glm::dvec3 direction = viewDirection(camera, indexFromWorld, eyeIndex, boxMin, boxMax);
-    chooseAxes(f, direction, geometry, boxMin, boxMax, scanlines);
+    const glm::dvec3 rightWorld = glm::dvec3(glm::inverse(camera.viewFromWorld()) * glm::dvec4(1, 0, 0, 0));
+    const glm::dvec3 imageRight = glm::dvec3(indexFromWorld * glm::dvec4(rightWorld, 0.0));
+    chooseAxes(f, direction, imageRight, geometry, boxMin, boxMax, scanlines);
     const glm::dvec3 d = permuted(f, direction);
     chooseSlices(f, d, eyeIndex, boxMin, boxMax);
     chooseShear(f, d, width, height);

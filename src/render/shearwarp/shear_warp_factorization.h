@@ -13,7 +13,8 @@
 //   transposes the intermediate image, which the warp undoes): a view sheared along j only, so that the one shear
 //   runs along the scanlines and every intermediate row falls on a voxel scanline (the renderer then composites each
 //   row from one scanline, in one pass); and a view sheared along both, when j has more voxels than i, so that the
-//   scanlines are the slice's longer ones.
+//   scanlines are the slice's longer ones; a view not sheared at all, when j runs closer to the image's rows, so that
+//   the first step of an orbit about the camera's up axis keeps the same run-length copy.
 // - M_shear takes slice k to sheared object space: for a parallel projection it translates slice k by
 //   (s_i, s_j) * (k - k_ref) (the shearCoefficients, from the permuted view direction: s = -v_ij / v_k); for a
 //   perspective one it also scales it by 1 / (1 + s_w (k - k_ref)) about the eye's foot point, so that all rays
@@ -88,7 +89,8 @@ glm::dmat4 imageFromView(const Camera& camera, int width, int height, double nea
 // Which in-slice axis a parallel view's voxel scanlines run along: i after the principal axis, cyclically, unless a
 // rule swaps i and j. Perspective views keep the cyclic order: their rays diverge, and no row falls on a scanline.
 struct ScanlineRule {
-    // Sheared along j only (a view about the i axis): swap, so that the one shear runs along the scanlines.
+    // Sheared along j only (a view about the i axis): swap, so that the one shear runs along the scanlines. Not
+    // sheared: swap when j runs closer to the image's rows, along which an orbit about the camera's up axis shears.
     bool alongOnlyShear = true;
     // Sheared along both: swap when the box is longer along j than along i (in voxels), so that the scanlines run
     // along the longer axis.

@@ -27,7 +27,8 @@ struct Tuning {
     // bit what compositeSample one at a time gives. false: one at a time.
     bool compositeFourPixels = true;
     // A parallel view sheared along one in-slice axis only takes its voxel scanlines along the sheared axis, so that
-    // every intermediate row falls on one scanline (ScanlineRule::alongOnlyShear). false: the cyclic order of axes.
+    // every intermediate row falls on one scanline, and an unsheared one along the image's rows
+    // (ScanlineRule::alongOnlyShear). false: the cyclic order of axes.
     bool scanlinesAlongShear = true;
     // A parallel view sheared along both in-slice axes takes its scanlines along the slice's longer axis
     // (ScanlineRule::alongLongerAxis): fewer runs for the same voxels. false: the cyclic order there.
