@@ -112,6 +112,9 @@ const std::vector<RendererSweep>& rendererSweeps() {
              // VTK's fixed-point caster at 0.01 RMSE is a matter of samples taken (docs/BENCHMARKS.md, "Shear-warp
              // deluxe at the fast kernels' speed").
              {"post-classified k=2 matched=1.25", deluxe(2, 1.25), false, true},
+             {"post-classified k=2 matched=1.25 opaque=0.99", deluxe(2, 1.25, 0.99), false, true},
+             {"post-classified k=2 matched=1.1 opaque=0.99", deluxe(2, 1.1, 0.99), false, true},
+             {"post-classified k=2 matched=1.25 opaque=0.95", deluxe(2, 1.25, 0.95), false, true},
              {"post-classified k=2 matched=1.5 opaque=0.99", deluxe(2, 1.5, 0.99), false, true},
              {"post-classified k=2 matched=2", deluxe(2, 2.0), false, true},
              {"post-classified k=1 matched=2", deluxe(1, 2.0), false, true},
