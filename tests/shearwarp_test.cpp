@@ -1719,7 +1719,11 @@ TEST(ShearWarpRenderer, TfChangeReclassifiesOnlyWhatChangesAndCameraMovesReclass
     settings.width = settings.height = 48;
     Camera camera = frameVolume(volume->geometry());
     camera.azimuthDegrees = 10;
-    ShearWarpRenderer renderer;
+    // Wide encodings (which hold colours, so that a colour change re-encodes): the Shepp-Logan phantom's voxels are
+    // integers, which would be encoded compactly (TfEditOfCompactVoxelsEncodesOnlyWhereVisibilityChanges).
+    Tuning wide;
+    wide.compactVoxels = false;
+    TunedShearWarp renderer(wide);
     RenderStats first, moved, changed;
     renderWith(renderer, scene, camera, settings, &first);
     EXPECT_GT(first.extra.count("tf_change_ms"), 0u);
@@ -1736,12 +1740,119 @@ TEST(ShearWarpRenderer, TfChangeReclassifiesOnlyWhatChangesAndCameraMovesReclass
     std::printf("TF change: %.0f bricks reclassified, %.0f kept, %.0f transparent, latency %.2f ms\n",
                 changed.extra.at("reclassified_bricks"), changed.extra.at("kept_bricks"),
                 changed.extra.at("transparent_bricks"), changed.extra.at("tf_change_ms"));
+    ASSERT_EQ(changed.extra.at("compact_voxels"), 0.0);
     EXPECT_GT(changed.extra.at("kept_bricks"), 0.0);
     EXPECT_GT(changed.extra.at("reclassified_bricks"), 0.0);
     std::printf("TF change: %.0f of 64 slices encoded again\n", changed.extra.at("encoded_slices"));
     EXPECT_GT(changed.extra.at("encoded_slices"), 0.0);
     // And the result is exactly what a fresh renderer draws with the new TF.
     EXPECT_TRUE(identical(incremental, shearWarp(scene, camera, settings)));
+}
+
+TEST(ShearWarpRenderer, TfEditOfCompactVoxelsEncodesOnlyWhereVisibilityChanges) {
+    // uint8 voxels, value = 10 + 8 (j / 8) + (i + k) % 8: brick layer b along y holds values [10 + 8 b, 17 + 8 b].
+    // A compact encoding (CompactVoxel) holds stored values, their colours looked up while shading: an edit that
+    // changes colours and opacities but no voxel's visibility re-encodes nothing and reclassifies no brick; one that
+    // makes layer 2's values transparent re-encodes only the slices of that layer (a head-on view encodes along y).
+    // Each image is what a fresh renderer draws.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(20, 32, 18);
+    auto volume = makeVolume<std::uint8_t>(g, [](int i, int j, int k) { return 10.0 + 8 * (j / 8) + (i + k) % 8; });
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {9.0, 0.0}, {10.0, 0.05}, {41.0, 0.1}, {42.0, 0.0}};
+    tf.colorPoints = {{10.0, glm::dvec3(0.2, 0.5, 1.0)}, {41.0, glm::dvec3(1.0, 0.5, 0.2)}};
+    Scene scene(volume, tf);
+    RenderSettings settings;
+    settings.width = settings.height = 32;
+    const Camera camera = frameVolume(g);
+    ShearWarpRenderer renderer;
+    RenderStats first, recoloured, cleared;
+    renderWith(renderer, scene, camera, settings, &first);
+    ASSERT_EQ(first.extra.at("principal_axis"), 1.0);
+    ASSERT_EQ(first.extra.at("compact_voxels"), 1.0);
+    EXPECT_EQ(first.extra.at("encoded_slices"), 32.0);
+    const double visible = first.extra.at("nontransparent_voxels");
+    EXPECT_EQ(visible, 20.0 * 32 * 18);
+
+    tf.opacityPoints[3].y = 0.6;
+    tf.colorPoints[0].rgb = glm::dvec3(0.9, 0.9, 0.1);
+    scene.setTransferFunction(tf);
+    Image image = renderWith(renderer, scene, camera, settings, &recoloured);
+    EXPECT_EQ(recoloured.extra.at("encoded_slices"), 0.0);
+    EXPECT_EQ(recoloured.extra.at("reclassified_bricks"), 0.0);
+    EXPECT_EQ(recoloured.extra.at("nontransparent_voxels"), visible);
+    EXPECT_TRUE(identical(image, shearWarp(scene, camera, settings)));
+
+    // Values 26..33 (brick layer 2) transparent; 25 (layer 1's top) and 34 (layer 3's) stay visible.
+    tf.opacityPoints = {{0.0, 0.0}, {9.0, 0.0}, {10.0, 0.05}, {25.0, 0.1}, {25.5, 0.0}, {33.5, 0.0}, {34.0, 0.1},
+                        {41.0, 0.6}, {42.0, 0.0}};
+    scene.setTransferFunction(tf);
+    image = renderWith(renderer, scene, camera, settings, &cleared);
+    EXPECT_EQ(cleared.extra.at("encoded_slices"), 8.0);
+    EXPECT_EQ(cleared.extra.at("nontransparent_voxels"), visible - 20.0 * 8 * 18);
+    EXPECT_TRUE(identical(image, shearWarp(scene, camera, settings)));
+}
+
+TEST(ShearWarpRenderer, CompactVoxelsGiveTheWideEncodingsImage) {
+    // Integer voxels under a 1D table are encoded as (stored value, normal) and their colours looked up while shading
+    // (Tuning::compactVoxels); the wide encoding holds each voxel's colour. The same images (both targets) and
+    // counts, bit for bit: an int16 volume with colours (colour pixels, and perspective views: the per-sample path),
+    // the grey ball (grey intermediate), and the CT head under ct-bone when it is here.
+    Tuning wide;
+    wide.compactVoxels = false;
+    auto tookCompact = [](const RenderStats& compact, const RenderStats& other) {
+        EXPECT_EQ(compact.extra.at("compact_voxels"), 1.0);
+        EXPECT_EQ(other.extra.at("compact_voxels"), 0.0);
+        EXPECT_EQ(compact.extra.at("rle_voxels"), other.extra.at("rle_voxels"));
+    };
+    VolumeGeometry g;
+    g.dims = glm::ivec3(26, 22, 19);
+    g.spacing = glm::dvec3(1.0, 1.2, 0.9);
+    auto volume = makeVolume<std::int16_t>(
+        g,
+        [](int i, int j, int k) {
+            const double r = glm::length(glm::dvec3(i - 12.5, j - 10.0, k - 9.0));
+            return std::round(900.0 - 60.0 * r + 40.0 * std::sin(0.7 * i + 0.3 * j));
+        },
+        ValueMapping{0.5, -100.0});
+    TransferFunction tf;
+    tf.opacityPoints = {{-400.0, 0.0}, {0.0, 0.0}, {120.0, 0.3}, {250.0, 0.05}, {400.0, 0.9}};
+    tf.colorPoints = {{0.0, glm::dvec3(0.9, 0.3, 0.1)}, {200.0, glm::dvec3(0.2, 0.8, 0.4)},
+                      {400.0, glm::dvec3(1.0, 1.0, 0.8)}};
+    Scene scene(volume, tf);
+    scene.lights.front().color = glm::dvec3(1.0, 0.8, 0.6);
+    expectDefaultOptionsGive(scene, wide, allViews(), tookCompact);
+    const Scene ball = greyScenes().back();
+    ASSERT_EQ(ball.volume().scalarType(), ScalarType::UInt8);
+    expectDefaultOptionsGive(ball, wide, kBothShears, [&](const RenderStats& compact, const RenderStats& other) {
+        tookCompact(compact, other);
+        EXPECT_EQ(compact.extra.at("grey_intermediate"), 1.0);
+    });
+
+    std::vector<Scene> scenes = {scene};
+    if (const std::filesystem::path path = ctHeadPath(); !path.empty()) {
+        const Preset bone = findPreset("ct-bone");
+        scenes.emplace_back(std::make_shared<const Volume>(readVolume(path)), bone.transferFunction, bone.material);
+    } else {
+        std::printf("the CT head is not here (scripts/fetch-data.sh): only the analytic volume\n");
+    }
+    for (const Scene& s : scenes) {
+        TunedShearWarp compact, other(wide);
+        RenderSettings settings;
+        settings.width = settings.height = 96;
+        for (Projection projection : {Projection::Orthographic, Projection::Perspective})
+            for (double azimuth : {30.0, 100.0}) {
+                SCOPED_TRACE(testing::Message() << "projection " << int(projection) << " az " << azimuth);
+                const Camera camera = orbitCamera(s.volume().geometry(), azimuth, 15.0, projection);
+                RenderStats a, b;
+                const Image imageA = renderWith(compact, s, camera, settings, &a);
+                const Image imageB = renderWith(other, s, camera, settings, &b);
+                tookCompact(a, b);
+                EXPECT_EQ(a.samplesTaken, b.samplesTaken);
+                EXPECT_GT(a.samplesTaken, 0u);
+                EXPECT_TRUE(identical(imageA, imageB));
+            }
+    }
 }
 
 TEST(ClassifiedVolume, TfEditsReclassifyOnlyTheBricksWhoseRangeTheyMeet) {
@@ -1849,6 +1960,11 @@ TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
                 ASSERT_EQ(sa.voxels.size(), sb.voxels.size());
                 EXPECT_EQ(std::memcmp(sa.voxels.data(), sb.voxels.data(), sa.voxels.size() * sizeof(ClassifiedVoxel)),
                           0);
+                ASSERT_EQ(sa.compactVoxels.size(), sb.compactVoxels.size());
+                EXPECT_EQ(std::memcmp(sa.compactVoxels.data(), sb.compactVoxels.data(),
+                                      sa.compactVoxels.size() * sizeof(CompactVoxel)),
+                          0);
+                EXPECT_EQ(sa.voxels.size() + sa.compactVoxels.size(), sa.voxelStart.back());
             }
         }
     }

@@ -102,6 +102,24 @@ struct GreyShade {
     float a, s;
 };
 
+// What the kernels shade a classified voxel with: the shading table per normal index (ShadeEntry or GreyShade), and
+// the voxels' colours: held by a ClassifiedVoxel, looked up by a CompactVoxel's index (ClassifiedVolume::
+// compactColours). The kernels are templates on it, so that one source serves both encodings.
+template <class ShadeT, class VoxelT>
+struct VoxelShading {
+    using Shade = ShadeT;
+    using Voxel = VoxelT;
+    const Shade* shade = nullptr;
+    const ClassifiedVolume::Rgba16* colours = nullptr;  // compact encodings only
+
+    // The voxel's premultiplied colour and opacity, four uint16 in units of kClassifiedScale.
+    const std::uint16_t* colour(const Voxel* v) const {
+        if constexpr (std::is_same_v<Voxel, CompactVoxel>) return colours[v->colour].data();
+        else return v->premultiplied;
+    }
+    const Shade& shadeOf(const Voxel* v) const { return shade[v->normal]; }
+};
+
 // Pixels [u0, u1) x [w0, w1) of the intermediate image, outside which every pixel is empty (zero: transparent and
 // black, as it was cleared).
 struct PixelBox {
@@ -173,6 +191,7 @@ struct FrameContext {
     const ShearWarpFactorization* f = nullptr;
     const RleVolume* rle = nullptr;
     const void* shade = nullptr;  // ShadeEntry[NormalTable::kSize], or GreyShade[] under grey lights
+    const ClassifiedVolume::Rgba16* colours = nullptr;  // the compact encoding's (rle->compact()); else null
     const float* alphaCorrection = nullptr;
     double spacingRatio = 1.0;     // d: the sample spacing over the unit distance
     bool exactNearOpaque = false;  // d < 1: samples from kExactCorrectionFrom up are corrected exactly

@@ -11,17 +11,18 @@
 // Walks one RLE scanline forward: at(p) is the voxel at padded position p, or nullptr when it is transparent.
 // Positions asked for never decrease; pair(p) asks for p and p + 1 and stays at p's run, so that the next pair may
 // start at p again (a perspective slice magnified into the intermediate image has several pixels per voxel).
+template <class Voxel>
 struct RunCursor {
     const std::uint32_t* run = nullptr;
     const std::uint32_t* runLast = nullptr;
-    const ClassifiedVoxel* data = nullptr;  // the current run's first voxel, when it is non-transparent
+    const Voxel* data = nullptr;  // the current run's first voxel, when it is non-transparent
     int start = 0, end = 0;
     bool nonTransparent = false;
 
     void init(const RleSlice& s, int scanline) {
         run = s.runs.data() + s.runStart[scanline];
         runLast = s.runs.data() + s.runStart[scanline + 1];
-        data = s.voxels.data() + s.voxelStart[scanline];
+        data = s.voxelsOf<Voxel>().data() + s.voxelStart[scanline];
         start = 0;
         end = static_cast<int>(*run++);
         nonTransparent = false;
@@ -37,11 +38,11 @@ struct RunCursor {
         end += static_cast<int>(*run++);
         nonTransparent = !nonTransparent;
     }
-    const ClassifiedVoxel* at(int p) {
+    const Voxel* at(int p) {
         while (p >= end) advance();
         return nonTransparent ? data + (p - start) : nullptr;
     }
-    void pair(int p, const ClassifiedVoxel*& v0, const ClassifiedVoxel*& v1) {
+    void pair(int p, const Voxel*& v0, const Voxel*& v1) {
         v0 = at(p);
         if (p + 1 < end) {
             v1 = nonTransparent ? v0 + 1 : nullptr;
@@ -53,32 +54,33 @@ struct RunCursor {
 };
 
 // The premultiplied colour and opacity of a classified voxel, in [0, 1].
-inline V4 premultipliedColor(const ClassifiedVoxel* v) {
+template <class Table>
+inline V4 premultipliedColor(const typename Table::Voxel* v, const Table& table) {
+    const std::uint16_t* colour = table.colour(v);
 #if defined(__SSE2__)
     // Widen to 32 bits and convert: three instructions, where the generic conversion goes through scalars.
-    const __m128i q = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v->premultiplied));
+    const __m128i q = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(colour));
     return V4(_mm_cvtepi32_ps(_mm_unpacklo_epi16(q, _mm_setzero_si128()))) * splat(kClassifiedScale);
 #else
     V4u16 q;
-    std::memcpy(&q, v->premultiplied, sizeof q);
+    std::memcpy(&q, colour, sizeof q);
     return __builtin_convertvector(q, V4) * splat(kClassifiedScale);
 #endif
 }
 
-template <class Shade>
-inline V4 shadeVoxel(const ClassifiedVoxel* v, const Shade* table) {
-    const V4 c = premultipliedColor(v);
-    const Shade& e = table[v->normal];
-    return c * e.a + splat(c[3]) * e.s;
-}
-
-template <>
-inline V4 shadeVoxel<GreyShade>(const ClassifiedVoxel* v, const GreyShade* table) {
-    const V4 c = premultipliedColor(v);
-    const GreyShade e = table[v->normal];
-    V4 r = c * splat(e.a) + splat(c[3] * e.s);
-    r[3] = c[3];
-    return r;
+// The voxel shaded: its colour times the shading of its normal (VoxelShading).
+template <class Table>
+inline V4 shadeVoxel(const typename Table::Voxel* v, const Table& table) {
+    const V4 c = premultipliedColor(v, table);
+    if constexpr (std::is_same_v<typename Table::Shade, GreyShade>) {
+        const GreyShade e = table.shadeOf(v);
+        V4 r = c * splat(e.a) + splat(c[3] * e.s);
+        r[3] = c[3];
+        return r;
+    } else {
+        const ShadeEntry& e = table.shadeOf(v);
+        return c * e.a + splat(c[3]) * e.s;
+    }
 }
 
 // Corrected / uncorrected opacity for a sample of opacity alpha > 0 at spacing ratio d, computed exactly. Out of line:
@@ -123,7 +125,7 @@ SliceSetup setupSlice(const FrameContext& c, int k) {
 }
 
 // Composites slice k into row w of the intermediate image. kParallel: slice scale 1, weights constant per slice.
-template <bool kParallel, class Shade>
+template <bool kParallel, class Table>
 void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& image, int w, Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
     if (s.uFirst > s.uLast) return;
@@ -144,10 +146,11 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
     clipRowToHalfSpaces(c.halfSpaces, j, s.k, scale, offset.x, uFirst, uLast);
     if (uFirst > uLast) return;
 
-    RunCursor a, b;
+    using Voxel = typename Table::Voxel;
+    RunCursor<Voxel> a, b;
     a.init(slice, j0 + 1);
     b.init(slice, j0 + 2);
-    const Shade* table = static_cast<const Shade*>(c.shade);
+    const Table table{static_cast<const typename Table::Shade*>(c.shade), c.colours};
     V4* row = image.row<V4>(w);
     std::int32_t* links = image.links.data() + std::size_t(w) * (c.width + 1);
 
@@ -174,15 +177,15 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
             p0 = std::clamp(i0, -1, f.dims.x - 1) + 1;
             fi = static_cast<float>(i - (p0 - 1));
         }
-        const ClassifiedVoxel *a0, *a1, *b0, *b1;
+        const Voxel *a0, *a1, *b0, *b1;
         a.pair(p0, a0, a1);
         b.pair(p0, b0, b1);
         if (!(a0 || a1 || b0 || b1)) {
             // Both scanlines are transparent from p0 to their runs' ends (p0's runs, or when p0 + 1 starts the next
             // run, that one's): the next pixel that can see a voxel has p0 + 1 at the nearer end.
-            auto transparentEnd = [p0](const RunCursor& r) {
+            auto transparentEnd = [p0](const RunCursor<Voxel>& r) {
                 if (p0 + 1 < r.end) return r.end;
-                RunCursor next = r;
+                RunCursor<Voxel> next = r;
                 next.at(p0 + 1);
                 return next.end;
             };
@@ -230,19 +233,22 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
     }
 }
 
-// Composites every slice into rows [w0, w1) of the intermediate image, sample by sample.
+// Composites every slice into rows [w0, w1) of the intermediate image, sample by sample, voxels of type Voxel.
+template <class Voxel>
 void compositeBandPerSample(const FrameContext& c, Intermediate& image, int w0, int w1, bool greyLights,
                             Counters& counters) {
+    using Grey = VoxelShading<GreyShade, Voxel>;
+    using Colour = VoxelShading<ShadeEntry, Voxel>;
     const ShearWarpFactorization& f = *c.f;
     for (int n = 0; n < f.sliceCount; ++n) {
         const SliceSetup slice = setupSlice(c, f.firstSlice + n * f.sliceStep);
         for (int w = w0; w < w1; ++w) {
             if (f.perspective)
-                greyLights ? compositeRow<false, GreyShade>(c, slice, image, w, counters)
-                           : compositeRow<false, ShadeEntry>(c, slice, image, w, counters);
+                greyLights ? compositeRow<false, Grey>(c, slice, image, w, counters)
+                           : compositeRow<false, Colour>(c, slice, image, w, counters);
             else
-                greyLights ? compositeRow<true, GreyShade>(c, slice, image, w, counters)
-                           : compositeRow<true, ShadeEntry>(c, slice, image, w, counters);
+                greyLights ? compositeRow<true, Grey>(c, slice, image, w, counters)
+                           : compositeRow<true, Colour>(c, slice, image, w, counters);
         }
     }
 }

@@ -135,7 +135,7 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         normals_.clear();
         colours_.clear();
         byStored_.clear();
-        byStoredValue_ = false;
+        byStoredValue_ = compact_ = false;
         table_ = TfTable{};
         greyColours_ = false;
         transparentAlpha_ = -1.0;
@@ -166,7 +166,9 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
 }
 
 ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const TfTable& table, double transparentAlpha,
-                                                   int threads) {
+                                                   int threads, bool allowCompact) {
+    if (allowCompact != allowCompact_) reset();
+    allowCompact_ = allowCompact;
     Stats stats;
     auto start = std::chrono::steady_clock::now();
     VS_CHECK_GT(table.valueCount, 1);
@@ -202,6 +204,55 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
         return stats;
     }
 
+    // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
+    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, Rgba16& out) {
+        // TfTable::lookup classifies with f'' only when the table has the third axis (splatting calls it so too).
+        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude, secondDerivative);
+        if (!(rgba.a > transparentAlpha)) {
+            out = Rgba16{0, 0, 0, 0};
+            return;
+        }
+        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
+        for (int ch = 0; ch < 4; ++ch) out[ch] = quantize(p[ch]);
+    };
+    // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a table
+    // indexed by it (the same numbers as a lookup per voxel, without the doubles), which the encodings read.
+    bool byStoredValue = false;
+    const int storedMin = static_cast<int>(storedMin_);
+    std::vector<Rgba16> byStored;
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
+        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) byStoredValue = !gradientTable;
+        if (!byStoredValue) return;
+        byStored.assign(std::size_t(static_cast<int>(storedMax_) - storedMin + 2), Rgba16{0, 0, 0, 0});
+        parallelFor(threads, static_cast<int>(byStored.size()) - 1, 1024, [&](int s, int) {
+            classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, byStored[std::size_t(s) + 1]);
+        });
+    });
+    // Compact encodings hold stored values, not colours: a brick's encoding changes only where a voxel's visibility
+    // does, which the stored values' table tells exactly (per value: was it transparent, is it now).
+    const bool compact = allowCompact && byStoredValue && byStored.size() <= 65536;
+    const bool compactComparable = compact && compact_ && !firstTime && byStored_.size() == byStored.size();
+    std::vector<int> visibilityChangedBefore;  // [s]: stored values below storedMin + s whose visibility changed
+    if (compactComparable) {
+        visibilityChangedBefore.assign(byStored.size(), 0);
+        for (std::size_t s = 1; s < byStored.size(); ++s)
+            visibilityChangedBefore[s] =
+                visibilityChangedBefore[s - 1] + ((byStored[s][3] != 0) != (byStored_[s][3] != 0) ? 1 : 0);
+    }
+    const ValueMapping mapping = volume.valueMapping();
+    auto visibilityChanged = [&](int b) {  // whether some stored value in brick b's range changed visibility
+        const int last = static_cast<int>(byStored.size()) - 2;
+        int lo = 0, hi = last;
+        const double a = (brickMin_[b] - mapping.intercept) / mapping.slope;
+        const double c = (brickMax_[b] - mapping.intercept) / mapping.slope;
+        if (std::isfinite(a) && std::isfinite(c)) {  // integers mapped and back: off by far less than 0.5
+            lo = std::clamp(static_cast<int>(std::lround(std::min(a, c))) - storedMin, 0, last);
+            hi = std::clamp(static_cast<int>(std::lround(std::max(a, c))) - storedMin, 0, last);
+        }
+        return visibilityChangedBefore[std::size_t(hi) + 1] != visibilityChangedBefore[std::size_t(lo)];
+    };
+
     // Decide per brick, serially (slot allocation), then classify the bricks that need it in parallel.
     const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
     stats.bricks = bricks;
@@ -218,7 +269,8 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
             ++stats.transparentBricks;
             continue;
         }
-        const bool unchanged = slot_[b] >= 0 && changedBefore[i1 + 1] == changedBefore[i0];
+        const bool unchanged = slot_[b] >= 0 && (compactComparable ? !visibilityChanged(b)
+                                                                   : changedBefore[i1 + 1] == changedBefore[i0]);
         if (unchanged) {
             ++stats.keptBricks;
             continue;
@@ -233,35 +285,13 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     }
     stats.reclassifiedBricks = static_cast<int>(todo.size());
     normals_.reserve(slots_);
+    byStoredValue_ = byStoredValue;
+    compact_ = compact;
+    byStored_ = std::move(byStored);
+    if (byStoredValue_) colours_.clear();
+    else colours_.reserve(slots_);
 
-    // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
-    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, Rgba16& out) {
-        // TfTable::lookup classifies with f'' only when the table has the third axis (splatting calls it so too).
-        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude, secondDerivative);
-        if (!(rgba.a > transparentAlpha)) {
-            out = Rgba16{0, 0, 0, 0};
-            return;
-        }
-        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
-        for (int ch = 0; ch < 4; ++ch) out[ch] = quantize(p[ch]);
-    };
     visitVoxelGrid(volume, [&](const auto& grid) {
-        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
-        // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a
-        // table indexed by it (the same numbers as a lookup per voxel, without the doubles), which the encodings read.
-        byStoredValue_ = false;
-        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) byStoredValue_ = !gradientTable;
-        const int storedMin = static_cast<int>(storedMin_);
-        if (byStoredValue_) {
-            colours_.clear();
-            byStored_.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
-            parallelFor(threads, static_cast<int>(byStored_.size()), 1024, [&](int s, int) {
-                classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, byStored_[s]);
-            });
-        } else {
-            byStored_.clear();
-            colours_.reserve(slots_);
-        }
         parallelFor(threads, static_cast<int>(todo.size()), 4, [&](int t, int) {
             const int b = todo[t];
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
@@ -277,7 +307,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
                     for (int i = lo.x; i < hi.x; ++i) {
                         const Rgba16* c;
                         if (byStoredValue_) {
-                            c = &byStored_[std::size_t(int(grid.data[row + i]) - storedMin)];
+                            c = &byStored_[std::size_t(int(grid.data[row + i]) - storedMin + 1)];
                         } else {
                             const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
                             classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0,
@@ -314,7 +344,7 @@ std::optional<ClassifiedVoxel> ClassifiedVolume::voxel(const glm::ivec3& v) cons
     const Rgba16 c =
         byStoredValue_
             ? byStored_[std::size_t(visitVoxelGrid(*volume_, [&](const auto& g) { return g.stored(v.x, v.y, v.z); }) -
-                                    storedMin_)]
+                                    storedMin_ + 1)]
             : colours_.brick(slot_[b])[local];
     if (c[3] == 0) return std::nullopt;
     return ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals_.brick(slot_[b])[local]};
@@ -326,9 +356,10 @@ namespace {
 
 // Writes one scanline's runs, and its voxels with the zero voxels that fill its short gaps (RleVolume::build), into
 // `voxels`, which has room for `room` of them; with voxels null, or once they would not fit, it only counts them.
+template <class Voxel>
 struct RunWriter {
     std::vector<std::uint32_t>& runs;
-    ClassifiedVoxel* voxels;
+    Voxel* voxels;
     std::size_t room;
     std::uint32_t maxFilledGap;
     std::size_t first = runs.size();  // the scanline's first run
@@ -344,13 +375,13 @@ struct RunWriter {
         }
         length += count;
     }
-    void nonTransparent(const ClassifiedVoxel& v) {
+    void nonTransparent(const Voxel& v) {
         if (!inNonTransparent) {
             // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
             if (length <= maxFilledGap && runs.size() >= first + 2) {
                 if (voxels && written + length > room) voxels = nullptr;
                 if (voxels)
-                    std::fill_n(voxels + written, length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
+                    std::fill_n(voxels + written, length, zeroVoxel());
                 written += length;
                 length += runs.back();
                 runs.pop_back();
@@ -366,15 +397,20 @@ struct RunWriter {
         ++length;
     }
     void finish() { runs.push_back(length); }
+    // Opacity and colour 0 (a compact voxel's colour 0 is ClassifiedVolume::compactColours' zero entry).
+    static Voxel zeroVoxel() {
+        if constexpr (std::is_same_v<Voxel, CompactVoxel>) return CompactVoxel{0, NormalTable::kZeroNormal};
+        else return ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal};
+    }
 };
 
 }  // namespace
 
-VoxelStorageArena::VoxelStorageArena(std::size_t voxels) {
-    if (voxels == 0) return;
+VoxelStorageArena::VoxelStorageArena(std::size_t bytes) {
+    if (bytes == 0) return;
     constexpr std::size_t kHugePage = std::size_t(2) << 20;
     // Room to start at a huge page's boundary, where the kernel can back it with huge pages.
-    bytes_ = voxels * sizeof(ClassifiedVoxel) + kHugePage;
+    bytes_ = bytes + kHugePage;
     mapping_ = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (mapping_ == MAP_FAILED) {
         mapping_ = nullptr;
@@ -383,37 +419,22 @@ VoxelStorageArena::VoxelStorageArena(std::size_t voxels) {
     const std::uintptr_t start = (reinterpret_cast<std::uintptr_t>(mapping_) + kHugePage - 1) & ~(kHugePage - 1);
     madvise(reinterpret_cast<void*>(start), bytes_ - (start - reinterpret_cast<std::uintptr_t>(mapping_)),
             MADV_HUGEPAGE);  // a hint: without it (or without THP) the pages are ordinary ones
-    data_ = reinterpret_cast<ClassifiedVoxel*>(start);
+    data_ = reinterpret_cast<unsigned char*>(start);
 }
 
 VoxelStorageArena::~VoxelStorageArena() {
     if (mapping_) munmap(mapping_, bytes_);
 }
 
-void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads) {
-    const auto start = std::chrono::steady_clock::now();
+// Encodes the slices of the layers of bricks marked in layerChanged, in voxels of type Voxel.
+template <class Voxel>
+void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<char>& layerChanged, int threads) {
     const glm::ivec3 full = classified.dims();
-    const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
-    const int ni = dims.x, nj = dims.y, nk = dims.z;
+    const glm::ivec3 axes = axes_;
+    const int ni = dims_.x, nj = dims_.y, nk = dims_.z;
     constexpr int kB = ClassifiedVolume::kBrick;
-    // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
-    const bool incremental = built_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
-                             revision_ >= classified.layoutRevision() && int(slices_.size()) == nk;
-    std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
-    if (incremental) {
-        const glm::ivec3 bd = classified.brickDims();
-        for (int b = 0; b < bd.x * bd.y * bd.z; ++b)
-            if (classified.brickRevision(b) > revision_) {
-                const glm::ivec3 bc(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
-                layerChanged[bc[axes.z]] = 1;
-            }
-    } else {
-        slices_.assign(nk, RleSlice{});
-        room_.assign(nk, 0);
-    }
-    axes_ = axes;
-    dims_ = dims;
-    maxFilledGap_ = maxFilledGap;
+    constexpr bool kCompact = std::is_same_v<Voxel, CompactVoxel>;
+    const int maxFilledGap = maxFilledGap_;
     // A voxel's neighbour along i inside a brick (x fastest, then y, then z), and in the volume.
     const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
     std::vector<char> encoded(nk, 0);
@@ -424,6 +445,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
         using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
         const int storedMin = static_cast<int>(classified.storedMin_);
         const bool byStoredValue = classified.byStoredValue_;
+        if constexpr (kCompact) VS_CHECK(byStoredValue);
         // Classified by stored value: each worker first copies the stored values of a layer of kB slices (a layer of
         // bricks) into `values`, i fastest, reading the volume along its smallest stride: scanlines along y or z, or
         // slices across x, would otherwise read a cache line (or a page) per voxel.
@@ -452,7 +474,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
         // Slice k's runs, and its voxels into `out` while they fit in `room` (out null: only counted, so that the
         // storage is allocated at its exact size once). Returns the slice's voxel count: all were written when it is
         // at most `room`.
-        auto encodeSlice = [&](int k, ClassifiedVoxel* out, std::size_t room, int worker) {
+        auto encodeSlice = [&](int k, Voxel* out, std::size_t room, int worker) {
             RleSlice& s = slices_[k];
             std::size_t written = 0;
             const T* sliceValues =  // gathered by layer
@@ -468,7 +490,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                 const int j = std::clamp(pj - 1, 0, nj - 1);
                 p[axes.y] = j;
                 const bool writing = out && written <= room;
-                RunWriter writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
+                RunWriter<Voxel> writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
                                  static_cast<std::uint32_t>(maxFilledGap)};
                 // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
                 auto inBrick = [&](int i0, int i1) {
@@ -485,13 +507,16 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                     const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
                     std::size_t v = std::size_t(j) * ni + i0;  // in sliceValues
                     for (int i = i0; i < i1; ++i, local += strideI, ++v) {
+                        const std::size_t index = byStoredValue ? std::size_t(int(sliceValues[v]) - storedMin + 1) : 0;
                         const ClassifiedVolume::Rgba16& c =
-                            byStoredValue ? classified.byStored_[std::size_t(int(sliceValues[v]) - storedMin)]
-                                          : colours[local];
-                        if (c[3] != 0)
-                            writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
-                        else
+                            byStoredValue ? classified.byStored_[index] : colours[local];
+                        if (c[3] == 0) {
                             writer.transparent(1);
+                        } else if constexpr (kCompact) {
+                            writer.nonTransparent(CompactVoxel{static_cast<std::uint16_t>(index), normals[local]});
+                        } else {
+                            writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
+                        }
                     }
                 };
                 inBrick(0, 1);  // the pad before voxel 0 repeats it
@@ -534,27 +559,28 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
             if (byStoredValue) gather(layer, values[worker]);
             for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k) {
                 RleSlice& s = slices_[k];
-                ClassifiedVoxel* place = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
+                Voxel* place = const_cast<Voxel*>(s.template voxelsOf<Voxel>().data());  // this copy's own storage
                 count[k] = encodeSlice(k, place, room_[k], worker);
                 pending[k] = count[k] > room_[k];  // room_ is 0 where there is no place yet
                 if (pending[k]) continue;
-                s.voxels = std::span<const ClassifiedVoxel>(place, count[k]);
+                s.setVoxels(std::span<const Voxel>(place, count[k]));
                 findExtents(s);
             }
         });
         for (int k = 0; k < nk; ++k)
-            if (!encoded[k]) count[k] = slices_[k].voxels.size();
+            if (!encoded[k]) count[k] = slices_[k].template voxelsOf<Voxel>().size();
         if (std::find(pending.begin(), pending.end(), 1) != pending.end()) {
             std::size_t total = 0;
             for (int k = 0; k < nk; ++k) total += count[k];
-            VoxelStorageArena storage(total);
+            VoxelStorageArena storage(total * sizeof(Voxel));
+            Voxel* const data = storage.data<Voxel>();
             std::vector<std::size_t> offset(nk, 0);
             for (int k = 1; k < nk; ++k) offset[k] = offset[k - 1] + count[k - 1];
             parallelFor(threads, nk, 4, [&](int k, int) {
                 RleSlice& s = slices_[k];
-                if (!pending[k] && !s.voxels.empty())
-                    std::copy(s.voxels.begin(), s.voxels.end(), storage.data() + offset[k]);
-                s.voxels = std::span<const ClassifiedVoxel>(storage.data() + offset[k], count[k]);
+                const std::span<const Voxel> old = s.template voxelsOf<Voxel>();
+                if (!pending[k] && !old.empty()) std::copy(old.begin(), old.end(), data + offset[k]);
+                s.setVoxels(std::span<const Voxel>(data + offset[k], count[k]));
                 room_[k] = count[k];
             });
             storage_ = std::move(storage);
@@ -565,18 +591,49 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                 for (int k = k0; k < k1; ++k) {
                     if (!pending[k]) continue;
                     RleSlice& s = slices_[k];
-                    encodeSlice(k, const_cast<ClassifiedVoxel*>(s.voxels.data()), count[k], worker);
+                    encodeSlice(k, const_cast<Voxel*>(s.template voxelsOf<Voxel>().data()), count[k], worker);
                     findExtents(s);
                 }
             });
         }
     });
+}
+
+void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads) {
+    const auto start = std::chrono::steady_clock::now();
+    const glm::ivec3 full = classified.dims();
+    const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
+    const int nk = dims.z;
+    constexpr int kB = ClassifiedVolume::kBrick;
+    // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
+    const bool incremental = built_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
+                             compact_ == classified.compactEncoding() && revision_ >= classified.layoutRevision() &&
+                             int(slices_.size()) == nk;
+    std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
+    if (incremental) {
+        const glm::ivec3 bd = classified.brickDims();
+        for (int b = 0; b < bd.x * bd.y * bd.z; ++b)
+            if (classified.brickRevision(b) > revision_) {
+                const glm::ivec3 bc(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
+                layerChanged[bc[axes.z]] = 1;
+            }
+    } else {
+        slices_.assign(nk, RleSlice{});
+        room_.assign(nk, 0);
+    }
+    axes_ = axes;
+    dims_ = dims;
+    maxFilledGap_ = maxFilledGap;
+    compact_ = classified.compactEncoding();
+    if (compact_) encode<CompactVoxel>(classified, layerChanged, threads);
+    else encode<ClassifiedVoxel>(classified, layerChanged, threads);
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {
-        stored_ += s.voxels.size();
+        stored_ += s.voxels.size() + s.compactVoxels.size();
         runs_ += s.runs.size();
     }
-    encodedSlices_ = static_cast<int>(std::count(encoded.begin(), encoded.end(), 1));
+    encodedSlices_ = 0;
+    for (int k = 0; k < nk; ++k) encodedSlices_ += layerChanged[k / kB];
     built_ = true;
     revision_ = classified.revision();
     buildMs_ = millisecondsSince(start);

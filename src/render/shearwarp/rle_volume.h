@@ -5,8 +5,10 @@
 // change: a brick whose value range maps to opacity <= the transparency threshold everywhere is marked transparent
 // without touching a voxel; a brick whose table entries are the same in the old and the new table keeps its
 // classified voxels; only the rest are looked up again. For integer voxels of up to 16 bits and a 1D table the lookup
-// is done once per stored value (at most 65536 of them) and no classified copy is kept: the encodings look each voxel
-// up by its stored value. Normals (grid central differences, quantized to a hemisphere octahedral map) are kept only
+// is done once per stored value (at most 65536 of them) and no classified copy is kept: the encodings hold each
+// voxel's stored value (CompactVoxel), and the compositing kernels look its colour up in that table. A TF edit then
+// changes an encoding only where a voxel turns transparent or visible (Lacroute 1995, sec. 5.2: the RLE holds what the
+// opacity decides, the colours may be looked up late). Normals (grid central differences, quantized to a hemisphere octahedral map) are kept only
 // for bricks that have been non-transparent, computed for a voxel when it first is.
 //
 // RleVolume: one run-length encoded copy per order of the axes (ShearWarpFactorization::axes: the cyclic one for each
@@ -26,6 +28,7 @@
 #include <memory>
 #include <optional>
 #include <span>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -43,6 +46,12 @@ struct ClassifiedVoxel {
     std::uint16_t normal;
 };
 inline constexpr float kClassifiedScale = 1.0f / 65535.0f;
+// A classified voxel of a compact encoding (ClassifiedVolume::compactEncoding): its colour's index in
+// ClassifiedVolume::compactColours() (its stored value's, 0 for a zero voxel) and its normal's in a NormalTable.
+struct CompactVoxel {
+    std::uint16_t colour;
+    std::uint16_t normal;
+};
 
 // Hemisphere octahedral normal quantization (two-sided lighting does not tell n from -n): 128 x 128 cells, about
 // 0.7 degrees apart, and one extra index for "no usable normal".
@@ -69,11 +78,13 @@ class ClassifiedVolume {
 public:
     static constexpr int kBrick = 8;
     static constexpr int kBrickVoxels = kBrick * kBrick * kBrick;
+    using Rgba16 = std::array<std::uint16_t, 4>;
 
     struct Stats {
         int bricks = 0;
         int transparentBricks = 0;
-        int reclassifiedBricks = 0;  // bricks whose voxels were looked up again
+        int reclassifiedBricks = 0;  // bricks whose voxels were looked up again (compact: some voxel's visibility
+                                     // may have changed)
         int keptBricks = 0;          // non-transparent bricks whose classification did not change
         double prepareMs = 0.0;      // brick ranges (and gradient magnitudes), once per volume
         double classifyMs = 0.0;
@@ -81,8 +92,10 @@ public:
     };
 
     // Classifies `volume` with `table` (rgba per unitDistance). Voxels with opacity <= transparentAlpha are
-    // transparent. Reuses what it can of the previous call when the volume is the same.
-    Stats classify(const Volume& volume, const TfTable& table, double transparentAlpha, int threads);
+    // transparent. Reuses what it can of the previous call when the volume is the same. allowCompact false: wide
+    // encodings even where compact ones would do (Tuning::compactVoxels; changing it starts afresh).
+    Stats classify(const Volume& volume, const TfTable& table, double transparentAlpha, int threads,
+                   bool allowCompact = true);
     // Forgets the volume (call when it may have been replaced by another at the same address).
     void reset() { volume_ = nullptr; }
 
@@ -99,16 +112,20 @@ public:
     std::uint64_t nonTransparentVoxels() const { return nonTransparent_; }
     // Whether every voxel's colour is grey (premultiplied r = g = b): the table's colours are.
     bool greyColours() const { return greyColours_; }
+    // Whether the encodings are compact (CompactVoxel: integer voxels of at most 16 bits, a 1D table, fewer than
+    // 65536 stored values): their colours are compactColours()[voxel.colour], entry 0 a zero voxel's.
+    bool compactEncoding() const { return compact_; }
+    const Rgba16* compactColours() const { return compact_ ? byStored_.data() : nullptr; }
     // Bumped whenever some voxel's classification may have changed.
     std::uint64_t revision() const { return revision_; }
-    // The revision of the classification that last changed brick b (reclassified, or made transparent).
+    // The revision of the classification that last changed what an encoding holds of brick b: reclassified, or made
+    // transparent; for compact encodings only where a voxel's visibility may have changed (its colour is looked up).
     std::uint64_t brickRevision(int b) const { return brickRevision_[b]; }
     // Encodings older than this are of another volume (or another size) and must be redone whole.
     std::uint64_t layoutRevision() const { return layoutRevision_; }
 
 private:
     friend class RleVolume;  // reads the bricks' colours and normals while encoding
-    using Rgba16 = std::array<std::uint16_t, 4>;
     static constexpr std::uint16_t kNormalUnset = 0xffff;  // not a NormalTable index (kSize is 16385)
 
     // Per-brick storage of kBrickVoxels values for the bricks that have a slot, in chunks: growing it never moves
@@ -151,10 +168,13 @@ private:
     // The normals of the bricks with a slot (x fastest), computed for a voxel when it is first non-transparent
     // (kNormalUnset until then): normals do not depend on the table, and most voxels never need one.
     BrickPool<std::uint16_t> normals_;
-    // Integer voxels of at most 16 bits with a 1D table: each stored value s classifies as byStored_[s - storedMin_]
-    // (classified once per value that occurs), and the encodings look voxels up there: no classified copy of the
-    // bricks. Otherwise colours_ holds every voxel of the bricks with a slot.
+    // Integer voxels of at most 16 bits with a 1D table: each stored value s classifies as
+    // byStored_[s - storedMin_ + 1] (classified once per value that occurs; entry 0 is zero, a zero voxel's colour),
+    // and the encodings look voxels up there: no classified copy of the bricks. Otherwise colours_ holds every voxel of
+    // the bricks with a slot.
     bool byStoredValue_ = false;
+    bool compact_ = false;                        // byStoredValue_ and the indices fit CompactVoxel::colour
+    bool allowCompact_ = true;
     std::vector<Rgba16> byStored_;
     BrickPool<Rgba16> colours_;
     TfTable table_;                               // the table of the last classification
@@ -169,7 +189,20 @@ struct RleSlice {
     std::vector<std::uint32_t> runs;        // run lengths, per scanline alternating transparent / non-transparent
     std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
     std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
-    std::span<const ClassifiedVoxel> voxels;  // in the RleVolume's storage
+    // In the RleVolume's storage: the voxels of a compact encoding (ClassifiedVolume::compactEncoding) or of a wide one;
+    // the other span is empty.
+    std::span<const ClassifiedVoxel> voxels;
+    std::span<const CompactVoxel> compactVoxels;
+    template <class Voxel>
+    std::span<const Voxel> voxelsOf() const {
+        if constexpr (std::is_same_v<Voxel, CompactVoxel>) return compactVoxels;
+        else return voxels;
+    }
+    template <class Voxel>
+    void setVoxels(std::span<const Voxel> v) {
+        if constexpr (std::is_same_v<Voxel, CompactVoxel>) compactVoxels = v;
+        else voxels = v;
+    }
     // The padded scanlines [occupiedBegin, occupiedEnd) hold every non-transparent voxel (equal: the slice has none),
     // at padded positions along i in [occupiedIBegin, occupiedIEnd).
     int occupiedBegin = 0, occupiedEnd = 0;
@@ -181,7 +214,7 @@ struct RleSlice {
 class VoxelStorageArena {
 public:
     VoxelStorageArena() = default;
-    explicit VoxelStorageArena(std::size_t voxels);
+    explicit VoxelStorageArena(std::size_t bytes);
     VoxelStorageArena(VoxelStorageArena&& other) noexcept { swap(other); }
     VoxelStorageArena& operator=(VoxelStorageArena&& other) noexcept {
         VoxelStorageArena moved(std::move(other));
@@ -189,7 +222,10 @@ public:
         return *this;
     }
     ~VoxelStorageArena();
-    ClassifiedVoxel* data() const { return data_; }
+    template <class Voxel>
+    Voxel* data() const {
+        return reinterpret_cast<Voxel*>(data_);
+    }
 
 private:
     void swap(VoxelStorageArena& other) noexcept {
@@ -199,7 +235,7 @@ private:
     }
     void* mapping_ = nullptr;
     std::size_t bytes_ = 0;
-    ClassifiedVoxel* data_ = nullptr;
+    unsigned char* data_ = nullptr;
 };
 
 class RleVolume {
@@ -212,6 +248,7 @@ public:
 
     bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
     const glm::ivec3& axes() const { return axes_; }
+    bool compact() const { return compact_; }  // CompactVoxel (RleSlice::compactVoxels), else ClassifiedVoxel
     const glm::ivec3& dims() const { return dims_; }  // ni, nj, nk (unpadded)
     const RleSlice& slice(int k) const { return slices_[k]; }
     std::uint64_t storedVoxels() const { return stored_; }  // zero voxels of filled gaps included
@@ -220,7 +257,11 @@ public:
     int encodedSlices() const { return encodedSlices_; }  // by the last build
 
 private:
+    template <class Voxel>
+    void encode(const ClassifiedVolume& classified, const std::vector<char>& layerChanged, int threads);
+
     bool built_ = false;
+    bool compact_ = false;
     std::uint64_t revision_ = 0;
     glm::ivec3 axes_{0, 1, 2};
     glm::ivec3 dims_{0};

@@ -210,7 +210,8 @@ void setTuning(ShearWarpRenderer& renderer, const Tuning& tuning) {
         throw UsageError("shearwarp: the longest gap to fill must be 0 or more voxels, not " +
                          std::to_string(tuning.maxFilledGap));
     Tuning& current = RendererAccess::tuning(renderer);
-    if (tuning.maxFilledGap != current.maxFilledGap) RendererAccess::forgetEncodings(renderer);
+    if (tuning.maxFilledGap != current.maxFilledGap || tuning.compactVoxels != current.compactVoxels)
+        RendererAccess::forgetEncodings(renderer);
     current = tuning;
 }
 }  // namespace testing
@@ -313,6 +314,7 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     stats.extra["intermediate_width"] = f.intermediateSize.x;
     stats.extra["intermediate_height"] = f.intermediateSize.y;
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
+    stats.extra["compact_voxels"] = rle.compact() ? 1.0 : 0.0;
     stats.extra["rle_runs"] = double(rle.runCount());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
     stats.extra["grey_intermediate"] = composited.greyIntermediate ? 1.0 : 0.0;
@@ -327,7 +329,7 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
     const auto start = std::chrono::steady_clock::now();
     const Volume& volume = scene.volume();
     const ClassifiedVolume::Stats cs =
-        classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads);
+        classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads, tuning_->compactVoxels);
     factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
     if (settings.preview && !rle_[copyFor(factorization_)].valid(classified_.revision())) {
         // A preview takes the other scanline order's copy of this principal axis when that one is encoded: the
@@ -464,6 +466,7 @@ ShearWarpRenderer::CompositeResult ShearWarpRenderer::composite(const Scene& sce
     FrameContext c;
     c.f = &f;
     c.rle = &rle;
+    c.colours = rle.compact() ? classified_.compactColours() : nullptr;
     CompositePath path;
     path.greyLights = greyLights_ || !scene.material.shade;
     c.shade = path.greyLights ? static_cast<const void*>(greyShadeTable_.data())

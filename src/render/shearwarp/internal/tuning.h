@@ -46,6 +46,10 @@ struct Tuning {
     // The AVX2 kernel set where the CPU has it (kernels/composite_kernels.h): the baseline's image, bit for bit.
     // false: the baseline kernels. Stats: extra "avx2_kernels".
     bool avx2Kernels = true;
+    // Integer voxels of at most 16 bits under a 1D table are encoded compactly: a voxel holds its stored value, whose
+    // colour the kernels look up (CompactVoxel, 4 bytes), so a TF edit re-encodes only where visibility changes. The
+    // same image, bit for bit. false: every encoding holds its voxels' colours (ClassifiedVoxel, 10 bytes).
+    bool compactVoxels = true;
 };
 
 // An 8-bit RGBA target, row 0 on top, a pixel's channels in bytes r, g, b, a (little-endian in `pixels`): what a

@@ -8,33 +8,35 @@
 // ../composite_per_sample.inl, whose shading and slice setup it uses. The entry is compositeBand. No include guard,
 // on purpose.
 
-// A grey voxel (r = g = b) shaded as a grey pixel: shadeVoxel<GreyShade>'s r and alpha, by the same operations.
-inline V2 shadeLuminance(const ClassifiedVoxel* v, const GreyShade* table) {
-    const V4 c = premultipliedColor(v);
-    const GreyShade e = table[v->normal];
+// A grey voxel (r = g = b) shaded as a grey pixel: shadeVoxel's r and alpha under grey lights, by the same operations.
+template <class Table>
+inline V2 shadeLuminance(const typename Table::Voxel* v, const Table& table) {
+    const V4 c = premultipliedColor(v, table);
+    const GreyShade e = table.shadeOf(v);
     return V2{c[0] * e.a + c[3] * e.s, c[3]};
 }
 
 // The shaded voxel as a pixel of type P (a grey pixel only under grey lights).
-template <class P, class Shade>
-inline P shaded(const ClassifiedVoxel* v, const Shade* table) {
+template <class P, class Table>
+inline P shaded(const typename Table::Voxel* v, const Table& table) {
     if constexpr (std::is_same_v<P, V4>) return shadeVoxel(v, table);
     else return shadeLuminance(v, table);
 }
 
 // shadeLuminance of voxels v[0] and v[1], bit for bit, as two grey pixels in one register: both luminances and
 // opacities as (r0, r1, alpha0, alpha1) times (a0, a1, s0, s1), so that one multiply and one add shade both.
-inline V4 shadeGreyPair(const ClassifiedVoxel* v, const GreyShade* table) {
+template <class Table>
+inline V4 shadeGreyPair(const typename Table::Voxel* v, const Table& table) {
 #if defined(__SSE2__)
-    const __m128i q0 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v[0].premultiplied));
-    const __m128i q1 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(v[1].premultiplied));
+    const __m128i q0 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(table.colour(v)));
+    const __m128i q1 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(table.colour(v + 1)));
     const __m128i q = _mm_unpacklo_epi16(q0, q1);                   // r0 r1 g0 g1 b0 b1 a0 a1, 16 bits each
     const __m128i ra = _mm_shuffle_epi32(q, _MM_SHUFFLE(3, 3, 3, 0));  // r0 r1 a0 a1 in the low 64 bits
     const __m128 c = _mm_mul_ps(_mm_cvtepi32_ps(_mm_unpacklo_epi16(ra, _mm_setzero_si128())),
                                 _mm_set1_ps(kClassifiedScale));
     const __m128 e = _mm_loadh_pi(
-        _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&table[v[0].normal]))),
-        reinterpret_cast<const __m64*>(&table[v[1].normal]));                  // a0 s0 a1 s1
+        _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&table.shadeOf(v)))),
+        reinterpret_cast<const __m64*>(&table.shadeOf(v + 1)));                // a0 s0 a1 s1
     const __m128 p = _mm_mul_ps(c, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 1, 2, 0)));  // r0 a0, r1 a1, alpha0 s0, alpha1 s1
     const __m128 l = _mm_add_ps(p, _mm_movehl_ps(p, p));                            // L0 L1
     return V4(_mm_unpacklo_ps(l, _mm_movehl_ps(c, c)));                             // L0 alpha0 L1 alpha1
@@ -135,18 +137,18 @@ struct ParallelSlice {
 // Calls f(start, end, v, ua, ue) for each non-transparent run [start, end) of padded scanline `scanline` of the slice
 // that reaches a pixel of the box: [ua, ue) are the pixels with p0 or p0 + 1 in the run (with fi = 0 the pixel left
 // of a run sees only its zero weight, and is left out), and v[p] is the voxel at padded position p.
-template <class F>
+template <class Voxel, class F>
 inline void forEachReachingRun(const ParallelSlice& s, int scanline, F&& f) {
     const RleSlice& slice = *s.rle;
     const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
     const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
-    const ClassifiedVoxel* voxels = slice.voxels.data() + slice.voxelStart[scanline];
+    const Voxel* voxels = slice.voxelsOf<Voxel>().data() + slice.voxelStart[scanline];
     const int lead = s.fi == 0.0f ? 0 : 1;
     int p = static_cast<int>(*run++);  // the first (transparent) run
     for (; run < runEnd; run += 2) {
         const int start = p, end = p + static_cast<int>(*run);
         p = end + (run + 1 < runEnd ? static_cast<int>(run[1]) : 0);
-        const ClassifiedVoxel* v = voxels - start;
+        const Voxel* v = voxels - start;
         voxels += end - start;
         const int ua = std::max(start - s.c - lead, s.uBegin), ue = std::min(end - s.c, s.uEnd);
         if (ua < ue) f(start, end, v, ua, ue);
@@ -155,9 +157,10 @@ inline void forEachReachingRun(const ParallelSlice& s, int scanline, F&& f) {
 
 // Shades voxel scanline `scanline` of the slice into `out`, where a pixel is not opaque in one of the rows that will
 // read it (their opaque-pixel links: `readers`, one or two; opacity only grows, so what is skipped now is never read).
-template <class Shade, class P>
-void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std::int32_t* const (&readers)[2],
+template <class Table, class P>
+void shadeScanline(const ParallelSlice& s, int scanline, const Table table, std::int32_t* const (&readers)[2],
                    ShadedScanline<P>& out) {
+    using Voxel = typename Table::Voxel;
     for (const auto& [b, e] : out.spans) std::fill(out.h.begin() + b, out.h.begin() + e, splatTo<P>(0.0f));
     out.spans.clear();
     out.reach.clear();
@@ -174,7 +177,7 @@ void shadeScanline(const ParallelSlice& s, int scanline, const Shade* table, std
         return linksB && a != u ? std::min(a, skipOpaque(linksB, u)) : a;
     };
     P* h = out.h.data();
-    forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
+    forEachReachingRun<Voxel>(s, scanline, [&](int start, int end, const Voxel* v, int ua, int ue) {
         out.reach.append(ua, ue);
         // From the first pixel a reader sees to the run's end: checking each pixel's links costs more than shading
         // the few voxels behind opaque pixels in both rows that are left among them.
@@ -463,9 +466,10 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
 // one compositeSpans would take (w0 S[p0] + w1 S[p0 + 1], zero outside the runs), bit for bit. Where four pixels in a
 // row are not opaque and their voxels are inside the run, they are composited together (RowCompositor::four), and
 // grey voxels are shaded in pairs.
-template <bool kExactNearOpaque, class Shade, class P>
-void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Shade* table, P* row,
+template <bool kExactNearOpaque, class Table, class P>
+void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanline, const Table table, P* row,
                        std::int32_t* links, Counters& counters) {
+    using Voxel = typename Table::Voxel;
     constexpr bool kGrey = std::is_same_v<P, V2>;
     const P w0 = splatTo<P>(1.0f - s.fi), w1 = splatTo<P>(s.fi);
     const V4 w0Pair = splat(1.0f - s.fi), w1Pair = splat(s.fi);
@@ -474,7 +478,7 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
     const int shift = s.c;
     std::uint64_t taken = 0;
     int reached = 0;
-    forEachReachingRun(s, scanline, [&](int start, int end, const ClassifiedVoxel* v, int ua, int ue) {
+    forEachReachingRun<Voxel>(s, scanline, [&](int start, int end, const Voxel* v, int ua, int ue) {
         reached += ue - ua;
         // Four pixels whose voxels, S[p0] to S[p0 + 4] (to S[p0 + 3] with fi = 0), are all in the run, none opaque.
         auto four = [&](int u, int last) { return fourPixels && u + 4 <= ue && last < end && noneOpaque4(links, u); };
@@ -537,7 +541,7 @@ void compositeScanline(const FrameContext& c, const ParallelSlice& s, int scanli
 
 // Composites slice k into rows [w0, w1) of the intermediate image (parallel projections). `scratch` holds two
 // scanlines, reused from row to row: row w's lower scanline is row w + 1's upper one.
-template <class Shade, class P, bool kExactNearOpaque>
+template <class Table, class P, bool kExactNearOpaque>
 void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, int w0, int w1,
                            ShadedScanline<P> (&scratch)[2], Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
@@ -549,7 +553,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     s.fi = setup.fi;
     s.uBegin = setup.uFirst;
     s.uEnd = setup.uLast + 1;
-    const Shade* table = static_cast<const Shade*>(c.shade);
+    const Table table{static_cast<const typename Table::Shade*>(c.shade), c.colours};
     const RleSlice& slice = *s.rle;
     const int nj = f.dims.y;
     auto links = [&](int w) { return image.links.data() + std::size_t(w) * (c.width + 1); };
@@ -625,7 +629,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
 }
 
 // Composites every slice into rows [w0, w1) (parallel projections), in pixels P.
-template <class Shade, class P>
+template <class Table, class P>
 void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int w1, Counters& counters) {
     ShadedScanline<P> scratch[2];
     scratch[0].reset(c.width);
@@ -633,17 +637,26 @@ void compositeBandSlices(const FrameContext& c, Intermediate& image, int w0, int
     const ShearWarpFactorization& f = *c.f;
     for (int n = 0; n < f.sliceCount; ++n)
         c.exactNearOpaque
-            ? compositeBandParallel<Shade, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters)
-            : compositeBandParallel<Shade, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch,
+            ? compositeBandParallel<Table, P, true>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch, counters)
+            : compositeBandParallel<Table, P, false>(c, f.firstSlice + n * f.sliceStep, image, w0, w1, scratch,
                                                      counters);
 }
 
 // Composites every slice into rows [w0, w1) of the intermediate image: parallel projections that shade scanlines
 // once, in grey pixels or colour ones; the others sample by sample (composite_per_sample.inl).
+// Voxels of type Voxel: the wide encoding's or the compact one's (RleVolume::compact).
+template <class Voxel>
+void compositeBandOf(const FrameContext& c, Intermediate& image, int w0, int w1, const CompositePath& path,
+                     Counters& counters) {
+    using Grey = VoxelShading<GreyShade, Voxel>;
+    if (!path.scanlines) return compositeBandPerSample<Voxel>(c, image, w0, w1, path.greyLights, counters);
+    if (path.greyIntermediate) compositeBandSlices<Grey, V2>(c, image, w0, w1, counters);
+    else if (path.greyLights) compositeBandSlices<Grey, V4>(c, image, w0, w1, counters);
+    else compositeBandSlices<VoxelShading<ShadeEntry, Voxel>, V4>(c, image, w0, w1, counters);
+}
+
 void compositeBand(const FrameContext& c, Intermediate& image, int w0, int w1, const CompositePath& path,
                    Counters& counters) {
-    if (!path.scanlines) return compositeBandPerSample(c, image, w0, w1, path.greyLights, counters);
-    if (path.greyIntermediate) compositeBandSlices<GreyShade, V2>(c, image, w0, w1, counters);
-    else if (path.greyLights) compositeBandSlices<GreyShade, V4>(c, image, w0, w1, counters);
-    else compositeBandSlices<ShadeEntry, V4>(c, image, w0, w1, counters);
+    if (c.rle->compact()) compositeBandOf<CompactVoxel>(c, image, w0, w1, path, counters);
+    else compositeBandOf<ClassifiedVoxel>(c, image, w0, w1, path, counters);
 }
