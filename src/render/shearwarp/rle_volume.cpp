@@ -471,63 +471,84 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
                         for (int j = 0; j < nj; ++j) at(kk, j, i) = base[kk * sk + i * si + j * sj];
             }
         };
-        // Slice k's runs, and its voxels into `out` while they fit in `room` (out null: only counted, so that the
-        // storage is allocated at its exact size once). Returns the slice's voxel count: all were written when it is
-        // at most `room`.
-        auto encodeSlice = [&](int k, Voxel* out, std::size_t room, int worker) {
+        // One padded scanline pj of slice k: its runs, and its voxels into `out` while they fit in `room` (out null:
+        // only counted, so that the storage is allocated at its exact size once); `written` counts them, all written
+        // while it is at most `room`.
+        auto encodeScanline = [&](int k, int pj, Voxel* out, std::size_t room, std::size_t& written, int worker) {
             RleSlice& s = slices_[k];
-            std::size_t written = 0;
             const T* sliceValues =  // gathered by layer
                 byStoredValue ? values[worker].data() + std::size_t(k % kB) * ni * nj : nullptr;
-            s.runs.clear();
-            s.runStart.assign(nj + 3, 0);
-            s.voxelStart.assign(nj + 3, 0);
             glm::ivec3 p(0);
             p[axes.z] = k;
-            for (int pj = 0; pj < nj + 2; ++pj) {
-                s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
-                s.voxelStart[pj] = static_cast<std::uint32_t>(written);
-                const int j = std::clamp(pj - 1, 0, nj - 1);
-                p[axes.y] = j;
-                const bool writing = out && written <= room;
-                RunWriter<Voxel> writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
-                                 static_cast<std::uint32_t>(maxFilledGap)};
-                // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
-                auto inBrick = [&](int i0, int i1) {
-                    p[axes.x] = i0;
-                    const int brick = classified.brickIndex(p);
-                    const int slot = classified.slot_[brick];
-                    if (slot < 0) {
-                        writer.transparent(static_cast<std::uint32_t>(i1 - i0));
-                        return;
+            s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
+            s.voxelStart[pj] = static_cast<std::uint32_t>(written);
+            const int j = std::clamp(pj - 1, 0, nj - 1);
+            p[axes.y] = j;
+            const bool writing = out && written <= room;
+            RunWriter<Voxel> writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
+                                    static_cast<std::uint32_t>(maxFilledGap)};
+            // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
+            auto inBrick = [&](int i0, int i1) {
+                p[axes.x] = i0;
+                const int brick = classified.brickIndex(p);
+                const int slot = classified.slot_[brick];
+                if (slot < 0) {
+                    writer.transparent(static_cast<std::uint32_t>(i1 - i0));
+                    return;
+                }
+                const glm::ivec3 l = p % kB;
+                int local = (l.z * kB + l.y) * kB + l.x;
+                const std::uint16_t* normals = classified.normals_.brick(slot);
+                const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
+                std::size_t v = std::size_t(j) * ni + i0;  // in sliceValues
+                for (int i = i0; i < i1; ++i, local += strideI, ++v) {
+                    const std::size_t index = byStoredValue ? std::size_t(int(sliceValues[v]) - storedMin + 1) : 0;
+                    const ClassifiedVolume::Rgba16& c = byStoredValue ? classified.byStored_[index] : colours[local];
+                    if (c[3] == 0) {
+                        writer.transparent(1);
+                    } else if constexpr (kCompact) {
+                        writer.nonTransparent(CompactVoxel{static_cast<std::uint16_t>(index), normals[local]});
+                    } else {
+                        writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
                     }
-                    const glm::ivec3 l = p % kB;
-                    int local = (l.z * kB + l.y) * kB + l.x;
-                    const std::uint16_t* normals = classified.normals_.brick(slot);
-                    const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
-                    std::size_t v = std::size_t(j) * ni + i0;  // in sliceValues
-                    for (int i = i0; i < i1; ++i, local += strideI, ++v) {
-                        const std::size_t index = byStoredValue ? std::size_t(int(sliceValues[v]) - storedMin + 1) : 0;
-                        const ClassifiedVolume::Rgba16& c =
-                            byStoredValue ? classified.byStored_[index] : colours[local];
-                        if (c[3] == 0) {
-                            writer.transparent(1);
-                        } else if constexpr (kCompact) {
-                            writer.nonTransparent(CompactVoxel{static_cast<std::uint16_t>(index), normals[local]});
-                        } else {
-                            writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
-                        }
-                    }
-                };
-                inBrick(0, 1);  // the pad before voxel 0 repeats it
-                for (int i0 = 0; i0 < ni; i0 += kB) inBrick(i0, std::min(ni, i0 + kB));
-                inBrick(ni - 1, ni);  // the pad after the last voxel
-                writer.finish();
-                written += writer.written;
+                }
+            };
+            inBrick(0, 1);  // the pad before voxel 0 repeats it
+            for (int i0 = 0; i0 < ni; i0 += kB) inBrick(i0, std::min(ni, i0 + kB));
+            inBrick(ni - 1, ni);  // the pad after the last voxel
+            writer.finish();
+            written += writer.written;
+        };
+        // The slices of one layer of bricks that `which` marks (which[k - k0], k0 its first slice), each into out[k -
+        // k0] with room for room[k - k0] voxels (encodeScanline); returns their voxel counts in written[k - k0]. The
+        // scanlines are taken a row of bricks at a time across the layer's slices, so that the normals of the bricks a
+        // row crosses (kB^3 each) stay in cache for all its slices: slice by slice, the layer's bricks are read again
+        // from memory for each slice.
+        auto encodeLayer = [&](int layer, const std::array<Voxel*, kB>& out, const std::array<std::size_t, kB>& room,
+                               const std::array<char, kB>& which, std::array<std::size_t, kB>& written, int worker) {
+            const int k0 = layer * kB, k1 = std::min(nk, k0 + kB);
+            for (int k = k0; k < k1; ++k) {
+                if (!which[k - k0]) continue;
+                RleSlice& s = slices_[k];
+                s.runs.clear();
+                s.runStart.assign(nj + 3, 0);
+                s.voxelStart.assign(nj + 3, 0);
+                written[k - k0] = 0;
             }
-            s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
-            s.voxelStart[nj + 2] = static_cast<std::uint32_t>(written);
-            return written;
+            // Padded scanline pj holds voxel row pj - 1: blocks of kB from 1 follow the bricks' rows.
+            for (int pj0 = 0; pj0 < nj + 2; pj0 = pj0 == 0 ? 1 : pj0 + kB)
+                for (int k = k0; k < k1; ++k) {
+                    if (!which[k - k0]) continue;
+                    const int pj1 = pj0 == 0 ? 1 : std::min(nj + 2, pj0 + kB);
+                    for (int pj = pj0; pj < pj1; ++pj)
+                        encodeScanline(k, pj, out[k - k0], room[k - k0], written[k - k0], worker);
+                }
+            for (int k = k0; k < k1; ++k) {
+                if (!which[k - k0]) continue;
+                RleSlice& s = slices_[k];
+                s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
+                s.voxelStart[nj + 2] = static_cast<std::uint32_t>(written[k - k0]);
+            }
         };
 
         // The extent of slice k's non-transparent voxels.
@@ -557,13 +578,22 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
         parallelFor(threads, layers, 1, [&](int layer, int worker) {
             if (!layerChanged[layer]) return;
             if (byStoredValue) gather(layer, values[worker]);
-            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k) {
+            const int k0 = layer * kB, k1 = std::min(nk, k0 + kB);
+            std::array<Voxel*, kB> place{};  // each slice's place in this copy's own storage
+            std::array<std::size_t, kB> room{}, written{};
+            std::array<char, kB> all{};
+            for (int k = k0; k < k1; ++k) {
+                place[k - k0] = const_cast<Voxel*>(slices_[k].template voxelsOf<Voxel>().data());
+                room[k - k0] = room_[k];
+                all[k - k0] = 1;
+            }
+            encodeLayer(layer, place, room, all, written, worker);
+            for (int k = k0; k < k1; ++k) {
                 RleSlice& s = slices_[k];
-                Voxel* place = const_cast<Voxel*>(s.template voxelsOf<Voxel>().data());  // this copy's own storage
-                count[k] = encodeSlice(k, place, room_[k], worker);
+                count[k] = written[k - k0];
                 pending[k] = count[k] > room_[k];  // room_ is 0 where there is no place yet
                 if (pending[k]) continue;
-                s.setVoxels(std::span<const Voxel>(place, count[k]));
+                s.setVoxels(std::span<const Voxel>(place[k - k0], count[k]));
                 findExtents(s);
             }
         });
@@ -588,12 +618,17 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
                 const int k0 = layer * kB, k1 = std::min(nk, (layer + 1) * kB);
                 if (std::find(pending.begin() + k0, pending.begin() + k1, 1) == pending.begin() + k1) return;
                 if (byStoredValue) gather(layer, values[worker]);
+                std::array<Voxel*, kB> place{};
+                std::array<std::size_t, kB> room{}, written{};
+                std::array<char, kB> which{};
                 for (int k = k0; k < k1; ++k) {
-                    if (!pending[k]) continue;
-                    RleSlice& s = slices_[k];
-                    encodeSlice(k, const_cast<Voxel*>(s.template voxelsOf<Voxel>().data()), count[k], worker);
-                    findExtents(s);
+                    place[k - k0] = const_cast<Voxel*>(slices_[k].template voxelsOf<Voxel>().data());
+                    room[k - k0] = count[k];
+                    which[k - k0] = pending[k];
                 }
+                encodeLayer(layer, place, room, which, written, worker);
+                for (int k = k0; k < k1; ++k)
+                    if (pending[k]) findExtents(slices_[k]);
             });
         }
     });
