@@ -80,6 +80,11 @@ public:
     const std::optional<SceneBrick>& brick() const { return brick_; }
     // The largest grid gradient magnitude of the volume (of the whole volume for a brick).
     double maxGradientMagnitude() const;
+    // That of the span (setSpan, setBrick) when the scene has one; otherwise maxGradientMagnitude() is the volume's
+    // own, which a renderer may bound without its statistics (a pass over every voxel's gradient).
+    std::optional<double> spanMaxGradientMagnitude() const {
+        return span_ ? std::optional<double>(span_->maxGradientMagnitude) : std::nullopt;
+    }
 
     Material material;
     std::vector<Light> lights{Light{}};  // a white headlight
