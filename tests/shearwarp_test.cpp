@@ -1930,6 +1930,37 @@ TEST(ClassifiedVolume, TfEditsReclassifyOnlyTheBricksWhoseRangeTheyMeet) {
     }
 }
 
+TEST(ClassifiedVolume, NormalsFollowTheScenesLargestGradient) {
+    // A linear ramp along x (gradient 1 per voxel, spacing 1) has a usable normal everywhere by the volume's own
+    // largest gradient (also 1). Spanning a volume whose largest gradient is 2e6 (Scene::setSpan), the threshold
+    // kMinGradientFraction x 2e6 = 2 is above it: no voxel has a normal, as the post-classified path and the reference
+    // take it from the same scene. Back without the span, the normals return.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(12, 10, 9);
+    auto volume = makeFloatVolume(g, [](int i, int, int) { return double(i); });
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.3}, {11.0, 0.3}};
+    Scene scene(volume, tf);
+    ASSERT_FALSE(scene.spanMaxGradientMagnitude().has_value());
+    scene.setSpan(volume->range(), 2e6);
+    ASSERT_EQ(scene.spanMaxGradientMagnitude(), std::optional<double>(2e6));
+    ClassifiedVolume classified;
+    auto normalAt = [&](const glm::ivec3& v) {
+        const std::optional<ClassifiedVoxel> c = classified.voxel(v);
+        return c ? int(c->normal) : -1;
+    };
+    for (int pass = 0; pass < 3; ++pass) {
+        const bool spanned = pass == 1;
+        classified.classify(*volume, scene.tfTable(), 0.0, 1, true,
+                            spanned ? scene.spanMaxGradientMagnitude() : std::nullopt);
+        SCOPED_TRACE(spanned ? "spanned" : "own");
+        for (const glm::ivec3 v : {glm::ivec3(5, 4, 4), glm::ivec3(0, 0, 0), glm::ivec3(11, 9, 8)}) {
+            if (spanned) EXPECT_EQ(normalAt(v), NormalTable::kZeroNormal);
+            else EXPECT_EQ(normalAt(v), NormalTable::encode(glm::dvec3(1.0, 0.0, 0.0)));
+        }
+    }
+}
+
 TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
     // Classification and every order of the axes' encoding, with 1 and with 3 threads, int16 and float voxels: the
     // same runs and voxels, byte for byte.

@@ -76,13 +76,15 @@ glm::dvec3 NormalTable::decode(int index) {
 namespace {
 
 // The gradient magnitude at or below which a voxel has no usable normal: kMinGradientFraction of the volume's largest
-// (as every renderer takes it). For integer voxels the largest is bounded by the stored range: |g| <= |slope| R
+// (as every renderer takes it), or of the span's (Scene::setSpan) when the scene spans another volume. For integer voxels the largest is bounded by the stored range: |g| <= |slope| R
 // |(1 / 2 s_x, 1 / 2 s_y, 1 / 2 s_z)| for differences of at most R, while a non-zero difference of integers gives
 // |g| >= |slope| / (2 max s). Where that fraction of the bound is below the smallest non-zero magnitude, "above the
 // threshold" is "non-zero" whatever the largest gradient is, and the volume's statistics (a pass over every voxel's
 // gradient) are not needed. The margins cover rounding in both magnitudes.
 template <class Grid>
-double minGradientMagnitude(const Volume& volume, const Grid& grid, double storedMin, double storedMax) {
+double minGradientMagnitude(const Volume& volume, const Grid& grid, double storedMin, double storedMax,
+                            std::optional<double> spanMaxGradient) {
+    if (spanMaxGradient) return *spanMaxGradient > 0.0 ? kMinGradientFraction * *spanMaxGradient : 0.0;
     using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
     if constexpr (std::is_integral_v<T>) {
         const glm::dvec3 s = grid.spacing;
@@ -117,8 +119,10 @@ std::uint16_t normalAt(const Grid& grid, int i, int j, int k, double minGradient
 
 }  // namespace
 
-void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude, int threads) {
-    const bool sameVolume = volume_ == &volume && dims_ == volume.dims();
+void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude, std::optional<double> spanMaxGradient,
+                               int threads) {
+    // Another span gives other normals (some become zero or non-zero): start afresh.
+    const bool sameVolume = volume_ == &volume && dims_ == volume.dims() && spanMaxGradient_ == spanMaxGradient;
     if (sameVolume && (!needGradientMagnitude || !gradientMagnitude_.empty())) return;
     const glm::ivec3 dims = volume.dims();
     if (!sameVolume) {
@@ -161,20 +165,23 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         brickMax_ = ranges.maxValue.data();
         storedMin_ = ranges.storedMin;
         storedMax_ = ranges.storedMax;
-        minGradient_ = minGradientMagnitude(volume, grid, storedMin_, storedMax_);
+        minGradient_ = minGradientMagnitude(volume, grid, storedMin_, storedMax_, spanMaxGradient);
+        spanMaxGradient_ = spanMaxGradient;
     });
 }
 
 ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const TfTable& table, double transparentAlpha,
-                                                   int threads, bool allowCompact) {
+                                                   int threads, bool allowCompact,
+                                                   std::optional<double> spanMaxGradient) {
     if (allowCompact != allowCompact_) reset();
     allowCompact_ = allowCompact;
     Stats stats;
     auto start = std::chrono::steady_clock::now();
     VS_CHECK_GT(table.valueCount, 1);
     const bool gradientTable = table.gradientCount > 1;
-    const bool firstTime = volume_ != &volume || dims_ != volume.dims() || table_.rgba.empty();
-    prepare(volume, gradientTable, threads);
+    const bool firstTime = volume_ != &volume || dims_ != volume.dims() || table_.rgba.empty() ||
+                           spanMaxGradient_ != spanMaxGradient;
+    prepare(volume, gradientTable, spanMaxGradient, threads);
     if (firstTime || gradientTable) stats.prepareMs = millisecondsSince(start);
     start = std::chrono::steady_clock::now();
 

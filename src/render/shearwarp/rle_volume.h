@@ -92,10 +92,12 @@ public:
     };
 
     // Classifies `volume` with `table` (rgba per unitDistance). Voxels with opacity <= transparentAlpha are
-    // transparent. Reuses what it can of the previous call when the volume is the same. allowCompact false: wide
-    // encodings even where compact ones would do (Tuning::compactVoxels; changing it starts afresh).
+    // transparent. A voxel whose gradient magnitude is at most kMinGradientFraction of the scene's largest has no
+    // normal: spanMaxGradient, the scene's when it spans another volume (Scene::spanMaxGradientMagnitude), else the
+    // volume's own. Reuses what it can of the previous call when the volume (and span) is the same. allowCompact
+    // false: wide encodings even where compact ones would do (Tuning::compactVoxels; changing it starts afresh).
     Stats classify(const Volume& volume, const TfTable& table, double transparentAlpha, int threads,
-                   bool allowCompact = true);
+                   bool allowCompact = true, std::optional<double> spanMaxGradient = std::nullopt);
     // Forgets the volume (call when it may have been replaced by another at the same address).
     void reset() { volume_ = nullptr; }
 
@@ -148,7 +150,7 @@ private:
         std::vector<std::unique_ptr<T[]>> chunks_;
     };
 
-    void prepare(const Volume& volume, bool needGradientMagnitude, int threads);
+    void prepare(const Volume& volume, bool needGradientMagnitude, std::optional<double> spanMaxGradient, int threads);
 
     const Volume* volume_ = nullptr;
     glm::ivec3 dims_{0};
@@ -157,6 +159,7 @@ private:
     const double* brickMax_ = nullptr;
     double storedMin_ = 0.0, storedMax_ = 0.0;   // the stored (unmapped) voxel values' range
     double minGradient_ = 0.0;                    // no usable normal at or below this gradient magnitude
+    std::optional<double> spanMaxGradient_;       // what minGradient_ was taken from (classify)
     std::vector<float> gradientMagnitude_;        // per voxel, only for gradient-dependent tables
     std::vector<float> secondDerivative_;         // per voxel f'', only for tables with boundary emphasis
     std::vector<int> slot_;                       // per brick: its slot, or -1 when transparent

@@ -329,7 +329,8 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
     const auto start = std::chrono::steady_clock::now();
     const Volume& volume = scene.volume();
     const ClassifiedVolume::Stats cs =
-        classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads, tuning_->compactVoxels);
+        classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads, tuning_->compactVoxels,
+                             scene.spanMaxGradientMagnitude());
     factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
     if (settings.preview && !rle_[copyFor(factorization_)].valid(classified_.revision())) {
         // A preview takes the other scanline order's copy of this principal axis when that one is encoded: the
