@@ -383,12 +383,17 @@ struct RunWriter {
         length += count;
     }
     void nonTransparent(const Voxel& v) {
+        nonTransparentRun(1, [&](std::uint32_t) { return v; });
+    }
+    // n non-transparent voxels, voxelAt(0) .. voxelAt(n - 1): what n calls of nonTransparent write, with the run's
+    // bookkeeping and the room test once.
+    template <class F>
+    void nonTransparentRun(std::uint32_t n, F&& voxelAt) {
         if (!inNonTransparent) {
             // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
             if (length <= maxFilledGap && runs.size() >= first + 2) {
                 if (voxels && written + length > room) voxels = nullptr;
-                if (voxels)
-                    std::fill_n(voxels + written, length, zeroVoxel());
+                if (voxels) std::fill_n(voxels + written, length, zeroVoxel());
                 written += length;
                 length += runs.back();
                 runs.pop_back();
@@ -398,10 +403,11 @@ struct RunWriter {
             }
             inNonTransparent = true;
         }
-        if (voxels && written == room) voxels = nullptr;
-        if (voxels) voxels[written] = v;
-        ++written;
-        ++length;
+        if (voxels && written + n > room) voxels = nullptr;
+        if (voxels)
+            for (std::uint32_t m = 0; m < n; ++m) voxels[written + m] = voxelAt(m);
+        written += n;
+        length += n;
     }
     void finish() { runs.push_back(length); }
     // Opacity and colour 0 (a compact voxel's colour 0 is ClassifiedVolume::compactColours' zero entry).
@@ -507,17 +513,34 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
                 int local = (l.z * kB + l.y) * kB + l.x;
                 const std::uint16_t* normals = classified.normals_.brick(slot);
                 const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
-                std::size_t v = std::size_t(j) * ni + i0;  // in sliceValues
-                for (int i = i0; i < i1; ++i, local += strideI, ++v) {
-                    const std::size_t index = byStoredValue ? std::size_t(int(sliceValues[v]) - storedMin + 1) : 0;
-                    const ClassifiedVolume::Rgba16& c = byStoredValue ? classified.byStored_[index] : colours[local];
-                    if (c[3] == 0) {
-                        writer.transparent(1);
-                    } else if constexpr (kCompact) {
-                        writer.nonTransparent(CompactVoxel{static_cast<std::uint16_t>(index), normals[local]});
+                const T* values = byStoredValue ? sliceValues + std::size_t(j) * ni : nullptr;  // at i
+                // Voxel i's colour (stored-value index, else 0), and the voxel it is encoded as.
+                auto indexAt = [&](int i) {
+                    return byStoredValue ? std::size_t(int(values[i]) - storedMin + 1) : std::size_t(0);
+                };
+                auto colourAt = [&](int i) -> const ClassifiedVolume::Rgba16& {
+                    return byStoredValue ? classified.byStored_[indexAt(i)] : colours[local + (i - i0) * strideI];
+                };
+                auto voxelAt = [&](int i) {
+                    const std::uint16_t normal = normals[local + (i - i0) * strideI];
+                    if constexpr (kCompact) {
+                        return CompactVoxel{static_cast<std::uint16_t>(indexAt(i)), normal};
                     } else {
-                        writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
+                        const ClassifiedVolume::Rgba16& c = colourAt(i);
+                        return ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normal};
                     }
+                };
+                // Alternating spans of transparent and non-transparent voxels, each handed to the writer at once.
+                for (int i = i0; i < i1;) {
+                    int e = i;
+                    while (e < i1 && colourAt(e)[3] == 0) ++e;
+                    if (e > i) writer.transparent(static_cast<std::uint32_t>(e - i));
+                    i = e;
+                    while (e < i1 && colourAt(e)[3] != 0) ++e;
+                    if (e > i)
+                        writer.nonTransparentRun(static_cast<std::uint32_t>(e - i),
+                                                 [&, i](std::uint32_t m) { return voxelAt(i + int(m)); });
+                    i = e;
                 }
             };
             inBrick(0, 1);  // the pad before voxel 0 repeats it
