@@ -76,11 +76,12 @@ glm::dvec3 NormalTable::decode(int index) {
 namespace {
 
 // The gradient magnitude at or below which a voxel has no usable normal: kMinGradientFraction of the volume's largest
-// (as every renderer takes it), or of the span's (Scene::setSpan) when the scene spans another volume. For integer voxels the largest is bounded by the stored range: |g| <= |slope| R
-// |(1 / 2 s_x, 1 / 2 s_y, 1 / 2 s_z)| for differences of at most R, while a non-zero difference of integers gives
-// |g| >= |slope| / (2 max s). Where that fraction of the bound is below the smallest non-zero magnitude, "above the
-// threshold" is "non-zero" whatever the largest gradient is, and the volume's statistics (a pass over every voxel's
-// gradient) are not needed. The margins cover rounding in both magnitudes.
+// (as every renderer takes it), or of the span's (Scene::setSpan) when the scene spans another volume. For integer
+// voxels the volume's largest is bounded by the stored range: |g| <= |slope| R |(1 / 2 s_x, 1 / 2 s_y, 1 / 2 s_z)| for
+// differences of at most R, while a non-zero difference of integers gives |g| >= |slope| / (2 max s). Where that
+// fraction of the bound is below the smallest non-zero magnitude, "above the threshold" is "non-zero" whatever the
+// largest gradient is, and the volume's statistics (a pass over every voxel's gradient) are not needed. The margins
+// cover rounding in both magnitudes.
 template <class Grid>
 double minGradientMagnitude(const Volume& volume, const Grid& grid, double storedMin, double storedMax,
                             std::optional<double> spanMaxGradient) {

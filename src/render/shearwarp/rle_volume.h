@@ -6,10 +6,11 @@
 // without touching a voxel; a brick whose table entries are the same in the old and the new table keeps its
 // classified voxels; only the rest are looked up again. For integer voxels of up to 16 bits and a 1D table the lookup
 // is done once per stored value (at most 65536 of them) and no classified copy is kept: the encodings hold each
-// voxel's stored value (CompactVoxel), and the compositing kernels look its colour up in that table. A TF edit then
-// changes an encoding only where a voxel turns transparent or visible (Lacroute 1995, sec. 5.2: the RLE holds what the
-// opacity decides, the colours may be looked up late). Normals (grid central differences, quantized to a hemisphere octahedral map) are kept only
-// for bricks that have been non-transparent, computed for a voxel when it first is.
+// voxel's stored value (CompactVoxel), and the compositing kernels look its colour up in that table, as VolPack's
+// run-length encoding keeps voxel fields that its lookup shader (vpSetLookupShader) turns into colours at render time.
+// A TF edit then changes an encoding only where a voxel turns transparent or visible. Normals (grid central
+// differences, quantized to a hemisphere octahedral map) are kept only for bricks that have been non-transparent,
+// computed for a voxel when it first is.
 //
 // RleVolume: one run-length encoded copy per order of the axes (ShearWarpFactorization::axes: the cyclic one for each
 // principal axis, and the one with i and j swapped), slice by slice along k, scanlines along i, with runs alternating
@@ -192,8 +193,8 @@ struct RleSlice {
     std::vector<std::uint32_t> runs;        // run lengths, per scanline alternating transparent / non-transparent
     std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
     std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
-    // In the RleVolume's storage: the voxels of a compact encoding (ClassifiedVolume::compactEncoding) or of a wide one;
-    // the other span is empty.
+    // In the RleVolume's storage: the voxels of a compact encoding (ClassifiedVolume::compactEncoding) or of a wide
+    // one; the other span is empty.
     std::span<const ClassifiedVoxel> voxels;
     std::span<const CompactVoxel> compactVoxels;
     template <class Voxel>
