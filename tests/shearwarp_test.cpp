@@ -1982,19 +1982,26 @@ TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
             RleVolume a, b;
             a.build(one, axes, 4, 1);
             b.build(three, axes, 4, 3);
+            EXPECT_EQ(a.compact(), volume->scalarType() == ScalarType::Int16);  // int16: CompactVoxel
             ASSERT_EQ(a.storedVoxels(), b.storedVoxels());
             for (int k = 0; k < a.dims().z; ++k) {
                 const RleSlice &sa = a.slice(k), &sb = b.slice(k);
                 EXPECT_EQ(sa.runs, sb.runs);
                 EXPECT_EQ(sa.runStart, sb.runStart);
                 EXPECT_EQ(sa.voxelStart, sb.voxelStart);
+                // One of the two spans is empty (its data() may be null, which memcmp must not see).
                 ASSERT_EQ(sa.voxels.size(), sb.voxels.size());
-                EXPECT_EQ(std::memcmp(sa.voxels.data(), sb.voxels.data(), sa.voxels.size() * sizeof(ClassifiedVoxel)),
-                          0);
+                if (!sa.voxels.empty()) {
+                    EXPECT_EQ(std::memcmp(sa.voxels.data(), sb.voxels.data(),
+                                          sa.voxels.size() * sizeof(ClassifiedVoxel)),
+                              0);
+                }
                 ASSERT_EQ(sa.compactVoxels.size(), sb.compactVoxels.size());
-                EXPECT_EQ(std::memcmp(sa.compactVoxels.data(), sb.compactVoxels.data(),
-                                      sa.compactVoxels.size() * sizeof(CompactVoxel)),
-                          0);
+                if (!sa.compactVoxels.empty()) {
+                    EXPECT_EQ(std::memcmp(sa.compactVoxels.data(), sb.compactVoxels.data(),
+                                          sa.compactVoxels.size() * sizeof(CompactVoxel)),
+                              0);
+                }
                 EXPECT_EQ(sa.voxels.size() + sa.compactVoxels.size(), sa.voxelStart.back());
             }
         }
