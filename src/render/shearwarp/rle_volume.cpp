@@ -76,13 +76,16 @@ glm::dvec3 NormalTable::decode(int index) {
 namespace {
 
 // The gradient magnitude at or below which a voxel has no usable normal: kMinGradientFraction of the volume's largest
-// (as every renderer takes it). For integer voxels the largest is bounded by the stored range: |g| <= |slope| R
-// |(1 / 2 s_x, 1 / 2 s_y, 1 / 2 s_z)| for differences of at most R, while a non-zero difference of integers gives
-// |g| >= |slope| / (2 max s). Where that fraction of the bound is below the smallest non-zero magnitude, "above the
-// threshold" is "non-zero" whatever the largest gradient is, and the volume's statistics (a pass over every voxel's
-// gradient) are not needed. The margins cover rounding in both magnitudes.
+// (as every renderer takes it), or of the span's (Scene::setSpan) when the scene spans another volume. For integer
+// voxels the volume's largest is bounded by the stored range: |g| <= |slope| R |(1 / 2 s_x, 1 / 2 s_y, 1 / 2 s_z)| for
+// differences of at most R, while a non-zero difference of integers gives |g| >= |slope| / (2 max s). Where that
+// fraction of the bound is below the smallest non-zero magnitude, "above the threshold" is "non-zero" whatever the
+// largest gradient is, and the volume's statistics (a pass over every voxel's gradient) are not needed. The margins
+// cover rounding in both magnitudes.
 template <class Grid>
-double minGradientMagnitude(const Volume& volume, const Grid& grid, double storedMin, double storedMax) {
+double minGradientMagnitude(const Volume& volume, const Grid& grid, double storedMin, double storedMax,
+                            std::optional<double> spanMaxGradient) {
+    if (spanMaxGradient) return *spanMaxGradient > 0.0 ? kMinGradientFraction * *spanMaxGradient : 0.0;
     using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
     if constexpr (std::is_integral_v<T>) {
         const glm::dvec3 s = grid.spacing;
@@ -117,8 +120,10 @@ std::uint16_t normalAt(const Grid& grid, int i, int j, int k, double minGradient
 
 }  // namespace
 
-void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude, int threads) {
-    const bool sameVolume = volume_ == &volume && dims_ == volume.dims();
+void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude, std::optional<double> spanMaxGradient,
+                               int threads) {
+    // Another span gives other normals (some become zero or non-zero): start afresh.
+    const bool sameVolume = volume_ == &volume && dims_ == volume.dims() && spanMaxGradient_ == spanMaxGradient;
     if (sameVolume && (!needGradientMagnitude || !gradientMagnitude_.empty())) return;
     const glm::ivec3 dims = volume.dims();
     if (!sameVolume) {
@@ -135,7 +140,7 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         normals_.clear();
         colours_.clear();
         byStored_.clear();
-        byStoredValue_ = false;
+        byStoredValue_ = compact_ = false;
         table_ = TfTable{};
         greyColours_ = false;
         transparentAlpha_ = -1.0;
@@ -161,18 +166,23 @@ void ClassifiedVolume::prepare(const Volume& volume, bool needGradientMagnitude,
         brickMax_ = ranges.maxValue.data();
         storedMin_ = ranges.storedMin;
         storedMax_ = ranges.storedMax;
-        minGradient_ = minGradientMagnitude(volume, grid, storedMin_, storedMax_);
+        minGradient_ = minGradientMagnitude(volume, grid, storedMin_, storedMax_, spanMaxGradient);
+        spanMaxGradient_ = spanMaxGradient;
     });
 }
 
 ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const TfTable& table, double transparentAlpha,
-                                                   int threads) {
+                                                   int threads, bool allowCompact,
+                                                   std::optional<double> spanMaxGradient) {
+    if (allowCompact != allowCompact_) reset();
+    allowCompact_ = allowCompact;
     Stats stats;
     auto start = std::chrono::steady_clock::now();
     VS_CHECK_GT(table.valueCount, 1);
     const bool gradientTable = table.gradientCount > 1;
-    const bool firstTime = volume_ != &volume || dims_ != volume.dims() || table_.rgba.empty();
-    prepare(volume, gradientTable, threads);
+    const bool firstTime = volume_ != &volume || dims_ != volume.dims() || table_.rgba.empty() ||
+                           spanMaxGradient_ != spanMaxGradient;
+    prepare(volume, gradientTable, spanMaxGradient, threads);
     if (firstTime || gradientTable) stats.prepareMs = millisecondsSince(start);
     start = std::chrono::steady_clock::now();
 
@@ -202,6 +212,55 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
         return stats;
     }
 
+    // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
+    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, Rgba16& out) {
+        // TfTable::lookup classifies with f'' only when the table has the third axis (splatting calls it so too).
+        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude, secondDerivative);
+        if (!(rgba.a > transparentAlpha)) {
+            out = Rgba16{0, 0, 0, 0};
+            return;
+        }
+        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
+        for (int ch = 0; ch < 4; ++ch) out[ch] = quantize(p[ch]);
+    };
+    // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a table
+    // indexed by it (the same numbers as a lookup per voxel, without the doubles), which the encodings read.
+    bool byStoredValue = false;
+    const int storedMin = static_cast<int>(storedMin_);
+    std::vector<Rgba16> byStored;
+    visitVoxelGrid(volume, [&](const auto& grid) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
+        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) byStoredValue = !gradientTable;
+        if (!byStoredValue) return;
+        byStored.assign(std::size_t(static_cast<int>(storedMax_) - storedMin + 2), Rgba16{0, 0, 0, 0});
+        parallelFor(threads, static_cast<int>(byStored.size()) - 1, 1024, [&](int s, int) {
+            classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, byStored[std::size_t(s) + 1]);
+        });
+    });
+    // Compact encodings hold stored values, not colours: a brick's encoding changes only where a voxel's visibility
+    // does, which the stored values' table tells exactly (per value: was it transparent, is it now).
+    const bool compact = allowCompact && byStoredValue && byStored.size() <= 65536;
+    const bool compactComparable = compact && compact_ && !firstTime && byStored_.size() == byStored.size();
+    std::vector<int> visibilityChangedBefore;  // [s]: stored values below storedMin + s whose visibility changed
+    if (compactComparable) {
+        visibilityChangedBefore.assign(byStored.size(), 0);
+        for (std::size_t s = 1; s < byStored.size(); ++s)
+            visibilityChangedBefore[s] =
+                visibilityChangedBefore[s - 1] + ((byStored[s][3] != 0) != (byStored_[s][3] != 0) ? 1 : 0);
+    }
+    const ValueMapping mapping = volume.valueMapping();
+    auto visibilityChanged = [&](int b) {  // whether some stored value in brick b's range changed visibility
+        const int last = static_cast<int>(byStored.size()) - 2;
+        int lo = 0, hi = last;
+        const double a = (brickMin_[b] - mapping.intercept) / mapping.slope;
+        const double c = (brickMax_[b] - mapping.intercept) / mapping.slope;
+        if (std::isfinite(a) && std::isfinite(c)) {  // integers mapped and back: off by far less than 0.5
+            lo = std::clamp(static_cast<int>(std::lround(std::min(a, c))) - storedMin, 0, last);
+            hi = std::clamp(static_cast<int>(std::lround(std::max(a, c))) - storedMin, 0, last);
+        }
+        return visibilityChangedBefore[std::size_t(hi) + 1] != visibilityChangedBefore[std::size_t(lo)];
+    };
+
     // Decide per brick, serially (slot allocation), then classify the bricks that need it in parallel.
     const int bricks = brickDims_.x * brickDims_.y * brickDims_.z;
     stats.bricks = bricks;
@@ -218,7 +277,8 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
             ++stats.transparentBricks;
             continue;
         }
-        const bool unchanged = slot_[b] >= 0 && changedBefore[i1 + 1] == changedBefore[i0];
+        const bool unchanged = slot_[b] >= 0 && (compactComparable ? !visibilityChanged(b)
+                                                                   : changedBefore[i1 + 1] == changedBefore[i0]);
         if (unchanged) {
             ++stats.keptBricks;
             continue;
@@ -233,35 +293,13 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
     }
     stats.reclassifiedBricks = static_cast<int>(todo.size());
     normals_.reserve(slots_);
+    byStoredValue_ = byStoredValue;
+    compact_ = compact;
+    byStored_ = std::move(byStored);
+    if (byStoredValue_) colours_.clear();
+    else colours_.reserve(slots_);
 
-    // The classified colour of one value: premultiplied and quantized, zero at or below the threshold.
-    auto classifyValue = [&](double value, double gradientMagnitude, double secondDerivative, Rgba16& out) {
-        // TfTable::lookup classifies with f'' only when the table has the third axis (splatting calls it so too).
-        const glm::dvec4 rgba = table.lookup(value, gradientMagnitude, secondDerivative);
-        if (!(rgba.a > transparentAlpha)) {
-            out = Rgba16{0, 0, 0, 0};
-            return;
-        }
-        const glm::dvec4 p = premultiply(glm::dvec3(rgba), rgba.a);
-        for (int ch = 0; ch < 4; ++ch) out[ch] = quantize(p[ch]);
-    };
     visitVoxelGrid(volume, [&](const auto& grid) {
-        using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
-        // Integer voxels of at most 16 bits with a 1D table: classify each stored value that occurs once, into a
-        // table indexed by it (the same numbers as a lookup per voxel, without the doubles), which the encodings read.
-        byStoredValue_ = false;
-        if constexpr (std::is_integral_v<T> && sizeof(T) <= 2) byStoredValue_ = !gradientTable;
-        const int storedMin = static_cast<int>(storedMin_);
-        if (byStoredValue_) {
-            colours_.clear();
-            byStored_.resize(std::size_t(static_cast<int>(storedMax_) - storedMin + 1));
-            parallelFor(threads, static_cast<int>(byStored_.size()), 1024, [&](int s, int) {
-                classifyValue(grid.mapping.apply(double(storedMin + s)), 0.0, 0.0, byStored_[s]);
-            });
-        } else {
-            byStored_.clear();
-            colours_.reserve(slots_);
-        }
         parallelFor(threads, static_cast<int>(todo.size()), 4, [&](int t, int) {
             const int b = todo[t];
             const glm::ivec3 bc(b % brickDims_.x, (b / brickDims_.x) % brickDims_.y, b / (brickDims_.x * brickDims_.y));
@@ -277,7 +315,7 @@ ClassifiedVolume::Stats ClassifiedVolume::classify(const Volume& volume, const T
                     for (int i = lo.x; i < hi.x; ++i) {
                         const Rgba16* c;
                         if (byStoredValue_) {
-                            c = &byStored_[std::size_t(int(grid.data[row + i]) - storedMin)];
+                            c = &byStored_[std::size_t(int(grid.data[row + i]) - storedMin + 1)];
                         } else {
                             const double value = grid.mapping.apply(static_cast<double>(grid.data[row + i]));
                             classifyValue(value, gradientTable ? gradientMagnitude_[row + i] : 0.0,
@@ -314,7 +352,7 @@ std::optional<ClassifiedVoxel> ClassifiedVolume::voxel(const glm::ivec3& v) cons
     const Rgba16 c =
         byStoredValue_
             ? byStored_[std::size_t(visitVoxelGrid(*volume_, [&](const auto& g) { return g.stored(v.x, v.y, v.z); }) -
-                                    storedMin_)]
+                                    storedMin_ + 1)]
             : colours_.brick(slot_[b])[local];
     if (c[3] == 0) return std::nullopt;
     return ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals_.brick(slot_[b])[local]};
@@ -326,9 +364,10 @@ namespace {
 
 // Writes one scanline's runs, and its voxels with the zero voxels that fill its short gaps (RleVolume::build), into
 // `voxels`, which has room for `room` of them; with voxels null, or once they would not fit, it only counts them.
+template <class Voxel>
 struct RunWriter {
     std::vector<std::uint32_t>& runs;
-    ClassifiedVoxel* voxels;
+    Voxel* voxels;
     std::size_t room;
     std::uint32_t maxFilledGap;
     std::size_t first = runs.size();  // the scanline's first run
@@ -344,13 +383,18 @@ struct RunWriter {
         }
         length += count;
     }
-    void nonTransparent(const ClassifiedVoxel& v) {
+    void nonTransparent(const Voxel& v) {
+        nonTransparentRun(1, [&](std::uint32_t) { return v; });
+    }
+    // n non-transparent voxels, voxelAt(0) .. voxelAt(n - 1): what n calls of nonTransparent write, with the run's
+    // bookkeeping and the room test once.
+    template <class F>
+    void nonTransparentRun(std::uint32_t n, F&& voxelAt) {
         if (!inNonTransparent) {
             // A gap after a non-transparent run (runs holds the leading transparent run and that one) continues it
             if (length <= maxFilledGap && runs.size() >= first + 2) {
                 if (voxels && written + length > room) voxels = nullptr;
-                if (voxels)
-                    std::fill_n(voxels + written, length, ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal});
+                if (voxels) std::fill_n(voxels + written, length, zeroVoxel());
                 written += length;
                 length += runs.back();
                 runs.pop_back();
@@ -360,21 +404,27 @@ struct RunWriter {
             }
             inNonTransparent = true;
         }
-        if (voxels && written == room) voxels = nullptr;
-        if (voxels) voxels[written] = v;
-        ++written;
-        ++length;
+        if (voxels && written + n > room) voxels = nullptr;
+        if (voxels)
+            for (std::uint32_t m = 0; m < n; ++m) voxels[written + m] = voxelAt(m);
+        written += n;
+        length += n;
     }
     void finish() { runs.push_back(length); }
+    // Opacity and colour 0 (a compact voxel's colour 0 is ClassifiedVolume::compactColours' zero entry).
+    static Voxel zeroVoxel() {
+        if constexpr (std::is_same_v<Voxel, CompactVoxel>) return CompactVoxel{0, NormalTable::kZeroNormal};
+        else return ClassifiedVoxel{{0, 0, 0, 0}, NormalTable::kZeroNormal};
+    }
 };
 
 }  // namespace
 
-VoxelStorageArena::VoxelStorageArena(std::size_t voxels) {
-    if (voxels == 0) return;
+VoxelStorageArena::VoxelStorageArena(std::size_t bytes) {
+    if (bytes == 0) return;
     constexpr std::size_t kHugePage = std::size_t(2) << 20;
     // Room to start at a huge page's boundary, where the kernel can back it with huge pages.
-    bytes_ = voxels * sizeof(ClassifiedVoxel) + kHugePage;
+    bytes_ = bytes + kHugePage;
     mapping_ = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (mapping_ == MAP_FAILED) {
         mapping_ = nullptr;
@@ -383,37 +433,22 @@ VoxelStorageArena::VoxelStorageArena(std::size_t voxels) {
     const std::uintptr_t start = (reinterpret_cast<std::uintptr_t>(mapping_) + kHugePage - 1) & ~(kHugePage - 1);
     madvise(reinterpret_cast<void*>(start), bytes_ - (start - reinterpret_cast<std::uintptr_t>(mapping_)),
             MADV_HUGEPAGE);  // a hint: without it (or without THP) the pages are ordinary ones
-    data_ = reinterpret_cast<ClassifiedVoxel*>(start);
+    data_ = reinterpret_cast<unsigned char*>(start);
 }
 
 VoxelStorageArena::~VoxelStorageArena() {
     if (mapping_) munmap(mapping_, bytes_);
 }
 
-void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads) {
-    const auto start = std::chrono::steady_clock::now();
+// Encodes the slices of the layers of bricks marked in layerChanged, in voxels of type Voxel.
+template <class Voxel>
+void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<char>& layerChanged, int threads) {
     const glm::ivec3 full = classified.dims();
-    const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
-    const int ni = dims.x, nj = dims.y, nk = dims.z;
+    const glm::ivec3 axes = axes_;
+    const int ni = dims_.x, nj = dims_.y, nk = dims_.z;
     constexpr int kB = ClassifiedVolume::kBrick;
-    // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
-    const bool incremental = built_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
-                             revision_ >= classified.layoutRevision() && int(slices_.size()) == nk;
-    std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
-    if (incremental) {
-        const glm::ivec3 bd = classified.brickDims();
-        for (int b = 0; b < bd.x * bd.y * bd.z; ++b)
-            if (classified.brickRevision(b) > revision_) {
-                const glm::ivec3 bc(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
-                layerChanged[bc[axes.z]] = 1;
-            }
-    } else {
-        slices_.assign(nk, RleSlice{});
-        room_.assign(nk, 0);
-    }
-    axes_ = axes;
-    dims_ = dims;
-    maxFilledGap_ = maxFilledGap;
+    constexpr bool kCompact = std::is_same_v<Voxel, CompactVoxel>;
+    const int maxFilledGap = maxFilledGap_;
     // A voxel's neighbour along i inside a brick (x fastest, then y, then z), and in the volume.
     const int strideI = axes.x == 0 ? 1 : axes.x == 1 ? kB : kB * kB;
     std::vector<char> encoded(nk, 0);
@@ -424,6 +459,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
         using T = std::remove_const_t<std::remove_pointer_t<decltype(grid.data)>>;
         const int storedMin = static_cast<int>(classified.storedMin_);
         const bool byStoredValue = classified.byStoredValue_;
+        if constexpr (kCompact) VS_CHECK(byStoredValue);
         // Classified by stored value: each worker first copies the stored values of a layer of kB slices (a layer of
         // bricks) into `values`, i fastest, reading the volume along its smallest stride: scanlines along y or z, or
         // slices across x, would otherwise read a cache line (or a page) per voxel.
@@ -449,60 +485,101 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                         for (int j = 0; j < nj; ++j) at(kk, j, i) = base[kk * sk + i * si + j * sj];
             }
         };
-        // Slice k's runs, and its voxels into `out` while they fit in `room` (out null: only counted, so that the
-        // storage is allocated at its exact size once). Returns the slice's voxel count: all were written when it is
-        // at most `room`.
-        auto encodeSlice = [&](int k, ClassifiedVoxel* out, std::size_t room, int worker) {
+        // One padded scanline pj of slice k: its runs, and its voxels into `out` while they fit in `room` (out null:
+        // only counted, so that the storage is allocated at its exact size once); `written` counts them, all written
+        // while it is at most `room`.
+        auto encodeScanline = [&](int k, int pj, Voxel* out, std::size_t room, std::size_t& written, int worker) {
             RleSlice& s = slices_[k];
-            std::size_t written = 0;
             const T* sliceValues =  // gathered by layer
                 byStoredValue ? values[worker].data() + std::size_t(k % kB) * ni * nj : nullptr;
-            s.runs.clear();
-            s.runStart.assign(nj + 3, 0);
-            s.voxelStart.assign(nj + 3, 0);
             glm::ivec3 p(0);
             p[axes.z] = k;
-            for (int pj = 0; pj < nj + 2; ++pj) {
-                s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
-                s.voxelStart[pj] = static_cast<std::uint32_t>(written);
-                const int j = std::clamp(pj - 1, 0, nj - 1);
-                p[axes.y] = j;
-                const bool writing = out && written <= room;
-                RunWriter writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
-                                 static_cast<std::uint32_t>(maxFilledGap)};
-                // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
-                auto inBrick = [&](int i0, int i1) {
-                    p[axes.x] = i0;
-                    const int brick = classified.brickIndex(p);
-                    const int slot = classified.slot_[brick];
-                    if (slot < 0) {
-                        writer.transparent(static_cast<std::uint32_t>(i1 - i0));
-                        return;
-                    }
-                    const glm::ivec3 l = p % kB;
-                    int local = (l.z * kB + l.y) * kB + l.x;
-                    const std::uint16_t* normals = classified.normals_.brick(slot);
-                    const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
-                    std::size_t v = std::size_t(j) * ni + i0;  // in sliceValues
-                    for (int i = i0; i < i1; ++i, local += strideI, ++v) {
-                        const ClassifiedVolume::Rgba16& c =
-                            byStoredValue ? classified.byStored_[std::size_t(int(sliceValues[v]) - storedMin)]
-                                          : colours[local];
-                        if (c[3] != 0)
-                            writer.nonTransparent(ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normals[local]});
-                        else
-                            writer.transparent(1);
+            s.runStart[pj] = static_cast<std::uint32_t>(s.runs.size());
+            s.voxelStart[pj] = static_cast<std::uint32_t>(written);
+            const int j = std::clamp(pj - 1, 0, nj - 1);
+            p[axes.y] = j;
+            const bool writing = out && written <= room;
+            RunWriter<Voxel> writer{s.runs, writing ? out + written : nullptr, writing ? room - written : 0,
+                                    static_cast<std::uint32_t>(maxFilledGap)};
+            // Voxels i0 .. i1 - 1 of this scanline, inside one brick.
+            auto inBrick = [&](int i0, int i1) {
+                p[axes.x] = i0;
+                const int brick = classified.brickIndex(p);
+                const int slot = classified.slot_[brick];
+                if (slot < 0) {
+                    writer.transparent(static_cast<std::uint32_t>(i1 - i0));
+                    return;
+                }
+                const glm::ivec3 l = p % kB;
+                int local = (l.z * kB + l.y) * kB + l.x;
+                const std::uint16_t* normals = classified.normals_.brick(slot);
+                const ClassifiedVolume::Rgba16* colours = byStoredValue ? nullptr : classified.colours_.brick(slot);
+                const T* values = byStoredValue ? sliceValues + std::size_t(j) * ni : nullptr;  // at i
+                // Voxel i's colour (stored-value index, else 0), and the voxel it is encoded as.
+                auto indexAt = [&](int i) {
+                    return byStoredValue ? std::size_t(int(values[i]) - storedMin + 1) : std::size_t(0);
+                };
+                auto colourAt = [&](int i) -> const ClassifiedVolume::Rgba16& {
+                    return byStoredValue ? classified.byStored_[indexAt(i)] : colours[local + (i - i0) * strideI];
+                };
+                auto voxelAt = [&](int i) {
+                    const std::uint16_t normal = normals[local + (i - i0) * strideI];
+                    if constexpr (kCompact) {
+                        return CompactVoxel{static_cast<std::uint16_t>(indexAt(i)), normal};
+                    } else {
+                        const ClassifiedVolume::Rgba16& c = colourAt(i);
+                        return ClassifiedVoxel{{c[0], c[1], c[2], c[3]}, normal};
                     }
                 };
-                inBrick(0, 1);  // the pad before voxel 0 repeats it
-                for (int i0 = 0; i0 < ni; i0 += kB) inBrick(i0, std::min(ni, i0 + kB));
-                inBrick(ni - 1, ni);  // the pad after the last voxel
-                writer.finish();
-                written += writer.written;
+                // Alternating spans of transparent and non-transparent voxels, each handed to the writer at once.
+                for (int i = i0; i < i1;) {
+                    int e = i;
+                    while (e < i1 && colourAt(e)[3] == 0) ++e;
+                    if (e > i) writer.transparent(static_cast<std::uint32_t>(e - i));
+                    i = e;
+                    while (e < i1 && colourAt(e)[3] != 0) ++e;
+                    if (e > i)
+                        writer.nonTransparentRun(static_cast<std::uint32_t>(e - i),
+                                                 [&, i](std::uint32_t m) { return voxelAt(i + int(m)); });
+                    i = e;
+                }
+            };
+            inBrick(0, 1);  // the pad before voxel 0 repeats it
+            for (int i0 = 0; i0 < ni; i0 += kB) inBrick(i0, std::min(ni, i0 + kB));
+            inBrick(ni - 1, ni);  // the pad after the last voxel
+            writer.finish();
+            written += writer.written;
+        };
+        // The slices of one layer of bricks that `which` marks (which[k - k0], k0 its first slice), each into out[k -
+        // k0] with room for room[k - k0] voxels (encodeScanline); returns their voxel counts in written[k - k0]. The
+        // scanlines are taken a row of bricks at a time across the layer's slices, so that the normals of the bricks a
+        // row crosses (kB^3 each) stay in cache for all its slices: slice by slice, the layer's bricks are read again
+        // from memory for each slice.
+        auto encodeLayer = [&](int layer, const std::array<Voxel*, kB>& out, const std::array<std::size_t, kB>& room,
+                               const std::array<char, kB>& which, std::array<std::size_t, kB>& written, int worker) {
+            const int k0 = layer * kB, k1 = std::min(nk, k0 + kB);
+            for (int k = k0; k < k1; ++k) {
+                if (!which[k - k0]) continue;
+                RleSlice& s = slices_[k];
+                s.runs.clear();
+                s.runStart.assign(nj + 3, 0);
+                s.voxelStart.assign(nj + 3, 0);
+                written[k - k0] = 0;
             }
-            s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
-            s.voxelStart[nj + 2] = static_cast<std::uint32_t>(written);
-            return written;
+            // Padded scanline pj holds voxel row pj - 1: blocks of kB from 1 follow the bricks' rows.
+            for (int pj0 = 0; pj0 < nj + 2; pj0 = pj0 == 0 ? 1 : pj0 + kB)
+                for (int k = k0; k < k1; ++k) {
+                    if (!which[k - k0]) continue;
+                    const int pj1 = pj0 == 0 ? 1 : std::min(nj + 2, pj0 + kB);
+                    for (int pj = pj0; pj < pj1; ++pj)
+                        encodeScanline(k, pj, out[k - k0], room[k - k0], written[k - k0], worker);
+                }
+            for (int k = k0; k < k1; ++k) {
+                if (!which[k - k0]) continue;
+                RleSlice& s = slices_[k];
+                s.runStart[nj + 2] = static_cast<std::uint32_t>(s.runs.size());
+                s.voxelStart[nj + 2] = static_cast<std::uint32_t>(written[k - k0]);
+            }
         };
 
         // The extent of slice k's non-transparent voxels.
@@ -532,29 +609,39 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
         parallelFor(threads, layers, 1, [&](int layer, int worker) {
             if (!layerChanged[layer]) return;
             if (byStoredValue) gather(layer, values[worker]);
-            for (int k = layer * kB; k < std::min(nk, (layer + 1) * kB); ++k) {
+            const int k0 = layer * kB, k1 = std::min(nk, k0 + kB);
+            std::array<Voxel*, kB> place{};  // each slice's place in this copy's own storage
+            std::array<std::size_t, kB> room{}, written{};
+            std::array<char, kB> all{};
+            for (int k = k0; k < k1; ++k) {
+                place[k - k0] = const_cast<Voxel*>(slices_[k].template voxelsOf<Voxel>().data());
+                room[k - k0] = room_[k];
+                all[k - k0] = 1;
+            }
+            encodeLayer(layer, place, room, all, written, worker);
+            for (int k = k0; k < k1; ++k) {
                 RleSlice& s = slices_[k];
-                ClassifiedVoxel* place = const_cast<ClassifiedVoxel*>(s.voxels.data());  // this copy's own storage
-                count[k] = encodeSlice(k, place, room_[k], worker);
+                count[k] = written[k - k0];
                 pending[k] = count[k] > room_[k];  // room_ is 0 where there is no place yet
                 if (pending[k]) continue;
-                s.voxels = std::span<const ClassifiedVoxel>(place, count[k]);
+                s.setVoxels(std::span<const Voxel>(place[k - k0], count[k]));
                 findExtents(s);
             }
         });
         for (int k = 0; k < nk; ++k)
-            if (!encoded[k]) count[k] = slices_[k].voxels.size();
+            if (!encoded[k]) count[k] = slices_[k].template voxelsOf<Voxel>().size();
         if (std::find(pending.begin(), pending.end(), 1) != pending.end()) {
             std::size_t total = 0;
             for (int k = 0; k < nk; ++k) total += count[k];
-            VoxelStorageArena storage(total);
+            VoxelStorageArena storage(total * sizeof(Voxel));
+            Voxel* const data = storage.data<Voxel>();
             std::vector<std::size_t> offset(nk, 0);
             for (int k = 1; k < nk; ++k) offset[k] = offset[k - 1] + count[k - 1];
             parallelFor(threads, nk, 4, [&](int k, int) {
                 RleSlice& s = slices_[k];
-                if (!pending[k] && !s.voxels.empty())
-                    std::copy(s.voxels.begin(), s.voxels.end(), storage.data() + offset[k]);
-                s.voxels = std::span<const ClassifiedVoxel>(storage.data() + offset[k], count[k]);
+                const std::span<const Voxel> old = s.template voxelsOf<Voxel>();
+                if (!pending[k] && !old.empty()) std::copy(old.begin(), old.end(), data + offset[k]);
+                s.setVoxels(std::span<const Voxel>(data + offset[k], count[k]));
                 room_[k] = count[k];
             });
             storage_ = std::move(storage);
@@ -562,21 +649,57 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
                 const int k0 = layer * kB, k1 = std::min(nk, (layer + 1) * kB);
                 if (std::find(pending.begin() + k0, pending.begin() + k1, 1) == pending.begin() + k1) return;
                 if (byStoredValue) gather(layer, values[worker]);
+                std::array<Voxel*, kB> place{};
+                std::array<std::size_t, kB> room{}, written{};
+                std::array<char, kB> which{};
                 for (int k = k0; k < k1; ++k) {
-                    if (!pending[k]) continue;
-                    RleSlice& s = slices_[k];
-                    encodeSlice(k, const_cast<ClassifiedVoxel*>(s.voxels.data()), count[k], worker);
-                    findExtents(s);
+                    place[k - k0] = const_cast<Voxel*>(slices_[k].template voxelsOf<Voxel>().data());
+                    room[k - k0] = count[k];
+                    which[k - k0] = pending[k];
                 }
+                encodeLayer(layer, place, room, which, written, worker);
+                for (int k = k0; k < k1; ++k)
+                    if (pending[k]) findExtents(slices_[k]);
             });
         }
     });
+}
+
+void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads) {
+    const auto start = std::chrono::steady_clock::now();
+    const glm::ivec3 full = classified.dims();
+    const glm::ivec3 dims(full[axes.x], full[axes.y], full[axes.z]);
+    const int nk = dims.z;
+    constexpr int kB = ClassifiedVolume::kBrick;
+    // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
+    const bool incremental = built_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
+                             compact_ == classified.compactEncoding() && revision_ >= classified.layoutRevision() &&
+                             int(slices_.size()) == nk;
+    std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
+    if (incremental) {
+        const glm::ivec3 bd = classified.brickDims();
+        for (int b = 0; b < bd.x * bd.y * bd.z; ++b)
+            if (classified.brickRevision(b) > revision_) {
+                const glm::ivec3 bc(b % bd.x, (b / bd.x) % bd.y, b / (bd.x * bd.y));
+                layerChanged[bc[axes.z]] = 1;
+            }
+    } else {
+        slices_.assign(nk, RleSlice{});
+        room_.assign(nk, 0);
+    }
+    axes_ = axes;
+    dims_ = dims;
+    maxFilledGap_ = maxFilledGap;
+    compact_ = classified.compactEncoding();
+    if (compact_) encode<CompactVoxel>(classified, layerChanged, threads);
+    else encode<ClassifiedVoxel>(classified, layerChanged, threads);
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {
-        stored_ += s.voxels.size();
+        stored_ += s.voxels.size() + s.compactVoxels.size();
         runs_ += s.runs.size();
     }
-    encodedSlices_ = static_cast<int>(std::count(encoded.begin(), encoded.end(), 1));
+    encodedSlices_ = 0;
+    for (int k = 0; k < nk; ++k) encodedSlices_ += layerChanged[k / kB];
     built_ = true;
     revision_ = classified.revision();
     buildMs_ = millisecondsSince(start);
