@@ -425,7 +425,8 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
     if (b) {
         const P* const hb = b->h.data();
         auto sampleAt = [wa, wb, ha, hb](int u) { return wa * ha[u] + wb * hb[u]; };
-        auto pairAt = [waPair, wbPair, ha, hb](int u) {
+        // [=]: the grey path reads the four, the colour path none (an explicit list is unused there).
+        auto pairAt = [=](int u) {
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u) + wbPair * loadGreyPair(hb + u);
             else return V4{};  // colour pixels composite four samples of sampleAt
         };
@@ -442,7 +443,7 @@ inline void compositeSpans(const FrameContext& c, const ParallelSlice& s, P* row
                          });
     } else {
         auto sampleAt = [wa, ha](int u) { return wa * ha[u]; };
-        auto pairAt = [waPair, ha](int u) {
+        auto pairAt = [=](int u) {
             if constexpr (std::is_same_v<P, V2>) return waPair * loadGreyPair(ha + u);
             else return V4{};
         };
