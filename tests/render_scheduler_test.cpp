@@ -402,16 +402,18 @@ TEST(RenderScheduler, PreviewsWithShearWarpWhenTheViewsRendererIsSlowerThanTheTa
 
 // Warming (RenderSchedulerHooks::warmFastPreview): once a slow renderer's view has refined and rests, the fast
 // renderer draws one unseen preview, so that the first drag does not pay its preparation; the shown image stays.
+// The view misses the target by less than kUntriedFastFactor, where a drag would not try the fast renderer unmeasured.
 TEST(RenderScheduler, WarmsTheFastPreviewRendererOnceASlowViewHasRefined) {
     const SchedulerScene s;
     constexpr double kTargetMs = 100.0;
+    static_assert(1.5 < app::kUntriedFastFactor);
     for (bool warm : {false, true}) {
         SCOPED_TRACE(warm ? "warming" : "not warming");
         std::vector<std::string> made;
         RenderScheduler scheduler({{}, {}, [&](const std::string& name, const RendererOptions&) {
                                        auto r = std::make_unique<TimedRenderer>();
                                        r->label = name;
-                                       r->sleepMs = name == "slow" ? 2.0 * kTargetMs : 0.0;
+                                       r->sleepMs = name == "slow" ? 1.5 * kTargetMs : 0.0;
                                        made.push_back(name);
                                        return std::unique_ptr<Renderer>(std::move(r));
                                    },
@@ -463,6 +465,14 @@ TEST(RenderScheduler, ThePreviewIsChosenFromTheMeasuredTimesAndTheTarget) {
     EXPECT_EQ(choosePreview("raymarch", t, 100.0, true), (PreviewPlan{fast, app::kPreviewDownscale}))
         << "the fast renderer is tried";
     EXPECT_EQ(choosePreview("raymarch", t, 100.0, false), (PreviewPlan{"raymarch", 4})) << "no fast renderer here";
+    // Over the target by less than kUntriedFastFactor: the untried fast renderer's first preview would pay its
+    // preparation mid-drag, so the view's own coarsest stays (a warm-up at rest measures the fast one first).
+    EXPECT_EQ(choosePreview("raymarch", {{"raymarch", {{4, 150.0}}}}, 100.0, true), (PreviewPlan{"raymarch", 4}));
+    EXPECT_EQ(choosePreview("raymarch", {{"raymarch", {{4, 201.0}}}}, 100.0, true),
+              (PreviewPlan{fast, app::kPreviewDownscale}));
+    EXPECT_EQ(choosePreview("raymarch", {{"raymarch", {{4, 150.0}}}, {fast, {{4, 20.0}}}}, 100.0, true),
+              (PreviewPlan{fast, 2}))
+        << "measured, the fast renderer takes over from any miss";
     t[fast] = {{2, 30.0}};  // full resolution would be 120 ms
     EXPECT_EQ(choosePreview("raymarch", t, 100.0, true), (PreviewPlan{fast, 2}));
     t[fast] = {{2, 500.0}};  // a quarter scales to 125 ms: over the target, but faster than the view's 400

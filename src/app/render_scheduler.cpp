@@ -212,25 +212,25 @@ void RenderScheduler::waitForRender() {
     if (job_) job_->finished.wait();
 }
 
+std::optional<double> estimatePreviewMs(const PreviewTimes& measured, const std::string& renderer, int d) {
+    const auto it = measured.find(renderer);
+    if (it == measured.end() || it->second.empty()) return std::nullopt;
+    if (const auto at = it->second.find(d); at != it->second.end()) return at->second;
+    std::optional<double> best;
+    int bestGap = 0;
+    for (const auto& [other, ms] : it->second) {
+        const int gap = std::abs(other - d);
+        if (!best || gap < bestGap) {
+            best = ms * double(other * other) / double(d * d);
+            bestGap = gap;
+        }
+    }
+    return best;
+}
+
 PreviewPlan choosePreview(const std::string& viewRenderer, const PreviewTimes& measured, double targetMs,
                           bool fastAvailable) {
-    // The time at divisor d: measured, or the nearest measured divisor's scaled by the pixel count (the preview's
-    // rays, or its warp's pixels, dominate once the preparation is left out).
-    auto estimate = [&](const std::string& name, int d) -> std::optional<double> {
-        const auto it = measured.find(name);
-        if (it == measured.end() || it->second.empty()) return std::nullopt;
-        if (const auto at = it->second.find(d); at != it->second.end()) return at->second;
-        std::optional<double> best;
-        int bestGap = 0;
-        for (const auto& [other, ms] : it->second) {
-            const int gap = std::abs(other - d);
-            if (!best || gap < bestGap) {
-                best = ms * double(other * other) / double(d * d);
-                bestGap = gap;
-            }
-        }
-        return best;
-    };
+    auto estimate = [&](const std::string& name, int d) { return estimatePreviewMs(measured, name, d); };
     auto finest = [&](const std::string& name) -> std::optional<int> {
         for (int d : kPreviewDownscales)
             if (const auto ms = estimate(name, d); ms && *ms <= targetMs) return d;
@@ -240,7 +240,11 @@ PreviewPlan choosePreview(const std::string& viewRenderer, const PreviewTimes& m
     if (!estimate(viewRenderer, kPreviewDownscale)) return {viewRenderer, kPreviewDownscale};
     if (const auto d = finest(viewRenderer)) return {viewRenderer, *d};
     if (fastAvailable && viewRenderer != kFastPreviewRenderer) {
-        if (!estimate(kFastPreviewRenderer, kPreviewDownscale)) return {kFastPreviewRenderer, kPreviewDownscale};
+        if (!estimate(kFastPreviewRenderer, kPreviewDownscale)) {
+            if (*estimate(viewRenderer, kCoarsest) > kUntriedFastFactor * targetMs)
+                return {kFastPreviewRenderer, kPreviewDownscale};
+            return {viewRenderer, kCoarsest};
+        }
         if (const auto d = finest(kFastPreviewRenderer)) return {kFastPreviewRenderer, *d};
         if (*estimate(kFastPreviewRenderer, kCoarsest) < *estimate(viewRenderer, kCoarsest))
             return {kFastPreviewRenderer, kCoarsest};
@@ -276,16 +280,23 @@ PreviewPlan RenderScheduler::previewPlan(const std::string& viewRenderer, double
 
 bool RenderScheduler::wantsWarmup(const ViewRequest& view, const std::string& renderer) const {
     if (!hooks_.warmFastPreview || !current() || !previewTimes_.count(renderer)) return false;
-    const PreviewPlan plan = previewPlan(renderer, view.targetFrameMs);
-    return plan.renderer == kFastPreviewRenderer && plan.renderer != renderer && !previewTimes_.count(plan.renderer) &&
-           !warmed_.count(plan.renderer) && !unavailable(plan.renderer);
+    const Renderer* r = made(renderer);
+    if (renderer == kFastPreviewRenderer || (r && r->name() == kFastPreviewRenderer)) return false;
+    // The view's renderer misses the target at its coarsest: a drag would want the fast one, whose first preview
+    // (choosePreview tries it mid-drag only when far over) is better paid now.
+    constexpr int kCoarsest = kPreviewDownscales[std::size(kPreviewDownscales) - 1];
+    const std::optional<double> own = estimatePreviewMs(previewTimes_, renderer, kCoarsest);
+    return own && *own > view.targetFrameMs && !previewTimes_.count(kFastPreviewRenderer) &&
+           !warmed_.count(kFastPreviewRenderer) && !unavailable(kFastPreviewRenderer);
 }
 
 void RenderScheduler::submit(const ViewRequest& view, std::string& rendererName, JobKind kind) {
     const int width = view.settings.width, height = view.settings.height;
     if (width < 8 || height < 8) return;
     const bool preview = kind != JobKind::Refined;
-    const PreviewPlan plan = previewPlan(rendererName, view.targetFrameMs);
+    // A warm-up is the fast renderer's first preview (wantsWarmup), which a drag would take at kPreviewDownscale.
+    const PreviewPlan plan = kind == JobKind::Warmup ? PreviewPlan{kFastPreviewRenderer, kPreviewDownscale}
+                                                     : previewPlan(rendererName, view.targetFrameMs);
     std::string name = preview ? plan.renderer : rendererName;
     if (kind == JobKind::Warmup) warmed_.insert(name);
     if (unavailable(name)) name = rendererName;

@@ -85,9 +85,14 @@ struct PreviewPlan {
 // finest divisor whose time (measured, or scaled from another divisor's by the pixel count) meets the target; when
 // none does, the fast renderer (when available) at its finest that does, or at its coarsest when that is faster than
 // the view's coarsest; otherwise the view's renderer at its coarsest. A renderer not yet measured is tried at
-// kPreviewDownscale.
+// kPreviewDownscale; the fast one only when the view's coarsest takes more than kUntriedFastFactor times the target,
+// since its first preview pays its preparation (a classification: seconds at clinical sizes) in the middle of a drag.
+inline constexpr double kUntriedFastFactor = 2.0;
 PreviewPlan choosePreview(const std::string& viewRenderer, const PreviewTimes& measured, double targetMs,
                           bool fastAvailable);
+// A renderer's preview time at divisor d: measured, or the nearest measured divisor's scaled by the pixel count (the
+// preview's rays, or its warp's pixels, dominate once the preparation is left out); nothing when none is measured.
+std::optional<double> estimatePreviewMs(const PreviewTimes& measured, const std::string& renderer, int d);
 
 // The settings a preview renders with: the refined ones at 1/downscale the size, with the draft level's per-frame
 // knobs for this renderer (its name as Renderer::name() gives it); never a finer step or a later termination than
