@@ -236,20 +236,20 @@ PreviewPlan choosePreview(const std::string& viewRenderer, const PreviewTimes& m
             if (const auto ms = estimate(name, d); ms && *ms <= targetMs) return d;
         return std::nullopt;
     };
-    constexpr int kCoarsest = kPreviewDownscales[std::size(kPreviewDownscales) - 1];
     if (!estimate(viewRenderer, kPreviewDownscale)) return {viewRenderer, kPreviewDownscale};
     if (const auto d = finest(viewRenderer)) return {viewRenderer, *d};
     if (fastAvailable && viewRenderer != kFastPreviewRenderer) {
         if (!estimate(kFastPreviewRenderer, kPreviewDownscale)) {
-            if (*estimate(viewRenderer, kCoarsest) > kUntriedFastFactor * targetMs)
+            if (*estimate(viewRenderer, kCoarsestPreviewDownscale) > kUntriedFastFactor * targetMs)
                 return {kFastPreviewRenderer, kPreviewDownscale};
-            return {viewRenderer, kCoarsest};
+            return {viewRenderer, kCoarsestPreviewDownscale};
         }
         if (const auto d = finest(kFastPreviewRenderer)) return {kFastPreviewRenderer, *d};
-        if (*estimate(kFastPreviewRenderer, kCoarsest) < *estimate(viewRenderer, kCoarsest))
-            return {kFastPreviewRenderer, kCoarsest};
+        if (*estimate(kFastPreviewRenderer, kCoarsestPreviewDownscale) <
+            *estimate(viewRenderer, kCoarsestPreviewDownscale))
+            return {kFastPreviewRenderer, kCoarsestPreviewDownscale};
     }
-    return {viewRenderer, kCoarsest};
+    return {viewRenderer, kCoarsestPreviewDownscale};
 }
 
 RenderSettings previewSettings(std::string_view renderer, const RenderSettings& refined, int downscale) {
@@ -284,8 +284,7 @@ bool RenderScheduler::wantsWarmup(const ViewRequest& view, const std::string& re
     if (renderer == kFastPreviewRenderer || (r && r->name() == kFastPreviewRenderer)) return false;
     // The view's renderer misses the target at its coarsest: a drag would want the fast one, whose first preview
     // (choosePreview tries it mid-drag only when far over) is better paid now.
-    constexpr int kCoarsest = kPreviewDownscales[std::size(kPreviewDownscales) - 1];
-    const std::optional<double> own = estimatePreviewMs(previewTimes_, renderer, kCoarsest);
+    const std::optional<double> own = estimatePreviewMs(previewTimes_, renderer, kCoarsestPreviewDownscale);
     return own && *own > view.targetFrameMs && !previewTimes_.count(kFastPreviewRenderer) &&
            !warmed_.count(kFastPreviewRenderer) && !unavailable(kFastPreviewRenderer);
 }

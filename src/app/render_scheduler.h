@@ -43,6 +43,7 @@
 #include <deque>
 #include <functional>
 #include <future>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -64,6 +65,7 @@ namespace volscope::app {
 // coarsest, so that a large volume's first image comes soonest (issue 26: within 5 s at 512x512x864).
 inline constexpr int kPreviewDownscales[] = {1, 2, 4};
 inline constexpr int kPreviewDownscale = 4;
+inline constexpr int kCoarsestPreviewDownscale = kPreviewDownscales[std::size(kPreviewDownscales) - 1];
 // How long the mouse must rest before a coarse view is refined: long enough not to refine between the frames of
 // one drag (GLFW delivers motion at display rate, 16 ms), short enough to feel immediate.
 inline constexpr double kRefineDelaySeconds = 0.25;

@@ -127,7 +127,7 @@ void chooseAxes(ShearWarpFactorization& f, const glm::dvec3& direction, const gl
     const glm::dvec3 extent = boxMax - boxMin;
     const bool longerJ = extent[f.axes.y] > extent[f.axes.x];
     const bool rowsAlongJ = std::abs(imageRight[f.axes.y]) > std::abs(imageRight[f.axes.x]);
-    const bool alongShear = (!shearI && shearJ) || (!shearI && !shearJ && rowsAlongJ);
+    const bool alongShear = !shearI && (shearJ || rowsAlongJ);
     if (!f.perspective && (scanlines.swapped || (scanlines.alongOnlyShear && alongShear) ||
                            (scanlines.alongLongerAxis && shearI && shearJ && longerJ)))
         std::swap(f.axes.x, f.axes.y);
