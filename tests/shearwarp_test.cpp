@@ -2273,6 +2273,44 @@ TEST(ShearWarpDeluxe, MatchedSamplingScalesEachAxisByItsOwnMagnification) {
     EXPECT_NEAR(width / height, 1.0, 0.15);
 }
 
+// Matched sampling on a view about the camera's up axis: the intermediate grid sits on the final pixels (a phase per
+// axis), so at one intermediate pixel a final pixel the warp blends nothing, and two a final pixel read the same
+// samples (the in-between ones unread): the two images agree to the warp's fixed-point rounding, where a grid off
+// the pixels by a fraction would blur the first by up to half a pixel against the second. And that grid, with fewer
+// samples, is nearer the reference than the unaligned 1.25 a final pixel. An elevated view's warp turns u into both
+// image axes: no phase, and the same image as before (the 1.25 grid's behaviour).
+TEST(ShearWarpDeluxe, MatchedSamplingPutsTheFinalPixelsOnIntermediatePixels) {
+    auto volume = makeMarschnerLobbVolume(21);
+    Scene scene(volume, mlCompositeTf());
+    RenderSettings settings;
+    settings.width = settings.height = 72;  // about 2.4 final pixels a voxel
+    settings.threads = 2;
+    for (double azimuth : {0.0, 30.0}) {
+        const Camera camera = orbitCamera(volume->geometry(), azimuth, 0, Projection::Orthographic);
+        const Image ref = reference(scene, camera, settings);
+        RenderStats one, two, between;
+        const Image onPixels = shearWarpWith(deluxe(2, 1.0), scene, camera, settings, &one);
+        const Image twice = shearWarpWith(deluxe(2, 2.0), scene, camera, settings, &two);
+        const Image offPixels = shearWarpWith(deluxe(2, 1.25), scene, camera, settings, &between);
+        const double sameSamples = compareImages(onPixels, twice).rmse;
+        const double aligned = compareImages(onPixels, ref).rmse, unaligned = compareImages(offPixels, ref).rmse;
+        std::printf("ML 21^3 in 72^2 at azimuth %g: matched 1 against 2 RMSE %.2e; against the reference: matched 1 "
+                    "%.5f (%g samples), 1.25 %.5f (%g samples)\n",
+                    azimuth, sameSamples, aligned, double(one.samplesTaken), unaligned,
+                    double(between.samplesTaken));
+        EXPECT_LT(sameSamples, 1e-4);
+        EXPECT_LT(one.samplesTaken, between.samplesTaken);
+        EXPECT_LT(aligned, unaligned);
+    }
+    // Elevated: the warp is not axis-aligned, and matched 1 and 2 are two resamplings again.
+    const Camera elevated = orbitCamera(volume->geometry(), 30, 25, Projection::Orthographic);
+    const double apart = compareImages(shearWarpWith(deluxe(2, 1.0), scene, elevated, settings),
+                                       shearWarpWith(deluxe(2, 2.0), scene, elevated, settings))
+                             .rmse;
+    std::printf("elevated 25 degrees: matched 1 against 2 RMSE %.2e\n", apart);
+    EXPECT_GT(apart, 1e-3);
+}
+
 TEST(ShearWarpDeluxe, RefusesKnobsWithoutPostClassification) {
     ShearWarpOptions o;
     o.intermediateSlices = 2;

@@ -135,4 +135,13 @@ void PostClassifiedSlices::factor(const TfTable& table) {
     gradientFactors_ = std::move(factors);
 }
 
+bool floatCoordinatesSuffice(const TfTable& table, double maxGradient, double minGradient) {
+    auto ordinary = [](double x) {
+        x = std::abs(x);
+        return x == 0.0 || (x >= 1e-18 && x <= 1e18);
+    };
+    return ordinary(table.valueMin) && ordinary(table.valueMax) && ordinary(table.valueStep()) &&
+           ordinary(table.gradientStep()) && ordinary(maxGradient) && ordinary(minGradient);
+}
+
 }  // namespace volscope::shearwarp

@@ -18,7 +18,10 @@
 // four channels at once, and the normal's cell read from the unnormalized gradient. Matched sampling: where the warp
 // would magnify the intermediate image along u or w (the final image has more pixels across the volume than it has
 // voxels), the intermediate image is made at the final one's resolution along that axis instead (samplingScale
-// pixels a voxel, each axis on its own for anisotropic voxels), as Sweeney & Mueller do on zoom.
+// pixels a voxel, each axis on its own for anisotropic voxels), as Sweeney & Mueller do on zoom. Where the warp maps
+// u and w to the image's columns and rows (a view about the camera's up axis) the grid is moved by a phase so that
+// each final pixel's centre is an intermediate pixel's: the warp then copies, and its bilinear blur (up to half a
+// pixel, the larger part of the error left) is gone.
 //
 // The composite is kernels/post_classified_kernels.inl, four intermediate pixels at a time, compiled per kernel set
 // (CompositeKernels::compositePostClassified). Parallel projections only: a perspective frame takes the
@@ -105,6 +108,14 @@ struct PostClassifiedFrame {
     std::vector<glm::dvec4> halfSpaces;  // the clip planes in (i, j, k) (permutedHalfSpaces)
     float opaqueAlpha = 1.0f;
     bool fourPixels = true;  // Tuning::compositeFourPixels
+    // The TF's coordinates and |g|^2 in float (cheaper four lanes wide) rather than double: where the table's value
+    // range and steps, the largest gradient and its square are all ordinary floats (floatCoordinatesSuffice).
+    bool floatCoordinates = false;
 };
+
+// Whether float holds what the TF's coordinates meet: every magnitude within [1e-18, 1e18] (or 0), so that their
+// squares and inverses are normal floats. Any CT or MR scan; not a volume of values near 1e30 (|g|^2 overflows
+// float) or of denormal values (the table step's inverse does).
+bool floatCoordinatesSuffice(const TfTable& table, double maxGradient, double minGradient);
 
 }  // namespace volscope::shearwarp

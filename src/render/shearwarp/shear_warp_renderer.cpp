@@ -44,15 +44,58 @@ glm::dvec2 warpMagnification(const ShearWarpFactorization& f) {
     return glm::dvec2(std::hypot(m[0][0], m[0][1]), std::hypot(m[1][0], m[1][1])) / std::abs(m[2][2]);
 }
 
-// The factorization with its intermediate image `scale` times finer along u and w: (u, w) scaled about pixel (0, 0).
-ShearWarpFactorization scaledIntermediate(const ShearWarpFactorization& f, const glm::dvec2& scale) {
+// Whether the warp maps intermediate axis `axis` (0: u, 1: w) to one image axis alone (an orbit about the camera's
+// up axis, unrolled: u to columns, w to rows) with a whole number of intermediate pixels a final pixel at `scale`
+// pixels a voxel: then a phase puts every final pixel's centre on an intermediate pixel's centre
+// (alignedSamplingPhase).
+bool alignable(const ShearWarpFactorization& f, int axis, double scale) {
+    const glm::dmat3& m = f.intermediateFromImage;  // u = m[0][0] x + m[1][0] y + m[2][0], w likewise in row 1
+    const double dx = std::abs(m[0][axis] * scale), dy = std::abs(m[1][axis] * scale);
+    const double along = std::max(dx, dy), across = std::min(dx, dy);
+    constexpr double kExact = 1e-9;  // of a fine pixel, across the image's width
+    return across <= kExact && along >= 0.5 && std::abs(along - std::round(along)) <= kExact;
+}
+
+// Matched sampling's intermediate pixels per voxel along u and w: `perFinalPixel` intermediate pixels a final pixel,
+// at most kMaxSamplingScale; 1 (the slices' own) when off. Coarser than the voxels (a minified view, or an oblique
+// view's sheared u axis, which spans fewer final pixels than voxels) only where the grid then sits on the final
+// pixels and the warp blends nothing; elsewhere the warp's minification of the voxels' grid is the better filter.
+glm::dvec2 matchedSamplingScale(const ShearWarpFactorization& f, double perFinalPixel) {
+    glm::dvec2 scale(1.0);
+    if (perFinalPixel <= 0.0) return scale;
+    const glm::dvec2 magnification = warpMagnification(f);
+    for (int axis = 0; axis < 2; ++axis) {
+        const double s = perFinalPixel * magnification[axis];
+        scale[axis] = s >= 1.0 || alignable(f, axis, s) ? std::min(s, kMaxSamplingScale) : 1.0;
+    }
+    return scale;
+}
+
+// Where the scaled intermediate image's pixel grid can sit on the final one's (alignable), the phase (in [0, 1), fine
+// pixels) that puts every final pixel's centre on an intermediate pixel's centre, so that the warp's bilinear weights
+// are 1 and 0 and it adds no blur: the composite's samples are then the reference's rays, sampled on the slices.
+// Elsewhere 0 (the grid about pixel 0).
+glm::dvec2 alignedSamplingPhase(const ShearWarpFactorization& f, const glm::dvec2& scale) {
+    glm::dvec2 phase(0.0);
+    for (int axis = 0; axis < 2; ++axis) {
+        if (!alignable(f, axis, scale[axis])) continue;
+        const double origin = f.intermediateFromImage[2][axis] * scale[axis];  // final pixel (0, 0), fine pixels
+        phase[axis] = std::ceil(origin) - origin;
+    }
+    return phase;
+}
+
+// The factorization with its intermediate image `scale` times finer along u and w: fine (u, w) = scale (u, w) +
+// phase, so that fine pixel (0, 0) is f's, moved by `phase` (alignedSamplingPhase) of a fine pixel.
+ShearWarpFactorization scaledIntermediate(const ShearWarpFactorization& f, const glm::dvec2& scale,
+                                          const glm::dvec2& phase) {
     ShearWarpFactorization g = f;
-    const glm::dmat3 toFine(glm::dvec3(scale.x, 0, 0), glm::dvec3(0, scale.y, 0), glm::dvec3(0, 0, 1));
+    const glm::dmat3 toFine(glm::dvec3(scale.x, 0, 0), glm::dvec3(0, scale.y, 0), glm::dvec3(phase, 1));
     g.intermediateFromImage = toFine * f.intermediateFromImage;
     g.imageFromIntermediate = f.imageFromIntermediate * glm::inverse(toFine);
     // The box reaches at most to (but not) f's pixel intermediateSize (its transparent border): ceil keeps all of it
     // (floor((size - 1) scale) + 1 dropped up to scale - 1 pixels at the far edge: a one-voxel volume lost a third).
-    g.intermediateSize = glm::ivec2(glm::ceil(glm::dvec2(f.intermediateSize) * scale));
+    g.intermediateSize = glm::ivec2(glm::ceil(glm::dvec2(f.intermediateSize) * scale + phase));
     return g;
 }
 
@@ -554,10 +597,13 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
     scene.indexBox(boxMin, boxMax);
     factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
     if (factorization_.perspective) return false;
-    const ShearWarpFactorization f = factorization_;  // the slices' own: one intermediate pixel a voxel
-    const glm::dvec2 samplingScale =
-        glm::clamp(options_.matchedSampling * warpMagnification(f), glm::dvec2(1.0), glm::dvec2(kMaxSamplingScale));
-    if (samplingScale != glm::dvec2(1.0)) factorization_ = scaledIntermediate(f, samplingScale);  // what the warp reads
+    ShearWarpFactorization f = factorization_;  // the slices' own: one intermediate pixel a voxel
+    const glm::dvec2 samplingScale = matchedSamplingScale(f, options_.matchedSampling);
+    if (samplingScale != glm::dvec2(1.0)) {
+        const glm::dvec2 phase = alignedSamplingPhase(f, samplingScale);
+        factorization_ = scaledIntermediate(f, samplingScale, phase);  // what the warp reads
+        f.translation += phase / samplingScale;  // the composite's fine pixel u at i = (u - phase) / scale - offset
+    }
     auto start = std::chrono::steady_clock::now();
     if (!postClassified_) postClassified_ = std::make_unique<PostClassifiedSlices[]>(6);
     PostClassifiedSlices& slices = postClassified_[copyFor(f)];
@@ -582,6 +628,7 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
                                                       : nullptr;
     const double maxGradient = scene.material.shade ? scene.maxGradientMagnitude() : 0.0;
     c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;  // as the reference
+    c.floatCoordinates = floatCoordinatesSuffice(scene.tfTable(), scene.maxGradientMagnitude(), c.minGradient);
     c.alphaCorrection = alphaCorrection_.data();
     c.spacingRatio = f.sampleSpacingMm / k / unitDistance;
     c.endSpacingRatio = c.spacingRatio * (f.sliceCount == 1 ? k : 0.5 * k + 0.5);

@@ -92,9 +92,11 @@ struct ShearWarpOptions {
     // Samples per voxel slice on the post-classified path (k - 1 intermediate slices between each pair), in [1, 16];
     // more than 1 needs postClassified (the constructor throws UsageError otherwise). `render --intermediate-slices`.
     int intermediateSlices = 1;
-    // Matched sampling on zoom (post-classified only): where the warp would magnify the intermediate image, make it
-    // at this many intermediate pixels per final pixel instead (1: the final image's resolution; 2: twice it, which
-    // the warp then minifies), at most 4 intermediate pixels a voxel. 0: off. In [0, 4]; `render --matched-sampling`.
+    // Matched sampling (post-classified only): where the warp would magnify the intermediate image, make it at this
+    // many intermediate pixels per final pixel instead (1: the final image's resolution; 2: twice it, which the warp
+    // then minifies), at most 4 intermediate pixels a voxel. On a view about the camera's up axis a whole number puts
+    // the intermediate pixels on the final ones (the warp blends nothing), coarser than the voxels too where the
+    // view is minified. 0: off. In [0, 4]; `render --matched-sampling`.
     double matchedSampling = 0.0;
 };
 

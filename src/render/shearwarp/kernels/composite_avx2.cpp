@@ -2,6 +2,7 @@
 // VEX-encoded (three operands, fewer register copies); not FMA, which would fuse products into sums and round them
 // once instead of twice. What it is worth: docs/BENCHMARKS.md, "Shear-warp tuning decisions": avx2Kernels.
 #include <cmath>
+#include <type_traits>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>

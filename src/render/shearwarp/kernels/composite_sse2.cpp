@@ -1,5 +1,6 @@
 // The baseline kernel set: composite_kernels.inl compiled for the target's baseline (SSE2 on x86-64).
 #include <cmath>
+#include <type_traits>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>

@@ -11,10 +11,20 @@
 
 typedef double V4d __attribute__((vector_size(32)));
 typedef std::int32_t V4i __attribute__((vector_size(16)));
+// Four TF coordinates in float or in double (PostClassifiedFrame::floatCoordinates).
+template <class Real>
+using V4Real = std::conditional_t<std::is_same_v<Real, float>, V4, V4d>;
 
 // The double-precision helpers work in place: a 32-byte vector passed or returned by value would change the
 // baseline set's calling convention (GCC's -Wpsabi).
 inline V4i splatI(int x) { return V4i{x, x, x, x}; }
+inline void sqrt4(V4& x) {
+#if defined(__SSE2__)
+    x = V4(_mm_sqrt_ps(__m128(x)));
+#else
+    for (int l = 0; l < 4; ++l) x[l] = std::sqrt(x[l]);
+#endif
+}
 inline void sqrt4(V4d& x) {
 #if defined(__SSE2__)
     __m128d half[2];
@@ -28,8 +38,11 @@ inline void sqrt4(V4d& x) {
 }
 inline V4 abs4(const V4& x) { return V4(V4i(x) & splatI(0x7fffffff)); }
 // min(x, hi) for x > 0, else 0 (NaN included): as `x > 0 ? std::min(x, hi) : 0` lane by lane.
-inline void clampEntry(V4d& x, double hi) {
-    const V4d zero{0.0, 0.0, 0.0, 0.0}, top{hi, hi, hi, hi};
+template <class VR>
+inline void clampEntry(VR& x, double hi) {
+    using Real = std::remove_reference_t<decltype(x[0])>;
+    const Real h = static_cast<Real>(hi);
+    const VR zero{0, 0, 0, 0}, top{h, h, h, h};
     x = x > zero ? (top < x ? top : x) : zero;
 }
 
@@ -43,7 +56,8 @@ inline V4 entryLerp(const glm::vec4* e, const V4& t) {
 
 // NormalTable::encode of four float gradients (x, y, z lane by lane), by the same float operations; kZeroNormal where
 // |g|^2 (in double) is at most minGradient2 or the direction is undefined.
-inline V4i encodeNormals(const V4& gx, const V4& gy, const V4& gz, const V4d& length2, double minGradient2) {
+template <class VR>
+inline V4i encodeNormals(const V4& gx, const V4& gy, const V4& gz, const VR& length2, double minGradient2) {
     constexpr int kRes = NormalTable::kResolution;
     const auto flip = gz < splat(0.0f);  // two-sided: fold onto z >= 0
     const V4 nx = flip ? -gx : gx, ny = flip ? -gy : gy, nz = flip ? -gz : gz;
@@ -56,12 +70,14 @@ inline V4i encodeNormals(const V4& gx, const V4& gy, const V4& gz, const V4d& le
         return low > splatI(kRes - 1) ? splatI(kRes - 1) : low;
     };
     const V4i index = cell(qy) * splatI(kRes) + cell(qx);
-    const V4d least{minGradient2, minGradient2, minGradient2, minGradient2};
+    using Real = std::remove_reference_t<decltype(length2[0])>;
+    const Real m = static_cast<Real>(minGradient2);
+    const VR least{m, m, m, m};
     const auto usable = (l1 > splat(0.0f)) & __builtin_convertvector(length2 > least, V4i);
     return usable ? index : splatI(NormalTable::kZeroNormal);
 }
 
-template <bool kExactNearOpaque>
+template <bool kExactNearOpaque, class Real>
 void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& intermediate, int w0, int w1,
                                  Counters& counters) {
     const ShearWarpFactorization& f = *c.f;
@@ -73,13 +89,16 @@ void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& int
     const bool tfUsesGradient = table.gradientCount > 1;
     const bool shaded = c.shade || c.greyShade;
     const bool needLength = tfUsesGradient || shaded;
-    // In double: a table over denormal values has a step whose inverse float cannot hold.
-    const double toEntry = 1.0 / table.valueStep(), lastEntry = table.valueCount - 1;
-    const double toGradientEntry = table.gradientStep() > 0.0 ? 1.0 / table.gradientStep() : 0.0;
+    // In Real: float where every magnitude the coordinates meet is an ordinary float, else double (a table over
+    // denormal values has a step whose inverse float cannot hold; values near 1e30 have |g|^2 past float's range).
+    using VR = V4Real<Real>;
+    const Real toEntry = Real(1.0 / table.valueStep()), valueMin = Real(table.valueMin);
+    const double lastEntry = table.valueCount - 1;
+    const Real toGradientEntry = Real(table.gradientStep() > 0.0 ? 1.0 / table.gradientStep() : 0.0);
     const double lastGradientEntry = table.gradientCount - 1;
-    const V4d valueMinD{table.valueMin, table.valueMin, table.valueMin, table.valueMin};
-    const V4d toEntryD{toEntry, toEntry, toEntry, toEntry};
-    const V4d toGradientEntryD{toGradientEntry, toGradientEntry, toGradientEntry, toGradientEntry};
+    const VR valueMinR{valueMin, valueMin, valueMin, valueMin};
+    const VR toEntryR{toEntry, toEntry, toEntry, toEntry};
+    const VR toGradientEntryR{toGradientEntry, toGradientEntry, toGradientEntry, toGradientEntry};
     // Compared squared, in double: |g|^2 of values near 1e30 passes what a float holds.
     const double minGradient2 = c.minGradient * c.minGradient;
     const double scaleU = c.samplingScale.x, scaleW = c.samplingScale.y;
@@ -114,6 +133,9 @@ void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& int
             const V4* low = slices.voxels(kLow);
             const V4* high = slices.voxels(kHigh);
             const V4 zWeight = splat(fz);
+            // The slice the next pair adds, at this sample's voxel column: fetched a pass of the band ahead, so
+            // that its scanlines wait in L2 (each starts a new page, where the hardware's stream prefetch stops).
+            const V4* ahead = slices.voxels(std::clamp(f.sliceStep > 0 ? kHigh + 1 : kLow - 1, 0, nk - 1));
             for (int w = w0; w < w1; ++w) {
                 const double j = w * toSliceW - offset.y;
                 if (!(j >= c.boxMin.y && j <= c.boxMax.y)) continue;
@@ -129,6 +151,8 @@ void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& int
                 // the samples between it and the next (one or two; more under matched sampling).
                 auto column = [&](int p) {
                     const std::size_t e = rowStart + std::size_t(p);
+                    __builtin_prefetch(ahead + e);
+                    __builtin_prefetch(ahead + e + stride);
                     const V4 a = low[e] + jWeight * (low[e + stride] - low[e]);
                     const V4 b = high[e] + jWeight * (high[e + stride] - high[e]);
                     return a + zWeight * (b - a);
@@ -172,29 +196,29 @@ void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& int
                         const V4 gz{voxel[0][2], voxel[1][2], voxel[2][2], voxel[3][2]};
                         const V4 value{voxel[0][3], voxel[1][3], voxel[2][3], voxel[3][3]};
                         // The TF at the value (and gradient magnitude), interpolated between entries as
-                        // TfTable::lookup does: the coordinates in double, four lanes at once; each lane's entries
-                        // four channels at once.
-                        V4d x = (__builtin_convertvector(value, V4d) - valueMinD) * toEntryD;
+                        // TfTable::lookup does: the coordinates four lanes at once; each lane's entries four channels
+                        // at once.
+                        VR x = (__builtin_convertvector(value, VR) - valueMinR) * toEntryR;
                         clampEntry(x, lastEntry);
                         V4i e0 = __builtin_convertvector(x, V4i);
                         e0 = e0 < splatI(lastValuePair) ? e0 : splatI(lastValuePair);
-                        const V4 vf = __builtin_convertvector(x - __builtin_convertvector(e0, V4d), V4);
-                        V4d length2{0.0, 0.0, 0.0, 0.0};
+                        const V4 vf = __builtin_convertvector(x - __builtin_convertvector(e0, VR), V4);
+                        VR length2{0, 0, 0, 0};
                         if (needLength) {
-                            const V4d dx = __builtin_convertvector(gx, V4d), dy = __builtin_convertvector(gy, V4d),
-                                      dz = __builtin_convertvector(gz, V4d);
+                            const VR dx = __builtin_convertvector(gx, VR), dy = __builtin_convertvector(gy, VR),
+                                     dz = __builtin_convertvector(gz, VR);
                             length2 = dx * dx + dy * dy + dz * dz;
                         }
                         V4i g0 = splatI(0);
                         V4 gf = splat(0.0f);
                         if (tfUsesGradient) {
-                            V4d y = length2;
+                            VR y = length2;
                             sqrt4(y);
-                            y *= toGradientEntryD;
+                            y *= toGradientEntryR;
                             clampEntry(y, lastGradientEntry);
                             g0 = __builtin_convertvector(y, V4i);
                             g0 = g0 < splatI(lastGradientPair) ? g0 : splatI(lastGradientPair);
-                            gf = __builtin_convertvector(y - __builtin_convertvector(g0, V4d), V4);
+                            gf = __builtin_convertvector(y - __builtin_convertvector(g0, VR), V4);
                         }
                         V4 classified[4];
                         if (factoredValues) {  // opacity(v) times the gradient's factor, both interpolated
@@ -249,7 +273,10 @@ void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& int
                                 compositeSample(u, sample[0]);
                             }
                         }
-                        u = skipOpaque(links, u + (four ? 4 : 1));
+                        // Past the run, no link is read: a group ending at the row's last pixel would read the
+                        // next row's links (past the array on the last row).
+                        const int next = u + (four ? 4 : 1);
+                        u = next <= uEnd ? skipOpaque(links, next) : next;
                     }
                     counters.occluded += std::uint64_t(uEnd - uBegin + 1 - visited);
                     counters.taken += std::uint64_t(taken);
@@ -264,8 +291,11 @@ void compositePostClassified(const PostClassifiedFrame& c, Intermediate& interme
                              Counters& counters) {
     // kExactNearOpaque: a sub-slice spacing under the unit distance (RowCompositor). The ends' spacing is never the
     // shorter one.
-    if (c.spacingRatio < 1.0 || c.endSpacingRatio < 1.0)
-        compositePostClassifiedRows<true>(c, intermediate, w0, w1, counters);
+    const bool exactNearOpaque = c.spacingRatio < 1.0 || c.endSpacingRatio < 1.0;
+    if (c.floatCoordinates)
+        (exactNearOpaque ? compositePostClassifiedRows<true, float> : compositePostClassifiedRows<false, float>)(
+            c, intermediate, w0, w1, counters);
     else
-        compositePostClassifiedRows<false>(c, intermediate, w0, w1, counters);
+        (exactNearOpaque ? compositePostClassifiedRows<true, double> : compositePostClassifiedRows<false, double>)(
+            c, intermediate, w0, w1, counters);
 }
