@@ -447,12 +447,15 @@ BenchResults runBench(const BenchConfig& config) {
                 progress.step(scene.name + " " + sweep.renderer + " latency");
                 if (usual) measureLatency(modeScene, view, sweep, *usual, config, results);
             }
-            if (config.peers && view.name == kSweepView) {
+            // VTK's fixed-point caster at every view (each cell's ratio in the same run); its GPU mapper, on a
+            // software GL here a second a frame, and VolPack with its paired rounds at the sweep view.
+            const bool sweepView = view.name == kSweepView;
+            if (config.peers && (scene.ctPeerScene || sweepView)) {
                 progress.message("peers on " + scene.name + " " + view.name);
                 const std::size_t before = results.messages.size();
                 const Image& reference = references.at(CompositeMode::Composite);
-                if (scene.ctPeerScene) runVtkPeers(scene, view, reference, config, results);
-                if (scene.volpackPeerScene) {
+                if (scene.ctPeerScene) runVtkPeers(scene, view, reference, config, results, sweepView);
+                if (scene.volpackPeerScene && sweepView) {
                     const std::function<void()> peerFrame = runVolPackPeer(scene, view, reference, config, results);
                     if (peerFrame) {
                         progress.message("paired rounds: volpack against each renderer's matched variant");

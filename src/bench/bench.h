@@ -90,6 +90,9 @@ struct BenchScene {
 std::vector<std::string> sceneNames();
 // The view every knob sweep runs on (the others run each renderer's allViews variants).
 inline constexpr const char* kSweepView = "az45";
+// The summary's second table against the peers: each renderer's fastest variant within this RMSE of the reference,
+// whatever the peer's own error (issue 29's line for shear-warp against VTK's fixed-point caster).
+inline constexpr double kAccurateRmse = 0.01;
 
 // Builds the named scenes; CT scenes are skipped with a message on stderr when no CT head is found. Throws
 // UsageError for an unknown name.
@@ -196,9 +199,10 @@ void writeVtkScene(const Scene& scene, const VolumeGeometry& geometry, const Cam
                    const std::filesystem::path& file);
 
 // Peers: each appends its measurements (and messages when it cannot run). VolPack renders in this process: its
-// runner returns one more frame of the peer (empty when it did not run), for the paired rounds.
+// runner returns one more frame of the peer (empty when it did not run), for the paired rounds. VTK: the fixed-point
+// caster, and the GPU mapper when `withGpuMapper`.
 void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
-                 BenchResults& results);
+                 BenchResults& results, bool withGpuMapper);
 std::function<void()> runVolPackPeer(const BenchScene& scene, const BenchView& view, const Image& reference,
                                      const BenchConfig& config, BenchResults& results);
 

@@ -111,7 +111,7 @@ Measurement peerRow(const BenchScene& scene, const BenchView& view, const std::s
 }  // namespace
 
 void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& reference, const BenchConfig& config,
-                 BenchResults& results) {
+                 BenchResults& results, bool withGpuMapper) {
     if (!onPath("xvfb-run")) {
         results.messages.push_back("VTK peers skipped: xvfb-run not found (apt-get install xvfb)");
         return;
@@ -130,6 +130,7 @@ void runVtkPeers(const BenchScene& scene, const BenchView& view, const Image& re
     writeImage(reference, dir / "reference.png");  // beside the peers' images, for looking at
     const std::filesystem::path script = std::filesystem::path(VOLSCOPE_SOURCE_DIR) / "bench/vtk_peer.py";
     for (const char* mapper : {"gpu", "fixedpoint"}) {
+        if (!withGpuMapper && std::string(mapper) == "gpu") continue;
         const std::filesystem::path png = dir / (std::string("vtk-") + mapper + ".png");
         const std::filesystem::path json = dir / (std::string("vtk-") + mapper + ".json");
         const std::filesystem::path log = dir / (std::string("vtk-") + mapper + ".log");

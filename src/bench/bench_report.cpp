@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <thread>
 #include <tuple>
@@ -279,11 +280,12 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
              "volscope is faster). `ratio` divides the medians of the two measurements above, taken at different "
              "times; `paired` is the median over rounds that time the peer and the variant in turn, the ratio taken "
              "within each round (peers that render in this process only), and is the figure to quote on a shared "
-             "machine:\n\n| scene | peer | peer ms | peer RMSE | renderer | settings | ms | RMSE | ratio | paired "
+             "machine:\n\n| scene | view | peer | peer ms | peer RMSE | renderer | settings | ms | RMSE | ratio | paired "
              "(rounds x frames) |\n"
-             "|---|---|---|---|---|---|---|---|---|---|\n";
+             "|---|---|---|---|---|---|---|---|---|---|---|\n";
         for (const PeerRatio& p : r.ratios) {
-            o << "| " << p.scene << " | " << p.peer << " | " << fixed(p.peerMs, 1) << " | " << sci(p.peerRmse) << " | "
+            o << "| " << p.scene << " | " << p.view << " | " << p.peer << " | " << fixed(p.peerMs, 1) << " | "
+              << sci(p.peerRmse) << " | "
               << p.renderer << " | " << p.settings << " | " << fixed(p.volscopeMs, 1) << " | " << sci(p.volscopeRmse)
               << " | " << fixed(p.ratio, 3) << " | ";
             if (p.pairedRounds > 0)
@@ -291,6 +293,29 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
             else
                 o << "not paired";
             o << " |\n";
+        }
+    }
+    bool accurateHeader = false;
+    for (const Measurement& peer : r.measurements) {
+        if (!peer.peer) continue;
+        std::map<std::string, const Measurement*> fastest;  // per renderer, within kAccurateRmse
+        for (const Measurement& m : r.measurements)
+            if (!m.peer && m.scene == peer.scene && m.view == peer.view && m.mode == peer.mode &&
+                m.rmse <= kAccurateRmse) {
+                const Measurement*& f = fastest[m.renderer];
+                if (!f || m.medianMs < f->medianMs) f = &m;
+            }
+        for (const auto& [renderer, m] : fastest) {
+            if (!accurateHeader) {
+                o << "\nEach renderer's fastest variant within " << kAccurateRmse
+                  << " RMSE of the reference against each peer in the same cell, whatever the peer's own error "
+                     "(peer / renderer > 1: volscope is faster):\n\n| scene | view | peer | peer ms | peer RMSE | "
+                     "renderer | settings | ms | RMSE | peer / renderer |\n|---|---|---|---|---|---|---|---|---|---|\n";
+                accurateHeader = true;
+            }
+            o << "| " << peer.scene << " | " << peer.view << " | " << peer.renderer << " " << peer.settings << " | " << fixed(peer.medianMs, 1)
+              << " | " << sci(peer.rmse) << " | " << renderer << " | " << m->settings << " | " << fixed(m->medianMs, 1)
+              << " | " << sci(m->rmse) << " | " << fixed(peer.medianMs / m->medianMs, 2) << " |\n";
         }
     }
     for (const std::string& m : r.messages) o << "\nNote: " << m << "\n";

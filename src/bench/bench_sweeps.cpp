@@ -108,14 +108,14 @@ const std::vector<RendererSweep>& rendererSweeps() {
              // every view.
              {"post-classified k=2 matched=1", deluxe(2, 1.0), true, true},
              {"post-classified k=2 matched=1.5", deluxe(2, 1.5), false, true},
-             // Between the two, and the opaque-pixel threshold of the fast path's sweep: issue 29's target against
-             // VTK's fixed-point caster at 0.01 RMSE is a matter of samples taken (docs/BENCHMARKS.md, "Shear-warp
-             // deluxe at the fast kernels' speed").
+             // Between the two (the grid no longer on the final pixels'), and the opaque-pixel threshold of the fast
+             // path's sweep at matched=1: issue 29's target against VTK's fixed-point caster at 0.01 RMSE is a matter
+             // of samples taken (docs/BENCHMARKS.md, "Shear-warp deluxe on the final image's pixels").
              {"post-classified k=2 matched=1.25", deluxe(2, 1.25), false, true},
-             {"post-classified k=2 matched=1.25 opaque=0.99", deluxe(2, 1.25, 0.99), false, true},
-             {"post-classified k=2 matched=1.1 opaque=0.99", deluxe(2, 1.1, 0.99), false, true},
-             {"post-classified k=2 matched=1.25 opaque=0.95", deluxe(2, 1.25, 0.95), false, true},
-             {"post-classified k=2 matched=1.5 opaque=0.99", deluxe(2, 1.5, 0.99), false, true},
+             {"post-classified k=2 matched=1 opaque=0.99", deluxe(2, 1.0, 0.99), false, true},
+             {"post-classified k=2 matched=1 opaque=0.97", deluxe(2, 1.0, 0.97), false, true},
+             {"post-classified k=2 matched=1 opaque=0.95", deluxe(2, 1.0, 0.95), false, true},
+             {"post-classified k=4 matched=1 opaque=0.99", deluxe(4, 1.0, 0.99), false, true},
              {"post-classified k=2 matched=2", deluxe(2, 2.0), false, true},
              {"post-classified k=1 matched=2", deluxe(1, 2.0), false, true},
          },
