@@ -36,13 +36,21 @@ void addQualityVariants(std::vector<RendererSweep>& sweeps) {
 std::vector<std::string> checkQualityLevels(const BenchResults& results, std::string& table) {
     std::vector<std::string> broken;
     char line[512];
-    table = "| scene | view | renderer | level | RMSE | ms | normal / level | promise | kept |\n"
-            "|---|---|---|---|---|---|---|---|---|\n";
+    table = "| scene | view | renderer | level | RMSE | ms | normal / level | VTK fixed-point / level (its RMSE) | "
+            "promise | kept |\n|---|---|---|---|---|---|---|---|---|---|\n";
     auto find = [&](const Measurement& like, QualityLevel level) -> const Measurement* {
         for (const Measurement& m : results.measurements)
             if (!m.peer && m.scene == like.scene && m.view == like.view && m.renderer == like.renderer &&
                 m.settings == qualityVariantName(level))
                 return &m;
+        return nullptr;
+    };
+    // The peer of issue 29's comparison, in the same cell (with --peers): its frame over the level's, and its error,
+    // which no setting of it brings under 0.029 on the CT head (docs/BENCHMARKS.md, "Shear-warp deluxe on the final
+    // image's pixels").
+    auto vtkFixedPoint = [&](const Measurement& like) -> const Measurement* {
+        for (const Measurement& m : results.measurements)
+            if (m.peer && m.renderer == "vtk-fixedpoint" && m.scene == like.scene && m.view == like.view) return &m;
         return nullptr;
     };
     for (const Measurement& normal : results.measurements) {
@@ -65,10 +73,15 @@ std::vector<std::string> checkQualityLevels(const BenchResults& results, std::st
                 else promise += " (not checked: normal under 50 ms)";
             }
             if (!e->unmet.empty()) promise += " (" + std::string(qualityLevelName(level)) + "'s usual promise not made)";
-            std::snprintf(line, sizeof line, "| %s | %s | %s | %s | %.5f | %.2f | %.2f | %s | %s |\n",
+            std::string peer = "-";
+            if (const Measurement* vtk = vtkFixedPoint(normal); vtk && m->medianMs > 0.0) {
+                std::snprintf(line, sizeof line, "%.2f (%.3g)", vtk->medianMs / m->medianMs, vtk->rmse);
+                peer = line;
+            }
+            std::snprintf(line, sizeof line, "| %s | %s | %s | %s | %.5f | %.2f | %.2f | %s | %s | %s |\n",
                           normal.scene.c_str(), normal.view.c_str(), normal.renderer.c_str(),
-                          std::string(qualityLevelName(level)).c_str(), m->rmse, m->medianMs, speedup, promise.c_str(),
-                          kept ? "yes" : "NO");
+                          std::string(qualityLevelName(level)).c_str(), m->rmse, m->medianMs, speedup, peer.c_str(),
+                          promise.c_str(), kept ? "yes" : "NO");
             table += line;
             if (!kept) {
                 std::snprintf(line, sizeof line,
