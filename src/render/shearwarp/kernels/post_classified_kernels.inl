@@ -55,7 +55,7 @@ inline V4 entryLerp(const glm::vec4* e, const V4& t) {
 }
 
 // NormalTable::encode of four float gradients (x, y, z lane by lane), by the same float operations; kZeroNormal where
-// |g|^2 (in double) is at most minGradient2 or the direction is undefined.
+// |g|^2 (in the coordinates' precision, float or double) is at most minGradient2 or the direction is undefined.
 template <class VR>
 inline V4i encodeNormals(const V4& gx, const V4& gy, const V4& gz, const VR& length2, double minGradient2) {
     constexpr int kRes = NormalTable::kResolution;
@@ -99,7 +99,7 @@ void compositePostClassifiedRows(const PostClassifiedFrame& c, Intermediate& int
     const VR valueMinR{valueMin, valueMin, valueMin, valueMin};
     const VR toEntryR{toEntry, toEntry, toEntry, toEntry};
     const VR toGradientEntryR{toGradientEntry, toGradientEntry, toGradientEntry, toGradientEntry};
-    // Compared squared, in double: |g|^2 of values near 1e30 passes what a float holds.
+    // Compared squared (in Real: double where |g|^2 passes what a float holds).
     const double minGradient2 = c.minGradient * c.minGradient;
     const double scaleU = c.samplingScale.x, scaleW = c.samplingScale.y;
     const double toSliceU = 1.0 / scaleU, toSliceW = 1.0 / scaleW;
