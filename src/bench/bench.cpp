@@ -259,17 +259,24 @@ void addSkipRows(const BenchScene& scene, const RendererSweep& sweep, const std:
 
 std::string peerName(const Measurement& peer) { return peer.renderer + " " + peer.settings; }
 
-// At matched error: for a peer row, each renderer's fastest variant on the same scene, view and compositing mode
-// whose RMSE is at most the peer's.
-std::map<std::string, const Measurement*> matchedVariants(const BenchResults& results, const Measurement& peer) {
+}  // namespace
+
+std::map<std::string, const Measurement*> fastestVariantsWithin(const BenchResults& results, const Measurement& peer,
+                                                                double maxRmse) {
     std::map<std::string, const Measurement*> best;
     for (const Measurement& m : results.measurements) {
-        if (m.peer || m.scene != peer.scene || m.view != peer.view || m.mode != peer.mode || m.rmse > peer.rmse)
-            continue;
+        if (m.peer || m.scene != peer.scene || m.view != peer.view || m.mode != peer.mode || m.rmse > maxRmse) continue;
         const Measurement*& b = best[m.renderer];
         if (!b || m.medianMs < b->medianMs) b = &m;
     }
     return best;
+}
+
+namespace {
+
+// At matched error: for a peer row, each renderer's fastest variant whose RMSE is at most the peer's.
+std::map<std::string, const Measurement*> matchedVariants(const BenchResults& results, const Measurement& peer) {
+    return fastestVariantsWithin(results, peer, peer.rmse);
 }
 
 // volscope / peer at matched error, with the paired rounds' ratio where the peer had them.

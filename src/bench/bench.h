@@ -11,6 +11,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -197,6 +198,11 @@ std::filesystem::path defaultCtPath();
 // scene, the geometry given: the scaling benchmark's stand-in scenes) seen by `camera` at size x size pixels.
 void writeVtkScene(const Scene& scene, const VolumeGeometry& geometry, const Camera& camera, int size,
                    const std::filesystem::path& file);
+
+// For a peer's row: each renderer's fastest variant on the same scene, view and compositing mode whose RMSE is at most
+// maxRmse (the peer's own: the ratios at matched error; kAccurateRmse: the summary's second table).
+std::map<std::string, const Measurement*> fastestVariantsWithin(const BenchResults& results, const Measurement& peer,
+                                                                double maxRmse);
 
 // Peers: each appends its measurements (and messages when it cannot run). VolPack renders in this process: its
 // runner returns one more frame of the peer (empty when it did not run), for the paired rounds. VTK: the fixed-point

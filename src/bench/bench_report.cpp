@@ -6,7 +6,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
-#include <map>
 #include <sstream>
 #include <thread>
 #include <tuple>
@@ -298,14 +297,7 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
     bool accurateHeader = false;
     for (const Measurement& peer : r.measurements) {
         if (!peer.peer) continue;
-        std::map<std::string, const Measurement*> fastest;  // per renderer, within kAccurateRmse
-        for (const Measurement& m : r.measurements)
-            if (!m.peer && m.scene == peer.scene && m.view == peer.view && m.mode == peer.mode &&
-                m.rmse <= kAccurateRmse) {
-                const Measurement*& f = fastest[m.renderer];
-                if (!f || m.medianMs < f->medianMs) f = &m;
-            }
-        for (const auto& [renderer, m] : fastest) {
+        for (const auto& [renderer, m] : fastestVariantsWithin(r, peer, kAccurateRmse)) {
             if (!accurateHeader) {
                 o << "\nEach renderer's fastest variant within " << kAccurateRmse
                   << " RMSE of the reference against each peer in the same cell, whatever the peer's own error "
@@ -313,9 +305,10 @@ std::string summaryMarkdown(const BenchResults& r, const BenchConfig& c) {
                      "renderer | settings | ms | RMSE | peer / renderer |\n|---|---|---|---|---|---|---|---|---|---|\n";
                 accurateHeader = true;
             }
-            o << "| " << peer.scene << " | " << peer.view << " | " << peer.renderer << " " << peer.settings << " | " << fixed(peer.medianMs, 1)
-              << " | " << sci(peer.rmse) << " | " << renderer << " | " << m->settings << " | " << fixed(m->medianMs, 1)
-              << " | " << sci(m->rmse) << " | " << fixed(peer.medianMs / m->medianMs, 2) << " |\n";
+            o << "| " << peer.scene << " | " << peer.view << " | " << peer.renderer << " " << peer.settings << " | "
+              << fixed(peer.medianMs, 1) << " | " << sci(peer.rmse) << " | " << renderer << " | " << m->settings
+              << " | " << fixed(m->medianMs, 1) << " | " << sci(m->rmse) << " | "
+              << fixed(peer.medianMs / m->medianMs, 2) << " |\n";
         }
     }
     for (const std::string& m : r.messages) o << "\nNote: " << m << "\n";

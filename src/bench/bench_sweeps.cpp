@@ -108,8 +108,8 @@ const std::vector<RendererSweep>& rendererSweeps() {
              // every view.
              {"post-classified k=2 matched=1", deluxe(2, 1.0), true, true},
              {"post-classified k=2 matched=1.5", deluxe(2, 1.5), false, true},
-             // Between the two (the grid no longer on the final pixels'), and the opaque-pixel threshold of the fast
-             // path's sweep at matched=1: issue 29's target against VTK's fixed-point caster at 0.01 RMSE is a matter
+             // Between the two (a grid off the final pixels'), and the opaque-pixel threshold of the fast path's
+             // sweep at matched=1: issue 29's target against VTK's fixed-point caster at 0.01 RMSE is a matter
              // of samples taken (docs/BENCHMARKS.md, "Shear-warp deluxe on the final image's pixels").
              {"post-classified k=2 matched=1.25", deluxe(2, 1.25), false, true},
              {"post-classified k=2 matched=1 opaque=0.99", deluxe(2, 1.0, 0.99), false, true},
