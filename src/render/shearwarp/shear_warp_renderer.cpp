@@ -628,7 +628,11 @@ bool ShearWarpRenderer::renderPostClassified(const Scene& scene, const Camera& c
                                                       : nullptr;
     const double maxGradient = scene.material.shade ? scene.maxGradientMagnitude() : 0.0;
     c.minGradient = maxGradient > 0.0 ? kMinGradientFraction * maxGradient : 0.0;  // as the reference
-    c.floatCoordinates = floatCoordinatesSuffice(scene.tfTable(), scene.maxGradientMagnitude(), c.minGradient);
+    // |g| is computed only for shading or a gradient axis of the TF: otherwise no gradient bounds the precision
+    // (and an unshaded 1D scene's first frame pays no pass over the volume for its largest gradient).
+    const bool gradientsMet = scene.material.shade || scene.tfTable().gradientCount > 1;
+    c.floatCoordinates = floatCoordinatesSuffice(scene.tfTable(), gradientsMet ? scene.maxGradientMagnitude() : 0.0,
+                                                 c.minGradient);
     c.alphaCorrection = alphaCorrection_.data();
     c.spacingRatio = f.sampleSpacingMm / k / unitDistance;
     c.endSpacingRatio = c.spacingRatio * (f.sliceCount == 1 ? k : 0.5 * k + 0.5);
