@@ -1023,6 +1023,38 @@ TEST(ShearWarpRenderer, APreviewDrawsFromTheOtherScanlineOrdersCopy) {
     EXPECT_GT(stats.extra.at("encode_ms"), 0.0) << "the refined frame encodes its own order";
 }
 
+// A preview also takes an order whose copy it can borrow (RleVolume::borrow): a drag from the front (principal axis y,
+// scanlines along x) up towards the top (principal axis z, sheared along y only, whose own order runs the scanlines
+// along y) draws from the order with scanlines along x, which borrows the front's encoding, and encodes nothing; the
+// refined frame encodes its own order.
+TEST(ShearWarpRenderer, APreviewBorrowsRatherThanEncodes) {
+    const Scene scene = signalAndBallScenes().front();
+    const VolumeGeometry& g = scene.volume().geometry();
+    RenderSettings settings;
+    settings.width = 64;
+    settings.height = 56;
+    const Camera front = orbitCamera(g, 0.0, 0.0), tilted = orbitCamera(g, 0.0, 60.0);
+    ShearWarpRenderer going;
+    RenderStats stats;
+    renderWith(going, scene, front, settings, &stats);
+    ASSERT_EQ(stats.extra.at("principal_axis"), 1.0);
+    RenderSettings preview = settings;
+    preview.preview = true;
+    const Image drawn = renderWith(going, scene, tilted, preview, &stats);
+    ASSERT_EQ(stats.extra.at("principal_axis"), 2.0);
+    EXPECT_EQ(stats.extra.at("rle_shared"), 1.0);
+    EXPECT_EQ(stats.extra.at("encoded_slices"), 0.0) << "the preview encoded a copy";
+    ShearWarpRenderer fresh;
+    RenderStats freshStats;
+    const Image exact = renderWith(fresh, scene, tilted, settings, &freshStats);
+    EXPECT_NE(freshStats.extra.at("intermediate_width"), stats.extra.at("intermediate_width"))
+        << "the refined order is the other one";
+    EXPECT_LT(compareImages(drawn, exact).maxAbs, 1e-5);
+    renderWith(going, scene, tilted, settings, &stats);
+    EXPECT_EQ(stats.extra.at("rle_shared"), 0.0);
+    EXPECT_GT(stats.extra.at("encoded_slices"), 0.0) << "the refined frame encodes its own order";
+}
+
 // The ML signal on 40 x 40 x 20 voxels of 1 x 1 x 2 mm, a stack of thick slices as CT acquires them: a slice with
 // principal axis y has 20 voxels along i in the cyclic order (z) and 40 along j (x).
 Scene thickSliceScene() {
@@ -2000,24 +2032,36 @@ TEST(ClassifiedVolume, NormalsFollowTheScenesLargestGradient) {
     }
 }
 
-TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
-    // Classification and every order of the axes' encoding, with 1 and with 3 threads, int16 and float voxels: the
-    // same runs and voxels, byte for byte.
+// Every order of the axes an RleVolume may be encoded in.
+const glm::ivec3 kAxisOrders[] = {{0, 1, 2}, {1, 0, 2}, {1, 2, 0}, {2, 1, 0}, {2, 0, 1}, {0, 2, 1}};
+
+// A value pattern over 21 x 18 x 13 voxels that reaches every face, in int16 (compact encodings) and float (wide)
+// voxels, and a TF that shows part of it in colour.
+std::vector<std::shared_ptr<const Volume>> patternVolumes() {
     VolumeGeometry g;
     g.dims = glm::ivec3(21, 18, 13);
     auto value = [](int i, int j, int k) { return double((i * 7 + j * 3 + k * 11) % 40) - 5.0 * (i > 10); };
+    return {makeVolume<std::int16_t>(g, value), makeFloatVolume(g, value)};
+}
+TransferFunction patternTf() {
     TransferFunction tf;
     tf.opacityPoints = {{-5.0, 0.0}, {8.0, 0.0}, {20.0, 0.4}, {34.0, 0.0}};
     tf.colorPoints = {{-5.0, glm::dvec3(0.2, 0.5, 1.0)}, {34.0, glm::dvec3(1.0, 0.7, 0.3)}};
-    const glm::ivec3 orders[] = {{0, 1, 2}, {1, 0, 2}, {1, 2, 0}, {2, 1, 0}, {2, 0, 1}, {0, 2, 1}};
-    for (const auto& volume : {makeVolume<std::int16_t>(g, value), makeFloatVolume(g, value)}) {
+    return tf;
+}
+
+TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
+    // Classification and every order of the axes' encoding, with 1 and with 3 threads, int16 and float voxels: the
+    // same runs and voxels, byte for byte.
+    const TransferFunction tf = patternTf();
+    for (const auto& volume : patternVolumes()) {
         const Scene scene(volume, tf);
         ClassifiedVolume one, three;
         one.classify(*volume, scene.tfTable(), 0.0, 1);
         three.classify(*volume, scene.tfTable(), 0.0, 3);
         ASSERT_EQ(one.nonTransparentVoxels(), three.nonTransparentVoxels());
         EXPECT_GT(one.nonTransparentVoxels(), 100u);
-        for (const glm::ivec3& axes : orders) {
+        for (const glm::ivec3& axes : kAxisOrders) {
             RleVolume a, b;
             a.build(one, axes, 4, 1);
             b.build(three, axes, 4, 3);
@@ -2044,6 +2088,125 @@ TEST(RleVolume, EncodingsDoNotDependOnTheThreadCount) {
                 EXPECT_EQ(sa.voxels.size() + sa.compactVoxels.size(), sa.voxelStart.back());
             }
         }
+    }
+}
+
+TEST(RleVolume, ABorrowedCopyHoldsTheEncodedCopysScanlines) {
+    // The copy of (a, c, b) borrowed from an encoding of (a, b, c) (RleVolume::borrow) against one encoded itself: the
+    // same runs and voxels in every padded scanline, the pads included (the value pattern reaches every face of the
+    // volume), the same extents, for every order and both voxel types; a fraction of the bytes (the borrower reads the
+    // owner's store, which also holds the owner's own pad scanlines, so their stored voxels differ). A new build of the
+    // owner makes the borrower invalid.
+    TransferFunction tf = patternTf();
+    for (const auto& volume : patternVolumes()) {
+        Scene scene(volume, tf);
+        ClassifiedVolume classified;
+        classified.classify(*volume, scene.tfTable(), 0.0, 1);
+        for (const glm::ivec3& axes : kAxisOrders) {
+            SCOPED_TRACE(testing::Message() << "axes " << axes.x << axes.y << axes.z << " compact "
+                                            << (volume->scalarType() == ScalarType::Int16));
+            RleVolume owner, borrowed, encoded;
+            owner.build(classified, axes, 4, 1);
+            borrowed.borrow(owner, 3);
+            encoded.build(classified, RleVolume::sharingAxes(axes), 4, 1);
+            EXPECT_TRUE(borrowed.borrowed() && !borrowed.encoded() && borrowed.valid(classified.revision()));
+            ASSERT_EQ(borrowed.axes(), encoded.axes());
+            ASSERT_EQ(borrowed.dims(), encoded.dims());
+            ASSERT_EQ(borrowed.compact(), encoded.compact());
+            const std::size_t voxelBytes = encoded.compact() ? sizeof(CompactVoxel) : sizeof(ClassifiedVoxel);
+            std::uint64_t nonTransparentRuns = 0;
+            for (int k = 0; k < encoded.dims().z; ++k) {
+                const RleSlice &b = borrowed.slice(k), &e = encoded.slice(k);
+                ASSERT_EQ(b.scanlines.size(), std::size_t(encoded.dims().y + 2));
+                ASSERT_EQ(b.scanlines.size(), e.scanlines.size());
+                for (std::size_t pj = 0; pj < e.scanlines.size(); ++pj) {
+                    const RleScanline &lb = b.scanlines[pj], &le = e.scanlines[pj];
+                    ASSERT_EQ(lb.runCount, le.runCount) << "slice " << k << " scanline " << pj;
+                    ASSERT_TRUE(std::equal(le.runs, le.runs + le.runCount, lb.runs));
+                    std::size_t voxels = 0;
+                    for (std::uint32_t r = 1; r < le.runCount; r += 2) voxels += le.runs[r];
+                    nonTransparentRuns += le.runCount / 2;
+                    if (voxels > 0) {
+                        EXPECT_EQ(std::memcmp(lb.voxels, le.voxels, voxels * voxelBytes), 0);
+                    }
+                }
+                EXPECT_EQ(b.occupiedBegin, e.occupiedBegin);
+                EXPECT_EQ(b.occupiedEnd, e.occupiedEnd);
+                EXPECT_EQ(b.occupiedIBegin, e.occupiedIBegin);
+                EXPECT_EQ(b.occupiedIEnd, e.occupiedIEnd);
+            }
+            EXPECT_GT(nonTransparentRuns, 100u);
+            EXPECT_LT(borrowed.bytes() * 2, encoded.bytes());
+        }
+        // A TF change: the owner's next build invalidates what was borrowed, even at the same classification.
+        RleVolume owner, borrowed;
+        owner.build(classified, glm::ivec3(0, 1, 2), 4, 1);
+        borrowed.borrow(owner, 1);
+        tf.opacityPoints[2].y = 0.8;
+        scene.setTransferFunction(tf);
+        classified.classify(*volume, scene.tfTable(), 0.0, 1);
+        EXPECT_FALSE(borrowed.valid(classified.revision()));
+        owner.build(classified, glm::ivec3(0, 1, 2), 4, 1);
+        EXPECT_FALSE(borrowed.valid(classified.revision()));
+        borrowed.borrow(owner, 1);
+        EXPECT_TRUE(borrowed.valid(classified.revision()));
+        owner.build(classified, glm::ivec3(0, 1, 2), 4, 1);
+        EXPECT_FALSE(borrowed.valid(classified.revision())) << "a rebuilt owner's scanlines may have moved";
+        tf.opacityPoints[2].y = 0.4;
+    }
+}
+
+TEST(ShearWarpRenderer, TwoPrincipalAxesShareOneEncoding) {
+    // One renderer turned through views of all three principal axes and both scanline orders, against a fresh renderer
+    // per view: every image the same, bit for bit, in colour with shading, for compact (int16) and wide (float)
+    // voxels. The views whose order pairs with an encoded one borrow it (rle_shared: no slice encoded), so that the
+    // renderer never holds more than three encodings. A TF change then: the borrowing view re-encodes its owner where
+    // the change reaches, and still draws the fresh renderer's image.
+    VolumeGeometry g;
+    g.dims = glm::ivec3(22, 19, 15);
+    g.spacing = glm::dvec3(1.0, 1.1, 1.4);
+    auto value = [](int i, int j, int k) { return double((i * 5 + j * 3 + k * 7) % 31) + (i + j + k) * 0.5; };
+    TransferFunction tf;
+    tf.opacityPoints = {{0.0, 0.0}, {12.0, 0.0}, {20.0, 0.35}, {40.0, 0.1}};
+    tf.colorPoints = {{0.0, glm::dvec3(0.9, 0.4, 0.2)}, {40.0, glm::dvec3(0.3, 0.6, 1.0)}};
+    RenderSettings settings;
+    settings.width = settings.height = 48;
+    // Front (principal y), top (z), left (x), and oblique views of each, in an order that meets each pair twice.
+    const std::pair<double, double> views[] = {{0, 0},   {0, 80},   {90, 0},    {10, -75}, {95, 12}, {0, 60},
+                                               {30, 5},  {80, 70},  {-90, 20},  {45, 88},  {180, 3}, {60, -40}};
+    for (const auto& volume : {makeVolume<std::int16_t>(g, value), makeFloatVolume(g, value)}) {
+        SCOPED_TRACE(testing::Message() << "compact " << (volume->scalarType() == ScalarType::Int16));
+        Scene scene(volume, tf);
+        ShearWarpRenderer turned;
+        int shared = 0, encodedViews = 0;
+        Camera lastShared;
+        for (const auto& [azimuth, elevation] : views) {
+            SCOPED_TRACE(testing::Message() << "azimuth " << azimuth << " elevation " << elevation);
+            const Camera camera = orbitCamera(g, azimuth, elevation);
+            RenderStats stats;
+            const Image image = renderWith(turned, scene, camera, settings, &stats);
+            EXPECT_TRUE(identical(image, shearWarp(scene, camera, settings)));
+            if (stats.extra.at("rle_shared") == 1.0) {
+                ++shared;
+                lastShared = camera;
+                if (stats.extra.count("encoded_slices")) {
+                    EXPECT_EQ(stats.extra.at("encoded_slices"), 0.0);
+                }
+            } else if (stats.extra.count("encoded_slices") && stats.extra.at("encoded_slices") > 0.0) {
+                ++encodedViews;
+            }
+        }
+        EXPECT_GE(shared, 4);
+        EXPECT_LE(encodedViews, 3) << "more than one encoding per pair of orders";
+        // A TF change seen first from a borrowing view.
+        TransferFunction changed = tf;
+        changed.opacityPoints[1] = {16.0, 0.0};  // values in (12, 16] turn transparent: the runs change
+        scene.setTransferFunction(changed);
+        RenderStats stats;
+        const Image image = renderWith(turned, scene, lastShared, settings, &stats);
+        EXPECT_EQ(stats.extra.at("rle_shared"), 1.0);
+        EXPECT_GT(stats.extra.at("encoded_slices"), 0.0);
+        EXPECT_TRUE(identical(image, shearWarp(scene, lastShared, settings)));
     }
 }
 

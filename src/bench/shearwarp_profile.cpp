@@ -5,7 +5,7 @@
 //   shearwarp_profile FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N]
 //                     [--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8]
 //                     [--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective]
-//                     [--view NAME] [--records FILE]
+//                     [--view NAME] [--records FILE] [--from AZ,EL]
 //
 // The scene is `volscope bench`'s ct-u8-ramp (harness.h), --view one of the bench's views (or --azimuth and
 // --elevation); --records FILE appends the medians as the harness's records (section "profile"; the A/B script
@@ -26,12 +26,19 @@
 // bone an opaque surface, behind which most voxels are occluded. --perspective frames the volume with frameVolume's
 // perspective camera (the per-sample path, colour pixels) instead of the parallel one.
 // Frame by frame, a shared machine's slow and quiet spells fall on both alike.
+// --from AZ,EL times a tilt in the viewer: one renderer first draws the view at azimuth AZ, elevation EL (parallel),
+// then this view, against a fresh renderer that draws this view alone, N pairs of frames in alternating order. Where
+// the two views' orders of the axes pair (RleVolume::borrow), the tilted renderer borrows the first view's encoding:
+// it prints both first frames' encode figures, both medians and the median of tilted / fresh over pairs, and the MiB
+// each renderer's encodings hold.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,7 +59,7 @@ int main(int argc, char** argv) {
                      "usage: %s FILE NX NY NZ SX SY SZ SLOPE INTERCEPT [--frames N] [--size PX] [--threads N] "
                      "[--direction I1,I2,I3,J1,J2,J3,K1,K2,K3] [--azimuth DEG] [--elevation DEG] [--rgba8] "
                      "[--volpack grey|rgb] [--compare OPTION] [--ramp LOW_HU,HIGH_HU,OPACITY] [--perspective] "
-                     "[--view NAME] [--records FILE]\n",
+                     "[--view NAME] [--records FILE] [--from AZ,EL]\n",
                      argv[0]);
         return 2;
     }
@@ -66,6 +73,7 @@ int main(int argc, char** argv) {
     std::string volpack;  // "grey" or "rgb": render with the peer
     std::string compare;  // a shearwarp::Tuning switch to time off against on
     std::string viewName, recordsPath;
+    std::optional<glm::dvec2> from;  // --from: azimuth, elevation of the view drawn before this one
     TransferFunction tf = bench::boneRamp();
     for (int i = 10; i < argc; i += 2) {
         const std::string a = argv[i];
@@ -102,6 +110,14 @@ int main(int argc, char** argv) {
         else if (a == "--view") viewName = argv[i + 1];
         else if (a == "--records") recordsPath = argv[i + 1];
         else if (a == "--compare") compare = argv[i + 1];
+        else if (a == "--from") {
+            double az, el;
+            if (std::sscanf(argv[i + 1], "%lf,%lf", &az, &el) != 2 || !std::isfinite(az) || !std::isfinite(el)) {
+                std::fprintf(stderr, "--from needs AZ,EL in degrees, not %s\n", argv[i + 1]);
+                return 2;
+            }
+            from = glm::dvec2(az, el);
+        }
         else if (a == "--ramp") {  // within the bone ramp's first and last points
             const double lowest = tf.opacityPoints.front().x, highest = tf.opacityPoints.back().x;
             double low, high, opacity;
@@ -120,6 +136,10 @@ int main(int argc, char** argv) {
         }
     }
     if (!bench::applyView(viewName, azimuth, elevation)) return 2;
+    if (from && (!compare.empty() || !volpack.empty())) {
+        std::fprintf(stderr, "--from is a measurement of its own: not with --compare or --volpack\n");
+        return 2;
+    }
     // The medians as records (--records), one per stage: "frame", "composite", "warp", ...
     std::unique_ptr<bench::RecordFile> records;
     if (!recordsPath.empty())
@@ -233,6 +253,48 @@ int main(int argc, char** argv) {
             record("shearwarp", "defaults", names[s], bench::median(ms[0][s]), frames);
             record("shearwarp", compare + " off", names[s], bench::median(ms[1][s]), frames);
         }
+        return 0;
+    }
+    if (from) {
+        // [0]: tilted from the first view, [1]: fresh.
+        ShearWarpRenderer& fresh = rendererOff;
+        const Camera target = camera;
+        camera = frameVolume(g);  // parallel, the viewer's default, whatever --perspective says of this view
+        camera.azimuthDegrees = from->x;
+        camera.elevationDegrees = from->y;
+        frameWith(renderer);
+        const double fromAxis = stats.extra.at("principal_axis");
+        camera = target;
+        RenderStats first[2];
+        double firstMs[2];
+        for (int which = 0; which < 2; ++which) {
+            frameWith(which ? fresh : renderer);
+            first[which] = stats;
+            firstMs[which] = stats.totalMilliseconds();
+        }
+        auto figure = [](const RenderStats& st, const char* name) {
+            return st.extra.count(name) ? st.extra.at(name) : 0.0;
+        };
+        std::printf("from principal axis %.0f to %.0f; this view's first frame, tilted / fresh: %.1f / %.1f ms, "
+                    "encode %.1f / %.1f ms, %.0f / %.0f slices encoded, shared %.0f / %.0f\n",
+                    fromAxis, figure(first[0], "principal_axis"), firstMs[0], firstMs[1],
+                    figure(first[0], "encode_ms"), figure(first[1], "encode_ms"), figure(first[0], "encoded_slices"),
+                    figure(first[1], "encoded_slices"), figure(first[0], "rle_shared"), figure(first[1], "rle_shared"));
+        std::vector<double> ms[2], ratio;
+        for (int n = 0; n < frames; ++n) {
+            for (int turn = 0; turn < 2; ++turn) {
+                const int which = (n + turn) % 2;
+                frameWith(which ? fresh : renderer);
+                ms[which].push_back(stats.totalMilliseconds());
+            }
+            ratio.push_back(ms[0].back() / ms[1].back());
+        }
+        std::printf("%d pairs; median frame ms tilted / fresh: %.3f / %.3f, tilted / fresh over pairs %.3fx; "
+                    "encodings held: %.1f / %.1f MiB\n",
+                    frames, bench::median(ms[0]), bench::median(ms[1]), bench::median(ratio),
+                    figure(first[0], "rle_mib"), figure(first[1], "rle_mib"));
+        record("shearwarp", "tilted", "frame", bench::median(ms[0]), frames);
+        record("shearwarp", "fresh", "frame", bench::median(ms[1]), frames);
         return 0;
     }
     // Medians over the frames after the first (which classifies and encodes), whole frame and per stage.

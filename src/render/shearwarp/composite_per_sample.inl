@@ -20,9 +20,10 @@ struct RunCursor {
     bool nonTransparent = false;
 
     void init(const RleSlice& s, int scanline) {
-        run = s.runs.data() + s.runStart[scanline];
-        runLast = s.runs.data() + s.runStart[scanline + 1];
-        data = s.voxelsOf<Voxel>().data() + s.voxelStart[scanline];
+        const RleScanline& line = s.scanlines[scanline];
+        run = line.runs;
+        runLast = line.runs + line.runCount;
+        data = line.voxelsOf<Voxel>();
         start = 0;
         end = static_cast<int>(*run++);
         nonTransparent = false;
@@ -137,7 +138,7 @@ void compositeRow(const FrameContext& c, const SliceSetup& s, Intermediate& imag
     const int j0 = std::clamp(static_cast<int>(std::floor(j)), -1, nj - 1);
     const RleSlice& slice = *s.rle;
     // Two scanlines with one (transparent) run each: nothing to do on this row.
-    if (slice.runStart[j0 + 2] - slice.runStart[j0 + 1] == 1 && slice.runStart[j0 + 3] - slice.runStart[j0 + 2] == 1) {
+    if (slice.scanlines[j0 + 1].runCount == 1 && slice.scanlines[j0 + 2].runCount == 1) {
         counters.transparent += s.uLast - s.uFirst + 1;
         return;
     }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -418,6 +419,42 @@ struct RunWriter {
     }
 };
 
+// The extent of a slice's non-transparent voxels (RleSlice::occupied*), from its scanline table. A scanline's runs add
+// up to the padded width, so its voxels lie between the end of its first (transparent) run and the start of its last
+// run when that one is transparent (an odd count).
+void findExtents(RleSlice& s, int paddedWidth) {
+    s.occupiedBegin = s.occupiedEnd = 0;
+    s.occupiedIBegin = INT_MAX;
+    s.occupiedIEnd = INT_MIN;
+    for (int pj = 0; pj < int(s.scanlines.size()); ++pj) {
+        const RleScanline& line = s.scanlines[pj];
+        if (line.runCount < 2) continue;
+        if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
+        s.occupiedEnd = pj + 1;
+        const int last = line.runCount % 2 == 1 ? int(line.runs[line.runCount - 1]) : 0;
+        s.occupiedIBegin = std::min(s.occupiedIBegin, int(line.runs[0]));
+        s.occupiedIEnd = std::max(s.occupiedIEnd, paddedWidth - last);
+    }
+    if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
+}
+
+// An encoded slice's scanline table, into its own runs and voxels.
+void pointScanlines(RleSlice& s, bool compact) {
+    const int lines = int(s.runStart.size()) - 1;
+    s.scanlines.resize(std::max(0, lines));
+    const unsigned char* voxels = compact ? reinterpret_cast<const unsigned char*>(s.compactVoxels.data())
+                                          : reinterpret_cast<const unsigned char*>(s.voxels.data());
+    const std::size_t voxelBytes = compact ? sizeof(CompactVoxel) : sizeof(ClassifiedVoxel);
+    for (int pj = 0; pj < lines; ++pj) {
+        RleScanline& line = s.scanlines[pj];
+        line.runs = s.runs.data() + s.runStart[pj];
+        line.runCount = s.runStart[pj + 1] - s.runStart[pj];
+        line.voxels = voxels ? voxels + s.voxelStart[pj] * voxelBytes : nullptr;
+    }
+}
+
+std::atomic<std::uint64_t> nextGeneration{1};
+
 }  // namespace
 
 VoxelStorageArena::VoxelStorageArena(std::size_t bytes) {
@@ -582,24 +619,6 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
             }
         };
 
-        // The extent of slice k's non-transparent voxels.
-        auto findExtents = [&](RleSlice& s) {
-            s.occupiedBegin = s.occupiedEnd = 0;
-            s.occupiedIBegin = INT_MAX;
-            s.occupiedIEnd = INT_MIN;
-            for (int pj = 0; pj < nj + 2; ++pj) {
-                if (s.voxelStart[pj + 1] == s.voxelStart[pj]) continue;
-                if (s.occupiedBegin == s.occupiedEnd) s.occupiedBegin = pj;
-                s.occupiedEnd = pj + 1;
-                std::uint32_t position = 0;  // runs alternate transparent, non-transparent, from a transparent one
-                for (std::uint32_t r = s.runStart[pj]; r < s.runStart[pj + 1]; position += s.runs[r++])
-                    if ((r - s.runStart[pj]) % 2 == 1) {
-                        s.occupiedIBegin = std::min(s.occupiedIBegin, int(position));
-                        s.occupiedIEnd = std::max(s.occupiedIEnd, int(position + s.runs[r]));
-                    }
-            }
-            if (s.occupiedBegin == s.occupiedEnd) s.occupiedIBegin = s.occupiedIEnd = 0;
-        };
         // First pass: a slice to encode is written in its place in the storage where it still fits (a TF edit of an
         // existing copy), and otherwise counted. Then, if some did not fit (always, for a new copy), the storage is
         // mapped again at the exact total, the slices that are complete are copied there, and the rest are written.
@@ -625,7 +644,6 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
                 pending[k] = count[k] > room_[k];  // room_ is 0 where there is no place yet
                 if (pending[k]) continue;
                 s.setVoxels(std::span<const Voxel>(place[k - k0], count[k]));
-                findExtents(s);
             }
         });
         for (int k = 0; k < nk; ++k)
@@ -658,8 +676,6 @@ void RleVolume::encode(const ClassifiedVolume& classified, const std::vector<cha
                     which[k - k0] = pending[k];
                 }
                 encodeLayer(layer, place, room, which, written, worker);
-                for (int k = k0; k < k1; ++k)
-                    if (pending[k]) findExtents(slices_[k]);
             });
         }
     });
@@ -672,7 +688,7 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     const int nk = dims.z;
     constexpr int kB = ClassifiedVolume::kBrick;
     // Only the slices through a brick that changed since this copy was encoded (for the same volume and axis).
-    const bool incremental = built_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
+    const bool incremental = built_ && !owner_ && axes_ == axes && dims_ == dims && maxFilledGap_ == maxFilledGap &&
                              compact_ == classified.compactEncoding() && revision_ >= classified.layoutRevision() &&
                              int(slices_.size()) == nk;
     std::vector<char> layerChanged((nk + kB - 1) / kB, incremental ? 0 : 1);
@@ -690,9 +706,17 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     axes_ = axes;
     dims_ = dims;
     maxFilledGap_ = maxFilledGap;
+    owner_ = nullptr;
     compact_ = classified.compactEncoding();
     if (compact_) encode<CompactVoxel>(classified, layerChanged, threads);
     else encode<ClassifiedVoxel>(classified, layerChanged, threads);
+    // The voxels may have moved (a copy that outgrew its storage): every slice's table is pointed again, and the
+    // extents found where the slice was encoded.
+    const int paddedWidth = dims.x + 2;
+    parallelFor(threads, nk, 8, [&](int k, int) {
+        pointScanlines(slices_[k], compact_);
+        if (layerChanged[k / kB]) findExtents(slices_[k], paddedWidth);
+    });
     stored_ = runs_ = 0;
     for (const RleSlice& s : slices_) {
         stored_ += s.voxels.size() + s.compactVoxels.size();
@@ -701,8 +725,51 @@ void RleVolume::build(const ClassifiedVolume& classified, const glm::ivec3& axes
     encodedSlices_ = 0;
     for (int k = 0; k < nk; ++k) encodedSlices_ += layerChanged[k / kB];
     built_ = true;
+    generation_ = nextGeneration++;
     revision_ = classified.revision();
     buildMs_ = millisecondsSince(start);
+}
+
+void RleVolume::borrow(const RleVolume& owner, int threads) {
+    VS_CHECK(owner.encoded() && &owner != this);
+    const auto start = std::chrono::steady_clock::now();
+    const glm::ivec3 od = owner.dims_;
+    axes_ = sharingAxes(owner.axes_);
+    dims_ = glm::ivec3(od.x, od.z, od.y);
+    const int nk = dims_.z, lines = dims_.y + 2;
+    slices_.assign(nk, RleSlice{});
+    storage_ = VoxelStorageArena{};
+    room_.clear();
+    // Slice k is the owner's padded scanline k + 1 of each of its slices; padded scanline pj the owner's slice pj - 1,
+    // the pads (pj = 0 and nj + 1) its edge slices again, as the owner's pads repeat its edge scanlines.
+    const int paddedWidth = dims_.x + 2;
+    parallelFor(threads, nk, 8, [&](int k, int) {
+        RleSlice& s = slices_[k];
+        s.scanlines.resize(lines);
+        for (int pj = 0; pj < lines; ++pj)
+            s.scanlines[pj] = owner.slices_[std::clamp(pj - 1, 0, od.z - 1)].scanlines[k + 1];
+        findExtents(s, paddedWidth);
+    });
+    compact_ = owner.compact_;
+    maxFilledGap_ = owner.maxFilledGap_;
+    stored_ = owner.stored_;
+    runs_ = owner.runs_;
+    encodedSlices_ = 0;
+    revision_ = owner.revision_;
+    owner_ = &owner;
+    ownerGeneration_ = owner.generation_;
+    built_ = true;
+    generation_ = nextGeneration++;
+    buildMs_ = millisecondsSince(start);
+}
+
+std::size_t RleVolume::bytes() const {
+    std::size_t total = 0;
+    for (const RleSlice& s : slices_)
+        total += s.scanlines.capacity() * sizeof(RleScanline) +
+                 (s.runs.capacity() + s.runStart.capacity() + s.voxelStart.capacity()) * sizeof(std::uint32_t) +
+                 s.voxels.size_bytes() + s.compactVoxels.size_bytes();
+    return total + slices_.capacity() * sizeof(RleSlice);
 }
 
 }  // namespace volscope

@@ -20,6 +20,10 @@
 // a transparent one gives, bit for bit, and a renderer pays less for a few of them than for the end of a run and the
 // start of the next (shearwarp::Tuning::maxFilledGap). Each slice is padded by one voxel on every side in i and j
 // (copies of the edge voxels), so that bilinear resampling clamps at the volume's edge as VoxelGrid::sample does.
+// The copies of (a, b, c) and (a, c, b) hold the same scanlines, the voxel lines along a, only grouped into slices
+// along c or along b; so, as Sweeney & Mueller (2002) reuse one run-length encoding for two principal axes, the
+// renderer encodes one of each such pair and the other borrows its scanlines (RleVolume::borrow): three encodings at
+// most, not six.
 #pragma once
 
 #include <algorithm>
@@ -188,8 +192,25 @@ private:
     std::uint64_t revision_ = 0;
 };
 
-// One slice of an RleVolume: (nj + 2) padded scanlines of ni + 2 voxels.
+// One padded scanline of an RleSlice, as the compositing kernels walk it: runs[0 .. runCount) alternate transparent /
+// non-transparent from a transparent one and add up to ni + 2 (runCount 1: the scanline is transparent); `voxels`
+// holds its non-transparent runs' voxels, ClassifiedVoxel or CompactVoxel (RleVolume::compact). An encoded slice's
+// scanlines point into its own runs and voxels; a borrowed one's into the slices of the copy it shares (RleVolume::
+// borrow).
+struct RleScanline {
+    const std::uint32_t* runs = nullptr;
+    std::uint32_t runCount = 0;
+    const void* voxels = nullptr;
+    template <class Voxel>
+    const Voxel* voxelsOf() const {
+        return static_cast<const Voxel*>(voxels);
+    }
+};
+
+// One slice of an RleVolume: (nj + 2) padded scanlines of ni + 2 voxels. The kernels read `scanlines` alone; runs,
+// runStart, voxelStart and the voxel spans are the encoding's own storage, empty in a borrowed slice.
 struct RleSlice {
+    std::vector<RleScanline> scanlines;     // nj + 2 entries
     std::vector<std::uint32_t> runs;        // run lengths, per scanline alternating transparent / non-transparent
     std::vector<std::uint32_t> runStart;    // per scanline, its first run (nj + 3 entries)
     std::vector<std::uint32_t> voxelStart;  // per scanline, its first voxel (nj + 3 entries)
@@ -249,13 +270,28 @@ public:
     // When this copy holds an earlier classification of the same volume for the same axes and gap, only the slices
     // through bricks that changed since are encoded again.
     void build(const ClassifiedVolume& classified, const glm::ivec3& axes, int maxFilledGap, int threads);
+    // Serves axes (a, c, b) from `owner`, an encoded copy of (a, b, c) (Sweeney & Mueller 2002): both run-length encode
+    // the same voxel lines along a, so slice k's padded scanline pj is the owner's slice pj - 1 (clamped to the
+    // volume: the pads repeat the edge slices), scanline k + 1. Only the scanline table is made, no run or voxel
+    // copied. Valid while the owner keeps that encoding (a build of the owner makes this copy invalid). The owner is
+    // referred to by address: both live in ShearWarpRenderer's array of copies, which never moves.
+    void borrow(const RleVolume& owner, int threads);
+    // The copy that can share its encoding with this order of the axes (borrow): i kept, j and k swapped.
+    static glm::ivec3 sharingAxes(const glm::ivec3& axes) { return {axes.x, axes.z, axes.y}; }
 
-    bool valid(std::uint64_t classifiedRevision) const { return built_ && revision_ == classifiedRevision; }
+    bool valid(std::uint64_t classifiedRevision) const {
+        return built_ && revision_ == classifiedRevision && (!owner_ || owner_->generation_ == ownerGeneration_);
+    }
+    bool encoded() const { return built_ && !owner_; }  // holds an encoding of its own (built, not borrowed)
+    bool borrowed() const { return owner_ != nullptr; }
+    // What this copy holds in memory: its voxels, runs and scanline tables; a borrowed one, its scanline table only.
+    std::size_t bytes() const;
     const glm::ivec3& axes() const { return axes_; }
     bool compact() const { return compact_; }  // CompactVoxel (RleSlice::compactVoxels), else ClassifiedVoxel
     const glm::ivec3& dims() const { return dims_; }  // ni, nj, nk (unpadded)
     const RleSlice& slice(int k) const { return slices_[k]; }
-    std::uint64_t storedVoxels() const { return stored_; }  // zero voxels of filled gaps included
+    // Zero voxels of filled gaps included; a borrowed copy's are its owner's, whose store it reads.
+    std::uint64_t storedVoxels() const { return stored_; }
     std::uint64_t runCount() const { return runs_; }
     double buildMs() const { return buildMs_; }
     int encodedSlices() const { return encodedSlices_; }  // by the last build
@@ -265,6 +301,9 @@ private:
     void encode(const ClassifiedVolume& classified, const std::vector<char>& layerChanged, int threads);
 
     bool built_ = false;
+    std::uint64_t generation_ = 0;          // unique per build, so that a borrower knows when its owner changed
+    const RleVolume* owner_ = nullptr;      // the copy this one borrows from (borrow), else null
+    std::uint64_t ownerGeneration_ = 0;
     bool compact_ = false;
     std::uint64_t revision_ = 0;
     glm::ivec3 axes_{0, 1, 2};

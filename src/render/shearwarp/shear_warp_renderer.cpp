@@ -101,8 +101,11 @@ ShearWarpFactorization scaledIntermediate(const ShearWarpFactorization& f, const
 
 // The RLE (and value) copy for the factorization's order of the axes: two per principal axis, i and j cyclic or
 // swapped.
+int copyFor(const glm::ivec3& axes) {
+    return 2 * axes.z + (axes.x == (axes.z + 1) % 3 ? 0 : 1);
+}
 int copyFor(const ShearWarpFactorization& f) {
-    return 2 * f.principalAxis + (f.axes.x == (f.principalAxis + 1) % 3 ? 0 : 1);
+    return copyFor(f.axes);
 }
 
 ScanlineRule scanlineRule(const Tuning& tuning) {
@@ -358,6 +361,10 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     stats.extra["intermediate_height"] = f.intermediateSize.y;
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
     stats.extra["compact_voxels"] = rle.compact() ? 1.0 : 0.0;
+    stats.extra["rle_shared"] = rle.borrowed() ? 1.0 : 0.0;
+    std::size_t rleBytes = 0;
+    for (const RleVolume& copy : rle_) rleBytes += copy.bytes();
+    stats.extra["rle_mib"] = double(rleBytes) / double(1 << 20);
     stats.extra["rle_runs"] = double(rle.runCount());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
     stats.extra["grey_intermediate"] = composited.greyIntermediate ? 1.0 : 0.0;
@@ -375,27 +382,47 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
         classified_.classify(volume, scene.tfTable(), options_.opacityThreshold, threads, tuning_->compactVoxels,
                              scene.spanMaxGradientMagnitude());
     factorization_ = factorizeScene(scene, camera, settings, scanlineRule(*tuning_));
-    if (settings.preview && !rle_[copyFor(factorization_)].valid(classified_.revision())) {
-        // A preview takes the other scanline order's copy of this principal axis when that one is encoded: the
+    const std::uint64_t revision = classified_.revision();
+    // The copy of `axes` and the one it shares an encoding with (RleVolume::borrow): one of the two is encoded, the
+    // other borrows, so that a tilt from one principal axis to the other encodes nothing and holds no second copy.
+    auto partnerOf = [&](const glm::ivec3& axes) -> RleVolume& { return rle_[copyFor(RleVolume::sharingAxes(axes))]; };
+    auto ready = [&](const glm::ivec3& axes) {
+        return rle_[copyFor(axes)].valid(revision) || (partnerOf(axes).encoded() && partnerOf(axes).valid(revision));
+    };
+    if (settings.preview && !ready(factorization_.axes)) {
+        // A preview takes the other scanline order's copy of this principal axis when that one is ready: the
         // order is a speed choice (ScanlineRule), either gives the image, and a drag then encodes nothing.
         const ScanlineRule other{false, false, copyFor(factorization_) % 2 == 0};
         const ShearWarpFactorization g = factorizeScene(scene, camera, settings, other);
-        if (copyFor(g) != copyFor(factorization_) && rle_[copyFor(g)].valid(classified_.revision()))
-            factorization_ = g;
+        if (copyFor(g) != copyFor(factorization_) && ready(g.axes)) factorization_ = g;
     }
     RleVolume& rle = rle_[copyFor(factorization_)];
-    bool encoded = false;
-    if (!rle.valid(classified_.revision())) {
-        rle.build(classified_, factorization_.axes, tuning_->maxFilledGap, threads);
-        encoded = true;
+    RleVolume& partner = partnerOf(factorization_.axes);
+    bool changed = false;
+    double encodeMs = 0.0;
+    int encodedSlices = 0;
+    auto encode = [&](RleVolume& copy, const glm::ivec3& axes) {
+        copy.build(classified_, axes, tuning_->maxFilledGap, threads);
+        encodeMs += copy.buildMs();
+        encodedSlices += copy.encodedSlices();
+    };
+    if (!rle.valid(revision)) {
+        changed = true;
+        if (partner.encoded()) {
+            if (!partner.valid(revision)) encode(partner, partner.axes());
+            rle.borrow(partner, threads);
+            encodeMs += rle.buildMs();
+        } else {
+            encode(rle, factorization_.axes);
+        }
     }
-    if (!cs.unchanged || encoded) {
+    if (!cs.unchanged || changed) {
         const double ms = millisecondsSince(start);
         stats.addStage("classify", ms);
         if (!cs.unchanged) stats.extra["tf_change_ms"] = ms;
         stats.extra["classify_ms"] = cs.prepareMs + cs.classifyMs;
-        stats.extra["encode_ms"] = encoded ? rle.buildMs() : 0.0;
-        stats.extra["encoded_slices"] = encoded ? rle.encodedSlices() : 0;
+        stats.extra["encode_ms"] = encodeMs;
+        stats.extra["encoded_slices"] = encodedSlices;
         stats.extra["reclassified_bricks"] = cs.reclassifiedBricks;
         stats.extra["kept_bricks"] = cs.keptBricks;
         stats.extra["transparent_bricks"] = cs.transparentBricks;

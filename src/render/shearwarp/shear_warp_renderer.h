@@ -6,7 +6,9 @@
 // 2. Classify only if the transfer function's table changed (rle_volume.h: bricks whose opacity range is zero are
 //    skipped, bricks whose table entries did not change are kept), and run-length encode the copy for this
 //    order of the axes if it is out of date (only its slices through bricks that changed). A camera move never
-//    reclassifies; it encodes each copy at most once per classification.
+//    reclassifies; it encodes each copy at most once per classification. The copies of (a, b, c) and (a, c, b) share
+//    one encoding (RleVolume::borrow, after Sweeney & Mueller 2002): the second of them only points at the first's
+//    scanlines.
 // 3. Composite the slices front to back into the intermediate image, whose scanlines run along voxel scanlines.
 //    Each sample is the bilinear interpolation, within the slice, of four classified voxels from two scanlines,
 //    each shaded through a normal lookup table (Blinn-Phong from core/optics.h, evaluated per frame for each
@@ -54,7 +56,8 @@
 // "reduce", "warp".
 // samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
-// skipped_occluded, rle_voxels, rle_runs, compact_voxels (1: the encoding's voxels are CompactVoxel),
+// skipped_occluded, rle_voxels, rle_runs, compact_voxels (1: the encoding's voxels are CompactVoxel), rle_shared (1:
+// this view's copy borrows another's encoding), rle_mib (what every copy holds),
 // nontransparent_voxels, grey_intermediate, reclassified_bricks, kept_bricks, transparent_bricks, classify_ms,
 // encode_ms, encoded_slices, and tf_change_ms when this render followed a transfer-function change).
 #pragma once

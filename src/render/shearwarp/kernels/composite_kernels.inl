@@ -140,9 +140,10 @@ struct ParallelSlice {
 template <class Voxel, class F>
 inline void forEachReachingRun(const ParallelSlice& s, int scanline, F&& f) {
     const RleSlice& slice = *s.rle;
-    const std::uint32_t* run = slice.runs.data() + slice.runStart[scanline];
-    const std::uint32_t* runEnd = slice.runs.data() + slice.runStart[scanline + 1];
-    const Voxel* voxels = slice.voxelsOf<Voxel>().data() + slice.voxelStart[scanline];
+    const RleScanline& line = slice.scanlines[scanline];
+    const std::uint32_t* run = line.runs;
+    const std::uint32_t* runEnd = line.runs + line.runCount;
+    const Voxel* voxels = line.voxelsOf<Voxel>();
     const int lead = s.fi == 0.0f ? 0 : 1;
     int p = static_cast<int>(*run++);  // the first (transparent) run
     for (; run < runEnd; run += 2) {
@@ -570,7 +571,7 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
         if (x.scanline != index) shadeScanline(s, index, table, readers, x);
         return x;
     };
-    auto transparent = [&](int index) { return slice.runStart[index + 1] - slice.runStart[index] == 1; };
+    auto transparent = [&](int index) { return slice.scanlines[index].runCount == 1; };
     // Only rows whose scanlines (j0 + 1 and j0 + 2) can reach the slice's occupied ones are visited; the other rows
     // in the box are transparent, and counted as such at once. Both the box test and j0 are monotone in w, so the
     // rows in the box and the rows to visit are intervals, found by bisection.
@@ -592,11 +593,23 @@ void compositeBandParallel(const FrameContext& c, int k, Intermediate& image, in
     // [occupiedIBegin, occupiedIEnd) (forEachReachingRun's runs all lie there).
     counters.occupied.add(visitBegin, visitEnd, std::max(slice.occupiedIBegin - s.c - 1, s.uBegin),
                          std::min(slice.occupiedIEnd - s.c, s.uEnd));
+    // A borrowed copy's scanlines lie in as many slices of its owner (RleVolume::borrow), each a new stream where the
+    // hardware's prefetch stops: the next row's new scanline is fetched ahead (docs/BENCHMARKS.md, "RLE copies shared
+    // between principal axes"). An encoded slice's scanlines follow one another, and need no help.
+    const bool scattered = c.rle->borrowed();
     for (int w = visitBegin; w < visitEnd; ++w) {
         const double j = w - setup.offset.y;
         const int j0 = std::clamp(floorToInt(j), -1, nj - 1);
         const float fj = static_cast<float>(j - j0);
         const int upper = j0 + 1, lower = j0 + 2;  // padded scanline indices
+        if (scattered && lower + 1 <= nj + 1) {
+            const RleScanline& next = slice.scanlines[lower + 1];
+            __builtin_prefetch(next.runs);
+            if (next.runCount > 1) {
+                const char* v = static_cast<const char*>(next.voxels);
+                for (int line = 0; line < 16; ++line) __builtin_prefetch(v + 64 * line);
+            }
+        }
         const bool needLower = fj != 0.0f && !transparent(lower);
         if (transparent(upper) && !needLower) {
             counters.transparent += s.uEnd - s.uBegin;
