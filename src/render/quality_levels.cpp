@@ -51,13 +51,12 @@ std::vector<QualityEntry> makeQualityTable() {
         {"shearwarp", Draft, {{"early-termination", "on"}, {"termination-alpha", "0.95"}}, 0.0, 0.0,
          "one sample per voxel slice is the method's least work; early termination at 0.95 saves little"},
         {"shearwarp", Normal, {}},
-        // Shear-warp deluxe: post-classified, 4 samples a voxel slice, the intermediate image on the final one's
-        // pixels (matched sampling 1; on the bench's views about the up axis the warp then blends nothing): 0.0014-
-        // 0.0029 on the CT head at 512^2, against 0.015-0.025 for normal.
-        {"shearwarp", High, {{"post-classified", "on"}, {"intermediate-slices", "4"}, {"matched-sampling", "1"}},
-         0.006, 0.0,
-         "samples on slice planes a quarter slice apart, against the reference's eighth of a voxel: 0.001-0.003 on "
-         "the CT head and Marschner-Lobb, 0.0051-0.0053 on Shepp-Logan and ct-u8-ramp (at 64^2 and 512^2)"},
+        // Shear-warp deluxe: post-classified, 8 samples a voxel slice (the reference's eighth of a voxel), the
+        // intermediate image on the final one's pixels (matched sampling 1; on the bench's views about the up axis
+        // the warp then blends nothing). Four samples a slice left Shepp-Logan's edges and ct-u8-ramp at
+        // 0.0051-0.0053 (docs/BENCHMARKS.md, "Quality high for shear-warp at eight samples a slice").
+        {"shearwarp", High, {{"post-classified", "on"}, {"intermediate-slices", "8"}, {"matched-sampling", "1"}},
+         kHighRmse},
         {"splat", Draft, {{"splat-radius", "1"}, {"splat-sheet", "1"}}, 0.0, 0.0,
          "the footprints' cost is per voxel: a smaller kernel and thicker sheets save 2.1-2.6x"},
         {"splat", Normal, {}},
@@ -89,8 +88,8 @@ const QualityEntry* findQualityEntry(std::string_view renderer, QualityLevel lev
 std::optional<double> typicalRmse(std::string_view renderer, QualityLevel level) {
     // RMSE over RGB against the reference at normal (step 1/8): ct-bone on the CT head (/work/data/head.nrrd, the
     // head of data/Cranium.inv3), azimuth 45, 256x256, docs/BENCHMARKS.md "The viewer fast by default" with its
-    // command (the ray renderers' draft remeasured at one-voxel steps, the same command; shear-warp's high at four
-    // samples a slice, "Shear-warp deluxe on the final image's pixels"); fourier from the bench's ct-bone scene in
+    // command (the ray renderers' draft remeasured at one-voxel steps, the same command; shear-warp's high at eight
+    // samples a slice, "Quality high for shear-warp at eight samples a slice"); fourier from the bench's ct-bone scene in
     // average mode (its only one; "Current figures").
     struct Measured {
         std::string_view renderer;
@@ -98,7 +97,7 @@ std::optional<double> typicalRmse(std::string_view renderer, QualityLevel level)
     };
     static constexpr Measured kMeasured[] = {
         {"raymarch", 0.0116, 0.000002, 0.000002}, {"slice", 0.0094, 0.0014, 0.0014},
-        {"reference", 0.0116, 0.0, 0.0},          {"shearwarp", 0.0162, 0.0156, 0.0032},
+        {"reference", 0.0116, 0.0, 0.0},          {"shearwarp", 0.0162, 0.0156, 0.0018},
         {"splat", 0.0116, 0.0057, 0.0041},        {"fourier", 0.0674, 0.0069, 0.0069},
     };
     for (const Measured& m : kMeasured)
