@@ -123,8 +123,8 @@ const RendererUnderTest kCpuRenderers[] = {
     {"shearwarp", kShearWarpTolerance, false, {}, {{"spike", {0.15, 0.6, 1e-4}}}},
     // Post-classified (shearwarp/post_classified.h, the level high's, with 16 samples a voxel slice): samples are
     // classified where the field crosses the spike, as the reference does, so the spike needs no allowance. (At
-    // high's 2 a slice, samples half a voxel apart step over a spike 0.1 voxel thick along the ray: RMSE 0.082
-    // looking along the ramp, measured; pre-integration, not classification, is what would catch it.)
+    // 2 a slice, samples half a voxel apart step over a spike 0.1 voxel thick along the ray: RMSE 0.082 looking
+    // along the ramp, measured; pre-integration, not classification, is what would catch it.)
     {"shearwarp", kShearWarpTolerance, false, {}, {}, QualityLevel::High, {{"intermediate-slices", "16"}},
      "post_classified"},
 };
