@@ -759,7 +759,6 @@ void RleVolume::borrow(const RleVolume& owner, int threads) {
     owner_ = &owner;
     ownerGeneration_ = owner.generation_;
     built_ = true;
-    generation_ = nextGeneration++;
     buildMs_ = millisecondsSince(start);
 }
 

@@ -301,7 +301,8 @@ private:
     void encode(const ClassifiedVolume& classified, const std::vector<char>& layerChanged, int threads);
 
     bool built_ = false;
-    std::uint64_t generation_ = 0;          // unique per build, so that a borrower knows when its owner changed
+    std::uint64_t generation_ = 0;          // unique per build of an encoding, so that a borrower knows when its
+                                            // owner changed
     const RleVolume* owner_ = nullptr;      // the copy this one borrows from (borrow), else null
     std::uint64_t ownerGeneration_ = 0;
     bool compact_ = false;

@@ -362,9 +362,6 @@ void ShearWarpRenderer::renderTarget(const Scene& scene, const Camera& camera, c
     stats.extra["rle_voxels"] = double(rle.storedVoxels());
     stats.extra["compact_voxels"] = rle.compact() ? 1.0 : 0.0;
     stats.extra["rle_shared"] = rle.borrowed() ? 1.0 : 0.0;
-    std::size_t rleBytes = 0;
-    for (const RleVolume& copy : rle_) rleBytes += copy.bytes();
-    stats.extra["rle_mib"] = double(rleBytes) / double(1 << 20);
     stats.extra["rle_runs"] = double(rle.runCount());
     stats.extra["nontransparent_voxels"] = double(classified_.nonTransparentVoxels());
     stats.extra["grey_intermediate"] = composited.greyIntermediate ? 1.0 : 0.0;
@@ -423,6 +420,9 @@ RleVolume& ShearWarpRenderer::classifyAndEncode(const Scene& scene, const Camera
         stats.extra["classify_ms"] = cs.prepareMs + cs.classifyMs;
         stats.extra["encode_ms"] = encodeMs;
         stats.extra["encoded_slices"] = encodedSlices;
+        std::size_t rleBytes = 0;  // only changes here
+        for (const RleVolume& copy : rle_) rleBytes += copy.bytes();
+        stats.extra["rle_mib"] = double(rleBytes) / double(1 << 20);
         stats.extra["reclassified_bricks"] = cs.reclassifiedBricks;
         stats.extra["kept_bricks"] = cs.keptBricks;
         stats.extra["transparent_bricks"] = cs.transparentBricks;

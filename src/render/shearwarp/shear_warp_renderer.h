@@ -57,7 +57,7 @@
 // samplesTaken (slice samples composited or reduced), samplesSkipped (transparent by RLE + occluded by links), and
 // extra figures (principal_axis, shear_i, shear_j, intermediate_width/height, skipped_transparent,
 // skipped_occluded, rle_voxels, rle_runs, compact_voxels (1: the encoding's voxels are CompactVoxel), rle_shared (1:
-// this view's copy borrows another's encoding), rle_mib (what every copy holds),
+// this view's copy borrows another's encoding), rle_mib (what every copy holds, where encode_ms is given),
 // nontransparent_voxels, grey_intermediate, reclassified_bricks, kept_bricks, transparent_bricks, classify_ms,
 // encode_ms, encoded_slices, and tf_change_ms when this render followed a transfer-function change).
 #pragma once
