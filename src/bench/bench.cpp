@@ -37,10 +37,6 @@ bool hasStage(const RenderStats& stats, const std::string& name) {
                        [&](const auto& s) { return s.first == name; });
 }
 
-double extra(const RenderStats& stats, const std::string& key, double otherwise = -1.0) {
-    const auto it = stats.extra.find(key);
-    return it == stats.extra.end() ? otherwise : it->second;
-}
 
 double loadAverage() {
     std::ifstream in("/proc/loadavg");
@@ -143,22 +139,25 @@ std::string describeStages(const RenderStats& stats) {
 
 // Shear-warp says it classified by tf_change_ms (its "classify" stage also covers run-length encoding, which a
 // camera move may need once per principal axis); splatting by a "list" stage (its contributing voxels).
-bool reclassified(const RenderStats& stats) { return extra(stats, "tf_change_ms") >= 0 || hasStage(stats, "list"); }
+bool reclassified(const RenderStats& stats) {
+    return stats.extraOr("tf_change_ms", -1.0) >= 0 || hasStage(stats, "list");
+}
 
 // What a frame recomputed, from what the renderer says in its stats; empty when it says nothing about caching.
 std::string describeRecomputed(const RenderStats& stats) {
     std::vector<std::string> items;
-    if (extra(stats, "uploaded_volume") > 0) items.push_back("volume upload");
-    if (extra(stats, "uploaded_gradients") > 0) items.push_back("gradient texture");
-    if (extra(stats, "uploaded_tf") > 0) items.push_back("TF texture upload");
-    if (extra(stats, "bricks") >= 0 && extra(stats, "uploaded_tf") > 0) items.push_back("brick occupancy");
-    if (extra(stats, "tf_change_ms") >= 0) {  // shear-warp: classification ran (the TF changed)
+    if (stats.extraOr("uploaded_volume", -1.0) > 0) items.push_back("volume upload");
+    if (stats.extraOr("uploaded_gradients", -1.0) > 0) items.push_back("gradient texture");
+    if (stats.extraOr("uploaded_tf", -1.0) > 0) items.push_back("TF texture upload");
+    if (stats.extraOr("bricks", -1.0) >= 0 && stats.extraOr("uploaded_tf", -1.0) > 0)
+        items.push_back("brick occupancy");
+    if (stats.extraOr("tf_change_ms", -1.0) >= 0) {  // shear-warp: classification ran (the TF changed)
         char buf[96];
         std::snprintf(buf, sizeof buf, "classification (%.0f bricks reclassified, %.0f kept)",
-                      extra(stats, "reclassified_bricks", 0), extra(stats, "kept_bricks", 0));
+                      stats.extraOr("reclassified_bricks", 0.0), stats.extraOr("kept_bricks", 0.0));
         items.push_back(buf);
     }
-    if (extra(stats, "encode_ms") > 0) items.push_back("run-length encoding of this principal axis's copy");
+    if (stats.extraOr("encode_ms", -1.0) > 0) items.push_back("run-length encoding of this principal axis's copy");
     if (hasStage(stats, "list")) items.push_back("contributing-voxel list");
     std::string s;
     for (const std::string& i : items) s += (s.empty() ? "" : ", ") + i;
@@ -183,7 +182,7 @@ void measureLatency(const BenchScene& bs, const BenchView& view, const RendererS
     // A renderer that caches says so: GL renderers report uploads, CPU ones a "classify" (or splatting's "list")
     // stage when they ran it.
     const bool reportsCaching =
-        extra(cold, "uploaded_volume") >= 0 || hasStage(cold, "classify") || hasStage(cold, "list");
+        cold.extraOr("uploaded_volume", -1.0) >= 0 || hasStage(cold, "classify") || hasStage(cold, "list");
 
     // Camera moves: two steps of 5 degrees of azimuth, as a drag in a viewer makes them (from the 45-degree view
     // the first crosses shear-warp's principal-axis switch; the second is a move within one axis).
@@ -198,7 +197,8 @@ void measureLatency(const BenchScene& bs, const BenchView& view, const RendererS
         if (!reportsCaching) {
             cam.recomputed = "everything: the renderer keeps nothing between frames";
             cam.verdict = "not reported";
-        } else if (reclassified(moved) || extra(moved, "uploaded_tf") > 0 || extra(moved, "uploaded_volume") > 0) {
+        } else if (reclassified(moved) || moved.extraOr("uploaded_tf", -1.0) > 0 ||
+                   moved.extraOr("uploaded_volume", -1.0) > 0) {
             cam.verdict = "VIOLATION: a camera move reclassified or uploaded";
         }
         results.latency.push_back(cam);
@@ -222,7 +222,7 @@ void measureLatency(const BenchScene& bs, const BenchView& view, const RendererS
     if (!reportsCaching) {
         edit.recomputed = "everything: the renderer keeps nothing between frames";
         edit.verdict = "not reported";
-    } else if (extra(edited, "uploaded_volume") > 0) {
+    } else if (edited.extraOr("uploaded_volume", -1.0) > 0) {
         edit.verdict = "VIOLATION: a TF edit re-uploaded the volume";
     }
     results.latency.push_back(edit);

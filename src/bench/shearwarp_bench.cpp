@@ -259,7 +259,7 @@ int main(int argc, char** argv) {
             const auto start = std::chrono::steady_clock::now();
             renderer.render(changedScene, camera, settings, s);
             frame.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
-            latency.push_back(s.extra.count("tf_change_ms") ? s.extra["tf_change_ms"] : 0.0);
+            latency.push_back(s.extraOr("tf_change_ms", 0.0));
             std::printf("TF change %d: classify+encode %.1f ms (classify %.1f, encode %.1f; %.0f bricks reclassified, "
                         "%.0f kept, %.0f transparent), whole render %.1f ms\n",
                         n, latency.back(), s.extra["classify_ms"], s.extra["encode_ms"], s.extra["reclassified_bricks"],
@@ -295,8 +295,8 @@ int main(int argc, char** argv) {
             renderer.render(changedScene, side, settings, s);
             const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
             std::printf("camera move to another principal axis (%s): whole render %.1f ms, encode %.1f ms, classify "
-                        "%.1f ms\n", n == 0 ? "first time" : "again", ms, s.extra.count("encode_ms") ? s.extra["encode_ms"] : 0.0,
-                        s.extra.count("classify_ms") ? s.extra["classify_ms"] : 0.0);
+                        "%.1f ms\n", n == 0 ? "first time" : "again", ms, s.extraOr("encode_ms", 0.0),
+                        s.extraOr("classify_ms", 0.0));
         }
     }
 

@@ -272,14 +272,12 @@ int main(int argc, char** argv) {
             first[which] = stats;
             firstMs[which] = stats.totalMilliseconds();
         }
-        auto figure = [](const RenderStats& st, const char* name) {
-            return st.extra.count(name) ? st.extra.at(name) : 0.0;
-        };
         std::printf("from principal axis %.0f to %.0f; this view's first frame, tilted / fresh: %.1f / %.1f ms, "
                     "encode %.1f / %.1f ms, %.0f / %.0f slices encoded, shared %.0f / %.0f\n",
-                    fromAxis, figure(first[0], "principal_axis"), firstMs[0], firstMs[1],
-                    figure(first[0], "encode_ms"), figure(first[1], "encode_ms"), figure(first[0], "encoded_slices"),
-                    figure(first[1], "encoded_slices"), figure(first[0], "rle_shared"), figure(first[1], "rle_shared"));
+                    fromAxis, first[0].extraOr("principal_axis", 0.0), firstMs[0], firstMs[1],
+                    first[0].extraOr("encode_ms", 0.0), first[1].extraOr("encode_ms", 0.0),
+                    first[0].extraOr("encoded_slices", 0.0), first[1].extraOr("encoded_slices", 0.0),
+                    first[0].extraOr("rle_shared", 0.0), first[1].extraOr("rle_shared", 0.0));
         std::vector<double> ms[2], ratio;
         for (int n = 0; n < frames; ++n) {
             for (int turn = 0; turn < 2; ++turn) {
@@ -292,7 +290,7 @@ int main(int argc, char** argv) {
         std::printf("%d pairs; median frame ms tilted / fresh: %.3f / %.3f, tilted / fresh over pairs %.3fx; "
                     "encodings held: %.1f / %.1f MiB\n",
                     frames, bench::median(ms[0]), bench::median(ms[1]), bench::median(ratio),
-                    figure(first[0], "rle_mib"), figure(first[1], "rle_mib"));
+                    first[0].extraOr("rle_mib", 0.0), first[1].extraOr("rle_mib", 0.0));
         record("shearwarp", "tilted", "frame", bench::median(ms[0]), frames);
         record("shearwarp", "fresh", "frame", bench::median(ms[1]), frames);
         return 0;

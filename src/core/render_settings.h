@@ -90,6 +90,11 @@ struct RenderStats {
         for (const auto& [name, ms] : stageMilliseconds) t += ms;
         return t;
     }
+    // The extra figure `key`, or `otherwise` where this render did not report it.
+    double extraOr(const std::string& key, double otherwise) const {
+        const auto it = extra.find(key);
+        return it == extra.end() ? otherwise : it->second;
+    }
 };
 
 // Whether a stage prepares the scene (classification, upload, spectra, value ranges, splat lists, the light volume of
